@@ -163,13 +163,19 @@ def quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
 def quat_to_euler(q) -> np.ndarray:
     """Z-Y-X Euler angles ``[roll, pitch, yaw]`` (radians) of a unit quaternion.
 
-    Pitch is in ``[-pi/2, pi/2]``; at gimbal lock (pitch = +-pi/2) roll absorbs the
-    remaining rotation and yaw is reported as computed.
+    Pitch is in ``[-pi/2, pi/2]``; at gimbal lock (pitch = +-pi/2) yaw is reported as 0
+    and roll absorbs the remaining rotation.
     """
     w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     sp = 2.0 * (w * y - z * x)
-    pitch = math.copysign(math.pi / 2.0, sp) if abs(sp) >= 1.0 else math.asin(sp)
+    if abs(sp) >= 1.0 - 1e-12:
+        # Gimbal lock: only roll -+ yaw is defined; report yaw = 0 and put it all in roll.
+        pitch = math.copysign(math.pi / 2.0, sp)
+        roll = 2.0 * math.atan2(x, w)
+        roll = math.atan2(math.sin(roll), math.cos(roll))
+        return np.array((roll, pitch, 0.0))
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(sp)
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return np.array((roll, pitch, yaw))
 
