@@ -1,0 +1,166 @@
+"""Simulated sensors of the plant: seeded noise on the truth, at fixed rates.
+
+Three streams, each at an integer divisor of the plant rate (1 kHz by default):
+
+* odometry (:class:`~uam_fc.messages.VehicleState`), default 250 Hz: position (m, NED),
+  velocity (m/s, NED) of the vehicle CoM, attitude (``q_wxyz`` body FRD -> NED, perturbed
+  by a small random rotation in the body frame), body rates (rad/s, FRD, gyro noise);
+* IMU (:class:`~uam_fc.messages.ImuSample`), default 500 Hz: gyro (rad/s, FRD) and
+  accelerometer = specific force at the vehicle CoM (m/s^2, FRD; ``(0, 0, -9.81)``
+  hovering level), from the mean acceleration over the last plant step;
+* arm (:class:`~uam_fc.messages.ArmState`), default 100 Hz: joint angles (rad) and rates
+  (rad/s), and the wrist force sensor, the force the environment applies at the tool
+  (N, FRD).
+
+All noise is white Gaussian with the configured standard deviations, drawn from one
+``numpy.random.Generator`` seeded at construction, so a run is reproducible. No delay or
+bias is modelled.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uam_fc.messages import ArmState, ImuSample, VehicleState
+
+__all__ = ["SensorConfig", "Measurements", "SensorSuite", "SensorConfigError"]
+
+
+class SensorConfigError(ValueError):
+    """A sensor rate or noise level is invalid."""
+
+
+@dataclass(frozen=True, slots=True)
+class SensorConfig:
+    """Rates (Hz) and noise standard deviations (SI) of the simulated sensors.
+
+    A rate is realised as the nearest integer divisor of the plant rate (250 Hz at 1 kHz:
+    every 4th step). Noise 0 gives the exact truth.
+    """
+
+    odometry_rate_hz: float = 250.0
+    imu_rate_hz: float = 500.0
+    arm_rate_hz: float = 100.0
+    position_noise: float = 1.0e-3  # m
+    velocity_noise: float = 5.0e-3  # m/s
+    attitude_noise: float = math.radians(0.1)  # rad, per axis of the small rotation
+    gyro_noise: float = 0.005  # rad/s (gyro and odometry body rates)
+    accel_noise: float = 0.05  # m/s^2
+    joint_angle_noise: float = 1.0e-3  # rad
+    joint_rate_noise: float = 1.0e-2  # rad/s
+    force_noise: float = 0.05  # N, wrist force sensor
+
+    def __post_init__(self):
+        for name in ("odometry_rate_hz", "imu_rate_hz", "arm_rate_hz"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise SensorConfigError(f"sensors.{name}: must be > 0 Hz, got {v!r}")
+        for name in (
+            "position_noise", "velocity_noise", "attitude_noise", "gyro_noise", "accel_noise",
+            "joint_angle_noise", "joint_rate_noise", "force_noise",
+        ):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise SensorConfigError(f"sensors.{name}: must be >= 0, got {v!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class Measurements:
+    """What the sensors produced at one plant step; ``None`` for a stream not due."""
+
+    odometry: VehicleState | None = None
+    imu: ImuSample | None = None
+    arm: ArmState | None = None
+
+
+_NOTHING = Measurements()
+
+
+def _divisor(rate_hz: float, dt: float, name: str) -> int:
+    if rate_hz * dt > 1.0 + 1e-9:
+        raise SensorConfigError(f"sensors.{name}: {rate_hz:g} Hz is faster than the plant rate {1.0 / dt:g} Hz")
+    return max(1, int(round(1.0 / (rate_hz * dt))))
+
+
+class SensorSuite:
+    """Turns truth into noisy measurements at the configured rates.
+
+    ``dt`` (s) is the plant step; ``update`` is called once per plant step with the step
+    count ``k`` after the step (1, 2, ...) and the truth at that instant. A stream with
+    divisor ``n`` is due when ``k % n == 0``.
+    """
+
+    def __init__(self, config: SensorConfig | None = None, seed: int = 0, dt: float = 1e-3):
+        self.config = config = SensorConfig() if config is None else config
+        self.rng = np.random.default_rng(seed)
+        self.dt = float(dt)
+        self.div_odometry = _divisor(config.odometry_rate_hz, dt, "odometry_rate_hz")
+        self.div_imu = _divisor(config.imu_rate_hz, dt, "imu_rate_hz")
+        self.div_arm = _divisor(config.arm_rate_hz, dt, "arm_rate_hz")
+        c = config
+        # Noise scales laid out as the draw order of each stream (one draw per sample).
+        self._odo_scale = np.array(
+            (c.position_noise,) * 3 + (c.velocity_noise,) * 3 + (c.attitude_noise,) * 3 + (c.gyro_noise,) * 3
+        )
+        self._imu_scale = np.array((c.gyro_noise,) * 3 + (c.accel_noise,) * 3)
+        self._arm_scale = np.array((c.joint_angle_noise,) * 3 + (c.joint_rate_noise,) * 3 + (c.force_noise,) * 3)
+
+    def update(self, k: int, t_s: float, x, specific_force_frd, f_tip_frd) -> Measurements:
+        """Measurements due at step ``k`` (time ``t_s``, s).
+
+        ``x``: the 19-value truth ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qd_arm]`` as a
+        list of floats; ``specific_force_frd`` (m/s^2) and ``f_tip_frd`` (N) as 3 floats.
+        """
+        odo = imu = arm = None
+        if k % self.div_odometry == 0:
+            odo = self._odometry(t_s, x)
+        if k % self.div_imu == 0:
+            n = self.rng.standard_normal(6) * self._imu_scale
+            imu = ImuSample(
+                t_s,
+                np.array(x[10:13]) + n[0:3],
+                np.array(specific_force_frd, dtype=float) + n[3:6],
+            )
+        if k % self.div_arm == 0:
+            n = self.rng.standard_normal(9) * self._arm_scale
+            arm = ArmState(
+                t_s,
+                np.array(x[13:16]) + n[0:3],
+                np.array(x[16:19]) + n[3:6],
+                np.array(f_tip_frd, dtype=float) + n[6:9],
+            )
+        if odo is None and imu is None and arm is None:
+            return _NOTHING
+        return Measurements(odo, imu, arm)
+
+    def _odometry(self, t_s: float, x) -> VehicleState:
+        n = (self.rng.standard_normal(12) * self._odo_scale).tolist()
+        # Attitude: q * exp(delta / 2), delta a small rotation vector in the body frame.
+        dx, dy, dz = n[6], n[7], n[8]
+        ang = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if ang > 1e-12:
+            s = math.sin(0.5 * ang) / ang
+            a, b, c, d = math.cos(0.5 * ang), dx * s, dy * s, dz * s
+        else:
+            a, b, c, d = 1.0, 0.5 * dx, 0.5 * dy, 0.5 * dz
+        w, qx, qy, qz = x[6], x[7], x[8], x[9]
+        q = np.array(
+            (
+                w * a - qx * b - qy * c - qz * d,
+                w * b + qx * a + qy * d - qz * c,
+                w * c - qx * d + qy * a + qz * b,
+                w * d + qx * c - qy * b + qz * a,
+            )
+        )
+        if q[0] < 0.0:
+            q = -q
+        return VehicleState(
+            t_s,
+            np.array((x[0] + n[0], x[1] + n[1], x[2] + n[2])),
+            np.array((x[3] + n[3], x[4] + n[4], x[5] + n[5])),
+            q,
+            np.array((x[10] + n[9], x[11] + n[10], x[12] + n[11])),
+        )
