@@ -110,6 +110,10 @@ class ContactPlane:
     surface toward the tool (normalised here). ``stiffness`` (N/m) and ``damping`` (N s/m)
     of the normal force; ``friction``: Coulomb coefficient; ``viscous_friction`` (N s/m);
     ``slip_velocity`` (m/s): below it Coulomb friction fades linearly (regularisation).
+    ``size`` (m, full side lengths along the in-plane axes ``u_ned``, ``v_ned``, centred on
+    ``point_ned``) or None for an infinite plane; the tool is in contact only for
+    penetration depths in (0, ``thickness``] (m), so a table top does not catch a tool
+    coming from below or beside it.
     """
 
     point_ned: np.ndarray
@@ -119,6 +123,10 @@ class ContactPlane:
     friction: float = 0.3
     viscous_friction: float = 0.0
     slip_velocity: float = 0.02
+    size: tuple[float, float] | None = None
+    thickness: float = math.inf
+    u_ned: np.ndarray | None = None
+    v_ned: np.ndarray | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "point_ned", _vec3(self.point_ned, "contact_plane.point_ned"))
@@ -132,6 +140,21 @@ class ContactPlane:
         object.__setattr__(self, "friction", _nonneg(self.friction, "contact_plane.friction"))
         object.__setattr__(self, "viscous_friction", _nonneg(self.viscous_friction, "contact_plane.viscous_friction"))
         object.__setattr__(self, "slip_velocity", _nonneg(self.slip_velocity, "contact_plane.slip_velocity", positive=True))
+        if not (self.thickness > 0.0):
+            raise PlantError(f"contact_plane.thickness: must be > 0, got {self.thickness!r}")
+        if self.size is not None:
+            if len(self.size) != 2 or not all(math.isfinite(float(v)) and float(v) > 0.0 for v in self.size):
+                raise PlantError(f"contact_plane.size: must be two positive lengths, got {self.size!r}")
+            n = self.normal_ned
+            u = np.array((1.0, 0.0, 0.0)) if self.u_ned is None else np.asarray(self.u_ned, dtype=float)
+            u = u - float(u @ n) * n
+            if float(np.linalg.norm(u)) < 1e-6:
+                u = np.array((0.0, 1.0, 0.0)) - n[1] * n
+            u = u / float(np.linalg.norm(u))
+            v = np.array((u[1] * n[2] - u[2] * n[1], u[2] * n[0] - u[0] * n[2], u[0] * n[1] - u[1] * n[0]))
+            object.__setattr__(self, "u_ned", u)
+            object.__setattr__(self, "v_ned", v)
+            object.__setattr__(self, "size", (float(self.size[0]), float(self.size[1])))
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,8 +166,11 @@ class Disturbance:
     t_end: float | None = None
     force_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     torque_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    at: str = "end_effector"  # or "vehicle": at the vehicle CoM, torque about it
 
     def __post_init__(self):
+        if self.at not in ("end_effector", "vehicle"):
+            raise PlantError(f"disturbance.at: must be end_effector or vehicle, got {self.at!r}")
         object.__setattr__(self, "t_start", _nonneg(self.t_start, "disturbance.t_start"))
         if self.t_end is not None:
             t_end = _nonneg(self.t_end, "disturbance.t_end")
@@ -388,7 +414,8 @@ class Plant:
         self._planes = [
             (
                 tuple(p.point_ned.tolist()), tuple(p.normal_ned.tolist()), p.stiffness, p.damping,
-                p.friction, p.viscous_friction, p.slip_velocity,
+                p.friction, p.viscous_friction, p.slip_velocity, float(p.thickness),
+                None if p.size is None else (tuple(p.u_ned.tolist()), tuple(p.v_ned.tolist()), 0.5 * p.size[0], 0.5 * p.size[1]),
             )
             for p in world.contact_planes
         ]
@@ -693,7 +720,7 @@ class Plant:
         fx = fy = fz = 0.0
         nx = ny = nz = 0.0
         for dist in self.world.disturbances:
-            if dist.active(t):
+            if dist.at == "end_effector" and dist.active(t):
                 fx += float(dist.force_ned[0])
                 fy += float(dist.force_ned[1])
                 fz += float(dist.force_ned[2])
@@ -707,10 +734,15 @@ class Plant:
         if self._planes or fx or fy or fz:
             r, v = self._tool_kinematics(x, R)
             px, py, pz = x[0] + r[0], x[1] + r[1], x[2] + r[2]
-            for (p0, n, k, c, mu, c_t, v_slip) in self._planes:
+            for (p0, n, k, c, mu, c_t, v_slip, thick, patch) in self._planes:
                 depth = (p0[0] - px) * n[0] + (p0[1] - py) * n[1] + (p0[2] - pz) * n[2]
-                if depth <= 0.0:
+                if depth <= 0.0 or depth > thick:
                     continue
+                if patch is not None:
+                    u, w, hu, hw = patch
+                    dx, dy, dz = px - p0[0], py - p0[1], pz - p0[2]
+                    if abs(dx * u[0] + dy * u[1] + dz * u[2]) > hu or abs(dx * w[0] + dy * w[1] + dz * w[2]) > hw:
+                        continue
                 in_contact = True
                 vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2]
                 fn = k * depth - c * vn
@@ -734,6 +766,10 @@ class Plant:
         if self.world.wind is not None:
             wx, wy, wz = self.world.wind.force(t)
             Fx, Fy, Fz = Fx + wx, Fy + wy, Fz + wz
+        for dist in self.world.disturbances:
+            if dist.at == "vehicle" and dist.active(t):
+                Fx, Fy, Fz = Fx + float(dist.force_ned[0]), Fy + float(dist.force_ned[1]), Fz + float(dist.force_ned[2])
+                Nx, Ny, Nz = Nx + float(dist.torque_ned[0]), Ny + float(dist.torque_ned[1]), Nz + float(dist.torque_ned[2])
         g = self.world.ground
         if g is not None and x[2] + self._feet_reach > g.z_ned:
             k, c, mu, vs, z0 = g.stiffness, g.damping, g.friction, g.slip_velocity, g.z_ned
