@@ -1,0 +1,53 @@
+# uam-fc flight controller configuration, tuned for config/vehicle.yaml.
+# SI units (rad, s, m, N, N m) unless a key says otherwise (tilt_max_deg).
+# Every key is optional; a missing key takes the default shown here. Unknown keys and
+# out-of-range values fail at load with the file and key path.
+rates:
+  inner_hz: 500          # base tick: attitude law, torque Kalman filter, mixer, nav filter
+  outer_hz: 100          # position law (Eq. 7) and the RNEA feedforward; divides inner_hz
+  arm_hz: 100            # end-effector IK and contact admittance; divides inner_hz
+  dt_min: 0.000125       # s, clamp of the measured tick interval (as PX4)
+  dt_max: 0.02           # s
+features:                # switch each part off to measure what it is worth
+  torque_estimator: true     # Kalman-filter disturbance torque into Eq. 5
+  force_estimator: true      # I&I disturbance force in Eq. 7
+  arm_feedforward: true      # RNEA-predicted arm wrench into both loops
+  contact_feedforward: true  # measured wrist force enters that prediction
+  airborne_height: 0.05      # m above the start before the estimators run
+attitude:                # Eqs. 5-6: T_i = -sat_M2(tau_hat_i + sat_M1(lam_i (omega_i + rho_i q_e_i)))
+  lam: [0.75, 0.75, 0.5]     # N m s/rad (roll, pitch, yaw)
+  rho: [20.0, 20.0, 5.5]     # 1/s
+  m1: [2.0, 2.0, 0.2]        # N m, inner saturation
+  m2: [3.0, 3.0, 0.3]        # N m, outer saturation (rotor authority: 3.27, 0.33)
+position:                # Eq. 7, immersion and invariance; mass is set from the vehicle
+  lam: [2.5, 2.5, 3.0]       # 1/s, filtered error r = e_dot + lam e
+  k_p: [2.5, 2.5, 3.0]       # 1/s
+  estimator_rate: 1.5        # 1/s, gamma * nu: convergence rate of the force estimate
+  tilt_max_deg: 35.0
+  thrust_min: 4.1            # N
+  thrust_max: 37.0           # N
+  d_hat_max: 10.0            # N, clamp of the estimate the law uses
+torque_kf:               # disturbance-torque Kalman filter on the rotational dynamics
+  gyro_noise_std: 0.005      # rad/s
+  torque_noise_density: 0.02 # N m / sqrt(s), random walk of the disturbance
+  rate_noise_density: 0.02   # rad/s / sqrt(s)
+  actuator_time_constant: 0.02   # s, motor lag applied to the commanded torque
+  backend: filterpy          # filterpy | numpy (same equations, 3x faster)
+nav:                     # navigation filter for the pose the IK steers through
+  accel_noise: 0.5           # m/s^2 process noise
+  position_noise: 0.001      # m, odometry
+  velocity_noise: 0.005      # m/s, odometry
+  odometry_rate: 250.0       # Hz
+  attitude_tau: 0.05         # s, complementary-filter time constant
+arm:
+  comfort_frd: [0.15, 0.0, 0.25]  # m, tool point the vehicle keeps when only the tool is commanded
+  yaw: 0.0
+  max_joint_speed: 2.0       # rad/s
+  max_joint_accel: 20.0      # rad/s^2
+  workspace_margin: 0.02     # fraction of the reach kept free at the workspace edge
+contact:                 # admittance along the plane normal
+  force_kp: 0.0              # m/N
+  force_ki: 0.004            # m/(N s)
+  max_depth: 0.03            # m
+  force_filter_tau: 0.02     # s
+  contact_threshold: 0.3     # N

@@ -1,0 +1,309 @@
+"""Fly a YAML mission: plant + flight controller + mission sequencer, in lockstep.
+
+``run_mission`` is the in-process transport (``--transport inproc``): one process, one
+thread, simulated time, faster than real time and deterministic for a given seed. It
+writes ``metrics.json``, the time-series log ``log.npz`` and the figures to ``out_dir``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from uam_fc.config import VehicleParams, default_vehicle_path, load_vehicle
+from uam_fc.control.params import ControllerParams, load_controller
+from uam_fc.flight_controller import FlightController, Setpoints
+from uam_fc.geometry import quat_rotate_inv, quat_to_rotmat
+from uam_fc.mission import MissionFile, WorldSpec, load_mission
+from uam_fc.model.arm import Arm
+from uam_fc.trajectory import MissionSequencer, StartState
+
+from .metrics import compute_metrics
+from .plant import ContactPlane, Disturbance, Plant, PlantWorld, Wind
+from .sensors import SensorConfig
+
+__all__ = ["RunOptions", "RunResult", "run_mission", "plant_world_from_spec", "WIND_DRAG"]
+
+# Linear drag of the vehicle in wind (N per m/s of air speed): the mission file gives the
+# air velocity, the plant takes a force.
+WIND_DRAG = 0.35
+
+_PRESSING_PHASES = ("press", "dwell", "path")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    transport: str = "inproc"
+    estimator: bool = True
+    seed: int | None = None
+    out_dir: Path = Path("out")
+    engine: str = "mujoco"
+    vehicle_path: Path | None = None
+    controller_path: Path | None = None
+    progress: bool = True
+    write_figures: bool = True
+    max_time_s: float | None = None  # stop early (tests); the run then does not complete
+
+
+@dataclass(frozen=True)
+class RunResult:
+    metrics: dict
+    out_dir: Path
+    log: dict
+
+
+def plant_world_from_spec(world: WorldSpec, seed_override: int | None = None) -> tuple[PlantWorld, int]:
+    """Translate the mission's ``world:`` section into the plant's configuration."""
+    s = world.sensors
+    sensors = SensorConfig(
+        odometry_rate_hz=s.odometry_rate,
+        imu_rate_hz=s.gyro_rate,
+        arm_rate_hz=s.arm_rate,
+        position_noise=s.position_noise,
+        velocity_noise=s.velocity_noise,
+        attitude_noise=s.attitude_noise,
+        gyro_noise=s.gyro_noise,
+        accel_noise=s.accel_noise,
+        joint_angle_noise=s.joint_noise,
+        force_noise=s.force_noise,
+    )
+    planes = tuple(
+        ContactPlane(
+            point_ned=p.point_ned,
+            normal_ned=p.normal_ned,
+            stiffness=p.stiffness,
+            damping=p.damping,
+            friction=p.friction,
+            size=p.size,
+            thickness=p.thickness if p.size is not None else math.inf,
+            u_ned=p.u_ned,
+        )
+        for p in world.contact_planes
+    )
+    dists = tuple(Disturbance(d.t_start, d.t_end, d.force_ned, d.torque_ned, d.at) for d in world.disturbances)
+    wind = None
+    w = world.wind
+    if w is not None and (np.any(w.mean_ned != 0.0) or w.gust_std > 0.0):
+        gust = np.array((w.gust_std * math.sqrt(2.0), 0.0, 0.0)) * WIND_DRAG
+        freq = 1.0 / (2.0 * math.pi * w.gust_time_constant) if w.gust_time_constant > 0 else 0.2
+        wind = Wind(force_ned=np.asarray(w.mean_ned) * WIND_DRAG, gust_ned=gust, gust_frequency_hz=freq)
+    pw = PlantWorld(
+        contact_planes=planes,
+        disturbances=dists,
+        sensors=sensors,
+        wind=wind,
+        initial_p_ned=world.initial.p_ned,
+        initial_yaw=world.initial.yaw,
+        initial_q_arm=world.initial.q_arm,
+    )
+    return pw, int(world.seed if seed_override is None else seed_override)
+
+
+class _Progress:
+    def __init__(self, total_s: float, enabled: bool):
+        self.total = max(total_s, 1e-9)
+        self.enabled = enabled and sys.stderr.isatty() or enabled == "always"
+        self.enabled = bool(enabled)
+        self.last = -1
+
+    def update(self, t: float) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * min(1.0, t / self.total))
+        if pct == self.last:
+            return
+        self.last = pct
+        bar = "#" * (pct // 4) + "." * (25 - pct // 4)
+        sys.stderr.write(f"\r[{bar}] {pct:3d}%  t = {t:6.2f} / {self.total:.2f} s")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _mission_duration(plan_seq: MissionSequencer) -> float:
+    """Nominal duration: run a throw-away copy of the sequencer to its end (time-based steps)."""
+    t, dt = 0.0, 0.05
+    while not plan_seq.reference(t, in_contact=True).done and t < 3600.0:
+        t += dt
+    plan_seq.reset()
+    return t
+
+
+class _Log:
+    """Column store appended once per controller tick."""
+
+    def __init__(self):
+        self.cols: dict[str, list] = {}
+
+    def add(self, **row) -> None:
+        for k, v in row.items():
+            self.cols.setdefault(k, []).append(v)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v) for k, v in self.cols.items()}
+
+
+def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> RunResult:
+    mf: MissionFile = load_mission(mission_path)
+    vehicle_path = opts.vehicle_path or mf.mission.vehicle_path or default_vehicle_path()
+    vp: VehicleParams = load_vehicle(vehicle_path)
+    cp: ControllerParams = load_controller(opts.controller_path)
+    if not opts.estimator:
+        cp = dataclasses.replace(cp, features=cp.features.without_estimators())
+    world, seed = plant_world_from_spec(mf.world, opts.seed)
+    if opts.transport != "inproc":
+        raise ValueError(f"transport {opts.transport!r} is not available in this build; use --transport inproc")
+
+    plant = Plant(vp, world, engine=opts.engine, seed=seed)
+    fc = FlightController(vp, cp)
+    arm = Arm(vp.arm)
+    start = StartState(np.asarray(world.initial_p_ned), float(world.initial_yaw), arm.forward_kinematics(world.initial_q_arm))
+    seq = MissionSequencer(mf.mission, start)
+    duration = _mission_duration(seq)
+    if opts.max_time_s is not None:
+        duration = min(duration, opts.max_time_s)
+    dt_plant = plant.dt if hasattr(plant, "dt") else 1e-3
+    fc_div = max(1, round(1.0 / (cp.rates.inner_hz * dt_plant)))
+    progress = _Progress(duration, opts.progress)
+    log = _Log()
+
+    odo = imu = arm_meas = None
+    meas = plant.sensors_due()
+    odo, imu, arm_meas = meas.odometry, meas.imu, meas.arm
+    out = None
+    ref = None
+    k = 0
+    t_wall0 = time.perf_counter()
+    diverged = False
+    while True:
+        t = plant.t_s
+        if k % fc_div == 0:
+            in_contact = bool(out.status.in_contact) if out is not None else False
+            ref = seq.reference(t, in_contact=in_contact)
+            sp = Setpoints(
+                vehicle=ref.vehicle,
+                ee=ref.ee.setpoint() if ref.ee is not None else None,
+                arm_frd=ref.arm_frd.p_frd if ref.arm_frd is not None else None,
+                contact=ref.contact,
+                armed=True,
+            )
+            out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
+            odo = imu = arm_meas = None
+            _log_row(log, t, plant, fc, out, ref, cp)
+            progress.update(t)
+            x = plant.state
+            if not np.all(np.isfinite(x)) or float(np.linalg.norm(x[0:3] - out.status.p_ref_ned)) > 2.0:
+                diverged = True
+                break
+            if ref.done or t >= duration:
+                break
+        meas = plant.step(out.actuators, out.arm)
+        if meas.odometry is not None:
+            odo = meas.odometry
+        if meas.imu is not None:
+            imu = meas.imu
+        if meas.arm is not None:
+            arm_meas = meas.arm
+        k += 1
+    wall = time.perf_counter() - t_wall0
+    progress.close()
+    arrays = log.arrays()
+    completed = bool(ref is not None and ref.done and not diverged)
+    metrics = {
+        "mission": mf.mission.name,
+        "transport": opts.transport,
+        "engine": opts.engine,
+        "estimator": bool(opts.estimator),
+        "seed": seed,
+        "completed": completed,
+        "diverged": diverged,
+        "sim_time_s": float(plant.t_s),
+        "wall_time_s": wall,
+        "real_time_factor": float(plant.t_s) / wall if wall > 0 else None,
+    }
+    metrics.update(
+        compute_metrics(
+            arrays,
+            disturbance_starts=[d.t_start for d in mf.world.disturbances],
+            estimator=bool(opts.estimator),
+        )
+    )
+    metrics["sequencer_warnings"] = list(seq.status().warnings)
+    out_dir = Path(opts.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    np.savez_compressed(out_dir / "log.npz", **arrays)
+    if opts.write_figures:
+        from .figures import write_figures
+
+        label = f"{mf.mission.name} ({'with' if opts.estimator else 'without'} estimator, {opts.engine})"
+        write_figures(arrays, out_dir, label)
+    return RunResult(metrics, out_dir, arrays)
+
+
+_NAN3 = np.full(3, np.nan)
+
+
+def _log_row(log: _Log, t: float, plant: Plant, fc: FlightController, out, ref, cp: ControllerParams) -> None:
+    st = out.status
+    x = plant.state
+    td = plant.true_disturbance()
+    q = x[6:10]
+    feats = cp.features
+    # What the controller believes the environment does beyond its arm model.
+    tau_est = np.asarray(st.tau_hat_frd, dtype=float).copy()
+    f_est = np.asarray(st.d_hat_ned, dtype=float).copy()
+    if feats.arm_feedforward and feats.contact_feedforward and fc.arm_state is not None:
+        r_tool = fc.arm_model.forward_kinematics(fc.arm_state.q)
+        f = fc.f_tip_frd_f
+        tau_est = tau_est + np.array(
+            (r_tool[1] * f[2] - r_tool[2] * f[1], r_tool[2] * f[0] - r_tool[0] * f[2], r_tool[0] * f[1] - r_tool[1] * f[0])
+        )
+        f_est = f_est + quat_to_rotmat(q) @ f
+    kind = {"takeoff": 1, "land": 2}.get(ref.step_type, 0)
+    log.add(
+        t=t,
+        step_index=ref.step_index,
+        step_kind=kind,
+        airborne=st.airborne,
+        p_ned=x[0:3].copy(),
+        v_ned=x[3:6].copy(),
+        q_wxyz=q.copy(),
+        omega_frd=x[10:13].copy(),
+        q_arm=x[13:16].copy(),
+        q_sp=st.q_sp,
+        p_ref_ned=np.asarray(st.p_ref_ned, dtype=float),
+        ee_ned=plant.tool_position_ned(),
+        ee_ref_ned=np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else _NAN3,
+        ee_est_ned=st.ee_est_ned,
+        ee_tracking=bool(ref.ee_tracking),
+        contact_step=ref.step_type == "ee_path",
+        contact_normal_ned=np.asarray(ref.contact.normal_ned, dtype=float) if ref.contact is not None else np.array((0.0, 0.0, -1.0)),
+        pressing=ref.phase in _PRESSING_PHASES and ref.contact is not None,
+        in_contact=bool(td.in_contact),
+        contact_force_n=float(td.contact_normal_force),
+        contact_force_cmd_n=float(ref.contact.force_n) if ref.contact is not None else 0.0,
+        contact_force_meas_n=st.contact_force_n,
+        tau_est_frd=tau_est,
+        tau_true_frd=np.asarray(td.torque_com_frd, dtype=float),
+        tau_hat_frd=st.tau_hat_frd,
+        tau_ff_frd=st.tau_ff_frd,
+        f_est_ned=f_est,
+        f_true_ned=np.asarray(td.f_tip_ned, dtype=float),
+        d_hat_ned=st.d_hat_ned,
+        f_ff_ned=st.f_ff_ned,
+        thrust_n=st.thrust_n,
+        motors=np.asarray(out.actuators.motors, dtype=float),
+        mixer_saturated=st.mixer_saturated,
+        ik_limited=st.ik_limited,
+    )
