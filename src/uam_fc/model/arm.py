@@ -53,6 +53,15 @@ def _floats(x) -> list:
     return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
 
 
+def _vec3(x) -> tuple:
+    """Three Python floats from a (3,) array or a 3-sequence (the dynamics' inputs)."""
+    if isinstance(x, np.ndarray):
+        a, b, c = x.tolist()
+        return a, b, c
+    a, b, c = x
+    return float(a), float(b), float(c)
+
+
 def _matmul9(M, R) -> tuple:
     """Product of two row-major 3x3 matrices given as 9-tuples."""
     return (
@@ -94,6 +103,31 @@ class Arm:
         self._r_m = tuple(float(v) for v in params.mount_position)
         self.R_frd_0 = np.asarray(params.R_frd_0, dtype=float)
         self.mount_position = np.asarray(params.mount_position, dtype=float)
+        # Constants of the dynamics per link (joint index i = 0..2), unpacked once per link
+        # in the RNEA loops. The flags let the loops skip exact zeros (P_i = 0, CoM at the
+        # frame origin, diagonal inertia): the result is the same, bit for bit.
+        link_consts, dyn, dyn_back = [], [], []
+        for i in range(3):
+            ca, sa, off, m = self._calpha[i], self._salpha[i], self._offset[i], self._m[i]
+            P, C, I = self._P[i], self._c[i], self._I[i]
+            has_P, has_C = any(P), any(C)
+            diagonal = not any(I[k] for k in (1, 2, 3, 5, 6, 7))
+            link_consts.append((ca, sa, off, *P, m, *C, *I))
+            dyn.append((i, ca, sa, off, has_P, *P, m, has_C, *C, diagonal, *I))
+            dyn_back.append((i, ca, sa, has_P, *P, has_C, *C))
+        self._link_consts = tuple(link_consts)  # (ca, sa, offset, P, m, C, I): the coupled model's
+        self._dyn = tuple(dyn)
+        self._dyn_back = tuple(reversed(dyn_back))
+        # Joint 1's fixed placement seen from the vehicle CoM: A_1 = R_frd_0 Rx(alpha_0)
+        # and frame 1's origin o_1 = r_m + R_frd_0 P_1 (FRD).
+        ca0, sa0 = self._calpha[0], self._salpha[0]
+        self._A1 = _matmul9(self._R_b0, (1.0, 0.0, 0.0, 0.0, ca0, -sa0, 0.0, sa0, ca0))
+        Rb, P1 = self._R_b0, self._P[0]
+        self._o1 = tuple(
+            self._r_m[k] + Rb[3 * k] * P1[0] + Rb[3 * k + 1] * P1[1] + Rb[3 * k + 2] * P1[2] for k in range(3)
+        )
+        # Frame 0 aligned with FRD and alpha_0 = 0 (the usual mount): A_1 is skipped.
+        self._A1_is_identity = self._A1 == (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
         self._check_ik_structure()
 
     # ------------------------------------------------------------------------------
@@ -288,174 +322,191 @@ class Arm:
 
         Deviation from the printed Eq. 3: the origin acceleration is rotated as a whole,
         ``V_dot_{i+1} = R (omega_dot_i x P + omega_i x (omega_i x P) + V_dot_i)`` (Craig 6.47).
+
+        The three result arrays are views of one (9,) array (one allocation per call).
         """
-        tau, f_b, n_b = self._rnea(
-            q, qd, qdd, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd
+        out = np.array(
+            self.inverse_dynamics_tuple(q, qd, qdd, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd)
         )
-        return ArmWrench(np.array(tau), np.array(f_b), np.array(n_b))
+        return ArmWrench(out[0:3], out[3:6], out[6:9])
 
     def _rnea(self, q, qd, qdd, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd):
-        """RNEA on plain floats; returns ``(tau, force_frd, torque_frd)`` as tuples."""
-        Rb = self._R_b0
-        rmx, rmy, rmz = self._r_m
-        q, qd, qdd = _floats(q), _floats(qd), _floats(qdd)
-        wx, wy, wz = _floats(omega_frd)
-        ax_, ay_, az_ = _floats(omegadot_frd)
-        sf0, sf1, sf2 = _floats(specific_force_frd)
-        # Acceleration (minus gravity) of the mount point, FRD.
-        cx = wy * rmz - wz * rmy
-        cy = wz * rmx - wx * rmz
-        cz = wx * rmy - wy * rmx
-        sx = sf0 + (ay_ * rmz - az_ * rmy) + (wy * cz - wz * cy)
-        sy = sf1 + (az_ * rmx - ax_ * rmz) + (wz * cx - wx * cz)
-        sz = sf2 + (ax_ * rmy - ay_ * rmx) + (wx * cy - wy * cx)
-        # Into frame 0: v0 = R_b0^T v_frd.
-        w = (
-            Rb[0] * wx + Rb[3] * wy + Rb[6] * wz,
-            Rb[1] * wx + Rb[4] * wy + Rb[7] * wz,
-            Rb[2] * wx + Rb[5] * wy + Rb[8] * wz,
-        )
-        wd = (
-            Rb[0] * ax_ + Rb[3] * ay_ + Rb[6] * az_,
-            Rb[1] * ax_ + Rb[4] * ay_ + Rb[7] * az_,
-            Rb[2] * ax_ + Rb[5] * ay_ + Rb[8] * az_,
-        )
-        vd = (
-            Rb[0] * sx + Rb[3] * sy + Rb[6] * sz,
-            Rb[1] * sx + Rb[4] * sy + Rb[7] * sz,
-            Rb[2] * sx + Rb[5] * sy + Rb[8] * sz,
-        )
-        offs, Ps, ms, cs, Is = self._offset, self._P, self._m, self._c, self._I
-        cal, sal = self._calpha, self._salpha
+        """RNEA on plain floats; returns ``(tau, force_frd, torque_frd)`` as 3-tuples."""
+        r = self.inverse_dynamics_tuple(q, qd, qdd, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd)
+        return r[0:3], r[3:6], r[6:9]
+
+    def inverse_dynamics_tuple(
+        self,
+        q,
+        qd,
+        qdd,
+        omega_frd,
+        omegadot_frd,
+        specific_force_frd,
+        f_tip_frd=None,
+        n_tip_frd=None,
+    ) -> tuple:
+        """:meth:`inverse_dynamics` as 9 Python floats ``(tau(3), force_frd(3), torque_frd(3))``.
+
+        The allocation-free fast path (the coupled model calls it every derivative). Same
+        recursion as Eqs. 3-4, arranged for fewer operations: joint i's rotation
+        ``R_i^{i-1} = Rx(alpha_{i-1}) Rz(theta_i)`` is applied as its two factors, and the
+        fixed transform from the vehicle CoM to joint 1 (mount, ``Rx(alpha_0)``, ``P_1``) is
+        applied once, as ``A_1 = R_frd_0 Rx(alpha_0)`` at ``o_1`` (frame 1's origin, FRD).
+        Terms that are exactly zero for the configured arm (``A_1 = I``, ``P_i = 0``, a CoM at
+        the frame origin, off-diagonal inertia) are skipped, which leaves the result unchanged.
+        """
+        wx, wy, wz = _vec3(omega_frd)
+        ex, ey, ez = _vec3(omegadot_frd)
+        sx, sy, sz = _vec3(specific_force_frd)
+        A0, A1, A2, A3, A4, A5, A6, A7, A8 = self._A1
+        ox, oy, oz = self._o1
+        # Acceleration (minus gravity) of frame 1's origin, FRD:
+        # s + omegadot x o_1 + omega x (omega x o_1).
+        cx = wy * oz - wz * oy
+        cy = wz * ox - wx * oz
+        cz = wx * oy - wy * ox
+        ux = sx + (ey * oz - ez * oy) + (wy * cz - wz * cy)
+        uy = sy + (ez * ox - ex * oz) + (wz * cx - wx * cz)
+        uz = sz + (ex * oy - ey * ox) + (wx * cy - wy * cx)
+        # Through A_1^T: joint 1's frame before its rotation Rz(theta_1).
+        if self._A1_is_identity:
+            v0, v1, v2, w0, w1, w2, e0, e1, e2 = ux, uy, uz, wx, wy, wz, ex, ey, ez
+        else:
+            v0 = A0 * ux + A3 * uy + A6 * uz
+            v1 = A1 * ux + A4 * uy + A7 * uz
+            v2 = A2 * ux + A5 * uy + A8 * uz
+            w0 = A0 * wx + A3 * wy + A6 * wz
+            w1 = A1 * wx + A4 * wy + A7 * wz
+            w2 = A2 * wx + A5 * wy + A8 * wz
+            e0 = A0 * ex + A3 * ey + A6 * ez
+            e1 = A1 * ex + A4 * ey + A7 * ez
+            e2 = A2 * ex + A5 * ey + A8 * ez
         cos, sin = math.cos, math.sin
-        Rs = []
-        Fs = []
-        Ns = []
-        for i in range(3):
-            th = q[i] + offs[i]
+        q1, q2, q3 = _vec3(q)
+        qd1, qd2, qd3 = _vec3(qd)
+        qdd1, qdd2, qdd3 = _vec3(qdd)
+        links = []  # per link: cos, sin of theta_i, force and moment of Newton-Euler, frame i
+        for (
+            (i, ca, sa, off, has_P, Px, Py, Pz, m, has_C, Cx, Cy, Cz, diagonal, I0, I1, I2, I3, I4, I5, I6, I7, I8),
+            qi,
+            qdi,
+            qddi,
+        ) in zip(self._dyn, (q1, q2, q3), (qd1, qd2, qd3), (qdd1, qdd2, qdd3)):
+            if i:
+                if has_P:
+                    # Origin acceleration in frame i-1: wd x P + w x (w x P) + vd.
+                    c0 = w1 * Pz - w2 * Py
+                    c1 = w2 * Px - w0 * Pz
+                    c2 = w0 * Py - w1 * Px
+                    v0 += e1 * Pz - e2 * Py + (w1 * c2 - w2 * c1)
+                    v1 += e2 * Px - e0 * Pz + (w2 * c0 - w0 * c2)
+                    v2 += e0 * Py - e1 * Px + (w0 * c1 - w1 * c0)
+                # Through Rx(alpha_{i-1})^T.
+                v1, v2 = ca * v1 + sa * v2, ca * v2 - sa * v1
+                w1, w2 = ca * w1 + sa * w2, ca * w2 - sa * w1
+                e1, e2 = ca * e1 + sa * e2, ca * e2 - sa * e1
+            # Through Rz(theta_i)^T into frame i.
+            th = qi + off
             ct, st = cos(th), sin(th)
-            ca, sa = cal[i], sal[i]
-            R = (ct, -st, 0.0, ca * st, ca * ct, -sa, sa * st, sa * ct, ca)
-            Px, Py, Pz = Ps[i]
-            w0, w1, w2 = w
-            e0, e1, e2 = wd
-            # Origin acceleration in frame i-1: wd x P + w x (w x P) + vd
-            c0 = w1 * Pz - w2 * Py
-            c1 = w2 * Px - w0 * Pz
-            c2 = w0 * Py - w1 * Px
-            u0 = e1 * Pz - e2 * Py + (w1 * c2 - w2 * c1) + vd[0]
-            u1 = e2 * Px - e0 * Pz + (w2 * c0 - w0 * c2) + vd[1]
-            u2 = e0 * Py - e1 * Px + (w0 * c1 - w1 * c0) + vd[2]
-            # Rotate into frame i: R^T (.)
-            vd = (
-                R[0] * u0 + R[3] * u1 + R[6] * u2,
-                R[1] * u0 + R[4] * u1 + R[7] * u2,
-                R[2] * u0 + R[5] * u1 + R[8] * u2,
-            )
-            rw0 = R[0] * w0 + R[3] * w1 + R[6] * w2
-            rw1 = R[1] * w0 + R[4] * w1 + R[7] * w2
-            rw2 = R[2] * w0 + R[5] * w1 + R[8] * w2
-            re0 = R[0] * e0 + R[3] * e1 + R[6] * e2
-            re1 = R[1] * e0 + R[4] * e1 + R[7] * e2
-            re2 = R[2] * e0 + R[5] * e1 + R[8] * e2
-            td = qd[i]
-            tdd = qdd[i]
+            v0, v1 = ct * v0 + st * v1, ct * v1 - st * v0
+            rw0, rw1 = ct * w0 + st * w1, ct * w1 - st * w0
+            re0, re1 = ct * e0 + st * e1, ct * e1 - st * e0
             # w_i = R^T w_{i-1} + qd z;  wd_i = R^T wd_{i-1} + (R^T w_{i-1}) x qd z + qdd z
-            w = (rw0, rw1, rw2 + td)
-            wd = (re0 + rw1 * td, re1 - rw0 * td, re2 + tdd)
-            w0, w1, w2 = w
-            e0, e1, e2 = wd
-            Cx, Cy, Cz = cs[i]
-            k0 = w1 * Cz - w2 * Cy
-            k1 = w2 * Cx - w0 * Cz
-            k2 = w0 * Cy - w1 * Cx
-            m = ms[i]
-            F = (
-                m * (e1 * Cz - e2 * Cy + (w1 * k2 - w2 * k1) + vd[0]),
-                m * (e2 * Cx - e0 * Cz + (w2 * k0 - w0 * k2) + vd[1]),
-                m * (e0 * Cy - e1 * Cx + (w0 * k1 - w1 * k0) + vd[2]),
-            )
-            I = Is[i]
-            h0 = I[0] * w0 + I[1] * w1 + I[2] * w2
-            h1 = I[3] * w0 + I[4] * w1 + I[5] * w2
-            h2 = I[6] * w0 + I[7] * w1 + I[8] * w2
-            N = (
-                I[0] * e0 + I[1] * e1 + I[2] * e2 + (w1 * h2 - w2 * h1),
-                I[3] * e0 + I[4] * e1 + I[5] * e2 + (w2 * h0 - w0 * h2),
-                I[6] * e0 + I[7] * e1 + I[8] * e2 + (w0 * h1 - w1 * h0),
-            )
-            Rs.append(R)
-            Fs.append(F)
-            Ns.append(N)
+            w0, w1, w2 = rw0, rw1, w2 + qdi
+            e0, e1, e2 = re0 + rw1 * qdi, re1 - rw0 * qdi, e2 + qddi
+            # Newton (at the CoM) and Euler (about the CoM) for link i.
+            if has_C:
+                k0 = w1 * Cz - w2 * Cy
+                k1 = w2 * Cx - w0 * Cz
+                k2 = w0 * Cy - w1 * Cx
+                F0 = m * (e1 * Cz - e2 * Cy + (w1 * k2 - w2 * k1) + v0)
+                F1 = m * (e2 * Cx - e0 * Cz + (w2 * k0 - w0 * k2) + v1)
+                F2 = m * (e0 * Cy - e1 * Cx + (w0 * k1 - w1 * k0) + v2)
+            else:
+                F0, F1, F2 = m * v0, m * v1, m * v2
+            if diagonal:
+                h0, h1, h2 = I0 * w0, I4 * w1, I8 * w2
+                N0 = I0 * e0 + (w1 * h2 - w2 * h1)
+                N1 = I4 * e1 + (w2 * h0 - w0 * h2)
+                N2 = I8 * e2 + (w0 * h1 - w1 * h0)
+            else:
+                h0 = I0 * w0 + I1 * w1 + I2 * w2
+                h1 = I3 * w0 + I4 * w1 + I5 * w2
+                h2 = I6 * w0 + I7 * w1 + I8 * w2
+                N0 = I0 * e0 + I1 * e1 + I2 * e2 + (w1 * h2 - w2 * h1)
+                N1 = I3 * e0 + I4 * e1 + I5 * e2 + (w2 * h0 - w0 * h2)
+                N2 = I6 * e0 + I7 * e1 + I8 * e2 + (w0 * h1 - w1 * h0)
+            links.append((ct, st, F0, F1, F2, N0, N1, N2))
 
         # Backward pass. The tool "frame 4" is frame 3 shifted to the tool point; it exerts
         # on the environment minus the environment's wrench on the arm.
-        Rb3 = self._R_b3_from(Rs) if (f_tip_frd is not None or n_tip_frd is not None) else None
-        if f_tip_frd is None:
-            f0 = f1 = f2 = 0.0
+        if f_tip_frd is None and n_tip_frd is None:
+            f0 = f1 = f2 = n0 = n1 = n2 = 0.0
         else:
-            gx, gy, gz = _floats(f_tip_frd)
-            f0 = -(Rb3[0] * gx + Rb3[3] * gy + Rb3[6] * gz)
-            f1 = -(Rb3[1] * gx + Rb3[4] * gy + Rb3[7] * gz)
-            f2 = -(Rb3[2] * gx + Rb3[5] * gy + Rb3[8] * gz)
-        if n_tip_frd is None:
-            n0 = n1 = n2 = 0.0
-        else:
-            gx, gy, gz = _floats(n_tip_frd)
-            n0 = -(Rb3[0] * gx + Rb3[3] * gy + Rb3[6] * gz)
-            n1 = -(Rb3[1] * gx + Rb3[4] * gy + Rb3[7] * gz)
-            n2 = -(Rb3[2] * gx + Rb3[5] * gy + Rb3[8] * gz)
-        # n_4 contributes through P_tool x f_4 in link 3's balance.
-        Px, Py, Pz = self._tool
+            gx, gy, gz = (0.0, 0.0, 0.0) if f_tip_frd is None else _vec3(f_tip_frd)
+            hx, hy, hz = (0.0, 0.0, 0.0) if n_tip_frd is None else _vec3(n_tip_frd)
+            # FRD -> frame 3: A_1^T, then Rz^T (joint 1), then Rx^T Rz^T (joints 2, 3).
+            if self._A1_is_identity:
+                f0, f1, f2, n0, n1, n2 = gx, gy, gz, hx, hy, hz
+            else:
+                f0, f1, f2 = A0 * gx + A3 * gy + A6 * gz, A1 * gx + A4 * gy + A7 * gz, A2 * gx + A5 * gy + A8 * gz
+                n0, n1, n2 = A0 * hx + A3 * hy + A6 * hz, A1 * hx + A4 * hy + A7 * hz, A2 * hx + A5 * hy + A8 * hz
+            for consts, link in zip(self._dyn, links):
+                if consts[0]:
+                    ca, sa = consts[1], consts[2]
+                    f1, f2 = ca * f1 + sa * f2, ca * f2 - sa * f1
+                    n1, n2 = ca * n1 + sa * n2, ca * n2 - sa * n1
+                ct, st = link[0], link[1]
+                f0, f1 = ct * f0 + st * f1, ct * f1 - st * f0
+                n0, n1 = ct * n0 + st * n1, ct * n1 - st * n0
+            f0, f1, f2, n0, n1, n2 = -f0, -f1, -f2, -n0, -n1, -n2
+            # Moment about frame 3's origin: + P_tool x f_4.
+            Px, Py, Pz = self._tool
+            n0 += Py * f2 - Pz * f1
+            n1 += Pz * f0 - Px * f2
+            n2 += Px * f1 - Py * f0
         tau = [0.0, 0.0, 0.0]
-        Rnext = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
-        for i in (2, 1, 0):
-            R = Rnext
-            # g = R_{i+1}^i f_{i+1},  h = R_{i+1}^i n_{i+1}
-            g0 = R[0] * f0 + R[1] * f1 + R[2] * f2
-            g1 = R[3] * f0 + R[4] * f1 + R[5] * f2
-            g2 = R[6] * f0 + R[7] * f1 + R[8] * f2
-            h0 = R[0] * n0 + R[1] * n1 + R[2] * n2
-            h1 = R[3] * n0 + R[4] * n1 + R[5] * n2
-            h2 = R[6] * n0 + R[7] * n1 + R[8] * n2
-            F = Fs[i]
-            N = Ns[i]
-            Cx, Cy, Cz = cs[i]
-            n0 = N[0] + h0 + (Cy * F[2] - Cz * F[1]) + (Py * g2 - Pz * g1)
-            n1 = N[1] + h1 + (Cz * F[0] - Cx * F[2]) + (Pz * g0 - Px * g2)
-            n2 = N[2] + h2 + (Cx * F[1] - Cy * F[0]) + (Px * g1 - Py * g0)
-            f0 = g0 + F[0]
-            f1 = g1 + F[1]
-            f2 = g2 + F[2]
+        for (i, ca, sa, has_P, Px, Py, Pz, has_C, Cx, Cy, Cz), (ct, st, F0, F1, F2, N0, N1, N2) in zip(
+            self._dyn_back, reversed(links)
+        ):
+            # Link i's balance in frame i, moments about its origin.
+            n0 += N0
+            n1 += N1
+            n2 += N2
+            if has_C:
+                n0 += Cy * F2 - Cz * F1
+                n1 += Cz * F0 - Cx * F2
+                n2 += Cx * F1 - Cy * F0
+            f0 += F0
+            f1 += F1
+            f2 += F2
             tau[i] = n2
-            Rnext = Rs[i]
-            Px, Py, Pz = Ps[i]
-        # f, n now: wrench of the base on link 1 in frame 1, moment about frame 1's origin.
-        R = Rs[0]
-        # into frame 0
-        g0 = R[0] * f0 + R[1] * f1 + R[2] * f2
-        g1 = R[3] * f0 + R[4] * f1 + R[5] * f2
-        g2 = R[6] * f0 + R[7] * f1 + R[8] * f2
-        h0 = R[0] * n0 + R[1] * n1 + R[2] * n2
-        h1 = R[3] * n0 + R[4] * n1 + R[5] * n2
-        h2 = R[6] * n0 + R[7] * n1 + R[8] * n2
-        # moment about frame 0's origin: + P_1^0 x f
-        Px, Py, Pz = Ps[0]
-        h0 += Py * g2 - Pz * g1
-        h1 += Pz * g0 - Px * g2
-        h2 += Px * g1 - Py * g0
-        # into FRD, negate (reaction on the vehicle), shift to the vehicle CoM: + r_m x F
-        Fx = -(Rb[0] * g0 + Rb[1] * g1 + Rb[2] * g2)
-        Fy = -(Rb[3] * g0 + Rb[4] * g1 + Rb[5] * g2)
-        Fz = -(Rb[6] * g0 + Rb[7] * g1 + Rb[8] * g2)
-        Tx = -(Rb[0] * h0 + Rb[1] * h1 + Rb[2] * h2) + (rmy * Fz - rmz * Fy)
-        Ty = -(Rb[3] * h0 + Rb[4] * h1 + Rb[5] * h2) + (rmz * Fx - rmx * Fz)
-        Tz = -(Rb[6] * h0 + Rb[7] * h1 + Rb[8] * h2) + (rmx * Fy - rmy * Fx)
-        return tuple(tau), (Fx, Fy, Fz), (Tx, Ty, Tz)
-
-    def _R_b3_from(self, Rs) -> tuple:
-        """R_frd_3 = R_b0 R_01 R_12 R_23 as a 9-tuple."""
-        M = self._R_b0
-        for R in Rs:
-            M = _matmul9(M, R)
-        return M
+            # Through Rz(theta_i), then (joints 2, 3) Rx(alpha_{i-1}) into frame i-1 with
+            # the moment about its origin: + P_i x f.
+            f0, f1 = ct * f0 - st * f1, st * f0 + ct * f1
+            n0, n1 = ct * n0 - st * n1, st * n0 + ct * n1
+            if i:
+                f1, f2 = ca * f1 - sa * f2, sa * f1 + ca * f2
+                n1, n2 = ca * n1 - sa * n2, sa * n1 + ca * n2
+                if has_P:
+                    n0 += Py * f2 - Pz * f1
+                    n1 += Pz * f0 - Px * f2
+                    n2 += Px * f1 - Py * f0
+        # f, n: wrench of the vehicle on link 1, moment about o_1, in joint 1's frame before
+        # Rz(theta_1). Through A_1 into FRD, negated (the reaction on the vehicle), moment
+        # about the vehicle CoM: + o_1 x F.
+        if not self._A1_is_identity:
+            f0, f1, f2 = A0 * f0 + A1 * f1 + A2 * f2, A3 * f0 + A4 * f1 + A5 * f2, A6 * f0 + A7 * f1 + A8 * f2
+            n0, n1, n2 = A0 * n0 + A1 * n1 + A2 * n2, A3 * n0 + A4 * n1 + A5 * n2, A6 * n0 + A7 * n1 + A8 * n2
+        return (
+            tau[0],
+            tau[1],
+            tau[2],
+            -f0,
+            -f1,
+            -f2,
+            (oz * f1 - oy * f2) - n0,
+            (ox * f2 - oz * f0) - n1,
+            (oy * f0 - ox * f1) - n2,
+        )
