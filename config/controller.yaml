@@ -29,7 +29,7 @@ position:                # Eq. 7, immersion and invariance; mass is set from the
   d_hat_max: 10.0            # N, clamp of the estimate the law uses
 torque_kf:               # disturbance-torque Kalman filter on the rotational dynamics
   gyro_noise_std: 0.005      # rad/s
-  torque_noise_density: 0.02 # N m / sqrt(s), random walk of the disturbance
+  torque_noise_density: 0.05 # N m / sqrt(s), random walk of the disturbance
   rate_noise_density: 0.02   # rad/s / sqrt(s)
   actuator_time_constant: 0.02   # s, motor lag applied to the commanded torque
   backend: filterpy          # filterpy | numpy (same equations, 3x faster)
@@ -46,8 +46,8 @@ arm:
   max_joint_accel: 20.0      # rad/s^2
   workspace_margin: 0.02     # fraction of the reach kept free at the workspace edge
 contact:                 # admittance along the plane normal
-  force_kp: 0.0              # m/N
-  force_ki: 0.004            # m/(N s)
+  force_kp: 0.003            # m/N
+  force_ki: 0.05             # m/(N s)
   max_depth: 0.03            # m
   force_filter_tau: 0.02     # s
   contact_threshold: 0.3     # N

@@ -109,23 +109,27 @@ def plant_world_from_spec(world: WorldSpec, seed_override: int | None = None) ->
 class _Progress:
     def __init__(self, total_s: float, enabled: bool):
         self.total = max(total_s, 1e-9)
-        self.enabled = enabled and sys.stderr.isatty() or enabled == "always"
         self.enabled = bool(enabled)
+        # On a terminal redraw in place every percent; elsewhere (CI logs) a line per 10 %.
+        self.tty = sys.stderr.isatty()
         self.last = -1
 
     def update(self, t: float) -> None:
         if not self.enabled:
             return
         pct = int(100 * min(1.0, t / self.total))
+        if not self.tty:
+            pct -= pct % 10
         if pct == self.last:
             return
         self.last = pct
         bar = "#" * (pct // 4) + "." * (25 - pct // 4)
-        sys.stderr.write(f"\r[{bar}] {pct:3d}%  t = {t:6.2f} / {self.total:.2f} s")
+        end = "" if self.tty else "\n"
+        sys.stderr.write(f"\r[{bar}] {pct:3d}%  t = {t:6.2f} / {self.total:.2f} s{end}")
         sys.stderr.flush()
 
     def close(self) -> None:
-        if self.enabled:
+        if self.enabled and self.tty:
             sys.stderr.write("\n")
             sys.stderr.flush()
 
@@ -169,9 +173,12 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     arm = Arm(vp.arm)
     start = StartState(np.asarray(world.initial_p_ned), float(world.initial_yaw), arm.forward_kinematics(world.initial_q_arm))
     seq = MissionSequencer(mf.mission, start)
+    # Nominal duration for the progress bar; event-driven phases may take longer, so the
+    # run itself ends when the sequencer is done (or at the safety limit).
     duration = _mission_duration(seq)
+    t_limit = 1.5 * duration + 30.0
     if opts.max_time_s is not None:
-        duration = min(duration, opts.max_time_s)
+        t_limit = min(t_limit, opts.max_time_s)
     dt_plant = plant.dt if hasattr(plant, "dt") else 1e-3
     fc_div = max(1, round(1.0 / (cp.rates.inner_hz * dt_plant)))
     progress = _Progress(duration, opts.progress)
@@ -205,7 +212,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             if not np.all(np.isfinite(x)) or float(np.linalg.norm(x[0:3] - out.status.p_ref_ned)) > 2.0:
                 diverged = True
                 break
-            if ref.done or t >= duration:
+            if ref.done or t >= t_limit:
                 break
         meas = plant.step(out.actuators, out.arm)
         if meas.odometry is not None:

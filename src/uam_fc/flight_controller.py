@@ -297,9 +297,10 @@ class FlightController:
                 self.contact_depth = min(max(self.contact_depth + pc.force_ki * err * dt, 0.0), pc.max_depth)
                 p_ee = p_ee - n * (self.contact_depth + pc.force_kp * err)
             else:
+                # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
-                self.in_contact = False
-                self.f_normal_f = float((R @ self.f_tip_frd_f) @ np.array((0.0, 0.0, -1.0)))
+                self.f_normal_f = float(np.linalg.norm(self.f_tip_frd_f))
+                self.in_contact = self.f_normal_f > pc.contact_threshold
             target_frd = R.T @ (p_ee - np.asarray(est.p_ned))
             v_rel_ned = np.asarray(sp.ee.v_ned, dtype=float) - np.asarray(est.v_ned)
             v_target_frd = R.T @ v_rel_ned
