@@ -32,7 +32,8 @@ torque_kf:               # disturbance-torque Kalman filter on the rotational dy
   torque_noise_density: 0.05 # N m / sqrt(s), random walk of the disturbance
   rate_noise_density: 0.02   # rad/s / sqrt(s)
   actuator_time_constant: 0.02   # s, motor lag applied to the commanded torque
-  backend: filterpy          # filterpy | numpy (same equations, 3x faster)
+  backend: numpy             # numpy: the KF equations on floats (20 us); filterpy: the same
+                             # filter through filterpy (58 us here), the reference it is tested against
 nav:                     # navigation filter for the pose the IK steers through
   accel_noise: 0.5           # m/s^2 process noise
   position_noise: 0.001      # m, odometry

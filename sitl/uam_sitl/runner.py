@@ -50,6 +50,7 @@ class RunOptions:
     progress: bool = True
     write_figures: bool = True
     max_time_s: float | None = None  # stop early (tests); the run then does not complete
+    log_hz: float = 100.0  # time-series log and metrics sample rate
 
 
 @dataclass(frozen=True)
@@ -190,28 +191,32 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     out = None
     ref = None
     k = 0
+    tick = 0
+    log_div = max(1, round(cp.rates.inner_hz / opts.log_hz))
     t_wall0 = time.perf_counter()
     diverged = False
     while True:
         t = plant.t_s
         if k % fc_div == 0:
-            in_contact = bool(out.status.in_contact) if out is not None else False
-            ref = seq.reference(t, in_contact=in_contact)
-            sp = Setpoints(
-                vehicle=ref.vehicle,
-                ee=ref.ee.setpoint() if ref.ee is not None else None,
-                arm_frd=ref.arm_frd.p_frd if ref.arm_frd is not None else None,
-                contact=ref.contact,
-                armed=True,
-            )
+            if ref is None or fc.setpoints_due() or tick % log_div == 0:
+                ref = seq.reference(t, in_contact=fc.in_contact)
+                sp = Setpoints(
+                    vehicle=ref.vehicle,
+                    ee=ref.ee.setpoint() if ref.ee is not None else None,
+                    arm_frd=ref.arm_frd.p_frd if ref.arm_frd is not None else None,
+                    contact=ref.contact,
+                    armed=True,
+                )
             out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
             odo = imu = arm_meas = None
-            _log_row(log, t, plant, fc, out, ref, cp)
-            progress.update(t)
-            x = plant.state
-            if not np.all(np.isfinite(x)) or float(np.linalg.norm(x[0:3] - out.status.p_ref_ned)) > 2.0:
-                diverged = True
-                break
+            if tick % log_div == 0:
+                _log_row(log, t, plant, fc, out, ref, cp)
+                progress.update(t)
+                x = plant.state
+                if not np.all(np.isfinite(x)) or float(np.linalg.norm(x[0:3] - fc.p_ref)) > 2.0:
+                    diverged = True
+                    break
+            tick += 1
             if ref.done or t >= t_limit:
                 break
         meas = plant.step(out.actuators, out.arm)
@@ -262,7 +267,7 @@ _NAN3 = np.full(3, np.nan)
 
 
 def _log_row(log: _Log, t: float, plant: Plant, fc: FlightController, out, ref, cp: ControllerParams) -> None:
-    st = out.status
+    st = fc.status()
     x = plant.state
     td = plant.true_disturbance()
     q = x[6:10]

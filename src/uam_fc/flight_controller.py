@@ -89,13 +89,16 @@ class FlightStatus:
     ik_limited: bool
     nav_p_ned: np.ndarray
     nav_q_wxyz: np.ndarray
+    rejected_samples: int  # non-finite odometry/IMU/arm samples dropped
+    control_faults: int  # ticks whose command was non-finite (last good command kept)
 
 
 @dataclass(frozen=True, slots=True)
 class ControlOutput:
+    """Motor commands every tick; joint setpoints on ticks where the arm loop ran."""
+
     actuators: ActuatorCommand
     arm: ArmCommand | None
-    status: FlightStatus
 
 
 def _lpf(prev: float, x: float, alpha: float) -> float:
@@ -139,9 +142,9 @@ class FlightController:
         self.t_outer = None
         self.thrust_n = 0.0
         self.q_d = np.array((1.0, 0.0, 0.0, 0.0))
-        self.torque_cmd = np.zeros(3)
-        self.tau_hat = np.zeros(3)
-        self.tau_ff = np.zeros(3)
+        self.torque_cmd = [0.0, 0.0, 0.0]
+        self.tau_hat = [0.0, 0.0, 0.0]
+        self.tau_ff = [0.0, 0.0, 0.0]
         self.f_ff_ned = np.zeros(3)
         self.d_hat = np.zeros(3)
         self.arm_state: ArmState | None = None
@@ -151,9 +154,13 @@ class FlightController:
         self.qdd_ref = np.zeros(3)
         self.f_tip_frd_f = np.zeros(3)
         self.f_normal_f = 0.0
-        self.in_contact = False
+        self._in_contact = False
         self.contact_depth = 0.0
         self.airborne = False
+        self.omega_meas = None
+        self.rejected_samples = 0
+        self.control_faults = 0
+        self.motors = [0.0] * self.mixer.n
         self.z_ground = None
         self.p_ref = np.zeros(3)
         self.ee_ref = None
@@ -162,7 +169,7 @@ class FlightController:
         self.tilt_limited = False
         self.thrust_limited = False
         self.ik_limited = False
-        self.specific_force_frd = np.array((0.0, 0.0, -self.vehicle.gravity))
+        self.specific_force_frd = [0.0, 0.0, -self.vehicle.gravity]
         self.thrusts = np.zeros(self.mixer.n)
 
     # ------------------------------------------------------------------------------
@@ -181,40 +188,68 @@ class FlightController:
         dt = self.dt_nominal if self.t_last is None else t_s - self.t_last
         dt = min(max(dt, p.rates.dt_min), p.rates.dt_max)
         self.t_last = t_s
-        if imu is not None:
+        if imu is not None and _finite(imu.omega_frd, imu.specific_force_frd):
             self.nav.predict(imu)
-            a = 0.2
             sf = self.specific_force_frd
-            self.specific_force_frd = sf + a * (np.asarray(imu.specific_force_frd) - sf)
+            f = imu.specific_force_frd
+            self.specific_force_frd = [sf[i] + 0.2 * (float(f[i]) - sf[i]) for i in range(3)]
+            self.omega_meas = [float(v) for v in imu.omega_frd]
+        elif imu is not None:
+            self.rejected_samples += 1
         if odometry is not None:
-            self.nav.correct(odometry)
+            if _finite(odometry.p_ned, odometry.v_ned, odometry.q_wxyz, odometry.omega_frd):
+                self.nav.correct(odometry)
+            else:
+                self.rejected_samples += 1
         if arm is not None:
-            self.arm_state = arm
+            if _finite(arm.q, arm.qd, arm.f_tip_frd):
+                self.arm_state = arm
+            else:
+                self.rejected_samples += 1
         if not self.nav.initialized:
             return self._output(t_s, None, setpoints)
         est = self.nav.state()
         if self.z_ground is None:
             self.z_ground = float(est.p_ned[2])
-        self.airborne = self.airborne or (self.z_ground - float(est.p_ned[2]) > p.features.airborne_height)
-        omega_meas = np.asarray(imu.omega_frd if imu is not None else est.omega_frd, dtype=float)
-
+        if not self.airborne and self.z_ground - float(est.p_ned[2]) > p.features.airborne_height:
+            # Take-off: estimators start from scratch (no ground reaction in their memory).
+            self.airborne = True
+            self.torque_kf.reset()
+        if self.omega_meas is None:
+            self.omega_meas = [float(v) for v in est.omega_frd]
         arm_cmd = None
-        if self.tick % self.outer_div == 0:
-            dt_outer = self.outer_div * self.dt_nominal if self.t_outer is None else min(max(t_s - self.t_outer, p.rates.dt_min), 10 * self.outer_div * self.dt_nominal)
-            self.t_outer = t_s
-            self._outer(est, setpoints, dt_outer)
-        if self.tick % self.arm_div == 0:
-            arm_cmd = self._arm_loop(t_s, est, setpoints, self.arm_div * dt)
-        self._inner(est, omega_meas, dt)
+        try:
+            if self.tick % self.outer_div == 0:
+                dt_outer = self.outer_div * self.dt_nominal
+                if self.t_outer is not None:
+                    dt_outer = min(max(t_s - self.t_outer, p.rates.dt_min), 10 * dt_outer)
+                self.t_outer = t_s
+                self._outer(est, setpoints, dt_outer)
+            if self.tick % self.arm_div == 0:
+                arm_cmd = self._arm_loop(t_s, est, setpoints, self.arm_div * dt)
+            self._inner(est, self.omega_meas, dt)
+        except ValueError:
+            # A non-finite intermediate (it should not happen): keep the last good command.
+            self.control_faults += 1
         self.tick += 1
         return self._output(t_s, arm_cmd, setpoints)
+
+    def setpoints_due(self) -> bool:
+        """Whether the next :meth:`update` runs a loop that reads the setpoints (outer or
+        arm); on other ticks the caller may pass the previous ``Setpoints`` unchanged."""
+        return self.tick % self.outer_div == 0 or self.tick % self.arm_div == 0
+
+    @property
+    def in_contact(self) -> bool:
+        """The wrist force says the tool touches something (as of the last arm-loop run)."""
+        return self._in_contact
 
     # ------------------------------------------------------------------------------
     def _arm_feedforward(self, est: VehicleState) -> None:
         """RNEA-predicted wrench of the arm on the vehicle (Eqs. 3-4 with the vehicle's motion)."""
         feats = self.params.features
         if not feats.arm_feedforward or self.arm_state is None:
-            self.tau_ff = np.zeros(3)
+            self.tau_ff = [0.0, 0.0, 0.0]
             self.f_ff_ned = np.zeros(3)
             return
         a = self.arm_state
@@ -222,7 +257,7 @@ class FlightController:
         w = self.arm_model.inverse_dynamics(
             a.q, a.qd, self.qdd_ref, est.omega_frd, (0.0, 0.0, 0.0), self.specific_force_frd, f_tip, None
         )
-        self.tau_ff = w.torque_frd
+        self.tau_ff = w.torque_frd.tolist()
         self.f_ff_ned = quat_rotate(est.q_wxyz, w.force_frd)
 
     def _vehicle_reference(self, est: VehicleState, sp: Setpoints) -> PositionSetpoint:
@@ -252,22 +287,27 @@ class FlightController:
         self.tilt_limited = bool(res.tilt_limited)
         self.thrust_limited = bool(res.thrust_limited)
 
-    def _inner(self, est: VehicleState, omega_meas: np.ndarray, dt: float) -> None:
+    def _inner(self, est: VehicleState, omega_meas, dt: float) -> None:
         feats = self.params.features
-        tau_known = self.tau_ff if feats.arm_feedforward else None
+        ff = feats.arm_feedforward
         if feats.torque_estimator and self.airborne:
-            kf = self.torque_kf.update(omega_meas, self.torque_cmd, dt, tau_known_frd=tau_known)
-            self.tau_hat = np.asarray(kf.tau_hat_frd, dtype=float)
+            kf = self.torque_kf.update(omega_meas, self.torque_cmd, dt, tau_known_frd=self.tau_ff if ff else None)
+            th = kf.tau_hat_frd
+            self.tau_hat = [float(th[0]), float(th[1]), float(th[2])]
         else:
-            self.tau_hat = np.zeros(3)
-        tau_total = self.tau_hat + (self.tau_ff if feats.arm_feedforward else 0.0)
+            self.tau_hat = [0.0, 0.0, 0.0]
+        tau_total = self.tau_hat
+        if ff:
+            t = self.tau_ff
+            tau_total = [tau_total[0] + t[0], tau_total[1] + t[1], tau_total[2] + t[2]]
         res = self.attitude.update(est.q_wxyz, omega_meas, self.q_d, tau_total)
-        torque = np.asarray(res.torque_frd, dtype=float)
-        mix = self.mixer.mix(self.thrust_n, torque)
+        mix = self.mixer.mix(self.thrust_n, res.torque_frd)
         self.mix_sat = bool(mix.saturated)
         self.thrusts = mix.thrusts
+        self.motors = self.mixer.thrusts_to_commands(mix.thrusts.tolist())
         # The KF's input is the torque the rotors will actually produce.
-        self.torque_cmd = np.asarray(mix.achieved[1:4], dtype=float)
+        a = mix.achieved
+        self.torque_cmd = [float(a[1]), float(a[2]), float(a[3])]
 
     def _arm_loop(self, t_s: float, est: VehicleState, sp: Setpoints, dt: float) -> ArmCommand | None:
         a = self.arm_state
@@ -291,7 +331,7 @@ class FlightController:
                 n = np.asarray(sp.contact.normal_ned, dtype=float)
                 f_ned = R @ self.f_tip_frd_f
                 self.f_normal_f = float(f_ned @ n)
-                self.in_contact = self.f_normal_f > pc.contact_threshold
+                self._in_contact = self.f_normal_f > pc.contact_threshold
                 # Admittance: push further into the surface until the normal force matches.
                 err = float(sp.contact.force_n) - self.f_normal_f
                 self.contact_depth = min(max(self.contact_depth + pc.force_ki * err * dt, 0.0), pc.max_depth)
@@ -300,7 +340,7 @@ class FlightController:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
                 self.f_normal_f = float(np.linalg.norm(self.f_tip_frd_f))
-                self.in_contact = self.f_normal_f > pc.contact_threshold
+                self._in_contact = self.f_normal_f > pc.contact_threshold
             target_frd = R.T @ (p_ee - np.asarray(est.p_ned))
             v_rel_ned = np.asarray(sp.ee.v_ned, dtype=float) - np.asarray(est.v_ned)
             v_target_frd = R.T @ v_rel_ned
@@ -353,32 +393,46 @@ class FlightController:
     # ------------------------------------------------------------------------------
     def _output(self, t_s: float, arm_cmd: ArmCommand | None, sp: Setpoints) -> ControlOutput:
         armed = bool(sp.armed) and self.nav.initialized
-        if armed:
-            motors = self.mixer.thrust_to_command(self.thrusts)
-        else:
-            motors = np.zeros(self.mixer.n)
+        motors = np.array(self.motors) if armed else np.zeros(self.mixer.n)
+        return ControlOutput(ActuatorCommand(t_s, motors, armed), arm_cmd)
+
+    def status(self) -> FlightStatus:
+        """Internals for logs and telemetry, built on demand (not on the control path)."""
         nav_state = self.nav.state()
-        status = FlightStatus(
-            t_s=t_s,
+        return FlightStatus(
+            t_s=float(self.t_last or 0.0),
             airborne=self.airborne,
             thrust_n=self.thrust_n,
-            q_d_wxyz=self.q_d.copy(),
-            torque_cmd_frd=self.torque_cmd.copy(),
-            tau_hat_frd=self.tau_hat.copy(),
-            tau_ff_frd=np.asarray(self.tau_ff, dtype=float).copy(),
-            d_hat_ned=self.d_hat.copy(),
-            f_ff_ned=np.asarray(self.f_ff_ned, dtype=float).copy(),
-            p_ref_ned=self.p_ref.copy(),
-            ee_ref_ned=None if self.ee_ref is None else self.ee_ref.copy(),
-            ee_est_ned=self.ee_est.copy(),
+            q_d_wxyz=np.array(self.q_d, dtype=float),
+            torque_cmd_frd=np.array(self.torque_cmd, dtype=float),
+            tau_hat_frd=np.array(self.tau_hat, dtype=float),
+            tau_ff_frd=np.array(self.tau_ff, dtype=float),
+            d_hat_ned=np.array(self.d_hat, dtype=float),
+            f_ff_ned=np.array(self.f_ff_ned, dtype=float),
+            p_ref_ned=np.array(self.p_ref, dtype=float),
+            ee_ref_ned=None if self.ee_ref is None else np.array(self.ee_ref, dtype=float),
+            ee_est_ned=np.array(self.ee_est, dtype=float),
             contact_force_n=self.f_normal_f,
-            in_contact=self.in_contact,
-            q_sp=np.zeros(3) if self.q_sp is None else self.q_sp.copy(),
+            in_contact=self._in_contact,
+            q_sp=np.zeros(3) if self.q_sp is None else np.array(self.q_sp, dtype=float),
             mixer_saturated=self.mix_sat,
             tilt_limited=self.tilt_limited,
             thrust_limited=self.thrust_limited,
             ik_limited=self.ik_limited,
             nav_p_ned=nav_state.p_ned,
             nav_q_wxyz=nav_state.q_wxyz,
+            rejected_samples=self.rejected_samples,
+            control_faults=self.control_faults,
         )
-        return ControlOutput(ActuatorCommand(t_s, motors, armed), arm_cmd, status)
+
+
+def _finite(*vectors) -> bool:
+    """All entries of the given short vectors are finite numbers."""
+    try:
+        for v in vectors:
+            for x in v:
+                if not math.isfinite(x):
+                    return False
+    except TypeError:
+        return False
+    return True

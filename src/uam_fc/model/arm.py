@@ -291,11 +291,16 @@ class Arm:
                     break  # both elbow signs coincide
         if not solutions:
             raise Unreachable(f"target {p.tolist()} (FRD) is outside the workspace or the joint limits")
-        # Residual check: the wrap may clamp a value marginally; drop any that misses the target.
-        good = [s for s in solutions if np.linalg.norm(self.forward_kinematics(s) - p) <= 1e-6 * scale + 1e-9]
-        if not good:
-            raise Unreachable(f"target {p.tolist()} (FRD) is outside the joint limits")
-        return min(good, key=lambda s: float(np.sum((s - seed) ** 2)))
+        # Nearest the seed first; the residual check (the wrap may clamp a value marginally)
+        # runs on candidates in that order, so usually only once.
+        solutions.sort(key=lambda s: float(np.sum((s - seed) ** 2)))
+        tol = 1e-6 * scale + 1e-9
+        for sol in solutions:
+            Ms, os = self._chain(sol)
+            px, py, pz = self._tool_point(Ms[2], os[2])
+            if math.sqrt((px - p[0]) ** 2 + (py - p[1]) ** 2 + (pz - p[2]) ** 2) <= tol:
+                return sol
+        raise Unreachable(f"target {p.tolist()} (FRD) is outside the joint limits")
 
     # ------------------------------------------------------------------------------
     # Dynamics: recursive Newton-Euler with a moving base (Eqs. 3-4)

@@ -61,6 +61,9 @@ class Mixer:
         self.A = A
         self.W = W
         self.A_pinv = np.linalg.pinv(A)
+        self._pinv_cols = tuple(tuple(float(v) for v in self.A_pinv[:, j]) for j in range(4))
+        self._mean_cT = sum(self._pinv_cols[0]) / self.n
+        self._A_rows = tuple(tuple(float(v) for v in A[i]) for i in range(4))
         if np.linalg.matrix_rank(A) < 4:
             raise ValueError("rotor layout cannot produce independent thrust, roll, pitch and yaw")
 
@@ -78,33 +81,51 @@ class Mixer:
     def mix(self, thrust: float, torque_frd) -> MixResult:
         """Per-rotor thrusts within ``[f_min, f_max]``, giving up authority in this order:
         yaw torque first, then collective thrust, and roll/pitch torque only last.
+
+        Raises ``ValueError`` for a non-finite request (it must never reach the motors).
+        Plain floats: it runs every inner-loop tick.
         """
+        thrust = float(thrust)
+        tx, ty, tz = float(torque_frd[0]), float(torque_frd[1]), float(torque_frd[2])
+        if not (math.isfinite(thrust) and math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tz)):
+            raise ValueError(f"mixer: non-finite request thrust={thrust}, torque=({tx}, {ty}, {tz})")
         f_lo, f_hi = self.f_min, self.f_max
-        P = self.A_pinv
-        t_rp = P[:, 1] * torque_frd[0] + P[:, 2] * torque_frd[1]
-        t_yaw = P[:, 3] * torque_frd[2]
-        t_T = P[:, 0]  # per newton of collective thrust
+        cT, cx, cy, cz = self._pinv_cols
+        t_rp = [a * tx + b * ty for a, b in zip(cx, cy)]
         rp_limited = yaw_limited = thrust_limited = False
         # 1. Roll/pitch alone must fit in the band width; scale it down if not.
-        spread = float(t_rp.max() - t_rp.min())
+        spread = max(t_rp) - min(t_rp)
         if spread > f_hi - f_lo:
-            t_rp = t_rp * ((f_hi - f_lo) / spread)
+            scale = (f_hi - f_lo) / spread
+            t_rp = [v * scale for v in t_rp]
             rp_limited = True
         # 2. Thrust level: keep the requested collective if roll/pitch fit around it, else shift.
-        base = t_rp + t_T * thrust
+        base = [r + c * thrust for r, c in zip(t_rp, cT)]
         shift = _band_shift(base, f_lo, f_hi)
         if shift != 0.0:
             thrust_limited = True
-            thrust = thrust + shift / float(np.mean(t_T))
-            base = t_rp + t_T * thrust
+            thrust = thrust + shift / self._mean_cT
+            base = [r + c * thrust for r, c in zip(t_rp, cT)]
         # 3. Yaw: the largest fraction of the yaw request that fits.
+        t_yaw = [c * tz for c in cz]
         k = _fit_fraction(base, t_yaw, f_lo, f_hi)
         if k < 1.0:
             yaw_limited = True
-        f = np.clip(base + k * t_yaw, f_lo, f_hi)
-        achieved = self.A @ f
+        f = [min(max(b + k * y, f_lo), f_hi) for b, y in zip(base, t_yaw)]
+        A = self._A_rows
+        achieved = np.array([sum(a * v for a, v in zip(row, f)) for row in A])
         saturated = rp_limited or yaw_limited or thrust_limited
-        return MixResult(f, achieved, saturated, yaw_limited, thrust_limited, rp_limited)
+        return MixResult(np.array(f), achieved, saturated, yaw_limited, thrust_limited, rp_limited)
+
+    def thrusts_to_commands(self, thrusts) -> list[float]:
+        """Normalized commands (plain floats) for per-rotor thrusts: the hot-path form of
+        :meth:`thrust_to_command`."""
+        k_f, w_min, span = self.k_f, self.w_min, self.w_max - self.w_min
+        out = []
+        for f in thrusts:
+            u = (math.sqrt(f / k_f) - w_min) / span if f > 0.0 else -w_min / span
+            out.append(0.0 if u < 0.0 else (1.0 if u > 1.0 else u))
+        return out
 
     # -- motor mapping -----------------------------------------------------------------
     def thrust_to_speed(self, thrust):
@@ -130,12 +151,12 @@ class Mixer:
         return self.speed_to_thrust(self.command_to_speed(command))
 
 
-def _band_shift(f: np.ndarray, lo: float, hi: float) -> float:
+def _band_shift(f, lo: float, hi: float) -> float:
     """Smallest common offset that moves every entry of ``f`` into ``[lo, hi]`` (0 if inside).
 
     If the spread is wider than the band, centres it (the caller has already limited it).
     """
-    fmin, fmax = float(f.min()), float(f.max())
+    fmin, fmax = min(f), max(f)
     if fmin >= lo and fmax <= hi:
         return 0.0
     if fmax - fmin > hi - lo:
@@ -143,10 +164,10 @@ def _band_shift(f: np.ndarray, lo: float, hi: float) -> float:
     return lo - fmin if fmin < lo else hi - fmax
 
 
-def _fit_fraction(base: np.ndarray, extra: np.ndarray, lo: float, hi: float) -> float:
+def _fit_fraction(base, extra, lo: float, hi: float) -> float:
     """Largest k in [0, 1] with ``lo <= base + k * extra <= hi`` elementwise."""
     k = 1.0
-    for b, e in zip(base.tolist(), extra.tolist()):
+    for b, e in zip(base, extra):
         if e > 0.0 and b + e > hi:
             k = min(k, max(0.0, (hi - b) / e))
         elif e < 0.0 and b + e < lo:

@@ -1,0 +1,108 @@
+"""The thesis' two missions flown in-process (lockstep, seeded), asserting the issue's targets.
+
+Each mission is flown once per module (fixtures) and its metrics checked against the
+targets; the numbers are deterministic for the mission's seed.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uam_sitl.runner import RunOptions, run_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+M1 = ROOT / "config" / "missions" / "mission1.yaml"
+M2 = ROOT / "config" / "missions" / "mission2.yaml"
+
+
+def _fly(path: Path, out: Path, **kw):
+    return run_mission(path, RunOptions(out_dir=out, progress=False, **kw))
+
+
+@pytest.fixture(scope="module")
+def m1(tmp_path_factory):
+    return _fly(M1, tmp_path_factory.mktemp("m1"))
+
+
+@pytest.fixture(scope="module")
+def m1_ablation(tmp_path_factory):
+    return _fly(M1, tmp_path_factory.mktemp("m1n"), estimator=False, write_figures=False)
+
+
+@pytest.fixture(scope="module")
+def m2(tmp_path_factory):
+    return _fly(M2, tmp_path_factory.mktemp("m2"))
+
+
+def test_mission1_completes_and_writes_outputs(m1):
+    m = m1.metrics
+    assert m["completed"] is True
+    assert m["mission"] == "mission1" and m["transport"] == "inproc" and m["estimator"] is True
+    on_disk = json.loads((m1.out_dir / "metrics.json").read_text())
+    for key in ("mission", "transport", "estimator", "seed", "completed", "sim_time_s", "wall_time_s",
+                "real_time_factor", "pos_rms_error_m", "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m",
+                "hold_max_deviation_m", "contact_force_rms_error_n", "contact_loss_fraction",
+                "torque_estimate_rmse_nm"):
+        assert key in on_disk, key
+    for png in ("ee_position.png", "ee_path.png", "disturbance.png", "contact_force.png"):
+        assert (m1.out_dir / png).stat().st_size > 10_000, png
+    log = np.load(m1.out_dir / "log.npz")
+    assert log["t"].size > 1000 and log["p_ned"].shape == (log["t"].size, 3)
+
+
+def test_mission1_holds_position_against_the_tip_torque(m1):
+    # Target: hold_max_deviation_m <= 5 mm once the 0.3 N m step at the end effector starts.
+    assert m1.metrics["hold_max_deviation_m"] <= 0.005
+
+
+def test_mission1_torque_estimate_tracks_the_step(m1):
+    # Target: within 0.03 N m of the step disturbance 0.5 s after it starts.
+    assert m1.metrics["torque_step_error_0p5s_nm"] <= 0.03
+    log = m1.log
+    k = int(np.searchsorted(log["t"], 17.5))
+    # The step is about NED x; the vehicle is level, so about body x too.
+    assert log["tau_true_frd"][k][0] == pytest.approx(0.3, abs=0.01)
+    assert log["tau_est_frd"][k][0] == pytest.approx(log["tau_true_frd"][k][0], abs=0.03)
+
+
+def test_mission1_without_estimator_is_at_least_ten_times_worse(m1, m1_ablation):
+    assert m1_ablation.metrics["completed"] is True
+    assert m1_ablation.metrics["estimator"] is False
+    assert m1_ablation.metrics["torque_estimate_rmse_nm"] is None
+    assert m1_ablation.metrics["hold_max_deviation_m"] >= 10.0 * m1.metrics["hold_max_deviation_m"]
+
+
+def test_mission1_arm_reaches_forward(m1):
+    log = m1.log
+    k = int(np.searchsorted(log["t"], 16.0))
+    tool_rel = log["ee_ned"][k] - log["p_ned"][k]
+    # target_frd [0.2, 0, 0.25], the vehicle level with yaw 0: FRD ~ NED here
+    np.testing.assert_allclose(tool_rel, [0.2, 0.0, 0.25], atol=0.01)
+
+
+def test_mission2_traces_the_path_while_pressing(m2):
+    m = m2.metrics
+    assert m["completed"] is True
+    assert m["ee_rms_error_m"] <= 0.005
+    assert m["ee_max_error_m"] <= 0.02
+    assert m["contact_force_rms_error_n"] <= 0.3
+    assert m["contact_loss_fraction"] == 0.0
+    assert m["pos_rms_error_m"] <= 0.02
+    assert not m["sequencer_warnings"], m["sequencer_warnings"]
+
+
+def test_mission2_path_covers_square_and_circle(m2):
+    log = m2.log
+    pressing = log["pressing"].astype(bool)
+    ee = log["ee_ned"][pressing]
+    # The table centre is [1.0, 0.0]; the square has side 0.2 m, the circle radius 0.1 m.
+    assert ee[:, 0].max() - ee[:, 0].min() == pytest.approx(0.2, abs=0.01)
+    assert ee[:, 1].max() - ee[:, 1].min() == pytest.approx(0.2, abs=0.01)
+    r = np.hypot(ee[:, 0] - 1.0, ee[:, 1] - 0.0)
+    assert r.max() == pytest.approx(0.1 * np.sqrt(2.0), abs=0.01)  # the square's corners
+    # On the table surface (z = -1.0) within the penetration the force needs (< 2 mm).
+    assert np.all(np.abs(ee[:, 2] + 1.0) < 0.002)
