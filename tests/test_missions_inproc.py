@@ -106,3 +106,20 @@ def test_mission2_path_covers_square_and_circle(m2):
     assert r.max() == pytest.approx(0.1 * np.sqrt(2.0), abs=0.01)  # the square's corners
     # On the table surface (z = -1.0) within the penetration the force needs (< 2 mm).
     assert np.all(np.abs(ee[:, 2] + 1.0) < 0.002)
+
+
+def test_both_plant_engines_agree_on_a_closed_loop_manoeuvre(tmp_path):
+    # Take-off and the start of the goto of mission 1 (no contact), flown by the real
+    # controller on MuJoCo and on the RNEA-based CoupledModel + RK4.
+    runs = {
+        engine: run_mission(M1, RunOptions(out_dir=tmp_path / engine, engine=engine, progress=False,
+                                           write_figures=False, max_time_s=7.0))
+        for engine in ("mujoco", "rk4")
+    }
+    a, b = runs["mujoco"].log, runs["rk4"].log
+    assert a["t"].size == b["t"].size > 600
+    moved = np.linalg.norm(a["p_ned"][-1] - a["p_ned"][0])
+    assert moved > 1.4  # it really flew (1.5 m up and on its way north)
+    assert np.max(np.linalg.norm(a["p_ned"] - b["p_ned"], axis=1)) < 1e-3
+    assert np.max(np.abs(a["q_arm"] - b["q_arm"])) < 1e-3
+    assert np.max(np.abs(a["motors"] - b["motors"])) < 1e-2

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._vectors import as_floats
+
 __all__ = ["AttitudeParams", "AttitudeResult", "AttitudeStatus", "AttitudeController"]
 
 Vec3 = tuple[float, float, float]
@@ -164,12 +166,12 @@ class AttitudeController:
 
         Raises ``ValueError`` for non-finite inputs, zero quaternions or wrong shapes.
         """
-        qw, qx, qy, qz = _floats(q_wxyz, 4, "q_wxyz")
-        dw, dx, dy, dz = _floats(q_d_wxyz, 4, "q_d_wxyz")
-        wx, wy, wz = _floats(omega_frd, 3, "omega_frd")
-        tx, ty, tz = _floats(tau_hat_frd, 3, "tau_hat_frd")
+        qw, qx, qy, qz = as_floats(q_wxyz, 4, "q_wxyz")
+        dw, dx, dy, dz = as_floats(q_d_wxyz, 4, "q_d_wxyz")
+        wx, wy, wz = as_floats(omega_frd, 3, "omega_frd")
+        tx, ty, tz = as_floats(tau_hat_frd, 3, "tau_hat_frd")
         if omega_d_frd is not None:
-            ox, oy, oz = _floats(omega_d_frd, 3, "omega_d_frd")
+            ox, oy, oz = as_floats(omega_d_frd, 3, "omega_d_frd")
             wx -= ox
             wy -= oy
             wz -= oz
@@ -215,21 +217,6 @@ class AttitudeController:
         self._last = result
         self._updates += 1
         return result
-
-
-def _floats(v, n: int, name: str) -> list[float]:
-    """Python floats of a length-``n`` vector (numpy ``tolist`` is the cheap path)."""
-    if type(v) is np.ndarray:
-        if v.shape != (n,):
-            raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
-        return v.tolist()
-    try:
-        out = [float(x) for x in v]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {n} numbers, got {v!r}") from None
-    if len(out) != n:
-        raise ValueError(f"{name} must be {n} numbers, got {v!r}")
-    return out
 
 
 def _raise_bad_input(q, omega, q_d, tau_hat, omega_d):

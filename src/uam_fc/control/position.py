@@ -70,6 +70,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._vectors import as_floats
+
 __all__ = ["PositionParams", "PositionResult", "PositionStatus", "PositionController"]
 
 Vec3 = tuple[float, float, float]
@@ -276,15 +278,15 @@ class PositionController:
         Raises ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0``.
         """
         p = self.params
-        px, py, pz = _floats(p_ned, "p_ned")
-        vx, vy, vz = _floats(v_ned, "v_ned")
-        pdx, pdy, pdz = _floats(p_d_ned, "p_d_ned")
-        vdx, vdy, vdz = _floats(v_d_ned, "v_d_ned")
-        adx, ady, adz = _floats(a_d_ned, "a_d_ned")
+        px, py, pz = as_floats(p_ned, 3, "p_ned")
+        vx, vy, vz = as_floats(v_ned, 3, "v_ned")
+        pdx, pdy, pdz = as_floats(p_d_ned, 3, "p_d_ned")
+        vdx, vdy, vdz = as_floats(v_d_ned, 3, "v_d_ned")
+        adx, ady, adz = as_floats(a_d_ned, 3, "a_d_ned")
         if f_ff_ned is None:
             fx = fy = fz = 0.0
         else:
-            fx, fy, fz = _floats(f_ff_ned, "f_ff_ned")
+            fx, fy, fz = as_floats(f_ff_ned, 3, "f_ff_ned")
         yaw_d = float(yaw_d)
         dt = float(dt)
         total = px + py + pz + vx + vy + vz + pdx + pdy + pdz + vdx + vdy + vdz + adx + ady + adz + fx + fy + fz + yaw_d
@@ -440,20 +442,6 @@ def _attitude_from_body_z(zx: float, zy: float, zz: float, yaw: float) -> tuple[
     if q[0] < 0.0:
         q = (-q[0], -q[1], -q[2], -q[3])
     return q
-
-
-def _floats(v, name: str) -> list[float]:
-    if type(v) is np.ndarray:
-        if v.shape != (3,):
-            raise ValueError(f"{name} must have shape (3,), got {v.shape}")
-        return v.tolist()
-    try:
-        out = [float(x) for x in v]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers, got {v!r}") from None
-    if len(out) != 3:
-        raise ValueError(f"{name} must be 3 numbers, got {v!r}")
-    return out
 
 
 def _raise_nonfinite(**inputs):

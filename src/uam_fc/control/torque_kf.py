@@ -56,6 +56,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from ._vectors import as_floats
 from filterpy.kalman import KalmanFilter
 
 __all__ = ["TorqueKFParams", "TorqueEstimate", "TorqueKFStatus", "TorqueKalmanFilter"]
@@ -290,16 +292,16 @@ class TorqueKalmanFilter:
         dt = float(dt)
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f"dt must be finite and > 0 s, got {dt}")
-        tx, ty, tz = _floats(torque_cmd_frd, "torque_cmd_frd")
+        tx, ty, tz = as_floats(torque_cmd_frd, 3, "torque_cmd_frd")
         if tau_known_frd is None:
             kx = ky = kz = 0.0
         else:
-            kx, ky, kz = _floats(tau_known_frd, "tau_known_frd")
+            kx, ky, kz = as_floats(tau_known_frd, 3, "tau_known_frd")
         if not math.isfinite(tx + ty + tz + kx + ky + kz):
             raise ValueError(
                 f"torques must be finite, got torque_cmd_frd={list(torque_cmd_frd)}, tau_known_frd={tau_known_frd}"
             )
-        z = _floats(omega_meas_frd, "omega_meas_frd")
+        z = as_floats(omega_meas_frd, 3, "omega_meas_frd")
         rejected = not math.isfinite(z[0] + z[1] + z[2])
 
         dtm = self._dt_model
@@ -421,15 +423,3 @@ class TorqueKalmanFilter:
         return np.array((t0, t1, t2)), np.array((w0, w1, w2)), innov
 
 
-def _floats(v, name: str) -> list[float]:
-    if type(v) is np.ndarray:
-        if v.shape != (3,):
-            raise ValueError(f"{name} must have shape (3,), got {v.shape}")
-        return v.tolist()
-    try:
-        out = [float(x) for x in v]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers, got {v!r}") from None
-    if len(out) != 3:
-        raise ValueError(f"{name} must be 3 numbers, got {v!r}")
-    return out
