@@ -1,0 +1,917 @@
+"""MAVLink 2 vehicle link over TCP, PX4 SITL style (wire format: ``docs/links.md``).
+
+The PLANT listens (default ``127.0.0.1:4560``, as PX4's simulator port) and the
+CONTROLLER connects, reconnecting with bounded exponential backoff.
+
+* plant -> controller: ``HIL_SENSOR`` (IMU, body FRD) and ``ODOMETRY`` (pose in
+  ``MAV_FRAME_LOCAL_NED``, velocity in the child frame ``MAV_FRAME_BODY_FRD`` as the
+  MAVLink definition prescribes: ``child_frame_id`` is the frame of the twist);
+* controller -> plant: ``HIL_ACTUATOR_CONTROLS`` (motors 0..3 in [0, 1],
+  ``MAV_MODE_FLAG_SAFETY_ARMED`` when armed, ``HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP``).
+
+``time_usec`` carries the sample time ``t_s`` in integer microseconds. This module is the
+only place that knows MAVLink field names, units and frames; callers see
+:mod:`uam_fc.messages` only.
+
+System ids (PX4 SITL convention): the plant sends as system 1, component 200
+(``MAV_COMP_ID_IMU``, what PX4's Gazebo bridge uses); the controller as system 1,
+component 1 (``MAV_COMP_ID_AUTOPILOT1``). Each side accepts only frames whose system id
+is the configured peer's.
+
+Framing is ours, not pymavlink's ``parse_char``: pymavlink discards a whole declared
+frame length after a bad CRC, so a stray ``0xFD`` in garbage can swallow the valid frames
+that follow (and in lockstep stall until more bytes arrive). Our framer tries every
+start byte, CRC-checks each candidate with pymavlink's ``decode`` and, when a candidate
+is incomplete, looks ahead for a complete valid frame after it. Frames of messages
+outside the ``common`` dialect cannot be CRC-checked and are discarded as noise.
+
+Both classes do all I/O inside their own calls (non-blocking sockets and ``select.poll``);
+no background thread. Use each object from one thread.
+"""
+
+from __future__ import annotations
+
+import errno
+import math
+import select
+import socket
+import struct
+import time
+from collections import deque
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink2
+
+from ..geometry import quat_rotate, quat_rotate_inv
+from ..messages import ActuatorCommand, ImuSample, VehicleState
+from .base import (
+    QUAT_NORM_TOLERANCE,
+    LinkCounters,
+    LinkEncodeError,
+    LinkError,
+    LinkStats,
+    VehicleMessage,
+    sanitize_actuator_command,
+    sanitize_imu_sample,
+    sanitize_vehicle_state,
+    seq_gap,
+)
+
+__all__ = [
+    "DEFAULT_HOST",
+    "DEFAULT_PORT",
+    "PLANT_SYSID",
+    "PLANT_COMPID",
+    "FC_SYSID",
+    "FC_COMPID",
+    "HIL_SENSOR_IMU_FIELDS",
+    "MavlinkVehicleLink",
+    "MavlinkPlantVehicleLink",
+    "TlogWriter",
+]
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 4560
+PLANT_SYSID = 1
+PLANT_COMPID = mavlink2.MAV_COMP_ID_IMU  # 200
+FC_SYSID = 1
+FC_COMPID = mavlink2.MAV_COMP_ID_AUTOPILOT1  # 1
+
+#: fields_updated bits of the accelerometer and gyro (bits 0..5); mag, baro, temperature
+#: are not simulated, sent as zeros with their bits cleared.
+HIL_SENSOR_IMU_FIELDS = (
+    mavlink2.HIL_SENSOR_UPDATED_XACC
+    | mavlink2.HIL_SENSOR_UPDATED_YACC
+    | mavlink2.HIL_SENSOR_UPDATED_ZACC
+    | mavlink2.HIL_SENSOR_UPDATED_XGYRO
+    | mavlink2.HIL_SENSOR_UPDATED_YGYRO
+    | mavlink2.HIL_SENSOR_UPDATED_ZGYRO
+)
+
+_STX_V2 = mavlink2.PROTOCOL_MARKER_V2  # 0xFD
+_STX_V1 = mavlink2.PROTOCOL_MARKER_V1  # 0xFE
+_HEADER_V2 = 10
+_HEADER_V1 = 6
+_CRC_LEN = 2
+_SIGNATURE_LEN = mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN  # 13
+_IFLAG_SIGNED = mavlink2.MAVLINK_IFLAG_SIGNED
+
+_MSG_HIL_SENSOR = mavlink2.MAVLINK_MSG_ID_HIL_SENSOR  # 107
+_MSG_ODOMETRY = mavlink2.MAVLINK_MSG_ID_ODOMETRY  # 331
+_MSG_HIL_ACTUATOR_CONTROLS = mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS  # 93
+
+_UINT64_MAX_S = (2**64 - 1) * 1e-6
+_NAN21 = [math.nan] * 21
+_ZEROS12 = [0.0] * 12
+
+
+def _time_usec(t_s: float) -> int:
+    if t_s > _UINT64_MAX_S:
+        raise LinkEncodeError(f"t_s={t_s!r} does not fit MAVLink's uint64 time_usec")
+    return int(round(t_s * 1e6))
+
+
+def _all_finite(vals) -> bool:
+    for v in vals:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+class TlogWriter:
+    """Writes MAVLink frames in the ``.tlog`` format: each frame prefixed with its capture
+    time as an 8-byte big-endian count of microseconds since the UNIX epoch.
+
+    The stamps come from ``time.monotonic_ns()`` offset by one wall-clock reading taken
+    at open, so they never run backwards within a file and still read as dates in
+    MAVProxy / ``mavlogdump.py``. Flushed after every batch so a crash loses little.
+    """
+
+    def __init__(self, path) -> None:
+        try:
+            self._f = open(path, "wb")
+        except OSError as exc:
+            raise LinkError(f"cannot open tlog {path!s}: {exc}") from None
+        self.path = path
+        self._offset_ns = time.time_ns() - time.monotonic_ns()
+        self._pack = struct.Struct(">Q").pack
+
+    def write(self, frame: bytes) -> None:
+        self._f.write(self._pack((time.monotonic_ns() + self._offset_ns) // 1000) + frame)
+
+    def flush(self) -> None:
+        self._f.flush()
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._f.close()
+
+
+class _Framer:
+    """Splits a byte stream into CRC-checked MAVLink frames, counting what it discards."""
+
+    def __init__(self, counters: LinkCounters) -> None:
+        self._buf = bytearray()
+        self._decoder = mavlink2.MAVLink(None)
+        self._c = counters
+        self._in_garbage = False
+
+    def reset(self) -> None:
+        self._buf = bytearray()
+        self._in_garbage = False
+
+    def _discard(self, n: int) -> None:
+        self._c.bytes_discarded += n
+        if not self._in_garbage:
+            self._c.dropped_malformed += 1
+            self._in_garbage = True
+
+    @staticmethod
+    def _frame_len(buf: bytearray, pos: int, n: int) -> int | None:
+        """Declared length of the frame starting at ``pos``; None if its header is not in
+        yet; 0 if the header is impossible (unknown incompatibility flags)."""
+        if buf[pos] == _STX_V2:
+            if n - pos < _HEADER_V2:
+                return None
+            incompat = buf[pos + 2]
+            if incompat & ~_IFLAG_SIGNED:
+                return 0
+            sig = _SIGNATURE_LEN if incompat & _IFLAG_SIGNED else 0
+            return _HEADER_V2 + buf[pos + 1] + _CRC_LEN + sig
+        if n - pos < _HEADER_V1:
+            return None
+        return _HEADER_V1 + buf[pos + 1] + _CRC_LEN
+
+    def _decode(self, buf: bytearray, pos: int, flen: int):
+        try:
+            msg = self._decoder.decode(bytearray(buf[pos : pos + flen]))
+        except Exception:  # MAVError (CRC, length) or anything pymavlink raises on junk
+            return None
+        if isinstance(msg, (mavlink2.MAVLink_unknown, mavlink2.MAVLink_bad_data)):
+            return None
+        return msg
+
+    def _next_stx(self, buf: bytearray, start: int, n: int) -> int:
+        a = buf.find(_STX_V2, start)
+        b = buf.find(_STX_V1, start)
+        if a < 0:
+            return b if b >= 0 else n
+        return a if b < 0 else min(a, b)
+
+    def _lookahead(self, buf: bytearray, start: int, n: int) -> int | None:
+        """Start of the first complete, valid frame at or after ``start``, if any."""
+        j = self._next_stx(buf, start, n)
+        while j < n:
+            flen = self._frame_len(buf, j, n)
+            if flen is None:
+                return None
+            if flen and j + flen <= n and self._decode(buf, j, flen) is not None:
+                return j
+            j = self._next_stx(buf, j + 1, n)
+        return None
+
+    def feed(self, data: bytes) -> list[tuple[object, bytes]]:
+        """Add received bytes; return the (message, raw frame) pairs completed by them."""
+        buf = self._buf
+        buf += data
+        n = len(buf)
+        pos = 0
+        out = []
+        while pos < n:
+            b = buf[pos]
+            if b != _STX_V2 and b != _STX_V1:
+                j = self._next_stx(buf, pos, n)
+                self._discard(j - pos)
+                pos = j
+                continue
+            flen = self._frame_len(buf, pos, n)
+            if flen is None:
+                break
+            if flen == 0:
+                self._discard(1)
+                pos += 1
+                continue
+            if pos + flen > n:
+                j = self._lookahead(buf, pos + 1, n)
+                if j is None:
+                    break  # wait for the rest of this frame
+                self._discard(j - pos)
+                pos = j
+                continue
+            msg = self._decode(buf, pos, flen)
+            if msg is None:
+                self._discard(1)  # not a frame here: resynchronise on the next byte
+                pos += 1
+                continue
+            out.append((msg, bytes(buf[pos : pos + flen])))
+            self._in_garbage = False
+            pos += flen
+        del buf[:pos]
+        return out
+
+
+def _wait_io(rsocks, wsocks, timeout_s: float) -> tuple[set, set]:
+    """``select.poll`` on sockets (no FD_SETSIZE limit); returns readable, writable fds."""
+    masks: dict[int, int] = {}
+    for s in rsocks:
+        masks[s.fileno()] = select.POLLIN
+    for s in wsocks:
+        masks[s.fileno()] = masks.get(s.fileno(), 0) | select.POLLOUT
+    p = select.poll()
+    for fd, mask in masks.items():
+        p.register(fd, mask)
+    ms = 0 if timeout_s <= 0.0 else max(1, math.ceil(timeout_s * 1000.0))
+    readable, writable = set(), set()
+    for fd, ev in p.poll(ms):
+        if ev & (select.POLLIN | select.POLLHUP | select.POLLERR):
+            readable.add(fd)
+        if ev & (select.POLLOUT | select.POLLERR):
+            writable.add(fd)
+    return readable, writable
+
+
+class _TcpStream:
+    """A connected non-blocking TCP socket with a bounded transmit buffer."""
+
+    def __init__(self, sock: socket.socket, tx_limit: int) -> None:
+        self.sock = sock
+        self.fd = sock.fileno()
+        self._tx = bytearray()
+        self._tx_limit = tx_limit
+
+    @property
+    def wants_write(self) -> bool:
+        return bool(self._tx)
+
+    def queue(self, frame: bytes) -> bool:
+        if len(self._tx) + len(frame) > self._tx_limit:
+            return False
+        self._tx += frame
+        return True
+
+    def flush(self) -> None:
+        """Send what the kernel accepts now; raises OSError if the connection broke."""
+        while self._tx:
+            try:
+                n = self.sock.send(self._tx)
+            except (BlockingIOError, InterruptedError):
+                return
+            del self._tx[:n]
+
+    def recv_available(self, max_bytes: int) -> tuple[bytes, bool]:
+        """Bytes readable now (up to ``max_bytes``) and whether the peer closed."""
+        chunks = []
+        total = 0
+        while total < max_bytes:
+            try:
+                data = self.sock.recv(min(65536, max_bytes - total))
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                return b"".join(chunks), True
+            if not data:
+                return b"".join(chunks), True
+            chunks.append(data)
+            total += len(data)
+        return b"".join(chunks), False
+
+    def close(self) -> None:
+        try:
+            self.sock.close()
+        except OSError:
+            pass
+
+
+def _configure(sock: socket.socket) -> None:
+    sock.setblocking(False)
+    # Lockstep exchanges one small frame per step: Nagle plus delayed ACKs would add ~40 ms.
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+
+class _MavlinkEndpoint:
+    """What both sides share: encoder, framer, counters, tlog, the current TCP stream."""
+
+    def __init__(
+        self,
+        *,
+        sysid: int,
+        compid: int,
+        peer_sysid: int,
+        tlog_path,
+        max_read_bytes: int,
+        tx_buffer_bytes: int,
+    ) -> None:
+        for name, v in (("sysid", sysid), ("compid", compid), ("peer_sysid", peer_sysid)):
+            if not (isinstance(v, int) and 0 <= v <= 255):
+                raise ValueError(f"{name} must be an integer in [0, 255], got {v!r}")
+        if max_read_bytes < 1 or tx_buffer_bytes < 300:
+            raise ValueError("max_read_bytes must be >= 1 and tx_buffer_bytes >= 300")
+        self._encoder = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._peer_sysid = peer_sysid
+        self._counters = LinkCounters()
+        self._framer = _Framer(self._counters)
+        self._max_read = int(max_read_bytes)
+        self._tx_limit = int(tx_buffer_bytes)
+        self._stream: _TcpStream | None = None
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self._closed = False
+        self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+
+    # -- shared helpers
+    def stats(self) -> LinkStats:
+        return self._counters.snapshot()
+
+    @property
+    def connected(self) -> bool:
+        return self._stream is not None
+
+    def _pack(self, msg) -> bytes:
+        try:
+            frame = msg.pack(self._encoder)
+        except (struct.error, OverflowError, TypeError, ValueError) as exc:
+            raise LinkEncodeError(f"cannot encode {msg.get_type()}: {exc}") from None
+        self._encoder.seq = (self._encoder.seq + 1) % 256
+        return frame
+
+    def _send_frame(self, frame: bytes) -> bool:
+        if self._closed:
+            raise LinkError("link is closed")
+        if self._stream is None or not self._stream.queue(frame):
+            self._counters.send_failed += 1
+            return False
+        self._counters.sent += 1
+        if self._tlog is not None:
+            self._tlog.write(frame)
+            self._tlog.flush()
+        try:
+            self._stream.flush()
+        except OSError:
+            self._on_disconnect()
+        return True
+
+    def _receive(self, data: bytes) -> list:
+        """Frame ``data``; return messages from the peer system that passed common checks."""
+        out = []
+        c = self._counters
+        for msg, frame in self._framer.feed(data):
+            if self._tlog is not None:
+                self._tlog.write(frame)
+            if frame[0] == _STX_V1:
+                c.dropped_wrong_version += 1
+                continue
+            hdr = msg.get_header()
+            if hdr.srcSystem != self._peer_sysid:
+                c.dropped_wrong_sysid += 1
+                continue
+            key = (hdr.srcSystem, hdr.srcComponent)
+            c.lost += seq_gap(self._last_seq.get(key), hdr.seq, 256)
+            self._last_seq[key] = hdr.seq
+            out.append(msg)
+        if self._tlog is not None and data:
+            self._tlog.flush()
+        return out
+
+    def _attach(self, sock: socket.socket) -> None:
+        if self._stream is not None:
+            self._stream.close()
+        self._stream = _TcpStream(sock, self._tx_limit)
+        self._framer.reset()
+        self._last_seq.clear()
+        self._counters.connects += 1
+
+    def _on_disconnect(self) -> None:
+        if self._stream is not None:
+            self._stream.close()
+            self._stream = None
+        self._framer.reset()
+        self._last_seq.clear()
+
+    def _pump_stream(self, readable: set, writable: set) -> list:
+        """Flush and read the current stream after a wait; returns accepted messages."""
+        s = self._stream
+        if s is None:
+            return []
+        if s.fd in writable and s.wants_write:
+            try:
+                s.flush()
+            except OSError:
+                self._on_disconnect()
+                return []
+        if s.fd not in readable:
+            return []
+        data, eof = s.recv_available(self._max_read)
+        msgs = self._receive(data) if data else []
+        if eof:
+            self._on_disconnect()
+        return msgs
+
+    def close(self) -> None:
+        self._closed = True
+        self._on_disconnect()
+        if self._tlog is not None:
+            self._tlog.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class MavlinkVehicleLink(_MavlinkEndpoint):
+    """Controller side: connects to the plant, yields VehicleState/ImuSample, sends motors.
+
+    Args:
+        host, port: the plant's listening address (default 127.0.0.1:4560).
+        sysid, compid: our MAVLink identity (default 1 / 1, MAV_COMP_ID_AUTOPILOT1).
+        plant_sysid: frames from any other system id are dropped (default 1).
+        lockstep: set ``HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP`` in every command.
+        tlog_path: if given, every received and sent frame is written there (.tlog).
+        backoff_initial_s, backoff_max_s: reconnect delays, doubling after each failure.
+        connect_timeout_s: give up a pending connect after this long.
+        max_read_bytes: at most this much is read per :meth:`poll` (bounds a tick; the
+            rest waits in the kernel).
+
+    Connection attempts and reads happen inside :meth:`poll` and :meth:`send_actuators`,
+    never blocking longer than the ``timeout_s`` given to :meth:`poll`.
+    """
+
+    def __init__(
+        self,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        *,
+        sysid: int = FC_SYSID,
+        compid: int = FC_COMPID,
+        plant_sysid: int = PLANT_SYSID,
+        lockstep: bool = True,
+        tlog_path=None,
+        backoff_initial_s: float = 0.05,
+        backoff_max_s: float = 1.0,
+        connect_timeout_s: float = 1.0,
+        max_read_bytes: int = 1 << 16,
+        tx_buffer_bytes: int = 1 << 16,
+    ) -> None:
+        if not (0 < backoff_initial_s <= backoff_max_s):
+            raise ValueError("need 0 < backoff_initial_s <= backoff_max_s")
+        try:
+            info = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+        except (OSError, UnicodeError) as exc:
+            raise LinkError(f"cannot resolve {host}:{port}: {exc}") from None
+        super().__init__(
+            sysid=sysid,
+            compid=compid,
+            peer_sysid=plant_sysid,
+            tlog_path=tlog_path,
+            max_read_bytes=max_read_bytes,
+            tx_buffer_bytes=tx_buffer_bytes,
+        )
+        self._family, self._addr = info[0], info[4]
+        self._flags = mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP if lockstep else 0
+        self._backoff0 = float(backoff_initial_s)
+        self._backoff_max = float(backoff_max_s)
+        self._backoff = self._backoff0
+        self._connect_timeout = float(connect_timeout_s)
+        self._pending_sock: socket.socket | None = None
+        self._pending_since = 0.0
+        self._next_attempt = 0.0
+        self._reset_counter: int | None = None
+
+    @property
+    def address(self) -> tuple:
+        return self._addr
+
+    @property
+    def reset_counter(self) -> int | None:
+        """Last ODOMETRY ``reset_counter`` seen (None before the first): a change means the
+        plant reset its state and estimators should reset too."""
+        return self._reset_counter
+
+    # -- connection state machine
+    def _start_connect(self, now: float) -> None:
+        try:
+            sock = socket.socket(self._family, socket.SOCK_STREAM)
+        except OSError:  # out of descriptors: try again later
+            self._schedule_retry(now)
+            return
+        try:
+            _configure(sock)
+            err = sock.connect_ex(self._addr)
+        except OSError as exc:
+            err = exc.errno or errno.ECONNREFUSED
+        if err == 0:
+            self._connected(sock)
+        elif err in (errno.EINPROGRESS, errno.EWOULDBLOCK, errno.EALREADY, errno.EAGAIN):
+            self._pending_sock = sock
+            self._pending_since = now
+        else:
+            sock.close()
+            self._schedule_retry(now)
+
+    def _schedule_retry(self, now: float) -> None:
+        self._next_attempt = now + self._backoff
+        self._backoff = min(2.0 * self._backoff, self._backoff_max)
+
+    def _connected(self, sock: socket.socket) -> None:
+        self._pending_sock = None
+        self._backoff = self._backoff0
+        self._attach(sock)
+
+    def _on_disconnect(self) -> None:
+        was = self._stream is not None
+        super()._on_disconnect()
+        if was:
+            self._next_attempt = time.monotonic() + self._backoff0
+
+    def close(self) -> None:
+        if self._pending_sock is not None:
+            self._pending_sock.close()
+            self._pending_sock = None
+        super().close()
+
+    def _service(self, wait_s: float) -> list:
+        """One round of I/O, waiting at most ``wait_s``; returns accepted MAVLink messages."""
+        now = time.monotonic()
+        if self._stream is None and self._pending_sock is None:
+            if now < self._next_attempt:
+                if wait_s > 0.0:
+                    time.sleep(min(wait_s, self._next_attempt - now))
+                return []
+            self._start_connect(now)
+            return []
+        if self._pending_sock is not None:
+            sock = self._pending_sock
+            _, w = _wait_io((), (sock,), wait_s)
+            if sock.fileno() in w:
+                err = sock.getsockopt(socket.SOL_SOCKET, socket.SO_ERROR)
+                if err == 0:
+                    self._connected(sock)
+                    return []
+                sock.close()
+                self._pending_sock = None
+                self._schedule_retry(time.monotonic())
+            elif time.monotonic() - self._pending_since > self._connect_timeout:
+                sock.close()
+                self._pending_sock = None
+                self._schedule_retry(time.monotonic())
+            return []
+        s = self._stream
+        r, w = _wait_io((s.sock,), (s.sock,) if s.wants_write else (), wait_s)
+        return self._pump_stream(r, w)
+
+    # -- VehicleLink API
+    def poll(self, timeout_s: float = 0.0) -> list[VehicleMessage]:
+        """VehicleState / ImuSample received since the last call, in arrival order.
+
+        Waits up to ``timeout_s`` for the first message if none is ready; also drives
+        (re)connection. Never raises on bad input: it is dropped and counted.
+        """
+        if self._closed:
+            return []
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        out: list[VehicleMessage] = []
+        wait = 0.0
+        while True:
+            for msg in self._service(wait):
+                try:
+                    m = self._convert(msg)
+                except Exception:  # a field pymavlink decoded into something unusable
+                    self._counters.dropped_malformed += 1
+                    continue
+                if m is not None:
+                    out.append(m)
+            remaining = deadline - time.monotonic()
+            if out or remaining <= 0.0:
+                return out
+            wait = remaining
+
+    def _convert(self, msg) -> VehicleMessage | None:
+        c = self._counters
+        mid = msg.get_msgId()
+        if mid == _MSG_HIL_SENSOR:
+            vals = (msg.xacc, msg.yacc, msg.zacc, msg.xgyro, msg.ygyro, msg.zgyro)
+            if not _all_finite(vals):
+                c.dropped_nonfinite += 1
+                return None
+            if msg.fields_updated & HIL_SENSOR_IMU_FIELDS != HIL_SENSOR_IMU_FIELDS:
+                c.dropped_invalid += 1
+                return None
+            t_s = msg.time_usec * 1e-6
+            c.accept(t_s)
+            return ImuSample(
+                t_s=t_s,
+                omega_frd=np.array(vals[3:]),
+                specific_force_frd=np.array(vals[:3]),
+            )
+        if mid == _MSG_ODOMETRY:
+            q = msg.q
+            vals = (msg.x, msg.y, msg.z, q[0], q[1], q[2], q[3], msg.vx, msg.vy, msg.vz,
+                    msg.rollspeed, msg.pitchspeed, msg.yawspeed)  # fmt: skip
+            if not _all_finite(vals):
+                c.dropped_nonfinite += 1
+                return None
+            n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            if (
+                msg.frame_id != mavlink2.MAV_FRAME_LOCAL_NED
+                or msg.child_frame_id
+                not in (mavlink2.MAV_FRAME_BODY_FRD, mavlink2.MAV_FRAME_LOCAL_NED)
+                or abs(n - 1.0) > QUAT_NORM_TOLERANCE
+            ):
+                c.dropped_invalid += 1
+                return None
+            q_wxyz = np.array((q[0] / n, q[1] / n, q[2] / n, q[3] / n))
+            v = (msg.vx, msg.vy, msg.vz)
+            if msg.child_frame_id == mavlink2.MAV_FRAME_BODY_FRD:
+                v_ned = quat_rotate(q_wxyz, v)
+            else:
+                v_ned = np.array(v)
+            self._reset_counter = msg.reset_counter
+            t_s = msg.time_usec * 1e-6
+            c.accept(t_s)
+            return VehicleState(
+                t_s=t_s,
+                p_ned=np.array(vals[0:3]),
+                v_ned=v_ned,
+                q_wxyz=q_wxyz,
+                omega_frd=np.array(vals[10:13]),
+            )
+        c.ignored += 1
+        return None
+
+    def send_actuators(self, cmd: ActuatorCommand) -> bool:
+        """Send ``cmd`` as HIL_ACTUATOR_CONTROLS; False (counted) if not connected.
+
+        Raises :class:`LinkEncodeError` for non-finite motors, motors outside [0, 1] or a
+        negative time: those are bugs of the caller, not link noise.
+        """
+        if self._closed:
+            raise LinkError("link is closed")
+        cmd = sanitize_actuator_command(cmd)
+        mode = mavlink2.MAV_MODE_FLAG_HIL_ENABLED
+        if cmd.armed:
+            mode |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+        msg = self._encoder.hil_actuator_controls_encode(
+            _time_usec(cmd.t_s), cmd.motors.tolist() + _ZEROS12, mode, self._flags
+        )
+        if self._stream is None:
+            self._service(0.0)  # a send is also a chance to (re)connect
+        return self._send_frame(self._pack(msg))
+
+
+class MavlinkPlantVehicleLink(_MavlinkEndpoint):
+    """Plant side: listens for the controller, sends ODOMETRY and HIL_SENSOR, receives
+    HIL_ACTUATOR_CONTROLS.
+
+    Args:
+        host, port: listen address (default 127.0.0.1:4560; port 0 picks a free port, see
+            :attr:`port`). Binding fails with :class:`LinkError`.
+        sysid, compid: our identity (default 1 / 200, PX4 SITL's simulator).
+        fc_sysid: actuator frames from any other system id are dropped (default 1).
+        tlog_path: optional .tlog of every frame received and sent.
+        queue_len: bound of the received-command queue (oldest dropped and counted).
+
+    A new connection replaces the current one, so a restarted controller is served at
+    once. Sending while no controller is connected returns False and counts
+    ``send_failed``.
+    """
+
+    def __init__(
+        self,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        *,
+        sysid: int = PLANT_SYSID,
+        compid: int = PLANT_COMPID,
+        fc_sysid: int = FC_SYSID,
+        tlog_path=None,
+        queue_len: int = 256,
+        max_read_bytes: int = 1 << 16,
+        tx_buffer_bytes: int = 1 << 20,
+    ) -> None:
+        if queue_len < 1:
+            raise ValueError(f"queue_len must be >= 1, got {queue_len}")
+        super().__init__(
+            sysid=sysid,
+            compid=compid,
+            peer_sysid=fc_sysid,
+            tlog_path=None,
+            max_read_bytes=max_read_bytes,
+            tx_buffer_bytes=tx_buffer_bytes,
+        )
+        try:
+            info = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+            lst = socket.socket(info[0], socket.SOCK_STREAM)
+            try:
+                lst.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                lst.bind(info[4])
+                lst.listen(4)
+                lst.setblocking(False)
+            except OSError:
+                lst.close()
+                raise
+        except (OSError, UnicodeError) as exc:
+            raise LinkError(f"cannot listen on {host}:{port}: {exc}") from None
+        self._listener = lst
+        if tlog_path is not None:
+            self._tlog = TlogWriter(tlog_path)
+        self._pending: deque[ActuatorCommand] = deque()
+        self._queue_len = int(queue_len)
+        self._peer_lockstep: bool | None = None
+        self._reset_counter = 0
+
+    @property
+    def port(self) -> int:
+        """The bound TCP port (useful with ``port=0``)."""
+        return self._listener.getsockname()[1]
+
+    @property
+    def peer_lockstep(self) -> bool | None:
+        """Lockstep flag of the last HIL_ACTUATOR_CONTROLS received (None before any)."""
+        return self._peer_lockstep
+
+    def notify_reset(self) -> None:
+        """Increment ODOMETRY's ``reset_counter``: call after teleporting the vehicle."""
+        self._reset_counter = (self._reset_counter + 1) % 256
+
+    def _accept(self) -> None:
+        while True:
+            try:
+                sock, _ = self._listener.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            try:
+                _configure(sock)
+            except OSError:  # the peer is already gone
+                sock.close()
+                continue
+            self._attach(sock)
+
+    def _service(self, wait_s: float) -> None:
+        lfd = self._listener.fileno()
+        s = self._stream
+        rs = (self._listener,) if s is None else (self._listener, s.sock)
+        ws = (s.sock,) if s is not None and s.wants_write else ()
+        r, w = _wait_io(rs, ws, wait_s)
+        if lfd in r:
+            self._accept()
+            if self._stream is not s:
+                return  # new peer: read it on the next round
+        for msg in self._pump_stream(r, w):
+            try:
+                self._convert(msg)
+            except Exception:  # a field pymavlink decoded into something unusable
+                self._counters.dropped_malformed += 1
+
+    def _convert(self, msg) -> None:
+        c = self._counters
+        if msg.get_msgId() != _MSG_HIL_ACTUATOR_CONTROLS:
+            c.ignored += 1
+            return
+        motors = msg.controls[:4]
+        if not _all_finite(motors):
+            c.dropped_nonfinite += 1
+            return
+        if not all(0.0 <= u <= 1.0 for u in motors):
+            c.dropped_invalid += 1
+            return
+        t_s = msg.time_usec * 1e-6
+        cmd = ActuatorCommand(
+            t_s=t_s,
+            motors=np.array(motors),
+            armed=bool(msg.mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED),
+        )
+        self._peer_lockstep = bool(msg.flags & mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+        c.accept(t_s)
+        if len(self._pending) >= self._queue_len:
+            self._pending.popleft()
+            c.dropped_overflow += 1
+        self._pending.append(cmd)
+
+    # -- PlantVehicleLink API
+    def wait_connected(self, timeout_s: float) -> bool:
+        """Wait until a controller is connected (True) or ``timeout_s`` passed (False)."""
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while self._stream is None and not self._closed:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return False
+            self._service(remaining)
+        return self._stream is not None
+
+    def poll_actuators(self) -> list[ActuatorCommand]:
+        if self._closed:
+            return []
+        self._service(0.0)
+        out = list(self._pending)
+        self._pending.clear()
+        return out
+
+    def wait_actuators(self, timeout_s: float) -> ActuatorCommand | None:
+        """The next command in arrival order, waiting up to ``timeout_s``; None on timeout."""
+        if self._closed:
+            return None
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        wait = 0.0
+        while True:
+            if self._pending:
+                return self._pending.popleft()
+            self._service(wait)
+            if self._pending:
+                return self._pending.popleft()
+            wait = deadline - time.monotonic()
+            if wait <= 0.0:
+                return None
+
+    def send_state(self, state: VehicleState) -> bool:
+        """Send ``state`` as ODOMETRY (velocity rotated into body FRD, covariances unknown)."""
+        if self._closed:
+            raise LinkError("link is closed")
+        s = sanitize_vehicle_state(state)
+        q = s.q_wxyz.tolist()
+        p = s.p_ned.tolist()
+        v_frd = quat_rotate_inv(s.q_wxyz, s.v_ned).tolist()
+        w = s.omega_frd.tolist()
+        msg = self._encoder.odometry_encode(
+            _time_usec(s.t_s),
+            mavlink2.MAV_FRAME_LOCAL_NED,
+            mavlink2.MAV_FRAME_BODY_FRD,
+            p[0], p[1], p[2], q,
+            v_frd[0], v_frd[1], v_frd[2],
+            w[0], w[1], w[2],
+            _NAN21, _NAN21,
+            self._reset_counter,
+            mavlink2.MAV_ESTIMATOR_TYPE_MOCAP,
+            100,
+        )  # fmt: skip
+        return self._send_state_frame(msg)
+
+    def send_imu(self, imu: ImuSample) -> bool:
+        """Send ``imu`` as HIL_SENSOR (accelerometer and gyro; mag/baro zero, bits clear)."""
+        if self._closed:
+            raise LinkError("link is closed")
+        s = sanitize_imu_sample(imu)
+        a = s.specific_force_frd.tolist()
+        w = s.omega_frd.tolist()
+        msg = self._encoder.hil_sensor_encode(
+            _time_usec(s.t_s),
+            a[0], a[1], a[2], w[0], w[1], w[2],
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            HIL_SENSOR_IMU_FIELDS,
+            0,
+        )  # fmt: skip
+        return self._send_state_frame(msg)
+
+    def _send_state_frame(self, msg) -> bool:
+        frame = self._pack(msg)
+        if self._stream is None:
+            self._service(0.0)  # pick up a controller that connected meanwhile
+        return self._send_frame(frame)
+
+    def close(self) -> None:
+        super().close()
+        try:
+            self._listener.close()
+        except OSError:
+            pass
