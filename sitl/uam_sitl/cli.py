@@ -1,5 +1,9 @@
-"""``uam-sitl``: fly a YAML mission and write metrics, a log and figures.
+"""``uam-sitl``: fly a YAML mission in SITL and write metrics, logs and figures.
 
+``--transport mavlink`` (default) runs the plant and the onboard controller as two
+processes talking MAVLink (vehicle) and Zenoh (arm), in lockstep unless ``--realtime``;
+``--transport inproc`` runs everything in this process. Without a mission, an idle vehicle
+waits on the ground for a ground station (real time) until Ctrl-C or SIGTERM.
 Exit code 0 only when the mission completed; errors are one line on stderr.
 """
 
@@ -12,11 +16,16 @@ from pathlib import Path
 
 from uam_fc.config import ConfigError
 
+SUMMARY_KEYS = ("completed", "sim_time_s", "real_time_factor", "pos_rms_error_m", "ee_rms_error_m", "ee_max_error_m",
+                "hold_max_deviation_m", "contact_force_rms_error_n", "contact_loss_fraction", "torque_estimate_rmse_nm")
+
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="uam-sitl", description=__doc__.splitlines()[0])
-    ap.add_argument("mission", type=Path, help="mission YAML (config/missions/*.yaml)")
-    ap.add_argument("--transport", default="inproc", choices=("inproc",), help="inproc: one process, lockstep")
+    ap.add_argument("mission", type=Path, nargs="?", default=None, help="mission YAML (config/missions/*.yaml); none: idle vehicle")
+    ap.add_argument("--transport", default="mavlink", choices=("mavlink", "inproc"),
+                    help="mavlink: plant and controller processes over MAVLink + Zenoh; inproc: one process")
+    ap.add_argument("--realtime", action="store_true", help="pace to the wall clock (mavlink transport)")
     ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
     ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
     ap.add_argument("--seed", type=int, default=None, help="plant seed (default: the mission's world.seed)")
@@ -25,39 +34,49 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-estimator", action="store_true", help="ablation: no disturbance estimate, no feedforward")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--timeout", type=float, default=900.0, help="wall-time limit of a mavlink run, s")
     return ap
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from .runner import RunOptions, run_mission
-
+    if args.mission is None:
+        return _idle(args)
     out = args.out or Path("out") / (args.mission.stem + ("-noest" if args.no_estimator else ""))
-    opts = RunOptions(
-        transport=args.transport,
-        estimator=not args.no_estimator,
-        seed=args.seed,
-        out_dir=out,
-        engine=args.engine,
-        vehicle_path=args.vehicle,
-        controller_path=args.controller,
-        progress=not args.quiet,
-        write_figures=not args.no_figures,
-    )
     try:
-        res = run_mission(args.mission, opts)
-    except (ConfigError, ValueError, OSError) as exc:
+        if args.transport == "inproc":
+            from .runner import RunOptions, run_mission
+
+            res = run_mission(args.mission, RunOptions(
+                transport="inproc", estimator=not args.no_estimator, seed=args.seed, out_dir=out, engine=args.engine,
+                vehicle_path=args.vehicle, controller_path=args.controller, progress=not args.quiet,
+                write_figures=not args.no_figures))
+            metrics, out_dir = res.metrics, res.out_dir
+        else:
+            from .sitl_run import run_sitl
+
+            metrics, out_dir = run_sitl(args, out)
+    except (ConfigError, ValueError, OSError, RuntimeError) as exc:
         print(f"uam-sitl: {exc}", file=sys.stderr)
-        return 2
-    m = res.metrics
-    keys = ("completed", "sim_time_s", "real_time_factor", "pos_rms_error_m", "ee_rms_error_m", "ee_max_error_m",
-            "hold_max_deviation_m", "contact_force_rms_error_n", "contact_loss_fraction", "torque_estimate_rmse_nm")
-    print(json.dumps({k: m.get(k) for k in keys}, indent=2))
-    print(f"metrics: {res.out_dir / 'metrics.json'}")
-    print(f"log:     {res.out_dir / 'log.npz'}")
+        return 2 if isinstance(exc, (ConfigError, ValueError)) else 1
+    print(json.dumps({k: metrics.get(k) for k in SUMMARY_KEYS}, indent=2))
+    print(f"metrics: {out_dir / 'metrics.json'}")
+    print(f"log:     {out_dir / 'log.npz'}")
+    if (out_dir / "vehicle_link.tlog").exists():
+        print(f"tlog:    {out_dir / 'vehicle_link.tlog'}")
     if not args.no_figures:
-        print(f"figures: {res.out_dir}/*.png")
-    return 0 if m["completed"] else 1
+        print(f"figures: {out_dir}/*.png")
+    return 0 if metrics["completed"] else 1
+
+
+def _idle(args) -> int:
+    from .sitl_run import run_idle
+
+    try:
+        return run_idle(args)
+    except (ConfigError, ValueError, OSError, RuntimeError) as exc:
+        print(f"uam-sitl: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

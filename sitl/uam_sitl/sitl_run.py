@@ -1,0 +1,98 @@
+"""The mavlink transport of ``uam-sitl``: launch both processes, merge, write outputs."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from uam_fc.config import default_vehicle_path, load_vehicle
+from uam_fc.control.params import load_controller
+from uam_fc.flight_log import merge_logs
+from uam_fc.mission import load_mission
+
+from .launch import ChildSet, LaunchError, free_port, launch
+from .outputs import write_outputs
+
+__all__ = ["run_sitl", "run_idle"]
+
+
+def run_sitl(args, out: Path) -> tuple[dict, Path]:
+    mf = load_mission(args.mission)
+    load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line
+    cp = load_controller(args.controller)
+    t0 = time.perf_counter()
+    res = launch(
+        args.mission, out,
+        vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
+        estimator=not args.no_estimator, realtime=args.realtime,
+        arm_state_rate_hz=mf.world.sensors.arm_rate, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
+    )
+    wall = time.perf_counter() - t0
+    fc_log = dict(np.load(res["fc_log"]))
+    plant_log = dict(np.load(res["plant_log"]))
+    arrays = merge_logs(fc_log, plant_log)
+    fs, ps = res["fc_summary"], res["plant_summary"]
+    sim_time = float(ps.get("sim_time_s", 0.0))
+    head = {
+        "mission": mf.mission.name,
+        "transport": "mavlink",
+        "realtime": bool(args.realtime),
+        "engine": args.engine,
+        "estimator": not args.no_estimator,
+        "seed": int(mf.world.seed if args.seed is None else args.seed),
+        "completed": bool(fs.get("completed")) and res["fc_exit"] == 0,
+        "sim_time_s": sim_time,
+        "wall_time_s": wall,
+        "real_time_factor": sim_time / wall if wall > 0 else None,
+    }
+    extra = {
+        "links": {"vehicle_fc": fs.get("links", {}).get("vehicle"), "arm_fc": fs.get("links", {}).get("arm"),
+                  "vehicle_plant": ps.get("vehicle_link"), "arm_plant": ps.get("arm_link")},
+        "lockstep_timeouts": ps.get("lockstep_timeouts"),
+        "stale_commands": ps.get("stale_commands"),
+        "fc_rejected_samples": fs.get("fc", {}).get("rejected_samples"),
+        "fc_control_faults": fs.get("fc", {}).get("control_faults"),
+        "failsafe_events": fs.get("events"),
+        "sequencer_warnings": fs.get("sequencer_warnings", []),
+        "tlog": str(res["tlog"]),
+    }
+    metrics = write_outputs(arrays, mf, out, head, estimator=not args.no_estimator, figures=not args.no_figures, extra=extra)
+    return metrics, out
+
+
+def run_idle(args) -> int:
+    """An idle vehicle on the ground, in real time, until Ctrl-C/SIGTERM."""
+    import signal
+    import sys
+
+    out = args.out or Path("out") / "idle"
+    out.mkdir(parents=True, exist_ok=True)
+    mav_port, zenoh_port = free_port(), free_port()
+    common = ["--vehicle", str(args.vehicle)] if args.vehicle else []
+    children = ChildSet()
+    stop: list[int] = []
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda signum, frame: stop.append(signum))
+    plant = children.start("uam-plant", [sys.executable, "-m", "uam_sitl.plant_process", *common, "--realtime",
+                                         "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
+                                         "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
+                                         "--log", str(out / "plant_log.npz"), "--summary", str(out / "plant_summary.json")], out)
+    fc = children.start("uam-fc", [sys.executable, "-m", "uam_fc.onboard", *common, "--realtime",
+                                   "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
+                                   "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
+                                   "--log", str(out / "fc_log.npz"), "--summary", str(out / "fc_summary.json"),
+                                   "--tlog", str(out / "vehicle_link.tlog")], out)
+    print(f"uam-sitl: idle vehicle on the ground (plant pid {plant.proc.pid}, controller pid {fc.proc.pid}); Ctrl-C to stop",
+          file=sys.stderr)
+    try:
+        while not stop:
+            for c in (plant, fc):
+                rc = c.proc.poll()
+                if rc is not None:
+                    raise LaunchError(f"{c.name} exited with code {rc}:\n{c.tail()}")
+            time.sleep(0.1)
+    finally:
+        children.stop()
+    return 0
