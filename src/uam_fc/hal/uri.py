@@ -61,7 +61,15 @@ class LinkUri:
     params: dict[str, list[str]] = field(default_factory=dict)
 
 
+FAULTS_PREFIX = "faults+"
+
+
 def parse_link_uri(uri: str) -> LinkUri:
+    if isinstance(uri, str) and uri.startswith(FAULTS_PREFIX):
+        # Fault injection wraps another link: parse the inner URI (see hal/faults.py).
+        from .faults import wrap_faults
+
+        uri = wrap_faults(uri)[0]
     if not isinstance(uri, str) or ":" not in uri:
         raise ValueError(f"not a link URI: {uri!r} (expected e.g. mavlink+tcp://127.0.0.1:4560)")
     parts = urlsplit(uri)
@@ -144,7 +152,12 @@ def _tcp_addr(u: LinkUri) -> tuple[str, int]:
 
 
 def open_vehicle_link(uri: str, *, bus: InprocBus | None = None) -> VehicleLink:
-    """Controller-side vehicle link for ``uri`` (``mavlink+tcp://`` or ``inproc://``)."""
+    """Controller-side vehicle link for ``uri`` (``mavlink+tcp://`` or ``inproc://``,
+    optionally wrapped in ``faults+``)."""
+    if uri.startswith(FAULTS_PREFIX):
+        from .faults import open_vehicle_link as open_faulty
+
+        return open_faulty(uri, bus=bus)
     u = parse_link_uri(uri)
     _scheme_for(u, VEHICLE_SCHEMES, "vehicle")
     if u.scheme == "inproc":
@@ -214,7 +227,12 @@ def _zenoh_args(u: LinkUri, plant: bool) -> dict:
 def open_arm_link(
     uri: str, vehicle_name: str, *, bus: InprocBus | None = None, session=None
 ) -> ArmLink:
-    """Controller-side arm link for ``uri`` (``zenoh:`` or ``inproc://``)."""
+    """Controller-side arm link for ``uri`` (``zenoh:`` or ``inproc://``, optionally
+    wrapped in ``faults+``)."""
+    if uri.startswith(FAULTS_PREFIX):
+        from .faults import open_arm_link as open_faulty
+
+        return open_faulty(uri, vehicle_name, bus=bus, session=session)
     u = parse_link_uri(uri)
     _scheme_for(u, ARM_SCHEMES, "arm")
     if u.scheme == "inproc":
