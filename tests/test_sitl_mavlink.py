@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from uam_sitl.runner import RunOptions, run_mission
@@ -165,6 +166,31 @@ def test_crashed_plant_fails_the_run_with_the_reason(mission, tmp_path):
         while any(_alive(k) for k in kids) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not any(_alive(k) for k in kids), "orphan processes left"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_idle_vehicle_waits_on_the_ground_until_sigterm(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "uam_sitl.cli", "--out", str(tmp_path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        kids = _wait_for_children(proc, 2)
+        time.sleep(4.0)
+        assert proc.poll() is None, proc.stderr.read()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 0, err
+        assert "idle vehicle on the ground" in err
+        deadline = time.monotonic() + 10
+        while any(_alive(k) for k in kids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(k) for k in kids), "orphan processes left"
+        summary = json.loads((tmp_path / "fc_summary.json").read_text())
+        assert summary["mode"] == "realtime" and summary["exit_code"] == 0
+        plant = dict(np.load(tmp_path / "plant_log.npz"))
+        # Disarmed on the ground the whole time.
+        assert np.all(np.abs(plant["p_ned"][:, 2]) < 0.01)
     finally:
         if proc.poll() is None:
             proc.kill()
