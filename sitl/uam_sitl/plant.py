@@ -330,6 +330,11 @@ _ZERO4 = (0.0, 0.0, 0.0, 0.0)
 
 def _finite_floats(value: Any, n: int) -> list | None:
     """``value`` as a list of ``n`` finite floats, or ``None`` if it is not one."""
+    if type(value) is np.ndarray and value.shape == (n,) and value.dtype.kind == "f":
+        lst = value.tolist()  # the usual command: a float array (one sum catches inf/NaN)
+        if math.isfinite(sum(lst)) or all(math.isfinite(v) for v in lst):
+            return lst
+        return None
     try:
         lst = value.tolist() if isinstance(value, np.ndarray) else list(value)
         if len(lst) != n:
@@ -427,6 +432,23 @@ class Plant:
         else:
             self._feet = []
             self._feet_reach = 0.0
+        # The world's schedule as floats, split by where it acts (read every step):
+        # (t_start, t_end or None, fx, fy, fz, nx, ny, nz), in the world's order.
+        def _sched(at: str) -> tuple:
+            return tuple(
+                (d.t_start, d.t_end, *d.force_ned.tolist(), *d.torque_ned.tolist())
+                for d in world.disturbances if d.at == at
+            )
+
+        self._tip_schedule = _sched("end_effector")
+        self._body_schedule = _sched("vehicle")
+        w = world.wind
+        self._wind = None if w is None else (
+            *w.force_ned.tolist(), *w.gust_ned.tolist(), 2.0 * math.pi * w.gust_frequency_hz
+        )
+        # The tool's largest distance from the vehicle CoM, with a margin far above round-off,
+        # for the contact planes' quick rejection (_tool_may_touch).
+        self._tool_reach = self.model.arm.reach_bound * (1.0 + 1e-9) + 1e-6
         self._sensors = SensorSuite(world.sensors, seed, self.dt)
         if engine == "mujoco":
             self._init_mujoco(mujoco_integrator)
@@ -453,6 +475,13 @@ class Plant:
         self._mj_f = np.zeros(3)
         self._mj_n = np.zeros(3)
         self._mj_p = np.zeros(3)
+        # Servo torques then rotor thrusts fill data.ctrl exactly: one assignment per step.
+        self._mj_ctrl_packed = ACTUATOR_THRUST0 == 3 and self._mjm.nu == 7
+        # MjData's arrays are fixed buffers; each attribute access builds a new numpy view,
+        # so the step keeps one view of each.
+        d = self._mjd
+        self._mj_qpos, self._mj_qvel, self._mj_ctrl = d.qpos, d.qvel, d.ctrl
+        self._mj_xfrc, self._mj_qfrc, self._mj_site_xpos = d.xfrc_applied, d.qfrc_applied, d.site_xpos
 
     def reset(self, x0=None) -> None:
         """Back to time 0 with state ``x0`` (19,) or the world's initial state; disarmed,
@@ -505,14 +534,19 @@ class Plant:
             d.qfrc_applied[:] = 0.0
             d.time = 0.0
             self._mj.mj_forward(self._mjm, d)
+            self._xfrc_body = (0.0,) * 6  # what xfrc_applied holds for the vehicle body
         else:
             self._x = x.copy()
+        # The state as floats and its R_ned_frd, kept from the end of the last step (the
+        # state changes only in step() and here): the next step and the read-outs reuse them.
+        self._xl = self._state_list()
+        self._Rl = _rotmat(*self._xl[6:10])
 
     def _state_list(self) -> list:
         if self.engine == "mujoco":
-            qp = self._mjd.qpos.tolist()
-            qv = self._mjd.qvel.tolist()
-            return qp[0:3] + qv[0:3] + qp[3:7] + qv[3:6] + qp[7:10] + qv[6:9]
+            px, py, pz, qw, qx, qy, qz, a1, a2, a3 = self._mj_qpos.tolist()
+            vx, vy, vz, wx, wy, wz, r1, r2, r3 = self._mj_qvel.tolist()
+            return [px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, a1, a2, a3, r1, r2, r3]
         return self._x.tolist()
 
     # ------------------------------------------------------------------------------
@@ -526,13 +560,13 @@ class Plant:
     @property
     def state(self) -> np.ndarray:
         """Truth (19,): ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qd_arm]`` (a copy)."""
-        return np.array(self._state_list())
+        return np.array(self._xl)
 
     def tool_position_ned(self) -> np.ndarray:
         """True tool point (m, NED) at the current state."""
-        x = self._state_list()
-        R = _rotmat(x[6], x[7], x[8], x[9])
-        p = self.model.arm.forward_kinematics(x[13:16]).tolist()
+        x = self._xl
+        R = self._Rl
+        p = self.model.arm.forward_kinematics_tuple(x[13:16])
         return np.array(
             (
                 x[0] + R[0] * p[0] + R[1] * p[1] + R[2] * p[2],
@@ -605,9 +639,10 @@ class Plant:
         if q is None or qd is None:
             self._rejected_arm += 1
             return
-        self._q_sp = [min(max(v, lo), hi) for v, lo, hi in zip(q, self._q_min, self._q_max)]
+        (q0, q1, q2), (lo0, lo1, lo2), (hi0, hi1, hi2) = q, self._q_min, self._q_max
+        self._q_sp = [min(max(q0, lo0), hi0), min(max(q1, lo1), hi1), min(max(q2, lo2), hi2)]
         vmax = self._qd_max
-        self._qd_sp = [min(max(v, -vmax), vmax) for v in qd]
+        self._qd_sp = [min(max(qd[0], -vmax), vmax), min(max(qd[1], -vmax), vmax), min(max(qd[2], -vmax), vmax)]
 
     # ------------------------------------------------------------------------------
     # Step
@@ -621,36 +656,37 @@ class Plant:
             self._accept_actuator(actuator)
         if arm_cmd is not None:
             self._accept_arm(arm_cmd)
-        x = self._state_list()
+        x = self._xl
         t = self._t
         # -- motors -----------------------------------------------------------------
         a, k_f = self._alpha, self._k_f
-        w, f = self._w, self._f
-        w_cmd = self._w_cmd if self._armed else _ZERO4
-        for i in range(4):
-            wi = w[i] + a * (w_cmd[i] - w[i])
-            w[i] = wi
-            f[i] = k_f * wi * wi
+        w0, w1, w2, w3 = self._w
+        c0, c1, c2, c3 = self._w_cmd if self._armed else _ZERO4
+        w0, w1, w2, w3 = w0 + a * (c0 - w0), w1 + a * (c1 - w1), w2 + a * (c2 - w2), w3 + a * (c3 - w3)
+        self._w = [w0, w1, w2, w3]
+        self._f = f = [k_f * w0 * w0, k_f * w1 * w1, k_f * w2 * w2, k_f * w3 * w3]
         # -- servos and joint limits -------------------------------------------------
         kp, kd, tmax, qdmax = self._kp, self._kd, self._tau_max, self._qd_max
         tau = self._tau
         q_sp, qd_sp, q_ref = self._q_sp, self._qd_sp, self._q_ref
+        q_lo, q_hi = self._q_min, self._q_max
         dq_max = qdmax * self.dt
         for i in range(3):
             q, qd = x[13 + i], x[16 + i]
             e = q_sp[i] - q_ref[i]
-            q_ref[i] += dq_max if e > dq_max else (-dq_max if e < -dq_max else e)
-            ti = kp * (q_ref[i] - q) + kd * (qd_sp[i] - qd)
+            qr = q_ref[i] + (dq_max if e > dq_max else (-dq_max if e < -dq_max else e))
+            q_ref[i] = qr
+            ti = kp * (qr - q) + kd * (qd_sp[i] - qd)
             ti = tmax if ti > tmax else (-tmax if ti < -tmax else ti)
             if (qd > qdmax and ti > 0.0) or (qd < -qdmax and ti < 0.0):
                 ti = 0.0
-            if q > self._q_max[i]:
-                ti += -self._k_limit * (q - self._q_max[i]) - (self._c_limit * qd if qd > 0.0 else 0.0)
-            elif q < self._q_min[i]:
-                ti += -self._k_limit * (q - self._q_min[i]) - (self._c_limit * qd if qd < 0.0 else 0.0)
+            if q > q_hi[i]:
+                ti += -self._k_limit * (q - q_hi[i]) - (self._c_limit * qd if qd > 0.0 else 0.0)
+            elif q < q_lo[i]:
+                ti += -self._k_limit * (q - q_lo[i]) - (self._c_limit * qd if qd < 0.0 else 0.0)
             tau[i] = ti
         # -- environment ---------------------------------------------------------------
-        R = _rotmat(x[6], x[7], x[8], x[9])
+        R = self._Rl
         f_tip, n_tip, r_tool = self._tip_wrench(t, x, R)
         f_body, n_body = self._body_wrench(t, x, R)
         self._env_t = t
@@ -663,24 +699,29 @@ class Plant:
         self._k += 1
         self._t = self._k * self.dt
         # -- sensors ---------------------------------------------------------------------
-        xn = self._state_list()
-        inv_dt = 1.0 / self.dt
-        ax = (xn[3] - v0[0]) * inv_dt
-        ay = (xn[4] - v0[1]) * inv_dt
-        az = (xn[5] - v0[2]) * inv_dt - self._g
-        Rn = _rotmat(xn[6], xn[7], xn[8], xn[9])
-        sf = (
-            Rn[0] * ax + Rn[3] * ay + Rn[6] * az,
-            Rn[1] * ax + Rn[4] * ay + Rn[7] * az,
-            Rn[2] * ax + Rn[5] * ay + Rn[8] * az,
-        )
-        fx, fy, fz = f_tip
-        f_tip_frd = (
-            R[0] * fx + R[3] * fy + R[6] * fz,
-            R[1] * fx + R[4] * fy + R[7] * fz,
-            R[2] * fx + R[5] * fy + R[8] * fz,
-        )
-        self._last = self._sensors.update(self._k, self._t, xn, sf, f_tip_frd)
+        self._xl = xn = self._state_list()
+        self._Rl = Rn = _rotmat(xn[6], xn[7], xn[8], xn[9])
+        k, sensors = self._k, self._sensors
+        # The accelerometer's and the wrist sensor's inputs, only on steps they sample.
+        sf = f_tip_frd = None
+        if k % sensors.div_imu == 0:
+            inv_dt = 1.0 / self.dt
+            ax = (xn[3] - v0[0]) * inv_dt
+            ay = (xn[4] - v0[1]) * inv_dt
+            az = (xn[5] - v0[2]) * inv_dt - self._g
+            sf = (
+                Rn[0] * ax + Rn[3] * ay + Rn[6] * az,
+                Rn[1] * ax + Rn[4] * ay + Rn[7] * az,
+                Rn[2] * ax + Rn[5] * ay + Rn[8] * az,
+            )
+        if k % sensors.div_arm == 0:
+            fx, fy, fz = f_tip
+            f_tip_frd = (
+                R[0] * fx + R[3] * fy + R[6] * fz,
+                R[1] * fx + R[4] * fy + R[7] * fz,
+                R[2] * fx + R[5] * fy + R[8] * fz,
+            )
+        self._last = sensors.update(k, self._t, xn, sf, f_tip_frd)
         return self._last
 
     def _tool_kinematics(self, x: list, R: tuple) -> tuple[tuple, tuple]:
@@ -689,9 +730,9 @@ class Plant:
             mj, m, d = self._mj, self._mjm, self._mjd
             mj.mj_kinematics(m, d)
             mj.mj_comPos(m, d)
-            p = d.site_xpos[self._mj_tool].tolist()
+            p = self._mj_site_xpos[self._mj_tool].tolist()
             mj.mj_jacSite(m, d, self._mj_jacp, None, self._mj_tool)
-            v = (self._mj_jacp @ d.qvel).tolist()
+            v = (self._mj_jacp @ self._mj_qvel).tolist()
             return (p[0] - x[0], p[1] - x[1], p[2] - x[2]), (v[0], v[1], v[2])
         arm = self.model.arm
         qa = x[13:16]
@@ -719,19 +760,19 @@ class Plant:
         """Wrench at the tool (NED) from the contact planes and the schedule; stores it."""
         fx = fy = fz = 0.0
         nx = ny = nz = 0.0
-        for dist in self.world.disturbances:
-            if dist.at == "end_effector" and dist.active(t):
-                fx += float(dist.force_ned[0])
-                fy += float(dist.force_ned[1])
-                fz += float(dist.force_ned[2])
-                nx += float(dist.torque_ned[0])
-                ny += float(dist.torque_ned[1])
-                nz += float(dist.torque_ned[2])
+        for (t0, t1, dfx, dfy, dfz, dnx, dny, dnz) in self._tip_schedule:
+            if t0 <= t and (t1 is None or t < t1):  # Disturbance.active
+                fx += dfx
+                fy += dfy
+                fz += dfz
+                nx += dnx
+                ny += dny
+                nz += dnz
         cx = cy = cz = 0.0
         fn_total = 0.0
         in_contact = False
         r = _ZERO3
-        if self._planes or fx or fy or fz:
+        if fx or fy or fz or ((nx or ny or nz) and self._planes) or (self._planes and self._tool_may_touch(x)):
             r, v = self._tool_kinematics(x, R)
             px, py, pz = x[0] + r[0], x[1] + r[1], x[2] + r[2]
             for (p0, n, k, c, mu, c_t, v_slip, thick, patch) in self._planes:
@@ -759,17 +800,38 @@ class Plant:
         self._env = (f_tip, n_tip, (cx, cy, cz), fn_total, in_contact, r, _ZERO3, _ZERO3, R)
         return f_tip, n_tip, r
 
+    def _tool_may_touch(self, x: list) -> bool:
+        """Whether the tool can be in contact with a plane, from the CoM position alone (the
+        tool is within ``_tool_reach`` of it): if not, the contact loop would find no contact,
+        so the tool kinematics can be skipped."""
+        px, py, pz = x[0], x[1], x[2]
+        reach = self._tool_reach
+        for (p0, n, _k, _c, _mu, _ct, _vs, thick, patch) in self._planes:
+            # The tool's penetration depth lies in [depth_com - reach, depth_com + reach].
+            depth_com = (p0[0] - px) * n[0] + (p0[1] - py) * n[1] + (p0[2] - pz) * n[2]
+            if depth_com + reach <= 0.0 or depth_com - reach > thick:
+                continue
+            if patch is not None:
+                u, w, hu, hw = patch
+                dx, dy, dz = px - p0[0], py - p0[1], pz - p0[2]
+                if abs(dx * u[0] + dy * u[1] + dz * u[2]) > hu + reach or abs(dx * w[0] + dy * w[1] + dz * w[2]) > hw + reach:
+                    continue
+            return True
+        return False
+
     def _body_wrench(self, t: float, x: list, R: tuple):
         """Force (NED, at the CoM) and torque (NED, about the CoM) on the vehicle body."""
         Fx, Fy, Fz = self._ext_f
         Nx, Ny, Nz = self._ext_n
-        if self.world.wind is not None:
-            wx, wy, wz = self.world.wind.force(t)
-            Fx, Fy, Fz = Fx + wx, Fy + wy, Fz + wz
-        for dist in self.world.disturbances:
-            if dist.at == "vehicle" and dist.active(t):
-                Fx, Fy, Fz = Fx + float(dist.force_ned[0]), Fy + float(dist.force_ned[1]), Fz + float(dist.force_ned[2])
-                Nx, Ny, Nz = Nx + float(dist.torque_ned[0]), Ny + float(dist.torque_ned[1]), Nz + float(dist.torque_ned[2])
+        if self._wind is not None:
+            # Wind.force(t), on the floats kept at construction
+            wfx, wfy, wfz, gx, gy, gz, omega_gust = self._wind
+            sg = math.sin(omega_gust * t)
+            Fx, Fy, Fz = Fx + (wfx + gx * sg), Fy + (wfy + gy * sg), Fz + (wfz + gz * sg)
+        for (t0, t1, dfx, dfy, dfz, dnx, dny, dnz) in self._body_schedule:
+            if t0 <= t and (t1 is None or t < t1):  # Disturbance.active
+                Fx, Fy, Fz = Fx + dfx, Fy + dfy, Fz + dfz
+                Nx, Ny, Nz = Nx + dnx, Ny + dny, Nz + dnz
         g = self.world.ground
         if g is not None and x[2] + self._feet_reach > g.z_ned:
             k, c, mu, vs, z0 = g.stiffness, g.damping, g.friction, g.slip_velocity, g.z_ned
@@ -805,13 +867,18 @@ class Plant:
     # -- engines ---------------------------------------------------------------------
     def _mujoco_step(self, f, tau, f_tip, n_tip, r_tool, f_body, n_body) -> None:
         mj, m, d = self._mj, self._mjm, self._mjd
-        d.ctrl[0:3] = tau
-        d.ctrl[self._mj_thrust0:self._mj_thrust0 + 4] = f
-        d.xfrc_applied[self._mj_vehicle, 0:3] = f_body
-        d.xfrc_applied[self._mj_vehicle, 3:6] = n_body
-        qfrc = d.qfrc_applied
+        if self._mj_ctrl_packed:
+            self._mj_ctrl[:] = tau + f
+        else:
+            d.ctrl[0:3] = tau
+            d.ctrl[self._mj_thrust0:self._mj_thrust0 + 4] = f
+        body = f_body + n_body
+        if body != self._xfrc_body:  # MuJoCo only reads it; most steps in the air it stays zero
+            self._mj_xfrc[self._mj_vehicle] = body
+            self._xfrc_body = body
+        qfrc = self._mj_qfrc
         if f_tip[0] or f_tip[1] or f_tip[2] or n_tip[0] or n_tip[1] or n_tip[2]:
-            qp = d.qpos
+            qp = self._mj_qpos
             if not (f_tip[0] or f_tip[1] or f_tip[2]):
                 # Torque only: the kinematics below has not run yet.
                 mj.mj_kinematics(m, d)

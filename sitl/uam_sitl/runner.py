@@ -144,18 +144,31 @@ def _mission_duration(plan_seq: MissionSequencer) -> float:
     return t
 
 
+# Columns of the time-series log (``log.npz``), in file order; one row per log sample.
+_LOG_COLUMNS = (
+    "t", "step_index", "step_kind", "airborne", "p_ned", "v_ned", "q_wxyz", "omega_frd", "q_arm",
+    "q_sp", "p_ref_ned", "ee_ned", "ee_ref_ned", "ee_est_ned", "ee_tracking", "contact_step",
+    "contact_normal_ned", "pressing", "in_contact", "contact_force_n", "contact_force_cmd_n",
+    "contact_force_meas_n", "tau_est_frd", "tau_true_frd", "tau_hat_frd", "tau_ff_frd", "f_est_ned",
+    "f_true_ned", "d_hat_ned", "f_ff_ned", "thrust_n", "motors", "mixer_saturated", "ik_limited",
+)
+
+
 class _Log:
-    """Column store appended once per controller tick."""
+    """Row store: one tuple of values (in ``_LOG_COLUMNS`` order) per log sample, turned
+    into one array per column at the end."""
 
     def __init__(self):
-        self.cols: dict[str, list] = {}
+        self.rows: list[tuple] = []
 
-    def add(self, **row) -> None:
-        for k, v in row.items():
-            self.cols.setdefault(k, []).append(v)
+    def add_row(self, values: tuple) -> None:
+        self.rows.append(values)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in self.cols.items()}
+        if not self.rows:
+            return {}
+        columns = zip(*self.rows)
+        return {name: np.asarray(col) for name, col in zip(_LOG_COLUMNS, columns)}
 
 
 def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> RunResult:
@@ -210,16 +223,19 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
             odo = imu = arm_meas = None
             if tick % log_div == 0:
-                _log_row(log, t, plant, fc, out, ref, cp)
+                x = _log_row(log, t, plant, fc, out, ref, cp)
                 progress.update(t)
-                x = plant.state
                 if not np.all(np.isfinite(x)) or float(np.linalg.norm(x[0:3] - fc.p_ref)) > 2.0:
                     diverged = True
                     break
             tick += 1
             if ref.done or t >= t_limit:
                 break
-        meas = plant.step(out.actuators, out.arm)
+            act, arm_cmd = out.actuators, out.arm
+        else:
+            # Between controller ticks the plant holds the last commands (zero-order hold).
+            act = arm_cmd = None
+        meas = plant.step(act, arm_cmd)
         if meas.odometry is not None:
             odo = meas.odometry
         if meas.imu is not None:
@@ -264,58 +280,62 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
 
 
 _NAN3 = np.full(3, np.nan)
+_UP_NED = (0.0, 0.0, -1.0)
+_STEP_KINDS = {"takeoff": 1, "land": 2}
 
 
-def _log_row(log: _Log, t: float, plant: Plant, fc: FlightController, out, ref, cp: ControllerParams) -> None:
+def _log_row(log: _Log, t: float, plant: Plant, fc: FlightController, out, ref, cp: ControllerParams) -> np.ndarray:
+    """Append one log row; returns the plant's state (19,) it logged."""
     st = fc.status()
     x = plant.state
     td = plant.true_disturbance()
     q = x[6:10]
     feats = cp.features
     # What the controller believes the environment does beyond its arm model.
-    tau_est = np.asarray(st.tau_hat_frd, dtype=float).copy()
-    f_est = np.asarray(st.d_hat_ned, dtype=float).copy()
+    tau_est = st.tau_hat_frd
+    f_est = st.d_hat_ned
     if feats.arm_feedforward and feats.contact_feedforward and fc.arm_state is not None:
-        r_tool = fc.arm_model.forward_kinematics(fc.arm_state.q)
+        rx, ry, rz = fc.arm_model.forward_kinematics_tuple(fc.arm_state.q)
         f = fc.f_tip_frd_f
-        tau_est = tau_est + np.array(
-            (r_tool[1] * f[2] - r_tool[2] * f[1], r_tool[2] * f[0] - r_tool[0] * f[2], r_tool[0] * f[1] - r_tool[1] * f[0])
-        )
+        fx, fy, fz = f.tolist()
+        th = tau_est.tolist()
+        tau_est = (th[0] + (ry * fz - rz * fy), th[1] + (rz * fx - rx * fz), th[2] + (rx * fy - ry * fx))
         f_est = f_est + quat_to_rotmat(q) @ f
-    kind = {"takeoff": 1, "land": 2}.get(ref.step_type, 0)
-    log.add(
-        t=t,
-        step_index=ref.step_index,
-        step_kind=kind,
-        airborne=st.airborne,
-        p_ned=x[0:3].copy(),
-        v_ned=x[3:6].copy(),
-        q_wxyz=q.copy(),
-        omega_frd=x[10:13].copy(),
-        q_arm=x[13:16].copy(),
-        q_sp=st.q_sp,
-        p_ref_ned=np.asarray(st.p_ref_ned, dtype=float),
-        ee_ned=plant.tool_position_ned(),
-        ee_ref_ned=np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else _NAN3,
-        ee_est_ned=st.ee_est_ned,
-        ee_tracking=bool(ref.ee_tracking),
-        contact_step=ref.step_type == "ee_path",
-        contact_normal_ned=np.asarray(ref.contact.normal_ned, dtype=float) if ref.contact is not None else np.array((0.0, 0.0, -1.0)),
-        pressing=ref.phase in _PRESSING_PHASES and ref.contact is not None,
-        in_contact=bool(td.in_contact),
-        contact_force_n=float(td.contact_normal_force),
-        contact_force_cmd_n=float(ref.contact.force_n) if ref.contact is not None else 0.0,
-        contact_force_meas_n=st.contact_force_n,
-        tau_est_frd=tau_est,
-        tau_true_frd=np.asarray(td.torque_com_frd, dtype=float),
-        tau_hat_frd=st.tau_hat_frd,
-        tau_ff_frd=st.tau_ff_frd,
-        f_est_ned=f_est,
-        f_true_ned=np.asarray(td.f_tip_ned, dtype=float),
-        d_hat_ned=st.d_hat_ned,
-        f_ff_ned=st.f_ff_ned,
-        thrust_n=st.thrust_n,
-        motors=np.asarray(out.actuators.motors, dtype=float),
-        mixer_saturated=st.mixer_saturated,
-        ik_limited=st.ik_limited,
-    )
+    contact = ref.contact
+    log.add_row((
+        t,
+        ref.step_index,
+        _STEP_KINDS.get(ref.step_type, 0),
+        st.airborne,
+        x[0:3],
+        x[3:6],
+        q,
+        x[10:13],
+        x[13:16],
+        st.q_sp,
+        st.p_ref_ned,
+        plant.tool_position_ned(),
+        np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else _NAN3,
+        st.ee_est_ned,
+        bool(ref.ee_tracking),
+        ref.step_type == "ee_path",
+        np.asarray(contact.normal_ned, dtype=float) if contact is not None else _UP_NED,
+        ref.phase in _PRESSING_PHASES and contact is not None,
+        bool(td.in_contact),
+        float(td.contact_normal_force),
+        float(contact.force_n) if contact is not None else 0.0,
+        st.contact_force_n,
+        tau_est,
+        td.torque_com_frd,
+        st.tau_hat_frd,
+        st.tau_ff_frd,
+        f_est,
+        td.f_tip_ned,
+        st.d_hat_ned,
+        st.f_ff_ned,
+        st.thrust_n,
+        np.asarray(out.actuators.motors, dtype=float),
+        st.mixer_saturated,
+        st.ik_limited,
+    ))
+    return x

@@ -14,7 +14,10 @@ Three streams, each at an integer divisor of the plant rate (1 kHz by default):
 
 All noise is white Gaussian with the configured standard deviations, drawn from one
 ``numpy.random.Generator`` seeded at construction, so a run is reproducible. No delay or
-bias is modelled.
+bias is modelled. The standard normals are drawn in blocks and consumed in order (one
+numpy call per few hundred steps instead of one per sample): ``Generator.standard_normal``
+produces the same sequence however its draws are chunked, so the noise is the same as one
+draw per sample, stream by stream in the order odometry, IMU, arm.
 """
 
 from __future__ import annotations
@@ -107,39 +110,69 @@ class SensorSuite:
         )
         self._imu_scale = np.array((c.gyro_noise,) * 3 + (c.accel_noise,) * 3)
         self._arm_scale = np.array((c.joint_angle_noise,) * 3 + (c.joint_rate_noise,) * 3 + (c.force_noise,) * 3)
+        self._odo_sd = tuple(self._odo_scale.tolist())
+        self._imu_sd = tuple(self._imu_scale.tolist())
+        self._arm_sd = tuple(self._arm_scale.tolist())
+        self._normals: list[float] = []  # standard normals drawn ahead, consumed from _next
+        self._next = 0
+
+    _BLOCK = 2048
+
+    def _take(self, n: int) -> int:
+        """Index in ``_normals`` of the next ``n`` standard normals (drawing a block if needed)."""
+        i = self._next
+        if i + n > len(self._normals):
+            self._normals = self._normals[i:] + self.rng.standard_normal(self._BLOCK).tolist()
+            i = 0
+        self._next = i + n
+        return i
+
+    def _noise(self, sd: tuple) -> list:
+        """The next ``len(sd)`` standard normals times the standard deviations ``sd``."""
+        i = self._take(len(sd))
+        return [z * s for z, s in zip(self._normals[i:i + len(sd)], sd)]
 
     def update(self, k: int, t_s: float, x, specific_force_frd, f_tip_frd) -> Measurements:
         """Measurements due at step ``k`` (time ``t_s``, s).
 
         ``x``: the 19-value truth ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qd_arm]`` as a
-        list of floats; ``specific_force_frd`` (m/s^2) and ``f_tip_frd`` (N) as 3 floats.
+        list of floats; ``specific_force_frd`` (m/s^2) and ``f_tip_frd`` (N) as 3 floats
+        (each read only when its stream is due: ``None`` on other steps).
         """
-        odo = imu = arm = None
-        if k % self.div_odometry == 0:
-            odo = self._odometry(t_s, x)
-        if k % self.div_imu == 0:
-            n = self.rng.standard_normal(6) * self._imu_scale
+        odo_due = k % self.div_odometry == 0
+        imu_due = k % self.div_imu == 0
+        arm_due = k % self.div_arm == 0
+        if not (odo_due or imu_due or arm_due):
+            return _NOTHING
+        odo = self._odometry(t_s, x) if odo_due else None
+        imu = arm = None
+        if imu_due:
+            g0, g1, g2, g3, g4, g5 = self._imu_sd
+            i = self._take(6)
+            z = self._normals
+            sx, sy, sz = specific_force_frd
             imu = ImuSample(
                 t_s,
-                np.array(x[10:13]) + n[0:3],
-                np.array(specific_force_frd, dtype=float) + n[3:6],
+                np.array((x[10] + z[i] * g0, x[11] + z[i + 1] * g1, x[12] + z[i + 2] * g2)),
+                np.array((float(sx) + z[i + 3] * g3, float(sy) + z[i + 4] * g4, float(sz) + z[i + 5] * g5)),
             )
-        if k % self.div_arm == 0:
-            n = self.rng.standard_normal(9) * self._arm_scale
+        if arm_due:
+            n = self._noise(self._arm_sd)
+            fx, fy, fz = f_tip_frd
             arm = ArmState(
                 t_s,
-                np.array(x[13:16]) + n[0:3],
-                np.array(x[16:19]) + n[3:6],
-                np.array(f_tip_frd, dtype=float) + n[6:9],
+                np.array((x[13] + n[0], x[14] + n[1], x[15] + n[2])),
+                np.array((x[16] + n[3], x[17] + n[4], x[18] + n[5])),
+                np.array((float(fx) + n[6], float(fy) + n[7], float(fz) + n[8])),
             )
-        if odo is None and imu is None and arm is None:
-            return _NOTHING
         return Measurements(odo, imu, arm)
 
     def _odometry(self, t_s: float, x) -> VehicleState:
-        n = (self.rng.standard_normal(12) * self._odo_scale).tolist()
+        i = self._take(12)
+        z = self._normals
+        g = self._odo_sd
         # Attitude: q * exp(delta / 2), delta a small rotation vector in the body frame.
-        dx, dy, dz = n[6], n[7], n[8]
+        dx, dy, dz = z[i + 6] * g[6], z[i + 7] * g[7], z[i + 8] * g[8]
         ang = math.sqrt(dx * dx + dy * dy + dz * dz)
         if ang > 1e-12:
             s = math.sin(0.5 * ang) / ang
@@ -147,20 +180,15 @@ class SensorSuite:
         else:
             a, b, c, d = 1.0, 0.5 * dx, 0.5 * dy, 0.5 * dz
         w, qx, qy, qz = x[6], x[7], x[8], x[9]
-        q = np.array(
-            (
-                w * a - qx * b - qy * c - qz * d,
-                w * b + qx * a + qy * d - qz * c,
-                w * c - qx * d + qy * a + qz * b,
-                w * d + qx * c - qy * b + qz * a,
-            )
-        )
-        if q[0] < 0.0:
-            q = -q
+        qw = w * a - qx * b - qy * c - qz * d
+        q1 = w * b + qx * a + qy * d - qz * c
+        q2 = w * c - qx * d + qy * a + qz * b
+        q3 = w * d + qx * c - qy * b + qz * a
+        q = np.array((-qw, -q1, -q2, -q3) if qw < 0.0 else (qw, q1, q2, q3))
         return VehicleState(
             t_s,
-            np.array((x[0] + n[0], x[1] + n[1], x[2] + n[2])),
-            np.array((x[3] + n[3], x[4] + n[4], x[5] + n[5])),
+            np.array((x[0] + z[i] * g[0], x[1] + z[i + 1] * g[1], x[2] + z[i + 2] * g[2])),
+            np.array((x[3] + z[i + 3] * g[3], x[4] + z[i + 4] * g[4], x[5] + z[i + 5] * g[5])),
             q,
-            np.array((x[10] + n[9], x[11] + n[10], x[12] + n[11])),
+            np.array((x[10] + z[i + 9] * g[9], x[11] + z[i + 10] * g[10], x[12] + z[i + 11] * g[11])),
         )

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,7 +29,7 @@ from .control.attitude import AttitudeController
 from .control.params import ControllerParams
 from .control.position import PositionController
 from .control.torque_kf import TorqueKalmanFilter
-from .geometry import quat_from_euler, quat_rotate, quat_rotate_inv, quat_to_rotmat
+from .geometry import quat_from_euler, quat_rotate
 from .messages import (
     ActuatorCommand,
     ArmCommand,
@@ -101,12 +101,18 @@ class ControlOutput:
     arm: ArmCommand | None
 
 
-def _lpf(prev: float, x: float, alpha: float) -> float:
-    return prev + alpha * (x - prev)
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 class FlightController:
-    """See the module docstring. Construct once; call :meth:`update` every base tick."""
+    """See the module docstring. Construct once; call :meth:`update` every base tick.
+
+    Hot-path note (STYLE.md, point 14): inside a tick the 3-vectors, quaternions and
+    rotation matrices are plain Python floats (tuples/lists; matrices row-major 9-tuples),
+    the navigation state is read straight from :class:`NavFilter`'s float fields, and numpy
+    arrays and message objects are built only where they leave the controller (the
+    returned commands, :meth:`status`, and the attributes the runner reads).
+    """
 
     def __init__(self, vehicle: VehicleParams, params: ControllerParams):
         self.vehicle = vehicle
@@ -127,8 +133,17 @@ class FlightController:
         # Shoulder (joint-2 axis point) and reach of the planar joints 2-3, for workspace edges.
         _, origins = self.arm_model.frames(np.zeros(3))
         self.shoulder_frd = origins[1]
+        self._shoulder = tuple(origins[1].tolist())
         tool = vehicle.arm.tool
         self.reach = float(vehicle.arm.joints[2].a + math.hypot(tool[0], tool[1]))
+        # Constants of the tick, unpacked once.
+        self._dt_min, self._dt_max = params.rates.dt_min, params.rates.dt_max
+        self._ff = feats.arm_feedforward
+        self._contact_ff = feats.contact_feedforward
+        self._use_kf = feats.torque_estimator
+        # Vehicle offset from an end-effector-only target: the comfortable tool point in NED.
+        pa = params.arm
+        self._comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, pa.yaw), pa.comfort_frd)
         self.reset()
 
     # ------------------------------------------------------------------------------
@@ -145,14 +160,14 @@ class FlightController:
         self.torque_cmd = [0.0, 0.0, 0.0]
         self.tau_hat = [0.0, 0.0, 0.0]
         self.tau_ff = [0.0, 0.0, 0.0]
-        self.f_ff_ned = np.zeros(3)
+        self.f_ff_ned = _ZERO3
         self.d_hat = np.zeros(3)
         self.arm_state: ArmState | None = None
-        self.q_sp: np.ndarray | None = None
-        self.qd_sp = np.zeros(3)
-        self.q_sp_prev_vel = np.zeros(3)
-        self.qdd_ref = np.zeros(3)
-        self.f_tip_frd_f = np.zeros(3)
+        self.q_sp: list | None = None  # floats; status() and ArmCommand carry arrays
+        self.qd_sp = [0.0, 0.0, 0.0]
+        self.qdd_ref = [0.0, 0.0, 0.0]
+        self._f_tip = [0.0, 0.0, 0.0]  # low-passed wrist force, FRD (floats)
+        self.f_tip_frd_f = np.zeros(3)  # the same as an array, for readers outside the tick
         self.f_normal_f = 0.0
         self._in_contact = False
         self.contact_depth = 0.0
@@ -164,13 +179,14 @@ class FlightController:
         self.z_ground = None
         self.p_ref = np.zeros(3)
         self.ee_ref = None
-        self.ee_est = np.zeros(3)
+        self.ee_est = _ZERO3
         self.mix_sat = False
         self.tilt_limited = False
         self.thrust_limited = False
         self.ik_limited = False
+        self._ik_memo = None  # (target, seed, result) of the last IK
         self.specific_force_frd = [0.0, 0.0, -self.vehicle.gravity]
-        self.thrusts = np.zeros(self.mixer.n)
+        self.thrusts = [0.0] * self.mixer.n
 
     # ------------------------------------------------------------------------------
     def update(
@@ -184,54 +200,80 @@ class FlightController:
         """One base tick. ``odometry``, ``imu``, ``arm``: samples that arrived since the last
         tick (None if none). Returns motor commands, arm setpoints when the arm loop ran, and
         the status."""
-        p = self.params
         dt = self.dt_nominal if self.t_last is None else t_s - self.t_last
-        dt = min(max(dt, p.rates.dt_min), p.rates.dt_max)
+        dt = min(max(dt, self._dt_min), self._dt_max)
         self.t_last = t_s
-        if imu is not None and _finite(imu.omega_frd, imu.specific_force_frd):
-            self.nav.predict(imu)
-            sf = self.specific_force_frd
-            f = imu.specific_force_frd
-            self.specific_force_frd = [sf[i] + 0.2 * (float(f[i]) - sf[i]) for i in range(3)]
-            self.omega_meas = [float(v) for v in imu.omega_frd]
-        elif imu is not None:
-            self.rejected_samples += 1
+        nav = self.nav
+        if imu is not None:
+            w, f = _vec(imu.omega_frd, 3), _vec(imu.specific_force_frd, 3)
+            if w is not None and f is not None:
+                if _all_finite(w + f):
+                    nav.predict_floats(imu.t_s, w, f)
+                    sf = self.specific_force_frd
+                    self.specific_force_frd = [sf[0] + 0.2 * (f[0] - sf[0]), sf[1] + 0.2 * (f[1] - sf[1]),
+                                               sf[2] + 0.2 * (f[2] - sf[2])]
+                    self.omega_meas = w
+                else:
+                    self.rejected_samples += 1
+            elif _finite(imu.omega_frd, imu.specific_force_frd):  # not numeric 3-arrays
+                nav.predict(imu)
+                sf = self.specific_force_frd
+                f = imu.specific_force_frd
+                self.specific_force_frd = [sf[i] + 0.2 * (float(f[i]) - sf[i]) for i in range(3)]
+                self.omega_meas = [float(v) for v in imu.omega_frd]
+            else:
+                self.rejected_samples += 1
         if odometry is not None:
-            if _finite(odometry.p_ned, odometry.v_ned, odometry.q_wxyz, odometry.omega_frd):
-                self.nav.correct(odometry)
+            o = odometry
+            p, v, q, w = _vec(o.p_ned, 3), _vec(o.v_ned, 3), _vec(o.q_wxyz, 4), _vec(o.omega_frd, 3)
+            if p is not None and v is not None and q is not None and w is not None:
+                if _all_finite(p + v + q + w):
+                    nav.correct_floats(o.t_s, p, v, q, w)
+                else:
+                    self.rejected_samples += 1
+            elif _finite(o.p_ned, o.v_ned, o.q_wxyz, o.omega_frd):  # not numeric arrays
+                nav.correct(o)
             else:
                 self.rejected_samples += 1
         if arm is not None:
-            if _finite(arm.q, arm.qd, arm.f_tip_frd):
+            q, qd, f = _vec(arm.q, 3), _vec(arm.qd, 3), _vec(arm.f_tip_frd, 3)
+            if q is not None and qd is not None and f is not None:
+                ok = _all_finite(q + qd + f)
+            else:
+                ok = _finite(arm.q, arm.qd, arm.f_tip_frd)
+            if ok:
                 self.arm_state = arm
             else:
                 self.rejected_samples += 1
-        if not self.nav.initialized:
+        if not nav.initialized:
             return self._output(t_s, None, setpoints)
-        est = self.nav.state()
+        # The filtered state as floats: p_ned, v_ned (3-lists), q_wxyz (4-tuple), omega_frd.
+        est = (nav.p, nav.v, nav.q, nav.omega)
+        z = est[0][2]
         if self.z_ground is None:
-            self.z_ground = float(est.p_ned[2])
-        if not self.airborne and self.z_ground - float(est.p_ned[2]) > p.features.airborne_height:
+            self.z_ground = z
+        if not self.airborne and self.z_ground - z > self.params.features.airborne_height:
             # Take-off: estimators start from scratch (no ground reaction in their memory).
             self.airborne = True
             self.torque_kf.reset()
         if self.omega_meas is None:
-            self.omega_meas = [float(v) for v in est.omega_frd]
+            self.omega_meas = list(est[3])
         arm_cmd = None
+        tick = self.tick
         try:
-            if self.tick % self.outer_div == 0:
+            if tick % self.outer_div == 0:
                 dt_outer = self.outer_div * self.dt_nominal
                 if self.t_outer is not None:
-                    dt_outer = min(max(t_s - self.t_outer, p.rates.dt_min), 10 * dt_outer)
+                    dt_outer = min(max(t_s - self.t_outer, self._dt_min), 10 * dt_outer)
                 self.t_outer = t_s
                 self._outer(est, setpoints, dt_outer)
-            if self.tick % self.arm_div == 0:
+            if tick % self.arm_div == 0:
                 arm_cmd = self._arm_loop(t_s, est, setpoints, self.arm_div * dt)
             self._inner(est, self.omega_meas, dt)
         except ValueError:
             # A non-finite intermediate (it should not happen): keep the last good command.
             self.control_faults += 1
-        self.tick += 1
+        self.tick = tick + 1
         return self._output(t_s, arm_cmd, setpoints)
 
     def setpoints_due(self) -> bool:
@@ -245,40 +287,38 @@ class FlightController:
         return self._in_contact
 
     # ------------------------------------------------------------------------------
-    def _arm_feedforward(self, est: VehicleState) -> None:
+    def _arm_feedforward(self, est) -> None:
         """RNEA-predicted wrench of the arm on the vehicle (Eqs. 3-4 with the vehicle's motion)."""
-        feats = self.params.features
-        if not feats.arm_feedforward or self.arm_state is None:
+        if not self._ff or self.arm_state is None:
             self.tau_ff = [0.0, 0.0, 0.0]
-            self.f_ff_ned = np.zeros(3)
+            self.f_ff_ned = _ZERO3
             return
         a = self.arm_state
-        f_tip = self.f_tip_frd_f if feats.contact_feedforward else None
-        w = self.arm_model.inverse_dynamics(
-            a.q, a.qd, self.qdd_ref, est.omega_frd, (0.0, 0.0, 0.0), self.specific_force_frd, f_tip, None
+        f_tip = self._f_tip if self._contact_ff else None
+        w = self.arm_model.inverse_dynamics_tuple(
+            a.q, a.qd, self.qdd_ref, est[3], _ZERO3, self.specific_force_frd, f_tip, None
         )
-        self.tau_ff = w.torque_frd.tolist()
-        self.f_ff_ned = quat_rotate(est.q_wxyz, w.force_frd)
+        self.tau_ff = [w[6], w[7], w[8]]
+        self.f_ff_ned = _rotate(est[2], w[3], w[4], w[5])
 
-    def _vehicle_reference(self, est: VehicleState, sp: Setpoints) -> PositionSetpoint:
+    def _vehicle_reference(self, est, sp: Setpoints) -> PositionSetpoint:
         if sp.vehicle is not None:
             return sp.vehicle
         if sp.ee is not None:
             # Put the vehicle where the arm reaches the target in its comfortable posture.
-            yaw = self.params.arm.yaw
-            comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, yaw), self.params.arm.comfort_frd)
-            return PositionSetpoint(np.asarray(sp.ee.p_ned) - comfort_ned, np.asarray(sp.ee.v_ned), np.zeros(3), yaw)
-        return PositionSetpoint(est.p_ned.copy(), np.zeros(3), np.zeros(3), 0.0)
+            return PositionSetpoint(
+                np.asarray(sp.ee.p_ned) - self._comfort_ned, np.asarray(sp.ee.v_ned), np.zeros(3), self.params.arm.yaw
+            )
+        return PositionSetpoint(np.array(est[0]), np.zeros(3), np.zeros(3), 0.0)
 
-    def _outer(self, est: VehicleState, sp: Setpoints, dt: float) -> None:
-        feats = self.params.features
+    def _outer(self, est, sp: Setpoints, dt: float) -> None:
         self._arm_feedforward(est)
         ref = self._vehicle_reference(est, sp)
         self.p_ref = np.asarray(ref.p_ned, dtype=float)
-        estimate = feats.force_estimator and self.airborne and sp.armed
+        estimate = self.params.features.force_estimator and self.airborne and sp.armed
         res = self.position.update(
-            est.p_ned, est.v_ned, ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt,
-            f_ff_ned=self.f_ff_ned if feats.arm_feedforward else None,
+            est[0], est[1], ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt,
+            f_ff_ned=self.f_ff_ned if self._ff else None,
             estimate=estimate,
         )
         self.thrust_n = float(res.thrust_n)
@@ -287,108 +327,129 @@ class FlightController:
         self.tilt_limited = bool(res.tilt_limited)
         self.thrust_limited = bool(res.thrust_limited)
 
-    def _inner(self, est: VehicleState, omega_meas, dt: float) -> None:
-        feats = self.params.features
-        ff = feats.arm_feedforward
-        if feats.torque_estimator and self.airborne:
+    def _inner(self, est, omega_meas, dt: float) -> None:
+        ff = self._ff
+        if self._use_kf and self.airborne:
             kf = self.torque_kf.update(omega_meas, self.torque_cmd, dt, tau_known_frd=self.tau_ff if ff else None)
-            th = kf.tau_hat_frd
-            self.tau_hat = [float(th[0]), float(th[1]), float(th[2])]
+            self.tau_hat = kf.tau_hat_frd.tolist()
         else:
             self.tau_hat = [0.0, 0.0, 0.0]
         tau_total = self.tau_hat
         if ff:
             t = self.tau_ff
             tau_total = [tau_total[0] + t[0], tau_total[1] + t[1], tau_total[2] + t[2]]
-        res = self.attitude.update(est.q_wxyz, omega_meas, self.q_d, tau_total)
-        mix = self.mixer.mix(self.thrust_n, res.torque_frd)
-        self.mix_sat = bool(mix.saturated)
-        self.thrusts = mix.thrusts
-        self.motors = self.mixer.thrusts_to_commands(mix.thrusts.tolist())
+        tx, ty, tz = self.attitude.update(est[2], omega_meas, self.q_d, tau_total).torque_frd.tolist()
+        mixer = self.mixer
+        f, achieved, yaw_lim, thrust_lim, rp_lim = mixer.mix_floats(self.thrust_n, tx, ty, tz)
+        self.mix_sat = rp_lim or yaw_lim or thrust_lim
+        self.thrusts = f
+        self.motors = mixer.thrusts_to_commands(f)
         # The KF's input is the torque the rotors will actually produce.
-        a = mix.achieved
-        self.torque_cmd = [float(a[1]), float(a[2]), float(a[3])]
+        self.torque_cmd = [achieved[1], achieved[2], achieved[3]]
 
-    def _arm_loop(self, t_s: float, est: VehicleState, sp: Setpoints, dt: float) -> ArmCommand | None:
+    def _arm_loop(self, t_s: float, est, sp: Setpoints, dt: float) -> ArmCommand | None:
         a = self.arm_state
         if a is None:
             return None
         pa = self.params.arm
         pc = self.params.contact
+        p, v, q = est[0], est[1], est[2]
         # Wrist force: low-pass, and its normal component when pressing on a plane.
         alpha = min(1.0, dt / max(pc.force_filter_tau, 1e-6))
-        self.f_tip_frd_f = self.f_tip_frd_f + alpha * (np.asarray(a.f_tip_frd, dtype=float) - self.f_tip_frd_f)
-        R = quat_to_rotmat(est.q_wxyz)
-        p_tool_frd = self.arm_model.forward_kinematics(a.q)
-        self.ee_est = np.asarray(est.p_ned) + R @ p_tool_frd
+        ff, fm = self._f_tip, _floats(a.f_tip_frd)
+        ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
+        self._f_tip = ff
+        self.f_tip_frd_f = np.array(ff)
+        R = _rotmat(q)
+        arm_model = self.arm_model
+        tx, ty, tz = _mv(R, *arm_model.forward_kinematics_tuple(a.q))
+        self.ee_est = (p[0] + tx, p[1] + ty, p[2] + tz)
         target_frd = None
-        v_target_frd = np.zeros(3)
+        v_target_frd = _ZERO3
         self.ee_ref = None
         if sp.ee is not None:
-            p_ee = np.asarray(sp.ee.p_ned, dtype=float)
-            self.ee_ref = p_ee.copy()
+            p_ee = _floats(sp.ee.p_ned)
+            self.ee_ref = np.array(p_ee)
             if sp.contact is not None:
-                n = np.asarray(sp.contact.normal_ned, dtype=float)
-                f_ned = R @ self.f_tip_frd_f
-                self.f_normal_f = float(f_ned @ n)
+                n = _floats(sp.contact.normal_ned)
+                self.f_normal_f = _dot3(_mv(R, *ff), n)
                 self._in_contact = self.f_normal_f > pc.contact_threshold
                 # Admittance: push further into the surface until the normal force matches.
                 err = float(sp.contact.force_n) - self.f_normal_f
                 self.contact_depth = min(max(self.contact_depth + pc.force_ki * err * dt, 0.0), pc.max_depth)
-                p_ee = p_ee - n * (self.contact_depth + pc.force_kp * err)
+                k = self.contact_depth + pc.force_kp * err
+                p_ee = [p_ee[0] - n[0] * k, p_ee[1] - n[1] * k, p_ee[2] - n[2] * k]
             else:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
-                self.f_normal_f = float(np.linalg.norm(self.f_tip_frd_f))
+                self.f_normal_f = _norm3(ff)
                 self._in_contact = self.f_normal_f > pc.contact_threshold
-            target_frd = R.T @ (p_ee - np.asarray(est.p_ned))
-            v_rel_ned = np.asarray(sp.ee.v_ned, dtype=float) - np.asarray(est.v_ned)
-            v_target_frd = R.T @ v_rel_ned
+            target_frd = _mtv(R, p_ee[0] - p[0], p_ee[1] - p[1], p_ee[2] - p[2])
+            ve = _floats(sp.ee.v_ned)
+            v_target_frd = _mtv(R, ve[0] - v[0], ve[1] - v[1], ve[2] - v[2])
         elif sp.arm_frd is not None:
-            target_frd = np.asarray(sp.arm_frd, dtype=float)
+            target_frd = _floats(sp.arm_frd)
             self.contact_depth = 0.0
-        q_meas = np.asarray(a.q, dtype=float)
-        seed = self.q_sp if self.q_sp is not None else q_meas
+        seed = self.q_sp if self.q_sp is not None else _floats(a.q)
+        vmax = pa.max_joint_speed
         if target_frd is None:
             q_goal = seed
-            qd_ff = np.zeros(3)
+            qd_ff = _ZERO3
         else:
             q_goal, self.ik_limited = self._solve_ik(target_frd, seed)
-            try:
-                qd_ff = np.linalg.solve(self.arm_model.jacobian(q_goal), v_target_frd)
-            except np.linalg.LinAlgError:
-                qd_ff = np.zeros(3)
-            if not np.all(np.isfinite(qd_ff)) or float(np.max(np.abs(qd_ff))) > pa.max_joint_speed:
-                qd_ff = np.zeros(3)
+            qd_ff = _solve3(arm_model.jacobian_tuple(q_goal), v_target_frd)
+            if qd_ff is None or not (abs(qd_ff[0]) <= vmax and abs(qd_ff[1]) <= vmax and abs(qd_ff[2]) <= vmax):
+                qd_ff = _ZERO3
         # Rate limit towards the goal.
-        step = np.clip(q_goal - seed, -pa.max_joint_speed * dt, pa.max_joint_speed * dt)
-        q_new = seed + step
-        qd_new = step / dt if dt > 0 else np.zeros(3)
-        if target_frd is not None and float(np.max(np.abs(q_goal - seed))) <= pa.max_joint_speed * dt:
-            qd_new = qd_ff
-        self.qdd_ref = np.clip((qd_new - self.qd_sp) / dt, -pa.max_joint_accel, pa.max_joint_accel) if dt > 0 else np.zeros(3)
+        lim = vmax * dt
+        d0, d1, d2 = q_goal[0] - seed[0], q_goal[1] - seed[1], q_goal[2] - seed[2]
+        st0, st1, st2 = min(max(d0, -lim), lim), min(max(d1, -lim), lim), min(max(d2, -lim), lim)
+        q_new = [seed[0] + st0, seed[1] + st1, seed[2] + st2]
+        qd_new = [st0 / dt, st1 / dt, st2 / dt] if dt > 0 else [0.0, 0.0, 0.0]
+        if target_frd is not None and abs(d0) <= lim and abs(d1) <= lim and abs(d2) <= lim:
+            qd_new = list(qd_ff)
+        if dt > 0:
+            amax = pa.max_joint_accel
+            qs = self.qd_sp
+            self.qdd_ref = [min(max((qd_new[i] - qs[i]) / dt, -amax), amax) for i in range(3)]
+        else:
+            self.qdd_ref = [0.0, 0.0, 0.0]
         self.q_sp = q_new
         self.qd_sp = qd_new
-        return ArmCommand(t_s, q_new.copy(), qd_new.copy())
+        return ArmCommand(t_s, np.array(q_new), np.array(qd_new))
 
-    def _solve_ik(self, target_frd: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, bool]:
-        """IK with graceful workspace edges: pull an unreachable target towards the shoulder."""
+    def _solve_ik(self, target_frd, seed) -> tuple[tuple, bool]:
+        """IK with graceful workspace edges: pull an unreachable target towards the shoulder.
+
+        The IK is a pure function of (target, seed): a repeat of the last call's inputs (a
+        held arm target with the setpoint settled, most arm ticks of a hover) reuses its
+        result."""
+        target, seed = tuple(target_frd), tuple(seed)
+        memo = self._ik_memo
+        if memo is not None and _same_floats(target, memo[0]) and _same_floats(seed, memo[1]):
+            return memo[2]
+        result = self._solve_ik_uncached(target, seed)
+        self._ik_memo = (target, seed, result)
+        return result
+
+    def _solve_ik_uncached(self, target_frd: tuple, seed: tuple) -> tuple[tuple, bool]:
         arm = self.arm_model
         try:
-            return arm.inverse_kinematics(target_frd, seed), False
+            return arm.inverse_kinematics_tuple(target_frd, seed), False
         except Unreachable:
             pass
-        shoulder = self.shoulder_frd
-        d = target_frd - shoulder
-        r = float(np.linalg.norm(d))
+        sx, sy, sz = self._shoulder
+        dx, dy, dz = target_frd[0] - sx, target_frd[1] - sy, target_frd[2] - sz
+        r = _norm3((dx, dy, dz))
         reach = self.reach * (1.0 - self.params.arm.workspace_margin)
         if r > 1e-9:
             for scale in (reach / r, 0.9 * reach / r, 0.75 * reach / r):
+                k = min(1.0, scale)
                 try:
-                    return arm.inverse_kinematics(shoulder + d * min(1.0, scale), seed), True
+                    return arm.inverse_kinematics_tuple((sx + dx * k, sy + dy * k, sz + dz * k), seed), True
                 except Unreachable:
                     continue
-        return seed.copy(), True
+        return seed, True
 
     # ------------------------------------------------------------------------------
     def _output(self, t_s: float, arm_cmd: ArmCommand | None, sp: Setpoints) -> ControlOutput:
@@ -398,7 +459,7 @@ class FlightController:
 
     def status(self) -> FlightStatus:
         """Internals for logs and telemetry, built on demand (not on the control path)."""
-        nav_state = self.nav.state()
+        nav = self.nav
         return FlightStatus(
             t_s=float(self.t_last or 0.0),
             airborne=self.airborne,
@@ -419,20 +480,126 @@ class FlightController:
             tilt_limited=self.tilt_limited,
             thrust_limited=self.thrust_limited,
             ik_limited=self.ik_limited,
-            nav_p_ned=nav_state.p_ned,
-            nav_q_wxyz=nav_state.q_wxyz,
+            nav_p_ned=np.array(nav.p),
+            nav_q_wxyz=np.array(nav.q),
             rejected_samples=self.rejected_samples,
             control_faults=self.control_faults,
         )
 
 
+# ----------------------------------------------------------------------------------
+# Plain-float helpers of the tick (3-vectors as 3 floats, matrices as row-major 9-tuples)
+# ----------------------------------------------------------------------------------
 def _finite(*vectors) -> bool:
     """All entries of the given short vectors are finite numbers."""
     try:
         for v in vectors:
+            if type(v) is np.ndarray and v.ndim == 1:
+                v = v.tolist()
             for x in v:
                 if not math.isfinite(x):
                     return False
     except TypeError:
         return False
     return True
+
+
+def _vec(x, n: int) -> list | None:
+    """A float numpy vector of ``n`` entries as a list of Python floats, else None."""
+    if type(x) is np.ndarray and x.shape == (n,) and x.dtype.kind == "f":
+        return x.tolist()
+    return None
+
+
+def _all_finite(values: list) -> bool:
+    """All the floats are finite (one sum catches any inf/NaN; an overflowing sum of finite
+    values falls back to a per-entry check)."""
+    if math.isfinite(sum(values)):
+        return True
+    return all(math.isfinite(x) for x in values)
+
+
+def _same_floats(a: tuple, b: tuple) -> bool:
+    """The same floats, bit for bit as far as the arithmetic can tell (a zero's sign too)."""
+    for x, y in zip(a, b):
+        if x != y or (x == 0.0 and math.copysign(1.0, x) != math.copysign(1.0, y)):
+            return False
+    return True
+
+
+def _floats(x) -> list:
+    """A short vector as a list of Python floats (numpy's ``tolist`` is the cheap path)."""
+    return x.tolist() if type(x) is np.ndarray else [float(v) for v in x]
+
+
+def _rotmat(q) -> tuple:
+    """``R_ned_frd`` of a unit quaternion ``(w, x, y, z)``, row-major (as ``quat_to_rotmat``)."""
+    w, x, y, z = q
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return (
+        1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
+        2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
+        2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy),
+    )
+
+
+def _rotate(q, vx: float, vy: float, vz: float) -> tuple:
+    """``v`` rotated by the unit quaternion ``q`` (the arithmetic of ``quat_rotate``)."""
+    w, x, y, z = q
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz), vz + w * tz + (x * ty - y * tx))
+
+
+def _mv(R, x: float, y: float, z: float) -> tuple:
+    """``R @ v``."""
+    return (R[0] * x + R[1] * y + R[2] * z, R[3] * x + R[4] * y + R[5] * z, R[6] * x + R[7] * y + R[8] * z)
+
+
+def _mtv(R, x: float, y: float, z: float) -> tuple:
+    """``R.T @ v``."""
+    return (R[0] * x + R[3] * y + R[6] * z, R[1] * x + R[4] * y + R[7] * z, R[2] * x + R[5] * y + R[8] * z)
+
+
+def _dot3(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _norm3(a) -> float:
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+def _solve3(A, b):
+    """``x`` with ``A x = b`` for a 3x3 ``A`` (row-major 9-tuple): Gaussian elimination with
+    partial pivoting, as LAPACK's ``gesv``. ``None`` if ``A`` is exactly singular."""
+    r0 = [A[0], A[1], A[2], b[0]]
+    r1 = [A[3], A[4], A[5], b[1]]
+    r2 = [A[6], A[7], A[8], b[2]]
+    # pivot for column 0
+    a0, a1, a2 = abs(r0[0]), abs(r1[0]), abs(r2[0])
+    if a1 > a0 and a1 >= a2:
+        r0, r1 = r1, r0
+    elif a2 > a0 and a2 > a1:
+        r0, r2 = r2, r0
+    p = r0[0]
+    if p == 0.0:
+        return None
+    m1, m2 = r1[0] / p, r2[0] / p
+    r1 = [0.0, r1[1] - m1 * r0[1], r1[2] - m1 * r0[2], r1[3] - m1 * r0[3]]
+    r2 = [0.0, r2[1] - m2 * r0[1], r2[2] - m2 * r0[2], r2[3] - m2 * r0[3]]
+    if abs(r2[1]) > abs(r1[1]):
+        r1, r2 = r2, r1
+    p1 = r1[1]
+    if p1 == 0.0:
+        return None
+    m = r2[1] / p1
+    p2 = r2[2] - m * r1[2]
+    if p2 == 0.0:
+        return None
+    x2 = (r2[3] - m * r1[3]) / p2
+    x1 = (r1[3] - r1[2] * x2) / p1
+    x0 = (r0[3] - r0[1] * x1 - r0[2] * x2) / p
+    return (x0, x1, x2)

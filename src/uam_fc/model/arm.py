@@ -53,6 +53,30 @@ def _floats(x) -> list:
     return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
 
 
+def _first(item):
+    return item[0]
+
+
+def _wrap(q: float, q_seed: float, lo_tol: float, hi_tol: float, lo: float, hi: float) -> float | None:
+    """The representative of ``q`` (mod 2 pi) within ``[lo, hi]`` (accepting ``tol`` outside:
+    ``lo_tol = lo - tol``, ``hi_tol = hi + tol``) nearest ``q_seed``, clamped into the
+    limits; ``None`` if there is none."""
+    k_lo = math.ceil((lo_tol - q) / _TWO_PI)
+    k_hi = math.floor((hi_tol - q) / _TWO_PI)
+    if k_lo == k_hi:  # the usual case: a joint range narrower than a turn
+        v = q + k_lo * _TWO_PI
+        v = lo if lo > v else v
+        return hi if hi < v else v
+    if k_lo > k_hi:
+        return None
+    best = None
+    for k in range(k_lo, k_hi + 1):
+        cand = min(max(q + k * _TWO_PI, lo), hi)
+        if best is None or abs(cand - q_seed) < abs(best - q_seed):
+            best = cand
+    return best
+
+
 def _vec3(x) -> tuple:
     """Three Python floats from a (3,) array or a 3-sequence (the dynamics' inputs)."""
     if isinstance(x, np.ndarray):
@@ -78,7 +102,8 @@ def _matmul9(M, R) -> tuple:
 
 
 class Arm:
-    """Kinematic and dynamic model of the arm (built once, then reused; no state)."""
+    """Kinematic and dynamic model of the arm (built once, then reused; no state but a
+    one-entry memo of the kinematic chain, invisible in the results)."""
 
     def __init__(self, params: ArmParams):
         self.params = params
@@ -91,6 +116,10 @@ class Arm:
         self._offset = tuple(float(j.theta_offset) for j in params.joints)
         self.q_min = np.array([j.limits[0] for j in params.joints])
         self.q_max = np.array([j.limits[1] for j in params.joints])
+        self._q_lo = tuple(float(j.limits[0]) for j in params.joints)
+        self._q_hi = tuple(float(j.limits[1]) for j in params.joints)
+        # (lo - tol, hi + tol, lo, hi) per joint for _wrap (tol = 1e-9 rad)
+        self._wrap_consts = tuple((lo - 1e-9, hi + 1e-9, lo, hi) for lo, hi in zip(self._q_lo, self._q_hi))
         # P_i^{i-1}: origin of frame i in frame i-1 (independent of theta_i).
         self._P = tuple(
             (self._a[i], -self._salpha[i] * self._d[i], self._calpha[i] * self._d[i]) for i in range(3)
@@ -128,31 +157,56 @@ class Arm:
         )
         # Frame 0 aligned with FRD and alpha_0 = 0 (the usual mount): A_1 is skipped.
         self._A1_is_identity = self._A1 == (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+        self._chain_memo: tuple = (None, None)
         self._check_ik_structure()
+        self._ik_consts = self._ik_constants()
 
     # ------------------------------------------------------------------------------
     # Kinematics
     # ------------------------------------------------------------------------------
-    def _rot(self, i: int, theta: float) -> tuple:
-        """R_{i}^{i-1} = Rx(alpha_{i-1}) Rz(theta_i) as a row-major 9-tuple (joint index i = 0..2)."""
-        ca, sa = self._calpha[i], self._salpha[i]
-        ct, st = math.cos(theta), math.sin(theta)
-        return (ct, -st, 0.0, ca * st, ca * ct, -sa, sa * st, sa * ct, ca)
-
     def _chain(self, q) -> tuple[list[tuple], list[tuple]]:
-        """``R_frd_i`` (row-major 9-tuples) and origins ``o_frd_i`` (3-tuples) of frames 1..3."""
+        """``R_frd_i`` (row-major 9-tuples) and origins ``o_frd_i`` (3-tuples) of frames 1..3.
+
+        Written out (no helper calls): it runs several times per arm-loop tick. Each step is
+        ``o_i = o_{i-1} + R_frd_{i-1} P_i`` and ``R_frd_i = R_frd_{i-1} Rx(alpha_{i-1}) Rz(theta_i)``
+        (the full 3x3 product, the same arithmetic as :func:`_matmul9`).
+        """
+        memo = self._chain_memo
+        if q is memo[0] and type(q) is tuple:
+            return memo[1]  # the same (immutable) joint angles as the last call
+        key = q
         q = _floats(q)
-        M = self._R_b0
+        m0, m1, m2, m3, m4, m5, m6, m7, m8 = self._R_b0
         ox, oy, oz = self._r_m
         Ms, os = [], []
+        cos, sin = math.cos, math.sin
         for i in range(3):
             Px, Py, Pz = self._P[i]
-            ox += M[0] * Px + M[1] * Py + M[2] * Pz
-            oy += M[3] * Px + M[4] * Py + M[5] * Pz
-            oz += M[6] * Px + M[7] * Py + M[8] * Pz
-            M = _matmul9(M, self._rot(i, q[i] + self._offset[i]))
-            Ms.append(M)
+            ox += m0 * Px + m1 * Py + m2 * Pz
+            oy += m3 * Px + m4 * Py + m5 * Pz
+            oz += m6 * Px + m7 * Py + m8 * Pz
+            ca, sa = self._calpha[i], self._salpha[i]
+            th = q[i] + self._offset[i]
+            ct, st = cos(th), sin(th)
+            # R_{i}^{i-1} = (ct, -st, 0, ca st, ca ct, -sa, sa st, sa ct, ca), row-major
+            r0, r1, r2, r3, r4, r5, r6, r7, r8 = ct, -st, 0.0, ca * st, ca * ct, -sa, sa * st, sa * ct, ca
+            m0, m1, m2, m3, m4, m5, m6, m7, m8 = (
+                m0 * r0 + m1 * r3 + m2 * r6,
+                m0 * r1 + m1 * r4 + m2 * r7,
+                m0 * r2 + m1 * r5 + m2 * r8,
+                m3 * r0 + m4 * r3 + m5 * r6,
+                m3 * r1 + m4 * r4 + m5 * r7,
+                m3 * r2 + m4 * r5 + m5 * r8,
+                m6 * r0 + m7 * r3 + m8 * r6,
+                m6 * r1 + m7 * r4 + m8 * r7,
+                m6 * r2 + m7 * r5 + m8 * r8,
+            )
+            Ms.append((m0, m1, m2, m3, m4, m5, m6, m7, m8))
             os.append((ox, oy, oz))
+        if type(key) is tuple:
+            # Memo of one entry: the IK's residual check and the Jacobian at its solution
+            # evaluate the chain at the same tuple. Callers only read the result.
+            self._chain_memo = (key, (Ms, os))
         return Ms, os
 
     def frames(self, q) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -168,22 +222,38 @@ class Arm:
             o[2] + M[6] * tx + M[7] * ty + M[8] * tz,
         )
 
+    @property
+    def reach_bound(self) -> float:
+        """An upper bound (m) on the tool point's distance from the vehicle CoM over all joint
+        angles: the lengths of the mount offset, the link offsets P_i and the tool offset
+        (the rotations between them keep lengths)."""
+        offsets = (self._r_m, *self._P, self._tool)
+        return sum(math.sqrt(sum(v * v for v in o)) for o in offsets)
+
     def forward_kinematics(self, q) -> np.ndarray:
         """Tool point (3,) in FRD relative to the vehicle CoM, m, for joint angles ``q`` (rad)."""
+        return np.array(self.forward_kinematics_tuple(q))
+
+    def forward_kinematics_tuple(self, q) -> tuple:
+        """:meth:`forward_kinematics` as three Python floats (the hot-path form)."""
         Ms, os = self._chain(q)
-        return np.array(self._tool_point(Ms[2], os[2]))
+        return self._tool_point(Ms[2], os[2])
 
     def jacobian(self, q) -> np.ndarray:
         """Jacobian (3, 3) of the tool point in FRD with respect to ``q``: ``d p_frd / d q``."""
+        return np.array(self.jacobian_tuple(q)).reshape(3, 3)
+
+    def jacobian_tuple(self, q) -> tuple:
+        """:meth:`jacobian` as a row-major 9-tuple of Python floats (the hot-path form)."""
         Ms, os = self._chain(q)
-        p = self._tool_point(Ms[2], os[2])
-        J = np.empty((3, 3))
-        for i in range(3):
-            M, o = Ms[i], os[i]
+        px, py, pz = self._tool_point(Ms[2], os[2])
+        cols = []
+        for M, o in zip(Ms, os):
             z0, z1, z2 = M[2], M[5], M[8]
-            r0, r1, r2 = p[0] - o[0], p[1] - o[1], p[2] - o[2]
-            J[:, i] = (z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0)
-        return J
+            r0, r1, r2 = px - o[0], py - o[1], pz - o[2]
+            cols.append((z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0))
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = cols
+        return (a0, b0, c0, a1, b1, c1, a2, b2, c2)
 
     def link_com_frd(self, q) -> list[np.ndarray]:
         """CoM of each link (FRD, relative to the vehicle CoM), m."""
@@ -193,6 +263,18 @@ class Arm:
     # ------------------------------------------------------------------------------
     # Inverse kinematics (analytic)
     # ------------------------------------------------------------------------------
+    def _ik_constants(self) -> tuple:
+        """Constants of :meth:`_ik` (computed as it used to compute them on every call)."""
+        ca1, sa1 = self._calpha[1], self._salpha[1]
+        tx, ty, tz = self._tool
+        lateral = self._d[1] + self._d[2] + tz
+        # In frame 1, z2 = (0, -sa1, ca1) = (0, -sa1, 0): p1 . z2 = lateral -> p1_y = -lateral * sa1.
+        c_lat = -lateral * sa1
+        scale = max(1e-3, abs(self._a[2]) + math.hypot(tx, ty))
+        a2 = self._a[2]
+        l3 = math.hypot(tx, ty)
+        return (ca1, sa1, c_lat, scale, a2, l3, a2 * a2, l3 * l3, 2.0 * a2 * l3, math.atan2(ty, tx), 1e-6 * scale + 1e-9)
+
     def _check_ik_structure(self) -> None:
         """The analytic IK needs joint 2 perpendicular to joint 1 and joint 3 parallel to joint 2."""
         j = self.params.joints
@@ -205,21 +287,6 @@ class Arm:
         if a2 <= 0.0 or l3 <= 0.0:
             raise ConfigError("arm: analytic IK needs a non-zero link 2 (joints[2].a) and tool offset in x-y of frame 3")
 
-    def _wrap_into_limits(self, i: int, q: float, q_seed: float) -> float | None:
-        """The representative of ``q`` (mod 2 pi) within joint i's limits nearest ``q_seed``."""
-        lo, hi = self.q_min[i], self.q_max[i]
-        tol = 1e-9
-        k_lo = math.ceil((lo - tol - q) / _TWO_PI)
-        k_hi = math.floor((hi + tol - q) / _TWO_PI)
-        if k_lo > k_hi:
-            return None
-        best = None
-        for k in range(k_lo, k_hi + 1):
-            cand = min(max(q + k * _TWO_PI, lo), hi)
-            if best is None or abs(cand - q_seed) < abs(best - q_seed):
-                best = cand
-        return best
-
     def inverse_kinematics(self, p_frd, q_seed=None) -> np.ndarray:
         """Joint angles (3,) that put the tool at ``p_frd`` (FRD, relative to the vehicle CoM).
 
@@ -231,76 +298,89 @@ class Arm:
         p = np.asarray(p_frd, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise Unreachable(f"tool target must be 3 finite numbers, got {p_frd!r}")
-        seed = np.zeros(3) if q_seed is None else np.asarray(q_seed, dtype=float)
+        seed = (0.0, 0.0, 0.0) if q_seed is None else _floats(np.asarray(q_seed, dtype=float))
+        return np.array(self._ik(p.tolist(), seed))
+
+    def inverse_kinematics_tuple(self, p_frd, q_seed=None) -> tuple:
+        """:meth:`inverse_kinematics` on (and returning) three Python floats: the hot-path
+        form, same solution and the same :class:`Unreachable` cases."""
+        try:
+            p = _floats(p_frd)
+            ok = len(p) == 3 and math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise Unreachable(f"tool target must be 3 finite numbers, got {p_frd!r}")
+        seed = (0.0, 0.0, 0.0) if q_seed is None else _floats(q_seed)
+        return self._ik(p, seed)
+
+    def _ik(self, p: list, seed) -> tuple:
+        """The analytic IK on floats: ``p`` 3 finite floats (FRD), ``seed`` 3 floats."""
         # Into frame 0, then undo the fixed part of joint 1's transform: Rx(alpha0) Tx(a0).
-        p0 = self.R_frd_0.T @ (p - self.mount_position)
+        R, m = self._R_b0, self._r_m
+        ux, uy, uz = p[0] - m[0], p[1] - m[1], p[2] - m[2]
         ca0, sa0 = self._calpha[0], self._salpha[0]
-        x, y, z = p0[0] - self._a[0], p0[1], p0[2]
+        x = (R[0] * ux + R[3] * uy + R[6] * uz) - self._a[0]
+        y = R[1] * ux + R[4] * uy + R[7] * uz
+        z = R[2] * ux + R[5] * uy + R[8] * uz
         y, z = ca0 * y + sa0 * z, -sa0 * y + ca0 * z
         z -= self._d[0]
-        # Lateral offset of the planar (joints 2-3) chain along z2 = z3, seen in frame 1.
-        ca1, sa1 = self._calpha[1], self._salpha[1]
-        tx, ty, tz = self._tool
-        lateral = self._d[1] + self._d[2] + tz
-        # In frame 1, z2 = (0, -sa1, ca1) = (0, -sa1, 0): p1 . z2 = lateral -> p1_y = -lateral * sa1.
-        c_lat = -lateral * sa1
+        # Lateral offset c_lat of the planar (joints 2-3) chain and the other constants: _ik_consts.
+        ca1, sa1, c_lat, scale, a2, l3, a2_sq, l3_sq, two_a2_l3, delta, tol = self._ik_consts
         r = math.hypot(x, y)
-        scale = max(1e-3, abs(self._a[2]) + math.hypot(tx, ty))
-        theta1_candidates: list[float]
         if r < 1e-9 * scale and abs(c_lat) < 1e-9 * scale:
-            theta1_candidates = [float(seed[0]) + self._offset[0]]
+            theta1_candidates = (seed[0] + self._offset[0],)
         else:
             if r < abs(c_lat) * (1.0 - 1e-12):
-                raise Unreachable(f"target {p.tolist()} is closer to joint 1's axis than the arm's lateral offset")
+                raise Unreachable(f"target {list(p)} is closer to joint 1's axis than the arm's lateral offset")
             phi = math.atan2(y, x)
             s = max(-1.0, min(1.0, c_lat / r)) if r > 0.0 else 0.0
             base = math.asin(s)
             # -sin(t) x + cos(t) y = r sin(phi - t) = c_lat
-            theta1_candidates = [phi - base, phi - (math.pi - base)]
-        a2 = self._a[2]
-        l3 = math.hypot(tx, ty)
-        delta = math.atan2(ty, tx)
+            theta1_candidates = (phi - base, phi - (math.pi - base))
+        a1 = self._a[1]
+        off0, off1, off2 = self._offset
+        s0, s1, s2 = seed
+        w0, w1, w2 = self._wrap_consts
         solutions = []
         for t1 in theta1_candidates:
-            c1, s1 = math.cos(t1), math.sin(t1)
-            # Point in frame 1 (joint-1 rotation undone).
-            x1, y1, z1 = c1 * x + s1 * y, -s1 * x + c1 * y, z
-            # Into the frame after Rx(alpha1) Tx(a1): the plane of joints 2 and 3.
-            xb = x1 - self._a[1]
-            X = xb
-            Y = ca1 * y1 + sa1 * z1
+            q1 = _wrap(t1 - off0, s0, *w0)
+            c1, s1_ = math.cos(t1), math.sin(t1)
+            # Point in frame 1 (joint-1 rotation undone), then into the frame after
+            # Rx(alpha1) Tx(a1): the plane of joints 2 and 3.
+            X = (c1 * x + s1_ * y) - a1
+            Y = ca1 * (-s1_ * x + c1 * y) + sa1 * z
             D = X * X + Y * Y
-            c3 = (D - a2 * a2 - l3 * l3) / (2.0 * a2 * l3)
+            c3 = (D - a2_sq - l3_sq) / two_a2_l3
             if c3 > 1.0 + 1e-9 or c3 < -1.0 - 1e-9:
                 continue
             c3 = max(-1.0, min(1.0, c3))
+            if q1 is None:
+                continue
+            phi2 = math.atan2(Y, X)
             for sign in (1.0, -1.0):
                 t3p = sign * math.acos(c3)
-                t2 = math.atan2(Y, X) - math.atan2(l3 * math.sin(t3p), a2 + l3 * math.cos(t3p))
-                t3 = t3p - delta
-                raw = (t1 - self._offset[0], t2 - self._offset[1], t3 - self._offset[2])
-                q = []
-                for i in range(3):
-                    qi = self._wrap_into_limits(i, raw[i], float(seed[i]))
-                    if qi is None:
-                        break
-                    q.append(qi)
-                else:
-                    solutions.append(np.array(q))
+                t2 = phi2 - math.atan2(l3 * math.sin(t3p), a2 + l3 * math.cos(t3p))
+                q2 = _wrap(t2 - off1, s1, *w1)
+                if q2 is not None:
+                    q3 = _wrap((t3p - delta) - off2, s2, *w2)
+                    if q3 is not None:
+                        d0, d1, d2 = q1 - s0, q2 - s1, q3 - s2
+                        solutions.append((d0 * d0 + d1 * d1 + d2 * d2, (q1, q2, q3)))
                 if c3 in (1.0, -1.0):
                     break  # both elbow signs coincide
         if not solutions:
-            raise Unreachable(f"target {p.tolist()} (FRD) is outside the workspace or the joint limits")
+            raise Unreachable(f"target {list(p)} (FRD) is outside the workspace or the joint limits")
         # Nearest the seed first; the residual check (the wrap may clamp a value marginally)
         # runs on candidates in that order, so usually only once.
-        solutions.sort(key=lambda s: float(np.sum((s - seed) ** 2)))
-        tol = 1e-6 * scale + 1e-9
-        for sol in solutions:
+        if len(solutions) > 1:
+            solutions.sort(key=_first)
+        for _, sol in solutions:
             Ms, os = self._chain(sol)
             px, py, pz = self._tool_point(Ms[2], os[2])
             if math.sqrt((px - p[0]) ** 2 + (py - p[1]) ** 2 + (pz - p[2]) ** 2) <= tol:
                 return sol
-        raise Unreachable(f"target {p.tolist()} (FRD) is outside the joint limits")
+        raise Unreachable(f"target {list(p)} (FRD) is outside the joint limits")
 
     # ------------------------------------------------------------------------------
     # Dynamics: recursive Newton-Euler with a moving base (Eqs. 3-4)

@@ -83,12 +83,26 @@ class Mixer:
         yaw torque first, then collective thrust, and roll/pitch torque only last.
 
         Raises ``ValueError`` for a non-finite request (it must never reach the motors).
-        Plain floats: it runs every inner-loop tick.
         """
+        f, achieved, yaw_limited, thrust_limited, rp_limited = self.mix_floats(
+            thrust, float(torque_frd[0]), float(torque_frd[1]), float(torque_frd[2])
+        )
+        saturated = rp_limited or yaw_limited or thrust_limited
+        return MixResult(np.array(f), np.array(achieved), saturated, yaw_limited, thrust_limited, rp_limited)
+
+    def mix_floats(self, thrust: float, tx: float, ty: float, tz: float) -> tuple:
+        """:meth:`mix` on plain floats, the inner-loop form: returns ``(thrusts, achieved,
+        yaw_limited, thrust_limited, roll_pitch_limited)`` with ``thrusts`` a list of ``n``
+        floats (N) and ``achieved`` the 4-tuple ``(T, tau_x, tau_y, tau_z)``."""
         thrust = float(thrust)
-        tx, ty, tz = float(torque_frd[0]), float(torque_frd[1]), float(torque_frd[2])
         if not (math.isfinite(thrust) and math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tz)):
             raise ValueError(f"mixer: non-finite request thrust={thrust}, torque=({tx}, {ty}, {tz})")
+        if self.n == 4:
+            return self._mix4(thrust, tx, ty, tz)
+        return self._mix_general(thrust, tx, ty, tz)
+
+    def _mix_general(self, thrust: float, tx: float, ty: float, tz: float) -> tuple:
+        """:meth:`mix_floats` for any number of rotors (finite inputs)."""
         f_lo, f_hi = self.f_min, self.f_max
         cT, cx, cy, cz = self._pinv_cols
         t_rp = [a * tx + b * ty for a, b in zip(cx, cy)]
@@ -112,10 +126,77 @@ class Mixer:
         if k < 1.0:
             yaw_limited = True
         f = [min(max(b + k * y, f_lo), f_hi) for b, y in zip(base, t_yaw)]
-        A = self._A_rows
-        achieved = np.array([sum(a * v for a, v in zip(row, f)) for row in A])
-        saturated = rp_limited or yaw_limited or thrust_limited
-        return MixResult(np.array(f), achieved, saturated, yaw_limited, thrust_limited, rp_limited)
+        achieved = tuple([sum(a * v for a, v in zip(row, f)) for row in self._A_rows])
+        return f, achieved, yaw_limited, thrust_limited, rp_limited
+
+    def _mix4(self, thrust: float, tx: float, ty: float, tz: float) -> tuple:
+        """:meth:`mix_floats` written out for four rotors (the same arithmetic, in the same
+        order, as the general path)."""
+        f_lo, f_hi = self.f_min, self.f_max
+        (c0, c1, c2, c3), (x0, x1, x2, x3), (y0, y1, y2, y3), (z0, z1, z2, z3) = self._pinv_cols
+        r0, r1, r2, r3 = x0 * tx + y0 * ty, x1 * tx + y1 * ty, x2 * tx + y2 * ty, x3 * tx + y3 * ty
+        rp_limited = yaw_limited = thrust_limited = False
+        # 1. Roll/pitch alone must fit in the band width; scale it down if not.
+        spread = max(r0, r1, r2, r3) - min(r0, r1, r2, r3)
+        if spread > f_hi - f_lo:
+            scale = (f_hi - f_lo) / spread
+            r0, r1, r2, r3 = r0 * scale, r1 * scale, r2 * scale, r3 * scale
+            rp_limited = True
+        # 2. Thrust level: keep the requested collective if roll/pitch fit around it, else shift.
+        b0, b1, b2, b3 = r0 + c0 * thrust, r1 + c1 * thrust, r2 + c2 * thrust, r3 + c3 * thrust
+        bmin, bmax = min(b0, b1, b2, b3), max(b0, b1, b2, b3)
+        if not (bmin >= f_lo and bmax <= f_hi):  # _band_shift
+            if bmax - bmin > f_hi - f_lo:
+                shift = 0.5 * (f_lo + f_hi) - 0.5 * (bmin + bmax)
+            else:
+                shift = f_lo - bmin if bmin < f_lo else f_hi - bmax
+            if shift != 0.0:
+                thrust_limited = True
+                thrust = thrust + shift / self._mean_cT
+                b0, b1, b2, b3 = r0 + c0 * thrust, r1 + c1 * thrust, r2 + c2 * thrust, r3 + c3 * thrust
+        # 3. Yaw: the largest fraction of the yaw request that fits (_fit_fraction).
+        e0, e1, e2, e3 = z0 * tz, z1 * tz, z2 * tz, z3 * tz
+        k = 1.0
+        if e0 > 0.0 and b0 + e0 > f_hi:
+            k = min(k, max(0.0, (f_hi - b0) / e0))
+        elif e0 < 0.0 and b0 + e0 < f_lo:
+            k = min(k, max(0.0, (f_lo - b0) / e0))
+        if e1 > 0.0 and b1 + e1 > f_hi:
+            k = min(k, max(0.0, (f_hi - b1) / e1))
+        elif e1 < 0.0 and b1 + e1 < f_lo:
+            k = min(k, max(0.0, (f_lo - b1) / e1))
+        if e2 > 0.0 and b2 + e2 > f_hi:
+            k = min(k, max(0.0, (f_hi - b2) / e2))
+        elif e2 < 0.0 and b2 + e2 < f_lo:
+            k = min(k, max(0.0, (f_lo - b2) / e2))
+        if e3 > 0.0 and b3 + e3 > f_hi:
+            k = min(k, max(0.0, (f_hi - b3) / e3))
+        elif e3 < 0.0 and b3 + e3 < f_lo:
+            k = min(k, max(0.0, (f_lo - b3) / e3))
+        if not math.isfinite(k):
+            k = 0.0
+        if k < 1.0:
+            yaw_limited = True
+        # min(max(v, f_lo), f_hi) per rotor
+        g0, g1, g2, g3 = b0 + k * e0, b1 + k * e1, b2 + k * e2, b3 + k * e3
+        g0 = f_lo if f_lo > g0 else g0
+        g1 = f_lo if f_lo > g1 else g1
+        g2 = f_lo if f_lo > g2 else g2
+        g3 = f_lo if f_lo > g3 else g3
+        g0 = f_hi if f_hi < g0 else g0
+        g1 = f_hi if f_hi < g1 else g1
+        g2 = f_hi if f_hi < g2 else g2
+        g3 = f_hi if f_hi < g3 else g3
+        f = [g0, g1, g2, g3]
+        # The same sums as sum(row * f): a running float total from 0.
+        (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = self._A_rows
+        achieved = (
+            0.0 + a00 * g0 + a01 * g1 + a02 * g2 + a03 * g3,
+            0.0 + a10 * g0 + a11 * g1 + a12 * g2 + a13 * g3,
+            0.0 + a20 * g0 + a21 * g1 + a22 * g2 + a23 * g3,
+            0.0 + a30 * g0 + a31 * g1 + a32 * g2 + a33 * g3,
+        )
+        return f, achieved, yaw_limited, thrust_limited, rp_limited
 
     def thrusts_to_commands(self, thrusts) -> list[float]:
         """Normalized commands (plain floats) for per-rotor thrusts: the hot-path form of
