@@ -26,7 +26,16 @@ from uam_fc.nav import NavFilter, NavParams
 pytest.importorskip("mujoco")
 
 from uam_sitl.plant import ContactPlane, Plant, PlantWorld  # noqa: E402
-from uam_sitl.runner import _LOG_COLUMNS, RunOptions, run_mission  # noqa: E402
+from uam_sitl.runner import RunOptions, run_mission  # noqa: E402
+
+# Columns the metrics and figures read (the log may carry more).
+_LOG_COLUMNS = (
+    "t", "step_index", "step_kind", "airborne", "p_ned", "v_ned", "q_wxyz", "omega_frd", "q_arm",
+    "q_sp", "p_ref_ned", "ee_ned", "ee_ref_ned", "ee_est_ned", "ee_tracking", "contact_step",
+    "contact_normal_ned", "pressing", "in_contact", "contact_force_n", "contact_force_cmd_n",
+    "contact_force_meas_n", "tau_est_frd", "tau_true_frd", "tau_hat_frd", "tau_ff_frd", "f_est_ned",
+    "f_true_ned", "d_hat_ned", "f_ff_ned", "thrust_n", "motors", "mixer_saturated", "ik_limited",
+)
 from uam_sitl.sensors import SensorConfig, SensorSuite  # noqa: E402
 
 
@@ -328,7 +337,7 @@ def test_in_process_loop_is_deterministic_and_keeps_its_log_columns(tmp_path):
         for i in range(2)
     ]
     a, b = (r.log for r in runs)
-    assert tuple(a) == _LOG_COLUMNS
+    assert set(_LOG_COLUMNS) <= set(a)
     n = a["t"].size
     assert n > 100
     for name in _LOG_COLUMNS:

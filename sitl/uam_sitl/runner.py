@@ -8,7 +8,6 @@ writes ``metrics.json``, the time-series log ``log.npz`` and the figures to ``ou
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import sys
 import time
@@ -20,13 +19,14 @@ import numpy as np
 from uam_fc.config import VehicleParams, default_vehicle_path, load_vehicle
 from uam_fc.control.params import ControllerParams, load_controller
 from uam_fc.flight_controller import FlightController, Setpoints
-from uam_fc.geometry import quat_rotate_inv, quat_to_rotmat
+from uam_fc.flight_log import ColumnLog, fc_log_row
 from uam_fc.mission import MissionFile, WorldSpec, load_mission
 from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState
 
-from .metrics import compute_metrics
+from .outputs import write_outputs
 from .plant import ContactPlane, Disturbance, Plant, PlantWorld, Wind
+from .plant_log import plant_log_row
 from .sensors import SensorConfig
 
 __all__ = ["RunOptions", "RunResult", "run_mission", "plant_world_from_spec", "WIND_DRAG"]
@@ -35,7 +35,6 @@ __all__ = ["RunOptions", "RunResult", "run_mission", "plant_world_from_spec", "W
 # air velocity, the plant takes a force.
 WIND_DRAG = 0.35
 
-_PRESSING_PHASES = ("press", "dwell", "path")
 
 
 @dataclass(frozen=True)
@@ -50,7 +49,6 @@ class RunOptions:
     progress: bool = True
     write_figures: bool = True
     max_time_s: float | None = None  # stop early (tests); the run then does not complete
-    log_hz: float = 100.0  # time-series log and metrics sample rate
 
 
 @dataclass(frozen=True)
@@ -144,31 +142,6 @@ def _mission_duration(plan_seq: MissionSequencer) -> float:
     return t
 
 
-# Columns of the time-series log (``log.npz``), in file order; one row per log sample.
-_LOG_COLUMNS = (
-    "t", "step_index", "step_kind", "airborne", "p_ned", "v_ned", "q_wxyz", "omega_frd", "q_arm",
-    "q_sp", "p_ref_ned", "ee_ned", "ee_ref_ned", "ee_est_ned", "ee_tracking", "contact_step",
-    "contact_normal_ned", "pressing", "in_contact", "contact_force_n", "contact_force_cmd_n",
-    "contact_force_meas_n", "tau_est_frd", "tau_true_frd", "tau_hat_frd", "tau_ff_frd", "f_est_ned",
-    "f_true_ned", "d_hat_ned", "f_ff_ned", "thrust_n", "motors", "mixer_saturated", "ik_limited",
-)
-
-
-class _Log:
-    """Row store: one tuple of values (in ``_LOG_COLUMNS`` order) per log sample, turned
-    into one array per column at the end."""
-
-    def __init__(self):
-        self.rows: list[tuple] = []
-
-    def add_row(self, values: tuple) -> None:
-        self.rows.append(values)
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        if not self.rows:
-            return {}
-        columns = zip(*self.rows)
-        return {name: np.asarray(col) for name, col in zip(_LOG_COLUMNS, columns)}
 
 
 def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> RunResult:
@@ -196,7 +169,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     dt_plant = plant.dt if hasattr(plant, "dt") else 1e-3
     fc_div = max(1, round(1.0 / (cp.rates.inner_hz * dt_plant)))
     progress = _Progress(duration, opts.progress)
-    log = _Log()
+    log = ColumnLog()
 
     odo = imu = arm_meas = None
     meas = plant.sensors_due()
@@ -205,13 +178,14 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     ref = None
     k = 0
     tick = 0
-    log_div = max(1, round(cp.rates.inner_hz / opts.log_hz))
     t_wall0 = time.perf_counter()
     diverged = False
     while True:
         t = plant.t_s
         if k % fc_div == 0:
-            if ref is None or fc.setpoints_due() or tick % log_div == 0:
+            # The sequencer and the log run on the controller's outer-loop ticks (100 Hz).
+            due = fc.setpoints_due()
+            if ref is None or due:
                 ref = seq.reference(t, in_contact=fc.in_contact)
                 sp = Setpoints(
                     vehicle=ref.vehicle,
@@ -222,10 +196,13 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 )
             out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
             odo = imu = arm_meas = None
-            if tick % log_div == 0:
-                x = _log_row(log, t, plant, fc, out, ref, cp)
+            if due or ref.done:
+                row = fc_log_row(fc, ref, t, out.actuators.motors)
+                row.update(plant_log_row(plant))
+                log.add(row)
+                x = row["p_ned"]
                 progress.update(t)
-                if not np.all(np.isfinite(x)) or float(np.linalg.norm(x[0:3] - fc.p_ref)) > 2.0:
+                if not np.all(np.isfinite(x)) or float(np.linalg.norm(x - fc.p_ref)) > 2.0:
                     diverged = True
                     break
             tick += 1
@@ -259,83 +236,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
         "wall_time_s": wall,
         "real_time_factor": float(plant.t_s) / wall if wall > 0 else None,
     }
-    metrics.update(
-        compute_metrics(
-            arrays,
-            disturbance_starts=[d.t_start for d in mf.world.disturbances],
-            estimator=bool(opts.estimator),
-        )
-    )
-    metrics["sequencer_warnings"] = list(seq.status().warnings)
+    metrics = write_outputs(arrays, mf, Path(opts.out_dir), metrics, estimator=bool(opts.estimator),
+                            figures=opts.write_figures, extra={"sequencer_warnings": list(seq.status().warnings)})
     out_dir = Path(opts.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    np.savez_compressed(out_dir / "log.npz", **arrays)
-    if opts.write_figures:
-        from .figures import write_figures
-
-        label = f"{mf.mission.name} ({'with' if opts.estimator else 'without'} estimator, {opts.engine})"
-        write_figures(arrays, out_dir, label)
     return RunResult(metrics, out_dir, arrays)
-
-
-_NAN3 = np.full(3, np.nan)
-_UP_NED = (0.0, 0.0, -1.0)
-_STEP_KINDS = {"takeoff": 1, "land": 2}
-
-
-def _log_row(log: _Log, t: float, plant: Plant, fc: FlightController, out, ref, cp: ControllerParams) -> np.ndarray:
-    """Append one log row; returns the plant's state (19,) it logged."""
-    st = fc.status()
-    x = plant.state
-    td = plant.true_disturbance()
-    q = x[6:10]
-    feats = cp.features
-    # What the controller believes the environment does beyond its arm model.
-    tau_est = st.tau_hat_frd
-    f_est = st.d_hat_ned
-    if feats.arm_feedforward and feats.contact_feedforward and fc.arm_state is not None:
-        rx, ry, rz = fc.arm_model.forward_kinematics_tuple(fc.arm_state.q)
-        f = fc.f_tip_frd_f
-        fx, fy, fz = f.tolist()
-        th = tau_est.tolist()
-        tau_est = (th[0] + (ry * fz - rz * fy), th[1] + (rz * fx - rx * fz), th[2] + (rx * fy - ry * fx))
-        f_est = f_est + quat_to_rotmat(q) @ f
-    contact = ref.contact
-    log.add_row((
-        t,
-        ref.step_index,
-        _STEP_KINDS.get(ref.step_type, 0),
-        st.airborne,
-        x[0:3],
-        x[3:6],
-        q,
-        x[10:13],
-        x[13:16],
-        st.q_sp,
-        st.p_ref_ned,
-        plant.tool_position_ned(),
-        np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else _NAN3,
-        st.ee_est_ned,
-        bool(ref.ee_tracking),
-        ref.step_type == "ee_path",
-        np.asarray(contact.normal_ned, dtype=float) if contact is not None else _UP_NED,
-        ref.phase in _PRESSING_PHASES and contact is not None,
-        bool(td.in_contact),
-        float(td.contact_normal_force),
-        float(contact.force_n) if contact is not None else 0.0,
-        st.contact_force_n,
-        tau_est,
-        td.torque_com_frd,
-        st.tau_hat_frd,
-        st.tau_ff_frd,
-        f_est,
-        td.f_tip_ned,
-        st.d_hat_ned,
-        st.f_ff_ned,
-        st.thrust_n,
-        np.asarray(out.actuators.motors, dtype=float),
-        st.mixer_saturated,
-        st.ik_limited,
-    ))
-    return x
