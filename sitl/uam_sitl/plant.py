@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from uam_fc.config import VehicleParams
-from uam_fc.geometry import quat_from_euler
+from uam_fc.geometry import quat_from_euler, rotmat9
 from uam_fc.messages import ActuatorCommand, ArmCommand
 from uam_fc.model.coupled import STATE_SIZE, CoupledModel
 from uam_fc.model.mixer import Mixer
@@ -348,18 +348,6 @@ def _finite_floats(value: Any, n: int) -> list | None:
     return lst
 
 
-def _rotmat(w: float, x: float, y: float, z: float) -> tuple:
-    """R_ned_frd of a unit quaternion as a row-major 9-tuple."""
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-    return (
-        1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
-        2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
-        2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy),
-    )
-
-
 # ----------------------------------------------------------------------------------
 # The plant
 # ----------------------------------------------------------------------------------
@@ -540,7 +528,7 @@ class Plant:
         # The state as floats and its R_ned_frd, kept from the end of the last step (the
         # state changes only in step() and here): the next step and the read-outs reuse them.
         self._xl = self._state_list()
-        self._Rl = _rotmat(*self._xl[6:10])
+        self._Rl = rotmat9(*self._xl[6:10])
 
     def _state_list(self) -> list:
         if self.engine == "mujoco":
@@ -700,7 +688,7 @@ class Plant:
         self._t = self._k * self.dt
         # -- sensors ---------------------------------------------------------------------
         self._xl = xn = self._state_list()
-        self._Rl = Rn = _rotmat(xn[6], xn[7], xn[8], xn[9])
+        self._Rl = Rn = rotmat9(xn[6], xn[7], xn[8], xn[9])
         k, sensors = self._k, self._sensors
         # The accelerometer's and the wrist sensor's inputs, only on steps they sample.
         sf = f_tip_frd = None
@@ -921,7 +909,7 @@ class Plant:
         body's external forces supply (FRD), so it adds to the rotors' wrench."""
         cm = self.model
         w, qx, qy, qz = (float(v) for v in x[6:10])
-        R = np.array(_rotmat(w, qx, qy, qz)).reshape(3, 3)
+        R = np.array(rotmat9(w, qx, qy, qz)).reshape(3, 3)
         RT = R.T
         f_tip = None if f_tip_ned is None else RT @ f_tip_ned
         n_tip = None if n_tip_ned is None else RT @ n_tip_ned

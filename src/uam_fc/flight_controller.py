@@ -29,7 +29,7 @@ from .control.attitude import AttitudeController
 from .control.params import ControllerParams
 from .control.position import PositionController
 from .control.torque_kf import TorqueKalmanFilter
-from .geometry import quat_from_euler, quat_rotate
+from .geometry import quat_from_euler, quat_rotate, rotmat9
 from .messages import (
     ActuatorCommand,
     ArmCommand,
@@ -360,7 +360,7 @@ class FlightController:
         ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
         self._f_tip = ff
         self.f_tip_frd_f = np.array(ff)
-        R = _rotmat(q)
+        R = rotmat9(*q)
         arm_model = self.arm_model
         tx, ty, tz = _mv(R, *arm_model.forward_kinematics_tuple(a.q))
         self.ee_est = (p[0] + tx, p[1] + ty, p[2] + tz)
@@ -530,19 +530,6 @@ def _same_floats(a: tuple, b: tuple) -> bool:
 def _floats(x) -> list:
     """A short vector as a list of Python floats (numpy's ``tolist`` is the cheap path)."""
     return x.tolist() if type(x) is np.ndarray else [float(v) for v in x]
-
-
-def _rotmat(q) -> tuple:
-    """``R_ned_frd`` of a unit quaternion ``(w, x, y, z)``, row-major (as ``quat_to_rotmat``)."""
-    w, x, y, z = q
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-    return (
-        1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
-        2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
-        2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy),
-    )
 
 
 def _rotate(q, vx: float, vy: float, vz: float) -> tuple:

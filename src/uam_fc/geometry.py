@@ -26,6 +26,7 @@ __all__ = [
     "quat_rotate",
     "quat_rotate_inv",
     "quat_to_rotmat",
+    "rotmat9",
     "rotmat_to_quat",
     "quat_from_euler",
     "quat_to_euler",
@@ -100,6 +101,18 @@ def quat_to_rotmat(q) -> np.ndarray:
             (2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)),
             (2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)),
         )
+    )
+
+
+def rotmat9(w: float, x: float, y: float, z: float) -> tuple:
+    """``quat_to_rotmat`` as a row-major 9-tuple of floats, for hot paths that avoid numpy."""
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return (
+        1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
+        2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
+        2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy),
     )
 
 
