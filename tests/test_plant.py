@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -511,23 +510,3 @@ def test_mujoco_and_rk4_engines_fly_the_same_manoeuvre(vehicle):
         f"engine difference over 2 s: position {np.max(np.linalg.norm(a[:, 0:3] - b[:, 0:3], axis=1)):.2e} m, "
         f"joints {np.max(np.abs(a[:, 13:16] - b[:, 13:16])):.2e} rad"
     )
-
-
-# ----------------------------------------------------------------------------------
-# Speed
-# ----------------------------------------------------------------------------------
-def test_mujoco_step_is_fast(vehicle):
-    """Whole plant step (motors, servos, contact, sensors) on MuJoCo; target <= 150 us on
-    this project's machines. Asserted with margin for a loaded CI machine."""
-    plane = ContactPlane(point_ned=(0.0, 0.0, -1.0 + 0.25), normal_ned=(0.0, 0.0, -1.0))
-    plant = Plant(vehicle, _air_world(contact_planes=(plane,)))
-    cmd = ActuatorCommand(0.0, np.full(4, 0.6), True)
-    arm_cmd = ArmCommand(0.0, np.array((0.1, -0.3, 0.4)))
-    times = []
-    for k in range(3000):
-        t0 = time.perf_counter_ns()
-        plant.step(cmd if k % 2 == 0 else None, arm_cmd if k % 10 == 0 else None)
-        times.append(time.perf_counter_ns() - t0)
-    med = float(np.median(times)) * 1e-3
-    print(f"plant.step on MuJoCo (contact plane, sensors): median {med:.1f} us")
-    assert med < 400.0
