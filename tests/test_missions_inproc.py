@@ -123,3 +123,20 @@ def test_both_plant_engines_agree_on_a_closed_loop_manoeuvre(tmp_path):
     assert np.max(np.linalg.norm(a["p_ned"] - b["p_ned"], axis=1)) < 1e-3
     assert np.max(np.abs(a["q_arm"] - b["q_arm"])) < 1e-3
     assert np.max(np.abs(a["motors"] - b["motors"])) < 1e-2
+
+
+def test_tolerance_steps_end_when_the_vehicle_is_there(tmp_path):
+    # The runner feeds the vehicle's estimated position to the sequencer, so a step with a
+    # tolerance ends as soon as the vehicle is within it (not at its timeout).
+    mission = tmp_path / "tol.yaml"
+    mission.write_text(
+        "mission:\n"
+        f"  vehicle: {ROOT / 'config' / 'vehicle.yaml'}\n"
+        "  steps:\n"
+        "    - {type: takeoff, altitude: 1.0, duration: 3.0, tolerance: 0.02, timeout: 5.0}\n"
+        "    - {type: hold, duration: 1.0}\n"
+        "world: {seed: 3}\n"
+    )
+    res = run_mission(mission, RunOptions(out_dir=tmp_path / "out", progress=False, write_figures=False))
+    assert res.metrics["completed"] and not res.metrics["sequencer_warnings"]
+    assert res.metrics["sim_time_s"] < 5.0  # 3 s profile + 1 s hold, no 5 s timeout

@@ -186,7 +186,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             # The sequencer and the log run on the controller's outer-loop ticks (100 Hz).
             due = fc.setpoints_due()
             if ref is None or due:
-                ref = seq.reference(t, in_contact=fc.in_contact)
+                ref = seq.reference(t, in_contact=fc.in_contact,
+                                    vehicle_p_ned=fc.nav.p if fc.nav.initialized else None)
                 sp = Setpoints(
                     vehicle=ref.vehicle,
                     ee=ref.ee.setpoint() if ref.ee is not None else None,

@@ -706,7 +706,9 @@ class Onboard:
             sp = Setpoints(vehicle=self._hold_sp, armed=False)
             return sp, _synthetic_reference(t, self._hold_sp, "idle") if log_due else None
         if self._ref is None or self.fc.setpoints_due() or log_due or self._sp_arm_lost != self._arm_lost:
-            self._ref = ref = self._seq.reference(t - self._t0, in_contact=self.fc.in_contact)
+            nav = self.fc.nav
+            self._ref = ref = self._seq.reference(t - self._t0, in_contact=self.fc.in_contact,
+                                                  vehicle_p_ned=nav.p if nav.initialized else None)
             self._sp_arm_lost = self._arm_lost
             if self._arm_lost:
                 # Hold the arm: no arm target, the controller re-issues its last setpoint.
