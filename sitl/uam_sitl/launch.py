@@ -67,7 +67,7 @@ class ChildSet:
         fh = open(err, "wb")
         proc = subprocess.Popen(
             argv, stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT,
-            preexec_fn=_die_with_parent, env=env,
+            preexec_fn=_die_with_parent, env=environment() if env is None else env,
         )
         fh.close()
         child = Child(name, proc, err)
@@ -197,7 +197,7 @@ def launch(
 
 
 def environment() -> dict:
-    """The children's environment: ours, unbuffered."""
+    """The children's environment: ours, unbuffered (their stderr files stay current)."""
     env = dict(os.environ)
     env["PYTHONUNBUFFERED"] = "1"
     return env

@@ -22,7 +22,7 @@ from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.flight_log import ColumnLog, fc_log_row
 from uam_fc.mission import MissionFile, WorldSpec, load_mission
 from uam_fc.model.arm import Arm
-from uam_fc.trajectory import MissionSequencer, StartState
+from uam_fc.trajectory import MissionSequencer, StartState, mission_time_limit, nominal_duration
 
 from .outputs import write_outputs
 from .plant import ContactPlane, Disturbance, Plant, PlantWorld, Wind
@@ -133,15 +133,6 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _mission_duration(plan_seq: MissionSequencer) -> float:
-    """Nominal duration: run a throw-away copy of the sequencer to its end (time-based steps)."""
-    t, dt = 0.0, 0.05
-    while not plan_seq.reference(t, in_contact=True).done and t < 3600.0:
-        t += dt
-    plan_seq.reset()
-    return t
-
-
 
 
 def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> RunResult:
@@ -162,12 +153,11 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     seq = MissionSequencer(mf.mission, start)
     # Nominal duration for the progress bar; event-driven phases may take longer, so the
     # run itself ends when the sequencer is done (or at the safety limit).
-    duration = _mission_duration(seq)
-    t_limit = 1.5 * duration + 30.0
+    duration = nominal_duration(mf.mission, start)
+    t_limit = mission_time_limit(duration)
     if opts.max_time_s is not None:
         t_limit = min(t_limit, opts.max_time_s)
-    dt_plant = plant.dt if hasattr(plant, "dt") else 1e-3
-    fc_div = max(1, round(1.0 / (cp.rates.inner_hz * dt_plant)))
+    fc_div = max(1, round(1.0 / (cp.rates.inner_hz * plant.dt)))
     progress = _Progress(duration, opts.progress)
     log = ColumnLog()
 

@@ -133,7 +133,7 @@ from .hal.base import ArmLink, LinkError, LinkStats, MonotonicClock, SimClock, V
 from .messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, PositionSetpoint, VehicleState
 from .mission import MissionPlan
 from .scheduler import RingStats, Scheduler, SchedulerStats
-from .trajectory import MissionSequencer, Reference, StartState
+from .trajectory import MissionSequencer, Reference, StartState, mission_time_limit, nominal_duration
 
 __all__ = [
     "EXIT_OK",
@@ -318,16 +318,6 @@ def _positive(value: float, what: str) -> float:
     if not (math.isfinite(v) and v > 0.0):
         raise ValueError(f"{what} must be finite and > 0, got {value!r}")
     return v
-
-
-def _nominal_duration(plan: MissionPlan, start: StartState) -> float:
-    """Nominal mission duration (s): a throw-away sequencer run to its end (time-based
-    steps; contact reported at once), as ``uam_sitl.runner`` estimates it."""
-    seq = MissionSequencer(plan, start)
-    t, dt = 0.0, 0.05
-    while not seq.reference(t, in_contact=True).done and t < 3600.0:
-        t += dt
-    return t
 
 
 _DISARMED = Setpoints(armed=False)
@@ -693,7 +683,7 @@ class Onboard:
         if self.max_mission_time_s is not None:
             self._mission_limit_s = self.max_mission_time_s
         else:
-            self._mission_limit_s = 1.5 * _nominal_duration(self.plan, start) + 30.0
+            self._mission_limit_s = mission_time_limit(nominal_duration(self.plan, start))
         self._event(t, "mission_started", f"{self.plan.name}: start {np.round(odo.p_ned, 4).tolist()}, yaw {yaw:.4f} rad")
 
     def _setpoints(self, t: float, log_due: bool) -> tuple[Setpoints, Reference | None]:

@@ -779,3 +779,18 @@ class MissionSequencer:
         w1 = max(w_end + step.retract, step.standoff)
         T = minjerk_duration(w1 - w_end, step.transfer_speed, step.accel)
         return _OnPlane("retract", T, step.plane, e["offset"], e["yaw"], _w_profile(uv[0], uv[1], _minjerk_1d(w_end, w1, T)))
+
+
+def nominal_duration(plan: MissionPlan, start: StartState) -> float:
+    """Nominal mission duration (s): a throw-away sequencer run to its end, reporting contact
+    at once (event-driven phases can take longer in flight)."""
+    seq = MissionSequencer(plan, start)
+    t, dt = 0.0, 0.05
+    while not seq.reference(t, in_contact=True).done and t < 3600.0:
+        t += dt
+    return t
+
+
+def mission_time_limit(nominal_s: float) -> float:
+    """Safety limit (s) after which a mission that has not finished counts as incomplete."""
+    return 1.5 * nominal_s + 30.0
