@@ -52,3 +52,20 @@ contact:                 # admittance along the plane normal
   max_depth: 0.03            # m
   force_filter_tau: 0.02     # s
   contact_threshold: 0.3     # N
+commander:               # flight modes a ground station drives (PX4 parameter in brackets)
+  takeoff_alt: 2.5           # m above home [MIS_TAKEOFF_ALT]
+  climb_speed: 1.0           # m/s [MPC_Z_VEL_MAX_UP]
+  land_speed: 0.5            # m/s [MPC_LAND_SPEED]
+  cruise_speed: 1.0          # m/s, horizontal legs without their own speed [MPC_XY_CRUISE]
+  accel: 1.0                 # m/s^2, peak acceleration of those legs
+  yaw_rate: 0.5              # rad/s
+  rtl_alt: 3.0               # m above home [RTL_RETURN_ALT]
+  acceptance_radius: 0.2     # m, waypoint reached [NAV_ACC_RAD]
+  offboard_timeout: 1.0      # s of wall time without setpoints: offboard -> hold [COM_OF_LOSS_T]
+  disarm_land: 2.0           # s after landing: disarm; 0 never [COM_DISARM_LAND]
+  disarm_preflight: 10.0     # s armed on the ground without taking off: disarm; 0 never [COM_DISARM_PRFLT]
+  arm_speed: 0.1             # m/s, tool moves commanded from the ground station
+failsafe:                # onboard process link timeouts
+  odometry_timeout: 0.1      # s without odometry in flight: failsafe descent
+  arm_timeout: 0.2           # s without arm state: arm setpoint held
+  plant_timeout: 1.0         # s (wall) with the vehicle link down: plant lost

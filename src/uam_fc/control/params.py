@@ -24,6 +24,8 @@ __all__ = [
     "FeatureParams",
     "ArmControlParams",
     "ContactParams",
+    "CommanderParams",
+    "FailsafeParams",
     "ControllerParams",
     "load_controller",
     "controller_from_dict",
@@ -160,6 +162,80 @@ class ContactParams:
 
 
 @dataclass(frozen=True, slots=True)
+class CommanderParams:
+    """Flight modes driven by a ground station (``uam_fc.commander``), PX4 names in brackets.
+
+    ``takeoff_alt`` (m above home) [MIS_TAKEOFF_ALT]; ``climb_speed``/``land_speed`` (m/s)
+    [MPC_Z_VEL_MAX_UP / MPC_LAND_SPEED]; ``cruise_speed`` (m/s) horizontal speed of goto,
+    return and mission legs without their own [MPC_XY_CRUISE]; ``accel`` (m/s^2) peak
+    acceleration of those profiles; ``yaw_rate`` (rad/s); ``rtl_alt`` (m above home)
+    return altitude [RTL_RETURN_ALT]; ``acceptance_radius`` (m) of waypoints [NAV_ACC_RAD];
+    ``offboard_timeout`` (s, wall time) [COM_OF_LOSS_T]; ``disarm_land``/``disarm_preflight``
+    (s) auto-disarm after landing / when armed but not taking off, 0 = never
+    [COM_DISARM_LAND / COM_DISARM_PRFLT]; ``arm_speed`` (m/s) of tool moves commanded from
+    the ground station.
+    """
+
+    takeoff_alt: float = 2.5
+    climb_speed: float = 1.0
+    land_speed: float = 0.5
+    cruise_speed: float = 1.0
+    accel: float = 1.0
+    yaw_rate: float = 0.5
+    rtl_alt: float = 3.0
+    acceptance_radius: float = 0.2
+    offboard_timeout: float = 1.0
+    disarm_land: float = 2.0
+    disarm_preflight: float = 10.0
+    arm_speed: float = 0.1
+
+    @classmethod
+    def from_reader(cls, r: Reader) -> "CommanderParams":
+        d = cls()
+        out = cls(
+            takeoff_alt=r.float("takeoff_alt", d.takeoff_alt, gt=0.0, le=100.0),
+            climb_speed=r.float("climb_speed", d.climb_speed, gt=0.0, le=5.0),
+            land_speed=r.float("land_speed", d.land_speed, gt=0.0, le=3.0),
+            cruise_speed=r.float("cruise_speed", d.cruise_speed, gt=0.0, le=10.0),
+            accel=r.float("accel", d.accel, gt=0.0, le=10.0),
+            yaw_rate=r.float("yaw_rate", d.yaw_rate, gt=0.0, le=3.0),
+            rtl_alt=r.float("rtl_alt", d.rtl_alt, ge=0.5, le=100.0),
+            acceptance_radius=r.float("acceptance_radius", d.acceptance_radius, gt=0.0, le=10.0),
+            offboard_timeout=r.float("offboard_timeout", d.offboard_timeout, gt=0.0, le=60.0),
+            disarm_land=r.float("disarm_land", d.disarm_land, ge=0.0, le=60.0),
+            disarm_preflight=r.float("disarm_preflight", d.disarm_preflight, ge=0.0, le=600.0),
+            arm_speed=r.float("arm_speed", d.arm_speed, gt=0.0, le=1.0),
+        )
+        r.done()
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class FailsafeParams:
+    """Link timeouts of the onboard process (``uam_fc.onboard``), s.
+
+    ``odometry_timeout``: no odometry this long in flight: failsafe descent;
+    ``arm_timeout``: no arm state this long: arm setpoint held; ``plant_timeout`` (wall):
+    vehicle link down this long: plant lost.
+    """
+
+    odometry_timeout: float = 0.1
+    arm_timeout: float = 0.2
+    plant_timeout: float = 1.0
+
+    @classmethod
+    def from_reader(cls, r: Reader) -> "FailsafeParams":
+        d = cls()
+        out = cls(
+            odometry_timeout=r.float("odometry_timeout", d.odometry_timeout, gt=0.0, le=10.0),
+            arm_timeout=r.float("arm_timeout", d.arm_timeout, gt=0.0, le=10.0),
+            plant_timeout=r.float("plant_timeout", d.plant_timeout, gt=0.0, le=60.0),
+        )
+        r.done()
+        return out
+
+
+@dataclass(frozen=True, slots=True)
 class ControllerParams:
     rates: RateParams
     features: FeatureParams
@@ -169,6 +245,8 @@ class ControllerParams:
     nav: NavParams
     arm: ArmControlParams
     contact: ContactParams
+    commander: CommanderParams = CommanderParams()
+    failsafe: FailsafeParams = FailsafeParams()
     source: str = "<dict>"
 
 
@@ -181,6 +259,8 @@ _SECTIONS = (
     ("nav", NavParams),
     ("arm", ArmControlParams),
     ("contact", ContactParams),
+    ("commander", CommanderParams),
+    ("failsafe", FailsafeParams),
 )
 
 
