@@ -133,7 +133,9 @@ from .hal.base import ArmLink, LinkError, LinkStats, MonotonicClock, SimClock, V
 from .messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, PositionSetpoint, VehicleState
 from .mission import MissionPlan
 from .scheduler import RingStats, Scheduler, SchedulerStats
-from .trajectory import MissionSequencer, Reference, StartState, mission_time_limit, nominal_duration
+from .commander import (LANDED_REF_GAP, LANDED_SPEED, LANDED_TIME, Arm, Commander, Disarm, LandDetector, Mode,
+                        NavInput, Reply, Result, SetMode)
+from .trajectory import Reference, StartState, mission_time_limit, nominal_duration
 
 __all__ = [
     "EXIT_OK",
@@ -160,9 +162,8 @@ EXIT_LINK = 4
 EXIT_INTERNAL = 5
 
 FAILSAFE_DESCENT_RATE = 0.5  # m/s, docs/sitl_protocol.md
-LANDED_SPEED = 0.1  # m/s, estimated vertical speed below which the vehicle may be landed
-LANDED_REF_GAP = 0.3  # m, the descent reference is this far below the estimate
-LANDED_TIME = 1.0  # s, both for this long: landed
+_SNAPSHOT_PERIOD_S = 0.02  # wall time between two telemetry snapshots for the GCS link
+_GCS_REQUESTS_PER_TICK = 8
 
 _STATS_WINDOW = 1 << 16
 _ZERO3 = np.zeros(3)
@@ -323,6 +324,12 @@ def _positive(value: float, what: str) -> float:
 _DISARMED = Setpoints(armed=False)
 
 
+def _status(t: float, text: str, severity: str):
+    from .commander import CommanderEvent
+
+    return CommanderEvent(t, "statustext", text, severity)
+
+
 def _synthetic_reference(t: float, vehicle: PositionSetpoint, kind: str) -> Reference:
     """A Reference for log rows outside the mission (``kind``: waiting, idle, failsafe)."""
     return Reference(
@@ -378,6 +385,9 @@ class Onboard:
         log_path: str | Path | None = None,
         summary_path: str | Path | None = None,
         poll_interval_s: float = 0.05,
+        gcs=None,
+        autostart: bool = True,
+        mission_converter=None,
     ) -> None:
         self.vp = vehicle_params
         self.cp = controller_params
@@ -411,6 +421,16 @@ class Onboard:
         else:
             self._odo_timeout, self._arm_timeout = self.odometry_timeout_s, self.arm_timeout_s
         self.fc = FlightController(vehicle_params, controller_params)
+        self.gcs = gcs
+        self.autostart = bool(autostart) and mission_plan is not None
+        self._convert = mission_converter
+        self.commander = Commander(controller_params.commander, mission=mission_plan,
+                                   landed=mission_plan is None or mission_plan.start == "ground")
+        self._gcs_offboard_seen: float | None = None
+        self._next_snapshot = 0.0
+        self._tool_frd = (0.0, 0.0, 0.0)
+        self._gcs_dirty = False
+        self._last_update_s = 0.0
         self._stop = threading.Event()
         self._stop_signal: int | None = None
         self._ran = False
@@ -428,12 +448,10 @@ class Onboard:
         self._started = False
         self._t_ready: float | None = None
         self._t0 = 0.0  # mission (or idle) start, controller time
-        self._seq: MissionSequencer | None = None
         self._ref: Reference | None = None
         self._sp: Setpoints = _DISARMED
         self._sp_arm_lost = False
         self._mission_limit_s = math.inf
-        self._hold_sp: PositionSetpoint | None = None
         self._odo: VehicleState | None = None  # newest odometry received
         self._arm: ArmState | None = None  # newest arm state received
         self._odo_rx: float | None = None  # reception time (timeout base)
@@ -446,7 +464,7 @@ class Onboard:
         self._fs_t0 = 0.0
         self._fs_z0 = 0.0
         self._fs_yaw = 0.0
-        self._still_since: float | None = None
+        self._fs_detector = LandDetector()
         self._landed = False
         self._last_arm_cmd: ArmCommand | None = None
         self._stamp = 0.0  # newest vehicle sample time (real-time command stamps)
@@ -629,11 +647,14 @@ class Onboard:
         if not self._started and self._ready(t, t_us):
             odo_fc = self._odo
             self._start(t)
+        if self.gcs is not None:
+            self._service_gcs(t)
         log_due = t_us >= self._next_log_us
         sp, ref_log = self._setpoints(t, log_due)
         c0 = time.perf_counter()
         out = fc.update(t, sp, odometry=odo_fc, imu=imu, arm=arm_new)
-        self._update_t.add(time.perf_counter() - c0)
+        self._last_update_s = time.perf_counter() - c0
+        self._update_t.add(self._last_update_s)
         # Arm command first, then the actuators.
         arm_cmd = self._arm_command(t, t_us, out.arm)
         if arm_cmd is not None:
@@ -652,7 +673,7 @@ class Onboard:
             row = fc_log_row(fc, ref_log, t, act.motors)
             row["t_mission"] = t - self._t0 if self._started else math.nan
             row["armed"] = bool(act.armed)
-            row["mission_active"] = self._seq is not None and not self._failsafe
+            row["mission_active"] = self.commander.mode is Mode.MISSION and self.commander.armed and not self._failsafe
             row["failsafe"] = self._failsafe
             row["odometry_lost"] = self._odometry_lost
             row["arm_link_lost"] = self._arm_lost
@@ -673,13 +694,19 @@ class Onboard:
         self._t0 = t
         odo = self._odo
         yaw = _yaw(odo.q_wxyz)
-        self._hold_sp = PositionSetpoint(np.array(odo.p_ned, dtype=float), _ZERO3, _ZERO3, yaw)
-        if self.plan is None:
-            self._event(t, "idle", "no mission: disarmed on the ground")
+        if self._arm is not None:
+            self._tool_frd = tuple(self.fc.arm_model.forward_kinematics(self._arm.q).tolist())
+        if not self.autostart:
+            self._event(t, "idle", "disarmed on the ground, waiting for a ground station"
+                        + (f" (mission {self.plan.name} loaded)" if self.plan is not None else ""))
             return
-        tool = self.fc.arm_model.forward_kinematics(self._arm.q)
+        tool = np.array(self._tool_frd)
         start = StartState(np.array(odo.p_ned, dtype=float), yaw, tool)
-        self._seq = MissionSequencer(self.plan, start)
+        nav = NavInput(tuple(odo.p_ned), tuple(odo.v_ned), yaw, tool_frd=self._tool_frd)
+        cm = self.commander
+        cm.request(SetMode(Mode.MISSION), t, time.monotonic(), nav)
+        cm.request(Arm(force=True), t, time.monotonic(), nav)
+        cm.take_events() if self.gcs is None else None
         if self.max_mission_time_s is not None:
             self._mission_limit_s = self.max_mission_time_s
         else:
@@ -692,25 +719,14 @@ class Onboard:
         if self._failsafe:
             sp = self._failsafe_setpoints(t)
             return sp, _synthetic_reference(t, sp.vehicle, "failsafe")
-        if self._seq is None:
-            sp = Setpoints(vehicle=self._hold_sp, armed=False)
-            return sp, _synthetic_reference(t, self._hold_sp, "idle") if log_due else None
-        if self._ref is None or self.fc.setpoints_due() or log_due or self._sp_arm_lost != self._arm_lost:
-            nav = self.fc.nav
-            self._ref = ref = self._seq.reference(t - self._t0, in_contact=self.fc.in_contact,
-                                                  vehicle_p_ned=nav.p if nav.initialized else None)
+        if self._ref is None or self.fc.setpoints_due() or log_due or self._sp_arm_lost != self._arm_lost or self._gcs_dirty:
+            self._gcs_dirty = False
+            sp, self._ref = self.commander.update(t, time.monotonic(), self._nav_input())
             self._sp_arm_lost = self._arm_lost
-            if self._arm_lost:
+            if self._arm_lost and (sp.ee is not None or sp.arm_frd is not None or sp.contact is not None):
                 # Hold the arm: no arm target, the controller re-issues its last setpoint.
-                self._sp = Setpoints(vehicle=ref.vehicle, armed=True)
-            else:
-                self._sp = Setpoints(
-                    vehicle=ref.vehicle,
-                    ee=ref.ee.setpoint() if ref.ee is not None else None,
-                    arm_frd=ref.arm_frd.p_frd if ref.arm_frd is not None else None,
-                    contact=ref.contact,
-                    armed=True,
-                )
+                sp = Setpoints(vehicle=sp.vehicle, armed=sp.armed)
+            self._sp = sp
         return self._sp, self._ref
 
     def _failsafe_setpoints(self, t: float) -> Setpoints:
@@ -721,6 +737,101 @@ class Onboard:
             np.array((p[0], p[1], z)), np.array((v[0], v[1], FAILSAFE_DESCENT_RATE)), _ZERO3, self._fs_yaw
         )
         return Setpoints(vehicle=vehicle, armed=not self._landed)
+
+    # -- ground station ------------------------------------------------------------------
+    def _service_gcs(self, t: float) -> None:
+        """At a tick boundary: apply what the ground station asked, publish a snapshot."""
+        gcs, cm = self.gcs, self.commander
+        wall = time.monotonic()
+        off = gcs.offboard
+        if off is not None and off[1] != self._gcs_offboard_seen:
+            self._gcs_offboard_seen = off[1]
+            cm.offboard(off[0], off[1])
+        reqs = gcs.take_requests(_GCS_REQUESTS_PER_TICK)
+        if reqs:
+            self._gcs_dirty = True
+            if self._arm is not None:
+                self._tool_frd = tuple(self.fc.arm_model.forward_kinematics(self._arm.q).tolist())
+            for r in reqs:
+                self._gcs_request(r, t, wall)
+        if cm.events:
+            events = cm.take_events()
+            gcs.post_events(events)
+            for e in events:
+                if e.kind in ("mode", "armed", "disarmed", "landed", "mission_done"):
+                    self._event(t, "gcs_" + e.kind, e.text)
+                    if e.kind == "armed":
+                        self.fc.new_flight()
+        if wall >= self._next_snapshot:
+            self._next_snapshot = wall + _SNAPSHOT_PERIOD_S
+            gcs.publish(self._snapshot(t))
+
+    def _gcs_request(self, r, t: float, wall: float) -> None:
+        cm = self.commander
+        if r.kind == "command":
+            if not self._started:
+                reply = Reply(Result.TEMPORARILY_REJECTED, "no vehicle state yet")
+            elif self._failsafe and not isinstance(r.payload, Disarm):
+                reply = Reply(Result.DENIED, "failsafe descent active")
+            else:
+                reply = cm.request(r.payload, t, wall, self._nav_input())
+            self.gcs.reply(r.token, reply)
+        elif r.kind == "params":
+            cp = r.payload
+            self.fc.set_params(cp)
+            cm.set_params(cp.commander)
+            self.cp = cp
+            fs = cp.failsafe
+            self.odometry_timeout_s, self.arm_timeout_s, self.plant_timeout_s = (
+                fs.odometry_timeout, fs.arm_timeout, fs.plant_timeout)
+            if self.lockstep:
+                self._odo_timeout, self._arm_timeout = _us(fs.odometry_timeout), _us(fs.arm_timeout)
+            else:
+                self._odo_timeout, self._arm_timeout = fs.odometry_timeout, fs.arm_timeout
+            self._event(t, "param_set", str(r.token))
+        elif r.kind == "mission":
+            if not r.payload:
+                cm.set_mission(None)
+                self._event(t, "mission_cleared")
+            elif self._convert is not None:
+                try:
+                    conv = self._convert(r.payload, cm.landed)
+                except ValueError as exc:  # validated on upload; a late failure is reported
+                    self.gcs.post_events([_status(t, f"Mission refused: {exc}", "critical")])
+                    return
+                cm.set_mission(conv.plan, conv.step_seq, items=r.payload)
+                self._event(t, "mission_uploaded", f"{conv.item_count} items, {len(conv.plan.steps)} steps")
+        elif r.kind == "set_current":
+            cm.mission_current = int(r.payload)
+
+    def _snapshot(self, t: float):
+        from .gcs.telemetry import Snapshot
+
+        fc, cm, nav = self.fc, self.commander, self.fc.nav
+        arm = self._arm
+        upd = self._last_update_s
+        return Snapshot(
+            t_s=t, armed=cm.armed, mode=cm.mode, landed_state=cm.landed_state,
+            p_ned=tuple(nav.p), v_ned=tuple(nav.v), q_wxyz=tuple(nav.q), omega_frd=tuple(nav.omega),
+            home_ned=cm.home_ned,
+            q_arm=tuple(float(v) for v in arm.q) if arm is not None else (0.0, 0.0, 0.0),
+            ee_ned=tuple(float(v) for v in fc.ee_est), contact_force_n=float(fc.f_normal_f),
+            imu_ok=nav.initialized, odometry_ok=self._odo is not None and not self._odometry_lost,
+            arm_ok=arm is not None and not self._arm_lost, nav_ok=nav.initialized,
+            armable=cm.landed and nav.initialized and not self._odometry_lost and arm is not None
+            and not self._arm_lost and not self._failsafe,
+            failsafe=self._failsafe, thrust=fc.thrust_n / max(fc.position.params.thrust_max, 1e-9),
+            load=upd * self.cp.rates.inner_hz,
+            mission_seq=cm.mission_current, mission_total=cm.mission_total,
+            mission_active=cm.mode is Mode.MISSION and cm.armed and not cm.mission_done, mission_done=cm.mission_done,
+        )
+
+    def _nav_input(self) -> NavInput:
+        nav = self.fc.nav
+        return NavInput(tuple(nav.p), tuple(nav.v), _yaw(nav.q), valid=nav.initialized,
+                        odometry_ok=self._odo is not None and not self._odometry_lost,
+                        arm_ok=self._arm is not None and not self._arm_lost, in_contact=self.fc.in_contact,
+                        tool_frd=self._tool_frd, failsafe=self._failsafe)
 
     def _arm_command(self, t: float, t_us: int, cmd: ArmCommand | None) -> ArmCommand | None:
         if not self.lockstep:
@@ -748,7 +859,7 @@ class Onboard:
             self._odometry_lost = True
             if self._failsafe:
                 self._event(t, "odometry_timeout", f"no odometry for {self.odometry_timeout_s} s (failsafe already active)")
-            elif self._seq is not None:
+            elif self.commander.armed and not self.commander.landed:
                 self._enter_failsafe(t)
             else:
                 self._event(t, "odometry_timeout", f"no odometry for {self.odometry_timeout_s} s (disarmed: no action)")
@@ -777,25 +888,28 @@ class Onboard:
     def _after_tick(self, t: float) -> None:
         if self._failsafe:
             if self._landed:
-                self._finish(
-                    EXIT_INCOMPLETE,
-                    f"failsafe: odometry lost at t = {self._fs_t0:.3f} s; landed and disarmed",
-                )
+                if self.autostart:
+                    self._finish(
+                        EXIT_INCOMPLETE,
+                        f"failsafe: odometry lost at t = {self._fs_t0:.3f} s; landed and disarmed",
+                    )
+                else:  # a ground station flies: disarm, clear the failsafe, keep running
+                    cm = self.commander
+                    cm.request(Disarm(force=True), t, time.monotonic(), self._nav_input())
+                    cm.landed = True
+                    cm.mode = Mode.LOITER
+                    self._failsafe = self._landed = False
+                    self._fs_detector.reset()
+                    self._event(t, "failsafe_cleared", "disarmed on the ground")
                 return
             nav = self.fc.nav
             z_ref = self._fs_z0 + FAILSAFE_DESCENT_RATE * (t - self._fs_t0)
-            if abs(nav.v[2]) < LANDED_SPEED and z_ref - nav.p[2] > LANDED_REF_GAP:
-                if self._still_since is None:
-                    self._still_since = t
-                elif t - self._still_since >= LANDED_TIME:
-                    self._landed = True
-                    self._event(t, "failsafe_landed", f"landed at z = {nav.p[2]:.3f} m (estimate): disarming")
-            else:
-                self._still_since = None
+            if self._fs_detector.update(t, nav.p[2], nav.v[2], z_ref):
+                self._landed = True
+                self._event(t, "failsafe_landed", f"landed at z = {nav.p[2]:.3f} m (estimate): disarming")
             return
-        if self._seq is not None:
-            ref = self._ref
-            if ref is not None and ref.done:
+        if self.autostart and self._started:
+            if self.commander.mission_done:
                 if self._arm_lost:
                     self._finish(EXIT_INCOMPLETE, "mission ended with the arm link lost (arm setpoint held)")
                 else:
@@ -864,7 +978,7 @@ class Onboard:
     def _finish_stopped(self) -> None:
         sig = self._stop_signal
         by = f"signal {signal.Signals(sig).name}" if sig is not None else "stop()"
-        if self.plan is None:
+        if not self.autostart:
             self._finish(EXIT_OK, f"stopped by {by} (idle)")
         elif sig is not None:
             self._finish(128 + sig, f"mission interrupted by {by}")
@@ -891,7 +1005,7 @@ class Onboard:
 
     def _result(self) -> OnboardResult:
         stats = self.stats()
-        seq = self._seq
+        cm = self.commander
         return OnboardResult(
             completed=self._completed,
             exit_code=self._exit_code,
@@ -903,9 +1017,9 @@ class Onboard:
             arm_link=self.arm_link.stats(),
             rejected_samples=self.fc.rejected_samples,
             control_faults=self.fc.control_faults,
-            sequencer_warnings=tuple(seq.status().warnings) if seq is not None else (),
+            sequencer_warnings=tuple(cm.warnings) + tuple(w for w in cm.live_warnings() if w not in cm.warnings),
             mission=self.plan.name if self.plan is not None else None,
-            mission_time_s=(self._t - self._t0) if self._started and seq is not None else None,
+            mission_time_s=(self._t - self._t0) if self._started and self.autostart else None,
             odometry_failsafe=self._failsafe,
             arm_link_lost=self._arm_lost,
             log=self.log,

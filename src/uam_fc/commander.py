@@ -1,0 +1,719 @@
+"""Flight modes, arming and the land detector: what a ground station drives.
+
+Pure and deterministic: no clocks, no I/O. :class:`Commander` is told, each time the onboard
+loop needs setpoints, the controller time ``t_s``, a wall time ``wall_s`` (only the
+offboard timeout counts it: a lockstep simulation that runs fast must not trip it) and a
+:class:`NavInput` (the navigation estimate and the health of the links). It answers with
+:class:`~uam_fc.flight_controller.Setpoints` and the
+:class:`~uam_fc.trajectory.Reference` they come from (for the log). Requests
+(:class:`Arm`, :class:`Takeoff`, :class:`SetMode` ...) are protocol-neutral; the MAVLink
+mapping (``MAV_CMD`` numbers, PX4 ``custom_mode``) is in :mod:`uam_fc.gcs`.
+
+Modes (PX4's names and behaviour where we have the mode)
+--------------------------------------------------------
+* ``POSCTL`` / ``LOITER`` (Position / Hold): hold the position and yaw where the mode was
+  entered (the current reference when one is flying, else the estimate). Without sticks
+  Position is Hold.
+* ``TAKEOFF``: min-jerk climb to ``takeoff_alt`` above home (or the altitude asked), peak
+  ``climb_speed``; then ``LOITER``.
+* ``LAND``: descend at ``land_speed`` (horizontal position held) until the land detector
+  fires, then motors idle; disarm ``disarm_land`` s later.
+* ``RTL``: climb to ``max(current, rtl_alt)`` above home, fly home at ``cruise_speed``, land.
+* ``MISSION``: fly the current mission (uploaded items converted to a
+  :class:`~uam_fc.mission.MissionPlan`, or the YAML plan given at start-up) with
+  :class:`~uam_fc.trajectory.MissionSequencer`. From the ground it needs to be armed; a
+  ``land`` step is flown as in ``LAND``. At the end: ``LOITER`` (or landed and disarmed).
+* ``OFFBOARD``: follow the newest external setpoint (position and/or velocity, yaw). It
+  can be entered only with a setpoint younger than ``offboard_timeout``; when they stop for
+  that long (wall time) the vehicle falls back to ``LOITER`` and says so.
+
+Arming: refused unless the navigation filter runs, odometry is fresh, the arm link is up,
+the vehicle is landed and no failsafe is active (``force`` skips the checks). Disarming
+in the air is refused unless forced. Home is set at arming (position and yaw). Armed on
+the ground without taking off for ``disarm_preflight`` s: disarm.
+
+Land detector: armed, in a descending mode, vertical speed below ``LANDED_SPEED`` for
+``LANDED_TIME`` s while the reference is more than ``LANDED_REF_GAP`` below the estimate
+(the vehicle is pushing on the ground). The same test ends the onboard odometry failsafe.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from .control.params import CommanderParams
+from .flight_controller import Setpoints
+from .messages import PositionSetpoint
+from .mission import GotoStep, HoldStep, MissionPlan, TakeoffStep
+from .trajectory import MissionSequencer, Reference, StartState
+
+__all__ = [
+    "Mode",
+    "LandedState",
+    "Result",
+    "NavInput",
+    "Arm",
+    "Disarm",
+    "Takeoff",
+    "Land",
+    "ReturnToLaunch",
+    "SetMode",
+    "StartMission",
+    "ToolTarget",
+    "OffboardSetpoint",
+    "Reply",
+    "CommanderEvent",
+    "LandDetector",
+    "Commander",
+    "LANDED_SPEED",
+    "LANDED_REF_GAP",
+    "LANDED_TIME",
+]
+
+LANDED_SPEED = 0.1  # m/s, estimated vertical speed below which the vehicle may be landed
+LANDED_REF_GAP = 0.3  # m, the descent reference is this far below the estimate
+LANDED_TIME = 1.0  # s, both for this long: landed
+_LAND_RAMP = 1.0  # s, the descent speed ramps up over this
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
+
+
+class Mode(Enum):
+    POSCTL = "position"
+    LOITER = "hold"
+    TAKEOFF = "takeoff"
+    LAND = "land"
+    RTL = "return"
+    MISSION = "mission"
+    OFFBOARD = "offboard"
+
+
+class LandedState(Enum):
+    ON_GROUND = "on_ground"
+    TAKEOFF = "takeoff"
+    IN_AIR = "in_air"
+    LANDING = "landing"
+
+
+class Result(Enum):
+    ACCEPTED = "accepted"
+    DENIED = "denied"  # refused in this state (pre-arm check, wrong mode)
+    FAILED = "failed"  # invalid arguments
+    TEMPORARILY_REJECTED = "temporarily_rejected"
+
+
+@dataclass(frozen=True, slots=True)
+class NavInput:
+    """What the commander knows of the vehicle: the navigation estimate (``p_ned``,
+    ``v_ned`` m, m/s; ``yaw`` rad), whether it is valid, fresh odometry, arm link up, the
+    contact detector, the tool point relative to the CoM (FRD, m), an active failsafe."""
+
+    p_ned: tuple
+    v_ned: tuple
+    yaw: float
+    valid: bool = True
+    odometry_ok: bool = True
+    arm_ok: bool = True
+    in_contact: bool = False
+    tool_frd: tuple = (0.0, 0.0, 0.0)
+    failsafe: bool = False
+
+
+# -- requests -----------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Arm:
+    force: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Disarm:
+    force: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Takeoff:
+    """``altitude`` m above home (None: ``takeoff_alt``); ``yaw`` rad (None: keep)."""
+
+    altitude: float | None = None
+    yaw: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Land:
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class ReturnToLaunch:
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class SetMode:
+    mode: Mode
+
+
+@dataclass(frozen=True, slots=True)
+class StartMission:
+    first_step: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class ToolTarget:
+    """Move the tool point to ``p`` (m): ``frame`` ``"frd"`` (relative to the CoM, moves
+    with the vehicle) or ``"ned"`` (world-fixed); at ``speed`` m/s (None: ``arm_speed``)."""
+
+    frame: str
+    p: tuple
+    speed: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class OffboardSetpoint:
+    """An external setpoint: ``p_ned`` and/or ``v_ned`` (None: not given), ``yaw`` rad or
+    None (keep), ``yaw_rate`` rad/s or None; ``a_ned`` feedforward or None."""
+
+    p_ned: tuple | None = None
+    v_ned: tuple | None = None
+    a_ned: tuple | None = None
+    yaw: float | None = None
+    yaw_rate: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Reply:
+    result: Result
+    text: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class CommanderEvent:
+    """``kind``: ``"statustext"`` (``text``, ``severity`` as MAV_SEVERITY names:
+    ``"info"``, ``"warning"``, ``"critical"``), ``"item_reached"`` (``seq``), ``"mode"``,
+    ``"armed"``, ``"disarmed"``, ``"landed"``, ``"mission_done"``."""
+
+    t_s: float
+    kind: str
+    text: str = ""
+    severity: str = "info"
+    seq: int = -1
+
+
+# -- land detector ------------------------------------------------------------------
+class LandDetector:
+    """Landed once the vertical speed stays below ``LANDED_SPEED`` for ``LANDED_TIME`` s
+    while the reference is more than ``LANDED_REF_GAP`` below the estimate."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._since: float | None = None
+        self.landed = False
+
+    def update(self, t_s: float, z_est: float, vz_est: float, z_ref: float) -> bool:
+        if self.landed:
+            return True
+        if abs(vz_est) < LANDED_SPEED and z_ref - z_est > LANDED_REF_GAP:
+            if self._since is None:
+                self._since = t_s
+            elif t_s - self._since >= LANDED_TIME:
+                self.landed = True
+        else:
+            self._since = None
+        return self.landed
+
+
+@dataclass(slots=True)
+class _Descent:
+    """Vertical descent at ``speed`` from ``z0`` at ``t0`` holding ``p_xy`` and ``yaw``."""
+
+    t0: float
+    z0: float
+    x: float
+    y: float
+    yaw: float
+    speed: float
+    detector: LandDetector = field(default_factory=LandDetector)
+    t_landed: float | None = None
+
+    def setpoint(self, t: float) -> PositionSetpoint:
+        tau = t - self.t0
+        if tau < _LAND_RAMP:  # quintic ramp of the speed 0 -> speed
+            s = tau / _LAND_RAMP
+            vz = self.speed * (10 * s**3 - 15 * s**4 + 6 * s**5)
+            dz = self.speed * _LAND_RAMP * (2.5 * s**4 - 3.0 * s**5 + s**6)
+        else:
+            vz = self.speed
+            dz = self.speed * (_LAND_RAMP * 0.5 + (tau - _LAND_RAMP))
+        return PositionSetpoint(np.array((self.x, self.y, self.z0 + dz)), np.array((0.0, 0.0, vz)), _ZERO3, self.yaw)
+
+
+def _ref(t: float, sp: PositionSetpoint, kind: str, phase: str = "", step: int = -1) -> Reference:
+    return Reference(t_s=t, step_index=step, step_type=kind, phase=phase or kind, vehicle=sp, yaw_rate=0.0,
+                     arm_frd=None, ee=None, contact=None, ee_tracking=False, done=False)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# -- the commander ------------------------------------------------------------------
+class Commander:
+    """See the module docstring.
+
+    Args:
+        params: :class:`~uam_fc.control.params.CommanderParams` (replace with
+            :meth:`set_params` at a tick boundary).
+        mission: a plan to fly in ``MISSION`` mode (e.g. the YAML mission), or None.
+        step_seq: for each plan step, the mission item it reports (default: the step index).
+        landed: the vehicle starts on the ground (idle) or in the air.
+    """
+
+    def __init__(self, params: CommanderParams, *, mission: MissionPlan | None = None,
+                 step_seq: tuple[int, ...] | None = None, landed: bool = True) -> None:
+        self.params = params
+        self.mode = Mode.LOITER
+        self.armed = False
+        self.landed = bool(landed)
+        self.landed_state = LandedState.ON_GROUND if self.landed else LandedState.IN_AIR
+        self.home_ned: tuple | None = None
+        self.home_yaw = 0.0
+        self.events: list[CommanderEvent] = []
+        self.mission_current = 0  # item seq the mission is at (MISSION_CURRENT)
+        self.mission_done = False
+        self.warnings: list[str] = []
+        self._plan = mission
+        self._step_seq = step_seq
+        self.mission_items = None
+        self._seq: MissionSequencer | None = None
+        self._seq_t0 = 0.0
+        self._last_step = -1
+        self._descent: _Descent | None = None
+        self._hold: PositionSetpoint | None = None
+        self._last_sp: PositionSetpoint | None = None
+        self._offboard: OffboardSetpoint | None = None
+        self._offboard_wall = -math.inf
+        self._offboard_p: np.ndarray | None = None
+        self._offboard_t: float | None = None
+        self._tool: tuple | None = None  # (frame, p) target the GCS asked for, min-jerk state below
+        self._tool_move: tuple | None = None  # (t0, p0, p1, duration, frame)
+        self._armed_at = 0.0
+        self._t = 0.0
+        self._rtl_phase = ""
+
+    # -- configuration -----------------------------------------------------------
+    def set_params(self, params: CommanderParams) -> None:
+        self.params = params
+
+    def set_mission(self, plan: MissionPlan | None, step_seq: tuple[int, ...] | None = None, items=None) -> Reply:
+        """Replace the mission. One being flown goes on; the new one is flown at the next
+        mission start. ``items``: what the plan was made of (kept for reference)."""
+        self._plan, self._step_seq, self.mission_items = plan, step_seq, items
+        if not (self.mode is Mode.MISSION and self._seq is not None):
+            self._seq = None
+            self.mission_current = 0
+            self.mission_done = False
+        return Reply(Result.ACCEPTED)
+
+    def live_warnings(self) -> list[str]:
+        """Warnings of the plan being flown (steps that timed out ...)."""
+        return list(self._seq.status().warnings) if self._seq is not None else []
+
+    @property
+    def mission_total(self) -> int:
+        if self._plan is None:
+            return 0
+        if self._step_seq:
+            return max(self._step_seq) + 1
+        return len(self._plan.steps)
+
+    # -- requests ----------------------------------------------------------------
+    def request(self, req, t_s: float, wall_s: float, nav: NavInput) -> Reply:
+        """Apply a request; the reply is what the ground station is told."""
+        self._t = t_s
+        if isinstance(req, Arm):
+            return self._arm(req, t_s, nav)
+        if isinstance(req, Disarm):
+            if not self.armed:
+                return Reply(Result.ACCEPTED, "already disarmed")
+            if not self.landed and not req.force:
+                return Reply(Result.DENIED, "disarm refused: not landed (force to override)")
+            self._disarm(t_s, "forced" if req.force and not self.landed else "")
+            return Reply(Result.ACCEPTED)
+        if isinstance(req, Takeoff):
+            return self._takeoff(req, t_s, nav)
+        if isinstance(req, Land):
+            if not self.armed or self.landed:
+                return Reply(Result.DENIED, "land refused: not flying")
+            self._enter(Mode.LAND, t_s, nav)
+            return Reply(Result.ACCEPTED)
+        if isinstance(req, ReturnToLaunch):
+            if not self.armed or self.landed:
+                return Reply(Result.DENIED, "return refused: not flying")
+            if self.home_ned is None:
+                return Reply(Result.DENIED, "return refused: no home")
+            self._enter(Mode.RTL, t_s, nav)
+            return Reply(Result.ACCEPTED)
+        if isinstance(req, StartMission):
+            return self._set_mode(Mode.MISSION, t_s, wall_s, nav, first_step=req.first_step)
+        if isinstance(req, SetMode):
+            return self._set_mode(req.mode, t_s, wall_s, nav)
+        if isinstance(req, ToolTarget):
+            return self._tool_target(req, t_s, nav)
+        return Reply(Result.FAILED, f"unknown request {type(req).__name__}")
+
+    def offboard(self, sp: OffboardSetpoint, wall_s: float) -> None:
+        """The newest offboard setpoint, received at ``wall_s``."""
+        self._offboard = sp
+        self._offboard_wall = wall_s
+
+    def _offboard_fresh(self, wall_s: float) -> bool:
+        return self._offboard is not None and wall_s - self._offboard_wall <= self.params.offboard_timeout
+
+    def _arm(self, req: Arm, t_s: float, nav: NavInput) -> Reply:
+        if self.armed:
+            return Reply(Result.ACCEPTED, "already armed")
+        if not req.force:
+            why = None
+            if not nav.valid:
+                why = "navigation not initialised"
+            elif not nav.odometry_ok:
+                why = "no odometry"
+            elif not nav.arm_ok:
+                why = "arm link down"
+            elif nav.failsafe:
+                why = "failsafe active"
+            elif not self.landed:
+                why = "not landed"
+            elif self.mode is Mode.OFFBOARD and self._offboard is None:
+                why = "offboard mode without setpoints"
+            elif self.mode in (Mode.LAND, Mode.RTL):
+                why = f"mode {self.mode.value} is not armable"
+            if why is not None:
+                self._text(t_s, f"Arming denied: {why}", "critical")
+                return Reply(Result.DENIED, f"pre-arm check failed: {why}")
+        self.armed = True
+        self._armed_at = t_s
+        self.home_ned = tuple(float(v) for v in nav.p_ned)
+        self.home_yaw = float(nav.yaw)
+        self._hold = PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, float(nav.yaw))
+        self._last_sp = self._hold
+        self._event(t_s, "armed")
+        self._text(t_s, "Armed" + (" (forced)" if req.force else ""))
+        if self.mode is Mode.MISSION:  # armed in mission mode: the mission starts
+            self._start_mission(t_s, nav, 0)
+        return Reply(Result.ACCEPTED)
+
+    def _disarm(self, t_s: float, why: str = "") -> None:
+        self.armed = False
+        self._descent = None
+        self._seq = None if self.mode is not Mode.MISSION else self._seq
+        self._event(t_s, "disarmed")
+        self._text(t_s, "Disarmed" + (f" ({why})" if why else ""))
+
+    def _takeoff(self, req: Takeoff, t_s: float, nav: NavInput) -> Reply:
+        if not self.armed:
+            return Reply(Result.DENIED, "takeoff refused: disarmed")
+        if not self.landed:
+            return Reply(Result.DENIED, "takeoff refused: already flying")
+        alt = self.params.takeoff_alt if req.altitude is None else float(req.altitude)
+        if not (math.isfinite(alt) and 0.1 <= alt <= 100.0):
+            return Reply(Result.FAILED, f"takeoff altitude {alt!r} m above home outside [0.1, 100]")
+        self._enter(Mode.TAKEOFF, t_s, nav, altitude=alt, yaw=req.yaw)
+        return Reply(Result.ACCEPTED)
+
+    def _set_mode(self, mode: Mode, t_s: float, wall_s: float, nav: NavInput, first_step: int = 0) -> Reply:
+        if mode is Mode.OFFBOARD and not self._offboard_fresh(wall_s):
+            return Reply(Result.DENIED, "offboard refused: no recent setpoint")
+        if mode is Mode.MISSION:
+            if self._plan is None or not self._plan.steps:
+                return Reply(Result.DENIED, "mission refused: no mission")
+            if not 0 <= first_step < len(self._plan.steps):
+                return Reply(Result.FAILED, f"mission start step {first_step} outside the mission")
+        if mode in (Mode.LAND, Mode.RTL) and (not self.armed or self.landed):
+            return Reply(Result.DENIED, f"{mode.value} refused: not flying")
+        if mode is Mode.RTL and self.home_ned is None:
+            return Reply(Result.DENIED, "return refused: no home")
+        if mode is Mode.TAKEOFF:
+            return self._takeoff(Takeoff(), t_s, nav)
+        if mode is self.mode and mode is not Mode.MISSION:
+            return Reply(Result.ACCEPTED)
+        self._enter(mode, t_s, nav, first_step=first_step)
+        return Reply(Result.ACCEPTED)
+
+    def _tool_target(self, req: ToolTarget, t_s: float, nav: NavInput) -> Reply:
+        if req.frame not in ("frd", "ned"):
+            return Reply(Result.FAILED, f"tool frame {req.frame!r}: frd or ned")
+        p = tuple(float(v) for v in req.p)
+        if len(p) != 3 or not all(math.isfinite(v) for v in p):
+            return Reply(Result.FAILED, "tool target must be 3 finite numbers")
+        speed = self.params.arm_speed if req.speed is None else float(req.speed)
+        if not (math.isfinite(speed) and 0.0 < speed <= 1.0):
+            return Reply(Result.FAILED, f"tool speed {speed!r} m/s outside (0, 1]")
+        if self.mode is Mode.MISSION and self._seq is not None:
+            return Reply(Result.DENIED, "tool target refused: a mission commands the arm")
+        # Start from where the tool is now, in the target's frame.
+        c, s = math.cos(nav.yaw), math.sin(nav.yaw)
+        tool = nav.tool_frd
+        if self._tool is not None and self._tool[0] == req.frame:
+            p0 = self._tool_now(t_s)
+        elif req.frame == "frd":
+            p0 = tuple(tool)
+        else:  # level-yaw approximation of the tool in NED, as the sequencer does
+            p0 = (nav.p_ned[0] + c * tool[0] - s * tool[1], nav.p_ned[1] + s * tool[0] + c * tool[1], nav.p_ned[2] + tool[2])
+        d = math.dist(p0, p)
+        duration = max(1.875 * d / speed, 0.2)
+        self._tool_move = (t_s, p0, p, duration, req.frame)
+        self._tool = (req.frame, p)
+        return Reply(Result.ACCEPTED)
+
+    def _tool_now(self, t: float) -> tuple:
+        t0, p0, p1, T, _ = self._tool_move
+        x = min(max((t - t0) / T, 0.0), 1.0)
+        s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+        return tuple(a + s * (b - a) for a, b in zip(p0, p1))
+
+    # -- mode transitions ----------------------------------------------------------
+    def _enter(self, mode: Mode, t_s: float, nav: NavInput, *, altitude: float | None = None,
+               yaw: float | None = None, first_step: int = 0) -> None:
+        prev = self.mode
+        self.mode = mode
+        self._descent = None
+        base = self._last_sp if self._last_sp is not None and self.armed and not self.landed else None
+        p = np.array(base.p_ned if base is not None else nav.p_ned, dtype=float)
+        yaw_now = float(base.yaw) if base is not None else float(nav.yaw)
+        if mode in (Mode.LOITER, Mode.POSCTL):
+            self._hold = PositionSetpoint(p, _ZERO3, _ZERO3, yaw_now)
+            self._seq = None
+        elif mode is Mode.TAKEOFF:
+            home_z = self.home_ned[2] if self.home_ned is not None else p[2]
+            climb = altitude + (p[2] - home_z)  # altitude is above home; p may be off home
+            yaw_to = yaw_now if yaw is None else float(yaw)
+            steps = [TakeoffStep(max(climb, 0.1), self.params.climb_speed, None, self.params.accel, 0.1, 10.0)]
+            if yaw is not None:
+                steps.append(GotoStep(np.array((p[0], p[1], p[2] - climb)), yaw_to, None, None, self.params.accel,
+                                      self.params.yaw_rate, None, 10.0))
+            self._run_plan(MissionPlan("takeoff", "", "ground", None, tuple(steps)), t_s, p, yaw_now, nav)
+            self.landed = False
+            self.landed_state = LandedState.TAKEOFF
+        elif mode is Mode.LAND:
+            self._seq = None
+            self._descent = _Descent(t_s, float(p[2]), float(p[0]), float(p[1]), yaw_now, self.params.land_speed)
+            self.landed_state = LandedState.LANDING
+        elif mode is Mode.RTL:
+            hx, hy, hz = self.home_ned
+            z_rtl = min(float(p[2]), hz - self.params.rtl_alt)
+            cp = self.params
+            steps = (
+                GotoStep(np.array((p[0], p[1], z_rtl)), None, cp.climb_speed, None, cp.accel, cp.yaw_rate,
+                         cp.acceptance_radius, 30.0),
+                GotoStep(np.array((hx, hy, z_rtl)), None, cp.cruise_speed, None, cp.accel, cp.yaw_rate,
+                         cp.acceptance_radius, 120.0),
+                HoldStep(1.0),
+            )
+            self._run_plan(MissionPlan("return", "", "air", None, steps), t_s, p, yaw_now, nav)
+            self._rtl_phase = "return"
+        elif mode is Mode.MISSION:
+            self.mission_done = False
+            if self.armed:
+                self._start_mission(t_s, nav, first_step)
+            else:
+                self._seq = None
+        elif mode is Mode.OFFBOARD:
+            self._seq = None
+            self._offboard_p = p.copy()
+            self._offboard_t = None
+            self._hold = PositionSetpoint(p, _ZERO3, _ZERO3, yaw_now)
+        if prev is not mode:
+            self._event(t_s, "mode", mode.value)
+            self._text(t_s, f"Mode: {mode.value}")
+
+    def _run_plan(self, plan: MissionPlan, t_s: float, p: np.ndarray, yaw: float, nav: NavInput) -> None:
+        self._seq = MissionSequencer(plan, StartState(np.array(p, dtype=float), float(yaw), np.array(nav.tool_frd, dtype=float)))
+        self._seq_t0 = t_s
+        self._last_step = -1
+
+    def _start_mission(self, t_s: float, nav: NavInput, first_step: int) -> None:
+        plan = self._plan
+        if first_step:
+            plan = MissionPlan(plan.name, plan.description, plan.start, plan.vehicle_path, plan.steps[first_step:])
+        base = self._last_sp if self._last_sp is not None and not self.landed else None
+        p = np.array(base.p_ned if base is not None else nav.p_ned, dtype=float)
+        yaw = float(base.yaw) if base is not None else float(nav.yaw)
+        self._run_plan(plan, t_s, p, yaw, nav)
+        self._first_step = first_step
+        self._tool = self._tool_move = None
+        self.mission_current = self._seq_of(0)
+        self.mission_done = False
+        if plan.steps and plan.steps[0].type == "takeoff" and self.landed:
+            self.landed = False
+            self.landed_state = LandedState.TAKEOFF
+        self._text(t_s, f"Mission started ({self.mission_total} items)")
+
+    def _seq_of(self, step: int) -> int:
+        step += getattr(self, "_first_step", 0)
+        if self._step_seq:
+            return self._step_seq[min(step, len(self._step_seq) - 1)]
+        return step
+
+    # -- every setpoint tick -------------------------------------------------------
+    def update(self, t_s: float, wall_s: float, nav: NavInput) -> tuple[Setpoints, Reference]:
+        """Setpoints for this tick and the reference they come from."""
+        self._t = t_s
+        cp = self.params
+        if not self.armed:
+            sp = self._hold if self._hold is not None else PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, nav.yaw)
+            return Setpoints(vehicle=sp, armed=False), _ref(t_s, sp, "idle", "disarmed")
+        if self.landed and self.mode not in (Mode.TAKEOFF, Mode.MISSION) and cp.disarm_preflight > 0.0 \
+                and self._descent is None and t_s - self._armed_at > cp.disarm_preflight:
+            self._disarm(t_s, f"no takeoff within {cp.disarm_preflight:g} s")
+            return self.update(t_s, wall_s, nav)
+        mode = self.mode
+        if mode is Mode.OFFBOARD and not self._offboard_fresh(wall_s):
+            self._text(t_s, f"Offboard setpoints lost for {cp.offboard_timeout:g} s: holding", "warning")
+            self._enter(Mode.LOITER, t_s, nav)
+            mode = Mode.LOITER
+        ref: Reference
+        if self._descent is not None:
+            ref = self._update_descent(t_s, nav)
+        elif mode in (Mode.LOITER, Mode.POSCTL):
+            ref = _ref(t_s, self._hold, "hold")
+        elif mode is Mode.OFFBOARD:
+            ref = self._update_offboard(t_s)
+        elif self._seq is not None:
+            ref = self._update_plan(t_s, nav)
+        else:  # mission mode, armed, nothing to fly: hold
+            if self._hold is None:
+                self._hold = PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, nav.yaw)
+            ref = _ref(t_s, self._hold, "hold")
+        self._last_sp = ref.vehicle
+        if self.landed and self._descent is not None and self._descent.t_landed is not None:
+            return Setpoints(vehicle=ref.vehicle, armed=False), ref  # motors idle until disarmed
+        return self._with_tool(t_s, ref), ref
+
+    def _with_tool(self, t_s: float, ref: Reference) -> Setpoints:
+        arm_frd = ref.arm_frd.p_frd if ref.arm_frd is not None else None
+        ee = ref.ee.setpoint() if ref.ee is not None else None
+        if self._tool is not None and (self._seq is None or self.mode is not Mode.MISSION):
+            p = np.array(self._tool_now(t_s))
+            if self._tool[0] == "frd":
+                arm_frd, ee = p, None
+            else:
+                from .messages import EndEffectorSetpoint
+
+                arm_frd, ee = None, EndEffectorSetpoint(p, _ZERO3)
+        return Setpoints(vehicle=ref.vehicle, ee=ee, arm_frd=arm_frd, contact=ref.contact, armed=True)
+
+    def _update_plan(self, t_s: float, nav: NavInput) -> Reference:
+        ref = self._seq.reference(t_s - self._seq_t0, in_contact=nav.in_contact, vehicle_p_ned=nav.p_ned if nav.valid else None)
+        mode = self.mode
+        if ref.step_index != self._last_step:
+            if mode is Mode.MISSION and self._last_step >= 0:
+                self._reached(t_s, self._last_step, ref.step_index)
+            self._last_step = ref.step_index
+            if mode is Mode.MISSION:
+                self.mission_current = self._seq_of(max(ref.step_index, 0))
+        if mode is Mode.TAKEOFF and self.landed_state is LandedState.TAKEOFF and ref.step_index >= 0:
+            if nav.p_ned[2] < (self.home_ned[2] if self.home_ned else 0.0) - 0.1:
+                self.landed_state = LandedState.IN_AIR
+        if ref.step_type == "land" and mode is Mode.MISSION:
+            # Missions land like LAND does: descend until the detector fires.
+            v = ref.vehicle
+            self._descent = _Descent(t_s, float(v.p_ned[2]), float(v.p_ned[0]), float(v.p_ned[1]), float(v.yaw),
+                                     self.params.land_speed)
+            self.landed_state = LandedState.LANDING
+            return self._update_descent(t_s, nav)
+        if ref.done:
+            st = self._seq.status()
+            for w in st.warnings:
+                if w not in self.warnings:
+                    self.warnings.append(w)
+            hold = PositionSetpoint(np.array(ref.vehicle.p_ned, dtype=float), _ZERO3, _ZERO3, float(ref.vehicle.yaw))
+            self._seq = None
+            if mode is Mode.MISSION:
+                self._reached(t_s, self._last_step, None)
+                self.mission_done = True
+                self._event(t_s, "mission_done")
+                self._text(t_s, "Mission finished: holding")
+                self._enter(Mode.LOITER, t_s, nav)
+                self._hold = hold
+            elif mode is Mode.TAKEOFF:
+                self.landed_state = LandedState.IN_AIR
+                self._text(t_s, "Takeoff done: holding")
+                self._enter(Mode.LOITER, t_s, nav)
+                self._hold = hold
+            elif mode is Mode.RTL:
+                self._descent = _Descent(t_s, float(hold.p_ned[2]), float(hold.p_ned[0]), float(hold.p_ned[1]),
+                                         float(hold.yaw), self.params.land_speed)
+                self.landed_state = LandedState.LANDING
+                self._rtl_phase = "land"
+                return self._update_descent(t_s, nav)
+            return _ref(t_s, hold, "hold")
+        return ref
+
+    def _reached(self, t_s: float, step: int, next_step: int | None) -> None:
+        seq = self._seq_of(step)
+        nxt = None if next_step is None else self._seq_of(next_step)
+        if nxt != seq:
+            self.events.append(CommanderEvent(t_s, "item_reached", seq=seq))
+
+    def _update_descent(self, t_s: float, nav: NavInput) -> Reference:
+        d = self._descent
+        sp = d.setpoint(t_s)
+        if d.t_landed is None:
+            if d.detector.update(t_s, nav.p_ned[2], nav.v_ned[2], float(sp.p_ned[2])):
+                d.t_landed = t_s
+                self.landed = True
+                self.landed_state = LandedState.ON_GROUND
+                self._event(t_s, "landed")
+                self._text(t_s, "Landing detected")
+                if self.mode is Mode.MISSION:
+                    self._reached(t_s, self._last_step, None)
+                    self.mission_done = True
+                    self._seq = None
+                    self._event(t_s, "mission_done")
+        elif self.params.disarm_land > 0.0 and t_s - d.t_landed >= self.params.disarm_land:
+            self._disarm(t_s, "landed")
+            self._hold = PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, float(nav.yaw))
+            if self.mode is not Mode.MISSION:
+                self.mode = Mode.LOITER
+                self._event(t_s, "mode", Mode.LOITER.value)
+        return _ref(t_s, sp, self.mode.value, "landed" if d.t_landed is not None else "descend")
+
+    def _update_offboard(self, t_s: float) -> Reference:
+        o = self._offboard
+        dt = 0.0 if self._offboard_t is None else max(t_s - self._offboard_t, 0.0)
+        self._offboard_t = t_s
+        hold = self._hold
+        if o.p_ned is not None:
+            p = np.array(o.p_ned, dtype=float)
+        else:  # velocity only: integrate a moving position reference
+            if o.v_ned is not None:
+                self._offboard_p = self._offboard_p + np.asarray(o.v_ned, dtype=float) * dt
+            p = self._offboard_p
+        self._offboard_p = np.array(p, dtype=float)
+        v = np.array(o.v_ned, dtype=float) if o.v_ned is not None else _ZERO3
+        a = np.array(o.a_ned, dtype=float) if o.a_ned is not None else _ZERO3
+        yaw = hold.yaw
+        if o.yaw is not None:
+            yaw = float(o.yaw)
+        elif o.yaw_rate is not None:
+            yaw = _wrap(yaw + float(o.yaw_rate) * dt)
+        self._hold = PositionSetpoint(self._offboard_p, _ZERO3, _ZERO3, yaw)
+        return _ref(t_s, PositionSetpoint(self._offboard_p, v, a, yaw), "offboard")
+
+    # -- events ----------------------------------------------------------------------
+    def _event(self, t_s: float, kind: str, text: str = "") -> None:
+        self.events.append(CommanderEvent(t_s, kind, text))
+
+    def _text(self, t_s: float, text: str, severity: str = "info") -> None:
+        self.events.append(CommanderEvent(t_s, "statustext", text, severity))
+
+    def take_events(self) -> list[CommanderEvent]:
+        ev, self.events = self.events, []
+        return ev
