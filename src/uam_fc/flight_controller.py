@@ -146,6 +146,47 @@ class FlightController:
         self._comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, pa.yaw), pa.comfort_frd)
         self.reset()
 
+    def set_params(self, cp: ControllerParams) -> None:
+        """Hot-apply new gains, limits and feature switches from the next :meth:`update` on.
+
+        Nothing is reset: the torque-KF estimate and covariance, the I&I force estimate
+        (see :meth:`PositionController.set_params`), the navigation filter, the arm and
+        contact state and the tick counters carry on. What cannot change while running is
+        kept as constructed: the loop rates ``inner_hz``/``outer_hz``/``arm_hz`` (the tick
+        divisors), the torque-KF ``backend`` and the navigation ``odometry_rate``; the new
+        values of those only take effect in a new controller (``reboot_required`` in
+        :data:`uam_fc.gcs.params.PARAM_TABLE`). The ``dt_min``/``dt_max`` clamps are applied.
+        :attr:`params` afterwards holds what is in effect.
+
+        Call it between two :meth:`update` calls, from the thread that calls ``update``.
+        Invalid parameters raise ``ValueError`` before anything changes.
+        """
+        if not isinstance(cp, ControllerParams):
+            raise TypeError(f"cp must be ControllerParams, got {type(cp).__name__}")
+        old = self.params
+        rates = dataclasses.replace(old.rates, dt_min=cp.rates.dt_min, dt_max=cp.rates.dt_max)
+        if not rates.dt_min < rates.dt_max:
+            raise ValueError(f"rates.dt_min ({rates.dt_min:g}) must be < rates.dt_max ({rates.dt_max:g})")
+        feats = cp.features
+        mass = self.vehicle.mass if feats.arm_feedforward else self.vehicle.total_mass
+        # Every check (the dataclasses validate in __post_init__) before anything changes.
+        position = dataclasses.replace(cp.position, mass=mass)
+        torque_kf = dataclasses.replace(cp.torque_kf, backend=old.torque_kf.backend)
+        nav = dataclasses.replace(cp.nav, odometry_rate=old.nav.odometry_rate)
+        pa = cp.arm
+        comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, pa.yaw), pa.comfort_frd)
+        self.nav.set_params(nav)  # the only one that computes something that could fail
+        self.position.set_params(position)
+        self.attitude.set_params(cp.attitude)
+        self.torque_kf.set_params(torque_kf)
+        self.params = dataclasses.replace(cp, rates=rates, torque_kf=torque_kf, nav=nav)
+        self._dt_min, self._dt_max = rates.dt_min, rates.dt_max
+        self._ff = feats.arm_feedforward
+        self._contact_ff = feats.contact_feedforward
+        self._use_kf = feats.torque_estimator
+        self._comfort_ned = comfort_ned
+        self._ik_memo = None  # its result depends on arm.workspace_margin
+
     # ------------------------------------------------------------------------------
     def reset(self) -> None:
         self.position.reset()

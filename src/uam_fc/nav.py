@@ -15,6 +15,7 @@ Pure: the caller passes samples and their timestamps.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -90,6 +91,23 @@ class NavFilter:
         self._k = (float(self.K[0, 0]), float(self.K[0, 1]), float(self.K[1, 0]), float(self.K[1, 1]))
         self._min_dt_odo = 1.0 / params.odometry_rate
         self.reset()
+
+    def set_params(self, params: NavParams) -> None:
+        """New noise model and ``attitude_tau`` from the next sample on; the filter state
+        (pose, velocity, rate, sample times) is kept and the steady-state gain recomputed.
+        ``odometry_rate`` is fixed at construction (it sets the gain's sample interval): a
+        different value is ignored and the running one stays in :attr:`params`."""
+        if not isinstance(params, NavParams):
+            raise TypeError(f"params must be NavParams, got {type(params).__name__}")
+        if params.odometry_rate != self.params.odometry_rate:
+            params = dataclasses.replace(params, odometry_rate=self.params.odometry_rate)
+        K = steady_state_gain(1.0 / params.odometry_rate, params.accel_noise, params.position_noise, params.velocity_noise)
+        k = (float(K[0, 0]), float(K[0, 1]), float(K[1, 0]), float(K[1, 1]))
+        if not all(math.isfinite(v) for v in k):
+            raise ValueError(f"navigation gain is not finite for {params}")
+        self.params = params
+        self.K = K
+        self._k = k
 
     def reset(self) -> None:
         self.initialized = False

@@ -147,6 +147,16 @@ class AttitudeController:
         self._last: AttitudeResult | None = None
         self._updates = 0
 
+    def set_params(self, params: AttitudeParams) -> None:
+        """New gains and saturations from the next :meth:`update` on (in flight: the law has
+        no state to keep; the last result and the update count stay)."""
+        if not isinstance(params, AttitudeParams):
+            raise TypeError(f"params must be AttitudeParams, got {type(params).__name__}")
+        p = params
+        lr = (p.lam[0] * p.rho[0], p.lam[1] * p.rho[1], p.lam[2] * p.rho[2])
+        self.params = p
+        self._lam, self._lr, self._m1, self._m2 = p.lam, lr, p.m1, p.m2
+
     def reset(self) -> None:
         """Forget the last result (the law itself is stateless)."""
         self._last = None

@@ -243,6 +243,41 @@ class PositionController:
         self._up_floor = self._a_min * math.cos(p.tilt_max)
         self.reset()
 
+    def set_params(self, params: PositionParams) -> None:
+        """New gains, limits and mass from the next :meth:`update` on, keeping the estimate.
+
+        The force estimate ``d_hat = omega_hat + gamma r`` is what the estimator has learnt;
+        ``omega_hat`` alone means nothing without the ``gamma`` and ``Lambda`` it was
+        integrated with. So while estimating, ``omega_hat`` is re-based so that the last
+        tick's errors give the same ``d_hat`` under the new gains
+        (``omega_hat += gamma_old r - gamma_new r'`` with ``r' = r + (Lambda_new -
+        Lambda_old) e``): a gain change in flight does not kick the estimate. A change of
+        ``Lambda`` also drops the remembered reference of the jump compensation (it is
+        expressed with the old ``Lambda``; the next tick would read the difference as a
+        setpoint jump), which costs only that tick's O(dt^2) correction.
+        """
+        if not isinstance(params, PositionParams):
+            raise TypeError(f"params must be PositionParams, got {type(params).__name__}")
+        p = params
+        nu = 1.0 / p.mass
+        gamma = p.gamma
+        tan_tilt = math.tan(p.tilt_max)
+        a_min = p.thrust_min / p.mass
+        a_max = p.thrust_max / p.mass
+        up_floor = a_min * math.cos(p.tilt_max)
+        old = self.params
+        if self._estimating and self._last is not None:
+            e, r = self._last[0], self._last[1]
+            g_old, wh = self._gamma, self._wh
+            for i in range(3):
+                r_new = r[i] + (p.lam[i] - old.lam[i]) * e[i]
+                wh[i] += g_old * r[i] - gamma * r_new
+        if p.lam != old.lam:
+            self._ref_prev = None
+        self.params = p
+        self._nu, self._gamma, self._tan_tilt = nu, gamma, tan_tilt
+        self._a_min, self._a_max, self._up_floor = a_min, a_max, up_floor
+
     def reset(self) -> None:
         """Zero the estimate and forget the previous reference."""
         self._wh = [0.0, 0.0, 0.0]

@@ -52,6 +52,7 @@ Pure: no I/O, clocks, globals or logging.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -213,6 +214,27 @@ class TorqueKalmanFilter:
         # the numpy backend runs three exact 2-state filters in plain floats.
         self._per_axis = not self._use_filterpy and bool(np.all(J == np.diag(np.diag(J))))
         self.reset()
+
+    def set_params(self, params: TorqueKFParams) -> None:
+        """New noise model, actuator lag and ``dt_tolerance`` from the next :meth:`update` on.
+
+        The estimate ``x``, its covariance ``P``, the actuator-lag state and the counters are
+        kept; ``R`` and (if already built) ``F``/``Q`` are rebuilt from the new noise
+        densities. The backend is fixed at construction: a different ``backend`` is ignored
+        (the running one is kept and stays in :attr:`params`). ``initial_*_std`` take
+        effect at the next :meth:`reset`.
+        """
+        if not isinstance(params, TorqueKFParams):
+            raise TypeError(f"params must be TorqueKFParams, got {type(params).__name__}")
+        if params.backend != self.params.backend:
+            params = dataclasses.replace(params, backend=self.params.backend)
+        R = np.eye(3) * params.gyro_noise_std**2
+        self.params = params
+        self._R = R
+        if self._use_filterpy:
+            self._kf.R = R
+        if self._dt_model is not None:
+            self._build(self._dt_model)
 
     # -- lifecycle ---------------------------------------------------------------------
     def reset(self) -> None:
