@@ -146,6 +146,17 @@ class FlightController:
         self._comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, pa.yaw), pa.comfort_frd)
         self.reset()
 
+    def new_flight(self) -> None:
+        """At arming: the next take-off starts the estimators from scratch (as the first does),
+        from the ground the vehicle stands on now; navigation and arm state are kept."""
+        self.position.reset()
+        self.attitude.reset()
+        self.torque_kf.reset()
+        self.airborne = False
+        self.z_ground = self.nav.p[2] if self.nav.initialized else None
+        self.tau_hat = [0.0, 0.0, 0.0]
+        self.d_hat = np.zeros(3)
+
     def set_params(self, cp: ControllerParams) -> None:
         """Hot-apply new gains, limits and feature switches from the next :meth:`update` on.
 
