@@ -35,12 +35,37 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument("--timeout", type=float, default=900.0, help="wall-time limit of a mavlink run, s")
+    g = ap.add_argument_group("ground station (mavlink transport; docs/gcs.md)")
+    g.add_argument("--gcs", action="append", default=None, metavar="URL",
+                   help="GCS endpoint of the controller, repeatable (default: config/gcs.yaml: UDP 14550 and 14540)")
+    g.add_argument("--gcs-config", type=Path, default=None, help="GCS link YAML (default: config/gcs.yaml)")
+    g.add_argument("--no-gcs", action="store_true", help="no ground-station link")
+    g.add_argument("--signing-key", type=Path, default=None, help="MAVLink 2 signing key file: signing on")
+    g.add_argument("--params-overlay", type=Path, default=None, help="parameter overlay YAML (loaded, saved on request)")
+    g.add_argument("--wait-for-gcs", action="store_true",
+                   help="with a mission: idle on the ground with it loaded until a ground station starts it (real time)")
     return ap
+
+
+def gcs_args(args) -> list[str]:
+    """The ground-station options to hand to uam-fc."""
+    out: list[str] = []
+    for url in args.gcs or ():
+        out += ["--gcs", url]
+    if args.gcs_config is not None:
+        out += ["--gcs-config", str(args.gcs_config)]
+    if args.no_gcs:
+        out.append("--no-gcs")
+    if args.signing_key is not None:
+        out += ["--signing-key", str(args.signing_key)]
+    if args.params_overlay is not None:
+        out += ["--params-overlay", str(args.params_overlay)]
+    return out
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    if args.mission is None:
+    if args.mission is None or args.wait_for_gcs:
         return _idle(args)
     out = args.out or Path("out") / (args.mission.stem + ("-noest" if args.no_estimator else ""))
     try:

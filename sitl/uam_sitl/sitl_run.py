@@ -12,6 +12,7 @@ from uam_fc.control.params import load_controller
 from uam_fc.flight_log import merge_logs
 from uam_fc.mission import load_mission
 
+from .cli import gcs_args
 from .launch import ChildSet, LaunchError, free_port, launch
 from .outputs import write_outputs
 
@@ -26,7 +27,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     res = launch(
         args.mission, out,
         vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
-        estimator=not args.no_estimator, realtime=args.realtime,
+        estimator=not args.no_estimator, realtime=args.realtime, extra_fc_args=gcs_args(args),
         arm_state_rate_hz=mf.world.sensors.arm_rate, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
     )
     wall = time.perf_counter() - t0
@@ -63,7 +64,8 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
 
 
 def run_idle(args) -> int:
-    """An idle vehicle on the ground, in real time, until Ctrl-C/SIGTERM."""
+    """An idle vehicle on the ground, in real time, until Ctrl-C/SIGTERM; with
+    ``--wait-for-gcs`` the mission is loaded (and its world simulated) for a ground station."""
     import signal
     import sys
 
@@ -71,15 +73,17 @@ def run_idle(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     mav_port, zenoh_port = free_port(), free_port()
     common = ["--vehicle", str(args.vehicle)] if args.vehicle else []
+    mission = ["--mission", str(args.mission)] if args.mission is not None else []
     children = ChildSet()
     stop: list[int] = []
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda signum, frame: stop.append(signum))
-    plant = children.start("uam-plant", [sys.executable, "-m", "uam_sitl.plant_process", *common, "--realtime",
+    plant = children.start("uam-plant", [sys.executable, "-m", "uam_sitl.plant_process", *common, *mission, "--realtime",
                                          "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
                                          "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
                                          "--log", str(out / "plant_log.npz"), "--summary", str(out / "plant_summary.json")], out)
-    fc = children.start("uam-fc", [sys.executable, "-m", "uam_fc.onboard", *common, "--realtime",
+    fc_mission = [*mission, "--no-autostart"] if mission else []
+    fc = children.start("uam-fc", [sys.executable, "-m", "uam_fc.onboard", *common, *fc_mission, *gcs_args(args), "--realtime",
                                    "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
                                    "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
                                    "--log", str(out / "fc_log.npz"), "--summary", str(out / "fc_summary.json"),

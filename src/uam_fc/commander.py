@@ -290,6 +290,7 @@ class Commander:
         self._plan = mission
         self._step_seq = step_seq
         self.mission_items = None
+        self._converter = None
         self._seq: MissionSequencer | None = None
         self._seq_t0 = 0.0
         self._last_step = -1
@@ -310,10 +311,14 @@ class Commander:
     def set_params(self, params: CommanderParams) -> None:
         self.params = params
 
-    def set_mission(self, plan: MissionPlan | None, step_seq: tuple[int, ...] | None = None, items=None) -> Reply:
+    def set_mission(self, plan: MissionPlan | None, step_seq: tuple[int, ...] | None = None, items=None,
+                    converter=None) -> Reply:
         """Replace the mission. One being flown goes on; the new one is flown at the next
-        mission start. ``items``: what the plan was made of (kept for reference)."""
+        mission start. ``items``: what the plan was made of (kept for reference);
+        ``converter(on_ground, p_ned) -> (plan, step_seq)``, pure, remakes the plan for the
+        state the mission starts from (raises ValueError if it cannot be flown from there)."""
         self._plan, self._step_seq, self.mission_items = plan, step_seq, items
+        self._converter = converter
         if not (self.mode is Mode.MISSION and self._seq is not None):
             self._seq = None
             self.mission_current = 0
@@ -520,10 +525,10 @@ class Commander:
             self._rtl_phase = "return"
         elif mode is Mode.MISSION:
             self.mission_done = False
-            if self.armed:
-                self._start_mission(t_s, nav, first_step)
-            else:
-                self._seq = None
+            self._seq = None
+            if self.armed and self._start_mission(t_s, nav, first_step).result is not Result.ACCEPTED:
+                self.mode = prev if prev is not Mode.MISSION else Mode.LOITER
+                return
         elif mode is Mode.OFFBOARD:
             self._seq = None
             self._offboard_p = p.copy()
@@ -538,12 +543,19 @@ class Commander:
         self._seq_t0 = t_s
         self._last_step = -1
 
-    def _start_mission(self, t_s: float, nav: NavInput, first_step: int) -> None:
+    def _start_mission(self, t_s: float, nav: NavInput, first_step: int) -> Reply:
+        base = self._last_sp if self._last_sp is not None and not self.landed else None
+        p = np.array(base.p_ned if base is not None else nav.p_ned, dtype=float)
+        if self._converter is not None:
+            try:
+                self._plan, self._step_seq = self._converter(self.landed, tuple(p))
+            except ValueError as exc:
+                self._text(t_s, f"Mission refused: {exc}", "critical")
+                self._seq = None
+                return Reply(Result.DENIED, f"mission cannot be flown from here: {exc}")
         plan = self._plan
         if first_step:
             plan = MissionPlan(plan.name, plan.description, plan.start, plan.vehicle_path, plan.steps[first_step:])
-        base = self._last_sp if self._last_sp is not None and not self.landed else None
-        p = np.array(base.p_ned if base is not None else nav.p_ned, dtype=float)
         yaw = float(base.yaw) if base is not None else float(nav.yaw)
         self._run_plan(plan, t_s, p, yaw, nav)
         self._first_step = first_step
@@ -554,6 +566,7 @@ class Commander:
             self.landed = False
             self.landed_state = LandedState.TAKEOFF
         self._text(t_s, f"Mission started ({self.mission_total} items)")
+        return Reply(Result.ACCEPTED)
 
     def _seq_of(self, step: int) -> int:
         step += getattr(self, "_first_step", 0)
@@ -566,6 +579,9 @@ class Commander:
         """Setpoints for this tick and the reference they come from."""
         self._t = t_s
         cp = self.params
+        if self.home_ned is None and nav.valid:  # as PX4: home at the first position, again at arming
+            self.home_ned = tuple(float(v) for v in nav.p_ned)
+            self.home_yaw = float(nav.yaw)
         if not self.armed:
             sp = self._hold if self._hold is not None else PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, nav.yaw)
             return Setpoints(vehicle=sp, armed=False), _ref(t_s, sp, "idle", "disarmed")

@@ -794,13 +794,19 @@ class Onboard:
                 cm.set_mission(None)
                 self._event(t, "mission_cleared")
             elif self._convert is not None:
+                items, convert = r.payload, self._convert
+
+                def remake(on_ground: bool, p_ned: tuple):
+                    conv = convert(items, on_ground, p_ned)
+                    return conv.plan, conv.step_seq
+
                 try:
-                    conv = self._convert(r.payload, cm.landed)
+                    plan, step_seq = remake(True, tuple(self.fc.nav.p))
                 except ValueError as exc:  # validated on upload; a late failure is reported
                     self.gcs.post_events([_status(t, f"Mission refused: {exc}", "critical")])
                     return
-                cm.set_mission(conv.plan, conv.step_seq, items=r.payload)
-                self._event(t, "mission_uploaded", f"{conv.item_count} items, {len(conv.plan.steps)} steps")
+                cm.set_mission(plan, step_seq, items=items, converter=remake)
+                self._event(t, "mission_uploaded", f"{len(items)} items, {len(plan.steps)} steps")
         elif r.kind == "set_current":
             cm.mission_current = int(r.payload)
 
@@ -1059,14 +1065,61 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log", type=Path, default=None, help="write the time-series log here (.npz)")
     ap.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
     ap.add_argument("--tlog", type=Path, default=None, help="record the vehicle link as a MAVLink .tlog (added to the URI as tlog=)")
-    ap.add_argument("--odometry-timeout", type=float, default=0.1, help="s (default %(default)s)")
-    ap.add_argument("--arm-timeout", type=float, default=0.2, help="s (default %(default)s)")
-    ap.add_argument("--plant-timeout", type=float, default=1.0, help="s, wall (default %(default)s)")
+    ap.add_argument("--odometry-timeout", type=float, default=None, help="s (default: failsafe.odometry_timeout, 0.1)")
+    ap.add_argument("--arm-timeout", type=float, default=None, help="s (default: failsafe.arm_timeout, 0.2)")
+    ap.add_argument("--plant-timeout", type=float, default=None, help="s, wall (default: failsafe.plant_timeout, 1.0)")
     ap.add_argument("--lockstep-timeout", type=float, default=2.0, help="s, wall (default %(default)s)")
     ap.add_argument("--connect-timeout", type=float, default=30.0, help="s, wall (default %(default)s)")
     ap.add_argument("--max-time", type=float, default=None, help="mission time limit, s (default 1.5 x nominal + 30)")
     ap.add_argument("--log-hz", type=float, default=100.0, help="log rows per second (default %(default)s)")
+    g = ap.add_argument_group("ground station (docs/gcs.md)")
+    g.add_argument("--gcs-config", type=Path, default=None, help="GCS link YAML (default: config/gcs.yaml)")
+    g.add_argument("--gcs", action="append", default=None, metavar="URL",
+                   help="GCS endpoint, repeatable, replaces the file's list: udp://HOST:PORT[?bind=HOST:PORT] or udpin://HOST:PORT")
+    g.add_argument("--no-gcs", action="store_true", help="no ground-station link")
+    g.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default: the GCS file's, 1)")
+    g.add_argument("--signing-key", type=Path, default=None, help="MAVLink 2 signing key file: signing on")
+    g.add_argument("--params-overlay", type=Path, default=None,
+                   help="parameter overlay YAML: loaded at start if it exists, written on PREFLIGHT_STORAGE")
+    g.add_argument("--no-autostart", action="store_true",
+                   help="with --mission: load it but wait on the ground for a ground station to arm and start it")
     return ap
+
+
+def build_gcs(args, cp: ControllerParams):
+    """(GcsLink or None, ControllerParams with the overlay applied, mission converter)."""
+    if args.no_gcs:
+        return None, cp, None
+    from .gcs.link import GcsLink, load_gcs_config, parse_endpoint
+    from .gcs.mission_items import items_to_plan
+    from .gcs.params import ParamStore, load_overlay
+
+    cfg = load_gcs_config(args.gcs_config)
+    changes = {}
+    if args.gcs:
+        changes["endpoints"] = tuple(parse_endpoint(u) for u in args.gcs)
+    if args.sysid is not None:
+        if not 1 <= args.sysid <= 255:
+            raise ValueError(f"--sysid {args.sysid}: 1..255")
+        changes["system_id"] = args.sysid
+    if args.signing_key is not None:
+        changes["signing_key"] = args.signing_key
+    if args.params_overlay is not None:
+        changes["params_overlay"] = args.params_overlay
+    cfg = dataclasses.replace(cfg, **changes)
+    if cfg.params_overlay is not None and cfg.params_overlay.exists():
+        cp = load_overlay(cp, cfg.params_overlay)
+    store = ParamStore(cp)
+    home = cfg.home
+
+    def convert(items, on_ground: bool, p_ned=None):
+        return items_to_plan(items, home, commander=store.controller_params().commander, start_on_ground=on_ground,
+                             start_p_ned=p_ned)
+
+    def validate(items):
+        convert(items, True)
+
+    return GcsLink(cfg, store, mission_validate=validate), cp, convert
 
 
 def _vehicle_uri(uri: str, *, tlog: Path | None, realtime: bool) -> str:
@@ -1109,9 +1162,15 @@ def main(argv=None) -> int:
         name = args.vehicle_name or vp.name
         vehicle_uri = _vehicle_uri(args.vehicle_link, tlog=args.tlog, realtime=args.realtime)
         parse_link_uri(args.arm_link)
+        if args.no_autostart and plan is None:
+            raise ValueError("--no-autostart needs --mission")
+        gcs, cp, convert = build_gcs(args, cp)
     except (ConfigError, ValueError) as exc:
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG
+    except OSError as exc:
+        print(f"uam-fc: {exc}", file=sys.stderr)
+        return EXIT_LINK
     vehicle = arm = None
     try:
         vehicle = open_vehicle_link(vehicle_uri)
@@ -1119,11 +1178,15 @@ def main(argv=None) -> int:
     except ValueError as exc:
         if vehicle is not None:
             vehicle.close()
+        if gcs is not None:
+            gcs.close()
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     except (LinkError, OSError) as exc:
         if vehicle is not None:
             vehicle.close()
+        if gcs is not None:
+            gcs.close()
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_LINK
     try:
@@ -1131,19 +1194,24 @@ def main(argv=None) -> int:
             vp, cp, plan, vehicle, arm,
             lockstep=not args.realtime,
             arm_state_rate_hz=arm_rate,
-            odometry_timeout_s=args.odometry_timeout,
-            arm_timeout_s=args.arm_timeout,
-            plant_timeout_s=args.plant_timeout,
+            odometry_timeout_s=cp.failsafe.odometry_timeout if args.odometry_timeout is None else args.odometry_timeout,
+            arm_timeout_s=cp.failsafe.arm_timeout if args.arm_timeout is None else args.arm_timeout,
+            plant_timeout_s=cp.failsafe.plant_timeout if args.plant_timeout is None else args.plant_timeout,
             lockstep_timeout_s=args.lockstep_timeout,
             connect_timeout_s=args.connect_timeout,
             log_hz=args.log_hz,
             max_mission_time_s=args.max_time,
             log_path=args.log,
             summary_path=args.summary,
+            gcs=gcs,
+            autostart=not args.no_autostart,
+            mission_converter=convert,
         )  # fmt: skip
     except ValueError as exc:
         vehicle.close()
         arm.close()
+        if gcs is not None:
+            gcs.close()
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG
 
@@ -1153,6 +1221,9 @@ def main(argv=None) -> int:
     handlers = {}
     if threading.current_thread() is threading.main_thread():
         handlers = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    if gcs is not None:
+        sys.setswitchinterval(0.0005)  # the GCS thread hands the interpreter back within 0.5 ms
+        gcs.start()
     try:
         result = onboard.run()
     except Exception as exc:
@@ -1162,6 +1233,8 @@ def main(argv=None) -> int:
     finally:
         for s, h in handlers.items():
             signal.signal(s, h)
+        if gcs is not None:
+            gcs.close()
     st = result.stats
     print(
         json.dumps(
