@@ -237,6 +237,8 @@ class OnboardResult:
     odometry_failsafe: bool
     arm_link_lost: bool
     log: ColumnLog
+    gcs_link: dict | None = None  # GcsLink.stats() (counters), None without a ground-station link
+    commander: dict | None = None
 
     def summary(self) -> dict:
         """JSON-ready dict (NaN and inf become null)."""
@@ -272,6 +274,8 @@ class OnboardResult:
                 "failsafe": {"odometry_failsafe": self.odometry_failsafe, "arm_link_lost": self.arm_link_lost},
                 "events": [dataclasses.asdict(e) for e in self.events],
                 "sequencer_warnings": list(self.sequencer_warnings),
+                "gcs_link": self.gcs_link,
+                "commander": self.commander,
             }
         )
 
@@ -1029,6 +1033,9 @@ class Onboard:
             odometry_failsafe=self._failsafe,
             arm_link_lost=self._arm_lost,
             log=self.log,
+            gcs_link=self.gcs.stats() if self.gcs is not None else None,
+            commander={"mode": cm.mode.value, "armed": cm.armed, "landed": cm.landed,
+                       "mission_current": cm.mission_current, "mission_done": cm.mission_done},
         )
 
     def _write_outputs(self, result: OnboardResult) -> None:
