@@ -59,7 +59,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._vectors import as_floats
-from filterpy.kalman import KalmanFilter
+
+# filterpy is imported where the filterpy backend is built: importing it pulls in scipy,
+# about 1 s of start-up in every process that only needs the numpy backend.
 
 __all__ = ["TorqueKFParams", "TorqueEstimate", "TorqueKFStatus", "TorqueKalmanFilter"]
 
@@ -245,6 +247,8 @@ class TorqueKalmanFilter:
         self._F = self._I6.copy()
         self._Q = np.zeros((6, 6))
         if self._use_filterpy:
+            from filterpy.kalman import KalmanFilter
+
             kf = KalmanFilter(dim_x=6, dim_z=3, dim_u=3)
             kf.B = self._B
             kf.H = self._H
