@@ -545,7 +545,7 @@ class Onboard:
                 break
             msgs = vehicle.poll(timeout_s=self.poll_interval_s)
             if msgs:
-                rx_mono = vehicle.stats().last_rx_monotonic_s
+                rx_mono = self._last_rx_mono()
                 for m in msgs:
                     t_us = _us(m.t_s)
                     if t_us <= self._last_tick_us:
@@ -606,7 +606,7 @@ class Onboard:
         rx_mono = None
         msgs = self.vehicle_link.poll(timeout_s=0.0)
         if msgs:
-            rx_mono = self.vehicle_link.stats().last_rx_monotonic_s
+            rx_mono = self._last_rx_mono()
             for m in msgs:
                 if isinstance(m, VehicleState):
                     odo = m
@@ -863,6 +863,12 @@ class Onboard:
             return None
         self._arm_resent += 1
         return ArmCommand(t, np.array(q, dtype=float), np.zeros(3))
+
+    def _last_rx_mono(self) -> float | None:
+        link = self.vehicle_link
+        if isinstance(getattr(type(link), "last_rx_monotonic_s", None), property):
+            return link.last_rx_monotonic_s  # no stats snapshot on the hot path
+        return link.stats().last_rx_monotonic_s
 
     def _check_timeouts(self, t: float, now: float) -> None:
         if self._started and not self._odometry_lost and now - self._odo_rx > self._odo_timeout:

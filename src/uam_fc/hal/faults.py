@@ -355,6 +355,10 @@ class _FaultyLink:
     def close(self) -> None:
         self.inner.close()
 
+    @property
+    def last_rx_monotonic_s(self) -> float | None:
+        return self._last_mono
+
     def stats(self) -> FaultLinkStats:
         s = self.inner.stats()
         d = {f.name: getattr(s, f.name) for f in dataclasses.fields(LinkStats)}

@@ -124,7 +124,8 @@ class TlogWriter:
 
     The stamps come from ``time.monotonic_ns()`` offset by one wall-clock reading taken
     at open, so they never run backwards within a file and still read as dates in
-    MAVProxy / ``mavlogdump.py``. Flushed after every batch so a crash loses little.
+    MAVProxy / ``mavlogdump.py``. Flushed at most every ``FLUSH_PERIOD_S`` (and at close), so a
+    crash loses at most that much and a lockstep tick costs no write system call.
     """
 
     def __init__(self, path) -> None:
@@ -135,12 +136,18 @@ class TlogWriter:
         self.path = path
         self._offset_ns = time.time_ns() - time.monotonic_ns()
         self._pack = struct.Struct(">Q").pack
+        self._flushed = -math.inf  # the first batch is written at once
 
     def write(self, frame: bytes) -> None:
         self._f.write(self._pack((time.monotonic_ns() + self._offset_ns) // 1000) + frame)
 
+    FLUSH_PERIOD_S = 0.5
+
     def flush(self) -> None:
-        self._f.flush()
+        now = time.monotonic()
+        if now - self._flushed >= self.FLUSH_PERIOD_S:
+            self._f.flush()
+            self._flushed = now
 
     def close(self) -> None:
         if not self._f.closed:
@@ -360,6 +367,11 @@ class _MavlinkEndpoint:
     # -- shared helpers
     def stats(self) -> LinkStats:
         return self._counters.snapshot()
+
+    @property
+    def last_rx_monotonic_s(self) -> float | None:
+        """``stats().last_rx_monotonic_s`` without building the snapshot (read every tick)."""
+        return self._counters.last_rx_monotonic_s
 
     @property
     def connected(self) -> bool:
