@@ -382,15 +382,14 @@ class FlightController:
     def _inner(self, est, omega_meas, dt: float) -> None:
         ff = self._ff
         if self._use_kf and self.airborne:
-            kf = self.torque_kf.update(omega_meas, self.torque_cmd, dt, tau_known_frd=self.tau_ff if ff else None)
-            self.tau_hat = kf.tau_hat_frd.tolist()
+            self.tau_hat = self.torque_kf.update_floats(omega_meas, self.torque_cmd, dt, self.tau_ff if ff else None)
         else:
             self.tau_hat = [0.0, 0.0, 0.0]
         tau_total = self.tau_hat
         if ff:
             t = self.tau_ff
             tau_total = [tau_total[0] + t[0], tau_total[1] + t[1], tau_total[2] + t[2]]
-        tx, ty, tz = self.attitude.update(est[2], omega_meas, self.q_d, tau_total).torque_frd.tolist()
+        tx, ty, tz = self.attitude.update_floats(est[2], omega_meas, self.q_d, tau_total)
         mixer = self.mixer
         f, achieved, yaw_lim, thrust_lim, rp_lim = mixer.mix_floats(self.thrust_n, tx, ty, tz)
         self.mix_sat = rp_lim or yaw_lim or thrust_lim

@@ -135,7 +135,7 @@ class AttitudeController:
     internal state, so it needs no ``dt``.
     """
 
-    __slots__ = ("params", "_lam", "_lr", "_m1", "_m2", "_last", "_updates")
+    __slots__ = ("params", "_lam", "_lr", "_m1", "_m2", "_last", "_raw", "_updates")
 
     def __init__(self, params: AttitudeParams | None = None):
         self.params = params if params is not None else AttitudeParams()
@@ -145,6 +145,7 @@ class AttitudeController:
         self._m1 = p.m1
         self._m2 = p.m2
         self._last: AttitudeResult | None = None
+        self._raw: tuple | None = None  # the last update_floats result, made an AttitudeResult on demand
         self._updates = 0
 
     def set_params(self, params: AttitudeParams) -> None:
@@ -160,10 +161,23 @@ class AttitudeController:
     def reset(self) -> None:
         """Forget the last result (the law itself is stateless)."""
         self._last = None
+        self._raw = None
         self._updates = 0
 
     def status(self) -> AttitudeStatus:
+        if self._raw is not None:
+            u, e, i, o = self._raw
+            self._last = AttitudeResult(np.array(u), np.array(e), i, o)
+            self._raw = None
         return AttitudeStatus(self._last, self._updates)
+
+    def update_floats(self, q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd) -> tuple[float, float, float]:
+        """:meth:`update` for the control tick: the torque command (FRD, N m) as floats, no
+        result object (:meth:`status` still reports it)."""
+        raw = self._law(q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd, None)
+        self._raw = raw
+        self._updates += 1
+        return raw[0]
 
     def update(self, q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd, omega_d_frd=None) -> AttitudeResult:
         """Torque command of Eq. 5.
@@ -176,6 +190,14 @@ class AttitudeController:
 
         Raises ``ValueError`` for non-finite inputs, zero quaternions or wrong shapes.
         """
+        u, e, i, o = self._law(q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd, omega_d_frd)
+        result = AttitudeResult(np.array(u), np.array(e), i, o)
+        self._last = result
+        self._raw = None
+        self._updates += 1
+        return result
+
+    def _law(self, q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd, omega_d_frd):
         qw, qx, qy, qz = as_floats(q_wxyz, 4, "q_wxyz")
         dw, dx, dy, dz = as_floats(q_d_wxyz, 4, "q_d_wxyz")
         wx, wy, wz = as_floats(omega_frd, 3, "omega_frd")
@@ -218,15 +240,7 @@ class AttitudeController:
             u1 = math.copysign(m2[1], u1)
         if o2:
             u2 = math.copysign(m2[2], u2)
-        result = AttitudeResult(
-            np.array((-u0, -u1, -u2)),
-            np.array((ew, ex, ey, ez)),
-            (i0, i1, i2),
-            (o0, o1, o2),
-        )
-        self._last = result
-        self._updates += 1
-        return result
+        return (-u0, -u1, -u2), (ew, ex, ey, ez), (i0, i1, i2), (o0, o1, o2)
 
 
 def _raise_bad_input(q, omega, q_d, tau_hat, omega_d):

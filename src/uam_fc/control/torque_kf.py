@@ -306,6 +306,15 @@ class TorqueKalmanFilter:
 
     # -- the tick ----------------------------------------------------------------------
     def update(self, omega_meas_frd, torque_cmd_frd, dt: float, tau_known_frd=None) -> TorqueEstimate:
+        tau_hat, omega_hat, innov, rejected = self._update(omega_meas_frd, torque_cmd_frd, dt, tau_known_frd)
+        return TorqueEstimate(np.array(tau_hat), np.array(omega_hat), np.array(innov), rejected)
+
+    def update_floats(self, omega_meas_frd, torque_cmd_frd, dt: float, tau_known_frd=None) -> list:
+        """:meth:`update` for the control tick: the estimate ``tau_hat_frd`` as a list of
+        floats, no result object (the same filter step; :meth:`status` is unchanged)."""
+        return self._update(omega_meas_frd, torque_cmd_frd, dt, tau_known_frd)[0]
+
+    def _update(self, omega_meas_frd, torque_cmd_frd, dt: float, tau_known_frd):
         """Predict over the last interval with the known torques, then correct with the gyro.
 
         ``omega_meas_frd`` (3,) rad/s: gyro sample now (non-finite -> skipped, see module).
@@ -371,7 +380,7 @@ class TorqueKalmanFilter:
         self._updates += 1
         if rejected:
             self._rejected += 1
-        return TorqueEstimate(tau_hat, omega_hat, np.array(innov), rejected)
+        return tau_hat, omega_hat, innov, rejected
 
     def _step_filterpy(self, ux: float, uy: float, uz: float, z):
         kf = self._kf
@@ -383,7 +392,7 @@ class TorqueKalmanFilter:
             kf.update(np.array(((z[0],), (z[1],), (z[2],))), H=self._H)
             innov = tuple(kf.y[:, 0].tolist())
         x = kf.x[:, 0]
-        return x[3:6].copy(), x[0:3].copy(), innov
+        return x[3:6].tolist(), x[0:3].tolist(), innov
 
     def _step_per_axis(self, ux: float, uy: float, uz: float, z):
         # Same equations as _step_numpy for J = diag(J_i): per axis the state is (w, t),
@@ -413,7 +422,7 @@ class TorqueKalmanFilter:
                 innov[i] = y
             x[i], x[i + 3] = w, t
             P[0], P[1], P[2] = pww, pwt, ptt
-        return np.array(x[3:6]), np.array(x[0:3]), tuple(innov)
+        return x[3:6], x[0:3], tuple(innov)
 
     def _step_numpy(self, ux: float, uy: float, uz: float, z):
         # x = F x + B u with F = [[I, dt_model J^-1], [0, I]], B = [J^-1; 0], in floats
@@ -446,6 +455,6 @@ class TorqueKalmanFilter:
             )
         self._x = [w0, w1, w2, t0, t1, t2]
         self._P = P
-        return np.array((t0, t1, t2)), np.array((w0, w1, w2)), innov
+        return [t0, t1, t2], [w0, w1, w2], innov
 
 
