@@ -428,6 +428,9 @@ class GcsLink:
             except Exception:  # pymavlink raises on some malformed input even when robust
                 self._c["rx_bad"] += 1
                 continue
+            if peer.parser.buf_len():  # a frame cut short: UDP never brings its rest, so it must not eat the next datagram
+                self._c["rx_bad"] += 1
+                peer.parser.buf, peer.parser.buf_index = bytearray(), 0
             good = False
             for m in msgs:
                 if m.get_type() == "BAD_DATA":
@@ -497,7 +500,7 @@ class GcsLink:
         if t == "TIMESYNC":
             if m.tc1 == 0:
                 now_ns = int(self._clock() * 1e9)
-                self._send_one(e, peer.addr, mavlink.MAVLink_timesync_message(now_ns, m.ts1, peer.sysid, peer.compid))
+                self._send_one(e, peer.addr, mavlink.MAVLink_timesync_message(now_ns, m.ts1))
             return
         self._c["rx_ignored"] += 1
 
@@ -554,7 +557,7 @@ class GcsLink:
                     self._ack(dst, cmd, ok)
                     self._send_one(e, addr, self._autopilot_version())
                     return
-                if msg_id == mavlink.MAVLINK_MSG_ID_PROTOCOL_VERSION:
+                if msg_id == getattr(mavlink, "MAVLINK_MSG_ID_PROTOCOL_VERSION", None):  # not in pymavlink 2.4.50 common
                     self._ack(dst, cmd, ok)
                     self._send_one(e, addr, mavlink.MAVLink_protocol_version_message(200, 100, 200, b"\0" * 8, b"\0" * 8))
                     return
