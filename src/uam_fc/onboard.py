@@ -747,11 +747,11 @@ class Onboard:
         """At a tick boundary: apply what the ground station asked, publish a snapshot."""
         gcs, cm = self.gcs, self.commander
         wall = time.monotonic()
+        reqs = gcs.take_requests(_GCS_REQUESTS_PER_TICK)  # first: it also brings the newest offboard setpoint
         off = gcs.offboard
         if off is not None and off[1] != self._gcs_offboard_seen:
             self._gcs_offboard_seen = off[1]
             cm.offboard(off[0], off[1])
-        reqs = gcs.take_requests(_GCS_REQUESTS_PER_TICK)
         if reqs:
             self._gcs_dirty = True
             if self._arm is not None:
@@ -801,7 +801,7 @@ class Onboard:
                 items, convert = r.payload, self._convert
 
                 def remake(on_ground: bool, p_ned: tuple):
-                    conv = convert(items, on_ground, p_ned)
+                    conv = convert(items, on_ground, p_ned, self.cp.commander)
                     return conv.plan, conv.step_seq
 
                 try:
@@ -1094,18 +1094,23 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--signing-key", type=Path, default=None, help="MAVLink 2 signing key file: signing on")
     g.add_argument("--params-overlay", type=Path, default=None,
                    help="parameter overlay YAML: loaded at start if it exists, written on PREFLIGHT_STORAGE")
+    g.add_argument("--gcs-thread", action="store_true",
+                   help="run the GCS link in a thread of this process instead of its own process (debugging)")
     g.add_argument("--no-autostart", action="store_true",
                    help="with --mission: load it but wait on the ground for a ground station to arm and start it")
     return ap
 
 
 def build_gcs(args, cp: ControllerParams):
-    """(GcsLink or None, ControllerParams with the overlay applied, mission converter)."""
+    """(the ground-station link or None, ControllerParams with the overlay applied, mission
+    converter). The link runs in its own process (``uam_fc.gcs.process``) unless
+    ``--gcs-thread``."""
     if args.no_gcs:
         return None, cp, None
-    from .gcs.link import GcsLink, load_gcs_config, parse_endpoint
+    from .gcs.link import GcsLink, load_gcs_config, load_signing_key, parse_endpoint
     from .gcs.mission_items import items_to_plan
     from .gcs.params import ParamStore, load_overlay
+    from .gcs.process import GcsProcess
 
     cfg = load_gcs_config(args.gcs_config)
     changes = {}
@@ -1122,17 +1127,21 @@ def build_gcs(args, cp: ControllerParams):
     cfg = dataclasses.replace(cfg, **changes)
     if cfg.params_overlay is not None and cfg.params_overlay.exists():
         cp = load_overlay(cp, cfg.params_overlay)
-    store = ParamStore(cp)
+    if cfg.signing_key is not None:
+        load_signing_key(cfg.signing_key)  # a missing or bad key is a configuration error here
     home = cfg.home
 
-    def convert(items, on_ground: bool, p_ned=None):
-        return items_to_plan(items, home, commander=store.controller_params().commander, start_on_ground=on_ground,
-                             start_p_ned=p_ned)
+    def convert(items, on_ground: bool, p_ned, commander):
+        return items_to_plan(items, home, commander=commander, start_on_ground=on_ground, start_p_ned=p_ned)
 
-    def validate(items):
-        convert(items, True)
+    if args.gcs_thread:
+        store = ParamStore(cp)
 
-    return GcsLink(cfg, store, mission_validate=validate), cp, convert
+        def validate(items):
+            items_to_plan(items, home, commander=store.controller_params().commander, start_on_ground=True)
+
+        return GcsLink(cfg, store, mission_validate=validate), cp, convert
+    return GcsProcess(cfg, cp), cp, convert
 
 
 def _vehicle_uri(uri: str, *, tlog: Path | None, realtime: bool) -> str:
@@ -1235,8 +1244,15 @@ def main(argv=None) -> int:
     if threading.current_thread() is threading.main_thread():
         handlers = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     if gcs is not None:
-        sys.setswitchinterval(0.0005)  # the GCS thread hands the interpreter back within 0.5 ms
-        gcs.start()
+        if args.gcs_thread:
+            sys.setswitchinterval(0.0005)  # the GCS thread hands the interpreter back within 0.5 ms
+        try:
+            gcs.start()
+        except OSError as exc:
+            vehicle.close()
+            arm.close()
+            print(f"uam-fc: {exc}", file=sys.stderr)
+            return EXIT_LINK
     try:
         result = onboard.run()
     except Exception as exc:

@@ -55,6 +55,7 @@ __all__ = ["Endpoint", "GcsConfig", "GcsRequest", "GcsLink", "parse_endpoint", "
 
 VERSION = (0, 2, 0)
 PEER_TIMEOUT_S = 10.0
+MAX_STREAM_HZ = 100.0  # SET_MESSAGE_INTERVAL faster than this is served at this rate
 _SEVERITY = {"emergency": 0, "alert": 1, "critical": 2, "error": 3, "warning": 4, "notice": 5, "info": 6, "debug": 7}
 _MSG_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in STREAMED}
 _CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -576,7 +577,8 @@ class GcsLink:
             if cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
                 per = e.period[name]
                 self._ack(dst, cmd, ok)
-                self._send_one(e, addr, mavlink.MAVLink_message_interval_message(msg_id, int(per * 1e6) if per > 0 else -1))
+                us = min(int(per * 1e6), 2**31 - 1) if per > 0 else -1
+                self._send_one(e, addr, mavlink.MAVLink_message_interval_message(msg_id, us))
                 return
             interval = p[1]
             if not math.isfinite(interval) or interval < -1:
@@ -588,7 +590,8 @@ class GcsLink:
                 r = self.cfg.stream_rates_hz.get(name, 0.0)
                 e.period[name] = 1.0 / r if r > 0 else 0.0
             else:
-                e.period[name] = max(interval * 1e-6, 0.002)  # at most 500 Hz
+                # at most MAX_STREAM_HZ, at least one per hour: a hostile request cannot make us flood
+                e.period[name] = min(max(interval * 1e-6, 1.0 / MAX_STREAM_HZ), 3600.0)
             e.due[name] = self._clock()
             self._ack(dst, cmd, ok)
             return
