@@ -35,6 +35,9 @@ def ensure_venv() -> None:
     print("dev.py: installing uam-fc and its test dependencies into .venv", flush=True)
     subprocess.check_call([str(PY), "-m", "pip", "install", "-q", "--upgrade", "pip"])
     subprocess.check_call([str(PY), "-m", "pip", "install", "-q", "-e", f"{ROOT}[test]"])
+    # MAVProxy (tests/test_gcs_mavproxy.py) without its GUI dependencies (wxPython, opencv, ...);
+    # the ones it needs headless are in the test extra.
+    subprocess.check_call([str(PY), "-m", "pip", "install", "-q", "--no-deps", "MAVProxy"])
     STAMP.write_text(want)
 
 

@@ -259,6 +259,8 @@ class GcsLink:
                                      validate=mission_validate if mission_validate is not None else (lambda items: None))
         self._snap: Snapshot | None = None
         self._requests: collections.deque = collections.deque()
+        self._slot_params: GcsRequest | None = None
+        self._slot_mission: GcsRequest | None = None
         self._out: collections.deque = collections.deque(maxlen=1024)
         self.offboard: tuple[OffboardSetpoint, float] | None = None
         self._eps: list[_Ep] = []
@@ -270,6 +272,7 @@ class GcsLink:
         self._budget_t = clock()
         self.error: BaseException | None = None
         self._c = collections.Counter()
+        self._text_id = 0
         for i, ep in enumerate(cfg.endpoints):
             self._eps.append(self._open(ep, i))
 
@@ -312,6 +315,18 @@ class GcsLink:
             parser.signing.secret_key = self._key
             parser.signing.timestamp = int((time.time() - _SIGNING_EPOCH) * 1e5)
             parser.signing.allow_unsigned_callback = lambda mav, msg_id: False
+            check = parser.check_signature
+
+            def check_keeping_timestamps(msgbuf, src_system, src_component, _check=check, _sig=parser.signing):
+                # pymavlink records the stream timestamp before it checks the hash: a forged
+                # frame with a future timestamp would lock the real ground station out.
+                before = dict(_sig.stream_timestamps)
+                ok = _check(msgbuf, src_system, src_component)
+                if not ok:
+                    _sig.stream_timestamps = before
+                return ok
+
+            parser.check_signature = check_keeping_timestamps
         return _Peer(addr, parser, self._clock(), permanent=permanent)
 
     def local_addresses(self) -> list[tuple[str, int]]:
@@ -342,6 +357,11 @@ class GcsLink:
 
     def take_requests(self, max_n: int = 8) -> list[GcsRequest]:
         out = []
+        for slot in ("_slot_mission", "_slot_params"):  # the newest of each, never dropped
+            req = getattr(self, slot)
+            if req is not None:
+                setattr(self, slot, None)
+                out.append(req)
         q = self._requests
         while q and len(out) < max_n:
             out.append(q.popleft())
@@ -424,21 +444,28 @@ class GcsLink:
             fresh = peer is None
             if fresh:
                 peer = self._new_peer(addr)
+            sig = peer.parser.signing
+            bad0, rej0 = sig.badsig_count, sig.reject_count
             try:
                 msgs = peer.parser.parse_buffer(data) or []
             except Exception:  # pymavlink raises on some malformed input even when robust
                 self._c["rx_bad"] += 1
+                peer.parser.buf, peer.parser.buf_index = bytearray(), 0
                 continue
             if peer.parser.buf_len():  # a frame cut short: UDP never brings its rest, so it must not eat the next datagram
                 self._c["rx_bad"] += 1
                 peer.parser.buf, peer.parser.buf_index = bytearray(), 0
+            if self._key is not None:
+                d_bad = sig.badsig_count - bad0
+                d_unsigned = (sig.reject_count - rej0) - d_bad  # a bad signature is also a rejection
+                if d_bad:
+                    self._c["rx_bad_signature"] += d_bad
+                if d_unsigned > 0:
+                    self._c["rx_unsigned"] += d_unsigned
             good = False
             for m in msgs:
                 if m.get_type() == "BAD_DATA":
-                    reason = getattr(m, "reason", "")
-                    if "signature" in str(reason):
-                        self._c["rx_bad_signature" if self._key is not None else "rx_bad"] += 1
-                    else:
+                    if "signature" not in str(getattr(m, "reason", "")):  # signature failures are counted above
                         self._c["rx_bad"] += 1
                     continue
                 good = True
@@ -506,6 +533,12 @@ class GcsLink:
         self._c["rx_ignored"] += 1
 
     def _push(self, req: GcsRequest) -> bool:
+        if req.kind == "params":  # each carries the whole parameter set: only the newest matters
+            self._slot_params = req
+            return True
+        if req.kind == "mission":
+            self._slot_mission = req
+            return True
         if len(self._requests) >= self.cfg.request_queue:
             self._c["requests_dropped"] += 1
             return False
@@ -595,6 +628,13 @@ class GcsLink:
             e.due[name] = self._clock()
             self._ack(dst, cmd, ok)
             return
+        if cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
+            snap = self._snap
+            msgs = build("HOME_POSITION", snap, self.cfg.home) if snap is not None else []
+            self._ack(dst, cmd, ok if msgs else mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
+            for m in msgs:
+                self._send_one(e, addr, m)
+            return
         if cmd == mavlink.MAV_CMD_PREFLIGHT_STORAGE:
             action = int(p[0]) if math.isfinite(p[0]) else -1
             if action == 0:
@@ -678,13 +718,13 @@ class GcsLink:
                 if ok:
                     msg = None
                     self._push(GcsRequest("params", st.controller_params(), name))
+            # Echo the value now in force (the old one on refusal), to the sender and all, then why.
+            self._broadcast(self._param_value(idx))
             if msg is not None:
                 self._c["param_refused"] += 1
                 self._statustext(f"Parameter refused: {msg}", "warning", only=(e, addr))
             else:
                 self._c["param_set"] += 1
-            # Echo the value now in force (the old one on refusal), to the sender and all.
-            self._broadcast(self._param_value(idx))
             return
         self._c["rx_ignored"] += 1
 
@@ -740,12 +780,18 @@ class GcsLink:
 
     def _statustext(self, text: str, severity: str = "info", only=None) -> None:
         sev = _SEVERITY.get(severity, 6)
-        raw = text.encode("utf-8", "replace")[:50]
-        msg = mavlink.MAVLink_statustext_message(sev, raw, 0, 0)
-        if only is not None:
-            self._send_one(only[0], only[1], msg)
-        else:
-            self._broadcast(msg)
+        raw = text.encode("utf-8", "replace")
+        if len(raw) <= 50:
+            chunks, text_id = [raw], 0
+        else:  # MAVLink 2: a long text in chunks of 50 bytes with one id (QGC and MAVSDK join them)
+            chunks = [raw[i:i + 50] for i in range(0, min(len(raw), 50 * 20), 50)]
+            self._text_id = text_id = self._text_id % 65535 + 1
+        for seq, chunk in enumerate(chunks):
+            msg = mavlink.MAVLink_statustext_message(sev, chunk, text_id, seq)
+            if only is not None:
+                self._send_one(only[0], only[1], msg)
+            else:
+                self._broadcast(msg)
 
     def _drain_out(self) -> None:
         while self._out:
