@@ -31,21 +31,14 @@ calibration line shows how fast Python runs now.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
-import select
-import signal
 import socket
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 import timeit
 from pathlib import Path
-
-from pymavlink.dialects.v20 import common as mavlink
 
 REPO = Path(__file__).resolve().parents[1]
 RATE_HZ = 500.0
@@ -56,84 +49,32 @@ def calibration_us() -> float:
     return min(t) / 200 * 1e6
 
 
-def env() -> dict:
-    e = dict(os.environ)
-    e["PYTHONUNBUFFERED"] = "1"
-    return e
-
-
-@contextlib.contextmanager
-def idle_vehicle(out: Path, gcs_port: int, gcs_config: Path | None = None):
-    """``uam-sitl`` idle in its own process group; SIGTERM to the group on exit."""
-    args = [sys.executable, "-m", "uam_sitl.cli", "--out", str(out), "--gcs",
-            f"udp://127.0.0.1:{gcs_port}?bind=127.0.0.1:0"]
-    if gcs_config is not None:
-        args += ["--gcs-config", str(gcs_config)]
-    with open(out / "sitl_console.txt", "wb") as log:
-        proc = subprocess.Popen(args, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True, env=env())
-        try:
-            yield proc
-        finally:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=5)
-
-
 def run_once(seconds: float, flood_hz: float, seed: int, tmp: Path, gcs_config: Path | None = None) -> dict | None:
     """One idle run; the controller summary plus ``_telemetry`` (per-second rates) and ``_sent``."""
     from uam_fc.gcs.fuzz import FrameFuzzer
+    from uam_sitl.idle import flood, idle_sitl, wait_for_vehicle
 
     frames = FrameFuzzer(seed).batch(int(flood_hz * seconds) + 16) if flood_hz > 0.0 else []
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    parser = mavlink.MAVLink(None)
-    parser.robust_parsing = True
     counts = {"all": 0, "HEARTBEAT": 0, "ATTITUDE": 0}
+
+    def count(m, t):
+        counts["all"] += 1
+        if m.get_type() in counts:
+            counts[m.get_type()] += 1
+
     sent = 0
     try:
         sock.bind(("127.0.0.1", 0))
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        with idle_vehicle(tmp, sock.getsockname()[1], gcs_config) as proc:
-            vehicle = None
-            t_wait = time.monotonic() + 60.0
-            while vehicle is None and time.monotonic() < t_wait and proc.poll() is None:
-                if select.select([sock], [], [], 0.2)[0]:
-                    _, vehicle = sock.recvfrom(65536)
+        extra = ["--gcs-config", str(gcs_config)] if gcs_config is not None else []
+        with idle_sitl(tmp, [f"udp://127.0.0.1:{sock.getsockname()[1]}?bind=127.0.0.1:0"], extra) as proc:
+            vehicle = wait_for_vehicle(sock, proc, 60.0)
             if vehicle is None:
                 print(f"  no telemetry from the idle vehicle (uam-sitl exit {proc.poll()}): "
                       f"{(tmp / 'sitl_console.txt').read_text(errors='replace')[-600:]}")
                 return None
-            t0 = time.monotonic()
-            t_end = t0 + seconds
-            while (now := time.monotonic()) < t_end:
-                if frames:
-                    due = min(len(frames), int((now - t0) * flood_hz) + 1)
-                    while sent < due:
-                        sock.sendto(frames[sent], vehicle)
-                        sent += 1
-                    wait = t0 + sent / flood_hz - time.monotonic()
-                else:
-                    wait = t_end - now
-                if not select.select([sock], [], [], min(max(0.0, wait), 0.05))[0]:
-                    continue
-                while True:
-                    try:
-                        data, addr = sock.recvfrom(65536, socket.MSG_DONTWAIT)
-                    except BlockingIOError:
-                        break
-                    if addr != vehicle:
-                        continue
-                    for m in parser.parse_buffer(data) or []:
-                        if m.get_type() == "BAD_DATA":
-                            continue
-                        counts["all"] += 1
-                        if m.get_type() in counts:
-                            counts[m.get_type()] += 1
+            sent = flood(sock, vehicle, frames, flood_hz, seconds, count)
             alive = proc.poll() is None
     finally:
         sock.close()

@@ -40,7 +40,7 @@ from uam_fc.hal.base import MonotonicClock
 from uam_fc.scheduler import Scheduler
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from gcs_sitl import fc_summary, idle_sitl  # noqa: E402
+from gcs_sitl import fc_summary, flood, idle_sitl, wait_for_vehicle  # noqa: E402
 
 SEED = 20240611
 RATE_HZ = 500.0
@@ -320,46 +320,24 @@ def test_idle_sitl_under_a_gcs_flood(tmp_path):
     sock.bind(("127.0.0.1", 0))
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
     out = tmp_path / "sitl"
-    parser = mavlink.MAVLink(None)
-    parser.robust_parsing = True
     counts = {"HEARTBEAT": 0, "ATTITUDE": 0}
-    per_second = []
-    sent = 0
+    per_second: list[dict] = []
+
+    def count(m, t):
+        kind = m.get_type()
+        if kind in counts:
+            counts[kind] += 1
+            while len(per_second) <= int(t):
+                per_second.append({"HEARTBEAT": 0, "ATTITUDE": 0})
+            per_second[int(t)][kind] += 1
+
     try:
         with idle_sitl(out, [f"udp://127.0.0.1:{sock.getsockname()[1]}?bind=127.0.0.1:0"]) as proc:
-            vehicle = None
-            t_wait = time.monotonic() + 30.0
-            while vehicle is None and time.monotonic() < t_wait and proc.poll() is None:
-                if select.select([sock], [], [], 0.2)[0]:
-                    _, vehicle = sock.recvfrom(65536)
+            vehicle = wait_for_vehicle(sock, proc, 30.0)
             assert vehicle is not None, f"no telemetry within 30 s (uam-sitl exit {proc.poll()}): " + \
                 (out / "sitl_console.txt").read_text(errors="replace")[-1500:]
-            t0 = time.monotonic()
-            t_end = t0 + flood_s
-            second = {"HEARTBEAT": 0, "ATTITUDE": 0}
-            while (now := time.monotonic()) < t_end:
-                due = min(len(frames), int((now - t0) * rate_hz) + 1)
-                while sent < due:
-                    sock.sendto(frames[sent], vehicle)
-                    sent += 1
-                if int(now - t0) > len(per_second):
-                    per_second.append(second)
-                    second = {"HEARTBEAT": 0, "ATTITUDE": 0}
-                wait = t0 + sent / rate_hz - time.monotonic()
-                if select.select([sock], [], [], max(0.0, wait))[0]:
-                    while True:
-                        try:
-                            data, addr = sock.recvfrom(65536, socket.MSG_DONTWAIT)
-                        except BlockingIOError:
-                            break
-                        if addr != vehicle:
-                            continue
-                        for m in parser.parse_buffer(data) or []:
-                            t = m.get_type()
-                            if t in counts:
-                                counts[t] += 1
-                                second[t] += 1
-            per_second.append(second)
+            sent = flood(sock, vehicle, frames, rate_hz, flood_s, count)
+            per_second = per_second[:int(flood_s)]
             assert proc.poll() is None, f"uam-sitl died during the flood (exit {proc.poll()})"
     finally:
         sock.close()
