@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import collections
 import multiprocessing
+import os
 import pickle
 import select
 import socket
@@ -36,6 +37,7 @@ from .link import GcsConfig, GcsRequest
 __all__ = ["GcsProcess"]
 
 _STATS_PERIOD_S = 0.5
+CHILD_NICE = 10  # the link process's niceness increment
 _MAX_PACKET = 1 << 20
 
 
@@ -183,6 +185,10 @@ def _child_main(sock: socket.socket, cfg: GcsConfig, cp) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when we stop
+    try:  # best effort: when the CPU is short, the kernel runs the control loop first
+        os.nice(CHILD_NICE)
+    except OSError:
+        pass
     try:
         link = _make_link(cfg, cp)
     except Exception as exc:  # a port that cannot be bound, a bad key file...
