@@ -46,6 +46,7 @@ arguments, configuration files or link URIs; CLI only), :data:`EXIT_NO_CONTROLLE
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -488,11 +489,13 @@ class PlantProcess:
         """Send the due measurements (arm state, odometry, IMU); True if an IMU went out."""
         if meas.arm is not None:
             self.arm_link.send_state(meas.arm)
-        if meas.odometry is not None:
-            self.vehicle_link.send_state(meas.odometry)
-        if meas.imu is not None:
-            self.vehicle_link.send_imu(meas.imu)
-            return True
+        vl = self.vehicle_link
+        with vl.batch() if hasattr(vl, "batch") else contextlib.nullcontext():
+            if meas.odometry is not None:
+                vl.send_state(meas.odometry)
+            if meas.imu is not None:
+                vl.send_imu(meas.imu)
+                return True
         return False
 
     def _run_lockstep(self) -> None:

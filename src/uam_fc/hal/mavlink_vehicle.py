@@ -32,6 +32,7 @@ no background thread. Use each object from one thread.
 from __future__ import annotations
 
 import errno
+import contextlib
 import math
 import select
 import socket
@@ -362,6 +363,7 @@ class _MavlinkEndpoint:
         self._stream: _TcpStream | None = None
         self._last_seq: dict[tuple[int, int], int] = {}
         self._closed = False
+        self._corked = False
         self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
 
     # -- shared helpers
@@ -395,11 +397,28 @@ class _MavlinkEndpoint:
         if self._tlog is not None:
             self._tlog.write(frame)
             self._tlog.flush()
+        if not self._corked:
+            self._flush_stream()
+        return True
+
+    def _flush_stream(self) -> None:
+        if self._stream is None:
+            return
         try:
             self._stream.flush()
         except OSError:
             self._on_disconnect()
-        return True
+
+    @contextlib.contextmanager
+    def batch(self):
+        """Frames sent inside go out in one write at the end (one wake-up of the peer for,
+        e.g., the ODOMETRY and HIL_SENSOR of one lockstep tick)."""
+        self._corked = True
+        try:
+            yield self
+        finally:
+            self._corked = False
+            self._flush_stream()
 
     def _receive(self, data: bytes) -> list:
         """Frame ``data``; return messages from the peer system that passed common checks."""
