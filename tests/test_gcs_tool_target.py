@@ -8,25 +8,10 @@ import time
 
 from pymavlink import mavutil
 
-from gcs_sitl import fc_summary, free_udp_port, idle_sitl
+from gcs_sitl import command, fc_summary, free_udp_port, idle_sitl, recv
 
 MAV = mavutil.mavlink
 TOOL = MAV.MAV_CMD_USER_1
-
-
-def _recv(m, kind, timeout, cond=lambda msg: True):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        msg = m.recv_match(type=kind, blocking=True, timeout=0.5)
-        if msg is not None and cond(msg):
-            return msg
-    return None
-
-
-def _command(m, cmd, *params):
-    p = list(params) + [0.0] * (7 - len(params))
-    m.mav.command_long_send(1, 1, cmd, 0, *p)
-    return _recv(m, "COMMAND_ACK", 5.0, lambda a: a.command == cmd)
 
 
 def _drain(m) -> None:
@@ -52,30 +37,30 @@ def test_tool_target_command_moves_the_end_effector_and_telemetry_shows_it(tmp_p
         m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
         try:
             assert m.wait_heartbeat(timeout=30)
-            assert _recv(m, "SYS_STATUS", 15.0,
+            assert recv(m, "SYS_STATUS", 15.0,
                          lambda s: s.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK) is not None
             hang = _arm_values(m)
             assert set(hang) == {"ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT"}, hang
             # bad arguments: refused at once, never silence
-            assert _command(m, TOOL, 2, 0, 0, 0, 0.2, 0.0, 0.25).result == MAV.MAV_RESULT_DENIED
-            assert _command(m, TOOL, 0, 0, 0, 0, 0.2, 0.0, math.nan).result == MAV.MAV_RESULT_DENIED
-            assert _command(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
-            assert _command(m, MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
+            assert command(m, TOOL, 2, 0, 0, 0, 0.2, 0.0, 0.25).result == MAV.MAV_RESULT_DENIED
+            assert command(m, TOOL, 0, 0, 0, 0, 0.2, 0.0, math.nan).result == MAV.MAV_RESULT_DENIED
+            assert command(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
+            assert command(m, MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
                             488.0 + 1.5).result == MAV.MAV_RESULT_ACCEPTED
-            assert _recv(m, "LOCAL_POSITION_NED", 15.0, lambda p: p.z < -1.45) is not None
+            assert recv(m, "LOCAL_POSITION_NED", 15.0, lambda p: p.z < -1.45) is not None
             # reach 0.2 m forward of the CoM (as mission 1's arm move), body frame, 0.15 m/s
-            ack = _command(m, TOOL, 0, 0.15, 0, 0, 0.2, 0.0, 0.25)
+            ack = command(m, TOOL, 0, 0.15, 0, 0, 0.2, 0.0, 0.25)
             assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED
             time.sleep(3.5)  # 1.875 d / v = 2.0 s of min-jerk move, then settling
             reach = _arm_values(m)
-            pos = _recv(m, "LOCAL_POSITION_NED", 2.0)  # read right after: the same moment within 0.1 s
+            pos = recv(m, "LOCAL_POSITION_NED", 2.0)  # read right after: the same moment within 0.1 s
             # the end effector is 0.2 m ahead of the vehicle (yaw 0: north) and 0.25 m below its CoM
             assert abs(reach["EE_N"] - pos.x - 0.2) < 0.02, (reach, pos)
             assert abs(reach["EE_D"] - pos.z - 0.25) < 0.02, (reach, pos)
             assert abs(reach["ARM_Q2"] - hang["ARM_Q2"]) > 0.3 or abs(reach["ARM_Q3"] - hang["ARM_Q3"]) > 0.3
             assert abs(reach["F_CONTACT"]) < 0.5  # nothing touched
-            assert _command(m, MAV.MAV_CMD_NAV_LAND).result == MAV.MAV_RESULT_ACCEPTED
-            assert _recv(m, "HEARTBEAT", 30.0, lambda h: h.get_srcSystem() == 1
+            assert command(m, MAV.MAV_CMD_NAV_LAND).result == MAV.MAV_RESULT_ACCEPTED
+            assert recv(m, "HEARTBEAT", 30.0, lambda h: h.get_srcSystem() == 1
                          and not h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED) is not None
         finally:
             m.close()

@@ -7,24 +7,9 @@ import time
 
 from pymavlink import mavutil
 
-from gcs_sitl import REPO, fc_summary, free_udp_port, idle_sitl
+from gcs_sitl import REPO, command, fc_summary, free_udp_port, idle_sitl, recv
 
 MAV = mavutil.mavlink
-
-
-def _recv(m, kind, timeout, cond=lambda msg: True):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        msg = m.recv_match(type=kind, blocking=True, timeout=0.5)
-        if msg is not None and cond(msg):
-            return msg
-    return None
-
-
-def _command(m, cmd, *params):
-    p = list(params) + [0.0] * (7 - len(params))
-    m.mav.command_long_send(1, 1, cmd, 0, *p)
-    return _recv(m, "COMMAND_ACK", 5.0, lambda a: a.command == cmd)
 
 
 def test_yaml_mission_waits_then_flies_when_started_from_the_ground_station(tmp_path):
@@ -35,27 +20,27 @@ def test_yaml_mission_waits_then_flies_when_started_from_the_ground_station(tmp_
         try:
             assert m.wait_heartbeat(timeout=30)
             # loaded, not flying: MISSION_CURRENT reports its 5 steps, not started
-            cur = _recv(m, "MISSION_CURRENT", 10.0, lambda c: c.total == 5)
+            cur = recv(m, "MISSION_CURRENT", 10.0, lambda c: c.total == 5)
             assert cur is not None and cur.mission_state == MAV.MISSION_STATE_NOT_STARTED
-            assert _recv(m, "SYS_STATUS", 10.0,
+            assert recv(m, "SYS_STATUS", 10.0,
                          lambda s: s.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK) is not None
-            hb = _recv(m, "HEARTBEAT", 3.0, lambda h: h.get_srcSystem() == 1)
+            hb = recv(m, "HEARTBEAT", 3.0, lambda h: h.get_srcSystem() == 1)
             assert not hb.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
-            ack = _command(m, MAV.MAV_CMD_MISSION_START, 0, 0)
+            ack = command(m, MAV.MAV_CMD_MISSION_START, 0, 0)
             assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED
-            ack = _command(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            ack = command(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED
-            hb = _recv(m, "HEARTBEAT", 5.0, lambda h: h.get_srcSystem() == 1 and h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+            hb = recv(m, "HEARTBEAT", 5.0, lambda h: h.get_srcSystem() == 1 and h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
             assert hb is not None and (hb.custom_mode >> 16) & 0xFF == 4 and hb.custom_mode >> 24 == 4  # AUTO.MISSION
             # the take-off step (1.5 m in 6 s) is flown
-            pos = _recv(m, "LOCAL_POSITION_NED", 10.0, lambda p: p.z < -1.0)
+            pos = recv(m, "LOCAL_POSITION_NED", 10.0, lambda p: p.z < -1.0)
             assert pos is not None, "the mission's take-off did not happen"
-            cur = _recv(m, "MISSION_CURRENT", 5.0, lambda c: c.mission_state == MAV.MISSION_STATE_ACTIVE)
+            cur = recv(m, "MISSION_CURRENT", 5.0, lambda c: c.mission_state == MAV.MISSION_STATE_ACTIVE)
             assert cur is not None and cur.total == 5
             # take it back: return to launch lands and disarms
-            ack = _command(m, MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+            ack = command(m, MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH)
             assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED
-            landed = _recv(m, "HEARTBEAT", 40.0, lambda h: h.get_srcSystem() == 1
+            landed = recv(m, "HEARTBEAT", 40.0, lambda h: h.get_srcSystem() == 1
                            and not h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
             assert landed is not None, "did not return, land and disarm"
         finally:
