@@ -3,7 +3,6 @@ ground station (raw pymavlink): it waits disarmed, then arm + MISSION_START fly 
 
 from __future__ import annotations
 
-import time
 
 from pymavlink import mavutil
 
