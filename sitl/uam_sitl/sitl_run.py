@@ -88,8 +88,15 @@ def run_idle(args) -> int:
                                    "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
                                    "--log", str(out / "fc_log.npz"), "--summary", str(out / "fc_summary.json"),
                                    "--tlog", str(out / "vehicle_link.tlog")], out)
-    print(f"uam-sitl: idle vehicle on the ground (plant pid {plant.proc.pid}, controller pid {fc.proc.pid}); Ctrl-C to stop",
-          file=sys.stderr)
+    if args.no_gcs:
+        where = "no ground-station link (--no-gcs)"
+    else:
+        from uam_fc.gcs.link import load_gcs_config
+
+        urls = args.gcs or [e.url for e in load_gcs_config(args.gcs_config).endpoints]
+        where = "ground station: MAVLink 2 to " + ", ".join(urls)
+    print(f"uam-sitl: idle vehicle on the ground (plant pid {plant.proc.pid}, controller pid {fc.proc.pid}); "
+          f"{where}; Ctrl-C to stop", file=sys.stderr)
     try:
         while not stop:
             for c in (plant, fc):
