@@ -129,6 +129,9 @@ class GcsProcess:
         return out
 
     def stats(self) -> dict:
+        """The child's newest counters (sent twice a second) and the bridge's own."""
+        if not self._closed:
+            self._receive(64)  # requests read here wait in the pending queue for take_requests
         d = dict(self._stats)
         d.update({k: v for k, v in self._c.items()})
         d["process_alive"] = self._proc.is_alive()
