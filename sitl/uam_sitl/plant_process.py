@@ -46,7 +46,6 @@ arguments, configuration files or link URIs; CLI only), :data:`EXIT_NO_CONTROLLE
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import math
@@ -490,7 +489,7 @@ class PlantProcess:
         if meas.arm is not None:
             self.arm_link.send_state(meas.arm)
         vl = self.vehicle_link
-        with vl.batch() if hasattr(vl, "batch") else contextlib.nullcontext():
+        with vl.batch():
             if meas.odometry is not None:
                 vl.send_state(meas.odometry)
             if meas.imu is not None:

@@ -47,7 +47,7 @@ import numpy as np
 
 from .control.params import CommanderParams
 from .flight_controller import Setpoints
-from .messages import PositionSetpoint
+from .messages import EndEffectorSetpoint, PositionSetpoint
 from .mission import GotoStep, HoldStep, MissionPlan, TakeoffStep
 from .trajectory import MissionSequencer, Reference, StartState
 
@@ -282,14 +282,13 @@ class Commander:
         self.landed = bool(landed)
         self.landed_state = LandedState.ON_GROUND if self.landed else LandedState.IN_AIR
         self.home_ned: tuple | None = None
-        self.home_yaw = 0.0
         self.events: list[CommanderEvent] = []
         self.mission_current = 0  # item seq the mission is at (MISSION_CURRENT)
         self.mission_done = False
         self.warnings: list[str] = []
         self._plan = mission
         self._step_seq = step_seq
-        self.mission_items = None
+        self._first_step = 0  # plan step 0 is this step of the mission (MISSION_START p1)
         self._converter = None
         self._seq: MissionSequencer | None = None
         self._seq_t0 = 0.0
@@ -304,20 +303,18 @@ class Commander:
         self._tool: tuple | None = None  # (frame, p) target the GCS asked for, min-jerk state below
         self._tool_move: tuple | None = None  # (t0, p0, p1, duration, frame)
         self._armed_at = 0.0
-        self._t = 0.0
-        self._rtl_phase = ""
 
     # -- configuration -----------------------------------------------------------
     def set_params(self, params: CommanderParams) -> None:
         self.params = params
 
-    def set_mission(self, plan: MissionPlan | None, step_seq: tuple[int, ...] | None = None, items=None,
+    def set_mission(self, plan: MissionPlan | None, step_seq: tuple[int, ...] | None = None,
                     converter=None) -> Reply:
         """Replace the mission. One being flown goes on; the new one is flown at the next
-        mission start. ``items``: what the plan was made of (kept for reference);
-        ``converter(on_ground, p_ned) -> (plan, step_seq)``, pure, remakes the plan for the
-        state the mission starts from (raises ValueError if it cannot be flown from there)."""
-        self._plan, self._step_seq, self.mission_items = plan, step_seq, items
+        mission start. ``converter(on_ground, p_ned) -> (plan, step_seq)``, pure, remakes the
+        plan for the state the mission starts from (raises ValueError if it cannot be flown
+        from there)."""
+        self._plan, self._step_seq = plan, step_seq
         self._converter = converter
         if not (self.mode is Mode.MISSION and self._seq is not None):
             self._seq = None
@@ -340,7 +337,6 @@ class Commander:
     # -- requests ----------------------------------------------------------------
     def request(self, req, t_s: float, wall_s: float, nav: NavInput) -> Reply:
         """Apply a request; the reply is what the ground station is told."""
-        self._t = t_s
         if isinstance(req, Arm):
             return self._arm(req, t_s, nav)
         if isinstance(req, Disarm):
@@ -405,7 +401,6 @@ class Commander:
         self.armed = True
         self._armed_at = t_s
         self.home_ned = tuple(float(v) for v in nav.p_ned)
-        self.home_yaw = float(nav.yaw)
         self._hold = PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, float(nav.yaw))
         self._last_sp = self._hold
         self._event(t_s, "armed")
@@ -417,7 +412,8 @@ class Commander:
     def _disarm(self, t_s: float, why: str = "") -> None:
         self.armed = False
         self._descent = None
-        self._seq = None if self.mode is not Mode.MISSION else self._seq
+        if self.mode is not Mode.MISSION:
+            self._seq = None
         self._event(t_s, "disarmed")
         self._text(t_s, "Disarmed" + (f" ({why})" if why else ""))
 
@@ -522,7 +518,6 @@ class Commander:
                 HoldStep(1.0),
             )
             self._run_plan(MissionPlan("return", "", "air", None, steps), t_s, p, yaw_now, nav)
-            self._rtl_phase = "return"
         elif mode is Mode.MISSION:
             self.mission_done = False
             self._seq = None
@@ -569,7 +564,7 @@ class Commander:
         return Reply(Result.ACCEPTED)
 
     def _seq_of(self, step: int) -> int:
-        step += getattr(self, "_first_step", 0)
+        step += self._first_step
         if self._step_seq:
             return self._step_seq[min(step, len(self._step_seq) - 1)]
         return step
@@ -577,11 +572,9 @@ class Commander:
     # -- every setpoint tick -------------------------------------------------------
     def update(self, t_s: float, wall_s: float, nav: NavInput) -> tuple[Setpoints, Reference]:
         """Setpoints for this tick and the reference they come from."""
-        self._t = t_s
         cp = self.params
         if self.home_ned is None and nav.valid:  # as PX4: home at the first position, again at arming
             self.home_ned = tuple(float(v) for v in nav.p_ned)
-            self.home_yaw = float(nav.yaw)
         if not self.armed:
             sp = self._hold if self._hold is not None else PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, nav.yaw)
             return Setpoints(vehicle=sp, armed=False), _ref(t_s, sp, "idle", "disarmed")
@@ -620,8 +613,6 @@ class Commander:
             if self._tool[0] == "frd":
                 arm_frd, ee = p, None
             else:
-                from .messages import EndEffectorSetpoint
-
                 arm_frd, ee = None, EndEffectorSetpoint(p, _ZERO3)
         return Setpoints(vehicle=ref.vehicle, ee=ee, arm_frd=arm_frd, contact=ref.contact, armed=True)
 
@@ -667,7 +658,6 @@ class Commander:
                 self._descent = _Descent(t_s, float(hold.p_ned[2]), float(hold.p_ned[0]), float(hold.p_ned[1]),
                                          float(hold.yaw), self.params.land_speed)
                 self.landed_state = LandedState.LANDING
-                self._rtl_phase = "land"
                 return self._update_descent(t_s, nav)
             return _ref(t_s, hold, "hold")
         return ref

@@ -133,8 +133,7 @@ from .hal.base import ArmLink, LinkError, LinkStats, MonotonicClock, SimClock, V
 from .messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, PositionSetpoint, VehicleState
 from .mission import MissionPlan
 from .scheduler import RingStats, Scheduler, SchedulerStats
-from .commander import (LANDED_REF_GAP, LANDED_SPEED, LANDED_TIME, Arm, Commander, Disarm, LandDetector, Mode,
-                        NavInput, Reply, Result, SetMode)
+from .commander import Arm, Commander, Disarm, LandDetector, Mode, NavInput, Reply, Result, SetMode
 from .trajectory import Reference, StartState, mission_time_limit, nominal_duration
 
 __all__ = [
@@ -397,6 +396,11 @@ class Onboard:
         self.cp = controller_params
         self.plan = mission_plan
         self.vehicle_link = vehicle_link
+        if isinstance(getattr(type(vehicle_link), "last_rx_monotonic_s", None), property):
+            # read every tick: the attribute, not a whole stats snapshot
+            self._last_rx_mono = lambda: vehicle_link.last_rx_monotonic_s
+        else:
+            self._last_rx_mono = lambda: vehicle_link.stats().last_rx_monotonic_s
         self.arm_link = arm_link
         self.lockstep = bool(lockstep)
         if clock is None:
@@ -419,11 +423,7 @@ class Onboard:
         outer_us = _period_us(rates.outer_hz, "rates.outer_hz")
         self._grid_us = math.lcm(self._arm_cmd_us, outer_us)
         self._log_us = _period_us(log_hz, "log_hz")
-        # Timeouts in the unit of the timeout base (see _tick).
-        if self.lockstep:
-            self._odo_timeout, self._arm_timeout = _us(self.odometry_timeout_s), _us(self.arm_timeout_s)
-        else:
-            self._odo_timeout, self._arm_timeout = self.odometry_timeout_s, self.arm_timeout_s
+        self._set_timeouts(self.odometry_timeout_s, self.arm_timeout_s, self.plant_timeout_s)
         self.fc = FlightController(vehicle_params, controller_params)
         self.gcs = gcs
         self.autostart = bool(autostart) and mission_plan is not None
@@ -433,7 +433,6 @@ class Onboard:
         self._gcs_offboard_seen: float | None = None
         self._next_snapshot = 0.0
         self._tool_frd = (0.0, 0.0, 0.0)
-        self._gcs_dirty = False
         self._last_update_s = 0.0
         self._stop = threading.Event()
         self._stop_signal: int | None = None
@@ -486,6 +485,14 @@ class Onboard:
         self._arm_misaligned = 0
         self._sched: Scheduler | None = None
         self._wall = 0.0
+
+    def _set_timeouts(self, odometry_s: float, arm_s: float, plant_s: float) -> None:
+        """The sample timeouts, also in the unit of the timeout base (see ``_tick``)."""
+        self.odometry_timeout_s, self.arm_timeout_s, self.plant_timeout_s = odometry_s, arm_s, plant_s
+        if self.lockstep:
+            self._odo_timeout, self._arm_timeout = _us(odometry_s), _us(arm_s)
+        else:
+            self._odo_timeout, self._arm_timeout = odometry_s, arm_s
 
     # -- control ---------------------------------------------------------------------
     def stop(self, signum: int | None = None) -> None:
@@ -651,8 +658,8 @@ class Onboard:
         if not self._started and self._ready(t, t_us):
             odo_fc = self._odo
             self._start(t)
-        if self.gcs is not None:
-            self._service_gcs(t)
+        if self.gcs is not None and self.fc.setpoints_due():
+            self._service_gcs(t)  # on the ticks that read setpoints: what it changes is read now
         log_due = t_us >= self._next_log_us
         sp, ref_log = self._setpoints(t, log_due)
         c0 = time.perf_counter()
@@ -723,8 +730,7 @@ class Onboard:
         if self._failsafe:
             sp = self._failsafe_setpoints(t)
             return sp, _synthetic_reference(t, sp.vehicle, "failsafe")
-        if self._ref is None or self.fc.setpoints_due() or log_due or self._sp_arm_lost != self._arm_lost or self._gcs_dirty:
-            self._gcs_dirty = False
+        if self._ref is None or self.fc.setpoints_due() or log_due or self._sp_arm_lost != self._arm_lost:
             sp, self._ref = self.commander.update(t, time.monotonic(), self._nav_input())
             self._sp_arm_lost = self._arm_lost
             if self._arm_lost and (sp.ee is not None or sp.arm_frd is not None or sp.contact is not None):
@@ -753,7 +759,6 @@ class Onboard:
             self._gcs_offboard_seen = off[1]
             cm.offboard(off[0], off[1])
         if reqs:
-            self._gcs_dirty = True
             if self._arm is not None:
                 self._tool_frd = tuple(self.fc.arm_model.forward_kinematics(self._arm.q).tolist())
             for r in reqs:
@@ -786,12 +791,7 @@ class Onboard:
             cm.set_params(cp.commander)
             self.cp = cp
             fs = cp.failsafe
-            self.odometry_timeout_s, self.arm_timeout_s, self.plant_timeout_s = (
-                fs.odometry_timeout, fs.arm_timeout, fs.plant_timeout)
-            if self.lockstep:
-                self._odo_timeout, self._arm_timeout = _us(fs.odometry_timeout), _us(fs.arm_timeout)
-            else:
-                self._odo_timeout, self._arm_timeout = fs.odometry_timeout, fs.arm_timeout
+            self._set_timeouts(fs.odometry_timeout, fs.arm_timeout, fs.plant_timeout)
             self._event(t, "param_set", str(r.token))
         elif r.kind == "mission":
             if not r.payload:
@@ -809,7 +809,7 @@ class Onboard:
                 except ValueError as exc:  # validated on upload; a late failure is reported
                     self.gcs.post_events([_status(t, f"Mission refused: {exc}", "critical")])
                     return
-                cm.set_mission(plan, step_seq, items=items, converter=remake)
+                cm.set_mission(plan, step_seq, converter=remake)
                 self._event(t, "mission_uploaded", f"{len(items)} items, {len(plan.steps)} steps")
         elif r.kind == "set_current":
             cm.mission_current = int(r.payload)
@@ -863,12 +863,6 @@ class Onboard:
             return None
         self._arm_resent += 1
         return ArmCommand(t, np.array(q, dtype=float), np.zeros(3))
-
-    def _last_rx_mono(self) -> float | None:
-        link = self.vehicle_link
-        if isinstance(getattr(type(link), "last_rx_monotonic_s", None), property):
-            return link.last_rx_monotonic_s  # no stats snapshot on the hot path
-        return link.stats().last_rx_monotonic_s
 
     def _check_timeouts(self, t: float, now: float) -> None:
         if self._started and not self._odometry_lost and now - self._odo_rx > self._odo_timeout:
@@ -1165,6 +1159,12 @@ def _vehicle_uri(uri: str, *, tlog: Path | None, realtime: bool) -> str:
     return uri + ("&" if "?" in uri else "?") + "&".join(extra)
 
 
+def _close(*links) -> None:
+    for link in links:
+        if link is not None:
+            link.close()
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from .hal.uri import open_arm_link, open_vehicle_link, parse_link_uri
@@ -1197,20 +1197,10 @@ def main(argv=None) -> int:
     try:
         vehicle = open_vehicle_link(vehicle_uri)
         arm = open_arm_link(args.arm_link, name)
-    except ValueError as exc:
-        if vehicle is not None:
-            vehicle.close()
-        if gcs is not None:
-            gcs.close()
+    except (ValueError, LinkError, OSError) as exc:
+        _close(vehicle, gcs)
         print(f"uam-fc: {exc}", file=sys.stderr)
-        return EXIT_CONFIG
-    except (LinkError, OSError) as exc:
-        if vehicle is not None:
-            vehicle.close()
-        if gcs is not None:
-            gcs.close()
-        print(f"uam-fc: {exc}", file=sys.stderr)
-        return EXIT_LINK
+        return EXIT_CONFIG if isinstance(exc, ValueError) else EXIT_LINK
     try:
         onboard = Onboard(
             vp, cp, plan, vehicle, arm,
@@ -1230,10 +1220,7 @@ def main(argv=None) -> int:
             mission_converter=convert,
         )  # fmt: skip
     except ValueError as exc:
-        vehicle.close()
-        arm.close()
-        if gcs is not None:
-            gcs.close()
+        _close(vehicle, arm, gcs)
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG
 
@@ -1249,8 +1236,7 @@ def main(argv=None) -> int:
         try:
             gcs.start()
         except OSError as exc:
-            vehicle.close()
-            arm.close()
+            _close(vehicle, arm)
             print(f"uam-fc: {exc}", file=sys.stderr)
             return EXIT_LINK
     try:

@@ -49,11 +49,10 @@ def _unset(v: float) -> bool:
     return v is None or not math.isfinite(v)
 
 
-def translate(command: int, p: tuple, home_alt_m: float, home_rel_alt_m: float = 0.0):
+def translate(command: int, p: tuple, home_alt_m: float):
     """``p``: the 7 params as floats (COMMAND_INT x/y already scaled to degrees).
     ``home_alt_m``: AMSL altitude of the home position, for MAV_CMD_NAV_TAKEOFF whose
-    param7 is AMSL (PX4); ``home_rel_alt_m`` is unused by now. Returns a request or a
-    ``(MAV_RESULT, text)`` tuple."""
+    param7 is AMSL (PX4). Returns a request or a ``(MAV_RESULT, text)`` tuple."""
     p1, p2, p3, p4, p5, p6, p7 = p
     if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
         if p1 not in (0.0, 1.0):

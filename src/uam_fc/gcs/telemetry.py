@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..commander import LandedState, Mode
+from ..geometry import quat_to_euler
 from .geo import GeoHome, global_from_ned
 from .px4 import custom_mode
 
@@ -114,12 +115,13 @@ def heartbeat(snap: Snapshot | None) -> mavlink.MAVLink_heartbeat_message:
                                              custom_mode(snap.mode), state, 3)
 
 
-def _euler(q) -> tuple[float, float, float]:
-    w, x, y, z = q
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
+def _rpy(q) -> list[float]:
+    return quat_to_euler(q).tolist()
+
+
+def _heading_deg(q) -> float:
+    """Yaw of ``q`` in degrees, [0, 360)."""
+    return math.degrees(_rpy(q)[2]) % 360.0
 
 
 def _ms(t: float) -> int:
@@ -132,7 +134,7 @@ def build(name: str, snap: Snapshot, home: GeoHome) -> list:
     if name == "HEARTBEAT":
         return [heartbeat(snap)]
     if name == "ATTITUDE":
-        r, p, y = _euler(snap.q_wxyz)
+        r, p, y = _rpy(snap.q_wxyz)
         w = snap.omega_frd
         return [mavlink.MAVLink_attitude_message(ms, r, p, y, w[0], w[1], w[2])]
     if name == "ATTITUDE_QUATERNION":
@@ -145,7 +147,7 @@ def build(name: str, snap: Snapshot, home: GeoHome) -> list:
         p, v = snap.p_ned, snap.v_ned
         lat, lon, alt = global_from_ned(home, p[0], p[1], p[2])
         home_z = snap.home_ned[2] if snap.home_ned is not None else 0.0
-        hdg = int(round(math.degrees(_euler(snap.q_wxyz)[2]) % 360.0 * 100.0)) % 36000
+        hdg = int(round(_heading_deg(snap.q_wxyz) * 100.0)) % 36000
         return [mavlink.MAVLink_global_position_int_message(
             ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
             int(round((home_z - p[2]) * 1000.0)), _cms(v[0]), _cms(v[1]), _cms(v[2]), hdg)]
@@ -182,7 +184,7 @@ def build(name: str, snap: Snapshot, home: GeoHome) -> list:
     if name == "VFR_HUD":
         p, v = snap.p_ned, snap.v_ned
         _, lon, alt = global_from_ned(home, p[0], p[1], p[2])
-        heading = int(round(math.degrees(_euler(snap.q_wxyz)[2]))) % 360
+        heading = int(round(_heading_deg(snap.q_wxyz))) % 360
         return [mavlink.MAVLink_vfr_hud_message(0.0, math.hypot(v[0], v[1]), heading,
                                                 int(round(100.0 * min(max(snap.thrust, 0.0), 1.0))), alt, -v[2])]
     if name == "MISSION_CURRENT":

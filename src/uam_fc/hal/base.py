@@ -23,7 +23,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, fields
-from typing import Protocol, Union, runtime_checkable
+from typing import ContextManager, Protocol, Union, runtime_checkable
 
 import numpy as np
 
@@ -169,6 +169,11 @@ class PlantVehicleLink(Protocol):
     def send_state(self, state: VehicleState) -> bool: ...
 
     def send_imu(self, imu: ImuSample) -> bool: ...
+
+    def batch(self) -> ContextManager:
+        """A context in which sends may be held back and go out together at its end (one
+        wake-up of the controller per tick); a backend without transport batching is a no-op."""
+        ...
 
     def poll_actuators(self) -> list[ActuatorCommand]:
         """Commands received since the last call, oldest first; never blocks."""

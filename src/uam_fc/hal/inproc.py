@@ -15,6 +15,7 @@ is dropped and counted in the receiver's ``dropped_overflow``.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections import deque
 
@@ -139,6 +140,9 @@ class InprocPlantVehicleLink(_End):
 
     def send_imu(self, imu: ImuSample) -> bool:
         return self._send(sanitize_imu_sample(imu))
+
+    def batch(self):
+        return contextlib.nullcontext(self)  # each sample is delivered as it is sent
 
     def poll_actuators(self) -> list[ActuatorCommand]:
         return self._rx.drain(0.0)
