@@ -44,6 +44,10 @@ __all__ = [
     "MonotonicClock",
     "SimClock",
     "QUAT_NORM_TOLERANCE",
+    "check_floats",
+    "check_motors",
+    "check_time",
+    "check_unit_quat",
     "sanitize_vehicle_state",
     "sanitize_imu_sample",
     "sanitize_actuator_command",
@@ -337,22 +341,28 @@ class SimClock:
 # ------------------------------------------------------------- outgoing validation
 
 
-def _floats(a, n: int, what: str) -> tuple[float, ...]:
+def check_floats(a, n: int, what: str) -> tuple[float, ...]:
     """``a`` as a tuple of ``n`` finite Python floats, or :class:`LinkEncodeError`."""
-    try:
-        arr = np.asarray(a, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise LinkEncodeError(f"{what}: not numeric ({exc})") from None
-    if arr.shape != (n,):
-        raise LinkEncodeError(f"{what}: expected shape ({n},), got {arr.shape}")
-    vals = tuple(arr.tolist())
+    if type(a) is np.ndarray and a.dtype == np.float64:  # the common case, without a copy
+        if a.shape != (n,):
+            raise LinkEncodeError(f"{what}: expected shape ({n},), got {a.shape}")
+        vals = tuple(a.tolist())
+    else:
+        try:
+            arr = np.asarray(a, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise LinkEncodeError(f"{what}: not numeric ({exc})") from None
+        if arr.shape != (n,):
+            raise LinkEncodeError(f"{what}: expected shape ({n},), got {arr.shape}")
+        vals = tuple(arr.tolist())
     for v in vals:
         if not math.isfinite(v):
             raise LinkEncodeError(f"{what}: non-finite value in {vals}")
     return vals
 
 
-def _time(t_s, what: str) -> float:
+def check_time(t_s, what: str) -> float:
+    """``t_s`` as a finite, non-negative float, or :class:`LinkEncodeError`."""
     try:
         t = float(t_s)
     except (TypeError, ValueError):
@@ -362,60 +372,67 @@ def _time(t_s, what: str) -> float:
     return t
 
 
-def _unit_quat(q, what: str) -> tuple[float, float, float, float]:
-    w, x, y, z = _floats(q, 4, what)
+def check_unit_quat(q, what: str) -> tuple[float, float, float, float]:
+    """``q`` renormalized, if its norm is within ``QUAT_NORM_TOLERANCE`` of 1."""
+    w, x, y, z = check_floats(q, 4, what)
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if abs(n - 1.0) > QUAT_NORM_TOLERANCE:
         raise LinkEncodeError(f"{what}: not a unit quaternion (norm {n:.6g})")
     return (w / n, x / n, y / n, z / n)
 
 
+def check_motors(motors) -> tuple[float, float, float, float]:
+    """Four finite motor commands in [0, 1], or :class:`LinkEncodeError`."""
+    vals = check_floats(motors, 4, "ActuatorCommand.motors")
+    for u in vals:
+        if not (0.0 <= u <= 1.0):
+            raise LinkEncodeError(f"ActuatorCommand.motors: must lie in [0, 1], got {vals}")
+    return vals
+
+
 def sanitize_vehicle_state(state: VehicleState) -> VehicleState:
     """A validated copy of ``state`` (unit quaternion renormalized); :class:`LinkEncodeError`."""
     return VehicleState(
-        t_s=_time(state.t_s, "VehicleState"),
-        p_ned=np.array(_floats(state.p_ned, 3, "VehicleState.p_ned")),
-        v_ned=np.array(_floats(state.v_ned, 3, "VehicleState.v_ned")),
-        q_wxyz=np.array(_unit_quat(state.q_wxyz, "VehicleState.q_wxyz")),
-        omega_frd=np.array(_floats(state.omega_frd, 3, "VehicleState.omega_frd")),
+        t_s=check_time(state.t_s, "VehicleState"),
+        p_ned=np.array(check_floats(state.p_ned, 3, "VehicleState.p_ned")),
+        v_ned=np.array(check_floats(state.v_ned, 3, "VehicleState.v_ned")),
+        q_wxyz=np.array(check_unit_quat(state.q_wxyz, "VehicleState.q_wxyz")),
+        omega_frd=np.array(check_floats(state.omega_frd, 3, "VehicleState.omega_frd")),
     )
 
 
 def sanitize_imu_sample(imu: ImuSample) -> ImuSample:
     return ImuSample(
-        t_s=_time(imu.t_s, "ImuSample"),
-        omega_frd=np.array(_floats(imu.omega_frd, 3, "ImuSample.omega_frd")),
+        t_s=check_time(imu.t_s, "ImuSample"),
+        omega_frd=np.array(check_floats(imu.omega_frd, 3, "ImuSample.omega_frd")),
         specific_force_frd=np.array(
-            _floats(imu.specific_force_frd, 3, "ImuSample.specific_force_frd")
+            check_floats(imu.specific_force_frd, 3, "ImuSample.specific_force_frd")
         ),
     )
 
 
 def sanitize_actuator_command(cmd: ActuatorCommand) -> ActuatorCommand:
     """Validated copy; motors must be 4 values in [0, 1]."""
-    motors = _floats(cmd.motors, 4, "ActuatorCommand.motors")
-    for u in motors:
-        if not (0.0 <= u <= 1.0):
-            raise LinkEncodeError(f"ActuatorCommand.motors: must lie in [0, 1], got {motors}")
+    motors = check_motors(cmd.motors)
     return ActuatorCommand(
-        t_s=_time(cmd.t_s, "ActuatorCommand"), motors=np.array(motors), armed=bool(cmd.armed)
+        t_s=check_time(cmd.t_s, "ActuatorCommand"), motors=np.array(motors), armed=bool(cmd.armed)
     )
 
 
 def sanitize_arm_state(state: ArmState) -> ArmState:
     return ArmState(
-        t_s=_time(state.t_s, "ArmState"),
-        q=np.array(_floats(state.q, 3, "ArmState.q")),
-        qd=np.array(_floats(state.qd, 3, "ArmState.qd")),
-        f_tip_frd=np.array(_floats(state.f_tip_frd, 3, "ArmState.f_tip_frd")),
+        t_s=check_time(state.t_s, "ArmState"),
+        q=np.array(check_floats(state.q, 3, "ArmState.q")),
+        qd=np.array(check_floats(state.qd, 3, "ArmState.qd")),
+        f_tip_frd=np.array(check_floats(state.f_tip_frd, 3, "ArmState.f_tip_frd")),
     )
 
 
 def sanitize_arm_command(cmd: ArmCommand) -> ArmCommand:
     return ArmCommand(
-        t_s=_time(cmd.t_s, "ArmCommand"),
-        q_sp=np.array(_floats(cmd.q_sp, 3, "ArmCommand.q_sp")),
-        qd_sp=np.array(_floats(cmd.qd_sp, 3, "ArmCommand.qd_sp")),
+        t_s=check_time(cmd.t_s, "ArmCommand"),
+        q_sp=np.array(check_floats(cmd.q_sp, 3, "ArmCommand.q_sp")),
+        qd_sp=np.array(check_floats(cmd.qd_sp, 3, "ArmCommand.qd_sp")),
     )
 
 

@@ -272,7 +272,7 @@ class _MavlinkGarbage:
             if frame[0] == 0xFE:
                 c.dropped_wrong_version += 1
                 continue
-            if msg.get_header().srcSystem != inner._peer_sysid:
+            if frame[5] != inner._peer_sysid:  # MAVLink 2 header: sysid at byte 5
                 c.dropped_wrong_sysid += 1
                 continue
             try:

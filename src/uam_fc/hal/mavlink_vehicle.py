@@ -21,9 +21,11 @@ is the configured peer's.
 Framing is ours, not pymavlink's ``parse_char``: pymavlink discards a whole declared
 frame length after a bad CRC, so a stray ``0xFD`` in garbage can swallow the valid frames
 that follow (and in lockstep stall until more bytes arrive). Our framer tries every
-start byte, CRC-checks each candidate with pymavlink's ``decode`` and, when a candidate
-is incomplete, looks ahead for a complete valid frame after it. Frames of messages
-outside the ``common`` dialect cannot be CRC-checked and are discarded as noise.
+start byte, CRC-checks each candidate and, when a candidate is incomplete, looks ahead
+for a complete valid frame after it. Frames of messages outside the ``common`` dialect
+cannot be CRC-checked and are discarded as noise. The three messages of a lockstep tick
+are encoded and decoded by :mod:`uam_fc.hal.mavlink_codec` (one ``struct`` call a frame,
+layouts from pymavlink's dialect); every other frame goes through pymavlink's ``decode``.
 
 Both classes do all I/O inside their own calls (non-blocking sockets and ``select.poll``);
 no background thread. Use each object from one thread.
@@ -44,6 +46,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from ..geometry import quat_rotate, quat_rotate_inv
+from . import mavlink_codec as _codec
 from ..messages import ActuatorCommand, ImuSample, VehicleState
 from .base import (
     QUAT_NORM_TOLERANCE,
@@ -52,9 +55,10 @@ from .base import (
     LinkError,
     LinkStats,
     VehicleMessage,
-    sanitize_actuator_command,
-    sanitize_imu_sample,
-    sanitize_vehicle_state,
+    check_floats,
+    check_motors,
+    check_time,
+    check_unit_quat,
     seq_gap,
 )
 
@@ -100,10 +104,28 @@ _IFLAG_SIGNED = mavlink2.MAVLINK_IFLAG_SIGNED
 _MSG_HIL_SENSOR = mavlink2.MAVLINK_MSG_ID_HIL_SENSOR  # 107
 _MSG_ODOMETRY = mavlink2.MAVLINK_MSG_ID_ODOMETRY  # 331
 _MSG_HIL_ACTUATOR_CONTROLS = mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS  # 93
+_FAST_CODECS = _codec.CODECS
+_HIL_SENSOR, _ODOMETRY, _HIL_ACT = _codec.HIL_SENSOR, _codec.ODOMETRY, _codec.HIL_ACTUATOR_CONTROLS
+
+
+def _require_layout(cls, names: tuple[str, ...]) -> None:
+    """The value tuples below are built and read by position: check the dialect's wire
+    order once, at import, instead of trusting it silently."""
+    if tuple(cls.ordered_fieldnames) != names:
+        raise RuntimeError(f"pymavlink's {cls.msgname} wire order changed: {cls.ordered_fieldnames}")
+
+
+_require_layout(mavlink2.MAVLink_hil_sensor_message, (
+    "time_usec", "xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro", "xmag", "ymag", "zmag", "abs_pressure",
+    "diff_pressure", "pressure_alt", "temperature", "fields_updated", "id"))  # fmt: skip
+_require_layout(mavlink2.MAVLink_odometry_message, (
+    "time_usec", "x", "y", "z", "q", "vx", "vy", "vz", "rollspeed", "pitchspeed", "yawspeed", "pose_covariance",
+    "velocity_covariance", "frame_id", "child_frame_id", "reset_counter", "estimator_type", "quality"))  # fmt: skip
+_require_layout(mavlink2.MAVLink_hil_actuator_controls_message, ("time_usec", "flags", "controls", "mode"))
 
 _UINT64_MAX_S = (2**64 - 1) * 1e-6
-_NAN21 = [math.nan] * 21
-_ZEROS12 = [0.0] * 12
+_NAN42 = (math.nan,) * 42  # ODOMETRY's two covariances: unknown
+_ZEROS12 = (0.0,) * 12  # HIL_ACTUATOR_CONTROLS' unused controls
 
 
 def _time_usec(t_s: float) -> int:
@@ -191,6 +213,10 @@ class _Framer:
         return _HEADER_V1 + buf[pos + 1] + _CRC_LEN
 
     def _decode(self, buf: bytearray, pos: int, flen: int):
+        if buf[pos] == _STX_V2:
+            codec = _FAST_CODECS.get(buf[pos + 7] | (buf[pos + 8] << 8) | (buf[pos + 9] << 16))
+            if codec is not None:
+                return codec.decode(buf, pos, flen)
         try:
             msg = self._decoder.decode(bytearray(buf[pos : pos + flen]))
         except Exception:  # MAVError (CRC, length) or anything pymavlink raises on junk
@@ -354,14 +380,14 @@ class _MavlinkEndpoint:
                 raise ValueError(f"{name} must be an integer in [0, 255], got {v!r}")
         if max_read_bytes < 1 or tx_buffer_bytes < 300:
             raise ValueError("max_read_bytes must be >= 1 and tx_buffer_bytes >= 300")
-        self._encoder = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._sysid, self._compid, self._seq = sysid, compid, 0
         self._peer_sysid = peer_sysid
         self._counters = LinkCounters()
         self._framer = _Framer(self._counters)
         self._max_read = int(max_read_bytes)
         self._tx_limit = int(tx_buffer_bytes)
         self._stream: _TcpStream | None = None
-        self._last_seq: dict[tuple[int, int], int] = {}
+        self._last_seq: dict[int, int] = {}  # peer component id -> last sequence number
         self._closed = False
         self._corked = False
         self._tlog = TlogWriter(tlog_path) if tlog_path is not None else None
@@ -379,12 +405,12 @@ class _MavlinkEndpoint:
     def connected(self) -> bool:
         return self._stream is not None
 
-    def _pack(self, msg) -> bytes:
+    def _pack(self, codec: _codec.WireCodec, values: tuple) -> bytes:
         try:
-            frame = msg.pack(self._encoder)
+            frame = codec.encode(self._seq, self._sysid, self._compid, values)
         except (struct.error, OverflowError, TypeError, ValueError) as exc:
-            raise LinkEncodeError(f"cannot encode {msg.get_type()}: {exc}") from None
-        self._encoder.seq = (self._encoder.seq + 1) % 256
+            raise LinkEncodeError(f"cannot encode {codec.name}: {exc}") from None
+        self._seq = (self._seq + 1) & 0xFF
         return frame
 
     def _send_frame(self, frame: bytes) -> bool:
@@ -430,13 +456,13 @@ class _MavlinkEndpoint:
             if frame[0] == _STX_V1:
                 c.dropped_wrong_version += 1
                 continue
-            hdr = msg.get_header()
-            if hdr.srcSystem != self._peer_sysid:
+            # MAVLink 2 header: seq, sysid, compid at bytes 4, 5, 6
+            if frame[5] != self._peer_sysid:
                 c.dropped_wrong_sysid += 1
                 continue
-            key = (hdr.srcSystem, hdr.srcComponent)
-            c.lost += seq_gap(self._last_seq.get(key), hdr.seq, 256)
-            self._last_seq[key] = hdr.seq
+            key = frame[6]
+            c.lost += seq_gap(self._last_seq.get(key), frame[4], 256)
+            self._last_seq[key] = frame[4]
             out.append(msg)
         if self._tlog is not None and data:
             self._tlog.flush()
@@ -660,14 +686,16 @@ class MavlinkVehicleLink(_MavlinkEndpoint):
         c = self._counters
         mid = msg.get_msgId()
         if mid == _MSG_HIL_SENSOR:
-            vals = (msg.xacc, msg.yacc, msg.zacc, msg.xgyro, msg.ygyro, msg.zgyro)
+            # time_usec, xacc, yacc, zacc, xgyro, ygyro, zgyro, ..., fields_updated, id
+            v = msg.values
+            vals = v[1:7]
             if not _all_finite(vals):
                 c.dropped_nonfinite += 1
                 return None
-            if msg.fields_updated & HIL_SENSOR_IMU_FIELDS != HIL_SENSOR_IMU_FIELDS:
+            if v[14] & HIL_SENSOR_IMU_FIELDS != HIL_SENSOR_IMU_FIELDS:
                 c.dropped_invalid += 1
                 return None
-            t_s = msg.time_usec * 1e-6
+            t_s = v[0] * 1e-6
             c.accept(t_s)
             return ImuSample(
                 t_s=t_s,
@@ -675,29 +703,31 @@ class MavlinkVehicleLink(_MavlinkEndpoint):
                 specific_force_frd=np.array(vals[:3]),
             )
         if mid == _MSG_ODOMETRY:
-            q = msg.q
-            vals = (msg.x, msg.y, msg.z, q[0], q[1], q[2], q[3], msg.vx, msg.vy, msg.vz,
-                    msg.rollspeed, msg.pitchspeed, msg.yawspeed)  # fmt: skip
+            # time_usec, x, y, z, q[4], vx, vy, vz, rollspeed, pitchspeed, yawspeed,
+            # 42 covariances, frame_id, child_frame_id, reset_counter, estimator_type, quality
+            v = msg.values
+            vals = v[1:14]
             if not _all_finite(vals):
                 c.dropped_nonfinite += 1
                 return None
-            n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            qw, qx, qy, qz = vals[3:7]
+            n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            child = v[57]
             if (
-                msg.frame_id != mavlink2.MAV_FRAME_LOCAL_NED
-                or msg.child_frame_id
-                not in (mavlink2.MAV_FRAME_BODY_FRD, mavlink2.MAV_FRAME_LOCAL_NED)
+                v[56] != mavlink2.MAV_FRAME_LOCAL_NED
+                or child not in (mavlink2.MAV_FRAME_BODY_FRD, mavlink2.MAV_FRAME_LOCAL_NED)
                 or abs(n - 1.0) > QUAT_NORM_TOLERANCE
             ):
                 c.dropped_invalid += 1
                 return None
-            q_wxyz = np.array((q[0] / n, q[1] / n, q[2] / n, q[3] / n))
-            v = (msg.vx, msg.vy, msg.vz)
-            if msg.child_frame_id == mavlink2.MAV_FRAME_BODY_FRD:
-                v_ned = quat_rotate(q_wxyz, v)
+            q_wxyz = np.array((qw / n, qx / n, qy / n, qz / n))
+            vel = vals[7:10]
+            if child == mavlink2.MAV_FRAME_BODY_FRD:
+                v_ned = quat_rotate(q_wxyz, vel)
             else:
-                v_ned = np.array(v)
-            self._reset_counter = msg.reset_counter
-            t_s = msg.time_usec * 1e-6
+                v_ned = np.array(vel)
+            self._reset_counter = v[58]
+            t_s = v[0] * 1e-6
             c.accept(t_s)
             return VehicleState(
                 t_s=t_s,
@@ -717,16 +747,16 @@ class MavlinkVehicleLink(_MavlinkEndpoint):
         """
         if self._closed:
             raise LinkError("link is closed")
-        cmd = sanitize_actuator_command(cmd)
+        motors = check_motors(cmd.motors)
         mode = mavlink2.MAV_MODE_FLAG_HIL_ENABLED
         if cmd.armed:
             mode |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
-        msg = self._encoder.hil_actuator_controls_encode(
-            _time_usec(cmd.t_s), cmd.motors.tolist() + _ZEROS12, mode, self._flags
-        )
+        # time_usec, flags, controls[16], mode
+        frame = self._pack(_HIL_ACT, (_time_usec(check_time(cmd.t_s, "ActuatorCommand")), self._flags,
+                                      *motors, *_ZEROS12, mode))  # fmt: skip
         if self._stream is None:
             self._service(0.0)  # a send is also a chance to (re)connect
-        return self._send_frame(self._pack(msg))
+        return self._send_frame(frame)
 
 
 class MavlinkPlantVehicleLink(_MavlinkEndpoint):
@@ -840,20 +870,22 @@ class MavlinkPlantVehicleLink(_MavlinkEndpoint):
         if msg.get_msgId() != _MSG_HIL_ACTUATOR_CONTROLS:
             c.ignored += 1
             return
-        motors = msg.controls[:4]
+        v = msg.values  # time_usec, flags, controls[16], mode
+        motors = v[2:6]
         if not _all_finite(motors):
             c.dropped_nonfinite += 1
             return
-        if not all(0.0 <= u <= 1.0 for u in motors):
-            c.dropped_invalid += 1
-            return
-        t_s = msg.time_usec * 1e-6
+        for u in motors:
+            if not 0.0 <= u <= 1.0:
+                c.dropped_invalid += 1
+                return
+        t_s = v[0] * 1e-6
         cmd = ActuatorCommand(
             t_s=t_s,
             motors=np.array(motors),
-            armed=bool(msg.mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED),
+            armed=bool(v[18] & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED),
         )
-        self._peer_lockstep = bool(msg.flags & mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+        self._peer_lockstep = bool(v[1] & mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
         c.accept(t_s)
         if len(self._pending) >= self._queue_len:
             self._pending.popleft()
@@ -899,43 +931,31 @@ class MavlinkPlantVehicleLink(_MavlinkEndpoint):
         """Send ``state`` as ODOMETRY (velocity rotated into body FRD, covariances unknown)."""
         if self._closed:
             raise LinkError("link is closed")
-        s = sanitize_vehicle_state(state)
-        q = s.q_wxyz.tolist()
-        p = s.p_ned.tolist()
-        v_frd = quat_rotate_inv(s.q_wxyz, s.v_ned).tolist()
-        w = s.omega_frd.tolist()
-        msg = self._encoder.odometry_encode(
-            _time_usec(s.t_s),
-            mavlink2.MAV_FRAME_LOCAL_NED,
-            mavlink2.MAV_FRAME_BODY_FRD,
-            p[0], p[1], p[2], q,
-            v_frd[0], v_frd[1], v_frd[2],
-            w[0], w[1], w[2],
-            _NAN21, _NAN21,
-            self._reset_counter,
-            mavlink2.MAV_ESTIMATOR_TYPE_MOCAP,
-            100,
-        )  # fmt: skip
-        return self._send_state_frame(msg)
+        t_us = _time_usec(check_time(state.t_s, "VehicleState"))
+        p = check_floats(state.p_ned, 3, "VehicleState.p_ned")
+        v = check_floats(state.v_ned, 3, "VehicleState.v_ned")
+        q = check_unit_quat(state.q_wxyz, "VehicleState.q_wxyz")
+        w = check_floats(state.omega_frd, 3, "VehicleState.omega_frd")
+        v_frd = quat_rotate_inv(q, v).tolist()
+        return self._send_state_frame(self._pack(_ODOMETRY, (
+            t_us, *p, *q, *v_frd, *w, *_NAN42,
+            mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_BODY_FRD, self._reset_counter,
+            mavlink2.MAV_ESTIMATOR_TYPE_MOCAP, 100,
+        )))  # fmt: skip
 
     def send_imu(self, imu: ImuSample) -> bool:
         """Send ``imu`` as HIL_SENSOR (accelerometer and gyro; mag/baro zero, bits clear)."""
         if self._closed:
             raise LinkError("link is closed")
-        s = sanitize_imu_sample(imu)
-        a = s.specific_force_frd.tolist()
-        w = s.omega_frd.tolist()
-        msg = self._encoder.hil_sensor_encode(
-            _time_usec(s.t_s),
-            a[0], a[1], a[2], w[0], w[1], w[2],
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-            HIL_SENSOR_IMU_FIELDS,
-            0,
-        )  # fmt: skip
-        return self._send_state_frame(msg)
+        t_us = _time_usec(check_time(imu.t_s, "ImuSample"))
+        a = check_floats(imu.specific_force_frd, 3, "ImuSample.specific_force_frd")
+        w = check_floats(imu.omega_frd, 3, "ImuSample.omega_frd")
+        # time_usec, acc, gyro, mag[3], abs/diff pressure, pressure_alt, temperature, fields_updated, id
+        return self._send_state_frame(self._pack(_HIL_SENSOR, (
+            t_us, *a, *w, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, HIL_SENSOR_IMU_FIELDS, 0,
+        )))  # fmt: skip
 
-    def _send_state_frame(self, msg) -> bool:
-        frame = self._pack(msg)
+    def _send_state_frame(self, frame: bytes) -> bool:
         if self._stream is None:
             self._service(0.0)  # pick up a controller that connected meanwhile
         return self._send_frame(frame)
