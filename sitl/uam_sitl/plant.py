@@ -459,6 +459,13 @@ class Plant:
         # The plant clips the servo torque itself; the joint-limit spring adds on top of it,
         # so MuJoCo must not clip the control again (the rk4 engine does not either).
         self._mjm.actuator_ctrllimited[:] = 0
+        # The plant computes every contact itself (contact planes, ground) and the model has no
+        # joint limits, equality constraints or sensors: MuJoCo's collision detection and
+        # constraint stage find nothing, four times per RK4 step (~10 % of mj_step). Switched
+        # off, the step does the same arithmetic on the same state.
+        if self._mjm.neq == 0 and self._mjm.nsensor == 0 and not self._mjm.jnt_limited.any():
+            D = mujoco.mjtDisableBit
+            self._mjm.opt.disableflags |= D.mjDSBL_CONTACT | D.mjDSBL_CONSTRAINT | D.mjDSBL_LIMIT | D.mjDSBL_EQUALITY
         self._mj_jacp = np.zeros((3, self._mjm.nv))
         self._mj_f = np.zeros(3)
         self._mj_n = np.zeros(3)
@@ -470,6 +477,7 @@ class Plant:
         d = self._mjd
         self._mj_qpos, self._mj_qvel, self._mj_ctrl = d.qpos, d.qvel, d.ctrl
         self._mj_xfrc, self._mj_qfrc, self._mj_site_xpos = d.xfrc_applied, d.qfrc_applied, d.site_xpos
+        self._mj_tool_xpos = d.site_xpos[self._mj_tool]  # the tool site's row (a view, like the above)
 
     def reset(self, x0=None) -> None:
         """Back to time 0 with state ``x0`` (19,) or the world's initial state; disarmed,
@@ -550,17 +558,23 @@ class Plant:
         """Truth (19,): ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qd_arm]`` (a copy)."""
         return np.array(self._xl)
 
+    def state_tuple(self) -> tuple:
+        """:attr:`state` as a tuple of 19 Python floats (the logger's form, no array)."""
+        return tuple(self._xl)
+
     def tool_position_ned(self) -> np.ndarray:
         """True tool point (m, NED) at the current state."""
+        return np.array(self.tool_position_ned_tuple())
+
+    def tool_position_ned_tuple(self) -> tuple:
+        """:meth:`tool_position_ned` as three Python floats."""
         x = self._xl
         R = self._Rl
         p = self.model.arm.forward_kinematics_tuple(x[13:16])
-        return np.array(
-            (
-                x[0] + R[0] * p[0] + R[1] * p[1] + R[2] * p[2],
-                x[1] + R[3] * p[0] + R[4] * p[1] + R[5] * p[2],
-                x[2] + R[6] * p[0] + R[7] * p[1] + R[8] * p[2],
-            )
+        return (
+            x[0] + R[0] * p[0] + R[1] * p[1] + R[2] * p[2],
+            x[1] + R[3] * p[0] + R[4] * p[1] + R[5] * p[2],
+            x[2] + R[6] * p[0] + R[7] * p[1] + R[8] * p[2],
         )
 
     @property
@@ -575,6 +589,15 @@ class Plant:
 
     def true_disturbance(self) -> TrueDisturbance:
         """What the environment applied during the last step (see :class:`TrueDisturbance`)."""
+        t_s, f_tip, n_tip, t_frd, f_frd, contact, fn, in_contact, f_body, n_body = self.true_disturbance_tuple()
+        return TrueDisturbance(
+            t_s, np.array(f_tip), np.array(n_tip), np.array(t_frd), np.array(f_frd),
+            np.array(contact), float(fn), bool(in_contact), np.array(f_body), np.array(n_body),
+        )
+
+    def true_disturbance_tuple(self) -> tuple:
+        """:meth:`true_disturbance` as a tuple in :class:`TrueDisturbance`'s field order, the
+        vectors as 3-tuples of floats (the logger's form: no arrays, no result object)."""
         f_tip, n_tip, contact, fn, in_contact, r_ned, f_body, n_body, R = self._env
         fx, fy, fz = f_tip
         rx, ry, rz = r_ned
@@ -592,10 +615,7 @@ class Plant:
             R[1] * fx + R[4] * fy + R[7] * fz,
             R[2] * fx + R[5] * fy + R[8] * fz,
         )
-        return TrueDisturbance(
-            self._env_t, np.array(f_tip), np.array(n_tip), np.array(t_frd), np.array(f_frd),
-            np.array(contact), float(fn), bool(in_contact), np.array(f_body), np.array(n_body),
-        )
+        return (self._env_t, f_tip, n_tip, t_frd, f_frd, contact, float(fn), bool(in_contact), f_body, n_body)
 
     def status(self) -> PlantStatus:
         return PlantStatus(
@@ -655,24 +675,24 @@ class Plant:
         self._f = f = [k_f * w0 * w0, k_f * w1 * w1, k_f * w2 * w2, k_f * w3 * w3]
         # -- servos and joint limits -------------------------------------------------
         kp, kd, tmax, qdmax = self._kp, self._kd, self._tau_max, self._qd_max
-        tau = self._tau
-        q_sp, qd_sp, q_ref = self._q_sp, self._qd_sp, self._q_ref
-        q_lo, q_hi = self._q_min, self._q_max
         dq_max = qdmax * self.dt
-        for i in range(3):
-            q, qd = x[13 + i], x[16 + i]
-            e = q_sp[i] - q_ref[i]
-            qr = q_ref[i] + (dq_max if e > dq_max else (-dq_max if e < -dq_max else e))
-            q_ref[i] = qr
-            ti = kp * (qr - q) + kd * (qd_sp[i] - qd)
+        tau, q_ref = [], []
+        # per joint, zipped rather than indexed (the same arithmetic, fewer lookups at 1 kHz)
+        for q, qd, qs, qds, qr, lo, hi in zip(x[13:16], x[16:19], self._q_sp, self._qd_sp, self._q_ref,
+                                             self._q_min, self._q_max):
+            e = qs - qr
+            qr = qr + (dq_max if e > dq_max else (-dq_max if e < -dq_max else e))
+            q_ref.append(qr)
+            ti = kp * (qr - q) + kd * (qds - qd)
             ti = tmax if ti > tmax else (-tmax if ti < -tmax else ti)
             if (qd > qdmax and ti > 0.0) or (qd < -qdmax and ti < 0.0):
                 ti = 0.0
-            if q > q_hi[i]:
-                ti += -self._k_limit * (q - q_hi[i]) - (self._c_limit * qd if qd > 0.0 else 0.0)
-            elif q < q_lo[i]:
-                ti += -self._k_limit * (q - q_lo[i]) - (self._c_limit * qd if qd < 0.0 else 0.0)
-            tau[i] = ti
+            if q > hi:
+                ti += -self._k_limit * (q - hi) - (self._c_limit * qd if qd > 0.0 else 0.0)
+            elif q < lo:
+                ti += -self._k_limit * (q - lo) - (self._c_limit * qd if qd < 0.0 else 0.0)
+            tau.append(ti)
+        self._tau, self._q_ref = tau, q_ref
         # -- environment ---------------------------------------------------------------
         R = self._Rl
         f_tip, n_tip, r_tool = self._tip_wrench(t, x, R)
@@ -718,9 +738,10 @@ class Plant:
             mj, m, d = self._mj, self._mjm, self._mjd
             mj.mj_kinematics(m, d)
             mj.mj_comPos(m, d)
-            p = self._mj_site_xpos[self._mj_tool].tolist()
+            p = self._mj_tool_xpos.tolist()
             mj.mj_jacSite(m, d, self._mj_jacp, None, self._mj_tool)
-            v = (self._mj_jacp @ self._mj_qvel).tolist()
+            # ndarray.dot: the same BLAS product as ``@`` without the matmul ufunc's overhead
+            v = self._mj_jacp.dot(self._mj_qvel).tolist()
             return (p[0] - x[0], p[1] - x[1], p[2] - x[2]), (v[0], v[1], v[2])
         arm = self.model.arm
         qa = x[13:16]
@@ -866,17 +887,17 @@ class Plant:
             self._xfrc_body = body
         qfrc = self._mj_qfrc
         if f_tip[0] or f_tip[1] or f_tip[2] or n_tip[0] or n_tip[1] or n_tip[2]:
-            qp = self._mj_qpos
+            x = self._xl  # the state at the start of the step: qpos[0:3] as floats
             if not (f_tip[0] or f_tip[1] or f_tip[2]):
                 # Torque only: the kinematics below has not run yet.
                 mj.mj_kinematics(m, d)
                 mj.mj_comPos(m, d)
             p = self._mj_p
-            p[0], p[1], p[2] = qp[0] + r_tool[0], qp[1] + r_tool[1], qp[2] + r_tool[2]
+            p[0], p[1], p[2] = x[0] + r_tool[0], x[1] + r_tool[1], x[2] + r_tool[2]
             fv, nv = self._mj_f, self._mj_n
             fv[0], fv[1], fv[2] = f_tip
             nv[0], nv[1], nv[2] = n_tip
-            qfrc[:] = 0.0
+            qfrc.fill(0.0)
             mj.mj_applyFT(m, d, fv, nv, p, self._mj_link3, qfrc)
             self._qfrc_dirty = True
         elif getattr(self, "_qfrc_dirty", False):

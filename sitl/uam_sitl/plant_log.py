@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 __all__ = ["plant_log_row"]
 
 
 def plant_log_row(plant) -> dict:
     """Truth at the plant's current time: vehicle state, joints, tool, contact, the
-    environment's wrench and its torque about the vehicle CoM (FRD)."""
-    x = plant.state
-    td = plant.true_disturbance()
+    environment's wrench and its torque about the vehicle CoM (FRD).
+
+    Built from the plant's float read-outs (``state_tuple`` and friends): vectors go in as
+    tuples, which ``ColumnLog.arrays`` stacks into the same float arrays as numpy rows would,
+    without a dozen small arrays per row."""
+    x = plant.state_tuple()
+    _, f_tip, _, t_frd, _, _, fn, in_contact, _, _ = plant.true_disturbance_tuple()
     return {
         "t": plant.t_s,
         "p_ned": x[0:3],
@@ -19,9 +21,9 @@ def plant_log_row(plant) -> dict:
         "q_wxyz": x[6:10],
         "omega_frd": x[10:13],
         "q_arm": x[13:16],
-        "ee_ned": plant.tool_position_ned(),
-        "in_contact": bool(td.in_contact),
-        "contact_force_n": float(td.contact_normal_force),
-        "tau_true_frd": np.asarray(td.torque_com_frd, dtype=float),
-        "f_true_ned": np.asarray(td.f_tip_ned, dtype=float),
+        "ee_ned": plant.tool_position_ned_tuple(),
+        "in_contact": in_contact,
+        "contact_force_n": fn,
+        "tau_true_frd": t_frd,
+        "f_true_ned": f_tip,
     }

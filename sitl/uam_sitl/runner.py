@@ -135,6 +135,17 @@ class _Progress:
 
 
 
+def _diverged(p_ned, p_ref_ned) -> bool:
+    """The true position is not finite or more than 2 m from the reference (on floats: the
+    numpy form costs ~8 us per logged tick)."""
+    x0, x1, x2 = p_ned
+    r0, r1, r2 = p_ref_ned.tolist() if isinstance(p_ref_ned, np.ndarray) else p_ref_ned
+    if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
+        return True
+    d0, d1, d2 = x0 - r0, x1 - r1, x2 - r2
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) > 2.0
+
+
 def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> RunResult:
     mf: MissionFile = load_mission(mission_path)
     vehicle_path = opts.vehicle_path or mf.mission.vehicle_path or default_vehicle_path()
@@ -191,9 +202,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 row = fc_log_row(fc, ref, t, out.actuators.motors)
                 row.update(plant_log_row(plant))
                 log.add(row)
-                x = row["p_ned"]
                 progress.update(t)
-                if not np.all(np.isfinite(x)) or float(np.linalg.norm(x - fc.p_ref)) > 2.0:
+                if _diverged(row["p_ned"], fc.p_ref):
                     diverged = True
                     break
             tick += 1

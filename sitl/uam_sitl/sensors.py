@@ -154,7 +154,7 @@ class SensorSuite:
             imu = ImuSample(
                 t_s,
                 np.array((x[10] + z[i] * g0, x[11] + z[i + 1] * g1, x[12] + z[i + 2] * g2)),
-                np.array((float(sx) + z[i + 3] * g3, float(sy) + z[i + 4] * g4, float(sz) + z[i + 5] * g5)),
+                np.array((sx + z[i + 3] * g3, sy + z[i + 4] * g4, sz + z[i + 5] * g5)),
             )
         if arm_due:
             n = self._noise(self._arm_sd)

@@ -141,6 +141,7 @@ class FlightController:
         self._ff = feats.arm_feedforward
         self._contact_ff = feats.contact_feedforward
         self._use_kf = feats.torque_estimator
+        self._airborne_height = feats.airborne_height
         # Vehicle offset from an end-effector-only target: the comfortable tool point in NED.
         pa = params.arm
         self._comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, pa.yaw), pa.comfort_frd)
@@ -195,6 +196,7 @@ class FlightController:
         self._ff = feats.arm_feedforward
         self._contact_ff = feats.contact_feedforward
         self._use_kf = feats.torque_estimator
+        self._airborne_height = feats.airborne_height
         self._comfort_ned = comfort_ned
         self._ik_memo = None  # its result depends on arm.workspace_margin
 
@@ -304,7 +306,7 @@ class FlightController:
         z = est[0][2]
         if self.z_ground is None:
             self.z_ground = z
-        if not self.airborne and self.z_ground - z > self.params.features.airborne_height:
+        if not self.airborne and self.z_ground - z > self._airborne_height:
             # Take-off: estimators start from scratch (no ground reaction in their memory).
             self.airborne = True
             self.torque_kf.reset()

@@ -19,6 +19,8 @@ __all__ = ["ColumnLog", "fc_log_row", "merge_logs", "PRESSING_PHASES"]
 PRESSING_PHASES = ("press", "dwell", "path")
 _NAN3 = (float("nan"),) * 3
 _DOWN_UP = (0.0, 0.0, -1.0)
+_ZERO3 = (0.0, 0.0, 0.0)
+_STEP_KIND = {"takeoff": 1, "land": 2}
 
 
 class ColumnLog:
@@ -47,46 +49,64 @@ class ColumnLog:
 
 def fc_log_row(fc, ref, t_s: float, motors) -> dict:
     """The controller's view at ``t_s``: ``fc`` a FlightController, ``ref`` the mission
-    Reference it tracked, ``motors`` the commands it sent."""
-    st = fc.status()
+    Reference it tracked, ``motors`` the commands it sent.
+
+    Reads the controller's attributes directly instead of building ``fc.status()`` (a
+    23-field object and a dozen arrays per row, ~3x the cost of the row); vectors go in
+    as tuples of floats, which ``ColumnLog.arrays`` stacks into the same float arrays.
+    """
     feats = fc.params.features
-    # What the controller believes the environment does beyond its arm model: the KF and
-    # I&I estimates plus the wrist-force part of the feedforward.
-    tau_est = st.tau_hat_frd.copy()
-    f_est = st.d_hat_ned.copy()
+    nav_q = fc.nav.q
+    tau_est = tau_hat = tuple(fc.tau_hat)
+    d_hat = fc.d_hat
+    f_est = d_hat
     if feats.arm_feedforward and feats.contact_feedforward and fc.arm_state is not None:
-        r = fc.arm_model.forward_kinematics(fc.arm_state.q)
+        # What the controller believes the environment does beyond its arm model: the KF and
+        # I&I estimates plus the wrist-force part of the feedforward.
+        rx, ry, rz = fc.arm_model.forward_kinematics_tuple(fc.arm_state.q)
         f = np.asarray(fc.f_tip_frd_f, dtype=float)
-        tau_est += (r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0])
-        f_est += quat_to_rotmat(st.nav_q_wxyz) @ f
+        fx, fy, fz = f.tolist()
+        tau_est = (tau_hat[0] + (ry * fz - rz * fy), tau_hat[1] + (rz * fx - rx * fz), tau_hat[2] + (rx * fy - ry * fx))
+        f_est = np.asarray(d_hat, dtype=float) + quat_to_rotmat(nav_q) @ f  # numpy's sums, as before
     contact = ref.contact
+    q_sp = fc.q_sp
     return {
         "t": t_s,
         "step_index": ref.step_index,
-        "step_kind": {"takeoff": 1, "land": 2}.get(ref.step_type, 0),
-        "airborne": st.airborne,
-        "q_sp": st.q_sp,
-        "p_ref_ned": st.p_ref_ned,
-        "ee_ref_ned": np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else np.array(_NAN3),
-        "ee_est_ned": st.ee_est_ned,
+        "step_kind": _STEP_KIND.get(ref.step_type, 0),
+        "airborne": fc.airborne,
+        "q_sp": _ZERO3 if q_sp is None else _floats3(q_sp),
+        "p_ref_ned": _floats3(fc.p_ref),
+        "ee_ref_ned": np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else _NAN3,
+        "ee_est_ned": _floats3(fc.ee_est),
         "ee_tracking": bool(ref.ee_tracking),
         "contact_step": ref.step_type == "ee_path",
-        "contact_normal_ned": np.asarray(contact.normal_ned, dtype=float) if contact is not None else np.array(_DOWN_UP),
+        "contact_normal_ned": np.asarray(contact.normal_ned, dtype=float) if contact is not None else _DOWN_UP,
         "pressing": ref.phase in PRESSING_PHASES and contact is not None,
         "contact_force_cmd_n": float(contact.force_n) if contact is not None else 0.0,
-        "contact_force_meas_n": st.contact_force_n,
+        "contact_force_meas_n": fc.f_normal_f,
         "tau_est_frd": tau_est,
-        "tau_hat_frd": st.tau_hat_frd,
-        "tau_ff_frd": st.tau_ff_frd,
-        "f_est_ned": f_est,
-        "d_hat_ned": st.d_hat_ned,
-        "f_ff_ned": st.f_ff_ned,
-        "thrust_n": st.thrust_n,
+        "tau_hat_frd": tau_hat,
+        "tau_ff_frd": _floats3(fc.tau_ff),
+        "f_est_ned": _floats3(f_est),
+        "d_hat_ned": _floats3(d_hat),
+        "f_ff_ned": _floats3(fc.f_ff_ned),
+        "thrust_n": fc.thrust_n,
         "motors": np.asarray(motors, dtype=float),
-        "mixer_saturated": st.mixer_saturated,
-        "ik_limited": st.ik_limited,
-        "nav_p_ned": st.nav_p_ned,
+        "mixer_saturated": fc.mix_sat,
+        "ik_limited": fc.ik_limited,
+        "nav_p_ned": _floats3(fc.nav.p),
     }
+
+
+def _floats3(v) -> tuple:
+    """A 3-vector (array, list or tuple) as a tuple of Python floats: a snapshot for the
+    log, which later changes of the controller's attributes cannot touch."""
+    if type(v) is np.ndarray:
+        a, b, c = v.tolist()
+        return (float(a), float(b), float(c))
+    a, b, c = v
+    return (float(a), float(b), float(c))
 
 
 def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray], tol_s: float = 1e-6) -> dict[str, np.ndarray]:

@@ -390,21 +390,25 @@ class _Blend:
 class _OnPlane:
     """A tool motion in plane coordinates (u, v, w); the vehicle follows at ``offset_ned``."""
 
-    __slots__ = ("name", "duration", "frame", "plane", "offset", "yaw", "profile", "force", "normal")
+    __slots__ = ("name", "duration", "frame", "plane", "offset", "yaw", "profile", "force", "normal", "_axes")
 
     def __init__(self, name, duration, plane, offset_ned, yaw, profile, force=None):
         self.name, self.duration, self.frame = name, duration, "ned"
         self.plane, self.offset, self.yaw, self.profile = plane, offset_ned, yaw, profile
         self.force = force  # None, a float, or (f0, f1, T) for a quintic ramp
         self.normal = plane.normal_ned if force is not None else None
+        # The plane's point and axes as Python floats: indexing its arrays in sample() costs
+        # more than the arithmetic (the same IEEE operations either way).
+        self._axes = tuple(
+            tuple(float(c) for c in a) for a in (plane.point_ned, plane.u_ned, plane.v_ned, plane.normal_ned)
+        )
 
     def sample(self, tau: float):
         (u, v, w), (du, dv, dw), (ddu, ddv, ddw) = self.profile(tau)
-        P = self.plane
-        o, U, V, N = P.point_ned, P.u_ned, P.v_ned, P.normal_ned
-        tp = tuple(float(o[i] + U[i] * u + V[i] * v + N[i] * w) for i in range(3))
-        tv = tuple(float(U[i] * du + V[i] * dv + N[i] * dw) for i in range(3))
-        ta = tuple(float(U[i] * ddu + V[i] * ddv + N[i] * ddw) for i in range(3))
+        (o0, o1, o2), (U0, U1, U2), (V0, V1, V2), (N0, N1, N2) = self._axes
+        tp = (o0 + U0 * u + V0 * v + N0 * w, o1 + U1 * u + V1 * v + N1 * w, o2 + U2 * u + V2 * v + N2 * w)
+        tv = (U0 * du + V0 * dv + N0 * dw, U1 * du + V1 * dv + N1 * dw, U2 * du + V2 * dv + N2 * dw)
+        ta = (U0 * ddu + V0 * ddv + N0 * ddw, U1 * ddu + V1 * ddv + N1 * ddw, U2 * ddu + V2 * ddv + N2 * ddw)
         f = self.force
         if isinstance(f, tuple):
             f0, f1, T = f

@@ -11,7 +11,15 @@ def as_floats(v, n: int, name: str) -> list[float]:
     Raises ``ValueError`` naming ``name`` for a wrong length or non-numbers; finiteness is
     the caller's business.
     """
-    if type(v) is np.ndarray:
+    t = type(v)
+    if t is list or t is tuple:
+        # the control tick's usual input (lists/tuples of floats): map(float) is the cheapest copy
+        if len(v) == n:
+            try:
+                return [*map(float, v)]
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be {n} numbers, got {v!r}") from None
+    elif t is np.ndarray:
         if v.shape != (n,):
             raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
         return v.tolist()

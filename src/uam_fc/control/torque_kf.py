@@ -209,6 +209,7 @@ class TorqueKalmanFilter:
         self._B = B
         p = self.params
         self._R = np.eye(3) * p.gyro_noise_std**2
+        self._r = float(self._R[0, 0])  # gyro variance as a Python float for the per-axis step
         self._H = np.hstack((np.eye(3), np.zeros((3, 3))))
         self._I6 = np.eye(6)
         self._use_filterpy = p.backend == "filterpy"
@@ -233,6 +234,7 @@ class TorqueKalmanFilter:
         R = np.eye(3) * params.gyro_noise_std**2
         self.params = params
         self._R = R
+        self._r = float(R[0, 0])
         if self._use_filterpy:
             self._kf.R = R
         if self._dt_model is not None:
@@ -297,8 +299,12 @@ class TorqueKalmanFilter:
         Q[3:, :3] = Q[:3, 3:].T
         Q[3:, 3:] = q2 * dt * np.eye(3)
         self._F, self._FT, self._Q = F, F.T.copy(), Q
-        # per-axis (diagonal inertia): F block dt/J_i, Q entries
-        self._Fax = [(F[i, i + 3], Q[i, i], Q[i, i + 3], Q[i + 3, i + 3]) for i in range(3)]
+        # per-axis (diagonal inertia): F block dt/J_i, Q entries - as Python floats: numpy
+        # scalars would turn the whole per-axis filter (state and covariance) into numpy
+        # scalar arithmetic, the same IEEE operations at several times the cost
+        self._Fax = [
+            (float(F[i, i + 3]), float(Q[i, i]), float(Q[i, i + 3]), float(Q[i + 3, i + 3])) for i in range(3)
+        ]
         self._dt_model = dt
         if self._use_filterpy:
             self._kf.F = F
@@ -339,12 +345,13 @@ class TorqueKalmanFilter:
         z = as_floats(omega_meas_frd, 3, "omega_meas_frd")
         rejected = not math.isfinite(z[0] + z[1] + z[2])
 
+        params = self.params
         dtm = self._dt_model
-        if dtm is None or abs(dt - dtm) > self.params.dt_tolerance * dtm:
+        if dtm is None or abs(dt - dtm) > params.dt_tolerance * dtm:
             self._build(dt)
 
         # Rotor torque averaged over the interval through the first-order actuator lag.
-        tau_m = self.params.actuator_time_constant
+        tau_m = params.actuator_time_constant
         ar = self._tau_rotor
         if tau_m > 0.0:
             a = math.exp(-dt / tau_m)
@@ -398,12 +405,10 @@ class TorqueKalmanFilter:
         # Same equations as _step_numpy for J = diag(J_i): per axis the state is (w, t),
         # F = [[1, a], [0, 1]] with a = dt_model / J_i, B u = u / J_i, H = [1, 0].
         x = self._x
-        r = self._R[0, 0]
+        r = self._r
         innov = [0.0, 0.0, 0.0]
         Jinv = self._Jinv_list
-        for i, u in enumerate((ux, uy, uz)):
-            a, q11, q12, q22 = self._Fax[i]
-            P = self._Pax[i]
+        for i, u, (a, q11, q12, q22), P in zip((0, 1, 2), (ux, uy, uz), self._Fax, self._Pax):
             pww, pwt, ptt = P
             t = x[i + 3]
             w = x[i] + a * t + Jinv[i][i] * u
