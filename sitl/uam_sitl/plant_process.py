@@ -488,14 +488,16 @@ class PlantProcess:
         """Send the due measurements (arm state, odometry, IMU); True if an IMU went out."""
         if meas.arm is not None:
             self.arm_link.send_state(meas.arm)
+        odo, imu = meas.odometry, meas.imu
+        if odo is None and imu is None:
+            return False
         vl = self.vehicle_link
         with vl.batch():
-            if meas.odometry is not None:
-                vl.send_state(meas.odometry)
-            if meas.imu is not None:
-                vl.send_imu(meas.imu)
-                return True
-        return False
+            if odo is not None:
+                vl.send_state(odo)
+            if imu is not None:
+                vl.send_imu(imu)
+        return imu is not None
 
     def _run_lockstep(self) -> None:
         plant, log = self.plant, self._log
@@ -505,13 +507,14 @@ class PlantProcess:
         while True:
             meas = plant.step(act, arm_cmd) if k > 0 else plant.sensors_due()
             act = arm_cmd = None
-            if self._publish(meas):
+            imu_sent = self._publish(meas)
+            if k % log_div == 0:  # while the controller works on what was just sent
+                log.add(plant_log_row(plant))
+            if imu_sent:
                 t_us = k * step_us
                 act = self._wait_actuator(t_us)
                 if k % arm_div == 0:
                     arm_cmd = self._wait_arm(t_us)
-            if k % log_div == 0:
-                log.add(plant_log_row(plant))
             if max_k is not None and k >= max_k:
                 raise _Abort(EXIT_OK, REASON_MAX_TIME)
             self._check_running()

@@ -284,6 +284,10 @@ class _Framer:
         return out
 
 
+_POLL_READABLE = select.POLLIN | select.POLLHUP | select.POLLERR
+_POLL_WRITABLE = select.POLLOUT | select.POLLERR
+
+
 def _wait_io(rsocks, wsocks, timeout_s: float) -> tuple[set, set]:
     """``select.poll`` on sockets (no FD_SETSIZE limit); returns readable, writable fds."""
     masks: dict[int, int] = {}
@@ -297,21 +301,47 @@ def _wait_io(rsocks, wsocks, timeout_s: float) -> tuple[set, set]:
     ms = 0 if timeout_s <= 0.0 else max(1, math.ceil(timeout_s * 1000.0))
     readable, writable = set(), set()
     for fd, ev in p.poll(ms):
-        if ev & (select.POLLIN | select.POLLHUP | select.POLLERR):
+        if ev & _POLL_READABLE:
             readable.add(fd)
-        if ev & (select.POLLOUT | select.POLLERR):
+        if ev & _POLL_WRITABLE:
             writable.add(fd)
     return readable, writable
 
 
 class _TcpStream:
-    """A connected non-blocking TCP socket with a bounded transmit buffer."""
+    """A connected non-blocking TCP socket with a bounded transmit buffer.
 
-    def __init__(self, sock: socket.socket, tx_limit: int) -> None:
+    It keeps one ``select.poll`` object for its life (its own fd, plus ``extra_fds`` for
+    reading, e.g. the plant's listener), re-registered only when the wish to write
+    changes: a lockstep tick waits on it twice, and building a poll set each time showed.
+    """
+
+    def __init__(self, sock: socket.socket, tx_limit: int, extra_fds: tuple[int, ...] = ()) -> None:
         self.sock = sock
         self.fd = sock.fileno()
         self._tx = bytearray()
         self._tx_limit = tx_limit
+        self._poller = select.poll()
+        self._poller.register(self.fd, select.POLLIN)
+        for fd in extra_fds:
+            self._poller.register(fd, select.POLLIN)
+        self._polled_write = False
+
+    def wait(self, timeout_s: float) -> tuple[set, set]:
+        """Wait up to ``timeout_s`` for input (and output room when data is queued);
+        returns the readable and writable fds, as :func:`_wait_io`."""
+        want_write = bool(self._tx)
+        if want_write != self._polled_write:
+            self._poller.modify(self.fd, select.POLLIN | select.POLLOUT if want_write else select.POLLIN)
+            self._polled_write = want_write
+        ms = 0 if timeout_s <= 0.0 else max(1, math.ceil(timeout_s * 1000.0))
+        readable, writable = set(), set()
+        for fd, ev in self._poller.poll(ms):
+            if ev & _POLL_READABLE:
+                readable.add(fd)
+            if ev & _POLL_WRITABLE:
+                writable.add(fd)
+        return readable, writable
 
     @property
     def wants_write(self) -> bool:
@@ -333,12 +363,14 @@ class _TcpStream:
             del self._tx[:n]
 
     def recv_available(self, max_bytes: int) -> tuple[bytes, bool]:
-        """Bytes readable now (up to ``max_bytes``) and whether the peer closed."""
+        """Bytes readable now (up to ``max_bytes``) and whether the peer closed. Called after
+        poll said readable: one ``recv`` usually takes all; only a full read tries again."""
         chunks = []
         total = 0
         while total < max_bytes:
+            want = min(65536, max_bytes - total)
             try:
-                data = self.sock.recv(min(65536, max_bytes - total))
+                data = self.sock.recv(want)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError:
@@ -347,7 +379,9 @@ class _TcpStream:
                 return b"".join(chunks), True
             chunks.append(data)
             total += len(data)
-        return b"".join(chunks), False
+            if len(data) < want:
+                break  # drained; what arrives meanwhile is read after the next poll
+        return chunks[0] if len(chunks) == 1 else b"".join(chunks), False
 
     def close(self) -> None:
         try:
@@ -471,10 +505,14 @@ class _MavlinkEndpoint:
     def _attach(self, sock: socket.socket) -> None:
         if self._stream is not None:
             self._stream.close()
-        self._stream = _TcpStream(sock, self._tx_limit)
+        self._stream = _TcpStream(sock, self._tx_limit, self._extra_poll_fds())
         self._framer.reset()
         self._last_seq.clear()
         self._counters.connects += 1
+
+    def _extra_poll_fds(self) -> tuple[int, ...]:
+        """Other fds a stream's waits must watch for input (the plant's listener)."""
+        return ()
 
     def _on_disconnect(self) -> None:
         if self._stream is not None:
@@ -652,8 +690,7 @@ class MavlinkVehicleLink(_MavlinkEndpoint):
                 self._pending_sock = None
                 self._schedule_retry(time.monotonic())
             return []
-        s = self._stream
-        r, w = _wait_io((s.sock,), (s.sock,) if s.wants_write else (), wait_s)
+        r, w = self._stream.wait(wait_s)
         return self._pump_stream(r, w)
 
     # -- VehicleLink API
@@ -665,9 +702,10 @@ class MavlinkVehicleLink(_MavlinkEndpoint):
         """
         if self._closed:
             return []
-        deadline = time.monotonic() + max(0.0, timeout_s)
+        timeout_s = max(0.0, timeout_s)
+        deadline = time.monotonic() + timeout_s
         out: list[VehicleMessage] = []
-        wait = 0.0
+        wait = timeout_s  # poll returns at once when data is there already
         while True:
             for msg in self._service(wait):
                 try:
@@ -849,12 +887,16 @@ class MavlinkPlantVehicleLink(_MavlinkEndpoint):
                 continue
             self._attach(sock)
 
+    def _extra_poll_fds(self) -> tuple[int, ...]:
+        return (self._listener.fileno(),)  # a new controller replaces the current one
+
     def _service(self, wait_s: float) -> None:
         lfd = self._listener.fileno()
         s = self._stream
-        rs = (self._listener,) if s is None else (self._listener, s.sock)
-        ws = (s.sock,) if s is not None and s.wants_write else ()
-        r, w = _wait_io(rs, ws, wait_s)
+        if s is None:
+            r, w = _wait_io((self._listener,), (), wait_s)
+        else:
+            r, w = s.wait(wait_s)
         if lfd in r:
             self._accept()
             if self._stream is not s:
@@ -915,8 +957,9 @@ class MavlinkPlantVehicleLink(_MavlinkEndpoint):
         """The next command in arrival order, waiting up to ``timeout_s``; None on timeout."""
         if self._closed:
             return None
-        deadline = time.monotonic() + max(0.0, timeout_s)
-        wait = 0.0
+        timeout_s = max(0.0, timeout_s)
+        deadline = time.monotonic() + timeout_s
+        wait = timeout_s  # poll returns at once when data is there already
         while True:
             if self._pending:
                 return self._pending.popleft()

@@ -207,6 +207,8 @@ class _ZenohEndpoint:
             self._cond.notify_all()
 
     def _drain(self, timeout_s: float) -> list:
+        if timeout_s <= 0.0 and not self._queue:
+            return []  # most lockstep ticks: nothing new, and no need to take the lock
         with self._cond:
             if not self._queue and timeout_s > 0.0 and not self._closed:
                 self._cond.wait_for(lambda: self._queue or self._closed, timeout_s)
