@@ -654,3 +654,25 @@ def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):
     assert result.stats.scheduler.ticks > 1500
     log = result.log.arrays()
     assert FC_LOG_COLUMNS <= set(log) and np.all(np.diff(log["t"]) > 0.0)
+
+
+def test_rt_priority_sets_fifo_on_the_calling_thread_or_says_why():
+    """--rt-priority: SCHED_FIFO for the control loop's thread when privileged; otherwise a
+    message and the normal policy. Out of range: refused with a message. In a child
+    process, so the test runner keeps its own policy."""
+    code = (
+        "import os, threading\n"
+        "from uam_fc.onboard import _set_realtime_priority\n"
+        "_set_realtime_priority(0)\n"
+        "print('after0', os.sched_getscheduler(0))\n"
+        "_set_realtime_priority(7)\n"
+        "print('after7', os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert "--rt-priority 0: must be 1..99" in p.stderr
+    assert f"after0 {os.SCHED_OTHER}" in p.stdout
+    if os.geteuid() == 0:
+        assert f"after7 {os.SCHED_FIFO} 7" in p.stdout
+    else:
+        assert "--rt-priority 7 refused" in p.stderr and f"after7 {os.SCHED_OTHER}" in p.stdout

@@ -114,6 +114,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -658,8 +659,10 @@ class Onboard:
         if not self._started and self._ready(t, t_us):
             odo_fc = self._odo
             self._start(t)
-        if self.gcs is not None and self.fc.setpoints_due():
-            self._service_gcs(t)  # on the ticks that read setpoints: what it changes is read now
+        # The ground station is serviced on the ticks that read setpoints, after the
+        # actuator command went out: its cost stays off the state-to-actuator path, and
+        # what it changes is read at the next setpoint tick.
+        gcs_due = self.gcs is not None and fc.setpoints_due()
         log_due = t_us >= self._next_log_us
         sp, ref_log = self._setpoints(t, log_due)
         c0 = time.perf_counter()
@@ -678,6 +681,8 @@ class Onboard:
         if rx_mono is not None and (imu is not None or odo is not None):
             self._latency.add(time.monotonic() - rx_mono)
             self._n_latency += 1
+        if gcs_due:
+            self._service_gcs(t)
         self._ticks += 1
         if log_due:
             self._next_log_us = (t_us // self._log_us + 1) * self._log_us
@@ -933,6 +938,8 @@ class Onboard:
     def _drain_arm(self, timeout_s: float) -> ArmState | None:
         """Newest arm state received (waiting up to ``timeout_s`` for one), or None."""
         states = self.arm_link.poll(timeout_s=timeout_s)
+        if not states:
+            return None
         newest = None
         floor_us = _us(self._arm.t_s) if self._arm is not None else -1
         for s in states:
@@ -1079,6 +1086,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--connect-timeout", type=float, default=30.0, help="s, wall (default %(default)s)")
     ap.add_argument("--max-time", type=float, default=None, help="mission time limit, s (default 1.5 x nominal + 30)")
     ap.add_argument("--log-hz", type=float, default=100.0, help="log rows per second (default %(default)s)")
+    ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                    help="run the control loop's thread SCHED_FIFO at priority N (1-99; needs CAP_SYS_NICE), "
+                         "as flight stacks do on Linux; the link threads keep the normal policy")
     g = ap.add_argument_group("ground station (docs/gcs.md)")
     g.add_argument("--gcs-config", type=Path, default=None, help="GCS link YAML (default: config/gcs.yaml)")
     g.add_argument("--gcs", action="append", default=None, metavar="URL",
@@ -1159,6 +1169,20 @@ def _vehicle_uri(uri: str, *, tlog: Path | None, realtime: bool) -> str:
     return uri + ("&" if "?" in uri else "?") + "&".join(extra)
 
 
+def _set_realtime_priority(prio: int) -> None:
+    """SCHED_FIFO for the calling thread only (Linux applies the policy per thread): set
+    after the links opened, so Zenoh's runtime threads stay on the normal policy and only
+    the control loop preempts everything else when its tick is due. Refused (no
+    privilege, not Linux): say so and go on with the normal policy."""
+    if not 1 <= prio <= 99:
+        print(f"uam-fc: --rt-priority {prio}: must be 1..99; normal policy kept", file=sys.stderr)
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+    except (AttributeError, OSError) as exc:
+        print(f"uam-fc: --rt-priority {prio} refused ({exc}); normal policy kept", file=sys.stderr)
+
+
 def _close(*links) -> None:
     for link in links:
         if link is not None:
@@ -1193,6 +1217,8 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_LINK
+    if gcs is not None and not args.gcs_thread:
+        gcs.launch()  # its interpreter starts (~1 s) while the vehicle and arm links open
     vehicle = arm = None
     try:
         vehicle = open_vehicle_link(vehicle_uri)
@@ -1224,6 +1250,9 @@ def main(argv=None) -> int:
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG
 
+    if args.rt_priority is not None:
+        _set_realtime_priority(args.rt_priority)
+
     def on_signal(signum, frame):
         onboard.stop(signum)
 
@@ -1234,7 +1263,10 @@ def main(argv=None) -> int:
         if args.gcs_thread:
             sys.setswitchinterval(0.0005)  # the GCS thread hands the interpreter back within 0.5 ms
         try:
-            gcs.start()
+            if args.gcs_thread:
+                gcs.start()
+            else:
+                gcs.wait_ready()
         except OSError as exc:
             _close(vehicle, arm)
             print(f"uam-fc: {exc}", file=sys.stderr)

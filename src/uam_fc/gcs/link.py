@@ -263,6 +263,9 @@ class GcsLink:
         self._slot_mission: GcsRequest | None = None
         self._out: collections.deque = collections.deque(maxlen=1024)
         self.offboard: tuple[OffboardSetpoint, float] | None = None
+        #: called (on the link thread) when a request or an offboard setpoint is queued, so
+        #: a consumer can sleep until there is something to take instead of polling
+        self.on_request = None
         self._eps: list[_Ep] = []
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -535,14 +538,15 @@ class GcsLink:
     def _push(self, req: GcsRequest) -> bool:
         if req.kind == "params":  # each carries the whole parameter set: only the newest matters
             self._slot_params = req
-            return True
-        if req.kind == "mission":
+        elif req.kind == "mission":
             self._slot_mission = req
-            return True
-        if len(self._requests) >= self.cfg.request_queue:
+        elif len(self._requests) >= self.cfg.request_queue:
             self._c["requests_dropped"] += 1
             return False
-        self._requests.append(req)
+        else:
+            self._requests.append(req)
+        if self.on_request is not None:
+            self.on_request()
         return True
 
     # -- commands --------------------------------------------------------------------
@@ -718,13 +722,12 @@ class GcsLink:
                 if ok:
                     msg = None
                     self._push(GcsRequest("params", st.controller_params(), name))
-            # Echo the value now in force (the old one on refusal), to the sender and all, then why.
+            # Counted first (a client that saw the echo reads the counter), then the value now
+            # in force (the old one on refusal) goes to the sender and all, then why.
+            self._c["param_refused" if msg is not None else "param_set"] += 1
             self._broadcast(self._param_value(idx))
             if msg is not None:
-                self._c["param_refused"] += 1
                 self._statustext(f"Parameter refused: {msg}", "warning", only=(e, addr))
-            else:
-                self._c["param_set"] += 1
             return
         self._c["rx_ignored"] += 1
 
@@ -751,6 +754,8 @@ class GcsLink:
             return
         self._c["offboard_setpoints"] += 1
         self.offboard = (OffboardSetpoint(pos, vel, acc, yaw, yaw_rate), self._clock())
+        if self.on_request is not None:
+            self.on_request()
 
     # -- sending -----------------------------------------------------------------------
     def _send_one(self, e: _Ep, addr, msg) -> None:

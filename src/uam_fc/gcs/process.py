@@ -61,13 +61,26 @@ class GcsProcess:
         self._c = collections.Counter()
         self.error: str | None = None
         self._closed = False
+        self._launched = 0.0
 
     # -- life cycle ---------------------------------------------------------------------
     def start(self) -> None:
         """Start the child and wait until its sockets are bound (raises OSError if it cannot)."""
-        self._proc.start()
-        self._child_sock.close()
-        deadline = time.monotonic() + self._start_timeout
+        self.launch()
+        self.wait_ready()
+
+    def launch(self) -> None:
+        """Start the child without waiting for it: a new interpreter takes ~1 s to import
+        and bind, which the caller can spend opening its other links; then :meth:`wait_ready`."""
+        if self._proc.pid is None:
+            self._proc.start()
+            self._child_sock.close()
+            self._launched = time.monotonic()
+
+    def wait_ready(self) -> None:
+        """Wait until the launched child's sockets are bound (raises OSError if it cannot);
+        the start timeout counts from :meth:`launch`."""
+        deadline = self._launched + self._start_timeout
         while time.monotonic() < deadline:
             r, _, _ = select.select([self._sock], [], [], 0.05)
             if r:
@@ -197,6 +210,20 @@ def _child_main(sock: socket.socket, cfg: GcsConfig, cp) -> None:
     except Exception as exc:  # a port that cannot be bound, a bad key file...
         _send_blocking(sock, ("error", f"{type(exc).__name__}: {exc}"))
         return
+    # The link thread wakes this loop through a pipe when it queued something; otherwise
+    # it sleeps until a snapshot comes or the stats are due (no fixed-rate polling: on two
+    # cores every wake-up is taken from the control loop's processes).
+    wake_r, wake_w = os.pipe()
+    os.set_blocking(wake_r, False)
+    os.set_blocking(wake_w, False)
+
+    def wake() -> None:
+        try:
+            os.write(wake_w, b"\0")
+        except (BlockingIOError, InterruptedError):  # the pipe is full: a wake-up is pending
+            pass
+
+    link.on_request = wake
     link.start()
     tokens: dict[int, object] = {}
     next_id = 0
@@ -205,7 +232,14 @@ def _child_main(sock: socket.socket, cfg: GcsConfig, cp) -> None:
     try:
         _send_blocking(sock, ("stats", link.stats(), False))
         while True:
-            r, _, _ = select.select([sock], [], [], 0.005)
+            ready, _, _ = select.select([sock, wake_r], [], [], max(0.0, next_stats - time.monotonic()))
+            if wake_r in ready:
+                try:
+                    while os.read(wake_r, 4096):
+                        pass
+                except (BlockingIOError, InterruptedError):
+                    pass
+            r = sock in ready
             stop = False
             while r:
                 try:
@@ -251,6 +285,8 @@ def _child_main(sock: socket.socket, cfg: GcsConfig, cp) -> None:
         pass
     finally:
         link.close()
+        os.close(wake_r)
+        os.close(wake_w)
         try:
             _send_blocking(sock, ("stats", link.stats(), True))
         except OSError:
