@@ -321,6 +321,11 @@ class VehicleParams:
 # ----------------------------------------------------------------------------------
 # Loading
 # ----------------------------------------------------------------------------------
+# libyaml's loader when PyYAML was built with it (the same safe subset, ~7x faster: every
+# process of a SITL run parses four files at start-up).
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def load_yaml(path: str | Path) -> Any:
     """Parse a YAML file, turning I/O and syntax errors into :class:`ConfigError`."""
     path = Path(path)
@@ -329,7 +334,7 @@ def load_yaml(path: str | Path) -> Any:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_YAML_LOADER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
