@@ -3,16 +3,22 @@
 A report, not a test: prints the numbers beside the targets with PASS/MISS and exits 0
 whatever it measures.
 
-    .venv/bin/python bench/bench_sitl.py [--runs 3] [--rt-time 10] [--garbage-hz 1000] [--skip-lockstep]
+    .venv/bin/python bench/bench_sitl.py [--runs 3] [--rt-time 10] [--garbage-hz 1000] [--skip-lockstep] [--rt-priority 50]
 
 (a) Lockstep: ``uam-sitl config/missions/mission1.yaml --no-figures`` (two processes,
-    MAVLink + Zenoh), median over ``--runs`` of ``real_time_factor`` (metrics.json; target
-    >= 3) and the controller's ``ticks_per_s_wall`` (fc_summary.json).
+    MAVLink + Zenoh, the ground-station link on), median over ``--runs`` of
+    ``real_time_factor`` (metrics.json: simulated time over the wall time of the
+    simulation loop, as in-process runs measure it; target >= 3), the end-to-end factor
+    over the whole command (``launch_wall_time_s``: interpreters starting, Zenoh sessions
+    opening, logs written) and the controller's ``ticks_per_s_wall`` (fc_summary.json).
 (b) Real time at 500 Hz: ``uam-plant --realtime`` and ``uam-fc --realtime`` fly a short
     mission (take-off to 1 m, then hover; ``--rt-time`` s in all). From the onboard summary
     ("timing"): overruns (tick-to-tick interval > 1.5 periods) as % of ticks (<= 0.5 %),
     p99 wake lateness (<= 300 us), state-to-actuator latency p50 (<= 0.5 ms) and p99
     (<= 2 ms).
+    With ``--rt-priority N`` (default 50; 0 skips) (b) and (c) run a second time with
+    ``uam-fc --rt-priority N``: the control loop's thread SCHED_FIFO, as flight stacks
+    run it on Linux.
 (c) The same run while garbage is fed into both controller-side links at ``--garbage-hz``
     (random bytes and hostile MAVLink frames through the vehicle link's decoder, junk Zenoh
     payloads on the arm state key), via the fault wrapper ``faults+<uri>?fault_garbage_hz=``
@@ -84,7 +90,7 @@ def env() -> dict:
 # ------------------------------------------------------------------------------ (a)
 def bench_lockstep(runs: int) -> None:
     print(f"(a) lockstep SITL, mission 1 over MAVLink + Zenoh (uam-sitl, {runs} run(s))")
-    rtf, tps, walls = [], [], []
+    rtf, e2e, tps, walls = [], [], [], []
     for k in range(runs):
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "out"
@@ -98,21 +104,25 @@ def bench_lockstep(runs: int) -> None:
             m = json.loads((out / "metrics.json").read_text())
             fs = json.loads((out / "fc_summary.json").read_text())
             rtf.append(float(m["real_time_factor"]))
+            e2e.append(float(m["sim_time_s"]) / float(m["launch_wall_time_s"]))
             tps.append(float(fs["ticks_per_s_wall"]))
             walls.append(wall)
-            print(f"  run {k + 1}: completed {m.get('completed')}, sim {m.get('sim_time_s'):.2f} s, wall {wall:.1f} s, "
-                  f"RTF {rtf[-1]:.2f}, FC {tps[-1]:.0f} ticks/s wall, lockstep timeouts {m.get('lockstep_timeouts')}")
+            print(f"  run {k + 1}: completed {m.get('completed')}, sim {m.get('sim_time_s'):.2f} s, loop wall "
+                  f"{m['wall_time_s']:.1f} s, command wall {m['launch_wall_time_s']:.1f} s, RTF {rtf[-1]:.2f} "
+                  f"(end to end {e2e[-1]:.2f}), FC {tps[-1]:.0f} ticks/s wall, lockstep timeouts "
+                  f"{m.get('lockstep_timeouts')}")
     if not rtf:
         line("real_time_factor (median)", "-", ">= 3", None)
         return
     r = statistics.median(rtf)
     line("real_time_factor (median)", f"{r:.2f}", ">= 3", r >= 3.0)
+    line("end to end, whole command (median)", f"{statistics.median(e2e):.2f}", "(>= 3)", statistics.median(e2e) >= 3.0)
     line("FC ticks_per_s_wall (median)", f"{statistics.median(tps):.0f}", "(>= 1500)", statistics.median(tps) >= 1500)
     print("  (ticks/s target implied: 3 x 500 Hz IMU ticks)")
 
 
 # ------------------------------------------------------------------------ (b), (c)
-def run_realtime(total_s: float, garbage_hz: float, tmp: Path) -> dict | None:
+def run_realtime(total_s: float, garbage_hz: float, tmp: Path, rt_priority: int | None = None) -> dict | None:
     mission = tmp / "rt.yaml"
     mission.write_text(RT_MISSION.format(hold=max(1.0, total_s - 3.0)))
     mav, zport = free_port(), free_port()
@@ -129,6 +139,8 @@ def run_realtime(total_s: float, garbage_hz: float, tmp: Path) -> dict | None:
         fc_head = [sys.executable, "-m", "uam_fc.onboard"]
     fc_argv = [*fc_head, "--mission", str(mission), "--realtime", "--vehicle-link", fc_v, "--arm-link", fc_a,
                "--summary", str(tmp / "fc_summary.json")]
+    if rt_priority is not None:
+        fc_argv += ["--rt-priority", str(rt_priority)]
     procs = []
     try:
         with open(tmp / "plant.txt", "wb") as po, open(tmp / "fc.txt", "wb") as fo:
@@ -197,17 +209,22 @@ def main() -> int:
     ap.add_argument("--rt-time", type=float, default=10.0, help="length of each real-time run, s")
     ap.add_argument("--garbage-hz", type=float, default=1000.0)
     ap.add_argument("--skip-lockstep", action="store_true")
+    ap.add_argument("--rt-priority", type=int, default=50,
+                    help="also run (b) and (c) with uam-fc --rt-priority N (SCHED_FIFO; 0: skip)")
     args = ap.parse_args()
     print(f"calibration: 1000 float multiplications {calibration_us():.1f} us; {os.cpu_count()} cores")
     try:
         if not args.skip_lockstep:
             bench_lockstep(max(1, args.runs))
-        with tempfile.TemporaryDirectory() as tmp:
-            fs = run_realtime(args.rt_time, 0.0, Path(tmp))
-        report_realtime(f"(b) real time, 500 Hz controller, {args.rt_time:g} s mission over MAVLink + Zenoh", fs)
-        with tempfile.TemporaryDirectory() as tmp:
-            fs = run_realtime(args.rt_time, args.garbage_hz, Path(tmp))
-        report_realtime(f"(c) as (b) with garbage at {args.garbage_hz:g} frames/s into each controller link", fs)
+        policies = [None] + ([args.rt_priority] if args.rt_priority > 0 else [])
+        for prio in policies:
+            how = "normal policy" if prio is None else f"uam-fc --rt-priority {prio} (SCHED_FIFO)"
+            with tempfile.TemporaryDirectory() as tmp:
+                fs = run_realtime(args.rt_time, 0.0, Path(tmp), prio)
+            report_realtime(f"(b) real time, 500 Hz controller, {args.rt_time:g} s mission over MAVLink + Zenoh, {how}", fs)
+            with tempfile.TemporaryDirectory() as tmp:
+                fs = run_realtime(args.rt_time, args.garbage_hz, Path(tmp), prio)
+            report_realtime(f"(c) as (b) with garbage at {args.garbage_hz:g} frames/s into each controller link, {how}", fs)
     except Exception as exc:  # a report: say what failed, exit 0
         print(f"benchmark error: {type(exc).__name__}: {exc}")
     return 0

@@ -18,7 +18,7 @@ import pytest
 from uam_sitl.runner import RunOptions, run_mission
 
 ROOT = Path(__file__).resolve().parents[1]
-WALL_FIELDS = {"wall_time_s", "real_time_factor", "tlog"}
+WALL_FIELDS = {"wall_time_s", "real_time_factor", "launch_wall_time_s", "tlog"}
 
 SHORT_MISSION = """
 mission:

@@ -26,6 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--transport", default="mavlink", choices=("mavlink", "inproc"),
                     help="mavlink: plant and controller processes over MAVLink + Zenoh; inproc: one process")
     ap.add_argument("--realtime", action="store_true", help="pace to the wall clock (mavlink transport)")
+    ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                    help="uam-fc's control loop SCHED_FIFO at priority N (mavlink transport; needs CAP_SYS_NICE)")
     ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
     ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
     ap.add_argument("--seed", type=int, default=None, help="plant seed (default: the mission's world.seed)")
@@ -47,9 +49,11 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def gcs_args(args) -> list[str]:
-    """The ground-station options to hand to uam-fc."""
+def fc_args(args) -> list[str]:
+    """The options to hand to uam-fc: the ground-station ones, the loop's scheduling policy."""
     out: list[str] = []
+    if args.rt_priority is not None:
+        out += ["--rt-priority", str(args.rt_priority)]
     for url in args.gcs or ():
         out += ["--gcs", url]
     if args.gcs_config is not None:

@@ -12,7 +12,7 @@ from uam_fc.control.params import load_controller
 from uam_fc.flight_log import merge_logs
 from uam_fc.mission import load_mission
 
-from .cli import gcs_args
+from .cli import fc_args
 from .launch import ChildSet, LaunchError, free_port, launch
 from .outputs import write_outputs
 
@@ -27,7 +27,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     res = launch(
         args.mission, out,
         vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
-        estimator=not args.no_estimator, realtime=args.realtime, extra_fc_args=gcs_args(args),
+        estimator=not args.no_estimator, realtime=args.realtime, extra_fc_args=fc_args(args),
         arm_state_rate_hz=mf.world.sensors.arm_rate, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
     )
     wall = time.perf_counter() - t0
@@ -36,6 +36,10 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     arrays = merge_logs(fc_log, plant_log)
     fs, ps = res["fc_summary"], res["plant_summary"]
     sim_time = float(ps.get("sim_time_s", 0.0))
+    # As --transport inproc does, the real-time factor is taken over the simulation loop:
+    # from the controller's connection to the plant's last step. The whole command
+    # (interpreters starting, Zenoh sessions opening, logs written) is launch_wall_time_s.
+    loop_wall = float(ps.get("loop_wall_time_s") or 0.0) or wall
     head = {
         "mission": mf.mission.name,
         "transport": "mavlink",
@@ -45,8 +49,9 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "seed": int(mf.world.seed if args.seed is None else args.seed),
         "completed": bool(fs.get("completed")) and res["fc_exit"] == 0,
         "sim_time_s": sim_time,
-        "wall_time_s": wall,
-        "real_time_factor": sim_time / wall if wall > 0 else None,
+        "wall_time_s": loop_wall,
+        "real_time_factor": sim_time / loop_wall if loop_wall > 0 else None,
+        "launch_wall_time_s": wall,
     }
     extra = {
         "links": {"vehicle_fc": fs.get("links", {}).get("vehicle"), "arm_fc": fs.get("links", {}).get("arm"),
@@ -83,7 +88,7 @@ def run_idle(args) -> int:
                                          "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
                                          "--log", str(out / "plant_log.npz"), "--summary", str(out / "plant_summary.json")], out)
     fc_mission = [*mission, "--no-autostart"] if mission else []
-    fc = children.start("uam-fc", [sys.executable, "-m", "uam_fc.onboard", *common, *fc_mission, *gcs_args(args), "--realtime",
+    fc = children.start("uam-fc", [sys.executable, "-m", "uam_fc.onboard", *common, *fc_mission, *fc_args(args), "--realtime",
                                    "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
                                    "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
                                    "--log", str(out / "fc_log.npz"), "--summary", str(out / "fc_summary.json"),
