@@ -37,16 +37,12 @@ import socket
 import statistics
 import sys
 import tempfile
-import timeit
 from pathlib import Path
+
+from calibration import calibration_us  # bench/calibration.py (the script folder is on sys.path)
 
 REPO = Path(__file__).resolve().parents[1]
 RATE_HZ = 500.0
-
-
-def calibration_us() -> float:
-    t = timeit.repeat("x = 1.0\nfor _ in range(1000): x *= 1.0000001", number=200, repeat=5)
-    return min(t) / 200 * 1e6
 
 
 def run_once(seconds: float, flood_hz: float, seed: int, tmp: Path, gcs_config: Path | None = None) -> dict | None:

@@ -41,8 +41,9 @@ import subprocess
 import sys
 import tempfile
 import time
-import timeit
 from pathlib import Path
+
+from calibration import calibration_us  # bench/calibration.py (the script folder is on sys.path)
 
 REPO = Path(__file__).resolve().parents[1]
 MISSION1 = REPO / "config" / "missions" / "mission1.yaml"
@@ -60,11 +61,6 @@ world:
 
 # uam-fc (hal/uri.py routes faults+ URIs to the fault wrapper).
 FC_WITH_FAULTS = "import sys; from uam_fc.onboard import main; sys.exit(main(sys.argv[1:]))"
-
-
-def calibration_us() -> float:
-    t = timeit.repeat("x = 1.0\nfor _ in range(1000): x *= 1.0000001", number=200, repeat=5)
-    return min(t) / 200 * 1e6
 
 
 def verdict(ok: bool | None) -> str:

@@ -24,6 +24,8 @@ sys.path.insert(0, str(ROOT / "sitl"))
 
 from uam_sitl.runner import RunOptions, run_mission  # noqa: E402
 
+from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
+
 MISSIONS = {"mission1": ROOT / "config/missions/mission1.yaml", "mission2": ROOT / "config/missions/mission2.yaml"}
 COLUMNS = [
     ("hold_max_deviation_m", "hold max dev [mm]", 1e3, "{:.1f}"),
@@ -49,6 +51,7 @@ def main() -> int:
     ap.add_argument("--no-readme", action="store_true", help="print the table, do not edit README.md")
     args = ap.parse_args()
     engines = ("mujoco", "rk4") if args.engine == "both" else (args.engine,)
+    calib = [calibration_us()]
     rows = []
     for name, path in MISSIONS.items():
         for engine in engines:
@@ -72,6 +75,11 @@ def main() -> int:
         cells = [name, engine, "on" if est else "off", "yes" if m["completed"] else "no"]
         cells += [fmt(m, key, scale, pat) for key, _, scale, pat in COLUMNS]
         lines.append("| " + " | ".join(cells) + " |")
+    calib.append(calibration_us())
+    lines.append("")
+    lines.append(f"Real-time factors: single runs on a shared 2-core machine whose speed moves; the "
+                 f"calibration (1000 float multiplications) read {min(calib):.1f}-{max(calib):.1f} us "
+                 f"before and after these runs (~10.6 us when quiet). `bench/bench_fc.py` gives medians.")
     table = "\n".join(lines)
     print(table)
     if not args.no_readme:
