@@ -343,18 +343,16 @@ class SimClock:
 
 def check_floats(a, n: int, what: str) -> tuple[float, ...]:
     """``a`` as a tuple of ``n`` finite Python floats, or :class:`LinkEncodeError`."""
-    if type(a) is np.ndarray and a.dtype == np.float64:  # the common case, without a copy
-        if a.shape != (n,):
-            raise LinkEncodeError(f"{what}: expected shape ({n},), got {a.shape}")
-        vals = tuple(a.tolist())
+    if type(a) is np.ndarray and a.dtype == np.float64:  # the common case: no conversion
+        arr = a
     else:
         try:
             arr = np.asarray(a, dtype=float)
         except (TypeError, ValueError) as exc:
             raise LinkEncodeError(f"{what}: not numeric ({exc})") from None
-        if arr.shape != (n,):
-            raise LinkEncodeError(f"{what}: expected shape ({n},), got {arr.shape}")
-        vals = tuple(arr.tolist())
+    if arr.shape != (n,):
+        raise LinkEncodeError(f"{what}: expected shape ({n},), got {arr.shape}")
+    vals = tuple(arr.tolist())
     for v in vals:
         if not math.isfinite(v):
             raise LinkEncodeError(f"{what}: non-finite value in {vals}")

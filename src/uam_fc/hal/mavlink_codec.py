@@ -14,8 +14,7 @@ the message is zero-padded (MAVLink 2 truncation), a longer one is cut, a signat
 block is not checked (the vehicle link does not sign). ``tests/test_hal_mavlink.py``
 checks both directions byte for byte against pymavlink.
 
-Values travel as flat tuples in wire order (arrays flattened); :func:`field_index` maps a
-field name to its position.
+Values travel as flat tuples in wire order (arrays flattened).
 """
 
 from __future__ import annotations
@@ -24,7 +23,7 @@ import struct
 
 from pymavlink.dialects.v20 import common as _dialect
 
-__all__ = ["WireCodec", "WireMessage", "CODECS", "HIL_SENSOR", "ODOMETRY", "HIL_ACTUATOR_CONTROLS", "field_index"]
+__all__ = ["WireCodec", "WireMessage", "CODECS", "HIL_SENSOR", "ODOMETRY", "HIL_ACTUATOR_CONTROLS"]
 
 _STX_V2 = _dialect.PROTOCOL_MARKER_V2
 _HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sysid, compid, msgid lo16, hi8
@@ -65,22 +64,6 @@ class WireMessage:
         return f"WireMessage({self._name}, sys {self.src_system}, comp {self.src_component}, seq {self.seq})"
 
 
-def field_index(cls, name: str) -> int:
-    """Position of field ``name`` in the flattened wire-order tuple of pymavlink class ``cls``."""
-    i = 0
-    for f, n in zip(cls.ordered_fieldnames, _wire_lengths(cls)):
-        if f == name:
-            return i
-        i += n
-    raise KeyError(f"{cls.msgname} has no field {name!r}")
-
-
-def _wire_lengths(cls) -> list[int]:
-    """Element count of each field in ``ordered_fieldnames`` order (1 for scalars): the
-    generated classes' ``lengths`` list is indexed that way."""
-    return [int(n) for n in cls.lengths]
-
-
 class WireCodec:
     """Encoder and decoder of one message type, from its pymavlink class."""
 
@@ -90,7 +73,6 @@ class WireCodec:
         self.name = cls.msgname
         self.payload = cls.unpacker  # struct.Struct of the whole payload, wire order
         self.size = self.payload.size
-        self.n_values = sum(_wire_lengths(cls))
         self._crc_extra = bytes((cls.crc_extra,))
         self._zeros = bytes(self.size)
         self._lo, self._hi = self.msgid & 0xFFFF, self.msgid >> 16

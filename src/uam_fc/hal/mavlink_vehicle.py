@@ -298,6 +298,11 @@ def _wait_io(rsocks, wsocks, timeout_s: float) -> tuple[set, set]:
     p = select.poll()
     for fd, mask in masks.items():
         p.register(fd, mask)
+    return _poll_events(p, timeout_s)
+
+
+def _poll_events(p: select.poll, timeout_s: float) -> tuple[set, set]:
+    """Wait on ``p`` up to ``timeout_s`` (rounded up to whole ms); readable, writable fds."""
     ms = 0 if timeout_s <= 0.0 else max(1, math.ceil(timeout_s * 1000.0))
     readable, writable = set(), set()
     for fd, ev in p.poll(ms):
@@ -334,14 +339,7 @@ class _TcpStream:
         if want_write != self._polled_write:
             self._poller.modify(self.fd, select.POLLIN | select.POLLOUT if want_write else select.POLLIN)
             self._polled_write = want_write
-        ms = 0 if timeout_s <= 0.0 else max(1, math.ceil(timeout_s * 1000.0))
-        readable, writable = set(), set()
-        for fd, ev in self._poller.poll(ms):
-            if ev & _POLL_READABLE:
-                readable.add(fd)
-            if ev & _POLL_WRITABLE:
-                writable.add(fd)
-        return readable, writable
+        return _poll_events(self._poller, timeout_s)
 
     @property
     def wants_write(self) -> bool:
