@@ -601,6 +601,8 @@ def test_cli_errors_are_one_line_and_exit_2(tmp_path, capsys):
         ["--vehicle-link", "udp://127.0.0.1:1"],
         ["--arm-link", "zenoh://127.0.0.1:7447?bogus=1"],
         ["--vehicle-link", "inproc://uam"],  # needs a bus: not from the command line
+        ["--lockstep-spin-us", "-5"],
+        ["--lockstep-spin-us", "nan"],
     ]
     for argv in cases:
         assert main(argv) == 2, argv
@@ -612,7 +614,8 @@ def test_constructor_rejects_bad_rates_and_timeouts(vp, cp):
     bus = InprocBus()
     fc_v, _ = bus.vehicle_links("x")
     fc_a, _ = bus.arm_links("x")
-    for kw in (dict(arm_state_rate_hz=0.0), dict(odometry_timeout_s=-1.0), dict(log_hz=math.nan)):
+    for kw in (dict(arm_state_rate_hz=0.0), dict(odometry_timeout_s=-1.0), dict(log_hz=math.nan),
+               dict(lockstep_spin_s=-1e-3), dict(lockstep_spin_s=math.nan)):
         with pytest.raises(ValueError):
             Onboard(vp, cp, None, fc_v, fc_a, lockstep=True, **kw)
     with pytest.raises(TypeError):

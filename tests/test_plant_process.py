@@ -10,6 +10,7 @@ Zenoh in peer mode with explicit endpoints and scouting off (the HAL's zenoh_con
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
@@ -22,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S
 from uam_fc.hal import InprocBus, open_arm_link, open_plant_arm_link, open_plant_vehicle_link, open_vehicle_link
 from uam_fc.messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, VehicleState
 from uam_fc.model.mixer import Mixer
@@ -331,18 +333,25 @@ def test_invalid_configuration_is_rejected(vehicle):
                      lockstep_timeout_s=0.0)
     with pytest.raises(PlantProcessError, match="lockstep must be"):
         PlantProcess(vehicle, None, 0, "mujoco", v, a, lockstep=1, arm_cmd_rate_hz=100.0)
+    for bad in (-1e-6, math.nan, 2.0):
+        with pytest.raises(PlantProcessError, match="lockstep_spin_s"):
+            PlantProcess(vehicle, None, 0, "mujoco", v, a, lockstep=True, arm_cmd_rate_hz=100.0,
+                         lockstep_spin_s=bad)
 
 
 # ----------------------------------------------------------------------------- real links
-def test_lockstep_over_mavlink_and_zenoh(vehicle, tmp_path):
+def _lockstep_over_mavlink_and_zenoh(vehicle, tmp_path, spin_s) -> dict:
+    """0.3 s of lockstep against a fake controller over real links; the truth log."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
     zport = free_port()
-    name = "plantproc-test"
+    name = f"plantproc-test-{int(spin_s * 1e6)}"
     pl_v = open_plant_vehicle_link("mavlink+tcp://127.0.0.1:0")
     pl_a = open_plant_arm_link(f"zenoh://127.0.0.1:{zport}", name)
     fc_a = fc_v = None
     try:
         proc = PlantProcess(vehicle, None, 5, "mujoco", pl_v, pl_a, lockstep=True, arm_cmd_rate_hz=100.0,
-                            max_time_s=0.3, connect_timeout_s=15.0, log_path=tmp_path / "t.npz")
+                            max_time_s=0.3, connect_timeout_s=15.0, log_path=tmp_path / "t.npz",
+                            lockstep_spin_s=spin_s)
         th, box = start_plant(proc)
         fc_a = open_arm_link(f"zenoh://127.0.0.1:{zport}", name)
         assert fc_a.wait_connected(10.0)
@@ -364,11 +373,20 @@ def test_lockstep_over_mavlink_and_zenoh(vehicle, tmp_path):
         assert res.arm_link.sent == 30
         with np.load(tmp_path / "t.npz") as z:
             np.testing.assert_allclose(z["t"], np.arange(31) * 0.01, rtol=0, atol=1e-12)
-        print(f"\nMAVLink+Zenoh lockstep: {res.steps / wall:.0f} plant steps/s wall")
+        print(f"\nMAVLink+Zenoh lockstep (spin {spin_s * 1e6:g} us): {res.steps / wall:.0f} plant steps/s wall")
+        return proc.truth_log()
     finally:
         for link in (fc_v, fc_a, pl_a, pl_v):
             if link is not None:
                 link.close()
+
+
+def test_lockstep_over_mavlink_and_zenoh(vehicle, tmp_path):
+    slept = _lockstep_over_mavlink_and_zenoh(vehicle, tmp_path / "sleep", 0.0)
+    spun = _lockstep_over_mavlink_and_zenoh(vehicle, tmp_path / "spin", DEFAULT_LOCKSTEP_SPIN_S)
+    # Polling the links before sleeping on them changes when the plant sees a command,
+    # never what it computes: the same flight, sample for sample.
+    assert_same_logs(slept, spun)
 
 
 def test_garbage_on_the_vehicle_link_is_dropped_and_counted(vehicle):
@@ -481,6 +499,7 @@ def test_cli_resolves_mission_vehicle_seed_and_rates(tmp_path):
     assert cfg.seed == 1 and cfg.vp.name == "f450-arm3" and cfg.vehicle_name == "f450-arm3"
     assert len(cfg.world.disturbances) == 1 and cfg.world.disturbances[0].t_start == 17.0
     assert cfg.lockstep and cfg.arm_cmd_rate_hz == 100.0 and cfg.engine == "mujoco"
+    assert cfg.lockstep_spin_s == DEFAULT_LOCKSTEP_SPIN_S > 0.0  # a process of its own: it polls
     assert cfg.arm_link_uri == "zenoh://127.0.0.1:7447"
     assert cfg.vehicle_link_uri.startswith("mavlink+tcp://127.0.0.1:4560?tlog=")
     from uam_fc.hal import parse_link_uri
@@ -506,6 +525,8 @@ def test_cli_errors_exit_2(tmp_path, capsys):
     assert "InprocBus" in capsys.readouterr().err
     assert main(["--vehicle-link", "inproc://uam", "--tlog", "x.tlog", "--quiet"]) == EXIT_USAGE
     assert "--tlog" in capsys.readouterr().err
+    assert main(["--lockstep-spin-us", "-1", "--quiet"]) == EXIT_USAGE
+    assert "--lockstep-spin-us" in capsys.readouterr().err
 
 
 def test_sigterm_stops_a_plant_subprocess_cleanly(vehicle, tmp_path):

@@ -7,7 +7,9 @@ import threading
 
 import pytest
 
-from uam_fc.hal.base import ClockError, MonotonicClock, SimClock
+import time
+
+from uam_fc.hal.base import ClockError, MonotonicClock, SimClock, spin_poll
 from uam_fc.scheduler import (
     DT_MAX_S,
     DT_MIN_S,
@@ -254,6 +256,52 @@ def test_sim_clock_waits_for_another_thread_to_advance_it():
         timer.cancel()
     c2 = SimClock(0.0, advance_on_sleep=False, wait_timeout_s=0.01)
     assert c2.sleep_until(1.0) is False and c2.now_s() == 0.0
+
+
+class _Source:
+    """A non-blocking poll that has something on its ``ready_at``-th call (never if None)."""
+
+    def __init__(self, ready_at=None):
+        self.calls = 0
+        self.ready_at = ready_at
+
+    def __call__(self):
+        self.calls += 1
+        return ["msg"] if self.ready_at is not None and self.calls >= self.ready_at else []
+
+
+def test_spin_poll_returns_what_comes_and_gives_up_after_its_budget():
+    # data at once: one call, whatever the budget
+    src = _Source(ready_at=1)
+    assert spin_poll(src, 1.0) == ["msg"] and src.calls == 1
+    # no budget: exactly one call, its (empty) result
+    src = _Source()
+    assert spin_poll(src, 0.0) == [] and src.calls == 1
+    # data on the 5th call: returned as soon as it is there
+    src = _Source(ready_at=5)
+    assert spin_poll(src, 1.0) == ["msg"] and src.calls == 5
+    # nothing comes: polls repeatedly for the budget, then hands back the empty result
+    src = _Source()
+    t0 = time.perf_counter()
+    assert spin_poll(src, 0.005) == []
+    elapsed = time.perf_counter() - t0
+    assert elapsed >= 0.005 and src.calls > 2
+    assert elapsed < 1.0  # bounded, even on a loaded machine
+
+
+def test_spin_poll_lets_another_thread_deliver():
+    # The producer is a Python thread: it needs the GIL, which the polling thread gives up
+    # between polls, so the item arrives long before the budget runs out.
+    box: list = []
+    timer = threading.Timer(0.01, lambda: box.append("msg"))
+    timer.start()
+    try:
+        t0 = time.perf_counter()
+        got = spin_poll(lambda: list(box), 2.0)
+        elapsed = time.perf_counter() - t0
+    finally:
+        timer.cancel()
+    assert got == ["msg"] and elapsed < 1.0
 
 
 def test_clamp_dt_and_sample_dt():

@@ -28,6 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--realtime", action="store_true", help="pace to the wall clock (mavlink transport)")
     ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
                     help="uam-fc's control loop SCHED_FIFO at priority N (mavlink transport; needs CAP_SYS_NICE)")
+    ap.add_argument("--lockstep-spin-us", type=float, default=None, metavar="US",
+                    help="lockstep over mavlink: both processes poll their links this long before sleeping "
+                         "on them, us (default: theirs, 1000; 0: sleep at once)")
     ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
     ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
     ap.add_argument("--seed", type=int, default=None, help="plant seed (default: the mission's world.seed)")
@@ -54,6 +57,7 @@ def fc_args(args) -> list[str]:
     out: list[str] = []
     if args.rt_priority is not None:
         out += ["--rt-priority", str(args.rt_priority)]
+    out += plant_args(args)
     for url in args.gcs or ():
         out += ["--gcs", url]
     if args.gcs_config is not None:
@@ -65,6 +69,13 @@ def fc_args(args) -> list[str]:
     if args.params_overlay is not None:
         out += ["--params-overlay", str(args.params_overlay)]
     return out
+
+
+def plant_args(args) -> list[str]:
+    """The options to hand to uam-plant (uam-fc takes them too)."""
+    if getattr(args, "lockstep_spin_us", None) is not None:
+        return ["--lockstep-spin-us", repr(float(args.lockstep_spin_us))]
+    return []
 
 
 def main(argv=None) -> int:

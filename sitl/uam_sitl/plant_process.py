@@ -62,6 +62,7 @@ from urllib.parse import urlencode, urlsplit, urlunsplit
 from uam_fc.config import ConfigError, VehicleParams, default_vehicle_path, load_vehicle
 from uam_fc.flight_log import ColumnLog
 from uam_fc.hal import LinkError, LinkStats, MonotonicClock
+from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S, spin_poll
 from uam_fc.messages import ActuatorCommand, ArmCommand
 
 from .plant import ENGINES, Plant, PlantError, PlantWorld
@@ -225,6 +226,9 @@ class PlantProcess:
             command at every ``HIL_SENSOR`` whose time is a multiple of its period, which
             must therefore be a multiple of the IMU period.
         lockstep_timeout_s: bound of each lockstep wait (s, wall time).
+        lockstep_spin_s: poll the links this long (s, wall) before each blocking lockstep
+            wait (:func:`~uam_fc.hal.base.spin_poll`); ``uam-plant`` sets
+            ``DEFAULT_LOCKSTEP_SPIN_S``, 0 (default) for a controller in this process.
         connect_timeout_s: how long to wait for the controller on each link (s).
         max_time_s: stop once simulated time reaches this (s), None: no limit.
         log_hz: truth log rate (Hz of simulated time; divides 1 kHz).
@@ -245,6 +249,7 @@ class PlantProcess:
         lockstep: bool,
         arm_cmd_rate_hz: float,
         lockstep_timeout_s: float = 2.0,
+        lockstep_spin_s: float = 0.0,
         connect_timeout_s: float = 10.0,
         max_time_s: float | None = None,
         log_hz: float = 100.0,
@@ -257,6 +262,8 @@ class PlantProcess:
         for name, v in (("lockstep_timeout_s", lockstep_timeout_s), ("connect_timeout_s", connect_timeout_s)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise PlantProcessError(f"{name} must be > 0 s, got {v!r}")
+        if not (isinstance(lockstep_spin_s, (int, float)) and 0.0 <= lockstep_spin_s <= 1.0):
+            raise PlantProcessError(f"lockstep_spin_s must be in [0, 1] s, got {lockstep_spin_s!r}")
         if max_time_s is not None and not (
             isinstance(max_time_s, (int, float)) and math.isfinite(max_time_s) and max_time_s >= 0.0
         ):
@@ -280,6 +287,7 @@ class PlantProcess:
         self.lockstep = lockstep
         self.arm_cmd_rate_hz = float(arm_cmd_rate_hz)
         self.lockstep_timeout_s = float(lockstep_timeout_s)
+        self.lockstep_spin_s = float(lockstep_spin_s) if lockstep else 0.0
         self.connect_timeout_s = float(connect_timeout_s)
         self.max_time_s = None if max_time_s is None else float(max_time_s)
         self._max_k = None if max_time_s is None else int(math.floor(max_time_s / dt + 1e-9))
@@ -290,6 +298,7 @@ class PlantProcess:
         self._ran = False
         self._log = ColumnLog()
         self._backlog: deque[ActuatorCommand] = deque()
+        self._arm_backlog: deque[ArmCommand] = deque()
         self._connected_once = False
         # counters
         self._exchanges = self._arm_exchanges = 0
@@ -438,6 +447,8 @@ class PlantProcess:
     # ------------------------------------------------------------------ lockstep
     def _wait_actuator(self, t_us: int) -> ActuatorCommand | None:
         veh = self.vehicle_link
+        if not self._backlog and self.lockstep_spin_s:
+            self._backlog.extend(spin_poll(veh.poll_actuators, self.lockstep_spin_s))
         deadline = time.monotonic() + self.lockstep_timeout_s
         while True:
             if self._backlog:
@@ -461,14 +472,19 @@ class PlantProcess:
                 self._future += 1
 
     def _wait_arm(self, t_us: int) -> ArmCommand | None:
-        arm, veh = self.arm_link, self.vehicle_link
+        arm, veh, backlog = self.arm_link, self.vehicle_link, self._arm_backlog
+        if not backlog and self.lockstep_spin_s:
+            backlog.extend(spin_poll(arm.poll_commands, self.lockstep_spin_s))
         deadline = time.monotonic() + self.lockstep_timeout_s
         while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0:
-                self._arm_timeouts += 1
-                return None
-            cmd = arm.wait_command(min(remaining, _SLICE_S))
+            if backlog:
+                cmd = backlog.popleft()
+            else:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0:
+                    self._arm_timeouts += 1
+                    return None
+                cmd = arm.wait_command(min(remaining, _SLICE_S))
             if cmd is None:
                 # Service the vehicle link meanwhile (notices a closed connection); what
                 # it brings is kept for the next actuator wait.
@@ -596,6 +612,7 @@ class PlantConfig:
     lockstep: bool
     arm_cmd_rate_hz: float
     lockstep_timeout_s: float
+    lockstep_spin_s: float
     connect_timeout_s: float
     max_time_s: float | None
     log_path: Path | None
@@ -635,6 +652,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="controller arm loop rate (default: the controller file's rates.arm_hz, else 100)")
     ap.add_argument("--lockstep-timeout", type=float, default=2.0, metavar="S",
                     help="bound of each lockstep wait, wall time (default 2)")
+    ap.add_argument("--lockstep-spin-us", type=float, default=DEFAULT_LOCKSTEP_SPIN_S * 1e6, metavar="US",
+                    help="lockstep: poll the links this long before sleeping on them, us "
+                    "(default %(default)g; 0: sleep at once)")
     ap.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                     help="wait this long for the controller on each link (default 10)")
     ap.add_argument("--max-time", type=float, default=None, metavar="S", help="stop at this simulated time")
@@ -668,6 +688,8 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
         mf = load_mission(args.mission)
         world, seed = plant_world_from_spec(mf.world, None)
         mission_vehicle, source = mf.mission.vehicle_path, mf.source
+    if not 0.0 <= args.lockstep_spin_us <= 1e6:
+        raise ValueError(f"--lockstep-spin-us {args.lockstep_spin_us:g}: 0..1000000")
     if args.seed is not None:
         seed = int(args.seed)
     vp = load_vehicle(args.vehicle or mission_vehicle or default_vehicle_path())
@@ -692,6 +714,7 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
         lockstep=bool(args.lockstep),
         arm_cmd_rate_hz=arm_hz,
         lockstep_timeout_s=float(args.lockstep_timeout),
+        lockstep_spin_s=float(args.lockstep_spin_us) * 1e-6,
         connect_timeout_s=float(args.connect_timeout),
         max_time_s=args.max_time,
         log_path=args.log,
@@ -739,6 +762,7 @@ def main(argv=None) -> int:
                 lockstep=cfg.lockstep,
                 arm_cmd_rate_hz=cfg.arm_cmd_rate_hz,
                 lockstep_timeout_s=cfg.lockstep_timeout_s,
+                lockstep_spin_s=cfg.lockstep_spin_s,
                 connect_timeout_s=cfg.connect_timeout_s,
                 max_time_s=cfg.max_time_s,
                 log_path=cfg.log_path,

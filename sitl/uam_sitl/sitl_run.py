@@ -12,7 +12,7 @@ from uam_fc.control.params import load_controller
 from uam_fc.flight_log import merge_logs
 from uam_fc.mission import load_mission
 
-from .cli import fc_args
+from .cli import fc_args, plant_args
 from .launch import ChildSet, LaunchError, free_port, launch
 from .outputs import write_outputs
 
@@ -29,6 +29,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
         estimator=not args.no_estimator, realtime=args.realtime, extra_fc_args=fc_args(args),
         arm_state_rate_hz=mf.world.sensors.arm_rate, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
+        extra_plant_args=plant_args(args),
     )
     wall = time.perf_counter() - t0
     fc_log = dict(np.load(res["fc_log"]))

@@ -130,7 +130,7 @@ from .config import ConfigError, VehicleParams, default_vehicle_path, load_vehic
 from .control.params import ControllerParams, load_controller
 from .flight_controller import FlightController, Setpoints
 from .flight_log import ColumnLog, fc_log_row
-from .hal.base import ArmLink, LinkError, LinkStats, MonotonicClock, SimClock, VehicleLink
+from .hal.base import DEFAULT_LOCKSTEP_SPIN_S, ArmLink, LinkError, LinkStats, MonotonicClock, SimClock, VehicleLink, spin_poll
 from .messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, PositionSetpoint, VehicleState
 from .mission import MissionPlan
 from .scheduler import RingStats, Scheduler, SchedulerStats
@@ -366,6 +366,10 @@ class Onboard:
             summary at the end (also after a plant death or an internal error).
         poll_interval_s: longest blocking wait on a link, so :meth:`stop` and link loss are
             noticed within about this (wall).
+        lockstep_spin_s: lockstep only: poll the links this long (wall) before a blocking
+            wait (:func:`~uam_fc.hal.base.spin_poll`). Pays when the plant is another
+            process (``uam-fc`` sets ``DEFAULT_LOCKSTEP_SPIN_S``); 0 (default) for a plant
+            in this process, whose threads would only fight over the GIL.
     """
 
     def __init__(
@@ -389,6 +393,7 @@ class Onboard:
         log_path: str | Path | None = None,
         summary_path: str | Path | None = None,
         poll_interval_s: float = 0.05,
+        lockstep_spin_s: float = 0.0,
         gcs=None,
         autostart: bool = True,
         mission_converter=None,
@@ -415,6 +420,11 @@ class Onboard:
         self.lockstep_timeout_s = _positive(lockstep_timeout_s, "lockstep_timeout_s")
         self.connect_timeout_s = _positive(connect_timeout_s, "connect_timeout_s")
         self.poll_interval_s = _positive(poll_interval_s, "poll_interval_s")
+        if not (isinstance(lockstep_spin_s, (int, float)) and 0.0 <= lockstep_spin_s <= 1.0):
+            raise ValueError(f"lockstep_spin_s must be in [0, 1] s, got {lockstep_spin_s!r}")
+        self.lockstep_spin_s = float(lockstep_spin_s) if self.lockstep else 0.0
+        self._vehicle_poll0 = lambda: vehicle_link.poll(timeout_s=0.0)
+        self._arm_poll0 = lambda: arm_link.poll(timeout_s=0.0)
         self.max_mission_time_s = None if max_mission_time_s is None else _positive(max_mission_time_s, "max_mission_time_s")
         self.log_path = None if log_path is None else Path(log_path)
         self.summary_path = None if summary_path is None else Path(summary_path)
@@ -551,7 +561,9 @@ class Onboard:
             if self._stop.is_set():
                 self._finish_stopped()
                 break
-            msgs = vehicle.poll(timeout_s=self.poll_interval_s)
+            msgs = spin_poll(self._vehicle_poll0, self.lockstep_spin_s) if self.lockstep_spin_s else None
+            if not msgs:
+                msgs = vehicle.poll(timeout_s=self.poll_interval_s)
             if msgs:
                 rx_mono = self._last_rx_mono()
                 for m in msgs:
@@ -590,7 +602,7 @@ class Onboard:
                         self._arm_wait_timeouts += 1
                         self._arm_wait = False  # until an arm state arrives again
                         break
-                    got = self._drain_arm(min(remaining, self.poll_interval_s))
+                    got = self._drain_arm(min(remaining, self.poll_interval_s), spin=True)
                     if got is not None:
                         arm_new = got
                         if _us(got.t_s) >= t_us:
@@ -935,9 +947,12 @@ class Onboard:
                 self._finish(EXIT_INCOMPLETE, f"mission time limit {self._mission_limit_s:.1f} s reached")
 
     # -- links -------------------------------------------------------------------------
-    def _drain_arm(self, timeout_s: float) -> ArmState | None:
-        """Newest arm state received (waiting up to ``timeout_s`` for one), or None."""
-        states = self.arm_link.poll(timeout_s=timeout_s)
+    def _drain_arm(self, timeout_s: float, spin: bool = False) -> ArmState | None:
+        """Newest arm state received (waiting up to ``timeout_s`` for one, after polling
+        ``lockstep_spin_s`` if ``spin``), or None."""
+        states = spin_poll(self._arm_poll0, self.lockstep_spin_s) if spin and self.lockstep_spin_s else None
+        if not states:
+            states = self.arm_link.poll(timeout_s=timeout_s)
         if not states:
             return None
         newest = None
@@ -1083,6 +1098,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--arm-timeout", type=float, default=None, help="s (default: failsafe.arm_timeout, 0.2)")
     ap.add_argument("--plant-timeout", type=float, default=None, help="s, wall (default: failsafe.plant_timeout, 1.0)")
     ap.add_argument("--lockstep-timeout", type=float, default=2.0, help="s, wall (default %(default)s)")
+    ap.add_argument("--lockstep-spin-us", type=float, default=DEFAULT_LOCKSTEP_SPIN_S * 1e6, metavar="US",
+                    help="lockstep: poll the links this long before sleeping on them, us (default %(default)g; "
+                         "0: sleep at once; see docs/links.md)")
     ap.add_argument("--connect-timeout", type=float, default=30.0, help="s, wall (default %(default)s)")
     ap.add_argument("--max-time", type=float, default=None, help="mission time limit, s (default 1.5 x nominal + 30)")
     ap.add_argument("--log-hz", type=float, default=100.0, help="log rows per second (default %(default)s)")
@@ -1210,6 +1228,8 @@ def main(argv=None) -> int:
         parse_link_uri(args.arm_link)
         if args.no_autostart and plan is None:
             raise ValueError("--no-autostart needs --mission")
+        if not 0.0 <= args.lockstep_spin_us <= 1e6:
+            raise ValueError(f"--lockstep-spin-us {args.lockstep_spin_us:g}: 0..1000000")
         gcs, cp, convert = build_gcs(args, cp)
     except (ConfigError, ValueError) as exc:
         print(f"uam-fc: {exc}", file=sys.stderr)
@@ -1236,6 +1256,7 @@ def main(argv=None) -> int:
             arm_timeout_s=cp.failsafe.arm_timeout if args.arm_timeout is None else args.arm_timeout,
             plant_timeout_s=cp.failsafe.plant_timeout if args.plant_timeout is None else args.plant_timeout,
             lockstep_timeout_s=args.lockstep_timeout,
+            lockstep_spin_s=args.lockstep_spin_us * 1e-6,
             connect_timeout_s=args.connect_timeout,
             log_hz=args.log_hz,
             max_mission_time_s=args.max_time,

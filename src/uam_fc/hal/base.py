@@ -20,10 +20,11 @@ which is a bug on the sending side, not link noise.
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 from dataclasses import dataclass, fields
-from typing import ContextManager, Protocol, Union, runtime_checkable
+from typing import Callable, ContextManager, Protocol, TypeVar, Union, runtime_checkable
 
 import numpy as np
 
@@ -54,6 +55,8 @@ __all__ = [
     "sanitize_arm_state",
     "sanitize_arm_command",
     "seq_gap",
+    "spin_poll",
+    "DEFAULT_LOCKSTEP_SPIN_S",
 ]
 
 #: A received quaternion whose norm differs from 1 by more than this is rejected.
@@ -256,6 +259,37 @@ class MonotonicClock:
                 return True
             if remaining > spin:
                 time.sleep(remaining - spin)
+
+
+#: How long a lockstep wait polls before it sleeps in the kernel (s): see :func:`spin_poll`.
+DEFAULT_LOCKSTEP_SPIN_S = 1e-3
+
+_T = TypeVar("_T")
+
+
+def spin_poll(poll: Callable[[], _T], spin_s: float) -> _T:
+    """Call the non-blocking ``poll()`` until it returns something truthy or ``spin_s``
+    seconds (wall) have passed; returns its last result. ``spin_s`` <= 0: one call.
+
+    For lockstep, where each side waits for the other's answer, which usually comes within
+    a few hundred microseconds. A process that sleeps in the kernel for it hands its CPU
+    to the peer it just woke, so on two cores both processes end up taking turns on one,
+    and each exchange pays the wake-ups as well. Polling keeps each on its own core.
+    Between polls the thread yields the CPU (``os.sched_yield``, which also releases the
+    GIL for the link's own receive threads). The caller then blocks as before if nothing
+    came.
+    """
+    got = poll()
+    if got or spin_s <= 0.0:
+        return got
+    clock = time.perf_counter
+    end = clock() + spin_s
+    yield_cpu = os.sched_yield
+    while True:
+        yield_cpu()
+        got = poll()
+        if got or clock() >= end:
+            return got
 
 
 class SimClock:
