@@ -3,7 +3,8 @@
 A report, not a test: prints the numbers beside the targets with PASS/MISS and exits 0
 whatever it measures.
 
-    .venv/bin/python bench/bench_sitl.py [--runs 3] [--rt-time 10] [--garbage-hz 1000] [--skip-lockstep] [--rt-priority 50]
+    .venv/bin/python bench/bench_sitl.py [--runs 3] [--rt-time 10] [--garbage-hz 1000] [--skip-lockstep]
+        [--compare-spin-us 0] [--rt-priority 50]
 
 (a) Lockstep: ``uam-sitl config/missions/mission1.yaml --no-figures`` (two processes,
     MAVLink + Zenoh, the ground-station link on), median over ``--runs`` of
@@ -11,6 +12,9 @@ whatever it measures.
     simulation loop, as in-process runs measure it; target >= 3), the end-to-end factor
     over the whole command (``launch_wall_time_s``: interpreters starting, Zenoh sessions
     opening, logs written) and the controller's ``ticks_per_s_wall`` (fc_summary.json).
+    With ``--compare-spin-us US`` (default 0) as many runs with ``--lockstep-spin-us US``
+    are interleaved with these: 0 is the plain sleeping wait on the links, which the
+    default (poll 1 ms, then sleep) replaced; the flight metrics of both must be equal.
 (b) Real time at 500 Hz: ``uam-plant --realtime`` and ``uam-fc --realtime`` fly a short
     mission (take-off to 1 m, then hover; ``--rt-time`` s in all). From the onboard summary
     ("timing"): overruns (tick-to-tick interval > 1.5 periods) as % of ticks (<= 0.5 %),
@@ -40,7 +44,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from calibration import calibration_us  # bench/calibration.py (the script folder is on sys.path)
@@ -84,37 +87,67 @@ def env() -> dict:
 
 
 # ------------------------------------------------------------------------------ (a)
-def bench_lockstep(runs: int) -> None:
-    print(f"(a) lockstep SITL, mission 1 over MAVLink + Zenoh (uam-sitl, {runs} run(s))")
-    rtf, e2e, tps, walls = [], [], [], []
+def _lockstep_run(spin_us: float | None) -> dict | str:
+    """One ``uam-sitl`` mission 1 run; its figures, or why it failed."""
+    spin = [] if spin_us is None else ["--lockstep-spin-us", f"{spin_us:g}"]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        p = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(MISSION1), "--no-figures", "--quiet",
+                            "--out", str(out), *spin], capture_output=True, text=True, timeout=1200, env=env())
+        if p.returncode != 0 or not (out / "metrics.json").exists():
+            return f"uam-sitl failed (exit {p.returncode}): {p.stderr.strip()[-400:]}"
+        m = json.loads((out / "metrics.json").read_text())
+        fs = json.loads((out / "fc_summary.json").read_text())
+    return {
+        "m": m,
+        "rtf": float(m["real_time_factor"]),
+        "e2e": float(m["sim_time_s"]) / float(m["launch_wall_time_s"]),
+        "tps": float(fs["ticks_per_s_wall"]),
+    }
+
+
+def bench_lockstep(runs: int, compare_spin_us: float | None) -> None:
+    """(a): ``runs`` runs with the default link waits, and as many with
+    ``--lockstep-spin-us compare_spin_us`` (None: none) interleaved with them, so that a
+    change in the machine's speed hits both alike."""
+    configs = [None] + ([compare_spin_us] if compare_spin_us is not None else [])
+    results: dict = {c: [] for c in configs}
     for k in range(runs):
-        with tempfile.TemporaryDirectory() as tmp:
-            out = Path(tmp) / "out"
-            t0 = time.perf_counter()
-            p = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(MISSION1), "--no-figures", "--quiet",
-                                "--out", str(out)], capture_output=True, text=True, timeout=1200, env=env())
-            wall = time.perf_counter() - t0
-            if p.returncode != 0 or not (out / "metrics.json").exists():
-                print(f"  run {k + 1}: uam-sitl failed (exit {p.returncode}): {p.stderr.strip()[-400:]}")
+        for c in configs:
+            r = _lockstep_run(c)
+            results[c].append(r)
+    for c in configs:
+        how = "default link waits (poll 1 ms, then sleep)" if c is None else f"--lockstep-spin-us {c:g}"
+        print(f"(a) lockstep SITL, mission 1 over MAVLink + Zenoh (uam-sitl, {how}, {runs} run(s))")
+        ok = [r for r in results[c] if isinstance(r, dict)]
+        for k, r in enumerate(results[c]):
+            if not isinstance(r, dict):
+                print(f"  run {k + 1}: {r}")
                 continue
-            m = json.loads((out / "metrics.json").read_text())
-            fs = json.loads((out / "fc_summary.json").read_text())
-            rtf.append(float(m["real_time_factor"]))
-            e2e.append(float(m["sim_time_s"]) / float(m["launch_wall_time_s"]))
-            tps.append(float(fs["ticks_per_s_wall"]))
-            walls.append(wall)
+            m = r["m"]
             print(f"  run {k + 1}: completed {m.get('completed')}, sim {m.get('sim_time_s'):.2f} s, loop wall "
-                  f"{m['wall_time_s']:.1f} s, command wall {m['launch_wall_time_s']:.1f} s, RTF {rtf[-1]:.2f} "
-                  f"(end to end {e2e[-1]:.2f}), FC {tps[-1]:.0f} ticks/s wall, lockstep timeouts "
-                  f"{m.get('lockstep_timeouts')}")
-    if not rtf:
-        line("real_time_factor (median)", "-", ">= 3", None)
-        return
-    r = statistics.median(rtf)
-    line("real_time_factor (median)", f"{r:.2f}", ">= 3", r >= 3.0)
-    line("end to end, whole command (median)", f"{statistics.median(e2e):.2f}", "(>= 3)", statistics.median(e2e) >= 3.0)
-    line("FC ticks_per_s_wall (median)", f"{statistics.median(tps):.0f}", "(>= 1500)", statistics.median(tps) >= 1500)
-    print("  (ticks/s target implied: 3 x 500 Hz IMU ticks)")
+                  f"{m['wall_time_s']:.1f} s, command wall {m['launch_wall_time_s']:.1f} s, RTF {r['rtf']:.2f} "
+                  f"(end to end {r['e2e']:.2f}), FC {r['tps']:.0f} ticks/s wall, lockstep timeouts "
+                  f"{m.get('lockstep_timeouts')}, hold {m.get('hold_max_deviation_m')}")
+        if not ok:
+            line("real_time_factor (median)", "-", ">= 3", None)
+            continue
+        rtf = statistics.median(r["rtf"] for r in ok)
+        e2e = statistics.median(r["e2e"] for r in ok)
+        tps = statistics.median(r["tps"] for r in ok)
+        line("real_time_factor (median)", f"{rtf:.2f}", ">= 3", rtf >= 3.0)
+        line("end to end, whole command (median)", f"{e2e:.2f}", "(>= 3)", e2e >= 3.0)
+        line("FC ticks_per_s_wall (median)", f"{tps:.0f}", "(>= 1500)", tps >= 1500)
+        print("  (ticks/s target implied: 3 x 500 Hz IMU ticks)")
+    if compare_spin_us is not None:
+        a = [r for r in results[None] if isinstance(r, dict)]
+        b = [r for r in results[compare_spin_us] if isinstance(r, dict)]
+        if a and b:
+            ratio = statistics.median(r["rtf"] for r in a) / statistics.median(r["rtf"] for r in b)
+            same = all(x["m"].get(k) == y["m"].get(k) for x in a for y in b
+                       for k in ("hold_max_deviation_m", "pos_rms_error_m", "ee_rms_error_m", "torque_estimate_rmse_nm"))
+            print(f"  default / --lockstep-spin-us {compare_spin_us:g}: real-time factor x{ratio:.2f}; "
+                  f"flight metrics identical: {same}")
 
 
 # ------------------------------------------------------------------------ (b), (c)
@@ -205,13 +238,15 @@ def main() -> int:
     ap.add_argument("--rt-time", type=float, default=10.0, help="length of each real-time run, s")
     ap.add_argument("--garbage-hz", type=float, default=1000.0)
     ap.add_argument("--skip-lockstep", action="store_true")
+    ap.add_argument("--compare-spin-us", type=float, default=0.0,
+                    help="also run (a) with --lockstep-spin-us US, interleaved (default 0: sleep at once; -1: skip)")
     ap.add_argument("--rt-priority", type=int, default=50,
                     help="also run (b) and (c) with uam-fc --rt-priority N (SCHED_FIFO; 0: skip)")
     args = ap.parse_args()
     print(f"calibration: 1000 float multiplications {calibration_us():.1f} us; {os.cpu_count()} cores")
     try:
         if not args.skip_lockstep:
-            bench_lockstep(max(1, args.runs))
+            bench_lockstep(max(1, args.runs), None if args.compare_spin_us < 0 else args.compare_spin_us)
         policies = [None] + ([args.rt_priority] if args.rt_priority > 0 else [])
         for prio in policies:
             how = "normal policy" if prio is None else f"uam-fc --rt-priority {prio} (SCHED_FIFO)"
