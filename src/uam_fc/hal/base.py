@@ -272,12 +272,13 @@ def spin_poll(poll: Callable[[], _T], spin_s: float) -> _T:
     seconds (wall) have passed; returns its last result. ``spin_s`` <= 0: one call.
 
     For lockstep, where each side waits for the other's answer, which usually comes within
-    a few hundred microseconds. A process that sleeps in the kernel for it hands its CPU
-    to the peer it just woke, so on two cores both processes end up taking turns on one,
-    and each exchange pays the wake-ups as well. Polling keeps each on its own core.
-    Between polls the thread yields the CPU (``os.sched_yield``, which also releases the
-    GIL for the link's own receive threads). The caller then blocks as before if nothing
-    came.
+    a few hundred microseconds. A process that sleeps in the kernel for it leaves its CPU
+    idle, and waking an idle CPU is slow on a virtual machine (the host has to run the
+    virtual CPU again): a loopback TCP round trip between two processes that work 150 us
+    each cost 85 us beyond the work when both slept and 24 us when both polled, on the
+    2-core machine. Between polls the thread yields the CPU (``os.sched_yield``, which also
+    releases the GIL for the link's own receive threads). The caller then blocks as before
+    if nothing came.
     """
     got = poll()
     if got or spin_s <= 0.0:
