@@ -17,7 +17,9 @@ over TCP, the plant listens; arm: Zenoh, the plant listens), and runs one of two
    also for the arm command stamped ``t``. Commands stamped before ``t`` are stale: dropped
    and counted; commands stamped after ``t`` (impossible from a lockstep controller) are
    dropped and counted as ``future_commands``. On timeout the plant keeps the last command,
-   counts a ``lockstep_timeouts`` and steps on.
+   counts a ``lockstep_timeouts`` and steps on. Each wait polls its link for up to
+   ``lockstep_spin_s`` (``--lockstep-spin-us``, 1 ms from the command line) before it
+   blocks (see ``docs/sitl_protocol.md``).
 
 Stamps are compared in integer microseconds (``round(t_s * 1e6)``, as MAVLink carries them).
 

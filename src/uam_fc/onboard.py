@@ -31,6 +31,11 @@ setpoint (or, before any, the measured joint angles) is re-sent with zero rate
 (``arm_cmd_resent``); a command produced off the grid is kept for the next arm tick
 (``arm_cmd_misaligned``). Without any arm state there is nothing to hold and nothing is sent.
 
+Each wait (for the next ``HIL_SENSOR``, for a due arm state) first polls the link for up
+to ``lockstep_spin_s`` (``--lockstep-spin-us``, 1 ms from the command line) and only then
+blocks: waking from a sleep costs tens of microseconds per exchange on a virtual machine
+(``docs/sitl_protocol.md``).
+
 A sample stamped at or before the last tick is dropped and counted
 (``duplicate_samples``); an IMU stamp that goes *backwards* means the plant restarted,
 which ends the run like a plant death (exit 3).
