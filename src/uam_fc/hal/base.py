@@ -265,6 +265,9 @@ class MonotonicClock:
 DEFAULT_LOCKSTEP_SPIN_S = 1e-3
 
 _T = TypeVar("_T")
+# sched_yield releases the GIL and lets another runnable thread have this CPU; where the OS
+# has none (Windows), a zero sleep does both.
+_yield_cpu = getattr(os, "sched_yield", None) or (lambda: time.sleep(0))
 
 
 def spin_poll(poll: Callable[[], _T], spin_s: float) -> _T:
@@ -285,7 +288,7 @@ def spin_poll(poll: Callable[[], _T], spin_s: float) -> _T:
         return got
     clock = time.perf_counter
     end = clock() + spin_s
-    yield_cpu = os.sched_yield
+    yield_cpu = _yield_cpu
     while True:
         yield_cpu()
         got = poll()
