@@ -449,34 +449,28 @@ class PlantProcess:
     # ------------------------------------------------------------------ lockstep
     def _wait_actuator(self, t_us: int) -> ActuatorCommand | None:
         veh = self.vehicle_link
-        if not self._backlog and self.lockstep_spin_s:
-            self._backlog.extend(spin_poll(veh.poll_actuators, self.lockstep_spin_s))
-        deadline = time.monotonic() + self.lockstep_timeout_s
-        while True:
-            if self._backlog:
-                cmd = self._backlog.popleft()
-            else:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0.0:
-                    self._act_timeouts += 1
-                    return None
-                cmd = veh.wait_actuators(min(remaining, _SLICE_S))
-                if cmd is None:
-                    self._check_running()
-                    continue
-            c_us = _us(cmd.t_s)
-            if c_us == t_us:
-                self._exchanges += 1
-                return cmd
-            if c_us < t_us:
-                self._stale_act += 1
-            else:
-                self._future += 1
+        return self._wait_stamped(t_us, self._backlog, veh.poll_actuators, veh.wait_actuators,
+                                  self._check_running, "_exchanges", "_act_timeouts", "_stale_act")
 
     def _wait_arm(self, t_us: int) -> ArmCommand | None:
-        arm, veh, backlog = self.arm_link, self.vehicle_link, self._arm_backlog
+        return self._wait_stamped(t_us, self._arm_backlog, self.arm_link.poll_commands, self.arm_link.wait_command,
+                                  self._service_vehicle, "_arm_exchanges", "_arm_timeouts", "_stale_arm")
+
+    def _service_vehicle(self) -> None:
+        """While waiting for an arm command: service the vehicle link (notices a closed
+        connection); what it brings is kept for the next actuator wait."""
+        self._backlog.extend(self.vehicle_link.poll_actuators())
+        self._check_running()
+
+    def _wait_stamped(self, t_us: int, backlog: deque, poll_all, wait_one, on_empty,
+                      exchanged: str, timed_out: str, stale: str):
+        """The command stamped ``t_us``: from ``backlog`` first, then from the link, polled
+        (``poll_all``) for ``lockstep_spin_s`` and then waited on (``wait_one``) in slices,
+        calling ``on_empty`` after each empty slice, ``lockstep_timeout_s`` in all (then
+        None). Older commands are stale, newer ones future: dropped. The three names are
+        the counters of an exchange, a timeout and a stale command."""
         if not backlog and self.lockstep_spin_s:
-            backlog.extend(spin_poll(arm.poll_commands, self.lockstep_spin_s))
+            backlog.extend(spin_poll(poll_all, self.lockstep_spin_s))
         deadline = time.monotonic() + self.lockstep_timeout_s
         while True:
             if backlog:
@@ -484,21 +478,18 @@ class PlantProcess:
             else:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0.0:
-                    self._arm_timeouts += 1
+                    setattr(self, timed_out, getattr(self, timed_out) + 1)
                     return None
-                cmd = arm.wait_command(min(remaining, _SLICE_S))
-            if cmd is None:
-                # Service the vehicle link meanwhile (notices a closed connection); what
-                # it brings is kept for the next actuator wait.
-                self._backlog.extend(veh.poll_actuators())
-                self._check_running()
-                continue
+                cmd = wait_one(min(remaining, _SLICE_S))
+                if cmd is None:
+                    on_empty()
+                    continue
             c_us = _us(cmd.t_s)
             if c_us == t_us:
-                self._arm_exchanges += 1
+                setattr(self, exchanged, getattr(self, exchanged) + 1)
                 return cmd
             if c_us < t_us:
-                self._stale_arm += 1
+                setattr(self, stale, getattr(self, stale) + 1)
             else:
                 self._future += 1
 
