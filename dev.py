@@ -1,62 +1,146 @@
 #!/usr/bin/env python3
 """Project entry points that need nothing but python3 >= 3.11 and pip.
 
-    python3 dev.py sitl [ARGS...]   fly a mission (default: mission 1) and print where the results are
-    python3 dev.py test [ARGS...]   run the whole test suite
-    python3 dev.py bench            run the benchmarks in bench/
+    python3 dev.py sitl [ARGS...]         fly a mission (default: mission 1) and print where the results are
+    python3 dev.py test [ARGS...]         run the whole test suite in .venv, installed from requirements.lock
+    python3 dev.py bench [ARGS...]        run the benchmarks in bench/
+    python3 dev.py test --latest [ARGS]   maintainers: the suite against the newest releases (.venv-latest)
+    python3 dev.py lock                   maintainers: resolve the newest releases anew and rewrite requirements.lock
 
-Each creates ``.venv`` beside this file on first use and refreshes it when
-``pyproject.toml`` changes, then runs the command inside it.
+``sitl``, ``test`` and ``bench`` build ``.venv`` beside this file from the committed lock
+(exact versions of every package, transitive ones, pip and the build backend included)
+on first use, and build it anew from scratch whenever ``pyproject.toml`` or the lock
+changes, so what runs is what the lock names, whatever day it is. ``pyproject.toml``
+keeps compatible ranges for those who ``pip install`` the package into their own
+environment. Refresh the lock with ``test --latest`` (does the suite pass on the newest
+releases?), then ``lock``, then ``test``.
 """
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import os
+import platform
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
-PY = VENV / "bin" / "python"
-STAMP = VENV / ".uam-fc-installed"
+LATEST_VENV = ROOT / ".venv-latest"
+LOCK = ROOT / "requirements.lock"
+STAMP_NAME = ".uam-fc-installed"
+#: MAVProxy (tests/test_gcs_mavproxy.py) is installed without its GUI dependencies
+#: (wxPython, opencv, ...); the ones it needs headless are in the ``test`` extra.
+NO_DEPS = ("MAVProxy",)
+#: What the build of our own editable install needs; pinned in the lock like the rest.
+BUILD = ("pip", "setuptools", "wheel")
 
 
-def ensure_venv() -> None:
+def _stamp() -> str:
+    h = hashlib.sha256((ROOT / "pyproject.toml").read_bytes())
+    h.update(LOCK.read_bytes() if LOCK.exists() else b"no lock")
+    return h.hexdigest()
+
+
+def _pip(py: Path, *args: str) -> None:
+    subprocess.check_call([str(py), "-m", "pip", "install", "-q", *args], cwd=ROOT)
+
+
+def _install(venv: Path, constraints: Path | None) -> Path:
+    """Create ``venv`` from scratch and install uam-fc with its ``test`` extra into it.
+
+    With ``constraints`` every package, pip and the build backend included, is taken at
+    the version the file names (``pip -c``); without, the newest releases are taken.
+    """
+    if venv.exists():
+        shutil.rmtree(venv)
+    subprocess.check_call([sys.executable, "-m", "venv", str(venv)])
+    py = venv / "bin" / "python"
+    pin = ["-c", str(constraints)] if constraints else ["--upgrade"]
+    _pip(py, *pin, *BUILD)
+    # No build isolation: the build backend is the pinned one just installed, not
+    # whatever the registry serves today.
+    _pip(py, *pin, "--no-build-isolation", "-e", f"{ROOT}[test]")
+    _pip(py, *pin, "--no-deps", *NO_DEPS)
+    return py
+
+
+def ensure_venv() -> Path:
+    """``.venv`` as the lock names it, (re)built from scratch when it is missing or stale."""
     if sys.version_info < (3, 11):
         sys.exit("uam-fc needs Python >= 3.11")
-    want = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
-    if PY.exists() and STAMP.exists() and STAMP.read_text().strip() == want:
-        return
-    if not PY.exists():
-        print("dev.py: creating .venv", flush=True)
-        subprocess.check_call([sys.executable, "-m", "venv", str(VENV)])
-    print("dev.py: installing uam-fc and its test dependencies into .venv", flush=True)
-    subprocess.check_call([str(PY), "-m", "pip", "install", "-q", "--upgrade", "pip"])
-    subprocess.check_call([str(PY), "-m", "pip", "install", "-q", "-e", f"{ROOT}[test]"])
-    # MAVProxy (tests/test_gcs_mavproxy.py) without its GUI dependencies (wxPython, opencv, ...);
-    # the ones it needs headless are in the test extra.
-    subprocess.check_call([str(PY), "-m", "pip", "install", "-q", "--no-deps", "MAVProxy"])
-    STAMP.write_text(want)
+    if not LOCK.exists():
+        sys.exit(f"dev.py: {LOCK.name} is missing; `python3 dev.py lock` writes it")
+    py, stamp, want = VENV / "bin" / "python", VENV / STAMP_NAME, _stamp()
+    if py.exists() and stamp.exists() and stamp.read_text().strip() == want:
+        return py
+    why = "creating" if not VENV.exists() else "pyproject.toml or the lock changed: rebuilding"
+    print(f"dev.py: {why} .venv from {LOCK.name}", flush=True)
+    py = _install(VENV, LOCK)
+    stamp.write_text(want)
+    return py
+
+
+def _freeze(py: Path) -> list[str]:
+    out = subprocess.check_output([str(py), "-m", "pip", "freeze", "--all", "--exclude-editable"],
+                                  cwd=ROOT, text=True)
+    return sorted((ln.strip() for ln in out.splitlines() if ln.strip() and not ln.startswith("#")),
+                  key=str.lower)
+
+
+def write_lock() -> int:
+    """Resolve the newest releases in a scratch venv and write them to the lock."""
+    old = set(LOCK.read_text().splitlines()) if LOCK.exists() else set()
+    with tempfile.TemporaryDirectory(prefix="uam-fc-lock-") as tmp:
+        print("dev.py: resolving the newest releases in a scratch venv", flush=True)
+        pins = _freeze(_install(Path(tmp) / "venv", None))
+    bad = [p for p in pins if "==" not in p]
+    if bad:
+        print(f"dev.py: cannot lock packages that are not pinned releases: {bad}", file=sys.stderr)
+        return 1
+    header = [
+        "# Exact versions of everything `python3 dev.py test` installs into .venv: the `test` extra,",
+        "# its transitive dependencies, MAVProxy (--no-deps), pip and the build backend.",
+        "# pip constraints format. Regenerate with `python3 dev.py lock`; do not edit by hand.",
+        f"# Resolved {datetime.date.today().isoformat()} with Python {platform.python_version()} "
+        f"on {sys.platform} {platform.machine()}.",
+    ]
+    LOCK.write_text("\n".join(header + pins) + "\n")
+    added = sorted(set(pins) - old, key=str.lower)
+    print(f"dev.py: wrote {LOCK.name}: {len(pins)} packages, {len(added)} new or changed"
+          + (": " + ", ".join(added) if added else ""), flush=True)
+    return 0
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ("sitl", "test", "bench"):
+    if not argv or argv[0] not in ("sitl", "test", "bench", "lock"):
         print(__doc__)
         return 2
-    ensure_venv()
     cmd, rest = argv[0], argv[1:]
+    if cmd == "lock":
+        return write_lock()
     env = dict(os.environ)
+    if cmd == "test" and "--latest" in rest:
+        rest = [a for a in rest if a != "--latest"]
+        print("dev.py: installing the newest releases into .venv-latest (not the lock)", flush=True)
+        py = _install(LATEST_VENV, None)
+        env["UAM_FC_UNLOCKED"] = "1"  # tests/test_lock.py: this run is off the lock on purpose
+        return subprocess.call([str(py), "-m", "pytest", *rest], cwd=ROOT, env=env)
+    py = ensure_venv()
     if cmd == "test":
-        return subprocess.call([str(PY), "-m", "pytest", *rest], cwd=ROOT, env=env)
+        return subprocess.call([str(py), "-m", "pytest", *rest], cwd=ROOT, env=env)
     if cmd == "bench":
         rc = 0
         for script in sorted((ROOT / "bench").glob("bench_*.py")):
             print(f"== {script.name}", flush=True)
-            rc |= subprocess.call([str(PY), str(script), *rest], cwd=ROOT, env=env)
+            rc |= subprocess.call([str(py), str(script), *rest], cwd=ROOT, env=env)
         return rc
-    return subprocess.call([str(VENV / "bin" / "uam-sitl"), *(rest or ["config/missions/mission1.yaml"])], cwd=ROOT, env=env)
+    return subprocess.call([str(VENV / "bin" / "uam-sitl"), *(rest or ["config/missions/mission1.yaml"])],
+                           cwd=ROOT, env=env)
 
 
 if __name__ == "__main__":
