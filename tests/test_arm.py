@@ -12,9 +12,22 @@ import math
 import numpy as np
 import pytest
 
+from tolerances import ulps
 from uam_fc.model.arm import Arm, Unreachable
 
 TWO_PI = 2.0 * math.pi
+
+
+@pytest.fixture(scope="module")
+def fk_atol(arm):
+    """Forward kinematics is three DH transforms of libm sin/cos: a handful of roundings per
+    component, each of at most the arm's reach (0.41 m from the CoM). A component expected to
+    be 0 (or two routes to the same point) agrees to a few ulp of that reach."""
+    return ulps(16, arm.reach_bound)
+
+
+# Rotation matrices are products of three rotations with sin/cos entries: a few ulp of 1.
+ROT_ATOL = ulps(16)
 
 
 @pytest.fixture(scope="module")
@@ -55,41 +68,41 @@ def other_elbow(arm, q):
 # ---------------------------------------------------------------------------------------
 # Forward kinematics and Jacobian
 # ---------------------------------------------------------------------------------------
-def test_fk_zero_hangs_straight_down(arm, vehicle):
+def test_fk_zero_hangs_straight_down(arm, vehicle, fk_atol):
     expected = np.asarray(vehicle.arm.mount_position) + np.array([0.0, 0.0, 0.03 + 0.3])
-    np.testing.assert_allclose(arm.forward_kinematics([0.0, 0.0, 0.0]), expected, atol=1e-15)
-    np.testing.assert_allclose(expected, [0.0, 0.0, 0.41], atol=1e-15)
+    np.testing.assert_allclose(arm.forward_kinematics([0.0, 0.0, 0.0]), expected, atol=fk_atol)
+    np.testing.assert_allclose(expected, [0.0, 0.0, 0.41], atol=fk_atol)
 
 
-def test_fk_directions(arm, vehicle):
+def test_fk_directions(arm, vehicle, fk_atol):
     s, L = shoulder(vehicle), reach(vehicle)
     # q2 < 0 swings the arm forward (+x FRD), q2 > 0 backward
-    np.testing.assert_allclose(arm.forward_kinematics([0.0, -math.pi / 2, 0.0]), s + [L, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(arm.forward_kinematics([0.0, -math.pi / 2, 0.0]), s + [L, 0.0, 0.0], atol=fk_atol)
     np.testing.assert_allclose(arm.forward_kinematics([0.0, math.pi / 2 - 0.6, 0.0]),
                                s + L * np.array([-math.sin(math.pi / 2 - 0.6), 0.0, math.cos(math.pi / 2 - 0.6)]),
-                               atol=1e-15)
+                               atol=fk_atol)
     # q1 = +pi/2 (positive yaw about +z down) turns the forward-reaching arm to the right (+y)
-    np.testing.assert_allclose(arm.forward_kinematics([math.pi / 2, -math.pi / 2, 0.0]), s + [0.0, L, 0.0], atol=1e-15)
+    np.testing.assert_allclose(arm.forward_kinematics([math.pi / 2, -math.pi / 2, 0.0]), s + [0.0, L, 0.0], atol=fk_atol)
     # elbow: q2 = 0, q3 = -pi/2 puts the forearm forward from the elbow 0.15 below the shoulder
     a2, l3 = vehicle.arm.joints[2].a, vehicle.arm.tool[0]
-    np.testing.assert_allclose(arm.forward_kinematics([0.0, 0.0, -math.pi / 2]), s + [l3, 0.0, a2], atol=1e-15)
+    np.testing.assert_allclose(arm.forward_kinematics([0.0, 0.0, -math.pi / 2]), s + [l3, 0.0, a2], atol=fk_atol)
 
 
-def test_frames_and_link_coms_at_zero(arm, vehicle):
+def test_frames_and_link_coms_at_zero(arm, vehicle, fk_atol):
     Rs, os_ = arm.frames([0.0, 0.0, 0.0])
     s = shoulder(vehicle)
     for o in os_[:2]:
-        np.testing.assert_allclose(o, s, atol=1e-15)
-    np.testing.assert_allclose(os_[2], s + [0.0, 0.0, vehicle.arm.joints[2].a], atol=1e-15)
+        np.testing.assert_allclose(o, s, atol=fk_atol)
+    np.testing.assert_allclose(os_[2], s + [0.0, 0.0, vehicle.arm.joints[2].a], atol=fk_atol)
     for R in Rs:
-        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-15)
-    np.testing.assert_allclose(Rs[0], np.eye(3), atol=1e-15)  # joint 1 about the body's down axis
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=ROT_ATOL)
+    np.testing.assert_allclose(Rs[0], np.eye(3), atol=ROT_ATOL)  # joint 1 about the body's down axis
     for R in Rs[1:]:
-        np.testing.assert_allclose(R[:, 0], [0.0, 0.0, 1.0], atol=1e-15)  # links 2, 3 point down
-        np.testing.assert_allclose(R[:, 2], [0.0, -1.0, 0.0], atol=1e-15)  # pitch axes along -y
+        np.testing.assert_allclose(R[:, 0], [0.0, 0.0, 1.0], atol=ROT_ATOL)  # links 2, 3 point down
+        np.testing.assert_allclose(R[:, 2], [0.0, -1.0, 0.0], atol=ROT_ATOL)  # pitch axes along -y
     coms = arm.link_com_frd([0.0, 0.0, 0.0])
-    np.testing.assert_allclose(coms[1], s + [0.0, 0.0, vehicle.arm.links[1].com[0]], atol=1e-15)
-    np.testing.assert_allclose(coms[2], s + [0.0, 0.0, vehicle.arm.joints[2].a + vehicle.arm.links[2].com[0]], atol=1e-15)
+    np.testing.assert_allclose(coms[1], s + [0.0, 0.0, vehicle.arm.links[1].com[0]], atol=fk_atol)
+    np.testing.assert_allclose(coms[2], s + [0.0, 0.0, vehicle.arm.joints[2].a + vehicle.arm.links[2].com[0]], atol=fk_atol)
 
 
 def test_jacobian_matches_central_differences(arm):
@@ -141,10 +154,10 @@ def test_ik_with_own_seed_returns_the_same_solution(arm):
         count += 1
 
 
-def test_other_elbow_branch_construction(arm):
+def test_other_elbow_branch_construction(arm, fk_atol):
     q = np.array([0.4, -0.9, 1.1])
     q_b = other_elbow(arm, q)
-    np.testing.assert_allclose(arm.forward_kinematics(q_b), arm.forward_kinematics(q), atol=1e-15)
+    np.testing.assert_allclose(arm.forward_kinematics(q_b), arm.forward_kinematics(q), atol=fk_atol)
     assert q_b[2] == pytest.approx(-q[2])
 
 
@@ -174,7 +187,7 @@ def test_ik_on_joint1_axis_keeps_joint1_seed(arm, vehicle):
     p = shoulder(vehicle) + np.array([0.0, 0.0, 0.2])  # straight below the shoulder, elbow bent
     for q1_seed in (0.7, -2.0, 0.0):
         q = arm.inverse_kinematics(p, q_seed=[q1_seed, 0.3, 0.5])
-        assert q[0] == q1_seed
+        assert q[0] == q1_seed  # on the axis joint 1 is free: the seed is returned as given
         np.testing.assert_allclose(arm.forward_kinematics(q), p, atol=1e-12)
 
 
@@ -231,16 +244,27 @@ def test_ik_rejects_points_reachable_only_outside_limits(arm, vehicle):
 HOVER = dict(omega_frd=np.zeros(3), omegadot_frd=np.zeros(3))
 
 
-def test_hanging_arm_pulls_vehicle_down(arm, vehicle):
+@pytest.fixture(scope="module")
+def weight_atol(arm, vehicle):
+    """(force, torque) bounds of the static RNEA: each link's weight is rotated into its frame
+    and back and summed over three links, a few dozen roundings of at most the arm's weight
+    (3.4 N), and of that weight times the reach for the moments."""
+    w = vehicle.arm.mass * vehicle.gravity
+    return ulps(32, w), ulps(32, w * arm.reach_bound)
+
+
+def test_hanging_arm_pulls_vehicle_down(arm, vehicle, weight_atol):
     g = vehicle.gravity
+    f_atol, t_atol = weight_atol
     res = arm.inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3), specific_force_frd=[0.0, 0.0, -g], **HOVER)
-    np.testing.assert_allclose(res.force_frd, [0.0, 0.0, vehicle.arm.mass * g], atol=1e-14)
-    np.testing.assert_allclose(res.torque_frd, 0.0, atol=1e-14)
-    np.testing.assert_allclose(res.tau, 0.0, atol=1e-14)  # hanging straight: no holding torque
+    np.testing.assert_allclose(res.force_frd, [0.0, 0.0, vehicle.arm.mass * g], atol=f_atol)
+    np.testing.assert_allclose(res.torque_frd, 0.0, atol=t_atol)
+    np.testing.assert_allclose(res.tau, 0.0, atol=t_atol)  # hanging straight: no holding torque
 
 
-def test_arm_reaching_forward_pitches_nose_down(arm, vehicle):
+def test_arm_reaching_forward_pitches_nose_down(arm, vehicle, weight_atol):
     g = vehicle.gravity
+    f_atol, t_atol = weight_atol
     links, a2 = vehicle.arm.links, vehicle.arm.joints[2].a
     res = arm.inverse_dynamics([0.0, -math.pi / 2, 0.0], np.zeros(3), np.zeros(3), specific_force_frd=[0.0, 0.0, -g], **HOVER)
     # Link weights (+z FRD) forward of the CoM at x_i: torque r x F = (0, -x_i m_i g, 0), i.e.
@@ -248,8 +272,8 @@ def test_arm_reaching_forward_pitches_nose_down(arm, vehicle):
     moment_arm = links[1].mass * links[1].com[0] + links[2].mass * (a2 + links[2].com[0])
     assert res.torque_frd[1] < 0.0
     assert res.torque_frd[1] == pytest.approx(-g * moment_arm, rel=1e-12)
-    assert abs(res.torque_frd[0]) < 1e-14 and abs(res.torque_frd[2]) < 1e-14
-    np.testing.assert_allclose(res.force_frd, [0.0, 0.0, vehicle.arm.mass * g], atol=1e-14)
+    assert abs(res.torque_frd[0]) < t_atol and abs(res.torque_frd[2]) < t_atol
+    np.testing.assert_allclose(res.force_frd, [0.0, 0.0, vehicle.arm.mass * g], atol=f_atol)
     # The shoulder servo holds the same moment (about the shoulder: the shoulder is on the CoM's
     # vertical, so the moment arm is the same); elbow holds link 3 only.
     assert abs(res.tau[1]) == pytest.approx(g * moment_arm, rel=1e-12)
@@ -262,20 +286,21 @@ def test_arm_reaching_backward_pitches_nose_up(arm, vehicle):
     assert res.torque_frd[1] > 0.0
 
 
-def test_arm_reaching_right_rolls_right(arm, vehicle):
+def test_arm_reaching_right_rolls_right(arm, vehicle, weight_atol):
     # q1 = +pi/2 turns the forward-reaching arm to +y (right): weight at y > 0 -> torque
     # (y m g, 0, 0) > 0 about +x = right wing down.
     g = vehicle.gravity
     res = arm.inverse_dynamics([math.pi / 2, -math.pi / 2, 0.0], np.zeros(3), np.zeros(3), specific_force_frd=[0.0, 0.0, -g], **HOVER)
     assert res.torque_frd[0] > 0.0
-    assert abs(res.torque_frd[1]) < 1e-14
+    assert abs(res.torque_frd[1]) < weight_atol[1]
 
 
 def test_free_fall_has_no_static_load(arm):
     res = arm.inverse_dynamics([0.3, -1.0, 0.7], np.zeros(3), np.zeros(3), specific_force_frd=np.zeros(3), **HOVER)
-    np.testing.assert_allclose(res.tau, 0.0, atol=1e-15)
-    np.testing.assert_allclose(res.force_frd, 0.0, atol=1e-15)
-    np.testing.assert_allclose(res.torque_frd, 0.0, atol=1e-15)
+    # no motion, no specific force, no tip wrench: every RNEA term is a product with 0.0: exact
+    np.testing.assert_array_equal(res.tau, 0.0)
+    np.testing.assert_array_equal(res.force_frd, 0.0)
+    np.testing.assert_array_equal(res.torque_frd, 0.0)
 
 
 def test_tip_force_reaction(arm, vehicle):
@@ -284,7 +309,11 @@ def test_tip_force_reaction(arm, vehicle):
     q = np.array([0.3, -1.0, 0.7])
     f = np.array([1.0, -2.0, 0.5])
     res = arm.inverse_dynamics(q, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), f_tip_frd=f)
-    np.testing.assert_allclose(res.force_frd, f, atol=1e-14)
-    np.testing.assert_allclose(res.torque_frd, np.cross(arm.forward_kinematics(q), f), atol=1e-14)
+    # f is rotated into the link frames and back (RNEA) against FK and Jacobian products:
+    # a few dozen roundings of |f| and of |f| times the reach
+    f_norm = float(np.linalg.norm(f))
+    m_atol = ulps(32, f_norm * arm.reach_bound)
+    np.testing.assert_allclose(res.force_frd, f, atol=ulps(32, f_norm))
+    np.testing.assert_allclose(res.torque_frd, np.cross(arm.forward_kinematics(q), f), atol=m_atol)
     # joint torques balance the tip force through the Jacobian: tau = -J^T f
-    np.testing.assert_allclose(res.tau, -arm.jacobian(q).T @ f, atol=1e-14)
+    np.testing.assert_allclose(res.tau, -arm.jacobian(q).T @ f, atol=m_atol)

@@ -9,10 +9,18 @@ import pytest
 
 from uam_fc.config import ConfigError, Reader
 from uam_fc.control.attitude import AttitudeController, AttitudeParams, AttitudeResult
+from tolerances import ulps
 from uam_fc.geometry import quat_from_axis_angle, quat_from_euler, quat_integrate, quat_mul, quat_error
 
 J_DEFAULT = np.diag([0.029, 0.029, 0.055])
 AXES = np.eye(3)
+
+# The error quaternion is a Hamilton product of normalised unit quaternions: 4-term sums, so
+# each component is a few ulp of 1 off (a component that should vanish is rounding left over
+# from terms that cancel in a different order). The law multiplies it by lambda rho, at most
+# 15 N m in the defaults, so a torque component is good to a few ulp of that.
+QE_ATOL = ulps(16)
+TORQUE_ATOL = ulps(16, max(lam * rho for lam, rho in zip(AttitudeParams().lam, AttitudeParams().rho)))
 
 
 def _ctrl(**kw) -> AttitudeController:
@@ -24,8 +32,8 @@ def test_zero_error_gives_zero_torque():
     q_d = quat_from_euler(0.2, -0.1, 1.3)
     res = AttitudeController().update(q_d, np.zeros(3), q_d, np.zeros(3))
     assert isinstance(res, AttitudeResult)
-    np.testing.assert_allclose(res.torque_frd, 0.0, atol=1e-15)
-    np.testing.assert_allclose(res.q_e_wxyz, (1.0, 0.0, 0.0, 0.0), atol=1e-15)
+    np.testing.assert_allclose(res.torque_frd, 0.0, atol=TORQUE_ATOL)
+    np.testing.assert_allclose(res.q_e_wxyz, (1.0, 0.0, 0.0, 0.0), atol=QE_ATOL)
     assert res.saturated_inner == (False, False, False)
     assert res.saturated_outer == (False, False, False)
 
@@ -41,8 +49,8 @@ def test_positive_attitude_error_gives_opposing_torque(axis):
     assert res.torque_frd[axis] < 0.0
     assert res.torque_frd[axis] == pytest.approx(expected, rel=1e-12)
     others = [i for i in range(3) if i != axis]
-    np.testing.assert_allclose(res.torque_frd[others], 0.0, atol=1e-14)
-    np.testing.assert_allclose(res.q_e_wxyz, quat_error(q_d, q), atol=1e-15)
+    np.testing.assert_allclose(res.torque_frd[others], 0.0, atol=TORQUE_ATOL)
+    np.testing.assert_allclose(res.q_e_wxyz, quat_error(q_d, q), atol=QE_ATOL)  # two implementations
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
@@ -53,17 +61,17 @@ def test_positive_rate_gives_opposing_torque(axis):
     res = AttitudeController(p).update(q, omega, q, np.zeros(3))
     assert res.torque_frd[axis] == pytest.approx(-p.lam[axis] * 0.2, rel=1e-12)
     others = [i for i in range(3) if i != axis]
-    np.testing.assert_allclose(res.torque_frd[others], 0.0, atol=1e-15)
+    np.testing.assert_allclose(res.torque_frd[others], 0.0, atol=TORQUE_ATOL)
 
 
 def test_rate_reference_is_subtracted():
     q = quat_from_euler(0.1, 0.0, 0.0)
     omega = np.array([0.3, -0.2, 0.5])
     c = AttitudeController()
-    np.testing.assert_allclose(c.update(q, omega, q, np.zeros(3), omega_d_frd=omega).torque_frd, 0.0, atol=1e-15)
+    np.testing.assert_allclose(c.update(q, omega, q, np.zeros(3), omega_d_frd=omega).torque_frd, 0.0, atol=TORQUE_ATOL)
     default = c.update(q, omega, q, np.zeros(3)).torque_frd
     explicit_zero = c.update(q, omega, q, np.zeros(3), omega_d_frd=np.zeros(3)).torque_frd
-    np.testing.assert_array_equal(default, explicit_zero)
+    np.testing.assert_array_equal(default, explicit_zero)  # omega - 0.0 is omega: bit-identical
 
 
 def test_general_value_matches_equation_5():
@@ -76,7 +84,7 @@ def test_general_value_matches_equation_5():
     q_e = quat_error(q_d, q)
     lam, rho, m1, m2 = (np.array(v) for v in (p.lam, p.rho, p.m1, p.m2))
     expected = -np.clip(tau_hat + np.clip(lam * (omega + rho * q_e[1:]), -m1, m1), -m2, m2)
-    np.testing.assert_allclose(res.torque_frd, expected, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(res.torque_frd, expected, rtol=1e-12, atol=TORQUE_ATOL)
 
 
 # -- saturation ---------------------------------------------------------------------------
@@ -105,7 +113,7 @@ def test_outer_saturation_limits_total_torque():
     q_err = quat_from_euler(1.0, 0.0, 0.0)
     res = AttitudeController(p).update(q_err, np.zeros(3), q, np.array([2.0, 0.0, 0.0]))
     assert res.saturated_inner[0] and res.saturated_outer[0]
-    assert res.torque_frd[0] == -p.m2[0]
+    assert res.torque_frd[0] == -p.m2[0]  # clamped: copysign returns M2 itself, exact
 
 
 def test_default_limits_fit_the_rotors(vehicle):
@@ -134,8 +142,10 @@ def test_short_way_q_and_minus_q_give_the_same_torque():
     assert ref.q_e_wxyz[0] >= 0.0
     for qq, qdd in ((-q, q_d), (q, -q_d), (-q, -q_d)):
         res = c.update(qq, omega, qdd, tau_hat)
-        np.testing.assert_allclose(res.torque_frd, ref.torque_frd, atol=1e-15)
-        np.testing.assert_allclose(res.q_e_wxyz, ref.q_e_wxyz, atol=1e-15)
+        # A sign flip rounds nothing: every product and sum of q_e only changes sign, which the
+        # short-way flip (w >= 0) undoes, so the result is bit-identical.
+        np.testing.assert_array_equal(res.torque_frd, ref.torque_frd)
+        np.testing.assert_array_equal(res.q_e_wxyz, ref.q_e_wxyz)
 
 
 def test_short_way_takes_the_smaller_rotation():
@@ -153,7 +163,7 @@ def test_unnormalised_quaternions_are_normalised():
     q = quat_from_euler(0.15, -0.05, 0.1)
     a = c.update(q, np.zeros(3), q_d, np.zeros(3))
     b = c.update(3.0 * q, np.zeros(3), 0.5 * q_d, np.zeros(3))
-    np.testing.assert_allclose(a.torque_frd, b.torque_frd, atol=1e-14)
+    np.testing.assert_allclose(a.torque_frd, b.torque_frd, atol=TORQUE_ATOL)  # 3 q rounds, then normalised
 
 
 def test_estimated_torque_is_cancelled():
@@ -161,7 +171,7 @@ def test_estimated_torque_is_cancelled():
     q = quat_from_euler(0.3, -0.2, 0.5)
     tau_hat = np.array([0.8, -0.4, 0.12])
     res = c.update(q, np.zeros(3), q, tau_hat)
-    np.testing.assert_allclose(res.torque_frd, -tau_hat, atol=1e-15)
+    np.testing.assert_allclose(res.torque_frd, -tau_hat, atol=TORQUE_ATOL)  # q_e = 1 up to rounding
 
 
 # -- invalid input -----------------------------------------------------------------------

@@ -170,7 +170,7 @@ def test_return_to_launch():
     zmin = []
     assert s.run(60.0, until=lambda: zmin.append(s.p[2]) or cm.landed)
     assert min(zmin) == pytest.approx(-3.0, abs=1e-3)  # climbed to the return altitude
-    assert np.allclose(s.p[:2], (0.0, 0.0), atol=1e-3) and s.p[2] == 0.0
+    assert np.allclose(s.p[:2], (0.0, 0.0), atol=1e-3) and s.p[2] == 0.0  # Sim's ground: min(z, 0.0)
     assert s.run(5.0, until=lambda: not cm.armed)
 
 

@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from uam_fc.config import ConfigError, default_vehicle_path, load_vehicle
+from tolerances import ulps
 
 
 # ---------------------------------------------------------------------------------------
@@ -27,15 +28,16 @@ def test_default_file_loads(vehicle, vehicle_path):
     assert [r.spin for r in vp.rotors] == [1, 1, -1, -1]  # ccw, ccw, cw, cw (PX4 quad X)
     np.testing.assert_array_equal(vp.rotors[2].position_frd, [0.159, -0.159, 0.0])
     assert vp.motor.thrust_coefficient == 8.5e-6
-    assert vp.motor.max_thrust == pytest.approx(8.5e-6 * 1100.0**2, rel=1e-15)
+    assert vp.motor.max_thrust == 8.5e-6 * 1100.0**2  # the property evaluates this same expression: exact
     assert vp.motor.min_thrust == 0.0
     assert len(vp.arm.joints) == 3 and len(vp.arm.links) == 3
     assert vp.arm.joints[1].limits == (-2.6, 1.2)
-    assert vp.arm.joints[1].alpha == pytest.approx(math.pi / 2, abs=1e-15)
-    assert vp.arm.mass == pytest.approx(0.35, abs=1e-15)
-    assert vp.total_mass == pytest.approx(1.85, abs=1e-15)
+    assert vp.arm.joints[1].alpha == math.pi / 2  # the file holds repr(pi / 2), parsed back exactly
+    # sums of parsed decimals: each decimal rounds once, each addition once (<= 4 roundings)
+    assert vp.arm.mass == pytest.approx(0.35, abs=ulps(4, 0.35))
+    assert vp.total_mass == pytest.approx(1.85, abs=ulps(4, 1.85))
     np.testing.assert_array_equal(vp.arm.tool, [0.15, 0.0, 0.0])
-    np.testing.assert_allclose(vp.arm.R_frd_0, np.eye(3), atol=1e-15)
+    np.testing.assert_array_equal(vp.arm.R_frd_0, np.eye(3))  # zero mount angles: cos 0 = 1, sin 0 = 0 exactly
     np.testing.assert_array_equal(vp.arm.links[1].inertia, np.diag([1.5e-5, 2.6e-4, 2.6e-4]))
     assert vp.servos.armature == 2.0e-4
     assert vp.gravity == 9.81

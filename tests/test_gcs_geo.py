@@ -36,6 +36,8 @@ def haversine(lat0, lon0, lat1, lon1):
 
 def test_zero_case():
     home = HOMES[0]
+    # exact: n has cos(lat0) sin(lat0) - sin(lat0) cos(lat0) * 1 (the same products), e has
+    # sin(0), d is alt - alt; the inverse returns home itself for c = 0
     assert ned_from_global(home, home.lat_deg, home.lon_deg, home.alt_m) == (0.0, 0.0, 0.0)
     assert global_from_ned(home, 0.0, 0.0, 0.0) == (home.lat_deg, home.lon_deg, home.alt_m)
 

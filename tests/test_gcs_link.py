@@ -236,6 +236,7 @@ def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
     assert hb.get_header().mlen > 0 and hb._header.incompat_flags == 0  # MAVLink 2 framing, unsigned
 
     lp = last["LOCAL_POSITION_NED"]
+    # the state's values are dyadic: exact through the float32 fields
     assert (lp.x, lp.y, lp.z, lp.vx, lp.vy, lp.vz) == (12.5, -7.25, -3.0, 0.5, -0.25, 0.125)
     assert lp.time_boot_ms == 12500
 

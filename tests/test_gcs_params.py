@@ -531,6 +531,7 @@ def test_features_and_arm_constants_are_hot(vehicle, cp):
     _tick(fc, 120, SP)
     assert fc.status().tau_ff_frd.tolist() == [0.0, 0.0, 0.0]
     ref = FlightController(vehicle, store.controller_params())
+    # set_params evaluates __init__'s expression on the same parameters: bit-identical
     np.testing.assert_allclose(fc._comfort_ned, ref._comfort_ned, rtol=0, atol=0)
 
 

@@ -33,9 +33,21 @@ from uam_fc.geometry import (
     sat,
     skew,
 )
+from tolerances import ulps
 
 PROP = settings(max_examples=200, deadline=None)
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+# Unit quaternions and rotation matrices have entries of magnitude <= 1. One operation on them
+# (a product, an inverse, a normalisation, a rotation) is a handful of roundings; comparing two
+# routes of two or three operations allows twice that. Vectors are rotated with errors relative
+# to their length (>= 1 here so hypothesis' subnormal draws get an absolute floor).
+ONE_OP = ulps(16)
+TWO_ROUTES = ulps(32)
+
+
+def vec_atol(v, n=32):
+    return ulps(n, max(float(np.linalg.norm(v)), 1.0))
 
 _normal = NormalDist()
 # A standard normal variate as the inverse CDF of a uniform draw (hypothesis can shrink it).
@@ -83,6 +95,7 @@ def wrap(a):
 # Conventions pinned by hand
 # ---------------------------------------------------------------------------------------
 def test_hamilton_product_units():
+    # products and sums of 0 and +-1 only: exact
     i, j, k = np.eye(4)[1], np.eye(4)[2], np.eye(4)[3]
     np.testing.assert_array_equal(quat_mul(i, j), k)  # Hamilton: ij = k (JPL would give -k)
     np.testing.assert_array_equal(quat_mul(j, k), i)
@@ -93,22 +106,25 @@ def test_hamilton_product_units():
 
 def test_rotation_is_right_handed():
     q = quat_from_axis_angle([0.0, 0.0, 1.0], math.pi / 2)  # +90 deg about z (down): yaw right
-    np.testing.assert_allclose(quat_rotate(q, [1.0, 0.0, 0.0]), [0.0, 1.0, 0.0], atol=1e-15)
-    np.testing.assert_allclose(quat_rotate_inv(q, [0.0, 1.0, 0.0]), [1.0, 0.0, 0.0], atol=1e-15)
-    np.testing.assert_allclose(quat_to_rotmat(q), Rz(math.pi / 2), atol=1e-15)
+    # cos(pi/4)^2 is not 1/2 in floats: the zero components are a few roundings of 1
+    np.testing.assert_allclose(quat_rotate(q, [1.0, 0.0, 0.0]), [0.0, 1.0, 0.0], atol=ONE_OP)
+    np.testing.assert_allclose(quat_rotate_inv(q, [0.0, 1.0, 0.0]), [1.0, 0.0, 0.0], atol=ONE_OP)
+    np.testing.assert_allclose(quat_to_rotmat(q), Rz(math.pi / 2), atol=ONE_OP)
 
 
 def test_euler_matches_zyx_rotation_matrices():
     for roll, pitch, yaw in [(0.3, 0.0, 0.0), (0.0, -0.4, 0.0), (0.0, 0.0, 2.0), (0.3, -0.7, 2.5), (-2.9, 1.2, -1.0)]:
         R = Rz(yaw) @ Ry(pitch) @ Rx(roll)
-        np.testing.assert_allclose(quat_to_rotmat(quat_from_euler(roll, pitch, yaw)), R, atol=1e-14)
-        np.testing.assert_allclose(rpy_to_rotmat([roll, pitch, yaw]), R, atol=1e-14)
+        # Euler -> quaternion -> matrix against a product of three matrices: two routes
+        np.testing.assert_allclose(quat_to_rotmat(quat_from_euler(roll, pitch, yaw)), R, atol=TWO_ROUTES)
+        np.testing.assert_allclose(rpy_to_rotmat([roll, pitch, yaw]), R, atol=TWO_ROUTES)
 
 
 def test_positive_pitch_raises_the_nose():
     # FRD body, NED world: the body x axis (nose) of a +0.2 rad pitch points up (-z NED).
     nose_ned = quat_rotate(quat_from_euler(0.0, 0.2, 0.0), [1.0, 0.0, 0.0])
-    assert nose_ned[2] == pytest.approx(-math.sin(0.2), abs=1e-15)
+    # -2 sin(0.1) cos(0.1) against sin(0.2): a handful of roundings of 0.2-sized terms
+    assert nose_ned[2] == pytest.approx(-math.sin(0.2), abs=ulps(16, math.sin(0.2)))
 
 
 @PROP
@@ -120,8 +136,8 @@ def test_axis_angle_matches_rodrigues(axis, angle):
     K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
     R = np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K
     q = quat_from_axis_angle(axis, angle)
-    assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
-    np.testing.assert_allclose(quat_to_rotmat(q), R, atol=1e-14)
+    assert np.linalg.norm(q) == pytest.approx(1.0, abs=ONE_OP)
+    np.testing.assert_allclose(quat_to_rotmat(q), R, atol=TWO_ROUTES)  # against Rodrigues' formula
 
 
 def test_axis_angle_zero_axis_is_identity():
@@ -140,24 +156,24 @@ def test_skew_is_cross_product(v, u):
 @PROP
 @given(q=unit_quats(), scale=st.floats(min_value=0.1, max_value=10.0))
 def test_inverse(q, scale):
-    np.testing.assert_allclose(quat_mul(q, quat_inv(q)), IDENTITY, atol=1e-15)
-    np.testing.assert_allclose(quat_mul(quat_inv(q), q), IDENTITY, atol=1e-15)
-    np.testing.assert_allclose(quat_conj(q), quat_inv(q), atol=1e-15)
+    np.testing.assert_allclose(quat_mul(q, quat_inv(q)), IDENTITY, atol=ONE_OP)
+    np.testing.assert_allclose(quat_mul(quat_inv(q), q), IDENTITY, atol=ONE_OP)
+    np.testing.assert_allclose(quat_conj(q), quat_inv(q), atol=ONE_OP)  # |q|^2 is 1 to a couple of ulp
     p = scale * q  # not unit: the inverse is conj / |q|^2
-    np.testing.assert_allclose(quat_mul(p, quat_inv(p)), IDENTITY, atol=1e-14)
+    np.testing.assert_allclose(quat_mul(p, quat_inv(p)), IDENTITY, atol=TWO_ROUTES)  # scale, invert, multiply
 
 
 @PROP
 @given(a=unit_quats(), b=unit_quats(), c=unit_quats())
 def test_associativity(a, b, c):
-    np.testing.assert_allclose(quat_mul(quat_mul(a, b), c), quat_mul(a, quat_mul(b, c)), atol=1e-15)
+    np.testing.assert_allclose(quat_mul(quat_mul(a, b), c), quat_mul(a, quat_mul(b, c)), atol=TWO_ROUTES)
 
 
 @PROP
 @given(q1=unit_quats(), q2=unit_quats(), v=vectors)
 def test_rotation_composition(q1, q2, v):
     np.testing.assert_allclose(
-        quat_rotate(quat_mul(q1, q2), v), quat_rotate(q1, quat_rotate(q2, v)), atol=1e-13
+        quat_rotate(quat_mul(q1, q2), v), quat_rotate(q1, quat_rotate(q2, v)), atol=vec_atol(v)
     )
 
 
@@ -165,8 +181,8 @@ def test_rotation_composition(q1, q2, v):
 @given(q=unit_quats())
 def test_rotmat_is_proper_orthonormal(q):
     R = quat_to_rotmat(q)
-    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-15)
-    assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-14)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=TWO_ROUTES)  # entries a few ulp off, then 3-term sums
+    assert np.linalg.det(R) == pytest.approx(1.0, abs=ulps(64))  # LAPACK's LU of a cond-1 matrix
 
 
 @PROP
@@ -174,8 +190,8 @@ def test_rotmat_is_proper_orthonormal(q):
 def test_rotmat_to_quat_round_trip(q):
     back = rotmat_to_quat(quat_to_rotmat(q))
     assert back[0] >= 0.0
-    assert np.linalg.norm(back) == pytest.approx(1.0, abs=1e-15)
-    assert same_rotation(back, q, atol=1e-14)
+    assert np.linalg.norm(back) == pytest.approx(1.0, abs=ONE_OP)  # normalised
+    assert same_rotation(back, q, atol=TWO_ROUTES)  # to a matrix, Shepperd, normalise
 
 
 def test_rotmat_to_quat_all_shepperd_branches():
@@ -183,15 +199,15 @@ def test_rotmat_to_quat_all_shepperd_branches():
     for axis in ([0.3, -0.2, 0.9], [1.0, 0.1, 0.05], [0.1, 1.0, -0.05], [0.05, -0.1, 1.0]):
         for angle in (0.4, 3.1, math.pi):
             q = quat_from_axis_angle(axis, angle)
-            assert same_rotation(rotmat_to_quat(quat_to_rotmat(q)), q, atol=1e-14)
+            assert same_rotation(rotmat_to_quat(quat_to_rotmat(q)), q, atol=TWO_ROUTES)
 
 
 @PROP
 @given(q=unit_quats(), v=vectors)
 def test_rotate_matches_matrix(q, v):
     R = quat_to_rotmat(q)
-    np.testing.assert_allclose(quat_rotate(q, v), R @ v, atol=1e-13)
-    np.testing.assert_allclose(quat_rotate_inv(q, v), R.T @ v, atol=1e-13)
+    np.testing.assert_allclose(quat_rotate(q, v), R @ v, atol=vec_atol(v))
+    np.testing.assert_allclose(quat_rotate_inv(q, v), R.T @ v, atol=vec_atol(v))
 
 
 @PROP
@@ -231,8 +247,9 @@ def test_euler_at_gimbal_lock_gives_the_right_rotation(pitch):
 @PROP
 @given(q=unit_quats())
 def test_quat_error_of_equal_attitudes_is_identity(q):
-    np.testing.assert_allclose(quat_error(q, q), IDENTITY, atol=1e-15)
-    np.testing.assert_allclose(quat_error(q, -q), IDENTITY, atol=1e-15)  # same attitude, other sign
+    # conj(q) q: the vector part cancels in an order that may leave a rounding of 1
+    np.testing.assert_allclose(quat_error(q, q), IDENTITY, atol=ONE_OP)
+    np.testing.assert_allclose(quat_error(q, -q), IDENTITY, atol=ONE_OP)  # same attitude, other sign
 
 
 @PROP
@@ -240,19 +257,20 @@ def test_quat_error_of_equal_attitudes_is_identity(q):
 def test_quat_error_short_way_and_composition(q_d, q):
     q_e = quat_error(q_d, q)
     assert q_e[0] >= 0.0
-    assert np.linalg.norm(q_e) == pytest.approx(1.0, abs=1e-14)
-    assert same_rotation(quat_mul(q_d, q_e), q, atol=1e-14)
+    assert np.linalg.norm(q_e) == pytest.approx(1.0, abs=ONE_OP)
+    assert same_rotation(quat_mul(q_d, q_e), q, atol=TWO_ROUTES)  # q_d (q_d^-1 q): two products
 
 
 def test_quat_error_direction():
     # Actual attitude rolled +0.1 rad from desired: the error's vector part points along +x.
     q_d = quat_from_euler(0.0, 0.2, 1.0)
     q = quat_mul(q_d, quat_from_axis_angle([1.0, 0.0, 0.0], 0.1))
-    np.testing.assert_allclose(quat_error(q_d, q), [math.cos(0.05), math.sin(0.05), 0.0, 0.0], atol=1e-15)
+    # q_d^-1 (q_d dq) against dq: two products
+    np.testing.assert_allclose(quat_error(q_d, q), [math.cos(0.05), math.sin(0.05), 0.0, 0.0], atol=TWO_ROUTES)
     # and the short way: a 350 deg "error" is -10 deg
     q = quat_mul(q_d, quat_from_axis_angle([0.0, 0.0, 1.0], math.radians(350)))
     e = quat_error(q_d, q)
-    np.testing.assert_allclose(e, [math.cos(math.radians(5)), 0.0, 0.0, -math.sin(math.radians(5))], atol=1e-14)
+    np.testing.assert_allclose(e, [math.cos(math.radians(5)), 0.0, 0.0, -math.sin(math.radians(5))], atol=TWO_ROUTES)
 
 
 # ---------------------------------------------------------------------------------------
@@ -272,17 +290,25 @@ def test_quat_integrate_constant_rate(q0, omega, n, dt):
     rate = float(np.linalg.norm(omega))
     # body rate constant: q(t) = q0 * exp(omega t / 2)
     expected = quat_mul(q0, quat_from_axis_angle(omega, rate * dt * n))
-    assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
+    assert np.linalg.norm(q) == pytest.approx(1.0, abs=ONE_OP)  # renormalised every step
     assert q[0] >= 0.0
-    assert same_rotation(q, expected, atol=1e-13)
+    # exact on the manifold for a constant rate, so only rounding: a product and a
+    # renormalisation per step (a few ulp), adding up over the n steps, and the reference's own
+    assert same_rotation(q, expected, atol=ulps(8 * (n + 1)))
 
 
 def test_quat_integrate_zero_and_tiny_rate():
     q0 = quat_from_euler(0.1, -0.2, 0.3)
-    np.testing.assert_allclose(quat_integrate(q0, [0.0, 0.0, 0.0], 0.01), q0, atol=1e-16)
-    w = np.array([1e-13, -2e-13, 3e-13])
-    expected = quat_mul(q0, quat_from_axis_angle(w, float(np.linalg.norm(w)) * 0.002))
-    assert same_rotation(quat_integrate(q0, w, 0.002), expected, atol=1e-16)
+    # q0 * (1, 0, 0, 0) is exact; renormalising the already unit q0 may move it by an ulp or two
+    np.testing.assert_allclose(quat_integrate(q0, [0.0, 0.0, 0.0], 0.01), q0, rtol=0, atol=ulps(4))
+    # Rates with rate * dt < 1e-12 take the first-order step: exact to O(angle^2), so both
+    # sides agree to their rounding (one product, plus the integrator's renormalisation). At
+    # 1e-13 rad/s the rotation (4e-16) is below a unit quaternion's resolution; at 1e-10 rad/s
+    # it is 4e-13, far above the bound, so the step is seen to rotate.
+    for scale in (1e-13, 1e-10):
+        w = scale * np.array([1.0, -2.0, 3.0])
+        expected = quat_mul(q0, quat_from_axis_angle(w, float(np.linalg.norm(w)) * 0.002))
+        assert same_rotation(quat_integrate(q0, w, 0.002), expected, atol=ulps(4))
 
 
 def test_quat_integrate_does_not_modify_input():
@@ -299,9 +325,9 @@ def test_quat_integrate_does_not_modify_input():
 @given(q=unit_quats(), scale=st.floats(min_value=1e-3, max_value=1e3))
 def test_normalize(q, scale):
     n = quat_normalize(scale * q)
-    assert np.linalg.norm(n) == pytest.approx(1.0, abs=1e-15)
+    assert np.linalg.norm(n) == pytest.approx(1.0, abs=ONE_OP)
     assert n[0] >= 0.0
-    assert same_rotation(n, q, atol=1e-15)
+    assert same_rotation(n, q, atol=ONE_OP)  # q is unit to a couple of ulp; scaling and normalising round
 
 
 @pytest.mark.parametrize("bad", [[0.0, 0.0, 0.0, 0.0], [math.nan, 0.0, 0.0, 1.0], [math.inf, 0.0, 0.0, 0.0]])

@@ -31,6 +31,7 @@ from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState
 
 from conftest import REPO_ROOT
+from tolerances import ulps
 
 MISSIONS = REPO_ROOT / "config" / "missions"
 
@@ -112,7 +113,7 @@ def test_mission1_loads_and_matches_the_thesis_scenario():
     np.testing.assert_array_equal(dist.force_ned, [0.0, 0.0, 0.0])
     assert dist.at == "end_effector" and dist.t_end is None
     assert mf.world.contact_planes == ()
-    assert mf.world.sensors.attitude_noise == pytest.approx(math.radians(0.1), rel=1e-15)
+    assert mf.world.sensors.attitude_noise == math.radians(0.1)  # the loader's own conversion of 0.1: exact
 
 
 def test_mission1_target_is_reachable_and_the_torque_step_falls_in_a_long_hold():
@@ -121,7 +122,7 @@ def test_mission1_target_is_reachable_and_the_torque_step_falls_in_a_long_hold()
     arm = Arm(vp.arm)
     target = mf.mission.steps[3].target_frd
     shoulder = vp.arm.mount_position + np.array([0.0, 0.0, vp.arm.joints[0].d])
-    np.testing.assert_allclose(shoulder, [0.0, 0.0, 0.11], atol=1e-15)
+    np.testing.assert_allclose(shoulder, [0.0, 0.0, 0.11], atol=ulps(4, 0.11))  # 0.08 + 0.03: one rounding
     assert np.linalg.norm(target - shoulder) <= 0.28
     q = arm.inverse_kinematics(target)
     np.testing.assert_allclose(arm.forward_kinematics(q), target, atol=1e-12)
@@ -135,6 +136,7 @@ def test_mission1_target_is_reachable_and_the_torque_step_falls_in_a_long_hold()
         if ref.done:
             end = seq.status().step_start_s
             break
+    # sums of durations given in whole seconds: exact
     assert starts == {0: 0.0, 1: 6.0, 2: 10.0, 3: 12.0, 4: 14.0}
     assert end == 26.0
     t_torque = mf.world.disturbances[0].t_start
@@ -152,11 +154,12 @@ def test_mission2_loads_with_a_square_and_a_circle_on_the_contact_plane():
     lines = [s for s in ee.segments if isinstance(s, LineSegment)]
     arcs = [s for s in ee.segments if isinstance(s, ArcSegment)]
     assert len(lines) == 5 and len(arcs) == 1
-    assert arcs[0].radius == pytest.approx(0.1, abs=1e-15)
-    assert abs(arcs[0].angle) == pytest.approx(2 * math.pi, abs=1e-15)
+    assert arcs[0].radius == pytest.approx(0.1, abs=ulps(4, 0.1))  # hypot of differences of parsed points
+    assert abs(arcs[0].angle) == 2 * math.pi  # the file holds repr(-2 pi), parsed back exactly
     # Square of side 0.2 (perimeter 0.8) plus the circle, closing at the start point.
     assert ee.length == pytest.approx(0.8 + 2 * math.pi * 0.1, abs=1e-12)
-    np.testing.assert_allclose(ee.segments[-1].end_uv, [0.0, 0.0], atol=1e-15)
+    # the end angle (start angle + 2 pi, about 3 pi) is a few ulp off; the end point by that times r
+    np.testing.assert_allclose(ee.segments[-1].end_uv, [0.0, 0.0], atol=ulps(8, 3 * math.pi * 0.1))
     # The world's surface is where the mission presses, and covers the whole path.
     (cp,) = mf.world.contact_planes
     np.testing.assert_array_equal(cp.point_ned, ee.plane.point_ned)
@@ -238,8 +241,9 @@ def test_relative_and_absolute_segment_coordinates_agree(tmp_path, doc):
     absolute = load_doc(tmp_path, doc).mission.steps[4].segments
     for a, b in zip(rel, absolute):
         assert type(a) is type(b)
-        np.testing.assert_allclose(a.start_uv, b.start_uv, atol=1e-15)
-        np.testing.assert_allclose(a.end_uv, b.end_uv, atol=1e-15)
+        # sums of parsed coordinates (<= 0.3 m) against literals, and the arc's end point: a few ulp
+        np.testing.assert_allclose(a.start_uv, b.start_uv, atol=ulps(16, 0.3))
+        np.testing.assert_allclose(a.end_uv, b.end_uv, atol=ulps(16, 0.3))
 
 
 def test_non_unit_normal_is_normalized(tmp_path, doc):
@@ -247,7 +251,8 @@ def test_non_unit_normal_is_normalized(tmp_path, doc):
     doc["world"]["contact_planes"][0]["normal"] = [0.0, 3.0, -4.0]
     mf = load_doc(tmp_path, doc)
     np.testing.assert_array_equal(mf.mission.steps[4].plane.normal_ned, [0.0, 0.0, -1.0])
-    np.testing.assert_allclose(mf.world.contact_planes[0].normal_ned, [0.0, 0.6, -0.8], atol=1e-15)
+    # a norm and a division
+    np.testing.assert_allclose(mf.world.contact_planes[0].normal_ned, [0.0, 0.6, -0.8], atol=ulps(4))
 
 
 @pytest.mark.parametrize(
@@ -256,14 +261,17 @@ def test_non_unit_normal_is_normalized(tmp_path, doc):
 )
 def test_plane_axes_are_orthonormal_and_u_v_minus_n_right_handed(normal):
     n, u, v = plane_axes(normal)
-    np.testing.assert_allclose(n, np.asarray(normal) / np.linalg.norm(normal), atol=1e-15)
-    np.testing.assert_allclose([u @ u, v @ v, n @ n], [1.0, 1.0, 1.0], atol=1e-15)
-    np.testing.assert_allclose([u @ v, u @ n, v @ n], [0.0, 0.0, 0.0], atol=1e-15)
-    np.testing.assert_allclose(np.cross(u, v), -n, atol=1e-15)
+    # unit vectors from a normalisation, a projection and a cross product: each a few
+    # roundings of 1, and so are their dot and cross products
+    unit = ulps(16)
+    np.testing.assert_allclose(n, np.asarray(normal) / np.linalg.norm(normal), atol=unit)
+    np.testing.assert_allclose([u @ u, v @ v, n @ n], [1.0, 1.0, 1.0], atol=unit)
+    np.testing.assert_allclose([u @ v, u @ n, v @ n], [0.0, 0.0, 0.0], atol=unit)
+    np.testing.assert_allclose(np.cross(u, v), -n, atol=unit)
     north = np.array([1.0, 0.0, 0.0])
     expected_hint = north if abs(n[0]) <= 0.995 else np.array([0.0, 1.0, 0.0])
     proj = expected_hint - (expected_hint @ n) * n
-    np.testing.assert_allclose(u, proj / np.linalg.norm(proj), atol=1e-15)
+    np.testing.assert_allclose(u, proj / np.linalg.norm(proj), atol=unit)
 
 
 def test_plane_axes_of_a_floor_are_north_east_and_u_axis_overrides():
@@ -271,8 +279,8 @@ def test_plane_axes_of_a_floor_are_north_east_and_u_axis_overrides():
     np.testing.assert_array_equal(u, [1.0, 0.0, 0.0])
     np.testing.assert_array_equal(v, [0.0, 1.0, 0.0])
     n, u, v = plane_axes([0.0, 0.0, -1.0], u_hint=[0.0, 2.0, 0.5])  # projected, normalized
-    np.testing.assert_allclose(u, [0.0, 1.0, 0.0], atol=1e-15)
-    np.testing.assert_allclose(v, [-1.0, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(u, [0.0, 1.0, 0.0], atol=ulps(16))  # normalised twice: a few roundings of 1
+    np.testing.assert_allclose(v, [-1.0, 0.0, 0.0], atol=ulps(16))
 
 
 def test_vehicle_path_is_resolved_relative_to_the_mission_file(tmp_path, doc, vehicle_path):

@@ -13,6 +13,7 @@ mujoco = pytest.importorskip("mujoco")
 from uam_fc.geometry import quat_from_euler, quat_to_rotmat  # noqa: E402
 from uam_fc.model.arm import Arm  # noqa: E402
 from uam_sitl.mjcf import ACTUATOR_SERVO0, ACTUATOR_THRUST0, MjcfError, build_mjcf  # noqa: E402
+from tolerances import ulps  # noqa: E402
 
 
 def _load(vp, **kw):
@@ -32,10 +33,11 @@ def test_model_loads_with_the_yaml_masses(vehicle):
     assert m.nu == 3 + len(vehicle.rotors)
     names = [m.body(i).name for i in range(m.nbody)]
     assert names == ["world", "vehicle", "link1", "link2", "link3"]
-    assert m.body("vehicle").mass[0] == pytest.approx(vehicle.mass, abs=1e-15)
+    # masses and CoMs are written with repr() and parsed back by MuJoCo unchanged: exact
+    assert m.body("vehicle").mass[0] == vehicle.mass
     for i, link in enumerate(vehicle.arm.links):
-        assert m.body(f"link{i + 1}").mass[0] == pytest.approx(link.mass, abs=1e-15)
-        assert np.allclose(m.body(f"link{i + 1}").ipos, link.com, atol=1e-15)
+        assert m.body(f"link{i + 1}").mass[0] == link.mass
+        assert np.array_equal(m.body(f"link{i + 1}").ipos, link.com)
     assert float(np.sum(m.body_mass)) == pytest.approx(vehicle.total_mass, abs=1e-12)
     # Inertias about the CoM: MuJoCo stores principal moments and axes (iquat); rebuild.
     assert np.allclose(m.body("vehicle").ipos, 0.0)
@@ -102,7 +104,9 @@ def test_rotor_sites_at_the_rotor_positions(vehicle):
     d.qpos[3] = 1.0
     mujoco.mj_kinematics(m, d)
     for i, rotor in enumerate(vehicle.rotors):
-        np.testing.assert_allclose(d.site(f"rotor{i + 1}").xpos, rotor.position_frd, atol=1e-15)
+        # MuJoCo's kinematics at the identity pose: a few roundings of the rotor's distance at most
+        np.testing.assert_allclose(d.site(f"rotor{i + 1}").xpos, rotor.position_frd,
+                                   atol=ulps(4, np.linalg.norm(rotor.position_frd)))
 
 
 def test_only_the_tool_touches_a_contact_plane(vehicle):

@@ -174,7 +174,7 @@ def test_derivatives_satisfy_the_inverse_dynamics(vp):
             )
         )
         np.testing.assert_array_equal(xdot[0:3], x[3:6])
-        np.testing.assert_allclose(xdot[6:10], quat_dot, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(xdot[6:10], quat_dot)  # the model's own expression, same order: bit-identical
         np.testing.assert_array_equal(xdot[13:16], x[16:19])
         # accelerations() is the same solve.
         u2 = cm.accelerations(x, case["thrusts"], case["joint_torques"], case["f_tip_ned"], case["n_tip_ned"])

@@ -22,6 +22,7 @@ from uam_fc.messages import ActuatorCommand, ArmCommand, ImuSample, VehicleState
 from uam_fc.model.arm import Arm, Unreachable
 from uam_fc.model.mixer import Mixer
 from uam_fc.nav import NavFilter, NavParams
+from tolerances import ulps
 
 pytest.importorskip("mujoco")
 
@@ -112,8 +113,10 @@ def test_nav_filter_float_arithmetic_matches_the_numpy_formulation():
     assert isinstance(st.q_wxyz, np.ndarray) and st.q_wxyz.shape == (4,)
     np.testing.assert_allclose(st.p_ned, ref.pos, rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(st.v_ned, ref.vel, rtol=0.0, atol=1e-12)
-    np.testing.assert_allclose(st.q_wxyz, ref.q, rtol=0.0, atol=1e-14)
-    assert st.q_wxyz[0] >= 0.0 and abs(float(st.q_wxyz @ st.q_wxyz) - 1.0) < 1e-14
+    # 900 updates rounded in a different order: the odometry corrections pull both attitudes to
+    # the same measurements, so the differences stay at a few dozen ulp of 1 rather than growing
+    np.testing.assert_allclose(st.q_wxyz, ref.q, rtol=0.0, atol=ulps(64))
+    assert st.q_wxyz[0] >= 0.0 and abs(float(st.q_wxyz @ st.q_wxyz) - 1.0) < ulps(16)  # normalised each step
 
 
 def test_nav_filter_float_entry_points_equal_the_message_ones():

@@ -25,6 +25,7 @@ from uam_sitl.plant import (  # noqa: E402
     Wind,
 )
 from uam_sitl.sensors import SensorConfig, SensorConfigError  # noqa: E402
+from tolerances import ulps  # noqa: E402
 
 ENGINES = ("mujoco", "rk4")
 QUIET = SensorConfig(
@@ -143,11 +144,21 @@ def test_rk4_engine_step_is_coupled_model_rk4_with_the_motor_and_servo_models(ve
     # the servo reference moves toward q_sp at up to max_speed
     q_ref = x0[13:16] + np.clip(q_sp - x0[13:16], -s.max_speed * 1e-3, s.max_speed * 1e-3)
     tau = np.clip(s.kp * (q_ref - x0[13:16]) + s.kd * (qd_sp - x0[16:19]), -s.max_torque, s.max_torque)
-    expected = CoupledModel(vehicle).rk4_step(x0, 1e-3, thrusts, tau)
-    np.testing.assert_allclose(plant.state, expected, rtol=0, atol=1e-13)
+    cm = CoupledModel(vehicle)
+    expected = cm.rk4_step(x0, 1e-3, thrusts, tau)
+    # The plant runs the same four RK4 stages over the model's M and bias but assembles the
+    # right-hand side its own way (a few ulp apart at most); the solve amplifies that by up to
+    # cond(M) (~5e3), and the step scales the accelerations' difference by dt.
+    cond = float(np.linalg.cond(cm.mass_matrix(x0[13:16])))
+    accel = float(np.max(np.abs(cm.derivatives(x0, thrusts, tau))))
+    atol = ulps(16, np.max(np.abs(expected))) + 1e-3 * ulps(cond, accel)
+    np.testing.assert_allclose(plant.state, expected, rtol=0, atol=atol)
     st = plant.status()
-    np.testing.assert_allclose(st.rotor_thrusts, thrusts, rtol=1e-14)
-    np.testing.assert_allclose(st.joint_torques, tau, rtol=1e-14)
+    # alpha (w_cmd - w) and k w^2: a few roundings, in the plant's order or numpy's
+    np.testing.assert_allclose(st.rotor_thrusts, thrusts, rtol=ulps(8))
+    # the servo law's two terms, each rounded, and their sum: a few roundings of their size
+    terms = np.abs(s.kp * (q_ref - x0[13:16])) + np.abs(s.kd * (qd_sp - x0[16:19]))
+    np.testing.assert_allclose(st.joint_torques, tau, rtol=0, atol=ulps(16, np.max(terms)))
     assert st.steps == 1 and plant.t_s == pytest.approx(1e-3) and st.armed
 
 
@@ -480,7 +491,7 @@ def test_zero_noise_gives_the_truth(vehicle):
         x = plant.state
         if m.odometry is not None:
             np.testing.assert_array_equal(m.odometry.p_ned, x[0:3])
-            np.testing.assert_allclose(m.odometry.q_wxyz, x[6:10], atol=1e-15)
+            np.testing.assert_allclose(m.odometry.q_wxyz, x[6:10], atol=ulps(16))  # zero noise, renormalised
         if m.arm is not None:
             np.testing.assert_array_equal(m.arm.q, x[13:16])
 

@@ -10,6 +10,7 @@ import pytest
 from uam_fc.config import ConfigError, Reader
 from uam_fc.control.position import PositionController, PositionParams, PositionResult, _attitude_from_body_z
 from uam_fc.geometry import quat_rotate, quat_to_euler, quat_to_rotmat
+from tolerances import ulps
 
 Z3 = np.zeros(3)
 G = 9.81
@@ -62,7 +63,8 @@ def test_hover_without_error_gives_weight_and_level_attitude(yaw):
     assert res.thrust_n == pytest.approx(pc.params.mass * G, rel=1e-12)
     np.testing.assert_allclose(res.acc_cmd_ned, (0.0, 0.0, -G), atol=1e-12)
     np.testing.assert_allclose(quat_to_euler(res.q_d_wxyz), (0.0, 0.0, yaw), atol=1e-12)
-    np.testing.assert_allclose(res.d_hat_ned, 0.0, atol=1e-15)
+    # first estimating tick: omega_hat = -beta, so d_hat = -beta + beta = 0.0 exactly
+    np.testing.assert_array_equal(res.d_hat_ned, 0.0)
     assert not res.tilt_limited and not res.thrust_limited
 
 
@@ -75,7 +77,7 @@ def test_position_errors_give_restoring_acceleration(estimate):
     # first tick: d_hat starts at zero, so q'_x = -k_p Lambda e
     gain = p.k_p[0]
     assert res.acc_cmd_ned[0] == pytest.approx(-gain * p.lam[0] * ex, rel=1e-12)
-    np.testing.assert_allclose(res.d_hat_ned, 0.0, atol=1e-15)
+    np.testing.assert_array_equal(res.d_hat_ned, 0.0)  # first tick (-beta + beta) or estimate off (0.0): exact
     if estimate:  # next tick, same state: d_hat = omega_hat + gamma r has moved by one Euler step
         res2 = _hover(pc, (ex, 0.0, -2.0), estimate=estimate)
         dh = -p.gamma * 0.01 * res.acc_cmd_ned[0]  # omega_hat step, with rho_x = 0 at rest
@@ -109,7 +111,9 @@ def test_desired_yaw_and_thrust_axis_are_respected_when_tilted():
             thrust_ned = quat_rotate(res.q_d_wxyz, (0.0, 0.0, -res.thrust_n))
             np.testing.assert_allclose(thrust_ned, pc.params.mass * res.acc_cmd_ned, atol=1e-12)
             assert res.q_d_wxyz[0] >= 0.0
-            assert np.linalg.norm(res.q_d_wxyz) == pytest.approx(1.0, abs=1e-14)
+            # Shepperd's method on body axes that are unit to a few ulp (two normalised, one
+            # their cross product): never normalised again, so a few dozen roundings of 1
+            assert np.linalg.norm(res.q_d_wxyz) == pytest.approx(1.0, abs=ulps(32))
 
 
 def test_attitude_construction_singular_case_is_guarded():
@@ -133,7 +137,7 @@ def test_tilt_limit_binds_and_keeps_vertical():
     raw = pc.status().acc_cmd_raw_ned
     assert res.tilt_limited and not res.thrust_limited
     assert _tilt(res.q_d_wxyz) == pytest.approx(p.tilt_max, abs=1e-12)
-    assert res.acc_cmd_ned[2] == pytest.approx(raw[2], rel=1e-14)  # vertical part kept
+    assert res.acc_cmd_ned[2] == raw[2]  # vertical part kept: the limits return -(-a_z), exact
     # horizontal direction kept, only scaled
     h, h_raw = res.acc_cmd_ned[:2], raw[:2]
     assert np.cross(np.append(h, 0), np.append(h_raw, 0))[2] == pytest.approx(0.0, abs=1e-12)
@@ -146,7 +150,7 @@ def test_thrust_max_binds_vertical_first():
     res = _hover(pc, (0.0, 0.0, 10.0))  # 12 m too low: wants far more than thrust_max
     assert res.thrust_limited and not res.tilt_limited
     assert res.thrust_n == pytest.approx(p.thrust_max, rel=1e-12)
-    np.testing.assert_allclose(res.acc_cmd_ned[:2], 0.0, atol=1e-15)
+    np.testing.assert_array_equal(res.acc_cmd_ned[:2], 0.0)  # vertical alone over thrust_max: set to 0.0
     # too low and off sideways: vertical kept within thrust_max, horizontal gives way
     pc = PositionController(p)
     res = _hover(pc, (1.9, 0.0, -1.09), p_d=(0.0, 0.0, -2.0))
@@ -154,7 +158,7 @@ def test_thrust_max_binds_vertical_first():
     assert -raw[2] < p.thrust_max / p.mass < np.linalg.norm(raw)
     assert res.thrust_limited and not res.tilt_limited
     assert res.thrust_n == pytest.approx(p.thrust_max, rel=1e-12)
-    assert res.acc_cmd_ned[2] == pytest.approx(raw[2], rel=1e-14)
+    assert res.acc_cmd_ned[2] == raw[2]  # only the horizontal part is scaled: -(-a_z), exact
     assert 0.0 < abs(res.acc_cmd_ned[0]) < abs(raw[0])
 
 
@@ -172,7 +176,7 @@ def test_thrust_min_binds_and_attitude_stays_upright():
 def test_zero_thrust_min_and_fall_command_gives_zero_thrust_level_attitude():
     p = PositionParams(thrust_min=0.0)
     res = _hover(PositionController(p), (0.3, 0.0, -30.0), yaw=1.0)
-    assert res.thrust_n == 0.0 and res.thrust_limited
+    assert res.thrust_n == 0.0 and res.thrust_limited  # floor 0 and tilt bound 0 zero every component
     np.testing.assert_allclose(quat_to_euler(res.q_d_wxyz), (0.0, 0.0, 1.0), atol=1e-12)
 
 
@@ -212,7 +216,7 @@ def test_estimate_error_obeys_z_dot_equals_minus_gamma_nu_z():
     out = simulate(PositionController(p), D, T=3.0, dt=dt)
     z = np.array([o["d_hat_raw"] for o in out]) - D  # value each tick used (before its step)
     t = np.array([o["t"] for o in out])
-    np.testing.assert_allclose(z[0], -D, atol=1e-15)  # d_hat starts at zero
+    np.testing.assert_array_equal(z[0], -D)  # d_hat starts at zero (-beta + beta): 0 - D is exact
     ratio = z / z[0]
     # z stays parallel to z(0); the per-axis spread is the Euler / zero-order-hold error,
     # ~gamma Lambda dt^2 e_ddot / 2 per step
@@ -255,6 +259,7 @@ def test_without_estimate_constant_disturbance_leaves_offset():
     predicted = D / (p.mass * np.array(p.k_p) * np.array(p.lam))
     assert np.all(np.abs(e_ss) > 0.03)
     np.testing.assert_allclose(e_ss, predicted, rtol=0.01)
+    # estimate=False writes 0.0 into the estimate every tick: exact
     np.testing.assert_allclose(out[-1]["res"].d_hat_ned, 0.0, atol=0.0)
     np.testing.assert_allclose(pc.status().omega_hat_ned, 0.0, atol=0.0)
 
@@ -306,7 +311,7 @@ def test_estimate_false_zeros_and_holds_the_estimator():
     simulate(pc, D, T=1.0)
     assert np.linalg.norm(pc.status().omega_hat_ned) > 0.1
     res = _hover(pc, (0.1, 0.0, -2.0), estimate=False)
-    np.testing.assert_allclose(res.d_hat_ned, 0.0, atol=0.0)
+    np.testing.assert_allclose(res.d_hat_ned, 0.0, atol=0.0)  # estimate=False writes 0.0: exact
     assert not pc.status().estimating
     np.testing.assert_allclose(pc.status().omega_hat_ned, 0.0, atol=0.0)
 

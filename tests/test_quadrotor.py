@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from tolerances import ulps
 from uam_fc.geometry import quat_from_euler, quat_to_rotmat
 from uam_fc.model.quadrotor import QuadrotorModel
 
@@ -25,7 +26,8 @@ def state(p=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0), omega=(0
 def test_hover_equilibrium(model, vehicle):
     x = state(p=(1.0, -2.0, -3.0), q=quat_from_euler(0.0, 0.0, 1.2))  # any position and yaw
     xdot = model.derivatives(x, vehicle.mass * vehicle.gravity, np.zeros(3))
-    np.testing.assert_allclose(xdot, 0.0, atol=1e-14)
+    # g - (m g) / m: three roundings of g (the yaw-only R is exact in z)
+    np.testing.assert_allclose(xdot, 0.0, atol=ulps(8, vehicle.gravity))
 
 
 def test_hover_with_hanging_arm(model, vehicle):
@@ -33,7 +35,8 @@ def test_hover_with_hanging_arm(model, vehicle):
     x = state()
     f_arm = np.array([0.0, 0.0, vehicle.arm.mass * vehicle.gravity])
     xdot = model.derivatives(x, vehicle.total_mass * vehicle.gravity, np.zeros(3), f_arm, np.zeros(3))
-    np.testing.assert_allclose(xdot, 0.0, atol=1e-14)
+    # thrust and arm pull (each rounded), their sum, / m, + g: a handful of roundings of T / m
+    np.testing.assert_allclose(xdot, 0.0, atol=ulps(8, vehicle.total_mass * vehicle.gravity / vehicle.mass))
 
 
 def test_free_fall(model, vehicle):
@@ -46,8 +49,10 @@ def test_yaw_torque_spins_up_yaw_rate(model, vehicle):
     tau = 0.01
     xdot = model.derivatives(state(), vehicle.mass * vehicle.gravity, [0.0, 0.0, tau])
     assert xdot[12] > 0.0
-    assert xdot[12] == pytest.approx(tau / vehicle.inertia[2, 2], rel=1e-14)
-    np.testing.assert_allclose(xdot[10:12], 0.0, atol=1e-15)
+    # J_inv is LAPACK's inverse of J (cond 1.9): a few ulp per entry, which may leak a few ulp
+    # of the torque's acceleration scale tau / min(J_ii) into the other axes
+    assert xdot[12] == pytest.approx(tau / vehicle.inertia[2, 2], rel=ulps(16))
+    np.testing.assert_allclose(xdot[10:12], 0.0, atol=ulps(16, tau / np.min(np.diag(vehicle.inertia))))
     # the quaternion derivative of a positive yaw rate turns the heading right (+z)
     x = state(omega=(0.0, 0.0, 0.5))
     assert model.derivatives(x, 0.0, np.zeros(3))[9] == pytest.approx(0.25)
@@ -55,22 +60,27 @@ def test_yaw_torque_spins_up_yaw_rate(model, vehicle):
 
 def test_arm_torque_adds_to_rotor_torque(model, vehicle):
     xdot = model.derivatives(state(), 0.0, [0.02, 0.0, 0.0], np.zeros(3), [0.0, -0.03, 0.0])
-    np.testing.assert_allclose(xdot[10:13], [0.02 / vehicle.inertia[0, 0], -0.03 / vehicle.inertia[1, 1], 0.0], rtol=1e-14)
+    # LAPACK's J_inv, as above: a few ulp per axis, and at most a few ulp of 0.03 / J_min leaking into z
+    np.testing.assert_allclose(xdot[10:13], [0.02 / vehicle.inertia[0, 0], -0.03 / vehicle.inertia[1, 1], 0.0],
+                               rtol=ulps(16), atol=ulps(16, 0.03 / np.min(np.diag(vehicle.inertia))))
 
 
 @pytest.mark.parametrize("angle", [0.1, 0.3, -0.25])
 def test_tilted_thrust_direction(model, vehicle, angle):
     m, g = vehicle.mass, vehicle.gravity
     T = m * g / math.cos(angle)  # vertical component balances gravity
+    # R (from the quaternion's half angles) against math.cos / math.tan: the components cancel
+    # T / m against g, so a few ulp of T / m
+    atol = ulps(16, T / m)
     # roll +angle (right wing down): thrust tips toward +y, the vehicle accelerates east
     a = model.derivatives(state(q=quat_from_euler(angle, 0.0, 0.0)), T, np.zeros(3))[3:6]
-    np.testing.assert_allclose(a, [0.0, g * math.tan(angle), 0.0], atol=1e-13)
+    np.testing.assert_allclose(a, [0.0, g * math.tan(angle), 0.0], atol=atol)
     # pitch +angle (nose up): thrust tips backward, the vehicle accelerates south (-x NED)
     a = model.derivatives(state(q=quat_from_euler(0.0, angle, 0.0)), T, np.zeros(3))[3:6]
-    np.testing.assert_allclose(a, [-g * math.tan(angle), 0.0, 0.0], atol=1e-13)
+    np.testing.assert_allclose(a, [-g * math.tan(angle), 0.0, 0.0], atol=atol)
     # nose down while facing east (yaw +90 deg): accelerates east
     a = model.derivatives(state(q=quat_from_euler(0.0, -angle, math.pi / 2)), T, np.zeros(3))[3:6]
-    np.testing.assert_allclose(a, [0.0, g * math.tan(angle), 0.0], atol=1e-13)
+    np.testing.assert_allclose(a, [0.0, g * math.tan(angle), 0.0], atol=atol)
 
 
 def test_gyroscopic_term(model, vehicle):
@@ -83,7 +93,9 @@ def test_gyroscopic_term(model, vehicle):
     expected = [(J[1, 1] - J[2, 2]) * w[1] * w[2] / J[0, 0],
                 (J[2, 2] - J[0, 0]) * w[2] * w[0] / J[1, 1],
                 (J[0, 0] - J[1, 1]) * w[0] * w[1] / J[2, 2]]
-    np.testing.assert_allclose(wd, expected, rtol=1e-13)
+    # omega x J omega cancels terms up to 5x its size (so does J_ii - J_jj), a few roundings
+    # each side, and LAPACK's J_inv: 64 ulp
+    np.testing.assert_allclose(wd, expected, rtol=ulps(64))
 
 
 @pytest.mark.parametrize(
@@ -116,7 +128,7 @@ def test_rk4_torque_free_rotation_conserves_energy_and_momentum(vehicle, inertia
     assert abs(np.linalg.norm(H) - np.linalg.norm(H0)) <= 1e-9 * np.linalg.norm(H0)
     # the momentum vector is fixed in NED, too (this also checks the attitude integration)
     np.testing.assert_allclose(H, H0, rtol=0.0, atol=1e-8 * np.linalg.norm(H0))
-    assert np.linalg.norm(x[6:10]) == pytest.approx(1.0, abs=1e-15)
+    assert np.linalg.norm(x[6:10]) == pytest.approx(1.0, abs=ulps(16))  # renormalised each step: a few roundings of 1
     # the body rates really evolved (not a trivially constant state)
     assert np.linalg.norm(x[10:13] - (2.0, -1.5, 3.0)) > 0.1
     print(f"RK4 free rotation ({'default' if inertia is None else 'asymmetric'}): "

@@ -13,6 +13,7 @@ import pytest
 pin = pytest.importorskip("pinocchio")
 
 from refmodels import pinocchio_model  # noqa: E402
+from tolerances import ulps  # noqa: E402
 from uam_fc.model.arm import Arm  # noqa: E402
 
 N_STATES = 250
@@ -70,7 +71,9 @@ def test_fixed_base_matches_pinocchio(arm, vehicle):
         worst = max(worst, assert_close(res.torque_frd, -f_base.angular, "torque_frd"))
         # the tool frame of the reference is where the arm model puts the tool
         pin.updateFramePlacements(model, data)
-        np.testing.assert_allclose(data.oMf[tool].translation, arm.forward_kinematics(q), atol=1e-15)
+        # two implementations of three transforms: a few roundings of the arm's reach
+        fk_atol = ulps(16, arm.reach_bound)
+        np.testing.assert_allclose(data.oMf[tool].translation, arm.forward_kinematics(q), atol=fk_atol)
     print(f"fixed base: {N_STATES} states, worst relative error {worst:.2e}")
 
 
@@ -132,7 +135,9 @@ def test_moving_base_reference_reduces_to_fixed_base(vehicle):
         qpin = np.concatenate([np.zeros(3), [0.0, 0.0, 0.0, 1.0], q])
         tau_f = pin.rnea(mf, df, qpin, np.concatenate([np.zeros(6), qd]), np.concatenate([np.zeros(6), qdd]))
         tau_0 = pin.rnea(m0, d0, q, qd, qdd)
-        np.testing.assert_allclose(tau_f[6:], tau_0, rtol=1e-12, atol=1e-14)
+        # the same RNEA through a held free-flyer: a torque near zero is a few dozen roundings of
+        # the torques' size
+        np.testing.assert_allclose(tau_f[6:], tau_0, rtol=1e-12, atol=ulps(64, np.max(np.abs(tau_0))))
 
 
 def test_arm_wrench_result_types(arm):

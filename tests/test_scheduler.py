@@ -228,7 +228,7 @@ def test_externally_driven_sim_clock_with_run_due():
 
 def test_sim_clock_rules():
     c = SimClock(1.0)
-    assert c.advance(0.5) == 1.5
+    assert c.advance(0.5) == 1.5  # 1 + 0.5: exact in binary
     c.set(2.0)
     with pytest.raises(ClockError):
         c.set(1.0)

@@ -194,7 +194,7 @@ def test_nan_gyro_sample_is_skipped_and_does_not_poison_the_state():
     flagged = [r.measurement_rejected for r in res]
     assert sum(flagged) == len(res) // 25
     assert kf.status().rejected == sum(flagged)
-    assert all(np.all(r.innovation == 0.0) for r, f in zip(res, flagged) if f)
+    assert all(np.all(r.innovation == 0.0) for r, f in zip(res, flagged) if f)  # set to 0.0 when skipped
     assert np.all(np.isfinite(tau))
     assert np.all(np.isfinite(kf.status().tau_std_frd))
     assert np.max(np.abs(tau - d)[t >= 0.7]) < 0.03
@@ -208,7 +208,8 @@ def test_rejected_sample_is_a_pure_prediction():
     res = a.update(np.array([np.nan, 0.0, 0.0]), np.array([0.05, 0.0, 0.0]), DT)
     after = a.status()
     assert res.measurement_rejected
-    # torque estimate unchanged by a predict step; its uncertainty grows
+    # torque estimate unchanged by a predict step (a random walk: F's torque rows are [0, I],
+    # so the prediction copies it, exactly); its uncertainty grows
     np.testing.assert_allclose(after.tau_hat_frd, before.tau_hat_frd, atol=0.0)
     assert np.all(after.tau_std_frd > before.tau_std_frd)
     assert after.updates == before.updates + 1 and after.rejected == before.rejected + 1

@@ -25,10 +25,13 @@ from uam_fc.trajectory import (
 )
 
 from conftest import REPO_ROOT
+from tolerances import ulps
 
 MISSIONS = REPO_ROOT / "config" / "missions"
 HANGING = np.array([0.0, 0.0, 0.41])  # tool FRD of the default arm at q = 0
 DT = 1e-3
+# Reference positions within 2 m of the origin, each a handful of roundings from its inputs
+POS_ATOL = ulps(16, 2.0)
 
 
 def plan_of(steps, start="ground"):
@@ -160,9 +163,10 @@ def assert_derivatives_consistent(run: Run, accel_jumps: int):
 # Profiles
 # ---------------------------------------------------------------------------------------
 def test_minjerk_duration_from_speed_and_acceleration():
-    assert minjerk_duration(1.0, 0.5, 1.0) == pytest.approx(1.875 / 0.5, rel=1e-15)  # speed-limited
+    # the expected values are minjerk_duration's own expressions, evaluated the same way: exact
+    assert minjerk_duration(1.0, 0.5, 1.0) == 1.875 * 1.0 / 0.5  # speed-limited
     short = minjerk_duration(0.01, 0.5, 1.0)  # acceleration-limited
-    assert short == pytest.approx(math.sqrt(10 / math.sqrt(3) * 0.01 / 1.0), rel=1e-15)
+    assert short == math.sqrt(10 / math.sqrt(3) * 0.01 / 1.0)
     assert minjerk_duration(0.0, 0.5, 1.0) == 0.0
     assert minjerk_duration(-1.0, 0.5, 1.0) == minjerk_duration(1.0, 0.5, 1.0)
 
@@ -173,6 +177,7 @@ def test_ramp_profile_speed_accel_and_timing(length, speed, accel):
     n = int(math.ceil(prof.duration / min(prof.duration / 20000, prof.ramp_time / 500)))
     ts = np.linspace(0.0, prof.duration, n + 1)  # fine enough to resolve the ramps
     s, sd, sdd = np.array([prof.sample(t) for t in ts]).T
+    # sample() returns the literal end values at t <= 0 and t >= duration (linspace ends on it)
     assert s[0] == 0.0 and sd[0] == 0.0 and s[-1] == length and sd[-1] == 0.0 and sdd[-1] == 0.0
     assert np.all(np.diff(s) >= 0.0)
     assert np.max(sd) <= speed * (1 + 1e-12)
@@ -180,11 +185,13 @@ def test_ramp_profile_speed_accel_and_timing(length, speed, accel):
     assert np.max(np.abs(sdd)) == pytest.approx(accel, rel=1e-4)  # the ramps use the full acceleration
     ramp = 1.875 * prof.peak_speed / accel
     if length >= speed * 1.875 * speed / accel:
+        # the speed is kept as given, and the duration is RampProfile's own expression: exact
         assert prof.peak_speed == speed
-        assert prof.duration == pytest.approx(length / speed + 1.875 * speed / accel, rel=1e-14)
+        assert prof.duration == length / speed + 1.875 * speed / accel
     else:
-        assert prof.peak_speed == pytest.approx(math.sqrt(length * accel / 1.875), rel=1e-14)
-        assert prof.duration == pytest.approx(2 * ramp, rel=1e-14)
+        assert prof.peak_speed == math.sqrt(length * accel / 1.875)  # the same expression: exact
+        # length / V equals the ramp time only analytically: a handful of roundings apart
+        assert prof.duration == pytest.approx(2 * ramp, rel=ulps(16))
     # Velocity and acceleration are the derivatives of s.
     h = ts[1] - ts[0]
     np.testing.assert_allclose(np.gradient(s, h)[1:-1], sd[1:-1], atol=speed * 1e-4)
@@ -197,24 +204,30 @@ def test_plane_path_circle_radius_exact_and_corners():
     path = PlanePath(ee.segments, ee.start_uv, ee.speed, ee.accel)
     # Runs: 4 corner stops (the square's corners), the last run passes the start point at speed.
     assert len(path.runs) == 5
-    np.testing.assert_allclose(path.corners(), [[-0.1, 0.1], [0.1, 0.1], [0.1, -0.1], [-0.1, -0.1]], atol=1e-15)
+    # corners (0.1 m coordinates) and run lengths (<= 0.73 m) are sums of a few segment ends or
+    # lengths: a few ulp of those sizes
+    np.testing.assert_allclose(path.corners(), [[-0.1, 0.1], [0.1, 0.1], [0.1, -0.1], [-0.1, -0.1]], atol=ulps(16, 0.1))
     lengths = [0.1, 0.2, 0.2, 0.2, 0.1 + 2 * math.pi * 0.1]
-    assert [r[2].length for r in path.runs] == pytest.approx(lengths, abs=1e-15)
+    assert [r[2].length for r in path.runs] == pytest.approx(lengths, abs=ulps(16, max(lengths)))
     ramp = 1.875 * 0.1 / ee.accel
-    assert path.duration == pytest.approx(sum(L / 0.1 + ramp for L in lengths), rel=1e-14)
+    # five runs of L / V + ramp, from those lengths, summed: a few roundings each
+    assert path.duration == pytest.approx(sum(L / 0.1 + ramp for L in lengths), rel=ulps(16))
     # The arc: from passing the start point until the end, exactly on the radius-0.1 circle.
     t_arc = path.run_start_s[4] + ramp + (0.1 - 0.1 * ramp / 2) / 0.1
     ts = np.linspace(t_arc, path.duration, 5001)
     pts = np.array([path.sample(t)[0] for t in ts])
-    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), 0.1, atol=1e-15, rtol=0)
+    # centre at the origin: hypot(r cos phi, r sin phi) is r to a few roundings
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), 0.1, atol=ulps(16, 0.1), rtol=0)
     p_arc0, v_arc0, _ = path.sample(t_arc)
     np.testing.assert_allclose(p_arc0, [-0.1, 0.0], atol=1e-12)
     np.testing.assert_allclose(v_arc0, [0.0, 0.1], atol=1e-12)  # passes the tangent junction at speed
-    np.testing.assert_allclose(path.sample(path.duration)[0], [-0.1, 0.0], atol=1e-15)
-    # At every run boundary the path is at the corner and at rest.
+    # the end angle (about 3 pi) is a few ulp off; the end point by that times r
+    np.testing.assert_allclose(path.sample(path.duration)[0], [-0.1, 0.0], atol=ulps(8, 3 * math.pi * 0.1))
+    # At every run boundary the path is at the corner and at rest: sample() evaluates the run's
+    # first segment at s = 0, as corners() does, with zero speed and acceleration: exact.
     for t0, corner in zip(path.run_start_s[1:], path.corners()):
         p, v, a = path.sample(t0)
-        np.testing.assert_allclose(p, corner, atol=1e-15)
+        np.testing.assert_array_equal(p, corner)
         assert np.hypot(*v) == 0.0 and np.hypot(*a) == 0.0
 
 
@@ -264,7 +277,8 @@ def test_takeoff_goto_land_endpoints_exact_and_peak_speed():
     assert r.step_type == "land" and r.vehicle.yaw == 0.3
     T_land = 1.875 * (1.05) / 0.3
     r = seq.reference(T_to + T_goto + T_land + 1e-9)  # exact once the profile has ended
-    assert seq.status().step_start_s == pytest.approx(T_to + T_goto + T_land, rel=1e-14)
+    # the sum of three durations, the goto's distance computed two ways: a few roundings
+    assert seq.status().step_start_s == pytest.approx(T_to + T_goto + T_land, rel=ulps(16))
     np.testing.assert_array_equal(r.vehicle.p_ned, [1.0, 0.0, 0.05])  # back to the takeoff z
     assert r.done and r.phase == "done" and r.step_index == 2
     # The arm hangs body-fixed throughout.
@@ -282,7 +296,9 @@ def test_goto_yaw_turns_the_short_way_and_is_rate_limited():
     assert mid.yaw_rate > 0
     assert abs(mid.vehicle.yaw) == pytest.approx(math.pi, abs=1e-12)
     end = seq.reference(T)
-    assert end.vehicle.yaw == pytest.approx(-3.0, abs=1e-15) and end.done
+    # T is the sequencer's own duration expression, so the blend has ended (s = 1) and returns
+    # the target yaw itself: exact
+    assert end.vehicle.yaw == -3.0 and end.done
 
 
 def test_arm_move_frd_and_ned_targets_and_frame_conversion():
@@ -299,19 +315,20 @@ def test_arm_move_frd_and_ned_targets_and_frame_conversion():
     seq = MissionSequencer(plan, start)
     r = seq.reference(1.0)
     assert r.step_type == "arm_move" and r.arm_frd is not None and not r.ee_tracking
-    np.testing.assert_allclose(r.arm_frd.p_frd, (HANGING + [0.2, 0.0, 0.25]) / 2, atol=1e-15)
+    # _smooth(1/2) is exactly 1/2, and a0 / 2 + a1 / 2 rounds once, like (a0 + a1) / 2: exact
+    np.testing.assert_array_equal(r.arm_frd.p_frd, (HANGING + [0.2, 0.0, 0.25]) / 2)
     np.testing.assert_array_equal(r.vehicle.p_ned, start.p_ned)  # the vehicle holds
     r = seq.reference(2.0)
     assert r.step_index == 1 and r.ee is not None and r.arm_frd is None and r.ee_tracking
     p0 = start.p_ned + rz(0.4, [0.2, 0.0, 0.25])
-    np.testing.assert_allclose(r.ee.p_ned, p0, atol=1e-15)  # same point, now world-fixed
+    np.testing.assert_allclose(r.ee.p_ned, p0, atol=POS_ATOL)  # same point, now world-fixed
     T = minjerk_duration(np.linalg.norm(np.array([1.3, 0.2, -1.2]) - p0), 0.1, 0.5)
     r = seq.reference(2.0 + T + 1e-9)
     assert r.step_type == "hold" and r.ee_tracking
     np.testing.assert_array_equal(r.ee.p_ned, [1.3, 0.2, -1.2])
     r = seq.reference(3.0 + T + 1e-9)
     assert r.step_type == "goto" and r.arm_frd is not None
-    np.testing.assert_allclose(r.arm_frd.p_frd, rz(-0.4, np.array([1.3, 0.2, -1.2]) - start.p_ned), atol=1e-15)
+    np.testing.assert_allclose(r.arm_frd.p_frd, rz(-0.4, np.array([1.3, 0.2, -1.2]) - start.p_ned), atol=POS_ATOL)
 
 
 # ---------------------------------------------------------------------------------------
@@ -408,7 +425,7 @@ def test_mission2_reference_continuity_path_timing_and_geometry():
     step_k = run.window(step=5)
     offset = rz(0.0, ee.posture_frd)
     after_transfer = step_k[run.phase[step_k] != "transfer"]
-    np.testing.assert_allclose(run.vp[after_transfer], run.tool[after_transfer] - offset, atol=1e-15)
+    np.testing.assert_allclose(run.vp[after_transfer], run.tool[after_transfer] - offset, atol=POS_ATOL)
     assert np.all(run.ned[step_k]) and all(run.refs[k].ee_tracking for k in step_k)
 
 
@@ -419,7 +436,7 @@ def test_mission1_is_continuous_and_ends_done():
     assert run.refs[-1].done and run.refs[-1].phase == "done" and run.refs[-1].step_index == 4
     assert np.all(~run.ned) and all(r.contact is None for r in run.refs)
     done = [r for r in run.refs if r.done]
-    assert run.t[np.argmax([r.done for r in run.refs])] == 26.0
+    assert run.t[np.argmax([r.done for r in run.refs])] == 26.0  # tick 26000 * 1e-3 rounds to 26.0 exactly
     for r in done:  # references frozen once done
         np.testing.assert_array_equal(r.vehicle.p_ned, [1.0, 0.0, -1.5])
         np.testing.assert_array_equal(r.arm_frd.p_frd, [0.2, 0.0, 0.25])
@@ -529,6 +546,7 @@ def test_schedule_does_not_depend_on_the_call_rate():
                 return out, seq.status().step_start_s
             k += 1
 
+    # step starts are sums of step durations, not of call times: bit-identical
     assert starts(1e-3) == starts(7.3e-3) == starts(0.5)
 
 
@@ -537,9 +555,9 @@ def test_zero_hold_is_a_no_op_and_big_time_steps_skip_through_steps():
                     {"type": "hold", "duration": 1.0}])
     seq = MissionSequencer(plan, StartState(np.zeros(3), 0.0, HANGING))
     r = seq.reference(2.5)
-    assert r.step_index == 2 and seq.status().step_start_s == 2.0
+    assert r.step_index == 2 and seq.status().step_start_s == 2.0  # 2 + 0 s: exact
     r = seq.reference(100.0)
-    assert r.done and seq.status().step_start_s == 3.0
+    assert r.done and seq.status().step_start_s == 3.0  # 2 + 0 + 1 s: exact
 
 
 def test_bad_inputs_are_rejected():
