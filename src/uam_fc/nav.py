@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .control.param_table import section_dataclass
 from .geometry import quat_normalize
 from .messages import ImuSample, VehicleState
 
@@ -28,6 +29,7 @@ __all__ = ["NavParams", "NavFilter"]
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("nav")
 class NavParams:
     """Noise model of the navigation filter (SI).
 
@@ -37,24 +39,11 @@ class NavParams:
     complementary filter's time constant.
     """
 
-    accel_noise: float = 0.5
-    position_noise: float = 0.001
-    velocity_noise: float = 0.005
-    odometry_rate: float = 250.0
-    attitude_tau: float = 0.05
-
-    @classmethod
-    def from_reader(cls, r) -> "NavParams":
-        d = cls()
-        out = cls(
-            accel_noise=r.float("accel_noise", d.accel_noise, gt=0.0),
-            position_noise=r.float("position_noise", d.position_noise, gt=0.0),
-            velocity_noise=r.float("velocity_noise", d.velocity_noise, gt=0.0),
-            odometry_rate=r.float("odometry_rate", d.odometry_rate, gt=0.0),
-            attitude_tau=r.float("attitude_tau", d.attitude_tau, gt=0.0),
-        )
-        r.done()
-        return out
+    accel_noise: float
+    position_noise: float
+    velocity_noise: float
+    odometry_rate: float
+    attitude_tau: float
 
 
 def steady_state_gain(dt: float, accel_noise: float, pos_noise: float, vel_noise: float) -> np.ndarray:

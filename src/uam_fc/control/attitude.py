@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._vectors import as_floats
+from .param_table import read, rule_violation, section_dataclass
 
 __all__ = ["AttitudeParams", "AttitudeResult", "AttitudeStatus", "AttitudeController"]
 
@@ -54,6 +55,7 @@ def _positive3(name: str, value) -> Vec3:
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("attitude")
 class AttitudeParams:
     """Gains and limits of Eq. 5, one entry per body axis ``(x roll, y pitch, z yaw)`` FRD.
 
@@ -74,33 +76,24 @@ class AttitudeParams:
       and 2 * 10.3 * 0.016 = 0.33 N m yaw; M1 = (2.0, 2.0, 0.2) N m.
     """
 
-    lam: Vec3 = (0.75, 0.75, 0.5)
-    rho: Vec3 = (20.0, 20.0, 5.5)
-    m1: Vec3 = (2.0, 2.0, 0.2)
-    m2: Vec3 = (3.0, 3.0, 0.3)
+    lam: Vec3
+    rho: Vec3
+    m1: Vec3
+    m2: Vec3
 
     def __post_init__(self):
         for name in ("lam", "rho", "m1", "m2"):
             object.__setattr__(self, name, _positive3(name, getattr(self, name)))
-        for i in range(3):
-            if self.m1[i] > self.m2[i]:
-                raise ValueError(f"m1 must be <= m2 per axis, got m1={list(self.m1)}, m2={list(self.m2)}")
+        broken = rule_violation("attitude", self)
+        if broken is not None:
+            raise ValueError(broken)
 
     @classmethod
     def from_reader(cls, reader) -> "AttitudeParams":
-        """Read the keys ``lam``, ``rho``, ``m1``, ``m2`` (each a list of 3 numbers > 0, all
-        optional, defaults above) from a :class:`uam_fc.config.Reader`; unknown keys and
-        out-of-range values raise ``ConfigError`` naming the key path."""
-        d = cls()
-        lam = reader.vector("lam", 3, list(d.lam), gt=0.0)
-        rho = reader.vector("rho", 3, list(d.rho), gt=0.0)
-        m1 = reader.vector("m1", 3, list(d.m1), gt=0.0)
-        m2 = reader.vector("m2", 3, list(d.m2), gt=0.0)
-        for i in range(3):
-            if m1[i] > m2[i]:
-                reader.fail(f"must be <= m2 per axis, got m1={m1.tolist()}, m2={m2.tolist()}", "m1")
-        reader.done()
-        return cls(tuple(lam.tolist()), tuple(rho.tolist()), tuple(m1.tolist()), tuple(m2.tolist()))
+        """Read the keys ``lam``, ``rho``, ``m1``, ``m2`` (declared in
+        :mod:`uam_fc.control.param_table`) from a :class:`uam_fc.config.Reader`; unknown
+        keys and out-of-range values raise ``ConfigError`` naming the key path."""
+        return read(reader, "attitude", cls)
 
 
 @dataclass(frozen=True, slots=True)

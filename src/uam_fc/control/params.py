@@ -1,8 +1,10 @@
 """Controller configuration (``config/controller.yaml``): loaded once into frozen dataclasses.
 
-Each law owns its parameter dataclass and reads it with ``from_reader``; this module holds
-the sections that belong to the flight controller as a whole (rates, feature switches,
-arm and contact control) and the loader. Errors name the file and key path.
+Each law owns its parameter dataclass; this module holds the sections that belong to the
+flight controller as a whole (rates, feature switches, arm and contact control) and the
+loader. Every field's default, bounds, unit and meaning are declared once, in
+:mod:`uam_fc.control.param_table`; the dataclasses take their defaults from there and the
+loader its bounds and cross-rules. Errors name the file and key path.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 from ..config import ConfigError, Reader, load_yaml
 from ..nav import NavParams
 from .attitude import AttitudeParams
+from .param_table import SECTIONS, read, section_dataclass
 from .position import PositionParams
 from .torque_kf import TorqueKFParams
 
@@ -34,38 +37,20 @@ __all__ = [
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("rates")
 class RateParams:
     """Loop rates (Hz). Outer and arm rates must divide the inner (base tick) rate.
     ``dt_min``/``dt_max`` (s) clamp the measured tick interval."""
 
-    inner_hz: float = 500.0
-    outer_hz: float = 100.0
-    arm_hz: float = 100.0
-    dt_min: float = 0.000125
-    dt_max: float = 0.02
-
-    @classmethod
-    def from_reader(cls, r: Reader) -> "RateParams":
-        d = cls()
-        inner = r.float("inner_hz", d.inner_hz, gt=0.0, le=4000.0)
-        out = cls(
-            inner_hz=inner,
-            outer_hz=r.float("outer_hz", d.outer_hz, gt=0.0, le=inner),
-            arm_hz=r.float("arm_hz", d.arm_hz, gt=0.0, le=inner),
-            dt_min=r.float("dt_min", d.dt_min, gt=0.0),
-            dt_max=r.float("dt_max", d.dt_max, gt=0.0),
-        )
-        for key, rate in (("outer_hz", out.outer_hz), ("arm_hz", out.arm_hz)):
-            ratio = inner / rate
-            if abs(ratio - round(ratio)) > 1e-9:
-                r.fail(f"must divide inner_hz ({inner:g}) by a whole number, got {rate:g}", key)
-        if not out.dt_min < out.dt_max:
-            r.fail("dt_min must be < dt_max", "dt_min")
-        r.done()
-        return out
+    inner_hz: float
+    outer_hz: float
+    arm_hz: float
+    dt_min: float
+    dt_max: float
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("features")
 class FeatureParams:
     """Switches for measuring what each part is worth (all on by default).
 
@@ -76,24 +61,12 @@ class FeatureParams:
     ``airborne_height`` (m): estimators start once the vehicle is this far above its start.
     """
 
-    torque_estimator: bool = True
-    force_estimator: bool = True
-    arm_feedforward: bool = True
-    contact_feedforward: bool = True
-    airborne_height: float = 0.05
+    torque_estimator: bool
+    force_estimator: bool
+    arm_feedforward: bool
+    contact_feedforward: bool
+    airborne_height: float
 
-    @classmethod
-    def from_reader(cls, r: Reader) -> "FeatureParams":
-        d = cls()
-        out = cls(
-            torque_estimator=r.bool("torque_estimator", d.torque_estimator),
-            force_estimator=r.bool("force_estimator", d.force_estimator),
-            arm_feedforward=r.bool("arm_feedforward", d.arm_feedforward),
-            contact_feedforward=r.bool("contact_feedforward", d.contact_feedforward),
-            airborne_height=r.float("airborne_height", d.airborne_height, ge=0.0),
-        )
-        r.done()
-        return out
 
     def without_estimators(self) -> "FeatureParams":
         """The ablation: no disturbance estimate and no feedforward."""
@@ -101,6 +74,7 @@ class FeatureParams:
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("arm")
 class ArmControlParams:
     """End-effector control.
 
@@ -111,27 +85,15 @@ class ArmControlParams:
     targets inside the workspace.
     """
 
-    comfort_frd: np.ndarray = None  # type: ignore[assignment]
-    yaw: float = 0.0
-    max_joint_speed: float = 2.0
-    max_joint_accel: float = 20.0
-    workspace_margin: float = 0.02
-
-    @classmethod
-    def from_reader(cls, r: Reader) -> "ArmControlParams":
-        d = cls()
-        out = cls(
-            comfort_frd=r.vector("comfort_frd", 3, [0.1, 0.0, 0.3]),
-            yaw=r.float("yaw", d.yaw),
-            max_joint_speed=r.float("max_joint_speed", d.max_joint_speed, gt=0.0),
-            max_joint_accel=r.float("max_joint_accel", d.max_joint_accel, gt=0.0),
-            workspace_margin=r.float("workspace_margin", d.workspace_margin, ge=0.0, lt=0.5),
-        )
-        r.done()
-        return out
+    comfort_frd: np.ndarray
+    yaw: float
+    max_joint_speed: float
+    max_joint_accel: float
+    workspace_margin: float
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("contact")
 class ContactParams:
     """Normal-force regulation by admittance on the end-effector setpoint.
 
@@ -141,27 +103,15 @@ class ContactParams:
     declared above ``contact_threshold`` (N).
     """
 
-    force_kp: float = 0.0
-    force_ki: float = 0.004
-    max_depth: float = 0.03
-    force_filter_tau: float = 0.02
-    contact_threshold: float = 0.3
-
-    @classmethod
-    def from_reader(cls, r: Reader) -> "ContactParams":
-        d = cls()
-        out = cls(
-            force_kp=r.float("force_kp", d.force_kp, ge=0.0),
-            force_ki=r.float("force_ki", d.force_ki, ge=0.0),
-            max_depth=r.float("max_depth", d.max_depth, gt=0.0),
-            force_filter_tau=r.float("force_filter_tau", d.force_filter_tau, ge=0.0),
-            contact_threshold=r.float("contact_threshold", d.contact_threshold, ge=0.0),
-        )
-        r.done()
-        return out
+    force_kp: float
+    force_ki: float
+    max_depth: float
+    force_filter_tau: float
+    contact_threshold: float
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("commander")
 class CommanderParams:
     """Flight modes driven by a ground station (``uam_fc.commander``), PX4 names in brackets.
 
@@ -176,41 +126,22 @@ class CommanderParams:
     the ground station.
     """
 
-    takeoff_alt: float = 2.5
-    climb_speed: float = 1.0
-    land_speed: float = 0.5
-    cruise_speed: float = 1.0
-    accel: float = 1.0
-    yaw_rate: float = 0.5
-    rtl_alt: float = 3.0
-    acceptance_radius: float = 0.2
-    offboard_timeout: float = 1.0
-    disarm_land: float = 2.0
-    disarm_preflight: float = 10.0
-    arm_speed: float = 0.1
-
-    @classmethod
-    def from_reader(cls, r: Reader) -> "CommanderParams":
-        d = cls()
-        out = cls(
-            takeoff_alt=r.float("takeoff_alt", d.takeoff_alt, gt=0.0, le=100.0),
-            climb_speed=r.float("climb_speed", d.climb_speed, gt=0.0, le=5.0),
-            land_speed=r.float("land_speed", d.land_speed, gt=0.0, le=3.0),
-            cruise_speed=r.float("cruise_speed", d.cruise_speed, gt=0.0, le=10.0),
-            accel=r.float("accel", d.accel, gt=0.0, le=10.0),
-            yaw_rate=r.float("yaw_rate", d.yaw_rate, gt=0.0, le=3.0),
-            rtl_alt=r.float("rtl_alt", d.rtl_alt, ge=0.5, le=100.0),
-            acceptance_radius=r.float("acceptance_radius", d.acceptance_radius, gt=0.0, le=10.0),
-            offboard_timeout=r.float("offboard_timeout", d.offboard_timeout, gt=0.0, le=60.0),
-            disarm_land=r.float("disarm_land", d.disarm_land, ge=0.0, le=60.0),
-            disarm_preflight=r.float("disarm_preflight", d.disarm_preflight, ge=0.0, le=600.0),
-            arm_speed=r.float("arm_speed", d.arm_speed, gt=0.0, le=1.0),
-        )
-        r.done()
-        return out
+    takeoff_alt: float
+    climb_speed: float
+    land_speed: float
+    cruise_speed: float
+    accel: float
+    yaw_rate: float
+    rtl_alt: float
+    acceptance_radius: float
+    offboard_timeout: float
+    disarm_land: float
+    disarm_preflight: float
+    arm_speed: float
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("failsafe")
 class FailsafeParams:
     """Link timeouts of the onboard process (``uam_fc.onboard``), s.
 
@@ -219,20 +150,9 @@ class FailsafeParams:
     vehicle link down this long: plant lost.
     """
 
-    odometry_timeout: float = 0.1
-    arm_timeout: float = 0.2
-    plant_timeout: float = 1.0
-
-    @classmethod
-    def from_reader(cls, r: Reader) -> "FailsafeParams":
-        d = cls()
-        out = cls(
-            odometry_timeout=r.float("odometry_timeout", d.odometry_timeout, gt=0.0, le=10.0),
-            arm_timeout=r.float("arm_timeout", d.arm_timeout, gt=0.0, le=10.0),
-            plant_timeout=r.float("plant_timeout", d.plant_timeout, gt=0.0, le=60.0),
-        )
-        r.done()
-        return out
+    odometry_timeout: float
+    arm_timeout: float
+    plant_timeout: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -262,11 +182,13 @@ _SECTIONS = (
     ("commander", CommanderParams),
     ("failsafe", FailsafeParams),
 )
+if tuple(name for name, _ in _SECTIONS) != SECTIONS:
+    raise TypeError("ControllerParams sections differ from those of uam_fc.control.param_table")
 
 
 def controller_from_dict(data: Any, source: str = "<dict>") -> ControllerParams:
     top = Reader({} if data is None else data, source)
-    kwargs = {name: cls.from_reader(top.section(name, {})) for name, cls in _SECTIONS}
+    kwargs = {name: read(top.section(name, {}), name, cls) for name, cls in _SECTIONS}
     top.done()
     return ControllerParams(**kwargs, source=source)
 

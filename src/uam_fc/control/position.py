@@ -71,6 +71,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._vectors import as_floats
+from .param_table import read, rule_violation, section_dataclass
 
 __all__ = ["PositionParams", "PositionResult", "PositionStatus", "PositionController"]
 
@@ -88,6 +89,7 @@ def _positive3(name: str, value) -> Vec3:
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("position")
 class PositionParams:
     """Parameters of the Eq. 7 position controller (SI units, NED).
 
@@ -107,16 +109,16 @@ class PositionParams:
     ``jump_compensation``: keep ``d_hat`` continuous across reference jumps (see module doc).
     """
 
-    mass: float = 1.85
-    lam: Vec3 = (2.5, 2.5, 3.0)
-    k_p: Vec3 = (2.5, 2.5, 3.0)
-    estimator_rate: float = 1.5
-    tilt_max: float = math.radians(35.0)
-    thrust_min: float = 4.1
-    thrust_max: float = 37.0
-    d_hat_max: float = 10.0
-    gravity: float = 9.81
-    jump_compensation: bool = True
+    mass: float
+    lam: Vec3
+    k_p: Vec3
+    estimator_rate: float
+    tilt_max: float
+    thrust_min: float
+    thrust_max: float
+    d_hat_max: float
+    gravity: float
+    jump_compensation: bool
 
     def __post_init__(self):
         for name in ("lam", "k_p"):
@@ -127,9 +129,12 @@ class PositionParams:
                 raise ValueError(f"{name} must be finite and > 0, got {v}")
             object.__setattr__(self, name, v)
         tmin = float(self.thrust_min)
-        if not (math.isfinite(tmin) and 0.0 <= tmin < self.thrust_max):
-            raise ValueError(f"thrust_min must be in [0, thrust_max={self.thrust_max}), got {tmin}")
+        if not (math.isfinite(tmin) and 0.0 <= tmin):
+            raise ValueError(f"thrust_min must be finite and >= 0, got {tmin}")
         object.__setattr__(self, "thrust_min", tmin)
+        broken = rule_violation("position", self)
+        if broken is not None:
+            raise ValueError(broken)
         if not self.tilt_max < 0.5 * math.pi:
             raise ValueError(f"tilt_max must be < pi/2 rad, got {self.tilt_max}")
         object.__setattr__(self, "jump_compensation", bool(self.jump_compensation))
@@ -141,39 +146,12 @@ class PositionParams:
 
     @classmethod
     def from_reader(cls, reader, *, mass: float | None = None, gravity: float | None = None) -> "PositionParams":
-        """Read the parameters from a :class:`uam_fc.config.Reader`.
-
-        Keys (all optional; defaults as in the class, ``mass``/``gravity`` defaulting to the
-        keyword arguments when given, e.g. ``vehicle.total_mass``): ``mass`` (kg > 0),
-        ``lam`` and ``k_p`` (3 numbers > 0, 1/s), ``estimator_rate`` (1/s > 0),
-        ``tilt_max_deg`` (degrees, 0 < x < 90), ``thrust_min`` (N >= 0), ``thrust_max``
-        (N > thrust_min), ``d_hat_max`` (N > 0), ``gravity`` (m/s^2 > 0),
-        ``jump_compensation`` (bool). Unknown keys and bad values raise ``ConfigError``.
+        """Read the parameters (declared in :mod:`uam_fc.control.param_table`; the YAML key
+        of ``tilt_max`` is ``tilt_max_deg``, in degrees) from a :class:`uam_fc.config.Reader`.
+        ``mass``/``gravity`` default to the keyword arguments when given (e.g.
+        ``vehicle.total_mass``). Unknown keys and bad values raise ``ConfigError``.
         """
-        d = cls()
-        m = reader.float("mass", d.mass if mass is None else float(mass), gt=0.0)
-        lam = reader.vector("lam", 3, list(d.lam), gt=0.0)
-        k_p = reader.vector("k_p", 3, list(d.k_p), gt=0.0)
-        rate = reader.float("estimator_rate", d.estimator_rate, gt=0.0)
-        tilt_deg = reader.float("tilt_max_deg", math.degrees(d.tilt_max), gt=0.0, lt=90.0)
-        tmax = reader.float("thrust_max", d.thrust_max, gt=0.0)
-        tmin = reader.float("thrust_min", d.thrust_min, ge=0.0, lt=tmax)
-        dmax = reader.float("d_hat_max", d.d_hat_max, gt=0.0)
-        g = reader.float("gravity", d.gravity if gravity is None else float(gravity), gt=0.0)
-        jump = reader.bool("jump_compensation", d.jump_compensation)
-        reader.done()
-        return cls(
-            mass=m,
-            lam=tuple(lam.tolist()),
-            k_p=tuple(k_p.tolist()),
-            estimator_rate=rate,
-            tilt_max=math.radians(tilt_deg),
-            thrust_min=tmin,
-            thrust_max=tmax,
-            d_hat_max=dmax,
-            gravity=g,
-            jump_compensation=jump,
-        )
+        return read(reader, "position", cls, mass=mass, gravity=gravity)
 
 
 @dataclass(frozen=True, slots=True)

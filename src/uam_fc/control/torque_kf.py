@@ -59,16 +59,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._vectors import as_floats
+from .param_table import param, read, section_dataclass
 
 # filterpy is imported where the filterpy backend is built: importing it pulls in scipy,
 # about 1 s of start-up in every process that only needs the numpy backend.
 
 __all__ = ["TorqueKFParams", "TorqueEstimate", "TorqueKFStatus", "TorqueKalmanFilter"]
 
-BACKENDS = ("filterpy", "numpy")
+BACKENDS = tuple(sorted(param("torque_kf", "backend").choices))
 
 
 @dataclass(frozen=True, slots=True)
+@section_dataclass("torque_kf")
 class TorqueKFParams:
     """Noise model and options of the torque Kalman filter (SI units).
 
@@ -87,14 +89,14 @@ class TorqueKFParams:
     ``backend``: ``"filterpy"`` (default) or ``"numpy"``.
     """
 
-    gyro_noise_std: float = 0.005
-    torque_noise_density: float = 0.02
-    rate_noise_density: float = 0.02
-    initial_rate_std: float = 0.1
-    initial_torque_std: float = 0.5
-    actuator_time_constant: float = 0.02
-    dt_tolerance: float = 0.01
-    backend: str = "filterpy"
+    gyro_noise_std: float
+    torque_noise_density: float
+    rate_noise_density: float
+    initial_rate_std: float
+    initial_torque_std: float
+    actuator_time_constant: float
+    dt_tolerance: float
+    backend: str
 
     def __post_init__(self):
         for name in ("gyro_noise_std", "torque_noise_density", "initial_rate_std", "initial_torque_std"):
@@ -112,21 +114,10 @@ class TorqueKFParams:
 
     @classmethod
     def from_reader(cls, reader) -> "TorqueKFParams":
-        """Read the fields above (same names, all optional) from a
-        :class:`uam_fc.config.Reader`; unknown keys and bad values raise ``ConfigError``."""
-        d = cls()
-        out = cls(
-            gyro_noise_std=reader.float("gyro_noise_std", d.gyro_noise_std, gt=0.0),
-            torque_noise_density=reader.float("torque_noise_density", d.torque_noise_density, gt=0.0),
-            rate_noise_density=reader.float("rate_noise_density", d.rate_noise_density, ge=0.0),
-            initial_rate_std=reader.float("initial_rate_std", d.initial_rate_std, gt=0.0),
-            initial_torque_std=reader.float("initial_torque_std", d.initial_torque_std, gt=0.0),
-            actuator_time_constant=reader.float("actuator_time_constant", d.actuator_time_constant, ge=0.0, le=1.0),
-            dt_tolerance=reader.float("dt_tolerance", d.dt_tolerance, ge=0.0, le=0.5),
-            backend=reader.str("backend", d.backend, choices=BACKENDS),
-        )
-        reader.done()
-        return out
+        """Read the fields above (same names, all optional; declared in
+        :mod:`uam_fc.control.param_table`) from a :class:`uam_fc.config.Reader`; unknown
+        keys and bad values raise ``ConfigError``."""
+        return read(reader, "torque_kf", cls)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,7 +1,9 @@
 """MAVLink parameters (PX4 conventions) over the controller configuration.
 
 Every gain, rate, limit, switch and timeout of :class:`uam_fc.control.params.ControllerParams`
-is one entry of :data:`PARAM_TABLE`: an upper-case name of at most 16 characters, a wire
+is one entry of :data:`PARAM_TABLE`, built from its declaration in
+:mod:`uam_fc.control.param_table` (which also gives the dataclass defaults and the
+loader's bounds, so the three cannot drift apart): an upper-case name of at most 16 characters, a wire
 type (``FLOAT`` or ``INT32``; booleans and enums are ``INT32``), the path of the value in
 ``ControllerParams`` (a vector element carries its index), the limits the YAML loaders
 enforce (exclusive bounds stay exclusive), unit, description and whether a new value only
@@ -44,6 +46,8 @@ import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..config import ConfigError, load_yaml
+from ..control.param_schema import AXES, Param, Rule, fmt_value, interval_text
+from ..control.param_table import CROSS_RULES, PARAMS, param
 from ..control.params import ControllerParams, controller_from_dict
 
 __all__ = [
@@ -133,171 +137,62 @@ class ParamDef:
         """The allowed interval, e.g. ``(0, 4000]``, or the enum values."""
         if self.enum is not None:
             return ", ".join(f"{k} ({v})" for k, v in self.enum.items())
-        lo = "-inf" if self.min is None else _fmt(self.min)
-        hi = "+inf" if self.max is None else _fmt(self.max)
-        lb = "(" if self.min is None or self.min_exclusive else "["
-        rb = ")" if self.max is None or self.max_exclusive else "]"
-        return f"{lb}{lo}, {hi}{rb}"
+        return interval_text(self.min, self.min_exclusive, self.max, self.max_exclusive)
 
 
 # ----------------------------------------------------------------------------------
-# The table
+# The table, from the declarations of uam_fc.control.param_table
 # ----------------------------------------------------------------------------------
-def _f(name, path, unit, description, *, gt=None, ge=None, lt=None, le=None, reboot=False, convert=None) -> ParamDef:
-    return ParamDef(
-        name, "FLOAT", path,
-        min=gt if gt is not None else ge, max=lt if lt is not None else le,
-        min_exclusive=gt is not None, max_exclusive=lt is not None,
-        unit=unit, description=description, reboot_required=reboot, convert=convert,
-    )
+def _defs(p: Param) -> tuple[ParamDef, ...]:
+    """The MAVLink parameter(s) of one declaration: one per element of a vector."""
+    (lo, lo_x), (hi, hi_x) = p.lower, p.upper
+    common = dict(min=lo, max=hi, min_exclusive=lo_x, max_exclusive=hi_x, unit=p.unit, reboot_required=p.reboot)
+    if isinstance(p.default, bool):
+        return (ParamDef(p.mavlink, "INT32", (p.section, p.field), min=0, max=1,
+                         description=p.description + " (0 off, 1 on)", reboot_required=p.reboot),)
+    if p.choices is not None:
+        return (ParamDef(p.mavlink, "INT32", (p.section, p.field), min=0, max=len(p.choices) - 1,
+                         description=p.description, reboot_required=p.reboot, enum=dict(enumerate(p.choices))),)
+    if p.is_vector:
+        letters, words = AXES[p.axes]
+        return tuple(
+            ParamDef(p.mavlink + c, "FLOAT", (p.section, p.field, i), description=f"{p.description}, {w}", **common)
+            for i, (c, w) in enumerate(zip(letters, words))
+        )
+    return (ParamDef(p.mavlink, "FLOAT", (p.section, p.field), description=p.description,
+                     convert="deg" if p.deg else None, **common),)
 
 
-def _b(name, path, description) -> ParamDef:
-    return ParamDef(name, "INT32", path, min=0, max=1, description=description + " (0 off, 1 on)")
-
-
-def _v3(prefix, section, field, axes, unit, description, **bounds) -> tuple[ParamDef, ...]:
-    letters, words = {
-        "RPY": ("RPY", ("roll", "pitch", "yaw")),
-        "NED": ("XYZ", ("north", "east", "down")),
-        "FRD": ("XYZ", ("forward", "right", "down")),
-    }[axes]
-    return tuple(
-        _f(f"{prefix}{c}", (section, field, i), unit, f"{description}, {w}", **bounds)
-        for i, (c, w) in enumerate(zip(letters, words))
-    )
-
-
-PARAM_TABLE: tuple[ParamDef, ...] = (
-    # rates
-    _f("RATE_INNER_HZ", ("rates", "inner_hz"), "Hz", "Base tick: attitude, torque KF, mixer, nav filter",
-       gt=0.0, le=4000.0, reboot=True),
-    _f("RATE_OUTER_HZ", ("rates", "outer_hz"), "Hz", "Position loop (Eq. 7); divides RATE_INNER_HZ",
-       gt=0.0, le=4000.0, reboot=True),
-    _f("RATE_ARM_HZ", ("rates", "arm_hz"), "Hz", "Arm loop (IK, contact); divides RATE_INNER_HZ",
-       gt=0.0, le=4000.0, reboot=True),
-    _f("RATE_DT_MIN", ("rates", "dt_min"), "s", "Lower clamp of the measured tick interval", gt=0.0),
-    _f("RATE_DT_MAX", ("rates", "dt_max"), "s", "Upper clamp of the measured tick interval", gt=0.0),
-    # features
-    _b("FEAT_TORQUE_EST", ("features", "torque_estimator"), "Kalman-filter disturbance torque into Eq. 5"),
-    _b("FEAT_FORCE_EST", ("features", "force_estimator"), "I&I disturbance force in Eq. 7"),
-    _b("FEAT_ARM_FF", ("features", "arm_feedforward"), "RNEA arm wrench feedforward into both loops"),
-    _b("FEAT_CONTACT_FF", ("features", "contact_feedforward"), "Wrist force enters the arm feedforward"),
-    _f("FEAT_AIRBORNE_H", ("features", "airborne_height"), "m", "Height above start before estimators run",
-       ge=0.0),
-    # attitude (Eqs. 5-6)
-    *_v3("ATT_LAM_", "attitude", "lam", "RPY", "N m s/rad", "Rate gain lambda (Eq. 5)", gt=0.0),
-    *_v3("ATT_RHO_", "attitude", "rho", "RPY", "1/s", "Attitude gain rho (Eq. 5)", gt=0.0),
-    *_v3("ATT_M1_", "attitude", "m1", "RPY", "N m", "Inner saturation M1, <= ATT_M2", gt=0.0),
-    *_v3("ATT_M2_", "attitude", "m2", "RPY", "N m", "Outer saturation M2", gt=0.0),
-    # position (Eq. 7)
-    *_v3("POS_LAM_", "position", "lam", "NED", "1/s", "Lambda of r = e_dot + Lambda e", gt=0.0),
-    *_v3("POS_KP_", "position", "k_p", "NED", "1/s", "Gain k_p on r (Eq. 7)", gt=0.0),
-    _f("POS_EST_RATE", ("position", "estimator_rate"), "1/s", "I&I force-estimate convergence rate gamma nu",
-       gt=0.0),
-    _f("POS_TILT_MAX", ("position", "tilt_max"), "deg", "Maximum tilt of the thrust from vertical",
-       gt=0.0, lt=90.0, convert="deg"),
-    _f("POS_THR_MIN", ("position", "thrust_min"), "N", "Minimum collective thrust, < POS_THR_MAX", ge=0.0),
-    _f("POS_THR_MAX", ("position", "thrust_max"), "N", "Maximum collective thrust", gt=0.0),
-    _f("POS_DHAT_MAX", ("position", "d_hat_max"), "N", "Norm clamp of the force estimate the law uses", gt=0.0),
-    _b("POS_JUMP_COMP", ("position", "jump_compensation"), "Keep the force estimate continuous on setpoint jumps"),
-    # torque Kalman filter
-    _f("TKF_GYRO_NOISE", ("torque_kf", "gyro_noise_std"), "rad/s", "Gyro noise standard deviation", gt=0.0),
-    _f("TKF_TAU_NOISE", ("torque_kf", "torque_noise_density"), "N m/sqrt(s)", "Disturbance random-walk density",
-       gt=0.0),
-    _f("TKF_RATE_NOISE", ("torque_kf", "rate_noise_density"), "rad/s/sqrt(s)", "Rate-model process noise density",
-       ge=0.0),
-    _f("TKF_INIT_RATE_SD", ("torque_kf", "initial_rate_std"), "rad/s", "Initial rate std (used at reset)", gt=0.0),
-    _f("TKF_INIT_TAU_SD", ("torque_kf", "initial_torque_std"), "N m", "Initial torque std (used at reset)", gt=0.0),
-    _f("TKF_ACT_TAU", ("torque_kf", "actuator_time_constant"), "s", "Motor lag on the commanded torque, 0 none",
-       ge=0.0, le=1.0),
-    _f("TKF_DT_TOL", ("torque_kf", "dt_tolerance"), "", "Relative dt change that rebuilds F and Q",
-       ge=0.0, le=0.5),
-    ParamDef("TKF_BACKEND", "INT32", ("torque_kf", "backend"), min=0, max=1, description="Torque KF implementation",
-             reboot_required=True, enum={0: "numpy", 1: "filterpy"}),
-    # navigation filter
-    _f("NAVF_ACC_NOISE", ("nav", "accel_noise"), "m/s^2", "Acceleration process noise", gt=0.0),
-    _f("NAVF_POS_NOISE", ("nav", "position_noise"), "m", "Odometry position noise", gt=0.0),
-    _f("NAVF_VEL_NOISE", ("nav", "velocity_noise"), "m/s", "Odometry velocity noise", gt=0.0),
-    _f("NAVF_ODOM_RATE", ("nav", "odometry_rate"), "Hz", "Nominal odometry rate", gt=0.0, reboot=True),
-    _f("NAVF_ATT_TAU", ("nav", "attitude_tau"), "s", "Attitude complementary-filter time constant", gt=0.0),
-    # arm (end-effector control)
-    *_v3("MANIP_COMFORT_", "arm", "comfort_frd", "FRD", "m", "Tool point kept when only the tool is commanded"),
-    _f("MANIP_YAW", ("arm", "yaw"), "rad", "Vehicle yaw when only the tool is commanded"),
-    _f("MANIP_JNT_VMAX", ("arm", "max_joint_speed"), "rad/s", "Joint setpoint speed limit", gt=0.0),
-    _f("MANIP_JNT_AMAX", ("arm", "max_joint_accel"), "rad/s^2", "Joint setpoint acceleration limit", gt=0.0),
-    _f("MANIP_WS_MARGIN", ("arm", "workspace_margin"), "", "Fraction of the reach kept free at the edge",
-       ge=0.0, lt=0.5),
-    # contact (admittance)
-    _f("CONT_FORCE_KP", ("contact", "force_kp"), "m/N", "Admittance proportional gain", ge=0.0),
-    _f("CONT_FORCE_KI", ("contact", "force_ki"), "m/(N s)", "Admittance integral gain", ge=0.0),
-    _f("CONT_MAX_DEPTH", ("contact", "max_depth"), "m", "Largest push into the surface", gt=0.0),
-    _f("CONT_FILT_TAU", ("contact", "force_filter_tau"), "s", "Wrist-force low-pass time constant", ge=0.0),
-    _f("CONT_THRESH", ("contact", "contact_threshold"), "N", "Force above which contact is declared", ge=0.0),
-    # commander (PX4 names where PX4 has the same quantity in the same unit)
-    _f("MIS_TAKEOFF_ALT", ("commander", "takeoff_alt"), "m", "Takeoff altitude above home", gt=0.0, le=100.0),
-    _f("MPC_Z_VEL_MAX_UP", ("commander", "climb_speed"), "m/s", "Climb speed", gt=0.0, le=5.0),
-    _f("MPC_LAND_SPEED", ("commander", "land_speed"), "m/s", "Landing descent speed", gt=0.0, le=3.0),
-    _f("MPC_XY_CRUISE", ("commander", "cruise_speed"), "m/s", "Horizontal speed of legs without their own",
-       gt=0.0, le=10.0),
-    _f("COM_ACC_MAX", ("commander", "accel"), "m/s^2", "Peak acceleration of goto/return/mission legs",
-       gt=0.0, le=10.0),
-    _f("COM_YAW_RATE", ("commander", "yaw_rate"), "rad/s", "Yaw rate of commanded heading changes",
-       gt=0.0, le=3.0),
-    _f("RTL_RETURN_ALT", ("commander", "rtl_alt"), "m", "Return altitude above home", ge=0.5, le=100.0),
-    _f("NAV_ACC_RAD", ("commander", "acceptance_radius"), "m", "Waypoint acceptance radius", gt=0.0, le=10.0),
-    _f("COM_OF_LOSS_T", ("commander", "offboard_timeout"), "s", "Offboard setpoint loss timeout (wall time)",
-       gt=0.0, le=60.0),
-    _f("COM_DISARM_LAND", ("commander", "disarm_land"), "s", "Auto-disarm after landing, 0 never", ge=0.0, le=60.0),
-    _f("COM_DISARM_PRFLT", ("commander", "disarm_preflight"), "s", "Auto-disarm if not taking off, 0 never",
-       ge=0.0, le=600.0),
-    _f("COM_TOOL_SPEED", ("commander", "arm_speed"), "m/s", "Speed of tool moves commanded from the GCS",
-       gt=0.0, le=1.0),
-    # failsafe
-    _f("FS_ODOM_TIMEOUT", ("failsafe", "odometry_timeout"), "s", "No odometry in flight: failsafe descent",
-       gt=0.0, le=10.0),
-    _f("FS_ARM_TIMEOUT", ("failsafe", "arm_timeout"), "s", "No arm state: arm setpoint held", gt=0.0, le=10.0),
-    _f("FS_PLANT_TIMEOUT", ("failsafe", "plant_timeout"), "s", "Vehicle link down (wall time): plant lost",
-       gt=0.0, le=60.0),
-)
+PARAM_TABLE: tuple[ParamDef, ...] = tuple(d for p in PARAMS if p.mavlink is not None for d in _defs(p))
 
 #: Fields of ``ControllerParams`` that are not parameters, with the reason.
 SKIPPED_FIELDS: Mapping[tuple, str] = {
     ("source",): "where the configuration came from, not a setting",
-    ("position", "mass"): "set from the vehicle by FlightController (body or total mass)",
-    ("position", "gravity"): "a property of the world (vehicle.yaml gravity), not a tuning value",
+    **{(p.section, p.field): p.not_mavlink for p in PARAMS if p.mavlink is None},
 }
 
 
+def _wire_rule(rule: Rule, lo: ParamDef, hi: ParamDef) -> tuple[tuple[str, str], Callable]:
+    """``(names, check(get) -> message | None)`` of one declared cross-rule between two
+    MAVLink parameters (one element pair of a vector rule)."""
+    def check(get) -> str | None:
+        return rule.wire_violation(lo.name, get(lo.name), hi.name, get(hi.name))
+    return (lo.name, hi.name), check
+
+
+def _wire_rules() -> tuple[tuple[tuple[str, ...], Callable], ...]:
+    by_path: dict[tuple, list[ParamDef]] = {}
+    for d in PARAM_TABLE:
+        by_path.setdefault(d.path[:2], []).append(d)
+    out = []
+    for rule in CROSS_RULES:
+        los, his = by_path[(rule.section, rule.lo)], by_path[(rule.section, rule.hi)]
+        out.extend(_wire_rule(rule, lo, hi) for lo, hi in zip(los, his, strict=True))
+    return tuple(out)
+
+
 # Rules tying parameters together, as the loaders check them: (names, check(get) -> message).
-def _rate_divides(key: str) -> Callable:
-    def rule(get) -> str | None:
-        inner, rate = get("RATE_INNER_HZ"), get(key)
-        if rate > inner:
-            return f"{key} ({_fmt(rate)}) must be <= RATE_INNER_HZ ({_fmt(inner)})"
-        ratio = inner / rate
-        if abs(ratio - round(ratio)) > 1e-9:
-            return f"{key} ({_fmt(rate)}) must divide RATE_INNER_HZ ({_fmt(inner)}) by a whole number"
-        return None
-    return rule
-
-
-def _less(lo: str, hi: str, strict: bool) -> Callable:
-    def rule(get) -> str | None:
-        a, b = get(lo), get(hi)
-        if (a < b) if strict else (a <= b):
-            return None
-        return f"{lo} ({_fmt(a)}) must be {'<' if strict else '<='} {hi} ({_fmt(b)})"
-    return rule
-
-
-_CROSS_RULES: tuple[tuple[tuple[str, ...], Callable], ...] = (
-    (("RATE_INNER_HZ", "RATE_OUTER_HZ"), _rate_divides("RATE_OUTER_HZ")),
-    (("RATE_INNER_HZ", "RATE_ARM_HZ"), _rate_divides("RATE_ARM_HZ")),
-    (("RATE_DT_MIN", "RATE_DT_MAX"), _less("RATE_DT_MIN", "RATE_DT_MAX", True)),
-    *((((f"ATT_M1_{c}", f"ATT_M2_{c}"), _less(f"ATT_M1_{c}", f"ATT_M2_{c}", False)) for c in "RPY")),
-    (("POS_THR_MIN", "POS_THR_MAX"), _less("POS_THR_MIN", "POS_THR_MAX", True)),
-)
+_CROSS_RULES = _wire_rules()
 
 
 # ----------------------------------------------------------------------------------
@@ -540,7 +435,7 @@ class ParamStore:
             cp = self._build(values)
             controller_from_dict(controller_to_dict(cp), f"<parameter {name}>")
         except (ConfigError, ValueError) as e:
-            return f"{name} = {_fmt(v)} refused: {e}", None, None
+            return f"{name} = {fmt_value(v)} refused: {e}", None, None
         return None, values, cp
 
     def _check_value(self, d: ParamDef, v, values: Mapping[str, float | int]) -> str | None:
@@ -552,7 +447,7 @@ class ParamStore:
             if d.name in names and all(n in values for n in names):
                 msg = rule(get)
                 if msg is not None:
-                    return f"{d.name} = {_fmt(v)} refused: {msg}"
+                    return f"{d.name} = {fmt_value(v)} refused: {msg}"
         return None
 
     def _build(self, values: Mapping[str, float | int]) -> ControllerParams:
@@ -625,7 +520,7 @@ def _to_field(d: ParamDef, kind: str, v):
     if kind == "int":
         return int(v)
     if kind == "deg":
-        return math.radians(v)  # exactly as PositionParams.from_reader
+        return math.radians(v)  # exactly as the loader (param_schema.read_section)
     return float(v)
 
 
@@ -659,13 +554,13 @@ def _check_bounds(d: ParamDef, v) -> str | None:
     lo, hi = d.min, d.max
     bad = None
     if lo is not None and not (v > lo if d.min_exclusive else v >= lo):
-        bad = f"must be {'>' if d.min_exclusive else '>='} {_fmt(lo)}"
+        bad = f"must be {'>' if d.min_exclusive else '>='} {fmt_value(lo)}"
     elif hi is not None and not (v < hi if d.max_exclusive else v <= hi):
-        bad = f"must be {'<' if d.max_exclusive else '<='} {_fmt(hi)}"
+        bad = f"must be {'<' if d.max_exclusive else '<='} {fmt_value(hi)}"
     if bad is None:
         return None
     unit = f" {d.unit}" if d.unit else ""
-    return f"{d.name} = {_fmt(v)}{unit} refused: {bad} (allowed {d.range_text()})"
+    return f"{d.name} = {fmt_value(v)}{unit} refused: {bad} (allowed {d.range_text()})"
 
 
 def _integral(value) -> int | None:
@@ -680,12 +575,6 @@ def _integral(value) -> int | None:
     if not math.isfinite(f) or f != math.floor(f):
         return None
     return int(f)
-
-
-def _fmt(v) -> str:
-    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
-        return str(int(v))
-    return f"{float(v):.10g}"
 
 
 def _deg_for(rad: float) -> float:
@@ -719,10 +608,8 @@ def controller_to_dict(cp: ControllerParams) -> dict:
         d = {}
         for sf in dataclasses.fields(sec):
             x = getattr(sec, sf.name)
-            if (f.name, sf.name) == ("position", "tilt_max"):
-                d["tilt_max_deg"] = _deg_for(float(x))
-            else:
-                d[sf.name] = _plain(x)
+            p = param(f.name, sf.name)
+            d[p.yaml_key] = _deg_for(float(x)) if p.deg else _plain(x)
         out[f.name] = d
     return out
 
@@ -800,7 +687,7 @@ def markdown_table(cp: ControllerParams | None = None) -> str:
     for d in PARAM_TABLE:
         key = ".".join(str(k) if not isinstance(k, int) else f"[{k}]" for k in d.path).replace(".[", "[")
         what = d.description + (" (takes effect at the next start)" if d.reboot_required else "")
-        rows.append(f"| `{d.name}` | {d.ptype} | {_fmt(store.get(d.name))} | {d.range_text()} | {d.unit} | `{key}` | {what} |")
+        rows.append(f"| `{d.name}` | {d.ptype} | {fmt_value(store.get(d.name))} | {d.range_text()} | {d.unit} | `{key}` | {what} |")
     return "\n".join(rows) + "\n"
 
 
