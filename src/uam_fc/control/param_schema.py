@@ -137,19 +137,25 @@ class Param:
 # Cross-rules
 # ----------------------------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
-class Order:
-    """``lo < hi`` (``strict``) or ``lo <= hi`` between two fields of ``section``; per
-    element for vectors. The loader reports it at ``lo``."""
+class _PairRule:
+    """A named rule between the fields ``lo`` and ``hi`` of ``section``; the loader
+    reports a violation at ``lo``."""
 
     name: str
     section: str
     lo: str
     hi: str
-    strict: bool
 
     @property
     def fields(self) -> tuple[str, str]:
         return (self.lo, self.hi)
+
+
+@dataclass(frozen=True, slots=True)
+class Order(_PairRule):
+    """``lo < hi`` (``strict``) or ``lo <= hi``; per element for vectors."""
+
+    strict: bool
 
     @property
     def op(self) -> str:
@@ -180,42 +186,30 @@ class Order:
 
 
 @dataclass(frozen=True, slots=True)
-class Divides:
+class Divides(_PairRule):
     """The rate ``lo`` is at most the rate ``hi`` and divides it by a whole number (to 1e-9
-    relative). The loader reports it at ``lo``."""
+    relative)."""
 
-    name: str
-    section: str
-    lo: str
-    hi: str
-
-    @property
-    def fields(self) -> tuple[str, str]:
-        return (self.lo, self.hi)
-
-    def _problem(self, rate: float, base: float) -> str | None:
+    def _say(self, rate: float, base: float, above: str, fraction: str, **names) -> str | None:
+        """``above`` if ``rate > base``, ``fraction`` if it does not divide ``base``, else
+        ``None``; the templates are formatted with ``rate``, ``base`` and ``names``."""
         if rate > base:
-            return "above"
-        ratio = base / rate
-        if abs(ratio - round(ratio)) > 1e-9:
-            return "fraction"
-        return None
+            template = above
+        else:
+            ratio = base / rate
+            if abs(ratio - round(ratio)) <= 1e-9:
+                return None
+            template = fraction
+        return template.format(rate=rate, base=base, **names)
 
     def violation(self, rate: float, base: float) -> str | None:
-        problem = self._problem(rate, base)
-        if problem == "above":
-            return f"must be <= {base} ({self.hi}), got {rate}"
-        if problem == "fraction":
-            return f"must divide {self.hi} ({base:g}) by a whole number, got {rate:g}"
-        return None
+        return self._say(rate, base, "must be <= {base} ({hi}), got {rate}",
+                         "must divide {hi} ({base:g}) by a whole number, got {rate:g}", hi=self.hi)
 
     def wire_violation(self, lo_name: str, rate: float, hi_name: str, base: float) -> str | None:
-        problem = self._problem(rate, base)
-        if problem == "above":
-            return f"{lo_name} ({fmt_value(rate)}) must be <= {hi_name} ({fmt_value(base)})"
-        if problem == "fraction":
-            return f"{lo_name} ({fmt_value(rate)}) must divide {hi_name} ({fmt_value(base)}) by a whole number"
-        return None
+        return self._say(rate, base, "{lo} ({r}) must be <= {hi} ({b})",
+                         "{lo} ({r}) must divide {hi} ({b}) by a whole number",
+                         lo=lo_name, hi=hi_name, r=fmt_value(rate), b=fmt_value(base))
 
     def text(self) -> str:
         return f"`{self.lo}` <= `{self.hi}` and divides it by a whole number"
