@@ -33,7 +33,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from uam_fc.commander import Arm, LandedState, Mode, Reply, Result
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.fuzz import KINDS, FrameFuzzer
-from uam_fc.gcs.link import GcsConfig, GcsLink, parse_endpoint
+from uam_fc.gcs.config import GcsConfig, parse_endpoint
+from uam_fc.gcs.link import GcsLink
 from uam_fc.gcs.params import ParamStore
 from uam_fc.gcs.telemetry import Snapshot
 from uam_fc.hal.base import MonotonicClock

@@ -28,8 +28,9 @@ from uam_fc.commander import (Arm, CommanderEvent, Disarm, Land, LandedState, Mo
                               ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
 from uam_fc.config import ConfigError
 from uam_fc.control.params import load_controller
+from uam_fc.gcs.config import gcs_config_from_dict, load_signing_key
 from uam_fc.gcs.geo import EARTH_RADIUS_M, GeoHome, global_from_ned
-from uam_fc.gcs.link import GcsLink, gcs_config_from_dict, load_signing_key
+from uam_fc.gcs.link import GcsLink
 from uam_fc.gcs.mission_items import MissionItem, items_to_plan
 from uam_fc.gcs.params import ParamStore, load_overlay
 from uam_fc.gcs.telemetry import STREAMED, Snapshot

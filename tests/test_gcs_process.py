@@ -12,7 +12,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from uam_fc.commander import Arm, LandedState, Mode, Reply, Result
 from uam_fc.control.params import load_controller
-from uam_fc.gcs.link import gcs_config_from_dict
+from uam_fc.gcs.config import gcs_config_from_dict
 from uam_fc.gcs.process import GcsProcess
 from uam_fc.gcs.telemetry import Snapshot
 

@@ -97,7 +97,7 @@ def run_idle(args) -> int:
     if args.no_gcs:
         where = "no ground-station link (--no-gcs)"
     else:
-        from uam_fc.gcs.link import load_gcs_config
+        from uam_fc.gcs.config import load_gcs_config
 
         urls = args.gcs or [e.url for e in load_gcs_config(args.gcs_config).endpoints]
         where = "ground station: MAVLink 2 to " + ", ".join(urls)

@@ -1,8 +1,9 @@
 """The ground-station link in its own process, so a flood cannot take the interpreter from the loop.
 
-:class:`GcsProcess` has the control-side API of :class:`~uam_fc.gcs.link.GcsLink`
-(:meth:`publish`, :meth:`take_requests`, :meth:`reply`, :meth:`post_events`,
-:attr:`offboard`, :meth:`stats`, :meth:`start`, :meth:`close`) and runs the real
+:class:`GcsProcess` is a :class:`~uam_fc.gcs.station.GroundStation`, as
+:class:`~uam_fc.gcs.link.GcsLink` is (:meth:`publish`, :meth:`take_requests`, :meth:`reply`,
+:meth:`post_events`, :attr:`offboard`, :meth:`stats`, :meth:`start`, :meth:`close`;
+and :meth:`launch` / :meth:`wait_ready` to start in two steps), and runs the real
 ``GcsLink`` in a child process (``multiprocessing`` "spawn": no fork of a process whose
 Zenoh runtime may already run). Between them: one ``AF_UNIX`` ``SOCK_SEQPACKET`` socket pair,
 pickled messages, **non-blocking on the control side**: a message that does not fit in the
@@ -32,9 +33,10 @@ import select
 import socket
 import time
 
-from .link import GcsConfig, GcsRequest
+from .config import GcsConfig
+from .station import GcsRequest
 
-__all__ = ["GcsProcess"]
+__all__ = ["GcsProcess", "make_link"]
 
 _STATS_PERIOD_S = 0.5
 CHILD_NICE = 10  # the link process's niceness increment
@@ -206,7 +208,7 @@ def _child_main(sock: socket.socket, cfg: GcsConfig, cp) -> None:
     except OSError:
         pass
     try:
-        link = _make_link(cfg, cp)
+        link = make_link(cfg, cp)
     except Exception as exc:  # a port that cannot be bound, a bad key file...
         _send_blocking(sock, ("error", f"{type(exc).__name__}: {exc}"))
         return
@@ -298,7 +300,9 @@ def _send_blocking(sock: socket.socket, msg) -> None:
     sock.sendall(pickle.dumps(msg, pickle.HIGHEST_PROTOCOL))
 
 
-def _make_link(cfg: GcsConfig, cp):
+def make_link(cfg: GcsConfig, cp):
+    """A :class:`~uam_fc.gcs.link.GcsLink` with its own ParamStore started from ``cp`` and a
+    mission validator against that store's commander parameters (``cfg.home``)."""
     from .link import GcsLink
     from .mission_items import items_to_plan
     from .params import ParamStore
