@@ -33,7 +33,9 @@ from uam_fc.gcs.geo import EARTH_RADIUS_M, GeoHome, global_from_ned
 from uam_fc.gcs.link import GcsLink
 from uam_fc.gcs.mission_items import MissionItem, items_to_plan
 from uam_fc.gcs.params import ParamStore, load_overlay
+from uam_fc.gcs.station import GroundStation
 from uam_fc.gcs.telemetry import STREAMED, Snapshot
+from uam_fc.gcs.udp_peers import RxBudget
 
 CP = load_controller()
 HOME = GeoHome(47.397742, 8.545594, 488.0)  # gcs_config_from_dict's default home
@@ -1116,3 +1118,16 @@ def test_a_flood_is_bounded_by_the_frame_budget(make_link):
     assert st["rx_datagrams"] <= 100 + 100 * elapsed + 5, (st, elapsed)  # the initial budget + the refill
     assert st["rx_heartbeats"] == st["rx_datagrams"]  # what was let in was parsed
     gcs.wait("HEARTBEAT", timeout=1.0)
+
+
+def test_the_receive_budget_is_a_token_bucket_in_scripted_time():
+    b = RxBudget(4.0, now_s=10.0)
+    assert [b.take(10.0) for _ in range(5)] == [True] * 4 + [False]  # starts full: a burst of 4
+    assert b.take(10.125) is False  # half a token refilled
+    assert b.take(10.25) is True  # one whole token
+    assert [b.take(20.0) for _ in range(5)] == [True] * 4 + [False]  # a long silence refills no more than 4
+
+
+def test_the_link_is_the_ground_station_the_onboard_loop_talks_to(make_link):
+    link, _ = make_link({"stream_rates_hz": QUIET})
+    assert isinstance(link, GroundStation)

@@ -14,6 +14,7 @@ from uam_fc.commander import Arm, LandedState, Mode, Reply, Result
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.config import gcs_config_from_dict
 from uam_fc.gcs.process import GcsProcess
+from uam_fc.gcs.station import GroundStation
 from uam_fc.gcs.telemetry import Snapshot
 
 CP = load_controller()
@@ -60,6 +61,7 @@ def test_commands_round_trip_through_the_child_and_its_death_does_not_hurt_the_l
     port = gcs_socket.getsockname()[1]
     cfg = gcs_config_from_dict({"endpoints": [f"udp://127.0.0.1:{port}?bind=127.0.0.1:0"]})
     gp = GcsProcess(cfg, CP)
+    assert isinstance(gp, GroundStation)
     gp.start()
     try:
         parser = mavlink.MAVLink(None)
