@@ -16,13 +16,14 @@ sys.path.insert(0, str(ROOT / "sitl"))
 
 from uam_fc.config import load_vehicle  # noqa: E402
 from uam_fc.messages import ActuatorCommand, ArmCommand  # noqa: E402
-from uam_sitl.plant import ContactPlane, Plant, PlantWorld  # noqa: E402
+from uam_sitl.plant import Plant  # noqa: E402
+from uam_sitl.world import ContactPlane, World  # noqa: E402
 
 
 def step_cost_us(engine: str, steps: int) -> tuple[float, float]:
     vp = load_vehicle(ROOT / "config" / "vehicle.yaml")
     plane = ContactPlane(point_ned=(0.0, 0.0, -1.0 + 0.25), normal_ned=(0.0, 0.0, -1.0))
-    world = PlantWorld(contact_planes=(plane,), ground=None, initial_p_ned=np.array((0.0, 0.0, -1.0)))
+    world = World(contact_planes=(plane,), ground=None, initial_p_ned=np.array((0.0, 0.0, -1.0)))
     plant = Plant(vp, world, engine=engine)
     cmd = ActuatorCommand(0.0, np.full(4, 0.6), True)
     arm_cmd = ArmCommand(0.0, np.array((0.1, -0.3, 0.4)))

@@ -1,6 +1,7 @@
-"""uam_fc.mission: the shipped missions load and make sense for the default vehicle; every kind
-of bad mission file fails at load with a ConfigError naming the file, the step (index and type)
-and the key; normals are normalized and in-plane axes follow the documented rule."""
+"""uam_fc.mission: the shipped missions load and make sense for the default vehicle (and their
+worlds, read by uam_sitl.world, fit them); every kind of bad mission file fails at load with a
+ConfigError naming the file, the step (index and type) and the key; normals are normalized and
+in-plane axes follow the documented rule. The world section's own tests are test_world.py."""
 
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ from uam_fc.mission import (
 )
 from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState
+from uam_sitl.world import load_world
 
 from conftest import REPO_ROOT
 
@@ -107,12 +109,6 @@ def test_mission1_loads_and_matches_the_thesis_scenario():
     arm_move = plan.steps[3]
     np.testing.assert_array_equal(arm_move.target_frd, [0.2, 0.0, 0.25])
     assert arm_move.target_ned is None
-    (dist,) = mf.world.disturbances
-    np.testing.assert_array_equal(dist.torque_ned, [0.3, 0.0, 0.0])  # about NED x, not y (DESIGN pitfall)
-    np.testing.assert_array_equal(dist.force_ned, [0.0, 0.0, 0.0])
-    assert dist.at == "end_effector" and dist.t_end is None
-    assert mf.world.contact_planes == ()
-    assert mf.world.sensors.attitude_noise == pytest.approx(math.radians(0.1), rel=1e-15)
 
 
 def test_mission1_target_is_reachable_and_the_torque_step_falls_in_a_long_hold():
@@ -137,7 +133,7 @@ def test_mission1_target_is_reachable_and_the_torque_step_falls_in_a_long_hold()
             break
     assert starts == {0: 0.0, 1: 6.0, 2: 10.0, 3: 12.0, 4: 14.0}
     assert end == 26.0
-    t_torque = mf.world.disturbances[0].t_start
+    t_torque = load_world(MISSIONS / "mission1.yaml").disturbances[0].t_start
     assert starts[4] + 2.0 <= t_torque and end - t_torque >= 6.0
 
 
@@ -158,7 +154,8 @@ def test_mission2_loads_with_a_square_and_a_circle_on_the_contact_plane():
     assert ee.length == pytest.approx(0.8 + 2 * math.pi * 0.1, abs=1e-12)
     np.testing.assert_allclose(ee.segments[-1].end_uv, [0.0, 0.0], atol=1e-15)
     # The world's surface is where the mission presses, and covers the whole path.
-    (cp,) = mf.world.contact_planes
+    world = load_world(MISSIONS / "mission2.yaml")
+    (cp,) = world.contact_planes
     np.testing.assert_array_equal(cp.point_ned, ee.plane.point_ned)
     np.testing.assert_array_equal(cp.normal_ned, ee.plane.normal_ned)
     assert 2000 <= cp.stiffness <= 5000 and 0.2 <= cp.friction <= 0.3 and cp.damping > 0
@@ -166,7 +163,7 @@ def test_mission2_loads_with_a_square_and_a_circle_on_the_contact_plane():
     for seg in ee.segments:
         for pt in (seg.start_uv, seg.end_uv):
             assert np.all(np.abs(pt + ee.start_uv) < half)
-    assert mf.world.disturbances == ()
+    assert world.disturbances == ()
     # The posture is comfortable for the default arm and the vehicle hovers ~0.25 m above the plane.
     vp = load_vehicle(plan.vehicle_path)
     arm = Arm(vp.arm)
@@ -202,13 +199,7 @@ def test_base_document_values_and_defaults(tmp_path, doc):
     np.testing.assert_array_equal(ee.segments[0].end_uv, [0.1, 0.0])
     np.testing.assert_array_equal(ee.segments[1].center_uv, [0.1, 0.05])
     assert ee.segments[1].radius == 0.05
-    w = mf.world
-    assert w.seed == 3 and w.contact_planes[0].size is None and w.contact_planes[0].thickness == 0.1
-    assert w.disturbances[0].active(5.0) and w.disturbances[0].active(5.99) and not w.disturbances[0].active(6.0)
-    assert not w.disturbances[0].active(4.99)
-    np.testing.assert_array_equal(w.initial.p_ned, [0.0, 0.0, 0.0])
-    assert w.sensors.odometry_rate == 250.0 and w.sensors.gyro_rate == 500.0 and w.sensors.force_noise == 0.05
-    np.testing.assert_array_equal(w.wind.mean_ned, [0.0, 0.0, 0.0])
+    assert not hasattr(mf, "world")  # the controller's loader keeps no world values
 
 
 def test_results_are_immutable(tmp_path, doc):
@@ -219,15 +210,14 @@ def test_results_are_immutable(tmp_path, doc):
         mf.mission.steps[1].position_ned[0] = 5.0
     with pytest.raises(ValueError):
         mf.mission.steps[4].plane.normal_ned[2] = 1.0
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        mf.world.seed = 4
 
 
-def test_world_is_optional_and_defaults(tmp_path, doc):
+def test_world_is_optional_and_never_read_here(tmp_path, doc):
     del doc["world"]
-    w = load_doc(tmp_path, doc).world
-    assert w.seed == 0 and w.contact_planes == () and w.disturbances == ()
-    assert w.sensors.position_noise == 0.001 and w.wind.gust_std == 0.0
+    assert load_doc(tmp_path, doc).mission.name == "unit"
+    # An invalid world is the plant's to reject (uam_sitl.world), not the controller's loader's.
+    doc["world"] = {"gravity": 9.81, "contact_planes": [{"stiffness": -1.0}]}
+    assert load_doc(tmp_path, doc).mission.name == "unit"
 
 
 def test_relative_and_absolute_segment_coordinates_agree(tmp_path, doc):
@@ -244,10 +234,8 @@ def test_relative_and_absolute_segment_coordinates_agree(tmp_path, doc):
 
 def test_non_unit_normal_is_normalized(tmp_path, doc):
     steps(doc)[4]["plane"]["normal"] = [0.0, 0.0, -2.0]
-    doc["world"]["contact_planes"][0]["normal"] = [0.0, 3.0, -4.0]
     mf = load_doc(tmp_path, doc)
     np.testing.assert_array_equal(mf.mission.steps[4].plane.normal_ned, [0.0, 0.0, -1.0])
-    np.testing.assert_allclose(mf.world.contact_planes[0].normal_ned, [0.0, 0.6, -0.8], atol=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -394,25 +382,6 @@ CASES = [
     ("land without ground", lambda d: (d["mission"].__setitem__("start", "air"), d["mission"]["steps"].pop(0)),
      "mission.steps[4] (land)", "give ground_z"),
     ("vehicle missing", _set(("mission", "vehicle"), "nope/vehicle.yaml"), "mission.vehicle", "vehicle file not found"),
-    # world
-    ("stiffness", _set(("world", "contact_planes", 0, "stiffness"), 0.0), "world.contact_planes[0].stiffness", "must be > 0.0"),
-    ("friction", _set(("world", "contact_planes", 0, "friction"), -0.1), "world.contact_planes[0].friction", "must be >= 0.0"),
-    ("world zero normal", _set(("world", "contact_planes", 0, "normal"), [0, 0, 0]), "world.contact_planes[0].normal",
-     "must be a non-zero vector"),
-    ("plane size", _set(("world", "contact_planes", 0, "size"), [0.5, -0.5]), "world.contact_planes[0].size[1]", "must be > 0.0"),
-    ("t_end before t_start", _set(("world", "disturbances", 0, "t_end"), 4.0), "world.disturbances[0].t_end",
-     "must be > t_start (5.0) or null"),
-    ("negative t_start", _set(("world", "disturbances", 0, "t_start"), -1.0), "world.disturbances[0].t_start", "must be >= 0.0"),
-    ("torque length", _set(("world", "disturbances", 0, "torque_ned"), [0.3, 0.0]), "world.disturbances[0].torque_ned",
-     "must be a list of 3 numbers"),
-    ("no wrench", _delete(("world", "disturbances", 0, "torque_ned")), "world.disturbances[0]", "give force_ned and/or torque_ned"),
-    ("disturbance at", _set(("world", "disturbances", 0, "at"), "rotor"), "world.disturbances[0].at", "must be one of end_effector"),
-    ("sensor noise", _set(("world", "sensors"), {"gyro_noise": -1.0}), "world.sensors.gyro_noise", "must be >= 0.0"),
-    ("sensor rate", _set(("world", "sensors"), {"arm_rate": 0}), "world.sensors.arm_rate", "must be > 0"),
-    ("unknown sensor", _set(("world", "sensors"), {"lidar_rate": 10}), "world.sensors", "unknown key(s): lidar_rate"),
-    ("unknown world key", _set(("world", "gravity"), 9.81), "world", "unknown key(s): gravity"),
-    ("seed", _set(("world", "seed"), 1.5), "world.seed", "must be an integer"),
-    ("wind", _set(("world", "wind"), {"mean_ned": [1.0]}), "world.wind.mean_ned", "must be a list of 3 numbers"),
 ]
 
 
@@ -456,9 +425,5 @@ def test_takeoff_after_land_is_allowed(tmp_path, doc):
 def test_nullable_keys_accept_null(tmp_path, doc):
     steps(doc)[1]["yaw"] = None
     steps(doc)[1]["tolerance"] = None
-    doc["world"]["disturbances"][0]["t_end"] = None
-    doc["world"]["contact_planes"][0]["size"] = None
     mf = load_doc(tmp_path, doc)
     assert mf.mission.steps[1].yaw is None and mf.mission.steps[1].tolerance is None
-    assert mf.world.disturbances[0].t_end is None and mf.world.disturbances[0].active(1e9)
-    assert mf.world.contact_planes[0].size is None

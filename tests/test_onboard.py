@@ -33,9 +33,9 @@ from uam_fc.messages import ArmState
 from uam_fc.mission import load_mission
 from uam_fc.model.arm import Arm
 from uam_fc.onboard import EXIT_INCOMPLETE, EXIT_OK, EXIT_PLANT_LOST, Onboard, main
-from uam_sitl.plant import Plant, PlantWorld
+from uam_sitl.plant import Plant
 from uam_sitl.plant_log import plant_log_row
-from uam_sitl.runner import plant_world_from_spec
+from uam_sitl.world import World, load_world
 
 REPO = Path(__file__).resolve().parents[1]
 VEHICLE_YAML = REPO / "config" / "vehicle.yaml"
@@ -98,7 +98,7 @@ class FakePlant(threading.Thread):
                  calls=None, wait_connected_s=0.0):  # fmt: skip
         super().__init__(daemon=True)
         self.vp, self.vehicle, self.arm = vp, vehicle, arm
-        self.world = PlantWorld() if world is None else world
+        self.world = World() if world is None else world
         self.seed = seed
         self.lockstep = lockstep
         self.arm_us = us(1.0 / arm_cmd_rate_hz)
@@ -228,8 +228,10 @@ def mission_file(tmp_path: Path, text: str, name: str = "m.yaml") -> Path:
 
 def fly_inproc(vp, cp, mission_text, tmp_path, *, plant_kw=None, onboard_kw=None, stop_at=None):
     """One lockstep run over the in-process bus; returns (result, plant, onboard)."""
-    mf = load_mission(mission_file(tmp_path, mission_text)) if mission_text else None
-    world, seed = plant_world_from_spec(mf.world) if mf else (PlantWorld(), 0)
+    path = mission_file(tmp_path, mission_text) if mission_text else None
+    mf = load_mission(path) if path else None
+    world = load_world(path) if path else World()
+    seed = world.seed
     bus = InprocBus()
     fc_v, pl_v = bus.vehicle_links("uam")
     fc_a, pl_a = bus.arm_links("uam")
@@ -512,7 +514,8 @@ def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
 
     mission = mission_file(tmp_path, HOP)
     mf = load_mission(mission)
-    world, seed = plant_world_from_spec(mf.world)
+    world = load_world(mission)
+    seed = world.seed
     zport = free_port()
     pl_v = MavlinkPlantVehicleLink("127.0.0.1", 0)
     pl_a = ZenohPlantArmLink(vp.name, listen=[f"tcp/127.0.0.1:{zport}"])
@@ -637,8 +640,10 @@ def test_arm_states_from_the_past_are_counted_as_duplicates(vp, cp):
 
 def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):
     """The same mission in real time: scheduler on the monotonic clock, plant paced at 1 kHz."""
-    mf = load_mission(mission_file(tmp_path, HOP))
-    world, seed = plant_world_from_spec(mf.world)
+    mpath = mission_file(tmp_path, HOP)
+    mf = load_mission(mpath)
+    world = load_world(mpath)
+    seed = world.seed
     bus = InprocBus()
     fc_v, pl_v = bus.vehicle_links("uam")
     fc_a, pl_a = bus.arm_links("uam")

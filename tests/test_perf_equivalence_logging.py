@@ -21,7 +21,8 @@ from uam_fc.messages import ActuatorCommand, ArmCommand, PositionSetpoint
 
 pytest.importorskip("mujoco")
 
-from uam_sitl.plant import ContactPlane, Plant, PlantWorld  # noqa: E402
+from uam_sitl.plant import Plant  # noqa: E402
+from uam_sitl.world import ContactPlane, World  # noqa: E402
 from uam_sitl.plant_log import plant_log_row  # noqa: E402
 from uam_sitl.runner import _diverged  # noqa: E402
 
@@ -65,7 +66,7 @@ class _Ref:
 
 
 def _contact_world():
-    return PlantWorld(
+    return World(
         ground=None,
         initial_p_ned=(0.0, 0.0, -1.0),
         initial_q_arm=(0.0, -1.0, 1.2),
@@ -108,8 +109,8 @@ def test_mujoco_without_its_empty_contact_stages_is_bit_identical(vehicle):
     import mujoco
 
     fast, full = Plant(vehicle, _contact_world(), seed=3), Plant(vehicle, _contact_world(), seed=3)
-    assert fast._mjm.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
-    full._mjm.opt.disableflags = 0  # MuJoCo's full pipeline
+    assert fast.mujoco_model_data[0].opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    full.mujoco_model_data[0].opt.disableflags = 0  # MuJoCo's full pipeline
     rng = np.random.default_rng(1)
     touched = 0
     for k in range(400):

@@ -25,7 +25,8 @@ from uam_fc.nav import NavFilter, NavParams
 
 pytest.importorskip("mujoco")
 
-from uam_sitl.plant import ContactPlane, Plant, PlantWorld  # noqa: E402
+from uam_sitl.plant import Plant  # noqa: E402
+from uam_sitl.world import ContactPlane, SensorConfig, World  # noqa: E402
 from uam_sitl.runner import RunOptions, run_mission  # noqa: E402
 
 # Columns the metrics and figures read (the log may carry more).
@@ -36,7 +37,7 @@ _LOG_COLUMNS = (
     "contact_force_meas_n", "tau_est_frd", "tau_true_frd", "tau_hat_frd", "tau_ff_frd", "f_est_ned",
     "f_true_ned", "d_hat_ned", "f_ff_ned", "thrust_n", "motors", "mixer_saturated", "ik_limited",
 )
-from uam_sitl.sensors import SensorConfig, SensorSuite  # noqa: E402
+from uam_sitl.sensors import SensorSuite  # noqa: E402
 
 
 # ----------------------------------------------------------------------------------
@@ -224,7 +225,7 @@ def test_four_rotor_mixer_path_equals_the_general_path(vehicle):
 # Plant and sensors
 # ----------------------------------------------------------------------------------
 def test_plant_holding_a_command_equals_resending_it(vehicle):
-    world = PlantWorld(
+    world = World(
         ground=None,
         initial_p_ned=(0.0, 0.0, -1.0),
         initial_q_arm=(0.0, -1.0, 1.2),
@@ -270,18 +271,18 @@ def test_contact_quick_rejection_changes_nothing(vehicle):
     reach = max(float(np.linalg.norm(arm.forward_kinematics(rng.uniform(-3.2, 3.2, 3)))) for _ in range(3000))
     assert reach <= arm.reach_bound and arm.reach_bound < 1.5 * reach
     # A patch the tool comes into reach of and touches while the vehicle sinks onto it.
-    world = PlantWorld(
+    world = World(
         ground=None,
         initial_p_ned=(0.0, 0.0, -2.0),
         initial_q_arm=(0.0, -1.0, 1.2),
         contact_planes=(ContactPlane(point_ned=(0.1, 0.0, -1.3), normal_ned=(0.0, 0.0, -1.0), size=(0.4, 0.4), thickness=0.05),),
     )
     quick, full = Plant(vehicle, world, seed=5), Plant(vehicle, world, seed=5)
-    full._tool_may_touch = lambda x: True  # always run the tool kinematics and the contact loop
+    full._environment._tool_may_touch = lambda x: True  # always run the tool kinematics and the contact loop
     cmd = ActuatorCommand(0.0, np.full(4, 0.45), True)
     skipped = touched = 0
     for k in range(900):
-        skipped += not quick._tool_may_touch(quick._xl)
+        skipped += not quick._environment._tool_may_touch(quick._xl)
         quick.step(cmd)
         full.step(cmd)
         assert np.array_equal(quick.state, full.state), k

@@ -15,16 +15,8 @@ from uam_fc.model.mixer import Mixer
 
 pytest.importorskip("mujoco")
 
-from uam_sitl.plant import (  # noqa: E402
-    ContactPlane,
-    Disturbance,
-    Ground,
-    Plant,
-    PlantError,
-    PlantWorld,
-    Wind,
-)
-from uam_sitl.sensors import SensorConfig, SensorConfigError  # noqa: E402
+from uam_sitl.plant import Plant, PlantError  # noqa: E402
+from uam_sitl.world import ContactPlane, Disturbance, SensorConfig, Wind, World, WorldError  # noqa: E402
 
 ENGINES = ("mujoco", "rk4")
 QUIET = SensorConfig(
@@ -37,7 +29,7 @@ def _air_world(**kw):
     """Free space (no ground), vehicle 1 m up (z = -1 NED)."""
     kw.setdefault("ground", None)
     kw.setdefault("initial_p_ned", (0.0, 0.0, -1.0))
-    return PlantWorld(**kw)
+    return World(**kw)
 
 
 def _hold_base(plant, vp, p0):
@@ -88,35 +80,11 @@ def _arm_trajectory(t):
 # ----------------------------------------------------------------------------------
 # Configuration
 # ----------------------------------------------------------------------------------
-def test_world_configuration_is_validated():
-    plane = ContactPlane(point_ned=(0, 0, 1), normal_ned=(0, 0, -2))
-    np.testing.assert_allclose(plane.normal_ned, (0, 0, -1))
-    with pytest.raises(PlantError, match="normal_ned"):
-        ContactPlane(point_ned=(0, 0, 1), normal_ned=(0, 0, 0))
-    with pytest.raises(PlantError, match="stiffness"):
-        ContactPlane(point_ned=(0, 0, 1), normal_ned=(0, 0, -1), stiffness=0.0)
-    with pytest.raises(PlantError, match="t_end"):
-        Disturbance(t_start=2.0, t_end=1.0)
-    with pytest.raises(PlantError, match="force_ned"):
-        Disturbance(t_start=0.0, force_ned=(1.0, float("nan"), 0.0))
-    with pytest.raises(PlantError, match="contact_planes"):
-        PlantWorld(contact_planes=((0, 0, 1),))
-    with pytest.raises(PlantError, match="feet_frd"):
-        Ground(feet_frd=[[0.0, 1.0]])
-    with pytest.raises(SensorConfigError, match="imu_rate_hz"):
-        SensorConfig(imu_rate_hz=0.0)
-    with pytest.raises(SensorConfigError, match="gyro_noise"):
-        SensorConfig(gyro_noise=-1.0)
-    d = Disturbance(t_start=1.0, t_end=2.0, force_ned=(1, 0, 0))
-    assert not d.active(0.999) and d.active(1.0) and d.active(1.999) and not d.active(2.0)
-    assert Disturbance(t_start=1.0).active(1e6)
-
-
 def test_plant_rejects_a_bad_engine_and_sensor_rate(vehicle):
     with pytest.raises(PlantError, match="engine"):
         Plant(vehicle, engine="bullet")
-    with pytest.raises(SensorConfigError, match="faster than the plant"):
-        Plant(vehicle, PlantWorld(sensors=SensorConfig(imu_rate_hz=2000.0)))
+    with pytest.raises(WorldError, match="faster than the plant"):
+        Plant(vehicle, World(sensors=SensorConfig(imu_rate_hz=2000.0)))
 
 
 # ----------------------------------------------------------------------------------
@@ -244,7 +212,7 @@ def test_servo_setpoints_are_clipped_into_the_joint_limits(vehicle, engine):
 # ----------------------------------------------------------------------------------
 @pytest.mark.parametrize("engine", ENGINES)
 def test_vehicle_rests_on_the_ground_and_lands_from_a_drop(vehicle, engine):
-    world = PlantWorld(sensors=QUIET, initial_p_ned=(0.0, 0.0, -0.2), initial_q_arm=(0.0, -1.5, 2.5))
+    world = World(sensors=QUIET, initial_p_ned=(0.0, 0.0, -0.2), initial_q_arm=(0.0, -1.5, 2.5))
     plant = Plant(vehicle, world, engine=engine)
     z_max = -1.0
     for _ in range(2000):
@@ -268,7 +236,7 @@ def test_vehicle_rests_on_the_ground_and_lands_from_a_drop(vehicle, engine):
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_vehicle_takes_off_and_climbs_to_a_setpoint(vehicle, engine):
-    plant = Plant(vehicle, PlantWorld(sensors=QUIET, initial_q_arm=(0.0, -1.5, 2.5)), engine=engine)
+    plant = Plant(vehicle, World(sensors=QUIET, initial_q_arm=(0.0, -1.5, 2.5)), engine=engine)
     ctrl = Stabilizer(vehicle, (0.0, 0.0, -0.5))
     for k in range(3000):
         plant.step(ctrl(k * 1e-3, plant.state))

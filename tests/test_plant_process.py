@@ -27,7 +27,7 @@ from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S
 from uam_fc.hal import InprocBus, open_arm_link, open_plant_arm_link, open_plant_vehicle_link, open_vehicle_link
 from uam_fc.messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, VehicleState
 from uam_fc.model.mixer import Mixer
-from uam_sitl.plant import PlantWorld
+from uam_sitl.world import World
 from uam_sitl.plant_process import (
     EXIT_NO_CONTROLLER,
     EXIT_OK,
@@ -509,7 +509,7 @@ def test_cli_resolves_mission_vehicle_seed_and_rates(tmp_path):
     cfg = resolve_config(build_parser().parse_args(
         ["--seed", "7", "--realtime", "--arm-cmd-rate", "50", "--vehicle-name", "v2"]))
     assert cfg.seed == 7 and not cfg.lockstep and cfg.arm_cmd_rate_hz == 50.0 and cfg.vehicle_name == "v2"
-    default = PlantWorld()
+    default = World()
     assert cfg.world.contact_planes == () and cfg.world.disturbances == ()
     assert cfg.world.ground == default.ground and cfg.world.sensors == default.sensors
 

@@ -28,7 +28,7 @@ from uam_fc.messages import ActuatorCommand, ImuSample
 from uam_fc.mission import load_mission
 from uam_fc.onboard import EXIT_OK, Onboard
 from uam_sitl.plant_process import PlantProcess
-from uam_sitl.runner import plant_world_from_spec
+from uam_sitl.world import load_world
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -148,7 +148,8 @@ def fly(vp, cp, tmp_path, *, transport, fc_vehicle_uri_q, fc_arm_uri_q, plant_ti
     mpath = tmp_path / "hop.yaml"
     mpath.write_text(HOP)
     mf = load_mission(mpath)
-    world, seed = plant_world_from_spec(mf.world, None)
+    world = load_world(mpath)
+    seed = world.seed
     name = "faulttest"
     bus = InprocBus()
     if transport == "inproc":
@@ -171,7 +172,7 @@ def fly(vp, cp, tmp_path, *, transport, fc_vehicle_uri_q, fc_arm_uri_q, plant_ti
         fc_v = faults.open_vehicle_link("faults+" + v_uri + sep(v_uri) + fc_vehicle_uri_q, bus=bus)
         fc_a = faults.open_arm_link("faults+" + a_uri + sep(a_uri) + fc_arm_uri_q, name, bus=bus)
         onboard = Onboard(vp, cp, mf.mission, fc_v, fc_a, lockstep=True,
-                          arm_state_rate_hz=mf.world.sensors.arm_rate, lockstep_timeout_s=fc_timeout,
+                          arm_state_rate_hz=world.sensors.arm_rate_hz, lockstep_timeout_s=fc_timeout,
                           max_mission_time_s=8.0, connect_timeout_s=15.0,
                           summary_path=tmp_path / "fc_summary.json")
         t0 = time.perf_counter()

@@ -12,12 +12,13 @@ from .metrics import compute_metrics
 __all__ = ["write_outputs"]
 
 
-def write_outputs(arrays: dict[str, np.ndarray], mission_file, out_dir: Path, head: dict, *, estimator: bool,
+def write_outputs(arrays: dict[str, np.ndarray], mission_file, world, out_dir: Path, head: dict, *, estimator: bool,
                   figures: bool, extra: dict | None = None) -> dict:
-    """Compute the metrics of a merged log, write ``metrics.json``, ``log.npz`` and (if
-    asked) the figures into ``out_dir``; return the metrics."""
+    """Compute the metrics of a merged log of ``mission_file`` flown in ``world`` (its
+    :class:`~uam_sitl.world.World`), write ``metrics.json``, ``log.npz`` and (if asked) the
+    figures into ``out_dir``; return the metrics."""
     metrics = dict(head)
-    metrics.update(compute_metrics(arrays, disturbance_starts=[d.t_start for d in mission_file.world.disturbances],
+    metrics.update(compute_metrics(arrays, disturbance_starts=[d.t_start for d in world.disturbances],
                                    estimator=estimator))
     if extra:
         metrics.update(extra)

@@ -67,8 +67,10 @@ from uam_fc.hal import LinkError, LinkStats, MonotonicClock
 from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S, spin_poll
 from uam_fc.messages import ActuatorCommand, ArmCommand
 
-from .plant import ENGINES, Plant, PlantError, PlantWorld
+from .engines import ENGINES
+from .plant import Plant, PlantError
 from .plant_log import plant_log_row
+from .world import World, load_world
 
 __all__ = [
     "EXIT_OK",
@@ -218,7 +220,7 @@ class PlantProcess:
     """The plant loop over the HAL (see the module docstring for the protocol).
 
     Args:
-        vp: vehicle parameters; ``world``: :class:`PlantWorld`; ``seed``: sensor noise seed;
+        vp: vehicle parameters; ``world``: :class:`~uam_sitl.world.World`; ``seed``: sensor noise seed;
             ``engine``: ``"mujoco"`` or ``"rk4"`` (passed to :class:`Plant`).
         vehicle_link: plant side :class:`~uam_fc.hal.PlantVehicleLink` (e.g.
             ``open_plant_vehicle_link(uri)``); ``arm_link``: plant side
@@ -242,7 +244,7 @@ class PlantProcess:
     def __init__(
         self,
         vp: VehicleParams,
-        world: PlantWorld | None,
+        world: World | None,
         seed: int,
         engine: str,
         vehicle_link,
@@ -596,7 +598,7 @@ class PlantConfig:
     """What the command line resolves to (see :func:`resolve_config`)."""
 
     vp: VehicleParams
-    world: PlantWorld
+    world: World
     seed: int
     engine: str
     vehicle_name: str
@@ -672,19 +674,16 @@ def _with_tlog(uri: str, tlog: Path | None) -> str:
 def resolve_config(args: argparse.Namespace) -> PlantConfig:
     """Load the files named by ``args`` (from :func:`build_parser`); raises
     :class:`~uam_fc.config.ConfigError` or ``ValueError`` with a readable message."""
-    world, seed, mission_vehicle, source = PlantWorld(), 0, None, None
+    world, mission_vehicle, source = World(), None, None
     if args.mission is not None:
         from uam_fc.mission import load_mission
 
-        from .runner import plant_world_from_spec
-
         mf = load_mission(args.mission)
-        world, seed = plant_world_from_spec(mf.world, None)
+        world = load_world(args.mission)
         mission_vehicle, source = mf.mission.vehicle_path, mf.source
     if not 0.0 <= args.lockstep_spin_us <= 1e6:
         raise ValueError(f"--lockstep-spin-us {args.lockstep_spin_us:g}: 0..1000000")
-    if args.seed is not None:
-        seed = int(args.seed)
+    seed = world.seed if args.seed is None else int(args.seed)
     vp = load_vehicle(args.vehicle or mission_vehicle or default_vehicle_path())
     if args.arm_cmd_rate is not None:
         arm_hz = float(args.arm_cmd_rate)

@@ -20,22 +20,16 @@ from uam_fc.config import VehicleParams, default_vehicle_path, load_vehicle
 from uam_fc.control.params import ControllerParams, load_controller
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.flight_log import ColumnLog, fc_log_row
-from uam_fc.mission import MissionFile, WorldSpec, load_mission
+from uam_fc.mission import MissionFile, load_mission
 from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState, mission_time_limit, nominal_duration
 
 from .outputs import write_outputs
-from .plant import ContactPlane, Disturbance, Plant, PlantWorld, Wind
+from .plant import Plant
 from .plant_log import plant_log_row
-from .sensors import SensorConfig
+from .world import World, load_world
 
-__all__ = ["RunOptions", "RunResult", "run_mission", "plant_world_from_spec", "WIND_DRAG"]
-
-# Linear drag of the vehicle in wind (N per m/s of air speed): the mission file gives the
-# air velocity, the plant takes a force.
-WIND_DRAG = 0.35
-
-
+__all__ = ["RunOptions", "RunResult", "run_mission"]
 
 @dataclass(frozen=True)
 class RunOptions:
@@ -56,53 +50,6 @@ class RunResult:
     metrics: dict
     out_dir: Path
     log: dict
-
-
-def plant_world_from_spec(world: WorldSpec, seed_override: int | None = None) -> tuple[PlantWorld, int]:
-    """Translate the mission's ``world:`` section into the plant's configuration."""
-    s = world.sensors
-    sensors = SensorConfig(
-        odometry_rate_hz=s.odometry_rate,
-        imu_rate_hz=s.gyro_rate,
-        arm_rate_hz=s.arm_rate,
-        position_noise=s.position_noise,
-        velocity_noise=s.velocity_noise,
-        attitude_noise=s.attitude_noise,
-        gyro_noise=s.gyro_noise,
-        accel_noise=s.accel_noise,
-        joint_angle_noise=s.joint_noise,
-        force_noise=s.force_noise,
-    )
-    planes = tuple(
-        ContactPlane(
-            point_ned=p.point_ned,
-            normal_ned=p.normal_ned,
-            stiffness=p.stiffness,
-            damping=p.damping,
-            friction=p.friction,
-            size=p.size,
-            thickness=p.thickness if p.size is not None else math.inf,
-            u_ned=p.u_ned,
-        )
-        for p in world.contact_planes
-    )
-    dists = tuple(Disturbance(d.t_start, d.t_end, d.force_ned, d.torque_ned, d.at) for d in world.disturbances)
-    wind = None
-    w = world.wind
-    if w is not None and (np.any(w.mean_ned != 0.0) or w.gust_std > 0.0):
-        gust = np.array((w.gust_std * math.sqrt(2.0), 0.0, 0.0)) * WIND_DRAG
-        freq = 1.0 / (2.0 * math.pi * w.gust_time_constant) if w.gust_time_constant > 0 else 0.2
-        wind = Wind(force_ned=np.asarray(w.mean_ned) * WIND_DRAG, gust_ned=gust, gust_frequency_hz=freq)
-    pw = PlantWorld(
-        contact_planes=planes,
-        disturbances=dists,
-        sensors=sensors,
-        wind=wind,
-        initial_p_ned=world.initial.p_ned,
-        initial_yaw=world.initial.yaw,
-        initial_q_arm=world.initial.q_arm,
-    )
-    return pw, int(world.seed if seed_override is None else seed_override)
 
 
 class _Progress:
@@ -153,7 +100,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     cp: ControllerParams = load_controller(opts.controller_path)
     if not opts.estimator:
         cp = dataclasses.replace(cp, features=cp.features.without_estimators())
-    world, seed = plant_world_from_spec(mf.world, opts.seed)
+    world: World = load_world(mission_path)
+    seed = int(world.seed if opts.seed is None else opts.seed)
     if opts.transport != "inproc":
         raise ValueError(f"transport {opts.transport!r} is not available in this build; use --transport inproc")
 
@@ -237,7 +185,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
         "wall_time_s": wall,
         "real_time_factor": float(plant.t_s) / wall if wall > 0 else None,
     }
-    metrics = write_outputs(arrays, mf, Path(opts.out_dir), metrics, estimator=bool(opts.estimator),
+    metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics, estimator=bool(opts.estimator),
                             figures=opts.write_figures, extra={"sequencer_warnings": list(seq.status().warnings)})
     out_dir = Path(opts.out_dir)
     return RunResult(metrics, out_dir, arrays)

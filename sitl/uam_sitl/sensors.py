@@ -29,45 +29,9 @@ import numpy as np
 
 from uam_fc.messages import ArmState, ImuSample, VehicleState
 
-__all__ = ["SensorConfig", "Measurements", "SensorSuite", "SensorConfigError"]
+from .world import SensorConfig, WorldError
 
-
-class SensorConfigError(ValueError):
-    """A sensor rate or noise level is invalid."""
-
-
-@dataclass(frozen=True, slots=True)
-class SensorConfig:
-    """Rates (Hz) and noise standard deviations (SI) of the simulated sensors.
-
-    A rate is realised as the nearest integer divisor of the plant rate (250 Hz at 1 kHz:
-    every 4th step). Noise 0 gives the exact truth.
-    """
-
-    odometry_rate_hz: float = 250.0
-    imu_rate_hz: float = 500.0
-    arm_rate_hz: float = 100.0
-    position_noise: float = 1.0e-3  # m
-    velocity_noise: float = 5.0e-3  # m/s
-    attitude_noise: float = math.radians(0.1)  # rad, per axis of the small rotation
-    gyro_noise: float = 0.005  # rad/s (gyro and odometry body rates)
-    accel_noise: float = 0.05  # m/s^2
-    joint_angle_noise: float = 1.0e-3  # rad
-    joint_rate_noise: float = 1.0e-2  # rad/s
-    force_noise: float = 0.05  # N, wrist force sensor
-
-    def __post_init__(self):
-        for name in ("odometry_rate_hz", "imu_rate_hz", "arm_rate_hz"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise SensorConfigError(f"sensors.{name}: must be > 0 Hz, got {v!r}")
-        for name in (
-            "position_noise", "velocity_noise", "attitude_noise", "gyro_noise", "accel_noise",
-            "joint_angle_noise", "joint_rate_noise", "force_noise",
-        ):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise SensorConfigError(f"sensors.{name}: must be >= 0, got {v!r}")
+__all__ = ["Measurements", "SensorSuite"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,7 +48,7 @@ _NOTHING = Measurements()
 
 def _divisor(rate_hz: float, dt: float, name: str) -> int:
     if rate_hz * dt > 1.0 + 1e-9:
-        raise SensorConfigError(f"sensors.{name}: {rate_hz:g} Hz is faster than the plant rate {1.0 / dt:g} Hz")
+        raise WorldError(f"sensors.{name}: {rate_hz:g} Hz is faster than the plant rate {1.0 / dt:g} Hz")
     return max(1, int(round(1.0 / (rate_hz * dt))))
 
 

@@ -15,12 +15,14 @@ from uam_fc.mission import load_mission
 from .cli import fc_args, plant_args
 from .launch import ChildSet, LaunchError, free_port, launch
 from .outputs import write_outputs
+from .world import load_world
 
 __all__ = ["run_sitl", "run_idle"]
 
 
 def run_sitl(args, out: Path) -> tuple[dict, Path]:
     mf = load_mission(args.mission)
+    world = load_world(args.mission)
     load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line
     cp = load_controller(args.controller)
     t0 = time.perf_counter()
@@ -28,7 +30,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         args.mission, out,
         vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
         estimator=not args.no_estimator, realtime=args.realtime, extra_fc_args=fc_args(args),
-        arm_state_rate_hz=mf.world.sensors.arm_rate, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
+        arm_state_rate_hz=world.sensors.arm_rate_hz, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
         extra_plant_args=plant_args(args),
     )
     wall = time.perf_counter() - t0
@@ -47,7 +49,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "realtime": bool(args.realtime),
         "engine": args.engine,
         "estimator": not args.no_estimator,
-        "seed": int(mf.world.seed if args.seed is None else args.seed),
+        "seed": int(world.seed if args.seed is None else args.seed),
         "completed": bool(fs.get("completed")) and res["fc_exit"] == 0,
         "sim_time_s": sim_time,
         "wall_time_s": loop_wall,
@@ -65,7 +67,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "sequencer_warnings": fs.get("sequencer_warnings", []),
         "tlog": str(res["tlog"]),
     }
-    metrics = write_outputs(arrays, mf, out, head, estimator=not args.no_estimator, figures=not args.no_figures, extra=extra)
+    metrics = write_outputs(arrays, mf, world, out, head, estimator=not args.no_estimator, figures=not args.no_figures, extra=extra)
     return metrics, out
 
 

@@ -7,9 +7,10 @@ A mission file has two top-level sections (format reference: ``config/missions/R
   ``hold``, ``arm_move``, ``ee_path``, ``land``). The reference generator that turns the plan
   into setpoints over time is :mod:`uam_fc.trajectory`.
 * ``world:`` what the world does to the vehicle: random seed, initial state, contact planes,
-  disturbance wrenches, sensor rates and noise, wind. Only the plant reads it.
+  disturbance wrenches, sensor rates and noise, wind. Only the plant reads it
+  (``uam_sitl.world``); this loader skips it, so no controller code can see its values.
 
-``load_mission(path) -> MissionFile(mission, world, source)``. Every error raises
+``load_mission(path) -> MissionFile(mission, source)``. Every error raises
 :class:`uam_fc.config.ConfigError` whose message names the file, the step (index and type)
 and the key, e.g.
 ``config/missions/m.yaml: mission.steps[3] (ee_path).segments[1].arc.angle: must be non-zero``.
@@ -61,16 +62,12 @@ __all__ = [
     "Step",
     "STEP_TYPES",
     "MissionPlan",
-    "ContactPlaneSpec",
-    "DisturbanceSpec",
-    "SensorSpec",
-    "WindSpec",
-    "InitialStateSpec",
-    "WorldSpec",
     "MissionFile",
     "load_mission",
     "mission_from_dict",
     "plane_axes",
+    "read_optional",
+    "read_plane",
     "DEFAULTS",
 ]
 
@@ -344,112 +341,12 @@ class MissionPlan:
     steps: tuple[Step, ...]
 
 
-# ----------------------------------------------------------------------------------
-# World
-# ----------------------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class ContactPlaneSpec:
-    """A compliant contact surface. ``point_ned`` (m), unit ``normal_ned`` (out of the surface),
-    in-plane axes ``u_ned``/``v_ned`` (as :func:`plane_axes`). ``stiffness`` (N/m) and
-    ``damping`` (N s/m) of the normal spring-damper, Coulomb ``friction`` coefficient.
-    ``size`` (full side lengths along u, v, m; the patch is centred on ``point_ned``) or None
-    for an infinite plane; contact acts only for penetration depths in (0, ``thickness``] m."""
-
-    point_ned: np.ndarray
-    normal_ned: np.ndarray
-    u_ned: np.ndarray
-    v_ned: np.ndarray
-    stiffness: float
-    damping: float
-    friction: float
-    size: tuple[float, float] | None
-    thickness: float
-
-
-@dataclass(frozen=True, slots=True)
-class DisturbanceSpec:
-    """A constant wrench applied from ``t_start`` (s, mission time) until ``t_end`` (s) or for
-    ever (None): ``force_ned`` (N) and ``torque_ned`` (N m), at ``at`` = ``"end_effector"``
-    (the tool point) or ``"vehicle"`` (the vehicle CoM)."""
-
-    t_start: float
-    t_end: float | None
-    force_ned: np.ndarray
-    torque_ned: np.ndarray
-    at: str
-
-    def active(self, t_s: float) -> bool:
-        return t_s >= self.t_start and (self.t_end is None or t_s < self.t_end)
-
-
-@dataclass(frozen=True, slots=True)
-class SensorSpec:
-    """Sensor rates (Hz) and white-noise standard deviations (SI; attitude in rad)."""
-
-    odometry_rate: float
-    position_noise: float  # m
-    velocity_noise: float  # m/s
-    attitude_noise: float  # rad (the file gives attitude_noise_deg)
-    gyro_rate: float
-    gyro_noise: float  # rad/s
-    accel_noise: float  # m/s^2
-    arm_rate: float
-    joint_noise: float  # rad
-    force_noise: float  # N
-
-
-@dataclass(frozen=True, slots=True)
-class WindSpec:
-    """Air velocity: ``mean_ned`` (m/s) plus gusts of standard deviation ``gust_std`` (m/s)
-    with correlation time ``gust_time_constant`` (s, first-order)."""
-
-    mean_ned: np.ndarray
-    gust_std: float
-    gust_time_constant: float
-
-
-@dataclass(frozen=True, slots=True)
-class InitialStateSpec:
-    """Where the plant starts the vehicle: CoM ``p_ned`` (m), ``yaw`` (rad), joints ``q_arm`` (rad)."""
-
-    p_ned: np.ndarray
-    yaw: float
-    q_arm: np.ndarray
-
-
-@dataclass(frozen=True, slots=True)
-class WorldSpec:
-    """What the world does (only the plant reads this)."""
-
-    seed: int
-    initial: InitialStateSpec
-    contact_planes: tuple[ContactPlaneSpec, ...]
-    disturbances: tuple[DisturbanceSpec, ...]
-    sensors: SensorSpec
-    wind: WindSpec
-
-
 @dataclass(frozen=True, slots=True)
 class MissionFile:
     """A loaded mission file; ``source`` names it (the path as given)."""
 
     mission: MissionPlan
-    world: WorldSpec
     source: str = "<dict>"
-
-
-SENSOR_DEFAULTS = {
-    "odometry_rate": 250.0,
-    "position_noise": 0.001,
-    "velocity_noise": 0.005,
-    "attitude_noise_deg": 0.1,
-    "gyro_rate": 500.0,
-    "gyro_noise": 0.005,
-    "accel_noise": 0.05,
-    "arm_rate": 100.0,
-    "joint_noise": 0.001,
-    "force_noise": 0.05,
-}
 
 
 # ----------------------------------------------------------------------------------
@@ -466,9 +363,9 @@ def mission_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | 
     resolves a relative ``mission.vehicle`` (default: the working directory)."""
     top = Reader(data, source)
     plan = _read_plan(top.section("mission"), Path(source).stem if source != "<dict>" else "mission", base_dir)
-    world = _read_world(top.section("world", {}))
+    top.raw("world", None)  # the plant's (uam_sitl.world), never the controller's
     top.done()
-    return MissionFile(plan, world, source)
+    return MissionFile(plan, source)
 
 
 def _timing(r: Reader, speed_default: float, accel_default: float):
@@ -484,12 +381,12 @@ def _timing(r: Reader, speed_default: float, accel_default: float):
 
 
 def _settle(r: Reader):
-    tolerance = _optional(r, "tolerance", "float", gt=0.0)
+    tolerance = read_optional(r, "tolerance", "float", gt=0.0)
     timeout = r.float("timeout", DEFAULTS["settle.timeout"], ge=0.0)
     return tolerance, timeout
 
 
-def _optional(r: Reader, key: str, kind: str, *args, **limits):
+def read_optional(r: Reader, key: str, kind: str, *args, **limits):
     """Key that may be absent or null (both give None), else validated by ``Reader.<kind>``."""
     value = r.raw(key, None)
     if value is None:
@@ -498,7 +395,7 @@ def _optional(r: Reader, key: str, kind: str, *args, **limits):
 
 
 def _optional_float(r: Reader, key: str, **limits):
-    return _optional(r, key, "float", **limits)
+    return read_optional(r, key, "float", **limits)
 
 
 def _read_plan(m: Reader, default_name: str, base_dir) -> MissionPlan:
@@ -581,7 +478,9 @@ def _read_land(r: Reader) -> LandStep:
     return LandStep(speed, duration, accel, ground_z, tolerance, timeout)
 
 
-def _read_plane(r: Reader, key: str = "plane", u_key: str = "u_axis"):
+def read_plane(r: Reader, key: str = "plane", u_key: str = "u_axis"):
+    """A plane's ``point`` (m, NED) and its axes ``(n, u, v)`` (:func:`plane_axes`) from the
+    keys ``point``, ``normal`` and the optional ``u_key`` of ``r``."""
     point = r.vector("point", 3)
     normal = r.vector("normal", 3)
     if not float(np.linalg.norm(normal)) >= _MIN_NORM:
@@ -600,7 +499,7 @@ def _read_uv(r: Reader, key: str) -> np.ndarray:
 
 def _read_ee_path(r: Reader) -> EePathStep:
     pr = r.section("plane")
-    point, n, u, v = _read_plane(pr)
+    point, n, u, v = read_plane(pr)
     pr.done()
     plane = Plane(_frozen(point), n, u, v)
     start_uv = _read_uv(r, "start") if r.has("start") else None
@@ -683,75 +582,3 @@ _STEP_READERS = {
     "ee_path": _read_ee_path,
     "land": _read_land,
 }
-
-
-def _read_world(w: Reader) -> WorldSpec:
-    seed = w.int("seed", 0, ge=0)
-    ir = w.section("initial", {})
-    initial = InitialStateSpec(
-        p_ned=ir.vector("p_ned", 3, (0.0, 0.0, 0.0)),
-        yaw=ir.float("yaw", 0.0),
-        q_arm=ir.vector("q_arm", 3, (0.0, 0.0, 0.0)),
-    )
-    ir.done()
-    planes = []
-    for cr in w.sections("contact_planes") if w.has("contact_planes") else []:
-        point, n, u, v = _read_plane(cr)
-        sz = _optional(cr, "size", "vector", 2, gt=0.0)
-        size = None if sz is None else (float(sz[0]), float(sz[1]))
-        planes.append(
-            ContactPlaneSpec(
-                point_ned=_frozen(point),
-                normal_ned=n,
-                u_ned=u,
-                v_ned=v,
-                stiffness=cr.float("stiffness", gt=0.0),
-                damping=cr.float("damping", ge=0.0),
-                friction=cr.float("friction", ge=0.0),
-                size=size,
-                thickness=cr.float("thickness", 0.1, gt=0.0),
-            )
-        )
-        cr.done()
-    disturbances = []
-    for dr in w.sections("disturbances") if w.has("disturbances") else []:
-        t_start = dr.float("t_start", ge=0.0)
-        t_end = _optional_float(dr, "t_end")
-        if t_end is not None and not t_end > t_start:
-            dr.fail(f"must be > t_start ({t_start}) or null, got {t_end}", "t_end")
-        if not (dr.has("force_ned") or dr.has("torque_ned")):
-            dr.fail("give force_ned and/or torque_ned")
-        disturbances.append(
-            DisturbanceSpec(
-                t_start=t_start,
-                t_end=t_end,
-                force_ned=dr.vector("force_ned", 3, (0.0, 0.0, 0.0)),
-                torque_ned=dr.vector("torque_ned", 3, (0.0, 0.0, 0.0)),
-                at=dr.str("at", "end_effector", choices=("end_effector", "vehicle")),
-            )
-        )
-        dr.done()
-    sr = w.section("sensors", {})
-    d = SENSOR_DEFAULTS
-    sensors = SensorSpec(
-        odometry_rate=sr.float("odometry_rate", d["odometry_rate"], gt=0.0),
-        position_noise=sr.float("position_noise", d["position_noise"], ge=0.0),
-        velocity_noise=sr.float("velocity_noise", d["velocity_noise"], ge=0.0),
-        attitude_noise=math.radians(sr.float("attitude_noise_deg", d["attitude_noise_deg"], ge=0.0)),
-        gyro_rate=sr.float("gyro_rate", d["gyro_rate"], gt=0.0),
-        gyro_noise=sr.float("gyro_noise", d["gyro_noise"], ge=0.0),
-        accel_noise=sr.float("accel_noise", d["accel_noise"], ge=0.0),
-        arm_rate=sr.float("arm_rate", d["arm_rate"], gt=0.0),
-        joint_noise=sr.float("joint_noise", d["joint_noise"], ge=0.0),
-        force_noise=sr.float("force_noise", d["force_noise"], ge=0.0),
-    )
-    sr.done()
-    wr = w.section("wind", {})
-    wind = WindSpec(
-        mean_ned=wr.vector("mean_ned", 3, (0.0, 0.0, 0.0)),
-        gust_std=wr.float("gust_std", 0.0, ge=0.0),
-        gust_time_constant=wr.float("gust_time_constant", 1.0, gt=0.0),
-    )
-    wr.done()
-    w.done()
-    return WorldSpec(seed, initial, tuple(planes), tuple(disturbances), sensors, wind)

@@ -1094,7 +1094,7 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--lockstep", dest="realtime", action="store_false", help="follow the plant's clock (default)")
     mode.add_argument("--realtime", dest="realtime", action="store_true", help="run on the monotonic clock")
     ap.set_defaults(realtime=False)
-    ap.add_argument("--arm-state-rate", type=float, default=None, help="arm state rate, Hz (default: the mission's world.sensors.arm_rate, else 100)")
+    ap.add_argument("--arm-state-rate", type=float, default=None, help="arm state rate of the plant, Hz (default 100)")
     ap.add_argument("--no-estimator", action="store_true", help="ablation: no disturbance estimate, no feedforward")
     ap.add_argument("--log", type=Path, default=None, help="write the time-series log here (.npz)")
     ap.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
@@ -1225,9 +1225,7 @@ def main(argv=None) -> int:
         cp = load_controller(args.controller)
         if args.no_estimator:
             cp = dataclasses.replace(cp, features=cp.features.without_estimators())
-        arm_rate = args.arm_state_rate
-        if arm_rate is None:
-            arm_rate = mf.world.sensors.arm_rate if mf is not None else 100.0
+        arm_rate = 100.0 if args.arm_state_rate is None else args.arm_state_rate
         name = args.vehicle_name or vp.name
         vehicle_uri = _vehicle_uri(args.vehicle_link, tlog=args.tlog, realtime=args.realtime)
         parse_link_uri(args.arm_link)
