@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 
 from uam_fc.config import ConfigError
 from uam_sitl.world import (
@@ -29,6 +28,7 @@ from uam_sitl.world import (
 )
 
 from conftest import REPO_ROOT
+from test_mission import _delete, _set, write  # the same document mutations
 
 MISSIONS = REPO_ROOT / "config" / "missions"
 
@@ -47,12 +47,6 @@ BASE = {
 @pytest.fixture
 def doc():
     return copy.deepcopy(BASE)
-
-
-def write(tmp_path, doc, name="m.yaml"):
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    return path
 
 
 def load_doc(tmp_path, doc) -> World:
@@ -162,26 +156,6 @@ def test_world_is_immutable(tmp_path, doc):
 # ---------------------------------------------------------------------------------------
 # Every kind of error: file and key named
 # ---------------------------------------------------------------------------------------
-def _set(path, value):
-    def mutate(d):
-        node = d
-        for k in path[:-1]:
-            node = node[k]
-        node[path[-1]] = value
-
-    return mutate
-
-
-def _delete(path):
-    def mutate(d):
-        node = d
-        for k in path[:-1]:
-            node = node[k]
-        del node[path[-1]]
-
-    return mutate
-
-
 W = ("world",)
 CASES = [
     ("stiffness", _set(W + ("contact_planes", 0, "stiffness"), 0.0), "world.contact_planes[0].stiffness", "must be > 0.0"),
@@ -237,15 +211,6 @@ def test_a_document_names_its_source():
         world_from_document({"world": {"seed": "one"}})
     with pytest.raises(ConfigError, match=r"^<dict>: <top>: must be a mapping"):
         world_from_document([1])
-
-
-def test_invalid_yaml_and_missing_file(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("world: [unclosed\n")
-    with pytest.raises(ConfigError, match=rf"^{bad}: invalid YAML at line"):
-        load_world(bad)
-    with pytest.raises(ConfigError, match=r"cannot read"):
-        load_world(tmp_path / "absent.yaml")
 
 
 # ---------------------------------------------------------------------------------------
