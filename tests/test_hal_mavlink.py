@@ -21,11 +21,9 @@ from pymavlink.dialects.v20 import common as mavlink2
 from uam_fc.geometry import quat_from_euler
 from uam_fc.hal.base import LinkEncodeError, LinkError, PlantVehicleLink, VehicleLink
 from uam_fc.hal.inproc import InprocBus
-from uam_fc.hal.mavlink_vehicle import (
-    HIL_SENSOR_IMU_FIELDS,
-    MavlinkPlantVehicleLink,
-    MavlinkVehicleLink,
-)
+from uam_fc.hal.mavlink_codec import HIL_SENSOR_IMU_FIELDS
+from uam_fc.hal.mavlink_plant import MavlinkPlantVehicleLink
+from uam_fc.hal.mavlink_vehicle import MavlinkVehicleLink
 from uam_fc.hal.uri import open_plant_vehicle_link, open_vehicle_link, parse_link_uri
 from uam_fc.messages import ActuatorCommand, ImuSample, VehicleState
 

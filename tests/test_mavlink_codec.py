@@ -12,7 +12,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from uam_fc.hal import mavlink_codec as codec
 from uam_fc.hal.base import LinkCounters
-from uam_fc.hal.mavlink_vehicle import _Framer
+from uam_fc.hal.mavlink_framer import MavlinkFramer
 
 CODECS = [codec.HIL_SENSOR, codec.ODOMETRY, codec.HIL_ACTUATOR_CONTROLS]
 
@@ -132,7 +132,7 @@ def test_framer_uses_fast_path_and_splits_garbage():
     """Frames of the three messages come out as WireMessage, others as pymavlink objects,
     and garbage between them is counted."""
     c = LinkCounters()
-    fr = _Framer(c)
+    fr = MavlinkFramer(c)
     mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=200)
     imu = codec.HIL_SENSOR.encode(0, 1, 200, (10, *([1.0] * 13), 0x3F, 0))
     hb = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(mav)

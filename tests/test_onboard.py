@@ -507,7 +507,7 @@ def _inject_garbage(vehicle, arm, vehicle_name: str) -> None:
 def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
     from pymavlink import mavutil
 
-    from uam_fc.hal.mavlink_vehicle import MavlinkPlantVehicleLink
+    from uam_fc.hal.mavlink_plant import MavlinkPlantVehicleLink
     from uam_fc.hal.zenoh_arm import ZenohPlantArmLink
 
     mission = mission_file(tmp_path, HOP)
@@ -559,7 +559,7 @@ def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
 
 
 def test_sigterm_stops_an_idle_cli_process_cleanly(tmp_path):
-    from uam_fc.hal.mavlink_vehicle import MavlinkPlantVehicleLink
+    from uam_fc.hal.mavlink_plant import MavlinkPlantVehicleLink
     from uam_fc.hal.zenoh_arm import ZenohPlantArmLink
 
     vp = load_vehicle(VEHICLE_YAML)

@@ -1,7 +1,8 @@
 """Hardware abstraction layer: the only code that knows wire formats (``docs/links.md``).
 
 Interfaces and clocks live in :mod:`uam_fc.hal.base`; backends are MAVLink 2 over TCP
-(:mod:`~uam_fc.hal.mavlink_vehicle`), Zenoh (:mod:`~uam_fc.hal.zenoh_arm`, payloads in
+(controller side :mod:`~uam_fc.hal.mavlink_vehicle`, plant side
+:mod:`~uam_fc.hal.mavlink_plant`, fields in :mod:`~uam_fc.hal.mavlink_codec`), Zenoh (:mod:`~uam_fc.hal.zenoh_arm`, payloads in
 :mod:`~uam_fc.hal.arm_codec`) and in-process queues (:mod:`~uam_fc.hal.inproc`), chosen
 by URI with :mod:`~uam_fc.hal.uri`. The MAVLink and Zenoh backends are imported on first
 use, so importing the HAL does not load pymavlink or zenoh.
@@ -35,7 +36,7 @@ from .uri import (
 
 _LAZY = {
     "MavlinkVehicleLink": "mavlink_vehicle",
-    "MavlinkPlantVehicleLink": "mavlink_vehicle",
+    "MavlinkPlantVehicleLink": "mavlink_plant",
     "ZenohArmLink": "zenoh_arm",
     "ZenohPlantArmLink": "zenoh_arm",
     "ArmCodecError": "arm_codec",

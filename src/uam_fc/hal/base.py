@@ -145,6 +145,13 @@ class VehicleLink(Protocol):
         """Queue ``cmd`` for the plant; False if it could not be sent (counted)."""
         ...
 
+    @property
+    def last_rx_monotonic_s(self) -> float | None:
+        """``stats().last_rx_monotonic_s`` without building the snapshot: the local
+        ``time.monotonic()`` of the last accepted message (None before any), read every
+        tick for link-loss detection."""
+        ...
+
     def stats(self) -> LinkStats: ...
 
     def close(self) -> None: ...

@@ -238,11 +238,11 @@ class _MavlinkGarbage:
     def __init__(self, inner, rng: random.Random) -> None:
         from pymavlink.dialects.v20 import common as mavlink2
 
-        from . import mavlink_vehicle as _mav
+        from .mavlink_framer import MavlinkFramer
 
         self._inner = inner
         self._rng = rng
-        self._framer = _mav._Framer(inner._counters)
+        self._framer = MavlinkFramer(inner._counters)
         peer = inner._peer_sysid
         enc = mavlink2.MAVLink(None, srcSystem=peer, srcComponent=201)  # own seq space
         foreign = mavlink2.MAVLink(None, srcSystem=(peer + 1) % 256, srcComponent=200)
@@ -311,9 +311,9 @@ class _ZenohGarbage:
 
 
 def _garbage_for(inner, rng: random.Random):
-    from . import mavlink_vehicle as _mav
+    from .mavlink_vehicle import MavlinkVehicleLink
 
-    if isinstance(inner, _mav.MavlinkVehicleLink):
+    if isinstance(inner, MavlinkVehicleLink):
         return _MavlinkGarbage(inner, rng)
     try:
         from .zenoh_arm import ZenohArmLink

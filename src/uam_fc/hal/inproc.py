@@ -98,6 +98,11 @@ class _End:
     def connected(self) -> bool:
         return not (self._closed or self._tx.closed)
 
+    @property
+    def last_rx_monotonic_s(self) -> float | None:
+        """``stats().last_rx_monotonic_s`` without building the snapshot (read every tick)."""
+        return self._rx.rx.last_rx_monotonic_s
+
     def stats(self) -> LinkStats:
         s = self._rx.rx.snapshot()
         return LinkStats(

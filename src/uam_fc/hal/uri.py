@@ -146,7 +146,7 @@ def _scheme_for(u: LinkUri, allowed: tuple[str, ...], what: str) -> None:
 
 
 def _tcp_addr(u: LinkUri) -> tuple[str, int]:
-    from . import mavlink_vehicle as _mav
+    from . import mavlink_endpoint as _mav
 
     return (u.host or _mav.DEFAULT_HOST, u.port if u.port is not None else _mav.DEFAULT_PORT)
 
@@ -163,11 +163,12 @@ def open_vehicle_link(uri: str, *, bus: InprocBus | None = None) -> VehicleLink:
     if u.scheme == "inproc":
         _take(u, set())
         return _require_bus(u, bus).vehicle_links(u.name)[0]
-    from . import mavlink_vehicle as _mav
+    from . import mavlink_endpoint as _mav
+    from .mavlink_vehicle import MavlinkVehicleLink
 
     p = _take(u, {"sysid", "compid", "plant_sysid", "lockstep", "tlog"})
     host, port = _tcp_addr(u)
-    return _mav.MavlinkVehicleLink(
+    return MavlinkVehicleLink(
         host,
         port,
         sysid=_int(u, p, "sysid", _mav.FC_SYSID),
@@ -185,11 +186,12 @@ def open_plant_vehicle_link(uri: str, *, bus: InprocBus | None = None) -> PlantV
     if u.scheme == "inproc":
         _take(u, set())
         return _require_bus(u, bus).vehicle_links(u.name)[1]
-    from . import mavlink_vehicle as _mav
+    from . import mavlink_endpoint as _mav
+    from .mavlink_plant import MavlinkPlantVehicleLink
 
     p = _take(u, {"sysid", "compid", "fc_sysid", "tlog"})
     host, port = _tcp_addr(u)
-    return _mav.MavlinkPlantVehicleLink(
+    return MavlinkPlantVehicleLink(
         host,
         port,
         sysid=_int(u, p, "sysid", _mav.PLANT_SYSID),
