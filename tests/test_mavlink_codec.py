@@ -7,6 +7,7 @@ import math
 import random
 import struct
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -140,3 +141,90 @@ def test_framer_uses_fast_path_and_splits_garbage():
     kinds = [type(m).__name__ for m, _ in out]
     assert kinds == ["WireMessage", "MAVLink_heartbeat_message", "WireMessage"]
     assert c.dropped_malformed == 2 and c.bytes_discarded == 3
+
+
+# ----------------------------------------------------------- field conversions
+
+
+def _flat_index(cls, name: str) -> int:
+    """Position of field ``name`` in the flat wire-order values, from the dialect."""
+    i = 0
+    for n, length in zip(cls.ordered_fieldnames, cls.lengths):
+        if n == name:
+            return i
+        i += length
+    raise KeyError(name)
+
+
+def test_named_positions_are_the_dialects():
+    hs, od, ac = codec.HIL_SENSOR.cls, codec.ODOMETRY.cls, codec.HIL_ACTUATOR_CONTROLS.cls
+    assert codec.HIL_SENSOR_TIME_USEC == _flat_index(hs, "time_usec")
+    assert codec.HIL_SENSOR_ACC == slice(_flat_index(hs, "xacc"), _flat_index(hs, "zacc") + 1)
+    assert codec.HIL_SENSOR_GYRO == slice(_flat_index(hs, "xgyro"), _flat_index(hs, "zgyro") + 1)
+    assert codec.HIL_SENSOR_FIELDS_UPDATED == _flat_index(hs, "fields_updated")
+    assert codec.ODOMETRY_FLOATS == slice(_flat_index(od, "x"), _flat_index(od, "yawspeed") + 1)
+    assert codec.ODOMETRY_FRAME_ID == _flat_index(od, "frame_id")
+    assert codec.ODOMETRY_CHILD_FRAME_ID == _flat_index(od, "child_frame_id")
+    assert codec.ODOMETRY_RESET_COUNTER == _flat_index(od, "reset_counter")
+    assert codec.HIL_ACTUATOR_CONTROLS_FLAGS == _flat_index(ac, "flags")
+    assert codec.HIL_ACTUATOR_CONTROLS_MOTORS.start == _flat_index(ac, "controls")
+    assert codec.HIL_ACTUATOR_CONTROLS_MODE == _flat_index(ac, "mode")
+
+
+def test_messages_round_trip_through_values():
+    from uam_fc.geometry import quat_from_euler
+    from uam_fc.messages import ActuatorCommand, ImuSample, VehicleState
+
+    imu = ImuSample(t_s=1.5, omega_frd=np.array([0.1, -0.2, 0.3]), specific_force_frd=np.array([0.5, 0.0, -9.8]))
+    got = codec.imu_from_hil_sensor(codec.hil_sensor_values(imu))
+    assert got.t_s == imu.t_s and np.array_equal(got.omega_frd, imu.omega_frd)
+    assert np.array_equal(got.specific_force_frd, imu.specific_force_frd)
+
+    st = VehicleState(t_s=2.0, p_ned=np.array([1.0, 2.0, -3.0]), v_ned=np.array([0.5, -0.25, 0.125]),
+                      q_wxyz=quat_from_euler(0.1, -0.2, 1.0), omega_frd=np.array([0.0, 0.1, 0.2]))  # fmt: skip
+    v = codec.odometry_values(st, 7)
+    assert v[codec.ODOMETRY_RESET_COUNTER] == 7
+    got = codec.state_from_odometry(v)
+    assert got.t_s == st.t_s and np.allclose(got.v_ned, st.v_ned, atol=1e-12)  # through body FRD and back
+    assert np.allclose(got.q_wxyz, st.q_wxyz, atol=1e-15) and np.array_equal(got.p_ned, st.p_ned)
+
+    for armed, lockstep in ((True, True), (False, False)):
+        cmd = ActuatorCommand(t_s=3.0, motors=np.array([0.0, 0.25, 0.5, 1.0]), armed=armed)
+        v = codec.hil_actuator_controls_values(cmd, codec.actuator_flags(lockstep))
+        got = codec.command_from_hil_actuator_controls(v)
+        assert got.t_s == 3.0 and got.armed is armed and np.array_equal(got.motors, cmd.motors)
+        assert codec.lockstep_flag(v) is lockstep
+
+
+def test_conversions_name_why_they_refuse():
+    imu = [0, *([0.0] * 13), codec.HIL_SENSOR_IMU_FIELDS, 0]
+    assert codec.imu_from_hil_sensor(tuple(imu[:7] + [math.nan] + imu[8:])) is not codec.Reject.NONFINITE  # mag
+    imu[5] = math.nan
+    assert codec.imu_from_hil_sensor(tuple(imu)) is codec.Reject.NONFINITE
+    imu[5] = 0.0
+    imu[codec.HIL_SENSOR_FIELDS_UPDATED] = 0x1F  # zgyro bit missing
+    assert codec.imu_from_hil_sensor(tuple(imu)) is codec.Reject.INVALID
+
+    odom = [0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, *([0.0] * 6), *([math.nan] * 42), 1, 12, 0, 6, 100]
+    assert not isinstance(codec.state_from_odometry(tuple(odom)), codec.Reject)
+    for i, bad, why in ((codec.ODOMETRY_FRAME_ID, 12, codec.Reject.INVALID),
+                        (codec.ODOMETRY_CHILD_FRAME_ID, 8, codec.Reject.INVALID),
+                        (4, 2.0, codec.Reject.INVALID),  # q_w: norm 2
+                        (9, math.inf, codec.Reject.NONFINITE)):  # fmt: skip
+        v = list(odom)
+        v[i] = bad
+        assert codec.state_from_odometry(tuple(v)) is why, i
+
+    act = [0, 0, 0.5, 0.5, 0.5, 0.5, *([0.0] * 12), 0]
+    assert not isinstance(codec.command_from_hil_actuator_controls(tuple(act)), codec.Reject)
+    act[3] = 1.5
+    assert codec.command_from_hil_actuator_controls(tuple(act)) is codec.Reject.INVALID
+    act[3] = math.nan
+    assert codec.command_from_hil_actuator_controls(tuple(act)) is codec.Reject.NONFINITE
+
+
+def test_time_beyond_uint64_refused():
+    from uam_fc.hal.base import LinkEncodeError
+
+    with pytest.raises(LinkEncodeError):
+        codec.time_usec(2.0**65 * 1e-6)

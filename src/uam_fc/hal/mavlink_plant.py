@@ -15,8 +15,6 @@ import socket
 import time
 from collections import deque
 
-from pymavlink.dialects.v20 import common as mavlink2
-
 from . import mavlink_codec as _codec
 from ..messages import ActuatorCommand, ImuSample, VehicleState
 from .base import LinkError
@@ -26,7 +24,7 @@ from .tlog import TlogWriter
 
 __all__ = ["MavlinkPlantVehicleLink"]
 
-_MSG_HIL_ACTUATOR_CONTROLS = mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS  # 93
+_MSG_HIL_ACTUATOR_CONTROLS = _codec.HIL_ACTUATOR_CONTROLS.msgid  # 93
 _HIL_SENSOR, _ODOMETRY = _codec.HIL_SENSOR, _codec.ODOMETRY
 _NONFINITE, _INVALID = _codec.Reject.NONFINITE, _codec.Reject.INVALID
 

@@ -15,8 +15,6 @@ import errno
 import socket
 import time
 
-from pymavlink.dialects.v20 import common as mavlink2
-
 from . import mavlink_codec as _codec
 from ..messages import ActuatorCommand
 from .base import LinkError, VehicleMessage
@@ -25,8 +23,8 @@ from .tcp_stream import configure_socket, wait_io
 
 __all__ = ["MavlinkVehicleLink"]
 
-_MSG_HIL_SENSOR = mavlink2.MAVLINK_MSG_ID_HIL_SENSOR  # 107
-_MSG_ODOMETRY = mavlink2.MAVLINK_MSG_ID_ODOMETRY  # 331
+_MSG_HIL_SENSOR = _codec.HIL_SENSOR.msgid  # 107
+_MSG_ODOMETRY = _codec.ODOMETRY.msgid  # 331
 _HIL_ACT = _codec.HIL_ACTUATOR_CONTROLS
 _NONFINITE, _INVALID = _codec.Reject.NONFINITE, _codec.Reject.INVALID
 
