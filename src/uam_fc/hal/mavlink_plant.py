@@ -27,6 +27,11 @@ __all__ = ["MavlinkPlantVehicleLink"]
 _MSG_HIL_ACTUATOR_CONTROLS = _codec.HIL_ACTUATOR_CONTROLS.msgid  # 93
 _HIL_SENSOR, _ODOMETRY = _codec.HIL_SENSOR, _codec.ODOMETRY
 _NONFINITE, _INVALID = _codec.Reject.NONFINITE, _codec.Reject.INVALID
+# bound once: called per frame
+_command_from_hil_actuator_controls = _codec.command_from_hil_actuator_controls
+_lockstep_flag = _codec.lockstep_flag
+_odometry_values = _codec.odometry_values
+_hil_sensor_values = _codec.hil_sensor_values
 
 
 class MavlinkPlantVehicleLink(MavlinkEndpoint):
@@ -144,14 +149,14 @@ class MavlinkPlantVehicleLink(MavlinkEndpoint):
         if msg.get_msgId() != _MSG_HIL_ACTUATOR_CONTROLS:
             c.ignored += 1
             return
-        cmd = _codec.command_from_hil_actuator_controls(msg.values)
+        cmd = _command_from_hil_actuator_controls(msg.values)
         if cmd is _NONFINITE:
             c.dropped_nonfinite += 1
             return
         if cmd is _INVALID:
             c.dropped_invalid += 1
             return
-        self._peer_lockstep = _codec.lockstep_flag(msg.values)
+        self._peer_lockstep = _lockstep_flag(msg.values)
         c.accept(cmd.t_s)
         if len(self._pending) >= self._queue_len:
             self._pending.popleft()
@@ -198,13 +203,13 @@ class MavlinkPlantVehicleLink(MavlinkEndpoint):
         """Send ``state`` as ODOMETRY (velocity rotated into body FRD, covariances unknown)."""
         if self._closed:
             raise LinkError("link is closed")
-        return self._send_state_frame(self._pack(_ODOMETRY, _codec.odometry_values(state, self._reset_counter)))
+        return self._send_state_frame(self._pack(_ODOMETRY, _odometry_values(state, self._reset_counter)))
 
     def send_imu(self, imu: ImuSample) -> bool:
         """Send ``imu`` as HIL_SENSOR (accelerometer and gyro; mag/baro zero, bits clear)."""
         if self._closed:
             raise LinkError("link is closed")
-        return self._send_state_frame(self._pack(_HIL_SENSOR, _codec.hil_sensor_values(imu)))
+        return self._send_state_frame(self._pack(_HIL_SENSOR, _hil_sensor_values(imu)))
 
     def _send_state_frame(self, frame: bytes) -> bool:
         if self._stream is None:

@@ -27,6 +27,11 @@ _MSG_HIL_SENSOR = _codec.HIL_SENSOR.msgid  # 107
 _MSG_ODOMETRY = _codec.ODOMETRY.msgid  # 331
 _HIL_ACT = _codec.HIL_ACTUATOR_CONTROLS
 _NONFINITE, _INVALID = _codec.Reject.NONFINITE, _codec.Reject.INVALID
+# bound once: called per frame
+_imu_from_hil_sensor = _codec.imu_from_hil_sensor
+_state_from_odometry = _codec.state_from_odometry
+_hil_actuator_controls_values = _codec.hil_actuator_controls_values
+_ODOMETRY_RESET_COUNTER = _codec.ODOMETRY_RESET_COUNTER
 
 
 class MavlinkVehicleLink(MavlinkEndpoint):
@@ -200,9 +205,9 @@ class MavlinkVehicleLink(MavlinkEndpoint):
         c = self._counters
         mid = msg.get_msgId()
         if mid == _MSG_HIL_SENSOR:
-            m = _codec.imu_from_hil_sensor(msg.values)
+            m = _imu_from_hil_sensor(msg.values)
         elif mid == _MSG_ODOMETRY:
-            m = _codec.state_from_odometry(msg.values)
+            m = _state_from_odometry(msg.values)
         else:
             c.ignored += 1
             return None
@@ -213,7 +218,7 @@ class MavlinkVehicleLink(MavlinkEndpoint):
             c.dropped_invalid += 1
             return None
         if mid == _MSG_ODOMETRY:
-            self._reset_counter = msg.values[_codec.ODOMETRY_RESET_COUNTER]
+            self._reset_counter = msg.values[_ODOMETRY_RESET_COUNTER]
         c.accept(m.t_s)
         return m
 
@@ -225,7 +230,7 @@ class MavlinkVehicleLink(MavlinkEndpoint):
         """
         if self._closed:
             raise LinkError("link is closed")
-        frame = self._pack(_HIL_ACT, _codec.hil_actuator_controls_values(cmd, self._flags))
+        frame = self._pack(_HIL_ACT, _hil_actuator_controls_values(cmd, self._flags))
         if self._stream is None:
             self._service(0.0)  # a send is also a chance to (re)connect
         return self._send_frame(frame)
