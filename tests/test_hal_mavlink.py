@@ -19,7 +19,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from uam_fc.geometry import quat_from_euler
-from uam_fc.hal.base import LinkEncodeError, LinkError, PlantVehicleLink, VehicleLink
+from uam_fc.hal.base import LinkEncodeError, LinkError, LinkStats, PlantVehicleLink, VehicleLink
 from uam_fc.hal.inproc import InprocBus
 from uam_fc.hal.mavlink_codec import HIL_SENSOR_IMU_FIELDS
 from uam_fc.hal.mavlink_plant import MavlinkPlantVehicleLink
@@ -581,6 +581,22 @@ def test_backends_behave_alike(vehicle_pair):
     with pytest.raises(LinkEncodeError):
         fc.send_actuators(ActuatorCommand(0.5, np.array([0.2, 0.3, 0.4, 1.5])))
     assert fc.stats().received == 2 and plant.stats().received == 1
+
+
+def test_last_rx_monotonic_s_is_the_stats_value_without_a_snapshot(vehicle_pair):
+    """Part of the VehicleLink protocol: None before any message, then the local
+    monotonic time of the last accepted one, equal to what stats() reports."""
+    fc, plant = vehicle_pair
+    members = dict(connected=True, poll=lambda t=0.0: [], send_actuators=lambda c: True, stats=LinkStats, close=lambda: None)
+    assert not isinstance(type("NoRxTime", (), members)(), VehicleLink)
+    assert isinstance(type("WithRxTime", (), {**members, "last_rx_monotonic_s": None})(), VehicleLink)
+    assert fc.last_rx_monotonic_s is None and fc.stats().last_rx_monotonic_s is None
+    before = time.monotonic()
+    assert plant.send_imu(sample_imu(0.5))
+    assert len(poll_n(fc, 1)) == 1
+    got = fc.last_rx_monotonic_s
+    assert got is not None and before <= got <= time.monotonic()
+    assert got == fc.stats().last_rx_monotonic_s
 
 
 def test_inproc_queue_is_bounded_and_copies_messages(closer):
