@@ -238,6 +238,7 @@ class _MavlinkGarbage:
     def __init__(self, inner, rng: random.Random) -> None:
         from pymavlink.dialects.v20 import common as mavlink2
 
+        from . import mavlink_codec
         from .mavlink_framer import MavlinkFramer
 
         self._inner = inner
@@ -247,6 +248,7 @@ class _MavlinkGarbage:
         enc = mavlink2.MAVLink(None, srcSystem=peer, srcComponent=201)  # own seq space
         foreign = mavlink2.MAVLink(None, srcSystem=(peer + 1) % 256, srcComponent=200)
         nan21 = [math.nan] * 21
+        self._stx_v1, self._sysid_at = mavlink_codec.STX_V1, mavlink_codec.V2_SYSID
         self._frames = []
 
         def add(e, msg):
@@ -269,10 +271,10 @@ class _MavlinkGarbage:
         inner = self._inner
         c = inner._counters
         for msg, frame in self._framer.feed(data):
-            if frame[0] == 0xFE:
+            if frame[0] == self._stx_v1:
                 c.dropped_wrong_version += 1
                 continue
-            if frame[5] != inner._peer_sysid:  # MAVLink 2 header: sysid at byte 5
+            if frame[self._sysid_at] != inner._peer_sysid:
                 c.dropped_wrong_sysid += 1
                 continue
             try:
