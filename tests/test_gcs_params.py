@@ -619,15 +619,3 @@ def test_attitude_set_params_validates_type():
         c.set_params({"lam": (1, 1, 1)})
     c.set_params(AttitudeParams(lam=(1.0, 1.0, 1.0)))
     assert c.params.lam == (1.0, 1.0, 1.0)
-
-
-
-def test_docs_parameter_table_is_the_code_s():
-    """docs/gcs.md embeds the generated table; regenerate with `python -m uam_fc.gcs.params`."""
-    from pathlib import Path
-
-    from uam_fc.gcs.params import markdown_table
-
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "gcs.md").read_text()
-    embedded = doc.split("<!-- params:begin -->\n", 1)[1].split("<!-- params:end -->", 1)[0]
-    assert embedded == markdown_table()

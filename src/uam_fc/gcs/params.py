@@ -676,20 +676,3 @@ def load_overlay(base: ControllerParams, path: str | Path) -> ControllerParams:
             merged[section] = values
     cp = controller_from_dict(merged, str(path))
     return dataclasses.replace(cp, source=f"{base.source} + {path}")
-
-
-def markdown_table(cp: ControllerParams | None = None) -> str:
-    """The parameter list as a Markdown table (``docs/gcs.md`` embeds it; a test keeps them equal)."""
-    from ..control.params import load_controller
-
-    store = ParamStore(load_controller() if cp is None else cp)
-    rows = ["| name | type | default | range | unit | YAML key | what |", "|---|---|---|---|---|---|---|"]
-    for d in PARAM_TABLE:
-        key = ".".join(str(k) if not isinstance(k, int) else f"[{k}]" for k in d.path).replace(".[", "[")
-        what = d.description + (" (takes effect at the next start)" if d.reboot_required else "")
-        rows.append(f"| `{d.name}` | {d.ptype} | {fmt_value(store.get(d.name))} | {d.range_text()} | {d.unit} | `{key}` | {what} |")
-    return "\n".join(rows) + "\n"
-
-
-if __name__ == "__main__":
-    print(markdown_table(), end="")
