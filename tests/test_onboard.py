@@ -11,6 +11,7 @@ process and stops it with SIGTERM.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -32,7 +33,7 @@ from uam_fc.hal.inproc import InprocBus
 from uam_fc.messages import ArmState
 from uam_fc.mission import load_mission
 from uam_fc.model.arm import Arm
-from uam_fc.onboard import EXIT_INCOMPLETE, EXIT_OK, EXIT_PLANT_LOST, Onboard, main
+from uam_fc.onboard import EXIT_INCOMPLETE, EXIT_OK, EXIT_PLANT_LOST, Onboard, OnboardOptions, main
 from uam_sitl.plant import Plant, PlantWorld
 from uam_sitl.plant_log import plant_log_row
 from uam_sitl.runner import plant_world_from_spec
@@ -235,7 +236,7 @@ def fly_inproc(vp, cp, mission_text, tmp_path, *, plant_kw=None, onboard_kw=None
     fc_a, pl_a = bus.arm_links("uam")
     kw = dict(lockstep=True, arm_state_rate_hz=100.0)
     kw.update(onboard_kw or {})
-    onboard = Onboard(vp, cp, mf.mission if mf else None, fc_v, fc_a, **kw)
+    onboard = Onboard(vp, cp, mf.mission if mf else None, fc_v, fc_a, OnboardOptions(**kw))
     calls = {}
     if stop_at is not None:
         t_stop, fn = stop_at
@@ -396,9 +397,10 @@ def test_arm_timeout_holds_the_arm_setpoint(vp, cp, tmp_path):
 
 
 def test_plant_death_ends_the_run_with_exit_3(vp, cp, tmp_path):
+    cp = dataclasses.replace(cp, failsafe=dataclasses.replace(cp.failsafe, plant_timeout=0.3))
     result, plant, onboard = fly_inproc(
         vp, cp, HOP, tmp_path, plant_kw=dict(close_at=1.0),
-        onboard_kw=dict(plant_timeout_s=0.3, log_path=tmp_path / "log.npz", summary_path=tmp_path / "s.json"),
+        onboard_kw=dict(log_path=tmp_path / "log.npz", summary_path=tmp_path / "s.json"),
     )  # fmt: skip
     returned = time.monotonic()
     assert result.exit_code == EXIT_PLANT_LOST and not result.completed
@@ -441,7 +443,7 @@ def test_realtime_run_reports_lateness_and_latency(vp, cp, tmp_path):
     bus = InprocBus()
     fc_v, pl_v = bus.vehicle_links("uam")
     fc_a, pl_a = bus.arm_links("uam")
-    onboard = Onboard(vp, cp, None, fc_v, fc_a, lockstep=False, summary_path=tmp_path / "s.json")
+    onboard = Onboard(vp, cp, None, fc_v, fc_a, OnboardOptions(lockstep=False, summary_path=tmp_path / "s.json"))
     plant = FakePlant(vp, pl_v, pl_a, lockstep=False, t_end=30.0)
     plant.start()
     live = []
@@ -614,12 +616,15 @@ def test_constructor_rejects_bad_rates_and_timeouts(vp, cp):
     bus = InprocBus()
     fc_v, _ = bus.vehicle_links("x")
     fc_a, _ = bus.arm_links("x")
-    for kw in (dict(arm_state_rate_hz=0.0), dict(odometry_timeout_s=-1.0), dict(log_hz=math.nan),
+    for kw in (dict(arm_state_rate_hz=0.0), dict(log_hz=math.nan),
                dict(lockstep_spin_s=-1e-3), dict(lockstep_spin_s=math.nan)):
         with pytest.raises(ValueError):
-            Onboard(vp, cp, None, fc_v, fc_a, lockstep=True, **kw)
+            Onboard(vp, cp, None, fc_v, fc_a, OnboardOptions(lockstep=True, **kw))
+    bad_timeout = dataclasses.replace(cp, failsafe=dataclasses.replace(cp.failsafe, odometry_timeout=-1.0))
+    with pytest.raises(ValueError):
+        Onboard(vp, bad_timeout, None, fc_v, fc_a, OnboardOptions(lockstep=True))
     with pytest.raises(TypeError):
-        Onboard(vp, cp, None, fc_v, fc_a, lockstep=True, clock=object())
+        Onboard(vp, cp, None, fc_v, fc_a, OnboardOptions(lockstep=True), clock=object())
 
 
 def test_arm_states_from_the_past_are_counted_as_duplicates(vp, cp):
@@ -627,7 +632,7 @@ def test_arm_states_from_the_past_are_counted_as_duplicates(vp, cp):
     bus = InprocBus()
     fc_v, pl_v = bus.vehicle_links("d")
     fc_a, pl_a = bus.arm_links("d")
-    ob = Onboard(vp, cp, None, fc_v, fc_a, lockstep=True)
+    ob = Onboard(vp, cp, None, fc_v, fc_a, OnboardOptions(lockstep=True))
     pl_a.send_state(ArmState(0.02, np.zeros(3), np.zeros(3)))
     assert ob._drain_arm(0.0).t_s == 0.02
     ob._arm = ArmState(0.02, np.zeros(3), np.zeros(3))
@@ -642,7 +647,7 @@ def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):
     bus = InprocBus()
     fc_v, pl_v = bus.vehicle_links("uam")
     fc_a, pl_a = bus.arm_links("uam")
-    onboard = Onboard(vp, cp, mf.mission, fc_v, fc_a, lockstep=False)
+    onboard = Onboard(vp, cp, mf.mission, fc_v, fc_a, OnboardOptions(lockstep=False))
     plant = FakePlant(vp, pl_v, pl_a, world=world, seed=seed, lockstep=False, t_end=30.0)
     plant.start()
     try:
@@ -665,7 +670,7 @@ def test_rt_priority_sets_fifo_on_the_calling_thread_or_says_why():
     process, so the test runner keeps its own policy."""
     code = (
         "import os, threading\n"
-        "from uam_fc.onboard import _set_realtime_priority\n"
+        "from uam_fc.onboard.cli import _set_realtime_priority\n"
         "_set_realtime_priority(0)\n"
         "print('after0', os.sched_getscheduler(0))\n"
         "_set_realtime_priority(7)\n"

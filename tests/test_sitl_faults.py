@@ -26,7 +26,7 @@ from uam_fc.hal.inproc import InprocBus
 from uam_fc.hal.uri import open_plant_arm_link, open_plant_vehicle_link
 from uam_fc.messages import ActuatorCommand, ImuSample
 from uam_fc.mission import load_mission
-from uam_fc.onboard import EXIT_OK, Onboard
+from uam_fc.onboard import EXIT_OK, Onboard, OnboardOptions
 from uam_sitl.plant_process import PlantProcess
 from uam_sitl.runner import plant_world_from_spec
 
@@ -170,10 +170,10 @@ def fly(vp, cp, tmp_path, *, transport, fc_vehicle_uri_q, fc_arm_uri_q, plant_ti
         th.start()
         fc_v = faults.open_vehicle_link("faults+" + v_uri + sep(v_uri) + fc_vehicle_uri_q, bus=bus)
         fc_a = faults.open_arm_link("faults+" + a_uri + sep(a_uri) + fc_arm_uri_q, name, bus=bus)
-        onboard = Onboard(vp, cp, mf.mission, fc_v, fc_a, lockstep=True,
-                          arm_state_rate_hz=mf.world.sensors.arm_rate, lockstep_timeout_s=fc_timeout,
-                          max_mission_time_s=8.0, connect_timeout_s=15.0,
-                          summary_path=tmp_path / "fc_summary.json")
+        onboard = Onboard(vp, cp, mf.mission, fc_v, fc_a,
+                          OnboardOptions(lockstep=True, arm_state_rate_hz=mf.world.sensors.arm_rate,
+                                         lockstep_timeout_s=fc_timeout, max_mission_time_s=8.0,
+                                         connect_timeout_s=15.0, summary_path=tmp_path / "fc_summary.json"))
         t0 = time.perf_counter()
         result = onboard.run()
         wall = time.perf_counter() - t0

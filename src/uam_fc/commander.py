@@ -17,7 +17,11 @@ Modes (PX4's names and behaviour where we have the mode)
 * ``TAKEOFF``: min-jerk climb to ``takeoff_alt`` above home (or the altitude asked), peak
   ``climb_speed``; then ``LOITER``.
 * ``LAND``: descend at ``land_speed`` (horizontal position held) until the land detector
-  fires, then motors idle; disarm ``disarm_land`` s later.
+  fires, then motors idle; disarm ``disarm_land`` s later. :class:`Descend` (PX4's failsafe
+  action of that name, asked by :mod:`uam_fc.failsafe` when the position is lost) is the same
+  descent from the estimate with no horizontal position control: the horizontal setpoint is
+  the estimate itself, so the attitude stays level up to the disturbance estimate; its
+  reference is of kind ``"failsafe"`` and the arm holds its last setpoint.
 * ``RTL``: climb to ``max(current, rtl_alt)`` above home, fly home at ``cruise_speed``, land.
 * ``MISSION``: fly the current mission (uploaded items converted to a
   :class:`~uam_fc.mission.MissionPlan`, or the YAML plan given at start-up) with
@@ -34,7 +38,7 @@ the ground without taking off for ``disarm_preflight`` s: disarm.
 
 Land detector: armed, in a descending mode, vertical speed below ``LANDED_SPEED`` for
 ``LANDED_TIME`` s while the reference is more than ``LANDED_REF_GAP`` below the estimate
-(the vehicle is pushing on the ground). The same test ends the onboard odometry failsafe.
+(the vehicle is pushing on the ground). The same detector ends a :class:`Descend`.
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ __all__ = [
     "Disarm",
     "Takeoff",
     "Land",
+    "Descend",
     "ReturnToLaunch",
     "SetMode",
     "StartMission",
@@ -148,6 +153,11 @@ class Land:
 
 
 @dataclass(frozen=True, slots=True)
+class Descend:
+    """Land without position control (a failsafe action): see the module docstring."""
+
+
+@dataclass(frozen=True, slots=True)
 class ReturnToLaunch:
     pass
 
@@ -230,7 +240,9 @@ class LandDetector:
 
 @dataclass(slots=True)
 class _Descent:
-    """Vertical descent at ``speed`` from ``z0`` at ``t0`` holding ``p_xy`` and ``yaw``."""
+    """Vertical descent at ``speed`` from ``z0`` at ``t0`` holding ``p_xy`` and ``yaw``, or
+    (``follow_xy``) with the horizontal estimate as the horizontal setpoint. ``kind``: the
+    reference's step type ("": the mode's)."""
 
     t0: float
     z0: float
@@ -240,8 +252,10 @@ class _Descent:
     speed: float
     detector: LandDetector = field(default_factory=LandDetector)
     t_landed: float | None = None
+    follow_xy: bool = False
+    kind: str = ""
 
-    def setpoint(self, t: float) -> PositionSetpoint:
+    def setpoint(self, t: float, nav: NavInput) -> PositionSetpoint:
         tau = t - self.t0
         if tau < _LAND_RAMP:  # quintic ramp of the speed 0 -> speed
             s = tau / _LAND_RAMP
@@ -250,6 +264,9 @@ class _Descent:
         else:
             vz = self.speed
             dz = self.speed * (_LAND_RAMP * 0.5 + (tau - _LAND_RAMP))
+        if self.follow_xy:
+            p, v = nav.p_ned, nav.v_ned
+            return PositionSetpoint(np.array((p[0], p[1], self.z0 + dz)), np.array((v[0], v[1], vz)), _ZERO3, self.yaw)
         return PositionSetpoint(np.array((self.x, self.y, self.z0 + dz)), np.array((0.0, 0.0, vz)), _ZERO3, self.yaw)
 
 
@@ -352,6 +369,11 @@ class Commander:
             if not self.armed or self.landed:
                 return Reply(Result.DENIED, "land refused: not flying")
             self._enter(Mode.LAND, t_s, nav)
+            return Reply(Result.ACCEPTED)
+        if isinstance(req, Descend):
+            if not self.armed or self.landed:
+                return Reply(Result.DENIED, "descend refused: not flying")
+            self._enter(Mode.LAND, t_s, nav, descend=True)
             return Reply(Result.ACCEPTED)
         if isinstance(req, ReturnToLaunch):
             if not self.armed or self.landed:
@@ -481,7 +503,7 @@ class Commander:
 
     # -- mode transitions ----------------------------------------------------------
     def _enter(self, mode: Mode, t_s: float, nav: NavInput, *, altitude: float | None = None,
-               yaw: float | None = None, first_step: int = 0) -> None:
+               yaw: float | None = None, first_step: int = 0, descend: bool = False) -> None:
         prev = self.mode
         self.mode = mode
         self._descent = None
@@ -504,7 +526,12 @@ class Commander:
             self.landed_state = LandedState.TAKEOFF
         elif mode is Mode.LAND:
             self._seq = None
-            self._descent = _Descent(t_s, float(p[2]), float(p[0]), float(p[1]), yaw_now, self.params.land_speed)
+            if descend:  # from the estimate, the arm held
+                self._tool = self._tool_move = None
+                self._descent = _Descent(t_s, float(nav.p_ned[2]), float(nav.p_ned[0]), float(nav.p_ned[1]),
+                                         float(nav.yaw), self.params.land_speed, follow_xy=True, kind="failsafe")
+            else:
+                self._descent = _Descent(t_s, float(p[2]), float(p[0]), float(p[1]), yaw_now, self.params.land_speed)
             self.landed_state = LandedState.LANDING
         elif mode is Mode.RTL:
             hx, hy, hz = self.home_ned
@@ -670,7 +697,7 @@ class Commander:
 
     def _update_descent(self, t_s: float, nav: NavInput) -> Reference:
         d = self._descent
-        sp = d.setpoint(t_s)
+        sp = d.setpoint(t_s, nav)
         if d.t_landed is None:
             if d.detector.update(t_s, nav.p_ned[2], nav.v_ned[2], float(sp.p_ned[2])):
                 d.t_landed = t_s
@@ -689,7 +716,7 @@ class Commander:
             if self.mode is not Mode.MISSION:
                 self.mode = Mode.LOITER
                 self._event(t_s, "mode", Mode.LOITER.value)
-        return _ref(t_s, sp, self.mode.value, "landed" if d.t_landed is not None else "descend")
+        return _ref(t_s, sp, d.kind or self.mode.value, "landed" if d.t_landed is not None else "descend")
 
     def _update_offboard(self, t_s: float) -> Reference:
         o = self._offboard

@@ -1,0 +1,286 @@
+"""``uam-fc``: the command line of the onboard process (:func:`main`, :func:`build_parser`).
+
+It loads the configuration and the mission, opens the vehicle and arm links from their URIs
+and the ground-station link (in its own process unless ``--gcs-thread``), runs
+:class:`~uam_fc.onboard.loop.Onboard` and prints a one-line JSON summary. Failures are one
+clear line on stderr and an exit code (:mod:`uam_fc.onboard.result`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import signal
+import sys
+import threading
+import traceback
+from pathlib import Path
+from urllib.parse import quote
+
+from ..config import ConfigError, default_vehicle_path, load_vehicle
+from ..control.params import ControllerParams, load_controller
+from ..hal.base import DEFAULT_LOCKSTEP_SPIN_S, LinkError
+from .loop import Onboard, OnboardOptions
+from .result import EXIT_CONFIG, EXIT_INTERNAL, EXIT_LINK, EXIT_OK, json_ready
+
+__all__ = ["build_parser", "build_gcs", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="uam-fc",
+        description="Onboard flight controller: MAVLink vehicle link, Zenoh arm link, onboard mission.",
+        epilog="Exit codes: 0 done (mission completed, or idle run stopped), 1 mission not completed, "
+        "128+N interrupted by signal N, 2 configuration error, 3 plant lost, 4 link error, 5 internal error.",
+    )
+    ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
+    ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
+    ap.add_argument("--mission", type=Path, default=None, help="mission YAML; without one: idle disarmed until SIGINT/SIGTERM")
+    ap.add_argument("--vehicle-link", default="mavlink+tcp://127.0.0.1:4560", help="vehicle link URI (default %(default)s)")
+    ap.add_argument("--arm-link", default="zenoh://127.0.0.1:7447", help="arm link URI (default %(default)s)")
+    ap.add_argument("--vehicle-name", default=None, help="<vehicle> of the Zenoh keys (default: the vehicle file's name)")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="realtime", action="store_false", help="follow the plant's clock (default)")
+    mode.add_argument("--realtime", dest="realtime", action="store_true", help="run on the monotonic clock")
+    ap.set_defaults(realtime=False)
+    ap.add_argument("--arm-state-rate", type=float, default=None, help="arm state rate, Hz (default: the mission's world.sensors.arm_rate, else 100)")
+    ap.add_argument("--no-estimator", action="store_true", help="ablation: no disturbance estimate, no feedforward")
+    ap.add_argument("--log", type=Path, default=None, help="write the time-series log here (.npz)")
+    ap.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
+    ap.add_argument("--tlog", type=Path, default=None, help="record the vehicle link as a MAVLink .tlog (added to the URI as tlog=)")
+    ap.add_argument("--odometry-timeout", type=float, default=None, help="s (default: failsafe.odometry_timeout, 0.1)")
+    ap.add_argument("--arm-timeout", type=float, default=None, help="s (default: failsafe.arm_timeout, 0.2)")
+    ap.add_argument("--plant-timeout", type=float, default=None, help="s, wall (default: failsafe.plant_timeout, 1.0)")
+    ap.add_argument("--lockstep-timeout", type=float, default=2.0, help="s, wall (default %(default)s)")
+    ap.add_argument("--lockstep-spin-us", type=float, default=DEFAULT_LOCKSTEP_SPIN_S * 1e6, metavar="US",
+                    help="lockstep: poll the links this long before sleeping on them, us (default %(default)g; "
+                         "0: sleep at once; see docs/links.md)")
+    ap.add_argument("--connect-timeout", type=float, default=30.0, help="s, wall (default %(default)s)")
+    ap.add_argument("--max-time", type=float, default=None, help="mission time limit, s (default 1.5 x nominal + 30)")
+    ap.add_argument("--log-hz", type=float, default=100.0, help="log rows per second (default %(default)s)")
+    ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                    help="run the control loop's thread SCHED_FIFO at priority N (1-99; needs CAP_SYS_NICE), "
+                         "as flight stacks do on Linux; the link threads keep the normal policy")
+    g = ap.add_argument_group("ground station (docs/gcs.md)")
+    g.add_argument("--gcs-config", type=Path, default=None, help="GCS link YAML (default: config/gcs.yaml)")
+    g.add_argument("--gcs", action="append", default=None, metavar="URL",
+                   help="GCS endpoint, repeatable, replaces the file's list: udp://HOST:PORT[?bind=HOST:PORT] or udpin://HOST:PORT")
+    g.add_argument("--no-gcs", action="store_true", help="no ground-station link")
+    g.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default: the GCS file's, 1)")
+    g.add_argument("--signing-key", type=Path, default=None, help="MAVLink 2 signing key file: signing on")
+    g.add_argument("--params-overlay", type=Path, default=None,
+                   help="parameter overlay YAML: loaded at start if it exists, written on PREFLIGHT_STORAGE")
+    g.add_argument("--gcs-thread", action="store_true",
+                   help="run the GCS link in a thread of this process instead of its own process (debugging)")
+    g.add_argument("--no-autostart", action="store_true",
+                   help="with --mission: load it but wait on the ground for a ground station to arm and start it")
+    return ap
+
+
+def build_gcs(args, cp: ControllerParams):
+    """(the ground-station link or None, ControllerParams with the overlay applied, mission
+    converter). The link runs in its own process (``uam_fc.gcs.process``) unless
+    ``--gcs-thread``."""
+    if args.no_gcs:
+        return None, cp, None
+    from ..gcs.link import GcsLink, load_gcs_config, load_signing_key, parse_endpoint
+    from ..gcs.mission_items import items_to_plan
+    from ..gcs.params import ParamStore, load_overlay
+    from ..gcs.process import GcsProcess
+
+    cfg = load_gcs_config(args.gcs_config)
+    changes = {}
+    if args.gcs:
+        changes["endpoints"] = tuple(parse_endpoint(u) for u in args.gcs)
+    if args.sysid is not None:
+        if not 1 <= args.sysid <= 255:
+            raise ValueError(f"--sysid {args.sysid}: 1..255")
+        changes["system_id"] = args.sysid
+    if args.signing_key is not None:
+        changes["signing_key"] = args.signing_key
+    if args.params_overlay is not None:
+        changes["params_overlay"] = args.params_overlay
+    cfg = dataclasses.replace(cfg, **changes)
+    if cfg.params_overlay is not None and cfg.params_overlay.exists():
+        cp = load_overlay(cp, cfg.params_overlay)
+    if cfg.signing_key is not None:
+        load_signing_key(cfg.signing_key)  # a missing or bad key is a configuration error here
+    home = cfg.home
+
+    def convert(items, on_ground: bool, p_ned, commander):
+        return items_to_plan(items, home, commander=commander, start_on_ground=on_ground, start_p_ned=p_ned)
+
+    if args.gcs_thread:
+        store = ParamStore(cp)
+
+        def validate(items):
+            items_to_plan(items, home, commander=store.controller_params().commander, start_on_ground=True)
+
+        return GcsLink(cfg, store, mission_validate=validate), cp, convert
+    return GcsProcess(cfg, cp), cp, convert
+
+
+def _vehicle_uri(uri: str, *, tlog: Path | None, realtime: bool) -> str:
+    """``uri`` with ``tlog=`` (and ``lockstep=0`` in real time) added for MAVLink links."""
+    from ..hal.uri import parse_link_uri
+
+    u = parse_link_uri(uri)
+    if u.scheme != "mavlink+tcp":
+        if tlog is not None:
+            raise ValueError(f"--tlog needs a mavlink+tcp vehicle link, got {uri!r}")
+        return uri
+    extra = []
+    if tlog is not None:
+        if "tlog" in u.params:
+            raise ValueError(f"{uri!r}: give the tlog either in the URI or with --tlog, not both")
+        extra.append("tlog=" + quote(str(tlog), safe="/"))
+    if realtime and "lockstep" not in u.params:
+        extra.append("lockstep=0")
+    if not extra:
+        return uri
+    return uri + ("&" if "?" in uri else "?") + "&".join(extra)
+
+
+def _set_realtime_priority(prio: int) -> None:
+    """SCHED_FIFO for the calling thread only (Linux applies the policy per thread): set
+    after the links opened, so Zenoh's runtime threads stay on the normal policy and only
+    the control loop preempts everything else when its tick is due. Refused (no
+    privilege, not Linux): say so and go on with the normal policy."""
+    if not 1 <= prio <= 99:
+        print(f"uam-fc: --rt-priority {prio}: must be 1..99; normal policy kept", file=sys.stderr)
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+    except (AttributeError, OSError) as exc:
+        print(f"uam-fc: --rt-priority {prio} refused ({exc}); normal policy kept", file=sys.stderr)
+
+
+def _close(*links) -> None:
+    for link in links:
+        if link is not None:
+            link.close()
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    from ..hal.uri import open_arm_link, open_vehicle_link, parse_link_uri
+    from ..mission import load_mission
+
+    try:
+        mf = load_mission(args.mission) if args.mission is not None else None
+        plan = mf.mission if mf is not None else None
+        vehicle_path = args.vehicle or (plan.vehicle_path if plan is not None else None) or default_vehicle_path()
+        vp = load_vehicle(vehicle_path)
+        cp = load_controller(args.controller)
+        if args.no_estimator:
+            cp = dataclasses.replace(cp, features=cp.features.without_estimators())
+        arm_rate = args.arm_state_rate
+        if arm_rate is None:
+            arm_rate = mf.world.sensors.arm_rate if mf is not None else 100.0
+        name = args.vehicle_name or vp.name
+        vehicle_uri = _vehicle_uri(args.vehicle_link, tlog=args.tlog, realtime=args.realtime)
+        parse_link_uri(args.arm_link)
+        if args.no_autostart and plan is None:
+            raise ValueError("--no-autostart needs --mission")
+        if not 0.0 <= args.lockstep_spin_us <= 1e6:
+            raise ValueError(f"--lockstep-spin-us {args.lockstep_spin_us:g}: 0..1000000")
+        gcs, cp, convert = build_gcs(args, cp)
+    except (ConfigError, ValueError) as exc:
+        print(f"uam-fc: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+    except OSError as exc:
+        print(f"uam-fc: {exc}", file=sys.stderr)
+        return EXIT_LINK
+    if gcs is not None and not args.gcs_thread:
+        gcs.launch()  # its interpreter starts (~1 s) while the vehicle and arm links open
+    vehicle = arm = None
+    try:
+        vehicle = open_vehicle_link(vehicle_uri)
+        arm = open_arm_link(args.arm_link, name)
+    except (ValueError, LinkError, OSError) as exc:
+        _close(vehicle, gcs)
+        print(f"uam-fc: {exc}", file=sys.stderr)
+        return EXIT_CONFIG if isinstance(exc, ValueError) else EXIT_LINK
+    try:
+        fs = cp.failsafe
+        cp = dataclasses.replace(cp, failsafe=dataclasses.replace(
+            fs,
+            odometry_timeout=fs.odometry_timeout if args.odometry_timeout is None else args.odometry_timeout,
+            arm_timeout=fs.arm_timeout if args.arm_timeout is None else args.arm_timeout,
+            plant_timeout=fs.plant_timeout if args.plant_timeout is None else args.plant_timeout,
+        ))
+        options = OnboardOptions(
+            lockstep=not args.realtime,
+            arm_state_rate_hz=arm_rate,
+            lockstep_timeout_s=args.lockstep_timeout,
+            lockstep_spin_s=args.lockstep_spin_us * 1e-6,
+            connect_timeout_s=args.connect_timeout,
+            log_hz=args.log_hz,
+            max_mission_time_s=args.max_time,
+            log_path=args.log,
+            summary_path=args.summary,
+            autostart=not args.no_autostart,
+        )
+        onboard = Onboard(vp, cp, plan, vehicle, arm, options, gcs=gcs, mission_converter=convert)
+    except ValueError as exc:
+        _close(vehicle, arm, gcs)
+        print(f"uam-fc: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+
+    if args.rt_priority is not None:
+        _set_realtime_priority(args.rt_priority)
+
+    def on_signal(signum, frame):
+        onboard.stop(signum)
+
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        handlers = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    if gcs is not None:
+        if args.gcs_thread:
+            sys.setswitchinterval(0.0005)  # the GCS thread hands the interpreter back within 0.5 ms
+        try:
+            if args.gcs_thread:
+                gcs.start()
+            else:
+                gcs.wait_ready()
+        except OSError as exc:
+            _close(vehicle, arm)
+            print(f"uam-fc: {exc}", file=sys.stderr)
+            return EXIT_LINK
+    try:
+        result = onboard.run()
+    except Exception as exc:
+        print(f"uam-fc: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        traceback.print_exc()
+        return EXIT_INTERNAL
+    finally:
+        for s, h in handlers.items():
+            signal.signal(s, h)
+        if gcs is not None:
+            gcs.close()
+    st = result.stats
+    print(
+        json.dumps(
+            json_ready(
+                {
+                    "completed": result.completed,
+                    "exit_code": result.exit_code,
+                    "reason": result.reason,
+                    "mode": st.mode,
+                    "ticks": st.ticks,
+                    "ticks_per_s_wall": st.ticks_per_s_wall,
+                    "latency_p50_s": st.latency.p50_s,
+                    "latency_p99_s": st.latency.p99_s,
+                    "lateness_p99_s": st.scheduler.lateness_p99_s if st.scheduler is not None else None,
+                    "events": [f"{e.t_s:.3f} {e.event}" for e in result.events],
+                }
+            )
+        )
+    )
+    if result.exit_code != EXIT_OK:
+        print(f"uam-fc: {result.reason}", file=sys.stderr)
+    return result.exit_code
+

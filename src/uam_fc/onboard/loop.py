@@ -1,0 +1,748 @@
+"""The onboard loop: what would run on the vehicle's companion computer.
+
+:class:`Onboard` drives one :class:`~uam_fc.flight_controller.FlightController` from the two
+HAL links (``docs/links.md``) and, when given a mission, runs the
+:class:`~uam_fc.trajectory.MissionSequencer` onboard (as a PX4 mission runs on the
+autopilot); :func:`uam_fc.onboard.cli.main` is the command line around it. The wire protocol with the plant
+is ``docs/sitl_protocol.md``; this module is the controller half of it.
+
+Lockstep (default; the plant owns time)
+---------------------------------------
+The controller's clock is a :class:`~uam_fc.hal.base.SimClock` set from the sample stamps.
+Every ``HIL_SENSOR`` (``ImuSample``) at ``t`` is one tick:
+
+1. the vehicle link is drained (the ``ODOMETRY`` of ``t`` precedes the ``HIL_SENSOR`` on
+   the same stream; an odometry sample is kept until the next tick uses it);
+2. if an arm state is due at ``t`` (``t`` a multiple of ``1 / arm_state_rate_hz``, in
+   integer microseconds) the arm link is waited on for it, at most
+   ``lockstep_timeout_s`` of wall time. After one such wait times out the controller stops
+   waiting (it only polls) until an arm state arrives again, so a dead arm link costs one
+   timeout, not one per arm tick;
+3. ``FlightController.update(t, ...)`` runs once;
+4. the arm command is sent first, then ``HIL_ACTUATOR_CONTROLS`` stamped ``t``.
+
+Arm commands: exactly one per tick on the arm-command grid, stamped ``t``; the first
+odometry is held back until a tick on the start grid (:mod:`uam_fc.onboard.lockstep`;
+``arm_cmd_resent``, ``arm_cmd_misaligned`` in the statistics).
+
+Each wait (for the next ``HIL_SENSOR``, for a due arm state) first polls the link for up
+to ``lockstep_spin_s`` (``--lockstep-spin-us``, 1 ms from the command line) and only then
+blocks: waking from a sleep costs tens of microseconds per exchange on a virtual machine
+(``docs/sitl_protocol.md``).
+
+A sample stamped at or before the last tick is dropped and counted
+(``duplicate_samples``); an IMU stamp that goes *backwards* means the plant restarted,
+which ends the run like a plant death (exit 3).
+
+Real time (``lockstep=False``)
+------------------------------
+A :class:`~uam_fc.scheduler.Scheduler` at ``rates.inner_hz`` on a
+:class:`~uam_fc.hal.base.MonotonicClock`; each tick polls both links without blocking,
+takes the newest odometry, IMU and arm state, runs the controller and sends (arm command
+first). Commands carry the stamp of the newest vehicle sample received, so the plant can
+tell the age of the state each command answers. The run records wake lateness, overruns
+(scheduler stats) and the state-to-actuator latency: from the reception of the newest
+vehicle sample (``LinkStats.last_rx_monotonic_s``) to the return of ``send_actuators``.
+The latency is measured in lockstep too (there it includes the arm-state wait).
+
+Mission
+-------
+The mission starts at the first tick where an odometry sample and an arm state are at hand
+(and, in lockstep, on the loop grid above): :class:`~uam_fc.trajectory.StartState` takes
+the position and yaw of the odometry sample the controller starts from and the tool point
+``Arm.forward_kinematics(q)`` of the newest arm state. Mission time is controller time
+minus that start time (a ``t_mission`` column in the log; ``t`` is controller time, the
+plant's in lockstep, so the log merges with the plant's). Setpoints are built from the
+reference as ``uam_sitl.runner`` does (the reference is refreshed on ticks where the
+controller reads setpoints, and on log ticks; ``vehicle_p_ned`` is not passed, as there).
+When the sequencer reports done, the tick's commands are sent (the last actuator message),
+the links are closed and the log and summary written: exit 0. A mission that has not
+finished ``max_mission_time_s`` after its start (default ``1.5 x`` the nominal duration
+``+ 30 s``) ends with exit 1.
+
+Without a mission the controller idles on the ground: disarmed (``Setpoints(armed=False)``,
+position and yaw held where it started, arm holding its posture), until :meth:`Onboard.stop`
+(exit 0).
+
+Faults (``docs/sitl_protocol.md``, "End of a run, faults")
+----------------------------------------------------------
+Time unit: every time the loop compares (the timeout base ``now_us``, the lockstep
+wait, the link supervision) is integer microseconds, whatever the mode. The timeout base
+is controller time in lockstep (``t_us``: a fast or slow simulation cannot trip a
+timeout) and monotonic wall time in real time; the plant-death, connect and lockstep waits
+are always wall time. Controller time ``t`` (float seconds) is what the flight controller,
+the commander and the log are given; the state-to-actuator latency is a measurement,
+recorded in seconds.
+
+* **Odometry and arm-link timeouts**: :mod:`uam_fc.failsafe` (its docstring), with the
+  timeouts of ``failsafe:`` (:class:`~uam_fc.control.params.FailsafeParams`). While the
+  arm link is lost the arm holds its last setpoint: the flight controller gets no arm
+  target (its arm loop then re-issues its last joint setpoint with zero rate, re-sent every
+  arm tick) and ``arm=None`` (it keeps its last arm state, so the arm feedforward is
+  frozen). The vehicle keeps flying the mission; a mission that ends while the arm link is
+  lost does not count as completed (exit 1). The log rows of a failsafe descent have
+  ``failsafe`` set (and step kind 0).
+* **Plant death**: the vehicle link is not connected for ``failsafe.plant_timeout`` after
+  having been connected (or never connects within ``connect_timeout_s``): the log is
+  written, exit 3 with the reason.
+* Malformed or invalid messages are dropped and counted by the HAL (``LinkStats``, in the
+  summary); non-finite samples are also rejected by the flight controller
+  (``rejected_samples``). A real bug (an exception from the controller or a
+  ``LinkEncodeError`` from a send) propagates: the links are closed and the log and summary
+  are written with reason ``internal error`` before it does.
+
+Exit codes: :mod:`uam_fc.onboard.result`.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..commander import Arm, Commander, Mode, NavInput, SetMode
+from ..config import VehicleParams
+from ..control.params import ControllerParams
+from ..failsafe import Failsafe
+from ..flight_controller import FlightController, Setpoints
+from ..flight_log import ColumnLog, fc_log_row
+from ..hal.base import ArmLink, MonotonicClock, SimClock, VehicleLink, spin_poll
+from ..messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, PositionSetpoint, VehicleState
+from ..mission import MissionPlan
+from ..scheduler import RingStats, Scheduler
+from ..trajectory import Reference, StartState, mission_time_limit, nominal_duration
+from .gcs_bridge import GcsBridge
+from .lockstep import ArmCommandAligner, TickGrid, us
+from .result import (
+    EXIT_INCOMPLETE,
+    EXIT_INTERNAL,
+    EXIT_OK,
+    EXIT_PLANT_LOST,
+    OnboardEvent,
+    OnboardResult,
+    OnboardStats,
+    TimingStats,
+    write_outputs,
+)
+
+__all__ = ["OnboardOptions", "Onboard", "yaw_of"]
+
+_STATS_WINDOW = 1 << 16
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
+_DISARMED = Setpoints(armed=False)
+
+
+def _mono_us() -> int:
+    """Monotonic wall time, integer microseconds (the loop's one time unit)."""
+    return time.monotonic_ns() // 1000
+
+
+def yaw_of(q) -> float:
+    """Yaw (rad) of the quaternion ``q`` (``[w, x, y, z]``)."""
+    w, x, y, z = (float(v) for v in q)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _positive(value: float, what: str) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 0.0):
+        raise ValueError(f"{what} must be finite and > 0, got {value!r}")
+    return v
+
+
+def _synthetic_reference(t: float, vehicle: PositionSetpoint, kind: str) -> Reference:
+    """A Reference for log rows outside the mission (``kind``: waiting)."""
+    return Reference(
+        t_s=t, step_index=-1, step_type=kind, phase=kind, vehicle=vehicle, yaw_rate=0.0,
+        arm_frd=None, ee=None, contact=None, ee_tracking=False, done=False,
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class OnboardOptions:
+    """How :class:`Onboard` runs; checked at construction (ValueError). The link timeouts
+    are not here: they are ``failsafe:`` of the controller parameters (one source).
+
+    Attributes:
+        lockstep: follow the plant's clock (``docs/sitl_protocol.md``) or run in real time.
+        arm_state_rate_hz: rate of the plant's arm states (lockstep waits for due ones).
+        lockstep_timeout_s: longest wall-time wait for a due arm state.
+        connect_timeout_s: the vehicle link must first connect within this (wall).
+        log_hz: log rows per second of controller time.
+        max_mission_time_s: mission time limit (None: ``1.5 x nominal + 30 s``).
+        log_path, summary_path: where :meth:`Onboard.run` writes the ``.npz`` log and the
+            JSON summary at the end (also after a plant death or an internal error).
+        poll_interval_s: longest blocking wait on a link, so :meth:`Onboard.stop` and link
+            loss are noticed within about this (wall).
+        lockstep_spin_s: lockstep only: poll the links this long (wall) before a blocking
+            wait (:func:`~uam_fc.hal.base.spin_poll`). Pays when the plant is another
+            process (``uam-fc`` sets ``DEFAULT_LOCKSTEP_SPIN_S``); 0 (default) for a plant
+            in this process, whose threads would only fight over the GIL.
+        autostart: with a mission: arm and start it at once (False: wait on the ground for
+            a ground station).
+    """
+
+    lockstep: bool
+    arm_state_rate_hz: float = 100.0
+    lockstep_timeout_s: float = 2.0
+    connect_timeout_s: float = 30.0
+    log_hz: float = 100.0
+    max_mission_time_s: float | None = None
+    log_path: Path | None = None
+    summary_path: Path | None = None
+    poll_interval_s: float = 0.05
+    lockstep_spin_s: float = 0.0
+    autostart: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("lockstep_timeout_s", "connect_timeout_s", "poll_interval_s"):
+            _positive(getattr(self, name), name)
+        s = self.lockstep_spin_s
+        if not (isinstance(s, (int, float)) and 0.0 <= s <= 1.0):
+            raise ValueError(f"lockstep_spin_s must be in [0, 1] s, got {s!r}")
+        if self.max_mission_time_s is not None:
+            _positive(self.max_mission_time_s, "max_mission_time_s")
+        for name in ("log_path", "summary_path"):
+            p = getattr(self, name)
+            if p is not None and not isinstance(p, Path):
+                object.__setattr__(self, name, Path(p))
+
+
+class Onboard:
+    """The onboard process as a library object; see the module docstring.
+
+    Args:
+        vehicle_params, controller_params: as for :class:`FlightController`; the link
+            timeouts are ``controller_params.failsafe``.
+        mission_plan: the mission to fly, or None to idle disarmed until :meth:`stop`.
+        vehicle_link, arm_link: controller-side HAL links (owned: closed by :meth:`run`).
+        options: :class:`OnboardOptions`.
+        clock: lockstep: a :class:`SimClock` (default ``SimClock(advance_on_sleep=False)``),
+            set from the IMU stamps; real time: any clock (default :class:`MonotonicClock`).
+        gcs: the ground-station link (``GcsLink`` or ``GcsProcess``), or None.
+        mission_converter: ``(items, on_ground, p_ned, commander_params) -> conversion``
+            for missions the ground station uploads.
+    """
+
+    def __init__(
+        self,
+        vehicle_params: VehicleParams,
+        controller_params: ControllerParams,
+        mission_plan: MissionPlan | None,
+        vehicle_link: VehicleLink,
+        arm_link: ArmLink,
+        options: OnboardOptions,
+        *,
+        clock=None,
+        gcs=None,
+        mission_converter=None,
+    ) -> None:
+        if not isinstance(options, OnboardOptions):
+            raise TypeError(f"options must be OnboardOptions, got {type(options).__name__}")
+        self.vp = vehicle_params
+        self.cp = controller_params
+        self.plan = mission_plan
+        self.options = options
+        self.vehicle_link = vehicle_link
+        if isinstance(getattr(type(vehicle_link), "last_rx_monotonic_s", None), property):
+            # read every tick: the attribute, not a whole stats snapshot
+            self._last_rx_mono = lambda: vehicle_link.last_rx_monotonic_s
+        else:
+            self._last_rx_mono = lambda: vehicle_link.stats().last_rx_monotonic_s
+        self.arm_link = arm_link
+        self.lockstep = bool(options.lockstep)
+        if clock is None:
+            clock = SimClock(advance_on_sleep=False) if self.lockstep else MonotonicClock()
+        if self.lockstep and not hasattr(clock, "advance_to"):
+            raise TypeError("lockstep needs a SimClock-like clock (with advance_to)")
+        self.clock = clock
+        self.poll_interval_s = options.poll_interval_s
+        self._poll_interval_us = us(options.poll_interval_s)
+        self._lockstep_timeout_us = us(options.lockstep_timeout_s)
+        self._connect_timeout_us = us(options.connect_timeout_s)
+        self.lockstep_spin_s = float(options.lockstep_spin_s) if self.lockstep else 0.0
+        self._vehicle_poll0 = lambda: vehicle_link.poll(timeout_s=0.0)
+        self._arm_poll0 = lambda: arm_link.poll(timeout_s=0.0)
+        rates = controller_params.rates
+        self.grid = TickGrid.of(options.arm_state_rate_hz, rates.arm_hz, rates.outer_hz, options.log_hz)
+        self._arm_state_us = self.grid.arm_state_us  # read every tick: one attribute
+        self._aligner = ArmCommandAligner(self.grid.arm_cmd_us)
+        self._align = self._aligner.align
+        self.failsafe = Failsafe(controller_params.failsafe, mission=mission_plan is not None)
+        self.fc = FlightController(vehicle_params, controller_params)
+        self.autostart = bool(options.autostart) and mission_plan is not None
+        self.commander = Commander(controller_params.commander, mission=mission_plan,
+                                   landed=mission_plan is None or mission_plan.start == "ground")
+        self.gcs = gcs
+        self._gcs = GcsBridge(gcs, self, mission_converter) if gcs is not None else None
+        self.tool_frd = (0.0, 0.0, 0.0)
+        self.last_update_s = 0.0
+        self._stop = threading.Event()
+        self._stop_signal: int | None = None
+        self._ran = False
+        self.log = ColumnLog()
+        self.events: list[OnboardEvent] = []
+        # -- run state
+        self._finished = False
+        self._exit_code = EXIT_OK
+        self._reason = ""
+        self._completed = False
+        self._ticks = 0
+        self._t = 0.0
+        self._last_tick_us = -1
+        self._next_log_us = 0
+        self.started = False
+        self._t_ready: float | None = None
+        self._t0 = 0.0  # mission (or idle) start, controller time
+        self._ref: Reference | None = None
+        self._sp: Setpoints = _DISARMED
+        self._sp_arm_lost = False
+        self._mission_limit_s = math.inf
+        self._odo: VehicleState | None = None  # newest odometry received
+        self._arm: ArmState | None = None  # newest arm state received
+        self._arm_wait = True
+        self._stamp = 0.0  # newest vehicle sample time (real-time command stamps)
+        # -- link supervision (wall, us)
+        self._ever_connected = False
+        self._down_since_us: int | None = None
+        self._mono0_us = 0
+        # -- statistics
+        self._latency = RingStats(_STATS_WINDOW)
+        self._update_t = RingStats(_STATS_WINDOW)
+        self._n_latency = 0
+        self._arm_wait_timeouts = 0
+        self._duplicates = 0
+        self._sched: Scheduler | None = None
+        self._wall = 0.0
+
+    # -- control ---------------------------------------------------------------------
+    def stop(self, signum: int | None = None) -> None:
+        """Ask the loop to end after the current tick (thread- and signal-handler-safe).
+        ``signum``: the signal that asked, for the exit code of an interrupted mission."""
+        if signum is not None and self._stop_signal is None:
+            self._stop_signal = int(signum)
+        self._stop.set()
+
+    @property
+    def in_failsafe(self) -> bool:
+        return self.failsafe.active
+
+    @property
+    def arm_link_lost(self) -> bool:
+        return self.failsafe.arm_lost
+
+    @property
+    def arm_state(self) -> ArmState | None:
+        """The newest arm state received, or None."""
+        return self._arm
+
+    @property
+    def odometry_ok(self) -> bool:
+        """Odometry received and not timed out."""
+        return self._odo is not None and not self.failsafe.odometry_lost
+
+    @property
+    def arm_ok(self) -> bool:
+        """An arm state received and the arm link not timed out."""
+        return self._arm is not None and not self.failsafe.arm_lost
+
+    def run(self) -> OnboardResult:
+        """Run until the mission ends, :meth:`stop`, or the plant is lost. Closes the links,
+        writes the log and summary (if paths were given) and returns the result."""
+        if self._ran:
+            raise RuntimeError("Onboard.run() can be called only once")
+        self._ran = True
+        self._mono0_us = _mono_us()
+        wall0 = time.perf_counter()
+        try:
+            if self.lockstep:
+                self._run_lockstep()
+            else:
+                self._run_realtime()
+        except BaseException as exc:
+            self._wall = time.perf_counter() - wall0
+            self._close_links()
+            if isinstance(exc, KeyboardInterrupt):  # no signal handler installed (library use)
+                self.stop(signal.SIGINT)
+                self._finish_stopped()
+            elif not self._finished:
+                self._finish(EXIT_INTERNAL, f"internal error: {type(exc).__name__}: {exc}")
+            try:
+                self._write_outputs(self._result())
+            except Exception:  # the original error matters more
+                pass
+            raise
+        self._wall = time.perf_counter() - wall0
+        self._close_links()
+        result = self._result()
+        self._write_outputs(result)
+        return result
+
+    # -- loops -----------------------------------------------------------------------
+    def _run_lockstep(self) -> None:
+        vehicle = self.vehicle_link
+        pending_odo: VehicleState | None = None
+        while not self._finished:
+            if self._stop.is_set():
+                self._finish_stopped()
+                break
+            msgs = spin_poll(self._vehicle_poll0, self.lockstep_spin_s) if self.lockstep_spin_s else None
+            if not msgs:
+                msgs = vehicle.poll(timeout_s=self.poll_interval_s)
+            if msgs:
+                rx_mono = self._last_rx_mono()
+                for m in msgs:
+                    t_us = us(m.t_s)
+                    if t_us <= self._last_tick_us:
+                        if isinstance(m, ImuSample) and t_us < self._last_tick_us:
+                            self._finish(
+                                EXIT_PLANT_LOST,
+                                f"plant restarted: IMU time went back from {self._last_tick_us * 1e-6:.6f} s to {m.t_s:.6f} s",
+                            )
+                            break
+                        self._duplicates += 1
+                        continue
+                    if isinstance(m, VehicleState):
+                        pending_odo = m
+                        continue
+                    self.clock.advance_to(m.t_s)
+                    self._lockstep_tick(m, pending_odo, rx_mono)
+                    pending_odo = None
+                    if self._finished:
+                        break
+            if not self._finished:
+                self._supervise_link()
+
+    def _lockstep_tick(self, imu: ImuSample, odo: VehicleState | None, rx_mono: float | None) -> None:
+        t = imu.t_s
+        t_us = us(t)
+        arm_new = self._drain_arm(0.0)
+        if self._arm_wait and t_us % self._arm_state_us == 0:
+            newest = arm_new if arm_new is not None else self._arm
+            if newest is None or us(newest.t_s) < t_us:
+                deadline_us = _mono_us() + self._lockstep_timeout_us
+                while True:
+                    remaining_us = deadline_us - _mono_us()
+                    if remaining_us <= 0:
+                        self._arm_wait_timeouts += 1
+                        self._arm_wait = False  # until an arm state arrives again
+                        break
+                    got = self._drain_arm(min(remaining_us, self._poll_interval_us) * 1e-6, spin=True)
+                    if got is not None:
+                        arm_new = got
+                        if us(got.t_s) >= t_us:
+                            break
+                    if self._stop.is_set():
+                        break
+        self._tick(t, t_us, t_us, odo, imu, arm_new, rx_mono)
+
+    def _run_realtime(self) -> None:
+        rates = self.cp.rates
+        sched = Scheduler(self.clock, rates.inner_hz, stats_window=_STATS_WINDOW)
+        sched.add_task("control", rates.inner_hz, self._realtime_task)
+        self._sched = sched
+        sched.run(should_stop=lambda: self._finished)
+
+    def _realtime_task(self, tick) -> None:
+        if self._stop.is_set():
+            self._finish_stopped()
+            return
+        odo = imu = None
+        rx_mono = None
+        msgs = self.vehicle_link.poll(timeout_s=0.0)
+        if msgs:
+            rx_mono = self._last_rx_mono()
+            for m in msgs:
+                if isinstance(m, VehicleState):
+                    odo = m
+                else:
+                    imu = m
+                if m.t_s > self._stamp:
+                    self._stamp = m.t_s
+        arm_new = self._drain_arm(0.0)
+        self._supervise_link()
+        if self._finished:
+            return
+        t = tick.now_s
+        self._tick(t, us(t), _mono_us(), odo, imu, arm_new, rx_mono)
+
+    # -- one tick ----------------------------------------------------------------------
+    def _tick(self, t, t_us, now_us, odo, imu, arm_new, rx_mono) -> None:
+        """``t``: controller time (s), ``t_us`` the same in integer microseconds;
+        ``now_us``: the timeout base (module docstring); ``odo``/``imu``/``arm_new``:
+        samples new this tick."""
+        if self._ticks == 0:  # log rows on the log_hz grid of controller time
+            self._next_log_us = self.grid.first_log_us(t_us)
+        self._t = t
+        self._last_tick_us = t_us
+        fc = self.fc
+        fs = self.failsafe
+        if odo is not None:
+            self._odo = odo
+        if arm_new is not None:
+            self._arm = arm_new
+        if fs.update(t, now_us, odo is not None, arm_new is not None, self.started):
+            fs.act(self.commander, t, time.monotonic(), self.nav_input())
+        if fs.events:
+            self._take_failsafe_events()
+        # Start: the controller sees odometry only from the start tick on (see docstring).
+        odo_fc = odo if self.started else None
+        if not self.started and self._ready(t, t_us):
+            odo_fc = self._odo
+            self._start(t)
+        # The ground station is serviced on the ticks that read setpoints, after the
+        # actuator command went out: its cost stays off the state-to-actuator path, and
+        # what it changes is read at the next setpoint tick.
+        gcs_due = self._gcs is not None and fc.setpoints_due()
+        log_due = t_us >= self._next_log_us
+        sp, ref_log = self._setpoints(t, log_due)
+        c0 = time.perf_counter()
+        out = fc.update(t, sp, odometry=odo_fc, imu=imu, arm=arm_new)
+        self.last_update_s = time.perf_counter() - c0
+        self._update_t.add(self.last_update_s)
+        # Arm command first, then the actuators.
+        if self.lockstep:
+            arm_cmd = self._align(t, t_us, out.arm, self._arm)
+        else:
+            arm_cmd = out.arm
+            if arm_cmd is not None:
+                arm_cmd = ArmCommand(self._stamp, arm_cmd.q_sp, arm_cmd.qd_sp)
+        if arm_cmd is not None:
+            self.arm_link.send_command(arm_cmd)
+        act = out.actuators
+        if not self.lockstep:
+            act = ActuatorCommand(self._stamp, act.motors, act.armed)
+        self.vehicle_link.send_actuators(act)
+        if rx_mono is not None and (imu is not None or odo is not None):
+            self._latency.add(time.monotonic() - rx_mono)
+            self._n_latency += 1
+        if gcs_due:
+            self._gcs.service(t)
+        self._ticks += 1
+        if log_due:
+            self._next_log_us = self.grid.next_log_us(t_us)
+            row = fc_log_row(fc, ref_log, t, act.motors)
+            row["t_mission"] = t - self._t0 if self.started else math.nan
+            row["armed"] = bool(act.armed)
+            row["mission_active"] = self.commander.mode is Mode.MISSION and self.commander.armed and not fs.active
+            row["failsafe"] = fs.active
+            row["odometry_lost"] = fs.odometry_lost
+            row["arm_link_lost"] = fs.arm_lost
+            self.log.add(row)
+        self._after_tick(t)
+
+    def _ready(self, t: float, t_us: int) -> bool:
+        if self._odo is None or (self.plan is not None and self._arm is None):
+            return False
+        if self._t_ready is None:
+            self._t_ready = t
+        if not self.lockstep:
+            return True
+        return self.grid.start_due(t, t_us, self._t_ready)
+
+    def refresh_tool(self) -> None:
+        """``tool_frd``: the tool point of the newest arm state (FRD, m), if any."""
+        if self._arm is not None:
+            self.tool_frd = tuple(self.fc.arm_model.forward_kinematics(self._arm.q).tolist())
+
+    def _start(self, t: float) -> None:
+        self.started = True
+        self._t0 = t
+        odo = self._odo
+        yaw = yaw_of(odo.q_wxyz)
+        self.refresh_tool()
+        if not self.autostart:
+            self.event(t, "idle", "disarmed on the ground, waiting for a ground station"
+                        + (f" (mission {self.plan.name} loaded)" if self.plan is not None else ""))
+            return
+        tool = np.array(self.tool_frd)
+        start = StartState(np.array(odo.p_ned, dtype=float), yaw, tool)
+        nav = NavInput(tuple(odo.p_ned), tuple(odo.v_ned), yaw, tool_frd=self.tool_frd)
+        cm = self.commander
+        cm.request(SetMode(Mode.MISSION), t, time.monotonic(), nav)
+        cm.request(Arm(force=True), t, time.monotonic(), nav)
+        cm.take_events() if self.gcs is None else None
+        if self.options.max_mission_time_s is not None:
+            self._mission_limit_s = self.options.max_mission_time_s
+        else:
+            self._mission_limit_s = mission_time_limit(nominal_duration(self.plan, start))
+        self.event(t, "mission_started", f"{self.plan.name}: start {np.round(odo.p_ned, 4).tolist()}, yaw {yaw:.4f} rad")
+
+    def _setpoints(self, t: float, log_due: bool) -> tuple[Setpoints, Reference | None]:
+        if not self.started:
+            return _DISARMED, _synthetic_reference(t, PositionSetpoint(_ZERO3), "waiting") if log_due else None
+        arm_lost = self.failsafe.arm_lost
+        if self._ref is None or self.fc.setpoints_due() or log_due or self._sp_arm_lost != arm_lost:
+            sp, self._ref = self.commander.update(t, time.monotonic(), self.nav_input())
+            self._sp_arm_lost = arm_lost
+            if arm_lost and (sp.ee is not None or sp.arm_frd is not None or sp.contact is not None):
+                # Hold the arm: no arm target, the controller re-issues its last setpoint.
+                sp = Setpoints(vehicle=sp.vehicle, armed=sp.armed)
+            self._sp = sp
+        return self._sp, self._ref
+
+    def nav_input(self) -> NavInput:
+        """What the commander is told of the vehicle now."""
+        nav, fs = self.fc.nav, self.failsafe
+        return NavInput(tuple(nav.p), tuple(nav.v), yaw_of(nav.q), valid=nav.initialized,
+                        odometry_ok=self._odo is not None and not fs.odometry_lost,
+                        arm_ok=self._arm is not None and not fs.arm_lost, in_contact=self.fc.in_contact,
+                        tool_frd=self.tool_frd, failsafe=fs.active)
+
+    def set_params(self, cp: ControllerParams) -> None:
+        """New controller parameters at a tick boundary (from the ground station)."""
+        self.fc.set_params(cp)
+        self.commander.set_params(cp.commander)
+        self.cp = cp
+        self.failsafe.set_params(cp.failsafe)
+
+    def _after_tick(self, t: float) -> None:
+        fs = self.failsafe
+        if fs.active:
+            cm = self.commander
+            if fs.descent_over(cm):
+                fs.land(cm, t, time.monotonic(), self.nav_input(), clear=not self.autostart)
+                self._take_failsafe_events()
+                if self.autostart:
+                    self._finish(EXIT_INCOMPLETE, f"failsafe: odometry lost at t = {fs.t_onset_s:.3f} s; landed and disarmed")
+            return
+        if self.autostart and self.started:
+            if self.commander.mission_done:
+                if fs.arm_lost:
+                    self._finish(EXIT_INCOMPLETE, "mission ended with the arm link lost (arm setpoint held)")
+                else:
+                    self._completed = True
+                    self._finish(EXIT_OK, "mission complete")
+                return
+            if t - self._t0 > self._mission_limit_s:
+                self._finish(EXIT_INCOMPLETE, f"mission time limit {self._mission_limit_s:.1f} s reached")
+
+    # -- links -------------------------------------------------------------------------
+    def _drain_arm(self, timeout_s: float, spin: bool = False) -> ArmState | None:
+        """Newest arm state received (waiting up to ``timeout_s`` for one, after polling
+        ``lockstep_spin_s`` if ``spin``), or None."""
+        states = spin_poll(self._arm_poll0, self.lockstep_spin_s) if spin and self.lockstep_spin_s else None
+        if not states:
+            states = self.arm_link.poll(timeout_s=timeout_s)
+        if not states:
+            return None
+        newest = None
+        floor_us = us(self._arm.t_s) if self._arm is not None else -1
+        for s in states:
+            s_us = us(s.t_s)
+            if s_us <= floor_us and self.lockstep:
+                self._duplicates += 1
+                continue
+            if newest is None or s.t_s >= newest.t_s:
+                newest = s
+        if newest is not None:
+            self._arm_wait = True
+        return newest
+
+    def _supervise_link(self) -> None:
+        now_us = _mono_us()
+        if self.vehicle_link.connected:
+            if self._down_since_us is not None:
+                self.event(self._t, "vehicle_link_restored", f"after {(now_us - self._down_since_us) * 1e-6:.3f} s")
+            self._ever_connected = True
+            self._down_since_us = None
+            return
+        if not self._ever_connected:
+            if now_us - self._mono0_us > self._connect_timeout_us:
+                self._finish(EXIT_PLANT_LOST,
+                             f"no plant: the vehicle link did not connect within {self.options.connect_timeout_s} s")
+            return
+        if self._down_since_us is None:
+            self._down_since_us = now_us
+            self.event(self._t, "vehicle_link_lost")
+        elif now_us - self._down_since_us > self.failsafe.plant_timeout_us:
+            self._finish(
+                EXIT_PLANT_LOST,
+                f"plant lost: vehicle link closed at t = {self._t:.3f} s and not back within "
+                f"{self.failsafe.params.plant_timeout} s",
+            )
+
+    def _close_links(self) -> None:
+        for link in (self.arm_link, self.vehicle_link):
+            try:
+                link.close()
+            except Exception:  # closing is best effort; a broken link is already gone
+                pass
+
+    # -- ending ------------------------------------------------------------------------
+    def event(self, t: float, event: str, detail: str = "") -> None:
+        """Report ``event`` at controller time ``t``."""
+        self.events.append(OnboardEvent(float(t), event, detail))
+
+    def _take_failsafe_events(self) -> None:
+        for e in self.failsafe.take_events():
+            self.events.append(OnboardEvent(float(e.t_s), e.event, e.detail))
+
+    def _finish(self, code: int, reason: str) -> None:
+        if self._finished:
+            return
+        self._finished = True
+        self._exit_code = code
+        self._reason = reason
+
+    def _finish_stopped(self) -> None:
+        sig = self._stop_signal
+        by = f"signal {signal.Signals(sig).name}" if sig is not None else "stop()"
+        if not self.autostart:
+            self._finish(EXIT_OK, f"stopped by {by} (idle)")
+        elif sig is not None:
+            self._finish(128 + sig, f"mission interrupted by {by}")
+        else:
+            self._finish(EXIT_INCOMPLETE, f"mission interrupted by {by}")
+
+    def stats(self) -> OnboardStats:
+        """Timing statistics so far (may be read from another thread while running)."""
+        wall = self._wall if self._wall > 0.0 or not self._ran else (_mono_us() - self._mono0_us) * 1e-6
+        return OnboardStats(
+            mode="lockstep" if self.lockstep else "realtime",
+            ticks=self._ticks,
+            t_end_s=self._t,
+            wall_time_s=wall,
+            ticks_per_s_wall=self._ticks / wall if wall > 0.0 else math.nan,
+            latency=TimingStats.of(self._latency, self._n_latency),
+            update=TimingStats.of(self._update_t, self._ticks),
+            scheduler=None if self._sched is None else self._sched.stats(),
+            arm_state_wait_timeouts=self._arm_wait_timeouts,
+            duplicate_samples=self._duplicates,
+            arm_cmd_resent=self._aligner.resent,
+            arm_cmd_misaligned=self._aligner.misaligned,
+        )
+
+    def _result(self) -> OnboardResult:
+        stats = self.stats()
+        cm = self.commander
+        return OnboardResult(
+            completed=self._completed,
+            exit_code=self._exit_code,
+            reason=self._reason,
+            ticks=self._ticks,
+            stats=stats,
+            events=tuple(self.events),
+            vehicle_link=self.vehicle_link.stats(),
+            arm_link=self.arm_link.stats(),
+            rejected_samples=self.fc.rejected_samples,
+            control_faults=self.fc.control_faults,
+            sequencer_warnings=tuple(cm.warnings) + tuple(w for w in cm.live_warnings() if w not in cm.warnings),
+            mission=self.plan.name if self.plan is not None else None,
+            mission_time_s=(self._t - self._t0) if self.started and self.autostart else None,
+            odometry_failsafe=self.failsafe.active,
+            arm_link_lost=self.failsafe.arm_lost,
+            log=self.log,
+            gcs_link=self.gcs.stats() if self.gcs is not None else None,
+            commander={"mode": cm.mode.value, "armed": cm.armed, "landed": cm.landed,
+                       "mission_current": cm.mission_current, "mission_done": cm.mission_done},
+        )
+
+    def _write_outputs(self, result: OnboardResult) -> None:
+        write_outputs(result, self.options.log_path, self.options.summary_path)
