@@ -24,8 +24,9 @@ controller configuration, also set from the ground station).
 * **Arm-link timeout** (no arm state for ``arm_timeout`` s after the first one, or, with a
   mission, after the first odometry): ``arm_lost``; the loop holds the arm's last setpoint.
   An arm state that arrives again clears it (``arm_link_restored``).
-* ``plant_timeout`` (wall, the vehicle link down) is supervised by the loop; it is held
-  here in microseconds so that the timeouts have one source.
+* **Plant death** (:meth:`Failsafe.vehicle_link`, wall time): the vehicle link is not
+  connected for ``plant_timeout`` s after having been connected, or never connects within
+  the loop's connect timeout. The loop ends the run (exit 3) with the reason returned.
 
 The contact guard sits beside this module.
 """
@@ -74,11 +75,16 @@ class Failsafe:
 
     __slots__ = ("params", "mission", "odometry_timeout_us", "arm_timeout_us", "plant_timeout_us",
                  "odometry_rx_us", "first_odometry_rx_us", "arm_rx_us", "odometry_lost", "arm_lost",
-                 "active", "t_onset_s", "events", "_trip_at")
+                 "active", "t_onset_s", "events", "_trip_at", "connect_timeout_s", "_connect_timeout_us",
+                 "_ever_connected", "_down_since_us")
 
-    def __init__(self, params: FailsafeParams, *, mission: bool) -> None:
+    def __init__(self, params: FailsafeParams, *, mission: bool, connect_timeout_s: float = 30.0) -> None:
         self.set_params(params)
         self.mission = bool(mission)
+        self.connect_timeout_s = connect_timeout_s
+        self._connect_timeout_us = int(round(float(connect_timeout_s) * 1e6))  # checked by OnboardOptions
+        self._ever_connected = False
+        self._down_since_us: int | None = None
         self.odometry_rx_us: int | None = None
         self.first_odometry_rx_us: int | None = None
         self.arm_rx_us: int | None = None
@@ -128,6 +134,28 @@ class Failsafe:
                 what = "no arm state yet" if self.arm_rx_us is None else f"no arm state for {self.params.arm_timeout} s"
                 self.events.append(FailsafeEvent(t_s, "arm_link_timeout", f"{what}: arm setpoint held, arm feedforward frozen"))
         return tripped
+
+    def vehicle_link(self, t_s: float, wall_us: int, start_us: int, connected: bool) -> str | None:
+        """The vehicle link's connection at wall time ``wall_us`` (the loop started at
+        ``start_us``; controller time ``t_s`` for the events). A reason when the plant is
+        lost (or never connected), else None."""
+        if connected:
+            if self._down_since_us is not None:
+                self.events.append(FailsafeEvent(t_s, "vehicle_link_restored", f"after {(wall_us - self._down_since_us) * 1e-6:.3f} s"))
+            self._ever_connected = True
+            self._down_since_us = None
+            return None
+        if not self._ever_connected:
+            if wall_us - start_us > self._connect_timeout_us:
+                return f"no plant: the vehicle link did not connect within {self.connect_timeout_s} s"
+            return None
+        if self._down_since_us is None:
+            self._down_since_us = wall_us
+            self.events.append(FailsafeEvent(t_s, "vehicle_link_lost"))
+        elif wall_us - self._down_since_us > self.plant_timeout_us:
+            return (f"plant lost: vehicle link closed at t = {t_s:.3f} s and not back within "
+                    f"{self.params.plant_timeout} s")
+        return None
 
     # -- policy --------------------------------------------------------------------
     def act(self, cm: Commander, t_s: float, wall_s: float, nav: NavInput) -> None:

@@ -12,32 +12,9 @@ The failsafes are :mod:`uam_fc.failsafe`.
 """
 
 from .cli import main
-from .loop import Onboard, OnboardOptions
-from .result import (
-    EXIT_CONFIG,
-    EXIT_INCOMPLETE,
-    EXIT_INTERNAL,
-    EXIT_LINK,
-    EXIT_OK,
-    EXIT_PLANT_LOST,
-    OnboardEvent,
-    OnboardResult,
-    OnboardStats,
-    TimingStats,
-)
+from .loop import Onboard
+from .options import OnboardOptions
+from .result import *  # noqa: F403  (the exit codes and the result types)
+from .result import __all__ as _result_names
 
-__all__ = [
-    "EXIT_OK",
-    "EXIT_INCOMPLETE",
-    "EXIT_CONFIG",
-    "EXIT_PLANT_LOST",
-    "EXIT_LINK",
-    "EXIT_INTERNAL",
-    "OnboardEvent",
-    "TimingStats",
-    "OnboardStats",
-    "OnboardResult",
-    "Onboard",
-    "OnboardOptions",
-    "main",
-]
+__all__ = ["Onboard", "OnboardOptions", "main", *_result_names]

@@ -3,8 +3,8 @@
 :class:`Onboard` drives one :class:`~uam_fc.flight_controller.FlightController` from the two
 HAL links (``docs/links.md``) and, when given a mission, runs the
 :class:`~uam_fc.trajectory.MissionSequencer` onboard (as a PX4 mission runs on the
-autopilot); :func:`uam_fc.onboard.cli.main` is the command line around it. The wire protocol with the plant
-is ``docs/sitl_protocol.md``; this module is the controller half of it.
+autopilot); :func:`uam_fc.onboard.cli.main` is the command line around it. This module is
+the controller half of ``docs/sitl_protocol.md``.
 
 Lockstep (default; the plant owns time)
 ---------------------------------------
@@ -21,18 +21,12 @@ Every ``HIL_SENSOR`` (``ImuSample``) at ``t`` is one tick:
 3. ``FlightController.update(t, ...)`` runs once;
 4. the arm command is sent first, then ``HIL_ACTUATOR_CONTROLS`` stamped ``t``.
 
-Arm commands: exactly one per tick on the arm-command grid, stamped ``t``; the first
-odometry is held back until a tick on the start grid (:mod:`uam_fc.onboard.lockstep`;
-``arm_cmd_resent``, ``arm_cmd_misaligned`` in the statistics).
-
-Each wait (for the next ``HIL_SENSOR``, for a due arm state) first polls the link for up
-to ``lockstep_spin_s`` (``--lockstep-spin-us``, 1 ms from the command line) and only then
-blocks: waking from a sleep costs tens of microseconds per exchange on a virtual machine
-(``docs/sitl_protocol.md``).
-
-A sample stamped at or before the last tick is dropped and counted
-(``duplicate_samples``); an IMU stamp that goes *backwards* means the plant restarted,
-which ends the run like a plant death (exit 3).
+Arm commands: one per tick on the arm-command grid, stamped ``t``; the first odometry is
+held back until a tick on the start grid (:mod:`uam_fc.onboard.lockstep`). Each wait first
+polls the link for up to ``lockstep_spin_s`` (1 ms from the command line), then blocks:
+waking from a sleep costs tens of microseconds per exchange on a virtual machine. A sample
+stamped at or before the last tick is dropped and counted (``duplicate_samples``); an IMU
+stamp that goes *backwards* means the plant restarted: exit 3, as a plant death.
 
 Real time (``lockstep=False``)
 ------------------------------
@@ -47,21 +41,15 @@ The latency is measured in lockstep too (there it includes the arm-state wait).
 
 Mission
 -------
-The mission starts at the first tick where an odometry sample and an arm state are at hand
-(and, in lockstep, on the loop grid above): :class:`~uam_fc.trajectory.StartState` takes
-the position and yaw of the odometry sample the controller starts from and the tool point
-``Arm.forward_kinematics(q)`` of the newest arm state. Mission time is controller time
-minus that start time (a ``t_mission`` column in the log; ``t`` is controller time, the
-plant's in lockstep, so the log merges with the plant's). Setpoints are built from the
-reference as ``uam_sitl.runner`` does (the reference is refreshed on ticks where the
-controller reads setpoints, and on log ticks; ``vehicle_p_ned`` is not passed, as there).
-When the sequencer reports done, the tick's commands are sent (the last actuator message),
-the links are closed and the log and summary written: exit 0. A mission that has not
-finished ``max_mission_time_s`` after its start (default ``1.5 x`` the nominal duration
-``+ 30 s``) ends with exit 1.
-
-Without a mission the controller idles on the ground: disarmed (``Setpoints(armed=False)``,
-position and yaw held where it started, arm holding its posture), until :meth:`Onboard.stop`
+The mission starts at the first tick with an odometry sample and an arm state at hand (in
+lockstep, on the start grid): :class:`~uam_fc.trajectory.StartState` takes the position
+and yaw of that odometry and the tool point of the newest arm state. Mission time is
+controller time minus the start (``t_mission`` in the log; ``t`` is the plant's time in
+lockstep, so the logs merge). The commander's setpoints are refreshed on ticks where the
+controller reads setpoints, and on log ticks. When the mission is done, the tick's
+commands are sent, the links closed, the log and summary written: exit 0. Not finished
+``max_mission_time_s`` after its start (default ``1.5 x`` nominal ``+ 30 s``): exit 1.
+Without a mission the controller idles disarmed on the ground until :meth:`Onboard.stop`
 (exit 0).
 
 Faults (``docs/sitl_protocol.md``, "End of a run, faults")
@@ -82,9 +70,7 @@ recorded in seconds.
   frozen). The vehicle keeps flying the mission; a mission that ends while the arm link is
   lost does not count as completed (exit 1). The log rows of a failsafe descent have
   ``failsafe`` set (and step kind 0).
-* **Plant death**: the vehicle link is not connected for ``failsafe.plant_timeout`` after
-  having been connected (or never connects within ``connect_timeout_s``): the log is
-  written, exit 3 with the reason.
+* **Plant death** (:mod:`uam_fc.failsafe`): the log is written, exit 3 with the reason.
 * Malformed or invalid messages are dropped and counted by the HAL (``LinkStats``, in the
   summary); non-finite samples are also rejected by the flight controller
   (``rejected_samples``). A real bug (an exception from the controller or a
@@ -100,8 +86,6 @@ import math
 import signal
 import threading
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -118,19 +102,11 @@ from ..scheduler import RingStats, Scheduler
 from ..trajectory import Reference, StartState, mission_time_limit, nominal_duration
 from .gcs_bridge import GcsBridge
 from .lockstep import ArmCommandAligner, TickGrid, us
-from .result import (
-    EXIT_INCOMPLETE,
-    EXIT_INTERNAL,
-    EXIT_OK,
-    EXIT_PLANT_LOST,
-    OnboardEvent,
-    OnboardResult,
-    OnboardStats,
-    TimingStats,
-    write_outputs,
-)
+from .options import OnboardOptions
+from .result import EXIT_INCOMPLETE, EXIT_INTERNAL, EXIT_OK, EXIT_PLANT_LOST, OnboardEvent, OnboardResult, OnboardStats
+from .result import TimingStats, write_outputs
 
-__all__ = ["OnboardOptions", "Onboard", "yaw_of"]
+__all__ = ["Onboard", "yaw_of"]
 
 _STATS_WINDOW = 1 << 16
 _ZERO3 = np.zeros(3)
@@ -149,69 +125,12 @@ def yaw_of(q) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def _positive(value: float, what: str) -> float:
-    v = float(value)
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"{what} must be finite and > 0, got {value!r}")
-    return v
-
-
 def _synthetic_reference(t: float, vehicle: PositionSetpoint, kind: str) -> Reference:
     """A Reference for log rows outside the mission (``kind``: waiting)."""
     return Reference(
         t_s=t, step_index=-1, step_type=kind, phase=kind, vehicle=vehicle, yaw_rate=0.0,
         arm_frd=None, ee=None, contact=None, ee_tracking=False, done=False,
     )
-
-
-@dataclass(frozen=True, slots=True)
-class OnboardOptions:
-    """How :class:`Onboard` runs; checked at construction (ValueError). The link timeouts
-    are not here: they are ``failsafe:`` of the controller parameters (one source).
-
-    Attributes:
-        lockstep: follow the plant's clock (``docs/sitl_protocol.md``) or run in real time.
-        arm_state_rate_hz: rate of the plant's arm states (lockstep waits for due ones).
-        lockstep_timeout_s: longest wall-time wait for a due arm state.
-        connect_timeout_s: the vehicle link must first connect within this (wall).
-        log_hz: log rows per second of controller time.
-        max_mission_time_s: mission time limit (None: ``1.5 x nominal + 30 s``).
-        log_path, summary_path: where :meth:`Onboard.run` writes the ``.npz`` log and the
-            JSON summary at the end (also after a plant death or an internal error).
-        poll_interval_s: longest blocking wait on a link, so :meth:`Onboard.stop` and link
-            loss are noticed within about this (wall).
-        lockstep_spin_s: lockstep only: poll the links this long (wall) before a blocking
-            wait (:func:`~uam_fc.hal.base.spin_poll`). Pays when the plant is another
-            process (``uam-fc`` sets ``DEFAULT_LOCKSTEP_SPIN_S``); 0 (default) for a plant
-            in this process, whose threads would only fight over the GIL.
-        autostart: with a mission: arm and start it at once (False: wait on the ground for
-            a ground station).
-    """
-
-    lockstep: bool
-    arm_state_rate_hz: float = 100.0
-    lockstep_timeout_s: float = 2.0
-    connect_timeout_s: float = 30.0
-    log_hz: float = 100.0
-    max_mission_time_s: float | None = None
-    log_path: Path | None = None
-    summary_path: Path | None = None
-    poll_interval_s: float = 0.05
-    lockstep_spin_s: float = 0.0
-    autostart: bool = True
-
-    def __post_init__(self) -> None:
-        for name in ("lockstep_timeout_s", "connect_timeout_s", "poll_interval_s"):
-            _positive(getattr(self, name), name)
-        s = self.lockstep_spin_s
-        if not (isinstance(s, (int, float)) and 0.0 <= s <= 1.0):
-            raise ValueError(f"lockstep_spin_s must be in [0, 1] s, got {s!r}")
-        if self.max_mission_time_s is not None:
-            _positive(self.max_mission_time_s, "max_mission_time_s")
-        for name in ("log_path", "summary_path"):
-            p = getattr(self, name)
-            if p is not None and not isinstance(p, Path):
-                object.__setattr__(self, name, Path(p))
 
 
 class Onboard:
@@ -265,7 +184,6 @@ class Onboard:
         self.poll_interval_s = options.poll_interval_s
         self._poll_interval_us = us(options.poll_interval_s)
         self._lockstep_timeout_us = us(options.lockstep_timeout_s)
-        self._connect_timeout_us = us(options.connect_timeout_s)
         self.lockstep_spin_s = float(options.lockstep_spin_s) if self.lockstep else 0.0
         self._vehicle_poll0 = lambda: vehicle_link.poll(timeout_s=0.0)
         self._arm_poll0 = lambda: arm_link.poll(timeout_s=0.0)
@@ -274,7 +192,8 @@ class Onboard:
         self._arm_state_us = self.grid.arm_state_us  # read every tick: one attribute
         self._aligner = ArmCommandAligner(self.grid.arm_cmd_us)
         self._align = self._aligner.align
-        self.failsafe = Failsafe(controller_params.failsafe, mission=mission_plan is not None)
+        self.failsafe = Failsafe(controller_params.failsafe, mission=mission_plan is not None,
+                                 connect_timeout_s=options.connect_timeout_s)
         self.fc = FlightController(vehicle_params, controller_params)
         self.autostart = bool(options.autostart) and mission_plan is not None
         self.commander = Commander(controller_params.commander, mission=mission_plan,
@@ -308,10 +227,7 @@ class Onboard:
         self._arm: ArmState | None = None  # newest arm state received
         self._arm_wait = True
         self._stamp = 0.0  # newest vehicle sample time (real-time command stamps)
-        # -- link supervision (wall, us)
-        self._ever_connected = False
-        self._down_since_us: int | None = None
-        self._mono0_us = 0
+        self._mono0_us = 0  # wall, when run() started
         # -- statistics
         self._latency = RingStats(_STATS_WINDOW)
         self._update_t = RingStats(_STATS_WINDOW)
@@ -646,27 +562,12 @@ class Onboard:
         return newest
 
     def _supervise_link(self) -> None:
-        now_us = _mono_us()
-        if self.vehicle_link.connected:
-            if self._down_since_us is not None:
-                self.event(self._t, "vehicle_link_restored", f"after {(now_us - self._down_since_us) * 1e-6:.3f} s")
-            self._ever_connected = True
-            self._down_since_us = None
-            return
-        if not self._ever_connected:
-            if now_us - self._mono0_us > self._connect_timeout_us:
-                self._finish(EXIT_PLANT_LOST,
-                             f"no plant: the vehicle link did not connect within {self.options.connect_timeout_s} s")
-            return
-        if self._down_since_us is None:
-            self._down_since_us = now_us
-            self.event(self._t, "vehicle_link_lost")
-        elif now_us - self._down_since_us > self.failsafe.plant_timeout_us:
-            self._finish(
-                EXIT_PLANT_LOST,
-                f"plant lost: vehicle link closed at t = {self._t:.3f} s and not back within "
-                f"{self.failsafe.params.plant_timeout} s",
-            )
+        fs = self.failsafe
+        lost = fs.vehicle_link(self._t, _mono_us(), self._mono0_us, self.vehicle_link.connected)
+        if fs.events:
+            self._take_failsafe_events()
+        if lost is not None:
+            self._finish(EXIT_PLANT_LOST, lost)
 
     def _close_links(self) -> None:
         for link in (self.arm_link, self.vehicle_link):

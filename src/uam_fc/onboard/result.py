@@ -34,8 +34,6 @@ __all__ = [
     "TimingStats",
     "OnboardStats",
     "OnboardResult",
-    "json_ready",
-    "write_outputs",
 ]
 
 EXIT_OK = 0
