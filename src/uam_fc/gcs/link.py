@@ -53,10 +53,6 @@ from .udp_peers import Sender, UdpEndpoint, UdpPeers
 
 __all__ = ["GcsLink"]
 
-# Temporary, for ``python -m uam_fc.onboard`` only: its ``build_gcs`` still imports these
-# from here. Remove once it imports them from .config (issue 16 merge).
-from .config import load_gcs_config, load_signing_key, parse_endpoint  # noqa: E402,F401
-
 
 class GcsLink:
     """See the module docstring.
