@@ -47,7 +47,7 @@ def calibration(repeats: int) -> tuple[float, float]:
     return measure(lambda: f(1.1, 2.2), repeats, 2000)
 
 
-def pinocchio_cases(vp, q, qd, qdd, omega, omegadot, a_lin):
+def pinocchio_cases(vp, q, qdot, qddot, omega, omegadot, a_lin):
     """pin.rnea on the same arm: fixed base and free-flyer base, or None without Pinocchio."""
     try:
         import pinocchio as pin
@@ -61,10 +61,10 @@ def pinocchio_cases(vp, q, qd, qdd, omega, omegadot, a_lin):
     floating, _ = pinocchio_model(vp, floating=True)
     floating_data = floating.createData()
     qpin = np.concatenate([np.zeros(3), [0.0, 0.0, 0.0, 1.0], q])
-    v = np.concatenate([np.zeros(3), omega, qd])
-    a = np.concatenate([a_lin, omegadot, qdd])
+    v = np.concatenate([np.zeros(3), omega, qdot])
+    a = np.concatenate([a_lin, omegadot, qddot])
     return {
-        "pin.rnea fixed base": lambda: pin.rnea(fixed, fixed_data, q, qd, qdd),
+        "pin.rnea fixed base": lambda: pin.rnea(fixed, fixed_data, q, qdot, qddot),
         "pin.rnea floating base": lambda: pin.rnea(floating, floating_data, qpin, v, a),
     }
 
@@ -81,7 +81,7 @@ def main(argv=None) -> int:
     cm = CoupledModel(vp)
     rng = np.random.default_rng(0)
     q = np.array([0.3, -0.7, 0.9])
-    qd, qdd = rng.normal(0.0, 1.0, 3), rng.normal(0.0, 3.0, 3)
+    qdot, qddot = rng.normal(0.0, 1.0, 3), rng.normal(0.0, 3.0, 3)
     omega, omegadot = rng.normal(0.0, 0.5, 3), rng.normal(0.0, 2.0, 3)
     specific_force = np.array([0.3, -0.2, -9.81])
     f_tip, n_tip = np.array([0.5, -0.3, 1.2]), np.array([0.02, 0.05, -0.01])
@@ -92,15 +92,15 @@ def main(argv=None) -> int:
     x[3:6] = (0.4, -0.2, 0.1)
     x[10:13] = omega
     x[13:16] = q
-    x[16:19] = qd
+    x[16:19] = qdot
     thrusts = np.full(4, vp.total_mass * vp.gravity / 4.0)
     joint_torques = np.array([0.0, 0.3, 0.1])
     f_tip_ned, n_tip_ned = np.array([0.0, 0.0, -2.0]), np.array([0.0, 0.1, 0.0])
 
     cases = {
-        "Arm.inverse_dynamics": lambda: arm.inverse_dynamics(q, qd, qdd, omega, omegadot, specific_force),
+        "Arm.inverse_dynamics": lambda: arm.inverse_dynamics(q, qdot, qddot, omega, omegadot, specific_force),
         "Arm.inverse_dynamics (tip wrench)": lambda: arm.inverse_dynamics(
-            q, qd, qdd, omega, omegadot, specific_force, f_tip, n_tip
+            q, qdot, qddot, omega, omegadot, specific_force, f_tip, n_tip
         ),
         "Arm.forward_kinematics": lambda: arm.forward_kinematics(q),
         "Arm.jacobian": lambda: arm.jacobian(q),
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     }
     # Pinocchio gets the moving-base inputs in its own terms (linear acceleration of the
     # body, gravity inside the model); only the cost matters here.
-    pin_cases = pinocchio_cases(vp, q, qd, qdd, omega, omegadot, specific_force)
+    pin_cases = pinocchio_cases(vp, q, qdot, qddot, omega, omegadot, specific_force)
     if pin_cases:
         cases.update(pin_cases)
 

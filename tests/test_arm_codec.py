@@ -36,12 +36,12 @@ def within_f32(decoded, original) -> bool:
     )
 
 
-def cmd(t=1.25, q=(0.1, -0.2, 0.3), qd=(0.0, 0.5, -0.5)):
-    return ArmCommand(t_s=t, q_sp=np.array(q), qd_sp=np.array(qd))
+def cmd(t=1.25, q=(0.1, -0.2, 0.3), qdot=(0.0, 0.5, -0.5)):
+    return ArmCommand(t_s=t, q_sp=np.array(q), qdot_sp=np.array(qdot))
 
 
-def state(t=2.5, q=(0.1, -0.2, 0.3), qd=(1.0, 2.0, 3.0), f=(0.0, 0.0, -2.0)):
-    return ArmState(t_s=t, q=np.array(q), qd=np.array(qd), f_tip_frd=np.array(f))
+def state(t=2.5, q=(0.1, -0.2, 0.3), qdot=(1.0, 2.0, 3.0), f=(0.0, 0.0, -2.0)):
+    return ArmState(t_s=t, q=np.array(q), qdot=np.array(qdot), f_tip_frd=np.array(f))
 
 
 def test_command_layout_is_the_documented_little_endian_struct():
@@ -66,21 +66,21 @@ def test_state_layout_is_the_documented_little_endian_struct():
 
 
 @settings(max_examples=200, deadline=None)
-@given(t=times, q=vec3, qd=vec3, seq=st.integers(0, 2**32 - 1))
-def test_command_round_trip_within_float32_bound(t, q, qd, seq):
-    s, out = decode_arm_command(encode_arm_command(cmd(t, q, qd), seq))
+@given(t=times, q=vec3, qdot=vec3, seq=st.integers(0, 2**32 - 1))
+def test_command_round_trip_within_float32_bound(t, q, qdot, seq):
+    s, out = decode_arm_command(encode_arm_command(cmd(t, q, qdot), seq))
     assert s == seq
     assert out.t_s == pytest.approx(t, abs=0.5e-6)
-    assert within_f32(out.q_sp, q) and within_f32(out.qd_sp, qd)
+    assert within_f32(out.q_sp, q) and within_f32(out.qdot_sp, qdot)
 
 
 @settings(max_examples=200, deadline=None)
-@given(t=times, q=vec3, qd=vec3, f=vec3, seq=st.integers(0, 2**32 - 1))
-def test_state_round_trip_within_float32_bound(t, q, qd, f, seq):
-    s, out = decode_arm_state(encode_arm_state(state(t, q, qd, f), seq))
+@given(t=times, q=vec3, qdot=vec3, f=vec3, seq=st.integers(0, 2**32 - 1))
+def test_state_round_trip_within_float32_bound(t, q, qdot, f, seq):
+    s, out = decode_arm_state(encode_arm_state(state(t, q, qdot, f), seq))
     assert s == seq
     assert out.t_s == pytest.approx(t, abs=0.5e-6)
-    assert within_f32(out.q, q) and within_f32(out.qd, qd) and within_f32(out.f_tip_frd, f)
+    assert within_f32(out.q, q) and within_f32(out.qdot, qdot) and within_f32(out.f_tip_frd, f)
 
 
 def test_time_is_exact_to_the_microsecond():
@@ -148,7 +148,7 @@ def test_codec_error_is_a_value_error_with_readable_message():
     "bad, reason",
     [
         (cmd(q=(math.nan, 0, 0)), ArmCodecErrorReason.NONFINITE),
-        (cmd(qd=(0, math.inf, 0)), ArmCodecErrorReason.NONFINITE),
+        (cmd(qdot=(0, math.inf, 0)), ArmCodecErrorReason.NONFINITE),
         (cmd(q=(1e39, 0, 0)), ArmCodecErrorReason.NONFINITE),  # overflows float32
         (cmd(t=-1.0), ArmCodecErrorReason.BAD_VALUE),
         (cmd(t=math.nan), ArmCodecErrorReason.BAD_VALUE),

@@ -140,8 +140,8 @@ def test_short_way_q_and_minus_q_give_the_same_torque():
     tau_hat = np.array([0.1, 0.0, -0.05])
     ref = c.update(q, omega, q_d, tau_hat)
     assert ref.q_e_wxyz[0] >= 0.0
-    for qq, qdd in ((-q, q_d), (q, -q_d), (-q, -q_d)):
-        res = c.update(qq, omega, qdd, tau_hat)
+    for q_flip, q_d_flip in ((-q, q_d), (q, -q_d), (-q, -q_d)):
+        res = c.update(q_flip, omega, q_d_flip, tau_hat)
         # A sign flip rounds nothing: every product and sum of q_e only changes sign, which the
         # short-way flip (w >= 0) undoes, so the result is bit-identical.
         np.testing.assert_array_equal(res.torque_frd, ref.torque_frd)

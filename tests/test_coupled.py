@@ -22,14 +22,14 @@ mujoco = pytest.importorskip("mujoco")
 from uam_sitl.mjcf import ACTUATOR_THRUST0, build_mjcf  # noqa: E402
 
 
-def _random_state(rng, arm, v_scale=0.5, w_scale=0.5, qd_scale=1.0) -> np.ndarray:
+def _random_state(rng, arm, v_scale=0.5, w_scale=0.5, qdot_scale=1.0) -> np.ndarray:
     x = np.zeros(19)
     x[0:3] = rng.normal(scale=0.3, size=3)
     x[3:6] = rng.normal(scale=v_scale, size=3)
     x[6:10] = quat_normalize(rng.normal(size=4))
     x[10:13] = rng.normal(scale=w_scale, size=3)
     x[13:16] = rng.uniform(arm.q_min, arm.q_max)
-    x[16:19] = rng.normal(scale=qd_scale, size=3)
+    x[16:19] = rng.normal(scale=qdot_scale, size=3)
     return x
 
 
@@ -44,15 +44,15 @@ def _smooth_torques(rng, amplitude):
 def test_momentum_is_conserved_in_zero_gravity_with_internal_torques(vehicle):
     model = CoupledModel(vehicle, gravity=0.0, joint_armature=0.0, joint_damping=0.0)
     rng = np.random.default_rng(7)
-    x = _random_state(rng, model.arm, qd_scale=0.5)
+    x = _random_state(rng, model.arm, qdot_scale=0.5)
     # Small torques: the light links spin up fast in zero g, and RK4 at 1 ms needs moderate
-    # joint rates to stay accurate (max |qd| is checked below).
+    # joint rates to stay accurate (max |qdot| is checked below).
     torque = _smooth_torques(rng, amplitude=0.01)
     thrusts = np.zeros(4)
     L0, H0 = model.momentum(x)
     dt, n = 1e-3, 2000
     worst_L = worst_H = 0.0
-    max_qd = 0.0
+    max_qdot = 0.0
     x_start = x.copy()
     for k in range(n):
         x = model.rk4_step(x, dt, thrusts, torque((k + 0.5) * dt))
@@ -60,10 +60,10 @@ def test_momentum_is_conserved_in_zero_gravity_with_internal_torques(vehicle):
             L, H = model.momentum(x)
             worst_L = max(worst_L, float(np.linalg.norm(L - L0)))
             worst_H = max(worst_H, float(np.linalg.norm(H - H0)))
-            max_qd = max(max_qd, float(np.max(np.abs(x[16:19]))))
+            max_qdot = max(max_qdot, float(np.max(np.abs(x[16:19]))))
     # The arm really moved (the torques did something) yet the totals did not change.
     assert np.max(np.abs(x[13:16] - x_start[13:16])) > 0.1
-    assert max_qd < 10.0
+    assert max_qdot < 10.0
     assert worst_L <= 1e-8 * np.linalg.norm(L0)
     assert worst_H <= 1e-8 * np.linalg.norm(H0)
 
@@ -72,7 +72,7 @@ def test_energy_is_conserved_without_inputs(vehicle):
     model = CoupledModel(vehicle, joint_armature=0.0, joint_damping=0.0)
     no_gravity = CoupledModel(vehicle, gravity=0.0, joint_armature=0.0, joint_damping=0.0)
     rng = np.random.default_rng(11)
-    x = _random_state(rng, model.arm, v_scale=0.5, w_scale=0.5, qd_scale=1.0)
+    x = _random_state(rng, model.arm, v_scale=0.5, w_scale=0.5, qdot_scale=1.0)
     x[0:3] = 0.0  # potential energy measured from the NED origin
     E0 = model.energy(x)
     # Scale: the initial kinetic energy (0.17 J here), far smaller than the ~350 J the free
@@ -91,7 +91,7 @@ def test_energy_is_conserved_without_inputs(vehicle):
 
 
 def _mujoco_accelerations(m, d, vp, x, thrusts, tau, f_tip_ned, n_tip_ned) -> np.ndarray:
-    """MuJoCo's [v_dot_ned, omegadot_frd, qdd] for the project state ``x`` and inputs.
+    """MuJoCo's [v_dot_ned, omegadot_frd, qddot] for the project state ``x`` and inputs.
 
     Rotor thrusts and drag torques and the tip wrench go in through ``mj_applyFT`` at the
     rotor and tool sites (world frame), the joint torques through the servo actuators.
@@ -138,7 +138,7 @@ def test_accelerations_match_mujoco_on_random_states(vehicle, mount):
     f_max = vehicle.motor.max_thrust
     worst = 0.0
     for _ in range(150):
-        x = _random_state(rng, model.arm, v_scale=2.0, w_scale=2.0, qd_scale=3.0)
+        x = _random_state(rng, model.arm, v_scale=2.0, w_scale=2.0, qdot_scale=3.0)
         thrusts = rng.uniform(0.0, f_max, 4)
         tau = rng.normal(scale=0.5, size=3)
         f_tip = rng.normal(scale=2.0, size=3)
@@ -162,7 +162,7 @@ def test_rotor_actuators_equal_applied_rotor_forces(vehicle):
     model = CoupledModel(vehicle)
     rng = np.random.default_rng(5)
     for _ in range(20):
-        x = _random_state(rng, model.arm, v_scale=1.0, w_scale=1.0, qd_scale=1.0)
+        x = _random_state(rng, model.arm, v_scale=1.0, w_scale=1.0, qdot_scale=1.0)
         thrusts = rng.uniform(0.0, vehicle.motor.max_thrust, 4)
         tau = rng.normal(scale=0.2, size=3)
         ref = _mujoco_accelerations(m, d, vehicle, x, thrusts, tau, np.zeros(3), np.zeros(3))

@@ -55,14 +55,14 @@ def close32(a, b):
 
 
 def arm_cmd(t, k=0.0):
-    return ArmCommand(t_s=t, q_sp=np.array([0.1 + k, -0.7, 0.3]), qd_sp=np.array([0.0, 0.2, -0.1]))
+    return ArmCommand(t_s=t, q_sp=np.array([0.1 + k, -0.7, 0.3]), qdot_sp=np.array([0.0, 0.2, -0.1]))
 
 
 def arm_state(t, k=0.0):
     return ArmState(
         t_s=t,
         q=np.array([0.1 + k, -0.7, 0.3]),
-        qd=np.array([0.01, 0.02, -0.03]),
+        qdot=np.array([0.01, 0.02, -0.03]),
         f_tip_frd=np.array([0.0, 0.5, -2.0]),
     )
 
@@ -157,7 +157,7 @@ def test_command_round_trip(links):
     got = [plant.wait_command(TIMEOUT) for _ in sent]
     for g, s in zip(got, sent, strict=True):
         assert round(g.t_s * 1e6) == round(s.t_s * 1e6)
-        assert close32(g.q_sp, s.q_sp) and close32(g.qd_sp, s.qd_sp)
+        assert close32(g.q_sp, s.q_sp) and close32(g.qdot_sp, s.qdot_sp)
     st = plant.stats()
     assert (st.received, st.lost, st.dropped_overflow) == (5, 0, 0)
     assert fc.stats().sent == 5
@@ -174,7 +174,7 @@ def test_state_round_trip(links):
     assert len(got) == 1
     g = got[0]
     assert round(g.t_s * 1e6) == 2_500_000
-    assert close32(g.q, s.q) and close32(g.qd, s.qd) and close32(g.f_tip_frd, s.f_tip_frd)
+    assert close32(g.q, s.q) and close32(g.qdot, s.qdot) and close32(g.f_tip_frd, s.f_tip_frd)
     assert fc.poll(0.0) == []
     assert fc.stats().received == 1 and fc.stats().last_rx_t_s == pytest.approx(2.5)
 

@@ -81,16 +81,16 @@ def random_case(rng):
 
 
 def inverse_dynamics(cm, x, u, f_tip_frd=None, n_tip_frd=None):
-    """Generalized forces (9,) that produce ``u = [s_frd, omegadot_frd, qdd]`` at state ``x``:
+    """Generalized forces (9,) that produce ``u = [s_frd, omegadot_frd, qddot]`` at state ``x``:
     the vehicle body's Newton-Euler equations (Eqs. 1-2) with the arm's wrench from the full
     RNEA (``Arm.inverse_dynamics``, Eqs. 3-4), and the joint torques plus the servo rotors'."""
-    q, qd, omega = x[13:16], x[16:19], x[10:13]
-    s, omegadot, qdd = u[0:3], u[3:6], u[6:9]
-    arm = cm.arm.inverse_dynamics(q, qd, qdd, omega, omegadot, s, f_tip_frd, n_tip_frd)
+    q, qdot, omega = x[13:16], x[16:19], x[10:13]
+    s, omegadot, qddot = u[0:3], u[3:6], u[6:9]
+    arm = cm.arm.inverse_dynamics(q, qdot, qddot, omega, omegadot, s, f_tip_frd, n_tip_frd)
     J = cm.J
     force = cm.mass * s - arm.force_frd
     torque = J @ omegadot + np.cross(omega, J @ omega) - arm.torque_frd
-    return np.concatenate([force, torque, arm.tau + cm.armature * qdd])
+    return np.concatenate([force, torque, arm.tau + cm.armature * qddot])
 
 
 def test_test_vehicles_cover_both_branches_of_each_zero_shortcut(vehicle, generic_vehicle):
@@ -185,19 +185,19 @@ def test_inverse_dynamics_entry_points_agree(vp):
     arm = Arm(vp.arm)
     rng = np.random.default_rng(5)
     for tip in ((None, None), ("f", None), (None, "n"), ("f", "n")):
-        q, qd, qdd, w, wd, s = (rng.normal(size=3) for _ in range(6))
+        q, qdot, qddot, w, wd, s = (rng.normal(size=3) for _ in range(6))
         f_tip = rng.normal(size=3) if tip[0] else None
         n_tip = rng.normal(size=3) if tip[1] else None
-        res = arm.inverse_dynamics(q, qd, qdd, w, wd, s, f_tip, n_tip)
+        res = arm.inverse_dynamics(q, qdot, qddot, w, wd, s, f_tip, n_tip)
         for a in (res.tau, res.force_frd, res.torque_frd):
             assert isinstance(a, np.ndarray) and a.shape == (3,) and a.dtype == float
-        flat = arm.inverse_dynamics_tuple(q, qd, qdd, w, wd, s, f_tip, n_tip)
+        flat = arm.inverse_dynamics_tuple(q, qdot, qddot, w, wd, s, f_tip, n_tip)
         assert len(flat) == 9 and all(type(v) is float for v in flat)
         np.testing.assert_array_equal(np.concatenate([res.tau, res.force_frd, res.torque_frd]), flat)
-        tau, force, torque = arm._rnea(q, qd, qdd, w, wd, s, f_tip, n_tip)
+        tau, force, torque = arm._rnea(q, qdot, qddot, w, wd, s, f_tip, n_tip)
         assert (tau, force, torque) == (flat[0:3], flat[3:6], flat[6:9])
         # lists and tuples of floats give the same result as arrays
-        as_lists = [None if v is None else v.tolist() for v in (q, qd, qdd, w, wd, s, f_tip, n_tip)]
+        as_lists = [None if v is None else v.tolist() for v in (q, qdot, qddot, w, wd, s, f_tip, n_tip)]
         assert arm.inverse_dynamics_tuple(*as_lists) == flat
 
 
@@ -240,8 +240,8 @@ def test_generic_vehicle_rnea_matches_pinocchio(generic_vehicle):
     for _ in range(N_STATES):
         case = random_case(rng)
         x = case["x"]
-        q, qd, omega = x[13:16], x[16:19], x[10:13]
-        qdd, omegadot, a_lin = rng.normal(0, 5, 3), rng.normal(0, 5, 3), rng.normal(0, 5, 3)
+        q, qdot, omega = x[13:16], x[16:19], x[10:13]
+        qddot, omegadot, a_lin = rng.normal(0, 5, 3), rng.normal(0, 5, 3), rng.normal(0, 5, 3)
         v_lin = rng.normal(0, 2, 3)
         quat = x[6:10]
         qpin = np.concatenate([x[0:3], [quat[1], quat[2], quat[3], quat[0]], q])
@@ -252,10 +252,10 @@ def test_generic_vehicle_rnea_matches_pinocchio(generic_vehicle):
             if f_tip is not None:
                 f_loc, n_loc = R3.T @ Rb @ f_tip, R3.T @ Rb @ n_tip
                 fext[4] = pin.Force(f_loc, n_loc + np.cross(p_tool, f_loc))
-            v, a = np.concatenate([v_lin, omega, qd]), np.concatenate([a_lin, omegadot, qdd])
+            v, a = np.concatenate([v_lin, omega, qdot]), np.concatenate([a_lin, omegadot, qddot])
             tau = pin.rnea(model, data, qpin, v, a, fext)
             s = a_lin + np.cross(omega, v_lin) - Rb.T @ np.array([0.0, 0.0, vp.gravity])
-            res = arm.inverse_dynamics(q, qd, qdd, omega, omegadot, s, f_tip, n_tip)
+            res = arm.inverse_dynamics(q, qdot, qddot, omega, omegadot, s, f_tip, n_tip)
             ref = np.concatenate([tau[6:], -tau[:3], -tau[3:6]])
             got = np.concatenate([res.tau, res.force_frd, res.torque_frd])
             assert np.max(np.abs(got - ref)) <= REL * np.max(np.abs(ref))

@@ -323,7 +323,7 @@ def test_block_drawn_sensor_noise_equals_one_draw_per_sample():
         if m.arm is not None:
             n = rng.standard_normal(9) * scale_arm
             np.testing.assert_array_equal(m.arm.q, np.array(x[13:16]) + n[0:3])
-            np.testing.assert_array_equal(m.arm.qd, np.array(x[16:19]) + n[3:6])
+            np.testing.assert_array_equal(m.arm.qdot, np.array(x[16:19]) + n[3:6])
             np.testing.assert_array_equal(m.arm.f_tip_frd, np.array(f_tip) + n[6:9])
             n_samples += 1
     assert n_samples > 1000

@@ -65,8 +65,8 @@ class Stabilizer:
         xd = np.cross(yd, zd)
         from uam_fc.geometry import rotmat_to_quat
 
-        qd = rotmat_to_quat(np.column_stack((xd, yd, zd)))
-        e = quat_error(qd, q)[1:4]
+        q_d = rotmat_to_quat(np.column_stack((xd, yd, zd)))
+        e = quat_error(q_d, q)[1:4]
         torque = -2.0 * 2.0 * e - 0.4 * w
         f = self.mixer.mix(T, torque).thrusts
         return ActuatorCommand(t, self.mixer.thrust_to_command(f), True)
@@ -74,8 +74,8 @@ class Stabilizer:
 
 def _arm_trajectory(t):
     q = np.array((0.4 * math.sin(1.5 * t), -0.6 * (1.0 - math.cos(2.0 * t)), 0.5 * math.sin(2.5 * t)))
-    qd = np.array((0.6 * math.cos(1.5 * t), -1.2 * math.sin(2.0 * t), 1.25 * math.cos(2.5 * t)))
-    return q, qd
+    qdot = np.array((0.6 * math.cos(1.5 * t), -1.2 * math.sin(2.0 * t), 1.25 * math.cos(2.5 * t)))
+    return q, qdot
 
 
 # ----------------------------------------------------------------------------------
@@ -102,8 +102,8 @@ def test_rk4_engine_step_is_coupled_model_rk4_with_the_motor_and_servo_models(ve
     plant.reset(x0)
     u = np.array((0.5, 0.6, 0.55, 0.45))
     q_sp = np.array((0.25, -0.3, 0.2))
-    qd_sp = np.array((0.1, 0.0, -0.1))
-    plant.step(ActuatorCommand(0.0, u, True), ArmCommand(0.0, q_sp, qd_sp))
+    qdot_sp = np.array((0.1, 0.0, -0.1))
+    plant.step(ActuatorCommand(0.0, u, True), ArmCommand(0.0, q_sp, qdot_sp))
     mixer = Mixer(vehicle)
     alpha = 1.0 - math.exp(-1e-3 / vehicle.motor.time_constant)
     w = alpha * mixer.command_to_speed(u)  # from standstill
@@ -111,7 +111,7 @@ def test_rk4_engine_step_is_coupled_model_rk4_with_the_motor_and_servo_models(ve
     s = vehicle.servos
     # the servo reference moves toward q_sp at up to max_speed
     q_ref = x0[13:16] + np.clip(q_sp - x0[13:16], -s.max_speed * 1e-3, s.max_speed * 1e-3)
-    tau = np.clip(s.kp * (q_ref - x0[13:16]) + s.kd * (qd_sp - x0[16:19]), -s.max_torque, s.max_torque)
+    tau = np.clip(s.kp * (q_ref - x0[13:16]) + s.kd * (qdot_sp - x0[16:19]), -s.max_torque, s.max_torque)
     cm = CoupledModel(vehicle)
     expected = cm.rk4_step(x0, 1e-3, thrusts, tau)
     # The plant runs the same four RK4 stages over the model's M and bias but assembles the
@@ -125,7 +125,7 @@ def test_rk4_engine_step_is_coupled_model_rk4_with_the_motor_and_servo_models(ve
     # alpha (w_cmd - w) and k w^2: a few roundings, in the plant's order or numpy's
     np.testing.assert_allclose(st.rotor_thrusts, thrusts, rtol=ulps(8))
     # the servo law's two terms, each rounded, and their sum: a few roundings of their size
-    terms = np.abs(s.kp * (q_ref - x0[13:16])) + np.abs(s.kd * (qd_sp - x0[16:19]))
+    terms = np.abs(s.kp * (q_ref - x0[13:16])) + np.abs(s.kd * (qdot_sp - x0[16:19]))
     np.testing.assert_allclose(st.joint_torques, tau, rtol=0, atol=ulps(16, np.max(terms)))
     assert st.steps == 1 and plant.t_s == pytest.approx(1e-3) and st.armed
 
@@ -392,7 +392,7 @@ def test_engines_agree_in_contact(vehicle):
 def test_sensor_rates_noise_and_seed(vehicle):
     plant = Plant(vehicle, _air_world(), seed=42)
     counts = {"odometry": [], "imu": [], "arm": []}
-    errs = {"p": [], "v": [], "att": [], "w": [], "g": [], "a": [], "q": [], "qd": [], "f": []}
+    errs = {"p": [], "v": [], "att": [], "w": [], "g": [], "a": [], "q": [], "qdot": [], "f": []}
     accel = []
     for k in range(1, 2001):
         x_prev = plant.state
@@ -419,7 +419,7 @@ def test_sensor_rates_noise_and_seed(vehicle):
         if m.arm is not None:
             counts["arm"].append(k)
             errs["q"].append(m.arm.q - x[13:16])
-            errs["qd"].append(m.arm.qd - x[16:19])
+            errs["qdot"].append(m.arm.qdot - x[16:19])
             errs["f"].append(m.arm.f_tip_frd)
     assert counts["odometry"] == list(range(4, 2001, 4))  # 250 Hz
     assert counts["imu"] == list(range(2, 2001, 2))  # 500 Hz
@@ -427,7 +427,7 @@ def test_sensor_rates_noise_and_seed(vehicle):
     c = SensorConfig()
     expected = {
         "p": c.position_noise, "v": c.velocity_noise, "att": c.attitude_noise, "w": c.gyro_noise,
-        "g": c.gyro_noise, "a": c.accel_noise, "q": c.joint_angle_noise, "qd": c.joint_rate_noise,
+        "g": c.gyro_noise, "a": c.accel_noise, "q": c.joint_angle_noise, "qdot": c.joint_rate_noise,
         "f": c.force_noise,
     }
     for key, sigma in expected.items():
@@ -474,9 +474,9 @@ def test_mujoco_and_rk4_engines_fly_the_same_manoeuvre(vehicle):
     traj = {e: [] for e in ENGINES}
     for k in range(2000):
         t = k * 1e-3
-        q, qd = _arm_trajectory(t)
+        q, qdot = _arm_trajectory(t)
         for e, p in zip(ENGINES, plants):
-            p.step(ctrl(t, p.state), ArmCommand(t, q, qd))
+            p.step(ctrl(t, p.state), ArmCommand(t, q, qdot))
             traj[e].append(p.state)
     a, b = (np.array(traj[e]) for e in ENGINES)
     # The manoeuvre did something: the vehicle moved toward p_ref and the arm swung.

@@ -36,9 +36,9 @@ def assert_close(got, ref, what):
 
 def random_joint_state(arm, rng):
     q = rng.uniform(arm.q_min, arm.q_max)
-    qd = rng.uniform(-5.0, 5.0, 3)
-    qdd = rng.uniform(-30.0, 30.0, 3)
-    return q, qd, qdd
+    qdot = rng.uniform(-5.0, 5.0, 3)
+    qddot = rng.uniform(-30.0, 30.0, 3)
+    return q, qdot, qddot
 
 
 def random_tip_wrench(rng):
@@ -54,18 +54,18 @@ def test_fixed_base_matches_pinocchio(arm, vehicle):
     rng = np.random.default_rng(10)
     worst = 0.0
     for k in range(N_STATES):
-        q, qd, qdd = random_joint_state(arm, rng)
+        q, qdot, qddot = random_joint_state(arm, rng)
         ftip, ntip = random_tip_wrench(rng) if k % 4 else (np.zeros(3), np.zeros(3))
         pin.forwardKinematics(model, data, q)
         R3 = data.oMi[3].rotation
         f_loc, n_loc = R3.T @ ftip, R3.T @ ntip
         fext = [pin.Force.Zero() for _ in range(model.njoints)]
         fext[3] = pin.Force(f_loc, n_loc + np.cross(p_tool, f_loc))
-        tau = pin.rnea(model, data, q, qd, qdd, fext)
+        tau = pin.rnea(model, data, q, qdot, qddot, fext)
         # data.f[1]: wrench the base applies to the arm (joint-1 frame); the arm's wrench on the
         # vehicle is its negative, here expressed in the world = FRD about the origin = CoM.
         f_base = data.oMi[1].act(data.f[1])
-        res = arm.inverse_dynamics(q, qd, qdd, np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -vehicle.gravity]), ftip, ntip)
+        res = arm.inverse_dynamics(q, qdot, qddot, np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -vehicle.gravity]), ftip, ntip)
         worst = max(worst, assert_close(res.tau, tau, "tau"))
         worst = max(worst, assert_close(res.force_frd, -f_base.linear, "force_frd"))
         worst = max(worst, assert_close(res.torque_frd, -f_base.angular, "torque_frd"))
@@ -94,7 +94,7 @@ def test_moving_base_matches_pinocchio(arm, vehicle):
     rng = np.random.default_rng(11)
     worst = 0.0
     for k in range(N_STATES):
-        q, qd, qdd = random_joint_state(arm, rng)
+        q, qdot, qddot = random_joint_state(arm, rng)
         ftip, ntip = random_tip_wrench(rng) if k % 4 else (np.zeros(3), np.zeros(3))
         pos = rng.uniform(-5.0, 5.0, 3)
         q_wxyz = random_unit_quat(rng)
@@ -104,8 +104,8 @@ def test_moving_base_matches_pinocchio(arm, vehicle):
         a_lin_local = rng.uniform(-10.0, 10.0, 3)
         wd_local = rng.uniform(-20.0, 20.0, 3)
         qpin = np.concatenate([pos, quat_xyzw, q])
-        v = np.concatenate([v_lin_local, w_local, qd])
-        a = np.concatenate([a_lin_local, wd_local, qdd])
+        v = np.concatenate([v_lin_local, w_local, qdot])
+        a = np.concatenate([a_lin_local, wd_local, qddot])
         pin.forwardKinematics(model, data, qpin)
         pin.framesForwardKinematics(model, data, qpin)
         Rb = data.oMi[1].rotation
@@ -116,7 +116,7 @@ def test_moving_base_matches_pinocchio(arm, vehicle):
         fext[4] = pin.Force(f_loc, n_loc + np.cross(p_tool, f_loc))
         tau = pin.rnea(model, data, qpin, v, a, fext)
         spec = a_lin_local + np.cross(w_local, v_lin_local) - Rb.T @ g_ned
-        res = arm.inverse_dynamics(q, qd, qdd, w_local, wd_local, spec, ftip, ntip)
+        res = arm.inverse_dynamics(q, qdot, qddot, w_local, wd_local, spec, ftip, ntip)
         worst = max(worst, assert_close(res.tau, tau[6:], "tau"))
         worst = max(worst, assert_close(res.force_frd, -tau[:3], "force_frd"))
         worst = max(worst, assert_close(res.torque_frd, -tau[3:6], "torque_frd"))
@@ -131,10 +131,10 @@ def test_moving_base_reference_reduces_to_fixed_base(vehicle):
     df, d0 = mf.createData(), m0.createData()
     rng = np.random.default_rng(12)
     for _ in range(20):
-        q, qd, qdd = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-5, 5, 3)
+        q, qdot, qddot = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-5, 5, 3)
         qpin = np.concatenate([np.zeros(3), [0.0, 0.0, 0.0, 1.0], q])
-        tau_f = pin.rnea(mf, df, qpin, np.concatenate([np.zeros(6), qd]), np.concatenate([np.zeros(6), qdd]))
-        tau_0 = pin.rnea(m0, d0, q, qd, qdd)
+        tau_f = pin.rnea(mf, df, qpin, np.concatenate([np.zeros(6), qdot]), np.concatenate([np.zeros(6), qddot]))
+        tau_0 = pin.rnea(m0, d0, q, qdot, qddot)
         # the same RNEA through a held free-flyer: a torque near zero is a few dozen roundings of
         # the torques' size
         np.testing.assert_allclose(tau_f[6:], tau_0, rtol=1e-12, atol=ulps(64, np.max(np.abs(tau_0))))

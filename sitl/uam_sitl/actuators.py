@@ -132,38 +132,38 @@ class Servos:
         self.rejected = 0
 
     def accept(self, cmd: ArmCommand) -> None:
-        """Hold ``cmd`` (``q_sp`` rad, ``qd_sp`` rad/s) from the next step."""
+        """Hold ``cmd`` (``q_sp`` rad, ``qdot_sp`` rad/s) from the next step."""
         q = finite_floats(getattr(cmd, "q_sp", None), 3)
-        qd = finite_floats(getattr(cmd, "qd_sp", None), 3)
-        if q is None or qd is None:
+        qdot = finite_floats(getattr(cmd, "qdot_sp", None), 3)
+        if q is None or qdot is None:
             self.rejected += 1
             return
         (q0, q1, q2), (lo0, lo1, lo2), (hi0, hi1, hi2) = q, self._q_min, self._q_max
         self._q_sp = [min(max(q0, lo0), hi0), min(max(q1, lo1), hi1), min(max(q2, lo2), hi2)]
         vmax = self._qdot_max
-        self._qdot_sp = [min(max(qd[0], -vmax), vmax), min(max(qd[1], -vmax), vmax), min(max(qd[2], -vmax), vmax)]
+        self._qdot_sp = [min(max(qdot[0], -vmax), vmax), min(max(qdot[1], -vmax), vmax), min(max(qdot[2], -vmax), vmax)]
 
     def step(self, x: list) -> list:
         """Servo torques (3 floats, N m) at the state ``x`` (the plant's 19 floats: joint
         angles ``x[13:16]`` rad, rates ``x[16:19]`` rad/s); moves ``q_ref`` one step."""
-        kp, kd, tmax, qdmax = self._kp, self._kd, self._tau_max, self._qdot_max
+        kp, kd, tmax, qdot_max = self._kp, self._kd, self._tau_max, self._qdot_max
         dq_max = self._dq_max
         k_limit, c_limit = self.K_LIMIT, self.C_LIMIT
         tau, q_ref = [], []
         # per joint, zipped rather than indexed (the same arithmetic, fewer lookups at 1 kHz)
-        for q, qd, qs, qds, qr, lo, hi in zip(x[13:16], x[16:19], self._q_sp, self._qdot_sp, self._q_ref,
+        for q, qdot, qs, qdots, qr, lo, hi in zip(x[13:16], x[16:19], self._q_sp, self._qdot_sp, self._q_ref,
                                              self._q_min, self._q_max):
             e = qs - qr
             qr = qr + (dq_max if e > dq_max else (-dq_max if e < -dq_max else e))
             q_ref.append(qr)
-            ti = kp * (qr - q) + kd * (qds - qd)
+            ti = kp * (qr - q) + kd * (qdots - qdot)
             ti = tmax if ti > tmax else (-tmax if ti < -tmax else ti)
-            if (qd > qdmax and ti > 0.0) or (qd < -qdmax and ti < 0.0):
+            if (qdot > qdot_max and ti > 0.0) or (qdot < -qdot_max and ti < 0.0):
                 ti = 0.0
             if q > hi:
-                ti += -k_limit * (q - hi) - (c_limit * qd if qd > 0.0 else 0.0)
+                ti += -k_limit * (q - hi) - (c_limit * qdot if qdot > 0.0 else 0.0)
             elif q < lo:
-                ti += -k_limit * (q - lo) - (c_limit * qd if qd < 0.0 else 0.0)
+                ti += -k_limit * (q - lo) - (c_limit * qdot if qdot < 0.0 else 0.0)
             tau.append(ti)
         self.tau_nm, self._q_ref = tau, q_ref
         return tau

@@ -189,7 +189,7 @@ class Plant:
 
     @property
     def state(self) -> np.ndarray:
-        """Truth (19,): ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qd_arm]`` (a copy)."""
+        """Truth (19,): ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qdot_arm]`` (a copy)."""
         return np.array(self._xl)
 
     def state_tuple(self) -> tuple:

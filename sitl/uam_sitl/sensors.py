@@ -99,7 +99,7 @@ class SensorSuite:
     def update(self, k: int, t_s: float, x, specific_force_frd, f_tip_frd) -> Measurements:
         """Measurements due at step ``k`` (time ``t_s``, s).
 
-        ``x``: the 19-value truth ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qd_arm]`` as a
+        ``x``: the 19-value truth ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qdot_arm]`` as a
         list of floats; ``specific_force_frd`` (m/s^2) and ``f_tip_frd`` (N) as 3 floats
         (each read only when its stream is due: ``None`` on other steps).
         """

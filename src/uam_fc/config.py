@@ -282,7 +282,7 @@ class ArmParams:
 class ServoParams:
     """Joint position servos (shared by the three joints; the plant reads them).
 
-    torque = clip(``kp`` (q_sp - q) - ``kd`` qd, +-``max_torque``), speed limited to
+    torque = clip(``kp`` (q_sp - q) - ``kd`` qdot, +-``max_torque``), speed limited to
     ``max_speed``; ``armature`` is the rotor inertia reflected to the joint (kg m^2),
     ``damping`` the joint's viscous friction (N m s/rad).
     """

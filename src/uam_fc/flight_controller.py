@@ -218,8 +218,8 @@ class FlightController:
         self.d_hat = np.zeros(3)
         self.arm_state: ArmState | None = None
         self.q_sp: list | None = None  # floats; status() and ArmCommand carry arrays
-        self.qd_sp = [0.0, 0.0, 0.0]
-        self.qdd_ref = [0.0, 0.0, 0.0]
+        self.qdot_sp = [0.0, 0.0, 0.0]
+        self.qddot_ref = [0.0, 0.0, 0.0]
         self._f_tip = [0.0, 0.0, 0.0]  # low-passed wrist force, FRD (floats)
         self.f_tip_frd_f = np.zeros(3)  # the same as an array, for readers outside the tick
         self.f_normal_f = 0.0
@@ -290,11 +290,11 @@ class FlightController:
             else:
                 self.rejected_samples += 1
         if arm is not None:
-            q, qd, f = _vec(arm.q, 3), _vec(arm.qd, 3), _vec(arm.f_tip_frd, 3)
-            if q is not None and qd is not None and f is not None:
-                ok = _all_finite(q + qd + f)
+            q, qdot, f = _vec(arm.q, 3), _vec(arm.qdot, 3), _vec(arm.f_tip_frd, 3)
+            if q is not None and qdot is not None and f is not None:
+                ok = _all_finite(q + qdot + f)
             else:
-                ok = _finite(arm.q, arm.qd, arm.f_tip_frd)
+                ok = _finite(arm.q, arm.qdot, arm.f_tip_frd)
             if ok:
                 self.arm_state = arm
             else:
@@ -350,7 +350,7 @@ class FlightController:
         a = self.arm_state
         f_tip = self._f_tip if self._contact_ff else None
         w = self.arm_model.inverse_dynamics_tuple(
-            a.q, a.qd, self.qdd_ref, est[3], _ZERO3, self.specific_force_frd, f_tip, None
+            a.q, a.qdot, self.qddot_ref, est[3], _ZERO3, self.specific_force_frd, f_tip, None
         )
         self.tau_ff = [w[6], w[7], w[8]]
         self.f_ff_ned = _rotate(est[2], w[3], w[4], w[5])
@@ -447,29 +447,29 @@ class FlightController:
         vmax = pa.max_joint_speed
         if target_frd is None:
             q_goal = seed
-            qd_ff = _ZERO3
+            qdot_ff = _ZERO3
         else:
             q_goal, self.ik_limited = self._solve_ik(target_frd, seed)
-            qd_ff = _solve3(arm_model.jacobian_tuple(q_goal), v_target_frd)
-            if qd_ff is None or not (abs(qd_ff[0]) <= vmax and abs(qd_ff[1]) <= vmax and abs(qd_ff[2]) <= vmax):
-                qd_ff = _ZERO3
+            qdot_ff = _solve3(arm_model.jacobian_tuple(q_goal), v_target_frd)
+            if qdot_ff is None or not (abs(qdot_ff[0]) <= vmax and abs(qdot_ff[1]) <= vmax and abs(qdot_ff[2]) <= vmax):
+                qdot_ff = _ZERO3
         # Rate limit towards the goal.
         lim = vmax * dt
         d0, d1, d2 = q_goal[0] - seed[0], q_goal[1] - seed[1], q_goal[2] - seed[2]
         st0, st1, st2 = min(max(d0, -lim), lim), min(max(d1, -lim), lim), min(max(d2, -lim), lim)
         q_new = [seed[0] + st0, seed[1] + st1, seed[2] + st2]
-        qd_new = [st0 / dt, st1 / dt, st2 / dt] if dt > 0 else [0.0, 0.0, 0.0]
+        qdot_new = [st0 / dt, st1 / dt, st2 / dt] if dt > 0 else [0.0, 0.0, 0.0]
         if target_frd is not None and abs(d0) <= lim and abs(d1) <= lim and abs(d2) <= lim:
-            qd_new = list(qd_ff)
+            qdot_new = list(qdot_ff)
         if dt > 0:
             amax = pa.max_joint_accel
-            qs = self.qd_sp
-            self.qdd_ref = [min(max((qd_new[i] - qs[i]) / dt, -amax), amax) for i in range(3)]
+            qs = self.qdot_sp
+            self.qddot_ref = [min(max((qdot_new[i] - qs[i]) / dt, -amax), amax) for i in range(3)]
         else:
-            self.qdd_ref = [0.0, 0.0, 0.0]
+            self.qddot_ref = [0.0, 0.0, 0.0]
         self.q_sp = q_new
-        self.qd_sp = qd_new
-        return ArmCommand(t_s, np.array(q_new), np.array(qd_new))
+        self.qdot_sp = qdot_new
+        return ArmCommand(t_s, np.array(q_new), np.array(qdot_new))
 
     def _solve_ik(self, target_frd, seed) -> tuple[tuple, bool]:
         """IK with graceful workspace edges: pull an unreachable target towards the shoulder.

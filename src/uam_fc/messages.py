@@ -54,7 +54,7 @@ class ArmState:
 
     t_s: float
     q: np.ndarray  # rad
-    qd: np.ndarray  # rad/s
+    qdot: np.ndarray  # rad/s
     f_tip_frd: np.ndarray = _vec(3)  # N, force the environment applies at the tool, FRD
 
 
@@ -73,7 +73,7 @@ class ArmCommand:
 
     t_s: float
     q_sp: np.ndarray  # rad
-    qd_sp: np.ndarray = _vec(3)  # rad/s
+    qdot_sp: np.ndarray = _vec(3)  # rad/s
 
 
 @dataclass(frozen=True, slots=True)

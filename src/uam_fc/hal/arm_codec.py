@@ -8,8 +8,8 @@ All little-endian, no padding::
     3      1    uint8    message type: 1 = ARM_COMMAND, 2 = ARM_STATE
     4      4    uint32   sequence number (per sender, wraps at 2**32)
     8      8    uint64   t_us: sample time in integer microseconds
-    16     ...  float32  ARM_COMMAND: q_sp[3] rad, qd_sp[3] rad/s           (40 bytes total)
-                         ARM_STATE:   q[3] rad, qd[3] rad/s, f_tip_frd[3] N  (52 bytes total)
+    16     ...  float32  ARM_COMMAND: q_sp[3] rad, qdot_sp[3] rad/s           (40 bytes total)
+                         ARM_STATE:   q[3] rad, qdot[3] rad/s, f_tip_frd[3] N  (52 bytes total)
 
 Values travel as float32: a decoded value differs from the encoded one by at most
 ``|x| * 2**-24`` (round to nearest), and times are exact to the microsecond.
@@ -114,7 +114,7 @@ def encode_arm_command(cmd: ArmCommand, seq: int) -> bytes:
     """Payload of ``cmd`` with sequence number ``seq`` (taken modulo 2**32)."""
     return _CMD.pack(
         MAGIC, VERSION, MsgType.ARM_COMMAND, seq % _SEQ_MOD, _t_us(cmd.t_s),
-        *_vec3(cmd.q_sp, "q_sp"), *_vec3(cmd.qd_sp, "qd_sp"),
+        *_vec3(cmd.q_sp, "q_sp"), *_vec3(cmd.qdot_sp, "qdot_sp"),
     )  # fmt: skip
 
 
@@ -122,7 +122,7 @@ def encode_arm_state(state: ArmState, seq: int) -> bytes:
     """Payload of ``state`` with sequence number ``seq`` (taken modulo 2**32)."""
     return _STATE.pack(
         MAGIC, VERSION, MsgType.ARM_STATE, seq % _SEQ_MOD, _t_us(state.t_s),
-        *_vec3(state.q, "q"), *_vec3(state.qd, "qd"), *_vec3(state.f_tip_frd, "f_tip_frd"),
+        *_vec3(state.q, "q"), *_vec3(state.qdot, "qdot"), *_vec3(state.f_tip_frd, "f_tip_frd"),
     )  # fmt: skip
 
 
@@ -160,7 +160,7 @@ def decode_arm_command(buf: bytes) -> tuple[int, ArmCommand]:
     _check_header(buf, MsgType.ARM_COMMAND, COMMAND_SIZE)
     _, _, _, seq, t_us, *v = _CMD.unpack(buf)
     _finite(v, "ARM_COMMAND values")
-    return seq, ArmCommand(t_s=t_us * 1e-6, q_sp=np.array(v[0:3]), qd_sp=np.array(v[3:6]))
+    return seq, ArmCommand(t_s=t_us * 1e-6, q_sp=np.array(v[0:3]), qdot_sp=np.array(v[3:6]))
 
 
 def decode_arm_state(buf: bytes) -> tuple[int, ArmState]:
@@ -170,5 +170,5 @@ def decode_arm_state(buf: bytes) -> tuple[int, ArmState]:
     _, _, _, seq, t_us, *v = _STATE.unpack(buf)
     _finite(v, "ARM_STATE values")
     return seq, ArmState(
-        t_s=t_us * 1e-6, q=np.array(v[0:3]), qd=np.array(v[3:6]), f_tip_frd=np.array(v[6:9])
+        t_s=t_us * 1e-6, q=np.array(v[0:3]), qdot=np.array(v[3:6]), f_tip_frd=np.array(v[6:9])
     )

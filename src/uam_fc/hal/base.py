@@ -466,7 +466,7 @@ def sanitize_arm_state(state: ArmState) -> ArmState:
     return ArmState(
         t_s=check_time(state.t_s, "ArmState"),
         q=np.array(check_floats(state.q, 3, "ArmState.q")),
-        qd=np.array(check_floats(state.qd, 3, "ArmState.qd")),
+        qdot=np.array(check_floats(state.qdot, 3, "ArmState.qdot")),
         f_tip_frd=np.array(check_floats(state.f_tip_frd, 3, "ArmState.f_tip_frd")),
     )
 
@@ -475,7 +475,7 @@ def sanitize_arm_command(cmd: ArmCommand) -> ArmCommand:
     return ArmCommand(
         t_s=check_time(cmd.t_s, "ArmCommand"),
         q_sp=np.array(check_floats(cmd.q_sp, 3, "ArmCommand.q_sp")),
-        qd_sp=np.array(check_floats(cmd.qd_sp, 3, "ArmCommand.qd_sp")),
+        qdot_sp=np.array(check_floats(cmd.qdot_sp, 3, "ArmCommand.qdot_sp")),
     )
 
 

@@ -388,8 +388,8 @@ class Arm:
     def inverse_dynamics(
         self,
         q,
-        qd,
-        qdd,
+        qdot,
+        qddot,
         omega_frd,
         omegadot_frd,
         specific_force_frd,
@@ -411,20 +411,20 @@ class Arm:
         The three result arrays are views of one (9,) array (one allocation per call).
         """
         out = np.array(
-            self.inverse_dynamics_tuple(q, qd, qdd, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd)
+            self.inverse_dynamics_tuple(q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd)
         )
         return ArmWrench(out[0:3], out[3:6], out[6:9])
 
-    def _rnea(self, q, qd, qdd, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd):
+    def _rnea(self, q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd):
         """RNEA on plain floats; returns ``(tau, force_frd, torque_frd)`` as 3-tuples."""
-        r = self.inverse_dynamics_tuple(q, qd, qdd, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd)
+        r = self.inverse_dynamics_tuple(q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd)
         return r[0:3], r[3:6], r[6:9]
 
     def inverse_dynamics_tuple(
         self,
         q,
-        qd,
-        qdd,
+        qdot,
+        qddot,
         omega_frd,
         omegadot_frd,
         specific_force_frd,
@@ -469,15 +469,15 @@ class Arm:
             e2 = A2 * ex + A5 * ey + A8 * ez
         cos, sin = math.cos, math.sin
         q1, q2, q3 = _vec3(q)
-        qd1, qd2, qd3 = _vec3(qd)
-        qdd1, qdd2, qdd3 = _vec3(qdd)
+        qdot1, qdot2, qdot3 = _vec3(qdot)
+        qddot1, qddot2, qddot3 = _vec3(qddot)
         links = []  # per link: cos, sin of theta_i, force and moment of Newton-Euler, frame i
         for (
             (i, ca, sa, off, has_P, Px, Py, Pz, m, has_C, Cx, Cy, Cz, diagonal, I0, I1, I2, I3, I4, I5, I6, I7, I8),
             qi,
-            qdi,
-            qddi,
-        ) in zip(self._dyn, (q1, q2, q3), (qd1, qd2, qd3), (qdd1, qdd2, qdd3)):
+            qdot_i,
+            qddot_i,
+        ) in zip(self._dyn, (q1, q2, q3), (qdot1, qdot2, qdot3), (qddot1, qddot2, qddot3)):
             if i:
                 if has_P:
                     # Origin acceleration in frame i-1: wd x P + w x (w x P) + vd.
@@ -497,9 +497,9 @@ class Arm:
             v0, v1 = ct * v0 + st * v1, ct * v1 - st * v0
             rw0, rw1 = ct * w0 + st * w1, ct * w1 - st * w0
             re0, re1 = ct * e0 + st * e1, ct * e1 - st * e0
-            # w_i = R^T w_{i-1} + qd z;  wd_i = R^T wd_{i-1} + (R^T w_{i-1}) x qd z + qdd z
-            w0, w1, w2 = rw0, rw1, w2 + qdi
-            e0, e1, e2 = re0 + rw1 * qdi, re1 - rw0 * qdi, e2 + qddi
+            # w_i = R^T w_{i-1} + qdot z;  wd_i = R^T wd_{i-1} + (R^T w_{i-1}) x qdot z + qddot z
+            w0, w1, w2 = rw0, rw1, w2 + qdot_i
+            e0, e1, e2 = re0 + rw1 * qdot_i, re1 - rw0 * qdot_i, e2 + qddot_i
             # Newton (at the CoM) and Euler (about the CoM) for link i.
             if has_C:
                 k0 = w1 * Cz - w2 * Cy

@@ -1,11 +1,11 @@
 """The vehicle and arm as one floating-base multibody: the plant's truth model.
 
-State ``x`` (19,): ``[p_ned(3), v_ned(3), q_wxyz(4), omega_frd(3), q_arm(3), qd_arm(3)]``,
+State ``x`` (19,): ``[p_ned(3), v_ned(3), q_wxyz(4), omega_frd(3), q_arm(3), qdot_arm(3)]``,
 with ``p_ned``, ``v_ned`` of the vehicle body's CoM (the quadrotor without the arm).
 
 The equations of motion come from the arm's recursive Newton-Euler (Eqs. 3-4) together
 with the vehicle's Newton-Euler equations (Eqs. 1-2): the generalized accelerations
-``u = [s_frd, omegadot_frd, qdd]`` (``s_frd`` the vehicle CoM's specific force, i.e.
+``u = [s_frd, omegadot_frd, qddot]`` (``s_frd`` the vehicle CoM's specific force, i.e.
 inertial acceleration minus gravity, in FRD) enter the inverse dynamics linearly, so
 
     ID(x, u) = M(x) u + b(x)
@@ -199,7 +199,7 @@ class CoupledModel:
         pass of a single unit acceleration moves every link from where it enters on as one
         rigid body, so it reads in closed form: a unit ``s_frd = e_k`` accelerates every point
         by ``e_k`` (no angular terms at all); a unit ``omegadot_frd = e_k`` gives a point
-        ``p`` the acceleration ``e_k x p``; a unit ``qdd_j`` gives links j..3 the angular
+        ``p`` the acceleration ``e_k x p``; a unit ``qddot_j`` gives links j..3 the angular
         acceleration ``z_j`` and a point ``z_j x (p - o_j)``. The backward pass sums, from
         link 3 inward, each link's ``F = m a_c`` and ``N = I_c omegadot`` into the force ``f``
         and the moment ``n`` (about the vehicle CoM) each joint transmits; the joint torque
@@ -214,7 +214,7 @@ class CoupledModel:
         """
         geo, inertia, origin = self._links_frd(q)
         back = list(zip(geo[::-1], inertia[::-1]))
-        # Unit qdd_j, links j..3: T[i][j] = M[6+i][6+j] for i >= j (mirrored above), and
+        # Unit qddot_j, links j..3: T[i][j] = M[6+i][6+j] for i >= j (mirrored above), and
         # body[j] = M[0:6][6+j] (f, n after the last moving link, joint j).
         T = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         body = []
@@ -278,7 +278,7 @@ class CoupledModel:
         return flat
 
     def mass_matrix(self, q_arm) -> np.ndarray:
-        """Mass matrix M (9, 9) for ``u = [s_frd, omegadot_frd, qdd]`` at joint angles ``q_arm``.
+        """Mass matrix M (9, 9) for ``u = [s_frd, omegadot_frd, qddot]`` at joint angles ``q_arm``.
 
         Rows: force (FRD) and torque about the vehicle CoM (FRD) the body needs, then joint
         torques. Columns: the acceleration-only RNEA (no velocity, no gravity) for each unit
@@ -358,7 +358,7 @@ class CoupledModel:
         return np.linalg.solve(M, np.array(rhs))
 
     def accelerations(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, n_tip_ned=None) -> np.ndarray:
-        """Generalized accelerations ``u = [s_frd, omegadot_frd, qdd]`` (9,)."""
+        """Generalized accelerations ``u = [s_frd, omegadot_frd, qddot]`` (9,)."""
         xl = _state_floats(x)
         return self._accelerations(xl, _rotmat(xl[6:10]), rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned)
 
@@ -420,15 +420,15 @@ class CoupledModel:
         x = np.asarray(x, dtype=float)
         R = quat_to_rotmat(x[6:10])
         p, v, omega = x[0:3], x[3:6], x[10:13]
-        q, qd = x[13:16], x[16:19]
+        q, qdot = x[13:16], x[16:19]
         bodies = [(self.mass, R @ self.J @ R.T, p.copy(), v.copy(), R @ omega)]
         Rs, os = self.arm.frames(q)
         w_rel = np.zeros(3)
         for i in range(3):
             z = [Rs[j][:, 2] for j in range(i + 1)]
             c = os[i] + Rs[i] @ np.asarray(self.params.arm.links[i].com)
-            c_dot_rel = sum(np.cross(z[j], c - os[j]) * qd[j] for j in range(i + 1))
-            w_rel = w_rel + z[i] * qd[i]
+            c_dot_rel = sum(np.cross(z[j], c - os[j]) * qdot[j] for j in range(i + 1))
+            w_rel = w_rel + z[i] * qdot[i]
             w_frd = omega + w_rel
             v_frd = np.cross(omega, c) + c_dot_rel
             Ib = Rs[i] @ np.asarray(self.params.arm.links[i].inertia) @ Rs[i].T
@@ -450,6 +450,6 @@ class CoupledModel:
         E = 0.0
         for m, I_ned, c, v, w in self._bodies(x):
             E += 0.5 * m * float(v @ v) + 0.5 * float(w @ I_ned @ w) - m * self.gravity * float(c[2])
-        qd = np.asarray(x[16:19], dtype=float)
-        E += 0.5 * self.armature * float(qd @ qd)
+        qdot = np.asarray(x[16:19], dtype=float)
+        E += 0.5 * self.armature * float(qdot @ qdot)
         return E

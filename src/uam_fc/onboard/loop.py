@@ -424,7 +424,7 @@ class Onboard:
         else:
             arm_cmd = out.arm
             if arm_cmd is not None:
-                arm_cmd = ArmCommand(self._stamp, arm_cmd.q_sp, arm_cmd.qd_sp)
+                arm_cmd = ArmCommand(self._stamp, arm_cmd.q_sp, arm_cmd.qdot_sp)
         if arm_cmd is not None:
             self.arm_link.send_command(arm_cmd)
         act = out.actuators
