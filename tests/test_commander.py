@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from uam_fc.commander import (Arm, Commander, Disarm, Land, LandedState, Mode, NavInput, OffboardSetpoint, Result,
-                              ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
+from uam_fc.commander import (ArmRequest, Commander, Disarm, Land, LandedState, Mode, NavInput, OffboardSetpoint,
+                              Result, ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
 from uam_fc.control.params import CommanderParams
 from uam_fc.mission import GotoStep, HoldStep, LandStep, MissionPlan, TakeoffStep
 
@@ -60,13 +60,13 @@ def test_arming_checks_and_force():
     s = Sim(cm)
     for kw, why in (({"valid": False}, "navigation"), ({"odometry_ok": False}, "odometry"),
                     ({"arm_ok": False}, "arm link"), ({"failsafe": True}, "failsafe")):
-        r = s.req(Arm(), **kw)
+        r = s.req(ArmRequest(), **kw)
         assert r.result is Result.DENIED and why in r.text
         assert not cm.armed
     assert any("Arming denied" in t for t in texts(cm))
-    assert s.req(Arm(force=True), valid=False).result is Result.ACCEPTED and cm.armed
+    assert s.req(ArmRequest(force=True), valid=False).result is Result.ACCEPTED and cm.armed
     assert s.req(Disarm()).result is Result.ACCEPTED and not cm.armed
-    assert s.req(Arm()).result is Result.ACCEPTED and cm.home_ned == (0.0, 0.0, 0.0)
+    assert s.req(ArmRequest()).result is Result.ACCEPTED and cm.home_ned == (0.0, 0.0, 0.0)
 
 
 def test_takeoff_hold_land_disarm():
@@ -74,7 +74,7 @@ def test_takeoff_hold_land_disarm():
     cm = Commander(cp)
     s = Sim(cm)
     assert s.req(Takeoff()).result is Result.DENIED  # disarmed
-    assert s.req(Arm()).result is Result.ACCEPTED
+    assert s.req(ArmRequest()).result is Result.ACCEPTED
     assert s.req(Takeoff()).result is Result.ACCEPTED
     assert cm.mode is Mode.TAKEOFF and cm.landed_state is LandedState.TAKEOFF
     assert s.run(20.0, until=lambda: cm.mode is Mode.LOITER)
@@ -100,7 +100,7 @@ def test_takeoff_hold_land_disarm():
 def test_takeoff_altitude_argument_is_above_home_and_checked():
     cm = Commander(CommanderParams())
     s = Sim(cm, p=(1.0, 2.0, 0.0))
-    s.req(Arm())
+    s.req(ArmRequest())
     assert s.req(Takeoff(altitude=500.0)).result is Result.FAILED
     assert s.req(Takeoff(altitude=1.2, yaw=0.5)).result is Result.ACCEPTED
     assert s.run(30.0, until=lambda: cm.mode is Mode.LOITER)
@@ -111,7 +111,7 @@ def test_takeoff_altitude_argument_is_above_home_and_checked():
 def test_preflight_auto_disarm():
     cm = Commander(CommanderParams(disarm_preflight=3.0))
     s = Sim(cm)
-    s.req(Arm())
+    s.req(ArmRequest())
     assert s.run(10.0, until=lambda: not cm.armed)
     assert s.t == pytest.approx(3.0, abs=0.05)
 
@@ -120,7 +120,7 @@ def test_offboard_entry_velocity_and_timeout():
     cp = CommanderParams(offboard_timeout=1.0)
     cm = Commander(cp)
     s = Sim(cm)
-    s.req(Arm())
+    s.req(ArmRequest())
     s.req(Takeoff(altitude=1.0))
     s.run(20.0, until=lambda: cm.mode is Mode.LOITER)
     assert s.req(SetMode(Mode.OFFBOARD)).result is Result.DENIED  # no setpoint yet
@@ -146,7 +146,7 @@ def test_offboard_entry_velocity_and_timeout():
 def test_offboard_timeout_counts_wall_time_only():
     cm = Commander(CommanderParams(offboard_timeout=1.0))
     s = Sim(cm)
-    s.req(Arm())
+    s.req(ArmRequest())
     cm.offboard(OffboardSetpoint(p_ned=(0.0, 0.0, -1.0)), s.wall)
     assert s.req(SetMode(Mode.OFFBOARD)).result is Result.ACCEPTED
     for _ in range(500):  # 5 s of controller time in 0 s of wall time
@@ -160,7 +160,7 @@ def test_return_to_launch():
     cm = Commander(cp)
     s = Sim(cm)
     assert s.req(ReturnToLaunch()).result is Result.DENIED
-    s.req(Arm())
+    s.req(ArmRequest())
     s.req(Takeoff(altitude=1.0))
     s.run(20.0, until=lambda: cm.mode is Mode.LOITER)
     cm.offboard(OffboardSetpoint(p_ned=(3.0, -2.0, -1.0)), s.wall)
@@ -188,7 +188,7 @@ def test_mission_mode_reports_items_and_lands():
     assert s.req(SetMode(Mode.MISSION)).result is Result.ACCEPTED and cm.mode is Mode.MISSION
     s.run(1.0)
     assert s.p[2] == 0.0  # disarmed: waits
-    s.req(Arm())
+    s.req(ArmRequest())
     reached = []
     assert s.run(60.0, until=lambda: reached.extend(e.seq for e in cm.events if e.kind == "item_reached")
                  or cm.take_events() and False or (cm.mission_done and not cm.armed))
@@ -199,7 +199,7 @@ def test_mission_mode_reports_items_and_lands():
 def test_tool_target_moves_smoothly_in_each_frame():
     cm = Commander(CommanderParams(arm_speed=0.1, disarm_preflight=0.0))
     s = Sim(cm)
-    s.req(Arm())
+    s.req(ArmRequest())
     nav = s.nav(tool_frd=(0.0, 0.0, 0.41))
     assert cm.request(ToolTarget("xyz", (0, 0, 0)), s.t, s.wall, nav).result is Result.FAILED
     assert cm.request(ToolTarget("frd", (0.2, 0.0, math.nan)), s.t, s.wall, nav).result is Result.FAILED

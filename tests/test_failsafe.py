@@ -8,7 +8,7 @@ import dataclasses
 
 import pytest
 
-from uam_fc.commander import Arm, Commander, Disarm, Mode, NavInput, Result
+from uam_fc.commander import ArmRequest, Commander, Disarm, Mode, NavInput, Result
 from uam_fc.control.params import CommanderParams, FailsafeParams
 from uam_fc.failsafe import Failsafe
 
@@ -40,7 +40,7 @@ class PublicOnly:
 def flying_commander() -> Commander:
     """Armed in the air (hold at z = -1 m)."""
     cm = Commander(CommanderParams(), landed=False)
-    assert cm.request(Arm(force=True), 0.0, 0.0, nav()).result is Result.ACCEPTED
+    assert cm.request(ArmRequest(force=True), 0.0, 0.0, nav()).result is Result.ACCEPTED
     cm.take_events()
     return cm
 

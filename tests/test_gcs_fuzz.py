@@ -30,7 +30,7 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from uam_fc.commander import Arm, LandedState, Mode, Reply, Result
+from uam_fc.commander import ArmRequest, LandedState, Mode, Reply, Result
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.fuzz import KINDS, FrameFuzzer
 from uam_fc.gcs.config import GcsConfig, parse_endpoint
@@ -301,7 +301,7 @@ def test_link_survives_a_fuzz_flood_and_the_loop_keeps_its_rate():
     assert s["rx_datagrams"] <= cfg.max_rx_frames_per_s * (flood_s + 0.3) + cfg.max_rx_frames_per_s + 10, s
     # nothing the fuzz sent armed the vehicle or reached it as a parameter change
     kinds = {r.kind for r in loop.requests}
-    assert not any(r.kind == "command" and isinstance(r.payload, Arm) for r in loop.requests)
+    assert not any(r.kind == "command" and isinstance(r.payload, ArmRequest) for r in loop.requests)
     assert "params" not in kinds, kinds
     # telemetry continues, the link still answers
     assert after.get("HEARTBEAT", 0) >= 1 and after.get("ATTITUDE", 0) >= 16, after

@@ -24,8 +24,8 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from uam_fc.commander import (Arm, CommanderEvent, Disarm, Land, LandedState, Mode, OffboardSetpoint, Reply, Result,
-                              ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
+from uam_fc.commander import (ArmRequest, CommanderEvent, Disarm, Land, LandedState, Mode, OffboardSetpoint, Reply,
+                              Result, ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
 from uam_fc.config import ConfigError
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.config import gcs_config_from_dict, load_signing_key
@@ -420,8 +420,8 @@ def test_request_message_autopilot_version_streamed_message_and_unknown(make_lin
 NAN = float("nan")
 CUSTOM = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
 COMMAND_CASES = [
-    ("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), Arm(False), Result.ACCEPTED),
-    ("arm-force", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 21196), Arm(True), Result.DENIED),
+    ("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), ArmRequest(False), Result.ACCEPTED),
+    ("arm-force", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 21196), ArmRequest(True), Result.DENIED),
     ("disarm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,), Disarm(False), Result.ACCEPTED),
     ("disarm-force", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, 21196), Disarm(True), Result.FAILED),
     ("takeoff", mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 490.0), Takeoff(altitude=2.0),
@@ -536,7 +536,7 @@ def test_commands_for_another_system_or_component_are_ignored_and_counted(make_l
     assert [m for m in gcs.drain(0.2) if m.get_type() in ("COMMAND_ACK", "PARAM_VALUE")] == []
     assert link.take_requests() == []
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(0, 0))  # broadcast: ours
-    assert take_one(link).payload == Arm()
+    assert take_one(link).payload == ArmRequest()
     assert link.stats()["rx_other_target"] == 4
 
 
@@ -556,7 +556,7 @@ def test_a_full_request_queue_answers_temporarily_rejected(make_link):
         link.reply(r.token, Reply(Result.ACCEPTED))
     assert [gcs.ack(mavlink.MAV_CMD_NAV_LAND).result for _ in reqs] == [mavlink.MAV_RESULT_ACCEPTED] * 2
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # room again
-    assert take_one(link).payload == Arm()
+    assert take_one(link).payload == ArmRequest()
 
 
 def test_a_parameter_set_while_the_request_queue_is_full_is_not_lost(make_link):
@@ -903,7 +903,7 @@ def test_signing_accepts_signed_frames_and_rejects_unsigned_and_badly_signed(mak
     arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
     gcs.command(arm, 1)
     req = take_one(link)
-    assert req.payload == Arm()
+    assert req.payload == ArmRequest()
     link.reply(req.token, Reply(Result.ACCEPTED))
     assert gcs.ack(arm).result == mavlink.MAV_RESULT_ACCEPTED
     # unsigned, and signed with another key, from the same ground station (another link id)

@@ -10,7 +10,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from uam_fc.commander import Arm, LandedState, Mode, Reply, Result
+from uam_fc.commander import ArmRequest, LandedState, Mode, Reply, Result
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.config import gcs_config_from_dict
 from uam_fc.gcs.process import GcsProcess
@@ -73,7 +73,7 @@ def test_commands_round_trip_through_the_child_and_its_death_does_not_hurt_the_l
         gcs_socket.sendto(enc.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
                                                   1, 0, 0, 0, 0, 0, 0).pack(enc), vehicle)
         reqs = _until(lambda: gp.take_requests())
-        assert reqs is not None and reqs[0].kind == "command" and reqs[0].payload == Arm()
+        assert reqs is not None and reqs[0].kind == "command" and reqs[0].payload == ArmRequest()
         assert isinstance(reqs[0].token, int)
         gp.reply(reqs[0].token, Reply(Result.DENIED, "pre-arm check failed: test"))
         ack, _ = _recv(gcs_socket, parser, "COMMAND_ACK")

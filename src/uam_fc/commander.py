@@ -6,7 +6,7 @@ offboard timeout counts it: a lockstep simulation that runs fast must not trip i
 :class:`NavInput` (the navigation estimate and the health of the links). It answers with
 :class:`~uam_fc.flight_controller.Setpoints` and the
 :class:`~uam_fc.trajectory.Reference` they come from (for the log). Requests
-(:class:`Arm`, :class:`Takeoff`, :class:`SetMode` ...) are protocol-neutral; the MAVLink
+(:class:`ArmRequest`, :class:`Takeoff`, :class:`SetMode` ...) are protocol-neutral; the MAVLink
 mapping (``MAV_CMD`` numbers, PX4 ``custom_mode``) is in :mod:`uam_fc.gcs`.
 
 Modes (PX4's names and behaviour where we have the mode)
@@ -60,7 +60,7 @@ __all__ = [
     "LandedState",
     "Result",
     "NavInput",
-    "Arm",
+    "ArmRequest",
     "Disarm",
     "Takeoff",
     "Land",
@@ -130,7 +130,10 @@ class NavInput:
 
 # -- requests -----------------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
-class Arm:
+class ArmRequest:
+    """Arm the motors (``force``: skip the pre-arm checks). Named a request, unlike its
+    siblings, so it cannot be read as the manipulator :class:`uam_fc.model.arm.Arm`."""
+
     force: bool = False
 
 
@@ -354,7 +357,7 @@ class Commander:
     # -- requests ----------------------------------------------------------------
     def request(self, req, t_s: float, wall_s: float, nav: NavInput) -> Reply:
         """Apply a request; the reply is what the ground station is told."""
-        if isinstance(req, Arm):
+        if isinstance(req, ArmRequest):
             return self._arm(req, t_s, nav)
         if isinstance(req, Disarm):
             if not self.armed:
@@ -398,7 +401,7 @@ class Commander:
     def _offboard_fresh(self, wall_s: float) -> bool:
         return self._offboard is not None and wall_s - self._offboard_wall <= self.params.offboard_timeout
 
-    def _arm(self, req: Arm, t_s: float, nav: NavInput) -> Reply:
+    def _arm(self, req: ArmRequest, t_s: float, nav: NavInput) -> Reply:
         if self.armed:
             return Reply(Result.ACCEPTED, "already armed")
         if not req.force:

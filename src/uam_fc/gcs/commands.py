@@ -16,7 +16,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..commander import (Arm, Disarm, Land, Mode, Result, ReturnToLaunch, SetMode, StartMission, Takeoff,
+from ..commander import (ArmRequest, Disarm, Land, Mode, Result, ReturnToLaunch, SetMode, StartMission, Takeoff,
                          ToolTarget)
 from .px4 import FORCE_MAGIC, mode_from_custom
 
@@ -58,7 +58,7 @@ def translate(command: int, p: tuple, home_alt_m: float):
         if p1 not in (0.0, 1.0):
             return mavlink.MAV_RESULT_DENIED, f"arm/disarm: param1 must be 0 or 1, got {p1!r}"
         force = int(p2) == FORCE_MAGIC if math.isfinite(p2) else False
-        return Arm(force) if p1 == 1.0 else Disarm(force)
+        return ArmRequest(force) if p1 == 1.0 else Disarm(force)
     if command == mavlink.MAV_CMD_NAV_TAKEOFF:
         alt = None
         if not _unset(p7):

@@ -89,7 +89,7 @@ import time
 
 import numpy as np
 
-from ..commander import Arm, Commander, Mode, NavInput, SetMode
+from ..commander import ArmRequest, Commander, Mode, NavInput, SetMode
 from ..config import VehicleParams
 from ..control.params import ControllerParams
 from ..failsafe import Failsafe
@@ -478,7 +478,7 @@ class Onboard:
         nav = NavInput(tuple(odo.p_ned), tuple(odo.v_ned), yaw, tool_frd=self.tool_frd)
         cm = self.commander
         cm.request(SetMode(Mode.MISSION), t, time.monotonic(), nav)
-        cm.request(Arm(force=True), t, time.monotonic(), nav)
+        cm.request(ArmRequest(force=True), t, time.monotonic(), nav)
         cm.take_events() if self.gcs is None else None
         if self.options.max_mission_time_s is not None:
             self._mission_limit_s = self.options.max_mission_time_s
