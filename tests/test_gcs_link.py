@@ -203,8 +203,8 @@ def no_requests(link, duration: float = 0.2) -> None:
 def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
     snap = snapshot(armed=True, mode=Mode.LOITER, landed_state=LandedState.IN_AIR, p_ned=(12.5, -7.25, -3.0),
                     v_ned=(0.5, -0.25, 0.125), q_wxyz=(math.cos(0.25), 0.0, 0.0, math.sin(0.25)),  # yaw 0.5 rad
-                    home_ned=(0.5, 0.0, -0.25), q_arm=(0.1, -0.2, 0.3), ee_ned=(12.75, -7.0, -2.5),
-                    contact_force_n=1.5)
+                    home_ned=(0.5, 0.0, -0.25), q_arm=(0.1, -0.2, 0.3), ee_est_ned=(12.75, -7.0, -2.5),
+                    contact_force_meas_n=1.5)
     link, gcs = make_link(snap=snap)  # config/gcs.yaml's default rates
     got = gcs.collect(2.3)
     counts = Counter(m.get_type() for _, m in got)

@@ -456,8 +456,8 @@ def _snapshot(fc):
     return dict(
         tau_hat=kf.tau_hat_frd.tolist(), omega_hat=kf.omega_hat_frd.tolist(), tau_std=kf.tau_std_frd.tolist(),
         kf_updates=kf.updates, d_hat=st.d_hat_ned.tolist(), d_hat_raw=pos.d_hat_raw_ned.tolist(),
-        nav_p=list(fc.nav.p), nav_v=list(fc.nav.v), nav_q=list(fc.nav.q), tick=fc.tick, airborne=fc.airborne,
-        q_sp=st.q_sp.tolist(), t_outer=fc.t_outer,
+        nav_p=list(fc.nav.p_ned), nav_v=list(fc.nav.v_ned), nav_q=list(fc.nav.q_wxyz), tick=fc.tick,
+        airborne=fc.airborne, q_sp=st.q_sp.tolist(), t_outer=fc.t_outer,
     )
 
 
@@ -563,12 +563,12 @@ def test_reboot_required_fields_do_not_change_the_running_rates(vehicle, cp):
 
 def test_nav_noise_change_recomputes_the_gain_and_keeps_the_state(vehicle, cp):
     fc = _flown(vehicle, cp)
-    K, p, q = fc.nav.K.copy(), list(fc.nav.p), fc.nav.q
+    K, p, q = fc.nav.K.copy(), list(fc.nav.p_ned), fc.nav.q_wxyz
     store = ParamStore(cp)
     assert store.set("NAVF_POS_NOISE", 0.01) == (True, None)
     fc.set_params(store.controller_params())
     assert fc.nav.params.position_noise == 0.01
-    assert not np.allclose(fc.nav.K, K) and fc.nav.p == p and fc.nav.q == q
+    assert not np.allclose(fc.nav.K, K) and fc.nav.p_ned == p and fc.nav.q_wxyz == q
 
 
 def test_invalid_set_params_changes_nothing(vehicle, cp):

@@ -35,12 +35,12 @@ def _status_row(fc, ref, t_s, motors) -> dict:
     f_est = st.d_hat_ned.copy()
     if feats.arm_feedforward and feats.contact_feedforward and fc.arm_state is not None:
         r = fc.arm_model.forward_kinematics(fc.arm_state.q)
-        f = np.asarray(fc.f_tip_frd_f, dtype=float)
+        f = np.asarray(fc.f_tip_frd_filt, dtype=float)
         tau_est += (r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0])
         f_est += quat_to_rotmat(st.nav_q_wxyz) @ f
     return {
         "q_sp": st.q_sp, "p_ref_ned": st.p_ref_ned, "ee_est_ned": st.ee_est_ned, "airborne": st.airborne,
-        "contact_force_meas_n": st.contact_force_n, "tau_est_frd": tau_est, "tau_hat_frd": st.tau_hat_frd,
+        "contact_force_meas_n": st.contact_force_meas_n, "tau_est_frd": tau_est, "tau_hat_frd": st.tau_hat_frd,
         "tau_ff_frd": st.tau_ff_frd, "f_est_ned": f_est, "d_hat_ned": st.d_hat_ned, "f_ff_ned": st.f_ff_ned,
         "thrust_n": st.thrust_n, "mixer_saturated": st.mixer_saturated, "ik_limited": st.ik_limited,
         "nav_p_ned": st.nav_p_ned,

@@ -131,7 +131,7 @@ def test_nav_filter_float_entry_points_equal_the_message_ones():
         a.predict(imu)
         b.correct_floats(t, odo.p_ned.tolist(), odo.v_ned.tolist(), odo.q_wxyz.tolist(), odo.omega_frd.tolist())
         b.predict_floats(t, imu.omega_frd.tolist(), imu.specific_force_frd.tolist())
-    assert (a.p, a.v, a.q, a.omega, a.t_s) == (b.p, b.v, b.q, b.omega, b.t_s)
+    assert (a.p_ned, a.v_ned, a.q_wxyz, a.omega_frd, a.t_s) == (b.p_ned, b.v_ned, b.q_wxyz, b.omega_frd, b.t_s)
 
 
 # ----------------------------------------------------------------------------------

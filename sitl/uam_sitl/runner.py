@@ -136,7 +136,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             due = fc.setpoints_due()
             if ref is None or due:
                 ref = seq.reference(t, in_contact=fc.in_contact,
-                                    vehicle_p_ned=fc.nav.p if fc.nav.initialized else None)
+                                    vehicle_p_ned=fc.nav.p_ned if fc.nav.initialized else None)
                 sp = Setpoints(
                     vehicle=ref.vehicle,
                     ee=ref.ee.setpoint() if ref.ee is not None else None,
@@ -151,7 +151,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 row.update(plant_log_row(plant))
                 log.add(row)
                 progress.update(t)
-                if _diverged(row["p_ned"], fc.p_ref):
+                if _diverged(row["p_ned"], fc.p_ref_ned):
                     diverged = True
                     break
             tick += 1

@@ -80,7 +80,7 @@ class FlightStatus:
     p_ref_ned: np.ndarray
     ee_ref_ned: np.ndarray | None
     ee_est_ned: np.ndarray
-    contact_force_n: float  # measured normal force (filtered)
+    contact_force_meas_n: float  # measured normal force (filtered), N
     in_contact: bool
     q_sp: np.ndarray
     mixer_saturated: bool
@@ -154,9 +154,9 @@ class FlightController:
         self.attitude.reset()
         self.torque_kf.reset()
         self.airborne = False
-        self.z_ground = self.nav.p[2] if self.nav.initialized else None
-        self.tau_hat = [0.0, 0.0, 0.0]
-        self.d_hat = np.zeros(3)
+        self.z_ground = self.nav.p_ned[2] if self.nav.initialized else None
+        self.tau_hat_frd = [0.0, 0.0, 0.0]
+        self.d_hat_ned = np.zeros(3)
 
     def set_params(self, cp: ControllerParams) -> None:
         """Hot-apply new gains, limits and feature switches from the next :meth:`update` on.
@@ -210,19 +210,19 @@ class FlightController:
         self.t_last = None
         self.t_outer = None
         self.thrust_n = 0.0
-        self.q_d = np.array((1.0, 0.0, 0.0, 0.0))
-        self.torque_cmd = [0.0, 0.0, 0.0]
-        self.tau_hat = [0.0, 0.0, 0.0]
-        self.tau_ff = [0.0, 0.0, 0.0]
+        self.q_d_wxyz = np.array((1.0, 0.0, 0.0, 0.0))
+        self.torque_cmd_frd = [0.0, 0.0, 0.0]
+        self.tau_hat_frd = [0.0, 0.0, 0.0]
+        self.tau_ff_frd = [0.0, 0.0, 0.0]
         self.f_ff_ned = _ZERO3
-        self.d_hat = np.zeros(3)
+        self.d_hat_ned = np.zeros(3)
         self.arm_state: ArmState | None = None
         self.q_sp: list | None = None  # floats; status() and ArmCommand carry arrays
         self.qdot_sp = [0.0, 0.0, 0.0]
         self.qddot_ref = [0.0, 0.0, 0.0]
-        self._f_tip = [0.0, 0.0, 0.0]  # low-passed wrist force, FRD (floats)
-        self.f_tip_frd_f = np.zeros(3)  # the same as an array, for readers outside the tick
-        self.f_normal_f = 0.0
+        self._f_tip_filt = [0.0, 0.0, 0.0]  # low-passed wrist force, FRD (floats)
+        self.f_tip_frd_filt = np.zeros(3)  # the same as an array, for readers outside the tick
+        self.contact_force_meas_n = 0.0
         self._in_contact = False
         self.contact_depth = 0.0
         self.airborne = False
@@ -231,10 +231,10 @@ class FlightController:
         self.control_faults = 0
         self.motors = [0.0] * self.mixer.n
         self.z_ground = None
-        self.p_ref = np.zeros(3)
-        self.ee_ref = None
-        self.ee_est = _ZERO3
-        self.mix_sat = False
+        self.p_ref_ned = np.zeros(3)
+        self.ee_ref_ned = None
+        self.ee_est_ned = _ZERO3
+        self.mixer_saturated = False
         self.tilt_limited = False
         self.thrust_limited = False
         self.ik_limited = False
@@ -302,7 +302,7 @@ class FlightController:
         if not nav.initialized:
             return self._output(t_s, None, setpoints)
         # The filtered state as floats: p_ned, v_ned (3-lists), q_wxyz (4-tuple), omega_frd.
-        est = (nav.p, nav.v, nav.q, nav.omega)
+        est = (nav.p_ned, nav.v_ned, nav.q_wxyz, nav.omega_frd)
         z = est[0][2]
         if self.z_ground is None:
             self.z_ground = z
@@ -344,15 +344,15 @@ class FlightController:
     def _arm_feedforward(self, est) -> None:
         """RNEA-predicted wrench of the arm on the vehicle (Eqs. 3-4 with the vehicle's motion)."""
         if not self._ff or self.arm_state is None:
-            self.tau_ff = [0.0, 0.0, 0.0]
+            self.tau_ff_frd = [0.0, 0.0, 0.0]
             self.f_ff_ned = _ZERO3
             return
         a = self.arm_state
-        f_tip = self._f_tip if self._contact_ff else None
+        f_tip = self._f_tip_filt if self._contact_ff else None
         w = self.arm_model.inverse_dynamics_tuple(
             a.q, a.qdot, self.qddot_ref, est[3], _ZERO3, self.specific_force_frd, f_tip, None
         )
-        self.tau_ff = [w[6], w[7], w[8]]
+        self.tau_ff_frd = [w[6], w[7], w[8]]
         self.f_ff_ned = _rotate(est[2], w[3], w[4], w[5])
 
     def _vehicle_reference(self, est, sp: Setpoints) -> PositionSetpoint:
@@ -368,7 +368,7 @@ class FlightController:
     def _outer(self, est, sp: Setpoints, dt: float) -> None:
         self._arm_feedforward(est)
         ref = self._vehicle_reference(est, sp)
-        self.p_ref = np.asarray(ref.p_ned, dtype=float)
+        self.p_ref_ned = np.asarray(ref.p_ned, dtype=float)
         estimate = self.params.features.force_estimator and self.airborne and sp.armed
         res = self.position.update(
             est[0], est[1], ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt,
@@ -376,29 +376,30 @@ class FlightController:
             estimate=estimate,
         )
         self.thrust_n = float(res.thrust_n)
-        self.q_d = np.asarray(res.q_d_wxyz, dtype=float)
-        self.d_hat = np.asarray(res.d_hat_ned, dtype=float)
+        self.q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)
+        self.d_hat_ned = np.asarray(res.d_hat_ned, dtype=float)
         self.tilt_limited = bool(res.tilt_limited)
         self.thrust_limited = bool(res.thrust_limited)
 
     def _inner(self, est, omega_meas, dt: float) -> None:
         ff = self._ff
         if self._use_kf and self.airborne:
-            self.tau_hat = self.torque_kf.update_floats(omega_meas, self.torque_cmd, dt, self.tau_ff if ff else None)
+            self.tau_hat_frd = self.torque_kf.update_floats(omega_meas, self.torque_cmd_frd, dt,
+                                                            self.tau_ff_frd if ff else None)
         else:
-            self.tau_hat = [0.0, 0.0, 0.0]
-        tau_total = self.tau_hat
+            self.tau_hat_frd = [0.0, 0.0, 0.0]
+        tau_total = self.tau_hat_frd
         if ff:
-            t = self.tau_ff
+            t = self.tau_ff_frd
             tau_total = [tau_total[0] + t[0], tau_total[1] + t[1], tau_total[2] + t[2]]
-        tx, ty, tz = self.attitude.update_floats(est[2], omega_meas, self.q_d, tau_total)
+        tx, ty, tz = self.attitude.update_floats(est[2], omega_meas, self.q_d_wxyz, tau_total)
         mixer = self.mixer
         f, achieved, yaw_lim, thrust_lim, rp_lim = mixer.mix_floats(self.thrust_n, tx, ty, tz)
-        self.mix_sat = rp_lim or yaw_lim or thrust_lim
+        self.mixer_saturated = rp_lim or yaw_lim or thrust_lim
         self.thrusts = f
         self.motors = mixer.thrusts_to_commands(f)
         # The KF's input is the torque the rotors will actually produce.
-        self.torque_cmd = [achieved[1], achieved[2], achieved[3]]
+        self.torque_cmd_frd = [achieved[1], achieved[2], achieved[3]]
 
     def _arm_loop(self, t_s: float, est, sp: Setpoints, dt: float) -> ArmCommand | None:
         a = self.arm_state
@@ -409,34 +410,34 @@ class FlightController:
         p, v, q = est[0], est[1], est[2]
         # Wrist force: low-pass, and its normal component when pressing on a plane.
         alpha = min(1.0, dt / max(pc.force_filter_tau, 1e-6))
-        ff, fm = self._f_tip, _floats(a.f_tip_frd)
+        ff, fm = self._f_tip_filt, _floats(a.f_tip_frd)
         ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
-        self._f_tip = ff
-        self.f_tip_frd_f = np.array(ff)
+        self._f_tip_filt = ff
+        self.f_tip_frd_filt = np.array(ff)
         R = rotmat9(*q)
         arm_model = self.arm_model
         tx, ty, tz = _mv(R, *arm_model.forward_kinematics_tuple(a.q))
-        self.ee_est = (p[0] + tx, p[1] + ty, p[2] + tz)
+        self.ee_est_ned = (p[0] + tx, p[1] + ty, p[2] + tz)
         target_frd = None
         v_target_frd = _ZERO3
-        self.ee_ref = None
+        self.ee_ref_ned = None
         if sp.ee is not None:
             p_ee = _floats(sp.ee.p_ned)
-            self.ee_ref = np.array(p_ee)
+            self.ee_ref_ned = np.array(p_ee)
             if sp.contact is not None:
                 n = _floats(sp.contact.normal_ned)
-                self.f_normal_f = _dot3(_mv(R, *ff), n)
-                self._in_contact = self.f_normal_f > pc.contact_threshold
+                self.contact_force_meas_n = _dot3(_mv(R, *ff), n)
+                self._in_contact = self.contact_force_meas_n > pc.contact_threshold
                 # Admittance: push further into the surface until the normal force matches.
-                err = float(sp.contact.force_n) - self.f_normal_f
+                err = float(sp.contact.force_n) - self.contact_force_meas_n
                 self.contact_depth = min(max(self.contact_depth + pc.force_ki * err * dt, 0.0), pc.max_depth)
                 k = self.contact_depth + pc.force_kp * err
                 p_ee = [p_ee[0] - n[0] * k, p_ee[1] - n[1] * k, p_ee[2] - n[2] * k]
             else:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
-                self.f_normal_f = _norm3(ff)
-                self._in_contact = self.f_normal_f > pc.contact_threshold
+                self.contact_force_meas_n = _norm3(ff)
+                self._in_contact = self.contact_force_meas_n > pc.contact_threshold
             target_frd = _mtv(R, p_ee[0] - p[0], p_ee[1] - p[1], p_ee[2] - p[2])
             ve = _floats(sp.ee.v_ned)
             v_target_frd = _mtv(R, ve[0] - v[0], ve[1] - v[1], ve[2] - v[2])
@@ -517,24 +518,24 @@ class FlightController:
             t_s=float(self.t_last or 0.0),
             airborne=self.airborne,
             thrust_n=self.thrust_n,
-            q_d_wxyz=np.array(self.q_d, dtype=float),
-            torque_cmd_frd=np.array(self.torque_cmd, dtype=float),
-            tau_hat_frd=np.array(self.tau_hat, dtype=float),
-            tau_ff_frd=np.array(self.tau_ff, dtype=float),
-            d_hat_ned=np.array(self.d_hat, dtype=float),
+            q_d_wxyz=np.array(self.q_d_wxyz, dtype=float),
+            torque_cmd_frd=np.array(self.torque_cmd_frd, dtype=float),
+            tau_hat_frd=np.array(self.tau_hat_frd, dtype=float),
+            tau_ff_frd=np.array(self.tau_ff_frd, dtype=float),
+            d_hat_ned=np.array(self.d_hat_ned, dtype=float),
             f_ff_ned=np.array(self.f_ff_ned, dtype=float),
-            p_ref_ned=np.array(self.p_ref, dtype=float),
-            ee_ref_ned=None if self.ee_ref is None else np.array(self.ee_ref, dtype=float),
-            ee_est_ned=np.array(self.ee_est, dtype=float),
-            contact_force_n=self.f_normal_f,
+            p_ref_ned=np.array(self.p_ref_ned, dtype=float),
+            ee_ref_ned=None if self.ee_ref_ned is None else np.array(self.ee_ref_ned, dtype=float),
+            ee_est_ned=np.array(self.ee_est_ned, dtype=float),
+            contact_force_meas_n=self.contact_force_meas_n,
             in_contact=self._in_contact,
             q_sp=np.zeros(3) if self.q_sp is None else np.array(self.q_sp, dtype=float),
-            mixer_saturated=self.mix_sat,
+            mixer_saturated=self.mixer_saturated,
             tilt_limited=self.tilt_limited,
             thrust_limited=self.thrust_limited,
             ik_limited=self.ik_limited,
-            nav_p_ned=np.array(nav.p),
-            nav_q_wxyz=np.array(nav.q),
+            nav_p_ned=np.array(nav.p_ned),
+            nav_q_wxyz=np.array(nav.q_wxyz),
             rejected_samples=self.rejected_samples,
             control_faults=self.control_faults,
         )

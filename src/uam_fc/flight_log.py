@@ -56,15 +56,15 @@ def fc_log_row(fc, ref, t_s: float, motors) -> dict:
     as tuples of floats, which ``ColumnLog.arrays`` stacks into the same float arrays.
     """
     feats = fc.params.features
-    nav_q = fc.nav.q
-    tau_est = tau_hat = tuple(fc.tau_hat)
-    d_hat = fc.d_hat
+    nav_q = fc.nav.q_wxyz
+    tau_est = tau_hat = tuple(fc.tau_hat_frd)
+    d_hat = fc.d_hat_ned
     f_est = d_hat
     if feats.arm_feedforward and feats.contact_feedforward and fc.arm_state is not None:
         # What the controller believes the environment does beyond its arm model: the KF and
         # I&I estimates plus the wrist-force part of the feedforward.
         rx, ry, rz = fc.arm_model.forward_kinematics_tuple(fc.arm_state.q)
-        f = np.asarray(fc.f_tip_frd_f, dtype=float)
+        f = np.asarray(fc.f_tip_frd_filt, dtype=float)
         fx, fy, fz = f.tolist()
         tau_est = (tau_hat[0] + (ry * fz - rz * fy), tau_hat[1] + (rz * fx - rx * fz), tau_hat[2] + (rx * fy - ry * fx))
         f_est = np.asarray(d_hat, dtype=float) + quat_to_rotmat(nav_q) @ f  # numpy's sums, as before
@@ -76,26 +76,26 @@ def fc_log_row(fc, ref, t_s: float, motors) -> dict:
         "step_kind": _STEP_KIND.get(ref.step_type, 0),
         "airborne": fc.airborne,
         "q_sp": _ZERO3 if q_sp is None else _floats3(q_sp),
-        "p_ref_ned": _floats3(fc.p_ref),
+        "p_ref_ned": _floats3(fc.p_ref_ned),
         "ee_ref_ned": np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else _NAN3,
-        "ee_est_ned": _floats3(fc.ee_est),
+        "ee_est_ned": _floats3(fc.ee_est_ned),
         "ee_tracking": bool(ref.ee_tracking),
         "contact_step": ref.step_type == "ee_path",
         "contact_normal_ned": np.asarray(contact.normal_ned, dtype=float) if contact is not None else _DOWN_UP,
         "pressing": ref.phase in PRESSING_PHASES and contact is not None,
         "contact_force_cmd_n": float(contact.force_n) if contact is not None else 0.0,
-        "contact_force_meas_n": fc.f_normal_f,
+        "contact_force_meas_n": fc.contact_force_meas_n,
         "tau_est_frd": tau_est,
         "tau_hat_frd": tau_hat,
-        "tau_ff_frd": _floats3(fc.tau_ff),
+        "tau_ff_frd": _floats3(fc.tau_ff_frd),
         "f_est_ned": _floats3(f_est),
         "d_hat_ned": _floats3(d_hat),
         "f_ff_ned": _floats3(fc.f_ff_ned),
         "thrust_n": fc.thrust_n,
         "motors": np.asarray(motors, dtype=float),
-        "mixer_saturated": fc.mix_sat,
+        "mixer_saturated": fc.mixer_saturated,
         "ik_limited": fc.ik_limited,
-        "nav_p_ned": _floats3(fc.nav.p),
+        "nav_p_ned": _floats3(fc.nav.p_ned),
     }
 
 

@@ -101,10 +101,10 @@ class NavFilter:
     def reset(self) -> None:
         self.initialized = False
         self.t_s = 0.0
-        self.p = [0.0, 0.0, 0.0]
-        self.v = [0.0, 0.0, 0.0]
-        self.q = (1.0, 0.0, 0.0, 0.0)
-        self.omega = [0.0, 0.0, 0.0]
+        self.p_ned = [0.0, 0.0, 0.0]
+        self.v_ned = [0.0, 0.0, 0.0]
+        self.q_wxyz = (1.0, 0.0, 0.0, 0.0)
+        self.omega_frd = [0.0, 0.0, 0.0]
         self._t_imu = None
         self._t_odo = None
 
@@ -119,14 +119,14 @@ class NavFilter:
             return
         if self._t_imu is None:
             self._t_imu = t_s
-            self.omega = omega_frd
+            self.omega_frd = omega_frd
             return
         dt = t_s - self._t_imu
         self._t_imu = t_s
         if not (0.0 < dt <= 0.05):
             return
         w = omega_frd
-        self.omega = w
+        self.omega_frd = w
         # Attitude: rotate by the mean rate over the interval (on the manifold).
         wx, wy, wz = w
         rate = math.sqrt(wx * wx + wy * wy + wz * wz)
@@ -136,14 +136,14 @@ class NavFilter:
         else:
             s = math.sin(half) / rate
             dw, dx, dy, dz = math.cos(half), wx * s, wy * s, wz * s
-        pw, px, py, pz = self.q
+        pw, px, py, pz = self.q_wxyz
         qw = pw * dw - px * dx - py * dy - pz * dz
         qx = pw * dx + px * dw + py * dz - pz * dy
         qy = pw * dy - px * dz + py * dw + pz * dx
         qz = pw * dz + px * dy - py * dx + pz * dw
         n = _norm4(qw, qx, qy, qz)
         qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
-        self.q = (qw, qx, qy, qz)
+        self.q_wxyz = (qw, qx, qy, qz)
         # a = R(q) f + g  (t = 2 q_vec x f; R f = f + w t + q_vec x t)
         fx, fy, fz = specific_force_frd
         tx = 2.0 * (qy * fz - qz * fy)
@@ -152,10 +152,10 @@ class NavFilter:
         ax = fx + qw * tx + (qy * tz - qz * ty)
         ay = fy + qw * ty + (qz * tx - qx * tz)
         az = fz + qw * tz + (qx * ty - qy * tx) + self.g
-        p, v = self.p, self.v
+        p, v = self.p_ned, self.v_ned
         h = 0.5 * dt * dt
-        self.p = [p[0] + v[0] * dt + ax * h, p[1] + v[1] * dt + ay * h, p[2] + v[2] * dt + az * h]
-        self.v = [v[0] + ax * dt, v[1] + ay * dt, v[2] + az * dt]
+        self.p_ned = [p[0] + v[0] * dt + ax * h, p[1] + v[1] * dt + ay * h, p[2] + v[2] * dt + az * h]
+        self.v_ned = [v[0] + ax * dt, v[1] + ay * dt, v[2] + az * dt]
         self.t_s = t_s
 
     def correct(self, odo: VehicleState) -> None:
@@ -168,10 +168,10 @@ class NavFilter:
         """:meth:`correct` with the sample given as its time and lists of floats (the filter
         may keep ``p_ned``, ``v_ned``, ``omega_frd``: pass lists the caller will not modify)."""
         if not self.initialized:
-            self.p = p_ned
-            self.v = v_ned
-            self.q = tuple(quat_normalize(q_wxyz).tolist())
-            self.omega = omega_frd
+            self.p_ned = p_ned
+            self.v_ned = v_ned
+            self.q_wxyz = tuple(quat_normalize(q_wxyz).tolist())
+            self.omega_frd = omega_frd
             self.initialized = True
             self.t_s = t_s
             self._t_odo = t_s
@@ -179,14 +179,14 @@ class NavFilter:
         dt = t_s - (self._t_odo if self._t_odo is not None else t_s)
         self._t_odo = t_s
         k00, k01, k10, k11 = self._k
-        p, v = self.p, self.v
+        p, v = self.p_ned, self.v_ned
         mp, mv = p_ned, v_ned
         e0, e1, e2 = mp[0] - p[0], mp[1] - p[1], mp[2] - p[2]
         f0, f1, f2 = mv[0] - v[0], mv[1] - v[1], mv[2] - v[2]
-        self.p = [p[0] + (k00 * e0 + k01 * f0), p[1] + (k00 * e1 + k01 * f1), p[2] + (k00 * e2 + k01 * f2)]
-        self.v = [v[0] + (k10 * e0 + k11 * f0), v[1] + (k10 * e1 + k11 * f1), v[2] + (k10 * e2 + k11 * f2)]
+        self.p_ned = [p[0] + (k00 * e0 + k01 * f0), p[1] + (k00 * e1 + k01 * f1), p[2] + (k00 * e2 + k01 * f2)]
+        self.v_ned = [v[0] + (k10 * e0 + k11 * f0), v[1] + (k10 * e1 + k11 * f1), v[2] + (k10 * e2 + k11 * f2)]
         # Attitude: move a fraction of the way to the measurement, qe = conj(q) * q_meas.
-        pw, px, py, pz = self.q
+        pw, px, py, pz = self.q_wxyz
         mw, mx, my, mz = q_wxyz
         px, py, pz = -px, -py, -pz
         ew = pw * mw - px * mx - py * my - pz * mz
@@ -198,7 +198,7 @@ class NavFilter:
         k = min(1.0, max(dt, self._min_dt_odo) / self.params.attitude_tau)
         # Small-angle fraction of the error rotation: q * (1, k qe_vec), renormalised.
         dx, dy, dz = k * ex, k * ey, k * ez
-        pw, px, py, pz = self.q
+        pw, px, py, pz = self.q_wxyz
         qw = pw - px * dx - py * dy - pz * dz
         qx = pw * dx + px + py * dz - pz * dy
         qy = pw * dy - px * dz + py + pz * dx
@@ -208,13 +208,14 @@ class NavFilter:
             raise ValueError(f"cannot normalize quaternion {[qw, qx, qy, qz]}")
         if qw < 0.0:
             n = -n
-        self.q = (qw / n, qx / n, qy / n, qz / n)
+        self.q_wxyz = (qw / n, qx / n, qy / n, qz / n)
         if self._t_imu is None:
-            self.omega = omega_frd
+            self.omega_frd = omega_frd
         self.t_s = max(self.t_s, t_s)
 
     def state(self) -> VehicleState:
-        return VehicleState(self.t_s, np.array(self.p), np.array(self.v), np.array(self.q), np.array(self.omega))
+        return VehicleState(self.t_s, np.array(self.p_ned), np.array(self.v_ned), np.array(self.q_wxyz),
+                            np.array(self.omega_frd))
 
 
 def _floats(x) -> list:

@@ -64,7 +64,7 @@ class Snapshot:
     """The vehicle as the control loop last saw it. Controller time ``t_s`` (s since the
     process started: ``time_boot_ms``); navigation estimate ``p_ned``/``v_ned`` (m, m/s),
     ``q_wxyz``, ``omega_frd`` (rad/s); ``home_ned`` (where it armed) or None; the tool:
-    joint angles ``q_arm`` (rad), ``ee_ned`` (m), normal ``contact_force_n`` (N); health:
+    joint angles ``q_arm`` (rad), ``ee_est_ned`` (m), normal ``contact_force_meas_n`` (N); health:
     ``imu_ok``, ``odometry_ok``, ``arm_ok``, ``nav_ok``, ``armable`` (pre-arm checks pass);
     ``thrust`` 0..1 of the maximum; ``load`` 0..1 (tick time / period); the mission:
     ``mission_seq``, ``mission_total``, ``mission_active``, ``mission_done``."""
@@ -79,8 +79,8 @@ class Snapshot:
     omega_frd: tuple
     home_ned: tuple | None
     q_arm: tuple = (0.0, 0.0, 0.0)
-    ee_ned: tuple = (0.0, 0.0, 0.0)
-    contact_force_n: float = 0.0
+    ee_est_ned: tuple = (0.0, 0.0, 0.0)
+    contact_force_meas_n: float = 0.0
     imu_ok: bool = True
     odometry_ok: bool = True
     arm_ok: bool = True
@@ -199,7 +199,7 @@ def build(name: str, snap: Snapshot, home: GeoHome) -> list:
         return [mavlink.MAVLink_mission_current_message(snap.mission_seq, snap.mission_total, state,
                                                         1 if snap.mode is Mode.MISSION else 0)]
     if name == "NAMED_VALUE_FLOAT":
-        vals = (*snap.q_arm, *snap.ee_ned, snap.contact_force_n)
+        vals = (*snap.q_arm, *snap.ee_est_ned, snap.contact_force_meas_n)
         return [mavlink.MAVLink_named_value_float_message(ms, n.encode(), float(v)) for n, v in zip(ARM_VALUES, vals)]
     raise KeyError(name)
 

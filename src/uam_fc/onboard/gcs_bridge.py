@@ -92,7 +92,7 @@ class GcsBridge:
                     return conv.plan, conv.step_seq
 
                 try:
-                    plan, step_seq = remake(True, tuple(ob.fc.nav.p))
+                    plan, step_seq = remake(True, tuple(ob.fc.nav.p_ned))
                 except ValueError as exc:  # validated on upload; a late failure is reported
                     self.gcs.post_events([CommanderEvent(t, "statustext", f"Mission refused: {exc}", "critical")])
                     return
@@ -110,10 +110,10 @@ class GcsBridge:
         arm = ob.arm_state
         return Snapshot(
             t_s=t, armed=cm.armed, mode=cm.mode, landed_state=cm.landed_state,
-            p_ned=tuple(nav.p), v_ned=tuple(nav.v), q_wxyz=tuple(nav.q), omega_frd=tuple(nav.omega),
+            p_ned=tuple(nav.p_ned), v_ned=tuple(nav.v_ned), q_wxyz=tuple(nav.q_wxyz), omega_frd=tuple(nav.omega_frd),
             home_ned=cm.home_ned,
             q_arm=tuple(float(v) for v in arm.q) if arm is not None else (0.0, 0.0, 0.0),
-            ee_ned=tuple(float(v) for v in fc.ee_est), contact_force_n=float(fc.f_normal_f),
+            ee_est_ned=tuple(float(v) for v in fc.ee_est_ned), contact_force_meas_n=float(fc.contact_force_meas_n),
             imu_ok=nav.initialized, odometry_ok=ob.odometry_ok,
             arm_ok=ob.arm_ok, nav_ok=nav.initialized,
             armable=cm.landed and nav.initialized and not fs.odometry_lost and ob.arm_ok and not fs.active,

@@ -502,7 +502,7 @@ class Onboard:
     def nav_input(self) -> NavInput:
         """What the commander is told of the vehicle now."""
         nav, fs = self.fc.nav, self.failsafe
-        return NavInput(tuple(nav.p), tuple(nav.v), yaw_of(nav.q), valid=nav.initialized,
+        return NavInput(tuple(nav.p_ned), tuple(nav.v_ned), yaw_of(nav.q_wxyz), valid=nav.initialized,
                         odometry_ok=self._odo is not None and not fs.odometry_lost,
                         arm_ok=self._arm is not None and not fs.arm_lost, in_contact=self.fc.in_contact,
                         tool_frd=self.tool_frd, failsafe=fs.active)
