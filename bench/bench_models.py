@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     qdot, qddot = rng.normal(0.0, 1.0, 3), rng.normal(0.0, 3.0, 3)
     omega, omegadot = rng.normal(0.0, 0.5, 3), rng.normal(0.0, 2.0, 3)
     specific_force = np.array([0.3, -0.2, -9.81])
-    f_tip, n_tip = np.array([0.5, -0.3, 1.2]), np.array([0.02, 0.05, -0.01])
+    f_tip, torque_tip = np.array([0.5, -0.3, 1.2]), np.array([0.02, 0.05, -0.01])
     p_tool = arm.forward_kinematics(q)
     x = np.zeros(19)
     x[6:10] = (0.99, 0.05, -0.08, 0.1)
@@ -95,19 +95,19 @@ def main(argv=None) -> int:
     x[16:19] = qdot
     thrusts = np.full(4, vp.total_mass * vp.gravity / 4.0)
     joint_torques = np.array([0.0, 0.3, 0.1])
-    f_tip_ned, n_tip_ned = np.array([0.0, 0.0, -2.0]), np.array([0.0, 0.1, 0.0])
+    f_tip_ned, torque_tip_ned = np.array([0.0, 0.0, -2.0]), np.array([0.0, 0.1, 0.0])
 
     cases = {
         "Arm.inverse_dynamics": lambda: arm.inverse_dynamics(q, qdot, qddot, omega, omegadot, specific_force),
         "Arm.inverse_dynamics (tip wrench)": lambda: arm.inverse_dynamics(
-            q, qdot, qddot, omega, omegadot, specific_force, f_tip, n_tip
+            q, qdot, qddot, omega, omegadot, specific_force, f_tip, torque_tip
         ),
         "Arm.forward_kinematics": lambda: arm.forward_kinematics(q),
         "Arm.jacobian": lambda: arm.jacobian(q),
         "Arm.inverse_kinematics": lambda: arm.inverse_kinematics(p_tool, q),
         "CoupledModel.derivatives": lambda: cm.derivatives(x, thrusts, joint_torques),
         "CoupledModel.derivatives (tip wrench)": lambda: cm.derivatives(
-            x, thrusts, joint_torques, f_tip_ned, n_tip_ned
+            x, thrusts, joint_torques, f_tip_ned, torque_tip_ned
         ),
         "CoupledModel.rk4_step (1 ms)": lambda: cm.rk4_step(x, 1e-3, thrusts, joint_torques),
     }

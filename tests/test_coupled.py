@@ -90,7 +90,7 @@ def test_energy_is_conserved_without_inputs(vehicle):
     assert drift <= 1e-6 * K0, (drift, K0)
 
 
-def _mujoco_accelerations(m, d, vp, x, thrusts, tau, f_tip_ned, n_tip_ned) -> np.ndarray:
+def _mujoco_accelerations(m, d, vp, x, thrusts, tau, f_tip_ned, torque_tip_ned) -> np.ndarray:
     """MuJoCo's [v_dot_ned, omegadot_frd, qddot] for the project state ``x`` and inputs.
 
     Rotor thrusts and drag torques and the tip wrench go in through ``mj_applyFT`` at the
@@ -116,7 +116,7 @@ def _mujoco_accelerations(m, d, vp, x, thrusts, tau, f_tip_ned, n_tip_ned) -> np
         torque = R @ np.array((0.0, 0.0, rotor.spin * k_m * f))
         mujoco.mj_applyFT(m, d, force, torque, d.site(f"rotor{i + 1}").xpos.copy(), vehicle, d.qfrc_applied)
     mujoco.mj_applyFT(
-        m, d, np.asarray(f_tip_ned, float), np.asarray(n_tip_ned, float),
+        m, d, np.asarray(f_tip_ned, float), np.asarray(torque_tip_ned, float),
         d.site("tool").xpos.copy(), m.body("link3").id, d.qfrc_applied,
     )
     mujoco.mj_forward(m, d)
@@ -142,10 +142,10 @@ def test_accelerations_match_mujoco_on_random_states(vehicle, mount):
         thrusts = rng.uniform(0.0, f_max, 4)
         tau = rng.normal(scale=0.5, size=3)
         f_tip = rng.normal(scale=2.0, size=3)
-        n_tip = rng.normal(scale=0.3, size=3)
-        xdot = model.derivatives(x, thrusts, tau, f_tip, n_tip)
+        torque_tip = rng.normal(scale=0.3, size=3)
+        xdot = model.derivatives(x, thrusts, tau, f_tip, torque_tip)
         ours = np.concatenate((xdot[3:6], xdot[10:13], xdot[16:19]))
-        ref = _mujoco_accelerations(m, d, vehicle, x, thrusts, tau, f_tip, n_tip)
+        ref = _mujoco_accelerations(m, d, vehicle, x, thrusts, tau, f_tip, torque_tip)
         assert d.ncon == 0
         scale = float(np.max(np.abs(ref)))
         err = float(np.max(np.abs(ours - ref)))

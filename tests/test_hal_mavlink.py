@@ -72,7 +72,7 @@ def until(cond, step, timeout=TIMEOUT, what="condition"):
         step()
 
 
-def poll_n(fc, n, timeout=TIMEOUT):
+def poll_count(fc, n, timeout=TIMEOUT):
     out = []
     deadline = time.monotonic() + timeout
     while len(out) < n and time.monotonic() < deadline:
@@ -235,7 +235,7 @@ def test_round_trip_through_both_links(closer):
     s, imu = sample_state(t=12.000125), sample_imu(t=12.000125)
     plant.send_imu(imu)
     plant.send_state(s)
-    got = poll_n(fc, 2)
+    got = poll_count(fc, 2)
     assert [type(m) for m in got] == [ImuSample, VehicleState]
     gi, gs = got
     assert gi.t_s == gs.t_s and round(gs.t_s * 1e6) == 12_000_125
@@ -267,7 +267,7 @@ def test_lockstep_exchange_keeps_order(closer):
     plant, fc = connect_pair(closer)
     for k in range(200):
         plant.send_imu(ImuSample(k * 0.002, np.zeros(3), np.array([0.0, 0.0, -9.81])))
-        (imu,) = poll_n(fc, 1)
+        (imu,) = poll_count(fc, 1)
         assert round(imu.t_s * 1e6) == k * 2000
         fc.send_actuators(ActuatorCommand(imu.t_s, np.full(4, 0.5), True))
         cmd = plant.wait_actuators(TIMEOUT)
@@ -308,7 +308,7 @@ def test_garbage_crc_sysid_nan_and_version_errors_are_dropped_and_counted(closer
             plant_enc.imu(3_000_000),
     ]
     conn.sendall(b"".join(frames))
-    got = poll_n(fc, 3)
+    got = poll_count(fc, 3)
     assert [(type(m).__name__, round(m.t_s * 1e6)) for m in got] == [
         ("ImuSample", 1_000_000),
         ("VehicleState", 2_000_000),
@@ -340,7 +340,7 @@ def test_partial_frames_across_polls_and_byte_by_byte(closer):
     conn.sendall(frame[5:30])
     assert fc.poll(0.05) == []
     conn.sendall(frame[30:])
-    (m,) = poll_n(fc, 1)
+    (m,) = poll_count(fc, 1)
     assert round(m.t_s * 1e6) == 7_000_000
     got = []
     frame = enc.imu(8_000_000)
@@ -349,7 +349,7 @@ def test_partial_frames_across_polls_and_byte_by_byte(closer):
         got += fc.poll(0.001)
         if i < len(frame) - 1:
             assert got == []  # nothing before the last byte is in
-    got += poll_n(fc, 1 - len(got))
+    got += poll_count(fc, 1 - len(got))
     (m,) = got
     assert isinstance(m, ImuSample) and round(m.t_s * 1e6) == 8_000_000
     assert fc.stats().dropped_malformed == 0
@@ -401,7 +401,7 @@ def test_controller_started_first_then_plant_restarts(closer):
     until(lambda: fc.connected, lambda: fc.poll(0.01), what="first connect")
     assert plant1.wait_connected(TIMEOUT)
     plant1.send_imu(sample_imu(1.0))
-    assert len(poll_n(fc, 1)) == 1
+    assert len(poll_count(fc, 1)) == 1
 
     plant1.close()  # plant process dies
     until(lambda: not fc.connected, lambda: fc.poll(0.01), what="disconnect noticed")
@@ -410,7 +410,7 @@ def test_controller_started_first_then_plant_restarts(closer):
     until(lambda: fc.connected, lambda: fc.poll(0.01), what="reconnect")
     assert plant2.wait_connected(TIMEOUT)
     plant2.send_imu(sample_imu(2.0))
-    (m,) = poll_n(fc, 1)
+    (m,) = poll_count(fc, 1)
     assert m.t_s == pytest.approx(2.0)
     fc.send_actuators(ActuatorCommand(2.0, np.full(4, 0.3), True))
     assert plant2.wait_actuators(TIMEOUT) is not None
@@ -424,7 +424,7 @@ def test_restarted_controller_replaces_the_old_connection(closer):
     until(lambda: fc2.connected, lambda: fc2.poll(0.01), what="second controller")
     until(lambda: plant.stats().connects == 2, lambda: plant.poll_actuators(), what="accept")
     plant.send_imu(sample_imu(5.0))
-    assert len(poll_n(fc2, 1)) == 1
+    assert len(poll_count(fc2, 1)) == 1
     until(lambda: not fc1.connected, lambda: fc1.poll(0.01), what="old connection closed")
 
 
@@ -492,7 +492,7 @@ def test_tlog_of_both_sides_is_readable_by_pymavlink(closer, tmp_path):
     for k in range(5):
         plant.send_imu(sample_imu(k * 0.01))
         plant.send_state(sample_state(k * 0.01))
-        assert len(poll_n(fc, 2)) == 2
+        assert len(poll_count(fc, 2)) == 2
         fc.send_actuators(ActuatorCommand(k * 0.01, np.full(4, 0.5), True))
         assert plant.wait_actuators(TIMEOUT) is not None
     fc.close()
@@ -571,7 +571,7 @@ def test_backends_behave_alike(vehicle_pair):
     assert fc.connected and plant.connected
     s = sample_state(0.5)
     assert plant.send_state(s) and plant.send_imu(sample_imu(0.5))
-    got = poll_n(fc, 2)
+    got = poll_count(fc, 2)
     assert [type(m) for m in got] == [VehicleState, ImuSample]
     assert got[0].v_ned == pytest.approx(s.v_ned, abs=2e-6)
     assert fc.send_actuators(ActuatorCommand(0.5, np.array([0.2, 0.3, 0.4, 0.5]), True))
@@ -593,7 +593,7 @@ def test_last_rx_monotonic_s_is_the_stats_value_without_a_snapshot(vehicle_pair)
     assert fc.last_rx_monotonic_s is None and fc.stats().last_rx_monotonic_s is None
     before = time.monotonic()
     assert plant.send_imu(sample_imu(0.5))
-    assert len(poll_n(fc, 1)) == 1
+    assert len(poll_count(fc, 1)) == 1
     got = fc.last_rx_monotonic_s
     assert got is not None and before <= got <= time.monotonic()
     assert got == fc.stats().last_rx_monotonic_s

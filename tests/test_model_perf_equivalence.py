@@ -76,17 +76,17 @@ def random_case(rng):
         thrusts=rng.uniform(0.0, 8.0, 4),
         joint_torques=rng.normal(0.0, 0.5, 3),
         f_tip_ned=rng.normal(0.0, 2.0, 3),
-        n_tip_ned=rng.normal(0.0, 0.3, 3),
+        torque_tip_ned=rng.normal(0.0, 0.3, 3),
     )
 
 
-def inverse_dynamics(cm, x, u, f_tip_frd=None, n_tip_frd=None):
+def inverse_dynamics(cm, x, u, f_tip_frd=None, torque_tip_frd=None):
     """Generalized forces (9,) that produce ``u = [s_frd, omegadot_frd, qddot]`` at state ``x``:
     the vehicle body's Newton-Euler equations (Eqs. 1-2) with the arm's wrench from the full
     RNEA (``Arm.inverse_dynamics``, Eqs. 3-4), and the joint torques plus the servo rotors'."""
     q, qdot, omega = x[13:16], x[16:19], x[10:13]
     s, omegadot, qddot = u[0:3], u[3:6], u[6:9]
-    arm = cm.arm.inverse_dynamics(q, qdot, qddot, omega, omegadot, s, f_tip_frd, n_tip_frd)
+    arm = cm.arm.inverse_dynamics(q, qdot, qddot, omega, omegadot, s, f_tip_frd, torque_tip_frd)
     J = cm.J
     force = cm.mass * s - arm.force_frd
     torque = J @ omegadot + np.cross(omega, J @ omega) - arm.torque_frd
@@ -141,9 +141,9 @@ def test_bias_is_inverse_dynamics_at_zero_acceleration(vp):
         case = random_case(rng)
         x = case["x"]
         R = quat_to_rotmat(x[6:10])
-        f_tip, n_tip = R.T @ case["f_tip_ned"], R.T @ case["n_tip_ned"]
-        ref = inverse_dynamics(cm, x, np.zeros(9), f_tip, n_tip)
-        got = cm.bias(x, f_tip, n_tip)
+        f_tip, torque_tip = R.T @ case["f_tip_ned"], R.T @ case["torque_tip_ned"]
+        ref = inverse_dynamics(cm, x, np.zeros(9), f_tip, torque_tip)
+        got = cm.bias(x, f_tip, torque_tip)
         assert np.max(np.abs(got - ref)) <= REL * np.max(np.abs(ref))
 
 
@@ -154,13 +154,13 @@ def test_derivatives_satisfy_the_inverse_dynamics(vp):
     for _ in range(N_STATES):
         case = random_case(rng)
         x = case["x"]
-        xdot = cm.derivatives(x, case["thrusts"], case["joint_torques"], case["f_tip_ned"], case["n_tip_ned"])
+        xdot = cm.derivatives(x, case["thrusts"], case["joint_torques"], case["f_tip_ned"], case["torque_tip_ned"])
         assert xdot.shape == (STATE_SIZE,)
         R = quat_to_rotmat(x[6:10])
         u = np.concatenate([R.T @ (xdot[3:6] - cm.g_ned), xdot[10:13], xdot[16:19]])
         force, torque = cm.mixer.wrench(case["thrusts"])
         applied = np.concatenate([force, torque, case["joint_torques"] - cm.damping * x[16:19]])
-        got = inverse_dynamics(cm, x, u, R.T @ case["f_tip_ned"], R.T @ case["n_tip_ned"])
+        got = inverse_dynamics(cm, x, u, R.T @ case["f_tip_ned"], R.T @ case["torque_tip_ned"])
         assert np.max(np.abs(got - applied)) <= REL * np.max(np.abs(applied))
         # Kinematic rows.
         w, qx, qy, qz = x[6:10]
@@ -177,7 +177,7 @@ def test_derivatives_satisfy_the_inverse_dynamics(vp):
         np.testing.assert_array_equal(xdot[6:10], quat_dot)  # the model's own expression, same order: bit-identical
         np.testing.assert_array_equal(xdot[13:16], x[16:19])
         # accelerations() is the same solve.
-        u2 = cm.accelerations(x, case["thrusts"], case["joint_torques"], case["f_tip_ned"], case["n_tip_ned"])
+        u2 = cm.accelerations(x, case["thrusts"], case["joint_torques"], case["f_tip_ned"], case["torque_tip_ned"])
         np.testing.assert_allclose(u2, u, rtol=0, atol=REL * max(1.0, np.max(np.abs(u))))
 
 
@@ -187,17 +187,17 @@ def test_inverse_dynamics_entry_points_agree(vp):
     for tip in ((None, None), ("f", None), (None, "n"), ("f", "n")):
         q, qdot, qddot, w, wd, s = (rng.normal(size=3) for _ in range(6))
         f_tip = rng.normal(size=3) if tip[0] else None
-        n_tip = rng.normal(size=3) if tip[1] else None
-        res = arm.inverse_dynamics(q, qdot, qddot, w, wd, s, f_tip, n_tip)
+        torque_tip = rng.normal(size=3) if tip[1] else None
+        res = arm.inverse_dynamics(q, qdot, qddot, w, wd, s, f_tip, torque_tip)
         for a in (res.tau, res.force_frd, res.torque_frd):
             assert isinstance(a, np.ndarray) and a.shape == (3,) and a.dtype == float
-        flat = arm.inverse_dynamics_tuple(q, qdot, qddot, w, wd, s, f_tip, n_tip)
+        flat = arm.inverse_dynamics_tuple(q, qdot, qddot, w, wd, s, f_tip, torque_tip)
         assert len(flat) == 9 and all(type(v) is float for v in flat)
         np.testing.assert_array_equal(np.concatenate([res.tau, res.force_frd, res.torque_frd]), flat)
-        tau, force, torque = arm._rnea(q, qdot, qddot, w, wd, s, f_tip, n_tip)
+        tau, force, torque = arm._rnea(q, qdot, qddot, w, wd, s, f_tip, torque_tip)
         assert (tau, force, torque) == (flat[0:3], flat[3:6], flat[6:9])
         # lists and tuples of floats give the same result as arrays
-        as_lists = [None if v is None else v.tolist() for v in (q, qdot, qddot, w, wd, s, f_tip, n_tip)]
+        as_lists = [None if v is None else v.tolist() for v in (q, qdot, qddot, w, wd, s, f_tip, torque_tip)]
         assert arm.inverse_dynamics_tuple(*as_lists) == flat
 
 
@@ -245,17 +245,17 @@ def test_generic_vehicle_rnea_matches_pinocchio(generic_vehicle):
         v_lin = rng.normal(0, 2, 3)
         quat = x[6:10]
         qpin = np.concatenate([x[0:3], [quat[1], quat[2], quat[3], quat[0]], q])
-        for f_tip, n_tip in ((None, None), (rng.normal(0, 2, 3), rng.normal(0, 0.3, 3))):
+        for f_tip, torque_tip in ((None, None), (rng.normal(0, 2, 3), rng.normal(0, 0.3, 3))):
             pin.forwardKinematics(model, data, qpin)
             Rb, R3 = data.oMi[1].rotation, data.oMi[4].rotation
             fext = [pin.Force.Zero() for _ in range(model.njoints)]
             if f_tip is not None:
-                f_loc, n_loc = R3.T @ Rb @ f_tip, R3.T @ Rb @ n_tip
-                fext[4] = pin.Force(f_loc, n_loc + np.cross(p_tool, f_loc))
+                f_loc, torque_loc = R3.T @ Rb @ f_tip, R3.T @ Rb @ torque_tip
+                fext[4] = pin.Force(f_loc, torque_loc + np.cross(p_tool, f_loc))
             v, a = np.concatenate([v_lin, omega, qdot]), np.concatenate([a_lin, omegadot, qddot])
             tau = pin.rnea(model, data, qpin, v, a, fext)
             s = a_lin + np.cross(omega, v_lin) - Rb.T @ np.array([0.0, 0.0, vp.gravity])
-            res = arm.inverse_dynamics(q, qdot, qddot, omega, omegadot, s, f_tip, n_tip)
+            res = arm.inverse_dynamics(q, qdot, qddot, omega, omegadot, s, f_tip, torque_tip)
             ref = np.concatenate([tau[6:], -tau[:3], -tau[3:6]])
             got = np.concatenate([res.tau, res.force_frd, res.torque_frd])
             assert np.max(np.abs(got - ref)) <= REL * np.max(np.abs(ref))
@@ -284,11 +284,11 @@ def test_generic_vehicle_coupled_matches_pinocchio_aba(generic_vehicle):
         fext = [pin.Force.Zero() for _ in range(model.njoints)]
         fext[1] = pin.Force(force, torque)
         f_loc = R3.T @ Rb @ (R.T @ case["f_tip_ned"])
-        n_loc = R3.T @ Rb @ (R.T @ case["n_tip_ned"])
-        fext[4] = pin.Force(f_loc, n_loc + np.cross(p_tool, f_loc))
+        torque_loc = R3.T @ Rb @ (R.T @ case["torque_tip_ned"])
+        fext[4] = pin.Force(f_loc, torque_loc + np.cross(p_tool, f_loc))
         v = np.concatenate([v_body, omega, x[16:19]])
         a = pin.aba(model, data, qpin, v, np.concatenate([np.zeros(6), case["joint_torques"]]), fext)
         ref = np.concatenate([R @ (a[:3] + np.cross(omega, v_body)), a[3:6], a[6:9]])
-        xdot = cm.derivatives(x, case["thrusts"], case["joint_torques"], case["f_tip_ned"], case["n_tip_ned"])
+        xdot = cm.derivatives(x, case["thrusts"], case["joint_torques"], case["f_tip_ned"], case["torque_tip_ned"])
         got = np.concatenate([xdot[3:6], xdot[10:13], xdot[16:19]])
         assert np.max(np.abs(got - ref)) <= REL * np.max(np.abs(ref))

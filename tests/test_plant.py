@@ -281,7 +281,7 @@ def test_scheduled_tip_wrench_and_true_disturbance(vehicle, engine):
             assert np.all(d.f_tip_ned == 0.0) and np.all(d.torque_com_frd == 0.0)
             continue
         np.testing.assert_allclose(d.f_tip_ned, F)
-        np.testing.assert_allclose(d.n_tip_ned, N)
+        np.testing.assert_allclose(d.torque_tip_ned, N)
         R = quat_to_rotmat(x[6:10])
         r = R @ arm.forward_kinematics(x[13:16])
         np.testing.assert_allclose(d.torque_com_frd, R.T @ (N + np.cross(r, F)), atol=1e-12)

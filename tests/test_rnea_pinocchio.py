@@ -55,17 +55,17 @@ def test_fixed_base_matches_pinocchio(arm, vehicle):
     worst = 0.0
     for k in range(N_STATES):
         q, qdot, qddot = random_joint_state(arm, rng)
-        ftip, ntip = random_tip_wrench(rng) if k % 4 else (np.zeros(3), np.zeros(3))
+        f_tip, torque_tip = random_tip_wrench(rng) if k % 4 else (np.zeros(3), np.zeros(3))
         pin.forwardKinematics(model, data, q)
         R3 = data.oMi[3].rotation
-        f_loc, n_loc = R3.T @ ftip, R3.T @ ntip
+        f_loc, torque_loc = R3.T @ f_tip, R3.T @ torque_tip
         fext = [pin.Force.Zero() for _ in range(model.njoints)]
-        fext[3] = pin.Force(f_loc, n_loc + np.cross(p_tool, f_loc))
+        fext[3] = pin.Force(f_loc, torque_loc + np.cross(p_tool, f_loc))
         tau = pin.rnea(model, data, q, qdot, qddot, fext)
         # data.f[1]: wrench the base applies to the arm (joint-1 frame); the arm's wrench on the
         # vehicle is its negative, here expressed in the world = FRD about the origin = CoM.
         f_base = data.oMi[1].act(data.f[1])
-        res = arm.inverse_dynamics(q, qdot, qddot, np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -vehicle.gravity]), ftip, ntip)
+        res = arm.inverse_dynamics(q, qdot, qddot, np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -vehicle.gravity]), f_tip, torque_tip)
         worst = max(worst, assert_close(res.tau, tau, "tau"))
         worst = max(worst, assert_close(res.force_frd, -f_base.linear, "force_frd"))
         worst = max(worst, assert_close(res.torque_frd, -f_base.angular, "torque_frd"))
@@ -95,7 +95,7 @@ def test_moving_base_matches_pinocchio(arm, vehicle):
     worst = 0.0
     for k in range(N_STATES):
         q, qdot, qddot = random_joint_state(arm, rng)
-        ftip, ntip = random_tip_wrench(rng) if k % 4 else (np.zeros(3), np.zeros(3))
+        f_tip, torque_tip = random_tip_wrench(rng) if k % 4 else (np.zeros(3), np.zeros(3))
         pos = rng.uniform(-5.0, 5.0, 3)
         q_wxyz = random_unit_quat(rng)
         quat_xyzw = np.array([q_wxyz[1], q_wxyz[2], q_wxyz[3], q_wxyz[0]])
@@ -110,13 +110,13 @@ def test_moving_base_matches_pinocchio(arm, vehicle):
         pin.framesForwardKinematics(model, data, qpin)
         Rb = data.oMi[1].rotation
         R3 = data.oMi[4].rotation
-        f_loc = R3.T @ Rb @ ftip
-        n_loc = R3.T @ Rb @ ntip
+        f_loc = R3.T @ Rb @ f_tip
+        torque_loc = R3.T @ Rb @ torque_tip
         fext = [pin.Force.Zero() for _ in range(model.njoints)]
-        fext[4] = pin.Force(f_loc, n_loc + np.cross(p_tool, f_loc))
+        fext[4] = pin.Force(f_loc, torque_loc + np.cross(p_tool, f_loc))
         tau = pin.rnea(model, data, qpin, v, a, fext)
         spec = a_lin_local + np.cross(w_local, v_lin_local) - Rb.T @ g_ned
-        res = arm.inverse_dynamics(q, qdot, qddot, w_local, wd_local, spec, ftip, ntip)
+        res = arm.inverse_dynamics(q, qdot, qddot, w_local, wd_local, spec, f_tip, torque_tip)
         worst = max(worst, assert_close(res.tau, tau[6:], "tau"))
         worst = max(worst, assert_close(res.force_frd, -tau[:3], "force_frd"))
         worst = max(worst, assert_close(res.torque_frd, -tau[3:6], "torque_frd"))
@@ -133,11 +133,11 @@ def test_moving_base_reference_reduces_to_fixed_base(vehicle):
     for _ in range(20):
         q, qdot, qddot = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-5, 5, 3)
         qpin = np.concatenate([np.zeros(3), [0.0, 0.0, 0.0, 1.0], q])
-        tau_f = pin.rnea(mf, df, qpin, np.concatenate([np.zeros(6), qdot]), np.concatenate([np.zeros(6), qddot]))
-        tau_0 = pin.rnea(m0, d0, q, qdot, qddot)
+        tau_floating = pin.rnea(mf, df, qpin, np.concatenate([np.zeros(6), qdot]), np.concatenate([np.zeros(6), qddot]))
+        tau_fixed = pin.rnea(m0, d0, q, qdot, qddot)
         # the same RNEA through a held free-flyer: a torque near zero is a few dozen roundings of
         # the torques' size
-        np.testing.assert_allclose(tau_f[6:], tau_0, rtol=1e-12, atol=ulps(64, np.max(np.abs(tau_0))))
+        np.testing.assert_allclose(tau_floating[6:], tau_fixed, rtol=1e-12, atol=ulps(64, np.max(np.abs(tau_fixed))))
 
 
 def test_arm_wrench_result_types(arm):

@@ -140,8 +140,8 @@ class MujocoEngine:
             self._xfrc[self._vehicle] = body
             self._xfrc_body = body
         qfrc = self._qfrc
-        f_tip, n_tip = wrench.force_tip_ned_n, wrench.torque_tip_ned_nm
-        if f_tip[0] or f_tip[1] or f_tip[2] or n_tip[0] or n_tip[1] or n_tip[2]:
+        f_tip, torque_tip = wrench.force_tip_ned_n, wrench.torque_tip_ned_nm
+        if f_tip[0] or f_tip[1] or f_tip[2] or torque_tip[0] or torque_tip[1] or torque_tip[2]:
             if not (f_tip[0] or f_tip[1] or f_tip[2]):
                 # Torque only: the tool kinematics (and MuJoCo's with it) may not have run.
                 mj.mj_kinematics(m, d)
@@ -151,7 +151,7 @@ class MujocoEngine:
             p[0], p[1], p[2] = x[0] + r_tool[0], x[1] + r_tool[1], x[2] + r_tool[2]
             fv, nv = self._f, self._n
             fv[0], fv[1], fv[2] = f_tip
-            nv[0], nv[1], nv[2] = n_tip
+            nv[0], nv[1], nv[2] = torque_tip
             qfrc.fill(0.0)
             mj.mj_applyFT(m, d, fv, nv, p, self._link3, qfrc)
             self._qfrc_dirty = True
@@ -203,10 +203,10 @@ class Rk4Engine:
     def step(self, x: list, thrust_n: list, tau_nm: list, wrench: EnvironmentWrench) -> None:
         x = self._x
         dt = self.dt
-        f_tip, n_tip = wrench.force_tip_ned_n, wrench.torque_tip_ned_nm
-        has_tip = bool(f_tip[0] or f_tip[1] or f_tip[2] or n_tip[0] or n_tip[1] or n_tip[2])
+        f_tip, torque_tip = wrench.force_tip_ned_n, wrench.torque_tip_ned_nm
+        has_tip = bool(f_tip[0] or f_tip[1] or f_tip[2] or torque_tip[0] or torque_tip[1] or torque_tip[2])
         ft = np.array(f_tip) if has_tip else None
-        nt = np.array(n_tip) if has_tip else None
+        nt = np.array(torque_tip) if has_tip else None
         fb = np.array(wrench.force_body_ned_n)
         nb = np.array(wrench.torque_body_ned_nm)
         th = np.array(thrust_n)
@@ -220,7 +220,7 @@ class Rk4Engine:
         out[6:10] = qn / math.sqrt(float(qn @ qn))
         self._x = out
 
-    def _xdot(self, x, thrusts, tau, f_tip_ned, n_tip_ned, f_body_ned, n_body_ned) -> np.ndarray:
+    def _xdot(self, x, thrusts, tau, f_tip_ned, torque_tip_ned, f_body_ned, torque_body_ned) -> np.ndarray:
         """CoupledModel's state derivative with an extra wrench on the vehicle body (NED,
         force at the CoM and torque about it): rows 0-5 of ``M u + b`` are the wrench the
         body's external forces supply (FRD), so it adds to the rotors' wrench."""
@@ -229,13 +229,13 @@ class Rk4Engine:
         R = np.array(rotmat9(w, qx, qy, qz)).reshape(3, 3)
         RT = R.T
         f_tip = None if f_tip_ned is None else RT @ f_tip_ned
-        n_tip = None if n_tip_ned is None else RT @ n_tip_ned
+        torque_tip = None if torque_tip_ned is None else RT @ torque_tip_ned
         force_frd, torque_frd = cm.mixer.wrench(thrusts)
         rhs = np.empty(9)
         rhs[0:3] = force_frd + RT @ f_body_ned
-        rhs[3:6] = torque_frd + RT @ n_body_ned
+        rhs[3:6] = torque_frd + RT @ torque_body_ned
         rhs[6:9] = tau - cm.damping * x[16:19]
-        u = np.linalg.solve(cm.mass_matrix(x[13:16]), rhs - cm.bias(x, f_tip, n_tip))
+        u = np.linalg.solve(cm.mass_matrix(x[13:16]), rhs - cm.bias(x, f_tip, torque_tip))
         xdot = np.empty(STATE_SIZE)
         xdot[0:3] = x[3:6]
         xdot[3:6] = R @ u[0:3] + cm.g_ned

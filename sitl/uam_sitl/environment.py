@@ -116,21 +116,21 @@ class Environment:
 
     def reset(self) -> None:
         """No external body wrench."""
-        self._ext_f = ZERO3
-        self._ext_n = ZERO3
+        self._ext_force_ned = ZERO3
+        self._ext_torque_ned = ZERO3
 
     def set_external_body_wrench(self, force_ned=ZERO3, torque_ned=ZERO3) -> None:
         """Hold an extra wrench on the vehicle body (force N at the CoM and torque N m about
         it, NED) until changed - a tether, a test rig, a hand."""
-        self._ext_f = tuple(finite_vec3(force_ned, "force_ned").tolist())
-        self._ext_n = tuple(finite_vec3(torque_ned, "torque_ned").tolist())
+        self._ext_force_ned = tuple(finite_vec3(force_ned, "force_ned").tolist())
+        self._ext_torque_ned = tuple(finite_vec3(torque_ned, "torque_ned").tolist())
 
     def wrench(self, t: float, x: list, R: tuple) -> EnvironmentWrench:
         """The wrench held over the step from ``t`` (s) at the state ``x`` (the plant's 19
         floats) with ``R`` its ``R_ned_frd`` (9 floats, row-major)."""
-        f_tip, n_tip, contact, fn_total, in_contact, r = self._tip_wrench(t, x, R)
-        f_body, n_body = self._body_wrench(t, x, R)
-        return EnvironmentWrench(f_tip, n_tip, r, contact, fn_total, in_contact, f_body, n_body)
+        f_tip, torque_tip, contact, fn_total, in_contact, r = self._tip_wrench(t, x, R)
+        f_body, torque_body = self._body_wrench(t, x, R)
+        return EnvironmentWrench(f_tip, torque_tip, r, contact, fn_total, in_contact, f_body, torque_body)
 
     def _tip_wrench(self, t: float, x: list, R: tuple):
         """Wrench at the tool (NED) from the contact planes and the schedule."""
@@ -194,8 +194,8 @@ class Environment:
 
     def _body_wrench(self, t: float, x: list, R: tuple):
         """Force (NED, at the CoM) and torque (NED, about the CoM) on the vehicle body."""
-        Fx, Fy, Fz = self._ext_f
-        Nx, Ny, Nz = self._ext_n
+        Fx, Fy, Fz = self._ext_force_ned
+        Nx, Ny, Nz = self._ext_torque_ned
         if self._wind is not None:
             # Wind.force(t), on the floats kept at construction
             wfx, wfy, wfz, gx, gy, gz, omega_gust = self._wind

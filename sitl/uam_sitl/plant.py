@@ -55,7 +55,7 @@ class PlantError(ValueError):
 class TrueDisturbance:
     """What the environment applied over the last step (held from ``t_s`` for one step).
 
-    ``f_tip_ned`` (N), ``n_tip_ned`` (N m): total wrench at the tool point (contact planes
+    ``f_tip_ned`` (N), ``torque_tip_ned`` (N m): total wrench at the tool point (contact planes
     plus scheduled disturbances), NED. ``torque_com_frd`` (N m): its moment about the
     vehicle CoM, FRD - the environment's share of the disturbance torque the controller's
     estimator sees (the arm's own reaction is not included). ``force_frd`` (N): ``f_tip``
@@ -68,7 +68,7 @@ class TrueDisturbance:
 
     t_s: float
     f_tip_ned: np.ndarray
-    n_tip_ned: np.ndarray
+    torque_tip_ned: np.ndarray
     torque_com_frd: np.ndarray
     force_frd: np.ndarray
     contact_force_ned: np.ndarray
@@ -223,23 +223,24 @@ class Plant:
 
     def true_disturbance(self) -> TrueDisturbance:
         """What the environment applied during the last step (see :class:`TrueDisturbance`)."""
-        t_s, f_tip, n_tip, t_frd, f_frd, contact, fn, in_contact, f_body, n_body = self.true_disturbance_tuple()
+        (t_s, f_tip, torque_tip, t_frd, f_frd, contact, fn, in_contact, f_body,
+         torque_body) = self.true_disturbance_tuple()
         return TrueDisturbance(
-            t_s, np.array(f_tip), np.array(n_tip), np.array(t_frd), np.array(f_frd),
-            np.array(contact), float(fn), bool(in_contact), np.array(f_body), np.array(n_body),
+            t_s, np.array(f_tip), np.array(torque_tip), np.array(t_frd), np.array(f_frd),
+            np.array(contact), float(fn), bool(in_contact), np.array(f_body), np.array(torque_body),
         )
 
     def true_disturbance_tuple(self) -> tuple:
         """:meth:`true_disturbance` as a tuple in :class:`TrueDisturbance`'s field order, the
         vectors as 3-tuples of floats (the logger's form: no arrays, no result object)."""
         w, R = self._wrench, self._wrench_R
-        f_tip, n_tip, r_ned = w.force_tip_ned_n, w.torque_tip_ned_nm, w.r_tool_ned_m
+        f_tip, torque_tip, r_ned = w.force_tip_ned_n, w.torque_tip_ned_nm, w.r_tool_ned_m
         fx, fy, fz = f_tip
         rx, ry, rz = r_ned
         # moment about the vehicle CoM (NED), then into FRD
-        mx = n_tip[0] + ry * fz - rz * fy
-        my = n_tip[1] + rz * fx - rx * fz
-        mz = n_tip[2] + rx * fy - ry * fx
+        mx = torque_tip[0] + ry * fz - rz * fy
+        my = torque_tip[1] + rz * fx - rx * fz
+        mz = torque_tip[2] + rx * fy - ry * fx
         t_frd = (
             R[0] * mx + R[3] * my + R[6] * mz,
             R[1] * mx + R[4] * my + R[7] * mz,
@@ -250,7 +251,7 @@ class Plant:
             R[1] * fx + R[4] * fy + R[7] * fz,
             R[2] * fx + R[5] * fy + R[8] * fz,
         )
-        return (self._wrench_t, f_tip, n_tip, t_frd, f_frd, w.contact_force_ned_n, float(w.contact_normal_force_n),
+        return (self._wrench_t, f_tip, torque_tip, t_frd, f_frd, w.contact_force_ned_n, float(w.contact_normal_force_n),
                 bool(w.in_contact), w.force_body_ned_n, w.torque_body_ned_nm)
 
     def status(self) -> PlantStatus:

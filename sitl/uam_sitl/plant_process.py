@@ -312,7 +312,7 @@ class PlantProcess:
         self._skipped = self._late = 0
         self._late_sum = self._late_max = 0.0
         self._late_hist = [0] * _LATE_BINS if not lockstep else None
-        self._late_n = 0
+        self._late_count = 0
         self._t_loop0: float | None = None
 
     # ------------------------------------------------------------------ control
@@ -377,7 +377,7 @@ class PlantProcess:
         st = self.plant.status()
         rt = None
         if not self.lockstep:
-            n = self._late_n
+            n = self._late_count
             rt = RealtimeStats(
                 skipped_steps=self._skipped,
                 late_steps=self._late,
@@ -534,7 +534,7 @@ class PlantProcess:
     # ------------------------------------------------------------------ real time
     def _note_lateness(self, late: float) -> None:
         late = max(0.0, late)
-        self._late_n += 1
+        self._late_count += 1
         self._late_sum += late
         if late > self._late_max:
             self._late_max = late
@@ -543,7 +543,7 @@ class PlantProcess:
         self._late_hist[min(_LATE_BINS - 1, int(late / _LATE_BIN_S))] += 1
 
     def _late_percentile(self, p: float) -> float:
-        n = self._late_n
+        n = self._late_count
         if not n or self._late_hist is None:
             return 0.0
         target = p * n

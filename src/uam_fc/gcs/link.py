@@ -126,7 +126,7 @@ class GcsLink:
     def publish(self, snap: Snapshot) -> None:
         self._snap = snap
 
-    def take_requests(self, max_n: int = 8) -> list[GcsRequest]:
+    def take_requests(self, max_count: int = 8) -> list[GcsRequest]:
         out = []
         for slot in ("_slot_mission", "_slot_params"):  # the newest of each, never dropped
             req = getattr(self, slot)
@@ -134,7 +134,7 @@ class GcsLink:
                 setattr(self, slot, None)
                 out.append(req)
         q = self._requests
-        while q and len(out) < max_n:
+        while q and len(out) < max_count:
             out.append(q.popleft())
         return out
 

@@ -8,7 +8,7 @@ and :meth:`launch` / :meth:`wait_ready` to start in two steps), and runs the rea
 Zenoh runtime may already run). Between them: one ``AF_UNIX`` ``SOCK_SEQPACKET`` socket pair,
 pickled messages, **non-blocking on the control side**: a message that does not fit in the
 socket buffer is dropped and counted (``bridge_dropped``), never waited for; the control
-loop reads at most ``max_n`` messages per call. In a thread, the link's Python work would
+loop reads at most ``max_count`` messages per call. In a thread, the link's Python work would
 share the global interpreter lock with the control tick (measured: overruns 1.3 % and wake
 lateness p99 1.2 ms under a 1000 frames/s flood, ``bench/bench_gcs.py``); in a process it
 shares only the CPU.
@@ -135,11 +135,11 @@ class GcsProcess:
         if events:
             self._send(("events", list(events)))
 
-    def take_requests(self, max_n: int = 8) -> list[GcsRequest]:
+    def take_requests(self, max_count: int = 8) -> list[GcsRequest]:
         if not self._pending:
-            self._receive(max_n)
+            self._receive(max_count)
         out = []
-        while self._pending and len(out) < max_n:
+        while self._pending and len(out) < max_count:
             out.append(self._pending.popleft())
         return out
 
@@ -165,9 +165,9 @@ class GcsProcess:
         except OSError:
             self._c["bridge_errors"] += 1
 
-    def _receive(self, max_n: int, final: bool = False) -> bool:
-        """Read up to ``max_n`` packets; True once the child's final stats came (``final``)."""
-        for _ in range(max_n):
+    def _receive(self, max_count: int, final: bool = False) -> bool:
+        """Read up to ``max_count`` packets; True once the child's final stats came (``final``)."""
+        for _ in range(max_count):
             try:
                 data = self._sock.recv(_MAX_PACKET)
             except (BlockingIOError, InterruptedError):

@@ -56,8 +56,8 @@ class GroundStation(Protocol):
         """The newest telemetry snapshot (replaces the one before)."""
         ...
 
-    def take_requests(self, max_n: int = 8) -> list[GcsRequest]:
-        """At most ``max_n`` requests, oldest first (the newest parameters and mission first of all)."""
+    def take_requests(self, max_count: int = 8) -> list[GcsRequest]:
+        """At most ``max_count`` requests, oldest first (the newest parameters and mission first of all)."""
         ...
 
     def reply(self, token: Any, reply: Reply) -> None:

@@ -394,7 +394,7 @@ class Arm:
         omegadot_frd,
         specific_force_frd,
         f_tip_frd=None,
-        n_tip_frd=None,
+        torque_tip_frd=None,
     ) -> ArmWrench:
         """Joint torques and the wrench on the vehicle for a given arm and base motion.
 
@@ -402,7 +402,7 @@ class Arm:
         ``omega_frd``, ``omegadot_frd`` (rad/s, rad/s^2) are the vehicle's body rates and
         their derivative; ``specific_force_frd`` (m/s^2) is the vehicle CoM's inertial
         acceleration minus gravity, in FRD (``(0, 0, -9.81)`` hovering level).
-        ``f_tip_frd`` (N) and ``n_tip_frd`` (N m) are the wrench the environment applies to
+        ``f_tip_frd`` (N) and ``torque_tip_frd`` (N m) are the wrench the environment applies to
         the arm at the tool point, in FRD.
 
         Deviation from the printed Eq. 3: the origin acceleration is rotated as a whole,
@@ -411,13 +411,17 @@ class Arm:
         The three result arrays are views of one (9,) array (one allocation per call).
         """
         out = np.array(
-            self.inverse_dynamics_tuple(q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd)
+            self.inverse_dynamics_tuple(
+                q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, torque_tip_frd
+            )
         )
         return ArmWrench(out[0:3], out[3:6], out[6:9])
 
-    def _rnea(self, q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd):
+    def _rnea(self, q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, torque_tip_frd):
         """RNEA on plain floats; returns ``(tau, force_frd, torque_frd)`` as 3-tuples."""
-        r = self.inverse_dynamics_tuple(q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, n_tip_frd)
+        r = self.inverse_dynamics_tuple(
+            q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd, f_tip_frd, torque_tip_frd
+        )
         return r[0:3], r[3:6], r[6:9]
 
     def inverse_dynamics_tuple(
@@ -429,7 +433,7 @@ class Arm:
         omegadot_frd,
         specific_force_frd,
         f_tip_frd=None,
-        n_tip_frd=None,
+        torque_tip_frd=None,
     ) -> tuple:
         """:meth:`inverse_dynamics` as 9 Python floats ``(tau(3), force_frd(3), torque_frd(3))``.
 
@@ -526,11 +530,11 @@ class Arm:
 
         # Backward pass. The tool "frame 4" is frame 3 shifted to the tool point; it exerts
         # on the environment minus the environment's wrench on the arm.
-        if f_tip_frd is None and n_tip_frd is None:
+        if f_tip_frd is None and torque_tip_frd is None:
             f0 = f1 = f2 = n0 = n1 = n2 = 0.0
         else:
             gx, gy, gz = (0.0, 0.0, 0.0) if f_tip_frd is None else _vec3(f_tip_frd)
-            hx, hy, hz = (0.0, 0.0, 0.0) if n_tip_frd is None else _vec3(n_tip_frd)
+            hx, hy, hz = (0.0, 0.0, 0.0) if torque_tip_frd is None else _vec3(torque_tip_frd)
             # FRD -> frame 3: A_1^T, then Rz^T (joint 1), then Rx^T Rz^T (joints 2, 3).
             if self._A1_is_identity:
                 f0, f1, f2, n0, n1, n2 = gx, gy, gz, hx, hy, hz

@@ -288,11 +288,13 @@ class CoupledModel:
         return np.array(self._mass_flat((q0, q1, q2))).reshape(9, 9)
 
     # ------------------------------------------------------------------------------
-    def _bias(self, xl, f_tip_frd, n_tip_frd) -> list:
+    def _bias(self, xl, f_tip_frd, torque_tip_frd) -> list:
         """Velocity and external-wrench terms (9 floats) at ``u = 0``; ``xl`` the state as floats."""
         ox, oy, oz = xl[10:13]
         zero = (0.0, 0.0, 0.0)
-        r = self.arm.inverse_dynamics_tuple(xl[13:16], xl[16:19], zero, (ox, oy, oz), zero, zero, f_tip_frd, n_tip_frd)
+        r = self.arm.inverse_dynamics_tuple(
+            xl[13:16], xl[16:19], zero, (ox, oy, oz), zero, zero, f_tip_frd, torque_tip_frd
+        )
         # Vehicle: m s (s linear in u) ; J omegadot + omega x J omega ; the arm pulls on it
         # with (f_arm, t_arm), which the body's balance must supply: minus that.
         J0, J1, J2, J3, J4, J5, J6, J7, J8 = self._J
@@ -311,11 +313,11 @@ class CoupledModel:
             r[2],
         ]
 
-    def bias(self, x, f_tip_frd=None, n_tip_frd=None) -> np.ndarray:
+    def bias(self, x, f_tip_frd=None, torque_tip_frd=None) -> np.ndarray:
         """Velocity and external-wrench terms (9,): (force, torque, joint torques) at ``u = 0``."""
-        return np.array(self._bias(_state_floats(x), f_tip_frd, n_tip_frd))
+        return np.array(self._bias(_state_floats(x), f_tip_frd, torque_tip_frd))
 
-    def _accelerations(self, xl, R, rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned) -> np.ndarray:
+    def _accelerations(self, xl, R, rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned) -> np.ndarray:
         """``u`` (9,) from the state as floats ``xl`` and ``R = R_ned_frd`` as a 9-tuple."""
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
         if f_tip_ned is None:
@@ -323,11 +325,11 @@ class CoupledModel:
         else:
             a, b, c = _floats(f_tip_ned)
             f_tip = (r0 * a + r3 * b + r6 * c, r1 * a + r4 * b + r7 * c, r2 * a + r5 * b + r8 * c)
-        if n_tip_ned is None:
-            n_tip = None
+        if torque_tip_ned is None:
+            torque_tip = None
         else:
-            a, b, c = _floats(n_tip_ned)
-            n_tip = (r0 * a + r3 * b + r6 * c, r1 * a + r4 * b + r7 * c, r2 * a + r5 * b + r8 * c)
+            a, b, c = _floats(torque_tip_ned)
+            torque_tip = (r0 * a + r3 * b + r6 * c, r1 * a + r4 * b + r7 * c, r2 * a + r5 * b + r8 * c)
         thr = _floats(rotor_thrusts)
         if len(thr) != len(self._W_rotor):
             raise ValueError(f"rotor_thrusts: expected {len(self._W_rotor)} values, got {len(thr)}")
@@ -341,7 +343,7 @@ class CoupledModel:
             w3 += a3 * f
             w4 += a4 * f
             w5 += a5 * f
-        b0, b1, b2, b3, b4, b5, b6, b7, b8 = self._bias(xl, f_tip, n_tip)
+        b0, b1, b2, b3, b4, b5, b6, b7, b8 = self._bias(xl, f_tip, torque_tip)
         d = self.damping
         rhs = (
             w0 - b0,
@@ -357,18 +359,18 @@ class CoupledModel:
         M = np.array(self._mass_flat(xl[13:16])).reshape(9, 9)
         return np.linalg.solve(M, np.array(rhs))
 
-    def accelerations(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, n_tip_ned=None) -> np.ndarray:
+    def accelerations(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, torque_tip_ned=None) -> np.ndarray:
         """Generalized accelerations ``u = [s_frd, omegadot_frd, qddot]`` (9,)."""
         xl = _state_floats(x)
-        return self._accelerations(xl, _rotmat(xl[6:10]), rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned)
+        return self._accelerations(xl, _rotmat(xl[6:10]), rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned)
 
-    def derivatives(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, n_tip_ned=None) -> np.ndarray:
+    def derivatives(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, torque_tip_ned=None) -> np.ndarray:
         """State derivative ``xdot`` (19,) for per-rotor thrusts (N, along -z FRD each),
         joint torques (N m) and a wrench the environment applies at the tool point (NED:
-        ``f_tip_ned`` N, ``n_tip_ned`` N m)."""
+        ``f_tip_ned`` N, ``torque_tip_ned`` N m)."""
         xl = _state_floats(x)
         R = _rotmat(xl[6:10])
-        u = self._accelerations(xl, R, rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned).tolist()
+        u = self._accelerations(xl, R, rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned).tolist()
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
         s0, s1, s2 = u[0], u[1], u[2]
         w, qx, qy, qz = xl[6:10]
@@ -398,10 +400,10 @@ class CoupledModel:
             )
         )
 
-    def rk4_step(self, x, dt: float, rotor_thrusts, joint_torques, f_tip_ned=None, n_tip_ned=None) -> np.ndarray:
+    def rk4_step(self, x, dt: float, rotor_thrusts, joint_torques, f_tip_ned=None, torque_tip_ned=None) -> np.ndarray:
         """One classical RK4 step with inputs held over ``dt``; the quaternion is renormalised."""
         x = np.asarray(x, dtype=float)
-        args = (rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned)
+        args = (rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned)
         k1 = self.derivatives(x, *args)
         k2 = self.derivatives(x + 0.5 * dt * k1, *args)
         k3 = self.derivatives(x + 0.5 * dt * k2, *args)
