@@ -384,7 +384,7 @@ def test_request_message_autopilot_version_streamed_message_and_unknown(make_lin
     for cap in ("MAVLINK2", "MISSION_INT", "PARAM_ENCODE_BYTEWISE", "COMMAND_INT", "SET_POSITION_TARGET_LOCAL_NED"):
         assert av.capabilities & getattr(mavlink, f"MAV_PROTOCOL_CAPABILITY_{cap}"), cap
     assert not av.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP  # no MAVLink FTP here
-    assert av.flight_sw_version & 0xFF == 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
+    assert av.flight_sw_version & 0xFF == mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL  # the low byte
     # the legacy request gives the same
     gcs.command(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)
     assert gcs.ack(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES).result == mavlink.MAV_RESULT_ACCEPTED
@@ -834,7 +834,13 @@ def test_mission_with_a_bad_item_gets_the_error_ack_and_no_request(make_link):
 # ======================================================================================
 # Offboard
 # ======================================================================================
-IGNORE_POS, IGNORE_VEL, IGNORE_ACC, IGNORE_YAW, IGNORE_YAW_RATE = 0b111, 0b111 << 3, 0b111 << 6, 1 << 10, 1 << 11
+IGNORE_POS = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+IGNORE_VEL = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+IGNORE_ACC = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+IGNORE_YAW, IGNORE_YAW_RATE = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 
 def _setpoint(mask: int, frame: int = mavlink.MAV_FRAME_LOCAL_NED, p=(1.0, -2.0, -3.0), v=(0.5, 0.25, -0.125),

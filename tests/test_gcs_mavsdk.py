@@ -213,7 +213,8 @@ def test_flies_offboard_setpoints_and_falls_back_to_hold(sitl):
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{v.raw_port}", source_system=254, source_component=191)
     try:
         assert m.wait_heartbeat(timeout=5)
-        mask = 0b110111111000  # position only
+        mask = sum(getattr(mavutil.mavlink, f"POSITION_TARGET_TYPEMASK_{a}_IGNORE")  # position only
+                   for a in ("VX", "VY", "VZ", "AX", "AY", "AZ", "YAW", "YAW_RATE"))
         def sp():
             m.mav.set_position_target_local_ned_send(0, 1, 1, mavutil.mavlink.MAV_FRAME_LOCAL_NED, mask,
                                                      0.0, 0.0, -2.0, 0, 0, 0, 0, 0, 0, 0, 0)

@@ -80,7 +80,8 @@ def test_commands_round_trip_through_the_child_and_its_death_does_not_hurt_the_l
         assert ack is not None and ack.result == mavlink.MAV_RESULT_DENIED
         assert ack.target_system == 255 and ack.target_component == 190
         # offboard setpoints arrive as the newest one
-        mask = 0b110111111000
+        mask = sum(getattr(mavlink, f"POSITION_TARGET_TYPEMASK_{a}_IGNORE")  # position only
+                   for a in ("VX", "VY", "VZ", "AX", "AY", "AZ", "YAW", "YAW_RATE"))
         gcs_socket.sendto(enc.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, 1.0, 2.0,
                                                                    -3.0, 0, 0, 0, 0, 0, 0, 0, 0).pack(enc), vehicle)
         _until(lambda: gp.take_requests() is not None and gp.offboard is not None)

@@ -104,7 +104,8 @@ class Encoder:
             )  # fmt: skip
         )
 
-    def actuators(self, t_us, motors=(0.1, 0.2, 0.3, 0.4), mode=128 | 32, flags=1):
+    def actuators(self, t_us, motors=(0.1, 0.2, 0.3, 0.4), mode=mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED,
+                  flags=mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP):
         return self.frame(
             self.mav.hil_actuator_controls_encode(t_us, list(motors) + [0.0] * 12, mode, flags)
         )

@@ -557,7 +557,7 @@ def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
     tl = mavutil.mavlink_connection(str(tmp_path / "fc.tlog"))
     n_act = 0
     while (m := tl.recv_match(type="HIL_ACTUATOR_CONTROLS")) is not None:
-        assert m.flags & 1  # lockstep flag
+        assert m.flags & mavutil.mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
         n_act += 1
     tl.close()
     assert n_act == s["ticks"]

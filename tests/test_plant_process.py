@@ -409,7 +409,9 @@ def test_garbage_on_the_vehicle_link_is_dropped_and_counted(vehicle):
         bursts = garbage_bytes = ticks = 0
 
         def frame(t_us):
-            msg = enc.hil_actuator_controls_encode(t_us, hover + [0.0] * 12, 128 | 32, 1)
+            msg = enc.hil_actuator_controls_encode(t_us, hover + [0.0] * 12,
+                                              mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED,
+                                              mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
             raw = msg.pack(enc)
             enc.seq = (enc.seq + 1) % 256
             return raw

@@ -178,7 +178,7 @@ class CommandService:
         self.ack(sender, cmd, unsup)
 
     def _autopilot_version(self):
-        v = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8) | 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
+        v = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
         return mavlink.MAVLink_autopilot_version_message(
             _CAPABILITIES, v, v, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x7541_4D00 | self.cfg.system_id, [0] * 18)
 

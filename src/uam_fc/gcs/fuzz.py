@@ -65,6 +65,16 @@ KINDS = ("random_bytes", "valid_random_message", "out_of_range", "corrupted")
 DEFAULT_WEIGHTS = {"random_bytes": 0.2, "valid_random_message": 0.3, "out_of_range": 0.35, "corrupted": 0.15}
 
 _FLT_MAX = 3.4028234663852886e38
+# SET_POSITION_TARGET_LOCAL_NED type masks a ground station sends: position only, velocity only.
+_TM = mavlink
+_TYPEMASK_POSITION_ONLY = (_TM.POSITION_TARGET_TYPEMASK_VX_IGNORE | _TM.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                           | _TM.POSITION_TARGET_TYPEMASK_VZ_IGNORE | _TM.POSITION_TARGET_TYPEMASK_AX_IGNORE
+                           | _TM.POSITION_TARGET_TYPEMASK_AY_IGNORE | _TM.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+                           | _TM.POSITION_TARGET_TYPEMASK_YAW_IGNORE | _TM.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+_TYPEMASK_VELOCITY_ONLY = (_TM.POSITION_TARGET_TYPEMASK_X_IGNORE | _TM.POSITION_TARGET_TYPEMASK_Y_IGNORE
+                           | _TM.POSITION_TARGET_TYPEMASK_Z_IGNORE | _TM.POSITION_TARGET_TYPEMASK_AX_IGNORE
+                           | _TM.POSITION_TARGET_TYPEMASK_AY_IGNORE | _TM.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+                           | _TM.POSITION_TARGET_TYPEMASK_YAW_IGNORE | _TM.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
 HOSTILE_FLOATS = (math.nan, -math.nan, math.inf, -math.inf, _FLT_MAX, -_FLT_MAX, 1e9, -1e9, 1e30, -1e30,
                   1.4e-45, -1.4e-45, 0.0, -0.0, 1.0, -1.0, 0.5, 65535.0, 2.0 ** 31, -(2.0 ** 31))
 _INT_RANGE = {
@@ -423,7 +433,7 @@ class FrameFuzzer:
         r = self._rng
         frame = r.choice((mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_NED,
                           mavlink.MAV_FRAME_LOCAL_OFFSET_NED, mavlink.MAV_FRAME_GLOBAL, r.getrandbits(8)))
-        mask = r.choice((0, 0b110111111000, 0b110111000111, 0xFFFF, r.getrandbits(16)))
+        mask = r.choice((0, _TYPEMASK_POSITION_ONLY, _TYPEMASK_VELOCITY_ONLY, 0xFFFF, r.getrandbits(16)))
         v = [r.choice((math.nan, math.inf, -math.inf, 1e9, -1e9, _FLT_MAX, 1e4 + 1.0, 21.0, r.uniform(-5, 5)))
              for _ in range(11)]
         return mavlink.MAVLink_set_position_target_local_ned_message(r.getrandbits(32), self._target(self.target_system),
