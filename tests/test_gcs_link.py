@@ -24,8 +24,8 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from uam_fc.commander import (Arm, CommanderEvent, Disarm, Land, LandedState, Mode, OffboardSetpoint, Reply, Result,
-                              ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
+from uam_fc.commander import (ArmRequest, CommanderEvent, Disarm, Land, LandedState, Mode, OffboardSetpoint, Reply,
+                              Result, ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
 from uam_fc.config import ConfigError
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.config import gcs_config_from_dict, load_signing_key
@@ -203,8 +203,8 @@ def no_requests(link, duration: float = 0.2) -> None:
 def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
     snap = snapshot(armed=True, mode=Mode.LOITER, landed_state=LandedState.IN_AIR, p_ned=(12.5, -7.25, -3.0),
                     v_ned=(0.5, -0.25, 0.125), q_wxyz=(math.cos(0.25), 0.0, 0.0, math.sin(0.25)),  # yaw 0.5 rad
-                    home_ned=(0.5, 0.0, -0.25), q_arm=(0.1, -0.2, 0.3), ee_ned=(12.75, -7.0, -2.5),
-                    contact_force_n=1.5)
+                    home_ned=(0.5, 0.0, -0.25), q_arm=(0.1, -0.2, 0.3), ee_est_ned=(12.75, -7.0, -2.5),
+                    contact_force_meas_n=1.5)
     link, gcs = make_link(snap=snap)  # config/gcs.yaml's default rates
     got = gcs.collect(2.3)
     counts = Counter(m.get_type() for _, m in got)
@@ -384,7 +384,7 @@ def test_request_message_autopilot_version_streamed_message_and_unknown(make_lin
     for cap in ("MAVLINK2", "MISSION_INT", "PARAM_ENCODE_BYTEWISE", "COMMAND_INT", "SET_POSITION_TARGET_LOCAL_NED"):
         assert av.capabilities & getattr(mavlink, f"MAV_PROTOCOL_CAPABILITY_{cap}"), cap
     assert not av.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP  # no MAVLink FTP here
-    assert av.flight_sw_version & 0xFF == 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
+    assert av.flight_sw_version & 0xFF == mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL  # the low byte
     # the legacy request gives the same
     gcs.command(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)
     assert gcs.ack(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES).result == mavlink.MAV_RESULT_ACCEPTED
@@ -420,8 +420,8 @@ def test_request_message_autopilot_version_streamed_message_and_unknown(make_lin
 NAN = float("nan")
 CUSTOM = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
 COMMAND_CASES = [
-    ("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), Arm(False), Result.ACCEPTED),
-    ("arm-force", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 21196), Arm(True), Result.DENIED),
+    ("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), ArmRequest(False), Result.ACCEPTED),
+    ("arm-force", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 21196), ArmRequest(True), Result.DENIED),
     ("disarm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,), Disarm(False), Result.ACCEPTED),
     ("disarm-force", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, 21196), Disarm(True), Result.FAILED),
     ("takeoff", mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 490.0), Takeoff(altitude=2.0),
@@ -536,7 +536,7 @@ def test_commands_for_another_system_or_component_are_ignored_and_counted(make_l
     assert [m for m in gcs.drain(0.2) if m.get_type() in ("COMMAND_ACK", "PARAM_VALUE")] == []
     assert link.take_requests() == []
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(0, 0))  # broadcast: ours
-    assert take_one(link).payload == Arm()
+    assert take_one(link).payload == ArmRequest()
     assert link.stats()["rx_other_target"] == 4
 
 
@@ -556,7 +556,7 @@ def test_a_full_request_queue_answers_temporarily_rejected(make_link):
         link.reply(r.token, Reply(Result.ACCEPTED))
     assert [gcs.ack(mavlink.MAV_CMD_NAV_LAND).result for _ in reqs] == [mavlink.MAV_RESULT_ACCEPTED] * 2
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # room again
-    assert take_one(link).payload == Arm()
+    assert take_one(link).payload == ArmRequest()
 
 
 def test_a_parameter_set_while_the_request_queue_is_full_is_not_lost(make_link):
@@ -834,7 +834,13 @@ def test_mission_with_a_bad_item_gets_the_error_ack_and_no_request(make_link):
 # ======================================================================================
 # Offboard
 # ======================================================================================
-IGNORE_POS, IGNORE_VEL, IGNORE_ACC, IGNORE_YAW, IGNORE_YAW_RATE = 0b111, 0b111 << 3, 0b111 << 6, 1 << 10, 1 << 11
+IGNORE_POS = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+IGNORE_VEL = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+IGNORE_ACC = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+IGNORE_YAW, IGNORE_YAW_RATE = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 
 def _setpoint(mask: int, frame: int = mavlink.MAV_FRAME_LOCAL_NED, p=(1.0, -2.0, -3.0), v=(0.5, 0.25, -0.125),
@@ -903,7 +909,7 @@ def test_signing_accepts_signed_frames_and_rejects_unsigned_and_badly_signed(mak
     arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
     gcs.command(arm, 1)
     req = take_one(link)
-    assert req.payload == Arm()
+    assert req.payload == ArmRequest()
     link.reply(req.token, Reply(Result.ACCEPTED))
     assert gcs.ack(arm).result == mavlink.MAV_RESULT_ACCEPTED
     # unsigned, and signed with another key, from the same ground station (another link id)

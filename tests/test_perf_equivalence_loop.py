@@ -131,7 +131,7 @@ def test_nav_filter_float_entry_points_equal_the_message_ones():
         a.predict(imu)
         b.correct_floats(t, odo.p_ned.tolist(), odo.v_ned.tolist(), odo.q_wxyz.tolist(), odo.omega_frd.tolist())
         b.predict_floats(t, imu.omega_frd.tolist(), imu.specific_force_frd.tolist())
-    assert (a.p, a.v, a.q, a.omega, a.t_s) == (b.p, b.v, b.q, b.omega, b.t_s)
+    assert (a.p_ned, a.v_ned, a.q_wxyz, a.omega_frd, a.t_s) == (b.p_ned, b.v_ned, b.q_wxyz, b.omega_frd, b.t_s)
 
 
 # ----------------------------------------------------------------------------------
@@ -323,7 +323,7 @@ def test_block_drawn_sensor_noise_equals_one_draw_per_sample():
         if m.arm is not None:
             n = rng.standard_normal(9) * scale_arm
             np.testing.assert_array_equal(m.arm.q, np.array(x[13:16]) + n[0:3])
-            np.testing.assert_array_equal(m.arm.qd, np.array(x[16:19]) + n[3:6])
+            np.testing.assert_array_equal(m.arm.qdot, np.array(x[16:19]) + n[3:6])
             np.testing.assert_array_equal(m.arm.f_tip_frd, np.array(f_tip) + n[6:9])
             n_samples += 1
     assert n_samples > 1000

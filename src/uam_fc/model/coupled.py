@@ -1,11 +1,11 @@
 """The vehicle and arm as one floating-base multibody: the plant's truth model.
 
-State ``x`` (19,): ``[p_ned(3), v_ned(3), q_wxyz(4), omega_frd(3), q_arm(3), qd_arm(3)]``,
+State ``x`` (19,): ``[p_ned(3), v_ned(3), q_wxyz(4), omega_frd(3), q_arm(3), qdot_arm(3)]``,
 with ``p_ned``, ``v_ned`` of the vehicle body's CoM (the quadrotor without the arm).
 
 The equations of motion come from the arm's recursive Newton-Euler (Eqs. 3-4) together
 with the vehicle's Newton-Euler equations (Eqs. 1-2): the generalized accelerations
-``u = [s_frd, omegadot_frd, qdd]`` (``s_frd`` the vehicle CoM's specific force, i.e.
+``u = [s_frd, omegadot_frd, qddot]`` (``s_frd`` the vehicle CoM's specific force, i.e.
 inertial acceleration minus gravity, in FRD) enter the inverse dynamics linearly, so
 
     ID(x, u) = M(x) u + b(x)
@@ -199,7 +199,7 @@ class CoupledModel:
         pass of a single unit acceleration moves every link from where it enters on as one
         rigid body, so it reads in closed form: a unit ``s_frd = e_k`` accelerates every point
         by ``e_k`` (no angular terms at all); a unit ``omegadot_frd = e_k`` gives a point
-        ``p`` the acceleration ``e_k x p``; a unit ``qdd_j`` gives links j..3 the angular
+        ``p`` the acceleration ``e_k x p``; a unit ``qddot_j`` gives links j..3 the angular
         acceleration ``z_j`` and a point ``z_j x (p - o_j)``. The backward pass sums, from
         link 3 inward, each link's ``F = m a_c`` and ``N = I_c omegadot`` into the force ``f``
         and the moment ``n`` (about the vehicle CoM) each joint transmits; the joint torque
@@ -214,7 +214,7 @@ class CoupledModel:
         """
         geo, inertia, origin = self._links_frd(q)
         back = list(zip(geo[::-1], inertia[::-1]))
-        # Unit qdd_j, links j..3: T[i][j] = M[6+i][6+j] for i >= j (mirrored above), and
+        # Unit qddot_j, links j..3: T[i][j] = M[6+i][6+j] for i >= j (mirrored above), and
         # body[j] = M[0:6][6+j] (f, n after the last moving link, joint j).
         T = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         body = []
@@ -278,7 +278,7 @@ class CoupledModel:
         return flat
 
     def mass_matrix(self, q_arm) -> np.ndarray:
-        """Mass matrix M (9, 9) for ``u = [s_frd, omegadot_frd, qdd]`` at joint angles ``q_arm``.
+        """Mass matrix M (9, 9) for ``u = [s_frd, omegadot_frd, qddot]`` at joint angles ``q_arm``.
 
         Rows: force (FRD) and torque about the vehicle CoM (FRD) the body needs, then joint
         torques. Columns: the acceleration-only RNEA (no velocity, no gravity) for each unit
@@ -288,11 +288,13 @@ class CoupledModel:
         return np.array(self._mass_flat((q0, q1, q2))).reshape(9, 9)
 
     # ------------------------------------------------------------------------------
-    def _bias(self, xl, f_tip_frd, n_tip_frd) -> list:
+    def _bias(self, xl, f_tip_frd, torque_tip_frd) -> list:
         """Velocity and external-wrench terms (9 floats) at ``u = 0``; ``xl`` the state as floats."""
         ox, oy, oz = xl[10:13]
         zero = (0.0, 0.0, 0.0)
-        r = self.arm.inverse_dynamics_tuple(xl[13:16], xl[16:19], zero, (ox, oy, oz), zero, zero, f_tip_frd, n_tip_frd)
+        r = self.arm.inverse_dynamics_tuple(
+            xl[13:16], xl[16:19], zero, (ox, oy, oz), zero, zero, f_tip_frd, torque_tip_frd
+        )
         # Vehicle: m s (s linear in u) ; J omegadot + omega x J omega ; the arm pulls on it
         # with (f_arm, t_arm), which the body's balance must supply: minus that.
         J0, J1, J2, J3, J4, J5, J6, J7, J8 = self._J
@@ -311,11 +313,11 @@ class CoupledModel:
             r[2],
         ]
 
-    def bias(self, x, f_tip_frd=None, n_tip_frd=None) -> np.ndarray:
+    def bias(self, x, f_tip_frd=None, torque_tip_frd=None) -> np.ndarray:
         """Velocity and external-wrench terms (9,): (force, torque, joint torques) at ``u = 0``."""
-        return np.array(self._bias(_state_floats(x), f_tip_frd, n_tip_frd))
+        return np.array(self._bias(_state_floats(x), f_tip_frd, torque_tip_frd))
 
-    def _accelerations(self, xl, R, rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned) -> np.ndarray:
+    def _accelerations(self, xl, R, rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned) -> np.ndarray:
         """``u`` (9,) from the state as floats ``xl`` and ``R = R_ned_frd`` as a 9-tuple."""
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
         if f_tip_ned is None:
@@ -323,11 +325,11 @@ class CoupledModel:
         else:
             a, b, c = _floats(f_tip_ned)
             f_tip = (r0 * a + r3 * b + r6 * c, r1 * a + r4 * b + r7 * c, r2 * a + r5 * b + r8 * c)
-        if n_tip_ned is None:
-            n_tip = None
+        if torque_tip_ned is None:
+            torque_tip = None
         else:
-            a, b, c = _floats(n_tip_ned)
-            n_tip = (r0 * a + r3 * b + r6 * c, r1 * a + r4 * b + r7 * c, r2 * a + r5 * b + r8 * c)
+            a, b, c = _floats(torque_tip_ned)
+            torque_tip = (r0 * a + r3 * b + r6 * c, r1 * a + r4 * b + r7 * c, r2 * a + r5 * b + r8 * c)
         thr = _floats(rotor_thrusts)
         if len(thr) != len(self._W_rotor):
             raise ValueError(f"rotor_thrusts: expected {len(self._W_rotor)} values, got {len(thr)}")
@@ -341,7 +343,7 @@ class CoupledModel:
             w3 += a3 * f
             w4 += a4 * f
             w5 += a5 * f
-        b0, b1, b2, b3, b4, b5, b6, b7, b8 = self._bias(xl, f_tip, n_tip)
+        b0, b1, b2, b3, b4, b5, b6, b7, b8 = self._bias(xl, f_tip, torque_tip)
         d = self.damping
         rhs = (
             w0 - b0,
@@ -357,18 +359,18 @@ class CoupledModel:
         M = np.array(self._mass_flat(xl[13:16])).reshape(9, 9)
         return np.linalg.solve(M, np.array(rhs))
 
-    def accelerations(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, n_tip_ned=None) -> np.ndarray:
-        """Generalized accelerations ``u = [s_frd, omegadot_frd, qdd]`` (9,)."""
+    def accelerations(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, torque_tip_ned=None) -> np.ndarray:
+        """Generalized accelerations ``u = [s_frd, omegadot_frd, qddot]`` (9,)."""
         xl = _state_floats(x)
-        return self._accelerations(xl, _rotmat(xl[6:10]), rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned)
+        return self._accelerations(xl, _rotmat(xl[6:10]), rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned)
 
-    def derivatives(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, n_tip_ned=None) -> np.ndarray:
+    def derivatives(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, torque_tip_ned=None) -> np.ndarray:
         """State derivative ``xdot`` (19,) for per-rotor thrusts (N, along -z FRD each),
         joint torques (N m) and a wrench the environment applies at the tool point (NED:
-        ``f_tip_ned`` N, ``n_tip_ned`` N m)."""
+        ``f_tip_ned`` N, ``torque_tip_ned`` N m)."""
         xl = _state_floats(x)
         R = _rotmat(xl[6:10])
-        u = self._accelerations(xl, R, rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned).tolist()
+        u = self._accelerations(xl, R, rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned).tolist()
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
         s0, s1, s2 = u[0], u[1], u[2]
         w, qx, qy, qz = xl[6:10]
@@ -398,10 +400,10 @@ class CoupledModel:
             )
         )
 
-    def rk4_step(self, x, dt: float, rotor_thrusts, joint_torques, f_tip_ned=None, n_tip_ned=None) -> np.ndarray:
+    def rk4_step(self, x, dt: float, rotor_thrusts, joint_torques, f_tip_ned=None, torque_tip_ned=None) -> np.ndarray:
         """One classical RK4 step with inputs held over ``dt``; the quaternion is renormalised."""
         x = np.asarray(x, dtype=float)
-        args = (rotor_thrusts, joint_torques, f_tip_ned, n_tip_ned)
+        args = (rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned)
         k1 = self.derivatives(x, *args)
         k2 = self.derivatives(x + 0.5 * dt * k1, *args)
         k3 = self.derivatives(x + 0.5 * dt * k2, *args)
@@ -420,15 +422,15 @@ class CoupledModel:
         x = np.asarray(x, dtype=float)
         R = quat_to_rotmat(x[6:10])
         p, v, omega = x[0:3], x[3:6], x[10:13]
-        q, qd = x[13:16], x[16:19]
+        q, qdot = x[13:16], x[16:19]
         bodies = [(self.mass, R @ self.J @ R.T, p.copy(), v.copy(), R @ omega)]
         Rs, os = self.arm.frames(q)
         w_rel = np.zeros(3)
         for i in range(3):
             z = [Rs[j][:, 2] for j in range(i + 1)]
             c = os[i] + Rs[i] @ np.asarray(self.params.arm.links[i].com)
-            c_dot_rel = sum(np.cross(z[j], c - os[j]) * qd[j] for j in range(i + 1))
-            w_rel = w_rel + z[i] * qd[i]
+            c_dot_rel = sum(np.cross(z[j], c - os[j]) * qdot[j] for j in range(i + 1))
+            w_rel = w_rel + z[i] * qdot[i]
             w_frd = omega + w_rel
             v_frd = np.cross(omega, c) + c_dot_rel
             Ib = Rs[i] @ np.asarray(self.params.arm.links[i].inertia) @ Rs[i].T
@@ -450,6 +452,6 @@ class CoupledModel:
         E = 0.0
         for m, I_ned, c, v, w in self._bodies(x):
             E += 0.5 * m * float(v @ v) + 0.5 * float(w @ I_ned @ w) - m * self.gravity * float(c[2])
-        qd = np.asarray(x[16:19], dtype=float)
-        E += 0.5 * self.armature * float(qd @ qd)
+        qdot = np.asarray(x[16:19], dtype=float)
+        E += 0.5 * self.armature * float(qdot @ qdot)
         return E

@@ -89,7 +89,7 @@ import time
 
 import numpy as np
 
-from ..commander import Arm, Commander, Mode, NavInput, SetMode
+from ..commander import ArmRequest, Commander, Mode, NavInput, SetMode
 from ..config import VehicleParams
 from ..control.params import ControllerParams
 from ..failsafe import Failsafe
@@ -424,7 +424,7 @@ class Onboard:
         else:
             arm_cmd = out.arm
             if arm_cmd is not None:
-                arm_cmd = ArmCommand(self._stamp, arm_cmd.q_sp, arm_cmd.qd_sp)
+                arm_cmd = ArmCommand(self._stamp, arm_cmd.q_sp, arm_cmd.qdot_sp)
         if arm_cmd is not None:
             self.arm_link.send_command(arm_cmd)
         act = out.actuators
@@ -478,7 +478,7 @@ class Onboard:
         nav = NavInput(tuple(odo.p_ned), tuple(odo.v_ned), yaw, tool_frd=self.tool_frd)
         cm = self.commander
         cm.request(SetMode(Mode.MISSION), t, time.monotonic(), nav)
-        cm.request(Arm(force=True), t, time.monotonic(), nav)
+        cm.request(ArmRequest(force=True), t, time.monotonic(), nav)
         cm.take_events() if self.gcs is None else None
         if self.options.max_mission_time_s is not None:
             self._mission_limit_s = self.options.max_mission_time_s
@@ -502,7 +502,7 @@ class Onboard:
     def nav_input(self) -> NavInput:
         """What the commander is told of the vehicle now."""
         nav, fs = self.fc.nav, self.failsafe
-        return NavInput(tuple(nav.p), tuple(nav.v), yaw_of(nav.q), valid=nav.initialized,
+        return NavInput(tuple(nav.p_ned), tuple(nav.v_ned), yaw_of(nav.q_wxyz), valid=nav.initialized,
                         odometry_ok=self._odo is not None and not fs.odometry_lost,
                         arm_ok=self._arm is not None and not fs.arm_lost, in_contact=self.fc.in_contact,
                         tool_frd=self.tool_frd, failsafe=fs.active)
