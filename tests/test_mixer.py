@@ -142,7 +142,7 @@ def test_thrust_beyond_authority(mixer, pinv_ulps):
     r = mixer.mix(100.0, [0.0, 0.0, 0.0])
     assert r.thrust_limited and not r.roll_pitch_limited
     # The collective shift cancels A_pinv[i, 0] * 100 N (~25 N) down to f_max: not exact, but
-    # good to the pseudo-inverse's accuracy of those magnitudes (was rtol=1e-15, which a newer
+    # good to the pseudo-inverse's accuracy of those magnitudes (was a relative 1e-15, which a newer
     # numpy/LAPACK missed by 1.2e-15).
     np.testing.assert_allclose(r.thrusts, mixer.f_max, rtol=0, atol=ulps(pinv_ulps, mixer.f_max + 100.0 / mixer.n))
     r = mixer.mix(0.0, [0.5, 0.0, 0.0])  # roll at zero thrust: collective raised to keep roll

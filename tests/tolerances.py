@@ -3,7 +3,7 @@
 A float result is only as exact as the arithmetic that made it: every flop may round by
 half an ulp, and numpy's own kernels (SIMD sin/cos/exp, BLAS dot products with or without
 FMA, LAPACK's SVD and solves) differ between builds and CPUs by a few ulp more. A check at
-``rtol=1e-15`` on a computed value therefore tests the numpy build, not our code: a fresh
+a relative 1e-15 on a computed value therefore tests the numpy build, not our code: a fresh
 install with a newer numpy failed ``test_thrust_beyond_authority`` by 1.2e-15 relative.
 
 So a check of a computed float states its bound as a count of ulps (units in the last
