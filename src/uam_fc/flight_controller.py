@@ -26,6 +26,7 @@ import numpy as np
 
 from .config import VehicleParams
 from .control.attitude import AttitudeController
+from .control.param_table import rule_violation
 from .control.params import ControllerParams
 from .control.position import PositionController
 from .control.torque_kf import TorqueKalmanFilter
@@ -177,8 +178,9 @@ class FlightController:
             raise TypeError(f"cp must be ControllerParams, got {type(cp).__name__}")
         old = self.params
         rates = dataclasses.replace(old.rates, dt_min=cp.rates.dt_min, dt_max=cp.rates.dt_max)
-        if not rates.dt_min < rates.dt_max:
-            raise ValueError(f"rates.dt_min ({rates.dt_min:g}) must be < rates.dt_max ({rates.dt_max:g})")
+        broken = rule_violation("rates", rates)  # dt_min < dt_max, the declared cross-rule
+        if broken is not None:
+            raise ValueError(f"rates.{broken}")
         feats = cp.features
         mass = self.vehicle.mass if feats.arm_feedforward else self.vehicle.total_mass
         # Every check (the dataclasses validate in __post_init__) before anything changes.
