@@ -242,14 +242,6 @@ class Onboard:
         self._stop.set()
 
     @property
-    def in_failsafe(self) -> bool:
-        return self.failsafe.active
-
-    @property
-    def arm_link_lost(self) -> bool:
-        return self.failsafe.arm_lost
-
-    @property
     def arm_state(self) -> ArmState | None:
         """The newest arm state received, or None."""
         return self._arm
