@@ -9,7 +9,8 @@ initial joint angles.
 
 * **Motors**: first-order speed response ``w += (w_cmd - w) (1 - exp(-dt / tau))`` with
   ``w_cmd = Mixer.command_to_speed(u)`` when armed and ``0`` when disarmed (spin-down);
-  thrust ``k_f w^2`` (N) per rotor.
+  thrust ``s_i k_f w^2`` (N) per rotor, ``s_i`` the rotor's thrust scale (1 unless the world
+  makes a rotor weaker or stronger than the vehicle file says).
 * **Servos** (position control inside the servo, as a Dynamixel does):
   ``tau = clip(kp (q_ref - q) + kd (qdot_sp - qdot), +-max_torque)``; above ``max_speed``
   the part that would accelerate the joint further is cut (``tau = 0`` if it pushes the
@@ -61,16 +62,22 @@ def finite_floats(value: Any, n: int) -> list | None:
 
 
 class Motors:
-    """Four motors of ``vp.motor`` stepped at ``dt`` (s).
+    """Four motors of ``vp.motor`` stepped at ``dt`` (s); ``thrust_scale`` (4 numbers > 0):
+    each rotor's thrust relative to ``k_f w^2`` (default: all 1).
 
     After :meth:`step`: ``speed_rad_s`` (4 floats, rad/s) and ``thrust_n`` (4 floats, N,
     along -z FRD at each rotor). ``armed``: of the last accepted command; ``rejected``:
     commands dropped as invalid since :meth:`reset`.
     """
 
-    def __init__(self, vp: VehicleParams, dt: float):
+    def __init__(self, vp: VehicleParams, dt: float, thrust_scale=(1.0, 1.0, 1.0, 1.0)):
         m = vp.motor
-        self._k_f = float(m.thrust_coefficient)
+        scale = finite_floats(thrust_scale, 4)
+        if scale is None or min(scale) <= 0.0:
+            raise ValueError(f"thrust_scale must be 4 finite numbers > 0, got {thrust_scale!r}")
+        # Per-rotor k_f: with a scale of 1.0 it is k_f itself, so the thrusts are the same bits.
+        k_f = float(m.thrust_coefficient)
+        self._k_f = tuple(k_f * v for v in scale)
         self._w_min, self._w_span = float(m.min_speed), float(m.max_speed - m.min_speed)
         self._alpha = 1.0 - math.exp(-dt / float(m.time_constant)) if m.time_constant > 0.0 else 1.0
         self.reset()
@@ -95,12 +102,12 @@ class Motors:
 
     def step(self) -> list:
         """Advance the speeds one step; returns the rotor thrusts (4 floats, N)."""
-        a, k_f = self._alpha, self._k_f
+        a, (k0, k1, k2, k3) = self._alpha, self._k_f
         w0, w1, w2, w3 = self.speed_rad_s
         c0, c1, c2, c3 = self._w_cmd if self.armed else _ZERO4
         w0, w1, w2, w3 = w0 + a * (c0 - w0), w1 + a * (c1 - w1), w2 + a * (c2 - w2), w3 + a * (c3 - w3)
         self.speed_rad_s = [w0, w1, w2, w3]
-        self.thrust_n = f = [k_f * w0 * w0, k_f * w1 * w1, k_f * w2 * w2, k_f * w3 * w3]
+        self.thrust_n = f = [k0 * w0 * w0, k1 * w1 * w1, k2 * w2 * w2, k3 * w3 * w3]
         return f
 
 

@@ -11,6 +11,12 @@ contact model needs, from its own model, so contact and integration see the same
 - :class:`Rk4Engine` integrates :class:`uam_fc.model.coupled.CoupledModel`'s equations
   with classical RK4 (same inputs, plus the body wrench), renormalising the quaternion.
 
+Payloads (:class:`~uam_sitl.world.Payload`, given at construction) are attached to link 3
+only while the plant says they are held (:meth:`Engine.set_payloads`): MuJoCo sets the
+mass and inertia of the payload bodies of the MJCF (zero when not held) and recomputes its
+model constants; RK4 switches to a :class:`~uam_fc.model.coupled.CoupledModel` whose link 3
+is combined with the held payloads (:func:`uam_sitl.vehicle_truth.with_payloads`).
+
 State: the 19 values ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qdot_arm]`` (SI, NED world,
 FRD body at the vehicle CoM). Pure: no I/O, no clock.
 """
@@ -27,6 +33,7 @@ from uam_fc.geometry import rotmat9
 from uam_fc.model.coupled import STATE_SIZE, CoupledModel
 
 from .environment import EnvironmentWrench
+from .vehicle_truth import with_payloads
 
 __all__ = ["Engine", "MujocoEngine", "Rk4Engine", "ENGINES", "make_engine"]
 
@@ -48,6 +55,10 @@ class Engine(Protocol):
         """Advance one step from the current state ``x`` with rotor thrusts (4, N), joint
         torques (3, N m) and the environment's wrench held over it."""
 
+    def set_payloads(self, held: tuple) -> None:
+        """Attach exactly the payloads with the indices ``held`` (into the engine's payloads,
+        ascending) to link 3, from the next step on; the state is kept."""
+
     @property
     def model_data(self):
         """``(MjModel, MjData)`` for MuJoCo (read-only use, e.g. a viewer), else ``None``."""
@@ -55,17 +66,27 @@ class Engine(Protocol):
 
 class MujocoEngine:
     """MuJoCo on the MJCF of ``vp`` at step ``dt`` (s) with ``integrator`` (``"RK4"``, or
-    ``"implicitfast"`` / ``"Euler"`` for speed at some accuracy cost)."""
+    ``"implicitfast"`` / ``"Euler"`` for speed at some accuracy cost); ``payloads``: bodies
+    fixed to link 3, none held until :meth:`set_payloads`."""
 
-    def __init__(self, vp: VehicleParams, dt: float, integrator: str = "RK4"):
+    def __init__(self, vp: VehicleParams, dt: float, integrator: str = "RK4", payloads=()):
         import mujoco
 
         from .mjcf import ACTUATOR_THRUST0, build_mjcf
 
         self._mj = mujoco
-        xml = build_mjcf(vp, timestep=dt, integrator=integrator, joint_limits=False)
+        xml = build_mjcf(vp, timestep=dt, integrator=integrator, joint_limits=False, payloads=payloads)
         self._mjm = m = mujoco.MjModel.from_xml_string(xml)
         self._mjd = d = mujoco.MjData(m)
+        # (body id, mass, diagonal inertia) per payload; a scratch MjData for mj_setConst,
+        # which overwrites the state of the data it is given.
+        self._payloads = tuple(
+            (m.body(f"payload{k + 1}").id, float(p.mass), np.asarray(p.inertia, dtype=float).copy())
+            for k, p in enumerate(payloads))
+        self._const_data = mujoco.MjData(m) if self._payloads else None
+        self._held: tuple | None = None
+        if self._payloads:
+            self.set_payloads(())
         self._vehicle = m.body("vehicle").id
         self._link3 = m.body("link3").id
         self._tool = m.site("tool").id
@@ -128,6 +149,21 @@ class MujocoEngine:
         v = self._jacp.dot(self._qvel).tolist()
         return (p[0] - x[0], p[1] - x[1], p[2] - x[2]), (v[0], v[1], v[2])
 
+    def set_payloads(self, held: tuple) -> None:
+        held = tuple(held)
+        if held == self._held:
+            return
+        m = self._mjm
+        for k, (body, mass, inertia) in enumerate(self._payloads):
+            on = k in held
+            m.body_mass[body] = mass if on else 0.0
+            m.body_inertia[body] = inertia if on else 0.0
+        # mj_step recomputes the composite inertias from body_mass / body_inertia at every
+        # call (mj_comPos, mj_crb); the subtree masses and the other constants derived from
+        # them at compile time are refreshed here, so the model is as if compiled with them.
+        self._mj.mj_setConst(m, self._const_data)
+        self._held = held
+
     def step(self, x: list, thrust_n: list, tau_nm: list, wrench: EnvironmentWrench) -> None:
         mj, m, d = self._mj, self._mjm, self._mjd
         if self._ctrl_packed:
@@ -162,14 +198,28 @@ class MujocoEngine:
 
 
 class Rk4Engine:
-    """Classical RK4 on :class:`~uam_fc.model.coupled.CoupledModel` ``model`` at step ``dt`` (s)."""
+    """Classical RK4 on :class:`~uam_fc.model.coupled.CoupledModel` ``model`` at step ``dt`` (s);
+    ``payloads``: combined with link 3 while held (:meth:`set_payloads`)."""
 
     model_data = None
 
-    def __init__(self, model: CoupledModel, dt: float):
+    def __init__(self, model: CoupledModel, dt: float, payloads=()):
         self.model = model
         self.dt = dt
         self._x = np.zeros(STATE_SIZE)
+        self._payloads = tuple(payloads)
+        # One model per set of held payloads, built the first time it is needed.
+        self._models = {(): model}
+
+    def set_payloads(self, held: tuple) -> None:
+        held = tuple(held)
+        model = self._models.get(held)
+        if model is None:
+            base = self._models[()]
+            vp = with_payloads(base.params, [self._payloads[k] for k in held])
+            model = CoupledModel(vp, gravity=base.gravity, joint_armature=base.armature, joint_damping=base.damping)
+            self._models[held] = model
+        self.model = model
 
     def reset(self, x0: np.ndarray) -> None:
         self._x = x0.copy()
@@ -252,19 +302,21 @@ class Rk4Engine:
         return xdot
 
 
-def _mujoco(vp: VehicleParams, model: CoupledModel, dt: float, mujoco_integrator: str) -> Engine:
-    return MujocoEngine(vp, dt, mujoco_integrator)
+def _mujoco(vp: VehicleParams, model: CoupledModel, dt: float, mujoco_integrator: str, payloads) -> Engine:
+    return MujocoEngine(vp, dt, mujoco_integrator, payloads)
 
 
-def _rk4(vp: VehicleParams, model: CoupledModel, dt: float, mujoco_integrator: str) -> Engine:
-    return Rk4Engine(model, dt)
+def _rk4(vp: VehicleParams, model: CoupledModel, dt: float, mujoco_integrator: str, payloads) -> Engine:
+    return Rk4Engine(model, dt, payloads)
 
 
-# name -> factory(vp, model, dt, mujoco_integrator)
+# name -> factory(vp, model, dt, mujoco_integrator, payloads)
 _FACTORIES = {"mujoco": _mujoco, "rk4": _rk4}
 ENGINES = tuple(_FACTORIES)
 
 
-def make_engine(name: str, vp: VehicleParams, model: CoupledModel, dt: float, mujoco_integrator: str = "RK4") -> Engine:
-    """The engine called ``name`` (one of :data:`ENGINES`); ``KeyError`` for another name."""
-    return _FACTORIES[name](vp, model, dt, mujoco_integrator)
+def make_engine(name: str, vp: VehicleParams, model: CoupledModel, dt: float, mujoco_integrator: str = "RK4",
+                payloads=()) -> Engine:
+    """The engine called ``name`` (one of :data:`ENGINES`) for the vehicle ``vp`` (``model``
+    its coupled model) with ``payloads`` to attach when held; ``KeyError`` for another name."""
+    return _FACTORIES[name](vp, model, dt, mujoco_integrator, payloads)

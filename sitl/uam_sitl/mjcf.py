@@ -14,6 +14,10 @@ Frames and conventions of the generated model:
   frame *is* DH frame ``i`` and MuJoCo's hinge angle is ``q_i``.
 * Sites: ``tool`` (the tool point, in link 3), ``rotor1..rotorN`` (rotor hubs, axes FRD),
   ``mount`` (frame 0).
+* Payloads (``payloads=``): body ``payload<k>`` (k = 1..) fixed in link 3 (no joint) with
+  its frame at the payload's CoM, ``tool + com`` in frame 3, axes those of frame 3, and the
+  payload's mass and diagonal inertia. The plant's MuJoCo engine sets ``body_mass`` /
+  ``body_inertia`` of these bodies at run time (zero while a payload is not held).
 * Actuators, in this order (``data.ctrl`` indices):
   ``0..2``: ``servo1..3``, motor on each hinge, gear 1, ``ctrlrange = +-servos.max_torque``
   (N m);
@@ -119,6 +123,7 @@ def build_mjcf(
     condim: int = 3,
     cone: str = "elliptic",
     impratio: float = 1.0,
+    payloads: Sequence[Any] = (),
 ) -> str:
     """MJCF text of the vehicle and arm described by ``vp`` (see the module docstring).
 
@@ -129,7 +134,9 @@ def build_mjcf(
     (m/s^2, along +z NED) to ``vp.gravity``. ``joint_limits=False`` leaves the hinges
     unlimited. ``solref``, ``solimp``, ``condim``, ``cone``, ``impratio`` are MuJoCo's contact
     parameters for the tool-plane pairs. ``integrator``: MuJoCo's ``Euler``, ``RK4``,
-    ``implicit`` or ``implicitfast``.
+    ``implicit`` or ``implicitfast``. ``payloads``: objects with ``mass`` (kg), ``com`` (3, m,
+    frame 3, from the tool point) and ``inertia`` (3, kg m^2, diagonal about their CoM), e.g.
+    :class:`uam_sitl.world.Payload`, each a body fixed to link 3.
     """
     if not (timestep > 0.0 and math.isfinite(timestep)):
         raise MjcfError(f"timestep must be > 0, got {timestep}")
@@ -217,6 +224,17 @@ def build_mjcf(
                 f'{indent}  <geom name="tool_geom" type="sphere" size="{_f(tool_radius)}" pos="{tool}" '
                 f'contype="1" conaffinity="1" condim="{condim}" solref="{sr}" solimp="{si}" rgba="0.9 0.2 0.2 1"/>'
             )
+            for k, payload in enumerate(payloads):
+                pos = np.asarray(arm.tool, dtype=float) + np.asarray(payload.com, dtype=float)
+                mass = float(payload.mass)
+                inertia = np.asarray(payload.inertia, dtype=float).reshape(3)
+                if not (mass > 0.0 and math.isfinite(mass) and np.all(np.isfinite(pos))
+                        and np.all(np.isfinite(inertia)) and np.all(inertia >= 0.0)):
+                    raise MjcfError(f"payloads[{k}]: need mass > 0, a finite com and inertia >= 0")
+                out(f'{indent}  <body name="payload{k + 1}" pos="{_vec(pos)}">')
+                out(f'{indent}    <inertial pos="0 0 0" mass="{_f(mass)}" diaginertia="{_vec(inertia)}"/>')
+                out(f'{indent}    <geom name="payload{k + 1}_geom" type="sphere" size="0.012" rgba="0.2 0.6 0.9 1"/>')
+                out(f"{indent}  </body>")
         R_parent, p_parent = R, p
         indent += "  "
     for i in range(len(arm.joints)):

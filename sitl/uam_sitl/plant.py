@@ -18,8 +18,17 @@ does no I/O and reads no clock. Per step (:meth:`Plant.step`):
 What the world is - initial state, planes, schedule, sensors - is a
 :class:`~uam_sitl.world.World` (:mod:`uam_sitl.world`).
 
-Frames and units: NED world, FRD body at the vehicle CoM (the quadrotor without the arm),
-quaternions ``[w, x, y, z]`` body -> NED, SI units. Time ``t_s`` starts at 0.
+**Belief and truth.** ``vp`` is the controller's vehicle (the mission's). The plant flies
+:attr:`Plant.true_vp`, :func:`uam_sitl.vehicle_truth.plant_vehicle` of ``vp`` and the world
+(``world.vehicle``, ``world.vehicle_errors``), with the per-rotor ``thrust_scale`` in its
+motors and ``world.payloads`` attached to link 3 while held (``t_grasp <= t < t_release``,
+decided at the start of each step). With a nominal world ``true_vp`` is ``vp`` itself.
+Every model below - motors, servos, engine, ground feet, the read-outs - is built from
+``true_vp``, so both engines and both transports honour it.
+
+Frames and units: NED world, FRD body at the vehicle CoM (the quadrotor without the arm;
+the plant's true CoM when ``vehicle_errors.com_offset_frd`` moves it), quaternions
+``[w, x, y, z]`` body -> NED, SI units. Time ``t_s`` starts at 0.
 """
 
 from __future__ import annotations
@@ -39,9 +48,10 @@ from .actuators import Motors, Servos
 from .engines import ENGINES, make_engine
 from .environment import NO_WRENCH, ZERO3, Environment
 from .sensors import Measurements, SensorSuite
+from .vehicle_truth import plant_vehicle
 from .world import World
 
-__all__ = ["PlantError", "TrueDisturbance", "PlantStatus", "Plant"]
+__all__ = ["PlantError", "TrueDisturbance", "NonRotorWrench", "PlantStatus", "Plant"]
 
 
 class PlantError(ValueError):
@@ -79,6 +89,22 @@ class TrueDisturbance:
 
 
 @dataclass(frozen=True, slots=True)
+class NonRotorWrench:
+    """Everything but the rotors that acted on the vehicle body over the last step, from the
+    body's own motion (see :meth:`Plant.true_nonrotor_wrench_tuple`).
+
+    ``torque_frd`` (N m, FRD, about the plant's true body CoM) and ``force_ned`` (N, NED):
+    the arm's reaction (its weight and inertia, the servo torques), what the environment
+    applies through the arm, a held payload, and the wrenches on the body itself (ground,
+    wind, vehicle disturbances, an external wrench). NaN before the first step.
+    """
+
+    t_s: float
+    torque_frd: np.ndarray
+    force_ned: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
 class PlantStatus:
     """Counters and internals for logs: steps taken, commands dropped as invalid, armed flag,
     motor speeds (rad/s), rotor thrusts (N), servo torques (N m) of the last step."""
@@ -94,6 +120,7 @@ class PlantStatus:
 
 
 _IDENTITY9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+_NAN3 = (math.nan, math.nan, math.nan)
 
 
 # ----------------------------------------------------------------------------------
@@ -102,8 +129,9 @@ _IDENTITY9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 class Plant:
     """The simulated vehicle, arm and world, advanced by :meth:`step` in fixed steps.
 
-    ``vp``: vehicle parameters; ``world``: :class:`~uam_sitl.world.World` (default: ground
-    at z = 0, nothing else); ``engine``: one of :data:`~uam_sitl.engines.ENGINES`
+    ``vp``: the mission's vehicle (the controller's belief; the plant flies
+    :attr:`true_vp`, which the world may make differ from it); ``world``:
+    :class:`~uam_sitl.world.World` (default: ground at z = 0, nothing else); ``engine``: one of :data:`~uam_sitl.engines.ENGINES`
     (``"mujoco"`` or ``"rk4"``); ``seed``: sensor noise seed; ``dt`` (s): step, 1 ms by
     default; ``mujoco_integrator``: MuJoCo's integrator (``"RK4"``, or ``"implicitfast"`` /
     ``"Euler"`` for speed at some accuracy cost).
@@ -112,8 +140,10 @@ class Plant:
     ``meas`` (also ``plant.sensors_due()``) is a :class:`~uam_sitl.sensors.Measurements`
     with ``odometry`` / ``imu`` / ``arm`` set when due at the new ``plant.t_s``.
     ``plant.state`` is the 19-value truth, ``plant.true_disturbance()`` what the world
-    applied over the last step, ``plant.status()`` counters and actuator internals,
-    ``plant.reset(x0=None)`` restarts at t = 0.
+    applied over the last step, ``plant.true_nonrotor_wrench()`` everything but the rotors
+    that acted on the body over it, ``plant.payload_held`` whether a payload was attached,
+    ``plant.status()`` counters and actuator internals, ``plant.reset(x0=None)`` restarts at
+    t = 0.
     """
 
     def __init__(
@@ -130,24 +160,34 @@ class Plant:
             raise PlantError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
             raise PlantError(f"dt must be > 0 s, got {dt!r}")
-        if len(vp.rotors) != 4:
-            raise PlantError(f"the plant models 4 rotors, the vehicle has {len(vp.rotors)}")
         self.vp = vp
         self.world = world = World() if world is None else world
         if not isinstance(world, World):
             raise PlantError(f"world must be a World, got {type(world).__name__}")
+        # The vehicle the plant flies (WorldError if the world's errors make it impossible).
+        self.true_vp = tvp = plant_vehicle(vp, world)
+        if len(tvp.rotors) != 4:
+            raise PlantError(f"the plant models 4 rotors, the vehicle has {len(tvp.rotors)}")
         self.engine = engine
         self.dt = float(dt)
         self.seed = seed
-        self.model = CoupledModel(vp)
-        self.mixer = Mixer(vp)
-        self._g = float(vp.gravity)
-        self._motors = Motors(vp, self.dt)
-        self._servos = Servos(vp, self.dt)
+        self.model = CoupledModel(tvp)
+        self.mixer = Mixer(tvp)
+        self._g = float(tvp.gravity)
+        self._motors = Motors(tvp, self.dt, world.vehicle_errors.thrust_scale)
+        self._servos = Servos(tvp, self.dt)
         self._sensors = SensorSuite(world.sensors, seed, self.dt)
-        self._engine = make_engine(engine, vp, self.model, self.dt, mujoco_integrator)
+        self._engine = make_engine(engine, tvp, self.model, self.dt, mujoco_integrator, world.payloads)
         # The tool's largest distance from the vehicle CoM bounds where it can touch a plane.
-        self._environment = Environment(vp, world, self.model.arm.reach_bound, self._engine.tool_kinematics)
+        self._environment = Environment(tvp, world, self.model.arm.reach_bound, self._engine.tool_kinematics)
+        # Payload schedule as floats: (t_grasp, t_release or inf) per payload.
+        self._payload_times = tuple((p.t_grasp, math.inf if p.t_release is None else p.t_release)
+                                    for p in world.payloads)
+        # What the non-rotor wrench read-out needs, unpacked once: the true body's mass,
+        # inertia (row-major) and rotor wrench per unit thrust (torque rows of Mixer.W).
+        self._m_body = float(tvp.mass)
+        self._J9 = tuple(float(v) for v in np.asarray(tvp.inertia, dtype=float).reshape(9))
+        self._rotor_torque = tuple(tuple(float(v) for v in col[3:6]) for col in self.mixer.W.T)
         self.reset()
 
     def reset(self, x0=None) -> None:
@@ -173,6 +213,10 @@ class Plant:
         self._environment.reset()
         self._sensors = SensorSuite(self.world.sensors, self.seed, self.dt)
         self._last = Measurements()
+        self._held = ()
+        if self._payload_times:
+            self._held = self._held_at(0.0)
+            self._engine.set_payloads(self._held)
         self._engine.reset(x0)
         # The state as floats and its R_ned_frd, kept from the end of the last step (the
         # state changes only in step() and here): the next step and the read-outs reuse them.
@@ -181,6 +225,13 @@ class Plant:
         # Environment of the last step, for true_disturbance(): its wrench, start time and
         # R_ned_frd at its start.
         self._wrench, self._wrench_t, self._wrench_R = NO_WRENCH, 0.0, _IDENTITY9
+        # State and rotor thrusts at the start of the last step (None: no step yet), for
+        # true_nonrotor_wrench(): kept as references, the read-out does the arithmetic.
+        self._x_prev, self._thrust_prev = None, None
+
+    def _held_at(self, t: float) -> tuple:
+        """Indices of the payloads held at time ``t`` (s)."""
+        return tuple(k for k, (t0, t1) in enumerate(self._payload_times) if t0 <= t < t1)
 
     @property
     def t_s(self) -> float:
@@ -254,6 +305,61 @@ class Plant:
         return (self._wrench_t, f_tip, torque_tip, t_frd, f_frd, w.contact_force_ned_n, float(w.contact_normal_force_n),
                 bool(w.in_contact), w.force_body_ned_n, w.torque_body_ned_nm)
 
+    @property
+    def payload_held(self) -> bool:
+        """A payload was attached to link 3 over the last step (at t = 0: is attached now)."""
+        return bool(self._held)
+
+    def true_nonrotor_wrench(self) -> NonRotorWrench:
+        """What acted on the vehicle body over the last step besides its rotors (see
+        :class:`NonRotorWrench` and :meth:`true_nonrotor_wrench_tuple`)."""
+        torque, force = self.true_nonrotor_wrench_tuple()
+        return NonRotorWrench(self._t, np.array(torque), np.array(force))
+
+    def true_nonrotor_wrench_tuple(self) -> tuple:
+        """``(torque_frd, force_ned)`` (two 3-tuples of floats, N m and N) of everything but the
+        rotors that acted on the vehicle body over the last step, from the body's motion:
+
+            torque_frd = J omega_dot + omega x J omega - tau_rotors
+            force_ned  = m a - m g_ned - R f_rotors
+
+        with the plant's true body mass ``m`` and inertia ``J`` (about its true CoM, FRD),
+        ``omega_dot = (omega_k+1 - omega_k) / dt`` and ``a = (v_k+1 - v_k) / dt`` the step's
+        finite differences, ``omega`` and ``R = R_ned_frd`` the means of the step's two ends
+        (second order, like the differences), and the rotor wrench of the thrusts ``T_i`` held
+        over the step at the true rotor positions ``r_i``:
+        ``tau_rotors = sum r_i x (-T_i e_z) + spin_i k_m T_i e_z``, ``f_rotors = -sum T_i e_z``.
+
+        Both engines integrate the body's Newton-Euler equations about its CoM in FRD
+        (:class:`~uam_fc.model.coupled.CoupledModel`: rows 3-5 of ``M u + b`` are
+        ``J omega_dot + omega x J omega`` plus the arm's reaction, about the vehicle CoM; MuJoCo:
+        the free body's inertia at its frame origin), so this is the step mean of the non-rotor
+        torque, exact up to the O(dt^2) of the midpoint terms. NaN before the first step.
+        Computed only when asked (the plant keeps references to the step's ends).
+        """
+        x0 = self._x_prev
+        if x0 is None:
+            return _NAN3, _NAN3
+        x1, inv_dt, T = self._xl, 1.0 / self.dt, self._thrust_prev
+        J0, J1, J2, J3, J4, J5, J6, J7, J8 = self._J9
+        ax, ay, az = ((x1[10] - x0[10]) * inv_dt, (x1[11] - x0[11]) * inv_dt, (x1[12] - x0[12]) * inv_dt)
+        ox, oy, oz = 0.5 * (x0[10] + x1[10]), 0.5 * (x0[11] + x1[11]), 0.5 * (x0[12] + x1[12])
+        h0, h1, h2 = J0 * ox + J1 * oy + J2 * oz, J3 * ox + J4 * oy + J5 * oz, J6 * ox + J7 * oy + J8 * oz
+        tx = J0 * ax + J1 * ay + J2 * az + (oy * h2 - oz * h1)
+        ty = J3 * ax + J4 * ay + J5 * az + (oz * h0 - ox * h2)
+        tz = J6 * ax + J7 * ay + J8 * az + (ox * h1 - oy * h0)
+        for (rx, ry, rz), f in zip(self._rotor_torque, T):
+            tx, ty, tz = tx - rx * f, ty - ry * f, tz - rz * f
+        m = self._m_body
+        R0, R1 = self._wrench_R, self._Rl
+        thrust = T[0] + T[1] + T[2] + T[3]
+        # - R f_rotors = + thrust * (R e_z), R e_z the third column of R, mean of the ends
+        ex, ey, ez = 0.5 * (R0[2] + R1[2]), 0.5 * (R0[5] + R1[5]), 0.5 * (R0[8] + R1[8])
+        fx = m * (x1[3] - x0[3]) * inv_dt + thrust * ex
+        fy = m * (x1[4] - x0[4]) * inv_dt + thrust * ey
+        fz = m * ((x1[5] - x0[5]) * inv_dt - self._g) + thrust * ez
+        return (tx, ty, tz), (fx, fy, fz)
+
     def status(self) -> PlantStatus:
         return PlantStatus(
             self._t, self._k, self._motors.rejected, self._servos.rejected, self._motors.armed,
@@ -282,12 +388,18 @@ class Plant:
             self._servos.accept(arm_cmd)
         x = self._xl
         t = self._t
+        if self._payload_times:
+            held = self._held_at(t)
+            if held != self._held:
+                self._engine.set_payloads(held)
+                self._held = held
         f = self._motors.step()
         tau = self._servos.step(x)
         R = self._Rl
         self._wrench = wrench = self._environment.wrench(t, x, R)
         self._wrench_t, self._wrench_R = t, R
         v0 = x[3], x[4], x[5]
+        self._x_prev, self._thrust_prev = x, f
         self._engine.step(x, f, tau, wrench)
         self._k += 1
         self._t = self._k * self.dt

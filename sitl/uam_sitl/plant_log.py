@@ -7,13 +7,22 @@ __all__ = ["plant_log_row"]
 
 def plant_log_row(plant) -> dict:
     """Truth at the plant's current time: vehicle state, joints, tool, contact, the
-    environment's wrench and its torque about the vehicle CoM (FRD).
+    environment's wrench and its torque about the vehicle CoM (FRD), and what acted on the
+    vehicle body besides its rotors over the step that led here.
+
+    ``tau_true_frd`` (N m, FRD) and ``f_true_ned`` (N): the environment's wrench at the tool
+    (its moment about the CoM). ``tau_nonrotor_true_frd`` (N m, FRD, about the plant's true
+    body CoM) and ``f_nonrotor_true_ned`` (N): everything but the rotors - arm reaction,
+    environment through the arm, payload, body wrenches (:meth:`Plant.true_nonrotor_wrench_tuple`;
+    NaN on the row before the first step). ``payload_held``: a payload was attached over
+    that step.
 
     Built from the plant's float read-outs (``state_tuple`` and friends): vectors go in as
     tuples, which ``ColumnLog.arrays`` stacks into the same float arrays as numpy rows would,
     without a dozen small arrays per row."""
     x = plant.state_tuple()
     _, f_tip, _, t_frd, _, _, fn, in_contact, _, _ = plant.true_disturbance_tuple()
+    tau_nonrotor, f_nonrotor = plant.true_nonrotor_wrench_tuple()
     return {
         "t": plant.t_s,
         "p_ned": x[0:3],
@@ -26,4 +35,7 @@ def plant_log_row(plant) -> dict:
         "contact_force_n": fn,
         "tau_true_frd": t_frd,
         "f_true_ned": f_tip,
+        "tau_nonrotor_true_frd": tau_nonrotor,
+        "f_nonrotor_true_ned": f_nonrotor,
+        "payload_held": plant.payload_held,
     }

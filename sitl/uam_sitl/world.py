@@ -1,12 +1,16 @@
 """The world: one schema for a mission file's ``world:`` section, read by the plant only.
 
 What the world does to the vehicle - initial state, contact planes, disturbance wrenches,
-ground, wind, sensor rates and noise - as frozen dataclasses that validate themselves
+ground, wind, sensor rates and noise, and the vehicle the plant really flies (another vehicle
+file, named model errors, payloads the controller is not told about) - as frozen dataclasses
+that validate themselves
 (:class:`WorldError` on a bad value), and the loader that parses a mission file's ``world:``
 section into them once (:func:`load_world`, :func:`world_from_document`; a bad key raises
 :class:`uam_fc.config.ConfigError` naming the file and the key path, e.g.
 ``config/missions/m.yaml: world.contact_planes[0].stiffness: must be > 0``). The format is
-documented in ``config/missions/README.md``.
+documented in ``config/missions/README.md``. A plant overlay (``load_world(mission,
+plant_path)``, e.g. ``config/plants/model_errors.yaml``) replaces the mission's ``world:`` keys
+one by one, at the top level of ``world:``.
 
 The flight controller never reads this: ``uam_fc.mission`` skips ``world:``. The plant's
 world is the truth and the controller's configuration its belief (DESIGN.md, Evaluation).
@@ -28,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from uam_fc.config import Reader, load_yaml
+from uam_fc.config import Reader, VehicleParams, load_vehicle, load_yaml
 from uam_fc.mission import read_optional, read_plane
 
 __all__ = [
@@ -38,6 +42,8 @@ __all__ = [
     "Wind",
     "Ground",
     "SensorConfig",
+    "VehicleErrors",
+    "Payload",
     "World",
     "WIND_DRAG",
     "load_world",
@@ -242,6 +248,124 @@ class SensorConfig:
                 raise WorldError(f"sensors.{name}: must be >= 0, got {v!r}")
 
 
+def _scale(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0.0):
+        raise WorldError(f"{name}: must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+def _scales(value: Any, n: int, name: str) -> tuple:
+    """``value`` as ``n`` scale factors (> 0, finite); a single number means all ``n``."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = (value,) * n
+    try:
+        values = tuple(np.asarray(value, dtype=float).reshape(-1).tolist())
+    except (TypeError, ValueError):
+        values = ()
+    if len(values) != n:
+        raise WorldError(f"{name}: must be {n} numbers > 0, got {value!r}")
+    return tuple(_scale(v, f"{name}[{i}]") for i, v in enumerate(values))
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleErrors:
+    """Named perturbations of the vehicle the plant flies (``world.vehicle_errors``); the
+    defaults change nothing. The controller keeps its own vehicle file: these are the
+    differences between its belief and the truth.
+
+    ``mass_scale``: body mass (the quadrotor without the arm). ``inertia_scale`` (3, FRD
+    axes): body inertia ``S I S`` with ``S = diag(sqrt(s))``, so a diagonal inertia's entries
+    scale by ``s``. ``com_offset_frd`` (m, FRD): the body's true CoM relative to the point the
+    controller believes is its CoM; the plant's body frame sits at the true CoM, so the rotor
+    positions and the arm mount move by ``-com_offset_frd`` in it. ``arm_mass_scale``: every
+    link's mass (not its inertia about its CoM). ``arm_com_offset`` (3 x 3, m): added to each
+    link's CoM, in that link's frame. ``thrust_scale`` (4): each rotor's thrust (and with it
+    its drag torque, ``k_m`` times the thrust); a single number scales all four.
+    ``motor_time_constant`` (s) or ``None``: replaces the motors' first-order lag.
+    ``servo_kp_scale``: the servos' position gain ``kp``.
+    """
+
+    mass_scale: float = 1.0
+    inertia_scale: tuple = (1.0, 1.0, 1.0)
+    com_offset_frd: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    arm_mass_scale: float = 1.0
+    arm_com_offset: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    thrust_scale: tuple = (1.0, 1.0, 1.0, 1.0)
+    motor_time_constant: float | None = None
+    servo_kp_scale: float = 1.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "mass_scale", _scale(self.mass_scale, "vehicle_errors.mass_scale"))
+        object.__setattr__(self, "inertia_scale", _scales(self.inertia_scale, 3, "vehicle_errors.inertia_scale"))
+        object.__setattr__(self, "com_offset_frd", finite_vec3(self.com_offset_frd, "vehicle_errors.com_offset_frd"))
+        object.__setattr__(self, "arm_mass_scale", _scale(self.arm_mass_scale, "vehicle_errors.arm_mass_scale"))
+        offsets = tuple(self.arm_com_offset)
+        if len(offsets) != 3:
+            raise WorldError(f"vehicle_errors.arm_com_offset: must be 3 vectors (one per link), got {offsets!r}")
+        object.__setattr__(self, "arm_com_offset", tuple(
+            tuple(finite_vec3(v, f"vehicle_errors.arm_com_offset[{i}]").tolist()) for i, v in enumerate(offsets)))
+        object.__setattr__(self, "thrust_scale", _scales(self.thrust_scale, 4, "vehicle_errors.thrust_scale"))
+        if self.motor_time_constant is not None:
+            tau = _scale(self.motor_time_constant, "vehicle_errors.motor_time_constant")
+            object.__setattr__(self, "motor_time_constant", tau)
+        object.__setattr__(self, "servo_kp_scale", _scale(self.servo_kp_scale, "vehicle_errors.servo_kp_scale"))
+
+    @property
+    def nominal(self) -> bool:
+        """Nothing is changed (every field at its default)."""
+        return (self.mass_scale == 1.0 and self.inertia_scale == (1.0, 1.0, 1.0)
+                and not np.any(self.com_offset_frd) and self.arm_mass_scale == 1.0
+                and not any(any(v) for v in self.arm_com_offset) and self.thrust_scale == (1.0, 1.0, 1.0, 1.0)
+                and self.motor_time_constant is None and self.servo_kp_scale == 1.0)
+
+
+_TRIANGLE = "no rigid body has these principal moments (each must be <= the sum of the other two)"
+
+
+def _principal_moments_ok(a: float, b: float, c: float) -> bool:
+    """The triangle inequality of principal moments (1e-9 relative slack, as the vehicle file's)."""
+    tol = 1e-9 * max(a, b, c)
+    return a + b >= c - tol and b + c >= a - tol and a + c >= b - tol
+
+
+@dataclass(frozen=True, slots=True)
+class Payload:
+    """A payload rigidly attached to link 3 while held, ``t_grasp <= t < t_release`` (s,
+    simulated time; ``t_release=None``: kept to the end). The controller is not told.
+
+    ``mass`` (kg, > 0); ``com`` (m): its CoM in arm frame 3, relative to the tool point;
+    ``inertia`` (kg m^2, >= 0): ``[Ixx, Iyy, Izz]`` about its CoM along frame 3's axes
+    (zeros: a point mass).
+    """
+
+    mass: float
+    t_grasp: float = 0.0
+    t_release: float | None = None
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self):
+        object.__setattr__(self, "mass", _scale(self.mass, "payload.mass"))
+        object.__setattr__(self, "t_grasp", _nonneg(self.t_grasp, "payload.t_grasp"))
+        if self.t_release is not None:
+            t_release = _nonneg(self.t_release, "payload.t_release")
+            if not t_release > self.t_grasp:
+                raise WorldError(f"payload.t_release: must be > t_grasp ({self.t_grasp}) or None, got {t_release}")
+            object.__setattr__(self, "t_release", t_release)
+        object.__setattr__(self, "com", finite_vec3(self.com, "payload.com"))
+        inertia = finite_vec3(self.inertia, "payload.inertia")
+        a, b, c = inertia.tolist()
+        if min(a, b, c) < 0.0:
+            raise WorldError(f"payload.inertia: must be >= 0, got {inertia.tolist()}")
+        if not _principal_moments_ok(a, b, c):
+            raise WorldError(f"payload.inertia: {_TRIANGLE}, got {inertia.tolist()}")
+        object.__setattr__(self, "inertia", inertia)
+
+    def held(self, t_s: float) -> bool:
+        """Attached at time ``t_s``."""
+        return self.t_grasp <= t_s and (self.t_release is None or t_s < self.t_release)
+
+
 @dataclass(frozen=True, slots=True)
 class World:
     """Everything the world does to the vehicle; only the plant reads it.
@@ -251,6 +375,11 @@ class World:
     ``wind``: :class:`Wind` or ``None``. ``ground``: :class:`Ground` or ``None`` (free
     space). Initial state: vehicle CoM at ``initial_p_ned`` (m), level with heading
     ``initial_yaw`` (rad), at rest, joint angles ``initial_q_arm`` (rad).
+
+    The vehicle the plant flies (:func:`uam_sitl.vehicle_truth.plant_vehicle`): ``vehicle``
+    (:class:`~uam_fc.config.VehicleParams`) or ``None`` for the mission's own, perturbed by
+    ``vehicle_errors`` (:class:`VehicleErrors`), with the ``payloads``
+    (:class:`Payload`) attached to link 3 while held.
     """
 
     contact_planes: tuple[ContactPlane, ...] = ()
@@ -262,8 +391,20 @@ class World:
     initial_yaw: float = 0.0
     initial_q_arm: np.ndarray = field(default_factory=lambda: np.zeros(3))
     seed: int = 0
+    vehicle: VehicleParams | None = None
+    vehicle_errors: VehicleErrors = field(default_factory=VehicleErrors)
+    payloads: tuple[Payload, ...] = ()
 
     def __post_init__(self):
+        if self.vehicle is not None and not isinstance(self.vehicle, VehicleParams):
+            raise WorldError(f"world.vehicle: must be a VehicleParams or None, got {type(self.vehicle).__name__}")
+        if not isinstance(self.vehicle_errors, VehicleErrors):
+            raise WorldError(f"world.vehicle_errors: must be a VehicleErrors, got {type(self.vehicle_errors).__name__}")
+        payloads = tuple(self.payloads)
+        for k, p in enumerate(payloads):
+            if not isinstance(p, Payload):
+                raise WorldError(f"world.payloads[{k}]: must be a Payload, got {type(p).__name__}")
+        object.__setattr__(self, "payloads", payloads)
         planes = tuple(self.contact_planes)
         for k, p in enumerate(planes):
             if not isinstance(p, ContactPlane):
@@ -292,26 +433,81 @@ class World:
 # ----------------------------------------------------------------------------------
 # Loading
 # ----------------------------------------------------------------------------------
-def load_world(path: str | Path) -> World:
-    """The ``world:`` section of the mission file at ``path`` (absent: the default world)."""
-    path = Path(path)
-    return world_from_document(load_yaml(path), str(path))
+def load_world(path: str | Path | None, plant_path: str | Path | None = None) -> World:
+    """The ``world:`` section of the mission file at ``path`` (absent, or ``path=None``: the
+    default world), with the plant overlay at ``plant_path`` (if given) replacing its keys.
+
+    The overlay is a YAML file with one top-level mapping ``world:``; each of its keys
+    replaces the mission's key of the same name whole (``sensors:`` replaces all sensor
+    settings; keys it does not give stay the mission's). Errors name the file a key came
+    from. ``world.vehicle`` is resolved relative to that file and loaded here.
+    """
+    data, source = ({}, "<none>") if path is None else (load_yaml(path), str(path))
+    overlay = None if plant_path is None else (load_yaml(plant_path), str(plant_path))
+    return world_from_document(data, source, overlay=overlay)
 
 
-def world_from_document(data: Any, source: str = "<dict>") -> World:
+class _WorldReader:
+    """The ``world:`` mapping of a mission document with an overlay's keys replacing its
+    own (top level only): each read goes to the :class:`Reader` of the file that gives the
+    key, so an error names that file."""
+
+    def __init__(self, mission: Reader, overlay: Reader | None, overlay_keys=()):
+        self.mission, self.overlay = mission, overlay
+        for key in overlay_keys:
+            mission.raw(key, None)  # replaced whole: the overlay's value is the one read
+
+    def reader(self, key: str) -> Reader:
+        if self.overlay is not None and self.overlay.has(key):
+            return self.overlay
+        return self.mission
+
+    def has(self, key: str) -> bool:
+        return self.reader(key).has(key)
+
+    def int(self, key: str, *args, **kw):
+        return self.reader(key).int(key, *args, **kw)
+
+    def section(self, key: str, *args) -> Reader:
+        return self.reader(key).section(key, *args)
+
+    def sections(self, key: str) -> list:
+        return self.reader(key).sections(key) if self.has(key) else []
+
+    def done(self) -> None:
+        self.mission.done()
+        if self.overlay is not None:
+            self.overlay.done()
+
+
+def world_from_document(data: Any, source: str = "<dict>", overlay: tuple[Any, str] | None = None) -> World:
     """Validate the ``world:`` section of a parsed mission document (its other sections are
-    the mission loader's). ``source`` names the document in error messages."""
-    w = Reader(data, source).section("world", {})
+    the mission loader's). ``source`` names the document in error messages. ``overlay``:
+    ``(document, source)`` of a plant overlay (see :func:`load_world`). A relative
+    ``world.vehicle`` is resolved against the directory of the ``source`` that gives it."""
+    mission = Reader(data, source).section("world", {})
+    over, over_keys = None, ()
+    if overlay is not None:
+        odata, osource = overlay
+        otop = Reader(odata, osource)
+        raw = otop.raw("world")
+        otop.done()
+        over = Reader(raw, osource, "world")
+        over_keys = tuple(raw)
+    w = _WorldReader(mission, over, over_keys)
     seed = w.int("seed", 0, ge=0)
     ir = w.section("initial", {})
     initial_p_ned = ir.vector("p_ned", 3, (0.0, 0.0, 0.0))
     initial_yaw = ir.float("yaw", 0.0)
     initial_q_arm = ir.vector("q_arm", 3, (0.0, 0.0, 0.0))
     ir.done()
-    planes = [_read_contact_plane(cr) for cr in (w.sections("contact_planes") if w.has("contact_planes") else [])]
-    disturbances = [_read_disturbance(dr) for dr in (w.sections("disturbances") if w.has("disturbances") else [])]
+    planes = [_read_contact_plane(cr) for cr in w.sections("contact_planes")]
+    disturbances = [_read_disturbance(dr) for dr in w.sections("disturbances")]
     sensors = _read_sensors(w.section("sensors", {}))
     wind = _read_wind(w.section("wind", {}))
+    vehicle = _read_vehicle(w.reader("vehicle")) if w.has("vehicle") else None
+    vehicle_errors = _read_vehicle_errors(w.section("vehicle_errors", {}))
+    payloads = [_read_payload(pr) for pr in w.sections("payloads")]
     w.done()
     return World(
         contact_planes=tuple(planes),
@@ -322,7 +518,67 @@ def world_from_document(data: Any, source: str = "<dict>") -> World:
         initial_yaw=initial_yaw,
         initial_q_arm=initial_q_arm,
         seed=seed,
+        vehicle=vehicle,
+        vehicle_errors=vehicle_errors,
+        payloads=tuple(payloads),
     )
+
+
+def _read_vehicle(w: Reader) -> VehicleParams:
+    """``world.vehicle``: a vehicle file, relative to the file ``w`` reads, loaded now."""
+    path = Path(w.str("vehicle"))
+    if not path.is_absolute():
+        path = Path(w.source).parent / path
+    path = path.resolve()
+    if not path.is_file():
+        w.fail(f"vehicle file not found: {path}", "vehicle")
+    return load_vehicle(path)
+
+
+def _read_vehicle_errors(er: Reader) -> VehicleErrors:
+    """``world.vehicle_errors`` (every key optional; see :class:`VehicleErrors`)."""
+    mass_scale = er.float("mass_scale", 1.0, gt=0.0)
+    inertia_scale = er.vector("inertia_scale", 3, (1.0, 1.0, 1.0), gt=0.0)
+    com_offset = er.vector("com_offset_frd", 3, (0.0, 0.0, 0.0))
+    arm_mass_scale = er.float("arm_mass_scale", 1.0, gt=0.0)
+    arm_com_offset = ((0.0, 0.0, 0.0),) * 3
+    if er.has("arm_com_offset"):
+        value = er.raw("arm_com_offset")
+        if not isinstance(value, list) or len(value) != 3:
+            er.fail(f"must be a list of 3 vectors (one per link, m), got {value!r}", "arm_com_offset")
+        arm_com_offset = tuple(
+            tuple(Reader({f"arm_com_offset[{i}]": v}, er.source, er.path).vector(f"arm_com_offset[{i}]", 3).tolist())
+            for i, v in enumerate(value))
+    thrust_scale = (1.0,) * 4
+    if er.has("thrust_scale"):
+        value = er.raw("thrust_scale")
+        one = Reader({"thrust_scale": value}, er.source, er.path)
+        if isinstance(value, list):
+            thrust_scale = tuple(one.vector("thrust_scale", 4, gt=0.0).tolist())
+        else:
+            thrust_scale = (one.float("thrust_scale", gt=0.0),) * 4
+    motor_time_constant = read_optional(er, "motor_time_constant", "float", gt=0.0, le=1.0)
+    servo_kp_scale = er.float("servo_kp_scale", 1.0, gt=0.0)
+    er.done()
+    return VehicleErrors(
+        mass_scale=mass_scale, inertia_scale=tuple(inertia_scale.tolist()), com_offset_frd=com_offset,
+        arm_mass_scale=arm_mass_scale, arm_com_offset=arm_com_offset, thrust_scale=thrust_scale,
+        motor_time_constant=motor_time_constant, servo_kp_scale=servo_kp_scale,
+    )
+
+
+def _read_payload(pr: Reader) -> Payload:
+    t_grasp = pr.float("t_grasp", 0.0, ge=0.0)
+    t_release = read_optional(pr, "t_release", "float")
+    if t_release is not None and not t_release > t_grasp:
+        pr.fail(f"must be > t_grasp ({t_grasp}) or null, got {t_release}", "t_release")
+    mass = pr.float("mass", gt=0.0)
+    com = pr.vector("com", 3, (0.0, 0.0, 0.0))
+    inertia = pr.vector("inertia", 3, (0.0, 0.0, 0.0), ge=0.0)
+    if not _principal_moments_ok(*inertia.tolist()):
+        pr.fail(f"{_TRIANGLE}, got {inertia.tolist()}", "inertia")
+    pr.done()
+    return Payload(mass=mass, t_grasp=t_grasp, t_release=t_release, com=com, inertia=inertia)
 
 
 def _read_contact_plane(cr: Reader) -> ContactPlane:
