@@ -51,11 +51,13 @@ def _plant_row_numpy(plant) -> dict:
     """``plant_log_row`` as it was written on the array read-outs."""
     x = plant.state
     td = plant.true_disturbance()
+    nr = plant.true_nonrotor_wrench()
     return {
         "t": plant.t_s, "p_ned": x[0:3], "v_ned": x[3:6], "q_wxyz": x[6:10], "omega_frd": x[10:13],
         "q_arm": x[13:16], "ee_ned": plant.tool_position_ned(), "in_contact": bool(td.in_contact),
         "contact_force_n": float(td.contact_normal_force),
         "tau_true_frd": np.asarray(td.torque_com_frd, dtype=float), "f_true_ned": np.asarray(td.f_tip_ned, dtype=float),
+        "tau_nonrotor_true_frd": nr.torque_frd, "f_nonrotor_true_ned": nr.force_ned, "payload_held": plant.payload_held,
     }
 
 
@@ -101,7 +103,7 @@ def test_log_rows_equal_the_status_based_rows(vehicle):
     assert rows == 150 and a.keys() == b.keys()
     for key in b:
         assert a[key].dtype == b[key].dtype and a[key].shape == b[key].shape, key
-        assert np.array_equal(a[key], b[key]), key
+        assert np.array_equal(a[key], b[key], equal_nan=b[key].dtype.kind == "f"), key  # the non-rotor wrench is NaN at t = 0
     assert a["in_contact"].any() and a["tau_est_frd"].any()  # contact and the estimators were exercised
 
 

@@ -33,6 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "on them, us (default: theirs, 1000; 0: sleep at once)")
     ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
     ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
+    ap.add_argument("--plant", type=Path, default=None, metavar="FILE",
+                    help="plant overlay YAML whose world: keys replace the mission's, e.g. config/plants/model_errors.yaml "
+                         "(the plant flies a vehicle the controller is not told about); default: the mission's world")
     ap.add_argument("--seed", type=int, default=None, help="plant seed (default: the mission's world.seed)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default: out/<mission>)")
     ap.add_argument("--engine", default="mujoco", choices=("mujoco", "rk4"), help="plant physics engine")
@@ -89,7 +92,7 @@ def main(argv=None) -> int:
 
             res = run_mission(args.mission, RunOptions(
                 transport="inproc", estimator=not args.no_estimator, seed=args.seed, out_dir=out, engine=args.engine,
-                vehicle_path=args.vehicle, controller_path=args.controller, progress=not args.quiet,
+                vehicle_path=args.vehicle, controller_path=args.controller, plant_path=args.plant, progress=not args.quiet,
                 write_figures=not args.no_figures))
             metrics, out_dir = res.metrics, res.out_dir
         else:

@@ -106,9 +106,11 @@ def launch(
     timeout_s: float,
     extra_fc_args: list[str] = (),
     extra_plant_args: list[str] = (),
+    plant_path: Path | None = None,
 ) -> dict:
     """Run one mission over MAVLink + Zenoh; returns the onboard and plant summaries and
-    the paths of their logs. Raises :class:`LaunchError` when a child fails."""
+    the paths of their logs; ``plant_path``: a plant overlay for uam-plant only (the
+    controller never sees it). Raises :class:`LaunchError` when a child fails."""
     out_dir.mkdir(parents=True, exist_ok=True)
     mav_port = free_port()
     zenoh_port = free_port()
@@ -126,6 +128,8 @@ def launch(
     ]
     if seed is not None:
         plant_argv += ["--seed", str(seed)]
+    if plant_path is not None:
+        plant_argv += ["--plant", str(plant_path)]
     fc_argv = [
         sys.executable, "-m", "uam_fc.onboard", "--mission", str(mission_path), *common,
         "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}", "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",

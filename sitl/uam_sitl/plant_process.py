@@ -626,6 +626,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "omitted: ground only, default sensors (idle vehicle)")
     ap.add_argument("--vehicle", type=Path, default=None,
                     help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
+    ap.add_argument("--plant", type=Path, default=None, metavar="FILE",
+                    help="plant overlay YAML: its world: keys replace the mission's (config/plants/*.yaml)")
     ap.add_argument("--controller", type=Path, default=None,
                     help="controller YAML, read for rates.arm_hz (default: config/controller.yaml)")
     ap.add_argument("--engine", default="mujoco", choices=ENGINES, help="physics engine")
@@ -675,12 +677,15 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
     """Load the files named by ``args`` (from :func:`build_parser`); raises
     :class:`~uam_fc.config.ConfigError` or ``ValueError`` with a readable message."""
     world, mission_vehicle, source = World(), None, None
+    plant_path = getattr(args, "plant", None)
     if args.mission is not None:
         from uam_fc.mission import load_mission
 
         mf = load_mission(args.mission)
-        world = load_world(args.mission)
+        world = load_world(args.mission, plant_path)
         mission_vehicle, source = mf.mission.vehicle_path, mf.source
+    elif plant_path is not None:
+        world = load_world(None, plant_path)
     if not 0.0 <= args.lockstep_spin_us <= 1e6:
         raise ValueError(f"--lockstep-spin-us {args.lockstep_spin_us:g}: 0..1000000")
     seed = world.seed if args.seed is None else int(args.seed)

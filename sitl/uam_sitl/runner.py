@@ -40,6 +40,7 @@ class RunOptions:
     engine: str = "mujoco"
     vehicle_path: Path | None = None
     controller_path: Path | None = None
+    plant_path: Path | None = None  # plant overlay (world: keys replacing the mission's), e.g. config/plants/*.yaml
     progress: bool = True
     write_figures: bool = True
     max_time_s: float | None = None  # stop early (tests); the run then does not complete
@@ -100,7 +101,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     cp: ControllerParams = load_controller(opts.controller_path)
     if not opts.estimator:
         cp = dataclasses.replace(cp, features=cp.features.without_estimators())
-    world: World = load_world(mission_path)
+    world: World = load_world(mission_path, opts.plant_path)
     seed = int(world.seed if opts.seed is None else opts.seed)
     if opts.transport != "inproc":
         raise ValueError(f"transport {opts.transport!r} is not available in this build; use --transport inproc")

@@ -22,7 +22,8 @@ __all__ = ["run_sitl", "run_idle"]
 
 def run_sitl(args, out: Path) -> tuple[dict, Path]:
     mf = load_mission(args.mission)
-    world = load_world(args.mission)
+    plant_path = getattr(args, "plant", None)
+    world = load_world(args.mission, plant_path)
     load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line
     cp = load_controller(args.controller)
     t0 = time.perf_counter()
@@ -31,7 +32,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
         estimator=not args.no_estimator, realtime=args.realtime, extra_fc_args=fc_args(args),
         arm_state_rate_hz=world.sensors.arm_rate_hz, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
-        extra_plant_args=plant_args(args),
+        extra_plant_args=plant_args(args), plant_path=plant_path,
     )
     wall = time.perf_counter() - t0
     fc_log = dict(np.load(res["fc_log"]))
@@ -82,11 +83,13 @@ def run_idle(args) -> int:
     mav_port, zenoh_port = free_port(), free_port()
     common = ["--vehicle", str(args.vehicle)] if args.vehicle else []
     mission = ["--mission", str(args.mission)] if args.mission is not None else []
+    plant_overlay = ["--plant", str(args.plant)] if getattr(args, "plant", None) is not None else []
     children = ChildSet()
     stop: list[int] = []
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda signum, frame: stop.append(signum))
-    plant = children.start("uam-plant", [sys.executable, "-m", "uam_sitl.plant_process", *common, *mission, "--realtime",
+    plant = children.start("uam-plant", [sys.executable, "-m", "uam_sitl.plant_process", *common, *mission, *plant_overlay,
+                                         "--realtime",
                                          "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
                                          "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
                                          "--log", str(out / "plant_log.npz"), "--summary", str(out / "plant_summary.json")], out)

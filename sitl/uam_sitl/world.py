@@ -490,8 +490,11 @@ def world_from_document(data: Any, source: str = "<dict>", overlay: tuple[Any, s
     if overlay is not None:
         odata, osource = overlay
         otop = Reader(odata, osource)
-        raw = otop.raw("world")
-        otop.done()
+        has_world = otop.has("world")
+        raw = otop.raw("world", None)
+        otop.done()  # a key beside world: (a mission:, a world key one level too high) first
+        if not has_world:
+            otop.fail("missing key", "world")
         over = Reader(raw, osource, "world")
         over_keys = tuple(raw)
     w = _WorldReader(mission, over, over_keys)
