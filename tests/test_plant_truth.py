@@ -474,8 +474,9 @@ def test_the_controller_source_never_reads_the_world():
     hits = {}
     for path in sorted(src.rglob("*.py")):
         text = path.read_text()
-        for pattern in (r"vehicle_errors", r"t_grasp", r"\bpayloads\b\s*[\"']", r"[\"']payloads[\"']",
-                        r"^\s*(from|import)\s+uam_sitl", r"[\"']world[\"']"):
+        # the plant's keys by name, the plant's package, and the world: key as a string
+        for pattern in (r"vehicle_errors", r"t_grasp", r"t_release", r"mass_scale", r"thrust_scale",
+                        r"[\"']payloads[\"']", r"^\s*(from|import)\s+uam_sitl", r"[\"']world[\"']"):
             for m in re.finditer(pattern, text, re.MULTILINE):
                 line = text[: m.start()].count("\n") + 1
                 hits.setdefault(f"{path.relative_to(src)}:{line}", text.splitlines()[line - 1].strip())
@@ -486,7 +487,30 @@ def test_the_controller_source_never_reads_the_world():
 
 
 def test_load_mission_skips_the_plant_truth_keys(tmp_path, doc):
+    doc["world"]["vehicle"] = "no/such/vehicle.yaml"  # not even opened: the world is the plant's
     mf = load_mission(write(tmp_path, doc))
     assert mf.mission.name == "unit" and len(mf.mission.steps) == 1
     text = repr(mf)
     assert "vehicle_errors" not in text and "payload" not in text and "mass_scale" not in text
+
+
+def test_truth_dataclasses_validate_their_fields():
+    assert VehicleErrors().nominal and not VehicleErrors(servo_kp_scale=0.9).nominal
+    assert VehicleErrors(thrust_scale=0.95).thrust_scale == (0.95,) * 4
+    for bad in (dict(mass_scale=0.0), dict(inertia_scale=(1.0, 1.0)), dict(thrust_scale=(1.0, -1.0, 1.0, 1.0)),
+                dict(com_offset_frd=(0.0, math.nan, 0.0)), dict(arm_com_offset=((0, 0, 0),)),
+                dict(motor_time_constant=0.0), dict(servo_kp_scale=math.inf)):
+        with pytest.raises(WorldError, match=f"vehicle_errors.{next(iter(bad))}"):
+            VehicleErrors(**bad)
+    with pytest.raises(WorldError, match="payload.t_release"):
+        Payload(mass=0.1, t_grasp=2.0, t_release=1.0)
+    with pytest.raises(WorldError, match="payload.inertia"):
+        Payload(mass=0.1, inertia=(1.0, 1.0, 3.0))
+    with pytest.raises(WorldError, match="payload.mass"):
+        Payload(mass=0.0)
+    with pytest.raises(WorldError, match=r"world.payloads\[0\]"):
+        World(payloads=({"mass": 0.1},))
+    with pytest.raises(WorldError, match="world.vehicle_errors"):
+        World(vehicle_errors={"mass_scale": 1.1})
+    held = Payload(mass=0.1, t_grasp=1.0, t_release=2.0)
+    assert [held.held(t) for t in (0.5, 1.0, 1.999, 2.0)] == [False, True, True, False]

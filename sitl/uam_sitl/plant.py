@@ -131,10 +131,10 @@ class Plant:
 
     ``vp``: the mission's vehicle (the controller's belief; the plant flies
     :attr:`true_vp`, which the world may make differ from it); ``world``:
-    :class:`~uam_sitl.world.World` (default: ground at z = 0, nothing else); ``engine``: one of :data:`~uam_sitl.engines.ENGINES`
-    (``"mujoco"`` or ``"rk4"``); ``seed``: sensor noise seed; ``dt`` (s): step, 1 ms by
-    default; ``mujoco_integrator``: MuJoCo's integrator (``"RK4"``, or ``"implicitfast"`` /
-    ``"Euler"`` for speed at some accuracy cost).
+    :class:`~uam_sitl.world.World` (default: ground at z = 0, nothing else); ``engine``: one
+    of :data:`~uam_sitl.engines.ENGINES` (``"mujoco"`` or ``"rk4"``); ``seed``: sensor noise
+    seed; ``dt`` (s): step, 1 ms by default; ``mujoco_integrator``: MuJoCo's integrator
+    (``"RK4"``, or ``"implicitfast"`` / ``"Euler"`` for speed at some accuracy cost).
 
     Use: ``meas = plant.step(actuator_cmd_or_None, arm_cmd_or_None)`` once per ``dt``;
     ``meas`` (also ``plant.sensors_due()``) is a :class:`~uam_sitl.sensors.Measurements`
