@@ -772,7 +772,8 @@ def main(argv=None) -> int:
         if stop_requested.is_set():
             proc.stop()
         _say(args.quiet, f"{'lockstep' if cfg.lockstep else 'real time'}, {cfg.engine}, seed {cfg.seed}, "
-             f"world {cfg.mission_source or 'default (ground only)'}; waiting for the controller on "
+             f"world {cfg.mission_source or 'default (ground only)'}"
+             f"{f' with plant overlay {args.plant}' if args.plant is not None else ''}; waiting for the controller on "
              f"{cfg.vehicle_link_uri} and {cfg.arm_link_uri}")  # fmt: skip
         res = proc.run()
     finally:
