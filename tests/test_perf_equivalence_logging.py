@@ -53,7 +53,7 @@ def _plant_row_numpy(plant) -> dict:
     td = plant.true_disturbance()
     nr = plant.true_nonrotor_wrench()
     return {
-        "t": plant.t_s, "p_ned": x[0:3], "v_ned": x[3:6], "q_wxyz": x[6:10], "omega_frd": x[10:13],
+        "t": plant.t_s, "p_ned": x[0:3], "p_com_ned": x[0:3], "v_ned": x[3:6], "q_wxyz": x[6:10], "omega_frd": x[10:13],
         "q_arm": x[13:16], "ee_ned": plant.tool_position_ned(), "in_contact": bool(td.in_contact),
         "contact_force_n": float(td.contact_normal_force),
         "tau_true_frd": np.asarray(td.torque_com_frd, dtype=float), "f_true_ned": np.asarray(td.f_tip_ned, dtype=float),

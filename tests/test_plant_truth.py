@@ -19,6 +19,7 @@ import pytest
 import yaml
 
 from uam_fc.config import ConfigError, load_vehicle
+from uam_fc.geometry import rotmat9
 from uam_fc.messages import ActuatorCommand, ArmCommand
 from uam_fc.mission import load_mission
 from uam_fc.model.arm import Arm
@@ -514,3 +515,28 @@ def test_truth_dataclasses_validate_their_fields():
         World(vehicle_errors={"mass_scale": 1.1})
     held = Payload(mass=0.1, t_grasp=1.0, t_release=2.0)
     assert [held.held(t) for t in (0.5, 1.0, 1.999, 2.0)] == [False, True, True, False]
+
+
+def test_odometry_and_logged_position_are_the_airframe_point_not_the_true_com(vehicle):
+    """With a CoM offset c the plant's state is the true CoM, but odometry (a marker fixed to
+    the airframe) and the logged ``p_ned`` are at the point the controller believes is the
+    CoM: p - R c, v - R (omega x c). The true CoM is logged as ``p_com_ned``."""
+    c = np.array((0.005, -0.004, 0.002))
+    plant = Plant(vehicle, _world(VehicleErrors(com_offset_frd=c, motor_time_constant=FAST)), engine="rk4")
+    x0 = plant.state
+    x0[6:10] = (math.cos(0.3), math.sin(0.3), 0.0, 0.0)  # rolled 0.6 rad
+    x0[10:13] = (0.4, -0.2, 0.7)  # spinning
+    plant.reset(x0)
+    odo = None
+    for _ in range(4):  # odometry at 250 Hz: the 4th step
+        odo = plant.step().odometry or odo
+    x = plant.state
+    R = np.array(rotmat9(*x[6:10])).reshape(3, 3)
+    p_a = x[0:3] - R @ c
+    v_a = x[3:6] - R @ np.cross(x[10:13], c)
+    np.testing.assert_allclose(odo.p_ned, p_a, rtol=0, atol=ulps(8, 2.0))
+    np.testing.assert_allclose(odo.v_ned, v_a, rtol=0, atol=ulps(8, 2.0))
+    row = plant_log_row(plant)
+    np.testing.assert_allclose(row["p_ned"], p_a, rtol=0, atol=ulps(8, 2.0))
+    np.testing.assert_array_equal(row["p_com_ned"], x[0:3])  # a copy of the state
+    assert np.linalg.norm(np.asarray(row["p_ned"]) - x[0:3]) > 0.005  # the offset shows

@@ -188,6 +188,10 @@ class Plant:
         self._m_body = float(tvp.mass)
         self._J9 = tuple(float(v) for v in np.asarray(tvp.inertia, dtype=float).reshape(9))
         self._rotor_torque = tuple(tuple(float(v) for v in col[3:6]) for col in self.mixer.W.T)
+        # The airframe point the controller believes is the CoM (where odometry and the position
+        # truth refer), FRD from the true CoM: -com_offset_frd; None when they coincide.
+        c = world.vehicle_errors.com_offset_frd
+        self._airframe_frd = None if not np.any(c) else tuple(-float(v) for v in c)
         self.reset()
 
     def reset(self, x0=None) -> None:
@@ -246,6 +250,15 @@ class Plant:
     def state_tuple(self) -> tuple:
         """:attr:`state` as a tuple of 19 Python floats (the logger's form, no array)."""
         return tuple(self._xl)
+
+    def airframe_state_tuple(self) -> tuple:
+        """:meth:`state_tuple` with position and velocity of the airframe point the controller
+        believes is the CoM instead of the true CoM (they differ by
+        ``vehicle_errors.com_offset_frd``): what a motion-capture marker or a VIO frame fixed
+        to the airframe measures, and the point the controller's position reference refers to.
+        ``p_a = p - R c``, ``v_a = v - R (omega x c)``. The same tuple as :meth:`state_tuple`
+        when there is no offset."""
+        return _airframe_state(self._xl, self._Rl, self._airframe_frd)
 
     def tool_position_ned(self) -> np.ndarray:
         """True tool point (m, NED) at the current state."""
@@ -426,5 +439,24 @@ class Plant:
                 R[1] * fx + R[4] * fy + R[7] * fz,
                 R[2] * fx + R[5] * fy + R[8] * fz,
             )
-        self._last = sensors.update(k, self._t, xn, sf, f_tip_frd)
+        xs = xn if self._airframe_frd is None else _airframe_state(xn, Rn, self._airframe_frd)
+        self._last = sensors.update(k, self._t, xs, sf, f_tip_frd)
         return self._last
+
+
+def _airframe_state(x, R, a_frd) -> tuple:
+    """The 19-value state ``x`` (floats, at the true CoM) with ``p``, ``v`` moved to the airframe
+    point ``a_frd`` (FRD from the true CoM; ``None``: no offset), ``R`` = R_ned_frd (row-major)."""
+    if a_frd is None:
+        return tuple(x)
+    ax, ay, az = a_frd
+    wx, wy, wz = x[10], x[11], x[12]
+    ux, uy, uz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # omega x a, FRD
+    out = list(x)
+    out[0] = x[0] + R[0] * ax + R[1] * ay + R[2] * az
+    out[1] = x[1] + R[3] * ax + R[4] * ay + R[5] * az
+    out[2] = x[2] + R[6] * ax + R[7] * ay + R[8] * az
+    out[3] = x[3] + R[0] * ux + R[1] * uy + R[2] * uz
+    out[4] = x[4] + R[3] * ux + R[4] * uy + R[5] * uz
+    out[5] = x[5] + R[6] * ux + R[7] * uy + R[8] * uz
+    return tuple(out)

@@ -10,6 +10,10 @@ def plant_log_row(plant) -> dict:
     environment's wrench and its torque about the vehicle CoM (FRD), and what acted on the
     vehicle body besides its rotors over the step that led here.
 
+    ``p_ned``, ``v_ned``: the airframe point the controller believes is the CoM, which its
+    position reference refers to and odometry measures (:meth:`Plant.airframe_state_tuple`);
+    ``p_com_ned``: the true body CoM. They differ only with ``vehicle_errors.com_offset_frd``.
+
     ``tau_true_frd`` (N m, FRD) and ``f_true_ned`` (N): the environment's wrench at the tool
     (its moment about the CoM). ``tau_nonrotor_true_frd`` (N m, FRD, about the plant's true
     body CoM) and ``f_nonrotor_true_ned`` (N): everything but the rotors - arm reaction,
@@ -20,12 +24,13 @@ def plant_log_row(plant) -> dict:
     Built from the plant's float read-outs (``state_tuple`` and friends): vectors go in as
     tuples, which ``ColumnLog.arrays`` stacks into the same float arrays as numpy rows would,
     without a dozen small arrays per row."""
-    x = plant.state_tuple()
+    x = plant.airframe_state_tuple()
     _, f_tip, _, t_frd, _, _, fn, in_contact, _, _ = plant.true_disturbance_tuple()
     tau_nonrotor, f_nonrotor = plant.true_nonrotor_wrench_tuple()
     return {
         "t": plant.t_s,
-        "p_ned": x[0:3],
+        "p_ned": x[0:3],  # the airframe point the controller's reference refers to
+        "p_com_ned": plant.state_tuple()[0:3],  # the true body CoM (differs by com_offset_frd)
         "v_ned": x[3:6],
         "q_wxyz": x[6:10],
         "omega_frd": x[10:13],
