@@ -498,11 +498,11 @@ def test_position_gain_change_keeps_the_force_estimate_continuous(vehicle, cp):
     assert store.set("POS_LAM_X", 3.5) == (True, None)
     fc.set_params(store.controller_params())
     p = fc.position.params
-    assert p.estimator_rate == 0.75 and p.lam[0] == 3.5 and p.mass == vehicle.mass
+    assert p.estimator_rate == 0.75 and p.lam[0] == 3.5 and p.mass == vehicle.total_mass
     # the last tick's errors give the same estimate (omega_hat + gamma r, omega_hat after
     # that tick's integration step) under the new gains
     e, r_old, lam_old = pos.e_ned, pos.r_ned, np.array(cp.position.lam)
-    gamma_old = cp.position.estimator_rate * vehicle.mass
+    gamma_old = cp.position.estimator_rate * vehicle.total_mass
     r_new = r_old + (np.array(p.lam) - lam_old) * e
     np.testing.assert_allclose(fc.position.status().omega_hat_ned + p.gamma * r_new,
                                pos.omega_hat_ned + gamma_old * r_old, rtol=0, atol=1e-12)

@@ -121,10 +121,9 @@ class FlightController:
         self.arm_model = Arm(vehicle.arm)
         self.mixer = Mixer(vehicle)
         feats = params.features
-        # With the arm feedforward on, the arm's weight and reaction come from the model,
-        # so the position law's mass is the body's; off, it is the whole vehicle's.
-        mass = vehicle.mass if feats.arm_feedforward else vehicle.total_mass
-        self.position = PositionController(dataclasses.replace(params.position, mass=mass))
+        # The position law carries the whole vehicle's mass, arm included; the arm feedforward
+        # adds only what a rigid point mass at the CoM would not do (see _arm_feedforward).
+        self.position = PositionController(dataclasses.replace(params.position, mass=vehicle.total_mass))
         self.attitude = AttitudeController(params.attitude)
         self.torque_kf = TorqueKalmanFilter(params.torque_kf, np.asarray(vehicle.inertia))
         self.nav = NavFilter(params.nav, vehicle.gravity)
@@ -143,6 +142,7 @@ class FlightController:
         self._contact_ff = feats.contact_feedforward
         self._use_kf = feats.torque_estimator
         self._airborne_height = feats.airborne_height
+        self._arm_mass = float(vehicle.arm.mass)
         # Vehicle offset from an end-effector-only target: the comfortable tool point in NED.
         pa = params.arm
         self._comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, pa.yaw), pa.comfort_frd)
@@ -182,9 +182,8 @@ class FlightController:
         if broken is not None:
             raise ValueError(f"rates.{broken}")
         feats = cp.features
-        mass = self.vehicle.mass if feats.arm_feedforward else self.vehicle.total_mass
         # Every check (the dataclasses validate in __post_init__) before anything changes.
-        position = dataclasses.replace(cp.position, mass=mass)
+        position = dataclasses.replace(cp.position, mass=self.vehicle.total_mass)
         torque_kf = dataclasses.replace(cp.torque_kf, backend=old.torque_kf.backend)
         nav = dataclasses.replace(cp.nav, odometry_rate=old.nav.odometry_rate)
         pa = cp.arm
@@ -344,7 +343,16 @@ class FlightController:
 
     # ------------------------------------------------------------------------------
     def _arm_feedforward(self, est) -> None:
-        """RNEA-predicted wrench of the arm on the vehicle (Eqs. 3-4 with the vehicle's motion)."""
+        """RNEA-predicted wrench of the arm on the vehicle (Eqs. 3-4 with the vehicle's motion).
+
+        The torque is the whole RNEA torque about the vehicle CoM. The force leaves out the
+        arm's reaction to the vehicle's own linear acceleration, ``-m_arm s`` (``s`` the specific
+        force): the position law already carries it through the total mass, at once, while the
+        RNEA could only give it from the low-passed accelerometer, a lagged and noisy
+        acceleration feedback on a fifth of the mass (which cost mission 1 0.5 mm of hold and
+        mission 2 0.8 mm of position RMS, median of seeds 0-5). What is left is what the arm
+        does beyond a rigid point mass at the CoM: its joint motion, the rotation terms of its
+        offset CoM, and the measured tip force."""
         if not self._ff or self.arm_state is None:
             self.tau_ff_frd = [0.0, 0.0, 0.0]
             self.f_ff_ned = _ZERO3
@@ -355,7 +363,8 @@ class FlightController:
             a.q, a.qdot, self.qddot_ref, est[3], _ZERO3, self.specific_force_frd, f_tip, None
         )
         self.tau_ff_frd = [w[6], w[7], w[8]]
-        self.f_ff_ned = _rotate(est[2], w[3], w[4], w[5])
+        ma, sf = self._arm_mass, self.specific_force_frd
+        self.f_ff_ned = _rotate(est[2], w[3] + ma * sf[0], w[4] + ma * sf[1], w[5] + ma * sf[2])
 
     def _vehicle_reference(self, est, sp: Setpoints) -> PositionSetpoint:
         if sp.vehicle is not None:

@@ -46,7 +46,7 @@ PARAMS: tuple[Param, ...] = (
     _P("attitude", "m2", (3.0, 3.0, 0.3), "N m", "Outer saturation M2", gt=0.0, mavlink="ATT_M2_", axes="RPY"),
     # position (Eq. 7)
     _P("position", "mass", 1.85, "kg", "Mass the thrust carries", gt=0.0,
-       not_mavlink="set from the vehicle by FlightController (body or total mass)"),
+       not_mavlink="set from the vehicle by FlightController (its total mass)"),
     _P("position", "lam", (2.5, 2.5, 3.0), "1/s", "Lambda of r = e_dot + Lambda e", gt=0.0,
        mavlink="POS_LAM_", axes="NED"),
     _P("position", "k_p", (2.5, 2.5, 3.0), "1/s", "Gain k_p on r (Eq. 7)", gt=0.0, mavlink="POS_KP_", axes="NED"),
