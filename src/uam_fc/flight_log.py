@@ -1,8 +1,15 @@
 """Time-series logging of the onboard side: references, estimates, commands.
 
-One row per logged controller tick (SI, frames in names). The plant logs its truth with
-the same timestamps (``uam_sitl.plant_log``); ``merge_logs`` joins the two on time so
-in-process and multi-process runs produce the same columns and the same metrics.
+One row per logged controller tick (SI, frames in names). Each row carries ``t`` (the
+controller's clock) and ``t_plant``: the plant time of the newest sample the controller
+computed that tick from (equal to ``t`` in process and in lockstep; in real time the stamp
+of the newest vehicle sample received). The plant logs its truth on its own time grid
+(``uam_sitl.plant_log``); :func:`merge_logs` joins each controller row to the plant row at
+its ``t_plant``, so every transport, real time included, gives the same columns and the
+same metrics.
+
+Columns are floats, bools, ints, 3-tuples and one string column, ``phase`` (the sequencer
+phase, stored as a numpy unicode array: ``np.load`` reads it without pickle).
 """
 
 from __future__ import annotations
@@ -15,8 +22,9 @@ from .geometry import quat_to_rotmat
 
 __all__ = ["ColumnLog", "fc_log_row", "merge_logs", "PRESSING_PHASES"]
 
-# Sequencer phases in which the tool is meant to press on the surface.
-PRESSING_PHASES = ("press", "dwell", "path")
+# Sequencer phases in which the tool is meant to touch the surface: from contact detection
+# (the stop of ``contact``) to the end of the force ramp-down (``release``).
+PRESSING_PHASES = ("contact", "press", "dwell", "path", "release")
 _NAN3 = (float("nan"),) * 3
 _DOWN_UP = (0.0, 0.0, -1.0)
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -41,15 +49,26 @@ class ColumnLog:
         return len(next(iter(self.cols.values()))) if self.cols else 0
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """One array per column; a column of strings becomes a numpy unicode array (``<U..``),
+        which ``np.savez``/``np.load`` store without pickle."""
         return {k: np.asarray(v) for k, v in self.cols.items()}
 
     def save(self, path: str | Path) -> None:
         np.savez_compressed(path, **self.arrays())
 
 
-def fc_log_row(fc, ref, t_s: float, motors) -> dict:
+def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> dict:
     """The controller's view at ``t_s``: ``fc`` a FlightController, ``ref`` the mission
-    Reference it tracked, ``motors`` the commands it sent.
+    Reference it tracked, ``motors`` the commands it sent; ``t_plant_s`` the plant time of
+    the newest sample it computed from (default ``t_s``: in process and in lockstep the two
+    clocks are one).
+
+    ``tau_est_total_frd`` (N m, FRD, about the vehicle CoM) is the controller's whole
+    estimate of the non-rotor torque on the vehicle: the Kalman-filter torque ``tau_hat_frd``
+    (zero when the filter is off or on the ground) plus the RNEA feedforward ``tau_ff_frd``
+    (zero when ``arm_feedforward`` is off; it contains the wrist-force term when
+    ``contact_feedforward`` is on). ``tau_est_frd`` is the part beyond the arm model (the
+    filter plus that wrist-force term), as before.
 
     Reads the controller's attributes directly instead of building ``fc.status()`` (a
     23-field object and a dozen arrays per row, ~3x the cost of the row); vectors go in
@@ -70,10 +89,14 @@ def fc_log_row(fc, ref, t_s: float, motors) -> dict:
         f_est = np.asarray(d_hat, dtype=float) + quat_to_rotmat(nav_q) @ f  # numpy's sums, as before
     contact = ref.contact
     q_sp = fc.q_sp
+    tau_ff = fc.tau_ff_frd
+    phase = ref.phase
     return {
         "t": t_s,
+        "t_plant": t_s if t_plant_s is None else t_plant_s,
         "step_index": ref.step_index,
         "step_kind": _STEP_KIND.get(ref.step_type, 0),
+        "phase": phase,
         "airborne": fc.airborne,
         "q_sp": _ZERO3 if q_sp is None else _floats3(q_sp),
         "p_ref_ned": _floats3(fc.p_ref_ned),
@@ -82,12 +105,13 @@ def fc_log_row(fc, ref, t_s: float, motors) -> dict:
         "ee_tracking": bool(ref.ee_tracking),
         "contact_step": ref.step_type == "ee_path",
         "contact_normal_ned": np.asarray(contact.normal_ned, dtype=float) if contact is not None else _DOWN_UP,
-        "pressing": ref.phase in PRESSING_PHASES and contact is not None,
+        "pressing": phase in PRESSING_PHASES and contact is not None,
         "contact_force_cmd_n": float(contact.force_n) if contact is not None else 0.0,
         "contact_force_meas_n": fc.contact_force_meas_n,
         "tau_est_frd": tau_est,
         "tau_hat_frd": tau_hat,
-        "tau_ff_frd": _floats3(fc.tau_ff_frd),
+        "tau_ff_frd": _floats3(tau_ff),
+        "tau_est_total_frd": (float(tau_hat[0] + tau_ff[0]), float(tau_hat[1] + tau_ff[1]), float(tau_hat[2] + tau_ff[2])),
         "f_est_ned": _floats3(f_est),
         "d_hat_ned": _floats3(d_hat),
         "f_ff_ned": _floats3(fc.f_ff_ned),
@@ -109,17 +133,37 @@ def _floats3(v) -> tuple:
     return (float(a), float(b), float(c))
 
 
-def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray], tol_s: float = 1e-6) -> dict[str, np.ndarray]:
-    """Join the onboard and plant logs on their ``t`` column (rows whose times match within
-    ``tol_s``; rows present in only one log are dropped)."""
-    ta, tb = np.asarray(fc_log["t"], dtype=float), np.asarray(plant_log["t"], dtype=float)
-    idx = np.searchsorted(tb, ta)
-    idx = np.clip(idx, 0, max(tb.size - 1, 0))
-    ok = (tb.size > 0) & (np.abs(tb[idx] - ta) <= tol_s)
-    ia = np.nonzero(ok)[0]
-    ib = idx[ok]
-    out = {k: np.asarray(v)[ia] for k, v in fc_log.items()}
+def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
+               plant_period_s: float | None = None) -> dict[str, np.ndarray]:
+    """Join each controller row to the plant's truth at the same plant time.
+
+    Each row of ``fc_log`` is joined to the plant row nearest its ``t_plant`` (its ``t``
+    when the log has no ``t_plant`` column), if that row lies within half the plant log
+    period ``plant_period_s`` (default: the median spacing of ``plant_log["t"]``); rows
+    without such a plant row are dropped (the caller counts them). The result has every
+    controller column except ``t``, every plant column except ``t``, ``t`` = the plant
+    row's time (the truth's clock, on which disturbances and the world are scheduled) and
+    ``t_fc`` = the controller's own clock. In lockstep ``t == t_fc == t_plant``; in real
+    time several controller rows may join one plant row (the controller saw no newer
+    sample), and each counts as a sample.
+    """
+    tb = np.asarray(plant_log["t"], dtype=float)
+    ta = np.asarray(fc_log["t_plant"] if "t_plant" in fc_log else fc_log["t"], dtype=float)
+    if tb.size == 0 or ta.size == 0:
+        ia = ib = np.zeros(0, dtype=int)
+    else:
+        if plant_period_s is None:
+            plant_period_s = float(np.median(np.diff(tb))) if tb.size > 1 else 0.0
+        half = 0.5 * plant_period_s + 1e-9  # 1 ns: stamps are integer microseconds on the links
+        k = np.clip(np.searchsorted(tb, ta), 1, max(tb.size - 1, 1))
+        lo = np.clip(k - 1, 0, tb.size - 1)
+        hi = np.clip(k, 0, tb.size - 1)
+        idx = np.where(np.abs(tb[lo] - ta) <= np.abs(tb[hi] - ta), lo, hi)
+        ok = np.isfinite(ta) & (np.abs(tb[idx] - ta) <= half)
+        ia = np.nonzero(ok)[0]
+        ib = idx[ok]
+    out = {k: np.asarray(v)[ia] for k, v in fc_log.items() if k != "t"}
+    out["t_fc"] = np.asarray(fc_log["t"], dtype=float)[ia]
     for k, v in plant_log.items():
-        if k != "t":
-            out[k] = np.asarray(v)[ib]
+        out[k] = np.asarray(v)[ib]
     return out

@@ -44,8 +44,9 @@ Mission
 The mission starts at the first tick with an odometry sample and an arm state at hand (in
 lockstep, on the start grid): :class:`~uam_fc.trajectory.StartState` takes the position
 and yaw of that odometry and the tool point of the newest arm state. Mission time is
-controller time minus the start (``t_mission`` in the log; ``t`` is the plant's time in
-lockstep, so the logs merge). The commander's setpoints are refreshed on ticks where the
+controller time minus the start (``t_mission`` in the log). ``t_plant`` in the log is the
+plant time of the newest sample the tick computed from: ``t`` itself in lockstep, the newest
+vehicle sample's stamp in real time; the logs merge on it (``flight_log.merge_logs``). The commander's setpoints are refreshed on ticks where the
 controller reads setpoints, and on log ticks. When the mission is done, the tick's
 commands are sent, the links closed, the log and summary written: exit 0. Not finished
 ``max_mission_time_s`` after its start (default ``1.5 x`` nominal ``+ 30 s``): exit 1.
@@ -431,7 +432,9 @@ class Onboard:
         self._ticks += 1
         if log_due:
             self._next_log_us = self.grid.next_log_us(t_us)
-            row = fc_log_row(fc, ref_log, t, act.motors)
+            # t_plant: the plant time of the newest sample this tick computed from, so the
+            # log joins the plant's truth in either mode (flight_log.merge_logs).
+            row = fc_log_row(fc, ref_log, t, act.motors, t if self.lockstep else self._stamp)
             row["t_mission"] = t - self._t0 if self.started else math.nan
             row["armed"] = bool(act.armed)
             row["mission_active"] = self.commander.mode is Mode.MISSION and self.commander.armed and not fs.active
