@@ -32,7 +32,9 @@ Decisions (documented in the README as well):
   at the end effector's position when the step starts (projected onto the plane), so only
   relative coordinates are allowed; the path's shape is thus always known at load and zero
   length lines / zero radius arcs are rejected here.
-* Not checked at load: whether the arm can reach a target or a plane (the controller's job).
+* Not checked here: whether the arm can reach a target or a plane, which needs the vehicle.
+  Body-fixed ``arm_move`` targets are checked against the vehicle's arm once both are loaded
+  (:func:`uam_fc.mission_check.check_mission_arm`); world-fixed ones are the controller's job.
 
 All quantities are SI (m, s, rad, N), world NED, body FRD. Vectors are read-only numpy arrays.
 """

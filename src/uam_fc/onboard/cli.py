@@ -162,12 +162,15 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from ..hal.uri import open_arm_link, open_vehicle_link, parse_link_uri
     from ..mission import load_mission
+    from ..mission_check import check_mission_arm
 
     try:
         mf = load_mission(args.mission) if args.mission is not None else None
         plan = mf.mission if mf is not None else None
         vehicle_path = args.vehicle or (plan.vehicle_path if plan is not None else None) or default_vehicle_path()
         vp = load_vehicle(vehicle_path)
+        if mf is not None:
+            check_mission_arm(mf, vp.arm)
         cp = load_controller(args.controller)
         if args.no_estimator:
             cp = dataclasses.replace(cp, features=cp.features.without_estimators())
