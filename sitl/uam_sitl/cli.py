@@ -4,7 +4,8 @@
 processes talking MAVLink (vehicle) and Zenoh (arm), in lockstep unless ``--realtime``;
 ``--transport inproc`` runs everything in this process. Without a mission, an idle vehicle
 waits on the ground for a ground station (real time) until Ctrl-C or SIGTERM.
-Exit code 0 only when the mission completed; errors are one line on stderr.
+Exit code 0 only when the mission completed (the sequencer finished and the metrics
+recorded no failure: ``uam_sitl.metrics``), 1 otherwise; errors are one line on stderr.
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ from pathlib import Path
 
 from uam_fc.config import ConfigError
 
-SUMMARY_KEYS = ("completed", "sim_time_s", "real_time_factor", "pos_rms_error_m", "ee_rms_error_m", "ee_max_error_m",
-                "hold_max_deviation_m", "contact_force_rms_error_n", "contact_loss_fraction", "torque_estimate_rmse_nm")
+SUMMARY_KEYS = ("completed", "failures", "sim_time_s", "real_time_factor", "pos_rms_error_m", "ee_rms_error_m",
+                "ee_max_error_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
+                "contact_impact_peak_n", "contact_loss_fraction", "torque_estimate_rmse_nm")
 
 
 def build_parser() -> argparse.ArgumentParser:

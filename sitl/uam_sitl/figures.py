@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .metrics import torque_columns
+
 __all__ = ["write_figures"]
 
 
@@ -59,11 +61,13 @@ def write_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
 
-    # 3. Estimated against true disturbance torque (FRD) and force (NED).
+    # 3. Estimated against true disturbance torque (FRD; the pair the metrics score) and force (NED).
+    truth, est = torque_columns(log)
+    truth_label = "true non-rotor torque" if truth == "tau_nonrotor_true_frd" else "true (tool wrench about CoM)"
     fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
     for i, name in enumerate("xyz"):
-        axes[i, 0].plot(t, log["tau_true_frd"][:, i], label="true (tool wrench about CoM)")
-        axes[i, 0].plot(t, log["tau_est_frd"][:, i], label="estimated")
+        axes[i, 0].plot(t, log[truth][:, i], label=truth_label)
+        axes[i, 0].plot(t, log[est][:, i], label=f"estimated ({est})")
         axes[i, 0].set_ylabel(f"torque {name} [N m]")
         axes[i, 0].grid(True, alpha=0.3)
         axes[i, 1].plot(t, log["f_true_ned"][:, i], label="true (tool force)")

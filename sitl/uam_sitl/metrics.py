@@ -1,25 +1,87 @@
-"""Mission metrics from a time-series log (see :mod:`uam_sitl.runlog` for the columns).
+"""Mission metrics and failures from a merged time-series log (:mod:`uam_fc.flight_log`).
 
-Definitions (all from the plant's truth, not the controller's estimates):
+Everything is computed from the plant's truth (``p_ned``, ``ee_ned``, ``contact_force_n``,
+the true torques), against what the controller was told to do (its references, the
+mission's steps) - never against its own estimates, except where an estimate is what is
+scored (the torque estimate). ``t`` is the plant's time. The formulas are also in the
+README ("Metrics"); thresholds are the module constants below.
 
-* ``pos_rms_error_m``, ``pos_max_error_m``: |p - p_ref| of the vehicle CoM over the samples
-  of airborne steps other than takeoff and land (the vehicle reference of that tick, also
-  when the controller derives it from an end-effector target).
-* ``ee_rms_error_m``, ``ee_max_error_m``: |tool - tool_ref| over the samples of steps that
-  command the end effector (NED target). On contact steps the reference is the point on
-  the surface and the in-plane error counts; the normal offset the force controller
-  chooses (the penetration, < 1 mm) is removed.
-* ``hold_max_deviation_m``: max |p - p_ref| once the first scheduled disturbance starts,
-  until the mission ends (null without disturbances).
-* ``contact_force_rms_error_n``: RMS of true normal force minus the commanded force over
-  the samples of pressing phases after the first touchdown; ``contact_loss_fraction``: the
-  share of those samples with no contact (null without contact steps).
-* ``torque_estimate_rmse_nm``: RMS norm of (estimated - true) disturbance torque on the
-  vehicle, FRD, over airborne samples, where the estimate is what the controller uses
-  beyond its arm model (Kalman-filter torque plus the tool-force part of the feedforward)
-  and the truth is the torque the environment's wrench at the tool exerts about the
-  vehicle CoM; null when the estimator is off.
-* ``torque_step_error_0p5s_nm``: that error 0.5 s after the first disturbance starts.
+Sample sets
+-----------
+* *mission samples*: ``step_index >= 0`` (the onboard process logs rows before the mission
+  starts with -1); every definition below is over mission samples only.
+* *flying*: ``airborne`` and not a takeoff or land step.
+* *EE samples*: the end effector has a world-fixed (NED) reference (``ee_tracking``) that
+  is finite. Body-fixed tool targets (``arm_move target_frd``, the arm riding along in
+  takeoff/goto/land/hold) are not EE samples: their error is the arm's servo error
+  relative to the vehicle, not a task error.
+* *in contact*: true normal force ``contact_force_n`` > :data:`CONTACT_FORCE_MIN_N`.
+* *pressing*: the sequencer is in a pressing phase (``contact``, ``press``, ``dwell``,
+  ``path``, ``release``; :data:`uam_fc.flight_log.PRESSING_PHASES`).
+* *touchdown* of an ``ee_path`` step: its first sample in contact (the approach included);
+  a step that never touches has its touchdown at its first pressing sample.
+* *contact window*: pressing samples of an ``ee_path`` step from its touchdown on.
+
+Metrics
+-------
+* ``pos_rms_error_m``, ``pos_max_error_m``: ``|p - p_ref|`` (vehicle CoM against the
+  vehicle reference of that tick) over the flying samples.
+* ``ee_rms_error_m``, ``ee_max_error_m``: the 3-D error ``e = tool - tool_ref`` over every EE
+  sample. Only on samples that are pressing *and* in contact is the normal component
+  removed, ``e - (e . n) n`` with ``n`` the plane normal: there the force controller, not
+  the position reference, sets the depth. ``ee_normal_offset_max_m``: the largest
+  ``|e . n|`` so removed (null without such samples). Transfer, approach and retract are
+  scored in 3-D.
+* ``hold_max_deviation_m``: max ``|p - p_ref|`` over the airborne samples at which the
+  vehicle reference has been stationary for at least :data:`HOLD_MIN_S` (every sample of
+  the stretch within :data:`HOLD_STILL_M` of its first), whatever the arm does meanwhile.
+* ``disturbance_max_deviation_m``: max ``|p - p_ref|`` from the first scheduled disturbance
+  start (``world.disturbances``) on; null without disturbances.
+* ``contact_force_rms_error_n``: RMS of (true normal force - commanded force) over the
+  contact window (the touchdown's ``contact`` phase, at a commanded 0 N, included).
+* ``contact_impact_peak_n``: the largest true normal force from a touchdown to the end of
+  that step's force ramp (the approach after touchdown, ``contact`` and ``press``).
+* ``contact_force_max_n``: the largest true normal force over the whole mission.
+* ``contact_loss_fraction``: the share of contact-window samples outside ``release`` that
+  are not in contact. Contact metrics are null without a contact window.
+* ``torque_estimate_rmse_nm``: RMS of ``|tau_est - tau_true|`` over airborne samples, where
+  ``tau_true`` is the plant's true non-rotor torque on the vehicle (``tau_nonrotor_true_frd``:
+  arm reaction, environment, payload; FRD, about the body CoM) and ``tau_est`` the
+  controller's whole estimate of it (``tau_est_total_frd``: Kalman filter plus RNEA
+  feedforward). Every configuration is scored on this truth: a controller without an
+  estimate scores its zero. Logs without the plant's column (before the plant logs it)
+  fall back to the environment-only pair: ``tau_true_frd`` (the tool wrench about the
+  CoM) against ``tau_est_frd`` (the estimate beyond the arm model). ``torque_truth`` and
+  ``torque_estimate`` name the columns used.
+* ``torque_step_error_0p5s_nm``: that error :data:`TORQUE_STEP_DELAY_S` after the first
+  disturbance starts (null without disturbances).
+* ``phases``: for each phase name present, ``samples`` and, over that phase's samples of the
+  sets above, ``ee_rms_error_m``, ``ee_max_error_m``, ``pos_max_error_m``,
+  ``contact_force_rms_error_n``, ``contact_force_max_n``.
+* ``samples``, ``samples_expected``: rows in the log; simulated time times the controller's
+  log rate.
+
+Failures
+--------
+``failures``: the first occurrence of each kind, ``{kind, t_s, detail}``, by time.
+
+* ``diverged``: the true CoM more than :data:`DIVERGED_M` from the vehicle reference.
+* ``force_limit``: true normal force above the contact limit: in an ``ee_path`` step
+  ``max(FORCE_LIMIT_FACTOR F, F + FORCE_LIMIT_MARGIN_N)`` with ``F`` the step's ``force``,
+  elsewhere :data:`FORCE_LIMIT_FREE_N`.
+* ``ee_error_limit``: the EE error (normal removed as above) over :data:`EE_ERROR_LIMIT_M`
+  on a pressing sample.
+* ``arm_unreachable``: the controller's ``ik_limited`` true for longer than
+  :data:`ARM_UNREACHABLE_S` without a break.
+* ``ground_strike``: after take-off (from the start for ``mission.start: air``), outside
+  takeoff and land steps, the vehicle CoM or the tool at or below the ground
+  (``z_ned >= world.ground.z_ned``; no check without a ground).
+* ``non_finite``: a non-finite value in a truth column.
+* ``log_incomplete``: the log is empty or has fewer than ``(1 - LOG_MISSING_FRACTION)``
+  of the expected samples.
+
+``completed`` (set by :func:`uam_sitl.outputs.write_outputs`) is true only when the
+sequencer finished and ``failures`` is empty.
 """
 
 from __future__ import annotations
@@ -28,7 +90,50 @@ import math
 
 import numpy as np
 
-__all__ = ["compute_metrics"]
+from uam_fc.mission import EePathStep, MissionPlan
+
+from .world import World
+
+__all__ = [
+    "compute_metrics",
+    "torque_columns",
+    "CONTACT_FORCE_MIN_N",
+    "HOLD_STILL_M",
+    "HOLD_MIN_S",
+    "DIVERGED_M",
+    "FORCE_LIMIT_FACTOR",
+    "FORCE_LIMIT_MARGIN_N",
+    "FORCE_LIMIT_FREE_N",
+    "EE_ERROR_LIMIT_M",
+    "ARM_UNREACHABLE_S",
+    "LOG_MISSING_FRACTION",
+    "TORQUE_STEP_DELAY_S",
+]
+
+CONTACT_FORCE_MIN_N = 0.1  # N: true normal force above which the tool is in contact
+HOLD_STILL_M = 1e-6  # m: a vehicle reference that moves less than this is stationary
+HOLD_MIN_S = 1.0  # s: stationary at least this long before a sample counts as a hold
+DIVERGED_M = 0.5  # m: CoM this far from its reference is a failure
+FORCE_LIMIT_FACTOR = 2.0  # contact limit: max(FACTOR * F, F + MARGIN) in an ee_path step
+FORCE_LIMIT_MARGIN_N = 2.0  # N
+FORCE_LIMIT_FREE_N = 2.0  # N: contact limit outside ee_path steps
+EE_ERROR_LIMIT_M = 0.05  # m: EE error while pressing
+ARM_UNREACHABLE_S = 0.5  # s: ik_limited longer than this without a break
+LOG_MISSING_FRACTION = 0.01  # a log missing more than this share of its samples is incomplete
+TORQUE_STEP_DELAY_S = 0.5  # s: torque_step_error_0p5s_nm is read this long after the step
+
+# Truth columns checked for non-finite values (those present; the plant may log more).
+_TRUTH_COLUMNS = ("p_ned", "v_ned", "q_wxyz", "omega_frd", "q_arm", "ee_ned", "contact_force_n", "tau_true_frd",
+                  "f_true_ned", "tau_nonrotor_true_frd", "f_nonrotor_true_ned")
+_IMPACT_PHASES = ("approach", "contact", "press")
+_PHASE_KEYS = ("samples", "ee_rms_error_m", "ee_max_error_m", "pos_max_error_m", "contact_force_rms_error_n",
+               "contact_force_max_n")
+_METRIC_KEYS = (
+    "samples", "samples_expected", "pos_rms_error_m", "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m",
+    "ee_normal_offset_max_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
+    "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction", "torque_truth", "torque_estimate",
+    "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm",
+)
 
 
 def _rms(x: np.ndarray) -> float | None:
@@ -39,53 +144,267 @@ def _max(x: np.ndarray) -> float | None:
     return None if x.size == 0 else float(np.max(x))
 
 
-def compute_metrics(log: dict[str, np.ndarray], *, disturbance_starts: list[float], estimator: bool) -> dict:
-    t = log["t"]
-    airborne = log["airborne"].astype(bool)
-    step_kind = log["step_kind"]  # 0 other, 1 takeoff, 2 land
-    flying = airborne & (step_kind == 0)
-    pos_err = np.linalg.norm(log["p_ned"] - log["p_ref_ned"], axis=1)
-    out: dict = {
-        "pos_rms_error_m": _rms(pos_err[flying]),
-        "pos_max_error_m": _max(pos_err[flying]),
-    }
-    ee_mask = log["ee_tracking"].astype(bool)
-    ee_err_vec = log["ee_ned"] - log["ee_ref_ned"]
-    contact = log["contact_step"].astype(bool)
-    n = log["contact_normal_ned"]
-    # On contact steps remove the normal component (the force controller owns it).
-    normal_part = np.sum(ee_err_vec * n, axis=1, keepdims=True) * n
-    ee_err_vec = np.where(contact[:, None], ee_err_vec - normal_part, ee_err_vec)
-    ee_err = np.linalg.norm(ee_err_vec, axis=1)
-    ee_ok = ee_mask & np.all(np.isfinite(log["ee_ref_ned"]), axis=1)
-    out["ee_rms_error_m"] = _rms(ee_err[ee_ok])
-    out["ee_max_error_m"] = _max(ee_err[ee_ok])
-    if disturbance_starts:
-        t0 = min(disturbance_starts)
-        m = t >= t0
-        out["hold_max_deviation_m"] = _max(pos_err[m])
+def _clean(v):
+    """JSON-ready: non-finite floats become None, nested dicts and lists too."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_clean(x) for x in v]
+    return v
+
+
+def torque_columns(log: dict) -> tuple[str, str]:
+    """``(truth, estimate)``: the log columns the torque metrics compare (module docstring)."""
+    if "tau_nonrotor_true_frd" in log:
+        return "tau_nonrotor_true_frd", "tau_est_total_frd"
+    return "tau_true_frd", "tau_est_frd"
+
+
+def compute_metrics(log: dict[str, np.ndarray], mission: MissionPlan, world: World, *, sim_time_s: float,
+                    log_hz: float) -> dict:
+    """Metrics and failures (module docstring) of the merged log ``log`` of ``mission``
+    flown in ``world`` for ``sim_time_s`` of simulated time, logged at ``log_hz`` rows per
+    second. Returns a JSON-ready dict (non-finite values as None)."""
+    n = int(np.asarray(log["t"]).size) if "t" in log else 0
+    expected = float(sim_time_s) * float(log_hz)
+    failures: list[dict] = []
+    if n < (1.0 - LOG_MISSING_FRACTION) * expected or n == 0:
+        failures.append(_log_incomplete(log, n, expected, log_hz))
+    if n == 0:
+        out = {k: None for k in _METRIC_KEYS}
+        out.update(samples=0, samples_expected=expected, phases={}, failures=failures)
+        return out
+    m = _Samples(log, mission)
+    out = {"samples": n, "samples_expected": expected}
+    out.update(m.position())
+    out.update(m.end_effector())
+    out.update(m.holds(world))
+    out.update(m.contact())
+    out.update(m.torque(world))
+    out["phases"] = m.phases()
+    failures += m.failures(world)
+    failures.sort(key=lambda f: f["t_s"])
+    out["failures"] = failures
+    return _clean(out)
+
+
+def _log_incomplete(log: dict, n: int, expected: float, log_hz: float) -> dict:
+    """The ``log_incomplete`` failure: ``t_s`` where the first stretch of samples is missing."""
+    detail = f"{n} samples of {expected:.0f} expected"
+    if n == 0:
+        return {"kind": "log_incomplete", "t_s": 0.0, "detail": "empty log: " + detail}
+    t = np.asarray(log["t"], dtype=float)
+    gap = 1.5 / log_hz
+    gaps = np.nonzero(np.diff(t) > gap)[0]
+    if t[0] > gap:
+        t_s = 0.0
+    elif gaps.size:
+        t_s = float(t[gaps[0]])
     else:
-        out["hold_max_deviation_m"] = None
-    pressing = log["pressing"].astype(bool)
-    touched = np.maximum.accumulate(log["in_contact"].astype(bool) & pressing) if pressing.any() else pressing
-    pm = pressing & touched
-    if pm.any():
-        ferr = log["contact_force_n"][pm] - log["contact_force_cmd_n"][pm]
-        out["contact_force_rms_error_n"] = _rms(ferr)
-        out["contact_loss_fraction"] = float(np.mean(~log["in_contact"][pm].astype(bool)))
-    else:
-        out["contact_force_rms_error_n"] = None
-        out["contact_loss_fraction"] = None
-    if estimator:
-        terr = np.linalg.norm(log["tau_est_frd"] - log["tau_true_frd"], axis=1)
-        out["torque_estimate_rmse_nm"] = _rms(terr[airborne])
-        if disturbance_starts:
-            ts = min(disturbance_starts) + 0.5
-            k = int(np.searchsorted(t, ts))
-            out["torque_step_error_0p5s_nm"] = float(terr[k]) if k < t.size else None
-        else:
-            out["torque_step_error_0p5s_nm"] = None
-    else:
-        out["torque_estimate_rmse_nm"] = None
-        out["torque_step_error_0p5s_nm"] = None
-    return {k: (None if (isinstance(v, float) and not math.isfinite(v)) else v) for k, v in out.items()}
+        t_s = float(t[-1])
+    return {"kind": "log_incomplete", "t_s": t_s, "detail": detail}
+
+
+class _Samples:
+    """The sample sets of one log (module docstring), computed once."""
+
+    def __init__(self, log: dict, mission: MissionPlan):
+        self.log, self.mission = log, mission
+        t = self.t = np.asarray(log["t"], dtype=float)
+        n = t.size
+        steps = mission.steps
+        self.step = np.asarray(log["step_index"], dtype=int)
+        self.mission_rows = self.step >= 0
+        self.phase = np.asarray(log["phase"]).astype(str)
+        self.airborne = np.asarray(log["airborne"], dtype=bool) & self.mission_rows
+        step_kind = np.asarray(log["step_kind"])
+        self.step_kind = step_kind
+        self.flying = self.airborne & (step_kind == 0)
+        self.pos_err = np.linalg.norm(log["p_ned"] - log["p_ref_ned"], axis=1)
+        self.force = np.asarray(log["contact_force_n"], dtype=float)
+        self.force_cmd = np.asarray(log["contact_force_cmd_n"], dtype=float)
+        self.touching = self.force > CONTACT_FORCE_MIN_N
+        self.pressing = np.asarray(log["pressing"], dtype=bool) & self.mission_rows
+        # EE error: 3-D, the normal part removed only where pressing and in contact.
+        ee_ref = np.asarray(log["ee_ref_ned"], dtype=float)
+        self.ee_ok = np.asarray(log["ee_tracking"], dtype=bool) & np.all(np.isfinite(ee_ref), axis=1) & self.mission_rows
+        e = log["ee_ned"] - ee_ref
+        nrm = np.asarray(log["contact_normal_ned"], dtype=float)
+        e_n = np.sum(e * nrm, axis=1)
+        self.normal_removed = self.pressing & self.touching & self.ee_ok
+        e = np.where(self.normal_removed[:, None], e - e_n[:, None] * nrm, e)
+        self.ee_err = np.linalg.norm(e, axis=1)
+        self.e_n = e_n
+        # Contact window and impact window, per ee_path step (touchdown of each).
+        self.window = np.zeros(n, dtype=bool)
+        self.impact = np.zeros(n, dtype=bool)
+        for i, s in enumerate(steps):
+            if not isinstance(s, EePathStep):
+                continue
+            rows = self.step == i
+            if not rows.any():
+                continue
+            first = np.nonzero(rows & self.touching)[0]
+            if first.size == 0:
+                first = np.nonzero(rows & self.pressing)[0]
+            if first.size == 0:
+                continue
+            after = rows & (t >= t[first[0]])
+            self.window |= after & self.pressing
+            self.impact |= after & np.isin(self.phase, _IMPACT_PHASES)
+        self.has_window = bool(self.window.any())
+
+    # -- metrics -------------------------------------------------------------------------
+    def position(self) -> dict:
+        return {"pos_rms_error_m": _rms(self.pos_err[self.flying]), "pos_max_error_m": _max(self.pos_err[self.flying])}
+
+    def end_effector(self) -> dict:
+        ok = self.ee_ok
+        return {
+            "ee_rms_error_m": _rms(self.ee_err[ok]),
+            "ee_max_error_m": _max(self.ee_err[ok]),
+            "ee_normal_offset_max_m": _max(np.abs(self.e_n[self.normal_removed])),
+        }
+
+    def holds(self, world: World) -> dict:
+        hold = self.airborne & _stationary(self.t, np.asarray(self.log["p_ref_ned"], dtype=float))
+        starts = [d.t_start for d in world.disturbances]
+        dist = None
+        if starts:
+            dist = _max(self.pos_err[self.mission_rows & (self.t >= min(starts))])
+        return {"hold_max_deviation_m": _max(self.pos_err[hold]), "disturbance_max_deviation_m": dist}
+
+    def contact(self) -> dict:
+        w = self.window
+        if not self.has_window:
+            return {"contact_force_rms_error_n": None, "contact_impact_peak_n": None,
+                    "contact_force_max_n": _max(self.force[self.mission_rows]), "contact_loss_fraction": None}
+        lossy = w & (self.phase != "release")
+        return {
+            "contact_force_rms_error_n": _rms(self.force[w] - self.force_cmd[w]),
+            "contact_impact_peak_n": _max(self.force[self.impact]),
+            "contact_force_max_n": _max(self.force[self.mission_rows]),
+            "contact_loss_fraction": float(np.mean(~self.touching[lossy])) if lossy.any() else None,
+        }
+
+    def torque(self, world: World) -> dict:
+        truth, est = torque_columns(self.log)
+        err = np.linalg.norm(np.asarray(self.log[est], dtype=float) - np.asarray(self.log[truth], dtype=float), axis=1)
+        starts = [d.t_start for d in world.disturbances]
+        step = None
+        if starts:
+            k = int(np.searchsorted(self.t, min(starts) + TORQUE_STEP_DELAY_S))
+            step = float(err[k]) if k < self.t.size else None
+        return {"torque_truth": truth, "torque_estimate": est, "torque_estimate_rmse_nm": _rms(err[self.airborne]),
+                "torque_step_error_0p5s_nm": step}
+
+    def phases(self) -> dict:
+        out = {}
+        names = self.phase[self.mission_rows]
+        _, first = np.unique(names, return_index=True)
+        for name in names[np.sort(first)]:
+            p = self.mission_rows & (self.phase == name)
+            w = self.window & p
+            out[str(name)] = {
+                "samples": int(p.sum()),
+                "ee_rms_error_m": _rms(self.ee_err[self.ee_ok & p]),
+                "ee_max_error_m": _max(self.ee_err[self.ee_ok & p]),
+                "pos_max_error_m": _max(self.pos_err[self.flying & p]),
+                "contact_force_rms_error_n": _rms(self.force[w] - self.force_cmd[w]),
+                "contact_force_max_n": _max(self.force[p]),
+            }
+        return out
+
+    # -- failures ------------------------------------------------------------------------
+    def failures(self, world: World) -> list[dict]:
+        t, out = self.t, []
+
+        def first(kind: str, mask: np.ndarray, detail) -> None:
+            k = np.nonzero(mask)[0]
+            if k.size:
+                out.append({"kind": kind, "t_s": float(t[k[0]]), "detail": detail(int(k[0]))})
+
+        mr = self.mission_rows
+        first("diverged", mr & (self.pos_err > DIVERGED_M),
+              lambda k: f"|p - p_ref| = {self.pos_err[k]:.3f} m > {DIVERGED_M} m")
+        limit = self._force_limits()
+        first("force_limit", mr & (self.force > limit),
+              lambda k: f"normal force {self.force[k]:.2f} N > limit {limit[k]:.2f} N in {self._step_label(k)}")
+        first("ee_error_limit", self.pressing & self.ee_ok & (self.ee_err > EE_ERROR_LIMIT_M),
+              lambda k: f"EE error {self.ee_err[k]:.3f} m > {EE_ERROR_LIMIT_M} m while pressing in {self._step_label(k)}")
+        k = _first_long_run(t, np.asarray(self.log["ik_limited"], dtype=bool) & mr, ARM_UNREACHABLE_S)
+        if k is not None:
+            out.append({"kind": "arm_unreachable", "t_s": float(t[k]),
+                        "detail": f"ik_limited for more than {ARM_UNREACHABLE_S} s in {self._step_label(k)}"})
+        if world.ground is not None:
+            z0 = world.ground.z_ned
+            took_off = np.maximum.accumulate(self.step_kind == 1) | (self.mission.start == "air")
+            eligible = mr & took_off & (self.step_kind == 0)
+            z_com, z_tool = self.log["p_ned"][:, 2], self.log["ee_ned"][:, 2]
+            first("ground_strike", eligible & ((z_com >= z0) | (z_tool >= z0)),
+                  lambda k: f"CoM z {z_com[k]:.3f} m, tool z {z_tool[k]:.3f} m, ground z {z0} m (NED) in {self._step_label(k)}")
+        bad = np.zeros(t.size, dtype=bool)
+        names = []
+        for c in _TRUTH_COLUMNS:
+            if c in self.log:
+                a = np.asarray(self.log[c], dtype=float).reshape(t.size, -1)
+                nf = ~np.all(np.isfinite(a), axis=1)
+                if nf.any():
+                    names.append(c)
+                    bad |= nf
+        first("non_finite", bad, lambda k: "non-finite " + ", ".join(names))
+        return out
+
+    def _force_limits(self) -> np.ndarray:
+        steps = self.mission.steps
+        per_step = np.array([
+            max(FORCE_LIMIT_FACTOR * s.force, s.force + FORCE_LIMIT_MARGIN_N) if isinstance(s, EePathStep)
+            else FORCE_LIMIT_FREE_N
+            for s in steps
+        ] + [FORCE_LIMIT_FREE_N])  # the last entry: rows outside the mission (index -1)
+        return per_step[np.where(self.step >= 0, np.minimum(self.step, len(steps) - 1), len(steps))]
+
+    def _step_label(self, k: int) -> str:
+        i = int(self.step[k])
+        if 0 <= i < len(self.mission.steps):
+            return f"steps[{i}] ({self.mission.steps[i].type}, phase {self.phase[k]})"
+        return f"phase {self.phase[k]}"
+
+
+def _stationary(t: np.ndarray, p_ref: np.ndarray) -> np.ndarray:
+    """Samples at which ``p_ref`` has stayed within :data:`HOLD_STILL_M` of its value at the
+    start of the current stretch for at least :data:`HOLD_MIN_S` (a plain loop: metrics run
+    once per run, on a few thousand rows)."""
+    n = t.size
+    out = np.zeros(n, dtype=bool)
+    if n == 0:
+        return out
+    rows = p_ref.tolist()
+    times = t.tolist()
+    a0, a1, a2 = rows[0]
+    t0 = times[0]
+    lim2 = HOLD_STILL_M * HOLD_STILL_M
+    for k in range(n):
+        x0, x1, x2 = rows[k]
+        d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
+        if not d0 * d0 + d1 * d1 + d2 * d2 < lim2:  # moved (or not finite): a new stretch starts here
+            a0, a1, a2, t0 = x0, x1, x2, times[k]
+        # 1 ns: sample times are sums of float periods
+        out[k] = times[k] - t0 >= HOLD_MIN_S - 1e-9 and math.isfinite(x0 + x1 + x2)
+    return out
+
+
+def _first_long_run(t: np.ndarray, flag: np.ndarray, min_s: float) -> int | None:
+    """Index of the first sample at which ``flag`` has been true without a break for longer
+    than ``min_s`` (measured from the first sample of the run), or None."""
+    if not flag.any():
+        return None
+    idx = np.nonzero(flag)[0]
+    breaks = np.nonzero(np.diff(idx) > 1)[0] + 1
+    starts = np.concatenate(([0], breaks))
+    lengths = np.diff(np.concatenate((starts, [idx.size])))
+    run_start = np.repeat(idx[starts], lengths)
+    long = np.nonzero(t[idx] - t[run_start] > min_s)[0]
+    return int(idx[long[0]]) if long.size else None

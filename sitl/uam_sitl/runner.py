@@ -21,6 +21,7 @@ from uam_fc.control.params import ControllerParams, load_controller
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.flight_log import ColumnLog, fc_log_row
 from uam_fc.mission import MissionFile, load_mission
+from uam_fc.mission_check import check_mission_arm
 from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState, mission_time_limit, nominal_duration
 
@@ -83,8 +84,10 @@ class _Progress:
 
 
 def _diverged(p_ned, p_ref_ned) -> bool:
-    """The true position is not finite or more than 2 m from the reference (on floats: the
-    numpy form costs ~8 us per logged tick)."""
+    """The safety stop of the in-process loop: the true position is not finite or more than
+    2 m from the reference (on floats: the numpy form costs ~8 us per logged tick). The
+    metrics' ``diverged`` failure is at 0.5 m (:data:`uam_sitl.metrics.DIVERGED_M`); the
+    run goes on past that so its log shows what followed."""
     x0, x1, x2 = p_ned
     r0, r1, r2 = p_ref_ned.tolist() if isinstance(p_ref_ned, np.ndarray) else p_ref_ned
     if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
@@ -97,6 +100,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     mf: MissionFile = load_mission(mission_path)
     vehicle_path = opts.vehicle_path or mf.mission.vehicle_path or default_vehicle_path()
     vp: VehicleParams = load_vehicle(vehicle_path)
+    check_mission_arm(mf, vp.arm)
     cp: ControllerParams = load_controller(opts.controller_path)
     if not opts.estimator:
         cp = dataclasses.replace(cp, features=cp.features.without_estimators())
@@ -128,7 +132,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     k = 0
     tick = 0
     t_wall0 = time.perf_counter()
-    diverged = False
+    safety_stop = False
     while True:
         t = plant.t_s
         if k % fc_div == 0:
@@ -152,7 +156,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 log.add(row)
                 progress.update(t)
                 if _diverged(row["p_ned"], fc.p_ref_ned):
-                    diverged = True
+                    safety_stop = True
                     break
             tick += 1
             if ref.done or t >= t_limit:
@@ -172,20 +176,23 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     wall = time.perf_counter() - t_wall0
     progress.close()
     arrays = log.arrays()
-    completed = bool(ref is not None and ref.done and not diverged)
     metrics = {
         "mission": mf.mission.name,
         "transport": opts.transport,
         "engine": opts.engine,
         "estimator": bool(opts.estimator),
         "seed": seed,
-        "completed": completed,
-        "diverged": diverged,
+        "safety_stop": safety_stop,
         "sim_time_s": float(plant.t_s),
         "wall_time_s": wall,
         "real_time_factor": float(plant.t_s) / wall if wall > 0 else None,
     }
-    metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics, estimator=bool(opts.estimator),
-                            figures=opts.write_figures, extra={"sequencer_warnings": list(seq.status().warnings)})
+    # One row per tick that reads setpoints (outer or arm loop) and the last one.
+    a, b = fc.outer_div, fc.arm_div
+    log_hz = cp.rates.inner_hz * (1.0 / a + 1.0 / b - 1.0 / math.lcm(a, b))
+    metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics,
+                            sequencer_done=bool(ref is not None and ref.done and not safety_stop),
+                            log_hz=log_hz, figures=opts.write_figures,
+                            extra={"sequencer_warnings": list(seq.status().warnings)})
     out_dir = Path(opts.out_dir)
     return RunResult(metrics, out_dir, arrays)

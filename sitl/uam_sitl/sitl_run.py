@@ -11,6 +11,8 @@ from uam_fc.config import default_vehicle_path, load_vehicle
 from uam_fc.control.params import load_controller
 from uam_fc.flight_log import merge_logs
 from uam_fc.mission import load_mission
+from uam_fc.mission_check import check_mission_arm
+from uam_fc.onboard.cli import build_parser as fc_parser
 
 from .cli import fc_args, plant_args
 from .launch import ChildSet, LaunchError, free_port, launch
@@ -23,7 +25,8 @@ __all__ = ["run_sitl", "run_idle"]
 def run_sitl(args, out: Path) -> tuple[dict, Path]:
     mf = load_mission(args.mission)
     world = load_world(args.mission)
-    load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line
+    vp = load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line
+    check_mission_arm(mf, vp.arm)
     cp = load_controller(args.controller)
     t0 = time.perf_counter()
     res = launch(
@@ -36,6 +39,8 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     wall = time.perf_counter() - t0
     fc_log = dict(np.load(res["fc_log"]))
     plant_log = dict(np.load(res["plant_log"]))
+    # Each controller row joins the plant's truth at the plant time it computed from
+    # (t_plant), in lockstep and in real time alike.
     arrays = merge_logs(fc_log, plant_log)
     fs, ps = res["fc_summary"], res["plant_summary"]
     sim_time = float(ps.get("sim_time_s", 0.0))
@@ -50,7 +55,6 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "engine": args.engine,
         "estimator": not args.no_estimator,
         "seed": int(world.seed if args.seed is None else args.seed),
-        "completed": bool(fs.get("completed")) and res["fc_exit"] == 0,
         "sim_time_s": sim_time,
         "wall_time_s": loop_wall,
         "real_time_factor": sim_time / loop_wall if loop_wall > 0 else None,
@@ -67,7 +71,9 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "sequencer_warnings": fs.get("sequencer_warnings", []),
         "tlog": str(res["tlog"]),
     }
-    metrics = write_outputs(arrays, mf, world, out, head, estimator=not args.no_estimator, figures=not args.no_figures, extra=extra)
+    # uam-fc logs at its default --log-hz (launch does not set it).
+    metrics = write_outputs(arrays, mf, world, out, head, sequencer_done=bool(fs.get("completed")) and res["fc_exit"] == 0,
+                            log_hz=float(fc_parser().get_default("log_hz")), figures=not args.no_figures, extra=extra)
     return metrics, out
 
 
