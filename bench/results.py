@@ -28,7 +28,7 @@ from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the
 
 MISSIONS = {"mission1": ROOT / "config/missions/mission1.yaml", "mission2": ROOT / "config/missions/mission2.yaml"}
 COLUMNS = [
-    ("hold_max_deviation_m", "hold max dev [mm]", 1e3, "{:.1f}"),
+    ("disturbance_max_deviation_m", "disturbance max dev [mm]", 1e3, "{:.1f}"),
     ("pos_rms_error_m", "pos RMS [mm]", 1e3, "{:.1f}"),
     ("ee_rms_error_m", "EE RMS [mm]", 1e3, "{:.1f}"),
     ("ee_max_error_m", "EE max [mm]", 1e3, "{:.1f}"),
