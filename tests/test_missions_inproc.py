@@ -40,14 +40,18 @@ def m2(tmp_path_factory):
 
 def test_mission1_completes_and_writes_outputs(m1):
     m = m1.metrics
-    assert m["completed"] is True
+    assert m["completed"] is True and m["sequencer_done"] is True and m["failures"] == []
     assert m["mission"] == "mission1" and m["transport"] == "inproc" and m["estimator"] is True
     on_disk = json.loads((m1.out_dir / "metrics.json").read_text())
-    for key in ("mission", "transport", "estimator", "seed", "completed", "sim_time_s", "wall_time_s",
-                "real_time_factor", "pos_rms_error_m", "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m",
-                "hold_max_deviation_m", "contact_force_rms_error_n", "contact_loss_fraction",
-                "torque_estimate_rmse_nm"):
+    for key in ("mission", "transport", "estimator", "seed", "completed", "sequencer_done", "failures", "sim_time_s",
+                "wall_time_s", "real_time_factor", "samples", "samples_expected", "pos_rms_error_m",
+                "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m", "ee_normal_offset_max_m",
+                "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
+                "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction", "torque_truth",
+                "torque_estimate", "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm", "phases"):
         assert key in on_disk, key
+    assert on_disk["samples"] >= 0.99 * on_disk["samples_expected"]
+    assert set(on_disk["phases"]) == {"move", "hold", "done"}
     for png in ("ee_position.png", "ee_path.png", "disturbance.png", "contact_force.png"):
         assert (m1.out_dir / png).stat().st_size > 10_000, png
     log = np.load(m1.out_dir / "log.npz")
@@ -55,7 +59,9 @@ def test_mission1_completes_and_writes_outputs(m1):
 
 
 def test_mission1_holds_position_against_the_tip_torque(m1):
-    # Target: hold_max_deviation_m <= 5 mm once the 0.3 N m step at the end effector starts.
+    # Target: <= 5 mm from the start of the 0.3 N m step at the end effector on.
+    assert m1.metrics["disturbance_max_deviation_m"] <= 0.005
+    # and on every stationary-reference sample of the mission (the arm move included)
     assert m1.metrics["hold_max_deviation_m"] <= 0.005
 
 
@@ -70,10 +76,13 @@ def test_mission1_torque_estimate_tracks_the_step(m1):
 
 
 def test_mission1_without_estimator_is_at_least_ten_times_worse(m1, m1_ablation):
-    assert m1_ablation.metrics["completed"] is True
-    assert m1_ablation.metrics["estimator"] is False
-    assert m1_ablation.metrics["torque_estimate_rmse_nm"] is None
-    assert m1_ablation.metrics["hold_max_deviation_m"] >= 10.0 * m1.metrics["hold_max_deviation_m"]
+    a = m1_ablation.metrics
+    assert a["completed"] is True, a["failures"]
+    assert a["estimator"] is False
+    # Scored on the same truth as the run with estimators: its estimate is zero.
+    assert a["torque_truth"] == m1.metrics["torque_truth"]
+    assert a["torque_estimate_rmse_nm"] > m1.metrics["torque_estimate_rmse_nm"]
+    assert a["disturbance_max_deviation_m"] >= 10.0 * m1.metrics["disturbance_max_deviation_m"]
 
 
 def test_mission1_arm_reaches_forward(m1):
@@ -86,12 +95,18 @@ def test_mission1_arm_reaches_forward(m1):
 
 def test_mission2_traces_the_path_while_pressing(m2):
     m = m2.metrics
-    assert m["completed"] is True
+    assert m["completed"] is True and m["failures"] == []
+    # 3-D over transfer, approach and retract too; in-plane only while pressing in contact
     assert m["ee_rms_error_m"] <= 0.005
     assert m["ee_max_error_m"] <= 0.02
-    assert m["contact_force_rms_error_n"] <= 0.3
+    assert m["ee_normal_offset_max_m"] < 0.002  # the penetration the 2 N needs
+    assert m["contact_force_rms_error_n"] <= 0.3  # the touchdown and the ramps included
+    assert m["contact_impact_peak_n"] <= 4.0  # under the contact limit of a 2 N step
     assert m["contact_loss_fraction"] == 0.0
     assert m["pos_rms_error_m"] <= 0.02
+    for phase in ("transfer", "approach", "contact", "press", "dwell", "path", "release", "retract"):
+        assert m["phases"][phase]["samples"] > 0, phase
+        assert m["phases"][phase]["ee_max_error_m"] <= 0.02, phase
     assert not m["sequencer_warnings"], m["sequencer_warnings"]
 
 

@@ -29,6 +29,7 @@ import pytest
 
 from uam_fc.config import load_vehicle
 from uam_fc.control.params import load_controller
+from uam_fc.flight_log import merge_logs
 from uam_fc.hal.inproc import InprocBus
 from uam_fc.messages import ArmState
 from uam_fc.mission import load_mission
@@ -308,6 +309,7 @@ def test_log_and_summary_are_written(hop_run):
     assert log["motors"].shape == (len(t), 4)
     assert np.all(log["armed"][1:]) and not log["failsafe"].any()
     assert np.allclose(log["t_mission"], t - 0.01, atol=1e-9)
+    assert np.array_equal(log["t_plant"], t)  # lockstep: the tick's time is the plant's
     # The estimate the controller flew on agrees with the truth the plant logged.
     truth = plant.truth_arrays()
     common, ia, ib = np.intersect1d(np.round(t * 1e6), np.round(truth["t"] * 1e6), return_indices=True)
@@ -667,6 +669,13 @@ def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):
     assert result.stats.scheduler.ticks > 1500
     log = result.log.arrays()
     assert FC_LOG_COLUMNS <= set(log) and np.all(np.diff(log["t"]) > 0.0)
+    # Each row says which plant time it computed from, so it joins the plant's truth although
+    # the two clocks differ: every row after the first sample does, the nav estimate agrees.
+    tp = log["t_plant"]
+    assert np.all(np.diff(tp) >= 0.0) and tp[-1] <= plant.plant.t_s
+    merged = merge_logs(log, plant.truth_arrays())
+    assert merged["t"].size == np.count_nonzero(tp >= 0.005) > 1500 // 5  # the truth starts at 10 ms
+    assert np.max(np.abs(merged["nav_p_ned"] - merged["p_ned"])) < 0.03
 
 
 def test_rt_priority_sets_fifo_on_the_calling_thread_or_says_why():

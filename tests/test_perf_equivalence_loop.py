@@ -37,6 +37,7 @@ _LOG_COLUMNS = (
     "contact_normal_ned", "pressing", "in_contact", "contact_force_n", "contact_force_cmd_n",
     "contact_force_meas_n", "tau_est_frd", "tau_true_frd", "tau_hat_frd", "tau_ff_frd", "f_est_ned",
     "f_true_ned", "d_hat_ned", "f_ff_ned", "thrust_n", "motors", "mixer_saturated", "ik_limited",
+    "t_plant", "phase", "tau_est_total_frd",
 )
 from uam_sitl.sensors import SensorSuite  # noqa: E402
 

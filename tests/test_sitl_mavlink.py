@@ -76,7 +76,9 @@ def test_agrees_with_inproc_within_15_percent(two_runs, mission, tmp_path):
     sitl = json.loads((two_runs[0] / "metrics.json").read_text())
     inproc = run_mission(mission, RunOptions(out_dir=tmp_path, progress=False, write_figures=False)).metrics
     assert inproc["completed"]
-    for key in ("hold_max_deviation_m", "pos_rms_error_m", "pos_max_error_m", "torque_estimate_rmse_nm"):
+    assert sitl["samples"] >= 0.99 * sitl["samples_expected"] and sitl["failures"] == []
+    for key in ("hold_max_deviation_m", "disturbance_max_deviation_m", "pos_rms_error_m", "pos_max_error_m",
+                "torque_estimate_rmse_nm"):
         assert sitl[key] == pytest.approx(inproc[key], rel=0.15), key
 
 
