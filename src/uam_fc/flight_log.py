@@ -141,9 +141,9 @@ def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
     when the log has no ``t_plant`` column), if that row lies within half the plant log
     period ``plant_period_s`` (default: the median spacing of ``plant_log["t"]``); rows
     without such a plant row are dropped (the caller counts them). The result has every
-    controller column except ``t``, every plant column except ``t``, ``t`` = the plant
-    row's time (the truth's clock, on which disturbances and the world are scheduled) and
-    ``t_fc`` = the controller's own clock. In lockstep ``t == t_fc == t_plant``; in real
+    plant column, so ``t`` is the plant row's time (the truth's clock, on which
+    disturbances and the world are scheduled), every other controller column, and
+    ``t_fc``: the controller's own ``t``. In lockstep ``t == t_fc == t_plant``; in real
     time several controller rows may join one plant row (the controller saw no newer
     sample), and each counts as a sample.
     """
