@@ -8,8 +8,10 @@ README ("Metrics"); thresholds are the module constants below.
 
 Sample sets
 -----------
-* *mission samples*: ``step_index >= 0`` (the onboard process logs rows before the mission
-  starts with -1); every definition below is over mission samples only.
+* *mission samples*: ``step_index >= 0``; every definition below is over mission samples
+  only. The onboard process logs -1 before the mission starts (phase ``waiting``) and
+  during a failsafe descent (``descend``, ``landed``): those rows are not scored, and a run
+  with a failsafe descent has not completed (its sequencer did not finish).
 * *flying*: ``airborne`` and not a takeoff or land step.
 * *EE samples*: the end effector has a world-fixed (NED) reference (``ee_tracking``) that
   is finite. Body-fixed tool targets (``arm_move target_frd``, the arm riding along in
