@@ -440,7 +440,8 @@ def test_body_fixed_arm_target_out_of_reach_is_refused_at_load(tmp_path):
     doc["mission"]["steps"][3]["target_frd"] = [2.0, 0.0, 0.0]
     path = tmp_path / "far.yaml"
     path.write_text(yaml.safe_dump(doc))
-    with pytest.raises(ConfigError, match=r"far\.yaml: mission\.steps\[3\] \(arm_move\)\.target_frd: .*reach of 0\.300 m"):
+    where = r"far\.yaml: mission\.steps\[3\] \(arm_move\)\.target_frd: .*reach of 0\.300 m"
+    with pytest.raises(ConfigError, match=where):
         check_mission_arm(load_mission(path), vp.arm)
     from uam_sitl.runner import RunOptions, run_mission
 

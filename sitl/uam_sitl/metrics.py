@@ -231,7 +231,8 @@ class _Samples:
         self.pressing = np.asarray(log["pressing"], dtype=bool) & self.mission_rows
         # EE error: 3-D, the normal part removed only where pressing and in contact.
         ee_ref = np.asarray(log["ee_ref_ned"], dtype=float)
-        self.ee_ok = np.asarray(log["ee_tracking"], dtype=bool) & np.all(np.isfinite(ee_ref), axis=1) & self.mission_rows
+        tracking = np.asarray(log["ee_tracking"], dtype=bool)
+        self.ee_ok = tracking & np.all(np.isfinite(ee_ref), axis=1) & self.mission_rows
         e = log["ee_ned"] - ee_ref
         nrm = np.asarray(log["contact_normal_ned"], dtype=float)
         e_n = np.sum(e * nrm, axis=1)
@@ -335,7 +336,8 @@ class _Samples:
         first("force_limit", mr & (self.force > limit),
               lambda k: f"normal force {self.force[k]:.2f} N > limit {limit[k]:.2f} N in {self._step_label(k)}")
         first("ee_error_limit", self.pressing & self.ee_ok & (self.ee_err > EE_ERROR_LIMIT_M),
-              lambda k: f"EE error {self.ee_err[k]:.3f} m > {EE_ERROR_LIMIT_M} m while pressing in {self._step_label(k)}")
+              lambda k: f"EE error {self.ee_err[k]:.3f} m > {EE_ERROR_LIMIT_M} m while pressing in "
+                        f"{self._step_label(k)}")
         k = _first_long_run(t, np.asarray(self.log["ik_limited"], dtype=bool) & mr, ARM_UNREACHABLE_S)
         if k is not None:
             out.append({"kind": "arm_unreachable", "t_s": float(t[k]),
@@ -346,7 +348,8 @@ class _Samples:
             eligible = mr & took_off & (self.step_kind == 0)
             z_com, z_tool = self.log["p_ned"][:, 2], self.log["ee_ned"][:, 2]
             first("ground_strike", eligible & ((z_com >= z0) | (z_tool >= z0)),
-                  lambda k: f"CoM z {z_com[k]:.3f} m, tool z {z_tool[k]:.3f} m, ground z {z0} m (NED) in {self._step_label(k)}")
+                  lambda k: f"CoM z {z_com[k]:.3f} m, tool z {z_tool[k]:.3f} m, ground z {z0} m (NED) in "
+                            f"{self._step_label(k)}")
         bad = np.zeros(t.size, dtype=bool)
         names = []
         for c in _TRUTH_COLUMNS:
