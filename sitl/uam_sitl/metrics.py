@@ -78,7 +78,8 @@ Failures
 * ``ground_strike``: after take-off (from the start for ``mission.start: air``), outside
   takeoff and land steps, the vehicle CoM or the tool at or below the ground
   (``z_ned >= world.ground.z_ned``; no check without a ground).
-* ``non_finite``: a non-finite value in a truth column.
+* ``non_finite``: a non-finite value in a truth column (state, tool, contact force, environment
+  wrench; not the non-rotor wrench, a read-out of the last step that is NaN before the first).
 * ``log_incomplete``: the log is empty or has fewer than ``(1 - LOG_MISSING_FRACTION)``
   of the expected samples.
 
@@ -124,9 +125,10 @@ ARM_UNREACHABLE_S = 0.5  # s: ik_limited longer than this without a break
 LOG_MISSING_FRACTION = 0.01  # a log missing more than this share of its samples is incomplete
 TORQUE_STEP_DELAY_S = 0.5  # s: torque_step_error_0p5s_nm is read this long after the step
 
-# Truth columns checked for non-finite values (those present; the plant may log more).
+# Truth columns checked for non-finite values (those present; the plant may log more). Not the
+# non-rotor wrench: it is a read-out of the last step, NaN by definition before the first one.
 _TRUTH_COLUMNS = ("p_ned", "v_ned", "q_wxyz", "omega_frd", "q_arm", "ee_ned", "contact_force_n", "tau_true_frd",
-                  "f_true_ned", "tau_nonrotor_true_frd", "f_nonrotor_true_ned")
+                  "f_true_ned")
 _IMPACT_PHASES = ("approach", "contact", "press")
 _PHASE_KEYS = ("samples", "ee_rms_error_m", "ee_max_error_m", "pos_max_error_m", "contact_force_rms_error_n",
                "contact_force_max_n")
