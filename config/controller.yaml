@@ -11,8 +11,12 @@ rates:
 features:                # switch each part off to measure what it is worth
   torque_estimator: true     # Kalman-filter disturbance torque into Eq. 5
   force_estimator: true      # I&I disturbance force in Eq. 7
+  position_integrator: false # PID baseline: PX4-style integrator on r (position.k_i); used
+                             # only with force_estimator off (I&I is an integrator on r itself)
   arm_feedforward: true      # RNEA-predicted arm wrench into both loops
   contact_feedforward: true  # measured wrist force enters that prediction
+  wrist_sensor: true         # read the wrist force sensor; false: sensorless, the contact
+                             # force is estimated from the I&I force and KF torque estimates
   airborne_height: 0.05      # m above the start before the estimators run
 attitude:                # Eqs. 5-6: T_i = -sat_M2(tau_hat_i + sat_M1(lam_i (omega_i + rho_i q_e_i)))
   lam: [0.75, 0.75, 0.5]     # N m s/rad (roll, pitch, yaw)
@@ -22,11 +26,13 @@ attitude:                # Eqs. 5-6: T_i = -sat_M2(tau_hat_i + sat_M1(lam_i (ome
 position:                # Eq. 7, immersion and invariance; mass is set from the vehicle
   lam: [2.5, 2.5, 3.0]       # 1/s, filtered error r = e_dot + lam e
   k_p: [2.5, 2.5, 3.0]       # 1/s
+  k_i: [3.75, 3.75, 4.5]     # 1/s^2, PID baseline only (PX4 MPC_XY/Z_VEL_I_ACC): estimator_rate * k_p,
+                             # the integral gain I&I has in PI form; its force is clamped to d_hat_max
   estimator_rate: 1.5        # 1/s, gamma * nu: convergence rate of the force estimate
   tilt_max_deg: 35.0
   thrust_min: 4.1            # N
   thrust_max: 37.0           # N
-  d_hat_max: 10.0            # N, clamp of the estimate the law uses
+  d_hat_max: 10.0            # N, clamp of the estimate the law uses (and of the PID integrator's force)
 torque_kf:               # disturbance-torque Kalman filter on the rotational dynamics
   gyro_noise_std: 0.005      # rad/s
   torque_noise_density: 0.05 # N m / sqrt(s), random walk of the disturbance

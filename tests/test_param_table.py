@@ -22,6 +22,11 @@ from uam_fc.params_doc import parameters_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 PINNED = json.loads((ROOT / "tests" / "data" / "params_4467adc.json").read_text())
+# Declared after the pin (the ablation switches and the PID baseline's gain): everything
+# else must still be the pinned table, in the pinned order.
+ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"], ("features", "wrist_sensor"): ["FEAT_WRIST_FT"],
+                   ("position", "k_i"): ["POS_KI_X", "POS_KI_Y", "POS_KI_Z"]}
+_ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
 
 def _leaf(x):
@@ -45,7 +50,8 @@ def test_mavlink_table_is_the_pinned_one():
                 max_exclusive=d.max_exclusive, unit=d.unit, description=d.description,
                 reboot_required=d.reboot_required, enum=None if d.enum is None else {str(k): v for k, v in d.enum.items()},
                 convert=d.convert)
-           for d in PARAM_TABLE]
+           for d in PARAM_TABLE if d.name not in _ADDED_NAMES]
+    assert sorted(d.name for d in PARAM_TABLE if d.name in _ADDED_NAMES) == sorted(_ADDED_NAMES)
     assert [d["name"] for d in got] == [d["name"] for d in PINNED["mavlink_table"]]
     for g, want in zip(got, PINNED["mavlink_table"]):
         assert g == want, g["name"]
@@ -54,7 +60,8 @@ def test_mavlink_table_is_the_pinned_one():
 
 def test_loader_defaults_are_the_pinned_ones_bit_for_bit():
     cp = controller_from_dict({})
-    got = {s: {f.name: _leaf(getattr(getattr(cp, s), f.name)) for f in dataclasses.fields(getattr(cp, s))}
+    got = {s: {f.name: _leaf(getattr(getattr(cp, s), f.name)) for f in dataclasses.fields(getattr(cp, s))
+               if (s, f.name) not in ADDED_SINCE_PIN}
            for s in SECTIONS}
     assert got == PINNED["loader_defaults"]
 

@@ -52,25 +52,37 @@ class RateParams:
 @dataclass(frozen=True, slots=True)
 @section_dataclass("features")
 class FeatureParams:
-    """Switches for measuring what each part is worth (all on by default).
+    """Switches for measuring what each part is worth (:mod:`uam_fc.control.ablation` names
+    the combinations flown; by default everything but the PID integrator is on).
 
     ``torque_estimator``: Kalman-filter disturbance torque in the inner loop;
     ``force_estimator``: I&I disturbance force in the outer loop;
+    ``position_integrator``: the PID baseline's integrator on ``r``
+    (:class:`~uam_fc.control.position_pid.PositionPidController`, PX4's velocity-loop
+    integrator), used only while ``force_estimator`` is off: the I&I estimate already is an
+    integrator on ``r``, so with both on the I&I law runs and this switch is ignored;
+    with both off the position law is the plain PD ``q' = -k_p r - rho``;
     ``arm_feedforward``: RNEA-predicted arm wrench into both loops;
-    ``contact_feedforward``: the measured wrist force enters that prediction;
+    ``contact_feedforward``: the measured wrist force enters that prediction (no effect
+    without ``wrist_sensor``: there is no measured force);
+    ``wrist_sensor``: the wrist force sensor is read. Off (sensorless force control), the
+    contact normal force used by the admittance and by the contact detection
+    (``FlightController.in_contact``) is estimated from the I&I force and Kalman-filter
+    torque estimates (:mod:`uam_fc.control.contact_estimate`);
     ``airborne_height`` (m): estimators start once the vehicle is this far above its start.
     """
 
     torque_estimator: bool
     force_estimator: bool
+    position_integrator: bool
     arm_feedforward: bool
     contact_feedforward: bool
+    wrist_sensor: bool
     airborne_height: float
-
 
     def without_estimators(self) -> "FeatureParams":
         """The ablation: no disturbance estimate and no feedforward."""
-        return FeatureParams(False, False, False, False, self.airborne_height)
+        return FeatureParams(False, False, False, False, False, True, self.airborne_height)
 
 
 @dataclass(frozen=True, slots=True)

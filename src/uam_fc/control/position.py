@@ -78,13 +78,13 @@ __all__ = ["PositionParams", "PositionResult", "PositionStatus", "PositionContro
 Vec3 = tuple[float, float, float]
 
 
-def _positive3(name: str, value) -> Vec3:
+def _positive3(name: str, value, allow_zero: bool = False) -> Vec3:
     try:
         vals = tuple(float(v) for v in value)
     except TypeError:
         raise ValueError(f"{name} must be 3 numbers, got {value!r}") from None
-    if len(vals) != 3 or not all(math.isfinite(v) and v > 0.0 for v in vals):
-        raise ValueError(f"{name} must be 3 finite numbers > 0, got {value!r}")
+    if len(vals) != 3 or not all(math.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0) for v in vals):
+        raise ValueError(f"{name} must be 3 finite numbers {'>=' if allow_zero else '>'} 0, got {value!r}")
     return vals  # type: ignore[return-value]
 
 
@@ -98,13 +98,18 @@ class PositionParams:
     ``lam`` 1/s per axis (N, E, D): Lambda of ``r = e_dot + Lambda e``.
     ``k_p`` 1/s per axis: gain on ``r``. ``lam = k_p = w`` gives critically damped error
     poles ``(s + w)^2``; defaults 2.5 rad/s horizontal, 3.0 vertical.
+    ``k_i`` 1/s^2 per axis, >= 0: integral gain on ``r`` of the PID baseline
+    (:class:`~uam_fc.control.position_pid.PositionPidController`; this law ignores it).
+    Defaults ``estimator_rate * k_p`` = 3.75, 3.75, 4.5: the integral gain the I&I law has
+    in its PI form (see :mod:`uam_fc.control.position_pid`).
     ``estimator_rate`` 1/s: ``gamma nu``, the convergence rate of ``d_hat`` (default 1.5;
     ``gamma = estimator_rate * mass`` N s/m). A feasibility trial with ``gamma ~3`` and a
     contact-force feedforward oscillated at ~1.4 Hz; keep it moderate.
     ``tilt_max`` rad: largest angle between body -z and NED up (default 35 deg, < 90 deg).
     ``thrust_min``, ``thrust_max`` N: collective thrust limits (defaults 0.1 and 0.9 of the
     4 x 10.29 N = 41.1 N the default rotors can give).
-    ``d_hat_max`` N: norm clamp of the force estimate used by the law (default 10 N).
+    ``d_hat_max`` N: norm clamp of the force estimate used by the law (default 10 N); the
+    PID baseline clamps its integrator's force ``mass |a_int|`` to it.
     ``gravity`` m/s^2 (g_ned = (0, 0, gravity)).
     ``jump_compensation``: keep ``d_hat`` continuous across reference jumps (see module doc).
     """
@@ -112,6 +117,7 @@ class PositionParams:
     mass: float
     lam: Vec3
     k_p: Vec3
+    k_i: Vec3
     estimator_rate: float
     tilt_max: float
     thrust_min: float
@@ -123,6 +129,7 @@ class PositionParams:
     def __post_init__(self):
         for name in ("lam", "k_p"):
             object.__setattr__(self, name, _positive3(name, getattr(self, name)))
+        object.__setattr__(self, "k_i", _positive3("k_i", self.k_i, allow_zero=True))
         for name in ("mass", "estimator_rate", "tilt_max", "thrust_max", "d_hat_max", "gravity"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0.0):
@@ -215,10 +222,7 @@ class PositionController:
         p = self.params
         self._nu = 1.0 / p.mass
         self._gamma = p.gamma
-        self._tan_tilt = math.tan(p.tilt_max)
-        self._a_min = p.thrust_min / p.mass
-        self._a_max = p.thrust_max / p.mass
-        self._up_floor = self._a_min * math.cos(p.tilt_max)
+        self._limits = ThrustLimits(p)
         self.reset()
 
     def set_params(self, params: PositionParams) -> None:
@@ -239,10 +243,7 @@ class PositionController:
         p = params
         nu = 1.0 / p.mass
         gamma = p.gamma
-        tan_tilt = math.tan(p.tilt_max)
-        a_min = p.thrust_min / p.mass
-        a_max = p.thrust_max / p.mass
-        up_floor = a_min * math.cos(p.tilt_max)
+        limits = ThrustLimits(p)
         old = self.params
         if self._estimating and self._last is not None:
             e, r = self._last[0], self._last[1]
@@ -253,8 +254,7 @@ class PositionController:
         if p.lam != old.lam:
             self._ref_prev = None
         self.params = p
-        self._nu, self._gamma, self._tan_tilt = nu, gamma, tan_tilt
-        self._a_min, self._a_max, self._up_floor = a_min, a_max, up_floor
+        self._nu, self._gamma, self._limits = nu, gamma, limits
 
     def reset(self) -> None:
         """Zero the estimate and forget the previous reference."""
@@ -359,7 +359,7 @@ class PositionController:
         qy_raw = -ky * ry - nu * (cy + fy) - rhoy
         qz_raw = -kz * rz - nu * (cz + fz) - rhoz
 
-        ax, ay, az, tilt_limited, thrust_limited = self._limit(qx_raw, qy_raw, qz_raw)
+        ax, ay, az, tilt_limited, thrust_limited = self._limits.apply(qx_raw, qy_raw, qz_raw)
 
         if estimate:
             # I&I estimator on the applied command (anti-windup, see module doc); explicit Euler
@@ -368,13 +368,7 @@ class PositionController:
             wh[1] += k * (ay + nu * (hy + fy) + rhoy)
             wh[2] += k * (az + nu * (hz + fz) + rhoz)
 
-        n = math.sqrt(ax * ax + ay * ay + az * az)
-        thrust = p.mass * n
-        if n > 1e-9:
-            inv = -1.0 / n
-            q_d = _attitude_from_body_z(ax * inv, ay * inv, az * inv, yaw_d)
-        else:  # only with thrust_min = 0 and a command to fall: no thrust, level attitude
-            q_d = _attitude_from_body_z(0.0, 0.0, 1.0, yaw_d)
+        thrust, q_d = thrust_and_attitude(p.mass, ax, ay, az, yaw_d)
 
         self._last = (
             (ex, ey, ez), (rx, ry, rz), (bx, by, bz), (hx, hy, hz), (cx, cy, cz),
@@ -385,8 +379,27 @@ class PositionController:
             thrust, np.array(q_d), np.array((ax, ay, az)), np.array((cx, cy, cz)), tilt_limited, thrust_limited
         )
 
-    def _limit(self, ax: float, ay: float, az: float):
-        """Apply vertical floor, tilt and thrust limits to the thrust acceleration (NED)."""
+
+class ThrustLimits:
+    """The thrust-acceleration limits of a position law (see the module doc), shared by
+    :class:`PositionController` and :class:`~uam_fc.control.position_pid.PositionPidController`
+    so that both apply exactly the same limits in the same order.
+
+    Built from :class:`PositionParams` (``tilt_max``, ``thrust_min``, ``thrust_max``,
+    ``mass``); :meth:`apply` maps a raw thrust acceleration q' (NED, m/s^2) to the applied one.
+    """
+
+    __slots__ = ("_tan_tilt", "_a_min", "_a_max", "_up_floor")
+
+    def __init__(self, p: PositionParams):
+        self._tan_tilt = math.tan(p.tilt_max)
+        self._a_min = p.thrust_min / p.mass
+        self._a_max = p.thrust_max / p.mass
+        self._up_floor = self._a_min * math.cos(p.tilt_max)
+
+    def apply(self, ax: float, ay: float, az: float) -> tuple[float, float, float, bool, bool]:
+        """``(ax, ay, az, tilt_limited, thrust_limited)``: vertical floor, tilt and thrust
+        limits applied to the thrust acceleration (NED, m/s^2)."""
         tilt_limited = thrust_limited = False
         up = -az
         if up < self._up_floor:
@@ -413,6 +426,19 @@ class PositionController:
             s = a_min / math.sqrt(n2)
             ax, ay, up = ax * s, ay * s, up * s
         return ax, ay, -up, tilt_limited, thrust_limited
+
+
+def thrust_and_attitude(mass: float, ax: float, ay: float, az: float, yaw_d: float):
+    """``(thrust_n, q_d_wxyz)`` of an applied thrust acceleration (NED, m/s^2): thrust
+    ``mass |q'|`` along body -z, body z axis along ``-q'/|q'|``, yaw ``yaw_d``."""
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    thrust = mass * n
+    if n > 1e-9:
+        inv = -1.0 / n
+        q_d = _attitude_from_body_z(ax * inv, ay * inv, az * inv, yaw_d)
+    else:  # only with thrust_min = 0 and a command to fall: no thrust, level attitude
+        q_d = _attitude_from_body_z(0.0, 0.0, 1.0, yaw_d)
+    return thrust, q_d
 
 
 def _attitude_from_body_z(zx: float, zy: float, zz: float, yaw: float) -> tuple[float, float, float, float]:
