@@ -9,11 +9,15 @@ Per base tick (inner loop, default 500 Hz):
   attitude law Eqs. 5-6 with the estimated (and, optionally, model-predicted) arm torque ->
   mixer -> motor commands.
 Every ``inner/outer`` ticks (outer loop, default 100 Hz):
-  RNEA arm-reaction feedforward -> position law Eq. 7 with the I&I force estimate ->
-  thrust and desired quaternion.
+  RNEA arm-reaction feedforward -> position law Eq. 7 with the I&I force estimate (or, with
+  ``features.force_estimator`` off, the PID baseline of ``features.position_integrator``
+  or the plain PD law) -> thrust and desired quaternion.
 Every ``inner/arm`` ticks (arm loop, default 100 Hz):
-  end-effector target (NED) -> contact admittance along the plane normal -> IK through
-  the filtered vehicle pose -> rate-limited joint setpoints.
+  end-effector target (NED) -> contact admittance along the plane normal (on the wrist
+  force, or with ``features.wrist_sensor`` off on the force estimated from the disturbance
+  estimates) -> IK through the filtered vehicle pose -> rate-limited joint setpoints.
+
+``uam_fc.control.ablation`` names the feature combinations the ablation flies.
 """
 
 from __future__ import annotations
@@ -26,9 +30,11 @@ import numpy as np
 
 from .config import VehicleParams
 from .control.attitude import AttitudeController
+from .control.contact_estimate import ContactForceEstimator
 from .control.param_table import rule_violation
 from .control.params import ControllerParams
 from .control.position import PositionController
+from .control.position_pid import PositionPidController
 from .control.torque_kf import TorqueKalmanFilter
 from .geometry import quat_from_euler, quat_rotate, rotmat9
 from .messages import (
@@ -76,12 +82,12 @@ class FlightStatus:
     torque_cmd_frd: np.ndarray
     tau_hat_frd: np.ndarray  # Kalman-filter disturbance torque (what the model does not explain)
     tau_ff_frd: np.ndarray  # RNEA-predicted arm torque on the vehicle
-    d_hat_ned: np.ndarray  # I&I disturbance force estimate
+    d_hat_ned: np.ndarray  # I&I disturbance force estimate (PID baseline: its integrator force)
     f_ff_ned: np.ndarray  # RNEA-predicted arm force on the vehicle
     p_ref_ned: np.ndarray
     ee_ref_ned: np.ndarray | None
     ee_est_ned: np.ndarray
-    contact_force_meas_n: float  # measured normal force (filtered), N
+    contact_force_meas_n: float  # measured (without wrist sensor: estimated) normal force, filtered, N
     in_contact: bool
     q_sp: np.ndarray
     mixer_saturated: bool
@@ -123,7 +129,12 @@ class FlightController:
         feats = params.features
         # The position law carries the whole vehicle's mass, arm included; the arm feedforward
         # adds only what a rigid point mass at the CoM would not do (see _arm_feedforward).
-        self.position = PositionController(dataclasses.replace(params.position, mass=vehicle.total_mass))
+        position = dataclasses.replace(params.position, mass=vehicle.total_mass)
+        self.position = PositionController(position)
+        self.position_pid = PositionPidController(position)
+        self.contact_estimator = ContactForceEstimator(params.position.estimator_rate,
+                                                       use_force=feats.force_estimator,
+                                                       use_torque=feats.torque_estimator)
         self.attitude = AttitudeController(params.attitude)
         self.torque_kf = TorqueKalmanFilter(params.torque_kf, np.asarray(vehicle.inertia))
         self.nav = NavFilter(params.nav, vehicle.gravity)
@@ -138,10 +149,7 @@ class FlightController:
         self.reach = float(vehicle.arm.joints[2].a + math.hypot(tool[0], tool[1]))
         # Constants of the tick, unpacked once.
         self._dt_min, self._dt_max = params.rates.dt_min, params.rates.dt_max
-        self._ff = feats.arm_feedforward
-        self._contact_ff = feats.contact_feedforward
-        self._use_kf = feats.torque_estimator
-        self._airborne_height = feats.airborne_height
+        self._set_features(feats)
         self._arm_mass = float(vehicle.arm.mass)
         # Vehicle offset from an end-effector-only target: the comfortable tool point in NED.
         pa = params.arm
@@ -152,6 +160,8 @@ class FlightController:
         """At arming: the next take-off starts the estimators from scratch (as the first does),
         from the ground the vehicle stands on now; navigation and arm state are kept."""
         self.position.reset()
+        self.position_pid.reset()
+        self.contact_estimator.reset()
         self.attitude.reset()
         self.torque_kf.reset()
         self.airborne = False
@@ -170,6 +180,10 @@ class FlightController:
         values of those only take effect in a new controller (``reboot_required`` in
         :data:`uam_fc.gcs.params.PARAM_TABLE`). The ``dt_min``/``dt_max`` clamps are applied.
         :attr:`params` afterwards holds what is in effect.
+
+        A change of the position law (``force_estimator``/``position_integrator``) starts
+        the new law's estimate or integrator from zero, a change of ``wrist_sensor`` the new
+        contact-force source (sensorless: new free-air tares).
 
         Call it between two :meth:`update` calls, from the thread that calls ``update``.
         Invalid parameters raise ``ValueError`` before anything changes.
@@ -190,20 +204,40 @@ class FlightController:
         comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, pa.yaw), pa.comfort_frd)
         self.nav.set_params(nav)  # the only one that computes something that could fail
         self.position.set_params(position)
+        self.position_pid.set_params(position)
+        self.contact_estimator.set_params(position.estimator_rate, use_force=feats.force_estimator,
+                                          use_torque=feats.torque_estimator)
         self.attitude.set_params(cp.attitude)
         self.torque_kf.set_params(torque_kf)
         self.params = dataclasses.replace(cp, rates=rates, torque_kf=torque_kf, nav=nav)
         self._dt_min, self._dt_max = rates.dt_min, rates.dt_max
-        self._ff = feats.arm_feedforward
-        self._contact_ff = feats.contact_feedforward
-        self._use_kf = feats.torque_estimator
-        self._airborne_height = feats.airborne_height
+        use_pid, wrist = self._use_pid, self._wrist
+        self._set_features(feats)
+        if self._use_pid != use_pid:  # the other law takes over: its state starts from zero
+            self.position.reset()
+            self.position_pid.reset()
+        if self._wrist != wrist:  # the other contact-force source starts afresh (new tares)
+            self.contact_estimator.reset()
+            self._f_est_filt = 0.0
+            self._f_tip_filt = [0.0, 0.0, 0.0]
+            self.f_tip_frd_filt = np.zeros(3)
         self._comfort_ned = comfort_ned
         self._ik_memo = None  # its result depends on arm.workspace_margin
+
+    def _set_features(self, feats) -> None:
+        self._ff = feats.arm_feedforward
+        self._wrist = feats.wrist_sensor
+        self._contact_ff = feats.contact_feedforward and feats.wrist_sensor  # no sensor: no input
+        self._use_kf = feats.torque_estimator
+        # The I&I estimate is an integrator on r itself: with it on, the PID's is not used.
+        self._use_pid = feats.position_integrator and not feats.force_estimator
+        self._airborne_height = feats.airborne_height
 
     # ------------------------------------------------------------------------------
     def reset(self) -> None:
         self.position.reset()
+        self.position_pid.reset()
+        self.contact_estimator.reset()
         self.attitude.reset()
         self.torque_kf.reset()
         self.nav.reset()
@@ -224,6 +258,7 @@ class FlightController:
         self._f_tip_filt = [0.0, 0.0, 0.0]  # low-passed wrist force, FRD (floats)
         self.f_tip_frd_filt = np.zeros(3)  # the same as an array, for readers outside the tick
         self.contact_force_meas_n = 0.0
+        self._f_est_filt = 0.0  # low-passed sensorless contact force estimate, N
         self._in_contact = False
         self.contact_depth = 0.0
         self.airborne = False
@@ -338,7 +373,8 @@ class FlightController:
 
     @property
     def in_contact(self) -> bool:
-        """The wrist force says the tool touches something (as of the last arm-loop run)."""
+        """The wrist force (without the wrist sensor: its estimate) says the tool touches
+        something (as of the last arm-loop run)."""
         return self._in_contact
 
     # ------------------------------------------------------------------------------
@@ -380,12 +416,19 @@ class FlightController:
         self._arm_feedforward(est)
         ref = self._vehicle_reference(est, sp)
         self.p_ref_ned = np.asarray(ref.p_ned, dtype=float)
-        estimate = self.params.features.force_estimator and self.airborne and sp.armed
-        res = self.position.update(
-            est[0], est[1], ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt,
-            f_ff_ned=self.f_ff_ned if self._ff else None,
-            estimate=estimate,
-        )
+        if self._use_pid:
+            res = self.position_pid.update(
+                est[0], est[1], ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt,
+                f_ff_ned=self.f_ff_ned if self._ff else None,
+                integrate=self.airborne and sp.armed,
+            )
+        else:
+            estimate = self.params.features.force_estimator and self.airborne and sp.armed
+            res = self.position.update(
+                est[0], est[1], ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt,
+                f_ff_ned=self.f_ff_ned if self._ff else None,
+                estimate=estimate,
+            )
         self.thrust_n = float(res.thrust_n)
         self.q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)
         self.d_hat_ned = np.asarray(res.d_hat_ned, dtype=float)
@@ -421,14 +464,26 @@ class FlightController:
         p, v, q = est[0], est[1], est[2]
         # Wrist force: low-pass, and its normal component when pressing on a plane.
         alpha = min(1.0, dt / max(pc.force_filter_tau, 1e-6))
-        ff, fm = self._f_tip_filt, _floats(a.f_tip_frd)
-        ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
-        self._f_tip_filt = ff
-        self.f_tip_frd_filt = np.array(ff)
+        ff = self._f_tip_filt
+        if self._wrist:
+            fm = _floats(a.f_tip_frd)
+            ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
+            self._f_tip_filt = ff
+            self.f_tip_frd_filt = np.array(ff)
         R = rotmat9(*q)
         arm_model = self.arm_model
         tx, ty, tz = _mv(R, *arm_model.forward_kinematics_tuple(a.q))
         self.ee_est_ned = (p[0] + tx, p[1] + ty, p[2] + tz)
+        if not self._wrist:
+            # Sensorless: the contact force from the disturbance estimates, low-passed as the
+            # wrist force would be (along the plane normal once a plane is commanded).
+            plane = sp.contact if sp.ee is not None else None
+            f_est = self.contact_estimator.update(
+                self.d_hat_ned.tolist(), _mv(R, *self.tau_hat_frd), (tx, ty, tz),
+                None if plane is None else _floats(plane.normal_ned),
+                free=sp.contact is None and not self._in_contact, dt=dt,
+            )
+            self._f_est_filt += alpha * (f_est - self._f_est_filt)
         target_frd = None
         v_target_frd = _ZERO3
         self.ee_ref_ned = None
@@ -437,7 +492,7 @@ class FlightController:
             self.ee_ref_ned = np.array(p_ee)
             if sp.contact is not None:
                 n = _floats(sp.contact.normal_ned)
-                self.contact_force_meas_n = _dot3(_mv(R, *ff), n)
+                self.contact_force_meas_n = _dot3(_mv(R, *ff), n) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
                 # Admittance: push further into the surface until the normal force matches.
                 err = float(sp.contact.force_n) - self.contact_force_meas_n
@@ -447,7 +502,7 @@ class FlightController:
             else:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
-                self.contact_force_meas_n = _norm3(ff)
+                self.contact_force_meas_n = _norm3(ff) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
             target_frd = _mtv(R, p_ee[0] - p[0], p_ee[1] - p[1], p_ee[2] - p[2])
             ve = _floats(sp.ee.v_ned)
