@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from uam_fc.control.ablation import apply_ablation
 from uam_fc.control.params import ConfigError, controller_from_dict, load_controller
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.geometry import quat_from_euler, quat_to_euler
@@ -113,7 +114,7 @@ def test_non_finite_samples_are_dropped_and_counted(vehicle, params):
 
 
 def test_no_estimator_features_zero_the_estimates(vehicle, params):
-    p = dataclasses.replace(params, features=params.features.without_estimators())
+    p = apply_ablation(params, "pd")
     fc = FlightController(vehicle, p)
     sp = Setpoints(vehicle=PositionSetpoint(np.array((0.0, 0.0, -1.0))))
     # A constant unexplained rotation rate would make the KF estimate a torque.

@@ -30,7 +30,7 @@ def m1(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def m1_ablation(tmp_path_factory):
-    return _fly(M1, tmp_path_factory.mktemp("m1n"), estimator=False, write_figures=False)
+    return _fly(M1, tmp_path_factory.mktemp("m1n"), ablation="pd", write_figures=False)
 
 
 @pytest.fixture(scope="module")

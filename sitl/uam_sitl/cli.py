@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from uam_fc.config import ConfigError
+from uam_fc.control.ablation import resolve_ablation
 
 SUMMARY_KEYS = ("completed", "failures", "sim_time_s", "real_time_factor", "pos_rms_error_m", "ee_rms_error_m",
                 "ee_max_error_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
@@ -41,7 +42,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, default=None, help="plant seed (default: the mission's world.seed)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default: out/<mission>)")
     ap.add_argument("--engine", default="mujoco", choices=("mujoco", "rk4"), help="plant physics engine")
-    ap.add_argument("--no-estimator", action="store_true", help="ablation: no disturbance estimate, no feedforward")
+    ap.add_argument("--ablation", default=None, metavar="NAME",
+                    help="feature preset of the ablation ladder (uam_fc.control.ablation): "
+                         "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)")
+    ap.add_argument("--no-estimator", action="store_true", help="alias of --ablation pd")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument("--timeout", type=float, default=900.0, help="wall-time limit of a mavlink run, s")
@@ -87,13 +91,14 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.mission is None or args.wait_for_gcs:
         return _idle(args)
-    out = args.out or Path("out") / (args.mission.stem + ("-noest" if args.no_estimator else ""))
     try:
+        args.ablation = resolve_ablation(args.ablation, args.no_estimator)
+        out = args.out or Path("out") / (args.mission.stem + ("" if args.ablation is None else f"-{args.ablation}"))
         if args.transport == "inproc":
             from .runner import RunOptions, run_mission
 
             res = run_mission(args.mission, RunOptions(
-                transport="inproc", estimator=not args.no_estimator, seed=args.seed, out_dir=out, engine=args.engine,
+                transport="inproc", ablation=args.ablation, seed=args.seed, out_dir=out, engine=args.engine,
                 vehicle_path=args.vehicle, controller_path=args.controller, plant_path=args.plant, progress=not args.quiet,
                 write_figures=not args.no_figures))
             metrics, out_dir = res.metrics, res.out_dir

@@ -99,7 +99,7 @@ def launch(
     controller_path: Path | None,
     seed: int | None,
     engine: str,
-    estimator: bool,
+    ablation: str | None,
     realtime: bool,
     arm_state_rate_hz: float,
     arm_cmd_rate_hz: float,
@@ -138,8 +138,8 @@ def launch(
     ]
     if controller_path is not None:
         fc_argv += ["--controller", str(controller_path)]
-    if not estimator:
-        fc_argv += ["--no-estimator"]
+    if ablation is not None:
+        fc_argv += ["--ablation", ablation]
     children = ChildSet()
     stop_reason: list[str] = []
 

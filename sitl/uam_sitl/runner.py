@@ -7,7 +7,6 @@ writes ``metrics.json``, the time-series log ``log.npz`` and the figures to ``ou
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 import time
@@ -17,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from uam_fc.config import VehicleParams, default_vehicle_path, load_vehicle
+from uam_fc.control.ablation import ablation_of, apply_ablation
 from uam_fc.control.params import ControllerParams, load_controller
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.flight_log import ColumnLog, fc_log_row
@@ -35,7 +35,7 @@ __all__ = ["RunOptions", "RunResult", "run_mission"]
 @dataclass(frozen=True)
 class RunOptions:
     transport: str = "inproc"
-    estimator: bool = True
+    ablation: str | None = None  # a preset of uam_fc.control.ablation; None: the controller file's switches
     seed: int | None = None
     out_dir: Path = Path("out")
     engine: str = "mujoco"
@@ -103,8 +103,9 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     vp: VehicleParams = load_vehicle(vehicle_path)
     check_mission_arm(mf, vp.arm)
     cp: ControllerParams = load_controller(opts.controller_path)
-    if not opts.estimator:
-        cp = dataclasses.replace(cp, features=cp.features.without_estimators())
+    if opts.ablation is not None:
+        cp = apply_ablation(cp, opts.ablation)
+    feats = cp.features
     world: World = load_world(mission_path, opts.plant_path)
     seed = int(world.seed if opts.seed is None else opts.seed)
     if opts.transport != "inproc":
@@ -181,7 +182,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
         "mission": mf.mission.name,
         "transport": opts.transport,
         "engine": opts.engine,
-        "estimator": bool(opts.estimator),
+        "ablation": ablation_of(feats),
+        "estimator": bool(feats.torque_estimator or feats.force_estimator),
         "seed": seed,
         "safety_stop": safety_stop,
         "sim_time_s": float(plant.t_s),

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from uam_fc.config import default_vehicle_path, load_vehicle
+from uam_fc.control.ablation import ablation_of, apply_ablation
 from uam_fc.control.params import load_controller
 from uam_fc.flight_log import merge_logs
 from uam_fc.mission import load_mission
@@ -29,11 +30,14 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     vp = load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line
     check_mission_arm(mf, vp.arm)
     cp = load_controller(args.controller)
+    if args.ablation is not None:
+        cp = apply_ablation(cp, args.ablation)  # what uam-fc flies with --ablation (for the records)
+    feats = cp.features
     t0 = time.perf_counter()
     res = launch(
         args.mission, out,
         vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
-        estimator=not args.no_estimator, realtime=args.realtime, extra_fc_args=fc_args(args),
+        ablation=args.ablation, realtime=args.realtime, extra_fc_args=fc_args(args),
         arm_state_rate_hz=world.sensors.arm_rate_hz, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
         extra_plant_args=plant_args(args), plant_path=plant_path,
     )
@@ -54,7 +58,8 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "transport": "mavlink",
         "realtime": bool(args.realtime),
         "engine": args.engine,
-        "estimator": not args.no_estimator,
+        "ablation": ablation_of(feats),
+        "estimator": bool(feats.torque_estimator or feats.force_estimator),
         "seed": int(world.seed if args.seed is None else args.seed),
         "sim_time_s": sim_time,
         "wall_time_s": loop_wall,

@@ -80,10 +80,6 @@ class FeatureParams:
     wrist_sensor: bool
     airborne_height: float
 
-    def without_estimators(self) -> "FeatureParams":
-        """The ablation: no disturbance estimate and no feedforward."""
-        return FeatureParams(False, False, False, False, False, True, self.airborne_height)
-
 
 @dataclass(frozen=True, slots=True)
 @section_dataclass("arm")

@@ -20,6 +20,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from ..config import ConfigError, default_vehicle_path, load_vehicle
+from ..control.ablation import apply_ablation, resolve_ablation
 from ..control.params import ControllerParams, load_controller
 from ..hal.base import DEFAULT_LOCKSTEP_SPIN_S, LinkError
 from .loop import Onboard, OnboardOptions
@@ -46,7 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--realtime", dest="realtime", action="store_true", help="run on the monotonic clock")
     ap.set_defaults(realtime=False)
     ap.add_argument("--arm-state-rate", type=float, default=None, help="arm state rate of the plant, Hz (default 100)")
-    ap.add_argument("--no-estimator", action="store_true", help="ablation: no disturbance estimate, no feedforward")
+    ap.add_argument("--ablation", default=None, metavar="NAME",
+                    help="feature preset of the ablation ladder (uam_fc.control.ablation): "
+                         "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)")
+    ap.add_argument("--no-estimator", action="store_true", help="alias of --ablation pd")
     ap.add_argument("--log", type=Path, default=None, help="write the time-series log here (.npz)")
     ap.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
     ap.add_argument("--tlog", type=Path, default=None, help="record the vehicle link as a MAVLink .tlog (added to the URI as tlog=)")
@@ -172,8 +176,9 @@ def main(argv=None) -> int:
         if mf is not None:
             check_mission_arm(mf, vp.arm)
         cp = load_controller(args.controller)
-        if args.no_estimator:
-            cp = dataclasses.replace(cp, features=cp.features.without_estimators())
+        ablation = resolve_ablation(args.ablation, args.no_estimator)
+        if ablation is not None:
+            cp = apply_ablation(cp, ablation)
         arm_rate = 100.0 if args.arm_state_rate is None else args.arm_state_rate
         name = args.vehicle_name or vp.name
         vehicle_uri = _vehicle_uri(args.vehicle_link, tlog=args.tlog, realtime=args.realtime)
