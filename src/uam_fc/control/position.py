@@ -16,7 +16,9 @@ the RNEA-predicted arm reaction). With the tracking error ``e = p - p_d``::
 Since ``r_dot = q' + nu (d + f_ff) + rho``, the estimate error ``z = d_hat - d`` obeys
 ``z_dot = -gamma nu z`` for a constant ``d`` whatever ``q'`` is, and
 ``r_dot = -k_p r - nu z``: error poles at ``-Lambda``, ``-k_p`` and ``-gamma nu``.
-Without the estimate a constant ``d`` leaves ``e = d / (mass k_p Lambda)`` per axis.
+Without the estimate a constant ``d`` leaves ``e = d / (mass k_p Lambda)`` per axis (the
+PD law); :mod:`uam_fc.control.position_pid` is the PX4-style PID baseline on the same
+structure and the same limits (:class:`ThrustLimits`).
 
 ``gamma`` (N s/m) is set through ``estimator_rate = gamma nu`` (1/s), so the estimate's
 convergence rate does not change with the mass. ``omega_hat`` is integrated with explicit
