@@ -58,8 +58,8 @@ def main() -> int:
             for est in (True, False):
                 out = ROOT / "out" / "results" / f"{name}-{engine}-{'est' if est else 'noest'}"
                 print(f"== {name} {engine} {'with' if est else 'without'} estimator", flush=True)
-                res = run_mission(path, RunOptions(out_dir=out, engine=engine, ablation=None if est else "pd", progress=False,
-                                                   write_figures=(engine == "mujoco")))
+                res = run_mission(path, RunOptions(out_dir=out, engine=engine, ablation=None if est else "pd",
+                                                   progress=False, write_figures=(engine == "mujoco")))
                 m = res.metrics
                 rows.append((name, engine, est, m))
                 print("   completed", m["completed"], {k: m.get(k) for k, *_ in COLUMNS}, flush=True)

@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PINNED = json.loads((ROOT / "tests" / "data" / "params_4467adc.json").read_text())
 # Declared after the pin (the ablation switches and the PID baseline's gain): everything
 # else must still be the pinned table, in the pinned order.
-ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"], ("features", "wrist_sensor"): ["FEAT_WRIST_FT"],
+ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
+                   ("features", "wrist_sensor"): ["FEAT_WRIST_FT"],
                    ("position", "k_i"): ["POS_KI_X", "POS_KI_Y", "POS_KI_Z"]}
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 

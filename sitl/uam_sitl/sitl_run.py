@@ -105,7 +105,8 @@ def run_idle(args) -> int:
                                          "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
                                          "--log", str(out / "plant_log.npz"), "--summary", str(out / "plant_summary.json")], out)
     fc_mission = [*mission, "--no-autostart"] if mission else []
-    fc_mission += (["--ablation", args.ablation] if args.ablation else []) + (["--no-estimator"] if args.no_estimator else [])
+    fc_mission += ["--ablation", args.ablation] if args.ablation else []
+    fc_mission += ["--no-estimator"] if args.no_estimator else []
     fc = children.start("uam-fc", [sys.executable, "-m", "uam_fc.onboard", *common, *fc_mission, *fc_args(args), "--realtime",
                                    "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
                                    "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
