@@ -123,7 +123,7 @@ def test_pid_removes_the_steady_state_error_of_a_constant_force_that_pd_leaves()
     np.testing.assert_allclose(e_pd, D_STEP / (p.mass * np.array(p.k_p) * np.array(p.lam)), rtol=1e-3)
     assert np.all(np.abs(e_pd) > 0.02)
     assert np.all(np.abs(e_pid) < 1e-4)  # 12 s = 23 time constants of the slowest pole
-    # the integrator learnt the force: mass a_int = -d... as I&I's d_hat would (sign: compensates d)
+    # the integrator learnt the force: mass a_int = d, what I&I's d_hat converges to
     np.testing.assert_allclose(pid[-1][2].f_int_ned, D_STEP, atol=1e-3)
     np.testing.assert_allclose(pid[-1][1].d_hat_ned, D_STEP, atol=1e-3)
     assert not any(s.integrator_limited or any(s.frozen) for _, _, s in pid)
