@@ -514,6 +514,45 @@ def test_tolerance_waits_for_the_vehicle_or_times_out():
         assert w.startswith("steps[0] (goto): not within 0.05 m")
 
 
+def test_after_the_retract_the_tool_waits_for_the_vehicle_before_it_goes_body_fixed():
+    """A vehicle that sank when the contact let go keeps the tool world-fixed (phase settle) until
+    it is back within release_tolerance; one that never gets there ends the wait after
+    release_timeout with a warning. The next step only then holds the tool body-fixed."""
+    plan = load_mission(MISSIONS / "mission2.yaml").mission
+    start = StartState(np.zeros(3), 0.0, HANGING)
+
+    def fly(sink_until_s):
+        seq = MissionSequencer(plan, start)
+        t_settle = t_next = p_meas = None
+        released = False
+        k = 0
+        while t_next is None and k * DT < 200.0:
+            t = k * DT
+            r = seq.reference(t, in_contact=True, vehicle_p_ned=p_meas)
+            if r.phase == "settle" and t_settle is None:
+                t_settle = t
+            if t_settle is not None:
+                assert r.phase == "settle" or r.step_type == "goto"
+                if r.phase == "settle":
+                    assert r.ee is not None and r.arm_frd is None  # the tool stays world-fixed
+                else:
+                    t_next = t
+            # the vehicle on its reference (one tick late), but 5 cm below it from the release
+            # on until sink_until_s after the settle began
+            released = released or r.phase == "release"
+            sunk = released and (t_settle is None or t + DT - t_settle < sink_until_s)
+            p_meas = r.vehicle.p_ned + (np.array((0.0, 0.0, 0.05)) if sunk else 0.0)
+            k += 1
+        return seq, t_settle, t_next
+
+    seq, t0, t1 = fly(1.0)  # back after 1 s: the wait ends then, without a warning
+    assert t0 is not None and 1.0 <= t1 - t0 <= 1.0 + 2 * DT and not seq.status().warnings
+    seq, t0, t1 = fly(10.0)  # never back within the timeout (3 s)
+    assert t1 - t0 == pytest.approx(3.0, abs=2 * DT)
+    (w,) = seq.status().warnings
+    assert "not within 0.01 m of its reference 3.0 s after the retract" in w
+
+
 # ---------------------------------------------------------------------------------------
 # Determinism, schedule, inputs
 # ---------------------------------------------------------------------------------------

@@ -90,6 +90,8 @@ DEFAULTS = {
     "ee_path.force_ramp": 1.0,  # s, force 0 -> force after contact (and back before lifting)
     "ee_path.settle": 0.5,  # s, pressing still before the path starts
     "ee_path.transfer_speed": 0.1,  # m/s, peak tool speed to the pre-contact point and retract
+    "ee_path.release_tolerance": 0.01,  # m, vehicle within this of its reference before the tool leaves
+    "ee_path.release_timeout": 3.0,  # s, wait for release_tolerance at most this long
 }
 
 # Numerical thresholds of the validation.
@@ -284,7 +286,11 @@ class EePathStep:
     ramps with peak tangential acceleration ``accel`` m/s^2; the reference stops smoothly at
     each corner), ramp the force back to 0, retract by ``retract`` m (and at least to
     ``standoff`` above the commanded plane) along the normal. ``transfer_speed`` (m/s) is the
-    peak tool speed of transfer and retract. ``start_uv`` (2,) plane coordinates of the path
+    peak tool speed of transfer and retract. Then the tool holds still at the retract point
+    (phase ``settle``) until the vehicle is within ``release_tolerance`` (m) of its reference
+    (at most ``release_timeout`` s, then a warning): a vehicle that sank when the contact let
+    go (an estimate that lags the release) would otherwise lower the tool, now body-fixed for
+    the next step, back onto the surface. ``start_uv`` (2,) plane coordinates of the path
     start, or None: where the tool is when the step starts (projected onto the plane).
     ``posture_frd`` (3,) the tool position relative to the vehicle CoM (FRD) the vehicle keeps
     during the step (the vehicle reference is the tool reference minus it), or None: the arm
@@ -306,6 +312,8 @@ class EePathStep:
     retract: float
     transfer_speed: float
     posture_frd: np.ndarray | None
+    release_tolerance: float = DEFAULTS["ee_path.release_tolerance"]
+    release_timeout: float = DEFAULTS["ee_path.release_timeout"]
 
     @property
     def length(self) -> float:
@@ -516,6 +524,8 @@ def _read_ee_path(r: Reader) -> EePathStep:
     retract = r.float("retract", standoff, ge=0.0)
     transfer_speed = r.float("transfer_speed", DEFAULTS["ee_path.transfer_speed"], gt=0.0)
     posture_frd = r.vector("posture_frd", 3) if r.has("posture_frd") else None
+    release_tolerance = r.float("release_tolerance", DEFAULTS["ee_path.release_tolerance"], gt=0.0)
+    release_timeout = r.float("release_timeout", DEFAULTS["ee_path.release_timeout"], ge=0.0)
 
     segs = r.sections("segments")
     if not segs:
@@ -561,6 +571,8 @@ def _read_ee_path(r: Reader) -> EePathStep:
         retract=retract,
         transfer_speed=transfer_speed,
         posture_frd=posture_frd,
+        release_tolerance=release_tolerance,
+        release_timeout=release_timeout,
     )
 
 

@@ -31,7 +31,10 @@ all references are continuous across steps; inside a step they are continuous to
   down with a quintic velocity profile of peak acceleration ``accel`` at the path ends and at
   every corner, where the reference stops; junctions whose directions differ by less than
   ``CORNER_ANGLE`` rad are passed at speed), ``release`` (force -> 0), ``retract`` (min-jerk
-  along +normal to ``max(w + retract, standoff)``). ``in_contact`` is acted upon only during
+  along +normal to ``max(w + retract, standoff)``), ``settle`` (everything held until
+  ``|vehicle_p_ned - vehicle reference| <= release_tolerance`` or ``release_timeout`` s, then a
+  warning; no wait without ``vehicle_p_ned``: the next step holds the tool body-fixed, so a vehicle that sank when the contact let
+  go would lower it onto the surface again). ``in_contact`` is acted upon only during
   ``approach``; a later loss of contact does not stop the path (the force loop handles it).
   Path acceleration is discontinuous only where the curvature jumps (line <-> arc at speed).
 
@@ -132,7 +135,7 @@ class Reference:
 
     ``step_index`` (0-based; the last step's once done), ``step_type``, ``phase`` (``move``,
     ``wait``, ``hold``, ``transfer``, ``approach``, ``contact``, ``press``, ``dwell``,
-    ``path``, ``release``, ``retract``, ``done``). ``vehicle``: CoM position/velocity/
+    ``path``, ``release``, ``retract``, ``settle``, ``done``). ``vehicle``: CoM position/velocity/
     acceleration (NED) and yaw (rad), always set; ``yaw_rate`` rad/s. Tool: exactly one of
     ``arm_frd`` (body-fixed) and ``ee`` (NED). ``contact``: plane normal (NED, out of the
     surface) and normal force (N) to apply, from contact detection to the end of ``release``;
@@ -553,6 +556,19 @@ class MissionSequencer:
                     self._approach_failed(t0 + ph.duration)
                     continue
                 break
+            if ph.name == "settle":  # after an ee_path's retract: the vehicle back at its reference
+                # (without a measured position there is nothing to wait for)
+                if vehicle_p_ned is None or _dist(vehicle_p_ned, self._veh) <= self._ee["step"].release_tolerance:
+                    self._end_step(t)
+                    continue
+                if tau >= ph.duration:
+                    self._warnings.append(
+                        f"{self._label()}: vehicle not within {self._ee['step'].release_tolerance} m of its reference "
+                        f"{ph.duration} s after the retract; continuing"
+                    )
+                    self._end_step(t0 + ph.duration)
+                    continue
+                break
             if ph.name == "wait":
                 if vehicle_p_ned is not None and _dist(vehicle_p_ned, self._wait_target) <= self._wait_tol:
                     self._end_step(t)
@@ -636,6 +652,9 @@ class MissionSequencer:
             self._rest_from_phase(ph.duration if ph.duration is not None else 0.0)
             if ph.name == "move" and self._wait_tol is not None:
                 self._set_phase(self._hold_phase("wait", self._wait_timeout), t_end)
+                return
+            if ph.name == "retract":
+                self._set_phase(self._hold_phase("settle", self._ee["step"].release_timeout), t_end)
                 return
             self._end_step(t_end)
             return
