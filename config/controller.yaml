@@ -52,6 +52,8 @@ arm:
   max_joint_speed: 2.0       # rad/s
   max_joint_accel: 20.0      # rad/s^2
   workspace_margin: 0.02     # fraction of the reach kept free at the workspace edge
+  joint_trim_rate: 2.0       # 1/s, integral of the servos' missed angle added to their setpoints; 0 off
+  joint_trim_max: 0.15       # rad, largest trim per joint
 contact:                 # admittance along the plane normal
   force_kp: 0.003            # m/N
   force_ki: 0.05             # m/(N s)

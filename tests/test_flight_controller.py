@@ -153,9 +153,12 @@ def test_arm_setpoints_are_rate_limited(vehicle, params):
         t = k * 0.002
         o = fc.update(t, sp, odometry=_state(t), imu=_imu(t), arm=_arm(t))
         if o.arm is not None:
+            q_sp = np.array(fc.q_sp)  # the setpoint the arm loop intends; the command adds the trim
             if prev is not None:
-                assert np.max(np.abs(o.arm.q_sp - prev)) <= params.arm.max_joint_speed * dt_arm * (1 + 1e-9)
-            prev = o.arm.q_sp
+                assert np.max(np.abs(q_sp - prev)) <= params.arm.max_joint_speed * dt_arm * (1 + 1e-9)
+            np.testing.assert_array_equal(o.arm.q_sp, np.array(fc.joint_trim.apply(fc.q_sp)))
+            assert np.max(np.abs(o.arm.q_sp - q_sp)) <= params.arm.joint_trim_max
+            prev = q_sp
 
 
 def test_disarmed_gives_zero_motor_commands(vehicle, params):
@@ -176,3 +179,77 @@ def test_controller_config_errors_name_the_key():
         controller_from_dict({"features": {"torque_estimator": "yes"}})
     with pytest.raises(ConfigError, match=r"<dict>: <top>: unknown key\(s\): gains"):
         controller_from_dict({"gains": {}})
+
+
+# -- joint trim, body-fixed tool velocity, the arm feedforward's force ------------------
+def test_joint_trim_integrates_a_sag_holds_in_the_normal_and_ignores_a_large_miss():
+    from uam_fc.control.joint_trim import MISS_MAX_RAD, JointTrim
+
+    trim = JointTrim(rate=2.0, max_rad=0.15)
+    for _ in range(100):  # 1 s at 100 Hz of a servo sagging 0.01 rad on joint 2
+        trim.update([0.0, 0.01, 0.0], 0.01)
+    # trim += rate dt miss each tick (the miss held constant here): 100 x 0.02 x 0.01
+    assert trim.trim[0] == 0.0 and trim.trim[2] == 0.0 and trim.trim[1] == pytest.approx(0.02, rel=1e-12)
+    assert trim.apply([0.1, 0.2, 0.3]) == [0.1, 0.2 + trim.trim[1], 0.3]
+    trim.update([0.0, 2 * MISS_MAX_RAD, 0.0], 0.01)  # a servo on its way (or stalled): not a sag
+    assert trim.trim[1] == pytest.approx(0.02, rel=1e-12)
+    for _ in range(10_000):
+        trim.update([0.0, -0.04, 0.0], 0.01)
+    assert trim.trim[1] == -0.15  # clamped to max_rad
+    off = JointTrim(rate=0.0, max_rad=0.15)
+    off.update([0.01, 0.01, 0.01], 0.01)
+    assert off.trim == [0.0, 0.0, 0.0]
+
+
+def test_servo_miss_leaves_out_the_plane_normal_while_pressing(vehicle, params):
+    from uam_fc.messages import ContactSetpoint
+
+    fc = FlightController(vehicle, params)
+    q_meas = np.array((0.1, -0.6, 0.9))
+    fc.q_sp = [0.11, -0.59, 0.915]
+    R = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    n = np.array((0.0, 0.6, -0.8))
+    free = fc._servo_miss(q_meas, R, Setpoints())
+    pressing = fc._servo_miss(q_meas, R, Setpoints(contact=ContactSetpoint(n, 2.0)))
+    np.testing.assert_array_equal(free, np.array(fc.q_sp) - q_meas)
+    J = np.array(fc.arm_model.jacobian_tuple(q_meas)).reshape(3, 3)
+    dp_free, dp_press = J @ np.array(free), J @ np.array(pressing)
+    assert abs(dp_press @ n) < 1e-12  # nothing along the normal
+    np.testing.assert_allclose(dp_press, dp_free - (dp_free @ n) * n, rtol=0, atol=1e-12)
+
+
+def test_body_fixed_tool_velocity_reaches_the_joint_rates_and_the_feedforward(vehicle, params):
+    """An arm_move gives the tool's velocity with its position: the arm loop sends the joint
+    rates that make it (J^-1 v) instead of zero, so the servos do not lag and the RNEA sees
+    the arm's motion."""
+    cp = dataclasses.replace(params, arm=dataclasses.replace(params.arm, joint_trim_rate=0.0))
+    fc = FlightController(vehicle, cp)
+    q = np.array((0.0, -0.8, 1.2))
+    p_frd = fc.arm_model.forward_kinematics(q)
+    v_frd = np.array((0.05, 0.0, -0.03))
+    sp = Setpoints(vehicle=PositionSetpoint(np.array((0.0, 0.0, -1.0))), arm_frd=p_frd, arm_v_frd=v_frd)
+    out = None
+    for k in range(10):
+        t = k * 0.002
+        o = fc.update(t, sp, odometry=_state(t), imu=_imu(t), arm=_arm(t, q))
+        out = o.arm or out
+    J = np.array(fc.arm_model.jacobian_tuple(out.q_sp)).reshape(3, 3)
+    np.testing.assert_allclose(J @ out.qdot_sp, v_frd, rtol=0, atol=1e-9)
+    still = FlightController(vehicle, cp)
+    for k in range(10):
+        t = k * 0.002
+        o = still.update(t, dataclasses.replace(sp, arm_v_frd=None), odometry=_state(t), imu=_imu(t), arm=_arm(t, q))
+        out = o.arm or out
+    np.testing.assert_array_equal(out.qdot_sp, np.zeros(3))
+
+
+def test_arm_feedforward_force_leaves_the_rigid_arm_to_the_total_mass(vehicle, params):
+    """In a level hover with the arm at rest the RNEA force on the vehicle is the arm's weight,
+    which the position law carries through the total mass: the feedforward force is then ~0,
+    whatever the posture (only the arm's own motion, rotation terms and the tip force stay)."""
+    for q in ((0.0, 0.0, 0.0), (0.0, -0.9, 1.4)):
+        fc = FlightController(vehicle, params)
+        _run(fc, Setpoints(vehicle=PositionSetpoint(np.array((0.0, 0.0, -1.0)))), 60, arm_q=q)
+        assert fc.position.params.mass == vehicle.total_mass
+        assert np.linalg.norm(fc.f_ff_ned) < 1e-9  # the IMU says -g exactly here
+        assert np.linalg.norm(fc.tau_ff_frd) > 0.0 or q == (0.0, 0.0, 0.0)  # the torque stays

@@ -99,7 +99,10 @@ def test_mission2_traces_the_path_while_pressing(m2):
     # 3-D over transfer, approach and retract too; in-plane only while pressing in contact
     assert m["ee_rms_error_m"] <= 0.005
     assert m["ee_max_error_m"] <= 0.02
-    assert m["ee_normal_offset_max_m"] < 0.002  # the penetration the 2 N needs
+    # The normal offset is the penetration the 2 N needs (2 N / 3000 N/m = 0.67 mm) plus how far
+    # the reference ran past the surface before the touchdown was detected (the path's height
+    # is where the approach stopped): approach_speed 0.02 m/s x at most 0.1 s of detection.
+    assert m["ee_normal_offset_max_m"] < 2.0 / 3000.0 + 0.02 * 0.1
     assert m["contact_force_rms_error_n"] <= 0.3  # the touchdown and the ramps included
     assert m["contact_impact_peak_n"] <= 4.0  # under the contact limit of a 2 N step
     assert m["contact_loss_fraction"] == 0.0

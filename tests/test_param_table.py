@@ -26,7 +26,9 @@ PINNED = json.loads((ROOT / "tests" / "data" / "params_4467adc.json").read_text(
 # else must still be the pinned table, in the pinned order.
 ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
                    ("features", "wrist_sensor"): ["FEAT_WRIST_FT"],
-                   ("position", "k_i"): ["POS_KI_X", "POS_KI_Y", "POS_KI_Z"]}
+                   ("position", "k_i"): ["POS_KI_X", "POS_KI_Y", "POS_KI_Z"],
+                   ("arm", "joint_trim_rate"): ["MANIP_TRIM_RATE"],
+                   ("arm", "joint_trim_max"): ["MANIP_TRIM_MAX"]}
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
 

@@ -147,6 +147,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                     vehicle=ref.vehicle,
                     ee=ref.ee.setpoint() if ref.ee is not None else None,
                     arm_frd=ref.arm_frd.p_frd if ref.arm_frd is not None else None,
+                    arm_v_frd=ref.arm_frd.v_frd if ref.arm_frd is not None else None,
                     contact=ref.contact,
                     armed=True,
                 )

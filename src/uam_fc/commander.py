@@ -637,14 +637,15 @@ class Commander:
 
     def _with_tool(self, t_s: float, ref: Reference) -> Setpoints:
         arm_frd = ref.arm_frd.p_frd if ref.arm_frd is not None else None
+        arm_v_frd = ref.arm_frd.v_frd if ref.arm_frd is not None else None
         ee = ref.ee.setpoint() if ref.ee is not None else None
         if self._tool is not None and (self._seq is None or self.mode is not Mode.MISSION):
             p = np.array(self._tool_now(t_s))
             if self._tool[0] == "frd":
-                arm_frd, ee = p, None
+                arm_frd, arm_v_frd, ee = p, None, None
             else:
-                arm_frd, ee = None, EndEffectorSetpoint(p, _ZERO3)
-        return Setpoints(vehicle=ref.vehicle, ee=ee, arm_frd=arm_frd, contact=ref.contact, armed=True)
+                arm_frd, arm_v_frd, ee = None, None, EndEffectorSetpoint(p, _ZERO3)
+        return Setpoints(vehicle=ref.vehicle, ee=ee, arm_frd=arm_frd, contact=ref.contact, armed=True, arm_v_frd=arm_v_frd)
 
     def _update_plan(self, t_s: float, nav: NavInput) -> Reference:
         ref = self._seq.reference(t_s - self._seq_t0, in_contact=nav.in_contact, vehicle_p_ned=nav.p_ned if nav.valid else None)

@@ -30,6 +30,7 @@ import numpy as np
 
 from .config import VehicleParams
 from .control.attitude import AttitudeController
+from .control.joint_trim import JointTrim
 from .control.contact_estimate import ContactForceEstimator
 from .control.param_table import rule_violation
 from .control.params import ControllerParams
@@ -60,8 +61,8 @@ class Setpoints:
 
     ``vehicle``: the CoM reference, or None to derive it from the end-effector target so the
     arm stays near its comfortable posture. ``ee``: tool target in NED, or ``arm_frd``: tool
-    target relative to the vehicle (FRD); neither -> hold the arm. ``contact``: press on a
-    plane. ``armed``: motors on.
+    target relative to the vehicle (FRD), moving at ``arm_v_frd`` (m/s, FRD; None: at rest);
+    neither -> hold the arm. ``contact``: press on a plane. ``armed``: motors on.
     """
 
     vehicle: PositionSetpoint | None = None
@@ -69,6 +70,7 @@ class Setpoints:
     arm_frd: np.ndarray | None = None
     contact: ContactSetpoint | None = None
     armed: bool = True
+    arm_v_frd: np.ndarray | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,6 +138,7 @@ class FlightController:
                                                        use_force=feats.force_estimator,
                                                        use_torque=feats.torque_estimator)
         self.attitude = AttitudeController(params.attitude)
+        self.joint_trim = JointTrim(params.arm.joint_trim_rate, params.arm.joint_trim_max)
         self.torque_kf = TorqueKalmanFilter(params.torque_kf, np.asarray(vehicle.inertia))
         self.nav = NavFilter(params.nav, vehicle.gravity)
         self.outer_div = max(1, round(params.rates.inner_hz / params.rates.outer_hz))
@@ -208,6 +211,7 @@ class FlightController:
         self.contact_estimator.set_params(position.estimator_rate, use_force=feats.force_estimator,
                                           use_torque=feats.torque_estimator)
         self.attitude.set_params(cp.attitude)
+        self.joint_trim.set_params(cp.arm.joint_trim_rate, cp.arm.joint_trim_max)
         self.torque_kf.set_params(torque_kf)
         self.params = dataclasses.replace(cp, rates=rates, torque_kf=torque_kf, nav=nav)
         self._dt_min, self._dt_max = rates.dt_min, rates.dt_max
@@ -241,6 +245,7 @@ class FlightController:
         self.attitude.reset()
         self.torque_kf.reset()
         self.nav.reset()
+        self.joint_trim.reset()
         self.tick = 0
         self.t_last = None
         self.t_outer = None
@@ -509,6 +514,8 @@ class FlightController:
             v_target_frd = _mtv(R, ve[0] - v[0], ve[1] - v[1], ve[2] - v[2])
         elif sp.arm_frd is not None:
             target_frd = _floats(sp.arm_frd)
+            if sp.arm_v_frd is not None:
+                v_target_frd = _floats(sp.arm_v_frd)
             self.contact_depth = 0.0
         seed = self.q_sp if self.q_sp is not None else _floats(a.q)
         vmax = pa.max_joint_speed
@@ -534,9 +541,28 @@ class FlightController:
             self.qddot_ref = [min(max((qdot_new[i] - qs[i]) / dt, -amax), amax) for i in range(3)]
         else:
             self.qddot_ref = [0.0, 0.0, 0.0]
+        trim = self.joint_trim
+        if trim.rate > 0.0 and self.q_sp is not None:
+            trim.update(self._servo_miss(a.q, R, sp), dt)
         self.q_sp = q_new
         self.qdot_sp = qdot_new
-        return ArmCommand(t_s, np.array(q_new), np.array(qdot_new))
+        q_cmd = trim.apply(q_new) if trim.rate > 0.0 else q_new
+        return ArmCommand(t_s, np.array(q_cmd), np.array(qdot_new))
+
+    def _servo_miss(self, q_meas, R, sp: Setpoints) -> list:
+        """What the servos missed of the last setpoint, ``q_sp - q_meas`` (rad); while pressing,
+        without its part along the plane normal, which the force loop owns."""
+        qm = _floats(q_meas)
+        qs = self.q_sp
+        miss = [qs[0] - qm[0], qs[1] - qm[1], qs[2] - qm[2]]
+        if sp.contact is None:
+            return miss
+        J = self.arm_model.jacobian_tuple(qm)
+        dx, dy, dz = _mv(J, *miss)  # the tool's miss, FRD
+        nx, ny, nz = _mtv(R, *_floats(sp.contact.normal_ned))
+        k = dx * nx + dy * ny + dz * nz
+        inplane = _solve3(J, (dx - k * nx, dy - k * ny, dz - k * nz))
+        return [0.0, 0.0, 0.0] if inplane is None else list(inplane)
 
     def _solve_ik(self, target_frd, seed) -> tuple[tuple, bool]:
         """IK with graceful workspace edges: pull an unreachable target towards the shoulder.

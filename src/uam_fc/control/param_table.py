@@ -104,6 +104,10 @@ PARAMS: tuple[Param, ...] = (
        mavlink="MANIP_JNT_AMAX"),
     _P("arm", "workspace_margin", 0.02, "", "Fraction of the reach kept free at the edge", ge=0.0, lt=0.5,
        mavlink="MANIP_WS_MARGIN"),
+    _P("arm", "joint_trim_rate", 2.0, "1/s", "Joint trim: rate the servos' sag is taken out; 0 off", ge=0.0,
+       le=20.0, mavlink="MANIP_TRIM_RATE"),
+    _P("arm", "joint_trim_max", 0.15, "rad", "Joint trim: largest correction per joint", ge=0.0, le=0.5,
+       mavlink="MANIP_TRIM_MAX"),
     # contact (admittance)
     _P("contact", "force_kp", 0.0, "m/N", "Admittance proportional gain", ge=0.0, mavlink="CONT_FORCE_KP"),
     _P("contact", "force_ki", 0.004, "m/(N s)", "Admittance integral gain", ge=0.0, mavlink="CONT_FORCE_KI"),

@@ -90,7 +90,8 @@ class ArmControlParams:
     chosen to keep when the mission commands the end effector only; ``yaw`` (rad) the
     vehicle's yaw then; ``max_joint_speed`` (rad/s) and ``max_joint_accel`` (rad/s^2)
     limit the setpoints; ``workspace_margin`` (fraction of reach) pulls unreachable
-    targets inside the workspace.
+    targets inside the workspace; ``joint_trim_rate`` (1/s, 0 off) and ``joint_trim_max``
+    (rad) close the joint loop on the measured angles (:mod:`uam_fc.control.joint_trim`).
     """
 
     comfort_frd: np.ndarray
@@ -98,6 +99,8 @@ class ArmControlParams:
     max_joint_speed: float
     max_joint_accel: float
     workspace_margin: float
+    joint_trim_rate: float
+    joint_trim_max: float
 
 
 @dataclass(frozen=True, slots=True)
