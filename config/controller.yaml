@@ -35,7 +35,7 @@ position:                # Eq. 7, immersion and invariance; mass is set from the
   d_hat_max: 10.0            # N, clamp of the estimate the law uses (and of the PID integrator's force)
 torque_kf:               # disturbance-torque Kalman filter on the rotational dynamics
   gyro_noise_std: 0.005      # rad/s
-  torque_noise_density: 0.05 # N m / sqrt(s), random walk of the disturbance
+  torque_noise_density: 0.3  # N m / sqrt(s), random walk of the disturbance (tuned on mission 1, seeds 0-3)
   rate_noise_density: 0.02   # rad/s / sqrt(s)
   actuator_time_constant: 0.02   # s, motor lag applied to the commanded torque
   backend: numpy             # numpy: the KF equations on floats (20 us); filterpy: the same
