@@ -58,8 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._vectors import as_floats
-from .position import PositionParams, PositionResult, ThrustLimits, _raise_nonfinite, thrust_and_attitude
+from .position import PositionParams, PositionResult, ThrustLimits, position_inputs, thrust_and_attitude
 
 __all__ = ["PositionPidStatus", "PositionPidController"]
 
@@ -142,23 +141,8 @@ class PositionPidController:
         Raises ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0``.
         """
         p = self.params
-        px, py, pz = as_floats(p_ned, 3, "p_ned")
-        vx, vy, vz = as_floats(v_ned, 3, "v_ned")
-        pdx, pdy, pdz = as_floats(p_d_ned, 3, "p_d_ned")
-        vdx, vdy, vdz = as_floats(v_d_ned, 3, "v_d_ned")
-        adx, ady, adz = as_floats(a_d_ned, 3, "a_d_ned")
-        if f_ff_ned is None:
-            fx = fy = fz = 0.0
-        else:
-            fx, fy, fz = as_floats(f_ff_ned, 3, "f_ff_ned")
-        yaw_d = float(yaw_d)
-        dt = float(dt)
-        total = px + py + pz + vx + vy + vz + pdx + pdy + pdz + vdx + vdy + vdz + adx + ady + adz + fx + fy + fz + yaw_d
-        if not math.isfinite(total):
-            _raise_nonfinite(p_ned=p_ned, v_ned=v_ned, p_d_ned=p_d_ned, v_d_ned=v_d_ned, a_d_ned=a_d_ned,
-                             f_ff_ned=f_ff_ned, yaw_d=yaw_d)
-        if not (dt > 0.0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be finite and > 0 s, got {dt}")
+        ((px, py, pz), (vx, vy, vz), (pdx, pdy, pdz), (vdx, vdy, vdz), (adx, ady, adz), (fx, fy, fz), yaw_d,
+         dt) = position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned)
 
         lam, k_p, k_i = p.lam, p.k_p, p.k_i
         nu = self._nu
