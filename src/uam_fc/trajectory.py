@@ -556,28 +556,24 @@ class MissionSequencer:
                     self._approach_failed(t0 + ph.duration)
                     continue
                 break
-            if ph.name == "settle":  # after an ee_path's retract: the vehicle back at its reference
-                # (without a measured position there is nothing to wait for)
-                if vehicle_p_ned is None or _dist(vehicle_p_ned, self._veh) <= self._ee["step"].release_tolerance:
+            if ph.name in ("settle", "wait"):
+                # waiting for the vehicle: after an ee_path's retract (settle: back at its
+                # reference; without a measured position there is nothing to wait for) or at
+                # the end of a step with a tolerance (wait)
+                if ph.name == "settle":
+                    tol = self._ee["step"].release_tolerance
+                    arrived = vehicle_p_ned is None or _dist(vehicle_p_ned, self._veh) <= tol
+                else:
+                    arrived = vehicle_p_ned is not None and _dist(vehicle_p_ned, self._wait_target) <= self._wait_tol
+                if arrived:
                     self._end_step(t)
                     continue
                 if tau >= ph.duration:
-                    self._warnings.append(
-                        f"{self._label()}: vehicle not within {self._ee['step'].release_tolerance} m of its reference "
-                        f"{ph.duration} s after the retract; continuing"
-                    )
-                    self._end_step(t0 + ph.duration)
-                    continue
-                break
-            if ph.name == "wait":
-                if vehicle_p_ned is not None and _dist(vehicle_p_ned, self._wait_target) <= self._wait_tol:
-                    self._end_step(t)
-                    continue
-                if tau >= ph.duration:
-                    self._warnings.append(
-                        f"{self._label()}: not within {self._wait_tol} m of {list(self._wait_target)} "
-                        f"{ph.duration} s after its profile ended; continuing"
-                    )
+                    what = (f"vehicle not within {tol} m of its reference {ph.duration} s after the retract"
+                            if ph.name == "settle" else
+                            f"not within {self._wait_tol} m of {list(self._wait_target)} "
+                            f"{ph.duration} s after its profile ended")
+                    self._warnings.append(f"{self._label()}: {what}; continuing")
                     self._end_step(t0 + ph.duration)
                     continue
                 break
