@@ -246,6 +246,7 @@ class FlightController:
         self.torque_kf.reset()
         self.nav.reset()
         self.joint_trim.reset()
+        self._trim_t_s = None  # time of the arm state the trim last integrated
         self.tick = 0
         self.t_last = None
         self.t_outer = None
@@ -542,8 +543,10 @@ class FlightController:
         else:
             self.qddot_ref = [0.0, 0.0, 0.0]
         trim = self.joint_trim
-        if trim.rate > 0.0 and self.q_sp is not None:
+        if trim.rate > 0.0 and self.q_sp is not None and a.t_s != self._trim_t_s:
+            # once per new arm state: a stale one (the arm link lost) says nothing new
             trim.update(self._servo_miss(a.q, R, sp), dt)
+            self._trim_t_s = a.t_s
         self.q_sp = q_new
         self.qdot_sp = qdot_new
         q_cmd = trim.apply(q_new) if trim.rate > 0.0 else q_new
