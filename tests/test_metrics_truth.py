@@ -73,6 +73,7 @@ def _log(n: int, **cols) -> dict[str, np.ndarray]:
         "tau_est_frd": np.zeros((n, 3)),
         "tau_true_frd": np.zeros((n, 3)),
         "tau_est_total_frd": np.zeros((n, 3)),
+        "tau_nonrotor_true_frd": np.zeros((n, 3)),
     }
     for k, v in cols.items():
         log[k] = np.asarray(v)
@@ -221,21 +222,17 @@ def test_hold_is_null_without_a_stationary_second():
 # ----------------------------------------------------------------------------------
 # Torque
 # ----------------------------------------------------------------------------------
-def test_torque_uses_the_non_rotor_truth_when_logged_and_names_it():
+def test_torque_scores_the_whole_estimate_against_the_non_rotor_truth():
     n = 100
     log = _log(n)
-    log["tau_true_frd"][:, 0] = 0.3  # environment only
-    log["tau_est_frd"][:, 0] = 0.3
-    m = _metrics(log)
-    assert (m["torque_truth"], m["torque_estimate"]) == ("tau_true_frd", "tau_est_frd")
-    assert m["torque_estimate_rmse_nm"] == 0.0  # identical columns
+    log["tau_true_frd"][:, 0] = 0.3  # the environment-only pair is not what is scored
+    log["tau_est_frd"][:, 0] = 0.7
     log["tau_nonrotor_true_frd"] = np.tile((0.3, 0.1, 0.0), (n, 1))  # arm reaction included
     log["tau_est_total_frd"] = np.tile((0.3, 0.0, 0.0), (n, 1))
     log["airborne"][:50] = False  # ground samples are not scored
     log["tau_est_total_frd"][:50, 1] = 5.0
     world = World(ground=Ground(z_ned=0.0), disturbances=(Disturbance(t_start=0.2),))
     m = _metrics(log, world)
-    assert (m["torque_truth"], m["torque_estimate"]) == ("tau_nonrotor_true_frd", "tau_est_total_frd")
     assert m["torque_estimate_rmse_nm"] == pytest.approx(0.1, rel=ulps(16))
     assert m["torque_step_error_0p5s_nm"] == pytest.approx(0.1, rel=ulps(16))  # row 70, airborne
 
@@ -469,6 +466,5 @@ def test_in_process_run_logs_plant_time_phase_and_total_torque_estimate(tmp_path
     # stopped early: not completed, though nothing failed
     assert m["sequencer_done"] is False and m["completed"] is False and m["failures"] == []
     assert m["samples"] == log["t"].size >= 0.99 * m["samples_expected"]
-    assert m["torque_truth"] == ("tau_nonrotor_true_frd" if "tau_nonrotor_true_frd" in log else "tau_true_frd")
     assert m["phases"]["move"]["samples"] == log["t"].size
     assert M.DIVERGED_M == 0.5 and M.EE_ERROR_LIMIT_M == 0.05 and M.ARM_UNREACHABLE_S == 0.5

@@ -47,8 +47,8 @@ def test_mission1_completes_and_writes_outputs(m1):
                 "wall_time_s", "real_time_factor", "samples", "samples_expected", "pos_rms_error_m",
                 "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m", "ee_normal_offset_max_m",
                 "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
-                "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction", "torque_truth",
-                "torque_estimate", "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm", "phases"):
+                "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction",
+                "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm", "phases"):
         assert key in on_disk, key
     assert on_disk["samples"] >= 0.99 * on_disk["samples_expected"]
     assert set(on_disk["phases"]) == {"move", "hold", "done"}
@@ -79,8 +79,8 @@ def test_mission1_without_estimator_is_at_least_ten_times_worse(m1, m1_ablation)
     a = m1_ablation.metrics
     assert a["completed"] is True, a["failures"]
     assert a["estimator"] is False
-    # Scored on the same truth as the run with estimators: its estimate is zero.
-    assert a["torque_truth"] == m1.metrics["torque_truth"]
+    # Scored on the same truth as the run with estimators (metrics.TORQUE_TRUTH): its estimate is zero.
+    assert not np.any(m1_ablation.log["tau_est_total_frd"])
     assert a["torque_estimate_rmse_nm"] > m1.metrics["torque_estimate_rmse_nm"]
     assert a["disturbance_max_deviation_m"] >= 10.0 * m1.metrics["disturbance_max_deviation_m"]
 

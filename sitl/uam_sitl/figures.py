@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import torque_columns
+from .metrics import TORQUE_ESTIMATE, TORQUE_TRUTH
 
 __all__ = ["write_figures"]
 
@@ -62,8 +62,8 @@ def write_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list
     plt.close(fig)
 
     # 3. Estimated against true disturbance torque (FRD; the pair the metrics score) and force (NED).
-    truth, est = torque_columns(log)
-    truth_label = "true non-rotor torque" if truth == "tau_nonrotor_true_frd" else "true (tool wrench about CoM)"
+    truth, est = TORQUE_TRUTH, TORQUE_ESTIMATE
+    truth_label = "true non-rotor torque"
     fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
     for i, name in enumerate("xyz"):
         axes[i, 0].plot(t, log[truth][:, i], label=truth_label)

@@ -51,10 +51,7 @@ Metrics
   arm reaction, environment, payload; FRD, about the body CoM) and ``tau_est`` the
   controller's whole estimate of it (``tau_est_total_frd``: Kalman filter plus RNEA
   feedforward). Every configuration is scored on this truth: a controller without an
-  estimate scores its zero. Logs without the plant's column (before the plant logs it)
-  fall back to the environment-only pair: ``tau_true_frd`` (the tool wrench about the
-  CoM) against ``tau_est_frd`` (the estimate beyond the arm model). ``torque_truth`` and
-  ``torque_estimate`` name the columns used.
+  estimate scores its zero.
 * ``torque_step_error_0p5s_nm``: that error :data:`TORQUE_STEP_DELAY_S` after the first
   disturbance starts (null without disturbances).
 * ``phases``: for each phase name present, ``samples`` and, over that phase's samples of the
@@ -99,7 +96,8 @@ from .world import World
 
 __all__ = [
     "compute_metrics",
-    "torque_columns",
+    "TORQUE_TRUTH",
+    "TORQUE_ESTIMATE",
     "CONTACT_FORCE_MIN_N",
     "HOLD_STILL_M",
     "HOLD_MIN_S",
@@ -135,7 +133,7 @@ _PHASE_KEYS = ("samples", "ee_rms_error_m", "ee_max_error_m", "pos_max_error_m",
 _METRIC_KEYS = (
     "samples", "samples_expected", "pos_rms_error_m", "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m",
     "ee_normal_offset_max_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
-    "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction", "torque_truth", "torque_estimate",
+    "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction",
     "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm",
 )
 
@@ -159,11 +157,9 @@ def _clean(v):
     return v
 
 
-def torque_columns(log: dict) -> tuple[str, str]:
-    """``(truth, estimate)``: the log columns the torque metrics compare (module docstring)."""
-    if "tau_nonrotor_true_frd" in log:
-        return "tau_nonrotor_true_frd", "tau_est_total_frd"
-    return "tau_true_frd", "tau_est_frd"
+# The log columns the torque metrics compare (module docstring): the plant's true non-rotor
+# torque and the controller's whole estimate of it.
+TORQUE_TRUTH, TORQUE_ESTIMATE = "tau_nonrotor_true_frd", "tau_est_total_frd"
 
 
 def compute_metrics(log: dict[str, np.ndarray], mission: MissionPlan, world: World, *, sim_time_s: float,
@@ -295,15 +291,14 @@ class _Samples:
         }
 
     def torque(self, world: World) -> dict:
-        truth, est = torque_columns(self.log)
-        err = np.linalg.norm(np.asarray(self.log[est], dtype=float) - np.asarray(self.log[truth], dtype=float), axis=1)
+        err = np.linalg.norm(np.asarray(self.log[TORQUE_ESTIMATE], dtype=float)
+                             - np.asarray(self.log[TORQUE_TRUTH], dtype=float), axis=1)
         starts = [d.t_start for d in world.disturbances]
         step = None
         if starts:
             k = int(np.searchsorted(self.t, min(starts) + TORQUE_STEP_DELAY_S))
             step = float(err[k]) if k < self.t.size else None
-        return {"torque_truth": truth, "torque_estimate": est, "torque_estimate_rmse_nm": _rms(err[self.airborne]),
-                "torque_step_error_0p5s_nm": step}
+        return {"torque_estimate_rmse_nm": _rms(err[self.airborne]), "torque_step_error_0p5s_nm": step}
 
     def phases(self) -> dict:
         out = {}
