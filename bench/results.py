@@ -24,6 +24,7 @@ import json
 import math
 import os
 import shutil
+import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -96,12 +97,8 @@ def _run(job: tuple) -> tuple:
 
 
 def _stats(values: list) -> tuple[float | None, float | None]:
-    v = sorted(x for x in values if x is not None and math.isfinite(x))
-    if not v:
-        return None, None
-    n = len(v)
-    med = v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2])
-    return med, v[-1]
+    v = [x for x in values if x is not None and math.isfinite(x)]
+    return (statistics.median(v), max(v)) if v else (None, None)
 
 
 def _cell(values: list, scale: float, pattern: str) -> str:
