@@ -45,6 +45,7 @@ class RunOptions:
     progress: bool = True
     write_figures: bool = True
     max_time_s: float | None = None  # stop early (tests); the run then does not complete
+    max_wall_s: float | None = None  # wall-time limit (campaigns); a run stopped by it has wall_time_limit true
 
 
 @dataclass(frozen=True)
@@ -134,7 +135,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     k = 0
     tick = 0
     t_wall0 = time.perf_counter()
-    safety_stop = False
+    safety_stop = wall_stop = False
+    max_wall = opts.max_wall_s
     while True:
         t = plant.t_s
         if k % fc_div == 0:
@@ -153,13 +155,18 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 )
             out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
             odo = imu = arm_meas = None
-            if due or ref.done:
+            # Rows start once the controller has computed a reference of its own (its first
+            # outer-loop tick after the first odometry): before that its p_ref is not one.
+            if (due or ref.done) and fc.t_outer is not None:
                 row = fc_log_row(fc, ref, t, out.actuators.motors)
                 row.update(plant_log_row(plant))
                 log.add(row)
                 progress.update(t)
                 if _diverged(row["p_ned"], fc.p_ref_ned):
                     safety_stop = True
+                    break
+                if max_wall is not None and time.perf_counter() - t_wall0 > max_wall:
+                    wall_stop = True
                     break
             tick += 1
             if ref.done or t >= t_limit:
@@ -187,6 +194,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
         "estimator": bool(feats.torque_estimator or feats.force_estimator),
         "seed": seed,
         "safety_stop": safety_stop,
+        "wall_time_limit": wall_stop,
         "sim_time_s": float(plant.t_s),
         "wall_time_s": wall,
         "real_time_factor": float(plant.t_s) / wall if wall > 0 else None,
@@ -195,7 +203,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     a, b = fc.outer_div, fc.arm_div
     log_hz = cp.rates.inner_hz * (1.0 / a + 1.0 / b - 1.0 / math.lcm(a, b))
     metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics,
-                            sequencer_done=bool(ref is not None and ref.done and not safety_stop),
+                            sequencer_done=bool(ref is not None and ref.done and not safety_stop and not wall_stop),
                             log_hz=log_hz, figures=opts.write_figures,
                             extra={"sequencer_warnings": list(seq.status().warnings)})
     out_dir = Path(opts.out_dir)
