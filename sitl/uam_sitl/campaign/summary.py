@@ -64,8 +64,8 @@ __all__ = [
 Z95 = 1.959963984540054
 #: numpy.percentile's method for every percentile here.
 PERCENTILE_METHOD = "linear"
-#: Row-schema columns that are never metrics (``seed`` and ``real_time_factor``'s sibling
-#: ``wall_time_s`` included); ``vary.*`` columns are excluded too.
+#: Row-schema columns that are never metrics (``wall_time_s`` is reported under ``cost``);
+#: ``vary.*`` columns are excluded too.
 NON_METRIC_COLUMNS = frozenset({
     "run", "index", "grid", "variant", "seed", "status", "completed", "failure_kinds", "failures", "error",
     "wall_time_s", "worker_host", "worker_pid",
