@@ -80,6 +80,11 @@ class Progress:
             self.stream.flush()
 
 
+def run_folder(out: Path, run: int) -> Path:
+    """Where a kept run's documents, log and figures go (``--keep all``, the worst K)."""
+    return (Path(out) / "runs" / str(run)).resolve()
+
+
 def _identity(spec: CampaignSpec) -> dict:
     return {"campaign": str(spec.file), "name": spec.name, "sha256": spec.text_sha, "runs_total": spec.n_total}
 
@@ -117,7 +122,7 @@ def run_campaign(spec: CampaignSpec, opts: CampaignOptions) -> dict:
     if opts.transport:
         tasks = [replace(t, transport=opts.transport) for t in tasks]
     if keep[0] == "all":
-        tasks = [replace(t, out_dir=str((out / "runs" / f"{t.run:06d}").resolve()), figures=True) for t in tasks]
+        tasks = [replace(t, out_dir=str(run_folder(out, t.run)), figures=True) for t in tasks]
     todo = [t for t in tasks if existing.get(t.run, {}).get("scenario_sha") != t.scenario_sha]
     stale = [t.run for t in todo if t.run in existing]
     store.write_identity(_identity(spec))
@@ -146,7 +151,7 @@ def run_campaign(spec: CampaignSpec, opts: CampaignOptions) -> dict:
         progress.close()
         store.write_tables(list(rows.values()))
     wall = time.perf_counter() - t0
-    campaign = {**_identity(spec), "file": str(spec.file), "seed": spec.seed, "out_dir": str(out),
+    campaign = {**_identity(spec), "file": str(spec.file), "seed": spec.seed, "out": str(out),
                 "runs_selected": len(ids), "runs_on_disk": len(rows), "complete": len(rows) == spec.n_total,
                 "interrupted": interrupted, "executor": f"dask {opts.dask}" if opts.dask else f"local pool x {opts.workers}",
                 "workers": opts.workers, "wall_time_s": wall, "runs_flown_now": progress.done}
@@ -174,11 +179,10 @@ def _figure_metrics(spec: CampaignSpec) -> list[str] | None:
 
 
 def _replay_worst(spec: CampaignSpec, worst: list[dict], rows: dict, out: Path, opts: CampaignOptions) -> dict:
-    """Fly the worst runs again with their logs and figures kept (``worst/RUN/``), and check
+    """Fly the worst runs again with their logs and figures kept (``runs/RUN/``), and check
     that each gives the row it gave in the campaign (the runs are deterministic)."""
     ids = [w["run"] for w in worst]
-    tasks = [replace(t, out_dir=str((out / "worst" / f"{t.run:06d}").resolve()), figures=True)
-             for t in build_tasks(spec, ids, validate=False)]
+    tasks = [replace(t, out_dir=str(run_folder(out, t.run)), figures=True) for t in build_tasks(spec, ids, validate=False)]
     if opts.transport:
         tasks = [replace(t, transport=opts.transport) for t in tasks]
     mismatched = []
@@ -187,4 +191,5 @@ def _replay_worst(spec: CampaignSpec, worst: list[dict], rows: dict, out: Path, 
         diff = sorted(k for k in set(old) | set(row) if k not in NONDETERMINISTIC and old.get(k) != row.get(k))
         if diff:
             mismatched.append({"run": row["run"], "columns": diff[:10]})
-    return {"runs": ids, "folder": str(out / "worst"), "identical": not mismatched, "mismatched": mismatched}
+    return {"runs": ids, "folders": [str(run_folder(out, r)) for r in ids], "identical": not mismatched,
+            "mismatched": mismatched}

@@ -644,6 +644,12 @@ def render_markdown(summary: dict) -> str:
         if w["error"]:
             L.append(f"- error: `{w['error']}`")
         L += ["", "```sh", *w["replay"], "```", ""]
+    wr = s.get("worst_replay")
+    if wr:
+        same = ("each gave the same row again (every column but wall time and worker)" if wr["identical"] else
+                "**not all gave the same row again**: " + "; ".join(
+                    f"run {m['run']}: {', '.join(m['columns'])}" for m in wr["mismatched"]))
+        L += [f"These runs were flown again with their logs and mission figures kept in `runs/RUN/`: {same}.", ""]
     c = s["cost"]
     L += ["## Cost", "",
           f"Wall time of {c['n']} runs: {_fmt(c['wall_time_total_s'])} s in total "
