@@ -1,34 +1,41 @@
 #!/usr/bin/env python3
-"""Regenerate the README's results: the ablation ladder over many plant seeds.
+"""Regenerate the README's results from the shipped campaigns (``campaigns/*.yaml``).
 
-Flies mission 1 and mission 2 in-process for every preset of the ablation ladder
-(``uam_fc.control.ablation``) on the nominal plant and on the ``model_errors`` plant
-(``config/plants/``), each over a range of plant seeds, on a process pool. Every cell of the
-tables is the median and the worst over the seeds. It writes ``out/results/results.json``
-(every run's metrics), copies the figures of one reference run to ``docs/figures/`` and
-rewrites the text between the ``<!-- results:begin -->`` and ``<!-- results:end -->``
-markers of README.md (neither with ``--no-readme``).
+Flies each campaign with the campaign runner (``uam-campaign``'s driver: a process pool,
+every run stored as it finishes, so a second call only tabulates) and rewrites the text
+between the ``<!-- results:begin -->`` and ``<!-- results:end -->`` markers of README.md:
 
-Seeds: the report uses seeds 10000-10009, which no tuning looked at; tune on 0-999
-(``--seeds 0:10 --no-readme``).
+* the ablation ladder (``campaigns/ablation.yaml``: 7 presets x 2 plants x 2 missions x 10
+  seeds), every cell the median and, in brackets, the p95 over the seeds, and the
+  evaluation issue's targets on the medians;
+* one line per campaign: success rate with its 95 % Wilson interval, median / p95 / max of
+  its main metrics, and whether its own ``pass:`` criteria hold.
 
-    .venv/bin/python bench/results.py                      # 7 x 2 x 2 x 10 runs, ~20 min on 2 cores
-    .venv/bin/python bench/results.py --seeds 0:10 --no-readme --ablations thesis,full
-    .venv/bin/python bench/results.py --from-json out/results/results.json   # re-tabulate, no flying
+It copies the mission figures of the worst run of ``mission1_seeds`` and ``mission2_seeds``
+and a few campaign figures to ``docs/figures/`` (not with ``--no-readme``).
+
+Seeds: the shipped campaigns use report seeds from 10000 on, which no tuning looked at.
+``--tuning`` flies the same campaigns on seeds from 0 (into ``out/campaigns-tuning/``,
+never into the README).
+
+    .venv/bin/python bench/results.py                               # every campaign (~2 h on 2 cores)
+    .venv/bin/python bench/results.py --campaigns ablation          # one of them
+    .venv/bin/python bench/results.py --tuning --campaigns mission2_seeds
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 import math
 import os
 import shutil
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
@@ -36,10 +43,10 @@ sys.path.insert(0, str(ROOT / "sitl"))
 
 from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
 
-MISSIONS = {"mission1": ROOT / "config/missions/mission1.yaml", "mission2": ROOT / "config/missions/mission2.yaml"}
-PLANTS = {"nominal": ROOT / "config/plants/nominal.yaml", "model_errors": ROOT / "config/plants/model_errors.yaml"}
+CAMPAIGNS = ("ablation", "mission1_seeds", "mission2_seeds", "disturbance_hold", "contact_any_surface")
+PLANTS = ("nominal", "model_errors")
 LADDER = ("pd", "pid", "kf", "ii", "thesis", "thesis+ff", "full")
-REPORT_SEEDS = range(10000, 10010)
+REPORT_SEED = 10000  # the shipped campaigns' seed: report seeds from here on
 
 # (metric, header, scale, format) per mission; every one is "smaller is better".
 COLUMNS = {
@@ -79,39 +86,33 @@ TARGETS = [
 M2_FORCE_N = 2.0  # mission 2's commanded force, for the impact ratio
 
 
-def _run(job: tuple) -> tuple:
-    """One run in a worker process: returns the job and its metrics (or the error)."""
-    mission, plant, ablation, seed, out_dir, figures = job
-    from uam_sitl.runner import RunOptions, run_mission
-
-    t0 = time.perf_counter()
-    try:
-        res = run_mission(MISSIONS[mission], RunOptions(
-            seed=seed, ablation=ablation, plant_path=PLANTS[plant], out_dir=Path(out_dir), progress=False,
-            write_figures=figures))
-        m = dict(res.metrics)
-    except Exception as exc:  # a run that raises is a failed run, not a crashed table
-        m = {"completed": False, "failures": [{"kind": "exception", "t_s": None, "detail": repr(exc)}]}
-    m["wall_s"] = time.perf_counter() - t0
-    return job, m
+def _finite(values: list) -> list[float]:
+    return [float(x) for x in values if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)]
 
 
 def _stats(values: list) -> tuple[float | None, float | None]:
-    v = [x for x in values if x is not None and math.isfinite(x)]
+    """Median and worst (max) of the finite values."""
+    v = _finite(values)
     return (statistics.median(v), max(v)) if v else (None, None)
 
 
+def _p95(values: list) -> float | None:
+    """The 95th percentile, as the campaign summary takes it (numpy, linear)."""
+    v = _finite(values)
+    return float(np.percentile(v, 95.0, method="linear")) if v else None
+
+
 def _cell(values: list, scale: float, pattern: str) -> str:
-    med, worst = _stats(values)
+    med, p95 = _stats(values)[0], _p95(values)
     if med is None:
         return "-"
-    return f"{pattern.format(med * scale)} ({pattern.format(worst * scale)})"
+    return f"{pattern.format(med * scale)} ({pattern.format(p95 * scale)})"
 
 
 def tables(runs: list[dict], ablations, plants, n_seeds: int) -> str:
     lines = []
     for mission, cols in COLUMNS.items():
-        lines.append(f"**{mission}**, median (worst) of {n_seeds} seeds:")
+        lines.append(f"**{mission}**, median (p95) of {n_seeds} seeds:")
         lines.append("")
         head = ["plant", "ablation", "ok", *(c[1] for c in cols), f"{HEADLINE[mission].split('_')[0]} / pid"]
         lines.append("| " + " | ".join(head) + " |")
@@ -144,7 +145,7 @@ def failures_text(runs: list[dict]) -> str:
 
 
 def targets_text(runs: list[dict]) -> str:
-    lines = ["| preset | mission | plant | target | median | worst | met (median) |", "|---|---|---|---|---|---|---|"]
+    lines = ["| preset | mission | plant | target | median | p95 | worst | met (median) |", "|---|---|---|---|---|---|---|---|"]
     for ab, mission, plant, key, bound, what in TARGETS:
         for pl in ((plant,) if plant else ("nominal", "model_errors")):
             rs = [r["metrics"] for r in runs if r["ablation"] == ab and r["mission"] == mission and r["plant"] == pl]
@@ -159,10 +160,11 @@ def targets_text(runs: list[dict]) -> str:
                 scale, pat = (1e3, "{:.2f} mm") if key.endswith("_m") else (1.0, "{:.3f} N")
             med, worst = _stats(vals)
             if med is None:
-                lines.append(f"| `{ab}` | {mission} | {pl} | {what} | - | - | no data |")
+                lines.append(f"| `{ab}` | {mission} | {pl} | {what} | - | - | - | no data |")
                 continue
             lines.append(f"| `{ab}` | {mission} | {pl} | {what} | {pat.format(med * scale)} | "
-                         f"{pat.format(worst * scale)} | {'yes' if med <= bound else '**no**'} |")
+                         f"{pat.format(_p95(vals) * scale)} | {pat.format(worst * scale)} | "
+                         f"{'yes' if med <= bound else '**no**'} |")
     return "\n".join(lines)
 
 
@@ -186,74 +188,34 @@ def full_vs_thesis_text(runs: list[dict]) -> str:
     return "`full` does **not** beat `thesis` on: " + "; ".join(worse) + "."
 
 
-def parse_seeds(text: str) -> range:
-    a, _, b = text.partition(":")
-    return range(int(a), int(b)) if b else range(int(a), int(a) + 1)
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default=f"{REPORT_SEEDS.start}:{REPORT_SEEDS.stop}",
-                    help="plant seeds A:B (half open; default %(default)s, the report seeds)")
-    ap.add_argument("--ablations", default=",".join(LADDER), help="comma-separated presets (default: the ladder)")
-    ap.add_argument("--missions", default=",".join(MISSIONS))
-    ap.add_argument("--plants", default=",".join(PLANTS))
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", type=Path, default=ROOT / "out" / "results")
-    ap.add_argument("--no-readme", action="store_true", help="print the tables, do not edit README.md")
-    ap.add_argument("--from-json", type=Path, default=None, metavar="FILE",
-                    help="tabulate the runs of an earlier results.json instead of flying them")
-    args = ap.parse_args()
-    seeds = parse_seeds(args.seeds)
-    ablations = args.ablations.split(",")
-    missions = args.missions.split(",")
-    plants = args.plants.split(",")
-    ref = ("nominal", "full", seeds.start)  # the run whose figures go into docs/figures
-    jobs = []
-    for mission in missions:
-        for plant in plants:
-            for ab in ablations:
-                for seed in seeds:
-                    out = args.out / f"{mission}-{plant}-{ab}-{seed}"
-                    jobs.append((mission, plant, ab, seed, str(out), (plant, ab, seed) == ref))
-    if args.from_json is not None:
-        meta = args.from_json.with_name("results_meta.json")
-        how = json.loads(meta.read_text()).get("how") if meta.exists() else None
-        return tabulate(json.loads(args.from_json.read_text()), args, seeds, ablations, plants, missions, how)
-    calib = [calibration_us()]
-    t0 = time.perf_counter()
-    runs = []
-    with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        for k, (job, m) in enumerate(ex.map(_run, jobs), 1):
-            mission, plant, ab, seed, out, _ = job
-            runs.append({"mission": mission, "plant": plant, "ablation": ab, "seed": seed, "metrics": m})
-            fails = ",".join(f.get("kind", "?") for f in m.get("failures") or []) or "-"
-            print(f"[{k}/{len(jobs)}] {mission} {plant} {ab} seed {seed}: completed {m.get('completed')} "
-                  f"failures {fails} ({m['wall_s']:.1f} s)", flush=True)
-    wall = time.perf_counter() - t0
-    calib.append(calibration_us())
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.json").write_text(json.dumps(runs, indent=1, default=str) + "\n")
-    for mission in missions if not args.no_readme else ():
-        src = args.out / f"{mission}-nominal-full-{seeds.start}"
-        if src.is_dir():
-            dest = ROOT / "docs" / "figures"
-            dest.mkdir(parents=True, exist_ok=True)
-            for png in src.glob("*.png"):
-                shutil.copy(png, dest / f"{mission}_{png.name}")
-    how = (f"{len(jobs)} runs in {wall / 60:.1f} min on {args.workers} workers; calibration "
-           f"{min(calib):.1f}-{max(calib):.1f} us (~10.6 us when quiet)")
-    (args.out / "results_meta.json").write_text(json.dumps({"how": how}) + "\n")
-    return tabulate(runs, args, seeds, ablations, plants, missions, how)
+def ladder_runs(rows: list[dict]) -> list[dict]:
+    """The ablation campaign's rows in the ladder tables' shape (variant "mission/preset/plant")."""
+    out = []
+    for r in rows:
+        mission, ablation, plant = r["variant"].split("/")
+        m = dict(r)
+        m["completed"] = bool(r.get("completed")) and r.get("status") == "ok"
+        m["failures"] = _failures(r)
+        out.append({"mission": mission, "plant": plant, "ablation": ablation, "seed": r["seed"], "metrics": m})
+    return out
 
 
-def tabulate(runs: list[dict], args, seeds: range, ablations, plants, missions, how: str | None) -> int:
-    """Print the tables of ``runs`` and (unless ``--no-readme``) write them into README.md."""
-    runs = [r for r in runs if r["ablation"] in ablations and r["plant"] in plants and r["mission"] in missions
-            and r["seed"] in seeds]
-    seed_note = ("report seeds: no tuning looked at them" if seeds.start >= REPORT_SEEDS.start else "tuning seeds")
-    text = "\n".join([
-        tables(runs, ablations, plants, len(seeds)),
+def _failures(row: dict) -> list:
+    import json
+
+    try:
+        return json.loads(row.get("failures") or "[]")
+    except ValueError:
+        return []
+
+
+def ladder_text(rows: list[dict]) -> str:
+    runs = ladder_runs(rows)
+    seeds = sorted({r["seed"] for r in runs})
+    return "\n".join([
+        tables(runs, LADDER, PLANTS, len(seeds)),
         "Targets of the evaluation issue, on the medians:",
         "",
         targets_text(runs),
@@ -262,20 +224,115 @@ def tabulate(runs: list[dict], args, seeds: range, ablations, plants, missions, 
         "",
         failures_text(runs),
         "",
-        f"Seeds {seeds.start}-{seeds.stop - 1} ({seed_note})" + (f"; {how}." if how else "."),
+        f"Plant seeds {seeds[0]}-{seeds[-1]}" + (" (report seeds: no tuning looked at them)."
+                                                 if seeds[0] >= REPORT_SEED else " (tuning seeds)."),
     ])
+
+
+def campaigns_text(results: list[tuple]) -> str:
+    """One line per campaign: success, its main metrics, its pass criteria."""
+    from uam_sitl.campaign.summary import metric_unit
+
+    lines = ["| campaign | runs | success [95 % interval] | main metrics: median / p95 / max | own pass criteria |",
+             "|---|---|---|---|---|"]
+    for spec, summary in results:
+        lo, hi = summary.get("wilson95") or (float("nan"), float("nan"))
+        rate = summary.get("success_rate")
+        succ = "-" if rate is None else f"{100 * rate:.1f} % [{100 * lo:.1f}-{100 * hi:.1f}]"
+        cells = []
+        for k in summary.get("key_metrics") or []:
+            st = (summary.get("metrics") or {}).get(k)
+            if not st or st.get("median") is None:
+                continue
+            unit, scale = metric_unit(k)
+            cells.append(f"`{k}` {st['median'] * scale:.3g} / {st['p95'] * scale:.3g} / {st['max'] * scale:.3g} {unit}")
+        crit = summary.get("pass") or []
+        held = sum(bool(c.get("holds")) for c in crit)
+        crit_text = "none" if not crit else (f"{held} of {len(crit)} hold" + ("" if held == len(crit) else ": fails " + "; ".join(
+            f"`{c['text']}` ({_value(c.get('value'))})" for c in crit if not c.get("holds"))))
+        lines.append(f"| `{spec.name}` ({spec.runs} draws x {len(spec.variants)} variants, seed {spec.seed}) | "
+                     f"{summary.get('n')} | {succ} | {'<br>'.join(cells) or '-'} | {crit_text} |")
+    return "\n".join(lines)
+
+
+def _value(v) -> str:
+    return "no value" if v is None else f"{v:.4g}"
+
+
+def _copy_figures(out_root: Path, results: list[tuple]) -> None:
+    dest = ROOT / "docs" / "figures"
+    dest.mkdir(parents=True, exist_ok=True)
+    for spec, summary in results:
+        if spec.name in ("mission1_seeds", "mission2_seeds") and summary.get("worst"):
+            mission = spec.name.split("_")[0]
+            src = out_root / spec.name / "runs" / str(summary["worst"][0]["run"])
+            for png in src.glob("*.png"):
+                shutil.copy(png, dest / f"{mission}_{png.name}")
+        for name in FIGURES.get(spec.name, ()):
+            src = out_root / spec.name / "figures" / name
+            if src.exists():
+                shutil.copy(src, dest / f"{spec.name}_{name}")
+
+
+#: Campaign figures shown in the README (copied to docs/figures/<campaign>_<name>).
+FIGURES = {
+    "contact_any_surface": ("success_vs_surface.tilt_deg.png", "cdf_ee_rms_error_m.png"),
+    "disturbance_hold": ("cdf_hold_max_deviation_m.png",),
+}
+
+
+def main() -> int:
+    from uam_sitl.campaign.driver import CampaignOptions, run_campaign
+    from uam_sitl.campaign.spec import load_campaign
+    from uam_sitl.campaign.store import ResultStore
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--campaigns", default=",".join(CAMPAIGNS), help="comma-separated names of campaigns/*.yaml")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--dask", default=None, metavar="ADDRESS|local", help="fly them on Dask (uam-campaign --dask)")
+    ap.add_argument("--tuning", action="store_true", help="seeds from 0 instead of the report seeds; no README")
+    ap.add_argument("--no-readme", action="store_true", help="print the tables, do not edit README.md")
+    args = ap.parse_args()
+    names = args.campaigns.split(",")
+    out_root = ROOT / "out" / ("campaigns-tuning" if args.tuning else "campaigns")
+    calib = [calibration_us()]
+    t0 = time.perf_counter()
+    results, ladder = [], None
+    for name in names:
+        spec = load_campaign(ROOT / "campaigns" / f"{name}.yaml")
+        if args.tuning:
+            spec = dataclasses.replace(spec, seed=0)
+        print(f"== {name}: {spec.n_total} runs", flush=True)
+        summary = run_campaign(spec, CampaignOptions(out_dir=out_root / name, workers=args.workers, dask=args.dask,
+                                                     resume=True))
+        results.append((spec, summary))
+        if name == "ablation":
+            ladder = [ResultStore(out_root / name).load()[k] for k in range(spec.n_total)]
+    wall = time.perf_counter() - t0
+    calib.append(calibration_us())
+    parts = []
+    if ladder is not None:
+        parts += [ladder_text(ladder), ""]
+    parts += ["Campaigns (`uam-campaign campaigns/NAME.yaml`; each one's full report is its `summary.md`):", "",
+              campaigns_text(results), "",
+              f"Regenerated by `.venv/bin/python bench/results.py` in {wall / 60:.1f} min on {args.workers} workers "
+              f"(runs already on disk are not flown again); calibration {min(calib):.1f}-{max(calib):.1f} us "
+              "(~10.6 us when quiet)."]
+    text = "\n".join(parts)
     print(text)
-    if not args.no_readme:
-        readme = ROOT / "README.md"
-        body = readme.read_text()
-        a, b = "<!-- results:begin -->", "<!-- results:end -->"
-        if a in body and b in body:
-            pre, rest = body.split(a, 1)
-            _, post = rest.split(b, 1)
-            readme.write_text(pre + a + "\n" + text + "\n" + b + post)
-            print("README.md updated")
-        else:
-            print("README.md has no results markers; tables not written", file=sys.stderr)
+    if args.no_readme or args.tuning:
+        return 0
+    _copy_figures(out_root, results)
+    readme = ROOT / "README.md"
+    body = readme.read_text()
+    a, b = "<!-- results:begin -->", "<!-- results:end -->"
+    if a not in body or b not in body:
+        print("README.md has no results markers; tables not written", file=sys.stderr)
+        return 1
+    pre, rest = body.split(a, 1)
+    _, post = rest.split(b, 1)
+    readme.write_text(pre + a + "\n" + text + "\n" + b + post)
+    print("README.md updated")
     return 0
 
 
