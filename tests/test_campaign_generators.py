@@ -228,9 +228,11 @@ def test_path_stays_inside_the_patch_minus_margin(seed):
     np.testing.assert_array_equal(step.plane.point_ned, world.contact_planes[0].point_ned)
 
 
-def test_impossible_path_is_a_scenario_error():
-    with pytest.raises(ScenarioError, match=r"camp.yaml: vary.path: no feasible scenario"):
-        apply("path", {"size": [0.1, 0.1], "margin": 0.03, "length": 0.2, "arc_fraction": 0.0})
+def test_impossible_path_is_a_scenario_error_and_leaves_the_document():
+    doc = base_doc()
+    with pytest.raises(ScenarioError, match=r"camp.yaml: vary.path: no feasible scenario in 100 draws.*segment 0"):
+        apply("path", {"size": [0.1, 0.1], "margin": 0.03, "length": 0.2, "arc_fraction": 0.0}, doc=doc)
+    assert doc == base_doc()
 
 
 # -- the world generators ---------------------------------------------------------------

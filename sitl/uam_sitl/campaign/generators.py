@@ -138,7 +138,7 @@ class _Params:
     """The validated parameters of one generator: ``values[name]`` is a :class:`Const`, a
     :class:`Dist`, or for ``vec3`` a tuple of three of them."""
 
-    def __init__(self, specs: dict[str, _Spec], params: Any, source: str, key: str):
+    def __init__(self, specs: dict[str, _Spec], params: Any, source: str, key: str, extra: tuple = ()):
         self.source, self.key, self.specs = source, key, specs
         if params is None:
             params = {}
@@ -147,7 +147,7 @@ class _Params:
         unknown = sorted(str(k) for k in params if k not in specs)
         if unknown:
             raise ConfigError(f"{source}: {key}: unknown parameter(s): {', '.join(unknown)} "
-                              f"(known: {', '.join(specs)})")
+                              f"(known: {', '.join((*specs, *extra))})")
         self.given = tuple(k for k in specs if k in params)
         self.values: dict[str, Any] = {}
         for name, spec in specs.items():
@@ -256,10 +256,11 @@ class Generator:
 
     name: ClassVar[str]
     SPECS: ClassVar[dict[str, _Spec]]
+    EXTRA: ClassVar[tuple] = ()  # parameters a subclass reads itself
 
     def __init__(self, params: Any, source: str, key: str):
         self.source, self.key = source, key
-        self.p = _Params(self.SPECS, params, source, key)
+        self.p = _Params(self.SPECS, params, source, key, self.EXTRA)
         self._check()
 
     def _check(self) -> None:
@@ -459,7 +460,7 @@ class SurfaceGen(Generator):
     heading - so the vehicle turns and crosses above the surface, then descends vertically in
     front of it. A draw whose legs still touch, or whose surface or vehicle would come within
     :data:`GROUND_CLEARANCE_M` of the ground, is drawn again. With tilt 0 and offset 0 the
-    mission is unchanged (bar the explicit ``u_axis``).
+    mission flies as before (only ``u_axis`` and the gotos' ``yaw`` are written out).
 
     Returns ``tilt_deg`` (the tilt used: 90 for a wall), ``azimuth_deg``, ``offset``,
     ``yaw_deg`` (the approach heading), ``wall`` and ``via`` (a goto was inserted), and the
@@ -724,6 +725,7 @@ class PathGen(Generator):
     """
 
     name = "path"
+    EXTRA = ("size",)
     SPECS = {
         "segments": _Spec("int", default={"integers": [2, 4]}, lo=1),
         "arc_fraction": _Spec(default=0.5, lo=0.0, hi=1.0),
@@ -740,7 +742,7 @@ class PathGen(Generator):
         # size is two lengths, not a value or distribution: read here, the rest by _Params
         params = dict(params or {}) if isinstance(params, dict) or params is None else params
         self._size = None
-        if isinstance(params, dict) and "size" in params:
+        if isinstance(params, dict) and "size" in params:  # not in SPECS: two lengths, no distribution
             size = params.pop("size")
             if not (isinstance(size, list) and len(size) == 2 and all(_is_num(x) and math.isfinite(x) and x > 0
                                                                       for x in size)):
