@@ -270,7 +270,8 @@ def test_random_axes_cover_the_sphere():
 def test_vehicle_errors_payload_wind_sensors_load_in_the_world():
     doc = base_doc()
     rng = np.random.default_rng(11)
-    ve = make("vehicle_errors", {"mass_scale": {"uniform": [0.9, 1.1]}, "inertia_scale": [1.2, 1.0, {"uniform": [1.0, 1.1]}],
+    ve = make("vehicle_errors", {"mass_scale": {"uniform": [0.9, 1.1]},
+                                 "inertia_scale": [1.2, 1.0, {"uniform": [1.0, 1.1]}],
                                  "com_offset": 0.01, "thrust_scale": {"uniform": [0.9, 1.0]},
                                  "motor_time_constant": 0.03}).apply(rng, doc, CTX)
     pl = make("payload", {"mass": {"uniform": [0.05, 0.1]}, "t_grasp": 5.0,
@@ -297,7 +298,8 @@ def test_vehicle_errors_payload_wind_sensors_load_in_the_world():
 
 def test_sensor_preset_passes_through():
     doc, drawn = apply("sensors", {"preset": {"choice": ["px4_sih", "bench"]}})
-    assert doc["world"]["sensors"]["preset"] in ("px4_sih", "bench") and drawn["preset"] == doc["world"]["sensors"]["preset"]
+    preset = doc["world"]["sensors"]["preset"]
+    assert preset in ("px4_sih", "bench") and drawn["preset"] == preset
 
 
 def test_inertia_breaking_the_triangle_inequality_is_redrawn():

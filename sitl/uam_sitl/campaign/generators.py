@@ -291,7 +291,8 @@ class Generator:
                     del doc[k]
             doc.update(trial)
             return drawn
-        raise ScenarioError(f"{self.source}: {self.key}: no feasible scenario in {MAX_ATTEMPTS} draws; the last: {last}")
+        raise ScenarioError(f"{self.source}: {self.key}: no feasible scenario in {MAX_ATTEMPTS} draws; "
+                            f"the last: {last}")
 
     def _draw(self, rng: np.random.Generator, doc: dict, ctx: GenContext) -> dict[str, Any]:
         raise NotImplementedError
