@@ -306,6 +306,13 @@ class Generator:
             self.fail(f"the run's world: must be a mapping, got {type(w).__name__}")
         return w
 
+    def _world_section(self, doc: dict, key: str) -> tuple[dict, dict]:
+        """The run's ``world:`` and a copy of its mapping ``key`` (empty when absent), to
+        write back once the draw succeeded."""
+        world = self._world(doc)
+        sec = world.get(key)
+        return world, dict(sec) if isinstance(sec, dict) else {}
+
     def _steps(self, doc: dict) -> list:
         m = doc.get("mission")
         steps = m.get("steps") if isinstance(m, dict) else None
@@ -884,9 +891,7 @@ class VehicleErrorsGen(Generator):
 
     def _draw(self, rng, doc, ctx):
         p = self.p
-        world = self._world(doc)
-        ve = world.get("vehicle_errors")
-        ve = dict(ve) if isinstance(ve, dict) else {}
+        world, ve = self._world_section(doc, "vehicle_errors")
         out = {}
         for name in ("mass_scale", "arm_mass_scale", "servo_kp_scale", "motor_time_constant"):
             if p.has(name):
@@ -1012,9 +1017,7 @@ class WindGen(Generator):
 
     def _draw(self, rng, doc, ctx):
         p = self.p
-        world = self._world(doc)
-        wind = world.get("wind")
-        wind = dict(wind) if isinstance(wind, dict) else {}
+        world, wind = self._world_section(doc, "wind")
         out = {}
         vals = {k: p.draw(k, rng) for k in ("speed", "azimuth_deg", "vertical", "gust_std", "gust_time_constant")
                 if p.has(k)}
@@ -1077,9 +1080,7 @@ class SensorsGen(Generator):
 
     def _draw(self, rng, doc, ctx):
         p = self.p
-        world = self._world(doc)
-        sensors = world.get("sensors")
-        sensors = dict(sensors) if isinstance(sensors, dict) else {}
+        world, sensors = self._world_section(doc, "sensors")
         out = {}
         for k in SENSOR_KEYS:
             if p.has(k):
