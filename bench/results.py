@@ -240,7 +240,7 @@ def campaigns_text(results: list[tuple]) -> str:
         rate = summary.get("success_rate")
         succ = "-" if rate is None else f"{100 * rate:.1f} % [{100 * lo:.1f}-{100 * hi:.1f}]"
         cells = []
-        for k in summary.get("key_metrics") or []:
+        for k in (summary.get("key_metrics") or []) if len(spec.variants) == 1 else ():  # a matrix: its own tables
             st = (summary.get("metrics") or {}).get(k)
             if not st or st.get("median") is None:
                 continue
@@ -251,7 +251,7 @@ def campaigns_text(results: list[tuple]) -> str:
         crit_text = "none" if not crit else (f"{held} of {len(crit)} hold" + ("" if held == len(crit) else ": fails " + "; ".join(
             f"`{c['text']}` ({_value(c.get('value'))})" for c in crit if not c.get("holds"))))
         lines.append(f"| `{spec.name}` ({spec.runs} draws x {len(spec.variants)} variants, seed {spec.seed}) | "
-                     f"{summary.get('n')} | {succ} | {'<br>'.join(cells) or '-'} | {crit_text} |")
+                     f"{summary.get('n')} | {succ} | {'<br>'.join(cells) or 'per variant: the tables above'} | {crit_text} |")
     return "\n".join(lines)
 
 

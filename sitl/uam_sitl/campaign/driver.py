@@ -7,6 +7,7 @@ store every row as it arrives, then write the tables, the summary and the figure
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -16,7 +17,7 @@ from pathlib import Path
 from .executors import dask_cluster, local_pool
 from .scenario import RunTask, build_tasks
 from .spec import CampaignSpec
-from .store import ResultStore
+from .store import ResultStore, atomic_write_text
 from .summary import summarize, write_summary
 from .worker import NONDETERMINISTIC
 
@@ -162,7 +163,7 @@ def run_campaign(spec: CampaignSpec, opts: CampaignOptions) -> dict:
         write_summary(out, summary)
         raise KeyboardInterrupt
     if keep[0] == "worst" and keep[1] > 0 and summary.get("worst"):
-        summary["worst_replay"] = _replay_worst(spec, summary["worst"], rows, out, opts)
+        summary["worst_replay"] = _worst_replay(spec, summary["worst"], rows, out, opts, flown=progress.done)
     write_summary(out, summary)
     if opts.figures and all_rows:
         from .campaign_figures import write_campaign_figures
@@ -176,6 +177,24 @@ def _figure_metrics(spec: CampaignSpec) -> list[str] | None:
     if spec.rank_by:
         names.append(spec.rank_by)
     return list(dict.fromkeys(names)) or None
+
+
+def _worst_replay(spec: CampaignSpec, worst: list[dict], rows: dict, out: Path, opts: CampaignOptions,
+                  flown: int) -> dict:
+    """:func:`_replay_worst`, or its record from an earlier call when nothing was flown since
+    and the worst runs are the same ones (re-tabulating a finished campaign flies nothing)."""
+    record = out / "worst_replay.json"
+    ids = [w["run"] for w in worst]
+    if flown == 0 and record.exists():
+        try:
+            old = json.loads(record.read_text())
+        except ValueError:
+            old = None
+        if isinstance(old, dict) and old.get("runs") == ids:
+            return old
+    result = _replay_worst(spec, worst, rows, out, opts)
+    atomic_write_text(record, json.dumps(result, indent=1) + "\n")
+    return result
 
 
 def _replay_worst(spec: CampaignSpec, worst: list[dict], rows: dict, out: Path, opts: CampaignOptions) -> dict:
