@@ -78,7 +78,17 @@ def local_pool(tasks: list[RunTask], workers: int, *, max_attempts: int = MAX_AT
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        _stop(pool, early=bool(pending or inflight))
+
+
+def _stop(pool: ProcessPoolExecutor, early: bool) -> None:
+    """Shut the pool down. Stopped early (Ctrl-C, the caller gone), its runs in flight are
+    not wanted: without terminating the workers, each finishes its run and the one queued
+    behind it (cancel_futures does not reach those) before the interpreter can exit."""
+    procs = list((getattr(pool, "_processes", None) or {}).values()) if early else []
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:  # ProcessPoolExecutor.terminate_workers() from Python 3.14 on
+        p.terminate()
 
 
 def dask_cluster(tasks: list[RunTask], address: str, workers: int) -> Iterator[dict]:
