@@ -464,7 +464,9 @@ def test_the_overlay_reaches_both_transports(tmp_path):
     res = run_mission(m1, RunOptions(out_dir=tmp_path / "out", plant_path=overlay, engine="mujoco", progress=False,
                                      write_figures=False, max_time_s=0.2))
     assert res.log["payload_held"].all()
-    assert np.isnan(res.log["tau_nonrotor_true_frd"][0]).all() and np.isfinite(res.log["tau_nonrotor_true_frd"][1:]).all()
+    # The in-process log starts at the controller's first outer-loop tick, after the plant's
+    # first steps: the non-rotor wrench (NaN before the first step) is known on every row.
+    assert np.isfinite(res.log["tau_nonrotor_true_frd"]).all()
 
 
 # ----------------------------------------------------------------------------------

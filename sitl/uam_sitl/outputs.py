@@ -13,7 +13,8 @@ __all__ = ["write_outputs"]
 
 
 def write_outputs(arrays: dict[str, np.ndarray], mission_file, world, out_dir: Path, head: dict, *,
-                  sequencer_done: bool, log_hz: float, figures: bool, extra: dict | None = None) -> dict:
+                  sequencer_done: bool, log_hz: float, figures: bool, extra: dict | None = None,
+                  log: bool = True) -> dict:
     """Compute the metrics of a merged log of ``mission_file`` flown in ``world`` (its
     :class:`~uam_sitl.world.World`), write ``metrics.json``, ``log.npz`` and (if asked) the
     figures into ``out_dir``; return the metrics.
@@ -34,7 +35,8 @@ def write_outputs(arrays: dict[str, np.ndarray], mission_file, world, out_dir: P
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    np.savez_compressed(out_dir / "log.npz", **arrays)
+    if log:  # compressing it is ~2 % of a mission 2 run: a campaign skips it for the runs it does not keep
+        np.savez_compressed(out_dir / "log.npz", **arrays)
     if figures and computed["samples"]:
         from .figures import write_figures
 

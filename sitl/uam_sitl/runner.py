@@ -44,6 +44,7 @@ class RunOptions:
     plant_path: Path | None = None  # plant overlay (world: keys replacing the mission's), e.g. config/plants/*.yaml
     progress: bool = True
     write_figures: bool = True
+    write_log: bool = True  # log.npz (metrics.json is always written)
     max_time_s: float | None = None  # stop early (tests); the run then does not complete
     max_wall_s: float | None = None  # wall-time limit (campaigns); a run stopped by it has wall_time_limit true
 
@@ -204,7 +205,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     log_hz = cp.rates.inner_hz * (1.0 / a + 1.0 / b - 1.0 / math.lcm(a, b))
     metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics,
                             sequencer_done=bool(ref is not None and ref.done and not safety_stop and not wall_stop),
-                            log_hz=log_hz, figures=opts.write_figures,
+                            log_hz=log_hz, figures=opts.write_figures, log=opts.write_log,
                             extra={"sequencer_warnings": list(seq.status().warnings)})
     out_dir = Path(opts.out_dir)
     return RunResult(metrics, out_dir, arrays)

@@ -26,7 +26,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Iterator
 
 from .scenario import RunTask
-from .worker import metrics_row, run_task
+from .worker import metrics_row, run_task, warm_up
 
 __all__ = ["local_pool", "dask_cluster", "MAX_ATTEMPTS"]
 
@@ -42,7 +42,7 @@ def local_pool(tasks: list[RunTask], workers: int, *, max_attempts: int = MAX_AT
     pending = deque(tasks)
     attempts: dict[int, int] = {}
     window = 2 * max(1, workers)  # runs in flight: enough to keep the workers busy, few to lose
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=warm_up)
     inflight: dict = {}
     try:
         while pending or inflight:
@@ -76,7 +76,7 @@ def local_pool(tasks: list[RunTask], workers: int, *, max_attempts: int = MAX_AT
                 inflight.clear()
                 pending.extendleft(reversed(sorted(retry, key=lambda t: t.run)))
                 pool.shutdown(wait=False, cancel_futures=True)
-                pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+                pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=warm_up)
     finally:
         _stop(pool, early=bool(pending or inflight))
 

@@ -24,7 +24,7 @@ import yaml
 
 from .scenario import RunTask
 
-__all__ = ["run_task", "write_run_documents", "metrics_row", "ID_COLUMNS", "NONDETERMINISTIC"]
+__all__ = ["run_task", "warm_up", "write_run_documents", "metrics_row", "ID_COLUMNS", "NONDETERMINISTIC"]
 
 #: The columns every row starts with.
 ID_COLUMNS = ("run", "index", "grid", "variant", "seed", "status", "completed", "failure_kinds", "failures",
@@ -93,7 +93,8 @@ def _fly(task: RunTask, mission: Path, controller: Path, out_dir: Path) -> dict:
 
         return run_mission(mission, RunOptions(
             seed=task.seed, ablation=task.ablation, out_dir=out_dir, engine=task.engine, controller_path=controller,
-            progress=False, write_figures=task.figures, max_wall_s=task.time_limit_s)).metrics
+            progress=False, write_figures=task.figures, write_log=task.out_dir is not None,
+            max_wall_s=task.time_limit_s)).metrics
     from ..cli import build_parser
     from ..sitl_run import run_sitl
 
@@ -105,6 +106,14 @@ def _fly(task: RunTask, mission: Path, controller: Path, out_dir: Path) -> dict:
         argv.append("--no-figures")
     metrics, _ = run_sitl(build_parser().parse_args(argv), out_dir)
     return metrics
+
+
+def warm_up() -> None:
+    """Import what a run needs (numpy, MuJoCo, the controller, the plant): a pool runs it
+    when a worker starts, so no run's wall time carries the imports."""
+    from .. import runner  # noqa: F401
+
+    import mujoco  # noqa: F401
 
 
 def run_task(task: RunTask) -> dict:
