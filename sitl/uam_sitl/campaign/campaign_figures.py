@@ -28,7 +28,7 @@ from .summary import (
 __all__ = ["write_campaign_figures", "MAX_METRICS", "MAX_VARY", "MAX_BINS", "MAX_VARIANT_LINES"]
 
 MAX_METRICS = 6  # main metrics drawn (one CDF each; the rows of the vs_ figures)
-MAX_VARY = 12  # varied parameters drawn (one vs_ and one success_vs_ figure each)
+MAX_VARY = 24  # varied parameters drawn (one vs_ and one success_vs_ figure each)
 MAX_BINS = 10  # bins of a success_vs_ figure
 MAX_VARIANT_LINES = 8  # variants drawn as their own line; more are drawn as one "all runs" line
 
