@@ -116,12 +116,19 @@ def _kill_group(proc: subprocess.Popen) -> None:
         proc.wait(timeout=10)
 
 
+def _sigint_default() -> None:
+    """In the child before it starts: SIGINT back to its default. A shell without job control
+    starts background jobs with SIGINT ignored, and Python keeps an inherited SIG_IGN (no
+    KeyboardInterrupt): a suite started in the background would see Ctrl-C do nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @contextlib.contextmanager
 def _started(argv: list[str], log: Path):
     """``argv`` in a session of its own (its group killed on the way out), output to ``log``."""
     with open(log, "wb") as f:
         proc = subprocess.Popen(argv, cwd=ROOT, env=ENV, stdout=f, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=_sigint_default)
     try:
         yield proc
     finally:
