@@ -35,13 +35,12 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "sitl"))
 
 from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
+from uam_sitl.campaign.summary import failures_of, metric_unit, percentile  # noqa: E402
 
 CAMPAIGNS = ("ablation", "mission1_seeds", "mission2_seeds", "disturbance_hold", "contact_any_surface")
 PLANTS = ("nominal", "model_errors")
@@ -97,9 +96,9 @@ def _stats(values: list) -> tuple[float | None, float | None]:
 
 
 def _p95(values: list) -> float | None:
-    """The 95th percentile, as the campaign summary takes it (numpy, linear)."""
+    """The 95th percentile, as the campaign summary takes it."""
     v = _finite(values)
-    return float(np.percentile(v, 95.0, method="linear")) if v else None
+    return percentile(v, 95.0) if v else None
 
 
 def _cell(values: list, scale: float, pattern: str) -> str:
@@ -197,18 +196,9 @@ def ladder_runs(rows: list[dict]) -> list[dict]:
         mission, ablation, plant = r["variant"].split("/")
         m = dict(r)
         m["completed"] = bool(r.get("completed")) and r.get("status") == "ok"
-        m["failures"] = _failures(r)
+        m["failures"] = failures_of(r)
         out.append({"mission": mission, "plant": plant, "ablation": ablation, "seed": r["seed"], "metrics": m})
     return out
-
-
-def _failures(row: dict) -> list:
-    import json
-
-    try:
-        return json.loads(row.get("failures") or "[]")
-    except ValueError:
-        return []
 
 
 def ladder_text(rows: list[dict]) -> str:
@@ -231,8 +221,6 @@ def ladder_text(rows: list[dict]) -> str:
 
 def campaigns_text(results: list[tuple]) -> str:
     """One line per campaign: success, its main metrics, its pass criteria."""
-    from uam_sitl.campaign.summary import metric_unit
-
     lines = ["| campaign | runs | success [95 % interval] | main metrics: median / p95 / max | own pass criteria |",
              "|---|---|---|---|---|"]
     for spec, summary in results:

@@ -14,7 +14,7 @@ import pyarrow.parquet as pq
 from uam_sitl.campaign.scenario import build_tasks
 from uam_sitl.campaign.spec import load_campaign
 from uam_sitl.campaign.store import ResultStore
-from uam_sitl.campaign.worker import ID_COLUMNS, run_task
+from uam_sitl.campaign.worker import ID_COLUMNS, NONDETERMINISTIC, run_task
 
 DATA = Path(__file__).resolve().parent / "data" / "campaign"
 
@@ -53,10 +53,8 @@ def test_a_kept_run_writes_its_documents_and_they_fly_to_the_same_row(tmp_path):
     assert metrics["disturbance_max_deviation_m"] == row["disturbance_max_deviation_m"]
     # a run not kept leaves nothing behind but its row
     again = run_task(dataclasses.replace(task, out_dir=None))
-    assert {k: v for k, v in again.items() if k not in ("wall_time_s", "real_time_factor", "loop_wall_time_s",
-                                                        "worker_pid")} == \
-        {k: v for k, v in row.items() if k not in ("wall_time_s", "real_time_factor", "loop_wall_time_s",
-                                                   "worker_pid")}
+    assert {k: v for k, v in again.items() if k not in NONDETERMINISTIC} == \
+        {k: v for k, v in row.items() if k not in NONDETERMINISTIC}
 
 
 def test_rows_read_back_as_written(tmp_path):

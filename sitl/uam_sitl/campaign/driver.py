@@ -86,6 +86,16 @@ def run_folder(out: Path, run: int) -> Path:
     return (Path(out) / "runs" / str(run)).resolve()
 
 
+def _as_asked(tasks: list[RunTask], opts: CampaignOptions, keep_in: Path | None) -> list[RunTask]:
+    """The tasks with the command line's transport, and kept (outputs and figures in
+    ``runs/RUN/`` of ``keep_in``) when ``keep_in`` is given."""
+    if opts.transport:
+        tasks = [replace(t, transport=opts.transport) for t in tasks]
+    if keep_in is not None:
+        tasks = [replace(t, out_dir=str(run_folder(keep_in, t.run)), figures=True) for t in tasks]
+    return tasks
+
+
 def _identity(spec: CampaignSpec) -> dict:
     return {"campaign": str(spec.file), "name": spec.name, "sha256": spec.text_sha, "runs_total": spec.n_total}
 
@@ -119,11 +129,7 @@ def run_campaign(spec: CampaignSpec, opts: CampaignOptions) -> dict:
         raise CampaignError(f"{out} holds runs of {ident.get('campaign')}, not of {spec.file}")
     ids = _selected(spec, opts)
     keep = opts.keep or spec.keep
-    tasks = build_tasks(spec, ids)
-    if opts.transport:
-        tasks = [replace(t, transport=opts.transport) for t in tasks]
-    if keep[0] == "all":
-        tasks = [replace(t, out_dir=str(run_folder(out, t.run)), figures=True) for t in tasks]
+    tasks = _as_asked(build_tasks(spec, ids), opts, out if keep[0] == "all" else None)
     todo = [t for t in tasks if existing.get(t.run, {}).get("scenario_sha") != t.scenario_sha]
     stale = [t.run for t in todo if t.run in existing]
     store.write_identity(_identity(spec))
@@ -137,9 +143,8 @@ def run_campaign(spec: CampaignSpec, opts: CampaignOptions) -> dict:
     interrupted = False
     try:
         for row in _execute(todo, opts):
-            if row["run"] in rows and row["run"] not in stale:
+            if row["run"] in rows:
                 continue  # a run reported twice (a worker presumed dead came back): the first one counts
-            stale = [s for s in stale if s != row["run"]]
             store.add(row)
             rows[row["run"]] = row
             progress.update(row)
@@ -201,9 +206,7 @@ def _replay_worst(spec: CampaignSpec, worst: list[dict], rows: dict, out: Path, 
     """Fly the worst runs again with their logs and figures kept (``runs/RUN/``), and check
     that each gives the row it gave in the campaign (the runs are deterministic)."""
     ids = [w["run"] for w in worst]
-    tasks = [replace(t, out_dir=str(run_folder(out, t.run)), figures=True) for t in build_tasks(spec, ids, validate=False)]
-    if opts.transport:
-        tasks = [replace(t, transport=opts.transport) for t in tasks]
+    tasks = _as_asked(build_tasks(spec, ids, validate=False), opts, out)
     mismatched = []
     for row in local_pool(tasks, min(opts.workers, len(tasks))):
         old = rows[row["run"]]

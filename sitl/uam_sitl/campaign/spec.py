@@ -10,6 +10,7 @@ one fails at load of the whole campaign, before anything flies.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,10 +20,10 @@ from uam_fc.config import ConfigError, Reader, load_yaml
 from uam_fc.control.ablation import ABLATIONS as PRESETS
 
 from .distributions import Const, Dist, format_key_path, parse_key_path, parse_value
-from .generators import GENERATORS, ORDER, Generator
-from .summary import Criterion, parse_criterion
+from .generators import GENERATORS, ORDER
+from .summary import parse_criterion
 
-__all__ = ["CampaignSpec", "Variant", "VaryKey", "load_campaign", "TRANSPORTS", "DEFAULT_TIME_LIMIT_S"]
+__all__ = ["CampaignSpec", "Variant", "VaryKey", "load_campaign", "parse_keep", "TRANSPORTS", "DEFAULT_TIME_LIMIT_S"]
 
 TRANSPORTS = ("inproc", "mavlink")
 DEFAULT_TIME_LIMIT_S = 600.0
@@ -157,7 +158,7 @@ def _vary(r: Reader, source: str) -> tuple[list, list, list]:
     return vary, grid, generators
 
 
-def _variant(vr: Reader, name: str, base_dir: Path, source: str) -> dict:
+def _variant(vr: Reader, base_dir: Path, source: str) -> dict:
     out = {
         "base": _path_key(vr, "base", base_dir),
         "plant": _path_key(vr, "plant", base_dir),
@@ -196,7 +197,7 @@ def _matrix(r: Reader, base_dir: Path, source: str) -> tuple:
         for cname, settings in cells.items():
             if not isinstance(cname, str) or "/" in cname or not cname:
                 raise ConfigError(f"{source}: {where}: variant names are non-empty strings without '/', got {cname!r}")
-            parsed.append((cname, _variant(Reader(settings or {}, source, f"{where}.{cname}"), cname, base_dir, source)))
+            parsed.append((cname, _variant(Reader(settings or {}, source, f"{where}.{cname}"), base_dir, source)))
         axes.append((axis, parsed))
     variants = []
     for combo in itertools.product(*(cells for _, cells in axes)):
@@ -215,8 +216,6 @@ def _matrix(r: Reader, base_dir: Path, source: str) -> tuple:
 
 def load_campaign(path: str | Path) -> CampaignSpec:
     """Read and validate a campaign file (see the module doc)."""
-    import hashlib
-
     path = Path(path).resolve()
     source = str(path)
     data = load_yaml(path)
@@ -251,5 +250,3 @@ def load_campaign(path: str | Path) -> CampaignSpec:
         generators=tuple(generators), variants=variants, criteria=criteria,
     )
 
-
-__all__ += ["parse_keep", "Criterion", "Generator"]

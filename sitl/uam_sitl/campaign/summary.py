@@ -58,6 +58,8 @@ __all__ = [
     "OPS",
     "DEFAULT_METRICS",
     "PERCENTILE_METHOD",
+    "percentile",
+    "failures_of",
 ]
 
 #: z of the two-sided 95 % normal quantile, Phi^-1(0.975).
@@ -135,7 +137,8 @@ def _run_id(row: dict) -> tuple:
     return (0, int(r)) if _num(r) is not None else (1, str(r))
 
 
-def _percentile(values: list[float], q: float) -> float:
+def percentile(values: list[float], q: float) -> float:
+    """The ``q``-th percentile of finite ``values`` as every campaign statistic takes it."""
     return float(np.percentile(np.asarray(values, dtype=float), q, method=PERCENTILE_METHOD))
 
 
@@ -211,7 +214,7 @@ class Criterion:
         if self.stat == "min":
             return min(vals)
         q = 50.0 if self.stat == "median" else float(self.stat[1:])
-        return _percentile(vals, q)
+        return percentile(vals, q)
 
     def evaluate(self, rows: list[dict]) -> tuple[bool, float | None]:
         """``(holds, value)``; a criterion whose value is undefined does not hold
@@ -318,7 +321,7 @@ def _stats(rows: list[dict], metric: str) -> dict:
     vals = _finite(rows, metric)
     if not vals:
         return {"median": None, "p95": None, "max": None, "n": 0}
-    return {"median": _percentile(vals, 50.0), "p95": _percentile(vals, 95.0), "max": max(vals), "n": len(vals)}
+    return {"median": percentile(vals, 50.0), "p95": percentile(vals, 95.0), "max": max(vals), "n": len(vals)}
 
 
 def _counts(rows: list[dict]) -> tuple[dict, dict]:
@@ -354,7 +357,8 @@ def _plain(v: Any) -> Any:
     return v
 
 
-def _failures_list(row: dict) -> list:
+def failures_of(row: dict) -> list:
+    """A row's failures as a list (``failures`` is JSON text in runs.parquet and results/)."""
     raw = row.get("failures")
     if isinstance(raw, list):
         return raw
@@ -444,7 +448,7 @@ def summarize(rows: list[dict], *, criteria: list[Criterion], rank_by: str | Non
             "run": _plain(r.get("run")), "index": _plain(r.get("index")), "grid": _plain(r.get("grid")),
             "variant": variant_of(r), "seed": _plain(r.get("seed")), "status": r.get("status"),
             "completed": _truthy(r.get("completed")), "success": is_success(r),
-            "failure_kinds": _kinds(r), "failures": _failures_list(r), "error": _error_line(r),
+            "failure_kinds": _kinds(r), "failures": failures_of(r), "error": _error_line(r),
             "rank_value": _plain(r.get(rank_by)) if rank_by else None,
             "vary": {c[len("vary."):]: _plain(r.get(c)) for c in vcols if c in r},
             "replay": replay_commands(camp_file, r, camp_out),
@@ -453,7 +457,7 @@ def summarize(rows: list[dict], *, criteria: list[Criterion], rank_by: str | Non
 
     walls = _finite(rows, "wall_time_s")
     out["cost"] = {"wall_time_total_s": float(sum(walls)) if walls else 0.0,
-                   "wall_time_median_s": _percentile(walls, 50.0) if walls else None,
+                   "wall_time_median_s": percentile(walls, 50.0) if walls else None,
                    "wall_time_max_s": max(walls) if walls else None, "n": len(walls)}
     out["percentiles"] = f'numpy.percentile(values, q, method="{PERCENTILE_METHOD}") over the finite values'
     out["notes"] = notes
