@@ -145,7 +145,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             due = fc.setpoints_due()
             if ref is None or due:
                 ref = seq.reference(t, in_contact=fc.in_contact,
-                                    vehicle_p_ned=fc.nav.p_ned if fc.nav.initialized else None)
+                                    vehicle_p_ned=fc.nav.p_ned if fc.nav.initialized else None,
+                                    path_rate=fc.path_rate, abort=fc.guard.abort)
                 sp = Setpoints(
                     vehicle=ref.vehicle,
                     ee=ref.ee.setpoint() if ref.ee is not None else None,
@@ -153,6 +154,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                     arm_v_frd=ref.arm_frd.v_frd if ref.arm_frd is not None else None,
                     contact=ref.contact,
                     armed=True,
+                    task=ref.task,
                 )
             out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
             odo = imu = arm_meas = None

@@ -49,6 +49,7 @@ from enum import Enum
 
 import numpy as np
 
+from .control.contact_guard import REASON_TEXT
 from .control.params import CommanderParams
 from .flight_controller import Setpoints
 from .messages import EndEffectorSetpoint, PositionSetpoint
@@ -126,6 +127,8 @@ class NavInput:
     in_contact: bool = False
     tool_frd: tuple = (0.0, 0.0, 0.0)
     failsafe: bool = False
+    path_rate: float = 1.0  # FlightController.path_rate: a pressed path slows when the yaw runs out
+    guard_abort: tuple | None = None  # the contact guard's (step, reason) once it tripped
 
 
 # -- requests -----------------------------------------------------------------------
@@ -645,10 +648,18 @@ class Commander:
                 arm_frd, arm_v_frd, ee = p, None, None
             else:
                 arm_frd, arm_v_frd, ee = None, None, EndEffectorSetpoint(p, _ZERO3)
-        return Setpoints(vehicle=ref.vehicle, ee=ee, arm_frd=arm_frd, contact=ref.contact, armed=True, arm_v_frd=arm_v_frd)
+        return Setpoints(vehicle=ref.vehicle, ee=ee, arm_frd=arm_frd, contact=ref.contact, armed=True, arm_v_frd=arm_v_frd,
+                         task=ref.task)
 
     def _update_plan(self, t_s: float, nav: NavInput) -> Reference:
-        ref = self._seq.reference(t_s - self._seq_t0, in_contact=nav.in_contact, vehicle_p_ned=nav.p_ned if nav.valid else None)
+        seq = self._seq
+        n_aborts = len(seq.status().aborts) if nav.guard_abort is not None else 0
+        ref = seq.reference(t_s - self._seq_t0, in_contact=nav.in_contact, vehicle_p_ned=nav.p_ned if nav.valid else None,
+                            path_rate=nav.path_rate, abort=nav.guard_abort)
+        if nav.guard_abort is not None and len(seq.status().aborts) > n_aborts:
+            _, step, reason = seq.status().aborts[-1]
+            self._text(t_s, f"Contact aborted ({REASON_TEXT.get(reason, reason)}) in mission item "
+                            f"{self._seq_of(step)}: retracting", "warning")
         mode = self.mode
         if ref.step_index != self._last_step:
             if mode is Mode.MISSION and self._last_step >= 0:

@@ -32,6 +32,7 @@ from .config import VehicleParams
 from .control.attitude import AttitudeController
 from .control.joint_trim import JointTrim
 from .control.contact_estimate import ContactForceEstimator
+from .control.contact_guard import ContactGuard, GuardInput
 from .control.param_table import rule_violation
 from .control.params import ControllerParams
 from .control.position import PositionController
@@ -43,6 +44,7 @@ from .messages import (
     ArmCommand,
     ArmState,
     ContactSetpoint,
+    ContactTask,
     EndEffectorSetpoint,
     ImuSample,
     PositionSetpoint,
@@ -63,6 +65,8 @@ class Setpoints:
     arm stays near its comfortable posture. ``ee``: tool target in NED, or ``arm_frd``: tool
     target relative to the vehicle (FRD), moving at ``arm_v_frd`` (m/s, FRD; None: at rest);
     neither -> hold the arm. ``contact``: press on a plane. ``armed``: motors on.
+    ``task``: the contact step the guard watches (:mod:`uam_fc.control.contact_guard`), from
+    its approach to its end; None: no guard.
     """
 
     vehicle: PositionSetpoint | None = None
@@ -71,6 +75,7 @@ class Setpoints:
     contact: ContactSetpoint | None = None
     armed: bool = True
     arm_v_frd: np.ndarray | None = None
+    task: ContactTask | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,6 +144,7 @@ class FlightController:
                                                        use_torque=feats.torque_estimator)
         self.attitude = AttitudeController(params.attitude)
         self.joint_trim = JointTrim(params.arm.joint_trim_rate, params.arm.joint_trim_max)
+        self.guard = ContactGuard(params.contact)
         self.torque_kf = TorqueKalmanFilter(params.torque_kf, np.asarray(vehicle.inertia))
         self.nav = NavFilter(params.nav, vehicle.gravity)
         self.outer_div = max(1, round(params.rates.inner_hz / params.rates.outer_hz))
@@ -212,6 +218,7 @@ class FlightController:
                                           use_torque=feats.torque_estimator)
         self.attitude.set_params(cp.attitude)
         self.joint_trim.set_params(cp.arm.joint_trim_rate, cp.arm.joint_trim_max)
+        self.guard.set_params(cp.contact)
         self.torque_kf.set_params(torque_kf)
         self.params = dataclasses.replace(cp, rates=rates, torque_kf=torque_kf, nav=nav)
         self._dt_min, self._dt_max = rates.dt_min, rates.dt_max
@@ -246,6 +253,16 @@ class FlightController:
         self.torque_kf.reset()
         self.nav.reset()
         self.joint_trim.reset()
+        self.guard.disarm()
+        self._force_bad = False  # the newest wrist force sample is non-finite or stuck
+        self._pressing = False  # a contact setpoint was commanded at the last arm tick
+        self._push = 0.0  # the admittance's offset into the surface at the last arm tick, m
+        self.stiffness_est = 0.0  # N/m, the surface as the force loop sees it (0: none yet)
+        self.yaw_headroom = 1.0  # of the last mix (Mixer.yaw_headroom)
+        self._yaw_headroom_filt = 1.0  # low-passed (50 ms) for the path rate
+        self.path_rate = 1.0  # how fast the sequencer may trace a pressed path (0..1)
+        self.yaw_limited = False
+        self.rp_limited = False
         self._trim_t_s = None  # time of the arm state the trim last integrated
         self.tick = 0
         self.t_last = None
@@ -332,15 +349,7 @@ class FlightController:
             else:
                 self.rejected_samples += 1
         if arm is not None:
-            q, qdot, f = _vec(arm.q, 3), _vec(arm.qdot, 3), _vec(arm.f_tip_frd, 3)
-            if q is not None and qdot is not None and f is not None:
-                ok = _all_finite(q + qdot + f)
-            else:
-                ok = _finite(arm.q, arm.qdot, arm.f_tip_frd)
-            if ok:
-                self.arm_state = arm
-            else:
-                self.rejected_samples += 1
+            self._take_arm(arm)
         if not nav.initialized:
             return self._output(t_s, None, setpoints)
         # The filtered state as floats: p_ned, v_ned (3-lists), q_wxyz (4-tuple), omega_frd.
@@ -371,6 +380,34 @@ class FlightController:
             self.control_faults += 1
         self.tick = tick + 1
         return self._output(t_s, arm_cmd, setpoints)
+
+    def _take_arm(self, arm: ArmState) -> None:
+        """A new arm sample. Joints not finite: dropped (counted). A wrist force that is not
+        finite, or while pressing repeats the previous sample bit for bit (a frozen sensor:
+        a live one is never that quiet under load), is a bad force reading: the joints are
+        kept, the force is the last good one, and the force loop holds still until a good
+        reading comes back (the guard trips if none comes within its timeout)."""
+        q, qdot, f = _vec(arm.q, 3), _vec(arm.qdot, 3), _vec(arm.f_tip_frd, 3)
+        if q is not None and qdot is not None:
+            joints_ok = _all_finite(q + qdot)
+        else:
+            joints_ok = _finite(arm.q, arm.qdot)
+        if not joints_ok:
+            self.rejected_samples += 1
+            return
+        force_ok = _all_finite(f) if f is not None else _finite(arm.f_tip_frd)
+        last = self.arm_state
+        if last is not None and arm.t_s == last.t_s:
+            return  # the same sample again (a link repeat): nothing new
+        if force_ok and self._pressing and last is not None:
+            force_ok = not _same_floats(tuple(_floats(arm.f_tip_frd)), tuple(_floats(last.f_tip_frd)))
+        elif not force_ok:
+            self.rejected_samples += 1
+        if not force_ok:  # the stored force is always finite: the last good one
+            good = last.f_tip_frd if last is not None else np.zeros(3)
+            arm = dataclasses.replace(arm, f_tip_frd=np.array(good, dtype=float))
+        self._force_bad = not force_ok
+        self.arm_state = arm
 
     def setpoints_due(self) -> bool:
         """Whether the next :meth:`update` runs a loop that reads the setpoints (outer or
@@ -456,6 +493,11 @@ class FlightController:
         mixer = self.mixer
         f, achieved, yaw_lim, thrust_lim, rp_lim = mixer.mix_floats(self.thrust_n, tx, ty, tz)
         self.mixer_saturated = rp_lim or yaw_lim or thrust_lim
+        self.yaw_limited, self.rp_limited = yaw_lim, rp_lim
+        hr = self.yaw_headroom = mixer.yaw_headroom(tz)
+        self._yaw_headroom_filt += min(1.0, dt / 0.05) * (hr - self._yaw_headroom_filt)
+        slow = self.params.contact.yaw_slow_headroom
+        self.path_rate = min(1.0, max(0.0, self._yaw_headroom_filt / slow)) if slow > 0.0 else 1.0
         self.thrusts = f
         self.motors = mixer.thrusts_to_commands(f)
         # The KF's input is the torque the rotors will actually produce.
@@ -493,6 +535,13 @@ class FlightController:
         target_frd = None
         v_target_frd = _ZERO3
         self.ee_ref_ned = None
+        task = sp.task
+        if task is None:
+            self.guard.disarm()
+        else:
+            self.guard.arm(task.step, task.force_n)
+        self._pressing = sp.ee is not None and sp.contact is not None
+        force_bad = self._wrist and self._force_bad
         if sp.ee is not None:
             p_ee = _floats(sp.ee.p_ned)
             self.ee_ref_ned = np.array(p_ee)
@@ -500,16 +549,29 @@ class FlightController:
                 n = _floats(sp.contact.normal_ned)
                 self.contact_force_meas_n = _dot3(_mv(R, *ff), n) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
-                # Admittance: push further into the surface until the normal force matches.
-                err = float(sp.contact.force_n) - self.contact_force_meas_n
-                self.contact_depth = min(max(self.contact_depth + pc.force_ki * err * dt, 0.0), pc.max_depth)
-                k = self.contact_depth + pc.force_kp * err
+                f_cmd = float(sp.contact.force_n)
+                if self.guard.armed:
+                    self._watch(t_s, p, q, p_ee, n, f_cmd, force_bad)
+                    f_cmd = self.guard.force_cap(t_s, f_cmd)
+                # Admittance: push further into the surface until the normal force matches
+                # (held still while the force reading is bad), its gains scaled down on a
+                # surface stiffer than contact.stiffness_ref (the loop gain is gain x stiffness).
+                err = 0.0 if force_bad else f_cmd - self.contact_force_meas_n
+                g = self._admittance_scale(f_cmd, force_bad, alpha)
+                depth = min(max(self.contact_depth + g * pc.force_ki * err * dt, 0.0), pc.max_depth)
+                self.contact_depth = self.guard.depth_cap(t_s, depth)
+                k = self.contact_depth + g * pc.force_kp * err
+                self._push = k
                 p_ee = [p_ee[0] - n[0] * k, p_ee[1] - n[1] * k, p_ee[2] - n[2] * k]
             else:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
+                self._push = 0.0
+                self.stiffness_est = 0.0
                 self.contact_force_meas_n = _norm3(ff) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
+                if self.guard.armed:
+                    self._watch(t_s, p, q, None, None, 0.0, force_bad)
             target_frd = _mtv(R, p_ee[0] - p[0], p_ee[1] - p[1], p_ee[2] - p[2])
             ve = _floats(sp.ee.v_ned)
             v_target_frd = _mtv(R, ve[0] - v[0], ve[1] - v[1], ve[2] - v[2])
@@ -551,6 +613,39 @@ class FlightController:
         self.qdot_sp = qdot_new
         q_cmd = trim.apply(q_new) if trim.rate > 0.0 else q_new
         return ArmCommand(t_s, np.array(q_cmd), np.array(qdot_new))
+
+    def _admittance_scale(self, f_cmd: float, force_bad: bool, alpha: float) -> float:
+        """Gain scale of the admittance, ``min(1, stiffness_ref / k)``, with ``k`` the
+        surface's stiffness as the force loop sees it: the measured force over the push the
+        admittance commands beyond the contact point, low-passed, taken only while pressing
+        with at least half the commanded force (below that the ratio says little)."""
+        pc = self.params.contact
+        k_ref = pc.stiffness_ref
+        if k_ref <= 0.0:
+            return 1.0
+        f = self.contact_force_meas_n
+        if not force_bad and f > max(pc.contact_threshold, 0.5 * f_cmd) and self._push > 0.0:
+            k_now = min(f / max(self._push, 1e-4), 1e6)
+            a = alpha * 0.1  # 10x the force filter's time constant
+            self.stiffness_est = k_now if self.stiffness_est <= 0.0 else self.stiffness_est + a * (k_now - self.stiffness_est)
+        k = self.stiffness_est
+        return 1.0 if k <= k_ref else max(pc.stiffness_scale_min, k_ref / k)
+
+    def _watch(self, t_s: float, p, q, p_ee, n, f_cmd: float, force_bad: bool) -> None:
+        """One guard check (:mod:`uam_fc.control.contact_guard`). ``p_ee``/``n``: the tool
+        reference and plane normal while pressing (None before)."""
+        e_in = 0.0
+        if p_ee is not None:
+            e = self.ee_est_ned
+            dx, dy, dz = e[0] - p_ee[0], e[1] - p_ee[1], e[2] - p_ee[2]
+            k = dx * n[0] + dy * n[1] + dz * n[2]
+            e_in = _norm3((dx - k * n[0], dy - k * n[1], dz - k * n[2]))
+        w, x, y, z = q
+        cos_tilt = 1.0 - 2.0 * (x * x + y * y)
+        tilt = math.acos(min(1.0, max(-1.0, cos_tilt)))
+        self.guard.update(GuardInput(t_s, self.contact_force_meas_n, not force_bad, p_ee is not None, f_cmd,
+                                     self._in_contact, e_in, self.yaw_limited, self.rp_limited, tilt),
+                          self.contact_depth)
 
     def _servo_miss(self, q_meas, R, sp: Setpoints) -> list:
         """What the servos missed of the last setpoint, ``q_sp - q_meas`` (rad); while pressing,

@@ -119,6 +119,13 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "thrust_n": fc.thrust_n,
         "motors": np.asarray(motors, dtype=float),
         "mixer_saturated": fc.mixer_saturated,
+        "yaw_headroom": fc.yaw_headroom,
+        "yaw_limited": fc.yaw_limited,
+        "yaw_given_up": fc.attitude.yaw_given_up,
+        "guard_reason": fc.guard.reason if fc.guard.armed else 0,
+        "guard_max_force_n": fc.guard.limit_n,
+        "path_rate": fc.path_rate if phase == "path" else 1.0,
+        "contact_stiffness_est": fc.stiffness_est,
         "ik_limited": fc.ik_limited,
         "nav_p_ned": _floats3(fc.nav.p_ned),
     }

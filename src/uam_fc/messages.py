@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = [
+    "ContactTask",
     "VehicleState",
     "ImuSample",
     "ArmState",
@@ -100,4 +101,14 @@ class ContactSetpoint:
     tool), and the normal force (N, >= 0) the tool should apply into the surface."""
 
     normal_ned: np.ndarray
+    force_n: float
+
+
+@dataclass(frozen=True, slots=True)
+class ContactTask:
+    """The contact step the controller's guard watches: the mission's step ``step`` (an
+    index that changes from one contact step to the next) commanding ``force_n`` (N), for
+    the whole step from its approach on."""
+
+    step: int
     force_n: float

@@ -59,8 +59,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .messages import ContactSetpoint, EndEffectorSetpoint, PositionSetpoint
+from .messages import ContactSetpoint, ContactTask, EndEffectorSetpoint, PositionSetpoint
 from .mission import (
+    DEFAULTS,
     ArcSegment,
     ArmMoveStep,
     EePathStep,
@@ -90,6 +91,7 @@ YAW_ACCEL = 1.0  # rad/s^2, peak yaw acceleration of goto profiles without a dur
 _MJ_V = 1.875  # peak velocity of the min-jerk profile: 1.875 d / T
 _MJ_A = 10.0 / math.sqrt(3.0)  # peak acceleration: 5.7735 d / T^2
 _STOP_MIN = 0.1  # s, shortest contact stop
+ABORT_RAMP_S = 0.2  # s, force ramp to 0 after the contact guard trips (the controller's default)
 
 
 # ----------------------------------------------------------------------------------
@@ -141,6 +143,7 @@ class Reference:
     surface) and normal force (N) to apply, from contact detection to the end of ``release``;
     else None. ``ee_tracking``: the tool follows a world-fixed reference (``ee`` is set), so its
     NED tracking error is meaningful. ``done``: the mission is complete (references frozen).
+    ``task``: during an ``ee_path`` step, the step and its force for the contact guard.
     """
 
     t_s: float
@@ -154,6 +157,7 @@ class Reference:
     contact: ContactSetpoint | None
     ee_tracking: bool
     done: bool
+    task: ContactTask | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,6 +174,7 @@ class SequencerStatus:
     contact_s: float | None
     done: bool
     warnings: tuple[str, ...]
+    aborts: tuple[tuple[float, int, str], ...] = ()  # (t_s, step, reason) of each guard abort
 
 
 # ----------------------------------------------------------------------------------
@@ -514,6 +519,9 @@ class MissionSequencer:
         self._index = -1
         self._step_t0 = 0.0
         self._wait_tol = None
+        self._aborts: list[tuple[float, int, str]] = []
+        self._after_abort = None  # what follows the aborted step: "continue" | "hold" | "land"
+        self._landing = False  # the land an abort with on_abort: land started
         self._start_step(0, 0.0)
 
     def status(self) -> SequencerStatus:
@@ -526,6 +534,7 @@ class MissionSequencer:
             contact_s=self._contact_s,
             done=self._index >= len(self.plan.steps),
             warnings=tuple(self._warnings),
+            aborts=tuple(self._aborts),
         )
 
     @property
@@ -533,18 +542,36 @@ class MissionSequencer:
         return self._index >= len(self.plan.steps)
 
     # -- main entry -----------------------------------------------------------------
-    def reference(self, t_s: float, *, in_contact: bool = False, vehicle_p_ned=None) -> Reference:
+    def reference(self, t_s: float, *, in_contact: bool = False, vehicle_p_ned=None, path_rate: float = 1.0,
+                  abort: tuple[int, str] | None = None) -> Reference:
         """References at mission time ``t_s`` (s, >= 0, non-decreasing between calls).
 
         ``in_contact``: the tool touches a surface (acted upon during ``ee_path`` approach);
         ``vehicle_p_ned`` (3,) measured CoM position, m (only steps with ``tolerance``).
+        ``path_rate`` (0..1): how fast an ``ee_path``'s ``path`` phase advances since the last
+        call (1: as planned; the controller lowers it when the yaw runs out, see
+        ``FlightController.path_rate``): its clock runs at that rate and its velocity and
+        acceleration references scale with it. ``abort``: ``(step, reason)``, the contact
+        guard of the controller tripped while watching step ``step`` (its
+        ``ContactTask.step``) for ``reason`` (``uam_fc.control.contact_guard.REASONS``): if
+        that is the current step, the ``ee_path`` lets go (force to 0 in :data:`ABORT_RAMP_S`), retracts along the
+        normal to its standoff, settles and skips the rest of its path; then the mission
+        goes on as the step's ``on_abort`` says. Ignored outside an ``ee_path`` step and after
+        the step's first abort.
         """
         t = float(t_s)
         if not math.isfinite(t) or t < 0.0:
             raise ValueError(f"t_s must be finite and >= 0, got {t_s!r}")
         if t < self._t_last:
             raise ValueError(f"t_s must not decrease: got {t} after {self._t_last}")
+        dt = t - self._t_last
         self._t_last = t
+        if abort is not None and abort[0] == self._index:
+            self._abort(t, str(abort[1]))
+        slowed = self._phase.name == "path" and path_rate < 1.0
+        if slowed:
+            path_rate = max(0.0, float(path_rate)) if math.isfinite(path_rate) else 0.0
+            self._phase_t0 += (1.0 - path_rate) * dt  # the path's clock runs at path_rate
         while True:
             ph, t0 = self._phase, self._phase_t0
             tau = t - t0
@@ -581,7 +608,10 @@ class MissionSequencer:
                 self._end_phase(t0 + ph.duration)
                 continue
             break
-        return self._make_reference(t, ph.sample(tau))
+        smp = ph.sample(tau)
+        if slowed and ph.name == "path":
+            smp = _slowed(smp, path_rate)
+        return self._make_reference(t, smp)
 
     # -- helpers ---------------------------------------------------------------------
     def _label(self) -> str:
@@ -591,6 +621,8 @@ class MissionSequencer:
         return min(self._index, len(self.plan.steps) - 1)
 
     def _ref_type(self) -> str:
+        if self._landing and self._index < len(self.plan.steps):
+            return "land"
         return self.plan.steps[self._ref_index()].type
 
     def _make_reference(self, t: float, smp) -> Reference:
@@ -603,6 +635,11 @@ class MissionSequencer:
             arm, ee = None, EeReference(np.array(tp), np.array(tv), np.array(ta))
         contact = None if force is None else ContactSetpoint(ph.normal, float(force))
         done = self._index >= len(self.plan.steps)
+        task = None
+        if not done and not self._landing:
+            step = self.plan.steps[self._index]
+            if isinstance(step, EePathStep):
+                task = ContactTask(self._index, float(step.force))
         return Reference(
             t_s=t,
             step_index=self._ref_index(),
@@ -615,6 +652,7 @@ class MissionSequencer:
             contact=contact,
             ee_tracking=ee is not None,
             done=done,
+            task=task,
         )
 
     def _set_phase(self, phase, t0: float) -> None:
@@ -660,7 +698,43 @@ class MissionSequencer:
         self._set_phase(nxt, t_end)
 
     def _end_step(self, t_end: float) -> None:
-        self._start_step(self._index + 1, t_end)
+        after, self._after_abort = self._after_abort, None
+        if self._landing:  # the abort's land is down: the mission ends
+            self._landing = False
+            self._start_step(len(self.plan.steps), t_end)
+        elif after == "hold":
+            self._set_phase(self._hold_phase("aborted", None), t_end)
+        elif after == "land":
+            self._landing = True
+            step = LandStep(DEFAULTS["land.speed"], None, DEFAULTS["vehicle.accel"], None, None,
+                            DEFAULTS["settle.timeout"])
+            self._pending = []
+            self._wait_tol = None
+            self._start_vehicle_move(step, t_end)
+        else:
+            self._start_step(self._index + 1, t_end)
+
+    def _abort(self, t: float, reason: str) -> None:
+        """The contact guard tripped: let go where the tool is now, retract, settle, skip."""
+        if self._index >= len(self.plan.steps) or self._landing or self._after_abort is not None:
+            return
+        step = self.plan.steps[self._index]
+        ph = self._phase
+        if not isinstance(step, EePathStep) or ph.name in ("retract", "settle", "aborted"):
+            return
+        smp = ph.sample(max(0.0, t - self._phase_t0))
+        tool, force = smp[5], smp[8]
+        self._veh, self._yaw, self._tool, self._frame = smp[0], smp[3], tool, "ned"
+        u, v, w = (float(c) for c in step.plane.coords(tool))
+        self._aborts.append((t, self._index, reason))
+        self._warnings.append(f"{self._label()}: contact guard tripped ({reason}) at t = {t:.2f} s; "
+                              "letting go, retracting and skipping the rest of the path")
+        self._after_abort = getattr(step, "on_abort", "continue")
+        e = self._ee
+        let_go = _OnPlane("abort", ABORT_RAMP_S if force is not None else 0.0, step.plane, e["offset"], e["yaw"],
+                          _const_uvw(u, v, w), force=None if force is None else (float(force), 0.0, ABORT_RAMP_S))
+        self._set_phase(let_go, t)
+        self._pending = [lambda: self._retract_phase((u, v), w)]
 
     def _start_step(self, i: int, t0: float) -> None:
         self._index, self._step_t0 = i, t0
@@ -798,6 +872,15 @@ class MissionSequencer:
         w1 = max(w_end + step.retract, step.standoff)
         T = minjerk_duration(w1 - w_end, step.transfer_speed, step.accel)
         return _OnPlane("retract", T, step.plane, e["offset"], e["yaw"], _w_profile(uv[0], uv[1], _minjerk_1d(w_end, w1, T)))
+
+
+def _slowed(smp, rate: float):
+    """A sample of the ``path`` phase traced at ``rate`` of its planned speed: velocities
+    times ``rate``, accelerations times ``rate**2`` (the rate's own change left out)."""
+    vp, vv, va, yaw, yaw_rate, tp, tv, ta, force = smp
+    r2 = rate * rate
+    return (vp, tuple(x * rate for x in vv), tuple(x * r2 for x in va), yaw, yaw_rate * rate,
+            tp, tuple(x * rate for x in tv), tuple(x * r2 for x in ta), force)
 
 
 def nominal_duration(plan: MissionPlan, start: StartState) -> float:

@@ -74,12 +74,21 @@ class AttitudeParams:
     * yaw: lambda 0.5, rho 5.5 -> 5.0 rad/s, damping 0.91.
     * M2 = (3.0, 3.0, 0.3) N m, below the rotors' 2 * 10.3 * 0.159 = 3.27 N m roll/pitch
       and 2 * 10.3 * 0.016 = 0.33 N m yaw; M1 = (2.0, 2.0, 0.2) N m.
+
+    ``yaw_error_max`` (rad): the largest heading error the law acts on. Beyond it the desired
+    attitude is turned about its own down axis (its thrust direction kept) until the heading
+    error is that large: a yaw disturbance beyond the rotors' authority then costs heading,
+    not tilt control. Without it, a large heading error mixes into the roll/pitch part of
+    ``q_e`` (by ``cos(psi/2)`` and a rotation of its axes) and the position loop loses the
+    attitude it commands. In normal flight the error stays far below it and the law is
+    exactly Eq. 5.
     """
 
     lam: Vec3
     rho: Vec3
     m1: Vec3
     m2: Vec3
+    yaw_error_max: float
 
     def __post_init__(self):
         for name in ("lam", "rho", "m1", "m2"):
@@ -128,7 +137,7 @@ class AttitudeController:
     internal state, so it needs no ``dt``.
     """
 
-    __slots__ = ("params", "_lam", "_lr", "_m1", "_m2", "_last", "_raw", "_updates")
+    __slots__ = ("params", "_lam", "_lr", "_m1", "_m2", "_last", "_raw", "_updates", "_psi_max", "yaw_given_up")
 
     def __init__(self, params: AttitudeParams | None = None):
         self.params = params if params is not None else AttitudeParams()
@@ -137,6 +146,8 @@ class AttitudeController:
         self._lr = (p.lam[0] * p.rho[0], p.lam[1] * p.rho[1], p.lam[2] * p.rho[2])
         self._m1 = p.m1
         self._m2 = p.m2
+        self._psi_max = p.yaw_error_max
+        self.yaw_given_up = False  # the last update bounded the heading error
         self._last: AttitudeResult | None = None
         self._raw: tuple | None = None  # the last update_floats result, made an AttitudeResult on demand
         self._updates = 0
@@ -150,6 +161,7 @@ class AttitudeController:
         lr = (p.lam[0] * p.rho[0], p.lam[1] * p.rho[1], p.lam[2] * p.rho[2])
         self.params = p
         self._lam, self._lr, self._m1, self._m2 = p.lam, lr, p.m1, p.m2
+        self._psi_max = p.yaw_error_max
 
     def reset(self) -> None:
         """Forget the last result (the law itself is stateless)."""
@@ -213,6 +225,15 @@ class AttitudeController:
         ez = (dw * qz - dx * qy + dy * qx - dz * qw) * s
         if ew < 0.0:  # short way: q and -q are the same attitude
             ew, ex, ey, ez = -ew, -ex, -ey, -ez
+        # Heading error (the twist of q_e about body z) beyond yaw_error_max: give it up.
+        # q_e' = q_z(-delta) q_e turns the (w, z) pair by -delta/2, so the twist becomes
+        # +-yaw_error_max; the tilt part (x, y) is re-expressed in the turned frame.
+        psi = 2.0 * math.atan2(ez, ew)
+        self.yaw_given_up = abs(psi) > self._psi_max
+        if self.yaw_given_up:
+            half = 0.5 * (psi - math.copysign(self._psi_max, psi))
+            c, sn = math.cos(half), math.sin(half)
+            ew, ex, ey, ez = c * ew + sn * ez, c * ex + sn * ey, c * ey - sn * ex, c * ez - sn * ew
 
         lam, lr, m1, m2 = self._lam, self._lr, self._m1, self._m2
         s0 = lam[0] * wx + lr[0] * ex

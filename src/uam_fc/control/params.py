@@ -111,7 +111,17 @@ class ContactParams:
     The setpoint moves into the surface by ``depth``: ``depth_dot = force_ki (F_d - F)``
     (m/(N s)) plus a proportional part ``force_kp (F_d - F)`` (m/N), ``0 <= depth <=
     max_depth`` (m). ``force_filter_tau`` (s) low-passes the wrist force; contact is
-    declared above ``contact_threshold`` (N).
+    declared above ``contact_threshold`` (N). On a surface stiffer than ``stiffness_ref``
+    (N/m; 0: off) both gains are scaled by ``stiffness_ref / k`` (not below
+    ``stiffness_scale_min``), ``k`` the stiffness the force loop sees (measured force over
+    the commanded push): the loop gain is gain x stiffness, and a fixed gain tuned on a soft
+    surface chatters on a stiff one.
+
+    The contact guard (:mod:`uam_fc.control.contact_guard`): ``max_force`` (N, 0: the rule
+    ``max(2 F, F + 2 N)``), ``guard_ee_error`` (m), ``guard_saturation_s``, ``guard_tilt``
+    (rad), ``guard_force_timeout``, ``guard_contact_lost_s`` (s) are its trip bounds;
+    ``abort_ramp_s`` (s) the force ramp to 0 after a trip. ``yaw_slow_headroom``: while
+    pressing, the path slows in proportion once the yaw headroom falls below it and stops at 0.
     """
 
     force_kp: float
@@ -119,6 +129,16 @@ class ContactParams:
     max_depth: float
     force_filter_tau: float
     contact_threshold: float
+    stiffness_ref: float
+    stiffness_scale_min: float
+    max_force: float
+    guard_ee_error: float
+    guard_saturation_s: float
+    guard_tilt: float
+    guard_force_timeout: float
+    guard_contact_lost_s: float
+    abort_ramp_s: float
+    yaw_slow_headroom: float
 
 
 @dataclass(frozen=True, slots=True)

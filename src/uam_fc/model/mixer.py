@@ -64,6 +64,7 @@ class Mixer:
         self._pinv_cols = tuple(tuple(float(v) for v in self.A_pinv[:, j]) for j in range(4))
         self._mean_cT = sum(self._pinv_cols[0]) / self.n
         self._A_rows = tuple(tuple(float(v) for v in A[i]) for i in range(4))
+        self.yaw_available = 0.0  # N m, see yaw_headroom
         if np.linalg.matrix_rank(A) < 4:
             raise ValueError("rotor layout cannot produce independent thrust, roll, pitch and yaw")
 
@@ -121,6 +122,7 @@ class Mixer:
             thrust = thrust + shift / self._mean_cT
             base = [r + c * thrust for r, c in zip(t_rp, cT)]
         # 3. Yaw: the largest fraction of the yaw request that fits.
+        self.yaw_available = _yaw_room(base, cz, tz, f_lo, f_hi)
         t_yaw = [c * tz for c in cz]
         k = _fit_fraction(base, t_yaw, f_lo, f_hi)
         if k < 1.0:
@@ -155,6 +157,7 @@ class Mixer:
                 thrust = thrust + shift / self._mean_cT
                 b0, b1, b2, b3 = r0 + c0 * thrust, r1 + c1 * thrust, r2 + c2 * thrust, r3 + c3 * thrust
         # 3. Yaw: the largest fraction of the yaw request that fits (_fit_fraction).
+        self.yaw_available = _yaw_room((b0, b1, b2, b3), (z0, z1, z2, z3), tz, f_lo, f_hi)
         e0, e1, e2, e3 = z0 * tz, z1 * tz, z2 * tz, z3 * tz
         k = 1.0
         if e0 > 0.0 and b0 + e0 > f_hi:
@@ -197,6 +200,16 @@ class Mixer:
             0.0 + a30 * g0 + a31 * g1 + a32 * g2 + a33 * g3,
         )
         return f, achieved, yaw_limited, thrust_limited, rp_limited
+
+    def yaw_headroom(self, tz_request: float) -> float:
+        """The yaw headroom of the last mix, as a fraction: ``1 - |tau_z asked| / tau_z
+        available`` in the asked direction, with roll/pitch and thrust as mixed (they come
+        first). 1: no yaw asked; 0: at the limit; below 0 the mixer gave up the rest (floored
+        at -1: twice what it can give, or more)."""
+        avail = self.yaw_available
+        if avail <= 0.0:
+            return 0.0 if tz_request == 0.0 else -1.0
+        return max(-1.0, 1.0 - abs(tz_request) / avail)
 
     def thrusts_to_commands(self, thrusts) -> list[float]:
         """Normalized commands (plain floats) for per-rotor thrusts: the hot-path form of
@@ -254,3 +267,17 @@ def _fit_fraction(base, extra, lo: float, hi: float) -> float:
         elif e < 0.0 and b + e < lo:
             k = min(k, max(0.0, (lo - b) / e))
     return k if math.isfinite(k) else 0.0
+
+
+def _yaw_room(base, cz, tz: float, f_lo: float, f_hi: float) -> float:
+    """The largest yaw torque (N m, >= 0) in the direction of ``tz`` that fits in the thrust
+    band around the rotor thrusts ``base`` (roll/pitch and collective already mixed)."""
+    sign = -1.0 if tz < 0.0 else 1.0
+    room = math.inf
+    for b, c in zip(base, cz):
+        d = c * sign  # thrust change of this rotor per N m of yaw
+        if d > 0.0:
+            room = min(room, (f_hi - b) / d)
+        elif d < 0.0:
+            room = min(room, (f_lo - b) / d)
+    return max(0.0, room) if math.isfinite(room) else 0.0

@@ -500,6 +500,7 @@ class Onboard:
         return NavInput(tuple(nav.p_ned), tuple(nav.v_ned), yaw_of(nav.q_wxyz), valid=nav.initialized,
                         odometry_ok=self._odo is not None and not fs.odometry_lost,
                         arm_ok=self._arm is not None and not fs.arm_lost, in_contact=self.fc.in_contact,
+                        path_rate=self.fc.path_rate, guard_abort=self.fc.guard.abort,
                         tool_frd=self.tool_frd, failsafe=fs.active)
 
     def set_params(self, cp: ControllerParams) -> None:
