@@ -71,6 +71,7 @@ __all__ = [
     "read_optional",
     "read_plane",
     "DEFAULTS",
+    "ON_ABORT",
 ]
 
 # Defaults of optional keys (also listed in config/missions/README.md).
@@ -92,7 +93,11 @@ DEFAULTS = {
     "ee_path.transfer_speed": 0.1,  # m/s, peak tool speed to the pre-contact point and retract
     "ee_path.release_tolerance": 0.01,  # m, vehicle within this of its reference before the tool leaves
     "ee_path.release_timeout": 3.0,  # s, wait for release_tolerance at most this long
+    "ee_path.on_abort": "continue",  # what the mission does after the contact guard aborts the path
+    "ee_path.friction": 0.3,  # Coulomb friction the planner assumes for the yaw-authority check
 }
+
+ON_ABORT = ("continue", "hold", "land")  # ee_path.on_abort choices
 
 # Numerical thresholds of the validation.
 _MIN_NORM = 1e-6  # normals / axes shorter than this are rejected (zero normal)
@@ -295,6 +300,13 @@ class EePathStep:
     ``posture_frd`` (3,) the tool position relative to the vehicle CoM (FRD) the vehicle keeps
     during the step (the vehicle reference is the tool reference minus it), or None: the arm
     target when the step starts. Segment coordinates are relative to the path start.
+
+    ``yaw`` (rad) the vehicle heading during the step, or None: chosen by
+    :func:`uam_fc.contact_plan.task_heading` (the normal force in the arm's plane); the
+    transfer turns the vehicle to it. ``on_abort`` (``continue``, ``hold`` or ``land``): what
+    the mission does after the contact guard aborts this path. ``friction`` (>= 0) the Coulomb
+    coefficient the planner assumes for the yaw-authority check
+    (:func:`uam_fc.mission_check.check_contact_yaw`); the controller never reads the world's.
     """
 
     type: ClassVar[str] = "ee_path"
@@ -314,6 +326,9 @@ class EePathStep:
     posture_frd: np.ndarray | None
     release_tolerance: float = DEFAULTS["ee_path.release_tolerance"]
     release_timeout: float = DEFAULTS["ee_path.release_timeout"]
+    yaw: float | None = None
+    on_abort: str = DEFAULTS["ee_path.on_abort"]
+    friction: float = DEFAULTS["ee_path.friction"]
 
     @property
     def length(self) -> float:
@@ -526,6 +541,9 @@ def _read_ee_path(r: Reader) -> EePathStep:
     posture_frd = r.vector("posture_frd", 3) if r.has("posture_frd") else None
     release_tolerance = r.float("release_tolerance", DEFAULTS["ee_path.release_tolerance"], gt=0.0)
     release_timeout = r.float("release_timeout", DEFAULTS["ee_path.release_timeout"], ge=0.0)
+    yaw = _optional_float(r, "yaw")
+    on_abort = r.str("on_abort", DEFAULTS["ee_path.on_abort"], choices=ON_ABORT)
+    friction = r.float("friction", DEFAULTS["ee_path.friction"], ge=0.0)
 
     segs = r.sections("segments")
     if not segs:
@@ -573,6 +591,9 @@ def _read_ee_path(r: Reader) -> EePathStep:
         posture_frd=posture_frd,
         release_tolerance=release_tolerance,
         release_timeout=release_timeout,
+        yaw=yaw,
+        on_abort=on_abort,
+        friction=friction,
     )
 
 
