@@ -59,8 +59,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contact_plan import task_heading
 from .messages import ContactSetpoint, EndEffectorSetpoint, PositionSetpoint
 from .mission import (
+    DEFAULTS,
     ArcSegment,
     ArmMoveStep,
     EePathStep,
@@ -718,9 +720,15 @@ class MissionSequencer:
 
     def _start_ee_path(self, step: EePathStep, t0: float) -> None:
         P = step.plane
-        yaw = self._yaw
+        yaw0 = self._yaw
         posture0 = self._tool_frd()
         posture1 = posture0 if step.posture_frd is None else tuple(float(x) for x in step.posture_frd)
+        # The step's heading: given, or the one that puts the normal force in the arm's plane
+        # (a level surface keeps yaw0 itself, so its references are those of a fixed heading).
+        yaw = _wrap(float(step.yaw)) if step.yaw is not None else task_heading(P.normal_ned, posture1, yaw0)
+        dyaw = _wrap(yaw - yaw0)
+        if dyaw == 0.0:
+            yaw = yaw0
         tool0 = self._tool_ned()
         if step.start_uv is not None:
             su, sv = float(step.start_uv[0]), float(step.start_uv[1])
@@ -737,7 +745,12 @@ class MissionSequencer:
             minjerk_duration(_dist(posture0, posture1), vs, va),
         )
         self._ee = {"step": step, "u": su, "v": sv, "offset": offset, "yaw": yaw}
-        self._set_phase(_Blend("transfer", T, self._veh, veh1, yaw, yaw, "ned", tool0, tool1), t0)
+        if dyaw == 0.0:
+            transfer = _Blend("transfer", T, self._veh, veh1, yaw, yaw, "ned", tool0, tool1)
+        else:
+            T = max(T, _turn_duration(tool0, tool1, posture0, posture1, dyaw, vs, va))
+            transfer = _TurnBlend("transfer", T, self._veh, veh1, yaw0, yaw, tool0, tool1, posture0, posture1)
+        self._set_phase(transfer, t0)
         self._pending = [self._approach_phase]
 
     def _approach_phase(self):
@@ -813,3 +826,71 @@ def nominal_duration(plan: MissionPlan, start: StartState) -> float:
 def mission_time_limit(nominal_s: float) -> float:
     """Safety limit (s) after which a mission that has not finished counts as incomplete."""
     return 1.5 * nominal_s + 30.0
+
+
+# ----------------------------------------------------------------------------------
+# ee_path transfer with a heading change (helpers of _start_ee_path)
+# ----------------------------------------------------------------------------------
+def _turn_duration(tool0, tool1, posture0, posture1, dyaw: float, speed: float, accel: float) -> float:
+    """Shortest transfer (s) that turns the vehicle by ``dyaw`` (rad) within the peak yaw rate
+    of goto steps (``DEFAULTS["goto.yaw_rate"]``, :data:`YAW_ACCEL`) and keeps the vehicle's
+    peak speed within ``speed``: it travels the tool's straight line plus the turn of its
+    horizontal offset (``|dyaw|`` x lever) plus the posture change, a path length bound that
+    :class:`_TurnBlend`'s curved vehicle path never exceeds."""
+    lever = max(math.hypot(posture0[0], posture0[1]), math.hypot(posture1[0], posture1[1]))
+    length = _dist(tool0, tool1) + abs(dyaw) * lever + _dist(posture0, posture1)
+    return max(minjerk_duration(dyaw, DEFAULTS["goto.yaw_rate"], YAW_ACCEL), minjerk_duration(length, speed, accel))
+
+
+class _TurnBlend:
+    """The ``transfer`` of an ``ee_path`` that turns the vehicle from ``yaw0`` to ``yaw1``.
+
+    One min-jerk ``s(tau)`` over ``duration`` drives the tool straight from ``tp0`` to ``tp1``
+    (NED), the yaw ``yaw0 + dyaw s`` (the short way) and the posture (tool relative to the
+    vehicle, FRD) straight from ``posture0`` to ``posture1``; the vehicle is the tool minus
+    ``R_z(yaw) posture``. The arm's posture in the body thus moves along a straight line while
+    the vehicle swings round the tool (a :class:`_Blend` of the two vehicle end points would
+    swing the tool through the joint-1 axis under the shoulder on a half turn). Ends exact:
+    ``vp0``/``yaw0`` at ``tau <= 0``, ``vp1``/``yaw1`` once ``s`` reaches 1.
+
+    Derivatives with ``psi' = dyaw s'``, ``p' = dp s'`` and ``J (x, y, z) = (-y, x, 0)``:
+    ``d/dt R_z p = R_z (psi' J p + p')``,
+    ``d2/dt2 R_z p = R_z (psi'' J p + 2 psi' J p' - psi'^2 (p_x, p_y, 0) + p'')``.
+    """
+
+    __slots__ = ("name", "duration", "frame", "vp0", "vp1", "yaw0", "yaw1", "dyaw", "tp0", "tp1", "pp0", "dp",
+                 "normal")
+
+    def __init__(self, name, duration, vp0, vp1, yaw0, yaw1, tp0, tp1, posture0, posture1):
+        self.name, self.duration, self.frame, self.normal = name, duration, "ned", None
+        self.vp0, self.vp1, self.tp0, self.tp1 = tuple(vp0), tuple(vp1), tuple(tp0), tuple(tp1)
+        self.yaw0, self.yaw1 = yaw0, yaw1
+        self.dyaw = _wrap(yaw1 - yaw0)
+        self.pp0 = tuple(float(x) for x in posture0)
+        self.dp = _sub(tuple(float(x) for x in posture1), self.pp0)
+
+    def sample(self, tau: float):
+        T = self.duration
+        if T <= 0.0 or tau >= T:
+            return self.vp1, _ZERO, _ZERO, self.yaw1, 0.0, self.tp1, _ZERO, _ZERO, None
+        if tau <= 0.0:
+            return self.vp0, _ZERO, _ZERO, self.yaw0, 0.0, self.tp0, _ZERO, _ZERO, None
+        s, ds, dds = _smooth(tau / T)
+        ds, dds = ds / T, dds / (T * T)
+        b0, b1, dp = self.tp0, self.tp1, self.dp
+        dt = _sub(b1, b0)
+        tp = (b0[0] + dt[0] * s, b0[1] + dt[1] * s, b0[2] + dt[2] * s)
+        tv = (dt[0] * ds, dt[1] * ds, dt[2] * ds)
+        ta = (dt[0] * dds, dt[1] * dds, dt[2] * dds)
+        yaw = _wrap(self.yaw0 + self.dyaw * s)
+        w, dw = self.dyaw * ds, self.dyaw * dds  # yaw rate, yaw acceleration
+        p = (self.pp0[0] + dp[0] * s, self.pp0[1] + dp[1] * s, self.pp0[2] + dp[2] * s)
+        pv = (dp[0] * ds, dp[1] * ds, dp[2] * ds)
+        pa = (dp[0] * dds, dp[1] * dds, dp[2] * dds)
+        # body-frame (level) rates of the offset R_z(yaw) p, then rotated into NED
+        ov = (-w * p[1] + pv[0], w * p[0] + pv[1], pv[2])
+        oa = (-dw * p[1] - 2.0 * w * pv[1] - w * w * p[0] + pa[0],
+              dw * p[0] + 2.0 * w * pv[0] - w * w * p[1] + pa[1],
+              pa[2])
+        off, off_v, off_a = _rz(yaw, p), _rz(yaw, ov), _rz(yaw, oa)
+        return _sub(tp, off), _sub(tv, off_v), _sub(ta, off_a), yaw, w, tp, tv, ta, None
