@@ -12,17 +12,30 @@ command line call :func:`check_mission_arm` right after loading them):
 
 World-fixed targets (``target_ned``, ``ee_path``) depend on where the vehicle is and stay
 the controller's business (``ik_limited``; the metrics' ``arm_unreachable`` failure).
+
+:func:`check_contact_yaw` (called the same way, with the whole ``VehicleParams``) predicts the
+yaw torque each ``ee_path``'s contact needs at the heading it will be flown with
+(:mod:`uam_fc.contact_plan`) and compares it with the mixer's yaw authority at hover: above
+``margin`` x the authority it warns, above the authority itself it refuses the mission
+(:class:`MissionCheckError`) unless told not to.
 """
 
 from __future__ import annotations
 
 import math
 
-from .config import ArmParams, ConfigError
-from .mission import ArmMoveStep, MissionFile
+from .config import ArmParams, ConfigError, VehicleParams
+from .contact_plan import YawDemand, contact_yaw_demand, task_heading, worst_heading, yaw_authority_nm
+from .mission import ArmMoveStep, EePathStep, GotoStep, MissionFile
 from .model.arm import Arm, Unreachable
 
-__all__ = ["check_mission_arm"]
+__all__ = ["check_mission_arm", "check_contact_yaw", "MissionCheckError", "YAW_MARGIN"]
+
+YAW_MARGIN = 0.8  # fraction of the hover yaw authority a contact may need before a warning
+
+
+class MissionCheckError(ConfigError):
+    """A mission the vehicle cannot fly safely; the message names the file and the step."""
 
 
 def check_mission_arm(mission_file: MissionFile, arm_params: ArmParams) -> None:
@@ -52,3 +65,103 @@ def check_mission_arm(mission_file: MissionFile, arm_params: ArmParams) -> None:
                 f"workspace or joint limits: it is {dist:.3f} m from the shoulder (FRD "
                 f"{[round(v, 4) for v in shoulder]}), {where} the arm's reach of {reach:.3f} m"
             ) from None
+
+
+def _wrap(angle: float) -> float:
+    return math.remainder(angle, 2.0 * math.pi)
+
+
+def check_contact_yaw(
+    mission_file: MissionFile,
+    vehicle: VehicleParams,
+    margin: float = YAW_MARGIN,
+    *,
+    refuse: bool = True,
+    start_yaw: float | None = None,
+    start_tool_frd=None,
+) -> list[str]:
+    """Check every ``ee_path`` of ``mission_file`` against the yaw authority of ``vehicle``.
+
+    The predicted peak yaw moment of the step's contact (:func:`~uam_fc.contact_plan.
+    contact_yaw_demand`: normal force ``force`` and Coulomb friction ``friction``, the key of
+    the step, times their horizontal lever ``R_z(heading) posture``) is compared with the
+    mixer's yaw torque at hover (:func:`~uam_fc.contact_plan.yaw_authority_nm`, ~0.29 N m for
+    ``config/vehicle.yaml``). Returns one warning per step whose demand exceeds ``margin`` x the
+    authority (``0 < margin <= 1``). A step whose demand exceeds the authority itself raises
+    :class:`MissionCheckError` (a :class:`~uam_fc.config.ConfigError`) naming
+    ``<file>: mission.steps[i] (ee_path)`` and the figures; with ``refuse=False`` it is a warning
+    too (a campaign that means to fly it).
+
+    Heading and posture of each step are the sequencer's (:mod:`uam_fc.trajectory`), followed
+    through the steps before it: the yaw starts at ``start_yaw`` (rad; None: not known at load),
+    a ``goto`` with ``yaw`` sets it, an ``ee_path`` leaves it at its heading (its ``yaw``, else
+    :func:`~uam_fc.contact_plan.task_heading`); the posture starts at ``start_tool_frd`` (FRD,
+    m; None: not known), an ``arm_move target_frd`` sets it, a ``target_ned`` makes it unknown
+    (it depends on where the vehicle is), an ``ee_path`` leaves its own. Where the heading
+    depends on an unknown yaw (a level surface, no ``yaw`` key) the step is checked at its worst
+    heading (:func:`~uam_fc.contact_plan.worst_heading`); where the posture is unknown the step
+    is not checked and a warning says so (give the step a ``posture_frd``).
+    """
+    if not 0.0 < margin <= 1.0:
+        raise ValueError(f"margin must be in (0, 1], got {margin!r}")
+    steps = mission_file.mission.steps
+    if not any(isinstance(s, EePathStep) for s in steps):
+        return []
+    authority = yaw_authority_nm(vehicle)
+    yaw = None if start_yaw is None else _wrap(float(start_yaw))
+    posture = None if start_tool_frd is None else tuple(float(x) for x in start_tool_frd)
+    warnings: list[str] = []
+    for i, step in enumerate(steps):
+        if isinstance(step, GotoStep):
+            if step.yaw is not None:
+                yaw = _wrap(float(step.yaw))
+            continue
+        if isinstance(step, ArmMoveStep):
+            posture = None if step.target_frd is None else tuple(float(x) for x in step.target_frd)
+            continue
+        if not isinstance(step, EePathStep):
+            continue
+        where = f"{mission_file.source}: mission.steps[{i}] (ee_path)"
+        if step.posture_frd is not None:
+            posture = tuple(float(x) for x in step.posture_frd)
+        if posture is None:
+            warnings.append(
+                f"{where}: yaw authority not checked: the arm posture at the step start is not known at "
+                "load (give the step a posture_frd)"
+            )
+            yaw = _wrap(float(step.yaw)) if step.yaw is not None else None
+            continue
+        worst = False
+        if step.yaw is not None:
+            heading = _wrap(float(step.yaw))
+        else:
+            probe = 0.0 if yaw is None else yaw
+            heading = task_heading(step.plane.normal_ned, posture, probe)
+            if yaw is None and heading == probe:  # kept the (unknown) yaw
+                heading, worst = worst_heading(step, posture, step.friction), True
+        demand = contact_yaw_demand(step, heading, posture, step.friction)
+        yaw = None if worst else heading
+        if demand.peak_nm > authority:
+            text = _describe(where, demand, authority, worst, "exceeds")
+            if refuse:
+                raise MissionCheckError(text + "; refused (check_contact_yaw(refuse=False) flies it)")
+            warnings.append(text)
+        elif demand.peak_nm > margin * authority:
+            warnings.append(_describe(where, demand, authority, worst, f"is above {margin:g} x"))
+    return warnings
+
+
+def _describe(where: str, d: YawDemand, authority: float, worst: bool, relation: str) -> str:
+    """One line: the demand, the authority, what it was computed with, where it peaks, advice."""
+    at = (f"segment {d.segment} at s = {d.s_m:.3f} m, uv = [{d.uv[0]:.3f}, {d.uv[1]:.3f}]" if d.moving
+          else "at rest, pressing")
+    heading = (f"worst heading {math.degrees(d.heading):.0f} deg (the yaw is not known at load)" if worst
+               else f"heading {math.degrees(d.heading):.0f} deg")
+    return (
+        f"{where}: the contact needs {d.peak_nm:.3f} N m of yaw torque (normal force "
+        f"{d.normal_nm:+.3f}, friction {d.friction_nm:+.3f} N m; {at}), which {relation} the vehicle's yaw "
+        f"authority at hover of {authority:.3f} N m; assumed: force {d.force_n:g} N, friction {d.friction:g}, "
+        f"horizontal lever {d.lever_m:.3f} m, {heading}. A slower path does not help against Coulomb "
+        "friction: lower the force or the friction (tool tip, surface), or give a yaw or posture_frd with a "
+        "shorter horizontal lever"
+    )
