@@ -748,7 +748,7 @@ class MissionSequencer:
         if dyaw == 0.0:
             transfer = _Blend("transfer", T, self._veh, veh1, yaw, yaw, "ned", tool0, tool1)
         else:
-            T = max(T, _turn_duration(tool0, tool1, posture0, posture1, dyaw, vs, va))
+            T = max(T, _turn_duration(posture0, posture1, dyaw, vs, va))
             transfer = _TurnBlend("transfer", T, self._veh, veh1, yaw0, yaw, tool0, tool1, posture0, posture1)
         self._set_phase(transfer, t0)
         self._pending = [self._approach_phase]
@@ -831,15 +831,13 @@ def mission_time_limit(nominal_s: float) -> float:
 # ----------------------------------------------------------------------------------
 # ee_path transfer with a heading change (helpers of _start_ee_path)
 # ----------------------------------------------------------------------------------
-def _turn_duration(tool0, tool1, posture0, posture1, dyaw: float, speed: float, accel: float) -> float:
+def _turn_duration(posture0, posture1, dyaw: float, speed: float, accel: float) -> float:
     """Shortest transfer (s) that turns the vehicle by ``dyaw`` (rad) within the peak yaw rate
-    of goto steps (``DEFAULTS["goto.yaw_rate"]``, :data:`YAW_ACCEL`) and keeps the vehicle's
-    peak speed within ``speed``: it travels the tool's straight line plus the turn of its
-    horizontal offset (``|dyaw|`` x lever) plus the posture change, a path length bound that
-    :class:`_TurnBlend`'s curved vehicle path never exceeds."""
+    of goto steps (``DEFAULTS["goto.yaw_rate"]``, :data:`YAW_ACCEL`), and swings the vehicle
+    round the tool (an arc of ``|dyaw|`` x the horizontal lever) within the transfer's peak
+    ``speed`` and ``accel``, as the straight parts are bounded by ``_start_ee_path``."""
     lever = max(math.hypot(posture0[0], posture0[1]), math.hypot(posture1[0], posture1[1]))
-    length = _dist(tool0, tool1) + abs(dyaw) * lever + _dist(posture0, posture1)
-    return max(minjerk_duration(dyaw, DEFAULTS["goto.yaw_rate"], YAW_ACCEL), minjerk_duration(length, speed, accel))
+    return max(minjerk_duration(dyaw, DEFAULTS["goto.yaw_rate"], YAW_ACCEL), minjerk_duration(dyaw * lever, speed, accel))
 
 
 class _TurnBlend:
