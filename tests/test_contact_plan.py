@@ -203,7 +203,8 @@ def wall_mission(force, friction=0.5, **extra):
         {"type": "goto", "position": [0.0, 0.0, -1.2], "yaw": 0.0},
         {"type": "arm_move", "target_frd": list(POSTURE), "duration": 1.0},
         {"type": "hold", "duration": 1.0},
-        ee_step((0.0, -1.0, 0.0), [{"line": {"by": [0.2, 0.0]}}], force=force, posture=None, friction=friction, **extra),
+        ee_step((0.0, -1.0, 0.0), [{"line": {"by": [0.2, 0.0]}}], force=force, posture=None, friction=friction,
+                **extra),
     ])
 
 

@@ -837,7 +837,8 @@ def _turn_duration(posture0, posture1, dyaw: float, speed: float, accel: float) 
     round the tool (an arc of ``|dyaw|`` x the horizontal lever) within the transfer's peak
     ``speed`` and ``accel``, as the straight parts are bounded by ``_start_ee_path``."""
     lever = max(math.hypot(posture0[0], posture0[1]), math.hypot(posture1[0], posture1[1]))
-    return max(minjerk_duration(dyaw, DEFAULTS["goto.yaw_rate"], YAW_ACCEL), minjerk_duration(dyaw * lever, speed, accel))
+    turn = minjerk_duration(dyaw, DEFAULTS["goto.yaw_rate"], YAW_ACCEL)
+    return max(turn, minjerk_duration(dyaw * lever, speed, accel))
 
 
 class _TurnBlend:
