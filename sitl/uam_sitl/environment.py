@@ -7,7 +7,15 @@ wrench held over that step as an :class:`EnvironmentWrench`:
   ``max(0, k delta - c v_n)``, ``delta`` the penetration), regularised Coulomb friction
   ``mu F_n v_t / sqrt(|v_t|^2 + v_slip^2)`` plus viscous ``c_t v_t``. MuJoCo's own point
   contact chattered on a sliding tool in a feasibility trial (DESIGN.md, Pitfalls), and this
-  model is the same whichever engine integrates;
+  model is the same whichever engine integrates. A plane with ``changes``
+  (:class:`~uam_sitl.world.PlaneChange`) has, at the step's start time ``t``, the stiffness
+  and the offset ``o`` along its normal of :meth:`ContactPlane.state_at
+  <uam_sitl.world.ContactPlane.state_at>`: the surface point is ``point + o n``, the
+  penetration ``delta + o``, and the damper sees the normal velocity relative to the moving
+  surface, ``v_n - o_dot``. This is the only place the planes act: the MuJoCo engine's model
+  has no plane geoms and its collision detection is off (:mod:`uam_sitl.engines`), the
+  ground is a horizontal plane of its own, and the plant log's true normal force
+  (``contact_force_n``) is this model's;
 - scheduled disturbance wrenches (NED, :class:`~uam_sitl.world.Disturbance`) at the tool
   or at the vehicle CoM;
 - ground: spring-damper feet (default at the rotor hubs, FRD z = 0) on the plane
@@ -32,7 +40,7 @@ import numpy as np
 
 from uam_fc.config import VehicleParams
 
-from .world import World, finite_vec3
+from .world import World, finite_vec3, ramp_schedule
 
 __all__ = ["EnvironmentWrench", "NO_WRENCH", "Environment", "ZERO3"]
 
@@ -87,6 +95,14 @@ class Environment:
                 None if p.size is None else (tuple(p.u_ned.tolist()), tuple(p.v_ned.tolist()), 0.5 * p.size[0], 0.5 * p.size[1]),
             )
             for p in world.contact_planes
+        ]
+        # Per plane: None (fixed), or its (stiffness, offset) schedules of ramp_schedule.
+        self._changes = [p.schedules() if p.changes else None for p in world.contact_planes]
+        # Per plane: the range (min, max) of its offset over all time (linear ramps between the
+        # targets stay inside it), for the quick rejection, which does not depend on time.
+        self._offset_range = [
+            (0.0, 0.0) if c is None else (min([0.0] + [e[2] for e in c[1]]), max([0.0] + [e[2] for e in c[1]]))
+            for c in self._changes
         ]
         g = world.ground
         if g is not None:
@@ -151,8 +167,13 @@ class Environment:
         if fx or fy or fz or ((nx or ny or nz) and self._planes) or (self._planes and self._tool_may_touch(x)):
             r, v = self._tool_kinematics(x, R)
             px, py, pz = x[0] + r[0], x[1] + r[1], x[2] + r[2]
-            for (p0, n, k, c, mu, c_t, v_slip, thick, patch) in self._planes:
+            for (p0, n, k, c, mu, c_t, v_slip, thick, patch), sched in zip(self._planes, self._changes):
                 depth = (p0[0] - px) * n[0] + (p0[1] - py) * n[1] + (p0[2] - pz) * n[2]
+                o_dot = 0.0
+                if sched is not None:
+                    k = ramp_schedule(k, sched[0], t)[0]
+                    o, o_dot = ramp_schedule(0.0, sched[1], t)
+                    depth += o
                 if depth <= 0.0 or depth > thick:
                     continue
                 if patch is not None:
@@ -162,7 +183,7 @@ class Environment:
                         continue
                 in_contact = True
                 vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2]
-                fn = k * depth - c * vn
+                fn = k * depth - c * (vn - o_dot)
                 if fn <= 0.0:
                     continue
                 fn_total += fn
@@ -175,14 +196,15 @@ class Environment:
 
     def _tool_may_touch(self, x: list) -> bool:
         """Whether the tool can be in contact with a plane, from the CoM position alone (the
-        tool is within ``_tool_reach`` of it): if not, the contact loop would find no contact,
-        so the tool kinematics can be skipped."""
+        tool is within ``_tool_reach`` of it; a moving plane anywhere in its offset range): if
+        not, the contact loop would find no contact, so the tool kinematics can be skipped."""
         px, py, pz = x[0], x[1], x[2]
         reach = self._tool_reach
-        for (p0, n, _k, _c, _mu, _ct, _vs, thick, patch) in self._planes:
-            # The tool's penetration depth lies in [depth_com - reach, depth_com + reach].
+        for (p0, n, _k, _c, _mu, _ct, _vs, thick, patch), (o_min, o_max) in zip(self._planes, self._offset_range):
+            # The tool's penetration depth lies in [depth_com - reach, depth_com + reach],
+            # plus the plane's offset.
             depth_com = (p0[0] - px) * n[0] + (p0[1] - py) * n[1] + (p0[2] - pz) * n[2]
-            if depth_com + reach <= 0.0 or depth_com - reach > thick:
+            if depth_com + o_max + reach <= 0.0 or depth_com + o_min - reach > thick:
                 continue
             if patch is not None:
                 u, w, hu, hw = patch

@@ -12,6 +12,11 @@ Three streams, each at an integer divisor of the plant rate (1 kHz by default):
   (rad/s), and the wrist force sensor, the force the environment applies at the tool
   (N, FRD).
 
+A wrist force sensor fault (``SensorConfig.force_fault``, :class:`~uam_sitl.world.ForceFault`)
+replaces the ``f_tip_frd`` of every arm sample at or after its time: NaN, the last reading
+before it (frozen), or exactly zero. The noise is drawn as if the sensor worked, so a fault
+changes no other reading, and nothing else of the arm state.
+
 All noise is white Gaussian with the configured standard deviations, drawn from one
 ``numpy.random.Generator`` seeded at construction, so a run is reproducible. No delay or
 bias is modelled. The standard normals are drawn in blocks and consumed in order (one
@@ -79,6 +84,10 @@ class SensorSuite:
         self._arm_sd = tuple(self._arm_scale.tolist())
         self._normals: list[float] = []  # standard normals drawn ahead, consumed from _next
         self._next = 0
+        ff = config.force_fault
+        # (fault time less 1 ns: sample times are products of float steps, mode) or None
+        self._fault = None if ff is None else (ff.t_s - 1e-9, ff.mode)
+        self._f_last = (0.0, 0.0, 0.0)  # the last wrist reading before the fault (freeze)
 
     _BLOCK = 2048
 
@@ -123,13 +132,28 @@ class SensorSuite:
         if arm_due:
             n = self._noise(self._arm_sd)
             fx, fy, fz = f_tip_frd
+            f = (float(fx) + n[6], float(fy) + n[7], float(fz) + n[8])
+            if self._fault is not None:
+                f = self._faulty_force(t_s, f)
             arm = ArmState(
                 t_s,
                 np.array((x[13] + n[0], x[14] + n[1], x[15] + n[2])),
                 np.array((x[16] + n[3], x[17] + n[4], x[18] + n[5])),
-                np.array((float(fx) + n[6], float(fy) + n[7], float(fz) + n[8])),
+                np.array(f),
             )
         return Measurements(odo, imu, arm)
+
+    def _faulty_force(self, t_s: float, f: tuple) -> tuple:
+        """The wrist reading ``f`` (N, FRD) at ``t_s`` (s) as the force fault leaves it."""
+        t_fault, mode = self._fault
+        if t_s < t_fault:
+            self._f_last = f
+            return f
+        if mode == "nan":
+            return (math.nan, math.nan, math.nan)
+        if mode == "zero":
+            return (0.0, 0.0, 0.0)
+        return self._f_last  # freeze
 
     def _odometry(self, t_s: float, x) -> VehicleState:
         i = self._take(12)

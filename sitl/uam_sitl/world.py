@@ -20,6 +20,11 @@ on the vehicle CoM with the linear drag :data:`WIND_DRAG`, and its gust correlat
 the frequency of a sinusoidal gust (:class:`Wind`); a contact plane without ``size`` is
 infinite and touches at any depth (its ``thickness`` is ignored).
 
+Faults the world injects, as pure functions of simulated time (deterministic, resumable):
+a contact plane's ``changes`` (:class:`PlaneChange`: its stiffness and its position along
+its normal change in flight, ramped linearly) and the wrist force sensor's ``force_fault``
+(:class:`ForceFault`: NaN, frozen or zero from a time on).
+
 Frames and units: NED world, FRD body at the vehicle CoM, SI units, angles in rad.
 """
 
@@ -37,10 +42,13 @@ from uam_fc.mission import read_optional, read_plane
 
 __all__ = [
     "WorldError",
+    "PlaneChange",
     "ContactPlane",
     "Disturbance",
     "Wind",
     "Ground",
+    "ForceFault",
+    "FORCE_FAULT_MODES",
     "SensorConfig",
     "VehicleErrors",
     "Payload",
@@ -81,6 +89,62 @@ def _nonneg(value: Any, name: str, positive: bool = False) -> float:
 # Schema
 # ----------------------------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
+class PlaneChange:
+    """A change of a contact plane in flight (``world.contact_planes[i].changes[j]``).
+
+    From ``t_s`` (s, simulated time, >= 0) over ``ramp_s`` (s, >= 0; 0: a step) the plane's
+    ``stiffness`` (N/m, > 0) goes linearly from its value at ``t_s`` to this one, and its
+    ``offset_m`` (m) - the plane's displacement along its own ``normal_ned`` from its
+    original position: positive out of the surface towards the tool (the tool penetrates
+    deeper), negative the surface recedes - likewise. ``None``: this change leaves that
+    value alone (an earlier change's ramp of it goes on). See :meth:`ContactPlane.state_at`.
+    """
+
+    t_s: float
+    ramp_s: float = 0.0
+    stiffness: float | None = None
+    offset_m: float | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "t_s", _nonneg(self.t_s, "contact_plane.changes.t_s"))
+        object.__setattr__(self, "ramp_s", _nonneg(self.ramp_s, "contact_plane.changes.ramp_s"))
+        if self.stiffness is None and self.offset_m is None:
+            raise WorldError("contact_plane.changes: give stiffness and/or offset")
+        if self.stiffness is not None:
+            object.__setattr__(self, "stiffness",
+                               _nonneg(self.stiffness, "contact_plane.changes.stiffness", positive=True))
+        if self.offset_m is not None:
+            o = self.offset_m
+            if isinstance(o, bool) or not isinstance(o, (int, float)) or not math.isfinite(o):
+                raise WorldError(f"contact_plane.changes.offset_m: must be a finite number, got {o!r}")
+            object.__setattr__(self, "offset_m", float(o))
+
+
+def ramp_schedule(base: float, entries: tuple, t_s: float) -> tuple[float, float]:
+    """``(value, rate)`` at ``t_s`` (s) of a quantity that starts at ``base`` and is changed by
+    ``entries``, ``(t_i, ramp_i, target_i)`` in increasing ``t_i``: from ``t_i`` it goes
+    linearly over ``ramp_i`` from its value at ``t_i`` to ``target_i`` (``ramp_i = 0``: at
+    once). A change that starts while an earlier one still ramps takes over from the value
+    reached. ``rate``: the time derivative (per s) there, 0 outside ramps. Pure: a function
+    of time only."""
+    v = base
+    rate = 0.0
+    n = len(entries)
+    for i in range(n):
+        t0, ramp, target = entries[i]
+        if t_s < t0:
+            break
+        # the end of this entry's influence: the next entry's start, if it has started
+        t1 = entries[i + 1][0] if i + 1 < n and entries[i + 1][0] <= t_s else t_s
+        if ramp <= 0.0 or t1 - t0 >= ramp:
+            v, rate = target, 0.0
+        else:
+            rate = (target - v) / ramp
+            v += rate * (t1 - t0)
+    return v, rate
+
+
+@dataclass(frozen=True, slots=True)
 class ContactPlane:
     """A rigid plane the tool point can press on, modelled as a spring-damper.
 
@@ -92,6 +156,10 @@ class ContactPlane:
     ``point_ned``) or None for an infinite plane; the tool is in contact only for
     penetration depths in (0, ``thickness``] (m), so a table top does not catch a tool
     coming from below or beside it.
+
+    ``changes``: :class:`PlaneChange` entries in increasing ``t_s`` (default none): the
+    plane's stiffness and its offset along ``normal_ned`` as functions of time
+    (:meth:`state_at`); ``point_ned`` and ``stiffness`` are the values before the first.
     """
 
     point_ned: np.ndarray
@@ -105,9 +173,18 @@ class ContactPlane:
     thickness: float = math.inf
     u_ned: np.ndarray | None = None
     v_ned: np.ndarray | None = None
+    changes: tuple[PlaneChange, ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, "point_ned", finite_vec3(self.point_ned, "contact_plane.point_ned"))
+        changes = tuple(self.changes)
+        for j, c in enumerate(changes):
+            if not isinstance(c, PlaneChange):
+                raise WorldError(f"contact_plane.changes[{j}]: must be a PlaneChange, got {type(c).__name__}")
+            if j and not c.t_s > changes[j - 1].t_s:
+                raise WorldError(f"contact_plane.changes[{j}].t_s: must be > changes[{j - 1}].t_s "
+                                 f"({changes[j - 1].t_s}), got {c.t_s}")
+        object.__setattr__(self, "changes", changes)
         n = np.array(self.normal_ned, dtype=float).reshape(-1)
         norm = float(np.linalg.norm(n)) if n.shape == (3,) else 0.0
         if not (norm > 0.0 and math.isfinite(norm)):
@@ -133,6 +210,20 @@ class ContactPlane:
             object.__setattr__(self, "u_ned", u)
             object.__setattr__(self, "v_ned", v)
             object.__setattr__(self, "size", (float(self.size[0]), float(self.size[1])))
+
+    def schedules(self) -> tuple[tuple, tuple]:
+        """``(stiffness entries, offset entries)`` of :func:`ramp_schedule`: ``(t_s, ramp_s,
+        target)`` of the changes that give each value (the environment keeps them as floats)."""
+        k = tuple((c.t_s, c.ramp_s, c.stiffness) for c in self.changes if c.stiffness is not None)
+        o = tuple((c.t_s, c.ramp_s, c.offset_m) for c in self.changes if c.offset_m is not None)
+        return k, o
+
+    def state_at(self, t_s: float) -> tuple[float, float, float]:
+        """``(stiffness N/m, offset m, offset rate m/s)`` at time ``t_s`` (s) after the changes;
+        the offset is the surface's displacement along ``normal_ned`` from ``point_ned``."""
+        k, o = self.schedules()
+        offset, rate = ramp_schedule(0.0, o, t_s)
+        return ramp_schedule(self.stiffness, k, t_s)[0], offset, rate
 
 
 @dataclass(frozen=True, slots=True)
@@ -214,12 +305,34 @@ class Ground:
         object.__setattr__(self, "slip_velocity", _nonneg(self.slip_velocity, "ground.slip_velocity", positive=True))
 
 
+#: ``ForceFault.mode`` values: what the dead wrist force sensor reads.
+FORCE_FAULT_MODES = ("nan", "freeze", "zero")
+
+
+@dataclass(frozen=True, slots=True)
+class ForceFault:
+    """The wrist force sensor dies at ``t_s`` (s, simulated time, >= 0): every arm-state
+    sample at or after ``t_s`` reads, for ``f_tip_frd``, ``"nan"`` (three NaN), ``"freeze"``
+    (the last reading before ``t_s``, noise included; zeros if there was none) or ``"zero"``
+    (exactly 0, noise-free). Joint angles and rates are unaffected."""
+
+    t_s: float
+    mode: str
+
+    def __post_init__(self):
+        object.__setattr__(self, "t_s", _nonneg(self.t_s, "sensors.force_fault.t_s"))
+        if self.mode not in FORCE_FAULT_MODES:
+            raise WorldError(f"sensors.force_fault.mode: must be one of {', '.join(FORCE_FAULT_MODES)}, "
+                             f"got {self.mode!r}")
+
+
 @dataclass(frozen=True, slots=True)
 class SensorConfig:
     """Rates (Hz) and noise standard deviations (SI) of the simulated sensors.
 
     A rate is realised as the nearest integer divisor of the plant rate (250 Hz at 1 kHz:
-    every 4th step). Noise 0 gives the exact truth.
+    every 4th step). Noise 0 gives the exact truth. ``force_fault``: :class:`ForceFault` or
+    ``None`` (the wrist force sensor works throughout).
     """
 
     odometry_rate_hz: float = 250.0
@@ -233,8 +346,11 @@ class SensorConfig:
     joint_angle_noise: float = 1.0e-3  # rad
     joint_rate_noise: float = 1.0e-2  # rad/s
     force_noise: float = 0.05  # N, wrist force sensor
+    force_fault: ForceFault | None = None
 
     def __post_init__(self):
+        if self.force_fault is not None and not isinstance(self.force_fault, ForceFault):
+            raise WorldError(f"sensors.force_fault: must be a ForceFault or None, got {type(self.force_fault).__name__}")
         for name in ("odometry_rate_hz", "imu_rate_hz", "arm_rate_hz"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
@@ -592,9 +708,22 @@ def _read_contact_plane(cr: Reader) -> ContactPlane:
     damping = cr.float("damping", ge=0.0)
     friction = cr.float("friction", ge=0.0)
     thickness = cr.float("thickness", 0.1, gt=0.0)  # validated even where it does not apply
+    changes = []
+    for j, chr_ in enumerate(cr.sections("changes") if cr.has("changes") else []):
+        t_s = chr_.float("t_s", ge=0.0)
+        if j and not t_s > changes[-1].t_s:
+            chr_.fail(f"must be > changes[{j - 1}].t_s ({changes[-1].t_s}): changes in increasing time", "t_s")
+        ramp_s = chr_.float("ramp_s", 0.0, ge=0.0)
+        k = read_optional(chr_, "stiffness", "float", gt=0.0)
+        offset = read_optional(chr_, "offset", "float")
+        if k is None and offset is None:
+            chr_.fail("give stiffness and/or offset")
+        chr_.done()
+        changes.append(PlaneChange(t_s=t_s, ramp_s=ramp_s, stiffness=k, offset_m=offset))
     cr.done()
     return ContactPlane(point_ned=point, normal_ned=n, u_ned=u, size=size, stiffness=stiffness, damping=damping,
-                        friction=friction, thickness=thickness if size is not None else math.inf)
+                        friction=friction, thickness=thickness if size is not None else math.inf,
+                        changes=tuple(changes))
 
 
 def _read_disturbance(dr: Reader) -> Disturbance:
@@ -618,7 +747,8 @@ def _read_disturbance(dr: Reader) -> Disturbance:
 def _read_sensors(sr: Reader) -> SensorConfig:
     """File keys (defaults: :class:`SensorConfig`'s): ``odometry_rate``, ``gyro_rate`` (the
     IMU's), ``arm_rate`` (Hz); ``position_noise``, ``velocity_noise``, ``attitude_noise_deg``,
-    ``gyro_noise``, ``accel_noise``, ``joint_noise`` (joint angles), ``force_noise``."""
+    ``gyro_noise``, ``accel_noise``, ``joint_noise`` (joint angles), ``force_noise``;
+    ``force_fault: {t_s, mode}`` (:class:`ForceFault`, optional)."""
     d = SensorConfig()
     # keyword arguments are evaluated in order: the keys are read as listed
     sensors = SensorConfig(
@@ -633,9 +763,23 @@ def _read_sensors(sr: Reader) -> SensorConfig:
         arm_rate_hz=sr.float("arm_rate", d.arm_rate_hz, gt=0.0),
         joint_angle_noise=sr.float("joint_noise", d.joint_angle_noise, ge=0.0),
         force_noise=sr.float("force_noise", d.force_noise, ge=0.0),
+        force_fault=_read_force_fault(sr),
     )
     sr.done()
     return sensors
+
+
+def _read_force_fault(sr: Reader) -> ForceFault | None:
+    """``world.sensors.force_fault`` (absent or null: None): ``t_s`` (s, >= 0) and ``mode``
+    (:data:`FORCE_FAULT_MODES`)."""
+    value = sr.raw("force_fault", None)
+    if value is None:
+        return None
+    fr = Reader(value, sr.source, sr.key_path("force_fault"))
+    t_s = fr.float("t_s", ge=0.0)
+    mode = fr.str("mode", choices=FORCE_FAULT_MODES)
+    fr.done()
+    return ForceFault(t_s=t_s, mode=mode)
 
 
 def _read_wind(wr: Reader) -> Wind | None:
