@@ -54,6 +54,27 @@ Metrics
   estimate scores its zero.
 * ``torque_step_error_0p5s_nm``: that error :data:`TORQUE_STEP_DELAY_S` after the first
   disturbance starts (null without disturbances).
+* ``contact_impact_ratio``: per ``ee_path`` step with a touchdown and a ``force`` > 0, its
+  impact peak (as ``contact_impact_peak_n``, over that step's impact window) divided by its
+  ``force``; the largest over the steps. Null without such a step.
+
+Contact guard and yaw authority (the controller's columns ``guard_reason``,
+``guard_max_force_n``, ``yaw_headroom``, ``yaw_limited``, ``yaw_given_up``; a log without
+a column - an older controller, another test - has no guard or no yaw data: the metrics
+from it are null and no ``contact_aborted`` is recorded):
+
+* ``contact_guard_trips``: the number of trips, each a row where ``guard_reason`` turns
+  non-zero (from 0, or on the first row). 0 when the column is there and never trips.
+* ``contact_force_over_guard_n``: max over mission samples with a finite
+  ``guard_max_force_n`` (the guard's force limit, set in ``ee_path`` steps) of (true normal
+  force - ``guard_max_force_n``): above 0 the true force went past the guard's limit,
+  below 0 it is the margin kept. Null without such samples.
+* ``yaw_headroom_min``: min of ``yaw_headroom`` (``1 - |yaw torque asked| / yaw torque
+  available``; <= 0: saturated) over airborne mission samples (finite values).
+* ``yaw_limited_fraction``: the share of airborne mission samples on which the mixer gave
+  up part of the yaw torque (``yaw_limited``).
+* ``yaw_given_up``: true if the attitude loop let the heading go (``yaw_given_up``) on any
+  mission sample.
 * ``phases``: for each phase name present, ``samples`` and, over that phase's samples of the
   sets above, ``ee_rms_error_m``, ``ee_max_error_m``, ``pos_max_error_m``,
   ``contact_force_rms_error_n``, ``contact_force_max_n``.
@@ -62,7 +83,8 @@ Metrics
 
 Failures
 --------
-``failures``: the first occurrence of each kind, ``{kind, t_s, detail}``, by time.
+``failures``: the first occurrence of each kind, ``{kind, t_s, detail}``, by time
+(``contact_aborted``: every occurrence).
 
 * ``diverged``: the true CoM more than :data:`DIVERGED_M` from the vehicle reference.
 * ``force_limit``: true normal force above the contact limit: in an ``ee_path`` step
@@ -79,6 +101,11 @@ Failures
   wrench; not the non-rotor wrench, a read-out of the last step that is NaN before the first).
 * ``log_incomplete``: the log is empty or has fewer than ``(1 - LOG_MISSING_FRACTION)``
   of the expected samples.
+* ``contact_aborted``: one per contact guard trip (``contact_guard_trips``), at the trip's
+  row, with ``reason`` the trip reason's name (``uam_fc.control.contact_guard.REASONS``
+  indexed by ``guard_reason``; ``code <n>`` for a code it does not name), e.g. ``guard tripped
+  (force) at t = 31.20 s in steps[5] (ee_path, phase path)``. ``force_limit`` is the
+  metric's own limit, independent of the guard's.
 
 ``completed`` (set by :func:`uam_sitl.outputs.write_outputs`) is true only when the
 sequencer finished and ``failures`` is empty.
@@ -134,8 +161,24 @@ _METRIC_KEYS = (
     "samples", "samples_expected", "pos_rms_error_m", "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m",
     "ee_normal_offset_max_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
     "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction",
-    "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm",
+    "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm", "contact_impact_ratio", "contact_guard_trips",
+    "contact_force_over_guard_n", "yaw_headroom_min", "yaw_limited_fraction", "yaw_given_up",
 )
+# The controller's guard and yaw columns (module docstring); any may be missing from a log.
+GUARD_REASON, GUARD_MAX_FORCE = "guard_reason", "guard_max_force_n"
+YAW_HEADROOM, YAW_LIMITED, YAW_GIVEN_UP = "yaw_headroom", "yaw_limited", "yaw_given_up"
+# uam_fc.control.contact_guard.REASONS as of its introduction (index = guard_reason code),
+# for a controller package that does not have it.
+_FALLBACK_REASONS = ("", "force", "ee_error", "saturation", "tilt", "force_lost", "contact_lost")
+
+
+def _guard_reasons() -> tuple:
+    """The guard's reason names, index = ``guard_reason`` code (imported when first needed)."""
+    try:
+        from uam_fc.control.contact_guard import REASONS
+    except ImportError:
+        REASONS = _FALLBACK_REASONS
+    return tuple(REASONS)
 
 
 def _rms(x: np.ndarray) -> float | None:
@@ -183,6 +226,8 @@ def compute_metrics(log: dict[str, np.ndarray], mission: MissionPlan, world: Wor
     out.update(m.holds(world))
     out.update(m.contact())
     out.update(m.torque(world))
+    out.update(m.guard())
+    out.update(m.yaw())
     out["phases"] = m.phases()
     failures += m.failures(world)
     failures.sort(key=lambda f: f["t_s"])
@@ -241,6 +286,7 @@ class _Samples:
         # Contact window and impact window, per ee_path step (touchdown of each).
         self.window = np.zeros(n, dtype=bool)
         self.impact = np.zeros(n, dtype=bool)
+        self.impact_by_step: list[tuple[int, np.ndarray]] = []
         for i, s in enumerate(steps):
             if not isinstance(s, EePathStep):
                 continue
@@ -254,7 +300,9 @@ class _Samples:
                 continue
             after = rows & (t >= t[first[0]])
             self.window |= after & self.pressing
-            self.impact |= after & np.isin(self.phase, _IMPACT_PHASES)
+            impact = after & np.isin(self.phase, _IMPACT_PHASES)
+            self.impact |= impact
+            self.impact_by_step.append((i, impact))
         self.has_window = bool(self.window.any())
 
     # -- metrics -------------------------------------------------------------------------
@@ -281,13 +329,17 @@ class _Samples:
         w = self.window
         if not self.has_window:
             return {"contact_force_rms_error_n": None, "contact_impact_peak_n": None,
-                    "contact_force_max_n": _max(self.force[self.mission_rows]), "contact_loss_fraction": None}
+                    "contact_force_max_n": _max(self.force[self.mission_rows]), "contact_loss_fraction": None,
+                    "contact_impact_ratio": None}
         lossy = w & (self.phase != "release")
+        ratios = [float(np.max(self.force[rows])) / self.mission.steps[i].force
+                  for i, rows in self.impact_by_step if rows.any() and self.mission.steps[i].force > 0.0]
         return {
             "contact_force_rms_error_n": _rms(self.force[w] - self.force_cmd[w]),
             "contact_impact_peak_n": _max(self.force[self.impact]),
             "contact_force_max_n": _max(self.force[self.mission_rows]),
             "contact_loss_fraction": float(np.mean(~self.touching[lossy])) if lossy.any() else None,
+            "contact_impact_ratio": max(ratios) if ratios else None,
         }
 
     def torque(self, world: World) -> dict:
@@ -299,6 +351,38 @@ class _Samples:
             k = int(np.searchsorted(self.t, min(starts) + TORQUE_STEP_DELAY_S))
             step = float(err[k]) if k < self.t.size else None
         return {"torque_estimate_rmse_nm": _rms(err[self.airborne]), "torque_step_error_0p5s_nm": step}
+
+    def _trips(self) -> np.ndarray | None:
+        """Row indices of the guard's trips (``guard_reason`` 0 -> non-zero; a non-finite
+        code counts as 0), or None without the column."""
+        if GUARD_REASON not in self.log:
+            return None
+        code = np.asarray(self.log[GUARD_REASON], dtype=float)
+        code = np.where(np.isfinite(code), code, 0.0)
+        on = code != 0.0
+        return np.nonzero(on & ~np.concatenate(([False], on[:-1])))[0]
+
+    def guard(self) -> dict:
+        trips = self._trips()
+        over = None
+        if GUARD_MAX_FORCE in self.log:
+            limit = np.asarray(self.log[GUARD_MAX_FORCE], dtype=float)
+            rows = self.mission_rows & np.isfinite(limit)
+            over = _max(self.force[rows] - limit[rows])
+        return {"contact_guard_trips": None if trips is None else int(trips.size), "contact_force_over_guard_n": over}
+
+    def yaw(self) -> dict:
+        log, air = self.log, self.airborne
+        headroom = limited = given_up = None
+        if YAW_HEADROOM in log:
+            h = np.asarray(log[YAW_HEADROOM], dtype=float)[air]
+            h = h[np.isfinite(h)]
+            headroom = float(np.min(h)) if h.size else None
+        if YAW_LIMITED in log and air.any():
+            limited = float(np.mean(np.asarray(log[YAW_LIMITED], dtype=bool)[air]))
+        if YAW_GIVEN_UP in log:
+            given_up = bool(np.any(np.asarray(log[YAW_GIVEN_UP], dtype=bool)[self.mission_rows]))
+        return {"yaw_headroom_min": headroom, "yaw_limited_fraction": limited, "yaw_given_up": given_up}
 
     def phases(self) -> dict:
         out = {}
@@ -357,6 +441,15 @@ class _Samples:
                     names.append(c)
                     bad |= nf
         first("non_finite", bad, lambda k: "non-finite " + ", ".join(names))
+        trips = self._trips()
+        if trips is not None and trips.size:
+            reasons = _guard_reasons()
+            codes = np.asarray(self.log[GUARD_REASON], dtype=float)
+            for k in trips.tolist():
+                c = int(codes[k])
+                reason = reasons[c] if 0 < c < len(reasons) else f"code {c}"
+                out.append({"kind": "contact_aborted", "t_s": float(t[k]), "reason": reason,
+                            "detail": f"guard tripped ({reason}) at t = {t[k]:.2f} s in {self._step_label(k)}"})
         return out
 
     def _force_limits(self) -> np.ndarray:
