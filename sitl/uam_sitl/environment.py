@@ -88,21 +88,23 @@ class Environment:
     def __init__(self, vp: VehicleParams, world: World, tool_reach_m: float, tool_kinematics: ToolKinematics):
         self.world = world
         self._tool_kinematics = tool_kinematics
+        # Per plane, as floats: point, normal, stiffness, damping, friction, viscous friction,
+        # slip velocity, thickness, patch (None: infinite), changes (None: fixed, else its
+        # (stiffness, offset) schedules of ramp_schedule).
         self._planes = [
             (
                 tuple(p.point_ned.tolist()), tuple(p.normal_ned.tolist()), p.stiffness, p.damping,
                 p.friction, p.viscous_friction, p.slip_velocity, float(p.thickness),
                 None if p.size is None else (tuple(p.u_ned.tolist()), tuple(p.v_ned.tolist()), 0.5 * p.size[0], 0.5 * p.size[1]),
+                p.schedules() if p.changes else None,
             )
             for p in world.contact_planes
         ]
-        # Per plane: None (fixed), or its (stiffness, offset) schedules of ramp_schedule.
-        self._changes = [p.schedules() if p.changes else None for p in world.contact_planes]
         # Per plane: the range (min, max) of its offset over all time (linear ramps between the
         # targets stay inside it), for the quick rejection, which does not depend on time.
         self._offset_range = [
             (0.0, 0.0) if c is None else (min([0.0] + [e[2] for e in c[1]]), max([0.0] + [e[2] for e in c[1]]))
-            for c in self._changes
+            for c in (pl[9] for pl in self._planes)
         ]
         g = world.ground
         if g is not None:
@@ -167,7 +169,7 @@ class Environment:
         if fx or fy or fz or ((nx or ny or nz) and self._planes) or (self._planes and self._tool_may_touch(x)):
             r, v = self._tool_kinematics(x, R)
             px, py, pz = x[0] + r[0], x[1] + r[1], x[2] + r[2]
-            for (p0, n, k, c, mu, c_t, v_slip, thick, patch), sched in zip(self._planes, self._changes):
+            for (p0, n, k, c, mu, c_t, v_slip, thick, patch, sched) in self._planes:
                 depth = (p0[0] - px) * n[0] + (p0[1] - py) * n[1] + (p0[2] - pz) * n[2]
                 o_dot = 0.0
                 if sched is not None:
@@ -200,7 +202,7 @@ class Environment:
         not, the contact loop would find no contact, so the tool kinematics can be skipped."""
         px, py, pz = x[0], x[1], x[2]
         reach = self._tool_reach
-        for (p0, n, _k, _c, _mu, _ct, _vs, thick, patch), (o_min, o_max) in zip(self._planes, self._offset_range):
+        for (p0, n, _k, _c, _mu, _ct, _vs, thick, patch, _ch), (o_min, o_max) in zip(self._planes, self._offset_range):
             # The tool's penetration depth lies in [depth_com - reach, depth_com + reach],
             # plus the plane's offset.
             depth_com = (p0[0] - px) * n[0] + (p0[1] - py) * n[1] + (p0[2] - pz) * n[2]
