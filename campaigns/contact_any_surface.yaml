@@ -34,9 +34,12 @@ vary:
     max_length: 1.5                        # m, the whole path (mission 2's is 1.43 m)
     speed: {uniform: [0.03, 0.15]}         # m/s
     force: {uniform: [0.5, 5.0]}           # N
-# Issue 13's targets. Not expressible as a metric here yet: the impact peak relative to the
-# commanded force (p95 <= 1.5 x), and true force <= max_force + 1 N in every run (the guard).
+# Issue 13's targets: success (completed, no guard trip), the tracking figures, the impact peak
+# relative to the commanded force, and the guard's promise: the true normal force never more than
+# 1 N above the guard's limit, in any run, the failed ones included.
 pass:
   - success_rate >= 0.98
   - p95(ee_rms_error_m) <= 0.006
   - p95(contact_force_rms_error_n) <= 0.4
+  - p95(contact_impact_ratio) <= 1.5
+  - max(contact_force_over_guard_n) <= 1.0

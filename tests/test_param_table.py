@@ -28,7 +28,19 @@ ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
                    ("features", "wrist_sensor"): ["FEAT_WRIST_FT"],
                    ("position", "k_i"): ["POS_KI_X", "POS_KI_Y", "POS_KI_Z"],
                    ("arm", "joint_trim_rate"): ["MANIP_TRIM_RATE"],
-                   ("arm", "joint_trim_max"): ["MANIP_TRIM_MAX"]}
+                   ("arm", "joint_trim_max"): ["MANIP_TRIM_MAX"],
+                   # issue 13: heading give-up, stiffness-scaled admittance, the contact guard
+                   ("attitude", "yaw_error_max"): ["ATT_YAW_ERR_MAX"],
+                   ("contact", "stiffness_ref"): ["CONT_K_REF"],
+                   ("contact", "stiffness_scale_min"): ["CONT_K_SCALE_MIN"],
+                   ("contact", "max_force"): ["CONT_MAX_FORCE"],
+                   ("contact", "guard_ee_error"): ["CONT_GRD_EE_ERR"],
+                   ("contact", "guard_saturation_s"): ["CONT_GRD_SAT_T"],
+                   ("contact", "guard_tilt"): ["CONT_GRD_TILT"],
+                   ("contact", "guard_force_timeout"): ["CONT_GRD_F_TOUT"],
+                   ("contact", "guard_contact_lost_s"): ["CONT_GRD_LOST_T"],
+                   ("contact", "abort_ramp_s"): ["CONT_ABORT_RAMP"],
+                   ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"]}
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
 

@@ -21,7 +21,7 @@ from uam_fc.control.params import ControllerParams, load_controller
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.flight_log import ColumnLog, fc_log_row
 from uam_fc.mission import MissionFile, load_mission
-from uam_fc.mission_check import check_mission_arm
+from uam_fc.mission_check import check_contact_yaw, check_mission_arm
 from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState, mission_time_limit, nominal_duration
 
@@ -116,6 +116,9 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     plant = Plant(vp, world, engine=opts.engine, seed=seed)
     fc = FlightController(vp, cp)
     arm = Arm(vp.arm)
+    # A contact path that needs more yaw torque than the rotors have is refused here.
+    yaw_warnings = check_contact_yaw(mf, vp, start_yaw=float(world.initial_yaw),
+                                     start_tool_frd=arm.forward_kinematics(world.initial_q_arm))
     start = StartState(np.asarray(world.initial_p_ned), float(world.initial_yaw), arm.forward_kinematics(world.initial_q_arm))
     seq = MissionSequencer(mf.mission, start)
     # Nominal duration for the progress bar; event-driven phases may take longer, so the
@@ -208,6 +211,6 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics,
                             sequencer_done=bool(ref is not None and ref.done and not safety_stop and not wall_stop),
                             log_hz=log_hz, figures=opts.write_figures, log=opts.write_log,
-                            extra={"sequencer_warnings": list(seq.status().warnings)})
+                            extra={"sequencer_warnings": yaw_warnings + list(seq.status().warnings)})
     out_dir = Path(opts.out_dir)
     return RunResult(metrics, out_dir, arrays)

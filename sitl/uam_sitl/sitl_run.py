@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -12,7 +13,7 @@ from uam_fc.control.ablation import ablation_of, apply_ablation
 from uam_fc.control.params import load_controller
 from uam_fc.flight_log import merge_logs
 from uam_fc.mission import load_mission
-from uam_fc.mission_check import check_mission_arm
+from uam_fc.mission_check import check_contact_yaw, check_mission_arm
 from uam_fc.onboard.cli import build_parser as fc_parser
 
 from .cli import fc_args, plant_args
@@ -29,6 +30,8 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     world = load_world(args.mission, plant_path)
     vp = load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line
     check_mission_arm(mf, vp.arm)
+    for w in check_contact_yaw(mf, vp):  # refuses a contact beyond the yaw authority
+        print(f"warning: {w}", file=sys.stderr)
     cp = load_controller(args.controller)
     if args.ablation is not None:
         cp = apply_ablation(cp, args.ablation)  # what uam-fc flies with --ablation (for the records)

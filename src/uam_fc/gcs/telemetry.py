@@ -38,7 +38,9 @@ DEFAULT_RATES_HZ = {
 STREAMED = tuple(DEFAULT_RATES_HZ)
 
 # NAMED_VALUE_FLOAT names (<= 10 characters) of the arm values, in send order.
-ARM_VALUES = ("ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT")
+# YAW_HR: the mixer's yaw headroom (1 - asked / available; <= 0 saturated); GUARD: the
+# contact guard's trip reason (uam_fc.control.contact_guard.REASONS; 0 none).
+ARM_VALUES = ("ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT", "YAW_HR", "GUARD")
 
 # The position source (motion capture odometry) stands for GPS and, for the heading, the
 # magnetometer: ground stations check those bits.
@@ -93,6 +95,8 @@ class Snapshot:
     mission_total: int = 0
     mission_active: bool = False
     mission_done: bool = False
+    yaw_headroom: float = 1.0
+    guard_reason: int = 0
 
 
 def heartbeat(snap: Snapshot | None) -> mavlink.MAVLink_heartbeat_message:
@@ -199,7 +203,7 @@ def build(name: str, snap: Snapshot, home: GeoHome) -> list:
         return [mavlink.MAVLink_mission_current_message(snap.mission_seq, snap.mission_total, state,
                                                         1 if snap.mode is Mode.MISSION else 0)]
     if name == "NAMED_VALUE_FLOAT":
-        vals = (*snap.q_arm, *snap.ee_est_ned, snap.contact_force_meas_n)
+        vals = (*snap.q_arm, *snap.ee_est_ned, snap.contact_force_meas_n, snap.yaw_headroom, snap.guard_reason)
         return [mavlink.MAVLink_named_value_float_message(ms, n.encode(), float(v)) for n, v in zip(ARM_VALUES, vals)]
     raise KeyError(name)
 

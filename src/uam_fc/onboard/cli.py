@@ -166,7 +166,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from ..hal.uri import open_arm_link, open_vehicle_link, parse_link_uri
     from ..mission import load_mission
-    from ..mission_check import check_mission_arm
+    from ..mission_check import check_contact_yaw, check_mission_arm
 
     try:
         mf = load_mission(args.mission) if args.mission is not None else None
@@ -175,6 +175,8 @@ def main(argv=None) -> int:
         vp = load_vehicle(vehicle_path)
         if mf is not None:
             check_mission_arm(mf, vp.arm)
+            for w in check_contact_yaw(mf, vp):
+                print(f"uam-fc: warning: {w}", file=sys.stderr)
         cp = load_controller(args.controller)
         ablation = resolve_ablation(args.ablation, args.no_estimator)
         if ablation is not None:
