@@ -60,7 +60,7 @@ contact:                 # admittance along the plane normal
   max_depth: 0.03            # m
   force_filter_tau: 0.02     # s
   contact_threshold: 0.3     # N
-  stiffness_ref: 1000.0      # N/m: the admittance gains scale down on stiffer surfaces (issue 13)
+  chatter_force: 0.3         # N: the admittance gains are cut while the force chatters (issue 13)
 commander:               # flight modes a ground station drives (PX4 parameter in brackets)
   takeoff_alt: 2.5           # m above home [MIS_TAKEOFF_ALT]
   climb_speed: 1.0           # m/s [MPC_Z_VEL_MAX_UP]

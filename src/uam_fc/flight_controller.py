@@ -256,8 +256,11 @@ class FlightController:
         self.guard.disarm()
         self._force_bad = False  # the newest wrist force sample is non-finite or stuck
         self._pressing = False  # a contact setpoint was commanded at the last arm tick
-        self._push = 0.0  # the admittance's offset into the surface at the last arm tick, m
-        self.stiffness_est = 0.0  # N/m, the surface as the force loop sees it (0: none yet)
+        self._f_prev = None  # the measured normal force of the last pressed arm tick, N
+        self._normal = None  # the plane normal of the contact step's last pressed tick (NED)
+        self._df_prev = 0.0
+        self.chatter = 0.0  # share of recent pressed ticks whose force step reversed (0..1)
+        self.gain_scale = 1.0  # of the admittance gains (see _admittance_scale)
         self.yaw_headroom = 1.0  # of the last mix (Mixer.yaw_headroom)
         self._yaw_headroom_filt = 1.0  # low-passed (50 ms) for the path rate
         self.path_rate = 1.0  # how fast the sequencer may trace a pressed path (0..1)
@@ -399,8 +402,11 @@ class FlightController:
         last = self.arm_state
         if last is not None and arm.t_s == last.t_s:
             return  # the same sample again (a link repeat): nothing new
-        if force_ok and self._pressing and last is not None:
-            force_ok = not _same_floats(tuple(_floats(arm.f_tip_frd)), tuple(_floats(last.f_tip_frd)))
+        if force_ok and (self._pressing or self._force_bad) and last is not None:
+            # under load a live sensor never repeats itself bit for bit, nor reads exactly 0;
+            # a reading found dead stays dead until it changes
+            fs = tuple(_floats(arm.f_tip_frd))
+            force_ok = not _same_floats(fs, tuple(_floats(last.f_tip_frd))) and fs != (0.0, 0.0, 0.0)
         elif not force_ok:
             self.rejected_samples += 1
         if not force_ok:  # the stored force is always finite: the last good one
@@ -515,6 +521,11 @@ class FlightController:
         ff = self._f_tip_filt
         if self._wrist:
             fm = _floats(a.f_tip_frd)
+            if self._force_bad and self.guard.tripped:
+                # the held reading fades out with the force the tool is letting go of: the
+                # arm feedforward must not keep pushing against a contact that has ended
+                k = self.guard.fraction(t_s)
+                fm = [fm[0] * k, fm[1] * k, fm[2] * k]
             ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
             self._f_tip_filt = ff
             self.f_tip_frd_filt = np.array(ff)
@@ -538,7 +549,10 @@ class FlightController:
         task = sp.task
         if task is None:
             self.guard.disarm()
+            self._normal = None
         else:
+            if task.step != self.guard.step:  # a new contact step: the tuned gains again
+                self.gain_scale, self.chatter = 1.0, 0.0
             self.guard.arm(task.step, task.force_n)
         self._pressing = sp.ee is not None and sp.contact is not None
         force_bad = self._wrist and self._force_bad
@@ -546,7 +560,7 @@ class FlightController:
             p_ee = _floats(sp.ee.p_ned)
             self.ee_ref_ned = np.array(p_ee)
             if sp.contact is not None:
-                n = _floats(sp.contact.normal_ned)
+                n = self._normal = _floats(sp.contact.normal_ned)
                 self.contact_force_meas_n = _dot3(_mv(R, *ff), n) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
                 f_cmd = float(sp.contact.force_n)
@@ -554,24 +568,29 @@ class FlightController:
                     self._watch(t_s, p, q, p_ee, n, f_cmd, force_bad)
                     f_cmd = self.guard.force_cap(t_s, f_cmd)
                 # Admittance: push further into the surface until the normal force matches
-                # (held still while the force reading is bad), its gains scaled down on a
-                # surface stiffer than contact.stiffness_ref (the loop gain is gain x stiffness).
+                # (held still while the force reading is bad), its gains scaled down while
+                # the force chatters (a surface stiffer than the gains were tuned for).
                 err = 0.0 if force_bad else f_cmd - self.contact_force_meas_n
-                g = self._admittance_scale(f_cmd, force_bad, alpha)
+                g = self._admittance_scale(force_bad, dt)
                 depth = min(max(self.contact_depth + g * pc.force_ki * err * dt, 0.0), pc.max_depth)
                 self.contact_depth = self.guard.depth_cap(t_s, depth)
-                k = self.contact_depth + g * pc.force_kp * err
-                self._push = k
+                if self.guard.tripped:  # let go: the push ramps out and the tool backs off
+                    k = self.contact_depth - self.guard.back_off(t_s)
+                else:
+                    k = self.contact_depth + g * pc.force_kp * err
                 p_ee = [p_ee[0] - n[0] * k, p_ee[1] - n[1] * k, p_ee[2] - n[2] * k]
             else:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
-                self._push = 0.0
-                self.stiffness_est = 0.0
+                self._f_prev = None
                 self.contact_force_meas_n = _norm3(ff) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
                 if self.guard.armed:
                     self._watch(t_s, p, q, None, None, 0.0, force_bad)
+                    if self.guard.tripped and self._normal is not None:
+                        # the mission retracts from the contact point: keep the tool backed off
+                        n, b = self._normal, self.guard.back_off(t_s)
+                        p_ee = [p_ee[0] + n[0] * b, p_ee[1] + n[1] * b, p_ee[2] + n[2] * b]
             target_frd = _mtv(R, p_ee[0] - p[0], p_ee[1] - p[1], p_ee[2] - p[2])
             ve = _floats(sp.ee.v_ned)
             v_target_frd = _mtv(R, ve[0] - v[0], ve[1] - v[1], ve[2] - v[2])
@@ -614,22 +633,31 @@ class FlightController:
         q_cmd = trim.apply(q_new) if trim.rate > 0.0 else q_new
         return ArmCommand(t_s, np.array(q_cmd), np.array(qdot_new))
 
-    def _admittance_scale(self, f_cmd: float, force_bad: bool, alpha: float) -> float:
-        """Gain scale of the admittance, ``min(1, stiffness_ref / k)``, with ``k`` the
-        surface's stiffness as the force loop sees it: the measured force over the push the
-        admittance commands beyond the contact point, low-passed, taken only while pressing
-        with at least half the commanded force (below that the ratio says little)."""
+    def _admittance_scale(self, force_bad: bool, dt: float) -> float:
+        """Gain scale of the admittance (0 < scale <= 1), cut while the force chatters.
+
+        The force loop's gain is the admittance gain times the surface's stiffness, so gains
+        tuned on a soft surface make the loop ring at the arm rate's Nyquist frequency on a
+        stiff one: the measured force then steps up and down on alternate ticks. Chatter is
+        a low-passed (0.1 s) share of ticks whose force step reverses the previous one by
+        more than ``contact.chatter_force`` each; while it is above 0.3 the scale falls by
+        5/s (it halves in 0.14 s, down to ``gain_scale_min``), otherwise it recovers by
+        0.1/s. Without chatter it stays 1: the admittance is exactly the tuned one."""
         pc = self.params.contact
-        k_ref = pc.stiffness_ref
-        if k_ref <= 0.0:
-            return 1.0
+        thr = pc.chatter_force
         f = self.contact_force_meas_n
-        if not force_bad and f > max(pc.contact_threshold, 0.5 * f_cmd) and self._push > 0.0:
-            k_now = min(f / max(self._push, 1e-4), 1e6)
-            a = alpha * 0.1  # 10x the force filter's time constant
-            self.stiffness_est = k_now if self.stiffness_est <= 0.0 else self.stiffness_est + a * (k_now - self.stiffness_est)
-        k = self.stiffness_est
-        return 1.0 if k <= k_ref else max(pc.stiffness_scale_min, k_ref / k)
+        if thr <= 0.0 or force_bad or self._f_prev is None:
+            self._f_prev, self._df_prev = (None if force_bad else f), 0.0
+            return self.gain_scale
+        df = f - self._f_prev
+        reversal = 1.0 if df * self._df_prev < -thr * thr else 0.0
+        self._f_prev, self._df_prev = f, df
+        self.chatter += min(1.0, dt / 0.1) * (reversal - self.chatter)
+        if self.chatter > 0.3:
+            self.gain_scale = max(pc.gain_scale_min, self.gain_scale * (1.0 - 5.0 * dt))
+        elif self.gain_scale < 1.0:
+            self.gain_scale = min(1.0, self.gain_scale + 0.1 * dt)
+        return self.gain_scale
 
     def _watch(self, t_s: float, p, q, p_ee, n, f_cmd: float, force_bad: bool) -> None:
         """One guard check (:mod:`uam_fc.control.contact_guard`). ``p_ee``/``n``: the tool

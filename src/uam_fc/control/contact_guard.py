@@ -18,7 +18,8 @@ approach to the end of the step) and trips, once per step, on the first of:
 
 After a trip the commanded normal force is ramped from its value at the trip to 0 over
 ``contact.abort_ramp_s`` (:meth:`ContactGuard.force_cap`) and the admittance's push into the
-surface with it (:meth:`ContactGuard.depth_cap`), whatever the measurement says: the
+surface with it (:meth:`ContactGuard.depth_cap`), and the tool backs off the contact point
+(:meth:`ContactGuard.back_off`), whatever the measurement says: the
 flight controller applies both itself, so the tool lets go even before the mission
 sequencer hears of the trip (it then retracts and skips the rest of the path).
 
@@ -30,6 +31,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 __all__ = ["REASONS", "REASON_TEXT", "ContactGuard", "GuardInput", "force_limit"]
+
+BACK_OFF_SPEED = 0.05  # m/s, the tool's speed off the surface after a trip
+BACK_OFF_MAX = 0.005  # m: then the mission's retract takes over
 
 #: Trip reasons; the index is the code in logs and telemetry (0: not tripped).
 REASONS = ("", "force", "ee_error", "saturation", "tilt", "force_lost", "contact_lost")
@@ -158,8 +162,10 @@ class ContactGuard:
         return self.reason
 
     # -- what a trip does to the force loop -------------------------------------------
-    def _fraction(self, t_s: float) -> float:
-        """1 -> 0 linearly over ``abort_ramp_s`` from the trip."""
+    def fraction(self, t_s: float) -> float:
+        """1 -> 0 linearly over ``abort_ramp_s`` from the trip (1 before a trip)."""
+        if not self.reason:
+            return 1.0
         ramp = self.p.abort_ramp_s
         if ramp <= 0.0:
             return 0.0
@@ -169,13 +175,22 @@ class ContactGuard:
         """The commanded normal force after a trip: ramped to 0 from its value at the trip."""
         if not self.reason:
             return force_cmd_n
-        return min(force_cmd_n, self.force_at_trip * self._fraction(t_s))
+        return min(force_cmd_n, self.force_at_trip * self.fraction(t_s))
 
     def depth_cap(self, t_s: float, depth_m: float) -> float:
         """The admittance's push into the surface after a trip, ramped to 0 the same way."""
         if not self.reason:
             return depth_m
-        return min(depth_m, self.depth_at_trip * self._fraction(t_s))
+        return min(depth_m, self.depth_at_trip * self.fraction(t_s))
+
+    def back_off(self, t_s: float) -> float:
+        """How far (m) the tool backs off the surface after a trip, beyond the contact point:
+        at :data:`BACK_OFF_SPEED` up to :data:`BACK_OFF_MAX`. Without it the tool would rest
+        at the point the approach stopped at, a little inside the surface, still pressing
+        (on a surface that stiffened, with the stiffness that tripped the guard)."""
+        if not self.reason:
+            return 0.0
+        return min(BACK_OFF_SPEED * max(0.0, t_s - self.t_trip), BACK_OFF_MAX)
 
     @property
     def reason_name(self) -> str:

@@ -111,11 +111,10 @@ class ContactParams:
     The setpoint moves into the surface by ``depth``: ``depth_dot = force_ki (F_d - F)``
     (m/(N s)) plus a proportional part ``force_kp (F_d - F)`` (m/N), ``0 <= depth <=
     max_depth`` (m). ``force_filter_tau`` (s) low-passes the wrist force; contact is
-    declared above ``contact_threshold`` (N). On a surface stiffer than ``stiffness_ref``
-    (N/m; 0: off) both gains are scaled by ``stiffness_ref / k`` (not below
-    ``stiffness_scale_min``), ``k`` the stiffness the force loop sees (measured force over
-    the commanded push): the loop gain is gain x stiffness, and a fixed gain tuned on a soft
-    surface chatters on a stiff one.
+    declared above ``contact_threshold`` (N). While the measured force chatters (steps
+    reversing by more than ``chatter_force`` N on consecutive arm ticks; 0: off) both gains
+    are cut, not below ``gain_scale_min`` x: the loop gain is gain x stiffness, and a fixed
+    gain tuned on a soft surface rings on a stiff one (``FlightController._admittance_scale``).
 
     The contact guard (:mod:`uam_fc.control.contact_guard`): ``max_force`` (N, 0: the rule
     ``max(2 F, F + 2 N)``), ``guard_ee_error`` (m), ``guard_saturation_s``, ``guard_tilt``
@@ -129,8 +128,8 @@ class ContactParams:
     max_depth: float
     force_filter_tau: float
     contact_threshold: float
-    stiffness_ref: float
-    stiffness_scale_min: float
+    chatter_force: float
+    gain_scale_min: float
     max_force: float
     guard_ee_error: float
     guard_saturation_s: float
