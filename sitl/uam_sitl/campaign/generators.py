@@ -586,8 +586,10 @@ class SurfaceGen(Generator):
         if cur:
             sections.append(cur)
         sections = [sec for sec in sections if any(steps[i].get("type") == "ee_path" for i in sec)]
+        via_any = self._clear_other_gotos(steps, world, ctx, sections, patches)
+        states = self._states(steps, world, ctx)
         inserts = []  # (index, goto mapping) inserted before steps[index]
-        via_any, yaw_first = False, None
+        yaw_first = None
         for sec in sections:
             first_ee = next(i for i in sec if steps[i].get("type") == "ee_path")
             approach = [i for i in sec if i < first_ee and steps[i].get("type") == "goto"]
@@ -638,6 +640,34 @@ class SurfaceGen(Generator):
         for index, g in sorted(inserts, key=lambda x: -x[0]):
             steps.insert(index, g)
         return via_any, (yaw_first if yaw_first is not None else 0.0)
+
+    def _clear_other_gotos(self, steps, world, ctx, sections, patches) -> bool:
+        """The gotos outside the surface sections (the way out from the takeoff, flown with the
+        arm still in its start posture) are not moved, and the moved surface may stand in
+        their way: such a goto is raised until its tool clears the patches' highest point by
+        :data:`APPROACH_CLEARANCE_M`. Returns whether one was raised."""
+        in_section = {i for sec in sections for i in sec}
+        raised = False
+        for i in range(len(steps)):
+            g = steps[i]
+            if i in in_section or g.get("type") != "goto":
+                continue
+            veh, yaw, tool_frd = self._states(steps, world, ctx)[i]
+            if veh is None:
+                continue
+            yaw1 = yaw if g.get("yaw") is None else _wrap(_num(g["yaw"]))
+            p1 = _vec(g["position"])
+            if not _leg_touches(veh, yaw, p1, yaw1, tool_frd, patches):
+                continue
+            top = min(pt.top_z() for pt in patches)
+            if top == -math.inf:
+                raise _Infeasible(f"mission.steps[{i}] (goto) crosses an infinite tilted contact plane")
+            p1[2] = min(float(p1[2]), top - APPROACH_CLEARANCE_M - float(tool_frd[2]))
+            if _leg_touches(veh, yaw, p1, yaw1, tool_frd, patches):
+                raise _Infeasible(f"mission.steps[{i}] (goto) would drag the tool through the moved surface")
+            g["position"] = _list(p1)
+            raised = True
+        return raised
 
     def _states(self, steps, world, ctx) -> list:
         """The reference state before each step, ``(vehicle position or None, yaw, body-fixed
