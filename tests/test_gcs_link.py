@@ -221,10 +221,10 @@ def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
         assert 1 <= counts[name] <= 2, (name, counts)
     assert 1.4 <= counts["ATTITUDE"] / counts["LOCAL_POSITION_NED"] <= 2.8, counts
     assert 1.3 <= counts["LOCAL_POSITION_NED"] / counts["GLOBAL_POSITION_INT"] <= 3.2, counts
-    # NAMED_VALUE_FLOAT: the 7 arm values per cycle, 5 Hz
+    # NAMED_VALUE_FLOAT: the 9 arm values per cycle (with yaw headroom and guard), 5 Hz
     nvf = [m for _, m in got if m.get_type() == "NAMED_VALUE_FLOAT"]
     names = Counter(m.name for m in nvf)
-    assert set(names) == {"ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT"}
+    assert set(names) == {"ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT", "YAW_HR", "GUARD"}
     assert 0.4 * 5 * 2.3 <= names["ARM_Q1"] <= 1.3 * 5 * 2.3 + 1, names
     assert max(names.values()) - min(names.values()) <= 1, names
 
@@ -256,9 +256,9 @@ def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
     assert (gp.vx, gp.vy, gp.vz) == (50, -25, 12)  # cm/s (12.5 rounds half to even)
     assert gp.hdg == round(math.degrees(0.5) * 100)
 
-    vals = {m.name: m.value for m in nvf[-7:]}
+    vals = {m.name: m.value for m in nvf[-9:]}
     assert vals == pytest.approx({"ARM_Q1": 0.1, "ARM_Q2": -0.2, "ARM_Q3": 0.3, "EE_N": 12.75, "EE_E": -7.0,
-                                  "EE_D": -2.5, "F_CONTACT": 1.5}, abs=1e-6)
+                                  "EE_D": -2.5, "F_CONTACT": 1.5, "YAW_HR": 1.0, "GUARD": 0.0}, abs=1e-6)
     assert last["EXTENDED_SYS_STATE"].landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
     hp = last["HOME_POSITION"]
     assert (hp.x, hp.y, hp.z) == (0.5, 0.0, -0.25)
@@ -401,8 +401,8 @@ def test_request_message_autopilot_version_streamed_message_and_unknown(make_lin
     assert (m.lat, m.lon, m.alt, m.relative_alt) == (473977420, 85455940, 492000, 4000)
     gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
     assert gcs.ack(mavlink.MAV_CMD_REQUEST_MESSAGE).result == mavlink.MAV_RESULT_ACCEPTED
-    assert [gcs.wait("NAMED_VALUE_FLOAT").name for _ in range(7)] == ["ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E",
-                                                                       "EE_D", "F_CONTACT"]
+    assert [gcs.wait("NAMED_VALUE_FLOAT").name for _ in range(9)] == ["ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E",
+                                                                       "EE_D", "F_CONTACT", "YAW_HR", "GUARD"]
     # unknown or unavailable ids
     for msg_id in (9999, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET):
         gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, msg_id)

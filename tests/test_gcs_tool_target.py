@@ -24,7 +24,7 @@ def _arm_values(m, timeout=3.0) -> dict:
     _drain(m)
     vals: dict = {}
     t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end and len(vals) < 7:
+    while time.monotonic() < t_end and len(vals) < 9:
         msg = m.recv_match(type="NAMED_VALUE_FLOAT", blocking=True, timeout=0.5)
         if msg is not None:
             vals[msg.name] = msg.value
@@ -40,7 +40,7 @@ def test_tool_target_command_moves_the_end_effector_and_telemetry_shows_it(tmp_p
             assert recv(m, "SYS_STATUS", 15.0,
                          lambda s: s.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK) is not None
             hang = _arm_values(m)
-            assert set(hang) == {"ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT"}, hang
+            assert set(hang) == {"ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT", "YAW_HR", "GUARD"}, hang
             # bad arguments: refused at once, never silence
             assert command(m, TOOL, 2, 0, 0, 0, 0.2, 0.0, 0.25).result == MAV.MAV_RESULT_DENIED
             assert command(m, TOOL, 0, 0, 0, 0, 0.2, 0.0, math.nan).result == MAV.MAV_RESULT_DENIED
