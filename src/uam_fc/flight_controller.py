@@ -261,6 +261,7 @@ class FlightController:
         self._df_prev = 0.0
         self.chatter = 0.0  # share of recent pressed ticks whose force step reversed (0..1)
         self.gain_scale = 1.0  # of the admittance gains (see _admittance_scale)
+        self.lever_scale = 1.0  # of the tool's horizontal offset from the vehicle (see _shorten_lever)
         self.yaw_headroom = 1.0  # of the last mix (Mixer.yaw_headroom)
         self._yaw_headroom_filt = 1.0  # low-passed (50 ms) for the path rate
         self.path_rate = 1.0  # how fast the sequencer may trace a pressed path (0..1)
@@ -437,7 +438,14 @@ class FlightController:
         acceleration feedback on a fifth of the mass (which cost mission 1 0.5 mm of hold and
         mission 2 0.8 mm of position RMS, median of seeds 0-5). What is left is what the arm
         does beyond a rigid point mass at the CoM: its joint motion, the rotation terms of its
-        offset CoM, and the measured tip force."""
+        offset CoM, and the measured tip force.
+
+        While pressing, the tip force's yaw moment is left out (the torque KF takes it): the
+        in-plane force of a tool held by friction swings at the stick-slip of the contact, and
+        fed forward it drove the yaw loop into saturation with the KF fighting it (a table at
+        4.5 N and friction 0.48: +-0.2 N m at ~7 Hz, the mixer's yaw saturated half the time,
+        the guard tripped; without that moment the run completed). Its roll/pitch moment and
+        its force stay: they carry the contact's weight on the vehicle."""
         if not self._ff or self.arm_state is None:
             self.tau_ff_frd = [0.0, 0.0, 0.0]
             self.f_ff_ned = _ZERO3
@@ -447,12 +455,25 @@ class FlightController:
         w = self.arm_model.inverse_dynamics_tuple(
             a.q, a.qdot, self.qddot_ref, est[3], _ZERO3, self.specific_force_frd, f_tip, None
         )
-        self.tau_ff_frd = [w[6], w[7], w[8]]
+        tz = w[8]
+        if f_tip is not None and self._pressing:
+            # the wrist force's yaw moment about the CoM, r_x f_y - r_y f_x, is left to the
+            # torque KF while pressing (see the docstring)
+            rx, ry, _ = self.arm_model.forward_kinematics_tuple(a.q)
+            tz -= rx * f_tip[1] - ry * f_tip[0]
+        self.tau_ff_frd = [w[6], w[7], tz]
         ma, sf = self._arm_mass, self.specific_force_frd
         self.f_ff_ned = _rotate(est[2], w[3] + ma * sf[0], w[4] + ma * sf[1], w[5] + ma * sf[2])
 
     def _vehicle_reference(self, est, sp: Setpoints) -> PositionSetpoint:
         if sp.vehicle is not None:
+            s = self.lever_scale
+            if s < 1.0 and sp.ee is not None:
+                # yaw-limited contact: the vehicle closes in over the tool (a shorter lever)
+                v, e = sp.vehicle, sp.ee.p_ned
+                k = 1.0 - s
+                p = np.array((v.p_ned[0] + k * (e[0] - v.p_ned[0]), v.p_ned[1] + k * (e[1] - v.p_ned[1]), v.p_ned[2]))
+                return PositionSetpoint(p, v.v_ned, v.a_ned, v.yaw)
             return sp.vehicle
         if sp.ee is not None:
             # Put the vehicle where the arm reaches the target in its comfortable posture.
@@ -564,6 +585,7 @@ class FlightController:
                 self.contact_force_meas_n = _dot3(_mv(R, *ff), n) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
                 f_cmd = float(sp.contact.force_n)
+                self._shorten_lever(n, dt)
                 if self.guard.armed:
                     self._watch(t_s, p, q, p_ee, n, f_cmd, force_bad)
                     f_cmd = self.guard.force_cap(t_s, f_cmd)
@@ -582,6 +604,7 @@ class FlightController:
             else:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
+                self._shorten_lever(None, dt)
                 self._f_prev = None
                 self.contact_force_meas_n = _norm3(ff) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
@@ -632,6 +655,22 @@ class FlightController:
         self.qdot_sp = qdot_new
         q_cmd = trim.apply(q_new) if trim.rate > 0.0 else q_new
         return ArmCommand(t_s, np.array(q_cmd), np.array(qdot_new))
+
+    def _shorten_lever(self, n, dt: float) -> None:
+        """Pressing with the yaw headroom below ``contact.yaw_slow_headroom`` on a surface
+        tilted at most ``contact.lever_max_tilt``: the tool's horizontal offset from the
+        vehicle (the lever of the contact's in-plane forces about the yaw axis) shrinks at
+        0.5/s down to ``contact.lever_min`` of the planned one, the vehicle closing in over the
+        tool. It grows back at 0.5/s once not pressing (``n`` None). On a wall or a steep
+        slope the vehicle keeps its distance (it would close in on the surface)."""
+        pc = self.params.contact
+        if n is None:
+            if self.lever_scale < 1.0:
+                self.lever_scale = min(1.0, self.lever_scale + 0.5 * dt)
+            return
+        if (pc.lever_min < 1.0 and self._yaw_headroom_filt < pc.yaw_slow_headroom
+                and -n[2] >= math.cos(pc.lever_max_tilt)):
+            self.lever_scale = max(pc.lever_min, self.lever_scale - 0.5 * dt)
 
     def _admittance_scale(self, force_bad: bool, dt: float) -> float:
         """Gain scale of the admittance (0 < scale <= 1), cut while the force chatters.
