@@ -243,6 +243,97 @@ def campaigns_text(results: list[tuple]) -> str:
     return "\n".join(lines)
 
 
+def _yaw_demand_ratios(spec) -> dict[int, float]:
+    """Per run of the contact campaign: the peak yaw moment its contact needs, with the
+    surface's *true* friction (which the controller does not know), over the vehicle's yaw
+    authority at hover (``uam_fc.contact_plan``): above 1 the path is beyond what the rotors
+    have whatever the controller does."""
+    from uam_fc.config import load_vehicle
+    from uam_fc.contact_plan import contact_yaw_demand, task_heading, yaw_authority_nm
+    from uam_fc.mission import EePathStep, GotoStep, mission_from_dict
+    from uam_sitl.campaign.scenario import build_tasks
+
+    out, authority = {}, None
+    for task in build_tasks(spec, validate=False):
+        doc = task.mission_doc
+        plan = mission_from_dict({"mission": doc["mission"]}, base_dir=spec.base.parent).mission
+        if authority is None:
+            authority = yaw_authority_nm(load_vehicle(plan.vehicle_path))
+        yaw, ratio = 0.0, 0.0
+        mu = float(doc["world"]["contact_planes"][0].get("friction", 0.0))
+        for step in plan.steps:
+            if isinstance(step, GotoStep) and step.yaw is not None:
+                yaw = step.yaw
+            if isinstance(step, EePathStep) and step.posture_frd is not None:
+                heading = step.yaw if step.yaw is not None else task_heading(step.plane.normal_ned, step.posture_frd, yaw)
+                ratio = max(ratio, contact_yaw_demand(step, heading, step.posture_frd, mu).peak_nm / authority)
+                yaw = heading
+        out[task.run] = ratio
+    return out
+
+
+def _share(rows: list[dict]) -> str:
+    ok = sum(bool(r.get("completed")) for r in rows)
+    return f"{ok} of {len(rows)}" + (f" ({100 * ok / len(rows):.0f} %)" if rows else "")
+
+
+def _mpm(values: list, scale: float, fmt: str = "{:.3g}") -> str:
+    """median / p95 / max of the finite values, scaled."""
+    v = _finite(values)
+    if not v:
+        return "-"
+    return " / ".join(fmt.format(x * scale) for x in (statistics.median(v), percentile(v, 95), max(v)))
+
+
+def contact_targets_text(spec, rows: list[dict]) -> str:
+    """Issue 13's targets over the contact campaign, and success against the yaw the path needs."""
+    ratio = _yaw_demand_ratios(spec)
+    reasons: dict[str, int] = {}
+    for r in rows:
+        for f in failures_of(r):
+            if f.get("kind") == "contact_aborted":
+                reasons[f.get("reason", "?")] = reasons.get(f.get("reason", "?"), 0) + 1
+    col = lambda k: [r.get(k) for r in rows]  # noqa: E731
+    within = [r for r in rows if ratio.get(r["run"], 0.0) <= 0.8]
+    near = [r for r in rows if 0.8 < ratio.get(r["run"], 0.0) <= 1.0]
+    beyond = [r for r in rows if ratio.get(r["run"], 0.0) > 1.0]
+    lines = [
+        "| contact_any_surface (issue 13) | target | median / p95 / max | met |", "|---|---|---|---|",
+        f"| success (completed, no guard trip) | >= 98 % | {_share(rows)} | "
+        f"{'yes' if rows and sum(bool(r.get('completed')) for r in rows) >= 0.98 * len(rows) else '**no**'} |",
+    ]
+    for key, bound, scale, unit in (("ee_rms_error_m", 0.006, 1e3, "mm"), ("contact_force_rms_error_n", 0.4, 1.0, "N"),
+                                    ("contact_impact_ratio", 1.5, 1.0, "x F")):
+        p95 = _p95(col(key))
+        met = "yes" if p95 is not None and p95 <= bound else "**no**"
+        lines.append(f"| `{key}` p95 | <= {bound * scale:g} {unit} | {_mpm(col(key), scale)} {unit} | {met} |")
+    over = _finite(col("contact_force_over_guard_n"))
+    lines.append(f"| true force above the guard's limit, every run | <= 1 N | {_mpm(over, 1.0)} N | "
+                 f"{'yes' if over and max(over) <= 1.0 else '**no**'}: {sum(v > 1.0 for v in over)} runs above |")
+    lines += ["", "Guard trips by reason: " + (", ".join(f"{k} {v}" for k, v in sorted(reasons.items())) or "none") + ".",
+              "Success against the yaw the path needs (its peak yaw moment with the surface's true friction over the "
+              f"rotors' authority at hover): within 80 % {_share(within)}; 80-100 % {_share(near)}; beyond {_share(beyond)}."]
+    return "\n".join(lines)
+
+
+def hold_targets_text(rows: list[dict], authority_nm: float = 0.29) -> str:
+    """Issue 13's disturbance-hold targets: within the yaw authority and beyond it."""
+    within = [r for r in rows if abs(float(r.get("vary.disturbance.torque_z") or 0.0)) <= authority_nm]
+    beyond = [r for r in rows if r not in within]
+    dev_w = [r.get("hold_max_deviation_m") for r in within]
+    dev_b = [r.get("hold_max_deviation_m") for r in beyond]
+    given = sum(bool(r.get("yaw_given_up")) for r in beyond)
+    p95 = _p95(dev_w)
+    mx = max(_finite(dev_b)) if _finite(dev_b) else None
+    return "\n".join([
+        "| disturbance_hold (issue 13) | target | runs | median / p95 / max [mm] | met |", "|---|---|---|---|---|",
+        f"| tip yaw torque within the authority (<= {authority_nm} N m) | p95 <= 15 mm | {len(within)} | "
+        f"{_mpm(dev_w, 1e3)} | {'yes' if p95 is not None and p95 <= 0.015 else '**no**'} |",
+        f"| beyond it | every run <= 5 cm, yaw given up and reported | {len(beyond)} | {_mpm(dev_b, 1e3)} | "
+        f"{'yes' if mx is not None and mx <= 0.05 and given == len(beyond) else '**no**'} (yaw given up in {given}) |",
+    ])
+
+
 def _value(v) -> str:
     return "no value" if v is None else f"{v:.4g}"
 
@@ -285,7 +376,7 @@ def main() -> int:
     out_root = ROOT / "out" / ("campaigns-tuning" if args.tuning else "campaigns")
     calib = [calibration_us()]
     t0 = time.perf_counter()
-    results, ladder = [], None
+    results, ladder, extra = [], None, []
     for name in names:
         spec = load_campaign(ROOT / "campaigns" / f"{name}.yaml")
         if args.tuning:
@@ -296,6 +387,9 @@ def main() -> int:
         results.append((spec, summary))
         if name == "ablation":
             ladder = [ResultStore(out_root / name).load()[k] for k in range(spec.n_total)]
+        if name in ("contact_any_surface", "disturbance_hold"):
+            rows = [ResultStore(out_root / name).load()[k] for k in range(spec.n_total)]
+            extra.append(contact_targets_text(spec, rows) if name == "contact_any_surface" else hold_targets_text(rows))
     wall = time.perf_counter() - t0
     calib.append(calibration_us())
     n_runs = sum(int(sm.get("n") or 0) for _, sm in results)
@@ -304,7 +398,7 @@ def main() -> int:
     if ladder is not None:
         parts += [ladder_text(ladder), ""]
     parts += ["Campaigns (`uam-campaign campaigns/NAME.yaml`; each one's full report is its `summary.md`):", "",
-              campaigns_text(results), "",
+              campaigns_text(results), ""] + [x + "\n" for x in extra] + [
               f"Regenerated by `.venv/bin/python bench/results.py`: {n_runs} runs, {worker_h:.1f} h of worker time "
               f"(the sum of the runs' wall times, flown on {args.workers} workers); this call took {wall / 60:.1f} min "
               f"(runs on disk are not flown again), calibration {min(calib):.1f}-{max(calib):.1f} us "
