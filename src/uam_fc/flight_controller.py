@@ -521,10 +521,7 @@ class FlightController:
         f, achieved, yaw_lim, thrust_lim, rp_lim = mixer.mix_floats(self.thrust_n, tx, ty, tz)
         self.mixer_saturated = rp_lim or yaw_lim or thrust_lim
         self.yaw_limited, self.rp_limited = yaw_lim, rp_lim
-        hr = self.yaw_headroom = mixer.yaw_headroom(tz)
-        self._yaw_headroom_filt += min(1.0, dt / 0.05) * (hr - self._yaw_headroom_filt)
-        slow = self.params.contact.yaw_slow_headroom
-        self.path_rate = min(1.0, max(0.0, self._yaw_headroom_filt / slow)) if slow > 0.0 else 1.0
+        self._update_path_rate(mixer.yaw_headroom(tz), dt)
         self.thrusts = f
         self.motors = mixer.thrusts_to_commands(f)
         # The KF's input is the torque the rotors will actually produce.
@@ -655,6 +652,14 @@ class FlightController:
         self.qdot_sp = qdot_new
         q_cmd = trim.apply(q_new) if trim.rate > 0.0 else q_new
         return ArmCommand(t_s, np.array(q_cmd), np.array(qdot_new))
+
+    def _update_path_rate(self, headroom: float, dt: float) -> None:
+        """The mixer's yaw headroom of this tick, low-passed (50 ms), and the rate at which the
+        sequencer may trace a pressed path: ``headroom / contact.yaw_slow_headroom`` in 0..1."""
+        self.yaw_headroom = headroom
+        self._yaw_headroom_filt += min(1.0, dt / 0.05) * (headroom - self._yaw_headroom_filt)
+        slow = self.params.contact.yaw_slow_headroom
+        self.path_rate = min(1.0, max(0.0, self._yaw_headroom_filt / slow)) if slow > 0.0 else 1.0
 
     def _shorten_lever(self, n, dt: float) -> None:
         """Pressing with the yaw headroom below ``contact.yaw_slow_headroom`` on a surface

@@ -1,0 +1,141 @@
+"""When yaw runs out (issue 13): the mixer's headroom, the attitude law giving up heading and
+not tilt, and the flight controller's responses while pressing (the path slows, the lever
+shortens, the admittance gains fall while the force chatters)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from uam_fc.control.attitude import AttitudeController
+from uam_fc.control.params import load_controller
+from uam_fc.flight_controller import FlightController, Setpoints
+from uam_fc.geometry import quat_from_euler
+from uam_fc.messages import ContactSetpoint, ContactTask, EndEffectorSetpoint, PositionSetpoint
+from uam_fc.model.mixer import Mixer
+
+
+@pytest.fixture(scope="module")
+def hover(vehicle):
+    return vehicle.total_mass * vehicle.gravity
+
+
+def test_yaw_headroom_is_one_without_yaw_zero_at_the_limit_and_negative_beyond(vehicle, hover):
+    mixer = Mixer(vehicle)
+    mixer.mix_floats(hover, 0.0, 0.0, 0.0)
+    assert mixer.yaw_headroom(0.0) == 1.0
+    avail = mixer.yaw_available
+    # 4 k_m min(f_hover - f_min, f_max - f_hover), the closed form at hover
+    f = hover / 4.0
+    k_m = vehicle.motor.torque_coefficient
+    assert avail == pytest.approx(4 * k_m * min(f - mixer.f_min, mixer.f_max - f), rel=1e-9)
+    for tz in (0.5 * avail, -0.5 * avail):
+        _, achieved, yaw_lim, _, _ = mixer.mix_floats(hover, 0.0, 0.0, tz)
+        assert not yaw_lim and mixer.yaw_headroom(tz) == pytest.approx(0.5)
+    _, achieved, yaw_lim, _, _ = mixer.mix_floats(hover, 0.0, 0.0, 1.5 * avail)
+    assert yaw_lim and achieved[3] == pytest.approx(avail, rel=1e-9)
+    assert mixer.yaw_headroom(1.5 * avail) == pytest.approx(-0.5)
+    mixer.mix_floats(hover, 0.0, 0.0, 10.0)
+    assert mixer.yaw_headroom(10.0) == -1.0  # floored
+    # roll/pitch come first: a large roll torque leaves less yaw
+    mixer.mix_floats(hover, 1.5, 0.0, 0.0)
+    assert mixer.yaw_available < avail
+
+
+def test_attitude_law_gives_up_heading_beyond_the_bound_and_keeps_tilt():
+    law = AttitudeController()
+    psi_max = law.params.yaw_error_max
+    zero = (0.0, 0.0, 0.0)
+    level = np.array((1.0, 0.0, 0.0, 0.0))
+    # a heading error within the bound: the thesis' law, untouched
+    law.update(quat_from_euler(0.0, 0.0, 0.2), zero, level, zero)
+    assert not law.yaw_given_up
+    # beyond it: the yaw torque is the law's at the bound
+    big = law.update(quat_from_euler(0.0, 0.0, 2.0), zero, level, zero)
+    assert law.yaw_given_up
+    at_bound = law.update(quat_from_euler(0.0, 0.0, psi_max), zero, level, zero)
+    assert big.torque_frd[2] == pytest.approx(at_bound.torque_frd[2], rel=1e-9)
+    # a 0.1 rad tilt error with the heading 2.5 rad off: the tilt torque is about that of the
+    # same tilt error with no heading error (cos(psi_max / 2) = 0.98 of it), where without the
+    # bound it would be cos(1.25) = 0.32 of it
+    pure = law.update(level, zero, quat_from_euler(0.1, 0.0, 0.0), zero)
+    far = law.update(quat_from_euler(0.0, 0.0, 2.5), zero, quat_from_euler(0.1, 0.0, 0.0), zero)
+    assert law.yaw_given_up
+    assert np.linalg.norm(far.torque_frd[:2]) == pytest.approx(np.linalg.norm(pure.torque_frd[:2]), rel=0.05)
+
+
+def _fc(vehicle, **contact):
+    cp = load_controller()
+    cp = dataclasses.replace(cp, contact=dataclasses.replace(cp.contact, **contact))
+    return FlightController(vehicle, cp)
+
+
+def test_path_rate_follows_the_yaw_headroom(vehicle):
+    fc = _fc(vehicle)
+    slow = fc.params.contact.yaw_slow_headroom
+    for _ in range(100):
+        fc._update_path_rate(0.6, 0.002)
+    assert fc.path_rate == 1.0 and fc.yaw_headroom == 0.6
+    for hr, rate in ((0.5 * slow, 0.5), (0.0, 0.0), (-0.7, 0.0), (0.9, 1.0)):
+        for _ in range(500):  # 1 s: the 50 ms filter has settled
+            fc._update_path_rate(hr, 0.002)
+        assert fc.path_rate == pytest.approx(rate, abs=1e-6)
+    fc._update_path_rate(-1.0, 0.002)  # one bad tick does not stop the path
+    assert fc.path_rate == 1.0
+
+
+def test_lever_shortens_on_a_low_surface_only_and_grows_back(vehicle):
+    fc = _fc(vehicle)
+    pc = fc.params.contact
+    up = (0.0, 0.0, -1.0)
+    wall = (1.0, 0.0, 0.0)
+    fc._yaw_headroom_filt = 0.0
+    for _ in range(100):  # 1 s of arm ticks with no yaw left, on a table
+        fc._shorten_lever(up, 0.01)
+    assert fc.lever_scale == pytest.approx(max(pc.lever_min, 0.5))
+    for _ in range(300):
+        fc._shorten_lever(up, 0.01)
+    assert fc.lever_scale == pytest.approx(pc.lever_min)
+    # the vehicle reference closes in over the tool by (1 - scale) of the horizontal offset
+    veh = PositionSetpoint(np.array((0.75, 0.0, -1.32)), np.zeros(3), np.zeros(3), 0.0)
+    sp = Setpoints(vehicle=veh, ee=EndEffectorSetpoint(np.array((0.9, 0.0, -1.0)), np.zeros(3)))
+    ref = fc._vehicle_reference(None, sp)
+    np.testing.assert_allclose(ref.p_ned, (0.75 + (1 - pc.lever_min) * 0.15, 0.0, -1.32), atol=1e-12)
+    for _ in range(200):  # off the surface: back to the planned posture at 0.5/s
+        fc._shorten_lever(None, 0.01)
+    assert fc.lever_scale == 1.0
+    for _ in range(100):  # a wall: the vehicle keeps its distance
+        fc._shorten_lever(wall, 0.01)
+    assert fc.lever_scale == 1.0
+    fc._yaw_headroom_filt = 0.5  # headroom left: nothing changes
+    for _ in range(100):
+        fc._shorten_lever(up, 0.01)
+    assert fc.lever_scale == 1.0
+
+
+def test_admittance_gains_fall_while_the_force_chatters_and_recover(vehicle):
+    fc = _fc(vehicle)
+    pc = fc.params.contact
+    fc._f_prev = None
+    for k in range(40):  # the measured force steps +-1 N on alternate ticks
+        fc.contact_force_meas_n = 2.0 + (1.0 if k % 2 else -1.0)
+        fc._admittance_scale(False, 0.01)
+    assert fc.chatter > 0.3 and fc.gain_scale < 0.5
+    low = fc.gain_scale
+    for _ in range(200):  # a steady force: no chatter, the gains recover at 0.1/s
+        fc.contact_force_meas_n = 2.0
+        fc._admittance_scale(False, 0.01)
+    assert fc.chatter < 0.01 and low < fc.gain_scale < low + 0.1 * 2.0 + 1e-9
+    smooth = _fc(vehicle)
+    smooth._f_prev = None
+    for k in range(100):  # noise below chatter_force changes nothing
+        smooth.contact_force_meas_n = 2.0 + 0.05 * math.sin(k)
+        assert smooth._admittance_scale(False, 0.01) == 1.0
+    off = _fc(vehicle, chatter_force=0.0)
+    for k in range(40):
+        off.contact_force_meas_n = 2.0 + (1.0 if k % 2 else -1.0)
+        assert off._admittance_scale(False, 0.01) == 1.0
+    assert pc.gain_scale_min <= low
