@@ -40,9 +40,7 @@ ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
                    ("contact", "guard_force_timeout"): ["CONT_GRD_F_TOUT"],
                    ("contact", "guard_contact_lost_s"): ["CONT_GRD_LOST_T"],
                    ("contact", "abort_ramp_s"): ["CONT_ABORT_RAMP"],
-                   ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"],
-                   ("contact", "lever_min"): ["CONT_LEVER_MIN"],
-                   ("contact", "lever_max_tilt"): ["CONT_LEVER_TILT"]}
+                   ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"]}
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
 

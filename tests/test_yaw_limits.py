@@ -87,35 +87,6 @@ def test_path_rate_follows_the_yaw_headroom(vehicle):
     assert fc.path_rate == 1.0
 
 
-def test_lever_shortens_on_a_low_surface_only_and_grows_back(vehicle):
-    fc = _fc(vehicle)
-    pc = fc.params.contact
-    up = (0.0, 0.0, -1.0)
-    wall = (1.0, 0.0, 0.0)
-    fc._yaw_headroom_filt = 0.0
-    for _ in range(100):  # 1 s of arm ticks with no yaw left, on a table
-        fc._shorten_lever(up, 0.01)
-    assert fc.lever_scale == pytest.approx(max(pc.lever_min, 0.5))
-    for _ in range(300):
-        fc._shorten_lever(up, 0.01)
-    assert fc.lever_scale == pytest.approx(pc.lever_min)
-    # the vehicle reference closes in over the tool by (1 - scale) of the horizontal offset
-    veh = PositionSetpoint(np.array((0.75, 0.0, -1.32)), np.zeros(3), np.zeros(3), 0.0)
-    sp = Setpoints(vehicle=veh, ee=EndEffectorSetpoint(np.array((0.9, 0.0, -1.0)), np.zeros(3)))
-    ref = fc._vehicle_reference(None, sp)
-    np.testing.assert_allclose(ref.p_ned, (0.75 + (1 - pc.lever_min) * 0.15, 0.0, -1.32), atol=1e-12)
-    for _ in range(200):  # off the surface: back to the planned posture at 0.5/s
-        fc._shorten_lever(None, 0.01)
-    assert fc.lever_scale == 1.0
-    for _ in range(100):  # a wall: the vehicle keeps its distance
-        fc._shorten_lever(wall, 0.01)
-    assert fc.lever_scale == 1.0
-    fc._yaw_headroom_filt = 0.5  # headroom left: nothing changes
-    for _ in range(100):
-        fc._shorten_lever(up, 0.01)
-    assert fc.lever_scale == 1.0
-
-
 def test_admittance_gains_fall_while_the_force_chatters_and_recover(vehicle):
     fc = _fc(vehicle)
     pc = fc.params.contact

@@ -261,7 +261,6 @@ class FlightController:
         self._df_prev = 0.0
         self.chatter = 0.0  # share of recent pressed ticks whose force step reversed (0..1)
         self.gain_scale = 1.0  # of the admittance gains (see _admittance_scale)
-        self.lever_scale = 1.0  # of the tool's horizontal offset from the vehicle (see _shorten_lever)
         self.yaw_headroom = 1.0  # of the last mix (Mixer.yaw_headroom)
         self._yaw_headroom_filt = 1.0  # low-passed (50 ms) for the path rate
         self.path_rate = 1.0  # how fast the sequencer may trace a pressed path (0..1)
@@ -467,13 +466,6 @@ class FlightController:
 
     def _vehicle_reference(self, est, sp: Setpoints) -> PositionSetpoint:
         if sp.vehicle is not None:
-            s = self.lever_scale
-            if s < 1.0 and sp.ee is not None:
-                # yaw-limited contact: the vehicle closes in over the tool (a shorter lever)
-                v, e = sp.vehicle, sp.ee.p_ned
-                k = 1.0 - s
-                p = np.array((v.p_ned[0] + k * (e[0] - v.p_ned[0]), v.p_ned[1] + k * (e[1] - v.p_ned[1]), v.p_ned[2]))
-                return PositionSetpoint(p, v.v_ned, v.a_ned, v.yaw)
             return sp.vehicle
         if sp.ee is not None:
             # Put the vehicle where the arm reaches the target in its comfortable posture.
@@ -582,7 +574,6 @@ class FlightController:
                 self.contact_force_meas_n = _dot3(_mv(R, *ff), n) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
                 f_cmd = float(sp.contact.force_n)
-                self._shorten_lever(n, dt)
                 if self.guard.armed:
                     self._watch(t_s, p, q, p_ee, n, f_cmd, force_bad)
                     f_cmd = self.guard.force_cap(t_s, f_cmd)
@@ -601,7 +592,6 @@ class FlightController:
             else:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
-                self._shorten_lever(None, dt)
                 self._f_prev = None
                 self.contact_force_meas_n = _norm3(ff) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
@@ -660,22 +650,6 @@ class FlightController:
         self._yaw_headroom_filt += min(1.0, dt / 0.05) * (headroom - self._yaw_headroom_filt)
         slow = self.params.contact.yaw_slow_headroom
         self.path_rate = min(1.0, max(0.0, self._yaw_headroom_filt / slow)) if slow > 0.0 else 1.0
-
-    def _shorten_lever(self, n, dt: float) -> None:
-        """Pressing with the yaw headroom below ``contact.yaw_slow_headroom`` on a surface
-        tilted at most ``contact.lever_max_tilt``: the tool's horizontal offset from the
-        vehicle (the lever of the contact's in-plane forces about the yaw axis) shrinks at
-        0.5/s down to ``contact.lever_min`` of the planned one, the vehicle closing in over the
-        tool. It grows back at 0.5/s once not pressing (``n`` None). On a wall or a steep
-        slope the vehicle keeps its distance (it would close in on the surface)."""
-        pc = self.params.contact
-        if n is None:
-            if self.lever_scale < 1.0:
-                self.lever_scale = min(1.0, self.lever_scale + 0.5 * dt)
-            return
-        if (pc.lever_min < 1.0 and self._yaw_headroom_filt < pc.yaw_slow_headroom
-                and -n[2] >= math.cos(pc.lever_max_tilt)):
-            self.lever_scale = max(pc.lever_min, self.lever_scale - 0.5 * dt)
 
     def _admittance_scale(self, force_bad: bool, dt: float) -> float:
         """Gain scale of the admittance (0 < scale <= 1), cut while the force chatters.

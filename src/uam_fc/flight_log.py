@@ -126,7 +126,6 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "guard_max_force_n": fc.guard.limit_n,
         "path_rate": fc.path_rate if phase == "path" else 1.0,
         "contact_gain_scale": fc.gain_scale,
-        "lever_scale": fc.lever_scale,
         "ik_limited": fc.ik_limited,
         "nav_p_ned": _floats3(fc.nav.p_ned),
     }

@@ -136,10 +136,7 @@ PARAMS: tuple[Param, ...] = (
     _P("contact", "abort_ramp_s", 0.2, "s", "Guard trip: force ramp to 0", ge=0.0, le=2.0, mavlink="CONT_ABORT_RAMP"),
     _P("contact", "yaw_slow_headroom", 0.15, "", "Path slows below this yaw headroom, stops at 0", ge=0.0, lt=1.0,
        mavlink="CONT_YAW_SLOW"),
-    _P("contact", "lever_min", 0.4, "", "Yaw-limited contact: shortest lever, fraction of the planned; 1 off",
-       gt=0.0, le=1.0, mavlink="CONT_LEVER_MIN"),
-    _P("contact", "lever_max_tilt", 0.7, "rad", "Yaw-limited contact: steepest surface the lever shortens on",
-       ge=0.0, le=1.6, mavlink="CONT_LEVER_TILT"),
+
     # commander (PX4 names where PX4 has the same quantity in the same unit)
     _P("commander", "takeoff_alt", 2.5, "m", "Takeoff altitude above home", gt=0.0, le=100.0, mavlink="MIS_TAKEOFF_ALT"),
     _P("commander", "climb_speed", 1.0, "m/s", "Climb speed", gt=0.0, le=5.0, mavlink="MPC_Z_VEL_MAX_UP"),

@@ -120,9 +120,7 @@ class ContactParams:
     ``max(2 F, F + 2 N)``), ``guard_ee_error`` (m), ``guard_saturation_s``, ``guard_tilt``
     (rad), ``guard_force_timeout``, ``guard_contact_lost_s`` (s) are its trip bounds;
     ``abort_ramp_s`` (s) the force ramp to 0 after a trip. ``yaw_slow_headroom``: while
-    pressing, the path slows in proportion once the yaw headroom falls below it and stops at 0;
-    on a surface tilted at most ``lever_max_tilt`` (rad) the tool's horizontal offset from the
-    vehicle shrinks too, to ``lever_min`` x the planned one (``FlightController._shorten_lever``).
+    pressing, the path slows in proportion once the yaw headroom falls below it and stops at 0.
     """
 
     force_kp: float
@@ -140,8 +138,6 @@ class ContactParams:
     guard_contact_lost_s: float
     abort_ramp_s: float
     yaw_slow_headroom: float
-    lever_min: float
-    lever_max_tilt: float
 
 
 @dataclass(frozen=True, slots=True)
