@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from uam_fc.control.attitude import AttitudeController
+from uam_fc.control.chatter import CHATTER_ON, RECOVER_RATE, ChatterScale
 from uam_fc.control.params import load_controller
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.geometry import quat_from_euler
@@ -87,26 +88,29 @@ def test_path_rate_follows_the_yaw_headroom(vehicle):
     assert fc.path_rate == 1.0
 
 
-def test_admittance_gains_fall_while_the_force_chatters_and_recover(vehicle):
-    fc = _fc(vehicle)
-    pc = fc.params.contact
-    fc._f_prev = None
+def test_admittance_gains_fall_while_the_force_chatters_and_recover():
+    thr, smin = 0.3, 0.1
+    c = ChatterScale()
     for k in range(40):  # the measured force steps +-1 N on alternate ticks
-        fc.contact_force_meas_n = 2.0 + (1.0 if k % 2 else -1.0)
-        fc._admittance_scale(False, 0.01)
-    assert fc.chatter > 0.3 and fc.gain_scale < 0.5
-    low = fc.gain_scale
-    for _ in range(200):  # a steady force: no chatter, the gains recover at 0.1/s
-        fc.contact_force_meas_n = 2.0
-        fc._admittance_scale(False, 0.01)
-    assert fc.chatter < 0.01 and low < fc.gain_scale < low + 0.1 * 2.0 + 1e-9
-    smooth = _fc(vehicle)
-    smooth._f_prev = None
+        c.update(2.0 + (1.0 if k % 2 else -1.0), True, 0.01, thr, smin)
+    assert c.chatter > CHATTER_ON and c.scale < 0.5
+    low = c.scale
+    for _ in range(200):  # a steady force: no chatter, the gains recover at RECOVER_RATE
+        c.update(2.0, True, 0.01, thr, smin)
+    assert c.chatter < 0.01 and low < c.scale < low + RECOVER_RATE * 2.0 + 1e-9
+    for _ in range(5000):
+        c.update(2.0, True, 0.01, thr, smin)
+    assert c.scale == 1.0
+    smooth = ChatterScale()
     for k in range(100):  # noise below chatter_force changes nothing
-        smooth.contact_force_meas_n = 2.0 + 0.05 * math.sin(k)
-        assert smooth._admittance_scale(False, 0.01) == 1.0
-    off = _fc(vehicle, chatter_force=0.0)
-    for k in range(40):
-        off.contact_force_meas_n = 2.0 + (1.0 if k % 2 else -1.0)
-        assert off._admittance_scale(False, 0.01) == 1.0
-    assert pc.gain_scale_min <= low
+        assert smooth.update(2.0 + 0.05 * math.sin(k), True, 0.01, thr, smin) == 1.0
+    off = ChatterScale()
+    for k in range(40):  # chatter_force 0: off
+        assert off.update(2.0 + (1.0 if k % 2 else -1.0), True, 0.01, 0.0, smin) == 1.0
+    floor = ChatterScale()
+    for k in range(400):
+        floor.update(2.0 + (1.0 if k % 2 else -1.0), True, 0.01, thr, smin)
+    assert floor.scale == smin
+    bad = ChatterScale()
+    for k in range(40):  # bad readings are not compared
+        assert bad.update(2.0 + (1.0 if k % 2 else -1.0), k % 2 == 0, 0.01, thr, smin) == 1.0

@@ -32,6 +32,7 @@ from .config import VehicleParams
 from .control.attitude import AttitudeController
 from .control.joint_trim import JointTrim
 from .control.contact_estimate import ContactForceEstimator
+from .control.chatter import ChatterScale
 from .control.contact_guard import ContactGuard, GuardInput
 from .control.param_table import rule_violation
 from .control.params import ControllerParams
@@ -145,6 +146,7 @@ class FlightController:
         self.attitude = AttitudeController(params.attitude)
         self.joint_trim = JointTrim(params.arm.joint_trim_rate, params.arm.joint_trim_max)
         self.guard = ContactGuard(params.contact)
+        self.chatter = ChatterScale()
         self.torque_kf = TorqueKalmanFilter(params.torque_kf, np.asarray(vehicle.inertia))
         self.nav = NavFilter(params.nav, vehicle.gravity)
         self.outer_div = max(1, round(params.rates.inner_hz / params.rates.outer_hz))
@@ -256,11 +258,8 @@ class FlightController:
         self.guard.disarm()
         self._force_bad = False  # the newest wrist force sample is non-finite or stuck
         self._pressing = False  # a contact setpoint was commanded at the last arm tick
-        self._f_prev = None  # the measured normal force of the last pressed arm tick, N
         self._normal = None  # the plane normal of the contact step's last pressed tick (NED)
-        self._df_prev = 0.0
-        self.chatter = 0.0  # share of recent pressed ticks whose force step reversed (0..1)
-        self.gain_scale = 1.0  # of the admittance gains (see _admittance_scale)
+        self.chatter.reset()  # the admittance gains' scale while the force chatters
         self.yaw_headroom = 1.0  # of the last mix (Mixer.yaw_headroom)
         self._yaw_headroom_filt = 1.0  # low-passed (50 ms) for the path rate
         self.path_rate = 1.0  # how fast the sequencer may trace a pressed path (0..1)
@@ -562,7 +561,7 @@ class FlightController:
             self._normal = None
         else:
             if task.step != self.guard.step:  # a new contact step: the tuned gains again
-                self.gain_scale, self.chatter = 1.0, 0.0
+                self.chatter.reset()
             self.guard.arm(task.step, task.force_n)
         self._pressing = sp.ee is not None and sp.contact is not None
         force_bad = self._wrist and self._force_bad
@@ -579,9 +578,11 @@ class FlightController:
                     f_cmd = self.guard.force_cap(t_s, f_cmd)
                 # Admittance: push further into the surface until the normal force matches
                 # (held still while the force reading is bad), its gains scaled down while
-                # the force chatters (a surface stiffer than the gains were tuned for).
+                # the force chatters (a surface stiffer than the gains were tuned for,
+                # uam_fc.control.chatter).
                 err = 0.0 if force_bad else f_cmd - self.contact_force_meas_n
-                g = self._admittance_scale(force_bad, dt)
+                g = self.chatter.update(self.contact_force_meas_n, not force_bad, dt, pc.chatter_force,
+                                        pc.gain_scale_min)
                 depth = min(max(self.contact_depth + g * pc.force_ki * err * dt, 0.0), pc.max_depth)
                 self.contact_depth = self.guard.depth_cap(t_s, depth)
                 if self.guard.tripped:  # let go: the push ramps out and the tool backs off
@@ -592,7 +593,7 @@ class FlightController:
             else:
                 # No plane commanded (e.g. approaching one): contact is any wrist force.
                 self.contact_depth = 0.0
-                self._f_prev = None
+                self.chatter.pause()
                 self.contact_force_meas_n = _norm3(ff) if self._wrist else self._f_est_filt
                 self._in_contact = self.contact_force_meas_n > pc.contact_threshold
                 if self.guard.armed:
@@ -650,32 +651,6 @@ class FlightController:
         self._yaw_headroom_filt += min(1.0, dt / 0.05) * (headroom - self._yaw_headroom_filt)
         slow = self.params.contact.yaw_slow_headroom
         self.path_rate = min(1.0, max(0.0, self._yaw_headroom_filt / slow)) if slow > 0.0 else 1.0
-
-    def _admittance_scale(self, force_bad: bool, dt: float) -> float:
-        """Gain scale of the admittance (0 < scale <= 1), cut while the force chatters.
-
-        The force loop's gain is the admittance gain times the surface's stiffness, so gains
-        tuned on a soft surface make the loop ring at the arm rate's Nyquist frequency on a
-        stiff one: the measured force then steps up and down on alternate ticks. Chatter is
-        a low-passed (0.1 s) share of ticks whose force step reverses the previous one by
-        more than ``contact.chatter_force`` each; while it is above 0.3 the scale falls by
-        5/s (it halves in 0.14 s, down to ``gain_scale_min``), otherwise it recovers by
-        0.1/s. Without chatter it stays 1: the admittance is exactly the tuned one."""
-        pc = self.params.contact
-        thr = pc.chatter_force
-        f = self.contact_force_meas_n
-        if thr <= 0.0 or force_bad or self._f_prev is None:
-            self._f_prev, self._df_prev = (None if force_bad else f), 0.0
-            return self.gain_scale
-        df = f - self._f_prev
-        reversal = 1.0 if df * self._df_prev < -thr * thr else 0.0
-        self._f_prev, self._df_prev = f, df
-        self.chatter += min(1.0, dt / 0.1) * (reversal - self.chatter)
-        if self.chatter > 0.3:
-            self.gain_scale = max(pc.gain_scale_min, self.gain_scale * (1.0 - 5.0 * dt))
-        elif self.gain_scale < 1.0:
-            self.gain_scale = min(1.0, self.gain_scale + 0.1 * dt)
-        return self.gain_scale
 
     def _watch(self, t_s: float, p, q, p_ee, n, f_cmd: float, force_bad: bool) -> None:
         """One guard check (:mod:`uam_fc.control.contact_guard`). ``p_ee``/``n``: the tool

@@ -125,7 +125,7 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "guard_reason": fc.guard.reason if fc.guard.armed else 0,
         "guard_max_force_n": fc.guard.limit_n,
         "path_rate": fc.path_rate if phase == "path" else 1.0,
-        "contact_gain_scale": fc.gain_scale,
+        "contact_gain_scale": fc.chatter.scale,
         "ik_limited": fc.ik_limited,
         "nav_p_ned": _floats3(fc.nav.p_ned),
     }
