@@ -117,7 +117,7 @@ PARAMS: tuple[Param, ...] = (
     _P("contact", "force_filter_tau", 0.02, "s", "Wrist-force low-pass time constant", ge=0.0, mavlink="CONT_FILT_TAU"),
     _P("contact", "contact_threshold", 0.3, "N", "Force above which contact is declared", ge=0.0,
        mavlink="CONT_THRESH"),
-    _P("contact", "chatter_force", 0.0, "N", "Admittance gains cut while force steps reverse by more; 0 off",
+    _P("contact", "chatter_force", 0.3, "N", "Admittance gains cut while force steps reverse by more; 0 off",
        ge=0.0, mavlink="CONT_CHATTER_F"),
     _P("contact", "gain_scale_min", 0.1, "", "Smallest admittance gain scale under chatter", gt=0.0, le=1.0,
        mavlink="CONT_GAIN_MIN"),
