@@ -557,8 +557,9 @@ class FlightController:
         self.ee_ref_ned = None
         task = sp.task
         if task is None:
-            self.guard.disarm()
-            self._normal = None
+            if self.guard.step is not None:
+                self.guard.disarm()
+                self._normal = None
         else:
             if task.step != self.guard.step:  # a new contact step: the tuned gains again
                 self.chatter.reset()

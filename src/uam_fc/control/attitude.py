@@ -137,7 +137,7 @@ class AttitudeController:
     internal state, so it needs no ``dt``.
     """
 
-    __slots__ = ("params", "_lam", "_lr", "_m1", "_m2", "_last", "_raw", "_updates", "_psi_max", "yaw_given_up")
+    __slots__ = ("params", "_lam", "_lr", "_m1", "_m2", "_last", "_raw", "_updates", "_psi_max", "_tan_half_psi", "yaw_given_up")
 
     def __init__(self, params: AttitudeParams | None = None):
         self.params = params if params is not None else AttitudeParams()
@@ -147,6 +147,7 @@ class AttitudeController:
         self._m1 = p.m1
         self._m2 = p.m2
         self._psi_max = p.yaw_error_max
+        self._tan_half_psi = math.tan(0.5 * min(p.yaw_error_max, math.pi))
         self.yaw_given_up = False  # the last update bounded the heading error
         self._last: AttitudeResult | None = None
         self._raw: tuple | None = None  # the last update_floats result, made an AttitudeResult on demand
@@ -162,6 +163,7 @@ class AttitudeController:
         self.params = p
         self._lam, self._lr, self._m1, self._m2 = p.lam, lr, p.m1, p.m2
         self._psi_max = p.yaw_error_max
+        self._tan_half_psi = math.tan(0.5 * min(p.yaw_error_max, math.pi))
 
     def reset(self) -> None:
         """Forget the last result (the law itself is stateless)."""
@@ -228,9 +230,10 @@ class AttitudeController:
         # Heading error (the twist of q_e about body z) beyond yaw_error_max: give it up.
         # q_e' = q_z(-delta) q_e turns the (w, z) pair by -delta/2, so the twist becomes
         # +-yaw_error_max; the tilt part (x, y) is re-expressed in the turned frame.
-        psi = 2.0 * math.atan2(ez, ew)
-        self.yaw_given_up = abs(psi) > self._psi_max
+        # (ew >= 0, so |psi| > psi_max exactly when |ez| > tan(psi_max / 2) ew: no atan2 per tick)
+        self.yaw_given_up = abs(ez) > self._tan_half_psi * ew
         if self.yaw_given_up:
+            psi = 2.0 * math.atan2(ez, ew)
             half = 0.5 * (psi - math.copysign(self._psi_max, psi))
             c, sn = math.cos(half), math.sin(half)
             ew, ex, ey, ez = c * ew + sn * ez, c * ex + sn * ey, c * ey - sn * ex, c * ez - sn * ew
