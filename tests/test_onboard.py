@@ -673,8 +673,14 @@ def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):
     # the two clocks differ: every row after the first sample does, the nav estimate agrees.
     tp = log["t_plant"]
     assert np.all(np.diff(tp) >= 0.0) and tp[-1] <= plant.plant.t_s
-    merged = merge_logs(log, plant.truth_arrays())
-    assert merged["t"].size == np.count_nonzero(tp >= 0.005) > 1500 // 5  # the truth starts at 10 ms
+    truth = plant.truth_arrays()
+    merged = merge_logs(log, truth)
+    # The truth starts at 10 ms and ends at the last 10 ms the plant logged before it was halted,
+    # which under load can be a few ms before the newest sample the controller saw: the rows
+    # within the truth's span (half a period either side) all join.
+    span = (tp >= 0.005) & (tp <= truth["t"][-1] + 0.005 + 1e-9)
+    assert merged["t"].size == np.count_nonzero(span) > 1500 // 5
+    assert np.count_nonzero(tp >= 0.005) - np.count_nonzero(span) <= 1  # at most the last row
     assert np.max(np.abs(merged["nav_p_ned"] - merged["p_ned"])) < 0.03
 
 
