@@ -246,29 +246,29 @@ def campaigns_text(results: list[tuple]) -> str:
 def _yaw_demand_ratios(spec) -> dict[int, float]:
     """Per run of the contact campaign: the peak yaw moment its contact needs, with the
     surface's *true* friction (which the controller does not know), over the vehicle's yaw
-    authority at hover (``uam_fc.contact_plan``): above 1 the path is beyond what the rotors
-    have whatever the controller does."""
+    authority at hover (``uam_fc.mission_check.contact_yaw_demands``, the load-time check's
+    own walk through the steps): above 1 the path is beyond what the rotors have whatever the
+    controller does."""
     from uam_fc.config import load_vehicle
-    from uam_fc.contact_plan import contact_yaw_demand, task_heading, yaw_authority_nm
-    from uam_fc.mission import EePathStep, GotoStep, mission_from_dict
+    from uam_fc.contact_plan import yaw_authority_nm
+    from uam_fc.mission import mission_from_dict
+    from uam_fc.mission_check import contact_yaw_demands
+    from uam_fc.model.arm import Arm
     from uam_sitl.campaign.scenario import build_tasks
 
-    out, authority = {}, None
+    out, authority, arm = {}, None, None
     for task in build_tasks(spec, validate=False):
         doc = task.mission_doc
         plan = mission_from_dict({"mission": doc["mission"]}, base_dir=spec.base.parent).mission
         if authority is None:
-            authority = yaw_authority_nm(load_vehicle(plan.vehicle_path))
-        yaw, ratio = 0.0, 0.0
+            vehicle = load_vehicle(plan.vehicle_path)
+            authority, arm = yaw_authority_nm(vehicle), Arm(vehicle.arm)
+        initial = doc["world"].get("initial") or {}
         mu = float(doc["world"]["contact_planes"][0].get("friction", 0.0))
-        for step in plan.steps:
-            if isinstance(step, GotoStep) and step.yaw is not None:
-                yaw = step.yaw
-            if isinstance(step, EePathStep) and step.posture_frd is not None:
-                heading = step.yaw if step.yaw is not None else task_heading(step.plane.normal_ned, step.posture_frd, yaw)
-                ratio = max(ratio, contact_yaw_demand(step, heading, step.posture_frd, mu).peak_nm / authority)
-                yaw = heading
-        out[task.run] = ratio
+        demands = contact_yaw_demands(plan, start_yaw=float(initial.get("yaw", 0.0)),
+                                      start_tool_frd=arm.forward_kinematics(initial.get("q_arm", (0.0, 0.0, 0.0))),
+                                      friction=mu)
+        out[task.run] = max((d.peak_nm / authority for _, _, d, _ in demands if d is not None), default=0.0)
     return out
 
 

@@ -122,7 +122,7 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "yaw_headroom": fc.yaw_headroom,
         "yaw_limited": fc.yaw_limited,
         "yaw_given_up": fc.attitude.yaw_given_up,
-        "guard_reason": fc.guard.reason if fc.guard.armed else 0,
+        "guard_reason": fc.guard.reason,  # 0 when disarmed
         "guard_max_force_n": fc.guard.limit_n,
         "path_rate": fc.path_rate if phase == "path" else 1.0,
         "contact_gain_scale": fc.chatter.scale,

@@ -29,7 +29,7 @@ from .contact_plan import YawDemand, contact_yaw_demand, task_heading, worst_hea
 from .mission import ArmMoveStep, EePathStep, GotoStep, MissionFile
 from .model.arm import Arm, Unreachable
 
-__all__ = ["check_mission_arm", "check_contact_yaw", "MissionCheckError", "YAW_MARGIN"]
+__all__ = ["check_mission_arm", "check_contact_yaw", "contact_yaw_demands", "MissionCheckError", "YAW_MARGIN"]
 
 YAW_MARGIN = 0.8  # fraction of the hover yaw authority a contact may need before a warning
 
@@ -104,14 +104,38 @@ def check_contact_yaw(
     """
     if not 0.0 < margin <= 1.0:
         raise ValueError(f"margin must be in (0, 1], got {margin!r}")
-    steps = mission_file.mission.steps
-    if not any(isinstance(s, EePathStep) for s in steps):
+    if not any(isinstance(s, EePathStep) for s in mission_file.mission.steps):
         return []
     authority = yaw_authority_nm(vehicle)
+    warnings: list[str] = []
+    for i, step, demand, worst in contact_yaw_demands(mission_file.mission, start_yaw=start_yaw,
+                                                      start_tool_frd=start_tool_frd):
+        where = f"{mission_file.source}: mission.steps[{i}] (ee_path)"
+        if demand is None:
+            warnings.append(
+                f"{where}: yaw authority not checked: the arm posture at the step start is not known at "
+                "load (give the step a posture_frd)"
+            )
+        elif demand.peak_nm > authority:
+            text = _describe(where, demand, authority, worst, "exceeds")
+            if refuse:
+                raise MissionCheckError(text + "; refused (check_contact_yaw(refuse=False) flies it)")
+            warnings.append(text)
+        elif demand.peak_nm > margin * authority:
+            warnings.append(_describe(where, demand, authority, worst, f"is above {margin:g} x"))
+    return warnings
+
+
+def contact_yaw_demands(plan, *, start_yaw: float | None = None, start_tool_frd=None, friction: float | None = None):
+    """Per ``ee_path`` step of ``plan`` (a :class:`~uam_fc.mission.MissionPlan`), in order:
+    ``(index, step, demand, worst)``, the step's :class:`~uam_fc.contact_plan.YawDemand` (None
+    where its posture is not known at load) at the heading and posture the sequencer gives it,
+    followed through the steps before it as :func:`check_contact_yaw` describes; ``worst``: the
+    yaw was not known and the worst heading was taken. ``friction``: the Coulomb coefficient to
+    assume instead of each step's ``friction`` key (e.g. a surface's true one, after the fact)."""
     yaw = None if start_yaw is None else _wrap(float(start_yaw))
     posture = None if start_tool_frd is None else tuple(float(x) for x in start_tool_frd)
-    warnings: list[str] = []
-    for i, step in enumerate(steps):
+    for i, step in enumerate(plan.steps):
         if isinstance(step, GotoStep):
             if step.yaw is not None:
                 yaw = _wrap(float(step.yaw))
@@ -121,15 +145,12 @@ def check_contact_yaw(
             continue
         if not isinstance(step, EePathStep):
             continue
-        where = f"{mission_file.source}: mission.steps[{i}] (ee_path)"
         if step.posture_frd is not None:
             posture = tuple(float(x) for x in step.posture_frd)
+        mu = step.friction if friction is None else float(friction)
         if posture is None:
-            warnings.append(
-                f"{where}: yaw authority not checked: the arm posture at the step start is not known at "
-                "load (give the step a posture_frd)"
-            )
             yaw = _wrap(float(step.yaw)) if step.yaw is not None else None
+            yield i, step, None, False
             continue
         worst = False
         if step.yaw is not None:
@@ -138,17 +159,9 @@ def check_contact_yaw(
             probe = 0.0 if yaw is None else yaw
             heading = task_heading(step.plane.normal_ned, posture, probe)
             if yaw is None and heading == probe:  # kept the (unknown) yaw
-                heading, worst = worst_heading(step, posture, step.friction), True
-        demand = contact_yaw_demand(step, heading, posture, step.friction)
+                heading, worst = worst_heading(step, posture, mu), True
         yaw = None if worst else heading
-        if demand.peak_nm > authority:
-            text = _describe(where, demand, authority, worst, "exceeds")
-            if refuse:
-                raise MissionCheckError(text + "; refused (check_contact_yaw(refuse=False) flies it)")
-            warnings.append(text)
-        elif demand.peak_nm > margin * authority:
-            warnings.append(_describe(where, demand, authority, worst, f"is above {margin:g} x"))
-    return warnings
+        yield i, step, contact_yaw_demand(step, heading, posture, mu), worst
 
 
 def _describe(where: str, d: YawDemand, authority: float, worst: bool, relation: str) -> str:

@@ -730,7 +730,7 @@ class MissionSequencer:
         self._aborts.append((t, self._index, reason))
         self._warnings.append(f"{self._label()}: contact guard tripped ({reason}) at t = {t:.2f} s; "
                               "letting go, retracting and skipping the rest of the path")
-        self._after_abort = getattr(step, "on_abort", "continue")
+        self._after_abort = step.on_abort
         e = self._ee
         let_go = _OnPlane("abort", ABORT_RAMP_S if force is not None else 0.0, step.plane, e["offset"], e["yaw"],
                           _const_uvw(u, v, w), force=None if force is None else (float(force), 0.0, ABORT_RAMP_S))

@@ -157,21 +157,7 @@ class Mixer:
                 thrust = thrust + shift / self._mean_cT
                 b0, b1, b2, b3 = r0 + c0 * thrust, r1 + c1 * thrust, r2 + c2 * thrust, r3 + c3 * thrust
         # 3. Yaw: the largest fraction of the yaw request that fits (_fit_fraction).
-        # the yaw room in the asked direction (_yaw_room, unrolled): per rotor, its band left
-        # over its thrust change per N m
-        sg = -1.0 if tz < 0.0 else 1.0
-        room = math.inf
-        for b, c in ((b0, z0), (b1, z1), (b2, z2), (b3, z3)):
-            d = c * sg
-            if d > 0.0:
-                r = (f_hi - b) / d
-            elif d < 0.0:
-                r = (f_lo - b) / d
-            else:
-                continue
-            if r < room:
-                room = r
-        self.yaw_available = (room if room > 0.0 else 0.0) if room != math.inf else 0.0
+        self.yaw_available = _yaw_room((b0, b1, b2, b3), (z0, z1, z2, z3), tz, f_lo, f_hi)
         e0, e1, e2, e3 = z0 * tz, z1 * tz, z2 * tz, z3 * tz
         k = 1.0
         if e0 > 0.0 and b0 + e0 > f_hi:

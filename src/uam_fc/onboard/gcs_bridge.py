@@ -114,7 +114,7 @@ class GcsBridge:
             home_ned=cm.home_ned,
             q_arm=tuple(float(v) for v in arm.q) if arm is not None else (0.0, 0.0, 0.0),
             ee_est_ned=tuple(float(v) for v in fc.ee_est_ned), contact_force_meas_n=float(fc.contact_force_meas_n),
-            yaw_headroom=float(fc.yaw_headroom), guard_reason=int(fc.guard.reason if fc.guard.armed else 0),
+            yaw_headroom=float(fc.yaw_headroom), guard_reason=int(fc.guard.reason),
             imu_ok=nav.initialized, odometry_ok=ob.odometry_ok,
             arm_ok=ob.arm_ok, nav_ok=nav.initialized,
             armable=cm.landed and nav.initialized and not fs.odometry_lost and ob.arm_ok and not fs.active,
