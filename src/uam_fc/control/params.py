@@ -114,7 +114,7 @@ class ContactParams:
     declared above ``contact_threshold`` (N). While the measured force chatters (steps
     reversing by more than ``chatter_force`` N on consecutive arm ticks; 0: off) both gains
     are cut, not below ``gain_scale_min`` x: the loop gain is gain x stiffness, and a fixed
-    gain tuned on a soft surface rings on a stiff one (``FlightController._admittance_scale``).
+    gain tuned on a soft surface rings on a stiff one (:mod:`uam_fc.control.chatter`).
 
     The contact guard (:mod:`uam_fc.control.contact_guard`): ``max_force`` (N, 0: the rule
     ``max(2 F, F + 2 N)``), ``guard_ee_error`` (m), ``guard_saturation_s``, ``guard_tilt``
