@@ -31,6 +31,11 @@ arm:
     - {mass: 0.13, com: [0.075, 0.0, 0.0], inertia: [1.5e-5, 2.6e-4, 2.6e-4, 0.0, 0.0, 0.0]}
     - {mass: 0.10, com: [0.08, 0.0, 0.0], inertia: [1.0e-5, 2.1e-4, 2.1e-4, 0.0, 0.0, 0.0]}
   tool: [0.15, 0.0, 0.0]             # end-effector point in frame 3, m
+  wrist:                             # wrist force/torque sensor and the tool beyond it, frame 3
+    sensor_position: [0.10, 0.0, 0.0]    # m, sensor origin (its axes are frame 3's)
+    tool_mass: 0.04                      # kg, part of links[2].mass (changes no dynamics)
+    tool_com: [0.125, 0.0, 0.0]          # m
+    tool_inertia: [2.0e-6, 4.0e-6, 4.0e-6, 0.0, 0.0, 0.0]  # kg m^2 about its CoM: xx yy zz xy xz yz
 servos:                              # joint position servos (Dynamixel XM430 class)
   kp: 12.0                           # N m / rad
   kd: 0.4                            # N m s / rad

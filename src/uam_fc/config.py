@@ -26,6 +26,7 @@ __all__ = [
     "JointParams",
     "LinkParams",
     "ArmParams",
+    "WristParams",
     "ServoParams",
     "VehicleParams",
     "load_vehicle",
@@ -259,6 +260,23 @@ class LinkParams:
 
 
 @dataclass(frozen=True, slots=True)
+class WristParams:
+    """The wrist force/torque sensor and the tool beyond it (``arm.wrist``), all in frame 3.
+
+    The sensor sits on link 3 at ``sensor_position`` (m) with its axes along frame 3's; what
+    lies beyond it - the tool: ``tool_mass`` (kg), its CoM ``tool_com`` (m) and ``tool_inertia``
+    (kg m^2, 3x3 about that CoM) - is *part of* link 3: ``links[2]`` already holds its mass and
+    inertia, so these values change no dynamics. They say what the sensor carries: it reads
+    the contact force plus the tool's weight and inertia, ``m_tool (g - a_tool_com)``.
+    """
+
+    sensor_position: np.ndarray
+    tool_mass: float
+    tool_com: np.ndarray
+    tool_inertia: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
 class ArmParams:
     """The 3-DOF serial arm. Frame 0 is fixed to the body at the mount."""
 
@@ -267,6 +285,7 @@ class ArmParams:
     joints: tuple[JointParams, ...]
     links: tuple[LinkParams, ...]
     tool: np.ndarray  # end-effector point in frame 3, m
+    wrist: WristParams | None = None  # None: a massless tool (no sensor model)
 
     @property
     def R_frd_0(self) -> np.ndarray:
@@ -401,6 +420,21 @@ def vehicle_from_dict(data: Any, source: str = "<dict>") -> VehicleParams:
         lk.done()
         links.append(LinkParams(lmass, com, inertia_i))
     tool = a.vector("tool", 3)
+    wrist = None
+    if a.has("wrist"):
+        w = a.section("wrist")
+        sensor_position = w.vector("sensor_position", 3)
+        tool_mass = w.float("tool_mass", ge=0.0)
+        if not tool_mass < links[2].mass:
+            w.fail(f"must be less than links[2].mass ({links[2].mass:g} kg), which includes it, got {tool_mass:g}",
+                   "tool_mass")
+        tool_com = w.vector("tool_com", 3)
+        six = w.vector("tool_inertia", 6)
+        ixx, iyy, izz, ixy, ixz, iyz = six
+        tool_inertia = _frozen(((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz)))
+        check_inertia(w, "tool_inertia", tool_inertia)
+        w.done()
+        wrist = WristParams(sensor_position, tool_mass, tool_com, tool_inertia)
     a.done()
 
     s = top.section("servos")
@@ -421,7 +455,7 @@ def vehicle_from_dict(data: Any, source: str = "<dict>") -> VehicleParams:
         inertia=inertia,
         rotors=tuple(rotors),
         motor=motor,
-        arm=ArmParams(mount_position, mount_rpy, tuple(joints), tuple(links), tool),
+        arm=ArmParams(mount_position, mount_rpy, tuple(joints), tuple(links), tool, wrist),
         servos=servos,
         gravity=gravity,
         source=source,
