@@ -75,6 +75,16 @@ from it are null and no ``contact_aborted`` is recorded):
   up part of the yaw torque (``yaw_limited``).
 * ``yaw_given_up``: true if the attitude loop let the heading go (``yaw_given_up``) on any
   mission sample.
+Sensing (the controller's columns ``nav_p_ned`` and ``contact_force_meas_n``; null when a
+log does not have them):
+
+* ``nav_pos_rms_error_m``, ``nav_pos_max_error_m``: ``|p_nav - p|``, the navigation filter's
+  position of *now* (at the tick, whatever the odometry's latency) against the truth, over
+  the airborne mission samples.
+* ``contact_force_meas_rms_error_n``: RMS of (the controller's normal force - the true normal
+  force) over the contact window: what the controller's force reading (wrist sensor, its
+  compensation, tare and filter) got wrong.
+
 * ``phases``: for each phase name present, ``samples`` and, over that phase's samples of the
   sets above, ``ee_rms_error_m``, ``ee_max_error_m``, ``pos_max_error_m``,
   ``contact_force_rms_error_n``, ``contact_force_max_n``.
@@ -163,6 +173,7 @@ _METRIC_KEYS = (
     "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction",
     "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm", "contact_impact_ratio", "contact_guard_trips",
     "contact_force_over_guard_n", "yaw_headroom_min", "yaw_limited_fraction", "yaw_given_up",
+    "nav_pos_rms_error_m", "nav_pos_max_error_m", "contact_force_meas_rms_error_n",
 )
 # The controller's guard and yaw columns (module docstring); any may be missing from a log.
 GUARD_REASON, GUARD_MAX_FORCE = "guard_reason", "guard_max_force_n"
@@ -228,6 +239,7 @@ def compute_metrics(log: dict[str, np.ndarray], mission: MissionPlan, world: Wor
     out.update(m.torque(world))
     out.update(m.guard())
     out.update(m.yaw())
+    out.update(m.sensing())
     out["phases"] = m.phases()
     failures += m.failures(world)
     failures.sort(key=lambda f: f["t_s"])
@@ -341,6 +353,17 @@ class _Samples:
             "contact_loss_fraction": float(np.mean(~self.touching[lossy])) if lossy.any() else None,
             "contact_impact_ratio": max(ratios) if ratios else None,
         }
+
+    def sensing(self) -> dict:
+        log, air = self.log, self.airborne
+        nav = None
+        if "nav_p_ned" in log and air.any():
+            nav = np.linalg.norm(np.asarray(log["nav_p_ned"], dtype=float)[air] - np.asarray(log["p_ned"])[air], axis=1)
+        meas = None
+        if "contact_force_meas_n" in log and self.has_window:
+            meas = _rms(np.asarray(log["contact_force_meas_n"], dtype=float)[self.window] - self.force[self.window])
+        return {"nav_pos_rms_error_m": None if nav is None else _rms(nav),
+                "nav_pos_max_error_m": None if nav is None else _max(nav), "contact_force_meas_rms_error_n": meas}
 
     def torque(self, world: World) -> dict:
         err = np.linalg.norm(np.asarray(self.log[TORQUE_ESTIMATE], dtype=float)
