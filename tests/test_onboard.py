@@ -666,7 +666,13 @@ def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):
     assert result.exit_code == EXIT_OK and result.completed, result.reason
     assert result.mission_time_s == pytest.approx(4.0, abs=0.05)
     assert abs(plant.plant.state[2] + 1.0) < 0.1, plant.plant.state[:3]
-    assert result.stats.scheduler.ticks > 1500
+    # Every 2 ms period of the run is accounted for, run or skipped (the scheduler does not
+    # queue up missed ticks), and the loop kept running. How many it ran is the machine's speed
+    # as much as the code's (CI under load: 1315 of 2012), measured by bench/bench_sitl.py.
+    sch = result.stats.scheduler
+    periods = result.stats.wall_time_s * 500.0
+    assert sch.ticks + sch.missed_ticks == pytest.approx(periods, rel=0.03), (sch, periods)
+    assert sch.ticks > 0.5 * periods, sch
     log = result.log.arrays()
     assert FC_LOG_COLUMNS <= set(log) and np.all(np.diff(log["t"]) > 0.0)
     # Each row says which plant time it computed from, so it joins the plant's truth although

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -15,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from uam_sitl.idle import wait_for_vehicle
 from uam_sitl.runner import RunOptions, run_mission
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -174,11 +176,18 @@ def test_crashed_plant_fails_the_run_with_the_reason(mission, tmp_path):
 
 
 def test_idle_vehicle_waits_on_the_ground_until_sigterm(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "uam_sitl.cli", "--out", str(tmp_path)], stdout=subprocess.PIPE,
+    # A ground station on loopback: the vehicle's first telemetry says the controller is up
+    # (a fixed sleep was not enough on a loaded machine: SIGTERM reached uam-fc while it was
+    # still importing, before it had a handler, and it left no summary).
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    proc = subprocess.Popen([sys.executable, "-m", "uam_sitl.cli", "--out", str(tmp_path), "--gcs",
+                             f"udp://127.0.0.1:{gcs.getsockname()[1]}?bind=127.0.0.1:0"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         kids = _wait_for_children(proc, 2)
-        time.sleep(4.0)
+        assert wait_for_vehicle(gcs, proc, 60.0) is not None, "no telemetry from the idle vehicle within 60 s"
+        time.sleep(2.0)
         assert proc.poll() is None, proc.stderr.read()
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=30)
@@ -194,5 +203,6 @@ def test_idle_vehicle_waits_on_the_ground_until_sigterm(tmp_path):
         # Disarmed on the ground the whole time.
         assert np.all(np.abs(plant["p_ned"][:, 2]) < 0.01)
     finally:
+        gcs.close()
         if proc.poll() is None:
             proc.kill()
