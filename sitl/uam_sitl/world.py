@@ -328,11 +328,49 @@ class ForceFault:
 
 @dataclass(frozen=True, slots=True)
 class SensorConfig:
-    """Rates (Hz) and noise standard deviations (SI) of the simulated sensors.
+    """Rates, delays, noise, biases and faults of the simulated sensors (``world.sensors``).
 
-    A rate is realised as the nearest integer divisor of the plant rate (250 Hz at 1 kHz:
-    every 4th step). Noise 0 gives the exact truth. ``force_fault``: :class:`ForceFault` or
-    ``None`` (the wrist force sensor works throughout).
+    The defaults are today's motion-capture-grade sensors (preset ``mocap``): no delay, no
+    bias, no dropout, a wrist sensor that reads the environment's force only.
+
+    Rates (Hz): ``odometry_rate_hz`` in [20, 250], at any rate (a sample at the first plant
+    step at or after each multiple of its period: the mean rate is exact, single intervals
+    are whole plant steps); ``imu_rate_hz`` and ``arm_rate_hz`` as the nearest integer
+    divisor of the plant rate (250 Hz at 1 kHz: every 4th step).
+
+    White noise (standard deviations, SI): ``position_noise`` (m), ``velocity_noise`` (m/s),
+    ``attitude_noise`` (rad, per axis of a small body-frame rotation), ``gyro_noise`` (rad/s,
+    gyro and odometry body rates), ``accel_noise`` (m/s^2), ``joint_angle_noise`` (rad),
+    ``joint_rate_noise`` (rad/s), ``force_noise`` (N), ``torque_noise`` (N m).
+
+    Delays (ms, >= 0) per stream: ``*_latency_ms`` constant plus ``*_jitter_ms`` uniform in
+    [-jitter, +jitter], the sum clipped at 0 (a sample is never delivered before it is
+    measured); samples keep their measurement time and are delivered in order, at most one
+    per stream per plant step (:mod:`uam_sitl.sensor_delay`). ``force_latency_ms``: how much
+    older the force (and torque) inside an arm sample is than its joint angles (the F/T
+    sensor's own filter).
+
+    Odometry dropouts: at each odometry sample outside a burst, a burst starts with
+    probability ``odometry_dropout_prob`` (in [0, 1)); it lasts an exponential time of mean
+    ``odometry_dropout_mean_s`` (s, > 0 when the probability is); samples measured in it are
+    lost.
+
+    IMU errors (per axis, drawn once per run from the seed): constant biases of std
+    ``gyro_bias`` (rad/s), ``accel_bias`` (m/s^2) plus random walks ``gyro_bias_walk``
+    (rad/s/sqrt(s)), ``accel_bias_walk`` (m/s^2/sqrt(s)); scale errors of std
+    ``gyro_scale_error``, ``accel_scale_error`` (fractions: the reading is ``(1 + s)`` times
+    the truth). The odometry body rate is the VIO's: no IMU bias on it.
+
+    Wrist F/T sensor (frame 3 axes at ``vehicle.arm.wrist.sensor_position`` of the plant's
+    vehicle): constant bias of std ``force_bias`` (N) and random walk ``force_drift``
+    (N/sqrt(s)) per axis in the sensor frame; ``force_tool_load``: the reading carries the
+    tool's weight and inertia, ``F_env + m_tool (g - a_tool_com)`` (else the environment's
+    force only, as before); ``force_torque``: also the three torque channels (about the
+    sensor origin, ``ArmState.tau_ft_frd``) with bias std ``torque_bias`` (N m).
+
+    ``force_fault``: :class:`ForceFault` or ``None`` (the wrist force sensor works
+    throughout). ``preset``: the preset the loader resolved (informative only: the values
+    above are already the preset's with the file's overrides).
     """
 
     odometry_rate_hz: float = 250.0
@@ -347,6 +385,28 @@ class SensorConfig:
     joint_rate_noise: float = 1.0e-2  # rad/s
     force_noise: float = 0.05  # N, wrist force sensor
     force_fault: ForceFault | None = None
+    odometry_latency_ms: float = 0.0
+    odometry_jitter_ms: float = 0.0
+    imu_latency_ms: float = 0.0
+    imu_jitter_ms: float = 0.0
+    arm_latency_ms: float = 0.0
+    arm_jitter_ms: float = 0.0
+    force_latency_ms: float = 0.0
+    odometry_dropout_prob: float = 0.0
+    odometry_dropout_mean_s: float = 0.0
+    gyro_bias: float = 0.0  # rad/s
+    gyro_bias_walk: float = 0.0  # rad/s/sqrt(s)
+    accel_bias: float = 0.0  # m/s^2
+    accel_bias_walk: float = 0.0  # m/s^2/sqrt(s)
+    gyro_scale_error: float = 0.0
+    accel_scale_error: float = 0.0
+    force_bias: float = 0.0  # N
+    force_drift: float = 0.0  # N/sqrt(s)
+    force_tool_load: bool = False
+    force_torque: bool = False
+    torque_noise: float = 0.0  # N m
+    torque_bias: float = 0.0  # N m
+    preset: str = "mocap"
 
     def __post_init__(self):
         if self.force_fault is not None and not isinstance(self.force_fault, ForceFault):
@@ -355,13 +415,48 @@ class SensorConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise WorldError(f"sensors.{name}: must be > 0 Hz, got {v!r}")
-        for name in (
-            "position_noise", "velocity_noise", "attitude_noise", "gyro_noise", "accel_noise",
-            "joint_angle_noise", "joint_rate_noise", "force_noise",
-        ):
+        if not ODOMETRY_RATE_RANGE_HZ[0] <= self.odometry_rate_hz <= ODOMETRY_RATE_RANGE_HZ[1]:
+            raise WorldError(f"sensors.odometry_rate_hz: must be in [{ODOMETRY_RATE_RANGE_HZ[0]:g}, "
+                             f"{ODOMETRY_RATE_RANGE_HZ[1]:g}] Hz, got {self.odometry_rate_hz!r}")
+        for name in _SENSOR_NONNEG:
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise WorldError(f"sensors.{name}: must be >= 0, got {v!r}")
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise WorldError(f"sensors.{name}: must be a finite number >= 0, got {v!r}")
+        if not self.odometry_dropout_prob < 1.0:
+            raise WorldError(f"sensors.odometry_dropout_prob: must be < 1, got {self.odometry_dropout_prob!r}")
+        if self.odometry_dropout_prob > 0.0 and not self.odometry_dropout_mean_s > 0.0:
+            raise WorldError("sensors.odometry_dropout_mean_s: must be > 0 s when odometry_dropout_prob > 0, "
+                             f"got {self.odometry_dropout_mean_s!r}")
+        for name in ("force_tool_load", "force_torque"):
+            if not isinstance(getattr(self, name), bool):
+                raise WorldError(f"sensors.{name}: must be true or false, got {getattr(self, name)!r}")
+        if not isinstance(self.preset, str) or self.preset not in _preset_names():
+            raise WorldError(f"sensors.preset: must be one of {', '.join(_preset_names())}, got {self.preset!r}")
+
+    @property
+    def has_delay(self) -> bool:
+        """Any stream is delivered late or its force is older than its joints."""
+        return any(getattr(self, n) for n in _SENSOR_DELAYS)
+
+
+#: the odometry rate's range (Hz), both ends included
+ODOMETRY_RATE_RANGE_HZ = (20.0, 250.0)
+_SENSOR_DELAYS = (
+    "odometry_latency_ms", "odometry_jitter_ms", "imu_latency_ms", "imu_jitter_ms", "arm_latency_ms",
+    "arm_jitter_ms", "force_latency_ms",
+)
+_SENSOR_NONNEG = (
+    "position_noise", "velocity_noise", "attitude_noise", "gyro_noise", "accel_noise",
+    "joint_angle_noise", "joint_rate_noise", "force_noise", *_SENSOR_DELAYS, "odometry_dropout_prob",
+    "odometry_dropout_mean_s", "gyro_bias", "gyro_bias_walk", "accel_bias", "accel_bias_walk",
+    "gyro_scale_error", "accel_scale_error", "force_bias", "force_drift", "torque_noise", "torque_bias",
+)
+
+
+def _preset_names() -> tuple:
+    from .sensor_presets import PRESET_NAMES
+
+    return PRESET_NAMES
 
 
 def _scale(value: Any, name: str) -> float:
@@ -745,25 +840,56 @@ def _read_disturbance(dr: Reader) -> Disturbance:
 
 
 def _read_sensors(sr: Reader) -> SensorConfig:
-    """File keys (defaults: :class:`SensorConfig`'s): ``odometry_rate``, ``gyro_rate`` (the
-    IMU's), ``arm_rate`` (Hz); ``position_noise``, ``velocity_noise``, ``attitude_noise_deg``,
-    ``gyro_noise``, ``accel_noise``, ``joint_noise`` (joint angles), ``force_noise``;
-    ``force_fault: {t_s, mode}`` (:class:`ForceFault`, optional)."""
+    """``world.sensors`` (every key optional; see :class:`SensorConfig` and ``docs/sensors.md``).
+
+    ``preset`` (:data:`uam_sitl.sensor_presets.PRESETS`, default ``mocap``) gives each key's
+    default; a key given in the file overrides it. File keys and their fields:
+    ``odometry_rate_hz`` (or the older ``odometry_rate``, not both), ``gyro_rate`` (the IMU's),
+    ``arm_rate`` (Hz); ``position_noise``, ``velocity_noise``, ``attitude_noise_deg`` (deg in
+    the file, rad in the field), ``gyro_noise``, ``accel_noise``, ``joint_noise`` (joint
+    angles), ``force_noise``, ``torque_noise``; the delay, dropout, bias and F/T keys under
+    their field names; ``force_fault: {t_s, mode}`` (:class:`ForceFault`, optional)."""
+    from .sensor_presets import PRESET_NAMES, PRESETS
+
     d = SensorConfig()
-    # keyword arguments are evaluated in order: the keys are read as listed
+    preset = sr.str("preset", "mocap", choices=PRESET_NAMES)
+    p = PRESETS[preset]
+
+    def num(key, default, **rng):
+        return sr.float(key, p.get(key, default), **rng)
+
+    if sr.has("odometry_rate") and sr.has("odometry_rate_hz"):
+        sr.fail("give odometry_rate_hz or odometry_rate (the older name), not both", "odometry_rate")
+    lo, hi = ODOMETRY_RATE_RANGE_HZ
+    odo_key = "odometry_rate" if sr.has("odometry_rate") else "odometry_rate_hz"
+    odometry_rate = sr.float(odo_key, p.get("odometry_rate_hz", d.odometry_rate_hz), ge=lo, le=hi)
+    attitude_noise = (math.radians(num("attitude_noise_deg", None, ge=0.0))
+                      if sr.has("attitude_noise_deg") or "attitude_noise_deg" in p else d.attitude_noise)
+    kw = {}
+    for key in _SENSOR_DELAYS + ("odometry_dropout_mean_s", "gyro_bias", "gyro_bias_walk", "accel_bias",
+                                  "accel_bias_walk", "gyro_scale_error", "accel_scale_error", "force_bias",
+                                  "force_drift", "torque_bias"):
+        kw[key] = num(key, getattr(d, key), ge=0.0)
+    kw["odometry_dropout_prob"] = num("odometry_dropout_prob", d.odometry_dropout_prob, ge=0.0, lt=1.0)
+    if kw["odometry_dropout_prob"] > 0.0 and not kw["odometry_dropout_mean_s"] > 0.0:
+        sr.fail("must be > 0 s when odometry_dropout_prob > 0", "odometry_dropout_mean_s")
     sensors = SensorConfig(
-        odometry_rate_hz=sr.float("odometry_rate", d.odometry_rate_hz, gt=0.0),
-        position_noise=sr.float("position_noise", d.position_noise, ge=0.0),
-        velocity_noise=sr.float("velocity_noise", d.velocity_noise, ge=0.0),
-        attitude_noise=(math.radians(sr.float("attitude_noise_deg", ge=0.0)) if sr.has("attitude_noise_deg")
-                        else d.attitude_noise),
-        imu_rate_hz=sr.float("gyro_rate", d.imu_rate_hz, gt=0.0),
-        gyro_noise=sr.float("gyro_noise", d.gyro_noise, ge=0.0),
-        accel_noise=sr.float("accel_noise", d.accel_noise, ge=0.0),
-        arm_rate_hz=sr.float("arm_rate", d.arm_rate_hz, gt=0.0),
-        joint_angle_noise=sr.float("joint_noise", d.joint_angle_noise, ge=0.0),
-        force_noise=sr.float("force_noise", d.force_noise, ge=0.0),
+        odometry_rate_hz=odometry_rate,
+        position_noise=num("position_noise", d.position_noise, ge=0.0),
+        velocity_noise=num("velocity_noise", d.velocity_noise, ge=0.0),
+        attitude_noise=attitude_noise,
+        imu_rate_hz=num("gyro_rate", d.imu_rate_hz, gt=0.0),
+        gyro_noise=num("gyro_noise", d.gyro_noise, ge=0.0),
+        accel_noise=num("accel_noise", d.accel_noise, ge=0.0),
+        arm_rate_hz=num("arm_rate", d.arm_rate_hz, gt=0.0),
+        joint_angle_noise=num("joint_noise", d.joint_angle_noise, ge=0.0),
+        force_noise=num("force_noise", d.force_noise, ge=0.0),
+        torque_noise=num("torque_noise", d.torque_noise, ge=0.0),
+        force_tool_load=sr.bool("force_tool_load", p.get("force_tool_load", d.force_tool_load)),
+        force_torque=sr.bool("force_torque", p.get("force_torque", d.force_torque)),
         force_fault=_read_force_fault(sr),
+        preset=preset,
+        **kw,
     )
     sr.done()
     return sensors

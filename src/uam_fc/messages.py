@@ -51,12 +51,19 @@ class ImuSample:
 
 @dataclass(frozen=True, slots=True)
 class ArmState:
-    """Measured joint angles and rates, and the wrist force sensor reading."""
+    """Measured joint angles and rates, and the wrist force/torque sensor reading.
+
+    ``f_tip_frd`` (N, body FRD): the wrist sensor's force reading rotated into FRD - the force
+    the tool exerts on the wrist, which with a massless tool is the environment's force on
+    the tool. ``tau_ft_frd`` (N m, FRD, about the sensor origin): its torque channels, or
+    ``None`` for a force-only sensor.
+    """
 
     t_s: float
     q: np.ndarray  # rad
     qdot: np.ndarray  # rad/s
-    f_tip_frd: np.ndarray = _vec(3)  # N, force the environment applies at the tool, FRD
+    f_tip_frd: np.ndarray = _vec(3)  # N, wrist force reading, FRD
+    tau_ft_frd: np.ndarray | None = None  # N m, wrist torque reading, FRD, or None
 
 
 @dataclass(frozen=True, slots=True)

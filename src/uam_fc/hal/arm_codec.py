@@ -10,6 +10,11 @@ All little-endian, no padding::
     8      8    uint64   t_us: sample time in integer microseconds
     16     ...  float32  ARM_COMMAND: q_sp[3] rad, qdot_sp[3] rad/s           (40 bytes total)
                          ARM_STATE:   q[3] rad, qdot[3] rad/s, f_tip_frd[3] N  (52 bytes total)
+                         ARM_STATE with torques: then tau_ft_frd[3] N m       (64 bytes total)
+
+An ARM_STATE whose ``tau_ft_frd`` is ``None`` (a force-only wrist sensor) is encoded in 52
+bytes as before; with torque channels in 64. The decoder reads both sizes (52: ``None``), so
+a sender without torques talks to this decoder unchanged.
 
 Values travel as float32: a decoded value differs from the encoded one by at most
 ``|x| * 2**-24`` (round to nearest), and times are exact to the microsecond.
@@ -36,6 +41,7 @@ __all__ = [
     "HEADER",
     "COMMAND_SIZE",
     "STATE_SIZE",
+    "STATE_FT_SIZE",
     "ArmCodecErrorReason",
     "ArmCodecError",
     "encode_arm_command",
@@ -60,6 +66,8 @@ COMMAND_SIZE = HEADER.size + _CMD_BODY.size  # 40
 STATE_SIZE = HEADER.size + _STATE_BODY.size  # 52
 _CMD = struct.Struct("<2sBBIQ6f")
 _STATE = struct.Struct("<2sBBIQ9f")
+_STATE_FT = struct.Struct("<2sBBIQ12f")
+STATE_FT_SIZE = _STATE_FT.size  # 64: ARM_STATE with the wrist torque channels
 _SEQ_MOD = 1 << 32
 _T_US_MAX = (1 << 64) - 1
 
@@ -119,14 +127,21 @@ def encode_arm_command(cmd: ArmCommand, seq: int) -> bytes:
 
 
 def encode_arm_state(state: ArmState, seq: int) -> bytes:
-    """Payload of ``state`` with sequence number ``seq`` (taken modulo 2**32)."""
+    """Payload of ``state`` with sequence number ``seq`` (taken modulo 2**32); 64 bytes with
+    ``state.tau_ft_frd``, 52 without."""
+    if state.tau_ft_frd is not None:
+        return _STATE_FT.pack(
+            MAGIC, VERSION, MsgType.ARM_STATE, seq % _SEQ_MOD, _t_us(state.t_s),
+            *_vec3(state.q, "q"), *_vec3(state.qdot, "qdot"), *_vec3(state.f_tip_frd, "f_tip_frd"),
+            *_vec3(state.tau_ft_frd, "tau_ft_frd"),
+        )  # fmt: skip
     return _STATE.pack(
         MAGIC, VERSION, MsgType.ARM_STATE, seq % _SEQ_MOD, _t_us(state.t_s),
         *_vec3(state.q, "q"), *_vec3(state.qdot, "qdot"), *_vec3(state.f_tip_frd, "f_tip_frd"),
     )  # fmt: skip
 
 
-def _check_header(buf: bytes, want: MsgType, size: int) -> None:
+def _check_header(buf: bytes, want: MsgType, size: int | tuple) -> None:
     n = len(buf)
     if n < 2 or buf[:2] != MAGIC:
         raise ArmCodecError(
@@ -142,9 +157,11 @@ def _check_header(buf: bytes, want: MsgType, size: int) -> None:
         raise ArmCodecError(
             ArmCodecErrorReason.BAD_TYPE, f"type {buf[3]}, want {int(want)} ({want.name})"
         )
-    if n != size:
+    sizes = (size,) if isinstance(size, int) else size
+    if n not in sizes:
+        want_n = " or ".join(str(s) for s in sizes)
         raise ArmCodecError(
-            ArmCodecErrorReason.BAD_SIZE, f"{n} bytes, {want.name} v{VERSION} is {size}"
+            ArmCodecErrorReason.BAD_SIZE, f"{n} bytes, {want.name} v{VERSION} is {want_n}"
         )
 
 
@@ -166,9 +183,10 @@ def decode_arm_command(buf: bytes) -> tuple[int, ArmCommand]:
 def decode_arm_state(buf: bytes) -> tuple[int, ArmState]:
     """``(seq, ArmState)`` from a payload; :class:`ArmCodecError` if it is not a valid one."""
     buf = bytes(buf)
-    _check_header(buf, MsgType.ARM_STATE, STATE_SIZE)
-    _, _, _, seq, t_us, *v = _STATE.unpack(buf)
+    _check_header(buf, MsgType.ARM_STATE, (STATE_SIZE, STATE_FT_SIZE))
+    _, _, _, seq, t_us, *v = (_STATE if len(buf) == STATE_SIZE else _STATE_FT).unpack(buf)
     _finite(v, "ARM_STATE values")
     return seq, ArmState(
-        t_s=t_us * 1e-6, q=np.array(v[0:3]), qdot=np.array(v[3:6]), f_tip_frd=np.array(v[6:9])
+        t_s=t_us * 1e-6, q=np.array(v[0:3]), qdot=np.array(v[3:6]), f_tip_frd=np.array(v[6:9]),
+        tau_ft_frd=np.array(v[9:12]) if len(v) == 12 else None,
     )

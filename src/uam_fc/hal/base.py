@@ -468,6 +468,8 @@ def sanitize_arm_state(state: ArmState) -> ArmState:
         q=np.array(check_floats(state.q, 3, "ArmState.q")),
         qdot=np.array(check_floats(state.qdot, 3, "ArmState.qdot")),
         f_tip_frd=np.array(check_floats(state.f_tip_frd, 3, "ArmState.f_tip_frd")),
+        tau_ft_frd=None if state.tau_ft_frd is None
+        else np.array(check_floats(state.tau_ft_frd, 3, "ArmState.tau_ft_frd")),
     )
 
 
