@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from uam_fc.hal.arm_codec import (
     COMMAND_SIZE,
+    STATE_FT_SIZE,
     STATE_SIZE,
     ArmCodecError,
     ArmCodecErrorReason,
@@ -63,6 +64,22 @@ def test_state_layout_is_the_documented_little_endian_struct():
     assert struct.unpack_from("<9f", buf, 16) == pytest.approx(
         (0.1, -0.2, 0.3, 1.0, 2.0, 3.0, 0.0, 0.0, -2.0)
     )
+
+
+def test_state_with_torque_channels_is_64_bytes_and_52_decodes_without():
+    with_tau = ArmState(t_s=1.0, q=np.zeros(3), qdot=np.zeros(3), f_tip_frd=np.array((0.0, 0.0, 0.39)),
+                        tau_ft_frd=np.array((0.01, -0.02, 0.5)))
+    buf = encode_arm_state(with_tau, 4)
+    assert len(buf) == STATE_FT_SIZE == 64
+    assert struct.unpack_from("<3f", buf, 52) == pytest.approx((0.01, -0.02, 0.5), rel=2**-24)
+    _, out = decode_arm_state(buf)
+    assert within_f32(out.tau_ft_frd, (0.01, -0.02, 0.5)) and within_f32(out.f_tip_frd, (0.0, 0.0, 0.39))
+    _, old = decode_arm_state(encode_arm_state(state(), 5))  # a force-only sender, as before
+    assert old.tau_ft_frd is None
+    assert reason_of(decode_arm_state, buf[:-4]) is ArmCodecErrorReason.BAD_SIZE
+    bad = ArmState(t_s=1.0, q=np.zeros(3), qdot=np.zeros(3), tau_ft_frd=np.array((0.0, math.nan, 0.0)))
+    with pytest.raises(ArmCodecError):
+        encode_arm_state(bad, 0)
 
 
 @settings(max_examples=200, deadline=None)
