@@ -12,9 +12,9 @@ over TCP, the plant listens; arm: Zenoh, the plant listens), and runs one of two
    Nothing is due at ``t = 0`` (no step has run), so with the default sensor rates the
    first ``HIL_SENSOR`` is at 2 ms, the first ``ODOMETRY`` at 4 ms, the first arm state at
    10 ms, and the physics runs disarmed until the first answer;
-3. after a ``HIL_SENSOR``: wait (wall time, at most ``lockstep_timeout_s``) for the
-   actuator command stamped ``t``, and when ``t`` is a multiple of ``1/arm_cmd_rate_hz``
-   also for the arm command stamped ``t``. Commands stamped before ``t`` are stale: dropped
+3. after a ``HIL_SENSOR`` stamped ``t``: wait (wall time, at most ``lockstep_timeout_s``)
+   for the actuator command stamped ``t``, and when ``t`` is a multiple of
+   ``1/arm_cmd_rate_hz`` also for the arm command stamped ``t``. Commands stamped before ``t`` are stale: dropped
    and counted; commands stamped after ``t`` (impossible from a lockstep controller) are
    dropped and counted as ``future_commands``. On timeout the plant keeps the last command,
    counts a ``lockstep_timeouts`` and steps on. Each wait polls its link for up to
@@ -22,6 +22,17 @@ over TCP, the plant listens; arm: Zenoh, the plant listens), and runs one of two
    blocks (see ``docs/sitl_protocol.md``).
 
 Stamps are compared in integer microseconds (``round(t_s * 1e6)``, as MAVLink carries them).
+
+Delayed sensors (``world.sensors`` latencies, ``docs/sensors.md``): every sample goes out at
+the step the plant's sensors deliver it, stamped with the time it was measured. The
+controller ticks on the ``HIL_SENSOR`` stamps, so with an IMU delay its ``t`` is the IMU's
+measurement time (it trails the plant's by that delay; jitter bunches or spaces the ticks,
+one per step at most, and the exchange above is keyed on the stamp, so it never stalls).
+Arm states are held until the ``HIL_SENSOR`` stamped ``t_s + lag`` on the arm-state grid
+(``lag``: :func:`~uam_sitl.sensor_delay.lockstep_arm_lag_s`, whole arm periods, 0 without
+an arm delay: the step that measures them, as before), which the controller is told
+(``--arm-state-delay``): it waits for that state at that tick, and no arm state is in flight
+at any other tick.
 
 **Real time** (``lockstep=False``). Steps are paced to a :class:`MonotonicClock` at 1 kHz
 on absolute deadlines ``t0 + n dt``; the plant never waits for commands and applies the
@@ -65,11 +76,12 @@ from uam_fc.config import ConfigError, VehicleParams, default_vehicle_path, load
 from uam_fc.flight_log import ColumnLog
 from uam_fc.hal import LinkError, LinkStats, MonotonicClock
 from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S, spin_poll
-from uam_fc.messages import ActuatorCommand, ArmCommand
+from uam_fc.messages import ActuatorCommand, ArmCommand, ArmState
 
 from .engines import ENGINES
 from .plant import Plant, PlantError
 from .plant_log import plant_log_row
+from .sensor_delay import lockstep_arm_lag_s
 from .world import World, load_world
 
 __all__ = [
@@ -303,6 +315,16 @@ class PlantProcess:
         self._log = ColumnLog()
         self._backlog: deque[ActuatorCommand] = deque()
         self._arm_backlog: deque[ArmCommand] = deque()
+        # Lockstep: arm states wait for the HIL_SENSOR stamped (their stamp + lag), on the
+        # arm-state grid, so a delayed arm state never races the controller's ticks.
+        s = self.plant.world.sensors
+        self.arm_state_lag_s = lockstep_arm_lag_s(s.arm_latency_ms, s.arm_jitter_ms, s.arm_rate_hz, dt)
+        self._arm_lag_us = _us(self.arm_state_lag_s)
+        self._arm_state_us = _us(max(1, int(round(1.0 / (s.arm_rate_hz * dt)))) * dt)  # the sensors' arm divisor
+        self._arm_held: deque[ArmState] = deque()
+        # No arm command can come before the controller has an arm state (lockstep.py): the
+        # plant waits for arm commands only once it has sent one (at once without a lag).
+        self._arm_released = False
         self._connected_once = False
         # counters
         self._exchanges = self._arm_exchanges = 0
@@ -495,36 +517,54 @@ class PlantProcess:
             else:
                 self._future += 1
 
-    def _publish(self, meas) -> bool:
-        """Send the due measurements (arm state, odometry, IMU); True if an IMU went out."""
+    def _publish(self, meas):
+        """Send the delivered measurements (arm state, odometry, IMU), each stamped with the
+        time it was measured; returns the IMU sample that went out, or None.
+
+        Lockstep: an arm state is held until the ``HIL_SENSOR`` stamped ``t_s + lag`` on
+        the arm-state grid (:func:`~uam_sitl.sensor_delay.lockstep_arm_lag_s`; without a
+        delay lag 0: the step that measures it) and sent just before it."""
         if meas.arm is not None:
-            self.arm_link.send_state(meas.arm)
+            if self.lockstep:
+                self._arm_held.append(meas.arm)
+            else:
+                self.arm_link.send_state(meas.arm)
         odo, imu = meas.odometry, meas.imu
+        if self.lockstep and self._arm_held and imu is not None:
+            t_us = _us(imu.t_s)
+            if t_us % self._arm_state_us == 0:
+                held, floor = self._arm_held, t_us - self._arm_lag_us
+                while held and _us(held[0].t_s) <= floor:
+                    self.arm_link.send_state(held.popleft())
+                    self._arm_released = True
         if odo is None and imu is None:
-            return False
+            return None
         vl = self.vehicle_link
         with vl.batch():
             if odo is not None:
                 vl.send_state(odo)
             if imu is not None:
                 vl.send_imu(imu)
-        return imu is not None
+        return imu
 
     def _run_lockstep(self) -> None:
         plant, log = self.plant, self._log
-        arm_div, log_div, step_us, max_k = self._arm_div, self._log_div, self._step_us, self._max_k
+        log_div, max_k = self._log_div, self._max_k
+        arm_us = self._arm_div * self._step_us
         act = arm_cmd = None
         k = 0
         while True:
             meas = plant.step(act, arm_cmd) if k > 0 else plant.sensors_due()
             act = arm_cmd = None
-            imu_sent = self._publish(meas)
+            imu = self._publish(meas)
             if k % log_div == 0:  # while the controller works on what was just sent
                 log.add(plant_log_row(plant))
-            if imu_sent:
-                t_us = k * step_us
+            if imu is not None:
+                # The controller's tick is the IMU sample's stamp: the time it was measured
+                # (k * step_us without an IMU delay). Its answers carry that stamp.
+                t_us = _us(imu.t_s)
                 act = self._wait_actuator(t_us)
-                if k % arm_div == 0:
+                if t_us % arm_us == 0 and self._arm_released:
                     arm_cmd = self._wait_arm(t_us)
             if max_k is not None and k >= max_k:
                 raise _Abort(EXIT_OK, REASON_MAX_TIME)

@@ -14,9 +14,10 @@ Pure: no clock, no randomness of its own (the caller draws ``u``), no I/O.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
-__all__ = ["delivery_delay", "DelayLine"]
+__all__ = ["delivery_delay", "DelayLine", "lockstep_arm_lag_s"]
 
 
 def delivery_delay(latency_s: float, jitter_s: float, u: float) -> float:
@@ -58,3 +59,19 @@ class DelayLine:
     def clear(self) -> None:
         self._queue.clear()
         self._last_due = -float("inf")
+
+
+def lockstep_arm_lag_s(arm_latency_ms: float, arm_jitter_ms: float, arm_rate_hz: float, dt: float) -> float:
+    """SITL lockstep: how long after its stamp an arm state goes out (s), in whole arm periods.
+
+    In lockstep the controller waits, at each tick on the arm-state grid ``t``, for the arm
+    state stamped ``t - lag``; the plant process releases each arm state with the
+    ``HIL_SENSOR`` stamped ``t_s + lag`` (``docs/sitl_protocol.md``). So a delayed arm state
+    cannot race the controller's ticks: the lag is the smallest whole number of arm periods
+    not shorter than the longest delay plus one plant step (the delivery line's slip), and
+    0 without delay (as before). Arm-state jitter is not seen in lockstep."""
+    if not (arm_latency_ms or arm_jitter_ms):
+        return 0.0
+    period = round(1.0 / (arm_rate_hz * dt)) * dt
+    worst = (arm_latency_ms + arm_jitter_ms) * 1e-3 + dt
+    return math.ceil(worst / period - 1e-9) * period

@@ -19,6 +19,7 @@ from uam_fc.onboard.cli import build_parser as fc_parser
 from .cli import fc_args, plant_args
 from .launch import ChildSet, LaunchError, free_port, launch
 from .outputs import write_outputs
+from .sensor_delay import lockstep_arm_lag_s
 from .world import load_world
 
 __all__ = ["run_sitl", "run_idle"]
@@ -42,6 +43,8 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
         ablation=args.ablation, realtime=args.realtime, extra_fc_args=fc_args(args),
         arm_state_rate_hz=world.sensors.arm_rate_hz, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
+        arm_state_delay_s=0.0 if args.realtime else lockstep_arm_lag_s(
+            world.sensors.arm_latency_ms, world.sensors.arm_jitter_ms, world.sensors.arm_rate_hz, 1e-3),
         extra_plant_args=plant_args(args), plant_path=plant_path,
     )
     wall = time.perf_counter() - t0

@@ -47,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--realtime", dest="realtime", action="store_true", help="run on the monotonic clock")
     ap.set_defaults(realtime=False)
     ap.add_argument("--arm-state-rate", type=float, default=None, help="arm state rate of the plant, Hz (default 100)")
+    ap.add_argument("--arm-state-delay", type=float, default=0.0, metavar="S",
+                    help="lockstep: the plant sends arm states this long after their stamp, s (default 0)")
     ap.add_argument("--ablation", default=None, metavar="NAME",
                     help="feature preset of the ablation ladder (uam_fc.control.ablation): "
                          "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)")
@@ -217,6 +219,7 @@ def main(argv=None) -> int:
         options = OnboardOptions(
             lockstep=not args.realtime,
             arm_state_rate_hz=arm_rate,
+            arm_state_delay_s=float(args.arm_state_delay),
             lockstep_timeout_s=args.lockstep_timeout,
             lockstep_spin_s=args.lockstep_spin_us * 1e-6,
             connect_timeout_s=args.connect_timeout,

@@ -12,9 +12,11 @@ The controller's clock is a :class:`~uam_fc.hal.base.SimClock` set from the samp
 Every ``HIL_SENSOR`` (``ImuSample``) at ``t`` is one tick:
 
 1. the vehicle link is drained (the ``ODOMETRY`` of ``t`` precedes the ``HIL_SENSOR`` on
-   the same stream; an odometry sample is kept until the next tick uses it);
+   the same stream; an odometry sample is kept until the next tick uses it; a delayed
+   sensor's odometry is older than ``t``: a duplicate only if not newer than the last one);
 2. if an arm state is due at ``t`` (``t`` a multiple of ``1 / arm_state_rate_hz``, in
-   integer microseconds) the arm link is waited on for it, at most
+   integer microseconds; the one stamped ``t - arm_state_delay_s``, the plant's lag for a
+   delayed arm sensor, 0 by default) the arm link is waited on for it, at most
    ``lockstep_timeout_s`` of wall time. After one such wait times out the controller stops
    waiting (it only polls) until an arm state arrives again, so a dead arm link costs one
    timeout, not one per arm tick;
@@ -187,6 +189,7 @@ class Onboard:
         rates = controller_params.rates
         self.grid = TickGrid.of(options.arm_state_rate_hz, rates.arm_hz, rates.outer_hz, options.log_hz)
         self._arm_state_us = self.grid.arm_state_us  # read every tick: one attribute
+        self._arm_delay_us = us(options.arm_state_delay_s)
         self._aligner = ArmCommandAligner(self.grid.arm_cmd_us)
         self._align = self._aligner.align
         self.failsafe = Failsafe(controller_params.failsafe, mission=mission_plan is not None,
@@ -212,6 +215,7 @@ class Onboard:
         self._ticks = 0
         self._t = 0.0
         self._last_tick_us = -1
+        self._last_odo_us = -1  # odometry may be older than the tick (a delayed sensor)
         self._next_log_us = 0
         self.started = False
         self._t_ready: float | None = None
@@ -304,6 +308,13 @@ class Onboard:
                 rx_mono = self.vehicle_link.last_rx_monotonic_s
                 for m in msgs:
                     t_us = us(m.t_s)
+                    if isinstance(m, VehicleState):
+                        if t_us <= self._last_odo_us:
+                            self._duplicates += 1
+                            continue
+                        self._last_odo_us = t_us
+                        pending_odo = m
+                        continue
                     if t_us <= self._last_tick_us:
                         if isinstance(m, ImuSample) and t_us < self._last_tick_us:
                             self._finish(
@@ -328,9 +339,10 @@ class Onboard:
         t = imu.t_s
         t_us = us(t)
         arm_new = self._drain_arm(0.0)
-        if self._arm_wait and t_us % self._arm_state_us == 0:
+        due_us = t_us - self._arm_delay_us  # the stamp of the arm state due (none before t = delay)
+        if self._arm_wait and t_us % self._arm_state_us == 0 and due_us > 0:
             newest = arm_new if arm_new is not None else self._arm
-            if newest is None or us(newest.t_s) < t_us:
+            if newest is None or us(newest.t_s) < due_us:
                 deadline_us = _mono_us() + self._lockstep_timeout_us
                 while True:
                     remaining_us = deadline_us - _mono_us()
@@ -341,7 +353,7 @@ class Onboard:
                     got = self._drain_arm(min(remaining_us, self._poll_interval_us) * 1e-6, spin=True)
                     if got is not None:
                         arm_new = got
-                        if us(got.t_s) >= t_us:
+                        if us(got.t_s) >= due_us:
                             break
                     if self._stop.is_set():
                         break

@@ -28,6 +28,9 @@ class OnboardOptions:
     Attributes:
         lockstep: follow the plant's clock (``docs/sitl_protocol.md``) or run in real time.
         arm_state_rate_hz: rate of the plant's arm states (lockstep waits for due ones).
+        arm_state_delay_s: lockstep: the plant sends each arm state this long after its
+            stamp (whole arm periods; 0: at once), so the state due at a tick ``t`` is the
+            one stamped ``t - arm_state_delay_s`` (``docs/sitl_protocol.md``).
         lockstep_timeout_s: longest wall-time wait for a due arm state.
         connect_timeout_s: the vehicle link must first connect within this (wall).
         log_hz: log rows per second of controller time.
@@ -46,6 +49,7 @@ class OnboardOptions:
 
     lockstep: bool
     arm_state_rate_hz: float = 100.0
+    arm_state_delay_s: float = 0.0
     lockstep_timeout_s: float = 2.0
     connect_timeout_s: float = 30.0
     log_hz: float = 100.0
@@ -59,6 +63,9 @@ class OnboardOptions:
     def __post_init__(self) -> None:
         for name in ("lockstep_timeout_s", "connect_timeout_s", "poll_interval_s"):
             _positive(getattr(self, name), name)
+        d = self.arm_state_delay_s
+        if isinstance(d, bool) or not (isinstance(d, (int, float)) and math.isfinite(d) and 0.0 <= d <= 10.0):
+            raise ValueError(f"arm_state_delay_s must be in [0, 10] s, got {d!r}")
         s = self.lockstep_spin_s
         if not (isinstance(s, (int, float)) and 0.0 <= s <= 1.0):
             raise ValueError(f"lockstep_spin_s must be in [0, 1] s, got {s!r}")
