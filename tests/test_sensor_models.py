@@ -18,7 +18,7 @@ import pytest
 
 from uam_fc.config import ConfigError, load_vehicle
 from uam_sitl.environment import NO_WRENCH
-from uam_sitl.sensor_delay import DelayLine, delivery_delay
+from uam_sitl.sensor_delay import DelayLine, delivery_delay, lockstep_arm_lag_s
 from uam_sitl.sensor_presets import PRESETS
 from uam_sitl.sensors import SensorSuite
 from uam_sitl.world import ForceFault, SensorConfig, World, WorldError, world_from_document
@@ -58,7 +58,8 @@ def _run(cfg: SensorConfig, steps: int, seed: int = 3, dt: float = 1e-3, truth=_
 # ----------------------------------------------------------------------------------
 # mocap: today's samples, bit for bit
 # ----------------------------------------------------------------------------------
-_FIELDS = {"odometry": ("t_s", "p_ned", "v_ned", "q_wxyz", "omega_frd"), "imu": ("t_s", "omega_frd", "specific_force_frd"),
+_FIELDS = {"odometry": ("t_s", "p_ned", "v_ned", "q_wxyz", "omega_frd"),
+           "imu": ("t_s", "omega_frd", "specific_force_frd"),
            "arm": ("t_s", "q", "qdot", "f_tip_frd")}
 
 
@@ -102,6 +103,13 @@ def test_delay_line_keeps_order_and_hands_out_one_per_step():
     line.push(0.012, "c")
     assert line.pop(0.009) is None
     assert [line.pop(0.012), line.pop(0.012), line.pop(0.012), line.pop(0.012)] == ["a", "b", "c", None]
+
+
+def test_lockstep_arm_lag_is_the_arm_delay_in_whole_arm_periods():
+    assert lockstep_arm_lag_s(0.0, 0.0, 100.0, 1e-3) == 0.0  # as before: at once
+    assert lockstep_arm_lag_s(5.0, 1.0, 100.0, 1e-3) == pytest.approx(0.010, abs=1e-12)  # vio: 7 ms -> 10
+    assert lockstep_arm_lag_s(10.0, 3.0, 100.0, 1e-3) == pytest.approx(0.020, abs=1e-12)  # degraded: 14 -> 20
+    assert lockstep_arm_lag_s(8.0, 1.0, 100.0, 1e-3) == pytest.approx(0.010, abs=1e-12)  # 10 ms fits exactly
 
 
 def test_latency_shifts_delivery_but_not_the_measurement_time():
@@ -382,7 +390,8 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("sensors, key_path, fragment", BAD, ids=[b[1].split(".")[-1] + "-" + str(i) for i, b in enumerate(BAD)])
+@pytest.mark.parametrize("sensors, key_path, fragment", BAD,
+                         ids=[b[1].split(".")[-1] + "-" + str(i) for i, b in enumerate(BAD)])
 def test_bad_sensor_keys_name_the_key(sensors, key_path, fragment):
     with pytest.raises(ConfigError) as exc:
         world_from_document({"world": {"sensors": sensors}}, "m.yaml")

@@ -111,7 +111,8 @@ def launch(
 ) -> dict:
     """Run one mission over MAVLink + Zenoh; returns the onboard and plant summaries and
     the paths of their logs; ``arm_state_delay_s``: the plant's lockstep arm lag
-    (:func:`uam_sitl.sensor_delay.lockstep_arm_lag_s` of the world's arm delay); ``plant_path``: a plant overlay for uam-plant only (the
+    (:func:`uam_sitl.sensor_delay.lockstep_arm_lag_s` of the world's arm delay);
+    ``plant_path``: a plant overlay for uam-plant only (the
     controller never sees it). Raises :class:`LaunchError` when a child fails."""
     out_dir.mkdir(parents=True, exist_ok=True)
     mav_port = free_port()
@@ -135,7 +136,8 @@ def launch(
     fc_argv = [
         sys.executable, "-m", "uam_fc.onboard", "--mission", str(mission_path), *common,
         "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}", "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
-        mode, "--arm-state-rate", str(arm_state_rate_hz), "--arm-state-delay", repr(float(arm_state_delay_s)), "--log", str(out_dir / "fc_log.npz"),
+        mode, "--arm-state-rate", str(arm_state_rate_hz), "--arm-state-delay", repr(float(arm_state_delay_s)),
+        "--log", str(out_dir / "fc_log.npz"),
         "--summary", str(out_dir / "fc_summary.json"), "--tlog", str(tlog), *extra_fc_args,
     ]
     if controller_path is not None:
