@@ -78,3 +78,15 @@ failsafe:                # onboard process link timeouts
   odometry_timeout: 0.1      # s without odometry in flight: failsafe descent
   arm_timeout: 0.2           # s without arm state: arm setpoint held
   plant_timeout: 1.0         # s (wall) with the vehicle link down: plant lost
+wrist_ft:                # wrist force sensor handling (uam_fc.control.wrist_ft): contact force =
+                         # reading - tool load - bias (sensor frame)
+  compensate_tool: true      # subtract m_tool (g - a_tool_com) predicted from vehicle.arm.wrist and the IMU
+  tare: true                 # bias = mean reading - load in free air before each contact (ee_path approach)
+  track_bias: true           # while pressing: bias follows the I&I force residual along the normal
+  tare_window: 0.5           # s, free-air averaging window
+  tare_guard: 0.1            # s, averaging block; the newest block (and a free run's first) is left out
+  tare_max_joint_speed: 0.5  # rad/s, joints slower than this while taring
+  tare_max_spread: 0.3       # N, a block whose residual spans more (a bump, fast motion) is skipped
+  track_rate: 0.2            # 1/s, tracking gain (well below position.estimator_rate)
+  track_max_rate: 0.05       # N/s, tracking rate limit
+  track_max: 1.0             # N, largest tracked correction from the tare

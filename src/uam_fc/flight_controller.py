@@ -39,6 +39,7 @@ from .control.params import ControllerParams
 from .control.position import PositionController
 from .control.position_pid import PositionPidController
 from .control.torque_kf import TorqueKalmanFilter
+from .control.wrist_ft import WristFt
 from .geometry import quat_from_euler, quat_rotate, rotmat9
 from .messages import (
     ActuatorCommand,
@@ -149,6 +150,7 @@ class FlightController:
         self.chatter = ChatterScale()
         self.torque_kf = TorqueKalmanFilter(params.torque_kf, np.asarray(vehicle.inertia))
         self.nav = NavFilter(params.nav, vehicle.gravity)
+        self.wrist_ft = WristFt(params.wrist_ft, vehicle.arm.wrist, self.arm_model)
         self.outer_div = max(1, round(params.rates.inner_hz / params.rates.outer_hz))
         self.arm_div = max(1, round(params.rates.inner_hz / params.rates.arm_hz))
         self.dt_nominal = 1.0 / params.rates.inner_hz
@@ -222,6 +224,7 @@ class FlightController:
         self.joint_trim.set_params(cp.arm.joint_trim_rate, cp.arm.joint_trim_max)
         self.guard.set_params(cp.contact)
         self.torque_kf.set_params(torque_kf)
+        self.wrist_ft.set_params(cp.wrist_ft)
         self.params = dataclasses.replace(cp, rates=rates, torque_kf=torque_kf, nav=nav)
         self._dt_min, self._dt_max = rates.dt_min, rates.dt_max
         use_pid, wrist = self._use_pid, self._wrist
@@ -231,6 +234,7 @@ class FlightController:
             self.position_pid.reset()
         if self._wrist != wrist:  # the other contact-force source starts afresh (new tares)
             self.contact_estimator.reset()
+            self.wrist_ft.reset()
             self._f_est_filt = 0.0
             self._f_tip_filt = [0.0, 0.0, 0.0]
             self.f_tip_frd_filt = np.zeros(3)
@@ -254,6 +258,7 @@ class FlightController:
         self.attitude.reset()
         self.torque_kf.reset()
         self.nav.reset()
+        self.wrist_ft.reset()
         self.joint_trim.reset()
         self.guard.disarm()
         self._force_bad = False  # the newest wrist force sample is non-finite or stuck
@@ -528,8 +533,13 @@ class FlightController:
         # Wrist force: low-pass, and its normal component when pressing on a plane.
         alpha = min(1.0, dt / max(pc.force_filter_tau, 1e-6))
         ff = self._f_tip_filt
+        R = rotmat9(*q)
         if self._wrist:
             fm = _floats(a.f_tip_frd)
+            wf = self.params.wrist_ft
+            if wf.compensate_tool or wf.tare or wf.track_bias:
+                # the raw reading (its faults judged in _take_arm) less the tool load and bias
+                fm = self._wrist_force(t_s, a, fm, est, R, sp, dt)
             if self._force_bad and self.guard.tripped:
                 # the held reading fades out with the force the tool is letting go of: the
                 # arm feedforward must not keep pushing against a contact that has ended
@@ -538,7 +548,6 @@ class FlightController:
             ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
             self._f_tip_filt = ff
             self.f_tip_frd_filt = np.array(ff)
-        R = rotmat9(*q)
         arm_model = self.arm_model
         tx, ty, tz = _mv(R, *arm_model.forward_kinematics_tuple(a.q))
         self.ee_est_ned = (p[0] + tx, p[1] + ty, p[2] + tz)
@@ -644,6 +653,22 @@ class FlightController:
         self.qdot_sp = qdot_new
         q_cmd = trim.apply(q_new) if trim.rate > 0.0 else q_new
         return ArmCommand(t_s, np.array(q_cmd), np.array(qdot_new))
+
+    def _wrist_force(self, t_s: float, a: ArmState, fm: list, est, R, sp: Setpoints, dt: float) -> tuple:
+        """The contact force from the raw wrist reading ``fm`` (FRD): less the tool load and the
+        sensor bias (:mod:`uam_fc.control.wrist_ft`), tared in free air while a contact step is
+        armed, the bias tracked along the normal from the I&I estimate while pressing."""
+        pressing = sp.ee is not None and sp.contact is not None
+        # d_hat is a force estimate with I&I on, or the PID baseline's integrator force
+        estimate = self.airborne and (self.params.features.force_estimator or self._use_pid)
+        return self.wrist_ft.update(
+            t_s, fm, a.q, a.qdot, self.qddot_ref, est[3], self.specific_force_frd,
+            force_ok=not self._force_bad, step=None if sp.task is None else sp.task.step, pressing=pressing,
+            in_contact=self._in_contact, d_hat_ned=self.d_hat_ned.tolist() if estimate else None, R_ned_frd=R,
+            normal_ned=_floats(sp.contact.normal_ned) if pressing else None,
+            f_ff_frd=self._f_tip_filt if (self._ff and self._contact_ff) else None,
+            tau_s=self.params.contact.force_filter_tau, dt=dt,
+        )
 
     def _update_path_rate(self, headroom: float, dt: float) -> None:
         """The mixer's yaw headroom of this tick, low-passed (50 ms), and the rate at which the

@@ -165,6 +165,26 @@ PARAMS: tuple[Param, ...] = (
        mavlink="FS_ARM_TIMEOUT"),
     _P("failsafe", "plant_timeout", 1.0, "s", "Vehicle link down (wall time): plant lost", gt=0.0, le=60.0,
        mavlink="FS_PLANT_TIMEOUT"),
+    # wrist force sensor handling (uam_fc.control.wrist_ft, issue 15)
+    _P("wrist_ft", "compensate_tool", True, "", "Subtract the tool's predicted weight and inertia from the wrist force",
+       mavlink="WFT_COMP_TOOL"),
+    _P("wrist_ft", "tare", True, "", "Take the wrist sensor bias in free air before each contact",
+       mavlink="WFT_TARE"),
+    _P("wrist_ft", "track_bias", True, "", "Track the wrist bias along the normal while pressing (I&I force)",
+       mavlink="WFT_TRACK"),
+    _P("wrist_ft", "tare_window", 0.5, "s", "Tare: free-air averaging window", gt=0.0, le=10.0,
+       mavlink="WFT_TARE_WIN"),
+    _P("wrist_ft", "tare_guard", 0.1, "s", "Tare: block length, also the newest stretch left out", gt=0.0, le=2.0,
+       mavlink="WFT_TARE_GUARD"),
+    _P("wrist_ft", "tare_max_joint_speed", 0.5, "rad/s", "Tare: joints must turn slower than this", gt=0.0,
+       mavlink="WFT_TARE_QDOT"),
+    _P("wrist_ft", "tare_max_spread", 0.3, "N", "Tare: a block whose force spans more is skipped", gt=0.0,
+       mavlink="WFT_TARE_SPREAD"),
+    _P("wrist_ft", "track_rate", 0.2, "1/s", "Bias tracking gain on the normal force residual", ge=0.0, le=1.5,
+       mavlink="WFT_TRK_RATE"),
+    _P("wrist_ft", "track_max_rate", 0.05, "N/s", "Bias tracking rate limit", ge=0.0, mavlink="WFT_TRK_MAXRATE"),
+    _P("wrist_ft", "track_max", 1.0, "N", "Bias tracking: largest correction from the tare", ge=0.0,
+       mavlink="WFT_TRK_MAX"),
 )
 
 #: Rules tying two fields of a section together, checked by the loader, the dataclasses

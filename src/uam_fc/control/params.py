@@ -21,6 +21,7 @@ from .attitude import AttitudeParams
 from .param_table import SECTIONS, read, section_dataclass
 from .position import PositionParams
 from .torque_kf import TorqueKFParams
+from .wrist_ft import WristFtParams
 
 __all__ = [
     "RateParams",
@@ -197,6 +198,7 @@ class ControllerParams:
     contact: ContactParams
     commander: CommanderParams = CommanderParams()
     failsafe: FailsafeParams = FailsafeParams()
+    wrist_ft: WristFtParams = WristFtParams()
     source: str = "<dict>"
 
 
@@ -211,6 +213,7 @@ _SECTIONS = (
     ("contact", ContactParams),
     ("commander", CommanderParams),
     ("failsafe", FailsafeParams),
+    ("wrist_ft", WristFtParams),
 )
 if tuple(name for name, _ in _SECTIONS) != SECTIONS:
     raise TypeError("ControllerParams sections differ from those of uam_fc.control.param_table")
