@@ -40,7 +40,18 @@ ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
                    ("contact", "guard_force_timeout"): ["CONT_GRD_F_TOUT"],
                    ("contact", "guard_contact_lost_s"): ["CONT_GRD_LOST_T"],
                    ("contact", "abort_ramp_s"): ["CONT_ABORT_RAMP"],
-                   ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"]}
+                   ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"],
+                   # issue 15: wrist force sensor handling (a new section)
+                   ("wrist_ft", "compensate_tool"): ["WFT_COMP_TOOL"],
+                   ("wrist_ft", "tare"): ["WFT_TARE"],
+                   ("wrist_ft", "track_bias"): ["WFT_TRACK"],
+                   ("wrist_ft", "tare_window"): ["WFT_TARE_WIN"],
+                   ("wrist_ft", "tare_guard"): ["WFT_TARE_GUARD"],
+                   ("wrist_ft", "tare_max_joint_speed"): ["WFT_TARE_QDOT"],
+                   ("wrist_ft", "tare_max_spread"): ["WFT_TARE_SPREAD"],
+                   ("wrist_ft", "track_rate"): ["WFT_TRK_RATE"],
+                   ("wrist_ft", "track_max_rate"): ["WFT_TRK_MAXRATE"],
+                   ("wrist_ft", "track_max"): ["WFT_TRK_MAX"]}
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
 
@@ -77,7 +88,7 @@ def test_loader_defaults_are_the_pinned_ones_bit_for_bit():
     cp = controller_from_dict({})
     got = {s: {f.name: _leaf(getattr(getattr(cp, s), f.name)) for f in dataclasses.fields(getattr(cp, s))
                if (s, f.name) not in ADDED_SINCE_PIN}
-           for s in SECTIONS}
+           for s in SECTIONS if any((s, p.field) not in ADDED_SINCE_PIN for p in PARAMS if p.section == s)}
     assert got == PINNED["loader_defaults"]
 
 
