@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from uam_fc.config import load_vehicle
 from uam_fc.control.ablation import apply_ablation
 from uam_fc.control.params import ConfigError, controller_from_dict, load_controller
 from uam_fc.flight_controller import FlightController, Setpoints
@@ -28,8 +30,14 @@ def _imu(t, w=(0.0, 0.0, 0.0), g=9.81):
     return ImuSample(t, np.array(w, float), np.array((0.0, 0.0, -g)))
 
 
+# The wrist sensor reads the tool's weight (hovering level, the arm still: m_tool g down, FRD,
+# whatever the posture), which the controller takes out (wrist_ft.compensate_tool): no contact.
+_TOOL_WEIGHT_FRD = np.array((0.0, 0.0, load_vehicle(Path(__file__).resolve().parents[1] / "config" / "vehicle.yaml")
+                             .arm.wrist.tool_mass * 9.81))
+
+
 def _arm(t, q=(0.0, 0.0, 0.0)):
-    return ArmState(t, np.array(q, float), np.zeros(3), np.zeros(3))
+    return ArmState(t, np.array(q, float), np.zeros(3), _TOOL_WEIGHT_FRD.copy())
 
 
 def _run(fc, sp, n, state_fn=_state, dt=0.002, arm_q=(0.0, 0.0, 0.0)):
