@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from tolerances import ulps
-from uam_fc.config import ArmParams, LinkParams
 from uam_fc.control.params import load_controller
 from uam_fc.control.wrist_ft import WristFt, WristFtParams
 from uam_fc.flight_controller import FlightController, Setpoints
@@ -23,34 +22,45 @@ from uam_fc.model.arm import Arm
 G = 9.81
 
 
-def _tool_only_arm(arm: ArmParams) -> Arm:
-    """The same kinematics carrying nothing but the tool (on link 3): its RNEA force on the
-    vehicle is ``m_tool (g - a_c)``, the tool's load on whatever holds it."""
-    w = arm.wrist
-    links = (dataclasses.replace(arm.links[0], mass=0.0), dataclasses.replace(arm.links[1], mass=0.0),
-             LinkParams(w.tool_mass, np.asarray(w.tool_com), np.asarray(w.tool_inertia)))
-    return Arm(dataclasses.replace(arm, links=links))
-
-
 def _sensor_R(arm: Arm, q) -> np.ndarray:
     return arm.frames(q)[0][2]  # R_frd_3: the sensor's axes are frame 3's
 
 
-def test_tool_load_is_the_rnea_force_of_the_tool_alone(vehicle):
+def _load_body_frame(arm: Arm, c3, m, q, qdot, qddot, omega, omegadot, sf) -> np.ndarray:
+    """``m (g - a_c)`` written out in the body frame (the module docstring's formula), from
+    the arm's frames only: ``a_c - g = s + omegadot x r + omega x (omega x r) + 2 omega x r' +
+    r''`` with ``r'``, ``r''`` the tool CoM's motion from the joints (revolute about z_j at o_j)."""
+    Rs, os = arm.frames(q)
+    zs = [R[:, 2] for R in Rs]
+    r = os[2] + Rs[2] @ c3
+    W = [np.zeros(3)]  # W[j]: the body-relative rate of the frame before joint j
+    for j in range(3):
+        W.append(W[-1] + qdot[j] * zs[j])
+    od = [sum((qdot[k] * np.cross(zs[k], os[j] - os[k]) for k in range(j)), np.zeros(3)) for j in range(3)]
+    rd = sum(qdot[j] * np.cross(zs[j], r - os[j]) for j in range(3))
+    rdd = sum(qddot[j] * np.cross(zs[j], r - os[j])
+              + qdot[j] * (np.cross(np.cross(W[j], zs[j]), r - os[j]) + np.cross(zs[j], rd - od[j]))
+              for j in range(3))
+    a = sf + np.cross(omegadot, r) + np.cross(omega, np.cross(omega, r)) + 2.0 * np.cross(omega, rd) + rdd
+    return -m * a
+
+
+def test_tool_load_is_the_body_frame_formula(vehicle):
     arm = Arm(vehicle.arm)
-    ref = _tool_only_arm(vehicle.arm)
-    ft = WristFt(WristFtParams(), vehicle.arm.wrist, arm)
+    w = vehicle.arm.wrist
+    ft = WristFt(WristFtParams(), w, arm)
     rng = np.random.default_rng(3)
     for _ in range(20):
         q = rng.uniform(-1.0, 1.0, 3)
         qdot, qddot = rng.normal(0.0, 1.5, 3), rng.normal(0.0, 10.0, 3)
         omega, omegadot = rng.normal(0.0, 1.0, 3), rng.normal(0.0, 5.0, 3)
         sf = np.array((0.0, 0.0, -G)) + rng.normal(0.0, 2.0, 3)
-        load, _ = ft.tool_load(q, qdot, qddot, omega, omegadot, sf)
-        want = ref.inverse_dynamics(q, qdot, qddot, omega, omegadot, sf).force_frd
-        # two recursions (local frames vs FRD sums), each some hundred flops on terms up to
+        load, R3 = ft.tool_load(q, qdot, qddot, omega, omegadot, sf)
+        want = _load_body_frame(arm, np.asarray(w.tool_com), w.tool_mass, q, qdot, qddot, omega, omegadot, sf)
+        # two recursions (link frames vs body-frame sums), some hundred flops each on terms up to
         # m (|s| + |omegadot| r + ...) ~ 1 N
         np.testing.assert_allclose(load, want, rtol=0.0, atol=ulps(512, 1.0))
+        np.testing.assert_allclose(np.reshape(R3, (3, 3)), _sensor_R(arm, q), rtol=0.0, atol=ulps(8, 1.0))
 
 
 def test_tool_load_hovering_still_is_the_tool_weight_down(vehicle):

@@ -21,7 +21,8 @@ body rate and its derivative, ``r`` the tool CoM relative to the vehicle CoM (FR
     r'' = sum_j qddot_j z_j x (r - o_j) + qdot_j ((W_{j-1} x z_j) x (r - o_j) + z_j x (r' - o'_j))
 
 (joint j turns about ``z_j`` through ``o_j``, FRD; ``W_{j-1} = sum_{k<j} qdot_k z_k``,
-``o'_j = sum_{k<j} qdot_k z_k x (o_j - o_k)``). ``qdot`` is the measured joint rate,
+``o'_j = sum_{k<j} qdot_k z_k x (o_j - o_k)``), computed as the RNEA (Eqs. 3-4) of the
+arm carrying only the tool, whose force on the vehicle is that load. ``qdot`` is the measured joint rate,
 ``qddot`` the controller's joint acceleration reference, ``omegadot`` the backward
 difference of the body rate between two updates, low-passed (time constant ``tau_s`` of
 the caller's force filter). Sizes on mission 2 (tool 0.04 kg at 0.3 m; truth, 100 Hz):
@@ -59,10 +60,12 @@ Pure: no I/O, clocks, globals or logging; plain floats on the hot path (STYLE.md
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from dataclasses import dataclass
 
-from ..config import WristParams
+import numpy as np
+
+from ..config import LinkParams, WristParams
 from ..model.arm import Arm
 from .param_table import section_dataclass
 
@@ -114,21 +117,20 @@ class WristFtStatus:
 _Z3 = (0.0, 0.0, 0.0)
 
 
-def _cross(a, b) -> tuple:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
 class WristFt:
     """See the module docstring. ``wrist``: the controller's ``vehicle.arm.wrist`` (None: a
     massless tool: nothing to compensate); ``arm``: the controller's arm model."""
 
     def __init__(self, params: WristFtParams, wrist: WristParams | None, arm: Arm):
         self.arm = arm
-        if wrist is None:
-            self._m, self._c = 0.0, _Z3
-        else:
-            self._m = float(wrist.tool_mass)
-            self._c = tuple(float(v) for v in wrist.tool_com)
+        self._m = 0.0 if wrist is None else float(wrist.tool_mass)
+        self._tool_arm = None  # the arm's kinematics carrying only the tool (None: no tool mass)
+        if self._m > 0.0:
+            ap = arm.params
+            tool = LinkParams(self._m, np.asarray(wrist.tool_com, dtype=float),
+                              np.asarray(wrist.tool_inertia, dtype=float))
+            links = (dataclasses.replace(ap.links[0], mass=0.0), dataclasses.replace(ap.links[1], mass=0.0), tool)
+            self._tool_arm = Arm(dataclasses.replace(ap, links=links))
         self.set_params(params)
         self.reset()
 
@@ -161,53 +163,18 @@ class WristFt:
         """``m_tool (g - a_c)`` in FRD (N) and ``R_frd_3`` (row-major 9-tuple) for joint angles
         ``q``, rates ``qdot``, accelerations ``qddot`` (rad, rad/s, rad/s^2), body rate
         ``omega_frd`` (rad/s), its derivative ``omegadot_frd`` (rad/s^2) and the specific force
-        at the vehicle CoM ``specific_force_frd`` (m/s^2, FRD). Sequences of 3 floats."""
-        Ms, os = self.arm._chain(tuple(float(v) for v in q))
-        M = Ms[2]
-        c = self._c
-        o3 = os[2]
-        r = (o3[0] + M[0] * c[0] + M[1] * c[1] + M[2] * c[2],
-             o3[1] + M[3] * c[0] + M[4] * c[1] + M[5] * c[2],
-             o3[2] + M[6] * c[0] + M[7] * c[1] + M[8] * c[2])
-        m = self._m
-        if m == 0.0:
+        at the vehicle CoM ``specific_force_frd`` (m/s^2, FRD). Sequences of 3 floats.
+
+        The RNEA (Eqs. 3-4) of the arm carrying nothing but the tool (links 1-2 massless, link
+        3 the tool): the force it exerts on the vehicle is the tool's load on what holds it,
+        the formula of the module docstring (``tests/test_wrist_ft.py`` checks it against that
+        formula written out in the body frame)."""
+        q = tuple(float(v) for v in q)
+        M = self.arm._chain(q)[0][2]
+        if self._tool_arm is None:
             return _Z3, M
-        qd = [float(v) for v in qdot]
-        qdd = [float(v) for v in qddot]
-        zs = [(Mi[2], Mi[5], Mi[8]) for Mi in Ms]
-        # r' and the body-frame rates of the joint origins, then r''.
-        rd = [0.0, 0.0, 0.0]
-        od = []  # o'_j
-        W = [0.0, 0.0, 0.0]  # W_{j-1}
-        Ws = []
-        for j in range(3):
-            oj = os[j]
-            v = [0.0, 0.0, 0.0]
-            for k in range(j):
-                ok = os[k]
-                cx = _cross(zs[k], (oj[0] - ok[0], oj[1] - ok[1], oj[2] - ok[2]))
-                v = [v[0] + qd[k] * cx[0], v[1] + qd[k] * cx[1], v[2] + qd[k] * cx[2]]
-            od.append(v)
-            Ws.append(tuple(W))
-            zj = zs[j]
-            cx = _cross(zj, (r[0] - oj[0], r[1] - oj[1], r[2] - oj[2]))
-            rd = [rd[0] + qd[j] * cx[0], rd[1] + qd[j] * cx[1], rd[2] + qd[j] * cx[2]]
-            W = [W[0] + qd[j] * zj[0], W[1] + qd[j] * zj[1], W[2] + qd[j] * zj[2]]
-        rdd = [0.0, 0.0, 0.0]
-        for j in range(3):
-            oj, zj = os[j], zs[j]
-            d = (r[0] - oj[0], r[1] - oj[1], r[2] - oj[2])
-            a1 = _cross(zj, d)
-            a2 = _cross(_cross(Ws[j], zj), d)
-            a3 = _cross(zj, (rd[0] - od[j][0], rd[1] - od[j][1], rd[2] - od[j][2]))
-            rdd = [rdd[i] + qdd[j] * a1[i] + qd[j] * (a2[i] + a3[i]) for i in range(3)]
-        w = [float(v) for v in omega_frd]
-        e = [float(v) for v in omegadot_frd]
-        s = [float(v) for v in specific_force_frd]
-        er = _cross(e, r)
-        wwr = _cross(w, _cross(w, r))
-        wrd = _cross(w, rd)
-        return tuple(-m * (s[i] + er[i] + wwr[i] + 2.0 * wrd[i] + rdd[i]) for i in range(3)), M
+        w = self._tool_arm.inverse_dynamics_tuple(q, qdot, qddot, omega_frd, omegadot_frd, specific_force_frd)
+        return (w[3], w[4], w[5]), M
 
     # ------------------------------------------------------------------------------
     def update(self, t_s: float, f_read_frd, q, qdot, qddot, omega_frd, specific_force_frd, *,
