@@ -49,7 +49,6 @@ SUITES = ("mocap", "vio", "vio_no_delay_comp", "vio_no_bias_est", "vio_no_ft_han
 # The part each "off" variant takes away from `vio`.
 PARTS = {"vio_no_delay_comp": "delay compensation", "vio_no_bias_est": "IMU bias estimation",
          "vio_no_ft_handling": "wrist F/T tare, tool compensation and bias tracking"}
-LATENCY_KEY = "vary.world.sensors.odometry_latency_ms"
 
 # (metric, header, scale, format) per mission; "smaller is better" for each.
 COLUMNS = {
@@ -199,10 +198,12 @@ def mocap_text(rows: list[dict], out_root: Path) -> str:
 
 
 def latency_series(rows: list[dict]) -> dict[str, list[tuple]]:
-    """Per delay-compensation setting: (latency ms, EE RMS values, force RMS values) rows."""
+    """Per delay-compensation setting (``on``, ``off``): (latency ms, EE RMS values, force RMS
+    values, completed, runs) per latency; variants are named ``on_20ms``."""
     out: dict[str, dict[float, list[dict]]] = {}
     for r in rows:
-        out.setdefault(r["variant"], {}).setdefault(float(r[LATENCY_KEY]), []).append(r)
+        comp, latency = r["variant"].split("_")  # "on_20ms": compensation on, 20 ms
+        out.setdefault(comp, {}).setdefault(float(latency.removesuffix("ms")), []).append(r)
     return {v: [(lat, [r.get("ee_rms_error_m") for r in rs], [r.get("contact_force_rms_error_n") for r in rs],
                  sum(_ok(r) for r in rs), len(rs)) for lat, rs in sorted(d.items())] for v, d in out.items()}
 

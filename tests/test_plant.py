@@ -20,9 +20,11 @@ from uam_sitl.world import ContactPlane, Disturbance, SensorConfig, Wind, World,
 from tolerances import ulps  # noqa: E402
 
 ENGINES = ("mujoco", "rk4")
+# Exact readings; the wrist reads the environment's force alone (its tool's load is
+# tests/test_sensor_models.py's subject).
 QUIET = SensorConfig(
     position_noise=0.0, velocity_noise=0.0, attitude_noise=0.0, gyro_noise=0.0, accel_noise=0.0,
-    joint_angle_noise=0.0, joint_rate_noise=0.0, force_noise=0.0,
+    joint_angle_noise=0.0, joint_rate_noise=0.0, force_noise=0.0, force_tool_load=False,
 )
 
 

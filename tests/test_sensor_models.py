@@ -68,9 +68,12 @@ def test_mocap_samples_are_todays_bit_for_bit():
     # defaults at seed 11, and 100 Hz odometry with a freezing force sensor at seed 12. It
     # pins the white-noise stream, the schedules and the arithmetic of every reading (numpy's
     # PCG64 normals are stable across its releases; a new numpy that changed them would be news).
+    # The tool's weight in the wrist reading is physics every preset has (force_tool_load is
+    # true by default); with it off, every stream is today's bit for bit.
     h = hashlib.sha256()
-    for cfg, seed in ((SensorConfig(), 11),
-                      (SensorConfig(odometry_rate_hz=100.0, force_fault=ForceFault(t_s=0.3, mode="freeze")), 12)):
+    for cfg, seed in ((SensorConfig(force_tool_load=False), 11),
+                      (SensorConfig(odometry_rate_hz=100.0, force_fault=ForceFault(t_s=0.3, mode="freeze"),
+                                    force_tool_load=False), 12)):
         assert cfg == dataclasses.replace(cfg, preset="mocap")
         for k, name, s in _run(cfg, 600, seed=seed):
             h.update(name[0].encode() + str(k).encode())
@@ -407,9 +410,9 @@ def test_the_dataclass_names_the_bad_key(field, value):
         SensorConfig(**{field: value})
 
 
-def test_tool_load_needs_a_wrist_in_the_plants_vehicle():
-    from uam_sitl.plant import Plant, PlantError
+def test_a_vehicle_without_a_wrist_has_a_massless_tool():
+    from uam_sitl.plant import _wrist_model
 
     bare = dataclasses.replace(VP, arm=dataclasses.replace(VP.arm, wrist=None))
-    with pytest.raises(PlantError, match="force_tool_load"):
-        Plant(bare, World(sensors=SensorConfig(force_tool_load=True)), engine="mujoco")
+    arm, sensor = _wrist_model(bare, SensorConfig(force_tool_load=True))
+    assert arm.params.links[2].mass == 0.0 and sensor == tuple(float(v) for v in VP.arm.tool)

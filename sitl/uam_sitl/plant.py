@@ -182,8 +182,9 @@ class Plant:
         self._motors = Motors(tvp, self.dt, world.vehicle_errors.thrust_scale)
         self._servos = Servos(tvp, self.dt)
         self._sensors = SensorSuite(world.sensors, seed, self.dt)
+        tool_load = world.sensors.force_tool_load and tvp.arm.wrist is not None
         self._tool_arm, self._sensor_position_3 = _wrist_model(tvp, world.sensors) \
-            if self._sensors.full_wrist_model else (None, None)
+            if self._sensors.full_wrist_model or tool_load else (None, None)
         self._engine = make_engine(engine, tvp, self.model, self.dt, mujoco_integrator, world.payloads)
         # The tool's largest distance from the vehicle CoM bounds where it can touch a plane.
         self._environment = Environment(tvp, world, self.model.arm.reach_bound, self._engine.tool_kinematics)
@@ -511,13 +512,10 @@ def _wrist_model(tvp: VehicleParams, sensors) -> tuple:
     """``(Arm, sensor position in frame 3)`` of the plant's wrist F/T model: the arm of ``tvp``
     with links 1 and 2 massless and link 3 the tool beyond the sensor (``arm.wrist``: its mass
     with ``sensors.force_tool_load``, else massless). Without ``arm.wrist`` the sensor sits at
-    the tool point and carries no tool (then ``force_tool_load`` is an error)."""
+    the tool point and the tool is massless: there is no tool load to read."""
     arm = tvp.arm
     wrist = arm.wrist
     if wrist is None:
-        if sensors.force_tool_load:
-            raise PlantError("world.sensors.force_tool_load: the plant's vehicle has no arm.wrist "
-                             "(the tool's mass and CoM)")
         tool = LinkParams(mass=0.0, com=np.asarray(arm.tool, dtype=float), inertia=np.zeros((3, 3)))
         s = tuple(float(v) for v in arm.tool)
     else:

@@ -9,8 +9,10 @@ its own configuration).
 
 Where the figures come from:
 
-* ``mocap``: empty - every key at today's default (motion capture at 250 Hz, 1 mm / 0.1 deg,
-  no delay, no bias, no dropout, a wrist sensor reading the environment's force only).
+* ``mocap``: empty - every key at its default: today's motion capture (250 Hz, 1 mm / 0.1 deg,
+  no delay, no bias, no dropout) and a wrist sensor without bias that reads the contact force
+  and its tool's weight and inertia (``force_tool_load`` is true by default: any wrist sensor
+  carries its tool; before issue 15 the plant's read the environment's force only).
 * ``vio``: the issue's figures - odometry 30 Hz, 25 ms +- 5 ms late, 3 mm / 0.3 deg noise,
   dropouts of 0.2 s (mean) now and then; IMU 500 Hz with 0.005 rad/s and 0.05 m/s^2 constant
   biases (std per axis); wrist force bias 0.3 N and drift 0.02 N/sqrt(s) (the issue writes
@@ -22,7 +24,7 @@ Where the figures come from:
   samples (one every ~7 s at 30 Hz), the IMU's transport delay (2 ms +- 0.5 ms), the arm
   state's (5 ms +- 1 ms: a servo bus read and a Zenoh hop), the F/T sensor's filter delay
   (5 ms), and the torque channels' noise and bias (2 mN m, 10 mN m; only with
-  ``force_torque: true``). The tool's weight and inertia are in the wrist reading.
+  ``force_torque: true``).
 * ``degraded``: the issue's "worse than vio, for finding the limits", with the figures the
   helpers' contract suggests - odometry 20 Hz, 50 ms +- 15 ms, 5 mm / 0.5 deg, dropouts of
   0.5 s starting at 2 % of the samples, biases twice vio's (walks and scale errors too),
@@ -62,7 +64,6 @@ _VIO = {
     "force_latency_ms": 5.0,
     "force_bias": 0.3,
     "force_drift": 0.02,
-    "force_tool_load": True,
     "torque_noise": 0.002,
     "torque_bias": 0.01,
 }
@@ -93,7 +94,6 @@ _DEGRADED = {
     "force_noise": 0.1,
     "force_bias": 0.5,
     "force_drift": 0.05,
-    "force_tool_load": True,
     "torque_noise": 0.005,
     "torque_bias": 0.02,
 }

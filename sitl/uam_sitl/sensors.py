@@ -164,7 +164,9 @@ class SensorSuite:
         self._dropout = (c.odometry_dropout_prob, c.odometry_dropout_mean_s) if c.odometry_dropout_prob > 0 else None
         self._burst_end = -math.inf
         # The wrist: errors in the sensor frame need the plant's full model (R_frd_3).
-        self._ft_full = bool(c.force_tool_load or c.force_torque or c.force_bias or c.force_drift)
+        # Bias, drift and torques need the sensor frame (R_frd_3) and the torque truth; the tool's
+        # load is the plant's part of the truth (it is in ``f_tip_frd`` when the plant models it).
+        self._ft_full = bool(c.force_torque or c.force_bias or c.force_drift)
         self._force_drift = [0.0, 0.0, 0.0]  # N, sensor frame
         self._ft_t_last = 0.0
         self._force_lag = int(round(c.force_latency_ms * 1e-3 / self.dt))  # plant steps

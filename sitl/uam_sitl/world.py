@@ -363,9 +363,10 @@ class SensorConfig:
 
     Wrist F/T sensor (frame 3 axes at ``vehicle.arm.wrist.sensor_position`` of the plant's
     vehicle): constant bias of std ``force_bias`` (N) and random walk ``force_drift``
-    (N/sqrt(s)) per axis in the sensor frame; ``force_tool_load``: the reading carries the
-    tool's weight and inertia, ``F_env + m_tool (g - a_tool_com)`` (else the environment's
-    force only, as before); ``force_torque``: also the three torque channels (about the
+    (N/sqrt(s)) per axis in the sensor frame; ``force_tool_load`` (default true, in
+    every preset: any wrist sensor carries its tool): the reading carries the tool's weight
+    and inertia, ``F_env + m_tool (g - a_tool_com)``, from the plant vehicle's ``arm.wrist``
+    (a vehicle without it has a massless tool); false: the environment's force only; ``force_torque``: also the three torque channels (about the
     sensor origin, ``ArmState.tau_ft_frd``) with bias std ``torque_bias`` (N m).
 
     ``force_fault``: :class:`ForceFault` or ``None`` (the wrist force sensor works
@@ -402,7 +403,7 @@ class SensorConfig:
     accel_scale_error: float = 0.0
     force_bias: float = 0.0  # N
     force_drift: float = 0.0  # N/sqrt(s)
-    force_tool_load: bool = False
+    force_tool_load: bool = True
     force_torque: bool = False
     torque_noise: float = 0.0  # N m
     torque_bias: float = 0.0  # N m
