@@ -46,6 +46,13 @@ nav:                     # navigation filter for the pose the IK steers through
   velocity_noise: 0.005      # m/s, odometry
   odometry_rate: 250.0       # Hz
   attitude_tau: 0.05         # s, complementary-filter time constant
+  delay_compensation: true   # late odometry compared with the state at its measurement time
+  bias_estimation: true      # estimate gyro and accelerometer biases (off: held at 0)
+  attitude_noise: 0.00175    # rad, odometry attitude noise (sets the gyro-bias gain)
+  gyro_bias_noise: 0.0003    # rad/s/sqrt(s), gyro bias random walk
+  accel_bias_noise: 0.003    # m/s^2/sqrt(s), accelerometer bias random walk
+  history_s: 0.2             # s of state history for late odometry (older samples dropped)
+  dead_reckoning_s: 0.5      # s of IMU dead reckoning without odometry; beyond: nav lost (failsafe)
 arm:
   comfort_frd: [0.15, 0.0, 0.25]  # m, tool point the vehicle keeps when only the tool is commanded
   yaw: 0.0
@@ -75,6 +82,6 @@ commander:               # flight modes a ground station drives (PX4 parameter i
   disarm_preflight: 10.0     # s armed on the ground without taking off: disarm; 0 never [COM_DISARM_PRFLT]
   arm_speed: 0.1             # m/s, tool moves commanded from the ground station
 failsafe:                # onboard process link timeouts
-  odometry_timeout: 0.1      # s without odometry in flight: failsafe descent
+  # odometry_timeout: s without odometry in flight: failsafe descent; not given: nav.dead_reckoning_s
   arm_timeout: 0.2           # s without arm state: arm setpoint held
   plant_timeout: 1.0         # s (wall) with the vehicle link down: plant lost

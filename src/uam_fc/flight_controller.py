@@ -104,6 +104,11 @@ class FlightStatus:
     ik_limited: bool
     nav_p_ned: np.ndarray
     nav_q_wxyz: np.ndarray
+    nav_gyro_bias_frd: np.ndarray  # rad/s, estimated
+    nav_accel_bias_frd: np.ndarray  # m/s^2, estimated
+    odometry_age_s: float  # s from the newest fused odometry measurement to this tick
+    nav_lost: bool  # in flight, odometry older than nav.dead_reckoning_s
+    nav_dropped: int  # odometry samples dropped: older than the history or from the future
     rejected_samples: int  # non-finite odometry/IMU/arm samples dropped
     control_faults: int  # ticks whose command was non-finite (last good command kept)
 
@@ -148,7 +153,7 @@ class FlightController:
         self.guard = ContactGuard(params.contact)
         self.chatter = ChatterScale()
         self.torque_kf = TorqueKalmanFilter(params.torque_kf, np.asarray(vehicle.inertia))
-        self.nav = NavFilter(params.nav, vehicle.gravity)
+        self.nav = NavFilter(params.nav, vehicle.gravity, 1.0 / params.rates.inner_hz)
         self.outer_div = max(1, round(params.rates.inner_hz / params.rates.outer_hz))
         self.arm_div = max(1, round(params.rates.inner_hz / params.rates.arm_hz))
         self.dt_nominal = 1.0 / params.rates.inner_hz
@@ -210,7 +215,7 @@ class FlightController:
         # Every check (the dataclasses validate in __post_init__) before anything changes.
         position = dataclasses.replace(cp.position, mass=self.vehicle.total_mass)
         torque_kf = dataclasses.replace(cp.torque_kf, backend=old.torque_kf.backend)
-        nav = dataclasses.replace(cp.nav, odometry_rate=old.nav.odometry_rate)
+        nav = dataclasses.replace(cp.nav, odometry_rate=old.nav.odometry_rate, history_s=old.nav.history_s)
         pa = cp.arm
         comfort_ned = quat_rotate(quat_from_euler(0.0, 0.0, pa.yaw), pa.comfort_frd)
         self.nav.set_params(nav)  # the only one that computes something that could fail
@@ -324,18 +329,19 @@ class FlightController:
             if w is not None and f is not None:
                 if _all_finite(w + f):
                     nav.predict_floats(imu.t_s, w, f)
-                    sf = self.specific_force_frd
-                    self.specific_force_frd = [sf[0] + 0.2 * (f[0] - sf[0]), sf[1] + 0.2 * (f[1] - sf[1]),
-                                               sf[2] + 0.2 * (f[2] - sf[2])]
-                    self.omega_meas = w
+                    # the rate and specific force with the estimated biases taken out
+                    sf, ba = self.specific_force_frd, nav.accel_bias_frd
+                    self.specific_force_frd = [sf[0] + 0.2 * (f[0] - ba[0] - sf[0]), sf[1] + 0.2 * (f[1] - ba[1] - sf[1]),
+                                               sf[2] + 0.2 * (f[2] - ba[2] - sf[2])]
+                    self.omega_meas = nav.omega_frd if nav.initialized else w
                 else:
                     self.rejected_samples += 1
             elif _finite(imu.omega_frd, imu.specific_force_frd):  # not numeric 3-arrays
                 nav.predict(imu)
-                sf = self.specific_force_frd
+                sf, ba = self.specific_force_frd, nav.accel_bias_frd
                 f = imu.specific_force_frd
-                self.specific_force_frd = [sf[i] + 0.2 * (float(f[i]) - sf[i]) for i in range(3)]
-                self.omega_meas = [float(v) for v in imu.omega_frd]
+                self.specific_force_frd = [sf[i] + 0.2 * (float(f[i]) - ba[i] - sf[i]) for i in range(3)]
+                self.omega_meas = nav.omega_frd if nav.initialized else [float(v) for v in imu.omega_frd]
             else:
                 self.rejected_samples += 1
         if odometry is not None:
@@ -343,11 +349,11 @@ class FlightController:
             p, v, q, w = _vec(o.p_ned, 3), _vec(o.v_ned, 3), _vec(o.q_wxyz, 4), _vec(o.omega_frd, 3)
             if p is not None and v is not None and q is not None and w is not None:
                 if _all_finite(p + v + q + w):
-                    nav.correct_floats(o.t_s, p, v, q, w)
+                    nav.correct_floats(o.t_s, p, v, q, w, t_s)
                 else:
                     self.rejected_samples += 1
             elif _finite(o.p_ned, o.v_ned, o.q_wxyz, o.omega_frd):  # not numeric arrays
-                nav.correct(o)
+                nav.correct(o, t_s)
             else:
                 self.rejected_samples += 1
         if arm is not None:
@@ -748,6 +754,11 @@ class FlightController:
             ik_limited=self.ik_limited,
             nav_p_ned=np.array(nav.p_ned),
             nav_q_wxyz=np.array(nav.q_wxyz),
+            nav_gyro_bias_frd=np.array(nav.gyro_bias_frd),
+            nav_accel_bias_frd=np.array(nav.accel_bias_frd),
+            odometry_age_s=nav.odometry_age_s(float(self.t_last or 0.0)),
+            nav_lost=self.airborne and nav.lost(float(self.t_last or 0.0)),
+            nav_dropped=nav.dropped_old + nav.dropped_future,
             rejected_samples=self.rejected_samples,
             control_faults=self.control_faults,
         )

@@ -175,7 +175,8 @@ class CommanderParams:
 class FailsafeParams:
     """Link timeouts of the onboard process (``uam_fc.onboard``), s.
 
-    ``odometry_timeout``: no odometry this long in flight: failsafe descent;
+    ``odometry_timeout``: no odometry this long in flight: failsafe descent (loaded from a
+    file without it: ``nav.dead_reckoning_s``, the end of the IMU dead reckoning);
     ``arm_timeout``: no arm state this long: arm setpoint held; ``plant_timeout`` (wall):
     vehicle link down this long: plant lost.
     """
@@ -218,7 +219,11 @@ if tuple(name for name, _ in _SECTIONS) != SECTIONS:
 
 def controller_from_dict(data: Any, source: str = "<dict>") -> ControllerParams:
     top = Reader({} if data is None else data, source)
-    kwargs = {name: read(top.section(name, {}), name, cls) for name, cls in _SECTIONS}
+    kwargs = {}
+    for name, cls in _SECTIONS:
+        # the odometry failsafe trips where the navigation's dead reckoning ends, unless set
+        extra = dict(odometry_timeout=kwargs["nav"].dead_reckoning_s) if name == "failsafe" else {}
+        kwargs[name] = read(top.section(name, {}), name, cls, **extra)
     top.done()
     return ControllerParams(**kwargs, source=source)
 

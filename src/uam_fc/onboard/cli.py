@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log", type=Path, default=None, help="write the time-series log here (.npz)")
     ap.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
     ap.add_argument("--tlog", type=Path, default=None, help="record the vehicle link as a MAVLink .tlog (added to the URI as tlog=)")
-    ap.add_argument("--odometry-timeout", type=float, default=None, help="s (default: failsafe.odometry_timeout, 0.1)")
+    ap.add_argument("--odometry-timeout", type=float, default=None, help="s (default: failsafe.odometry_timeout, 0.5 = nav.dead_reckoning_s)")
     ap.add_argument("--arm-timeout", type=float, default=None, help="s (default: failsafe.arm_timeout, 0.2)")
     ap.add_argument("--plant-timeout", type=float, default=None, help="s, wall (default: failsafe.plant_timeout, 1.0)")
     ap.add_argument("--lockstep-timeout", type=float, default=2.0, help="s, wall (default %(default)s)")
