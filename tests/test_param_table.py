@@ -40,7 +40,15 @@ ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
                    ("contact", "guard_force_timeout"): ["CONT_GRD_F_TOUT"],
                    ("contact", "guard_contact_lost_s"): ["CONT_GRD_LOST_T"],
                    ("contact", "abort_ramp_s"): ["CONT_ABORT_RAMP"],
-                   ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"]}
+                   ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"],
+                   # issue 15: the navigation filter's late odometry, biases, dead reckoning
+                   ("nav", "delay_compensation"): ["NAVF_DELAY_COMP"],
+                   ("nav", "bias_estimation"): ["NAVF_BIAS_EST"],
+                   ("nav", "attitude_noise"): ["NAVF_ATT_NOISE"],
+                   ("nav", "gyro_bias_noise"): ["NAVF_GB_NOISE"],
+                   ("nav", "accel_bias_noise"): ["NAVF_AB_NOISE"],
+                   ("nav", "history_s"): ["NAVF_HIST_T"],
+                   ("nav", "dead_reckoning_s"): ["NAVF_DR_HORIZON"]}
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
 
