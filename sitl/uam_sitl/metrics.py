@@ -99,6 +99,9 @@ Failures
   (``z_ned >= world.ground.z_ned``; no check without a ground).
 * ``non_finite``: a non-finite value in a truth column (state, tool, contact force, environment
   wrench; not the non-rotor wrench, a read-out of the last step that is NaN before the first).
+* ``nav_lost``: airborne, the navigation filter's odometry older than its dead-reckoning
+  horizon (``nav.dead_reckoning_s``; the controller's ``nav_lost`` column, age in
+  ``odometry_age_s``). The in-process run ends there.
 * ``log_incomplete``: the log is empty or has fewer than ``(1 - LOG_MISSING_FRACTION)``
   of the expected samples.
 * ``contact_aborted``: one per contact guard trip (``contact_guard_trips``), at the trip's
@@ -441,6 +444,10 @@ class _Samples:
                     names.append(c)
                     bad |= nf
         first("non_finite", bad, lambda k: "non-finite " + ", ".join(names))
+        if "nav_lost" in self.log:
+            age = np.asarray(self.log["odometry_age_s"], dtype=float)
+            first("nav_lost", mr & np.asarray(self.log["nav_lost"], dtype=bool),
+                  lambda k: f"no odometry for {age[k]:.3f} s in flight (dead reckoning over) in {self._step_label(k)}")
         trips = self._trips()
         if trips is not None and trips.size:
             reasons = _guard_reasons()

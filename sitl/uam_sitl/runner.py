@@ -139,7 +139,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     k = 0
     tick = 0
     t_wall0 = time.perf_counter()
-    safety_stop = wall_stop = False
+    safety_stop = wall_stop = nav_stop = False
     max_wall = opts.max_wall_s
     while True:
         t = plant.t_s
@@ -170,6 +170,9 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 progress.update(t)
                 if _diverged(row["p_ned"], fc.p_ref_ned):
                     safety_stop = True
+                    break
+                if row["nav_lost"]:  # no failsafe module in process: end the run (metrics: nav_lost)
+                    nav_stop = True
                     break
                 if max_wall is not None and time.perf_counter() - t_wall0 > max_wall:
                     wall_stop = True
@@ -209,7 +212,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     a, b = fc.outer_div, fc.arm_div
     log_hz = cp.rates.inner_hz * (1.0 / a + 1.0 / b - 1.0 / math.lcm(a, b))
     metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics,
-                            sequencer_done=bool(ref is not None and ref.done and not safety_stop and not wall_stop),
+                            sequencer_done=bool(ref is not None and ref.done and not (safety_stop or wall_stop or nav_stop)),
                             log_hz=log_hz, figures=opts.write_figures, log=opts.write_log,
                             extra={"sequencer_warnings": yaw_warnings + list(seq.status().warnings)})
     out_dir = Path(opts.out_dir)

@@ -129,6 +129,7 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "ik_limited": fc.ik_limited,
         "nav_p_ned": _floats3(fc.nav.p_ned),
         "odometry_age_s": fc.nav.odometry_age_s(t_s),  # s; inf before the first odometry
+        "nav_lost": fc.airborne and fc.nav.lost(t_s),  # in flight, past the dead-reckoning horizon
     }
 
 
