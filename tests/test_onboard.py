@@ -340,8 +340,10 @@ def test_odometry_timeout_starts_a_failsafe_descent_and_lands(vp, cp, tmp_path):
     assert result.exit_code == EXIT_INCOMPLETE and not result.completed
     assert "landed and disarmed" in result.reason
     ev = {e.event: e for e in result.events}
-    # Last odometry at 1.996 s; the timeout (0.1 s of simulated time) trips at the first tick after 2.096 s.
-    assert ev["odometry_timeout"].t_s == pytest.approx(2.098, abs=1e-9)
+    # Last odometry at 1.996 s; the timeout (0.5 s of simulated time: failsafe.odometry_timeout,
+    # by default the navigation's dead-reckoning horizon nav.dead_reckoning_s) trips at the
+    # first tick after 2.496 s.
+    assert ev["odometry_timeout"].t_s == pytest.approx(2.498, abs=1e-9)
     assert "failsafe descent" in ev["odometry_timeout"].detail
     t_fs = ev["odometry_timeout"].t_s
     t_land = ev["failsafe_landed"].t_s
