@@ -203,3 +203,14 @@ def test_flight_controller_takes_the_biases_out_of_rate_and_specific_force(vehic
     assert fc.specific_force_frd[2] == pytest.approx(-G, abs=1e-3)
     st = fc.status()
     assert st.odometry_age_s == pytest.approx(39 * DT) and not st.nav_lost and st.nav_dropped == 0
+
+
+def test_history_lookup_with_uneven_intervals():
+    h = NavHistory(0.05, 0.002)
+    times = [0.0, 0.002, 0.004, 0.010, 0.011, 0.012, 0.013, 0.020, 0.022]  # a gap, a burst
+    for i, t in enumerate(times):
+        h.push((t, i))
+    for q in (0.0, 0.001, 0.004, 0.009, 0.0105, 0.012, 0.0135, 0.019, 0.021, 0.022):
+        want = max(i for i, t in enumerate(times) if t <= q)
+        assert h.at(q)[1] == want, q
+    assert h.at(-0.001) is None

@@ -28,7 +28,7 @@ class NavHistory:
             sets the capacity, ``ceil(history_s / sample_dt_s) + 2`` entries.
     """
 
-    __slots__ = ("history_s", "capacity", "_buf", "_head", "_n")
+    __slots__ = ("history_s", "capacity", "_buf", "_head", "_n", "_rate")
 
     def __init__(self, history_s: float, sample_dt_s: float):
         h, dt = float(history_s), float(sample_dt_s)
@@ -36,6 +36,7 @@ class NavHistory:
             raise ValueError(f"history_s and sample_dt_s must be finite and > 0, got {history_s!r}, {sample_dt_s!r}")
         self.history_s = h
         self.capacity = int(math.ceil(h / dt)) + 2
+        self._rate = 1.0 / dt
         self._buf: list = [None] * self.capacity
         self.clear()
 
@@ -80,11 +81,20 @@ class NavHistory:
             return newest
         if t_s < newest[0] - self.history_s:
             return None
-        for _ in range(n - 1):  # walk back from the newest: a delay is a few entries deep
-            i -= 1
-            if i < 0:
-                i = cap - 1
-            e = buf[i]
-            if e[0] <= t_s:
-                return e
-        return None
+        # Jump to where the nominal interval puts t_s, then step to the newest entry at or
+        # before it (entries are uneven only where an IMU sample was late or missing).
+        back = min(n - 1, int((newest[0] - t_s) * self._rate))
+        j = back
+        e = buf[(i - j) % cap]
+        while e[0] > t_s:
+            if j == n - 1:
+                return None
+            j += 1
+            e = buf[(i - j) % cap]
+        while j > 0:
+            nxt = buf[(i - j + 1) % cap]
+            if nxt[0] > t_s:
+                break
+            e = nxt
+            j -= 1
+        return e
