@@ -202,7 +202,7 @@ def test_flight_controller_takes_the_biases_out_of_rate_and_specific_force(vehic
     assert fc.omega_meas == [0.0, 0.0, 0.0]
     assert fc.specific_force_frd[2] == pytest.approx(-G, abs=1e-3)
     st = fc.status()
-    assert st.odometry_age_s == pytest.approx(39 * DT) and not st.nav_lost and st.nav_dropped == 0
+    assert st.odometry_age_s == pytest.approx(39 * DT) and not st.nav_lost and st.nav_dropped == 0  # IMU clock
 
 
 def test_history_lookup_with_uneven_intervals():
@@ -214,3 +214,16 @@ def test_history_lookup_with_uneven_intervals():
         want = max(i for i, t in enumerate(times) if t <= q)
         assert h.at(q)[1] == want, q
     assert h.at(-0.001) is None
+
+
+def test_switching_delay_compensation_back_on_starts_a_new_history():
+    nav = NavFilter(VIO, G, DT)
+    truth = Truth()
+    nav.correct_floats(0.0, truth.p(0).tolist(), truth.v(0).tolist(), truth.q(0).tolist(), [0.0] * 3, 0.0)
+    for i in range(50):
+        nav.predict_floats(i * DT, truth.w.tolist(), truth.specific_force_frd(i * DT).tolist())
+    nav.set_params(dataclasses.replace(VIO, delay_compensation=False))
+    nav.set_params(VIO)
+    assert len(nav.history) == 0
+    nav.correct_floats(0.05, truth.p(0.05).tolist(), truth.v(0.05).tolist(), truth.q(0.05).tolist(), [0.0] * 3, 0.1)
+    assert nav.dropped_old == 1  # no state stored for that time any more: not compared with a stale one

@@ -10,7 +10,9 @@ reception times. The action on a loss is a request to the
 timeout comes from :class:`~uam_fc.control.params.FailsafeParams` (``failsafe:`` of the
 controller configuration, also set from the ground station).
 
-* **Odometry timeout** (no odometry for ``odometry_timeout`` s after the start): in flight,
+* **Odometry timeout** (no odometry for ``odometry_timeout`` s after the start; loaded by
+  default as ``nav.dead_reckoning_s``, so the failsafe trips where the navigation filter's
+  IMU dead reckoning ends and a VIO dropout shorter than that is flown through): in flight,
   :class:`~uam_fc.commander.Descend` (land without position control: level, descending at
   the commander's ``land_speed`` from the estimate at the onset, the arm held; the
   navigation filter keeps propagating on the IMU). The failsafe is **latched until the end

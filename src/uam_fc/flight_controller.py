@@ -106,7 +106,7 @@ class FlightStatus:
     nav_q_wxyz: np.ndarray
     nav_gyro_bias_frd: np.ndarray  # rad/s, estimated
     nav_accel_bias_frd: np.ndarray  # m/s^2, estimated
-    odometry_age_s: float  # s from the newest fused odometry measurement to this tick
+    odometry_age_s: float  # s from the newest fused odometry measurement to the newest IMU sample
     nav_lost: bool  # in flight, odometry older than nav.dead_reckoning_s
     nav_dropped: int  # odometry samples dropped: older than the history or from the future
     rejected_samples: int  # non-finite odometry/IMU/arm samples dropped
@@ -756,8 +756,8 @@ class FlightController:
             nav_q_wxyz=np.array(nav.q_wxyz),
             nav_gyro_bias_frd=np.array(nav.gyro_bias_frd),
             nav_accel_bias_frd=np.array(nav.accel_bias_frd),
-            odometry_age_s=nav.odometry_age_s(float(self.t_last or 0.0)),
-            nav_lost=self.airborne and nav.lost(float(self.t_last or 0.0)),
+            odometry_age_s=nav.odometry_age_s(nav.t_s),  # on the samples' clock (real time: not t_s)
+            nav_lost=self.airborne and nav.lost(nav.t_s),
             nav_dropped=nav.dropped_old + nav.dropped_future,
             rejected_samples=self.rejected_samples,
             control_faults=self.control_faults,

@@ -128,8 +128,9 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "contact_gain_scale": fc.chatter.scale,
         "ik_limited": fc.ik_limited,
         "nav_p_ned": _floats3(fc.nav.p_ned),
-        "odometry_age_s": fc.nav.odometry_age_s(t_s),  # s; inf before the first odometry
-        "nav_lost": fc.airborne and fc.nav.lost(t_s),  # in flight, past the dead-reckoning horizon
+        # on the samples' clock (the controller's is another one in real time); inf before odometry
+        "odometry_age_s": fc.nav.odometry_age_s(fc.nav.t_s),
+        "nav_lost": fc.airborne and fc.nav.lost(fc.nav.t_s),  # in flight, past the dead-reckoning horizon
     }
 
 

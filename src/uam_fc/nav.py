@@ -174,6 +174,8 @@ class NavFilter:
         if not isinstance(params, NavParams):
             raise TypeError(f"params must be NavParams, got {type(params).__name__}")
         params = dataclasses.replace(params, odometry_rate=self.params.odometry_rate, history_s=self.params.history_s)
+        if params.delay_compensation != self._delay:
+            self.history.clear()  # entries from before a pause would stand for the present
         self._set_gains(params)
         self.params = params
         if not self._bias:
@@ -200,7 +202,10 @@ class NavFilter:
 
     # -- queries -------------------------------------------------------------------
     def odometry_age_s(self, now_s: float) -> float:
-        """Seconds from the newest fused odometry measurement to ``now_s`` (inf if none yet)."""
+        """Seconds from the newest fused odometry measurement to ``now_s`` (inf if none yet).
+        ``now_s`` on the samples' clock: the flight controller passes :attr:`t_s`, the newest
+        IMU sample's time (in real time its tick clock is another clock than the plant's
+        stamps; in lockstep and in process they differ by the IMU's latency)."""
         return math.inf if self._t_odo is None else now_s - self._t_odo
 
     def lost(self, now_s: float) -> bool:
@@ -272,7 +277,9 @@ class NavFilter:
     # -- correction ----------------------------------------------------------------
     def correct(self, odo: VehicleState, now_s: float | None = None) -> None:
         """Correct with one odometry sample (position, velocity, attitude in NED) measured at
-        ``odo.t_s``; ``now_s`` the caller's time (a sample measured after it is dropped)."""
+        ``odo.t_s``; ``now_s`` the caller's tick time (a sample measured after it is dropped;
+        in real time, where the tick clock is the monotonic clock, it is never behind the
+        plant's stamps)."""
         self.correct_floats(
             odo.t_s, _floats(odo.p_ned), _floats(odo.v_ned), _floats(odo.q_wxyz), _floats(odo.omega_frd), now_s
         )
