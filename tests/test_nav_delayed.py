@@ -227,3 +227,15 @@ def test_switching_delay_compensation_back_on_starts_a_new_history():
     assert len(nav.history) == 0
     nav.correct_floats(0.05, truth.p(0.05).tolist(), truth.v(0.05).tolist(), truth.q(0.05).tolist(), [0.0] * 3, 0.1)
     assert nav.dropped_old == 1  # no state stored for that time any more: not compared with a stale one
+
+
+def test_the_first_sample_after_a_dropout_does_not_replace_the_attitude():
+    """After 0.9 s without odometry the attitude moves as far towards one sample as after
+    two nominal intervals, not all the way (which would carry that sample's noise)."""
+    params = dataclasses.replace(VIO, attitude_tau=0.3)
+    nav = NavFilter(params, G, DT)
+    q0 = (1.0, 0.0, 0.0, 0.0)
+    nav.correct_floats(0.0, [0.0] * 3, [0.0] * 3, q0, [0.0] * 3, 0.0)
+    nav.correct_floats(0.9, [0.0] * 3, [0.0] * 3, (math.cos(0.005), math.sin(0.005), 0.0, 0.0), [0.0] * 3, 0.9)
+    roll = 2.0 * math.asin(nav.q_wxyz[1])
+    assert roll == pytest.approx(0.01 * (2.0 / 30.0) / 0.3, rel=1e-3)  # k = 2 dt_nominal / tau

@@ -15,7 +15,9 @@ predict costs a few microseconds:
   exactly the filter without biases). The bias correction is found in NED and rotated
   into FRD, where the bias lives;
 * attitude and gyro bias: a complementary filter with an integral term (Mahony's). The
-  attitude moves a fraction ``dt/attitude_tau`` of the way to the odometry; the gyro bias
+  attitude moves a fraction ``dt/attitude_tau`` of the way to the odometry (``dt`` the
+  interval since the previous sample, between ``1/odometry_rate`` and twice that: a sample
+  after a dropout gets no more weight than any other); the gyro bias
   integrates the body-frame error with the continuous steady-state Kalman bias gain
   ``k_i = gyro_bias_noise / (attitude_noise sqrt(dt_odo))`` of the model
   ``theta' = omega - b``, ``b' = w`` measured in ``theta``.
@@ -343,7 +345,10 @@ class NavFilter:
         ez = -mw * pz - mx * py + my * px + mz * pw
         if ew < 0.0:
             ex, ey, ez = -ex, -ey, -ez
-        dt_k = max(dt, self._min_dt_odo)
+        # The fraction of the nominal interval, at most twice it: after a dropout the
+        # gyro-propagated attitude is still good (bias estimated), and one noisy sample must
+        # not replace it (with the interval since the last sample, 0.9 s would snap to it).
+        dt_k = min(max(dt, self._min_dt_odo), 2.0 * self._min_dt_odo)
         k = min(1.0, dt_k / self.params.attitude_tau)
         dx, dy, dz = k * ex, k * ey, k * ez
         q = _left_small(self.q_wxyz, dx, dy, dz)
@@ -362,7 +367,7 @@ class NavFilter:
             self.accel_bias_frd = [ba[0] + bx, ba[1] + by, ba[2] + bz]
             # Gyro bias: b -= k_i dt e_body (angle = 2 x half-angle vector).
             gx, gy, gz = _rotate_inv(qm, ex, ey, ez)
-            c = 2.0 * self._ki * min(dt_k, 4.0 * self._min_dt_odo)
+            c = 2.0 * self._ki * dt_k
             bg = self.gyro_bias_frd
             self.gyro_bias_frd = [bg[0] - c * gx, bg[1] - c * gy, bg[2] - c * gz]
         if self._t_imu is None:
