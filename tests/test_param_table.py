@@ -51,7 +51,15 @@ ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
                    ("wrist_ft", "tare_max_spread"): ["WFT_TARE_SPREAD"],
                    ("wrist_ft", "track_rate"): ["WFT_TRK_RATE"],
                    ("wrist_ft", "track_max_rate"): ["WFT_TRK_MAXRATE"],
-                   ("wrist_ft", "track_max"): ["WFT_TRK_MAX"]}
+                   ("wrist_ft", "track_max"): ["WFT_TRK_MAX"],
+                   # issue 15: the navigation filter's late odometry, biases, dead reckoning
+                   ("nav", "delay_compensation"): ["NAVF_DELAY_COMP"],
+                   ("nav", "bias_estimation"): ["NAVF_BIAS_EST"],
+                   ("nav", "attitude_noise"): ["NAVF_ATT_NOISE"],
+                   ("nav", "gyro_bias_noise"): ["NAVF_GB_NOISE"],
+                   ("nav", "accel_bias_noise"): ["NAVF_AB_NOISE"],
+                   ("nav", "history_s"): ["NAVF_HIST_T"],
+                   ("nav", "dead_reckoning_s"): ["NAVF_DR_HORIZON"]}
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
 
