@@ -130,7 +130,8 @@ def test_every_numeric_field_is_a_parameter_unless_skipped(cp):
 def test_reboot_required_and_kinds():
     by = {d.name: d for d in PARAM_TABLE}
     reboot = {d.name for d in PARAM_TABLE if d.reboot_required}
-    assert reboot == {"RATE_INNER_HZ", "RATE_OUTER_HZ", "RATE_ARM_HZ", "TKF_BACKEND", "NAVF_ODOM_RATE"}
+    # NAVF_HIST_T sizes the navigation filter's state history (issue 15)
+    assert reboot == {"RATE_INNER_HZ", "RATE_OUTER_HZ", "RATE_ARM_HZ", "TKF_BACKEND", "NAVF_ODOM_RATE", "NAVF_HIST_T"}
     assert dict(by["TKF_BACKEND"].enum) == {0: "numpy", 1: "filterpy"}
     assert len(set(PARAM_TABLE)) == len(PARAM_TABLE)  # hashable
     for name in ("FEAT_TORQUE_EST", "FEAT_FORCE_EST", "FEAT_ARM_FF", "FEAT_CONTACT_FF", "POS_JUMP_COMP"):
