@@ -234,3 +234,24 @@ def test_bad_readings_are_still_caught_on_the_raw_value_and_teach_the_tare_nothi
         t += 0.002
     assert fc.rejected_samples == rejected + 300
     assert not fc.wrist_ft.status().tared
+
+
+def test_the_bias_is_tared_on_the_ground_and_kept_through_a_flight_without_contact(vehicle):
+    # Before take-off the controller zeroes the sensor (a flight with no contact step would
+    # otherwise feed the whole bias forward into both loops); it keeps that bias airborne.
+    fc = _fc(vehicle)
+    m = vehicle.arm.wrist.tool_mass
+    bias = (0.25, -0.3, 0.2)  # FRD = sensor axes rotated; only the reading's sum matters here
+    sp = Setpoints(ee=EndEffectorSetpoint(np.array((0.15, 0.0, -0.75)), np.zeros(3)))  # tool held, no plane
+    f = (bias[0], bias[1], m * G + bias[2])
+    for k in range(500):  # 1 s on the ground (the controller never leaves z = -1: not airborne)
+        _tick(fc, 0.002 * k, f, sp)
+    assert not fc.airborne and fc.wrist_ft.status().tared
+    # within 5 mN of the 0.45 N bias: the load's m_tool r'' follows the joint-acceleration
+    # reference of the arm's first move, while this test's joints stay where they are
+    np.testing.assert_allclose(fc.f_tip_frd_filt, 0.0, atol=5e-3)
+    fc.airborne = True  # taken off: no tare in flight without a contact step, the bias is kept
+    for k in range(500, 700):
+        _tick(fc, 0.002 * k, (f[0] + 0.5, f[1], f[2]), sp)  # a 0.5 N force on the tool in flight
+    assert not fc.wrist_ft.status().tared
+    np.testing.assert_allclose(fc.f_tip_frd_filt, (0.5, 0.0, 0.0), atol=5e-3)  # read, not tared away

@@ -56,6 +56,9 @@ from .model.arm import Arm, Unreachable
 from .model.mixer import Mixer
 from .nav import NavFilter
 
+#: The wrist sensor's tare "step" on the ground before take-off (contact steps count from 0).
+GROUND_TARE = -1
+
 __all__ = ["FlightController", "Setpoints", "ControlOutput", "FlightStatus"]
 
 
@@ -662,14 +665,17 @@ class FlightController:
 
     def _wrist_force(self, t_s: float, a: ArmState, fm: list, est, R, sp: Setpoints, dt: float) -> tuple:
         """The contact force from the raw wrist reading ``fm`` (FRD): less the tool load and the
-        sensor bias (:mod:`uam_fc.control.wrist_ft`), tared in free air while a contact step is
-        armed, the bias tracked along the normal from the I&I estimate while pressing."""
+        sensor bias (:mod:`uam_fc.control.wrist_ft`), tared on the ground before take-off (the
+        start-up zero: without it a flight with no contact step fed the whole bias forward) and
+        in free air while a contact step is armed, the bias tracked along the normal from the
+        I&I estimate while pressing."""
         pressing = sp.ee is not None and sp.contact is not None
+        step = sp.task.step if sp.task is not None else (None if self.airborne else GROUND_TARE)
         # d_hat is a force estimate with I&I on, or the PID baseline's integrator force
         estimate = self.airborne and (self.params.features.force_estimator or self._use_pid)
         return self.wrist_ft.update(
             t_s, fm, a.q, a.qdot, self.qddot_ref, est[3], self.specific_force_frd,
-            force_ok=not self._force_bad, step=None if sp.task is None else sp.task.step, pressing=pressing,
+            force_ok=not self._force_bad, step=step, pressing=pressing,
             in_contact=self._in_contact, d_hat_ned=self.d_hat_ned.tolist() if estimate else None, R_ned_frd=R,
             normal_ned=_floats(sp.contact.normal_ned) if pressing else None,
             f_ff_frd=self._f_tip_filt if (self._ff and self._contact_ff) else None,

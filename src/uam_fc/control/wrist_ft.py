@@ -33,7 +33,9 @@ sample and the IMU (a few ms; the load changes at the arm's pace); the accelerom
 (``m_tool b_a``: 2 mN at 0.05 m/s^2, and its constant part is tared away); the servo's lag
 behind ``qddot`` (``m r''`` is 15 mN RMS in all).
 
-Tare (``tare``). While a contact step is armed (its ``ContactTask``, from the approach on)
+Tare (``tare``). On the ground before take-off (the flight controller passes ``step`` -1
+there: the start-up zero, which a flight without contact steps keeps), and while a contact
+step is armed (its ``ContactTask``, from the approach on)
 and no plane is commanded, the force reading is good, every joint turns slower than
 ``tare_max_joint_speed`` and (once this step has a tare) no contact is detected, the
 residual ``R_frd_3^T (f_read - load_hat)`` (sensor frame) is averaged in blocks of

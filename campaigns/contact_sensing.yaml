@@ -1,0 +1,49 @@
+# Contact on any surface under the sensor suites (issue 15): the first 40 draws of
+# campaigns/contact_any_surface.yaml (the same vary block, the same seeds: draw i is the same
+# surface, path and force as there) under mocap, vio, vio without delay compensation, and
+# degraded. Seeds 10000.. are report seeds; tune on 0-999 only. The table: bench/sensing.py.
+name: contact_sensing
+description: contact_any_surface's first 40 draws under mocap, vio (delay compensation on/off) and degraded sensing
+base: ../config/missions/mission2.yaml
+runs: 40
+seed: 10000
+rank_by: ee_rms_error_m
+keep: none
+vary:
+  surface:
+    tilt_deg: {uniform: [0.0, 45.0]}
+    wall_fraction: 0.25                    # these runs are a vertical wall (tilt 90) instead
+    azimuth_deg: {uniform: [0.0, 360.0]}   # the direction the surface faces
+    offset: 0.0
+    stiffness: {loguniform: [1000.0, 20000.0]}   # N/m
+    damping: {uniform: [5.0, 50.0]}              # N s/m
+    friction: {uniform: [0.0, 0.6]}              # Coulomb
+  path:
+    segments: {integers: [2, 5]}
+    arc_fraction: 0.5
+    length: {uniform: [0.04, 0.2]}         # m, lines
+    turn_deg: {uniform: [-150.0, 150.0]}   # corner before a line
+    radius: {uniform: [0.03, 0.12]}        # m, arcs (tangent to the segment before)
+    arc_angle_deg: {uniform: [45.0, 300.0]}
+    margin: 0.03                           # m inside the patch
+    max_length: 1.5                        # m, the whole path (mission 2's is 1.43 m)
+    speed: {uniform: [0.03, 0.15]}         # m/s
+    force: {uniform: [0.5, 5.0]}           # N
+matrix:
+  sensing:
+    mocap: {set: {world.sensors: {preset: mocap}}}
+    vio:
+      set: &vio {world.sensors: {preset: vio},
+             controller.nav.odometry_rate: 30.0, controller.nav.position_noise: 0.003,
+             controller.nav.velocity_noise: 0.01, controller.nav.attitude_noise: 0.0052,
+             controller.nav.attitude_tau: 0.3, controller.nav.accel_noise: 0.08,
+             controller.nav.gyro_bias_noise: 0.0005, controller.nav.accel_bias_noise: 0.02,
+             controller.nav.dead_reckoning_s: 1.5}
+    vio_no_delay_comp: {set: {<<: *vio, controller.nav.delay_compensation: false}}
+    degraded:
+      set: {world.sensors: {preset: degraded},
+            controller.nav.odometry_rate: 20.0, controller.nav.position_noise: 0.005,
+            controller.nav.velocity_noise: 0.02, controller.nav.attitude_noise: 0.0087,
+            controller.nav.attitude_tau: 0.3, controller.nav.accel_noise: 0.1,
+            controller.nav.gyro_bias_noise: 0.001, controller.nav.accel_bias_noise: 0.04,
+            controller.nav.dead_reckoning_s: 2.0}
