@@ -409,11 +409,17 @@ def main() -> int:
     if args.no_readme or args.tuning:
         return 0
     _copy_figures(out_root, results)
+    return write_readme_block("results", text)
+
+
+def write_readme_block(name: str, text: str) -> int:
+    """Replace the text between README.md's ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``;
+    0, or 1 (and a message) when the markers are missing."""
     readme = ROOT / "README.md"
     body = readme.read_text()
-    a, b = "<!-- results:begin -->", "<!-- results:end -->"
+    a, b = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
     if a not in body or b not in body:
-        print("README.md has no results markers; tables not written", file=sys.stderr)
+        print(f"README.md has no {name} markers; text not written", file=sys.stderr)
         return 1
     pre, rest = body.split(a, 1)
     _, post = rest.split(b, 1)

@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "sitl"))
 
 from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
-from results import _finite, _mpm, _share  # noqa: E402 - bench/results.py, the README's other results
+from results import _finite, _mpm, _share, write_readme_block  # noqa: E402 - bench/results.py, the README's other results
 
 CAMPAIGNS = ("sensing", "odometry_latency", "contact_sensing")
 SUITES = ("mocap", "vio", "vio_no_delay_comp", "vio_no_bias_est", "vio_no_ft_handling", "degraded")
@@ -327,17 +327,7 @@ def main() -> int:
     print(text)
     if args.no_readme or args.tuning:
         return 0
-    readme = ROOT / "README.md"
-    body = readme.read_text()
-    a, b = "<!-- sensing:begin -->", "<!-- sensing:end -->"
-    if a not in body or b not in body:
-        print("README.md has no sensing markers; text not written", file=sys.stderr)
-        return 1
-    pre, rest = body.split(a, 1)
-    _, post = rest.split(b, 1)
-    readme.write_text(pre + a + "\n" + text + "\n" + b + post)
-    print("README.md updated")
-    return 0
+    return write_readme_block("sensing", text)
 
 
 if __name__ == "__main__":

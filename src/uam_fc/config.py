@@ -413,10 +413,7 @@ def vehicle_from_dict(data: Any, source: str = "<dict>") -> VehicleParams:
     for lk in a.sections("links", exact=3):
         lmass = lk.float("mass", gt=0.0)
         com = lk.vector("com", 3)
-        six = lk.vector("inertia", 6)
-        ixx, iyy, izz, ixy, ixz, iyz = six
-        inertia_i = _frozen(((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz)))
-        check_inertia(lk, "inertia", inertia_i)
+        inertia_i = _inertia6(lk, "inertia")
         lk.done()
         links.append(LinkParams(lmass, com, inertia_i))
     tool = a.vector("tool", 3)
@@ -429,10 +426,7 @@ def vehicle_from_dict(data: Any, source: str = "<dict>") -> VehicleParams:
             w.fail(f"must be less than links[2].mass ({links[2].mass:g} kg), which includes it, got {tool_mass:g}",
                    "tool_mass")
         tool_com = w.vector("tool_com", 3)
-        six = w.vector("tool_inertia", 6)
-        ixx, iyy, izz, ixy, ixz, iyz = six
-        tool_inertia = _frozen(((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz)))
-        check_inertia(w, "tool_inertia", tool_inertia)
+        tool_inertia = _inertia6(w, "tool_inertia")
         w.done()
         wrist = WristParams(sensor_position, tool_mass, tool_com, tool_inertia)
     a.done()
@@ -460,6 +454,14 @@ def vehicle_from_dict(data: Any, source: str = "<dict>") -> VehicleParams:
         gravity=gravity,
         source=source,
     )
+
+
+def _inertia6(r: Reader, key: str) -> np.ndarray:
+    """``key``: ``[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]`` (kg m^2) as a checked, frozen 3x3 matrix."""
+    ixx, iyy, izz, ixy, ixz, iyz = r.vector(key, 6)
+    inertia = _frozen(((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz)))
+    check_inertia(r, key, inertia)
+    return inertia
 
 
 def default_vehicle_path() -> Path:
