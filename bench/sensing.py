@@ -8,8 +8,8 @@ call only tabulates):
   sensor suites, and under ``vio`` with the navigation filter's delay compensation, its bias
   estimation, and the wrist sensor's handling switched off in turn (10 report seeds, paired);
 * ``campaigns/odometry_latency.yaml``: mission 2 under ``vio`` with the odometry latency swept
-  0-60 ms, delay compensation on and off (10 report seeds at each latency);
-* ``campaigns/contact_sensing.yaml``: the first 40 draws of the contact campaign under
+  0-60 ms in 15 ms steps, delay compensation on and off (10 report seeds at each latency);
+* ``campaigns/contact_sensing.yaml``: the first 30 draws of the contact campaign under
   ``mocap``, ``vio`` (delay compensation on and off) and ``degraded``;
 
 and rewrites the text between ``<!-- sensing:begin -->`` and ``<!-- sensing:end -->`` of

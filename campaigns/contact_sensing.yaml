@@ -1,11 +1,11 @@
-# Contact on any surface under the sensor suites (issue 15): the first 40 draws of
+# Contact on any surface under the sensor suites (issue 15): the first 30 draws of
 # campaigns/contact_any_surface.yaml (the same vary block, the same seeds: draw i is the same
 # surface, path and force as there) under mocap, vio, vio without delay compensation, and
 # degraded. Seeds 10000.. are report seeds; tune on 0-999 only. The table: bench/sensing.py.
 name: contact_sensing
-description: contact_any_surface's first 40 draws under mocap, vio (delay compensation on/off) and degraded sensing
+description: contact_any_surface's first 30 draws under mocap, vio (delay compensation on/off) and degraded sensing
 base: ../config/missions/mission2.yaml
-runs: 40
+runs: 30
 seed: 10000
 rank_by: ee_rms_error_m
 keep: none

@@ -1,5 +1,5 @@
 # EE and force RMS against odometry latency (issue 15): mission 2 under the `vio` sensor suite
-# with the odometry's latency swept from 0 to 60 ms (no jitter, so the axis is the latency), with
+# with the odometry's latency swept from 0 to 60 ms in 15 ms steps (no jitter, so the axis is the latency), with
 # the navigation filter's delay compensation on and off, over 10 report seeds (draw i flies plant
 # seed 10000 + i in every variant). Tune on seeds 0-999 only. The figure: bench/sensing.py.
 name: odometry_latency
@@ -11,23 +11,20 @@ ablation: full
 plant: ../config/plants/nominal.yaml
 keep: none
 matrix:
-  case:                # delay compensation on/off x odometry latency
-    on_0ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 0.0}, controller.nav.delay_compensation: true,
-             <<: &vionav {controller.nav.odometry_rate: 30.0, controller.nav.position_noise: 0.003,
-              controller.nav.velocity_noise: 0.01, controller.nav.attitude_noise: 0.0052,
-              controller.nav.attitude_tau: 0.3, controller.nav.accel_noise: 0.08,
-              controller.nav.gyro_bias_noise: 0.0005, controller.nav.accel_bias_noise: 0.02,
-              controller.nav.dead_reckoning_s: 1.5}}}
-    on_10ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 10.0}, controller.nav.delay_compensation: true, <<: *vionav}}
-    on_20ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 20.0}, controller.nav.delay_compensation: true, <<: *vionav}}
+  case:                # delay compensation on/off x odometry latency (ms)
+    on_0ms:
+      set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 0.0}, controller.nav.delay_compensation: true,
+            <<: &vionav {controller.nav.odometry_rate: 30.0, controller.nav.position_noise: 0.003,
+                  controller.nav.velocity_noise: 0.01, controller.nav.attitude_noise: 0.0052,
+                  controller.nav.attitude_tau: 0.3, controller.nav.accel_noise: 0.08,
+                  controller.nav.gyro_bias_noise: 0.0005, controller.nav.accel_bias_noise: 0.02,
+                  controller.nav.dead_reckoning_s: 1.5}}
+    on_15ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 15.0}, controller.nav.delay_compensation: true, <<: *vionav}}
     on_30ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 30.0}, controller.nav.delay_compensation: true, <<: *vionav}}
-    on_40ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 40.0}, controller.nav.delay_compensation: true, <<: *vionav}}
-    on_50ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 50.0}, controller.nav.delay_compensation: true, <<: *vionav}}
+    on_45ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 45.0}, controller.nav.delay_compensation: true, <<: *vionav}}
     on_60ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 60.0}, controller.nav.delay_compensation: true, <<: *vionav}}
     off_0ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 0.0}, controller.nav.delay_compensation: false, <<: *vionav}}
-    off_10ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 10.0}, controller.nav.delay_compensation: false, <<: *vionav}}
-    off_20ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 20.0}, controller.nav.delay_compensation: false, <<: *vionav}}
+    off_15ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 15.0}, controller.nav.delay_compensation: false, <<: *vionav}}
     off_30ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 30.0}, controller.nav.delay_compensation: false, <<: *vionav}}
-    off_40ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 40.0}, controller.nav.delay_compensation: false, <<: *vionav}}
-    off_50ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 50.0}, controller.nav.delay_compensation: false, <<: *vionav}}
+    off_45ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 45.0}, controller.nav.delay_compensation: false, <<: *vionav}}
     off_60ms: {set: {world.sensors: {preset: vio, odometry_jitter_ms: 0.0, odometry_latency_ms: 60.0}, controller.nav.delay_compensation: false, <<: *vionav}}

@@ -278,7 +278,7 @@ DOWN, FORWARD = (0.0, 0.0, 0.0), (0.0, -math.pi / 2, 0.0)  # arm straight down, 
 def test_tool_load_at_rest_is_the_tools_weight(q_arm):
     plant = _ft_plant()
     x = _level_state(q_arm)
-    f, tau, R3 = plant._wrist_truth(x, x, _I9, _I9, NO_WRENCH)
+    f, tau, R3 = plant._wrist_truth(x, x, _I9, _I9, NO_WRENCH, plant.dt)
     w = VP.arm.wrist
     np.testing.assert_allclose(f, (0.0, 0.0, w.tool_mass * G), rtol=0, atol=1e-12)
     R = np.array(R3).reshape(3, 3)
@@ -297,7 +297,7 @@ def test_tool_load_under_a_known_acceleration():
     wd = np.array((0.0, 3.0, -1.0))  # rad/s^2, from rest
     x0 = _level_state(FORWARD)
     x1 = _level_state(FORWARD, v=tuple(a * dt), w=tuple(wd * dt))
-    f, tau, R3 = plant._wrist_truth(x0, x1, _I9, _I9, NO_WRENCH)
+    f, tau, R3 = plant._wrist_truth(x0, x1, _I9, _I9, NO_WRENCH, dt)
     R = np.array(R3).reshape(3, 3)
     _, os = plant._tool_arm.frames(x1[13:16])
     r_c = os[2] + R @ w.tool_com  # tool CoM, FRD from the vehicle CoM
@@ -314,7 +314,7 @@ def test_without_tool_load_the_reading_is_the_environments_force_and_its_moment(
     plant = _ft_plant(force_tool_load=False)
     x = _level_state(FORWARD)
     wrench = dataclasses.replace(NO_WRENCH, force_tip_ned_n=(0.0, 0.0, -2.0), torque_tip_ned_nm=(0.0, 0.0, 0.1))
-    f, tau, R3 = plant._wrist_truth(x, x, _I9, _I9, wrench)
+    f, tau, R3 = plant._wrist_truth(x, x, _I9, _I9, wrench, plant.dt)
     np.testing.assert_allclose(f, (0.0, 0.0, -2.0), rtol=0, atol=1e-12)
     w, R = VP.arm.wrist, np.array(R3).reshape(3, 3)
     lever = R @ (np.asarray(VP.arm.tool) - w.sensor_position)  # sensor origin to the tool point
@@ -416,3 +416,19 @@ def test_a_vehicle_without_a_wrist_has_a_massless_tool():
     bare = dataclasses.replace(VP, arm=dataclasses.replace(VP.arm, wrist=None))
     arm, sensor = _wrist_model(bare, SensorConfig(force_tool_load=True))
     assert arm.params.links[2].mass == 0.0 and sensor == tuple(float(v) for v in VP.arm.tool)
+
+
+def test_the_wrist_reading_is_the_mean_over_its_sample_period():
+    # The accelerations come from the rates' change since the previous wrist sample: a jerk
+    # inside the period (a servo step at the arm command rate) is averaged, not sampled.
+    plant = _ft_plant()
+    h = 10 * plant.dt  # one 100 Hz arm period
+    a = np.array((1.0, -2.0, 0.5))
+    x0 = _level_state(FORWARD)
+    x1 = _level_state(FORWARD, v=tuple(a * h))
+    f_window, _, _ = plant._wrist_truth(x0, x1, _I9, _I9, NO_WRENCH, h)
+    f_step, _, _ = plant._wrist_truth(x0, x1, _I9, _I9, NO_WRENCH, plant.dt)  # as if it all happened in 1 ms
+    m = VP.arm.wrist.tool_mass
+    G_FRD = np.array((0.0, 0.0, G))
+    np.testing.assert_allclose(f_window, m * (G_FRD - a), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(f_step, m * (G_FRD - 10.0 * a), rtol=1e-9, atol=1e-12)

@@ -240,6 +240,7 @@ class Plant:
         # State and rotor thrusts at the start of the last step (None: no step yet), for
         # true_nonrotor_wrench(): kept as references, the read-out does the arithmetic.
         self._x_prev, self._thrust_prev = None, None
+        self._ft_prev = None  # (step, state) of the last wrist sample
 
     def _held_at(self, t: float) -> tuple:
         """Indices of the payloads held at time ``t`` (s)."""
@@ -443,7 +444,13 @@ class Plant:
         tau_ft = R3 = None
         if sensors.wrist_due(k):
             if self._tool_arm is not None:
-                f_tip_frd, tau_ft, R3 = self._wrist_truth(x, xn, R, Rn, wrench)
+                # the sensor's reading is the mean over its sample period (the boxcar of its
+                # decimation filter): the accelerations are the rates' differences since the
+                # last sample. An instant sample aliased the servos' jerks at the 100 Hz arm
+                # command rate into a steady 20-30 mN offset while the arm moved.
+                k0, x0 = self._ft_prev if self._ft_prev is not None else (k - 1, x)
+                self._ft_prev = (k, xn)
+                f_tip_frd, tau_ft, R3 = self._wrist_truth(x0, xn, R, Rn, wrench, (k - k0) * self.dt)
             else:
                 fx, fy, fz = wrench.force_tip_ned_n
                 f_tip_frd = (
@@ -455,7 +462,7 @@ class Plant:
         self._last = sensors.update(k, self._t, xs, sf, f_tip_frd, tau_ft, R3)
         return self._last
 
-    def _wrist_truth(self, x0, x1, R0, R1, wrench) -> tuple:
+    def _wrist_truth(self, x0, x1, R0, R1, wrench, h: float) -> tuple:
         """The true wrist F/T reading over the step from ``x0`` to ``x1`` (19 floats each, their
         R_ned_frd ``R0``, ``R1``) with the environment's ``wrench`` held over it:
         ``(f_frd, tau_frd or None, R_frd_3)``.
@@ -465,11 +472,12 @@ class Plant:
         ``I_c omega_dot + omega x I_c omega``; ``R_frd_3`` (row-major 9 floats) the sensor's axes.
         Computed by the RNEA of the plant's arm with links 1 and 2 massless and link 3 the tool
         alone (:attr:`_tool_arm`): the wrench it exerts on the vehicle is what crosses the wrist.
-        The base and joint motion are the accelerometer's: state at the step's end, rates'
-        finite differences over the step (``omega_dot``, ``qddot``, ``a``); the environment's
-        wrench is rotated into FRD at the step's start, as the force-only reading always was.
+        The base and joint motion: state at the step's end, rates' finite differences over the
+        ``h`` s since the previous wrist sample (``omega_dot``, ``qddot``, ``a``: the reading's
+        mean over its sample period, to first order); the environment's wrench is rotated into
+        FRD at the step's start (``R0``), as the force-only reading always was.
         """
-        inv_dt, g = 1.0 / self.dt, self._g
+        inv_dt, g = 1.0 / h, self._g
         ax = (x1[3] - x0[3]) * inv_dt
         ay = (x1[4] - x0[4]) * inv_dt
         az = (x1[5] - x0[5]) * inv_dt - g
