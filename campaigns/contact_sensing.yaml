@@ -1,9 +1,9 @@
 # Contact on any surface under the sensor suites (issue 15): the first 30 draws of
 # campaigns/contact_any_surface.yaml (the same vary block, the same seeds: draw i is the same
-# surface, path and force as there) under mocap, vio, vio without delay compensation, and
-# degraded. Seeds 10000.. are report seeds; tune on 0-999 only. The table: bench/sensing.py.
+# surface, path and force as there) under mocap, vio, vio without delay compensation, vio without bias
+# estimation, and degraded. Seeds 10000.. are report seeds; tune on 0-999 only. The table: bench/sensing.py.
 name: contact_sensing
-description: contact_any_surface's first 30 draws under mocap, vio (delay compensation on/off) and degraded sensing
+description: contact_any_surface's first 30 draws under mocap, vio (delay compensation or bias estimation off) and degraded sensing
 base: ../config/missions/mission2.yaml
 runs: 30
 seed: 10000
@@ -40,6 +40,7 @@ matrix:
              controller.nav.gyro_bias_noise: 0.0005, controller.nav.accel_bias_noise: 0.02,
              controller.nav.dead_reckoning_s: 1.5}
     vio_no_delay_comp: {set: {<<: *vio, controller.nav.delay_compensation: false}}
+    vio_no_bias_est: {set: {<<: *vio, controller.nav.bias_estimation: false}}
     degraded:
       set: {world.sensors: {preset: degraded},
             controller.nav.odometry_rate: 20.0, controller.nav.position_noise: 0.005,
