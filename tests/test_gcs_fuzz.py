@@ -297,7 +297,11 @@ def test_link_survives_a_fuzz_flood_and_the_loop_keeps_its_rate():
     assert s["rx_datagrams"] > 4000 and s["rx_frames"] > 2000, s
     for key in ("rx_bad", "rx_ignored", "rx_other_target", "param_refused", "param_unknown", "offboard_rejected"):
         assert s.get(key, 0) > 0, f"{key} did not rise: {s}"
-    assert s.get("rx_dropped_rate", 0) > 0, f"a {sent / flood_s:.0f}/s flood stayed within the 2000/s budget: {s}"
+    # The rate budget dropped what the link read beyond it - when the link read faster than its
+    # budget at all: on a starved machine (CI: 5799 datagrams in 3.2 s) the kernel drops the
+    # rest before the link reads it, and there is nothing for the budget to drop.
+    if s["rx_datagrams"] >= cfg.max_rx_frames_per_s * flood_s:
+        assert s.get("rx_dropped_rate", 0) > 0, f"a {sent / flood_s:.0f}/s flood stayed within the 2000/s budget: {s}"
     assert s["rx_datagrams"] <= cfg.max_rx_frames_per_s * (flood_s + 0.3) + cfg.max_rx_frames_per_s + 10, s
     # nothing the fuzz sent armed the vehicle or reached it as a parameter change
     kinds = {r.kind for r in loop.requests}

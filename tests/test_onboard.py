@@ -357,9 +357,12 @@ def test_odometry_timeout_starts_a_failsafe_descent_and_lands(vp, cp, tmp_path):
     rate = np.polyfit(t[sel], z[sel], 1)[0]
     assert sel.sum() > 20 and rate == pytest.approx(0.5, abs=0.1)
     assert z[-1] > -0.05
-    # Level while descending: tilt below 5 deg.
+    # Level while descending (airborne, above 5 cm): tilt below 5 deg. On the ground, until the
+    # land detector disarms, the vehicle rocks on the plant's ground contact with its arm below
+    # it (up to 11 deg since the failsafe trips at the 0.5 s navigation horizon, not 0.1 s);
+    # that is the ground model's business, not the descent's.
     tilt = np.degrees(2 * np.arcsin(np.clip(np.hypot(q[:, 1], q[:, 2]), 0, 1)))
-    assert np.max(tilt[t > t_fs]) < 5.0
+    assert np.max(tilt[(t > t_fs) & (z < -0.05)]) < 5.0
     # The last command disarmed the motors; the log shows the failsafe.
     assert plant.actuators[-1][2] is False and not np.any(plant.actuators[-1][1])
     log = result.log.arrays()

@@ -10,6 +10,8 @@ change behaviour unnoticed.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import numpy as np
@@ -96,7 +98,9 @@ class _ReferenceNav:
 
 def test_nav_filter_float_arithmetic_matches_the_numpy_formulation():
     rng = np.random.default_rng(7)
-    params = NavParams()
+    # the filter without what issue 15 added (bias estimation, late-odometry handling): the
+    # formulation this reference writes out
+    params = dataclasses.replace(NavParams(), bias_estimation=False, delay_compensation=False)
     nav = NavFilter(params, 9.81)
     ref = _ReferenceNav(params, 9.81, nav.K)
     q_true = quat_from_euler(0.1, -0.2, 0.7)
