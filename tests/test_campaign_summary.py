@@ -278,3 +278,21 @@ def test_campaign_figures_write_pngs(tmp_path):
                             "success_vs_world.wind.gust_std.png"])
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 1000
+
+
+def test_every_statistic_says_how_many_runs_it_is_over(tmp_path):
+    """``n`` beside median / p95 / max: the runs with a finite value of that metric, overall and
+    per variant, in summary.json and in both tables of summary.md."""
+    s = summarize(_campaign_rows(), criteria=[], rank_by="ee_rms_error_m", keep_worst=0, campaign={"name": "c"})
+    assert {m: st["n"] for m, st in s["metrics"].items()} == {"ee_rms_error_m": 4, "contact_force_rms_error_n": 2}
+    assert [v["metrics"]["ee_rms_error_m"]["n"] for v in s["variants"].values()] == [2, 2]  # error/timeout: none
+    assert [v["metrics"]["contact_force_rms_error_n"]["n"] for v in s["variants"].values()] == [1, 1]
+    write_summary(tmp_path, s)
+    md = (tmp_path / "summary.md").read_text()
+    assert "| metric | unit | n | median | p95 | max |" in md
+    assert "| `contact_force_rms_error_n` | N | 2 | 0.15 | 0.195 | 0.2 |" in md
+    assert "`ee_rms_error_m` median / p95 (n) [mm]" in md
+    assert "| 2.5 / 3.85 (2) |" in md and "| 2.5 / 2.95 (2) |" in md  # thesis [1, 4] mm, full [2, 3] mm
+    # the sequencer's JSON columns are no metrics
+    rows = [row(0, a_m=1.0, sequencer_warnings='["w"]', sequencer_failures="[]")]
+    assert metric_columns(rows) == ["a_m"]

@@ -14,7 +14,7 @@ import pyarrow.parquet as pq
 from uam_sitl.campaign.scenario import build_tasks
 from uam_sitl.campaign.spec import load_campaign
 from uam_sitl.campaign.store import ResultStore
-from uam_sitl.campaign.worker import ID_COLUMNS, NONDETERMINISTIC, run_task
+from uam_sitl.campaign.worker import ID_COLUMNS, NONDETERMINISTIC, metrics_row, run_task
 
 DATA = Path(__file__).resolve().parent / "data" / "campaign"
 
@@ -33,6 +33,7 @@ def test_a_run_that_raises_is_a_row_with_its_traceback():
     assert "Traceback" in row["error"] and "target_frd" in row["error"]
     assert row["failure_kinds"] == "exception"
     assert set(ID_COLUMNS) <= set(row)
+    assert row["sequencer_warnings"] == "[]" and row["sequencer_failures"] == "[]"  # no metrics, none known
 
 
 def test_a_run_past_its_wall_time_limit_is_a_timeout_row():
@@ -72,3 +73,22 @@ def test_rows_read_back_as_written(tmp_path):
     assert table[1]["x_m"] == 0.1 + 0.2 and table[0]["x_m"] is None
     assert table[0]["vary.k"] == 2.5 and table[1]["vary.k"] == 3.0  # one column type: float
     assert not list(tmp_path.glob(".*"))  # no temporary file left
+
+
+def test_the_row_holds_the_sequencer_warnings_and_failures(tmp_path):
+    """metrics.json's ``sequencer_warnings`` and ``sequencer_failures`` lists are JSON text in
+    the row (one string column each in runs.parquet), read back as they were."""
+    task = _task()
+    failure = {"kind": "contact_not_found", "t_s": 12.5, "step": 3,
+               "detail": "steps[3] (ee_path): no contact within 0.05 m past the commanded plane"}
+    warnings = [failure["detail"] + "; skipping the path and retracting", "steps[5] (goto): not within ..."]
+    metrics = {"completed": True, "sim_time_s": 20.0, "sequencer_warnings": warnings, "sequencer_failures": [failure]}
+    row = metrics_row(task, metrics, "ok", None, 1.0)
+    assert json.loads(row["sequencer_warnings"]) == warnings and json.loads(row["sequencer_failures"]) == [failure]
+    clean = dict(metrics_row(task, {"completed": True, "sim_time_s": 20.0}, "ok", None, 1.0), run=task.run + 1)
+    assert clean["sequencer_warnings"] == "[]" and clean["sequencer_failures"] == "[]"
+    store = ResultStore(tmp_path)
+    store.write_tables([row, clean])
+    table = pq.read_table(tmp_path / "runs.parquet").to_pylist()
+    assert json.loads(table[0]["sequencer_failures"]) == [failure]
+    assert json.loads(table[0]["sequencer_warnings"]) == warnings and table[1]["sequencer_failures"] == "[]"

@@ -114,12 +114,22 @@ def test_nominal_path_does_not_trip(nominal):
 
 
 def test_surface_that_stiffens_moderately_needs_no_trip(tmp_path, t_fault):
-    # 3000 -> 20000 N/m over 1 s, or 2.2x at once: the force loop (its gains cut while the
-    # force chatters) keeps the force; the guard has nothing to do
-    for i, change in enumerate(({"ramp_s": 1.0, "stiffness": 20000.0}, {"ramp_s": 0.0, "stiffness": 6600.0})):
-        (tmp_path / str(i)).mkdir()
-        run = _fly(tmp_path / str(i), _with(t_fault, changes=change))
-        assert run.metrics["failures"] == [] and run.metrics["contact_force_over_guard_n"] < -1.0, change
+    # 3000 -> 20000 N/m over 1 s: the force loop (its gains cut while the force chatters)
+    # keeps the force; the guard has nothing to do. Judged on the physics-rate peak the ramp
+    # keeps 1.00 N under the guard's limit: the check is the bound itself.
+    (tmp_path / "ramp").mkdir()
+    run = _fly(tmp_path / "ramp", _with(t_fault, changes={"ramp_s": 1.0, "stiffness": 20000.0}))
+    assert run.metrics["failures"] == [] and run.metrics["contact_force_over_guard_n"] < 0.0
+    # 2.2x at once: the force jumps with the stiffness at that instant, before any controller
+    # can act (2 N -> 4.4 N: past the metrics' 4 N limit on the physics steps right after it,
+    # which the 100 Hz rows never showed); the guard need not trip, and the true force stays
+    # within its limit + 1 N
+    (tmp_path / "step").mkdir()
+    run = _fly(tmp_path / "step", _with(t_fault, changes={"ramp_s": 0.0, "stiffness": 6600.0}))
+    m = run.metrics
+    assert [f["kind"] for f in m["failures"]] == ["force_limit"], m["failures"]
+    assert m["failures"][0]["t_s"] == pytest.approx(t_fault, abs=0.02)
+    assert m["contact_guard_trips"] == 0 and m["contact_force_over_guard_n"] <= 1.0
 
 
 def test_surface_that_stiffens_suddenly_trips(tmp_path, t_fault):

@@ -254,8 +254,11 @@ def test_diverged_at_half_a_metre():
     log["p_ned"][200:, 0] = 0.51
     log["p_ned"][250:, 0] = 0.9
     m = _metrics(log)
-    assert _kinds(m) == {"diverged": pytest.approx(2.0, abs=ulps(16, 2.0))}
-    assert "0.510 m > 0.5 m" in m["failures"][0]["detail"]
+    # 0.45 m is no divergence, but past the mission's tracking limit (0.15 m by default)
+    assert _kinds(m) == {"tracking_error": pytest.approx(1.5, abs=ulps(16, 2.0)),
+                         "diverged": pytest.approx(2.0, abs=ulps(16, 2.0))}
+    d = next(f for f in m["failures"] if f["kind"] == "diverged")
+    assert "0.510 m > 0.5 m" in d["detail"]
 
 
 def test_force_limit_depends_on_the_step():
@@ -278,20 +281,31 @@ def test_ee_error_limit_while_pressing_normal_removed():
     log["ee_tracking"][:] = True
     log["ee_ref_ned"] = np.tile((0.0, 0.0, -0.5), (80, 1))
     log["ee_ned"] = log["ee_ref_ned"].copy()
-    log["ee_ned"][5, 0] = 0.2  # 20 cm off during the approach: not pressing
     log["ee_ned"][30, 2] = -0.5 + 0.06  # 6 cm into the surface while in contact: the normal part is removed
     assert _metrics(log)["failures"] == []
     log["ee_ned"][40, 1] = 0.051  # 5.1 cm in-plane on the path
     assert _kinds(_metrics(log)) == {"ee_error_limit": pytest.approx(0.4, abs=ulps(16))}
+    log["ee_ned"][5, 0] = 0.2  # 20 cm off during the approach: no pressing limit, but a tracking error
+    assert _kinds(_metrics(log)) == {"tracking_error": pytest.approx(0.05, abs=ulps(16)),
+                                     "ee_error_limit": pytest.approx(0.4, abs=ulps(16))}
 
 
-def test_arm_unreachable_after_half_a_second_without_a_break():
-    log = _log(300)
-    log["ik_limited"][10:60] = True  # 0.10 .. 0.59 s
-    log["ik_limited"][100:140] = True
-    log["ik_limited"][141:190] = True  # a break at 1.40 s restarts the count: 0.39 s, then 0.48 s
-    assert _metrics(log)["failures"] == []
-    log["ik_limited"][200:262] = True  # from 2.00 s without a break: 0.5 s at 2.50, longer at 2.51
+def test_arm_unreachable_from_the_true_tool_after_half_a_second_without_a_break():
+    # the arm is told to hold the tool 0.4 m below the CoM (body-fixed); the controller's own
+    # belief (ik_limited) is not what is judged, the plant's tool is
+    log = _log(300, arm_ref_frd=np.tile((0.0, 0.0, 0.4), (300, 1)), q_wxyz=np.tile((1.0, 0.0, 0.0, 0.0), (300, 1)))
+    log["ik_limited"][:] = True
+    off = (0.0, 0.06, -0.6)  # 6 cm from the target (limit 5 cm)
+    log["ee_ned"][10:60] = off  # 0.10 .. 0.59 s
+    log["ee_ned"][100:140] = off
+    log["ee_ned"][141:190] = off  # a break at 1.40 s restarts the count: 0.39 s, then 0.48 s
+    m = _metrics(log)
+    assert m["failures"] == [] and m["tool_target_error_max_m"] == pytest.approx(0.06)
+    log["ee_ned"][200:262] = off  # from 2.00 s without a break: 0.5 s at 2.50, longer at 2.51
+    m = _metrics(log)
+    assert _kinds(m) == {"arm_unreachable": pytest.approx(2.51, abs=ulps(16, 4.0))}
+    # rotated 90 deg about down: the same NED tool is 6 cm off along the other body axis
+    log["q_wxyz"][:] = (np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4))
     assert _kinds(_metrics(log)) == {"arm_unreachable": pytest.approx(2.51, abs=ulps(16, 4.0))}
 
 
@@ -325,23 +339,28 @@ def test_non_finite_truth_and_every_failure_once_in_time_order():
     log["contact_force_n"][100] = 2.5
     log["contact_force_n"][290] = 3.0
     m = _metrics(log)
-    assert [f["kind"] for f in m["failures"]] == ["force_limit", "diverged", "non_finite"]
-    assert [f["t_s"] for f in m["failures"]] == pytest.approx([1.0, 2.0, 2.8], abs=ulps(16, 4.0))
-    assert "v_ned" in m["failures"][2]["detail"]
+    assert [f["kind"] for f in m["failures"]] == ["force_limit", "diverged", "tracking_error", "non_finite"]
+    assert [f["t_s"] for f in m["failures"]] == pytest.approx([1.0, 2.0, 2.0, 2.8], abs=ulps(16, 4.0))
+    assert "v_ned" in m["failures"][3]["detail"]
     assert json.dumps(m, allow_nan=False)  # JSON-ready: no NaN or inf leaks into metrics.json
 
 
 def test_log_missing_samples_is_incomplete():
     log = _log(300)
     keep = np.ones(300, dtype=bool)
-    keep[100:104] = False  # 4 of 300 missing (1.3 %)
+    keep[100:104] = False  # 4 of 300 missing (1.3 %), in one stretch
     short = {k: v[keep] for k, v in log.items()}
     m = compute_metrics(short, PLAN, WORLD, sim_time_s=3.0, log_hz=100.0)
     assert _kinds(m) == {"log_incomplete": pytest.approx(0.99, abs=ulps(16))}  # the gap after 0.99 s
-    assert m["failures"][0]["detail"] == "296 samples of 300 expected"
-    keep[102:104] = True  # 2 missing (0.7 %): complete enough
+    assert m["failures"][0]["detail"].startswith("a gap of 0.050 s between rows (> 2 periods of 0.0100 s); "
+                                                 "98.67 % of the log periods covered (< 99.5 %)")
+    keep[102:104] = True  # 2 missing in a row: 0.7 %, but a gap of three periods
     m = compute_metrics({k: v[keep] for k, v in log.items()}, PLAN, WORLD, sim_time_s=3.0, log_hz=100.0)
-    assert m["failures"] == [] and m["samples"] == 298 and m["samples_expected"] == 300.0
+    assert _kinds(m) == {"log_incomplete": pytest.approx(0.99, abs=ulps(16))}
+    keep[101] = True  # one row missing: a gap of two periods, 99.7 % covered
+    m = compute_metrics({k: v[keep] for k, v in log.items()}, PLAN, WORLD, sim_time_s=3.0, log_hz=100.0)
+    assert m["failures"] == [] and m["samples"] == 299 and m["samples_expected"] == 300.0
+    assert m["log_max_gap_s"] == pytest.approx(0.02) and m["log_period_coverage"] == pytest.approx(299 / 300)
 
 
 def test_an_empty_merged_log_is_a_failed_run_not_null_metrics(tmp_path):

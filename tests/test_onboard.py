@@ -35,6 +35,7 @@ from uam_fc.messages import ArmState
 from uam_fc.mission import load_mission
 from uam_fc.model.arm import Arm
 from uam_fc.onboard import EXIT_INCOMPLETE, EXIT_OK, EXIT_PLANT_LOST, Onboard, OnboardOptions, main
+from uam_fc.trajectory import SequencerFailure
 from uam_sitl.plant import Plant
 from uam_sitl.plant_log import plant_log_row
 from uam_sitl.world import World, load_world
@@ -324,6 +325,10 @@ def test_log_and_summary_are_written(hop_run):
     assert s["timing"]["scheduler"] is None
     assert s["log_rows"] == len(t)
     assert [e["event"] for e in s["events"]] == ["mission_started"]
+    assert s["sequencer_warnings"] == [] and s["sequencer_failures"] == []
+    # a task not done shows beside the warnings as its failure's dict
+    f = SequencerFailure("timeout", 2.5, 1, "steps[1] (goto): not within 0.05 m of [0.0, 0.0, -1.0] 10.0 s after ...")
+    assert dataclasses.replace(result, sequencer_failures=(f,)).summary()["sequencer_failures"] == [f.to_dict()]
 
 
 def test_two_lockstep_runs_give_identical_logs(hop_run, vp, cp, tmp_path):

@@ -64,7 +64,7 @@ def _plant_row_numpy(plant) -> dict:
 class _Ref:
     """The parts of a sequencer Reference the log reads."""
 
-    step_index, step_type, phase, ee, contact, ee_tracking = 0, "hold", "hold", None, None, False
+    step_index, step_type, phase, ee, contact, ee_tracking, arm_frd = 0, "hold", "hold", None, None, False, None
 
 
 def _contact_world():
@@ -92,7 +92,8 @@ def test_log_rows_equal_the_status_based_rows(vehicle):
                 row = fc_log_row(fc, _Ref, plant.t_s, out.actuators.motors)
                 ref_row = _status_row(fc, _Ref, plant.t_s, out.actuators.motors)
                 prow, ref_prow = plant_log_row(plant), _plant_row_numpy(plant)
-                fc_log.add({**{k2: row[k2] for k2 in ref_row}, **prow})
+                # the plant row's physics-rate extremes have no status-based twin (tests/test_physics_rate.py)
+                fc_log.add({**{k2: row[k2] for k2 in ref_row}, **{k2: prow[k2] for k2 in ref_prow}})
                 np_log.add({**ref_row, **ref_prow})
                 rows += 1
             meas = plant.step(out.actuators, out.arm)

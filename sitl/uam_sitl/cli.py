@@ -47,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)")
     ap.add_argument("--no-estimator", action="store_true", help="alias of --ablation pd")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--log-rate", type=float, default=None, metavar="HZ",
+                    help="rows per second of the merged log (default: one per controller log tick, 100 Hz); "
+                    "1000 logs every physics step, the controller's columns held from its last row")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument("--timeout", type=float, default=900.0, help="wall-time limit of a mavlink run, s")
     g = ap.add_argument_group("ground station (mavlink transport; docs/gcs.md)")
@@ -100,7 +103,7 @@ def main(argv=None) -> int:
             res = run_mission(args.mission, RunOptions(
                 transport="inproc", ablation=args.ablation, seed=args.seed, out_dir=out, engine=args.engine,
                 vehicle_path=args.vehicle, controller_path=args.controller, plant_path=args.plant, progress=not args.quiet,
-                write_figures=not args.no_figures))
+                write_figures=not args.no_figures, log_hz=args.log_rate))
             metrics, out_dir = res.metrics, res.out_dir
         else:
             from .sitl_run import run_sitl

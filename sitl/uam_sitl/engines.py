@@ -51,6 +51,10 @@ class Engine(Protocol):
         """Tool point relative to the vehicle CoM (NED, m) and tool velocity (NED, m/s) at
         the current state ``x`` (its :meth:`state_list`), ``R`` its ``R_ned_frd`` (9 floats)."""
 
+    def arm_points(self, x: list, R: tuple) -> tuple:
+        """The arm's frame origins 1..3 and the tool point at state ``x`` (``R`` its R_ned_frd),
+        each NED relative to the vehicle CoM (m): the ends of the link capsules."""
+
     def step(self, x: list, thrust_n: list, tau_nm: list, wrench: EnvironmentWrench) -> None:
         """Advance one step from the current state ``x`` with rotor thrusts (4, N), joint
         torques (3, N m) and the environment's wrench held over it."""
@@ -112,6 +116,10 @@ class MujocoEngine:
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
         self._xfrc, self._qfrc = d.xfrc_applied, d.qfrc_applied
         self._tool_xpos = d.site_xpos[self._tool]  # the tool site's row (a view, like the above)
+        links = [m.body(f"link{i + 1}").id for i in range(3)]
+        assert links == list(range(links[0], links[0] + 3)), "link bodies are consecutive in the MJCF"
+        self._link_xpos = d.xpos[links[0]:links[0] + 3]  # frames 1..3 (a view)
+        self._kin_x = None  # the state MuJoCo's kinematics were last computed at, until the next step
         self._qfrc_dirty = False
 
     @property
@@ -143,11 +151,24 @@ class MujocoEngine:
         mj, m, d = self._mj, self._mjm, self._mjd
         mj.mj_kinematics(m, d)
         mj.mj_comPos(m, d)
+        self._kin_x = x
         p = self._tool_xpos.tolist()
         mj.mj_jacSite(m, d, self._jacp, None, self._tool)
         # ndarray.dot: the same BLAS product as ``@`` without the matmul ufunc's overhead
         v = self._jacp.dot(self._qvel).tolist()
         return (p[0] - x[0], p[1] - x[1], p[2] - x[2]), (v[0], v[1], v[2])
+
+    def arm_points(self, x: list, R: tuple) -> tuple:
+        """From MuJoCo's own kinematics of the state (computed here unless the contact's tool
+        kinematics just did, at the same state)."""
+        if self._kin_x is not x:
+            self._mj.mj_kinematics(self._mjm, self._mjd)
+            self._kin_x = x
+        a = self._link_xpos.ravel().tolist()
+        p = self._tool_xpos.tolist()
+        px, py, pz = x[0], x[1], x[2]
+        return ((a[0] - px, a[1] - py, a[2] - pz), (a[3] - px, a[4] - py, a[5] - pz), (a[6] - px, a[7] - py, a[8] - pz),
+                (p[0] - px, p[1] - py, p[2] - pz))
 
     def set_payloads(self, held: tuple) -> None:
         held = tuple(held)
@@ -195,6 +216,7 @@ class MujocoEngine:
             qfrc[:] = 0.0
             self._qfrc_dirty = False
         mj.mj_step(m, d)
+        self._kin_x = None
 
 
 class Rk4Engine:
@@ -249,6 +271,12 @@ class Rk4Engine:
             x[5] + R[6] * ux + R[7] * uy + R[8] * uz,
         )
         return r, v
+
+    def arm_points(self, x: list, R: tuple) -> tuple:
+        """From the coupled model's own arm (its kinematic chain)."""
+        pts = self.model.arm.skeleton_tuple(x[13:16])
+        return tuple((R[0] * a + R[1] * b + R[2] * c, R[3] * a + R[4] * b + R[5] * c, R[6] * a + R[7] * b + R[8] * c)
+                     for a, b, c in pts)
 
     def step(self, x: list, thrust_n: list, tau_nm: list, wrench: EnvironmentWrench) -> None:
         x = self._x

@@ -148,6 +148,11 @@ __all__ = [
     "EE_ERROR_LIMIT_M",
     "ARM_UNREACHABLE_S",
     "LOG_MISSING_FRACTION",
+    "LOG_GAP_PERIODS",
+    "LOG_REPEAT_FRACTION",
+    "ARM_UNREACHABLE_M",
+    "TRACKING_POSITION_M",
+    "TRACKING_EE_M",
     "TORQUE_STEP_DELAY_S",
 ]
 
@@ -159,8 +164,13 @@ FORCE_LIMIT_FACTOR = 2.0  # contact limit: max(FACTOR * F, F + MARGIN) in an ee_
 FORCE_LIMIT_MARGIN_N = 2.0  # N
 FORCE_LIMIT_FREE_N = 2.0  # N: contact limit outside ee_path steps
 EE_ERROR_LIMIT_M = 0.05  # m: EE error while pressing
-ARM_UNREACHABLE_S = 0.5  # s: ik_limited longer than this without a break
-LOG_MISSING_FRACTION = 0.01  # a log missing more than this share of its samples is incomplete
+ARM_UNREACHABLE_S = 0.5  # s: ... for longer than this without a break is arm_unreachable
+LOG_MISSING_FRACTION = 0.005  # a log covering fewer than this share of its periods is incomplete
+LOG_GAP_PERIODS = 2.0  # a gap between two distinct plant times longer than this many log periods
+LOG_REPEAT_FRACTION = 0.05  # rows that repeat the plant time of the row before, beyond this share
+ARM_UNREACHABLE_M = 0.05  # m: the true tool this far from its commanded target ...
+TRACKING_POSITION_M = 0.15  # m: default tracking_error limit of the vehicle position (flying)
+TRACKING_EE_M = 0.03  # m: default tracking_error limit of the EE error outside pressing
 TORQUE_STEP_DELAY_S = 0.5  # s: torque_step_error_0p5s_nm is read this long after the step
 
 # Truth columns checked for non-finite values (those present; the plant may log more). Not the
@@ -169,7 +179,7 @@ _TRUTH_COLUMNS = ("p_ned", "v_ned", "q_wxyz", "omega_frd", "q_arm", "ee_ned", "c
                   "f_true_ned")
 _IMPACT_PHASES = ("approach", "contact", "press")
 _PHASE_KEYS = ("samples", "ee_rms_error_m", "ee_max_error_m", "pos_max_error_m", "contact_force_rms_error_n",
-               "contact_force_max_n")
+               "contact_force_max_n", "settle_max_deviation_m", "hold_max_deviation_m")
 _METRIC_KEYS = (
     "samples", "samples_expected", "pos_rms_error_m", "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m",
     "ee_normal_offset_max_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
@@ -177,6 +187,9 @@ _METRIC_KEYS = (
     "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm", "contact_impact_ratio", "contact_guard_trips",
     "contact_force_over_guard_n", "yaw_headroom_min", "yaw_limited_fraction", "yaw_given_up",
     "nav_pos_rms_error_m", "nav_pos_max_error_m", "contact_force_meas_rms_error_n",
+    "settle_max_deviation_m", "tool_target_error_max_m", "ground_clearance_min_m", "surface_clearance_min_m",
+    "forearm_clearance_min_m",
+    "log_max_gap_s", "log_repeat_fraction", "log_period_coverage",
 )
 # The controller's guard and yaw columns (module docstring); any may be missing from a log.
 GUARD_REASON, GUARD_MAX_FORCE = "guard_reason", "guard_max_force_n"
@@ -220,21 +233,27 @@ TORQUE_TRUTH, TORQUE_ESTIMATE = "tau_nonrotor_true_frd", "tau_est_total_frd"
 
 
 def compute_metrics(log: dict[str, np.ndarray], mission: MissionPlan, world: World, *, sim_time_s: float,
-                    log_hz: float) -> dict:
+                    log_hz: float, sequencer_failures=(), merge_report: dict | None = None) -> dict:
     """Metrics and failures (module docstring) of the merged log ``log`` of ``mission``
     flown in ``world`` for ``sim_time_s`` of simulated time, logged at ``log_hz`` rows per
-    second. Returns a JSON-ready dict (non-finite values as None)."""
+    second. ``sequencer_failures``: what the mission sequencer recorded as failed (dicts with
+    ``kind``, ``t_s``, ``step``, ``detail``: ``contact_not_found``, ``timeout``);
+    ``merge_report``: what :func:`uam_fc.flight_log.merge_logs` dropped (its rows count as
+    missing). Returns a JSON-ready dict (non-finite values as None)."""
     n = int(np.asarray(log["t"]).size) if "t" in log else 0
     expected = float(sim_time_s) * float(log_hz)
-    failures: list[dict] = []
-    if n < (1.0 - LOG_MISSING_FRACTION) * expected or n == 0:
-        failures.append(_log_incomplete(log, n, expected, log_hz))
+    failures: list[dict] = [dict(f) for f in sequencer_failures]
+    coverage, gap_at = log_coverage(np.asarray(log["t"], dtype=float) if n else np.zeros(0), sim_time_s, log_hz)
+    bad = _log_incomplete(coverage, gap_at, n, expected, log_hz, merge_report)
+    if bad is not None:
+        failures.append(bad)
     if n == 0:
         out = {k: None for k in _METRIC_KEYS}
         out.update(samples=0, samples_expected=expected, phases={}, failures=failures)
         return out
     m = _Samples(log, mission)
     out = {"samples": n, "samples_expected": expected}
+    out.update(coverage)
     out.update(m.position())
     out.update(m.end_effector())
     out.update(m.holds(world))
@@ -243,28 +262,77 @@ def compute_metrics(log: dict[str, np.ndarray], mission: MissionPlan, world: Wor
     out.update(m.guard())
     out.update(m.yaw())
     out.update(m.sensing())
+    out.update(m.truth_checks(world))
     out["phases"] = m.phases()
-    failures += m.failures(world)
+    from .failures import run_failures
+
+    failures = _dedupe(failures + run_failures(m, world))
     failures.sort(key=lambda f: f["t_s"])
     out["failures"] = failures
     return _clean(out)
 
 
-def _log_incomplete(log: dict, n: int, expected: float, log_hz: float) -> dict:
-    """The ``log_incomplete`` failure: ``t_s`` where the first stretch of samples is missing."""
-    detail = f"{n} samples of {expected:.0f} expected"
+def _dedupe(failures: list[dict]) -> list[dict]:
+    """One ``contact_not_found`` per step: the sequencer's (it knows the depth searched) over
+    the truth's for the same step."""
+    seen, out = set(), []
+    for f in sorted(failures, key=lambda f: f.get("source") == "truth"):
+        if f["kind"] == "contact_not_found":
+            key = f.get("step")
+            if key in seen:
+                continue
+            seen.add(key)
+        out.append({k: v for k, v in f.items() if k != "source"})
+    return out
+
+
+def log_coverage(t: np.ndarray, sim_time_s: float, log_hz: float) -> tuple[dict, float]:
+    """How much of the flight the rows cover, by time: ``log_max_gap_s`` (the longest stretch
+    between two distinct plant times), ``log_repeat_fraction`` (the share of rows whose plant
+    time repeats the row before) and ``log_period_coverage`` (the share of the log periods
+    from the first row's to the end of the flight, ``sim_time_s``, that hold a row: the rows
+    start with the mission's first reference); and the time (s) the longest gap starts at."""
+    hz = float(log_hz)
+    u = np.unique(t[np.isfinite(t)]) if t.size else t
+    if u.size == 0:
+        return {"log_max_gap_s": float(sim_time_s), "log_repeat_fraction": None, "log_period_coverage": 0.0}, 0.0
+    d = np.diff(u)
+    gap, gap_at = (float(np.max(d)), float(u[int(np.argmax(d))])) if d.size else (0.0, float(u[0]))
+    rep = float(np.mean(np.diff(t) == 0.0)) if t.size > 1 else 0.0
+    # a row at t covers the log period it is nearest to
+    idx = np.unique(np.floor(u * hz + 0.5 + 1e-6).astype(np.int64))
+    periods = max(1, int(np.floor((max(float(sim_time_s), float(u[-1])) - float(u[0])) * hz + 1e-6)), idx.size)
+    return {"log_max_gap_s": gap, "log_repeat_fraction": rep,
+            "log_period_coverage": min(1.0, idx.size / periods)}, gap_at
+
+
+def _log_incomplete(cov: dict, gap_at: float, n: int, expected: float, log_hz: float, merge_report: dict | None) -> dict | None:
+    """The ``log_incomplete`` failure, or None: an empty log, a gap between distinct plant
+    times over :data:`LOG_GAP_PERIODS` log periods, rows repeating one plant time beyond
+    :data:`LOG_REPEAT_FRACTION`, or fewer than ``1 - LOG_MISSING_FRACTION`` of the periods
+    covered. ``t_s``: where the first such stretch is (0 for an empty log)."""
+    dropped = int((merge_report or {}).get("dropped_fc_rows", 0) or 0)
+    tail = f"; the merge dropped {dropped} controller rows" if dropped else ""
     if n == 0:
-        return {"kind": "log_incomplete", "t_s": 0.0, "detail": "empty log: " + detail}
-    t = np.asarray(log["t"], dtype=float)
-    gap = 1.5 / log_hz
-    gaps = np.nonzero(np.diff(t) > gap)[0]
-    if t[0] > gap:
-        t_s = 0.0
-    elif gaps.size:
-        t_s = float(t[gaps[0]])
-    else:
-        t_s = float(t[-1])
-    return {"kind": "log_incomplete", "t_s": t_s, "detail": detail}
+        return {"kind": "log_incomplete", "t_s": 0.0, "detail": f"empty log: 0 samples of {expected:.0f} expected{tail}"}
+    why = []
+    period = 1.0 / float(log_hz)
+    if cov["log_max_gap_s"] > LOG_GAP_PERIODS * period + 1e-9:
+        why.append(f"a gap of {cov['log_max_gap_s']:.3f} s between rows (> {LOG_GAP_PERIODS:g} periods of {period:.4f} s)")
+    rep = cov["log_repeat_fraction"] or 0.0
+    if rep > LOG_REPEAT_FRACTION:
+        why.append(f"{100 * rep:.1f} % of the rows repeat one plant time (> {100 * LOG_REPEAT_FRACTION:g} %)")
+    if cov["log_period_coverage"] < 1.0 - LOG_MISSING_FRACTION:
+        why.append(f"{100 * cov['log_period_coverage']:.2f} % of the log periods covered "
+                   f"(< {100 * (1 - LOG_MISSING_FRACTION):g} %)")
+    if not why:
+        return None
+    return {"kind": "log_incomplete", "t_s": gap_at,
+            "detail": "; ".join(why) + f" ({n} samples of {expected:.0f} expected{tail})"}
+
+
+def _column(log: dict, name: str, fallback: np.ndarray) -> np.ndarray:
+    return np.asarray(log[name], dtype=float) if name in log else fallback
 
 
 class _Samples:
@@ -284,8 +352,16 @@ class _Samples:
         self.flying = self.airborne & (step_kind == 0)
         self.pos_err = np.linalg.norm(log["p_ned"] - log["p_ref_ned"], axis=1)
         self.force = np.asarray(log["contact_force_n"], dtype=float)
+        # the physics-rate extremes of each row's interval (the row's own value without them)
+        self.force_peak = _column(log, "force_peak_n", self.force)
+        self.force_peak_t = _column(log, "force_peak_t", t)
+        self.force_peak_t = np.where(np.isfinite(self.force_peak_t), self.force_peak_t, t)
+        steps_n = _column(log, "physics_steps", np.zeros(n))
+        fsum = _column(log, "force_sum_n", self.force)
+        self.force_mean = np.where(steps_n > 0, fsum / np.maximum(steps_n, 1.0), self.force)
         self.force_cmd = np.asarray(log["contact_force_cmd_n"], dtype=float)
         self.touching = self.force > CONTACT_FORCE_MIN_N
+        self.touched = self.force_peak > CONTACT_FORCE_MIN_N
         self.pressing = np.asarray(log["pressing"], dtype=bool) & self.mission_rows
         # EE error: 3-D, the normal part removed only where pressing and in contact.
         ee_ref = np.asarray(log["ee_ref_ned"], dtype=float)
@@ -298,18 +374,21 @@ class _Samples:
         e = np.where(self.normal_removed[:, None], e - e_n[:, None] * nrm, e)
         self.ee_err = np.linalg.norm(e, axis=1)
         self.e_n = e_n
+        self.tool_err, self.tool_cmd = self._tool_target_error()
         # Contact window and impact window, per ee_path step (touchdown of each).
         self.window = np.zeros(n, dtype=bool)
         self.impact = np.zeros(n, dtype=bool)
         self.impact_by_step: list[tuple[int, np.ndarray]] = []
+        self.untouched_steps: list[tuple[int, int]] = []  # (step, first row) of ee_path steps that never touch
         for i, s in enumerate(steps):
             if not isinstance(s, EePathStep):
                 continue
             rows = self.step == i
             if not rows.any():
                 continue
-            first = np.nonzero(rows & self.touching)[0]
+            first = np.nonzero(rows & self.touched)[0]
             if first.size == 0:
+                self.untouched_steps.append((i, int(np.nonzero(rows)[0][0])))
                 first = np.nonzero(rows & self.pressing)[0]
             if first.size == 0:
                 continue
@@ -319,6 +398,27 @@ class _Samples:
             self.impact |= impact
             self.impact_by_step.append((i, impact))
         self.has_window = bool(self.window.any())
+        ref = np.asarray(log["p_ref_ned"], dtype=float)
+        self.still_age = _stationary_age(t, ref)
+        self.settle_rows, self.hold_rows = _settle_and_hold(self.still_age, self.airborne & (step_kind == 0))
+
+    def _tool_target_error(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(error m, commanded)`` of the plant's true tool against the commanded tool target
+        on every row: the world-fixed reference (the EE error above) or the body-fixed one
+        (``arm_ref_frd``, against the true tool in the true body frame from the airframe point
+        the controller steers)."""
+        log, n = self.log, self.t.size
+        err = np.where(self.ee_ok, self.ee_err, np.nan)
+        if "arm_ref_frd" in log:
+            a = np.asarray(log["arm_ref_frd"], dtype=float)
+            ok = np.all(np.isfinite(a), axis=1) & self.mission_rows & ~self.ee_ok
+            if ok.any():
+                q = np.asarray(log["q_wxyz"], dtype=float)[ok]
+                d = np.asarray(log["ee_ned"], dtype=float)[ok] - np.asarray(log["p_ned"], dtype=float)[ok]
+                tool_frd = np.einsum("nji,nj->ni", _rotmats(q), d)  # R^T (tool - p)
+                err[ok] = np.linalg.norm(tool_frd - a[ok], axis=1)
+        cmd = np.isfinite(err)
+        return np.where(cmd, err, 0.0) if n else err, cmd
 
     # -- metrics -------------------------------------------------------------------------
     def position(self) -> dict:
@@ -333,29 +433,53 @@ class _Samples:
         }
 
     def holds(self, world: World) -> dict:
-        hold = self.airborne & _stationary(self.t, np.asarray(self.log["p_ref_ned"], dtype=float))
         starts = [d.t_start for d in world.disturbances]
         dist = None
         if starts:
             dist = _max(self.pos_err[self.mission_rows & (self.t >= min(starts))])
-        return {"hold_max_deviation_m": _max(self.pos_err[hold]), "disturbance_max_deviation_m": dist}
+        return {"hold_max_deviation_m": _max(self.pos_err[self.hold_rows]),
+                "settle_max_deviation_m": _max(self.pos_err[self.settle_rows]),
+                "disturbance_max_deviation_m": dist}
 
     def contact(self) -> dict:
         w = self.window
+        peak = self.force_peak
         if not self.has_window:
             return {"contact_force_rms_error_n": None, "contact_impact_peak_n": None,
-                    "contact_force_max_n": _max(self.force[self.mission_rows]), "contact_loss_fraction": None,
+                    "contact_force_max_n": _max(peak[self.mission_rows]), "contact_loss_fraction": None,
                     "contact_impact_ratio": None}
         lossy = w & (self.phase != "release")
-        ratios = [float(np.max(self.force[rows])) / self.mission.steps[i].force
+        ratios = [float(np.max(peak[rows])) / self.mission.steps[i].force
                   for i, rows in self.impact_by_step if rows.any() and self.mission.steps[i].force > 0.0]
         return {
-            "contact_force_rms_error_n": _rms(self.force[w] - self.force_cmd[w]),
-            "contact_impact_peak_n": _max(self.force[self.impact]),
-            "contact_force_max_n": _max(self.force[self.mission_rows]),
+            "contact_force_rms_error_n": _rms(self.force_mean[w] - self.force_cmd[w]),
+            "contact_impact_peak_n": _max(peak[self.impact]),
+            "contact_force_max_n": _max(peak[self.mission_rows]),
             "contact_loss_fraction": float(np.mean(~self.touching[lossy])) if lossy.any() else None,
             "contact_impact_ratio": max(ratios) if ratios else None,
         }
+
+    def truth_checks(self, world: World) -> dict:
+        """Clearances (over the rows the strikes are judged on) and the tool's worst error
+        against its commanded target."""
+        g = s = fa = None
+        if "ground_clearance_m" in self.log and world.ground is not None:
+            g = _max(-np.asarray(self.log["ground_clearance_m"], dtype=float)[self.strike_rows()])
+            g = None if g is None else -g
+        if "surface_clearance_m" in self.log and world.contact_planes:
+            s = _max(-np.asarray(self.log["surface_clearance_m"], dtype=float)[self.mission_rows])
+            s = None if s is None else -s
+        if "forearm_clearance_m" in self.log and world.contact_planes:
+            fa = _max(-np.asarray(self.log["forearm_clearance_m"], dtype=float)[self.mission_rows])
+            fa = None if fa is None else -fa
+        return {"ground_clearance_min_m": g, "surface_clearance_min_m": s, "forearm_clearance_min_m": fa,
+                "tool_target_error_max_m": _max(self.tool_err[self.tool_cmd])}
+
+    def strike_rows(self) -> np.ndarray:
+        """Mission rows after take-off (from the start for ``mission.start: air``), outside
+        takeoff and land steps: where touching the ground is a strike."""
+        took_off = np.maximum.accumulate(self.step_kind == 1) | (self.mission.start == "air")
+        return self.mission_rows & took_off & (self.step_kind == 0)
 
     def sensing(self) -> dict:
         log, air = self.log, self.airborne
@@ -378,7 +502,7 @@ class _Samples:
             step = float(err[k]) if k < self.t.size else None
         return {"torque_estimate_rmse_nm": _rms(err[self.airborne]), "torque_step_error_0p5s_nm": step}
 
-    def _trips(self) -> np.ndarray | None:
+    def trips(self) -> np.ndarray | None:
         """Row indices of the guard's trips (``guard_reason`` 0 -> non-zero; a non-finite
         code counts as 0), or None without the column."""
         if GUARD_REASON not in self.log:
@@ -389,12 +513,12 @@ class _Samples:
         return np.nonzero(on & ~np.concatenate(([False], on[:-1])))[0]
 
     def guard(self) -> dict:
-        trips = self._trips()
+        trips = self.trips()
         over = None
         if GUARD_MAX_FORCE in self.log:
             limit = np.asarray(self.log[GUARD_MAX_FORCE], dtype=float)
             rows = self.mission_rows & np.isfinite(limit)
-            over = _max(self.force[rows] - limit[rows])
+            over = _max(self.force_peak[rows] - limit[rows])
         return {"contact_guard_trips": None if trips is None else int(trips.size), "contact_force_over_guard_n": over}
 
     def yaw(self) -> dict:
@@ -422,88 +546,36 @@ class _Samples:
                 "ee_rms_error_m": _rms(self.ee_err[self.ee_ok & p]),
                 "ee_max_error_m": _max(self.ee_err[self.ee_ok & p]),
                 "pos_max_error_m": _max(self.pos_err[self.flying & p]),
-                "contact_force_rms_error_n": _rms(self.force[w] - self.force_cmd[w]),
-                "contact_force_max_n": _max(self.force[p]),
+                "contact_force_rms_error_n": _rms(self.force_mean[w] - self.force_cmd[w]),
+                "contact_force_max_n": _max(self.force_peak[p]),
+                "settle_max_deviation_m": _max(self.pos_err[self.settle_rows & p]),
+                "hold_max_deviation_m": _max(self.pos_err[self.hold_rows & p]),
             }
         return out
 
-    # -- failures ------------------------------------------------------------------------
-    def failures(self, world: World) -> list[dict]:
-        t, out = self.t, []
-
-        def first(kind: str, mask: np.ndarray, detail) -> None:
-            k = np.nonzero(mask)[0]
-            if k.size:
-                out.append({"kind": kind, "t_s": float(t[k[0]]), "detail": detail(int(k[0]))})
-
-        mr = self.mission_rows
-        first("diverged", mr & (self.pos_err > DIVERGED_M),
-              lambda k: f"|p - p_ref| = {self.pos_err[k]:.3f} m > {DIVERGED_M} m")
-        limit = self._force_limits()
-        first("force_limit", mr & (self.force > limit),
-              lambda k: f"normal force {self.force[k]:.2f} N > limit {limit[k]:.2f} N in {self._step_label(k)}")
-        first("ee_error_limit", self.pressing & self.ee_ok & (self.ee_err > EE_ERROR_LIMIT_M),
-              lambda k: f"EE error {self.ee_err[k]:.3f} m > {EE_ERROR_LIMIT_M} m while pressing in "
-                        f"{self._step_label(k)}")
-        k = _first_long_run(t, np.asarray(self.log["ik_limited"], dtype=bool) & mr, ARM_UNREACHABLE_S)
-        if k is not None:
-            out.append({"kind": "arm_unreachable", "t_s": float(t[k]),
-                        "detail": f"ik_limited for more than {ARM_UNREACHABLE_S} s in {self._step_label(k)}"})
-        if world.ground is not None:
-            z0 = world.ground.z_ned
-            took_off = np.maximum.accumulate(self.step_kind == 1) | (self.mission.start == "air")
-            eligible = mr & took_off & (self.step_kind == 0)
-            z_com, z_tool = self.log["p_ned"][:, 2], self.log["ee_ned"][:, 2]
-            first("ground_strike", eligible & ((z_com >= z0) | (z_tool >= z0)),
-                  lambda k: f"CoM z {z_com[k]:.3f} m, tool z {z_tool[k]:.3f} m, ground z {z0} m (NED) in "
-                            f"{self._step_label(k)}")
-        bad = np.zeros(t.size, dtype=bool)
-        names = []
-        for c in _TRUTH_COLUMNS:
-            if c in self.log:
-                a = np.asarray(self.log[c], dtype=float).reshape(t.size, -1)
-                nf = ~np.all(np.isfinite(a), axis=1)
-                if nf.any():
-                    names.append(c)
-                    bad |= nf
-        first("non_finite", bad, lambda k: "non-finite " + ", ".join(names))
-        if "nav_lost" in self.log:
-            age = np.asarray(self.log["odometry_age_s"], dtype=float)
-            first("nav_lost", mr & np.asarray(self.log["nav_lost"], dtype=bool),
-                  lambda k: f"no odometry for {age[k]:.3f} s in flight (dead reckoning over) in {self._step_label(k)}")
-        trips = self._trips()
-        if trips is not None and trips.size:
-            reasons = _guard_reasons()
-            codes = np.asarray(self.log[GUARD_REASON], dtype=float)
-            for k in trips.tolist():
-                c = int(codes[k])
-                reason = reasons[c] if 0 < c < len(reasons) else f"code {c}"
-                out.append({"kind": "contact_aborted", "t_s": float(t[k]), "reason": reason,
-                            "detail": f"guard tripped ({reason}) at t = {t[k]:.2f} s in {self._step_label(k)}"})
-        return out
-
-    def _force_limits(self) -> np.ndarray:
-        steps = self.mission.steps
-        per_step = np.array([
-            max(FORCE_LIMIT_FACTOR * s.force, s.force + FORCE_LIMIT_MARGIN_N) if isinstance(s, EePathStep)
-            else FORCE_LIMIT_FREE_N
-            for s in steps
-        ] + [FORCE_LIMIT_FREE_N])  # the last entry: rows outside the mission (index -1)
-        return per_step[np.where(self.step >= 0, np.minimum(self.step, len(steps) - 1), len(steps))]
-
-    def _step_label(self, k: int) -> str:
+    def step_label(self, k: int) -> str:
         i = int(self.step[k])
         if 0 <= i < len(self.mission.steps):
             return f"steps[{i}] ({self.mission.steps[i].type}, phase {self.phase[k]})"
         return f"phase {self.phase[k]}"
 
 
-def _stationary(t: np.ndarray, p_ref: np.ndarray) -> np.ndarray:
-    """Samples at which ``p_ref`` has stayed within :data:`HOLD_STILL_M` of its value at the
-    start of the current stretch for at least :data:`HOLD_MIN_S` (a plain loop: metrics run
-    once per run, on a few thousand rows)."""
+def _rotmats(q: np.ndarray) -> np.ndarray:
+    """R_ned_frd (n, 3, 3) of unit quaternions ``q`` (n, 4) ``[w, x, y, z]``."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1),
+    ], axis=1)
+
+
+def _stationary_age(t: np.ndarray, p_ref: np.ndarray) -> np.ndarray:
+    """Per sample, how long (s) ``p_ref`` has stayed within :data:`HOLD_STILL_M` of its value
+    at the start of the current stretch (0 where it moved; NaN where not finite). A plain
+    loop: metrics run once per run, on a few thousand rows."""
     n = t.size
-    out = np.zeros(n, dtype=bool)
+    out = np.full(n, np.nan)
     if n == 0:
         return out
     rows = p_ref.tolist()
@@ -516,20 +588,22 @@ def _stationary(t: np.ndarray, p_ref: np.ndarray) -> np.ndarray:
         d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
         if not d0 * d0 + d1 * d1 + d2 * d2 < lim2:  # moved (or not finite): a new stretch starts here
             a0, a1, a2, t0 = x0, x1, x2, times[k]
-        # 1 ns: sample times are sums of float periods
-        out[k] = times[k] - t0 >= HOLD_MIN_S - 1e-9 and math.isfinite(x0 + x1 + x2)
+        if math.isfinite(x0 + x1 + x2):
+            out[k] = times[k] - t0
     return out
 
 
-def _first_long_run(t: np.ndarray, flag: np.ndarray, min_s: float) -> int | None:
-    """Index of the first sample at which ``flag`` has been true without a break for longer
-    than ``min_s`` (measured from the first sample of the run), or None."""
-    if not flag.any():
-        return None
-    idx = np.nonzero(flag)[0]
-    breaks = np.nonzero(np.diff(idx) > 1)[0] + 1
-    starts = np.concatenate(([0], breaks))
-    lengths = np.diff(np.concatenate((starts, [idx.size])))
-    run_start = np.repeat(idx[starts], lengths)
-    long = np.nonzero(t[idx] - t[run_start] > min_s)[0]
-    return int(idx[long[0]]) if long.size else None
+def _settle_and_hold(age: np.ndarray, eligible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(settle, hold)`` rows among ``eligible``: a stationary stretch that lasts at least
+    :data:`HOLD_MIN_S` is scored for its first :data:`HOLD_MIN_S` as the settling (from the
+    hold's start, the goto's arrival) and from then on as the hold."""
+    ok = np.isfinite(age)
+    a = np.where(ok, age, 0.0)
+    hold = ok & (a >= HOLD_MIN_S - 1e-9)  # 1 ns: sample times are sums of float periods
+    # a stretch's rows: from its start (age 0) to its last row; it qualifies if any row holds
+    starts = np.concatenate(([True], a[1:] <= a[:-1])) | ~ok
+    sid = np.cumsum(starts)
+    qualifies = np.zeros(int(sid[-1]) + 1 if sid.size else 1, dtype=bool)
+    np.logical_or.at(qualifies, sid[hold], True)
+    settle = ok & ~hold & qualifies[sid]
+    return settle & eligible, hold & eligible

@@ -44,6 +44,12 @@ import numpy as np
 from uam_fc.config import VehicleParams
 from uam_fc.geometry import rotmat_to_quat, rpy_to_rotmat
 
+# The vehicle's visual geoms, which the plant's clearance checks use as well
+# (:mod:`uam_sitl.extremes`): the frame box's half sizes, the rotor hubs' and the links' radii (m).
+FRAME_HALF_M = (0.12, 0.12, 0.02)
+ROTOR_HUB_RADIUS_M = 0.02
+LINK_RADIUS_M = 0.008
+
 __all__ = ["build_mjcf", "MjcfError", "ACTUATOR_SERVO0", "ACTUATOR_THRUST0"]
 
 #: ``data.ctrl`` index of the first joint servo actuator.
@@ -181,9 +187,9 @@ def build_mjcf(
     out('    <body name="vehicle" pos="0 0 0">')
     out('      <freejoint name="root"/>')
     out(f'      <inertial pos="0 0 0" mass="{_f(vp.mass)}" fullinertia="{_fullinertia(vp.inertia)}"/>')
-    out('      <geom name="frame" type="box" size="0.12 0.12 0.02"/>')
+    out(f'      <geom name="frame" type="box" size="{FRAME_HALF_M[0]} {FRAME_HALF_M[1]} {FRAME_HALF_M[2]}"/>')
     for i, rotor in enumerate(vp.rotors):
-        out(f'      <site name="rotor{i + 1}" pos="{_vec(rotor.position_frd)}" size="0.02"/>')
+        out(f'      <site name="rotor{i + 1}" pos="{_vec(rotor.position_frd)}" size="{ROTOR_HUB_RADIUS_M}"/>')
     R0 = np.asarray(rpy_to_rotmat(arm.mount_rpy), dtype=float)
     p0 = np.asarray(arm.mount_position, dtype=float)
     out(f'      <site name="mount" {_pose_attrs(R0, p0)} size="0.01"/>')
@@ -214,7 +220,7 @@ def build_mjcf(
         else:
             end = np.asarray(arm.tool, dtype=float)
         if float(np.linalg.norm(end)) > 1e-6:
-            out(f'{indent}  <geom name="link{i + 1}_geom" type="capsule" size="0.008" fromto="0 0 0 {_vec(end)}"/>')
+            out(f'{indent}  <geom name="link{i + 1}_geom" type="capsule" size="{LINK_RADIUS_M}" fromto="0 0 0 {_vec(end)}"/>')
         else:
             out(f'{indent}  <geom name="link{i + 1}_geom" type="sphere" size="0.015"/>')
         if i == len(arm.joints) - 1:

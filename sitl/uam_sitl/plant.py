@@ -52,6 +52,7 @@ from uam_fc.model.mixer import Mixer
 from .actuators import Motors, Servos
 from .engines import ENGINES, make_engine
 from .environment import NO_WRENCH, ZERO3, Environment
+from .extremes import StepExtremes
 from .sensors import Measurements, SensorSuite
 from .vehicle_truth import plant_vehicle
 from .world import World
@@ -139,7 +140,9 @@ class Plant:
     :class:`~uam_sitl.world.World` (default: ground at z = 0, nothing else); ``engine``: one
     of :data:`~uam_sitl.engines.ENGINES` (``"mujoco"`` or ``"rk4"``); ``seed``: sensor noise
     seed; ``dt`` (s): step, 1 ms by default; ``mujoco_integrator``: MuJoCo's integrator
-    (``"RK4"``, or ``"implicitfast"`` / ``"Euler"`` for speed at some accuracy cost).
+    (``"RK4"``, or ``"implicitfast"`` / ``"Euler"`` for speed at some accuracy cost);
+    ``extremes``: track the per-step extremes (:mod:`uam_sitl.extremes`; off only to time
+    their cost).
 
     Use: ``meas = plant.step(actuator_cmd_or_None, arm_cmd_or_None)`` once per ``dt``;
     ``meas`` (also ``plant.sensors_due()``) is a :class:`~uam_sitl.sensors.Measurements`
@@ -160,6 +163,7 @@ class Plant:
         *,
         dt: float = 1e-3,
         mujoco_integrator: str = "RK4",
+        extremes: bool = True,
     ):
         if engine not in ENGINES:
             raise PlantError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
@@ -188,6 +192,10 @@ class Plant:
         self._engine = make_engine(engine, tvp, self.model, self.dt, mujoco_integrator, world.payloads)
         # The tool's largest distance from the vehicle CoM bounds where it can touch a plane.
         self._environment = Environment(tvp, world, self.model.arm.reach_bound, self._engine.tool_kinematics)
+        arm = self.model.arm
+        wrist_reach = arm.reach_bound - float(np.linalg.norm(tvp.arm.tool))
+        self._extremes = StepExtremes(tvp, world, arm.reach_bound, wrist_reach, self._engine.arm_points) \
+            if extremes else None
         # Payload schedule as floats: (t_grasp, t_release or inf) per payload.
         self._payload_times = tuple((p.t_grasp, math.inf if p.t_release is None else p.t_release)
                                     for p in world.payloads)
@@ -241,6 +249,8 @@ class Plant:
         # true_nonrotor_wrench(): kept as references, the read-out does the arithmetic.
         self._x_prev, self._thrust_prev = None, None
         self._ft_prev = None  # (step, state) of the last wrist sample
+        if self._extremes is not None:
+            self._extremes.reset()
 
     def _held_at(self, t: float) -> tuple:
         """Indices of the payloads held at time ``t`` (s)."""
@@ -382,6 +392,12 @@ class Plant:
         fz = m * ((x1[5] - x0[5]) * inv_dt - self._g) + thrust * ez
         return (tx, ty, tz), (fx, fy, fz)
 
+    def take_extremes(self) -> dict:
+        """The extremes of the physics steps since the last call (:mod:`uam_sitl.extremes`:
+        force peak and its time, force sum and step count, ground and surface clearances,
+        non-finite flag), then a new interval. Empty without ``extremes``."""
+        return {} if self._extremes is None else self._extremes.take()
+
     def status(self) -> PlantStatus:
         return PlantStatus(
             self._t, self._k, self._motors.rejected, self._servos.rejected, self._motors.armed,
@@ -420,6 +436,9 @@ class Plant:
         R = self._Rl
         self._wrench = wrench = self._environment.wrench(t, x, R)
         self._wrench_t, self._wrench_R = t, R
+        ext = self._extremes
+        if ext is not None:
+            ext.observe(t, x, R, wrench.contact_normal_force_n)
         v0 = x[3], x[4], x[5]
         self._x_prev, self._thrust_prev = x, f
         self._engine.step(x, f, tau, wrench)
@@ -428,6 +447,8 @@ class Plant:
         # -- sensors ---------------------------------------------------------------------
         self._xl = xn = self._engine.state_list()
         self._Rl = Rn = rotmat9(xn[6], xn[7], xn[8], xn[9])
+        if ext is not None:
+            ext.check_finite(xn, wrench.contact_normal_force_n)
         k, sensors = self._k, self._sensors
         # The accelerometer's and the wrist sensor's inputs, only on steps they sample.
         sf = f_tip_frd = None

@@ -21,13 +21,17 @@ def plant_log_row(plant) -> dict:
     NaN on the row before the first step). ``payload_held``: a payload was attached over
     that step.
 
+    The row also carries the extremes of the physics steps since the previous row
+    (:meth:`Plant.take_extremes`, :mod:`uam_sitl.extremes`): calling this starts a new
+    interval, so one logger calls it once per row.
+
     Built from the plant's float read-outs (``state_tuple`` and friends): vectors go in as
     tuples, which ``ColumnLog.arrays`` stacks into the same float arrays as numpy rows would,
     without a dozen small arrays per row."""
     x = plant.airframe_state_tuple()
     _, f_tip, _, t_frd, _, _, fn, in_contact, _, _ = plant.true_disturbance_tuple()
     tau_nonrotor, f_nonrotor = plant.true_nonrotor_wrench_tuple()
-    return {
+    row = {
         "t": plant.t_s,
         "p_ned": x[0:3],  # the airframe point the controller's reference refers to
         "p_com_ned": plant.state_tuple()[0:3],  # the true body CoM (differs by com_offset_frd)
@@ -44,3 +48,5 @@ def plant_log_row(plant) -> dict:
         "f_nonrotor_true_ned": f_nonrotor,
         "payload_held": plant.payload_held,
     }
+    row.update(plant.take_extremes())
+    return row

@@ -653,6 +653,7 @@ class PlantConfig:
     log_path: Path | None
     summary_path: Path | None
     mission_source: str | None
+    log_hz: float = 100.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -695,7 +696,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                     help="wait this long for the controller on each link (default 10)")
     ap.add_argument("--max-time", type=float, default=None, metavar="S", help="stop at this simulated time")
-    ap.add_argument("--log", type=Path, default=None, metavar="PATH", help="truth log (npz, 100 Hz)")
+    ap.add_argument("--log", type=Path, default=None, metavar="PATH", help="truth log (npz, --log-hz rows per second)")
+    ap.add_argument("--log-hz", type=float, default=100.0, metavar="HZ",
+                    help="truth log rows per second of simulated time, dividing the 1 kHz step (default "
+                    "%(default)g; 1000: every physics step). Each row carries the extremes of the steps since "
+                    "the row before, whatever the rate")
     ap.add_argument("--summary", type=Path, default=None, metavar="PATH", help="summary JSON")
     ap.add_argument("--tlog", type=Path, default=None, metavar="PATH",
                     help="MAVLink .tlog of the vehicle link (tlog= of the URI)")
@@ -757,6 +762,7 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
         log_path=args.log,
         summary_path=args.summary,
         mission_source=source,
+        log_hz=float(args.log_hz),
     )
 
 
@@ -804,6 +810,7 @@ def main(argv=None) -> int:
                 max_time_s=cfg.max_time_s,
                 log_path=cfg.log_path,
                 summary_path=cfg.summary_path,
+                log_hz=cfg.log_hz,
             )  # fmt: skip
         except (ConfigError, ValueError, LinkError, OSError) as exc:
             print(f"uam-plant: {exc}", file=sys.stderr, flush=True)

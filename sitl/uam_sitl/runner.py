@@ -47,6 +47,9 @@ class RunOptions:
     write_log: bool = True  # log.npz (metrics.json is always written)
     max_time_s: float | None = None  # stop early (tests); the run then does not complete
     max_wall_s: float | None = None  # wall-time limit (campaigns); a run stopped by it has wall_time_limit true
+    # rows per second of the log; None: one per controller tick that reads setpoints (100 Hz). A rate
+    # above that (1000: every physics step) logs plant rows on its grid, the controller's columns held.
+    log_hz: float | None = None
 
 
 @dataclass(frozen=True)
@@ -99,6 +102,14 @@ def _diverged(p_ned, p_ref_ned) -> bool:
     return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) > 2.0
 
 
+def _steps_per_row(log_hz: float, dt: float) -> int:
+    """Physics steps per log row at ``log_hz`` (it must divide the physics rate)."""
+    div = round(1.0 / (float(log_hz) * dt))
+    if not (math.isfinite(log_hz) and log_hz > 0 and div >= 1 and abs(div * dt * log_hz - 1.0) < 1e-6):
+        raise ValueError(f"log rate {log_hz!r} Hz must divide the physics rate {1.0 / dt:g} Hz")
+    return div
+
+
 def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> RunResult:
     mf: MissionFile = load_mission(mission_path)
     vehicle_path = opts.vehicle_path or mf.mission.vehicle_path or default_vehicle_path()
@@ -128,6 +139,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     if opts.max_time_s is not None:
         t_limit = min(t_limit, opts.max_time_s)
     fc_div = max(1, round(1.0 / (cp.rates.inner_hz * plant.dt)))
+    row_div = None if opts.log_hz is None else _steps_per_row(opts.log_hz, plant.dt)
+    fc_row = None  # the controller's columns of the last logged tick, held on the plant's rows between
     progress = _Progress(duration, opts.progress)
     log = ColumnLog()
 
@@ -165,8 +178,12 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             # outer-loop tick after the first odometry): before that its p_ref is not one.
             if (due or ref.done) and fc.t_outer is not None:
                 row = fc_log_row(fc, ref, t, out.actuators.motors)
-                row.update(plant_log_row(plant))
-                log.add(row)
+                if row_div is None:
+                    row.update(plant_log_row(plant))
+                    log.add(row)
+                else:
+                    fc_row = row
+                    row = dict(row, p_ned=plant.airframe_state_tuple()[0:3])
                 progress.update(t)
                 if _diverged(row["p_ned"], fc.p_ref_ned):
                     safety_stop = True
@@ -184,6 +201,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
         else:
             # Between controller ticks the plant holds the last commands (zero-order hold).
             act = arm_cmd = None
+        if row_div is not None and fc_row is not None and k % row_div == 0:
+            log.add({**fc_row, **plant_log_row(plant)})
         meas = plant.step(act, arm_cmd)
         if meas.odometry is not None:
             odo = meas.odometry
@@ -211,9 +230,13 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     # One row per tick that reads setpoints (outer or arm loop) and the last one.
     a, b = fc.outer_div, fc.arm_div
     log_hz = cp.rates.inner_hz * (1.0 / a + 1.0 / b - 1.0 / math.lcm(a, b))
+    if row_div is not None:
+        log_hz = 1.0 / (row_div * plant.dt)
+    status = seq.status()
     metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics,
                             sequencer_done=bool(ref is not None and ref.done and not (safety_stop or wall_stop or nav_stop)),
                             log_hz=log_hz, figures=opts.write_figures, log=opts.write_log,
-                            extra={"sequencer_warnings": yaw_warnings + list(seq.status().warnings)})
+                            extra={"sequencer_warnings": yaw_warnings + list(status.warnings)},
+                            sequencer_failures=[f.to_dict() for f in getattr(status, "failures", ())])
     out_dir = Path(opts.out_dir)
     return RunResult(metrics, out_dir, arrays)

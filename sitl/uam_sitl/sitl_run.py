@@ -17,6 +17,7 @@ from uam_fc.mission_check import check_contact_yaw, check_mission_arm
 from uam_fc.onboard.cli import build_parser as fc_parser
 
 from .cli import fc_args, plant_args
+from .extremes import EXTREME_COLUMNS
 from .launch import ChildSet, LaunchError, free_port, launch
 from .outputs import write_outputs
 from .sensor_delay import lockstep_arm_lag_s
@@ -27,6 +28,7 @@ __all__ = ["run_sitl", "run_idle"]
 
 def run_sitl(args, out: Path) -> tuple[dict, Path]:
     mf = load_mission(args.mission)
+    log_rate = getattr(args, "log_rate", None)
     plant_path = getattr(args, "plant", None)
     world = load_world(args.mission, plant_path)
     vp = load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line
@@ -45,14 +47,20 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         arm_state_rate_hz=world.sensors.arm_rate_hz, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
         arm_state_delay_s=0.0 if args.realtime else lockstep_arm_lag_s(
             world.sensors.arm_latency_ms, world.sensors.arm_jitter_ms, world.sensors.arm_rate_hz, 1e-3),
-        extra_plant_args=plant_args(args), plant_path=plant_path,
+        extra_plant_args=plant_args(args) + ([] if log_rate is None else ["--log-hz", repr(float(log_rate))]),
+        plant_path=plant_path,
     )
     wall = time.perf_counter() - t0
     fc_log = dict(np.load(res["fc_log"]))
     plant_log = dict(np.load(res["plant_log"]))
     # Each controller row joins the plant's truth at the plant time it computed from
     # (t_plant), in lockstep and in real time alike.
-    arrays = merge_logs(fc_log, plant_log)
+    # The plant's per-step extremes are folded over the plant rows no controller row joined.
+    # A plant logging faster than the controller (--log-rate) gives one row per plant row.
+    fc_hz = float(fc_parser().get_default("log_hz"))
+    per_plant = log_rate is not None and log_rate > fc_hz
+    merge_report: dict = {}
+    arrays = merge_logs(fc_log, plant_log, extremes=EXTREME_COLUMNS, per_plant_row=per_plant, report=merge_report)
     fs, ps = res["fc_summary"], res["plant_summary"]
     sim_time = float(ps.get("sim_time_s", 0.0))
     # As --transport inproc does, the real-time factor is taken over the simulation loop:
@@ -85,7 +93,8 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     }
     # uam-fc logs at its default --log-hz (launch does not set it).
     metrics = write_outputs(arrays, mf, world, out, head, sequencer_done=bool(fs.get("completed")) and res["fc_exit"] == 0,
-                            log_hz=float(fc_parser().get_default("log_hz")), figures=not args.no_figures, extra=extra)
+                            log_hz=float(log_rate) if per_plant else fc_hz, figures=not args.no_figures, extra=extra,
+                            sequencer_failures=fs.get("sequencer_failures", []), merge_report=merge_report)
     return metrics, out
 
 

@@ -309,6 +309,7 @@ class Commander:
         self.mission_current = 0  # item seq the mission is at (MISSION_CURRENT)
         self.mission_done = False
         self.warnings: list[str] = []
+        self.failures: list = []  # SequencerFailure of the plans flown, beside their warnings
         self._plan = mission
         self._step_seq = step_seq
         self._first_step = 0  # plan step 0 is this step of the mission (MISSION_START p1)
@@ -348,6 +349,10 @@ class Commander:
     def live_warnings(self) -> list[str]:
         """Warnings of the plan being flown (steps that timed out ...)."""
         return list(self._seq.status().warnings) if self._seq is not None else []
+
+    def live_failures(self) -> list:
+        """Failures (:class:`~uam_fc.trajectory.SequencerFailure`) of the plan being flown."""
+        return list(self._seq.status().failures) if self._seq is not None else []
 
     @property
     def mission_total(self) -> int:
@@ -682,6 +687,7 @@ class Commander:
             for w in st.warnings:
                 if w not in self.warnings:
                     self.warnings.append(w)
+            self.failures += [f for f in st.failures if f not in self.failures]
             hold = PositionSetpoint(np.array(ref.vehicle.p_ned, dtype=float), _ZERO3, _ZERO3, float(ref.vehicle.yaw))
             self._seq = None
             if mode is Mode.MISSION:

@@ -103,6 +103,8 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "ee_ref_ned": np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else _NAN3,
         "ee_est_ned": _floats3(fc.ee_est_ned),
         "ee_tracking": bool(ref.ee_tracking),
+        # the body-fixed tool target (FRD from the vehicle CoM) when the arm has one, else NaN
+        "arm_ref_frd": _floats3(ref.arm_frd.p_frd) if ref.arm_frd is not None else _NAN3,
         "contact_step": ref.step_type == "ee_path",
         "contact_normal_ned": np.asarray(contact.normal_ned, dtype=float) if contact is not None else _DOWN_UP,
         "pressing": phase in PRESSING_PHASES and contact is not None,
@@ -145,21 +147,50 @@ def _floats3(v) -> tuple:
 
 
 def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
-               plant_period_s: float | None = None) -> dict[str, np.ndarray]:
+               plant_period_s: float | None = None, *, extremes: dict[str, str] | None = None,
+               per_plant_row: bool = False, report: dict | None = None) -> dict[str, np.ndarray]:
     """Join each controller row to the plant's truth at the same plant time.
 
     Each row of ``fc_log`` is joined to the plant row nearest its ``t_plant`` (its ``t``
     when the log has no ``t_plant`` column), if that row lies within half the plant log
     period ``plant_period_s`` (default: the median spacing of ``plant_log["t"]``); rows
-    without such a plant row are dropped (the caller counts them). The result has every
-    plant column, so ``t`` is the plant row's time (the truth's clock, on which
-    disturbances and the world are scheduled), every other controller column, and
-    ``t_fc``: the controller's own ``t``. In lockstep ``t == t_fc == t_plant``; in real
-    time several controller rows may join one plant row (the controller saw no newer
-    sample), and each counts as a sample.
+    without such a plant row are dropped and counted. The result has every plant column, so
+    ``t`` is the plant row's time (the truth's clock, on which disturbances and the world are
+    scheduled), every other controller column, and ``t_fc``: the controller's own ``t``. In
+    lockstep ``t == t_fc == t_plant``; in real time several controller rows may join one
+    plant row (the controller saw no newer sample), and each counts as a sample.
+
+    ``extremes``: plant columns that hold an extreme over the physics steps since the plant's
+    previous row, with how they combine (``"max"``, ``"min"``, ``"sum"``, ``"any"``, or
+    ``"argmax:COL"`` / ``"argmin:COL"``: the value on the row where ``COL`` is extreme). A
+    joined row carries them combined over every plant row since the previous joined one, so a
+    peak on a plant row that no controller row joined is not lost.
+
+    ``per_plant_row``: one row per plant row instead (a plant logged faster than the
+    controller), each with the controller columns of the last controller row at or before it.
+
+    ``report`` (a dict, filled in): ``fc_rows``, ``plant_rows``, ``dropped_fc_rows`` (no plant
+    row near their time), ``unjoined_plant_rows`` (no controller row joined them; their
+    extremes are folded into the next joined row), ``repeated_plant_rows`` (joined rows whose
+    plant row the previous joined row had already).
     """
     tb = np.asarray(plant_log["t"], dtype=float)
     ta = np.asarray(fc_log["t_plant"] if "t_plant" in fc_log else fc_log["t"], dtype=float)
+    if per_plant_row:
+        ok = np.isfinite(ta)
+        ia_all = np.nonzero(ok)[0]
+        k = np.searchsorted(ta[ia_all], tb + 1e-9, side="right") - 1
+        keep = k >= 0
+        ib = np.nonzero(keep)[0]
+        ia = ia_all[k[keep]]
+        out = {key: np.asarray(v)[ia] for key, v in fc_log.items() if key != "t"}
+        out["t_fc"] = np.asarray(fc_log["t"], dtype=float)[ia]
+        for key, v in plant_log.items():
+            out[key] = np.asarray(v)[ib]
+        if report is not None:
+            report.update(fc_rows=int(ta.size), plant_rows=int(tb.size), dropped_fc_rows=0,
+                          unjoined_plant_rows=int(tb.size - ib.size), repeated_plant_rows=0)
+        return out
     if tb.size == 0 or ta.size == 0:
         ia = ib = np.zeros(0, dtype=int)
     else:
@@ -173,8 +204,60 @@ def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
         ok = np.isfinite(ta) & (np.abs(tb[idx] - ta) <= half)
         ia = np.nonzero(ok)[0]
         ib = idx[ok]
-    out = {k: np.asarray(v)[ia] for k, v in fc_log.items() if k != "t"}
+    out = {key: np.asarray(v)[ia] for key, v in fc_log.items() if key != "t"}
     out["t_fc"] = np.asarray(fc_log["t"], dtype=float)[ia]
-    for k, v in plant_log.items():
-        out[k] = np.asarray(v)[ib]
+    for key, v in plant_log.items():
+        out[key] = np.asarray(v)[ib]
+    if extremes and ib.size:
+        _fold_extremes(out, plant_log, ib, extremes)
+    if report is not None:
+        report.update(fc_rows=int(ta.size), plant_rows=int(tb.size), dropped_fc_rows=int(ta.size - ia.size),
+                      unjoined_plant_rows=int(tb.size - np.unique(ib).size),
+                      repeated_plant_rows=int(np.count_nonzero(np.diff(ib) == 0)) if ib.size > 1 else 0)
     return out
+
+
+def _fold_extremes(out: dict, plant_log: dict, ib: np.ndarray, extremes: dict[str, str]) -> None:
+    """Combine the extreme columns over the plant rows between joined rows (see merge_logs):
+    plant rows ``(u[j-1], u[j]]`` fold into the joined row ``u[j]``, those before the first
+    into the first, those after the last into the last. A plant row joined twice carries its
+    interval once, on the first of its joined rows."""
+    n = np.asarray(plant_log["t"]).size
+    u, first = np.unique(ib, return_index=True)
+    starts = np.concatenate(([0], u[:-1] + 1))
+    ends = np.concatenate((u[:-1] + 1, [n]))  # the last joined row takes everything after it
+    seg = np.repeat(np.arange(u.size), ends - starts)
+    for col, how in extremes.items():
+        if col not in plant_log:
+            continue
+        v = np.asarray(plant_log[col])
+        if how.startswith(("argmax:", "argmin:")):
+            continue
+        vf = v.astype(float)
+        if how == "max":
+            r = np.full(u.size, -np.inf)
+            np.maximum.at(r, seg, vf)
+        elif how == "min":
+            r = np.full(u.size, np.inf)
+            np.minimum.at(r, seg, vf)
+        elif how == "sum":
+            r = np.zeros(u.size)
+            np.add.at(r, seg, vf)
+        elif how == "any":
+            r = np.zeros(u.size, dtype=bool)
+            np.logical_or.at(r, seg, v.astype(bool))
+        else:
+            raise ValueError(f"unknown extreme {how!r} for {col}")
+        for col2, how2 in extremes.items():  # the value where this column is extreme
+            if how2 in (f"argmax:{col}", f"argmin:{col}") and col2 in plant_log:
+                w = np.asarray(plant_log[col2])
+                order = np.lexsort((vf if how2.startswith("argmin") else -vf, seg))
+                firsts = order[np.searchsorted(seg[order], np.arange(u.size))]
+                out[col2] = w[firsts][np.searchsorted(u, ib)].astype(w.dtype)
+        val = r[np.searchsorted(u, ib)]
+        # a repeated join carries the interval on its first row only (the extreme stays; sums are not counted twice)
+        if how == "sum":
+            once = np.zeros(ib.size, dtype=bool)
+            once[first] = True
+            val = np.where(once, val, 0.0)
+        out[col] = val.astype(v.dtype) if v.dtype != bool else val

@@ -32,6 +32,10 @@ Decisions (documented in the README as well):
   at the end effector's position when the step starts (projected onto the plane), so only
   relative coordinates are allowed; the path's shape is thus always known at load and zero
   length lines / zero radius arcs are rejected here.
+* No task is skipped in silence: a ``tolerance`` wait (takeoff, goto, land) or an ``ee_path``
+  settle that times out is a ``timeout`` failure of the run
+  (:class:`uam_fc.trajectory.SequencerFailure`) unless the step says ``on_timeout: continue``
+  (then a warning only); an approach that finds no surface is always one (``contact_not_found``).
 * Not checked here: whether the arm can reach a target or a plane, which needs the vehicle.
   Body-fixed ``arm_move`` targets are checked against the vehicle's arm once both are loaded
   (:func:`uam_fc.mission_check.check_mission_arm`); world-fixed ones are the controller's job.
@@ -72,6 +76,7 @@ __all__ = [
     "read_plane",
     "DEFAULTS",
     "ON_ABORT",
+    "ON_TIMEOUT",
 ]
 
 # Defaults of optional keys (also listed in config/missions/README.md).
@@ -81,7 +86,10 @@ DEFAULTS = {
     "land.speed": 0.3,  # m/s, peak speed
     "vehicle.accel": 1.0,  # m/s^2, peak acceleration of takeoff/goto/land profiles
     "goto.yaw_rate": 0.5,  # rad/s, peak yaw rate
+    "tracking_error_limit.position": 0.15,  # m, vehicle position error while flying
+    "tracking_error_limit.ee": 0.03,  # m, tool error against a world-fixed reference outside pressing
     "settle.timeout": 10.0,  # s, wait for `tolerance` at most this long
+    "settle.on_timeout": "fail",  # a tolerance wait or ee_path settle that times out fails the run, or "continue"
     "arm_move.speed": 0.1,  # m/s, peak tool speed
     "arm_move.accel": 0.5,  # m/s^2, peak tool acceleration
     "ee_path.approach_speed": 0.02,  # m/s
@@ -98,6 +106,7 @@ DEFAULTS = {
 }
 
 ON_ABORT = ("continue", "hold", "land")  # ee_path.on_abort choices
+ON_TIMEOUT = ("fail", "continue")  # on_timeout choices (takeoff, goto, land, ee_path)
 
 # Numerical thresholds of the validation.
 _MIN_NORM = 1e-6  # normals / axes shorter than this are rejected (zero normal)
@@ -224,7 +233,8 @@ Segment = Union[LineSegment, ArcSegment]
 class TakeoffStep:
     """Climb ``altitude`` (m, > 0) above the position the vehicle is at (NED z decreases by it),
     keeping north, east and yaw. Min-jerk profile: ``duration`` (s) if given, else from the peak
-    ``speed`` (m/s) and peak ``accel`` (m/s^2). ``tolerance`` (m) or None: see GotoStep."""
+    ``speed`` (m/s) and peak ``accel`` (m/s^2). ``tolerance`` (m) or None, ``timeout``,
+    ``on_timeout``: see GotoStep."""
 
     type: ClassVar[str] = "takeoff"
     altitude: float
@@ -233,6 +243,7 @@ class TakeoffStep:
     accel: float
     tolerance: float | None
     timeout: float
+    on_timeout: str = DEFAULTS["settle.on_timeout"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -244,7 +255,9 @@ class GotoStep:
 
     ``tolerance`` (m) None: the step ends when the profile ends (time-based, the default).
     Otherwise the final setpoint is held until the vehicle is within ``tolerance`` of it, for
-    at most ``timeout`` s (then the mission continues and a warning is recorded)."""
+    at most ``timeout`` s; then the mission continues with a warning and, unless
+    ``on_timeout`` is ``continue`` (default ``fail``), a ``timeout`` failure
+    (:class:`uam_fc.trajectory.SequencerFailure`): a target not reached is never silent."""
 
     type: ClassVar[str] = "goto"
     position_ned: np.ndarray
@@ -255,6 +268,7 @@ class GotoStep:
     yaw_rate: float
     tolerance: float | None
     timeout: float
+    on_timeout: str = DEFAULTS["settle.on_timeout"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -293,7 +307,8 @@ class EePathStep:
     ``standoff`` above the commanded plane) along the normal. ``transfer_speed`` (m/s) is the
     peak tool speed of transfer and retract. Then the tool holds still at the retract point
     (phase ``settle``) until the vehicle is within ``release_tolerance`` (m) of its reference
-    (at most ``release_timeout`` s, then a warning): a vehicle that sank when the contact let
+    (at most ``release_timeout`` s, then a warning and, unless ``on_timeout`` is ``continue``,
+    a ``timeout`` failure as for GotoStep): a vehicle that sank when the contact let
     go (an estimate that lags the release) would otherwise lower the tool, now body-fixed for
     the next step, back onto the surface. ``start_uv`` (2,) plane coordinates of the path
     start, or None: where the tool is when the step starts (projected onto the plane).
@@ -329,6 +344,7 @@ class EePathStep:
     yaw: float | None = None
     on_abort: str = DEFAULTS["ee_path.on_abort"]
     friction: float = DEFAULTS["ee_path.friction"]
+    on_timeout: str = DEFAULTS["settle.on_timeout"]
 
     @property
     def length(self) -> float:
@@ -339,7 +355,8 @@ class EePathStep:
 @dataclass(frozen=True, slots=True)
 class LandStep:
     """Descend vertically to ``ground_z`` (NED z of the ground, m) or, when None, to the z the
-    last takeoff started from. Min-jerk like TakeoffStep; ``tolerance``/``timeout`` as GotoStep."""
+    last takeoff started from. Min-jerk like TakeoffStep; ``tolerance``/``timeout``/``on_timeout``
+    as GotoStep."""
 
     type: ClassVar[str] = "land"
     speed: float | None
@@ -348,6 +365,7 @@ class LandStep:
     ground_z: float | None
     tolerance: float | None
     timeout: float
+    on_timeout: str = DEFAULTS["settle.on_timeout"]
 
 
 Step = Union[TakeoffStep, GotoStep, HoldStep, ArmMoveStep, EePathStep, LandStep]
@@ -355,15 +373,28 @@ STEP_TYPES = ("takeoff", "goto", "hold", "arm_move", "ee_path", "land")
 
 
 @dataclass(frozen=True, slots=True)
+class TrackingErrorLimit:
+    """``mission.tracking_error_limit``: how far from its references a run may be before it
+    fails (``tracking_error``; judged on the plant's truth by the SITL metrics, not by the
+    controller): ``position_m`` for the vehicle while flying, ``ee_m`` for the tool's
+    world-fixed reference outside pressing."""
+
+    position_m: float = DEFAULTS["tracking_error_limit.position"]
+    ee_m: float = DEFAULTS["tracking_error_limit.ee"]
+
+
+@dataclass(frozen=True, slots=True)
 class MissionPlan:
     """What the controller is told. ``start`` is ``"ground"`` or ``"air"``; ``vehicle_path``
-    the resolved vehicle file or None (use the default)."""
+    the resolved vehicle file or None (use the default); ``tracking_error_limit`` what the
+    evaluation calls a tracking failure."""
 
     name: str
     description: str
     start: str
     vehicle_path: Path | None
     steps: tuple[Step, ...]
+    tracking_error_limit: TrackingErrorLimit = TrackingErrorLimit()
 
 
 @dataclass(frozen=True, slots=True)
@@ -406,9 +437,10 @@ def _timing(r: Reader, speed_default: float, accel_default: float):
 
 
 def _settle(r: Reader):
+    """``tolerance`` (None: time-based), ``timeout`` and ``on_timeout`` of a vehicle step."""
     tolerance = read_optional(r, "tolerance", "float", gt=0.0)
     timeout = r.float("timeout", DEFAULTS["settle.timeout"], ge=0.0)
-    return tolerance, timeout
+    return tolerance, timeout, r.str("on_timeout", DEFAULTS["settle.on_timeout"], choices=ON_TIMEOUT)
 
 
 def read_optional(r: Reader, key: str, kind: str, *args, **limits):
@@ -463,15 +495,18 @@ def _read_plan(m: Reader, default_name: str, base_dir) -> MissionPlan:
             airborne, last_takeoff = True, True
         elif kind == "land":
             airborne = False
+    lim = m.section("tracking_error_limit", {})
+    limit = TrackingErrorLimit(lim.float("position", DEFAULTS["tracking_error_limit.position"], gt=0.0),
+                               lim.float("ee", DEFAULTS["tracking_error_limit.ee"], gt=0.0))
+    lim.done()
     m.done()
-    return MissionPlan(name, description, start, vehicle_path, tuple(steps))
+    return MissionPlan(name, description, start, vehicle_path, tuple(steps), limit)
 
 
 def _read_takeoff(r: Reader) -> TakeoffStep:
     altitude = r.float("altitude", gt=0.0)
     speed, duration, accel = _timing(r, DEFAULTS["takeoff.speed"], DEFAULTS["vehicle.accel"])
-    tolerance, timeout = _settle(r)
-    return TakeoffStep(altitude, speed, duration, accel, tolerance, timeout)
+    return TakeoffStep(altitude, speed, duration, accel, *_settle(r))
 
 
 def _read_goto(r: Reader) -> GotoStep:
@@ -479,8 +514,7 @@ def _read_goto(r: Reader) -> GotoStep:
     yaw = _optional_float(r, "yaw")
     speed, duration, accel = _timing(r, DEFAULTS["goto.speed"], DEFAULTS["vehicle.accel"])
     yaw_rate = r.float("yaw_rate", DEFAULTS["goto.yaw_rate"], gt=0.0)
-    tolerance, timeout = _settle(r)
-    return GotoStep(position, yaw, speed, duration, accel, yaw_rate, tolerance, timeout)
+    return GotoStep(position, yaw, speed, duration, accel, yaw_rate, *_settle(r))
 
 
 def _read_hold(r: Reader) -> HoldStep:
@@ -499,8 +533,7 @@ def _read_arm_move(r: Reader) -> ArmMoveStep:
 def _read_land(r: Reader) -> LandStep:
     speed, duration, accel = _timing(r, DEFAULTS["land.speed"], DEFAULTS["vehicle.accel"])
     ground_z = _optional_float(r, "ground_z")
-    tolerance, timeout = _settle(r)
-    return LandStep(speed, duration, accel, ground_z, tolerance, timeout)
+    return LandStep(speed, duration, accel, ground_z, *_settle(r))
 
 
 def read_plane(r: Reader, key: str = "plane", u_key: str = "u_axis"):
@@ -544,6 +577,7 @@ def _read_ee_path(r: Reader) -> EePathStep:
     yaw = _optional_float(r, "yaw")
     on_abort = r.str("on_abort", DEFAULTS["ee_path.on_abort"], choices=ON_ABORT)
     friction = r.float("friction", DEFAULTS["ee_path.friction"], ge=0.0)
+    on_timeout = r.str("on_timeout", DEFAULTS["settle.on_timeout"], choices=ON_TIMEOUT)
 
     segs = r.sections("segments")
     if not segs:
@@ -594,6 +628,7 @@ def _read_ee_path(r: Reader) -> EePathStep:
         yaw=yaw,
         on_abort=on_abort,
         friction=friction,
+        on_timeout=on_timeout,
     )
 
 

@@ -19,12 +19,14 @@ all references are continuous across steps; inside a step they are continuous to
   min-jerk profile), for goto also ``1.875 |dyaw| / yaw_rate`` and
   ``sqrt(5.7735 |dyaw| / YAW_ACCEL)``. Yaw turns the short way. Completion is time-based; with
   ``tolerance`` the final setpoint is then held (phase ``"wait"``) until
-  ``|vehicle_p_ned - target| <= tolerance`` or ``timeout`` s (then a warning is recorded).
+  ``|vehicle_p_ned - target| <= tolerance`` or ``timeout`` s (then a warning and, unless the
+  step's ``on_timeout`` is ``continue``, a ``timeout`` :class:`SequencerFailure`).
 * ``hold``: every reference constant for ``duration`` s.
 * ``ee_path``: phases ``transfer`` (min-jerk of the tool to ``standoff`` above the path start
   along the plane normal, the vehicle moving with it to keep ``posture_frd``), ``approach``
   (along -normal at ``approach_speed`` with smooth ramps, until ``in_contact``; if no contact
-  by ``search_depth`` below the commanded plane: warning, then ``retract``), ``contact``
+  by ``search_depth`` below the commanded plane: warning and ``contact_not_found`` failure,
+  then ``retract``), ``contact``
   (quintic stop from the approach velocity: the normal height where it stops is the path's
   height), ``press`` (force 0 -> ``force``, quintic over ``force_ramp`` s), ``dwell``
   (``settle`` s), ``path`` (the chain of lines and arcs at ``speed``; the speed ramps up and
@@ -33,7 +35,8 @@ all references are continuous across steps; inside a step they are continuous to
   ``CORNER_ANGLE`` rad are passed at speed), ``release`` (force -> 0), ``retract`` (min-jerk
   along +normal to ``max(w + retract, standoff)``), ``settle`` (everything held until
   ``|vehicle_p_ned - vehicle reference| <= release_tolerance`` or ``release_timeout`` s, then a
-  warning; no wait without ``vehicle_p_ned``: the next step holds the tool body-fixed, so a vehicle that sank when the contact let
+  warning and, as for ``wait``, a ``timeout`` failure; no wait without ``vehicle_p_ned``: the
+  next step holds the tool body-fixed, so a vehicle that sank when the contact let
   go would lower it onto the surface again). ``in_contact`` is acted upon only during
   ``approach``; a later loss of contact does not stop the path (the force loop handles it).
   Path acceleration is discontinuous only where the curvature jumps (line <-> arc at speed).
@@ -79,6 +82,7 @@ __all__ = [
     "EeReference",
     "Reference",
     "SequencerStatus",
+    "SequencerFailure",
     "MissionSequencer",
     "PlanePath",
     "RampProfile",
@@ -162,10 +166,28 @@ class Reference:
 
 
 @dataclass(frozen=True, slots=True)
+class SequencerFailure:
+    """A mission task not done as planned, so that a run never skips one in silence: ``kind``
+    ``contact_not_found`` (an ``ee_path`` approach reached ``search_depth`` without contact;
+    the path was skipped) or ``timeout`` (a ``wait`` or ``settle`` ran out and the step's
+    ``on_timeout`` is ``fail``); mission time ``t_s`` (s) when it was decided, ``step`` index
+    and a ``detail`` that names the step (``steps[3] (ee_path): ...``)."""
+
+    kind: str
+    t_s: float
+    step: int
+    detail: str
+
+    def to_dict(self) -> dict:
+        """JSON-ready ``{"kind", "t_s", "step", "detail"}``."""
+        return {"kind": self.kind, "t_s": float(self.t_s), "step": int(self.step), "detail": self.detail}
+
+
+@dataclass(frozen=True, slots=True)
 class SequencerStatus:
     """Internals for logs: current step/phase and their start times (s), the time contact was
     detected in the current ``ee_path`` (or None), and the warnings so far (e.g. a tolerance
-    timeout or an approach that found no contact)."""
+    timeout or an approach that found no contact) and the failures among them."""
 
     step_index: int
     step_type: str
@@ -176,6 +198,7 @@ class SequencerStatus:
     done: bool
     warnings: tuple[str, ...]
     aborts: tuple[tuple[float, int, str], ...] = ()  # (t_s, step, reason) of each guard abort
+    failures: tuple[SequencerFailure, ...] = ()
 
 
 # ----------------------------------------------------------------------------------
@@ -515,6 +538,7 @@ class MissionSequencer:
         self._tool = tuple(float(x) for x in s.tool_frd)
         self._ground_z = self._veh[2]
         self._warnings: list[str] = []
+        self._failures: list[SequencerFailure] = []
         self._t_last = 0.0
         self._contact_s = None
         self._index = -1
@@ -536,6 +560,7 @@ class MissionSequencer:
             done=self._index >= len(self.plan.steps),
             warnings=tuple(self._warnings),
             aborts=tuple(self._aborts),
+            failures=tuple(self._failures),
         )
 
     @property
@@ -589,10 +614,11 @@ class MissionSequencer:
                 # reference; without a measured position there is nothing to wait for) or at
                 # the end of a step with a tolerance (wait)
                 if ph.name == "settle":
-                    tol = self._ee["step"].release_tolerance
+                    tol, fail = self._ee["step"].release_tolerance, self._ee["step"].on_timeout != "continue"
                     arrived = vehicle_p_ned is None or _dist(vehicle_p_ned, self._veh) <= tol
                 else:
                     arrived = vehicle_p_ned is not None and _dist(vehicle_p_ned, self._wait_target) <= self._wait_tol
+                    fail = self._wait_fail
                 if arrived:
                     self._end_step(t)
                     continue
@@ -602,6 +628,9 @@ class MissionSequencer:
                             f"not within {self._wait_tol} m of {list(self._wait_target)} "
                             f"{ph.duration} s after its profile ended")
                     self._warnings.append(f"{self._label()}: {what}; continuing")
+                    if fail:
+                        self._failures.append(SequencerFailure("timeout", t0 + ph.duration, self._index,
+                                                               f"{self._label()}: {what}"))
                     self._end_step(t0 + ph.duration)
                     continue
                 break
@@ -782,6 +811,7 @@ class MissionSequencer:
         self._set_phase(_Blend("move", T, p0, p1, yaw0, yaw1, "frd", tool, tool), t0)
         if step.tolerance is not None:
             self._wait_tol, self._wait_timeout, self._wait_target = step.tolerance, step.timeout, p1
+            self._wait_fail = step.on_timeout != "continue"
 
     def _start_arm_move(self, step: ArmMoveStep, t0: float) -> None:
         if step.target_frd is not None:
@@ -869,10 +899,9 @@ class MissionSequencer:
     def _approach_failed(self, t_end: float) -> None:
         e = self._ee
         step = e["step"]
-        self._warnings.append(
-            f"{self._label()}: no contact within {step.search_depth} m past the commanded plane; "
-            "skipping the path and retracting"
-        )
+        what = f"{self._label()}: no contact within {step.search_depth} m past the commanded plane"
+        self._warnings.append(f"{what}; skipping the path and retracting")
+        self._failures.append(SequencerFailure("contact_not_found", t_end, self._index, what))
         w_end = -step.search_depth
         self._rest_from_phase(self._phase.duration)
         self._pending = []

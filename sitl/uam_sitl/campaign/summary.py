@@ -3,7 +3,8 @@ tables, the ``pass:`` criteria and the worst runs with the commands that replay 
 
 Input: the campaign's rows (one dict per run, the schema of ``runs.parquet``; see
 ``campaign_format``): ``run``, ``index``, ``grid``, ``variant``, ``seed``, ``status``,
-``completed``, ``failure_kinds``, ``failures``, ``wall_time_s``, ``worker_host``,
+``completed``, ``failure_kinds``, ``failures``, ``sequencer_warnings``, ``sequencer_failures``
+(JSON lists as text), ``wall_time_s``, ``worker_host``,
 ``worker_pid``, ``vary.<name>`` and every scalar metric under its own name.
 
 Definitions
@@ -70,7 +71,7 @@ PERCENTILE_METHOD = "linear"
 #: ``vary.*`` columns are excluded too.
 NON_METRIC_COLUMNS = frozenset({
     "run", "index", "grid", "variant", "seed", "status", "completed", "failure_kinds", "failures", "error",
-    "wall_time_s", "worker_host", "worker_pid",
+    "wall_time_s", "worker_host", "worker_pid", "sequencer_warnings", "sequencer_failures",
 })
 #: ``STAT(metric)`` statistics of a criterion.
 STATS = ("median", "mean", "p50", "p90", "p95", "p99", "max", "min", "count")
@@ -610,7 +611,7 @@ def render_markdown(summary: dict) -> str:
     key = s.get("key_metrics") or []
     L += ["## Variants", ""]
     header = ["variant", "n", "success", "Wilson 95 %", "failures"] + [
-        f"`{m}` median / p95" + (f" [{metric_unit(m)[0]}]" if metric_unit(m)[0] else "") for m in key]
+        f"`{m}` median / p95 (n)" + (f" [{metric_unit(m)[0]}]" if metric_unit(m)[0] else "") for m in key]
     body = []
     for name, v in s["variants"].items():
         row = [f"`{name}`" if name else "(all)", v["n"], f"{v['n_success']} ({_pct(v['success_rate'])})",
@@ -620,7 +621,7 @@ def render_markdown(summary: dict) -> str:
         for m in key:
             st = v["metrics"].get(m) or {}
             scale = metric_unit(m)[1]
-            row.append(f"{_fmt(st.get('median'), scale)} / {_fmt(st.get('p95'), scale)}")
+            row.append(f"{_fmt(st.get('median'), scale)} / {_fmt(st.get('p95'), scale)} ({st.get('n', 0)})")
         body.append(row)
     L += _table(header, body) + [""]
     L += ["## Failure kinds", "", "Runs with each kind (a run may have several):", ""]

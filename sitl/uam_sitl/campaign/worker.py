@@ -26,14 +26,17 @@ from .scenario import RunTask
 
 __all__ = ["run_task", "warm_up", "write_run_documents", "metrics_row", "ID_COLUMNS", "NONDETERMINISTIC"]
 
-#: The columns every row starts with.
+#: The columns every row starts with. ``failures``, ``sequencer_warnings`` and
+#: ``sequencer_failures`` (the mission sequencer's, :class:`uam_fc.trajectory.SequencerFailure`
+#: dicts: tasks not done as planned) are JSON lists as text, storable in any table.
 ID_COLUMNS = ("run", "index", "grid", "variant", "seed", "status", "completed", "failure_kinds", "failures",
-              "error", "scenario_sha", "wall_time_s", "worker_host", "worker_pid")
+              "sequencer_warnings", "sequencer_failures", "error", "scenario_sha", "wall_time_s", "worker_host",
+              "worker_pid")
 #: Columns that depend on the machine and the moment, not on the scenario: left out when
 #: two executors' rows are compared (everything else is bit-identical).
 NONDETERMINISTIC = ("wall_time_s", "worker_host", "worker_pid", "real_time_factor", "loop_wall_time_s")
 #: metrics.json keys not copied into a row (given elsewhere or not scalars).
-_SKIP = {"failures", "completed", "seed", "phases", "sequencer_warnings"}
+_SKIP = {"failures", "completed", "seed", "phases", "sequencer_warnings", "sequencer_failures"}
 
 
 def write_run_documents(task: RunTask, out_dir: Path) -> tuple[Path, Path]:
@@ -67,7 +70,10 @@ def metrics_row(task: RunTask, metrics: dict | None, status: str, error: str | N
         "run": task.run, "index": task.index, "grid": task.grid, "variant": task.variant, "seed": task.seed,
         "status": status, "completed": bool(m.get("completed")) and status == "ok",
         "failure_kinds": ",".join(sorted({str(f.get("kind")) for f in failures})),
-        "failures": json.dumps(failures, default=str), "error": error or "", "scenario_sha": task.scenario_sha,
+        "failures": json.dumps(failures, default=str),
+        "sequencer_warnings": json.dumps(list(m.get("sequencer_warnings") or []), default=str),
+        "sequencer_failures": json.dumps(list(m.get("sequencer_failures") or []), default=str),
+        "error": error or "", "scenario_sha": task.scenario_sha,
         "wall_time_s": wall, "worker_host": socket.gethostname(), "worker_pid": os.getpid(),
         "ablation": task.ablation or m.get("ablation") or "",
     }

@@ -234,6 +234,11 @@ class Arm:
         """Tool point (3,) in FRD relative to the vehicle CoM, m, for joint angles ``q`` (rad)."""
         return np.array(self.forward_kinematics_tuple(q))
 
+    def skeleton_tuple(self, q) -> tuple:
+        """Origins of frames 1..3 and the tool point (four 3-tuples, FRD from the vehicle CoM, m)."""
+        Ms, os = self._chain(q)
+        return (*os, self._tool_point(Ms[2], os[2]))
+
     def forward_kinematics_tuple(self, q) -> tuple:
         """:meth:`forward_kinematics` as three Python floats (the hot-path form)."""
         Ms, os = self._chain(q)

@@ -639,6 +639,7 @@ class Onboard:
             rejected_samples=self.fc.rejected_samples,
             control_faults=self.fc.control_faults,
             sequencer_warnings=tuple(cm.warnings) + tuple(w for w in cm.live_warnings() if w not in cm.warnings),
+            sequencer_failures=tuple(cm.failures) + tuple(f for f in cm.live_failures() if f not in cm.failures),
             mission=self.plan.name if self.plan is not None else None,
             mission_time_s=(self._t - self._t0) if self.started and self.autostart else None,
             odometry_failsafe=self.failsafe.active,

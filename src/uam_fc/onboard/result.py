@@ -103,6 +103,7 @@ class OnboardResult:
     rejected_samples: int
     control_faults: int
     sequencer_warnings: tuple[str, ...]
+    sequencer_failures: tuple  # uam_fc.trajectory.SequencerFailure: tasks not done as planned
     mission: str | None
     mission_time_s: float | None
     odometry_failsafe: bool
@@ -145,6 +146,7 @@ class OnboardResult:
                 "failsafe": {"odometry_failsafe": self.odometry_failsafe, "arm_link_lost": self.arm_link_lost},
                 "events": [dataclasses.asdict(e) for e in self.events],
                 "sequencer_warnings": list(self.sequencer_warnings),
+                "sequencer_failures": [f.to_dict() for f in self.sequencer_failures],
                 "gcs_link": self.gcs_link,
                 "commander": self.commander,
             }
