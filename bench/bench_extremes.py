@@ -6,9 +6,8 @@ step. Prints medians; always exits 0.
 
 Two measures, both on mission 1 and mission 2 (in process, MuJoCo):
 
-* *direct*: the time spent inside ``StepExtremes.observe`` and ``check_finite`` on every
-  step of a flight (perf_counter around each call, less the cost of an empty timed call),
-  divided by the flight's physics steps;
+* *direct*: ``StepExtremes.observe`` and ``check_finite`` replayed on the inputs of every
+  step of a flight (recorded while flying), best of 5, per step;
 * *whole run*: the wall time per physics step of the flight with the extremes and without
   (``Plant(extremes=False)``), runs alternated in pairs; the median of the pairs'
   differences, and their ratio.
@@ -53,34 +52,40 @@ def _fly(mission: str, extremes: bool, out: Path) -> tuple[float, int]:
     return wall, int(round(res.metrics["sim_time_s"] / 1e-3))
 
 
-def _direct(mission: str, out: Path) -> float:
-    """Microseconds per physics step inside the extremes' calls over one flight."""
-    spent = [0.0, 0]
-    obs, fin = X.StepExtremes.observe, X.StepExtremes.check_finite
-    clock = time.perf_counter
+def _direct(mission: str, out: Path, repeats: int = 5) -> tuple[float, float]:
+    """``(us per step inside the extremes' calls, us per plant step)`` of one flight: every
+    step's inputs are recorded, then replayed through a fresh ``StepExtremes`` (best of
+    ``repeats``); the plant step's cost is the flight's wall time per step without extremes."""
+    calls = []
+    obs, fin, init = X.StepExtremes.observe, X.StepExtremes.check_finite, X.StepExtremes.__init__
+    made = []
 
-    def timed(f):
-        def g(*a):
-            t0 = clock()
-            f(*a)
-            spent[0] += clock() - t0
-            spent[1] += 1
-        return g
+    def record_init(self, *a, **k):
+        init(self, *a, **k)
+        made.append((a, k))
 
-    def empty(*a):
-        return None
+    def record(self, t, x, R, fn):
+        calls.append((t, list(x), tuple(R), fn))
+        obs(self, t, x, R, fn)
 
-    te = timed(empty)
-    for _ in range(200000):
-        te(None)
-    base = spent[0] / spent[1]  # what the timer itself adds to each timed call
-    spent[:] = [0.0, 0]
-    X.StepExtremes.observe, X.StepExtremes.check_finite = timed(obs), timed(fin)
+    X.StepExtremes.__init__, X.StepExtremes.observe = record_init, record
     try:
-        _, steps = _fly(mission, True, out)
+        _fly(mission, True, out)
     finally:
-        X.StepExtremes.observe, X.StepExtremes.check_finite = obs, fin
-    return (spent[0] - base * spent[1]) / steps * 1e6
+        X.StepExtremes.__init__, X.StepExtremes.observe = init, obs
+    args, kw = made[-1]
+    best = float("inf")
+    for _ in range(repeats):
+        ext = X.StepExtremes(*args, **kw)
+        t0 = time.perf_counter()
+        for k, (t, x, R, fn) in enumerate(calls):
+            ext.observe(t, x, R, fn)
+            ext.check_finite(x, fn)
+            if k % 10 == 0:
+                ext.take()
+        best = min(best, time.perf_counter() - t0)
+    wall, steps = _fly(mission, False, out)
+    return best / len(calls) * 1e6, wall / steps * 1e6
 
 
 def main() -> int:
@@ -91,7 +96,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         for mission in MISSIONS:
-            direct = statistics.median(_direct(mission, out) for _ in range(2))
+            direct, step_us = _direct(mission, out)
             diffs, ratios, base = [], [], []
             for k in range(args.pairs):
                 order = (True, False) if k % 2 == 0 else (False, True)
@@ -104,8 +109,9 @@ def main() -> int:
                 base.append(per[False])
             d = statistics.median(diffs)
             verdict = "PASS" if direct <= TARGET_US else "MISS"
-            print(f"{mission}: extremes inside their calls {direct:5.2f} us/step (target <= {TARGET_US:g}: {verdict}); "
-                  f"whole run {statistics.median(base):6.1f} us/step without, +{d:5.2f} us/step with "
+            print(f"{mission}: extremes {direct:5.2f} us/step (target <= {TARGET_US:g}: {verdict}; "
+                  f"{100 * direct / step_us:.1f} % of the {step_us:.1f} us a step costs in that flight); whole run "
+                  f"{statistics.median(base):6.1f} us/step without, {d:+5.2f} us/step with "
                   f"(ratio {statistics.median(ratios):.3f}, {args.pairs} pairs)")
     return 0
 

@@ -1,5 +1,10 @@
 """Mission metrics and failures from a merged time-series log (:mod:`uam_fc.flight_log`).
 
+Forces and clearances are judged at the physics rate: each row carries the extremes of the
+physics steps since the row before (:mod:`uam_sitl.extremes`): ``F_peak`` (``force_peak_n``)
+and the interval's mean ``F_mean`` (``force_sum_n / physics_steps``) below; a log without
+those columns (an older plant, a synthetic test) falls back to the row's own ``F``.
+
 Everything is computed from the plant's truth (``p_ned``, ``ee_ned``, ``contact_force_n``,
 the true torques), against what the controller was told to do (its references, the
 mission's steps) - never against its own estimates, except where an estimate is what is
@@ -20,8 +25,9 @@ Sample sets
 * *in contact*: true normal force ``contact_force_n`` > :data:`CONTACT_FORCE_MIN_N`.
 * *pressing*: the sequencer is in a pressing phase (``contact``, ``press``, ``dwell``,
   ``path``, ``release``; :data:`uam_fc.flight_log.PRESSING_PHASES`).
-* *touchdown* of an ``ee_path`` step: its first sample in contact (the approach included);
-  a step that never touches has its touchdown at its first pressing sample.
+* *touchdown* of an ``ee_path`` step: its first sample with ``F_peak`` above the contact
+  threshold (the approach included); a step that never touches has its touchdown at its
+  first pressing sample (and a ``contact_not_found`` failure).
 * *contact window*: pressing samples of an ``ee_path`` step from its touchdown on.
 
 Metrics
@@ -37,13 +43,16 @@ Metrics
 * ``hold_max_deviation_m``: max ``|p - p_ref|`` over the airborne samples at which the
   vehicle reference has been stationary for at least :data:`HOLD_MIN_S` (every sample of
   the stretch within :data:`HOLD_STILL_M` of its first), whatever the arm does meanwhile.
+* ``settle_max_deviation_m``: the same over the first :data:`HOLD_MIN_S` of every such
+  stretch that lasts at least :data:`HOLD_MIN_S`: the settling after a hold starts or a goto
+  arrives (outside takeoff and land steps).
 * ``disturbance_max_deviation_m``: max ``|p - p_ref|`` from the first scheduled disturbance
   start (``world.disturbances``) on; null without disturbances.
-* ``contact_force_rms_error_n``: RMS of (true normal force - commanded force) over the
+* ``contact_force_rms_error_n``: RMS of (``F_mean`` - commanded force) over the
   contact window (the touchdown's ``contact`` phase, at a commanded 0 N, included).
-* ``contact_impact_peak_n``: the largest true normal force from a touchdown to the end of
+* ``contact_impact_peak_n``: the largest ``F_peak`` from a touchdown to the end of
   that step's force ramp (the approach after touchdown, ``contact`` and ``press``).
-* ``contact_force_max_n``: the largest true normal force over the whole mission.
+* ``contact_force_max_n``: the largest ``F_peak`` over the whole mission.
 * ``contact_loss_fraction``: the share of contact-window samples outside ``release`` that
   are not in contact. Contact metrics are null without a contact window.
 * ``torque_estimate_rmse_nm``: RMS of ``|tau_est - tau_true|`` over airborne samples, where
@@ -66,8 +75,8 @@ from it are null and no ``contact_aborted`` is recorded):
 * ``contact_guard_trips``: the number of trips, each a row where ``guard_reason`` turns
   non-zero (from 0, or on the first row). 0 when the column is there and never trips.
 * ``contact_force_over_guard_n``: max over mission samples with a finite
-  ``guard_max_force_n`` (the guard's force limit, set in ``ee_path`` steps) of (true normal
-  force - ``guard_max_force_n``): above 0 the true force went past the guard's limit,
+  ``guard_max_force_n`` (the guard's force limit, set in ``ee_path`` steps) of (``F_peak``
+  - ``guard_max_force_n``): above 0 the true force went past the guard's limit,
   below 0 it is the margin kept. Null without such samples.
 * ``yaw_headroom_min``: min of ``yaw_headroom`` (``1 - |yaw torque asked| / yaw torque
   available``; <= 0: saturated) over airborne mission samples (finite values).
@@ -85,35 +94,63 @@ log does not have them):
   force) over the contact window: what the controller's force reading (wrist sensor, its
   compensation, tare and filter) got wrong.
 
+Truth checks:
+
+* ``tool_target_error_max_m``: the largest distance of the true tool from its commanded
+  target wherever the arm has one: the EE error above on world-fixed references; for a
+  body-fixed target (the controller's ``arm_ref_frd``), ``|R^T (tool - p) - target|`` with the
+  true attitude.
+* ``ground_clearance_min_m`` (over the rows a ground strike is judged on),
+  ``surface_clearance_min_m``, ``forearm_clearance_min_m``: the least clearances of the
+  rows (:mod:`uam_sitl.extremes`); null without the columns, the ground or planes.
+* ``log_max_gap_s``, ``log_repeat_fraction``, ``log_period_coverage``:
+  :func:`uam_sitl.log_coverage.log_coverage`.
+
 * ``phases``: for each phase name present, ``samples`` and, over that phase's samples of the
   sets above, ``ee_rms_error_m``, ``ee_max_error_m``, ``pos_max_error_m``,
-  ``contact_force_rms_error_n``, ``contact_force_max_n``.
-* ``samples``, ``samples_expected``: rows in the log; simulated time times the controller's
-  log rate.
+  ``contact_force_rms_error_n``, ``contact_force_max_n``, ``settle_max_deviation_m``,
+  ``hold_max_deviation_m``.
+* ``samples``, ``samples_expected``: rows in the log; simulated time times the log rate.
 
 Failures
 --------
 ``failures``: the first occurrence of each kind, ``{kind, t_s, detail}``, by time
-(``contact_aborted``: every occurrence).
+(``contact_aborted``: every occurrence); defined in :mod:`uam_sitl.failures`:
 
 * ``diverged``: the true CoM more than :data:`DIVERGED_M` from the vehicle reference.
-* ``force_limit``: true normal force above the contact limit: in an ``ee_path`` step
+* ``tracking_error``: flying, ``|p - p_ref|`` above the mission's
+  ``tracking_error_limit.position`` (default :data:`TRACKING_POSITION_M`), or on an EE
+  sample outside pressing the EE error above ``tracking_error_limit.ee`` (default
+  :data:`TRACKING_EE_M`).
+* ``force_limit``: ``F_peak`` above the contact limit: in an ``ee_path`` step
   ``max(FORCE_LIMIT_FACTOR F, F + FORCE_LIMIT_MARGIN_N)`` with ``F`` the step's ``force``,
-  elsewhere :data:`FORCE_LIMIT_FREE_N`.
+  elsewhere :data:`FORCE_LIMIT_FREE_N`; at the peak's physics step.
 * ``ee_error_limit``: the EE error (normal removed as above) over :data:`EE_ERROR_LIMIT_M`
   on a pressing sample.
-* ``arm_unreachable``: the controller's ``ik_limited`` true for longer than
-  :data:`ARM_UNREACHABLE_S` without a break.
+* ``arm_unreachable``: the true tool more than :data:`ARM_UNREACHABLE_M` from its commanded
+  target (``tool_target_error_max_m``'s error) for longer than :data:`ARM_UNREACHABLE_S`
+  without a break.
 * ``ground_strike``: after take-off (from the start for ``mission.start: air``), outside
-  takeoff and land steps, the vehicle CoM or the tool at or below the ground
-  (``z_ned >= world.ground.z_ned``; no check without a ground).
+  takeoff and land steps, any geom of the vehicle or the arm at or below the ground on a
+  physics step (``ground_clearance_m <= 0``; without the column: the CoM or the tool point
+  of the row; no check without a ground).
+* ``surface_strike``: a rotor, the frame or links 1-2 at or inside a contact surface on a
+  physics step (``surface_clearance_m <= 0``).
+* ``contact_not_found``: an ``ee_path`` step whose tool never touched on the truth (no
+  ``F_peak`` above the threshold), unless the guard aborted it; the sequencer's own record
+  of an approach that found nothing (passed in, with the depth searched) stands for its step.
+* ``timeout``: passed in from the sequencer (a settle or wait that timed out).
 * ``non_finite``: a non-finite value in a truth column (state, tool, contact force, environment
-  wrench; not the non-rotor wrench, a read-out of the last step that is NaN before the first).
+  wrench; not the non-rotor wrench, a read-out of the last step that is NaN before the first)
+  or a non-finite state or force on any physics step (``non_finite_step``).
 * ``nav_lost``: airborne, the navigation filter's odometry older than its dead-reckoning
   horizon (``nav.dead_reckoning_s``; the controller's ``nav_lost`` column, age in
   ``odometry_age_s``). The in-process run ends there.
-* ``log_incomplete``: the log is empty or has fewer than ``(1 - LOG_MISSING_FRACTION)``
-  of the expected samples.
+* ``log_incomplete``: the log is empty; the largest gap between distinct plant times exceeds
+  :data:`LOG_GAP_PERIODS` log periods; more than :data:`LOG_REPEAT_FRACTION` of the rows
+  repeat the plant time of the row before; or fewer than ``1 - LOG_MISSING_FRACTION`` of the
+  log periods (from the first row to the end) hold a row. The merge's report of what it
+  dropped is named in the detail.
 * ``contact_aborted``: one per contact guard trip (``contact_guard_trips``), at the trip's
   row, with ``reason`` the trip reason's name (``uam_fc.control.contact_guard.REASONS``
   indexed by ``guard_reason``; ``code <n>`` for a code it does not name), e.g. ``guard tripped
@@ -132,6 +169,7 @@ import numpy as np
 
 from uam_fc.mission import EePathStep, MissionPlan
 
+from .log_coverage import LOG_GAP_PERIODS, LOG_MISSING_FRACTION, LOG_REPEAT_FRACTION, log_coverage, log_incomplete
 from .world import World
 
 __all__ = [
@@ -165,9 +203,6 @@ FORCE_LIMIT_MARGIN_N = 2.0  # N
 FORCE_LIMIT_FREE_N = 2.0  # N: contact limit outside ee_path steps
 EE_ERROR_LIMIT_M = 0.05  # m: EE error while pressing
 ARM_UNREACHABLE_S = 0.5  # s: ... for longer than this without a break is arm_unreachable
-LOG_MISSING_FRACTION = 0.005  # a log covering fewer than this share of its periods is incomplete
-LOG_GAP_PERIODS = 2.0  # a gap between two distinct plant times longer than this many log periods
-LOG_REPEAT_FRACTION = 0.05  # rows that repeat the plant time of the row before, beyond this share
 ARM_UNREACHABLE_M = 0.05  # m: the true tool this far from its commanded target ...
 TRACKING_POSITION_M = 0.15  # m: default tracking_error limit of the vehicle position (flying)
 TRACKING_EE_M = 0.03  # m: default tracking_error limit of the EE error outside pressing
@@ -244,7 +279,7 @@ def compute_metrics(log: dict[str, np.ndarray], mission: MissionPlan, world: Wor
     expected = float(sim_time_s) * float(log_hz)
     failures: list[dict] = [dict(f) for f in sequencer_failures]
     coverage, gap_at = log_coverage(np.asarray(log["t"], dtype=float) if n else np.zeros(0), sim_time_s, log_hz)
-    bad = _log_incomplete(coverage, gap_at, n, expected, log_hz, merge_report)
+    bad = log_incomplete(coverage, gap_at, n, expected, log_hz, merge_report)
     if bad is not None:
         failures.append(bad)
     if n == 0:
@@ -284,51 +319,6 @@ def _dedupe(failures: list[dict]) -> list[dict]:
             seen.add(key)
         out.append({k: v for k, v in f.items() if k != "source"})
     return out
-
-
-def log_coverage(t: np.ndarray, sim_time_s: float, log_hz: float) -> tuple[dict, float]:
-    """How much of the flight the rows cover, by time: ``log_max_gap_s`` (the longest stretch
-    between two distinct plant times), ``log_repeat_fraction`` (the share of rows whose plant
-    time repeats the row before) and ``log_period_coverage`` (the share of the log periods
-    from the first row's to the end of the flight, ``sim_time_s``, that hold a row: the rows
-    start with the mission's first reference); and the time (s) the longest gap starts at."""
-    hz = float(log_hz)
-    u = np.unique(t[np.isfinite(t)]) if t.size else t
-    if u.size == 0:
-        return {"log_max_gap_s": float(sim_time_s), "log_repeat_fraction": None, "log_period_coverage": 0.0}, 0.0
-    d = np.diff(u)
-    gap, gap_at = (float(np.max(d)), float(u[int(np.argmax(d))])) if d.size else (0.0, float(u[0]))
-    rep = float(np.mean(np.diff(t) == 0.0)) if t.size > 1 else 0.0
-    # a row at t covers the log period it is nearest to
-    idx = np.unique(np.floor(u * hz + 0.5 + 1e-6).astype(np.int64))
-    periods = max(1, int(np.floor((max(float(sim_time_s), float(u[-1])) - float(u[0])) * hz + 1e-6)), idx.size)
-    return {"log_max_gap_s": gap, "log_repeat_fraction": rep,
-            "log_period_coverage": min(1.0, idx.size / periods)}, gap_at
-
-
-def _log_incomplete(cov: dict, gap_at: float, n: int, expected: float, log_hz: float, merge_report: dict | None) -> dict | None:
-    """The ``log_incomplete`` failure, or None: an empty log, a gap between distinct plant
-    times over :data:`LOG_GAP_PERIODS` log periods, rows repeating one plant time beyond
-    :data:`LOG_REPEAT_FRACTION`, or fewer than ``1 - LOG_MISSING_FRACTION`` of the periods
-    covered. ``t_s``: where the first such stretch is (0 for an empty log)."""
-    dropped = int((merge_report or {}).get("dropped_fc_rows", 0) or 0)
-    tail = f"; the merge dropped {dropped} controller rows" if dropped else ""
-    if n == 0:
-        return {"kind": "log_incomplete", "t_s": 0.0, "detail": f"empty log: 0 samples of {expected:.0f} expected{tail}"}
-    why = []
-    period = 1.0 / float(log_hz)
-    if cov["log_max_gap_s"] > LOG_GAP_PERIODS * period + 1e-9:
-        why.append(f"a gap of {cov['log_max_gap_s']:.3f} s between rows (> {LOG_GAP_PERIODS:g} periods of {period:.4f} s)")
-    rep = cov["log_repeat_fraction"] or 0.0
-    if rep > LOG_REPEAT_FRACTION:
-        why.append(f"{100 * rep:.1f} % of the rows repeat one plant time (> {100 * LOG_REPEAT_FRACTION:g} %)")
-    if cov["log_period_coverage"] < 1.0 - LOG_MISSING_FRACTION:
-        why.append(f"{100 * cov['log_period_coverage']:.2f} % of the log periods covered "
-                   f"(< {100 * (1 - LOG_MISSING_FRACTION):g} %)")
-    if not why:
-        return None
-    return {"kind": "log_incomplete", "t_s": gap_at,
-            "detail": "; ".join(why) + f" ({n} samples of {expected:.0f} expected{tail})"}
 
 
 def _column(log: dict, name: str, fallback: np.ndarray) -> np.ndarray:

@@ -192,9 +192,7 @@ class Plant:
         self._engine = make_engine(engine, tvp, self.model, self.dt, mujoco_integrator, world.payloads)
         # The tool's largest distance from the vehicle CoM bounds where it can touch a plane.
         self._environment = Environment(tvp, world, self.model.arm.reach_bound, self._engine.tool_kinematics)
-        arm = self.model.arm
-        wrist_reach = arm.reach_bound - float(np.linalg.norm(tvp.arm.tool))
-        self._extremes = StepExtremes(tvp, world, arm.reach_bound, wrist_reach, self._engine.arm_points) \
+        self._extremes = StepExtremes(tvp, world, self.model.arm.reach_bound, self._engine.arm_points, self.dt) \
             if extremes else None
         # Payload schedule as floats: (t_grasp, t_release or inf) per payload.
         self._payload_times = tuple((p.t_grasp, math.inf if p.t_release is None else p.t_release)
