@@ -43,3 +43,4 @@ pass:
   - p95(contact_force_rms_error_n) <= 0.4
   - p95(contact_impact_ratio) <= 1.5
   - max(contact_force_over_guard_n) <= 1.0
+  - p95(settle_max_deviation_m) <= 0.025      # tuning seeds 0-29: p95 21.8 mm

@@ -31,3 +31,4 @@ pass:
   - success_rate >= 0.98
   - p95(hold_max_deviation_m) <= 0.015
   - max(hold_max_deviation_m) <= 0.05
+  - p95(settle_max_deviation_m) <= 0.012      # tuning seeds 0-11: 4.4-10.6 mm

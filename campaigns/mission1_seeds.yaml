@@ -14,3 +14,4 @@ pass:
   - success_rate >= 1.0
   - median(hold_max_deviation_m) <= 0.002
   - p95(hold_max_deviation_m) <= 0.003
+  - p95(settle_max_deviation_m) <= 0.007      # tuning seeds 0-4: 4.8-5.9 mm
