@@ -93,14 +93,17 @@ def test_a_three_step_spike_between_two_rows_is_seen(spike_mission, tmp_path, tr
     assert len(fl) == 1 and fl[0]["t_s"] == pytest.approx(SPIKE_STEPS[-1], abs=1e-9)
 
 
-def test_log_rate_every_physics_step(spike_mission, tmp_path):
-    m, log = _fly(spike_mission, tmp_path, "inproc", "mujoco", "--log-rate", "1000")
+@pytest.mark.parametrize("transport", ["inproc", "mavlink"])
+def test_log_rate_every_physics_step(spike_mission, tmp_path, transport):
+    m, log = _fly(spike_mission, tmp_path, transport, "mujoco", "--log-rate", "1000")
     t, f = log["t"], log["contact_force_n"]
     assert np.allclose(np.diff(t), 1e-3) and m["samples_expected"] == pytest.approx(m["sim_time_s"] * 1000.0)
     # rows carry the force of the step that led to them: the steps from 0.106 .. 0.108 s
     assert np.allclose(t[f > 0.0], np.array(SPIKE_STEPS) + 1e-3)
     assert np.all(log["physics_steps"][1:] == 1)
     assert not any(x["kind"] == "log_incomplete" for x in m["failures"])
+    if transport == "mavlink":  # the plant's rows before the controller's first one join nothing
+        assert m["log_merge"]["dropped_fc_rows"] == 0 and m["log_merge"]["unjoined_plant_rows"] <= 20
 
 
 # ----------------------------------------------------------------------------------
