@@ -44,3 +44,4 @@ pass:
   - p95(contact_impact_ratio) <= 1.5
   - max(contact_force_over_guard_n) <= 1.0
   - p95(settle_max_deviation_m) <= 0.025      # tuning seeds 0-29: p95 21.8 mm
+  - p95(hold_max_deviation_m) <= 0.03         # tuning seeds 0-29: p95 21.5 mm

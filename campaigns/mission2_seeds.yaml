@@ -15,3 +15,4 @@ pass:
   - p95(ee_max_error_m) <= 0.010
   - p95(contact_force_rms_error_n) <= 0.15
   - p95(settle_max_deviation_m) <= 0.011      # tuning seeds 0-4: 9.0-9.4 mm
+  - p95(hold_max_deviation_m) <= 0.004        # tuning seeds 0-4: 2.8-3.3 mm
