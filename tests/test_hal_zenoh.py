@@ -89,18 +89,30 @@ def sessions():
 _names = itertools.count()
 
 
-@pytest.fixture
-def links(sessions):
-    """Fresh (controller, plant) links on the shared sessions, under a unique vehicle name."""
+def _links(sessions, congestion_control="drop"):
     name = f"t{next(_names)}"
-    plant = ZenohPlantArmLink(name, session=sessions["plant"])
-    fc = ZenohArmLink(name, session=sessions["fc"])
+    plant = ZenohPlantArmLink(name, session=sessions["plant"], congestion_control=congestion_control)
+    fc = ZenohArmLink(name, session=sessions["fc"], congestion_control=congestion_control)
     try:
         assert fc.wait_connected(TIMEOUT) and plant.wait_connected(TIMEOUT)
         yield fc, plant, name
     finally:
         fc.close()
         plant.close()
+
+
+@pytest.fixture
+def links(sessions):
+    """Fresh (controller, plant) links on the shared sessions, under a unique vehicle name."""
+    yield from _links(sessions)
+
+
+@pytest.fixture
+def delivering_links(sessions):
+    """The same with congestion control BLOCK: the default DROP lets Zenoh drop a burst's tail
+    when the machine is starved (seen: 2 of 5 setpoints sent back to back arrived, 2 of 40
+    tries with both cores busy), which a test of what arrives must not depend on."""
+    yield from _links(sessions, "block")
 
 
 @pytest.fixture
@@ -148,8 +160,8 @@ def test_key_expressions_and_vehicle_names():
 # ---------------------------------------------------------------- round trips
 
 
-def test_command_round_trip(links):
-    fc, plant, _ = links
+def test_command_round_trip(delivering_links):
+    fc, plant, _ = delivering_links
     assert isinstance(fc, ArmLink) and isinstance(plant, PlantArmLink)
     sent = [arm_cmd(1.0 + 0.01 * k, k * 0.01) for k in range(5)]
     for c in sent:
@@ -263,7 +275,8 @@ def test_flood_keeps_the_queue_bounded(links, raw_pub):
 def test_owned_sessions_via_uri_and_close(sessions):
     port = free_port()
     plant = open_plant_arm_link(f"zenoh://127.0.0.1:{port}?queue=4", "owned")
-    fc = open_arm_link(f"zenoh:?connect=tcp/127.0.0.1:{port}", "owned")
+    # BLOCK on the sender: what this checks is the receiver's queue, not a burst DROP may thin
+    fc = open_arm_link(f"zenoh:?connect=tcp/127.0.0.1:{port}&congestion=block", "owned")
     try:
         assert isinstance(plant, ZenohPlantArmLink) and isinstance(fc, ZenohArmLink)
         assert fc.wait_connected(TIMEOUT) and plant.wait_connected(TIMEOUT)
