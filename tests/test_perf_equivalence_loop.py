@@ -1,6 +1,6 @@
 """The closed loop's plain-float fast paths agree with the straightforward formulations.
 
-The tick is written for what it costs (STYLE.md, point 14): the navigation filter, the
+The tick is written for what it costs (docs/conventions.md, the hot-path rule): the navigation filter, the
 arm's kinematics and IK, the 3x3 solve and the mixer run on Python floats, the plant keeps
 its state between steps and holds commands, the sensors draw their noise in blocks. Each
 test pins one of these to an independent reference (numpy/geometry formulas, LAPACK, a

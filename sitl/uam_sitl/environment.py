@@ -6,7 +6,8 @@ wrench held over that step as an :class:`EnvironmentWrench`:
 - contact planes: a compliant spring-damper at the tool point (normal force
   ``max(0, k delta - c v_n)``, ``delta`` the penetration), regularised Coulomb friction
   ``mu F_n v_t / sqrt(|v_t|^2 + v_slip^2)`` plus viscous ``c_t v_t``. MuJoCo's own point
-  contact chattered on a sliding tool in a feasibility trial (DESIGN.md, Pitfalls), and this
+  contact chattered on a sliding tool (its normal force dropped to zero on about a fifth of
+  the samples with friction off and the base fixed), and this
   model is the same whichever engine integrates. A plane with ``changes``
   (:class:`~uam_sitl.world.PlaneChange`) has, at the step's start time ``t``, the stiffness
   and the offset ``o`` along its normal of :meth:`ContactPlane.state_at

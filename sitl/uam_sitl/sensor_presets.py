@@ -1,4 +1,4 @@
-"""Sensor presets of the plant: ``world.sensors.preset`` (issue 15), as data.
+"""Sensor presets of the plant: ``world.sensors.preset``, as data.
 
 Each preset is a mapping of ``world.sensors`` file keys (file units: Hz, m, deg, ms, N...) to
 values. The loader (:func:`uam_sitl.world._read_sensors`) takes a key's value from the file
@@ -12,11 +12,11 @@ Where the figures come from:
 * ``mocap``: empty - every key at its default: today's motion capture (250 Hz, 1 mm / 0.1 deg,
   no delay, no bias, no dropout) and a wrist sensor without bias that reads the contact force
   and its tool's weight and inertia (``force_tool_load`` is true by default: any wrist sensor
-  carries its tool; before issue 15 the plant's read the environment's force only).
-* ``vio``: the issue's figures - odometry 30 Hz, 25 ms +- 5 ms late, 3 mm / 0.3 deg noise,
-  dropouts of 0.2 s (mean) now and then; IMU 500 Hz with 0.005 rad/s and 0.05 m/s^2 constant
-  biases (std per axis); wrist force bias 0.3 N and drift 0.02 N/sqrt(s) (the issue writes
-  "N/s"; the contract between the helpers fixes a random walk, N/sqrt(s)). Chosen here, as
+  carries its tool).
+* ``vio``: a visual-inertial odometry class of sensing - odometry 30 Hz, 25 ms +- 5 ms late,
+  3 mm / 0.3 deg noise, dropouts of 0.2 s (mean) now and then; IMU 500 Hz with 0.005 rad/s and
+  0.05 m/s^2 constant biases (std per axis); wrist force bias 0.3 N and drift 0.02 N/sqrt(s)
+  (a random walk). Chosen here, as
   orders of magnitude of a consumer MEMS IMU and a small six-axis wrist sensor, not from one
   datasheet: the bias random walks (0.0005 rad/s/sqrt(s), 0.005 m/s^2/sqrt(s): over a 100 s
   flight the walk reaches the constant bias's size), the scale errors (0.5 %), the velocity
@@ -25,9 +25,8 @@ Where the figures come from:
   state's (5 ms +- 1 ms: a servo bus read and a Zenoh hop), the F/T sensor's filter delay
   (5 ms), and the torque channels' noise and bias (2 mN m, 10 mN m; only with
   ``force_torque: true``).
-* ``degraded``: the issue's "worse than vio, for finding the limits", with the figures the
-  helpers' contract suggests - odometry 20 Hz, 50 ms +- 15 ms, 5 mm / 0.5 deg, dropouts of
-  0.5 s starting at 2 % of the samples, biases twice vio's (walks and scale errors too),
+* ``degraded``: worse than vio, for finding the limits - odometry 20 Hz, 50 ms +- 15 ms,
+  5 mm / 0.5 deg, dropouts of 0.5 s starting at 2 % of the samples, biases twice vio's (walks and scale errors too),
   force bias 0.5 N, drift 0.05 N/sqrt(s); the rest chosen here: gyro, accelerometer and
   wrist noise twice today's, 2 cm/s velocity noise, IMU 4 ms +- 1 ms, arm state
   10 ms +- 3 ms, F/T filter 10 ms.

@@ -13,7 +13,7 @@ plant_path)``, e.g. ``config/plants/model_errors.yaml``) replaces the mission's 
 one by one, at the top level of ``world:``.
 
 The flight controller never reads this: ``uam_fc.mission`` skips ``world:``. The plant's
-world is the truth and the controller's configuration its belief (DESIGN.md, Evaluation).
+world is the truth and the controller's configuration its belief (docs/architecture.md).
 
 Conversions at load: ``attitude_noise_deg`` to rad; the wind's air velocity (m/s) to a force
 on the vehicle CoM with the linear drag :data:`WIND_DRAG`, and its gust correlation time to

@@ -131,7 +131,7 @@ _ZERO3 = (0.0, 0.0, 0.0)
 class FlightController:
     """See the module docstring. Construct once; call :meth:`update` every base tick.
 
-    Hot-path note (STYLE.md, point 14): inside a tick the 3-vectors, quaternions and
+    Hot-path note (docs/conventions.md, the hot-path rule): inside a tick the 3-vectors, quaternions and
     rotation matrices are plain Python floats (tuples/lists; matrices row-major 9-tuples),
     the navigation state is read straight from :class:`NavFilter`'s float fields, and numpy
     arrays and message objects are built only where they leave the controller (the

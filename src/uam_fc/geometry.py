@@ -1,6 +1,6 @@
 """Rotations and small math used everywhere in uam-fc.
 
-Conventions (project-wide, see DESIGN.md):
+Conventions (project-wide, docs/conventions.md):
 
 * Quaternions are Hamilton, scalar first, ``q_wxyz = [w, x, y, z]``.
 * A vehicle attitude quaternion rotates body (FRD) vectors into the world (NED):

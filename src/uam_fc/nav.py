@@ -134,7 +134,7 @@ class NavFilter:
     ``q_wxyz``: a 4-tuple ``w, x, y, z``; ``gyro_bias_frd`` rad/s and ``accel_bias_frd``
     m/s^2: 3-lists), replaced (never mutated) on every update, so a caller may hold on to
     them for the rest of its tick: the flight controller reads them directly instead of
-    building a :class:`VehicleState` every tick (see STYLE.md, point 14). ``omega_frd`` is
+    building a :class:`VehicleState` every tick (docs/conventions.md, the hot-path rule). ``omega_frd`` is
     the bias-corrected gyro rate. Counters: ``dropped_old``, ``dropped_future`` (odometry
     samples dropped, module docstring).
     """

@@ -1,4 +1,4 @@
-"""Admittance gains cut while the contact force chatters (issue 13).
+"""Admittance gains cut while the contact force chatters.
 
 The force loop's gain is the admittance gain times the surface's stiffness, so gains tuned on
 a soft surface make the loop ring at the arm rate's Nyquist frequency on a stiff one: the

@@ -1,4 +1,4 @@
-"""Contact guard: the safety supervisor of an ``ee_path`` step (issue 13).
+"""Contact guard: the safety supervisor of an ``ee_path`` step.
 
 It watches every arm-loop tick of a step in which the tool may touch the surface (from the
 approach to the end of the step) and trips, once per step, on the first of:

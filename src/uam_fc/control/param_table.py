@@ -97,7 +97,7 @@ PARAMS: tuple[Param, ...] = (
     _P("nav", "odometry_rate", 250.0, "Hz", "Nominal odometry rate", gt=0.0, reboot=True, mavlink="NAVF_ODOM_RATE"),
     _P("nav", "attitude_tau", 0.05, "s", "Attitude complementary-filter time constant", gt=0.0,
        mavlink="NAVF_ATT_TAU"),
-    # navigation filter: delayed odometry, IMU biases, dead reckoning (issue 15)
+    # navigation filter: delayed odometry, IMU biases, dead reckoning
     _P("nav", "delay_compensation", True, "",
        "Late odometry compared with the state at its measurement time; off: fused as if measured now",
        mavlink="NAVF_DELAY_COMP"),
@@ -181,7 +181,7 @@ PARAMS: tuple[Param, ...] = (
        mavlink="FS_ARM_TIMEOUT"),
     _P("failsafe", "plant_timeout", 1.0, "s", "Vehicle link down (wall time): plant lost", gt=0.0, le=60.0,
        mavlink="FS_PLANT_TIMEOUT"),
-    # wrist force sensor handling (uam_fc.control.wrist_ft, issue 15)
+    # wrist force sensor handling (uam_fc.control.wrist_ft)
     _P("wrist_ft", "compensate_tool", True, "", "Subtract the tool's predicted weight and inertia from the wrist force",
        mavlink="WFT_COMP_TOOL"),
     _P("wrist_ft", "tare", True, "", "Take the wrist sensor bias in free air before each contact",

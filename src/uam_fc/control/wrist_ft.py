@@ -61,7 +61,7 @@ seed 0.224 -> 0.136 N) with 0.5 N and 0.05 N/sqrt(s); it costs 0.0015 N with no 
 ``track_rate`` 1.0 gained more (0.108, 0.117 N) at twice that cost and less margin to the
 I&I rate: not the default.
 
-Pure: no I/O, clocks, globals or logging; plain floats on the hot path (STYLE.md, 14).
+Pure: no I/O, clocks, globals or logging; plain floats on the hot path (docs/conventions.md).
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ All public results are in the body frame FRD, relative to the vehicle CoM, SI un
 
 The hot paths (``inverse_dynamics``, ``forward_kinematics``) are written with plain
 Python floats: on this project's target machines a numpy call on a 3-vector costs more
-than the arithmetic it does (see STYLE.md, point 14).
+than the arithmetic it does (docs/conventions.md, the hot-path rule).
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ acceleration with no velocity and no gravity. Nothing here is a second, hand-der
 RNEA, ``ID(x, e_k) - ID(x, 0)``.
 
 The per-call paths work on plain Python floats: on the target machines a numpy call on a
-3-vector costs more than the arithmetic it does (STYLE.md, point 14). What makes the mass
+3-vector costs more than the arithmetic it does (docs/conventions.md, the hot-path rule). What makes the mass
 matrix cheap, without changing the result beyond round-off:
 
 - the link geometry (rotations, joint origins and axes, CoMs, inertias) is expressed in FRD
