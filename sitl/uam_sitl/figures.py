@@ -86,6 +86,8 @@ def write_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list
 
     # 4. Contact force.
     fig, ax = plt.subplots(figsize=(8, 3.5))
+    if "force_peak_n" in log:  # the physics steps' peak since the row before: what the metrics judge
+        ax.plot(t, log["force_peak_n"], color="0.7", lw=0.8, label="peak since the row before (1 kHz, true)")
     ax.plot(t, log["contact_force_n"], label="normal force (true)")
     ax.plot(t, np.where(log["pressing"].astype(bool), log["contact_force_cmd_n"], np.nan), "--", label="commanded")
     ax.set_xlabel("time [s]")
