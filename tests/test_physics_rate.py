@@ -144,27 +144,33 @@ def test_ground_clearance_of_every_geom_against_mujocos_own(vehicle, engine):
     rng = np.random.default_rng(5)
     world = World(ground=Ground(z_ned=0.0))
     ref = Plant(vehicle, world, engine="mujoco")
-    for trial in range(12):
+    for trial in range(16):
         roll, pitch, yaw = rng.uniform(-0.8, 0.8, 3)
         x0 = np.zeros(19)
-        x0[2] = -rng.uniform(0.2, 0.7)
         cr, sr, cp, sp, cy, sy = (math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2),
                                   math.cos(yaw / 2), math.sin(yaw / 2))
         x0[6:10] = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
                     cr * cp * sy - sr * sp * cy)
         x0[13:16] = rng.uniform(-1.5, 1.5, 3)
+        # the height that puts the lowest geom at a drawn clearance: within the exact band
+        # (-3 .. 4.5 cm) for 12 poses, far above it (0.1 .. 0.5 m) for 4
+        ref.reset(x0)
+        at_zero = _mujoco_lowest(ref, (0.0, 0.0, -1.0), 0.0)
+        target = rng.uniform(-0.03, 0.045) if trial < 12 else rng.uniform(0.1, 0.5)
+        x0[2] = at_zero - target
+        ref.reset(x0)
+        want = _mujoco_lowest(ref, (0.0, 0.0, -1.0), 0.0)
+        assert want == pytest.approx(target, abs=1e-9)
         plant = Plant(vehicle, world, engine=engine)
         plant.reset(x0)
         plant.take_extremes()
         plant.step()  # observes the step's start state, x0
         ext = plant.take_extremes()
-        ref.reset(x0)
-        want = _mujoco_lowest(ref, (0.0, 0.0, -1.0), 0.0)
-        if want < 0.05:  # exact below 5 cm; above it a lower bound
+        if trial < 12:  # exact below 5 cm, and the geom named
             assert ext["ground_clearance_m"] == pytest.approx(want, abs=1e-9), trial
-            assert GEOMS[ext["ground_clearance_geom"]] in GEOMS
-        else:
-            assert ext["ground_clearance_m"] <= want + 1e-9
+            assert 0 <= ext["ground_clearance_geom"] < len(GEOMS)
+        else:  # above it a lower bound
+            assert 0.05 - 1e-9 <= ext["ground_clearance_m"] <= want + 1e-9, trial
 
 
 def test_a_rotor_in_a_wall_is_a_surface_strike(vehicle):
