@@ -1,4 +1,4 @@
-# Contact on any surface (issue 13 item 1; campaign format: issue 14, docs/campaign-generators.md).
+# Contact on any surface (campaign format: docs/campaign-generators.md).
 # Mission 2's tool path, moved onto a random surface and replaced by a random chain of lines
 # and arcs, pressed with a random force at a random speed, on a surface of random stiffness,
 # damping and friction. Seeds 10000.. are report seeds; tune on 0-999 only.

@@ -1,4 +1,4 @@
-# Contact on any surface under the sensor suites (issue 15): the first 30 draws of
+# Contact on any surface under the sensor suites: the first 30 draws of
 # campaigns/contact_any_surface.yaml (the same vary block, the same seeds: draw i is the same
 # surface, path and force as there) under mocap, vio, vio without delay compensation, vio without bias
 # estimation, and degraded. Seeds 10000.. are report seeds; tune on 0-999 only. The table: bench/sensing.py.
@@ -32,19 +32,7 @@ vary:
 matrix:
   sensing:
     mocap: {set: {world.sensors: {preset: mocap}}}
-    vio:
-      set: &vio {world.sensors: {preset: vio},
-             controller.nav.odometry_rate: 30.0, controller.nav.position_noise: 0.003,
-             controller.nav.velocity_noise: 0.01, controller.nav.attitude_noise: 0.0052,
-             controller.nav.attitude_tau: 0.3, controller.nav.accel_noise: 0.08,
-             controller.nav.gyro_bias_noise: 0.0005, controller.nav.accel_bias_noise: 0.02,
-             controller.nav.dead_reckoning_s: 1.5}
-    vio_no_delay_comp: {set: {<<: *vio, controller.nav.delay_compensation: false}}
-    vio_no_bias_est: {set: {<<: *vio, controller.nav.bias_estimation: false}}
-    degraded:
-      set: {world.sensors: {preset: degraded},
-            controller.nav.odometry_rate: 20.0, controller.nav.position_noise: 0.005,
-            controller.nav.velocity_noise: 0.02, controller.nav.attitude_noise: 0.0087,
-            controller.nav.attitude_tau: 0.3, controller.nav.accel_noise: 0.1,
-            controller.nav.gyro_bias_noise: 0.001, controller.nav.accel_bias_noise: 0.04,
-            controller.nav.dead_reckoning_s: 2.0}
+    vio: {controller_overlays: &vio_nav [../config/controller/vio.yaml], set: &vio {world.sensors: {preset: vio}}}
+    vio_no_delay_comp: {controller_overlays: *vio_nav, set: {<<: *vio, controller.nav.delay_compensation: false}}
+    vio_no_bias_est: {controller_overlays: *vio_nav, set: {<<: *vio, controller.nav.bias_estimation: false}}
+    degraded: {controller_overlays: [../config/controller/degraded.yaml], set: {world.sensors: {preset: degraded}}}

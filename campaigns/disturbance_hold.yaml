@@ -1,4 +1,4 @@
-# Hold against a tip wrench (issue 14 item 6, issue 13's targets; format: docs/campaign-generators.md).
+# Hold against a tip wrench (format: docs/campaign-generators.md).
 # Mission 1 (fly to a point, reach forward, hold), its 0.3 N m step replaced by one random
 # tip wrench: a torque of 0-0.5 N m about any axis and a force of 0-2 N along any direction,
 # stepped on while the arm moves (12-14 s; from 11.5 s) and off 0.5-4 s later, during the arm

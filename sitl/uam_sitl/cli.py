@@ -36,6 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "on them, us (default: theirs, 1000; 0: sleep at once)")
     ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
     ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
+    ap.add_argument("--controller-overlay", type=Path, action="append", default=[], metavar="FILE",
+                    help="a partial controller YAML merged over the controller file (repeatable, in order), "
+                    "e.g. config/controller/vio.yaml for world.sensors.preset: vio")
     ap.add_argument("--plant", type=Path, default=None, metavar="FILE",
                     help="plant overlay YAML whose world: keys replace the mission's, e.g. config/plants/model_errors.yaml "
                          "(the plant flies a vehicle the controller is not told about); default: the mission's world")
@@ -65,8 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def fc_args(args) -> list[str]:
-    """The options to hand to uam-fc: the ground-station ones, the loop's scheduling policy."""
+    """The options to hand to uam-fc: the controller overlays, the ground-station ones, the
+    loop's scheduling policy."""
     out: list[str] = []
+    for f in getattr(args, "controller_overlay", None) or ():
+        out += ["--controller-overlay", str(f)]
     if args.rt_priority is not None:
         out += ["--rt-priority", str(args.rt_priority)]
     out += plant_args(args)
@@ -103,6 +109,7 @@ def main(argv=None) -> int:
             res = run_mission(args.mission, RunOptions(
                 transport="inproc", ablation=args.ablation, seed=args.seed, out_dir=out, engine=args.engine,
                 vehicle_path=args.vehicle, controller_path=args.controller, plant_path=args.plant, progress=not args.quiet,
+                controller_overlays=tuple(args.controller_overlay),
                 write_figures=not args.no_figures, log_hz=args.log_rate))
             metrics, out_dir = res.metrics, res.out_dir
         else:

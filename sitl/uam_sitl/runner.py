@@ -25,6 +25,7 @@ from uam_fc.mission_check import check_contact_yaw, check_mission_arm
 from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState, mission_time_limit, nominal_duration
 
+from .nav_fit import nav_fit_warnings
 from .outputs import write_outputs
 from .plant import Plant
 from .plant_log import plant_log_row
@@ -41,6 +42,7 @@ class RunOptions:
     engine: str = "mujoco"
     vehicle_path: Path | None = None
     controller_path: Path | None = None
+    controller_overlays: tuple = ()  # partial controller files merged over it, in order
     plant_path: Path | None = None  # plant overlay (world: keys replacing the mission's), e.g. config/plants/*.yaml
     progress: bool = True
     write_figures: bool = True
@@ -115,7 +117,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     vehicle_path = opts.vehicle_path or mf.mission.vehicle_path or default_vehicle_path()
     vp: VehicleParams = load_vehicle(vehicle_path)
     check_mission_arm(mf, vp.arm)
-    cp: ControllerParams = load_controller(opts.controller_path)
+    cp: ControllerParams = load_controller(opts.controller_path, opts.controller_overlays)
     if opts.ablation is not None:
         cp = apply_ablation(cp, opts.ablation)
     feats = cp.features
@@ -124,6 +126,9 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     if opts.transport != "inproc":
         raise ValueError(f"transport {opts.transport!r} is not available in this build; use --transport inproc")
 
+    nav_warnings = nav_fit_warnings(world.sensors, cp.nav)
+    for w in nav_warnings:
+        print(f"uam-sitl: warning: {w}", file=sys.stderr)
     plant = Plant(vp, world, engine=opts.engine, seed=seed)
     fc = FlightController(vp, cp)
     arm = Arm(vp.arm)
@@ -236,7 +241,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics,
                             sequencer_done=bool(ref is not None and ref.done and not (safety_stop or wall_stop or nav_stop)),
                             log_hz=log_hz, figures=opts.write_figures, log=opts.write_log,
-                            extra={"sequencer_warnings": yaw_warnings + list(status.warnings)},
+                            extra={"sequencer_warnings": yaw_warnings + list(status.warnings),
+                                   "controller_warnings": nav_warnings},
                             sequencer_failures=[f.to_dict() for f in getattr(status, "failures", ())])
     out_dir = Path(opts.out_dir)
     return RunResult(metrics, out_dir, arrays)

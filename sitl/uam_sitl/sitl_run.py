@@ -18,6 +18,7 @@ from uam_fc.onboard.cli import build_parser as fc_parser
 
 from .cli import fc_args, plant_args
 from .extremes import EXTREME_COLUMNS
+from .nav_fit import nav_fit_warnings
 from .launch import ChildSet, LaunchError, free_port, launch
 from .outputs import write_outputs
 from .sensor_delay import lockstep_arm_lag_s
@@ -35,7 +36,10 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     check_mission_arm(mf, vp.arm)
     for w in check_contact_yaw(mf, vp):  # refuses a contact beyond the yaw authority
         print(f"warning: {w}", file=sys.stderr)
-    cp = load_controller(args.controller)
+    cp = load_controller(args.controller, getattr(args, "controller_overlay", None) or ())
+    nav_warnings = nav_fit_warnings(world.sensors, cp.nav)
+    for w in nav_warnings:
+        print(f"warning: {w}", file=sys.stderr)
     if args.ablation is not None:
         cp = apply_ablation(cp, args.ablation)  # what uam-fc flies with --ablation (for the records)
     feats = cp.features
@@ -89,6 +93,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "fc_control_faults": fs.get("fc", {}).get("control_faults"),
         "failsafe_events": fs.get("events"),
         "sequencer_warnings": fs.get("sequencer_warnings", []),
+        "controller_warnings": nav_warnings,
         "tlog": str(res["tlog"]),
     }
     # uam-fc logs at its default --log-hz (launch does not set it).

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from uam_fc.config import ConfigError, load_vehicle, load_yaml, default_vehicle_path
-from uam_fc.control.params import controller_from_dict, default_controller_path
+from uam_fc.control.params import controller_document, controller_from_dict, default_controller_path
 from uam_fc.mission import mission_from_dict
 
 from ..world import world_from_document
@@ -95,7 +95,11 @@ def base_documents(spec: CampaignSpec, variant: Variant) -> tuple[dict, dict, Pa
         for k, v in copy.deepcopy(world).items():
             doc["world"][k] = _absolute(v, plant.parent) if k == "vehicle" else v
     cpath = variant.controller or spec.controller or default_controller_path()
-    cdoc = load_yaml(cpath) or {}
+    overlays = tuple(spec.controller_overlays) + tuple(variant.controller_overlays)
+    if overlays:  # merged (each checked on its own, then whole) before any set: or draw
+        cdoc = copy.deepcopy(controller_document(cpath, overlays)[0])
+    else:
+        cdoc = load_yaml(cpath) or {}
     if not isinstance(cdoc, dict):
         raise ConfigError(f"{cpath}: must be a mapping")
     return doc, cdoc, base

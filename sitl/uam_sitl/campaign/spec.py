@@ -50,6 +50,7 @@ class Variant:
     ablation: str | None = None
     transport: str | None = None
     sets: tuple = ()  # ((text, parts, value), ...)
+    controller_overlays: tuple = ()  # partial controller files merged after the campaign's
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,7 @@ class CampaignSpec:
     generators: tuple  # (name, Generator) in application order
     variants: tuple  # Variant, at least one
     criteria: tuple  # Criterion
+    controller_overlays: tuple = ()  # partial controller files merged over the controller file, in order
 
     @property
     def n_grid(self) -> int:
@@ -100,6 +102,18 @@ class CampaignSpec:
         sizes = [len(k.value.args) for k in self.grid]
         point = list(itertools.product(*(range(n) for n in sizes)))[g] if sizes else ()
         return [(k, k.value.args[j]) for k, j in zip(self.grid, point)]
+
+
+def _overlays(r: Reader, base_dir: Path) -> tuple:
+    """``controller_overlays``: a list of partial controller files (relative to the campaign
+    file), merged in order over the controller file; each must exist."""
+    raw = r.raw("controller_overlays", None)
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        r.fail(f"must be a list of file names, got {type(raw).__name__}", "controller_overlays")
+    sub = Reader({str(i): v for i, v in enumerate(raw)}, r.source, r.key_path("controller_overlays"))
+    return tuple(_path_key(sub, str(i), base_dir) for i in range(len(raw)))
 
 
 def _path_key(r: Reader, key: str, base_dir: Path) -> Path | None:
@@ -163,6 +177,7 @@ def _variant(vr: Reader, base_dir: Path, source: str) -> dict:
         "base": _path_key(vr, "base", base_dir),
         "plant": _path_key(vr, "plant", base_dir),
         "controller": _path_key(vr, "controller", base_dir),
+        "controller_overlays": _overlays(vr, base_dir),
         "ablation": _ablation(vr, "ablation"),
         "transport": vr.str("transport", None, choices=TRANSPORTS) if vr.has("transport") else None,
     }
@@ -201,11 +216,12 @@ def _matrix(r: Reader, base_dir: Path, source: str) -> tuple:
         axes.append((axis, parsed))
     variants = []
     for combo in itertools.product(*(cells for _, cells in axes)):
-        merged: dict = {"base": None, "plant": None, "controller": None, "ablation": None, "transport": None, "sets": ()}
+        merged: dict = {"base": None, "plant": None, "controller": None, "ablation": None, "transport": None, "sets": (),
+                        "controller_overlays": ()}
         for (axis, _), (cname, cell) in zip(axes, combo):
             for k, v in cell.items():
-                if k == "sets":
-                    merged["sets"] += v
+                if k in ("sets", "controller_overlays"):
+                    merged[k] += v
                 elif v is not None:
                     if merged[k] is not None:
                         raise ConfigError(f"{source}: matrix.{axis}.{cname}.{k}: set by two axes of the matrix")
@@ -231,6 +247,7 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     transport = r.str("transport", "inproc", choices=TRANSPORTS)
     engine = r.str("engine", "mujoco", choices=("mujoco", "rk4"))
     controller = _path_key(r, "controller", base_dir)
+    controller_overlays = _overlays(r, base_dir)
     plant = _path_key(r, "plant", base_dir)
     ablation = _ablation(r, "ablation")
     time_limit_s = r.float("time_limit_s", DEFAULT_TIME_LIMIT_S, gt=0.0)
@@ -247,6 +264,6 @@ def load_campaign(path: str | Path) -> CampaignSpec:
         file=path, text_sha=hashlib.sha256(path.read_bytes()).hexdigest(), name=name, description=description,
         base=base, runs=runs, seed=seed, transport=transport, engine=engine, controller=controller, plant=plant,
         ablation=ablation, time_limit_s=time_limit_s, rank_by=rank_by, keep=keep, vary=tuple(vary), grid=tuple(grid),
-        generators=tuple(generators), variants=variants, criteria=criteria,
+        generators=tuple(generators), variants=variants, criteria=criteria, controller_overlays=controller_overlays,
     )
 

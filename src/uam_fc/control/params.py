@@ -32,6 +32,8 @@ __all__ = [
     "FailsafeParams",
     "ControllerParams",
     "load_controller",
+    "controller_document",
+    "merge_overlay",
     "controller_from_dict",
     "default_controller_path",
 ]
@@ -231,10 +233,62 @@ def controller_from_dict(data: Any, source: str = "<dict>") -> ControllerParams:
     return ControllerParams(**kwargs, source=source)
 
 
-def load_controller(path: str | Path | None = None) -> ControllerParams:
-    """Load ``config/controller.yaml`` (or ``path``); missing sections take the defaults."""
+def load_controller(path: str | Path | None = None, overlays=()) -> ControllerParams:
+    """Load ``config/controller.yaml`` (or ``path``) with the partial controller files
+    ``overlays`` merged over it in order (:func:`controller_document`); missing sections and
+    keys take the defaults."""
+    doc, source = controller_document(path, overlays)
+    return controller_from_dict(doc, source)
+
+
+def controller_document(path: str | Path | None = None, overlays=()) -> tuple[dict, str]:
+    """``(mapping, source)``: the controller file's mapping with each overlay's merged over it
+    (:func:`merge_overlay`), and a source naming the files (``base + overlay + ...``).
+
+    An overlay is a partial controller file - the sections and keys it changes, e.g. the
+    navigation filter's settings for a sensor suite (``config/controller/vio.yaml``). Each
+    is checked as a controller file of its own (its unknown keys and values out of bounds
+    fail naming it and the key), then the merged document as a whole (the cross-rules, which
+    may need keys of the base)."""
     path = default_controller_path() if path is None else Path(path)
-    return controller_from_dict(load_yaml(path), str(path))
+    doc = _mapping(load_yaml(path), path)
+    names = [str(path)]
+    for ov in overlays:
+        ov = Path(ov)
+        part = _mapping(load_yaml(ov), ov)
+        try:
+            controller_from_dict(part, str(ov))
+            alone = None
+        except ConfigError as exc:  # judged again merged: a cross-rule may hold only with the base
+            alone = exc
+        doc = merge_overlay(doc, part)
+        names.append(str(ov))
+        if alone is not None:
+            try:
+                controller_from_dict(doc, " + ".join(names))
+            except ConfigError:
+                raise alone from None
+    return doc, " + ".join(names)
+
+
+def merge_overlay(base: dict, overlay: dict) -> dict:
+    """``base`` with ``overlay`` put over it: mappings merged key by key, any other value
+    (numbers, lists, strings) replaced whole. Neither argument is changed."""
+    out = dict(base)
+    for k, v in overlay.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge_overlay(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def _mapping(data: Any, path: Path) -> dict:
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a controller file is a mapping of sections, got {type(data).__name__}")
+    return data
 
 
 def default_controller_path() -> Path:

@@ -38,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
     ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
+    ap.add_argument("--controller-overlay", type=Path, action="append", default=[], metavar="FILE",
+                    help="a partial controller YAML merged over the controller file (repeatable, in order), "
+                    "e.g. config/controller/vio.yaml")
     ap.add_argument("--mission", type=Path, default=None, help="mission YAML; without one: idle disarmed until SIGINT/SIGTERM")
     ap.add_argument("--vehicle-link", default="mavlink+tcp://127.0.0.1:4560", help="vehicle link URI (default %(default)s)")
     ap.add_argument("--arm-link", default="zenoh://127.0.0.1:7447", help="arm link URI (default %(default)s)")
@@ -179,7 +182,7 @@ def main(argv=None) -> int:
             check_mission_arm(mf, vp.arm)
             for w in check_contact_yaw(mf, vp):
                 print(f"uam-fc: warning: {w}", file=sys.stderr)
-        cp = load_controller(args.controller)
+        cp = load_controller(args.controller, args.controller_overlay)
         ablation = resolve_ablation(args.ablation, args.no_estimator)
         if ablation is not None:
             cp = apply_ablation(cp, ablation)
