@@ -139,3 +139,22 @@ def test_a_campaign_overlay_gives_the_documents_its_inline_keys_gave(tmp_path):
     c.write_text(yaml.safe_dump({"name": "x", "base": str(base), "runs": 1, "controller_overlays": ["nowhere.yaml"]}))
     with pytest.raises(ConfigError, match=r"missing\.yaml: controller_overlays\.0: file not found"):
         load_campaign(c)
+
+
+def test_uam_sitl_hands_the_overlay_to_uam_fc_over_the_links(tmp_path):
+    import subprocess
+    import sys
+
+    mission = tmp_path / "hover.yaml"
+    mission.write_text(yaml.safe_dump({
+        "mission": {"name": "hover", "vehicle": str(REPO_ROOT / "config" / "vehicle.yaml"), "start": "air",
+                    "steps": [{"type": "hold", "duration": 0.3}]},
+        "world": {"seed": 3, "initial": {"p_ned": [0.0, 0.0, -1.0]}, "sensors": {"preset": "vio"}}}))
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--out", str(out),
+                          "--no-figures", "--quiet", "--no-gcs", "--controller-overlay", str(VIO)],
+                         capture_output=True, text=True, timeout=120, cwd=REPO_ROOT)
+    summary = json.loads((out / "fc_summary.json").read_text())
+    assert summary["controller"].endswith(f"controller.yaml + {VIO}"), res.stderr
+    assert json.loads((out / "metrics.json").read_text())["controller_warnings"] == []
+    assert "warning: the plant's odometry" not in res.stderr

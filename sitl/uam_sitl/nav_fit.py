@@ -35,8 +35,12 @@ def nav_fit_warnings(sensors, nav) -> list[str]:
       delay compensation looks samples up in.
     """
     out = []
-    fix = (f"--controller-overlay config/controller/{sensors.preset}.yaml" if sensors.preset in _OVERLAYS
-           else "a controller overlay (config/controller/*.yaml) that fits the plant's sensors")
+    if sensors.preset in _OVERLAYS:
+        fix = f"--controller-overlay config/controller/{sensors.preset}.yaml"
+    elif sensors.preset == "mocap":
+        fix = "the controller file without a navigation overlay (its defaults are mocap's)"
+    else:
+        fix = "a controller overlay (config/controller/*.yaml) that fits the plant's sensors"
     f, f_nav = float(sensors.odometry_rate_hz), float(nav.odometry_rate)
     if not _RATE_BAND[0] <= f / f_nav <= _RATE_BAND[1]:
         out.append(f"the plant's odometry runs at {f:g} Hz (world.sensors.odometry_rate_hz), the controller's "

@@ -648,6 +648,7 @@ class Onboard:
             gcs_link=self.gcs.stats() if self.gcs is not None else None,
             commander={"mode": cm.mode.value, "armed": cm.armed, "landed": cm.landed,
                        "mission_current": cm.mission_current, "mission_done": cm.mission_done},
+            controller=self.cp.source,
         )
 
     def _write_outputs(self, result: OnboardResult) -> None:

@@ -111,6 +111,7 @@ class OnboardResult:
     log: ColumnLog
     gcs_link: dict | None = None  # GcsLink.stats() (counters), None without a ground-station link
     commander: dict | None = None
+    controller: str | None = None  # the controller's files, overlays included (ControllerParams.source)
 
     def summary(self) -> dict:
         """JSON-ready dict (NaN and inf become null)."""
@@ -121,6 +122,7 @@ class OnboardResult:
                 "reason": self.reason,
                 "mode": self.stats.mode,
                 "mission": self.mission,
+                "controller": self.controller,
                 "mission_time_s": self.mission_time_s,
                 "ticks": self.ticks,
                 "t_end_s": self.stats.t_end_s,
