@@ -225,7 +225,8 @@ def ladder_text(rows: list[dict]) -> str:
 
 def campaigns_text(results: list[tuple]) -> str:
     """One line per campaign: success, its main metrics, its pass criteria."""
-    lines = ["| campaign | runs | success [95 % interval] | main metrics: median / p95 / max | own pass criteria |",
+    lines = ["| campaign | runs | success [95 % interval] | main metrics: median / p95 / max (over every run unless 'of N') "
+             "| own pass criteria |",
              "|---|---|---|---|---|"]
     for spec, summary in results:
         lo, hi = summary.get("wilson95") or (float("nan"), float("nan"))
@@ -237,7 +238,9 @@ def campaigns_text(results: list[tuple]) -> str:
             if not st or st.get("median") is None:
                 continue
             unit, scale = metric_unit(k)
-            cells.append(f"`{k}` {st['median'] * scale:.3g} / {st['p95'] * scale:.3g} / {st['max'] * scale:.3g} {unit}")
+            n = st.get("n")
+            runs = "" if n is None or n == summary.get("n") else f" (of {n} runs)"
+            cells.append(f"`{k}` {st['median'] * scale:.3g} / {st['p95'] * scale:.3g} / {st['max'] * scale:.3g} {unit}{runs}")
         crit = summary.get("pass") or []
         held = sum(bool(c.get("holds")) for c in crit)
         crit_text = "none" if not crit else (f"{held} of {len(crit)} hold" + ("" if held == len(crit) else ": fails " + "; ".join(
