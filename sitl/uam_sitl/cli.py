@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 
 from uam_fc.config import ConfigError
+
+from .extras import MissingExtra, available, resolve_engine
 from uam_fc.control.ablation import resolve_ablation
 
 SUMMARY_KEYS = ("completed", "failures", "sim_time_s", "real_time_factor", "pos_rms_error_m", "ee_rms_error_m",
@@ -44,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "(the plant flies a vehicle the controller is not told about); default: the mission's world")
     ap.add_argument("--seed", type=int, default=None, help="plant seed (default: the mission's world.seed)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default: out/<mission>)")
-    ap.add_argument("--engine", default="mujoco", choices=("mujoco", "rk4"), help="plant physics engine")
+    ap.add_argument("--engine", default=None, choices=("mujoco", "rk4"),
+                    help="plant physics engine (default: mujoco when installed, else rk4)")
     ap.add_argument("--ablation", default=None, metavar="NAME",
                     help="feature preset of the ablation ladder (uam_fc.control.ablation): "
                          "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)")
@@ -98,6 +101,16 @@ def plant_args(args) -> list[str]:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    try:
+        args.engine, note = resolve_engine(args.engine, "uam-sitl")
+    except MissingExtra as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    if note:
+        print(note, file=sys.stderr)
+    if not args.no_figures and not available("matplotlib"):
+        print("uam-sitl: matplotlib is not installed (pip install 'uam-fc[sim]'): no figures", file=sys.stderr)
+        args.no_figures = True
     if args.mission is None or args.wait_for_gcs:
         return _idle(args)
     try:

@@ -79,6 +79,7 @@ from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S, spin_poll
 from uam_fc.messages import ActuatorCommand, ArmCommand, ArmState
 
 from .engines import ENGINES
+from .extras import MissingExtra
 from .plant import Plant, PlantError
 from .plant_log import plant_log_row
 from .sensor_delay import lockstep_arm_lag_s
@@ -671,7 +672,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="plant overlay YAML: its world: keys replace the mission's (config/plants/*.yaml)")
     ap.add_argument("--controller", type=Path, default=None,
                     help="controller YAML, read for rates.arm_hz (default: config/controller.yaml)")
-    ap.add_argument("--engine", default="mujoco", choices=ENGINES, help="physics engine")
+    ap.add_argument("--engine", default=None, choices=ENGINES,
+                    help="physics engine (default: mujoco when installed, else rk4)")
     ap.add_argument("--seed", type=int, default=None,
                     help="sensor noise seed (default: the mission's world.seed, else 0)")
     ap.add_argument("--vehicle-link", default=DEFAULT_VEHICLE_LINK, metavar="URI",
@@ -749,7 +751,7 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
         vp=vp,
         world=world,
         seed=seed,
-        engine=args.engine,
+        engine=_engine(args.engine),
         vehicle_name=args.vehicle_name or vp.name,
         vehicle_link_uri=_with_tlog(args.vehicle_link, args.tlog),
         arm_link_uri=args.arm_link,
@@ -764,6 +766,16 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
         mission_source=source,
         log_hz=float(args.log_hz),
     )
+
+
+def _engine(asked: str | None) -> str:
+    """The engine to fly (:func:`uam_sitl.extras.resolve_engine`); its note on stderr."""
+    from .extras import resolve_engine
+
+    engine, note = resolve_engine(asked, "uam-plant")
+    if note:
+        print(note, file=sys.stderr, flush=True)
+    return engine
 
 
 def _say(quiet: bool, msg: str) -> None:
@@ -812,6 +824,9 @@ def main(argv=None) -> int:
                 summary_path=cfg.summary_path,
                 log_hz=cfg.log_hz,
             )  # fmt: skip
+        except MissingExtra as exc:  # one line naming the extra
+            print(exc, file=sys.stderr, flush=True)
+            return EXIT_USAGE
         except (ConfigError, ValueError, LinkError, OSError) as exc:
             print(f"uam-plant: {exc}", file=sys.stderr, flush=True)
             return EXIT_USAGE

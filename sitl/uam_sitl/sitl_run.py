@@ -18,8 +18,9 @@ from uam_fc.onboard.cli import build_parser as fc_parser
 
 from .cli import fc_args, plant_args
 from .extremes import EXTREME_COLUMNS
-from .nav_fit import nav_fit_warnings
+from .extras import resolve_engine
 from .launch import ChildSet, LaunchError, free_port, launch
+from .nav_fit import nav_fit_warnings
 from .outputs import write_outputs
 from .sensor_delay import lockstep_arm_lag_s
 from .world import load_world
@@ -30,6 +31,7 @@ __all__ = ["run_sitl", "run_idle"]
 def run_sitl(args, out: Path) -> tuple[dict, Path]:
     mf = load_mission(args.mission)
     log_rate = getattr(args, "log_rate", None)
+    args.engine = resolve_engine(args.engine, "uam-sitl")[0]  # the plant gets it by name
     plant_path = getattr(args, "plant", None)
     world = load_world(args.mission, plant_path)
     vp = load_vehicle(args.vehicle or mf.mission.vehicle_path or default_vehicle_path())  # fail early, one line

@@ -20,6 +20,8 @@ from pathlib import Path
 
 from uam_fc.config import ConfigError
 
+from ..extras import MissingExtra, require
+
 __all__ = ["main", "build_parser"]
 
 
@@ -60,12 +62,20 @@ def main(argv=None) -> int:
         if args.workers < 1:
             raise CampaignError("--workers must be >= 1")
         spec = load_campaign(args.campaign)
+        require("pyarrow", "uam-campaign (its Parquet results)")
+        if args.dask:
+            require("distributed", "uam-campaign --dask")
+        if spec.engine == "mujoco":
+            require("mujoco", f"uam-campaign ({spec.name} flies the mujoco engine)")
         keep = parse_keep(args.keep) if args.keep else None
         out = args.out or Path("out") / "campaigns" / spec.name
         opts = CampaignOptions(out_dir=out, workers=args.workers, dask=args.dask, resume=args.resume, only=args.only,
                                limit=args.limit, keep=keep, transport=args.transport, progress=not args.quiet,
                                figures=not args.no_figures)
         summary = run_campaign(spec, opts)
+    except MissingExtra as exc:
+        print(exc, file=sys.stderr)
+        return 2
     except (ConfigError, CampaignError) as exc:
         print(f"uam-campaign: {exc}", file=sys.stderr)
         return 2
