@@ -1138,3 +1138,17 @@ def test_the_receive_budget_is_a_token_bucket_in_scripted_time():
 def test_the_link_is_the_ground_station_the_onboard_loop_talks_to(make_link):
     link, _ = make_link({"stream_rates_hz": QUIET})
     assert isinstance(link, GroundStation)
+
+
+def test_unsigned_commands_from_beyond_loopback_are_warned_of(tmp_path):
+    from uam_fc.gcs.config import exposure_warning, load_gcs_config
+
+    w = exposure_warning(load_gcs_config(None))  # the shipped file: PX4's 0.0.0.0 binds, no signing
+    assert w is not None and "0.0.0.0:18570" in w and "0.0.0.0:14580" in w and "docs/deploy.md" in w
+    local = gcs_config_from_dict({"endpoints": ["udp://127.0.0.1:14550?bind=127.0.0.1:18570", "udpin://127.0.0.1:14551"]})
+    assert exposure_warning(local) is None
+    key = tmp_path / "key"
+    key.write_bytes(bytes(range(32)))
+    assert exposure_warning(gcs_config_from_dict({"signing_key": str(key)})) is None
+    # a udp:// endpoint without bind= binds every interface
+    assert "0.0.0.0:0" in exposure_warning(gcs_config_from_dict({"endpoints": ["udp://192.0.2.10:14550"]}))

@@ -18,7 +18,7 @@ from ..config import ConfigError, Reader, load_yaml
 from .geo import GeoHome
 from .telemetry import DEFAULT_RATES_HZ, STREAMED
 
-__all__ = ["Endpoint", "GcsConfig", "DEFAULT_ENDPOINTS", "parse_endpoint", "default_gcs_path", "gcs_config_from_dict",
+__all__ = ["Endpoint", "GcsConfig", "DEFAULT_ENDPOINTS", "parse_endpoint", "exposure_warning", "default_gcs_path", "gcs_config_from_dict",
            "load_gcs_config", "load_signing_key"]
 
 
@@ -41,6 +41,24 @@ def _hostport(text: str, what: str) -> tuple[str, int]:
     if not 0 <= p <= 65535:
         raise ValueError(f"{what}: port {p} outside 0..65535")
     return host, p
+
+
+_LOOPBACK = ("127.", "localhost", "::1")
+
+
+def exposure_warning(cfg: "GcsConfig") -> str | None:
+    """One line when the link accepts unsigned commands (arming and missions included) on a
+    socket bound beyond loopback - the PX4-like default binds 0.0.0.0, so anyone who reaches
+    the machine's network can command the vehicle; None when signing is on or every socket
+    binds loopback."""
+    if cfg.signing_key is not None:
+        return None
+    exposed = [f"{h}:{p}" for h, p in (e.bind for e in cfg.endpoints) if not h.startswith(_LOOPBACK)]
+    if not exposed:
+        return None
+    return ("uam-fc: warning: the ground-station link accepts unsigned commands from beyond loopback on "
+            + ", ".join(exposed) + ": bind 127.0.0.1 (udp://HOST:PORT?bind=127.0.0.1:PORT) or turn MAVLink 2 signing "
+            "on (signing_key, --signing-key); docs/deploy.md")
 
 
 def parse_endpoint(url: str) -> Endpoint:

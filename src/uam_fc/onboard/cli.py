@@ -94,7 +94,7 @@ def build_gcs(args, cp: ControllerParams):
     ``--gcs-thread``."""
     if args.no_gcs:
         return None, cp, None
-    from ..gcs.config import load_gcs_config, load_signing_key, parse_endpoint
+    from ..gcs.config import exposure_warning, load_gcs_config, load_signing_key, parse_endpoint
     from ..gcs.mission_items import items_to_plan
     from ..gcs.params import load_overlay
     from ..gcs.process import GcsProcess, make_link
@@ -116,6 +116,9 @@ def build_gcs(args, cp: ControllerParams):
         cp = load_overlay(cp, cfg.params_overlay)
     if cfg.signing_key is not None:
         load_signing_key(cfg.signing_key)  # a missing or bad key is a configuration error here
+    warning = exposure_warning(cfg)
+    if warning:
+        print(warning, file=sys.stderr)
     home = cfg.home
 
     def convert(items, on_ground: bool, p_ned, commander):
