@@ -90,10 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def build_gcs(args, cp: ControllerParams):
     """(the ground-station link or None, ControllerParams with the overlay applied, mission
-    converter). The link runs in its own process (``uam_fc.gcs.process``) unless
-    ``--gcs-thread``."""
+    converter, the exposure warning or None: :func:`uam_fc.gcs.config.exposure_warning`). The
+    link runs in its own process (``uam_fc.gcs.process``) unless ``--gcs-thread``."""
     if args.no_gcs:
-        return None, cp, None
+        return None, cp, None, None
     from ..gcs.config import exposure_warning, load_gcs_config, load_signing_key, parse_endpoint
     from ..gcs.mission_items import items_to_plan
     from ..gcs.params import load_overlay
@@ -117,16 +117,14 @@ def build_gcs(args, cp: ControllerParams):
     if cfg.signing_key is not None:
         load_signing_key(cfg.signing_key)  # a missing or bad key is a configuration error here
     warning = exposure_warning(cfg)
-    if warning:
-        print(warning, file=sys.stderr)
     home = cfg.home
 
     def convert(items, on_ground: bool, p_ned, commander):
         return items_to_plan(items, home, commander=commander, start_on_ground=on_ground, start_p_ned=p_ned)
 
     if args.gcs_thread:
-        return make_link(cfg, cp), cp, convert
-    return GcsProcess(cfg, cp), cp, convert
+        return make_link(cfg, cp), cp, convert, warning
+    return GcsProcess(cfg, cp), cp, convert, warning
 
 
 def _vehicle_uri(uri: str, *, tlog: Path | None, realtime: bool) -> str:
@@ -197,7 +195,7 @@ def main(argv=None) -> int:
             raise ValueError("--no-autostart needs --mission")
         if not 0.0 <= args.lockstep_spin_us <= 1e6:
             raise ValueError(f"--lockstep-spin-us {args.lockstep_spin_us:g}: 0..1000000")
-        gcs, cp, convert = build_gcs(args, cp)
+        gcs, cp, convert, exposed = build_gcs(args, cp)
     except (ConfigError, ValueError) as exc:
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG
@@ -214,6 +212,8 @@ def main(argv=None) -> int:
         _close(vehicle, gcs)
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG if isinstance(exc, ValueError) else EXIT_LINK
+    if exposed:  # once the configuration holds: errors stay one line
+        print(exposed, file=sys.stderr)
     try:
         fs = cp.failsafe
         cp = dataclasses.replace(cp, failsafe=dataclasses.replace(
