@@ -7,7 +7,7 @@ between the ``<!-- results:begin -->`` and ``<!-- results:end -->`` markers of R
 
 * the ablation ladder (``campaigns/ablation.yaml``: 7 presets x 2 plants x 2 missions x 10
   seeds), every cell the median and, in brackets, the p95 over the seeds, and the
-  evaluation issue's targets on the medians;
+  evaluation's targets on the medians;
 * one line per campaign: success rate with its 95 % Wilson interval, median / p95 / max of
   its main metrics, and whether its own ``pass:`` criteria hold.
 
@@ -172,7 +172,7 @@ def targets_text(runs: list[dict]) -> str:
 
 
 def full_vs_thesis_text(runs: list[dict]) -> str:
-    """The issue's rule: `full` must beat `thesis` on every hold and EE figure (medians)."""
+    """The evaluation's rule: `full` must beat `thesis` on every hold and EE figure (medians)."""
     worse = []
     for mission, keys in (("mission1", ("hold_max_deviation_m", "disturbance_max_deviation_m")),
                           ("mission2", ("ee_rms_error_m", "ee_max_error_m"))):
@@ -210,7 +210,7 @@ def ladder_text(rows: list[dict]) -> str:
     seeds = sorted({r["seed"] for r in runs})
     return "\n".join([
         tables(runs, LADDER, PLANTS, len(seeds)),
-        "Targets of the evaluation issue, on the medians:",
+        "The evaluation's targets, on the medians:",
         "",
         targets_text(runs),
         "",
@@ -293,7 +293,7 @@ def _mpm(values: list, scale: float, fmt: str = "{:.3g}") -> str:
 
 
 def contact_targets_text(spec, rows: list[dict]) -> str:
-    """Issue 13's targets over the contact campaign, and success against the yaw the path needs."""
+    """The contact targets over the contact campaign, and success against the yaw the path needs."""
     ratio = _yaw_demand_ratios(spec)
     reasons: dict[str, int] = {}
     for r in rows:
@@ -305,7 +305,7 @@ def contact_targets_text(spec, rows: list[dict]) -> str:
     near = [r for r in rows if 0.8 < ratio.get(r["run"], 0.0) <= 1.0]
     beyond = [r for r in rows if ratio.get(r["run"], 0.0) > 1.0]
     lines = [
-        "| contact_any_surface (issue 13) | target | median / p95 / max | met |", "|---|---|---|---|",
+        "| contact_any_surface | target | median / p95 / max | met |", "|---|---|---|---|",
         f"| success (completed, no guard trip) | >= 98 % | {_share(rows)} | "
         f"{'yes' if rows and sum(bool(r.get('completed')) for r in rows) >= 0.98 * len(rows) else '**no**'} |",
     ]
@@ -324,7 +324,7 @@ def contact_targets_text(spec, rows: list[dict]) -> str:
 
 
 def hold_targets_text(rows: list[dict], authority_nm: float = 0.29) -> str:
-    """Issue 13's disturbance-hold targets: within the yaw authority and beyond it."""
+    """The disturbance-hold targets: within the yaw authority and beyond it."""
     within = [r for r in rows if abs(float(r.get("vary.disturbance.torque_z") or 0.0)) <= authority_nm]
     beyond = [r for r in rows if r not in within]
     dev_w = [r.get("hold_max_deviation_m") for r in within]
@@ -333,7 +333,7 @@ def hold_targets_text(rows: list[dict], authority_nm: float = 0.29) -> str:
     p95 = _p95(dev_w)
     mx = max(_finite(dev_b)) if _finite(dev_b) else None
     return "\n".join([
-        "| disturbance_hold (issue 13) | target | runs | median / p95 / max [mm] | met |", "|---|---|---|---|---|",
+        "| disturbance_hold | target | runs | median / p95 / max [mm] | met |", "|---|---|---|---|---|",
         f"| tip yaw torque within the authority (<= {authority_nm} N m) | p95 <= 15 mm | {len(within)} | "
         f"{_mpm(dev_w, 1e3)} | {'yes' if p95 is not None and p95 <= 0.015 else '**no**'} |",
         f"| beyond it | every run <= 5 cm, the yaw given up (and reported) where it must be | {len(beyond)} | "

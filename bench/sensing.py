@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Sensing as flown (issue 15): fly the sensing campaigns and write the README's sensing results.
+"""Sensing as flown: fly the sensing campaigns and write the README's sensing results.
 
 Flies, with the campaign runner (a process pool; every run stored as it finishes, so a second
 call only tabulates):
@@ -13,7 +13,7 @@ call only tabulates):
   ``mocap``, ``vio`` (delay compensation on and off) and ``degraded``;
 
 and rewrites the text between ``<!-- sensing:begin -->`` and ``<!-- sensing:end -->`` of
-README.md: the figures per suite (median and worst over the seeds), the issue's targets under
+README.md: the figures per suite (median and worst over the seeds), the sensing targets under
 ``vio``, what each part is worth (paired, seed by seed), the ``mocap`` figures beside the
 evaluation campaigns' on the same seeds, and the latency figure
 (``docs/figures/sensing_latency.png``).
@@ -67,7 +67,7 @@ COLUMNS = {
         ("nav_pos_rms_error_m", "nav pos error RMS [mm]", 1e3, "{:.2f}"),
     ],
 }
-# The issue's targets under `vio`: (mission, metric, bound, text); on the median of the seeds.
+# The sensing targets under `vio`: (mission, metric, bound, text); on the median of the seeds.
 TARGETS = [
     ("mission1", "hold_max_deviation_m", 0.008, "hold <= 8 mm", 1e3, "mm"),
     ("mission2", "ee_rms_error_m", 0.006, "EE RMS <= 6 mm", 1e3, "mm"),
@@ -312,7 +312,7 @@ def main() -> int:
     parts = []
     if "sensing" in rows:
         parts += ["Missions 1 and 2 (`campaigns/sensing.yaml`):", "", suites_text(rows["sensing"]),
-                  "Issue 15's targets under `vio`:", "", targets_text(rows["sensing"]), "",
+                  "The sensing targets under `vio`:", "", targets_text(rows["sensing"]), "",
                   "What each part is worth: the same `vio` seeds flown with it switched off:", "",
                   parts_text(rows["sensing"]), "",
                   "`mocap` against the evaluation campaigns on the same plant seeds:", "",

@@ -14,7 +14,7 @@ from uam_fc.config import ConfigError
 from uam_fc.control.params import controller_document, load_controller, merge_overlay
 from uam_fc.onboard.cli import build_parser as fc_parser
 
-from conftest import REPO_ROOT
+from conftest import REPO_ROOT, write_hover_mission
 
 VIO = REPO_ROOT / "config" / "controller" / "vio.yaml"
 DEGRADED = REPO_ROOT / "config" / "controller" / "degraded.yaml"
@@ -145,11 +145,7 @@ def test_uam_sitl_hands_the_overlay_to_uam_fc_over_the_links(tmp_path):
     import subprocess
     import sys
 
-    mission = tmp_path / "hover.yaml"
-    mission.write_text(yaml.safe_dump({
-        "mission": {"name": "hover", "vehicle": str(REPO_ROOT / "config" / "vehicle.yaml"), "start": "air",
-                    "steps": [{"type": "hold", "duration": 0.3}]},
-        "world": {"seed": 3, "initial": {"p_ned": [0.0, 0.0, -1.0]}, "sensors": {"preset": "vio"}}}))
+    mission = write_hover_mission(tmp_path / "hover.yaml", 0.3, sensors={"preset": "vio"})
     out = tmp_path / "out"
     res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--out", str(out),
                           "--no-figures", "--quiet", "--no-gcs", "--controller-overlay", str(VIO)],

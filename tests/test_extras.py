@@ -10,19 +10,7 @@ import json
 import subprocess
 import sys
 
-from conftest import REPO_ROOT
-
-HOVER = """
-mission:
-  name: hover
-  vehicle: {vehicle}
-  start: air
-  steps:
-    - {{type: hold, duration: 0.2}}
-world:
-  seed: 3
-  initial: {{p_ned: [0.0, 0.0, -1.0]}}
-"""
+from conftest import REPO_ROOT, write_hover_mission
 
 
 def _run(blocked: list[str], module: str, argv: list[str]) -> subprocess.CompletedProcess:
@@ -32,8 +20,7 @@ def _run(blocked: list[str], module: str, argv: list[str]) -> subprocess.Complet
 
 
 def test_uam_sitl_without_the_sim_extra_flies_rk4_without_figures_and_says_so(tmp_path):
-    mission = tmp_path / "hover.yaml"
-    mission.write_text(HOVER.format(vehicle=REPO_ROOT / "config" / "vehicle.yaml"))
+    mission = write_hover_mission(tmp_path / "hover.yaml", 0.2)
     res = _run(["mujoco", "matplotlib"], "uam_sitl.cli", [str(mission), "--transport", "inproc", "--quiet",
                                                           "--out", str(tmp_path / "out")])
     assert res.returncode in (0, 1), res.stderr
@@ -45,8 +32,7 @@ def test_uam_sitl_without_the_sim_extra_flies_rk4_without_figures_and_says_so(tm
 
 
 def test_an_engine_asked_for_by_name_that_is_missing_is_one_line_and_exit_2(tmp_path):
-    mission = tmp_path / "hover.yaml"
-    mission.write_text(HOVER.format(vehicle=REPO_ROOT / "config" / "vehicle.yaml"))
+    mission = write_hover_mission(tmp_path / "hover.yaml", 0.2)
     for module, argv in (("uam_sitl.cli", [str(mission), "--engine", "mujoco", "--transport", "inproc"]),
                          ("uam_sitl.plant_process", ["--mission", str(mission), "--engine", "mujoco"])):
         res = _run(["mujoco"], module, argv)

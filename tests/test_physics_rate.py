@@ -27,35 +27,21 @@ from uam_sitl.plant import Plant  # noqa: E402
 from uam_sitl.runner import RunOptions, run_mission  # noqa: E402
 from uam_sitl.world import ContactPlane, Ground, World  # noqa: E402
 
-from conftest import REPO_ROOT  # noqa: E402
+from conftest import REPO_ROOT, write_hover_mission  # noqa: E402
 from test_metrics_truth import DOC, PLAN, WORLD, _kinds, _log, _metrics  # noqa: E402
 
 # A vehicle hovering at 1 m; a compliant plane 0.3 m under the hanging tool rises 0.4 m into
-# it for three physics steps (1.056 .. 1.085 s: the steps from 0.106, 0.107 and 0.108 s) and
+# it for three physics steps (0.1055 .. 0.1085 s: the steps from 0.106, 0.107 and 0.108 s) and
 # drops back: no 100 Hz row (in process at 0.004 + k 0.01 s, over the links at k 0.01 s)
 # falls inside the spike.
-SPIKE = """
-mission:
-  name: spike
-  vehicle: {vehicle}
-  start: air
-  steps:
-    - {{type: hold, duration: 0.25}}
-world:
-  seed: 3
-  initial: {{p_ned: [0.0, 0.0, -1.0]}}
-  contact_planes:
-    - {{point: [0.0, 0.0, -0.3], normal: [0.0, 0.0, -1.0], stiffness: 100.0, damping: 0.0, friction: 0.0,
-       changes: [{{t_s: 0.1055, offset: 0.4}}, {{t_s: 0.1085, offset: 0.0}}]}}
-"""
+SPIKE_PLANE = {"point": [0.0, 0.0, -0.3], "normal": [0.0, 0.0, -1.0], "stiffness": 100.0, "damping": 0.0,
+               "friction": 0.0, "changes": [{"t_s": 0.1055, "offset": 0.4}, {"t_s": 0.1085, "offset": 0.0}]}
 SPIKE_STEPS = (0.106, 0.107, 0.108)
 
 
 @pytest.fixture(scope="module")
 def spike_mission(tmp_path_factory):
-    path = tmp_path_factory.mktemp("spike") / "spike.yaml"
-    path.write_text(SPIKE.format(vehicle=REPO_ROOT / "config" / "vehicle.yaml"))
-    return path
+    return write_hover_mission(tmp_path_factory.mktemp("spike") / "spike.yaml", 0.25, contact_planes=[SPIKE_PLANE])
 
 
 def _fly(mission, out, transport: str, engine: str, *extra: str) -> tuple[dict, dict]:

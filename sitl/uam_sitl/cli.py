@@ -16,9 +16,9 @@ import sys
 from pathlib import Path
 
 from uam_fc.config import ConfigError
+from uam_fc.control.ablation import resolve_ablation
 
 from .extras import MissingExtra, available, resolve_engine
-from uam_fc.control.ablation import resolve_ablation
 
 SUMMARY_KEYS = ("completed", "failures", "sim_time_s", "real_time_factor", "pos_rms_error_m", "ee_rms_error_m",
                 "ee_max_error_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",

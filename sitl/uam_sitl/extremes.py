@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 
 from .mjcf import FRAME_HALF_M, LINK_RADIUS_M, ROTOR_HUB_RADIUS_M
+from .world import ramp_schedule
 
 __all__ = ["StepExtremes", "GEOMS", "EXACT_M", "EXTREME_COLUMNS"]
 
@@ -135,7 +136,7 @@ class StepExtremes:
             lbs, drifts = self._lb[s], self._drift[s]
             move_plane = 0.0
             if sched:
-                o = _offset_at(sched, t)
+                o = ramp_schedule(0.0, sched, t)[0]
                 move_plane, self._offset[s] = abs(o - self._offset[s]), o
                 c0 -= o
             is_ground = ground and s == 0
@@ -235,8 +236,3 @@ def _group_clearance(pts: list, g: int, R: tuple, n: tuple, c0: float, patch, th
         best, best_k = d, k
     return free, best, best_k
 
-
-def _offset_at(sched: tuple, t: float) -> float:
-    from .world import ramp_schedule
-
-    return ramp_schedule(0.0, sched, t)[0]

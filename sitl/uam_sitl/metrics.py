@@ -167,6 +167,7 @@ import math
 
 import numpy as np
 
+from uam_fc.geometry import quat_rotate_inv
 from uam_fc.mission import EePathStep, MissionPlan
 
 from .log_coverage import LOG_GAP_PERIODS, LOG_MISSING_FRACTION, LOG_REPEAT_FRACTION, log_coverage, log_incomplete
@@ -249,6 +250,10 @@ def _rms(x: np.ndarray) -> float | None:
 
 def _max(x: np.ndarray) -> float | None:
     return None if x.size == 0 else float(np.max(x))
+
+
+def _min(x: np.ndarray) -> float | None:
+    return None if x.size == 0 else float(np.min(x))
 
 
 def _clean(v):
@@ -397,7 +402,7 @@ class _Samples:
         on every row: the world-fixed reference (the EE error above) or the body-fixed one
         (``arm_ref_frd``, against the true tool in the true body frame from the airframe point
         the controller steers)."""
-        log, n = self.log, self.t.size
+        log = self.log
         err = np.where(self.ee_ok, self.ee_err, np.nan)
         if "arm_ref_frd" in log:
             a = np.asarray(log["arm_ref_frd"], dtype=float)
@@ -405,10 +410,10 @@ class _Samples:
             if ok.any():
                 q = np.asarray(log["q_wxyz"], dtype=float)[ok]
                 d = np.asarray(log["ee_ned"], dtype=float)[ok] - np.asarray(log["p_ned"], dtype=float)[ok]
-                tool_frd = np.einsum("nji,nj->ni", _rotmats(q), d)  # R^T (tool - p)
+                tool_frd = np.array([quat_rotate_inv(qk, dk) for qk, dk in zip(q, d)]).reshape(-1, 3)
                 err[ok] = np.linalg.norm(tool_frd - a[ok], axis=1)
         cmd = np.isfinite(err)
-        return np.where(cmd, err, 0.0) if n else err, cmd
+        return np.where(cmd, err, 0.0), cmd
 
     # -- metrics -------------------------------------------------------------------------
     def position(self) -> dict:
@@ -452,17 +457,15 @@ class _Samples:
     def truth_checks(self, world: World) -> dict:
         """Clearances (over the rows the strikes are judged on) and the tool's worst error
         against its commanded target."""
-        g = s = fa = None
-        if "ground_clearance_m" in self.log and world.ground is not None:
-            g = _max(-np.asarray(self.log["ground_clearance_m"], dtype=float)[self.strike_rows()])
-            g = None if g is None else -g
-        if "surface_clearance_m" in self.log and world.contact_planes:
-            s = _max(-np.asarray(self.log["surface_clearance_m"], dtype=float)[self.mission_rows])
-            s = None if s is None else -s
-        if "forearm_clearance_m" in self.log and world.contact_planes:
-            fa = _max(-np.asarray(self.log["forearm_clearance_m"], dtype=float)[self.mission_rows])
-            fa = None if fa is None else -fa
-        return {"ground_clearance_min_m": g, "surface_clearance_min_m": s, "forearm_clearance_min_m": fa,
+        def least(column: str, present: bool, rows: np.ndarray) -> float | None:
+            if not present or column not in self.log:
+                return None
+            return _min(np.asarray(self.log[column], dtype=float)[rows])
+
+        planes = bool(world.contact_planes)
+        return {"ground_clearance_min_m": least("ground_clearance_m", world.ground is not None, self.strike_rows()),
+                "surface_clearance_min_m": least("surface_clearance_m", planes, self.mission_rows),
+                "forearm_clearance_min_m": least("forearm_clearance_m", planes, self.mission_rows),
                 "tool_target_error_max_m": _max(self.tool_err[self.tool_cmd])}
 
     def strike_rows(self) -> np.ndarray:
@@ -548,16 +551,6 @@ class _Samples:
         if 0 <= i < len(self.mission.steps):
             return f"steps[{i}] ({self.mission.steps[i].type}, phase {self.phase[k]})"
         return f"phase {self.phase[k]}"
-
-
-def _rotmats(q: np.ndarray) -> np.ndarray:
-    """R_ned_frd (n, 3, 3) of unit quaternions ``q`` (n, 4) ``[w, x, y, z]``."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1),
-    ], axis=1)
 
 
 def _stationary_age(t: np.ndarray, p_ref: np.ndarray) -> np.ndarray:

@@ -10,8 +10,9 @@ and ``degraded.yaml`` fit the presets of the same names.
 from __future__ import annotations
 
 import math
+import sys
 
-__all__ = ["nav_fit_warnings", "NAV_LOST_SHARE", "FLIGHT_S"]
+__all__ = ["nav_fit_warnings", "warn_nav_fit", "NAV_LOST_SHARE", "FLIGHT_S"]
 
 NAV_LOST_SHARE = 0.05  # warn when more than this share of FLIGHT_S flights would lose navigation
 FLIGHT_S = 60.0  # s: the flight the share is judged over
@@ -62,4 +63,12 @@ def nav_fit_warnings(sensors, nav) -> list[str]:
     if nav.delay_compensation and late_ms > 1e3 * float(nav.history_s):
         out.append(f"odometry arrives up to {late_ms:g} ms late (world.sensors.odometry_latency_ms + jitter), "
                    f"beyond the {1e3 * nav.history_s:g} ms of state history (nav.history_s): such samples are dropped")
+    return out
+
+
+def warn_nav_fit(sensors, nav) -> list[str]:
+    """:func:`nav_fit_warnings`, each also printed as one line on stderr (the launchers' use)."""
+    out = nav_fit_warnings(sensors, nav)
+    for w in out:
+        print(f"uam-sitl: warning: {w}", file=sys.stderr)
     return out

@@ -79,7 +79,7 @@ from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S, spin_poll
 from uam_fc.messages import ActuatorCommand, ArmCommand, ArmState
 
 from .engines import ENGINES
-from .extras import MissingExtra
+from .extras import MissingExtra, resolve_engine
 from .plant import Plant, PlantError
 from .plant_log import plant_log_row
 from .sensor_delay import lockstep_arm_lag_s
@@ -770,8 +770,6 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
 
 def _engine(asked: str | None) -> str:
     """The engine to fly (:func:`uam_sitl.extras.resolve_engine`); its note on stderr."""
-    from .extras import resolve_engine
-
     engine, note = resolve_engine(asked, "uam-plant")
     if note:
         print(note, file=sys.stderr, flush=True)

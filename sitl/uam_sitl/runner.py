@@ -25,7 +25,7 @@ from uam_fc.mission_check import check_contact_yaw, check_mission_arm
 from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState, mission_time_limit, nominal_duration
 
-from .nav_fit import nav_fit_warnings
+from .nav_fit import warn_nav_fit
 from .outputs import write_outputs
 from .plant import Plant
 from .plant_log import plant_log_row
@@ -126,9 +126,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     if opts.transport != "inproc":
         raise ValueError(f"transport {opts.transport!r} is not available in this build; use --transport inproc")
 
-    nav_warnings = nav_fit_warnings(world.sensors, cp.nav)
-    for w in nav_warnings:
-        print(f"uam-sitl: warning: {w}", file=sys.stderr)
+    nav_warnings = warn_nav_fit(world.sensors, cp.nav)
     plant = Plant(vp, world, engine=opts.engine, seed=seed)
     fc = FlightController(vp, cp)
     arm = Arm(vp.arm)
@@ -186,11 +184,12 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 if row_div is None:
                     row.update(plant_log_row(plant))
                     log.add(row)
-                else:
+                    p_now = row["p_ned"]
+                else:  # the plant's rows carry it, on their own grid
                     fc_row = row
-                    row = dict(row, p_ned=plant.airframe_state_tuple()[0:3])
+                    p_now = plant.airframe_state_tuple()[0:3]
                 progress.update(t)
-                if _diverged(row["p_ned"], fc.p_ref_ned):
+                if _diverged(p_now, fc.p_ref_ned):
                     safety_stop = True
                     break
                 if row["nav_lost"]:  # no failsafe module in process: end the run (metrics: nav_lost)
@@ -243,6 +242,6 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                             log_hz=log_hz, figures=opts.write_figures, log=opts.write_log,
                             extra={"sequencer_warnings": yaw_warnings + list(status.warnings),
                                    "controller_warnings": nav_warnings},
-                            sequencer_failures=[f.to_dict() for f in getattr(status, "failures", ())])
+                            sequencer_failures=[f.to_dict() for f in status.failures])
     out_dir = Path(opts.out_dir)
     return RunResult(metrics, out_dir, arrays)

@@ -20,7 +20,7 @@ from .cli import fc_args, plant_args
 from .extremes import EXTREME_COLUMNS
 from .extras import resolve_engine
 from .launch import ChildSet, LaunchError, free_port, launch
-from .nav_fit import nav_fit_warnings
+from .nav_fit import warn_nav_fit
 from .outputs import write_outputs
 from .sensor_delay import lockstep_arm_lag_s
 from .world import load_world
@@ -39,9 +39,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     for w in check_contact_yaw(mf, vp):  # refuses a contact beyond the yaw authority
         print(f"warning: {w}", file=sys.stderr)
     cp = load_controller(args.controller, getattr(args, "controller_overlay", None) or ())
-    nav_warnings = nav_fit_warnings(world.sensors, cp.nav)
-    for w in nav_warnings:
-        print(f"warning: {w}", file=sys.stderr)
+    nav_warnings = warn_nav_fit(world.sensors, cp.nav)
     if args.ablation is not None:
         cp = apply_ablation(cp, args.ablation)  # what uam-fc flies with --ablation (for the records)
     feats = cp.features

@@ -183,10 +183,7 @@ def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
         keep = k >= 0
         ib = np.nonzero(keep)[0]
         ia = ia_all[k[keep]]
-        out = {key: np.asarray(v)[ia] for key, v in fc_log.items() if key != "t"}
-        out["t_fc"] = np.asarray(fc_log["t"], dtype=float)[ia]
-        for key, v in plant_log.items():
-            out[key] = np.asarray(v)[ib]
+        out = _joined(fc_log, plant_log, ia, ib)
         if report is not None:
             report.update(fc_rows=int(ta.size), plant_rows=int(tb.size), dropped_fc_rows=0,
                           unjoined_plant_rows=int(tb.size - ib.size), repeated_plant_rows=0)
@@ -204,10 +201,7 @@ def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
         ok = np.isfinite(ta) & (np.abs(tb[idx] - ta) <= half)
         ia = np.nonzero(ok)[0]
         ib = idx[ok]
-    out = {key: np.asarray(v)[ia] for key, v in fc_log.items() if key != "t"}
-    out["t_fc"] = np.asarray(fc_log["t"], dtype=float)[ia]
-    for key, v in plant_log.items():
-        out[key] = np.asarray(v)[ib]
+    out = _joined(fc_log, plant_log, ia, ib)
     if extremes and ib.size:
         _fold_extremes(out, plant_log, ib, extremes)
     if report is not None:
@@ -215,6 +209,20 @@ def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
                       unjoined_plant_rows=int(tb.size - np.unique(ib).size),
                       repeated_plant_rows=int(np.count_nonzero(np.diff(ib) == 0)) if ib.size > 1 else 0)
     return out
+
+
+def _joined(fc_log: dict, plant_log: dict, ia: np.ndarray, ib: np.ndarray) -> dict:
+    """Controller rows ``ia`` beside plant rows ``ib``: every plant column (``t`` the plant's),
+    every other controller column, and ``t_fc`` the controller's own ``t``."""
+    out = {key: np.asarray(v)[ia] for key, v in fc_log.items() if key != "t"}
+    out["t_fc"] = np.asarray(fc_log["t"], dtype=float)[ia]
+    for key, v in plant_log.items():
+        out[key] = np.asarray(v)[ib]
+    return out
+
+
+# how: (reducing ufunc, its identity) for the extremes that combine values
+_FOLD = {"max": (np.maximum, -np.inf), "min": (np.minimum, np.inf), "sum": (np.add, 0.0), "any": (np.logical_or, False)}
 
 
 def _fold_extremes(out: dict, plant_log: dict, ib: np.ndarray, extremes: dict[str, str]) -> None:
@@ -226,38 +234,30 @@ def _fold_extremes(out: dict, plant_log: dict, ib: np.ndarray, extremes: dict[st
     u, first = np.unique(ib, return_index=True)
     starts = np.concatenate(([0], u[:-1] + 1))
     ends = np.concatenate((u[:-1] + 1, [n]))  # the last joined row takes everything after it
-    seg = np.repeat(np.arange(u.size), ends - starts)
+    seg = np.repeat(np.arange(u.size), ends - starts)  # each plant row's joined row
+    at = np.searchsorted(u, ib)  # each output row's segment
     for col, how in extremes.items():
-        if col not in plant_log:
+        kind, _, ref = how.partition(":")
+        if col not in plant_log or (ref and ref not in plant_log):
             continue
         v = np.asarray(plant_log[col])
-        if how.startswith(("argmax:", "argmin:")):
+        if ref:  # the value on the plant row where ``ref`` is extreme within the segment
+            key = np.asarray(plant_log[ref], dtype=float)
+            order = np.lexsort((key if kind == "argmin" else -key, seg))
+            out[col] = v[order[np.searchsorted(seg[order], np.arange(u.size))]][at]
             continue
-        vf = v.astype(float)
-        if how == "max":
-            r = np.full(u.size, -np.inf)
-            np.maximum.at(r, seg, vf)
-        elif how == "min":
-            r = np.full(u.size, np.inf)
-            np.minimum.at(r, seg, vf)
-        elif how == "sum":
-            r = np.zeros(u.size)
-            np.add.at(r, seg, vf)
-        elif how == "any":
-            r = np.zeros(u.size, dtype=bool)
-            np.logical_or.at(r, seg, v.astype(bool))
-        else:
+        if kind not in _FOLD:
             raise ValueError(f"unknown extreme {how!r} for {col}")
-        for col2, how2 in extremes.items():  # the value where this column is extreme
-            if how2 in (f"argmax:{col}", f"argmin:{col}") and col2 in plant_log:
-                w = np.asarray(plant_log[col2])
-                order = np.lexsort((vf if how2.startswith("argmin") else -vf, seg))
-                firsts = order[np.searchsorted(seg[order], np.arange(u.size))]
-                out[col2] = w[firsts][np.searchsorted(u, ib)].astype(w.dtype)
-        val = r[np.searchsorted(u, ib)]
-        # a repeated join carries the interval on its first row only (the extreme stays; sums are not counted twice)
-        if how == "sum":
+        ufunc, identity = _FOLD[kind]
+        if kind == "any":
+            r = np.zeros(u.size, dtype=bool)
+            ufunc.at(r, seg, v.astype(bool))
+        else:
+            r = np.full(u.size, identity)
+            ufunc.at(r, seg, v.astype(float))
+        val = r[at]
+        if kind == "sum":  # a repeated join: the interval's sum is not counted twice
             once = np.zeros(ib.size, dtype=bool)
             once[first] = True
             val = np.where(once, val, 0.0)
-        out[col] = val.astype(v.dtype) if v.dtype != bool else val
+        out[col] = val if v.dtype == bool else val.astype(v.dtype)
