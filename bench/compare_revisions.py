@@ -78,9 +78,15 @@ def differences(a: Path, b: Path) -> list[str]:
         for k in sorted(set(la.files) | set(lb.files)):
             if k not in la.files or k not in lb.files:
                 out.append(f"log.{k}: only in one")
-            elif la[k].shape != lb[k].shape or not np.array_equal(la[k], lb[k], equal_nan=True):
+            elif not _same_array(la[k], lb[k]):
                 out.append(f"log.{k}: differs")
     return out
+
+
+def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal dtype, shape and bytes: bit for bit (a zero's sign and a NaN too); text columns,
+    such as the phase names, the same way."""
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
 def tick_p50_us(checkout: Path) -> float:
