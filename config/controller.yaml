@@ -67,7 +67,7 @@ contact:                 # admittance along the plane normal
   max_depth: 0.03            # m
   force_filter_tau: 0.02     # s
   contact_threshold: 0.3     # N
-  chatter_force: 0.3         # N: the admittance gains are cut while the force chatters (issue 13)
+  chatter_force: 0.3         # N: the admittance gains are cut while the force chatters
 commander:               # flight modes a ground station drives (PX4 parameter in brackets)
   takeoff_alt: 2.5           # m above home [MIS_TAKEOFF_ALT]
   climb_speed: 1.0           # m/s [MPC_Z_VEL_MAX_UP]

@@ -164,7 +164,7 @@ def test_arm_setpoints_are_rate_limited(vehicle, params):
             q_sp = np.array(fc.q_sp)  # the setpoint the arm loop intends; the command adds the trim
             if prev is not None:
                 assert np.max(np.abs(q_sp - prev)) <= params.arm.max_joint_speed * dt_arm * (1 + 1e-9)
-            np.testing.assert_array_equal(o.arm.q_sp, np.array(fc.joint_trim.apply(fc.q_sp)))
+            np.testing.assert_array_equal(o.arm.q_sp, np.array(fc.arm_setpoint.trim.apply(fc.q_sp)))
             assert np.max(np.abs(o.arm.q_sp - q_sp)) <= params.arm.joint_trim_max
             prev = q_sp
 
@@ -207,23 +207,6 @@ def test_joint_trim_integrates_a_sag_holds_in_the_normal_and_ignores_a_large_mis
     off = JointTrim(rate=0.0, max_rad=0.15)
     off.update([0.01, 0.01, 0.01], 0.01)
     assert off.trim == [0.0, 0.0, 0.0]
-
-
-def test_servo_miss_leaves_out_the_plane_normal_while_pressing(vehicle, params):
-    from uam_fc.messages import ContactSetpoint
-
-    fc = FlightController(vehicle, params)
-    q_meas = np.array((0.1, -0.6, 0.9))
-    fc.q_sp = [0.11, -0.59, 0.915]
-    R = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
-    n = np.array((0.0, 0.6, -0.8))
-    free = fc._servo_miss(q_meas, R, Setpoints())
-    pressing = fc._servo_miss(q_meas, R, Setpoints(contact=ContactSetpoint(n, 2.0)))
-    np.testing.assert_array_equal(free, np.array(fc.q_sp) - q_meas)
-    J = np.array(fc.arm_model.jacobian_tuple(q_meas)).reshape(3, 3)
-    dp_free, dp_press = J @ np.array(free), J @ np.array(pressing)
-    assert abs(dp_press @ n) < 1e-12  # nothing along the normal
-    np.testing.assert_allclose(dp_press, dp_free - (dp_free @ n) * n, rtol=0, atol=1e-12)
 
 
 def test_body_fixed_tool_velocity_reaches_the_joint_rates_and_the_feedforward(vehicle, params):

@@ -89,7 +89,7 @@ def test_log_rows_equal_the_status_based_rows(vehicle):
             out = fc.update(plant.t_s, sp, odo, imu, arm)
             odo = imu = arm = None
             if k % 10 == 0:
-                row = fc_log_row(fc, _Ref, plant.t_s, out.actuators.motors)
+                row = fc_log_row(fc, out.feedback, _Ref, plant.t_s, out.actuators.motors)
                 ref_row = _status_row(fc, _Ref, plant.t_s, out.actuators.motors)
                 prow, ref_prow = plant_log_row(plant), _plant_row_numpy(plant)
                 # the plant row's physics-rate extremes have no status-based twin (tests/test_physics_rate.py)

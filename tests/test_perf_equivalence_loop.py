@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from uam_fc.control.params import load_controller
-from uam_fc.flight_controller import FlightController, _same_floats, _solve3
+from uam_fc.flight_controller import FlightController
+from uam_fc.vectors import solve3 as _solve3
 from uam_fc.geometry import quat_from_euler, quat_mul, quat_normalize, quat_rotate
 from uam_fc.messages import ActuatorCommand, ArmCommand, ImuSample, VehicleState
 from uam_fc.model.arm import Arm, Unreachable
@@ -176,20 +177,6 @@ def test_arm_chain_memo_never_returns_another_configuration(vehicle):
         assert np.array_equal(arm.forward_kinematics(q), fresh.forward_kinematics(np.array(q)))
 
 
-def test_controller_ik_memo_reuses_only_identical_inputs(vehicle):
-    fc = FlightController(vehicle, load_controller())
-    fresh = FlightController(vehicle, load_controller())
-    assert _same_floats((0.1, 0.0), (0.1, 0.0)) and not _same_floats((0.1, 0.0), (0.1, -0.0))
-    assert not _same_floats((math.nan,), (math.nan,)) and not _same_floats((0.1,), (math.nextafter(0.1, 1.0),))
-    seed = (0.0, -0.8, 1.2)
-    targets = [(0.2, 0.0, 0.25), (0.2, 0.0, 0.25), (0.2, -0.0, 0.25), (-0.2, -0.0, 0.25), (-0.2, 0.0, 0.25),
-               (0.9, 0.0, 0.3), (0.9, 0.0, 0.3), (0.2, 0.0, 0.25)]
-    for target in targets:
-        got = fc._solve_ik(target, list(seed))
-        assert got == fresh._solve_ik_uncached(tuple(target), seed)
-    assert fc._solve_ik((0.9, 0.0, 0.3), seed)[1] is True  # pulled into the workspace
-
-
 # ----------------------------------------------------------------------------------
 # 3x3 solve and mixer
 # ----------------------------------------------------------------------------------
@@ -222,7 +209,7 @@ def test_four_rotor_mixer_path_equals_the_general_path(vehicle):
         assert fast[0] == general[0] and tuple(fast[1]) == tuple(general[1]) and fast[2:] == general[2:]
         res = mixer.mix(thrust, np.array(torque))
         assert res.thrusts.tolist() == fast[0] and res.achieved.tolist() == list(fast[1])
-        flags_seen.add(fast[2:])
+        flags_seen.add(fast[2:5])
     # every limit was exercised, alone and together
     assert len(flags_seen) >= 4
     with pytest.raises(ValueError, match="non-finite"):

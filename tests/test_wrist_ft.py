@@ -213,19 +213,19 @@ def test_bad_readings_are_still_caught_on_the_raw_value_and_teach_the_tare_nothi
     for k in range(100):  # pressing, a live reading
         _tick(fc, t, (0.0, 0.0, m * G - 1.0 + 1e-3 * k), press)
         t += 0.002
-    assert not fc._force_bad
+    assert not fc.force_reading_bad
     for f in ((math.nan, 0.0, 0.0), (0.0, 0.0, 0.0)):
         _tick(fc, t, f, press)
         t += 0.002
-        assert fc._force_bad
+        assert fc.force_reading_bad
         k += 1
         live = (0.0, 0.0, m * G - 1.0 + 1e-3 * k)  # a new value: good again
         _tick(fc, t, live, press)
         t += 0.002
-        assert not fc._force_bad
+        assert not fc.force_reading_bad
     _tick(fc, t, live, press)  # the same reading bit for bit: frozen
     t += 0.002
-    assert fc._force_bad
+    assert fc.force_reading_bad
     # free air with a contact step armed, the sensor dead (NaN): no tare from it
     free = Setpoints(ee=ee, task=ContactTask(1, 1.0))
     rejected = fc.rejected_samples

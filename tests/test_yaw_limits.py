@@ -13,10 +13,11 @@ import pytest
 from uam_fc.control.attitude import AttitudeController
 from uam_fc.control.chatter import CHATTER_ON, RECOVER_RATE, ChatterScale
 from uam_fc.control.params import load_controller
+from uam_fc.control.path_rate import PathRate
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.geometry import quat_from_euler
 from uam_fc.messages import ContactSetpoint, ContactTask, EndEffectorSetpoint, PositionSetpoint
-from uam_fc.model.mixer import Mixer
+from uam_fc.model.mixer import Mixer, yaw_headroom
 
 
 @pytest.fixture(scope="module")
@@ -26,24 +27,21 @@ def hover(vehicle):
 
 def test_yaw_headroom_is_one_without_yaw_zero_at_the_limit_and_negative_beyond(vehicle, hover):
     mixer = Mixer(vehicle)
-    mixer.mix_floats(hover, 0.0, 0.0, 0.0)
-    assert mixer.yaw_headroom(0.0) == 1.0
-    avail = mixer.yaw_available
+    assert mixer.mix_floats(hover, 0.0, 0.0, 0.0)[5] == 1.0
     # 4 k_m min(f_hover - f_min, f_max - f_hover), the closed form at hover
     f = hover / 4.0
     k_m = vehicle.motor.torque_coefficient
-    assert avail == pytest.approx(4 * k_m * min(f - mixer.f_min, mixer.f_max - f), rel=1e-9)
+    avail = 4 * k_m * min(f - mixer.f_min, mixer.f_max - f)
     for tz in (0.5 * avail, -0.5 * avail):
-        _, achieved, yaw_lim, _, _ = mixer.mix_floats(hover, 0.0, 0.0, tz)
-        assert not yaw_lim and mixer.yaw_headroom(tz) == pytest.approx(0.5)
-    _, achieved, yaw_lim, _, _ = mixer.mix_floats(hover, 0.0, 0.0, 1.5 * avail)
+        _, achieved, yaw_lim, _, _, headroom = mixer.mix_floats(hover, 0.0, 0.0, tz)
+        assert not yaw_lim and headroom == pytest.approx(0.5)
+    _, achieved, yaw_lim, _, _, headroom = mixer.mix_floats(hover, 0.0, 0.0, 1.5 * avail)
     assert yaw_lim and achieved[3] == pytest.approx(avail, rel=1e-9)
-    assert mixer.yaw_headroom(1.5 * avail) == pytest.approx(-0.5)
-    mixer.mix_floats(hover, 0.0, 0.0, 10.0)
-    assert mixer.yaw_headroom(10.0) == -1.0  # floored
+    assert headroom == pytest.approx(-0.5)
+    assert mixer.mix_floats(hover, 0.0, 0.0, 10.0)[5] == -1.0  # floored
     # roll/pitch come first: a large roll torque leaves less yaw
-    mixer.mix_floats(hover, 1.5, 0.0, 0.0)
-    assert mixer.yaw_available < avail
+    assert mixer.mix_floats(hover, 1.5, 0.0, 0.5 * avail)[5] < 0.5
+    assert yaw_headroom(0.5 * avail, avail) == pytest.approx(0.5)
 
 
 def test_attitude_law_gives_up_heading_beyond_the_bound_and_keeps_tilt():
@@ -75,17 +73,19 @@ def _fc(vehicle, **contact):
 
 
 def test_path_rate_follows_the_yaw_headroom(vehicle):
-    fc = _fc(vehicle)
-    slow = fc.params.contact.yaw_slow_headroom
+    slow = load_controller().contact.yaw_slow_headroom
+    pr = PathRate(slow)
     for _ in range(100):
-        fc._update_path_rate(0.6, 0.002)
-    assert fc.path_rate == 1.0 and fc.yaw_headroom == 0.6
+        pr.update(0.6, 0.002)
+    assert pr.rate == 1.0 and pr.headroom == 0.6
     for hr, rate in ((0.5 * slow, 0.5), (0.0, 0.0), (-0.7, 0.0), (0.9, 1.0)):
         for _ in range(500):  # 1 s: the 50 ms filter has settled
-            fc._update_path_rate(hr, 0.002)
-        assert fc.path_rate == pytest.approx(rate, abs=1e-6)
-    fc._update_path_rate(-1.0, 0.002)  # one bad tick does not stop the path
-    assert fc.path_rate == 1.0
+            pr.update(hr, 0.002)
+        assert pr.rate == pytest.approx(rate, abs=1e-6)
+    assert pr.update(-1.0, 0.002) == 1.0  # one bad tick does not stop the path
+    # the controller hands it on in its feedback
+    fc = _fc(vehicle)
+    assert fc.feedback.path_rate == 1.0 and fc.feedback.yaw_headroom == 1.0
 
 
 def test_admittance_gains_fall_while_the_force_chatters_and_recover():

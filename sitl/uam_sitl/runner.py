@@ -163,24 +163,17 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             # The sequencer and the log run on the controller's outer-loop ticks (100 Hz).
             due = fc.setpoints_due()
             if ref is None or due:
-                ref = seq.reference(t, in_contact=fc.in_contact,
+                fb = fc.feedback if out is None else out.feedback
+                ref = seq.reference(t, in_contact=fb.in_contact,
                                     vehicle_p_ned=fc.nav.p_ned if fc.nav.initialized else None,
-                                    path_rate=fc.path_rate, abort=fc.guard.abort)
-                sp = Setpoints(
-                    vehicle=ref.vehicle,
-                    ee=ref.ee.setpoint() if ref.ee is not None else None,
-                    arm_frd=ref.arm_frd.p_frd if ref.arm_frd is not None else None,
-                    arm_v_frd=ref.arm_frd.v_frd if ref.arm_frd is not None else None,
-                    contact=ref.contact,
-                    armed=True,
-                    task=ref.task,
-                )
+                                    path_rate=fb.path_rate, abort=fb.guard_abort)
+                sp = Setpoints.from_reference(ref)
             out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
             odo = imu = arm_meas = None
             # Rows start once the controller has computed a reference of its own (its first
             # outer-loop tick after the first odometry): before that its p_ref is not one.
             if (due or ref.done) and fc.t_outer is not None:
-                row = fc_log_row(fc, ref, t, out.actuators.motors)
+                row = fc_log_row(fc, out.feedback, ref, t, out.actuators.motors)
                 if row_div is None:
                     row.update(plant_log_row(plant))
                     log.add(row)

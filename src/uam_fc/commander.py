@@ -55,6 +55,7 @@ from .flight_controller import Setpoints
 from .messages import EndEffectorSetpoint, PositionSetpoint
 from .mission import GotoStep, HoldStep, MissionPlan, TakeoffStep
 from .trajectory import MissionSequencer, Reference, StartState
+from .vectors import wrap_angle
 
 __all__ = [
     "Mode",
@@ -279,10 +280,6 @@ class _Descent:
 def _ref(t: float, sp: PositionSetpoint, kind: str, phase: str = "", step: int = -1) -> Reference:
     return Reference(t_s=t, step_index=step, step_type=kind, phase=phase or kind, vehicle=sp, yaw_rate=0.0,
                      arm_frd=None, ee=None, contact=None, ee_tracking=False, done=False)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 # -- the commander ------------------------------------------------------------------
@@ -644,17 +641,15 @@ class Commander:
         return self._with_tool(t_s, ref), ref
 
     def _with_tool(self, t_s: float, ref: Reference) -> Setpoints:
-        arm_frd = ref.arm_frd.p_frd if ref.arm_frd is not None else None
-        arm_v_frd = ref.arm_frd.v_frd if ref.arm_frd is not None else None
-        ee = ref.ee.setpoint() if ref.ee is not None else None
+        """The setpoints of ``ref``, with the ground station's tool target in place of the
+        mission's outside a mission."""
         if self._tool is not None and (self._seq is None or self.mode is not Mode.MISSION):
             p = np.array(self._tool_now(t_s))
             if self._tool[0] == "frd":
-                arm_frd, arm_v_frd, ee = p, None, None
-            else:
-                arm_frd, arm_v_frd, ee = None, None, EndEffectorSetpoint(p, _ZERO3)
-        return Setpoints(vehicle=ref.vehicle, ee=ee, arm_frd=arm_frd, contact=ref.contact, armed=True, arm_v_frd=arm_v_frd,
-                         task=ref.task)
+                return Setpoints(vehicle=ref.vehicle, arm_frd=p, contact=ref.contact, armed=True, task=ref.task)
+            return Setpoints(vehicle=ref.vehicle, ee=EndEffectorSetpoint(p, _ZERO3), contact=ref.contact, armed=True,
+                             task=ref.task)
+        return Setpoints.from_reference(ref)
 
     def _update_plan(self, t_s: float, nav: NavInput) -> Reference:
         seq = self._seq
@@ -757,7 +752,7 @@ class Commander:
         if o.yaw is not None:
             yaw = float(o.yaw)
         elif o.yaw_rate is not None:
-            yaw = _wrap(yaw + float(o.yaw_rate) * dt)
+            yaw = wrap_angle(yaw + float(o.yaw_rate) * dt)
         self._hold = PositionSetpoint(self._offboard_p, _ZERO3, _ZERO3, yaw)
         return _ref(t_s, PositionSetpoint(self._offboard_p, v, a, yaw), "offboard")
 

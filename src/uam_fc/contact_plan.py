@@ -41,6 +41,7 @@ from dataclasses import dataclass
 from .config import VehicleParams
 from .mission import ArcSegment, EePathStep
 from .model.mixer import Mixer
+from .vectors import wrap_angle
 
 __all__ = [
     "LEVEL_TILT",
@@ -57,10 +58,6 @@ LEVEL_TILT = math.radians(3.0)  # rad: a surface tilted less than this counts as
 MIN_LEVER = 1e-3  # m: a tool horizontally closer than this to the CoM has no lever at any heading
 ARC_STEP = math.radians(0.25)  # rad: tangent spacing of the samples on an arc (peak within 1e-5 rel.)
 _MOVING = 1e-12  # a sample whose tangent is shorter than this does not move (no friction)
-
-
-def _wrap(angle: float) -> float:
-    return math.remainder(angle, 2.0 * math.pi)
 
 
 def task_heading(normal_ned, posture_frd, yaw_now: float) -> float:
@@ -86,7 +83,7 @@ def task_heading(normal_ned, posture_frd, yaw_now: float) -> float:
     px, py = float(posture_frd[0]), float(posture_frd[1])
     if math.hypot(nx, ny) < math.sin(LEVEL_TILT) * norm or math.hypot(px, py) < MIN_LEVER:
         return yaw_now
-    return _wrap(math.atan2(-ny, -nx) - math.atan2(py, px))
+    return wrap_angle(math.atan2(-ny, -nx) - math.atan2(py, px))
 
 
 @dataclass(frozen=True, slots=True)
@@ -207,7 +204,7 @@ def worst_heading(step: EePathStep, posture_frd, friction: float) -> float:
             best_f2, fx_b, fy_b = fx * fx + fy * fy, fx, fy
     alpha = math.atan2(float(posture_frd[1]), float(posture_frd[0]))
     # lever direction beta - 90 deg gives r_x f_y - r_y f_x = +|r||f|
-    return _wrap(math.atan2(fy_b, fx_b) - 0.5 * math.pi - alpha)
+    return wrap_angle(math.atan2(fy_b, fx_b) - 0.5 * math.pi - alpha)
 
 
 def yaw_authority_nm(vehicle: VehicleParams) -> float:
@@ -224,7 +221,7 @@ def yaw_authority_nm(vehicle: VehicleParams) -> float:
     request = 10.0 * mixer.n * mixer.k_m * max(mixer.f_max, 1e-9)
     out = []
     for sign in (1.0, -1.0):
-        _, achieved, yaw_limited, _, _ = mixer.mix_floats(thrust, 0.0, 0.0, sign * request)
+        _, achieved, yaw_limited, _, _, _ = mixer.mix_floats(thrust, 0.0, 0.0, sign * request)
         if not yaw_limited:  # pragma: no cover - no rotor model reaches 10x its full drag torque
             raise ValueError(f"mixer gave the whole yaw request {sign * request} N m: no yaw limit found")
         out.append(abs(float(achieved[3])))

@@ -57,8 +57,9 @@ class ColumnLog:
         np.savez_compressed(path, **self.arrays())
 
 
-def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> dict:
-    """The controller's view at ``t_s``: ``fc`` a FlightController, ``ref`` the mission
+def fc_log_row(fc, fb, ref, t_s: float, motors, t_plant_s: float | None = None) -> dict:
+    """The controller's view at ``t_s``: ``fc`` a FlightController, ``fb`` the
+    :class:`~uam_fc.controller_io.ControllerFeedback` of the tick, ``ref`` the mission
     Reference it tracked, ``motors`` the commands it sent; ``t_plant_s`` the plant time of
     the newest sample it computed from (default ``t_s``: in process and in lockstep the two
     clocks are one).
@@ -70,9 +71,11 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
     ``contact_feedforward`` is on). ``tau_est_frd`` is the part beyond the arm model (the
     filter plus that wrist-force term), as before.
 
-    Reads the controller's attributes directly instead of building ``fc.status()`` (a
-    23-field object and a dozen arrays per row, ~3x the cost of the row); vectors go in
-    as tuples of floats, which ``ColumnLog.arrays`` stacks into the same float arrays.
+    The contact, guard and mixer columns come from the feedback; the estimator states from
+    the controller's read-only attributes (``tau_hat_frd``, ``d_hat_ned``, ``nav``, ...)
+    rather than ``fc.status()``, a 23-field object and a dozen arrays per row (~3x the cost
+    of the row). Vectors go in as tuples of floats, which ``ColumnLog.arrays`` stacks into
+    the same float arrays.
     """
     feats = fc.params.features
     nav_q = fc.nav.q_wxyz
@@ -97,11 +100,11 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "step_index": ref.step_index,
         "step_kind": _STEP_KIND.get(ref.step_type, 0),
         "phase": phase,
-        "airborne": fc.airborne,
+        "airborne": fb.airborne,
         "q_sp": _ZERO3 if q_sp is None else _floats3(q_sp),
         "p_ref_ned": _floats3(fc.p_ref_ned),
         "ee_ref_ned": np.asarray(ref.ee.p_ned, dtype=float) if ref.ee is not None else _NAN3,
-        "ee_est_ned": _floats3(fc.ee_est_ned),
+        "ee_est_ned": _floats3(fb.ee_est_ned),
         "ee_tracking": bool(ref.ee_tracking),
         # the body-fixed tool target (FRD from the vehicle CoM) when the arm has one, else NaN
         "arm_ref_frd": _floats3(ref.arm_frd.p_frd) if ref.arm_frd is not None else _NAN3,
@@ -109,7 +112,7 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "contact_normal_ned": np.asarray(contact.normal_ned, dtype=float) if contact is not None else _DOWN_UP,
         "pressing": phase in PRESSING_PHASES and contact is not None,
         "contact_force_cmd_n": float(contact.force_n) if contact is not None else 0.0,
-        "contact_force_meas_n": fc.contact_force_meas_n,
+        "contact_force_meas_n": fb.contact_force_n,
         "tau_est_frd": tau_est,
         "tau_hat_frd": tau_hat,
         "tau_ff_frd": _floats3(tau_ff),
@@ -120,19 +123,19 @@ def fc_log_row(fc, ref, t_s: float, motors, t_plant_s: float | None = None) -> d
         "f_ff_ned": _floats3(fc.f_ff_ned),
         "thrust_n": fc.thrust_n,
         "motors": np.asarray(motors, dtype=float),
-        "mixer_saturated": fc.mixer_saturated,
-        "yaw_headroom": fc.yaw_headroom,
-        "yaw_limited": fc.yaw_limited,
-        "yaw_given_up": fc.attitude.yaw_given_up,
-        "guard_reason": fc.guard.reason,  # 0 when disarmed
-        "guard_max_force_n": fc.guard.limit_n,
-        "path_rate": fc.path_rate if phase == "path" else 1.0,
-        "contact_gain_scale": fc.chatter.scale,
-        "ik_limited": fc.ik_limited,
+        "mixer_saturated": fb.mixer_saturated,
+        "yaw_headroom": fb.yaw_headroom,
+        "yaw_limited": fb.yaw_limited,
+        "yaw_given_up": fb.yaw_given_up,
+        "guard_reason": fb.guard_reason,  # 0 when disarmed
+        "guard_max_force_n": fb.guard_limit_n,
+        "path_rate": fb.path_rate if phase == "path" else 1.0,
+        "contact_gain_scale": fb.chatter_scale,
+        "ik_limited": fb.ik_limited,
         "nav_p_ned": _floats3(fc.nav.p_ned),
         # on the samples' clock (the controller's is another one in real time); inf before odometry
         "odometry_age_s": fc.nav.odometry_age_s(fc.nav.t_s),
-        "nav_lost": fc.airborne and fc.nav.lost(fc.nav.t_s),  # in flight, past the dead-reckoning horizon
+        "nav_lost": fb.airborne and fc.nav.lost(fc.nav.t_s),  # in flight, past the dead-reckoning horizon
     }
 
 

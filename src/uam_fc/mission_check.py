@@ -28,6 +28,7 @@ from .config import ArmParams, ConfigError, VehicleParams
 from .contact_plan import YawDemand, contact_yaw_demand, task_heading, worst_heading, yaw_authority_nm
 from .mission import ArmMoveStep, EePathStep, GotoStep, MissionFile
 from .model.arm import Arm, Unreachable
+from .vectors import wrap_angle
 
 __all__ = ["check_mission_arm", "check_contact_yaw", "contact_yaw_demands", "MissionCheckError", "YAW_MARGIN"]
 
@@ -65,10 +66,6 @@ def check_mission_arm(mission_file: MissionFile, arm_params: ArmParams) -> None:
                 f"workspace or joint limits: it is {dist:.3f} m from the shoulder (FRD "
                 f"{[round(v, 4) for v in shoulder]}), {where} the arm's reach of {reach:.3f} m"
             ) from None
-
-
-def _wrap(angle: float) -> float:
-    return math.remainder(angle, 2.0 * math.pi)
 
 
 def check_contact_yaw(
@@ -133,12 +130,12 @@ def contact_yaw_demands(plan, *, start_yaw: float | None = None, start_tool_frd=
     followed through the steps before it as :func:`check_contact_yaw` describes; ``worst``: the
     yaw was not known and the worst heading was taken. ``friction``: the Coulomb coefficient to
     assume instead of each step's ``friction`` key (e.g. a surface's true one, after the fact)."""
-    yaw = None if start_yaw is None else _wrap(float(start_yaw))
+    yaw = None if start_yaw is None else wrap_angle(float(start_yaw))
     posture = None if start_tool_frd is None else tuple(float(x) for x in start_tool_frd)
     for i, step in enumerate(plan.steps):
         if isinstance(step, GotoStep):
             if step.yaw is not None:
-                yaw = _wrap(float(step.yaw))
+                yaw = wrap_angle(float(step.yaw))
             continue
         if isinstance(step, ArmMoveStep):
             posture = None if step.target_frd is None else tuple(float(x) for x in step.target_frd)
@@ -149,12 +146,12 @@ def contact_yaw_demands(plan, *, start_yaw: float | None = None, start_tool_frd=
             posture = tuple(float(x) for x in step.posture_frd)
         mu = step.friction if friction is None else float(friction)
         if posture is None:
-            yaw = _wrap(float(step.yaw)) if step.yaw is not None else None
+            yaw = wrap_angle(float(step.yaw)) if step.yaw is not None else None
             yield i, step, None, False
             continue
         worst = False
         if step.yaw is not None:
-            heading = _wrap(float(step.yaw))
+            heading = wrap_angle(float(step.yaw))
         else:
             probe = 0.0 if yaw is None else yaw
             heading = task_heading(step.plane.normal_ned, posture, probe)

@@ -60,6 +60,7 @@ from .control.param_table import section_dataclass
 from .geometry import quat_normalize
 from .messages import ImuSample, VehicleState
 from .nav_history import NavHistory
+from .vectors import floats as _floats
 
 __all__ = ["NavParams", "NavFilter", "steady_state_gain", "steady_state_gain_bias"]
 
@@ -400,11 +401,6 @@ def _rotate_inv(q, vx: float, vy: float, vz: float) -> tuple:
     ty = 2.0 * (z * vx - x * vz)
     tz = 2.0 * (x * vy - y * vx)
     return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz), vz + w * tz + (x * ty - y * tx))
-
-
-def _floats(x) -> list:
-    """A short vector as a list of Python floats (numpy's ``tolist`` is the cheap path)."""
-    return x.tolist() if type(x) is np.ndarray else [float(v) for v in x]
 
 
 def _norm4(w: float, x: float, y: float, z: float) -> float:

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._vectors import as_floats
+from ..vectors import as_floats
 from .param_table import read, rule_violation, section_dataclass
 
 __all__ = ["AttitudeParams", "AttitudeResult", "AttitudeStatus", "AttitudeController"]

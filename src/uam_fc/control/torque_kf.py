@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._vectors import as_floats
+from ..vectors import as_floats
 from .param_table import param, read, section_dataclass
 
 # filterpy is imported where the filterpy backend is built: importing it pulls in scipy,

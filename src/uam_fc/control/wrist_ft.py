@@ -55,11 +55,8 @@ estimate moves along the plane normal ``n`` by ``track_rate ((R f - F_hat) . n)`
 rate-limited to ``track_max_rate`` N/s and to ``track_max`` N from the tare; ``d_hat``
 lags its force by ``1 / estimator_rate`` (0.67 s), so ``track_rate`` stays well below that
 rate. Only the normal part is tracked: in the plane the same residual carries the
-friction, path accelerations and wind. Worth (mission 2, tuning seeds 0-4, median force RMS
-error): 0.115 -> 0.110 N with a 0.3 N bias drifting 0.02 N/sqrt(s), 0.142 -> 0.131 N (worst
-seed 0.224 -> 0.136 N) with 0.5 N and 0.05 N/sqrt(s); it costs 0.0015 N with no bias at all.
-``track_rate`` 1.0 gained more (0.108, 0.117 N) at twice that cost and less margin to the
-I&I rate: not the default.
+friction, path accelerations and wind. Tracking pays where the bias drifts and costs a
+little where it does not; a faster ``track_rate`` narrows the margin to the I&I rate.
 
 Pure: no I/O, clocks, globals or logging; plain floats on the hot path (docs/conventions.md).
 """

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ArmParams, ConfigError
+from ..vectors import floats as _floats
 
 __all__ = ["Arm", "ArmWrench", "Unreachable"]
 
@@ -46,11 +47,6 @@ class ArmWrench:
 
 def _mat9(m) -> tuple:
     return tuple(float(v) for v in np.asarray(m, dtype=float).reshape(9))
-
-
-def _floats(x) -> list:
-    """A short vector as a list of Python floats (cheap element access in the hot paths)."""
-    return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
 
 
 def _first(item):
@@ -269,7 +265,7 @@ class Arm:
     # Inverse kinematics (analytic)
     # ------------------------------------------------------------------------------
     def _ik_constants(self) -> tuple:
-        """Constants of :meth:`_ik` (computed as it used to compute them on every call)."""
+        """Constants of :meth:`_ik`, computed once (with the arithmetic the IK itself uses)."""
         ca1, sa1 = self._calpha[1], self._salpha[1]
         tx, ty, tz = self._tool
         lateral = self._d[1] + self._d[2] + tz

@@ -39,6 +39,7 @@ from ..config import VehicleParams
 from ..geometry import quat_to_rotmat
 from .arm import Arm
 from .mixer import Mixer
+from ..vectors import floats as _floats
 
 __all__ = ["CoupledModel", "STATE_SIZE", "state_slices"]
 
@@ -54,11 +55,6 @@ class state_slices:  # noqa: N801 - a namespace of constants
     OMEGA_FRD = slice(10, 13)
     Q_ARM = slice(13, 16)
     QD_ARM = slice(16, 19)
-
-
-def _floats(x) -> list:
-    """A short vector as a list of Python floats."""
-    return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
 
 
 def _state_floats(x) -> list:

@@ -18,7 +18,17 @@ import numpy as np
 
 from ..config import VehicleParams
 
-__all__ = ["Mixer", "MixResult"]
+__all__ = ["Mixer", "MixResult", "yaw_headroom"]
+
+
+def yaw_headroom(tz_request: float, tz_available: float) -> float:
+    """The yaw headroom of a mix, as a fraction: ``1 - |tau_z asked| / tau_z available`` in
+    the asked direction, with roll/pitch and thrust as mixed (they come first). 1: no yaw
+    asked; 0: at the limit; below 0 the mixer gave up the rest (floored at -1: twice what it
+    can give, or more)."""
+    if tz_available <= 0.0:
+        return 0.0 if tz_request == 0.0 else -1.0
+    return max(-1.0, 1.0 - abs(tz_request) / tz_available)
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,7 +37,8 @@ class MixResult:
 
     ``thrusts`` (n,) N per rotor after saturation; ``achieved`` (4,) the
     ``[T, tau_x, tau_y, tau_z]`` those produce; ``saturated`` whether any limit bit;
-    ``yaw_limited`` / ``thrust_limited`` / ``roll_pitch_limited`` say which authority gave way.
+    ``yaw_limited`` / ``thrust_limited`` / ``roll_pitch_limited`` say which authority gave way;
+    ``yaw_headroom`` how much yaw authority was left (:func:`yaw_headroom`).
     """
 
     thrusts: np.ndarray
@@ -36,6 +47,7 @@ class MixResult:
     yaw_limited: bool
     thrust_limited: bool
     roll_pitch_limited: bool
+    yaw_headroom: float
 
 
 class Mixer:
@@ -64,7 +76,6 @@ class Mixer:
         self._pinv_cols = tuple(tuple(float(v) for v in self.A_pinv[:, j]) for j in range(4))
         self._mean_cT = sum(self._pinv_cols[0]) / self.n
         self._A_rows = tuple(tuple(float(v) for v in A[i]) for i in range(4))
-        self.yaw_available = 0.0  # N m, see yaw_headroom
         if np.linalg.matrix_rank(A) < 4:
             raise ValueError("rotor layout cannot produce independent thrust, roll, pitch and yaw")
 
@@ -85,16 +96,17 @@ class Mixer:
 
         Raises ``ValueError`` for a non-finite request (it must never reach the motors).
         """
-        f, achieved, yaw_limited, thrust_limited, rp_limited = self.mix_floats(
+        f, achieved, yaw_limited, thrust_limited, rp_limited, headroom = self.mix_floats(
             thrust, float(torque_frd[0]), float(torque_frd[1]), float(torque_frd[2])
         )
         saturated = rp_limited or yaw_limited or thrust_limited
-        return MixResult(np.array(f), np.array(achieved), saturated, yaw_limited, thrust_limited, rp_limited)
+        return MixResult(np.array(f), np.array(achieved), saturated, yaw_limited, thrust_limited, rp_limited, headroom)
 
     def mix_floats(self, thrust: float, tx: float, ty: float, tz: float) -> tuple:
         """:meth:`mix` on plain floats, the inner-loop form: returns ``(thrusts, achieved,
-        yaw_limited, thrust_limited, roll_pitch_limited)`` with ``thrusts`` a list of ``n``
-        floats (N) and ``achieved`` the 4-tuple ``(T, tau_x, tau_y, tau_z)``."""
+        yaw_limited, thrust_limited, roll_pitch_limited, yaw_headroom)`` with ``thrusts`` a
+        list of ``n`` floats (N), ``achieved`` the 4-tuple ``(T, tau_x, tau_y, tau_z)`` and
+        ``yaw_headroom`` as :func:`yaw_headroom` gives it for this mix."""
         thrust = float(thrust)
         if not (math.isfinite(thrust) and math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tz)):
             raise ValueError(f"mixer: non-finite request thrust={thrust}, torque=({tx}, {ty}, {tz})")
@@ -122,14 +134,14 @@ class Mixer:
             thrust = thrust + shift / self._mean_cT
             base = [r + c * thrust for r, c in zip(t_rp, cT)]
         # 3. Yaw: the largest fraction of the yaw request that fits.
-        self.yaw_available = _yaw_room(base, cz, tz, f_lo, f_hi)
+        headroom = yaw_headroom(tz, _yaw_room(base, cz, tz, f_lo, f_hi))
         t_yaw = [c * tz for c in cz]
         k = _fit_fraction(base, t_yaw, f_lo, f_hi)
         if k < 1.0:
             yaw_limited = True
         f = [min(max(b + k * y, f_lo), f_hi) for b, y in zip(base, t_yaw)]
         achieved = tuple([sum(a * v for a, v in zip(row, f)) for row in self._A_rows])
-        return f, achieved, yaw_limited, thrust_limited, rp_limited
+        return f, achieved, yaw_limited, thrust_limited, rp_limited, headroom
 
     def _mix4(self, thrust: float, tx: float, ty: float, tz: float) -> tuple:
         """:meth:`mix_floats` written out for four rotors (the same arithmetic, in the same
@@ -157,7 +169,7 @@ class Mixer:
                 thrust = thrust + shift / self._mean_cT
                 b0, b1, b2, b3 = r0 + c0 * thrust, r1 + c1 * thrust, r2 + c2 * thrust, r3 + c3 * thrust
         # 3. Yaw: the largest fraction of the yaw request that fits (_fit_fraction).
-        self.yaw_available = _yaw_room((b0, b1, b2, b3), (z0, z1, z2, z3), tz, f_lo, f_hi)
+        headroom = yaw_headroom(tz, _yaw_room((b0, b1, b2, b3), (z0, z1, z2, z3), tz, f_lo, f_hi))
         e0, e1, e2, e3 = z0 * tz, z1 * tz, z2 * tz, z3 * tz
         k = 1.0
         if e0 > 0.0 and b0 + e0 > f_hi:
@@ -199,17 +211,7 @@ class Mixer:
             0.0 + a20 * g0 + a21 * g1 + a22 * g2 + a23 * g3,
             0.0 + a30 * g0 + a31 * g1 + a32 * g2 + a33 * g3,
         )
-        return f, achieved, yaw_limited, thrust_limited, rp_limited
-
-    def yaw_headroom(self, tz_request: float) -> float:
-        """The yaw headroom of the last mix, as a fraction: ``1 - |tau_z asked| / tau_z
-        available`` in the asked direction, with roll/pitch and thrust as mixed (they come
-        first). 1: no yaw asked; 0: at the limit; below 0 the mixer gave up the rest (floored
-        at -1: twice what it can give, or more)."""
-        avail = self.yaw_available
-        if avail <= 0.0:
-            return 0.0 if tz_request == 0.0 else -1.0
-        return max(-1.0, 1.0 - abs(tz_request) / avail)
+        return f, achieved, yaw_limited, thrust_limited, rp_limited, headroom
 
     def thrusts_to_commands(self, thrusts) -> list[float]:
         """Normalized commands (plain floats) for per-rotor thrusts: the hot-path form of

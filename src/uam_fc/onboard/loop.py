@@ -104,13 +104,14 @@ from ..messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, Positio
 from ..mission import MissionPlan
 from ..scheduler import RingStats, Scheduler
 from ..trajectory import Reference, StartState, mission_time_limit, nominal_duration
+from ..vectors import yaw_of
 from .gcs_bridge import GcsBridge
 from .lockstep import ArmCommandAligner, TickGrid, us
 from .options import OnboardOptions
 from .result import EXIT_INCOMPLETE, EXIT_INTERNAL, EXIT_OK, EXIT_PLANT_LOST, OnboardEvent, OnboardResult, OnboardStats
 from .result import TimingStats, write_outputs
 
-__all__ = ["Onboard", "yaw_of"]
+__all__ = ["Onboard"]
 
 _STATS_WINDOW = 1 << 16
 _ZERO3 = np.zeros(3)
@@ -121,12 +122,6 @@ _DISARMED = Setpoints(armed=False)
 def _mono_us() -> int:
     """Monotonic wall time, integer microseconds (the loop's one time unit)."""
     return time.monotonic_ns() // 1000
-
-
-def yaw_of(q) -> float:
-    """Yaw (rad) of the quaternion ``q`` (``[w, x, y, z]``)."""
-    w, x, y, z = (float(v) for v in q)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def _synthetic_reference(t: float, vehicle: PositionSetpoint, kind: str) -> Reference:
@@ -195,6 +190,7 @@ class Onboard:
         self.failsafe = Failsafe(controller_params.failsafe, mission=mission_plan is not None,
                                  connect_timeout_s=options.connect_timeout_s)
         self.fc = FlightController(vehicle_params, controller_params)
+        self.feedback = self.fc.feedback  # the controller's, as of its last tick
         self.autostart = bool(options.autostart) and mission_plan is not None
         self.commander = Commander(controller_params.commander, mission=mission_plan,
                                    landed=mission_plan is None or mission_plan.start == "ground")
@@ -422,6 +418,7 @@ class Onboard:
         c0 = time.perf_counter()
         out = fc.update(t, sp, odometry=odo_fc, imu=imu, arm=arm_new)
         self.last_update_s = time.perf_counter() - c0
+        self.feedback = out.feedback
         self._update_t.add(self.last_update_s)
         # Arm command first, then the actuators.
         if self.lockstep:
@@ -446,7 +443,7 @@ class Onboard:
             self._next_log_us = self.grid.next_log_us(t_us)
             # t_plant: the plant time of the newest sample this tick computed from, so the
             # log joins the plant's truth in either mode (flight_log.merge_logs).
-            row = fc_log_row(fc, ref_log, t, act.motors, t if self.lockstep else self._stamp)
+            row = fc_log_row(fc, out.feedback, ref_log, t, act.motors, t if self.lockstep else self._stamp)
             row["t_mission"] = t - self._t0 if self.started else math.nan
             row["armed"] = bool(act.armed)
             row["mission_active"] = self.commander.mode is Mode.MISSION and self.commander.armed and not fs.active
@@ -508,11 +505,11 @@ class Onboard:
 
     def nav_input(self) -> NavInput:
         """What the commander is told of the vehicle now."""
-        nav, fs = self.fc.nav, self.failsafe
+        nav, fs, fb = self.fc.nav, self.failsafe, self.feedback
         return NavInput(tuple(nav.p_ned), tuple(nav.v_ned), yaw_of(nav.q_wxyz), valid=nav.initialized,
                         odometry_ok=self._odo is not None and not fs.odometry_lost,
-                        arm_ok=self._arm is not None and not fs.arm_lost, in_contact=self.fc.in_contact,
-                        path_rate=self.fc.path_rate, guard_abort=self.fc.guard.abort,
+                        arm_ok=self._arm is not None and not fs.arm_lost, in_contact=fb.in_contact,
+                        path_rate=fb.path_rate, guard_abort=fb.guard_abort,
                         tool_frd=self.tool_frd, failsafe=fs.active)
 
     def set_params(self, cp: ControllerParams) -> None:
