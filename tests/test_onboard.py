@@ -648,11 +648,13 @@ def test_arm_states_from_the_past_are_counted_as_duplicates(vp, cp):
     fc_v, pl_v = bus.vehicle_links("d")
     fc_a, pl_a = bus.arm_links("d")
     ob = Onboard(vp, cp, None, fc_v, fc_a, OnboardOptions(lockstep=True))
+    intake = ob.arm_intake
     pl_a.send_state(ArmState(0.02, np.zeros(3), np.zeros(3)))
-    assert ob._drain_arm(0.0).t_s == 0.02
-    ob._arm = ArmState(0.02, np.zeros(3), np.zeros(3))
+    used = intake.drain(0.0, None)
+    assert used.t_s == 0.02
     pl_a.send_state(ArmState(0.01, np.zeros(3), np.zeros(3)))
-    assert ob._drain_arm(0.0) is None and ob._duplicates == 1
+    assert intake.drain(0.0, used) is None and intake.duplicates == 1
+    assert ob.stats().duplicate_samples == 1
 
 
 def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):

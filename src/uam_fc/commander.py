@@ -44,8 +44,6 @@ Land detector: armed, in a descending mode, vertical speed below ``LANDED_SPEED`
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from enum import Enum
 
 import numpy as np
 
@@ -56,6 +54,25 @@ from .messages import EndEffectorSetpoint, PositionSetpoint
 from .mission import GotoStep, HoldStep, MissionPlan, TakeoffStep
 from .trajectory import MissionSequencer, Reference, StartState
 from .vectors import wrap_angle
+from .commander_types import (
+    Mode,
+    LandedState,
+    Result,
+    NavInput,
+    ArmRequest,
+    Disarm,
+    Takeoff,
+    Land,
+    Descend,
+    ReturnToLaunch,
+    SetMode,
+    StartMission,
+    ToolTarget,
+    OffboardSetpoint,
+    Reply,
+    CommanderEvent,
+)
+from .land_detector import LANDED_REF_GAP, LANDED_SPEED, LANDED_TIME, Descent, LandDetector
 
 __all__ = [
     "Mode",
@@ -81,200 +98,8 @@ __all__ = [
     "LANDED_TIME",
 ]
 
-LANDED_SPEED = 0.1  # m/s, estimated vertical speed below which the vehicle may be landed
-LANDED_REF_GAP = 0.3  # m, the descent reference is this far below the estimate
-LANDED_TIME = 1.0  # s, both for this long: landed
-_LAND_RAMP = 1.0  # s, the descent speed ramps up over this
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
-
-
-class Mode(Enum):
-    POSCTL = "position"
-    LOITER = "hold"
-    TAKEOFF = "takeoff"
-    LAND = "land"
-    RTL = "return"
-    MISSION = "mission"
-    OFFBOARD = "offboard"
-
-
-class LandedState(Enum):
-    ON_GROUND = "on_ground"
-    TAKEOFF = "takeoff"
-    IN_AIR = "in_air"
-    LANDING = "landing"
-
-
-class Result(Enum):
-    ACCEPTED = "accepted"
-    DENIED = "denied"  # refused in this state (pre-arm check, wrong mode)
-    FAILED = "failed"  # invalid arguments
-    TEMPORARILY_REJECTED = "temporarily_rejected"
-
-
-@dataclass(frozen=True, slots=True)
-class NavInput:
-    """What the commander knows of the vehicle: the navigation estimate (``p_ned``,
-    ``v_ned`` m, m/s; ``yaw`` rad), whether it is valid, fresh odometry, arm link up, the
-    contact detector, the tool point relative to the CoM (FRD, m), an active failsafe."""
-
-    p_ned: tuple
-    v_ned: tuple
-    yaw: float
-    valid: bool = True
-    odometry_ok: bool = True
-    arm_ok: bool = True
-    in_contact: bool = False
-    tool_frd: tuple = (0.0, 0.0, 0.0)
-    failsafe: bool = False
-    path_rate: float = 1.0  # FlightController.path_rate: a pressed path slows when the yaw runs out
-    guard_abort: tuple | None = None  # the contact guard's (step, reason) once it tripped
-
-
-# -- requests -----------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class ArmRequest:
-    """Arm the motors (``force``: skip the pre-arm checks). Named a request, unlike its
-    siblings, so it cannot be read as the manipulator :class:`uam_fc.model.arm.Arm`."""
-
-    force: bool = False
-
-
-@dataclass(frozen=True, slots=True)
-class Disarm:
-    force: bool = False
-
-
-@dataclass(frozen=True, slots=True)
-class Takeoff:
-    """``altitude`` m above home (None: ``takeoff_alt``); ``yaw`` rad (None: keep)."""
-
-    altitude: float | None = None
-    yaw: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Land:
-    pass
-
-
-@dataclass(frozen=True, slots=True)
-class Descend:
-    """Land without position control (a failsafe action): see the module docstring."""
-
-
-@dataclass(frozen=True, slots=True)
-class ReturnToLaunch:
-    pass
-
-
-@dataclass(frozen=True, slots=True)
-class SetMode:
-    mode: Mode
-
-
-@dataclass(frozen=True, slots=True)
-class StartMission:
-    first_step: int = 0
-
-
-@dataclass(frozen=True, slots=True)
-class ToolTarget:
-    """Move the tool point to ``p`` (m): ``frame`` ``"frd"`` (relative to the CoM, moves
-    with the vehicle) or ``"ned"`` (world-fixed); at ``speed`` m/s (None: ``arm_speed``)."""
-
-    frame: str
-    p: tuple
-    speed: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class OffboardSetpoint:
-    """An external setpoint: ``p_ned`` and/or ``v_ned`` (None: not given), ``yaw`` rad or
-    None (keep), ``yaw_rate`` rad/s or None; ``a_ned`` feedforward or None."""
-
-    p_ned: tuple | None = None
-    v_ned: tuple | None = None
-    a_ned: tuple | None = None
-    yaw: float | None = None
-    yaw_rate: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Reply:
-    result: Result
-    text: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class CommanderEvent:
-    """``kind``: ``"statustext"`` (``text``, ``severity`` as MAV_SEVERITY names:
-    ``"info"``, ``"warning"``, ``"critical"``), ``"item_reached"`` (``seq``), ``"mode"``,
-    ``"armed"``, ``"disarmed"``, ``"landed"``, ``"mission_done"``."""
-
-    t_s: float
-    kind: str
-    text: str = ""
-    severity: str = "info"
-    seq: int = -1
-
-
-# -- land detector ------------------------------------------------------------------
-class LandDetector:
-    """Landed once the vertical speed stays below ``LANDED_SPEED`` for ``LANDED_TIME`` s
-    while the reference is more than ``LANDED_REF_GAP`` below the estimate."""
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        self._since: float | None = None
-        self.landed = False
-
-    def update(self, t_s: float, z_est: float, vz_est: float, z_ref: float) -> bool:
-        if self.landed:
-            return True
-        if abs(vz_est) < LANDED_SPEED and z_ref - z_est > LANDED_REF_GAP:
-            if self._since is None:
-                self._since = t_s
-            elif t_s - self._since >= LANDED_TIME:
-                self.landed = True
-        else:
-            self._since = None
-        return self.landed
-
-
-@dataclass(slots=True)
-class _Descent:
-    """Vertical descent at ``speed`` from ``z0`` at ``t0`` holding ``p_xy`` and ``yaw``, or
-    (``follow_xy``) with the horizontal estimate as the horizontal setpoint. ``kind``: the
-    reference's step type ("": the mode's)."""
-
-    t0: float
-    z0: float
-    x: float
-    y: float
-    yaw: float
-    speed: float
-    detector: LandDetector = field(default_factory=LandDetector)
-    t_landed: float | None = None
-    follow_xy: bool = False
-    kind: str = ""
-
-    def setpoint(self, t: float, nav: NavInput) -> PositionSetpoint:
-        tau = t - self.t0
-        if tau < _LAND_RAMP:  # quintic ramp of the speed 0 -> speed
-            s = tau / _LAND_RAMP
-            vz = self.speed * (10 * s**3 - 15 * s**4 + 6 * s**5)
-            dz = self.speed * _LAND_RAMP * (2.5 * s**4 - 3.0 * s**5 + s**6)
-        else:
-            vz = self.speed
-            dz = self.speed * (_LAND_RAMP * 0.5 + (tau - _LAND_RAMP))
-        if self.follow_xy:
-            p, v = nav.p_ned, nav.v_ned
-            return PositionSetpoint(np.array((p[0], p[1], self.z0 + dz)), np.array((v[0], v[1], vz)), _ZERO3, self.yaw)
-        return PositionSetpoint(np.array((self.x, self.y, self.z0 + dz)), np.array((0.0, 0.0, vz)), _ZERO3, self.yaw)
 
 
 def _ref(t: float, sp: PositionSetpoint, kind: str, phase: str = "", step: int = -1) -> Reference:
@@ -314,7 +139,7 @@ class Commander:
         self._seq: MissionSequencer | None = None
         self._seq_t0 = 0.0
         self._last_step = -1
-        self._descent: _Descent | None = None
+        self._descent: Descent | None = None
         self._hold: PositionSetpoint | None = None
         self._last_sp: PositionSetpoint | None = None
         self._offboard: OffboardSetpoint | None = None
@@ -536,10 +361,10 @@ class Commander:
             self._seq = None
             if descend:  # from the estimate, the arm held
                 self._tool = self._tool_move = None
-                self._descent = _Descent(t_s, float(nav.p_ned[2]), float(nav.p_ned[0]), float(nav.p_ned[1]),
+                self._descent = Descent(t_s, float(nav.p_ned[2]), float(nav.p_ned[0]), float(nav.p_ned[1]),
                                          float(nav.yaw), self.params.land_speed, follow_xy=True, kind="failsafe")
             else:
-                self._descent = _Descent(t_s, float(p[2]), float(p[0]), float(p[1]), yaw_now, self.params.land_speed)
+                self._descent = Descent(t_s, float(p[2]), float(p[0]), float(p[1]), yaw_now, self.params.land_speed)
             self.landed_state = LandedState.LANDING
         elif mode is Mode.RTL:
             hx, hy, hz = self.home_ned
@@ -673,7 +498,7 @@ class Commander:
         if ref.step_type == "land" and mode is Mode.MISSION:
             # Missions land like LAND does: descend until the detector fires.
             v = ref.vehicle
-            self._descent = _Descent(t_s, float(v.p_ned[2]), float(v.p_ned[0]), float(v.p_ned[1]), float(v.yaw),
+            self._descent = Descent(t_s, float(v.p_ned[2]), float(v.p_ned[0]), float(v.p_ned[1]), float(v.yaw),
                                      self.params.land_speed)
             self.landed_state = LandedState.LANDING
             return self._update_descent(t_s, nav)
@@ -698,7 +523,7 @@ class Commander:
                 self._enter(Mode.LOITER, t_s, nav)
                 self._hold = hold
             elif mode is Mode.RTL:
-                self._descent = _Descent(t_s, float(hold.p_ned[2]), float(hold.p_ned[0]), float(hold.p_ned[1]),
+                self._descent = Descent(t_s, float(hold.p_ned[2]), float(hold.p_ned[0]), float(hold.p_ned[1]),
                                          float(hold.yaw), self.params.land_speed)
                 self.landed_state = LandedState.LANDING
                 return self._update_descent(t_s, nav)

@@ -19,7 +19,7 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..commander import Reply
+from ..commander_types import Reply
 from .commands import LINK_COMMANDS, mav_result, translate
 from .config import GcsConfig
 from .station import GcsRequest

@@ -16,7 +16,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..commander import (ArmRequest, Disarm, Land, Mode, Result, ReturnToLaunch, SetMode, StartMission, Takeoff,
+from ..commander_types import (ArmRequest, Disarm, Land, Mode, Result, ReturnToLaunch, SetMode, StartMission, Takeoff,
                          ToolTarget)
 from .px4 import FORCE_MAGIC, mode_from_custom
 

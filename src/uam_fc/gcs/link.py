@@ -42,7 +42,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..commander import CommanderEvent, OffboardSetpoint, Reply
+from ..commander_types import CommanderEvent, OffboardSetpoint, Reply
 from .command_service import CommandService
 from .config import GcsConfig
 from .offboard import decode_offboard

@@ -14,7 +14,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..commander import OffboardSetpoint
+from ..commander_types import OffboardSetpoint
 
 __all__ = ["decode_offboard", "MAX_POSITION_M", "MAX_SPEED_M_S"]
 

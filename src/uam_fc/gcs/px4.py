@@ -7,7 +7,7 @@ PX4 packs its mode into HEARTBEAT ``custom_mode`` as ``main_mode << 16 | sub_mod
 
 from __future__ import annotations
 
-from ..commander import Mode
+from ..commander_types import Mode
 
 __all__ = ["MAIN", "AUTO", "custom_mode", "mode_from_custom", "MODE_NAMES", "FORCE_MAGIC"]
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
-from ..commander import CommanderEvent, OffboardSetpoint, Reply
+from ..commander_types import CommanderEvent, OffboardSetpoint, Reply
 
 if TYPE_CHECKING:  # telemetry imports pymavlink; the loop imports this module without a GCS too
     from .telemetry import Snapshot

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..commander import LandedState, Mode
+from ..commander_types import LandedState, Mode
 from ..geometry import quat_to_euler
 from .geo import GeoHome, global_from_ned
 from .px4 import custom_mode

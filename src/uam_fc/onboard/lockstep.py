@@ -21,6 +21,7 @@ tick exactly and a timeout trips at an exact tick (``docs/sitl_protocol.md``).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +29,11 @@ import numpy as np
 from ..messages import ArmCommand, ArmState
 
 __all__ = ["us", "period_us", "TickGrid", "ArmCommandAligner"]
+
+
+def mono_us() -> int:
+    """Monotonic wall time, integer microseconds (the loop's one time unit)."""
+    return time.monotonic_ns() // 1000
 
 
 def us(t_s: float) -> int:

@@ -55,30 +55,16 @@ commands are sent, the links closed, the log and summary written: exit 0. Not fi
 Without a mission the controller idles disarmed on the ground until :meth:`Onboard.stop`
 (exit 0).
 
-Faults (``docs/sitl_protocol.md``, "End of a run, faults")
-----------------------------------------------------------
-Time unit: every time the loop compares (the timeout base ``now_us``, the lockstep
-wait, the link supervision) is integer microseconds, whatever the mode. The timeout base
-is controller time in lockstep (``t_us``: a fast or slow simulation cannot trip a
-timeout) and monotonic wall time in real time; the plant-death, connect and lockstep waits
-are always wall time. Controller time ``t`` (float seconds) is what the flight controller,
-the commander and the log are given; the state-to-actuator latency is a measurement,
-recorded in seconds.
-
-* **Odometry and arm-link timeouts**: :mod:`uam_fc.failsafe` (its docstring), with the
-  timeouts of ``failsafe:`` (:class:`~uam_fc.control.params.FailsafeParams`). While the
-  arm link is lost the arm holds its last setpoint: the flight controller gets no arm
-  target (its arm loop then re-issues its last joint setpoint with zero rate, re-sent every
-  arm tick) and ``arm=None`` (it keeps its last arm state, so the arm feedforward is
-  frozen). The vehicle keeps flying the mission; a mission that ends while the arm link is
-  lost does not count as completed (exit 1). The log rows of a failsafe descent have
-  ``failsafe`` set (and step kind 0).
-* **Plant death** (:mod:`uam_fc.failsafe`): the log is written, exit 3 with the reason.
-* Malformed or invalid messages are dropped and counted by the HAL (``LinkStats``, in the
-  summary); non-finite samples are also rejected by the flight controller
-  (``rejected_samples``). A real bug (an exception from the controller or a
-  ``LinkEncodeError`` from a send) propagates: the links are closed and the log and summary
-  are written with reason ``internal error`` before it does.
+Faults
+------
+``docs/sitl_protocol.md`` ("End of a run, faults") and :mod:`uam_fc.failsafe`. Every time
+the loop compares (the timeout base ``now_us``, the lockstep wait, the link supervision)
+is integer microseconds: controller time in lockstep (a fast or slow simulation cannot
+trip a timeout), monotonic wall time in real time; the plant-death, connect and lockstep
+waits are always wall time. While the arm link is lost the controller gets no arm target
+and ``arm=None``: the arm holds its last setpoint and the arm feedforward freezes. A real
+bug (an exception from the controller or a ``LinkEncodeError`` from a send) propagates
+after the links are closed and the log and summary written (reason ``internal error``).
 
 Exit codes: :mod:`uam_fc.onboard.result`.
 """
@@ -105,8 +91,9 @@ from ..mission import MissionPlan
 from ..scheduler import RingStats, Scheduler
 from ..trajectory import Reference, StartState, mission_time_limit, nominal_duration
 from ..vectors import yaw_of
+from .arm_intake import ArmIntake
 from .gcs_bridge import GcsBridge
-from .lockstep import ArmCommandAligner, TickGrid, us
+from .lockstep import ArmCommandAligner, TickGrid, mono_us, us
 from .options import OnboardOptions
 from .result import EXIT_INCOMPLETE, EXIT_INTERNAL, EXIT_OK, EXIT_PLANT_LOST, OnboardEvent, OnboardResult, OnboardStats
 from .result import TimingStats, write_outputs
@@ -117,11 +104,6 @@ _STATS_WINDOW = 1 << 16
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 _DISARMED = Setpoints(armed=False)
-
-
-def _mono_us() -> int:
-    """Monotonic wall time, integer microseconds (the loop's one time unit)."""
-    return time.monotonic_ns() // 1000
 
 
 def _synthetic_reference(t: float, vehicle: PositionSetpoint, kind: str) -> Reference:
@@ -180,11 +162,11 @@ class Onboard:
         self._lockstep_timeout_us = us(options.lockstep_timeout_s)
         self.lockstep_spin_s = float(options.lockstep_spin_s) if self.lockstep else 0.0
         self._vehicle_poll0 = lambda: vehicle_link.poll(timeout_s=0.0)
-        self._arm_poll0 = lambda: arm_link.poll(timeout_s=0.0)
         rates = controller_params.rates
         self.grid = TickGrid.of(options.arm_state_rate_hz, rates.arm_hz, rates.outer_hz, options.log_hz)
-        self._arm_state_us = self.grid.arm_state_us  # read every tick: one attribute
-        self._arm_delay_us = us(options.arm_state_delay_s)
+        self.arm_intake = ArmIntake(arm_link, lockstep=self.lockstep, spin_s=self.lockstep_spin_s,
+                                    poll_interval_us=self._poll_interval_us, timeout_us=self._lockstep_timeout_us,
+                                    state_us=self.grid.arm_state_us, delay_us=us(options.arm_state_delay_s))
         self._aligner = ArmCommandAligner(self.grid.arm_cmd_us)
         self._align = self._aligner.align
         self.failsafe = Failsafe(controller_params.failsafe, mission=mission_plan is not None,
@@ -222,14 +204,12 @@ class Onboard:
         self._mission_limit_s = math.inf
         self._odo: VehicleState | None = None  # newest odometry received
         self._arm: ArmState | None = None  # newest arm state received
-        self._arm_wait = True
         self._stamp = 0.0  # newest vehicle sample time (real-time command stamps)
         self._mono0_us = 0  # wall, when run() started
         # -- statistics
         self._latency = RingStats(_STATS_WINDOW)
         self._update_t = RingStats(_STATS_WINDOW)
         self._n_latency = 0
-        self._arm_wait_timeouts = 0
         self._duplicates = 0
         self._sched: Scheduler | None = None
         self._wall = 0.0
@@ -263,7 +243,7 @@ class Onboard:
         if self._ran:
             raise RuntimeError("Onboard.run() can be called only once")
         self._ran = True
-        self._mono0_us = _mono_us()
+        self._mono0_us = mono_us()
         wall0 = time.perf_counter()
         try:
             if self.lockstep:
@@ -320,9 +300,6 @@ class Onboard:
                             break
                         self._duplicates += 1
                         continue
-                    if isinstance(m, VehicleState):
-                        pending_odo = m
-                        continue
                     self.clock.advance_to(m.t_s)
                     self._lockstep_tick(m, pending_odo, rx_mono)
                     pending_odo = None
@@ -334,25 +311,7 @@ class Onboard:
     def _lockstep_tick(self, imu: ImuSample, odo: VehicleState | None, rx_mono: float | None) -> None:
         t = imu.t_s
         t_us = us(t)
-        arm_new = self._drain_arm(0.0)
-        due_us = t_us - self._arm_delay_us  # the stamp of the arm state due (none before t = delay)
-        if self._arm_wait and t_us % self._arm_state_us == 0 and due_us > 0:
-            newest = arm_new if arm_new is not None else self._arm
-            if newest is None or us(newest.t_s) < due_us:
-                deadline_us = _mono_us() + self._lockstep_timeout_us
-                while True:
-                    remaining_us = deadline_us - _mono_us()
-                    if remaining_us <= 0:
-                        self._arm_wait_timeouts += 1
-                        self._arm_wait = False  # until an arm state arrives again
-                        break
-                    got = self._drain_arm(min(remaining_us, self._poll_interval_us) * 1e-6, spin=True)
-                    if got is not None:
-                        arm_new = got
-                        if us(got.t_s) >= due_us:
-                            break
-                    if self._stop.is_set():
-                        break
+        arm_new = self.arm_intake.for_tick(t_us, self._arm, self._stop)
         self._tick(t, t_us, t_us, odo, imu, arm_new, rx_mono)
 
     def _run_realtime(self) -> None:
@@ -378,12 +337,12 @@ class Onboard:
                     imu = m
                 if m.t_s > self._stamp:
                     self._stamp = m.t_s
-        arm_new = self._drain_arm(0.0)
+        arm_new = self.arm_intake.drain(0.0, self._arm)
         self._supervise_link()
         if self._finished:
             return
         t = tick.now_s
-        self._tick(t, us(t), _mono_us(), odo, imu, arm_new, rx_mono)
+        self._tick(t, us(t), mono_us(), odo, imu, arm_new, rx_mono)
 
     # -- one tick ----------------------------------------------------------------------
     def _tick(self, t, t_us, now_us, odo, imu, arm_new, rx_mono) -> None:
@@ -541,30 +500,9 @@ class Onboard:
                 self._finish(EXIT_INCOMPLETE, f"mission time limit {self._mission_limit_s:.1f} s reached")
 
     # -- links -------------------------------------------------------------------------
-    def _drain_arm(self, timeout_s: float, spin: bool = False) -> ArmState | None:
-        """Newest arm state received (waiting up to ``timeout_s`` for one, after polling
-        ``lockstep_spin_s`` if ``spin``), or None."""
-        states = spin_poll(self._arm_poll0, self.lockstep_spin_s) if spin and self.lockstep_spin_s else None
-        if not states:
-            states = self.arm_link.poll(timeout_s=timeout_s)
-        if not states:
-            return None
-        newest = None
-        floor_us = us(self._arm.t_s) if self._arm is not None else -1
-        for s in states:
-            s_us = us(s.t_s)
-            if s_us <= floor_us and self.lockstep:
-                self._duplicates += 1
-                continue
-            if newest is None or s.t_s >= newest.t_s:
-                newest = s
-        if newest is not None:
-            self._arm_wait = True
-        return newest
-
     def _supervise_link(self) -> None:
         fs = self.failsafe
-        lost = fs.vehicle_link(self._t, _mono_us(), self._mono0_us, self.vehicle_link.connected)
+        lost = fs.vehicle_link(self._t, mono_us(), self._mono0_us, self.vehicle_link.connected)
         if fs.events:
             self._take_failsafe_events()
         if lost is not None:
@@ -605,7 +543,7 @@ class Onboard:
 
     def stats(self) -> OnboardStats:
         """Timing statistics so far (may be read from another thread while running)."""
-        wall = self._wall if self._wall > 0.0 or not self._ran else (_mono_us() - self._mono0_us) * 1e-6
+        wall = self._wall if self._wall > 0.0 or not self._ran else (mono_us() - self._mono0_us) * 1e-6
         return OnboardStats(
             mode="lockstep" if self.lockstep else "realtime",
             ticks=self._ticks,
@@ -615,8 +553,8 @@ class Onboard:
             latency=TimingStats.of(self._latency, self._n_latency),
             update=TimingStats.of(self._update_t, self._ticks),
             scheduler=None if self._sched is None else self._sched.stats(),
-            arm_state_wait_timeouts=self._arm_wait_timeouts,
-            duplicate_samples=self._duplicates,
+            arm_state_wait_timeouts=self.arm_intake.wait_timeouts,
+            duplicate_samples=self._duplicates + self.arm_intake.duplicates,
             arm_cmd_resent=self._aligner.resent,
             arm_cmd_misaligned=self._aligner.misaligned,
         )
