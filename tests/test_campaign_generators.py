@@ -1,4 +1,4 @@
-"""Campaign generators (sitl/uam_sitl/campaign/generators.py, issue #14): validation at load,
+"""Campaign generators (sitl/uam_sitl/campaign/generators/): validation at load,
 determinism, and that every generated document is a valid, consistent scenario - checked
 against the loaders and the reference generator the flights use, not the generator's own
 helpers. No flights (flown by hand: see the branch's report)."""
