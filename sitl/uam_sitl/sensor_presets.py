@@ -1,7 +1,7 @@
 """Sensor presets of the plant: ``world.sensors.preset``, as data.
 
 Each preset is a mapping of ``world.sensors`` file keys (file units: Hz, m, deg, ms, N...) to
-values. The loader (:func:`uam_sitl.world._read_sensors`) takes a key's value from the file
+values. The loader (:func:`uam_sitl.world.loader._read_sensors`) takes a key's value from the file
 if the file gives it, else from the preset, else the :class:`~uam_sitl.world.SensorConfig`
 default. So a key given beside ``preset`` overrides the preset's value, and a key no preset
 names keeps today's default. Only the plant reads these (the controller's noise settings are

@@ -1,33 +1,64 @@
 """The loader: a mission file's ``world:`` section, with a plant overlay's keys replacing its
 own, parsed once into the schema (:func:`load_world`, :func:`world_from_document`).
 
-A bad key raises :class:`uam_fc.config.ConfigError` naming the file and the key path, e.g.
-``config/missions/m.yaml: world.contact_planes[0].stiffness: must be > 0``. Conversions at
-load: ``attitude_noise_deg`` to rad; the wind's air velocity (m/s) to a force on the vehicle
-CoM with the linear drag :data:`WIND_DRAG`, and its gust correlation time to the frequency of
-a sinusoidal gust; a contact plane without ``size`` is infinite and touches at any depth (its
-``thickness`` is ignored).
+The loader reads the file: its structure (mappings, lists, unknown keys), each value's type
+(a number, finite; true or false; a string; a list of n numbers), the keys that only the
+file has (a vehicle file, the wind's air velocity and gusts) and the unit conversions. The
+rules of the values themselves (bounds, choices, rules between keys) are the schema's: a
+dataclass that rejects a value raises a :class:`~.checks.WorldError` naming its field, and
+the loader reports it as a :class:`uam_fc.config.ConfigError` naming the file and the key
+path, e.g. ``config/missions/m.yaml: world.contact_planes[0].stiffness: must be > 0.0, got
+0.0`` (:func:`_built`). The sensor keys come from their table (:mod:`.sensor_table`).
+
+Conversions at load: ``attitude_noise_deg`` to rad; the wind's air velocity (m/s) to a force
+on the vehicle CoM with the linear drag :data:`WIND_DRAG`, and its gust correlation time to
+the frequency of a sinusoidal gust; a contact plane without ``size`` is infinite and touches
+at any depth (its ``thickness`` is checked and ignored).
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from uam_fc.config import Reader, VehicleParams, load_vehicle, load_yaml
 from uam_fc.mission import read_optional, read_plane
 
-from .schema import ContactPlane, Disturbance, Payload, PlaneChange, VehicleErrors, Wind, World, _principal_moments_ok, _TRIANGLE
-from .sensor_config import FORCE_FAULT_MODES, ODOMETRY_RATE_RANGE_HZ, ForceFault, SensorConfig, _SENSOR_DELAYS
+from ..sensor_presets import PRESETS
+from .checks import WorldError
+from .schema import ContactPlane, Disturbance, Payload, PlaneChange, VehicleErrors, Wind, World, check_thickness
+from .sensor_config import ForceFault, SensorConfig
+from .sensor_table import SENSOR_TABLE
 
 __all__ = ["load_world", "world_from_document", "WIND_DRAG"]
 
 # Linear drag of the vehicle in wind (N per m/s of air speed): the mission file gives the
 # air velocity, the plant takes a force.
 WIND_DRAG = 0.35
+#: the schema's field names that are not the file's keys
+_PLANE_KEYS = {"point_ned": "point", "normal_ned": "normal"}
+_CHANGE_KEYS = {"offset_m": "offset"}
+
+
+def _built(reader: Reader, make: Callable[[], Any], keys: dict | None = None, file_values: dict | None = None):
+    """``make()``, a dataclass built from values ``reader`` has read; a rule of the schema it
+    breaks is a :class:`~uam_fc.config.ConfigError` at the file's key. ``keys``: field (or
+    element) to key, where they differ; ``file_values``: field to the value as the file gives
+    it, where the loader converted its unit (the message quotes the file's)."""
+    try:
+        return make()
+    except WorldError as exc:
+        if exc.rule is None:
+            raise
+        broken = exc
+    field = broken.field
+    key = field if keys is None else keys.get(field, field)
+    if file_values is not None and field in file_values:
+        reader.fail(broken.reason(file_values[field]), key)
+    reader.fail(broken.reason(), key)
 
 
 def load_world(path: str | Path | None, plant_path: str | Path | None = None) -> World:
@@ -62,9 +93,6 @@ class _WorldReader:
     def has(self, key: str) -> bool:
         return self.reader(key).has(key)
 
-    def int(self, key: str, *args, **kw):
-        return self.reader(key).int(key, *args, **kw)
-
     def section(self, key: str, *args) -> Reader:
         return self.reader(key).section(key, *args)
 
@@ -95,7 +123,8 @@ def world_from_document(data: Any, source: str = "<dict>", overlay: tuple[Any, s
         over = Reader(raw, osource, "world")
         over_keys = tuple(raw)
     w = _WorldReader(mission, over, over_keys)
-    seed = w.int("seed", 0, ge=0)
+    seed_reader = w.reader("seed")  # the file that gives the seed: the one World's rule names
+    seed = seed_reader.int("seed", 0)
     ir = w.section("initial", {})
     initial_p_ned = ir.vector("p_ned", 3, (0.0, 0.0, 0.0))
     initial_yaw = ir.float("yaw", 0.0)
@@ -109,7 +138,8 @@ def world_from_document(data: Any, source: str = "<dict>", overlay: tuple[Any, s
     vehicle_errors = _read_vehicle_errors(w.section("vehicle_errors", {}))
     payloads = [_read_payload(pr) for pr in w.sections("payloads")]
     w.done()
-    return World(
+    # World's own fields from the file have their type already: the seed's bound is the rule left
+    return _built(seed_reader, lambda: World(
         contact_planes=tuple(planes),
         disturbances=tuple(disturbances),
         sensors=sensors,
@@ -121,7 +151,7 @@ def world_from_document(data: Any, source: str = "<dict>", overlay: tuple[Any, s
         vehicle=vehicle,
         vehicle_errors=vehicle_errors,
         payloads=tuple(payloads),
-    )
+    ))
 
 
 def _read_vehicle(w: Reader) -> VehicleParams:
@@ -137,10 +167,10 @@ def _read_vehicle(w: Reader) -> VehicleParams:
 
 def _read_vehicle_errors(er: Reader) -> VehicleErrors:
     """``world.vehicle_errors`` (every key optional; see :class:`VehicleErrors`)."""
-    mass_scale = er.float("mass_scale", 1.0, gt=0.0)
-    inertia_scale = er.vector("inertia_scale", 3, (1.0, 1.0, 1.0), gt=0.0)
+    mass_scale = er.float("mass_scale", 1.0)
+    inertia_scale = er.vector("inertia_scale", 3, (1.0, 1.0, 1.0))
     com_offset = er.vector("com_offset_frd", 3, (0.0, 0.0, 0.0))
-    arm_mass_scale = er.float("arm_mass_scale", 1.0, gt=0.0)
+    arm_mass_scale = er.float("arm_mass_scale", 1.0)
     arm_com_offset = ((0.0, 0.0, 0.0),) * 3
     if er.has("arm_com_offset"):
         value = er.raw("arm_com_offset")
@@ -150,148 +180,126 @@ def _read_vehicle_errors(er: Reader) -> VehicleErrors:
             tuple(Reader({f"arm_com_offset[{i}]": v}, er.source, er.path).vector(f"arm_com_offset[{i}]", 3).tolist())
             for i, v in enumerate(value))
     thrust_scale = (1.0,) * 4
+    keys = None
     if er.has("thrust_scale"):
         value = er.raw("thrust_scale")
         one = Reader({"thrust_scale": value}, er.source, er.path)
         if isinstance(value, list):
-            thrust_scale = tuple(one.vector("thrust_scale", 4, gt=0.0).tolist())
+            thrust_scale = tuple(one.vector("thrust_scale", 4).tolist())
         else:
-            thrust_scale = (one.float("thrust_scale", gt=0.0),) * 4
-    motor_time_constant = read_optional(er, "motor_time_constant", "float", gt=0.0, le=1.0)
-    servo_kp_scale = er.float("servo_kp_scale", 1.0, gt=0.0)
-    er.done()
-    return VehicleErrors(
+            thrust_scale = (one.float("thrust_scale"),) * 4
+            keys = {f"thrust_scale[{i}]": "thrust_scale" for i in range(4)}  # one number for the four
+    # > 0 is the schema's rule; at most 1 s a file's (a lag the servo loop still follows)
+    motor_time_constant = read_optional(er, "motor_time_constant", "float", le=1.0)
+    servo_kp_scale = er.float("servo_kp_scale", 1.0)
+    errors = _built(er, lambda: VehicleErrors(
         mass_scale=mass_scale, inertia_scale=tuple(inertia_scale.tolist()), com_offset_frd=com_offset,
         arm_mass_scale=arm_mass_scale, arm_com_offset=arm_com_offset, thrust_scale=thrust_scale,
         motor_time_constant=motor_time_constant, servo_kp_scale=servo_kp_scale,
-    )
+    ), keys)
+    er.done()
+    return errors
 
 
 def _read_payload(pr: Reader) -> Payload:
-    t_grasp = pr.float("t_grasp", 0.0, ge=0.0)
+    t_grasp = pr.float("t_grasp", 0.0)
     t_release = read_optional(pr, "t_release", "float")
-    if t_release is not None and not t_release > t_grasp:
-        pr.fail(f"must be > t_grasp ({t_grasp}) or null, got {t_release}", "t_release")
-    mass = pr.float("mass", gt=0.0)
+    mass = pr.float("mass")
     com = pr.vector("com", 3, (0.0, 0.0, 0.0))
-    inertia = pr.vector("inertia", 3, (0.0, 0.0, 0.0), ge=0.0)
-    if not _principal_moments_ok(*inertia.tolist()):
-        pr.fail(f"{_TRIANGLE}, got {inertia.tolist()}", "inertia")
+    inertia = pr.vector("inertia", 3, (0.0, 0.0, 0.0))
+    payload = _built(pr, lambda: Payload(mass=mass, t_grasp=t_grasp, t_release=t_release, com=com, inertia=inertia))
     pr.done()
-    return Payload(mass=mass, t_grasp=t_grasp, t_release=t_release, com=com, inertia=inertia)
+    return payload
 
 
 def _read_contact_plane(cr: Reader) -> ContactPlane:
     point, n, u, _v = read_plane(cr)
-    sz = read_optional(cr, "size", "vector", 2, gt=0.0)
+    sz = read_optional(cr, "size", "vector", 2)
     size = None if sz is None else (float(sz[0]), float(sz[1]))
-    stiffness = cr.float("stiffness", gt=0.0)
-    damping = cr.float("damping", ge=0.0)
-    friction = cr.float("friction", ge=0.0)
-    thickness = cr.float("thickness", 0.1, gt=0.0)  # validated even where it does not apply
+    stiffness = cr.float("stiffness")
+    damping = cr.float("damping")
+    friction = cr.float("friction")
+    thickness = cr.float("thickness", 0.1)
+    if size is None:  # the plane is infinite and ignores it: checked here all the same
+        _built(cr, lambda: check_thickness(thickness))
     changes = []
-    for j, chr_ in enumerate(cr.sections("changes") if cr.has("changes") else []):
-        t_s = chr_.float("t_s", ge=0.0)
-        if j and not t_s > changes[-1].t_s:
-            chr_.fail(f"must be > changes[{j - 1}].t_s ({changes[-1].t_s}): changes in increasing time", "t_s")
-        ramp_s = chr_.float("ramp_s", 0.0, ge=0.0)
-        k = read_optional(chr_, "stiffness", "float", gt=0.0)
+    for chr_ in cr.sections("changes") if cr.has("changes") else []:
+        t_s = chr_.float("t_s")
+        ramp_s = chr_.float("ramp_s", 0.0)
+        k = read_optional(chr_, "stiffness", "float")
         offset = read_optional(chr_, "offset", "float")
-        if k is None and offset is None:
-            chr_.fail("give stiffness and/or offset")
+        changes.append(_built(chr_, lambda: PlaneChange(t_s=t_s, ramp_s=ramp_s, stiffness=k, offset_m=offset),
+                              _CHANGE_KEYS))
         chr_.done()
-        changes.append(PlaneChange(t_s=t_s, ramp_s=ramp_s, stiffness=k, offset_m=offset))
+    plane = _built(cr, lambda: ContactPlane(
+        point_ned=point, normal_ned=n, u_ned=u, size=size, stiffness=stiffness, damping=damping, friction=friction,
+        thickness=thickness if size is not None else math.inf, changes=tuple(changes)), _PLANE_KEYS)
     cr.done()
-    return ContactPlane(point_ned=point, normal_ned=n, u_ned=u, size=size, stiffness=stiffness, damping=damping,
-                        friction=friction, thickness=thickness if size is not None else math.inf,
-                        changes=tuple(changes))
+    return plane
 
 
 def _read_disturbance(dr: Reader) -> Disturbance:
-    t_start = dr.float("t_start", ge=0.0)
+    t_start = dr.float("t_start")
     t_end = read_optional(dr, "t_end", "float")
-    if t_end is not None and not t_end > t_start:
-        dr.fail(f"must be > t_start ({t_start}) or null, got {t_end}", "t_end")
     if not (dr.has("force_ned") or dr.has("torque_ned")):
         dr.fail("give force_ned and/or torque_ned")
-    d = Disturbance(
-        t_start=t_start,
-        t_end=t_end,
-        force_ned=dr.vector("force_ned", 3, (0.0, 0.0, 0.0)),
-        torque_ned=dr.vector("torque_ned", 3, (0.0, 0.0, 0.0)),
-        at=dr.str("at", "end_effector", choices=("end_effector", "vehicle")),
-    )
+    force_ned = dr.vector("force_ned", 3, (0.0, 0.0, 0.0))
+    torque_ned = dr.vector("torque_ned", 3, (0.0, 0.0, 0.0))
+    at = dr.str("at", "end_effector")
+    d = _built(dr, lambda: Disturbance(t_start=t_start, t_end=t_end, force_ned=force_ned, torque_ned=torque_ned,
+                                       at=at))
     dr.done()
     return d
 
 
 def _read_sensors(sr: Reader) -> SensorConfig:
-    """``world.sensors`` (every key optional; see :class:`SensorConfig` and ``docs/sensors.md``).
+    """``world.sensors`` (every key optional; the keys are :data:`~.sensor_table.SENSOR_TABLE`,
+    see ``docs/sensors.md``).
 
     ``preset`` (:data:`uam_sitl.sensor_presets.PRESETS`, default ``mocap``) gives each key's
-    default; a key given in the file overrides it. File keys and their fields:
-    ``odometry_rate_hz`` (or the older ``odometry_rate``, not both), ``gyro_rate`` (the IMU's),
-    ``arm_rate`` (Hz); ``position_noise``, ``velocity_noise``, ``attitude_noise_deg`` (deg in
-    the file, rad in the field), ``gyro_noise``, ``accel_noise``, ``joint_noise`` (joint
-    angles), ``force_noise``, ``torque_noise``; the delay, dropout, bias and F/T keys under
-    their field names; ``force_fault: {t_s, mode}`` (:class:`ForceFault`, optional)."""
-    from ..sensor_presets import PRESET_NAMES, PRESETS
-
+    default; a key given in the file overrides it; a key neither gives keeps the
+    :class:`SensorConfig` default. A key with an older name (``odometry_rate``) is read under
+    either, not both. A key in degrees is converted to the field's radians (a default of the
+    dataclass is its field's own, not converted). ``force_fault: {t_s, mode}``
+    (:class:`ForceFault`, optional)."""
     d = SensorConfig()
-    preset = sr.str("preset", "mocap", choices=PRESET_NAMES)
-    p = PRESETS[preset]
-
-    def num(key, default, **rng):
-        return sr.float(key, p.get(key, default), **rng)
-
-    if sr.has("odometry_rate") and sr.has("odometry_rate_hz"):
-        sr.fail("give odometry_rate_hz or odometry_rate (the older name), not both", "odometry_rate")
-    lo, hi = ODOMETRY_RATE_RANGE_HZ
-    odo_key = "odometry_rate" if sr.has("odometry_rate") else "odometry_rate_hz"
-    odometry_rate = sr.float(odo_key, p.get("odometry_rate_hz", d.odometry_rate_hz), ge=lo, le=hi)
-    attitude_noise = (math.radians(num("attitude_noise_deg", None, ge=0.0))
-                      if sr.has("attitude_noise_deg") or "attitude_noise_deg" in p else d.attitude_noise)
-    kw = {}
-    for key in _SENSOR_DELAYS + ("odometry_dropout_mean_s", "gyro_bias", "gyro_bias_walk", "accel_bias",
-                                  "accel_bias_walk", "gyro_scale_error", "accel_scale_error", "force_bias",
-                                  "force_drift", "torque_bias"):
-        kw[key] = num(key, getattr(d, key), ge=0.0)
-    kw["odometry_dropout_prob"] = num("odometry_dropout_prob", d.odometry_dropout_prob, ge=0.0, lt=1.0)
-    if kw["odometry_dropout_prob"] > 0.0 and not kw["odometry_dropout_mean_s"] > 0.0:
-        sr.fail("must be > 0 s when odometry_dropout_prob > 0", "odometry_dropout_mean_s")
-    sensors = SensorConfig(
-        odometry_rate_hz=odometry_rate,
-        position_noise=num("position_noise", d.position_noise, ge=0.0),
-        velocity_noise=num("velocity_noise", d.velocity_noise, ge=0.0),
-        attitude_noise=attitude_noise,
-        imu_rate_hz=num("gyro_rate", d.imu_rate_hz, gt=0.0),
-        gyro_noise=num("gyro_noise", d.gyro_noise, ge=0.0),
-        accel_noise=num("accel_noise", d.accel_noise, ge=0.0),
-        arm_rate_hz=num("arm_rate", d.arm_rate_hz, gt=0.0),
-        joint_angle_noise=num("joint_noise", d.joint_angle_noise, ge=0.0),
-        force_noise=num("force_noise", d.force_noise, ge=0.0),
-        torque_noise=num("torque_noise", d.torque_noise, ge=0.0),
-        force_tool_load=sr.bool("force_tool_load", p.get("force_tool_load", d.force_tool_load)),
-        force_torque=sr.bool("force_torque", p.get("force_torque", d.force_torque)),
-        force_fault=_read_force_fault(sr),
-        preset=preset,
-        **kw,
-    )
+    preset = sr.str("preset", "mocap")
+    p = PRESETS.get(preset, {})  # an unknown name is SensorConfig's to reject
+    values, keys, file_values = {"preset": preset}, {}, {}
+    for k in SENSOR_TABLE:
+        if k.kind not in ("number", "flag"):
+            continue
+        key = k.key
+        if k.alias is not None and sr.has(k.alias):
+            if sr.has(k.key):
+                sr.fail(f"give {k.key} or {k.alias} (the older name), not both", k.alias)
+            key = k.alias
+        keys[k.field] = key
+        if k.kind == "flag":
+            values[k.field] = sr.bool(key, p.get(k.key, getattr(d, k.field)))
+        elif k.deg and not (sr.has(key) or k.key in p):
+            values[k.field] = getattr(d, k.field)
+        else:
+            value = sr.float(key, p.get(k.key, getattr(d, k.field)))
+            values[k.field], file_values[k.field] = k.to_field(value), value
+    force_fault = _read_force_fault(sr)
+    sensors = _built(sr, lambda: SensorConfig(force_fault=force_fault, **values), keys, file_values)
     sr.done()
     return sensors
 
 
 def _read_force_fault(sr: Reader) -> ForceFault | None:
-    """``world.sensors.force_fault`` (absent or null: None): ``t_s`` (s, >= 0) and ``mode``
-    (:data:`FORCE_FAULT_MODES`)."""
+    """``world.sensors.force_fault`` (absent or null: None): ``t_s`` (s) and ``mode``
+    (:class:`ForceFault`)."""
     value = sr.raw("force_fault", None)
     if value is None:
         return None
     fr = Reader(value, sr.source, sr.key_path("force_fault"))
-    t_s = fr.float("t_s", ge=0.0)
-    mode = fr.str("mode", choices=FORCE_FAULT_MODES)
+    t_s = fr.float("t_s")
+    mode = fr.str("mode")
+    fault = _built(fr, lambda: ForceFault(t_s=t_s, mode=mode))
     fr.done()
-    return ForceFault(t_s=t_s, mode=mode)
+    return fault
 
 
 def _read_wind(wr: Reader) -> Wind | None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from uam_fc.config import VehicleParams
 
-from .checks import WorldError, _nonneg, _scale, _scales, finite_vec3
+from .checks import WorldError, choice, finite_vec3, invalid, number, positive_scales
 from .sensor_config import SensorConfig
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "Payload",
     "World",
     "ramp_schedule",
+    "check_thickness",
 ]
 
 
@@ -50,18 +51,15 @@ class PlaneChange:
     offset_m: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "t_s", _nonneg(self.t_s, "contact_plane.changes.t_s"))
-        object.__setattr__(self, "ramp_s", _nonneg(self.ramp_s, "contact_plane.changes.ramp_s"))
+        where = "contact_plane.changes"
+        object.__setattr__(self, "t_s", number(self.t_s, where, "t_s", ge=0.0))
+        object.__setattr__(self, "ramp_s", number(self.ramp_s, where, "ramp_s", ge=0.0))
         if self.stiffness is None and self.offset_m is None:
-            raise WorldError("contact_plane.changes: give stiffness and/or offset")
+            raise invalid(where, None, "give stiffness and/or offset")
         if self.stiffness is not None:
-            object.__setattr__(self, "stiffness",
-                               _nonneg(self.stiffness, "contact_plane.changes.stiffness", positive=True))
+            object.__setattr__(self, "stiffness", number(self.stiffness, where, "stiffness", gt=0.0))
         if self.offset_m is not None:
-            o = self.offset_m
-            if isinstance(o, bool) or not isinstance(o, (int, float)) or not math.isfinite(o):
-                raise WorldError(f"contact_plane.changes.offset_m: must be a finite number, got {o!r}")
-            object.__setattr__(self, "offset_m", float(o))
+            object.__setattr__(self, "offset_m", number(self.offset_m, where, "offset_m"))
 
 
 def ramp_schedule(base: float, entries: tuple, t_s: float) -> tuple[float, float]:
@@ -86,6 +84,14 @@ def ramp_schedule(base: float, entries: tuple, t_s: float) -> tuple[float, float
             rate = (target - v) / ramp
             v += rate * (t1 - t0)
     return v, rate
+
+
+def check_thickness(thickness) -> None:
+    """A contact plane's ``thickness`` (m) must be > 0 (``inf``: any depth); else
+    :class:`~.checks.WorldError`. The loader checks an infinite plane's with it too: the
+    plane itself ignores it."""
+    if not (thickness > 0.0):
+        raise invalid("contact_plane", "thickness", "must be > 0.0", thickness)
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,24 +132,23 @@ class ContactPlane:
             if not isinstance(c, PlaneChange):
                 raise WorldError(f"contact_plane.changes[{j}]: must be a PlaneChange, got {type(c).__name__}")
             if j and not c.t_s > changes[j - 1].t_s:
-                raise WorldError(f"contact_plane.changes[{j}].t_s: must be > changes[{j - 1}].t_s "
-                                 f"({changes[j - 1].t_s}), got {c.t_s}")
+                raise invalid("contact_plane", f"changes[{j}].t_s", f"must be > changes[{j - 1}].t_s "
+                              f"({changes[j - 1].t_s}): changes in increasing time")
         object.__setattr__(self, "changes", changes)
         n = np.array(self.normal_ned, dtype=float).reshape(-1)
         norm = float(np.linalg.norm(n)) if n.shape == (3,) else 0.0
         if not (norm > 0.0 and math.isfinite(norm)):
             raise WorldError(f"contact_plane.normal_ned: must be a non-zero 3-vector, got {self.normal_ned!r}")
         object.__setattr__(self, "normal_ned", finite_vec3(n / norm, "contact_plane.normal_ned"))
-        object.__setattr__(self, "stiffness", _nonneg(self.stiffness, "contact_plane.stiffness", positive=True))
-        object.__setattr__(self, "damping", _nonneg(self.damping, "contact_plane.damping"))
-        object.__setattr__(self, "friction", _nonneg(self.friction, "contact_plane.friction"))
-        object.__setattr__(self, "viscous_friction", _nonneg(self.viscous_friction, "contact_plane.viscous_friction"))
-        object.__setattr__(self, "slip_velocity", _nonneg(self.slip_velocity, "contact_plane.slip_velocity", positive=True))
-        if not (self.thickness > 0.0):
-            raise WorldError(f"contact_plane.thickness: must be > 0, got {self.thickness!r}")
+        for name, bound in (("stiffness", "gt"), ("damping", "ge"), ("friction", "ge"), ("viscous_friction", "ge"),
+                            ("slip_velocity", "gt")):
+            object.__setattr__(self, name, number(getattr(self, name), "contact_plane", name, **{bound: 0.0}))
+        check_thickness(self.thickness)
         if self.size is not None:
-            if len(self.size) != 2 or not all(math.isfinite(float(v)) and float(v) > 0.0 for v in self.size):
-                raise WorldError(f"contact_plane.size: must be two positive lengths, got {self.size!r}")
+            if len(self.size) != 2:
+                raise invalid("contact_plane", "size", f"must be two positive lengths, got {self.size!r}")
+            for i, v in enumerate(self.size):
+                number(float(v), "contact_plane", f"size[{i}]", gt=0.0)
             n = self.normal_ned
             u = np.array((1.0, 0.0, 0.0)) if self.u_ned is None else np.asarray(self.u_ned, dtype=float)
             u = u - float(u @ n) * n
@@ -183,13 +188,12 @@ class Disturbance:
     at: str = "end_effector"
 
     def __post_init__(self):
-        if self.at not in ("end_effector", "vehicle"):
-            raise WorldError(f"disturbance.at: must be end_effector or vehicle, got {self.at!r}")
-        object.__setattr__(self, "t_start", _nonneg(self.t_start, "disturbance.t_start"))
+        choice(self.at, "disturbance", "at", ("end_effector", "vehicle"))
+        object.__setattr__(self, "t_start", number(self.t_start, "disturbance", "t_start", ge=0.0))
         if self.t_end is not None:
-            t_end = _nonneg(self.t_end, "disturbance.t_end")
-            if t_end <= self.t_start:
-                raise WorldError(f"disturbance.t_end: must be > t_start ({self.t_start}), got {t_end}")
+            t_end = number(self.t_end, "disturbance", "t_end")
+            if not t_end > self.t_start:
+                raise invalid("disturbance", "t_end", f"must be > t_start ({self.t_start}) or null", t_end)
             object.__setattr__(self, "t_end", t_end)
         object.__setattr__(self, "force_ned", finite_vec3(self.force_ned, "disturbance.force_ned"))
         object.__setattr__(self, "torque_ned", finite_vec3(self.torque_ned, "disturbance.torque_ned"))
@@ -209,7 +213,8 @@ class Wind:
     def __post_init__(self):
         object.__setattr__(self, "force_ned", finite_vec3(self.force_ned, "wind.force_ned"))
         object.__setattr__(self, "gust_ned", finite_vec3(self.gust_ned, "wind.gust_ned"))
-        object.__setattr__(self, "gust_frequency_hz", _nonneg(self.gust_frequency_hz, "wind.gust_frequency_hz"))
+        object.__setattr__(self, "gust_frequency_hz",
+                           number(self.gust_frequency_hz, "wind", "gust_frequency_hz", ge=0.0))
 
     def force(self, t_s: float) -> tuple[float, float, float]:
         s = math.sin(2.0 * math.pi * self.gust_frequency_hz * t_s)
@@ -234,19 +239,15 @@ class Ground:
     slip_velocity: float = 0.02
 
     def __post_init__(self):
-        if isinstance(self.z_ned, bool) or not isinstance(self.z_ned, (int, float)) or not math.isfinite(self.z_ned):
-            raise WorldError(f"ground.z_ned: must be a finite number, got {self.z_ned!r}")
-        object.__setattr__(self, "z_ned", float(self.z_ned))
+        object.__setattr__(self, "z_ned", number(self.z_ned, "ground", "z_ned"))
         if self.feet_frd is not None:
             feet = np.array(self.feet_frd, dtype=float)
             if feet.ndim != 2 or feet.shape[1] != 3 or feet.shape[0] < 1 or not np.all(np.isfinite(feet)):
                 raise WorldError(f"ground.feet_frd: must be a list of 3-vectors, got {self.feet_frd!r}")
             feet.setflags(write=False)
             object.__setattr__(self, "feet_frd", feet)
-        object.__setattr__(self, "stiffness", _nonneg(self.stiffness, "ground.stiffness", positive=True))
-        object.__setattr__(self, "damping", _nonneg(self.damping, "ground.damping"))
-        object.__setattr__(self, "friction", _nonneg(self.friction, "ground.friction"))
-        object.__setattr__(self, "slip_velocity", _nonneg(self.slip_velocity, "ground.slip_velocity", positive=True))
+        for name, bound in (("stiffness", "gt"), ("damping", "ge"), ("friction", "ge"), ("slip_velocity", "gt")):
+            object.__setattr__(self, name, number(getattr(self, name), "ground", name, **{bound: 0.0}))
 
 
 @dataclass(frozen=True, slots=True)
@@ -277,20 +278,21 @@ class VehicleErrors:
     servo_kp_scale: float = 1.0
 
     def __post_init__(self):
-        object.__setattr__(self, "mass_scale", _scale(self.mass_scale, "vehicle_errors.mass_scale"))
-        object.__setattr__(self, "inertia_scale", _scales(self.inertia_scale, 3, "vehicle_errors.inertia_scale"))
+        where = "vehicle_errors"
+        object.__setattr__(self, "mass_scale", number(self.mass_scale, where, "mass_scale", gt=0.0))
+        object.__setattr__(self, "inertia_scale", positive_scales(self.inertia_scale, 3, where, "inertia_scale"))
         object.__setattr__(self, "com_offset_frd", finite_vec3(self.com_offset_frd, "vehicle_errors.com_offset_frd"))
-        object.__setattr__(self, "arm_mass_scale", _scale(self.arm_mass_scale, "vehicle_errors.arm_mass_scale"))
+        object.__setattr__(self, "arm_mass_scale", number(self.arm_mass_scale, where, "arm_mass_scale", gt=0.0))
         offsets = tuple(self.arm_com_offset)
         if len(offsets) != 3:
             raise WorldError(f"vehicle_errors.arm_com_offset: must be 3 vectors (one per link), got {offsets!r}")
         object.__setattr__(self, "arm_com_offset", tuple(
             tuple(finite_vec3(v, f"vehicle_errors.arm_com_offset[{i}]").tolist()) for i, v in enumerate(offsets)))
-        object.__setattr__(self, "thrust_scale", _scales(self.thrust_scale, 4, "vehicle_errors.thrust_scale"))
+        object.__setattr__(self, "thrust_scale", positive_scales(self.thrust_scale, 4, where, "thrust_scale"))
         if self.motor_time_constant is not None:
-            tau = _scale(self.motor_time_constant, "vehicle_errors.motor_time_constant")
+            tau = number(self.motor_time_constant, where, "motor_time_constant", gt=0.0)
             object.__setattr__(self, "motor_time_constant", tau)
-        object.__setattr__(self, "servo_kp_scale", _scale(self.servo_kp_scale, "vehicle_errors.servo_kp_scale"))
+        object.__setattr__(self, "servo_kp_scale", number(self.servo_kp_scale, where, "servo_kp_scale", gt=0.0))
 
     @property
     def nominal(self) -> bool:
@@ -327,20 +329,20 @@ class Payload:
     inertia: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self):
-        object.__setattr__(self, "mass", _scale(self.mass, "payload.mass"))
-        object.__setattr__(self, "t_grasp", _nonneg(self.t_grasp, "payload.t_grasp"))
+        object.__setattr__(self, "mass", number(self.mass, "payload", "mass", gt=0.0))
+        object.__setattr__(self, "t_grasp", number(self.t_grasp, "payload", "t_grasp", ge=0.0))
         if self.t_release is not None:
-            t_release = _nonneg(self.t_release, "payload.t_release")
+            t_release = number(self.t_release, "payload", "t_release")
             if not t_release > self.t_grasp:
-                raise WorldError(f"payload.t_release: must be > t_grasp ({self.t_grasp}) or None, got {t_release}")
+                raise invalid("payload", "t_release", f"must be > t_grasp ({self.t_grasp}) or null", t_release)
             object.__setattr__(self, "t_release", t_release)
         object.__setattr__(self, "com", finite_vec3(self.com, "payload.com"))
         inertia = finite_vec3(self.inertia, "payload.inertia")
         a, b, c = inertia.tolist()
-        if min(a, b, c) < 0.0:
-            raise WorldError(f"payload.inertia: must be >= 0, got {inertia.tolist()}")
+        for i, moment in enumerate((a, b, c)):
+            number(moment, "payload", f"inertia[{i}]", ge=0.0)
         if not _principal_moments_ok(a, b, c):
-            raise WorldError(f"payload.inertia: {_TRIANGLE}, got {inertia.tolist()}")
+            raise invalid("payload", "inertia", _TRIANGLE, inertia.tolist())
         object.__setattr__(self, "inertia", inertia)
 
     def held(self, t_s: float) -> bool:
@@ -408,5 +410,7 @@ class World:
         if not isinstance(self.initial_yaw, (int, float)) or not math.isfinite(self.initial_yaw):
             raise WorldError(f"world.initial_yaw: must be a finite number, got {self.initial_yaw!r}")
         object.__setattr__(self, "initial_yaw", float(self.initial_yaw))
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise WorldError(f"world.seed: must be an integer >= 0, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise invalid("world", "seed", f"must be an integer, got {self.seed!r}")
+        if self.seed < 0:
+            raise invalid("world", "seed", "must be >= 0", self.seed)

@@ -1,12 +1,14 @@
 """The simulated sensors' configuration (``world.sensors``): :class:`SensorConfig` and the
-wrist force sensor's fault, :class:`ForceFault`."""
+wrist force sensor's fault, :class:`ForceFault`. The rules of each key are those its
+declaration in :mod:`.sensor_table` gives."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-from .checks import WorldError, _nonneg
+from .checks import WorldError, choice, number
+from .sensor_table import DELAY_FIELDS, ODOMETRY_RATE_RANGE_HZ, SENSOR_TABLE, check_dropout
 
 __all__ = ["SensorConfig", "ForceFault", "FORCE_FAULT_MODES", "ODOMETRY_RATE_RANGE_HZ"]
 
@@ -26,10 +28,8 @@ class ForceFault:
     mode: str
 
     def __post_init__(self):
-        object.__setattr__(self, "t_s", _nonneg(self.t_s, "sensors.force_fault.t_s"))
-        if self.mode not in FORCE_FAULT_MODES:
-            raise WorldError(f"sensors.force_fault.mode: must be one of {', '.join(FORCE_FAULT_MODES)}, "
-                             f"got {self.mode!r}")
+        object.__setattr__(self, "t_s", number(self.t_s, "sensors.force_fault", "t_s", ge=0.0))
+        choice(self.mode, "sensors.force_fault", "mode", FORCE_FAULT_MODES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,51 +116,19 @@ class SensorConfig:
     preset: str = "mocap"
 
     def __post_init__(self):
+        # the values stay as given (no conversion): the rules only check them
         if self.force_fault is not None and not isinstance(self.force_fault, ForceFault):
             raise WorldError(f"sensors.force_fault: must be a ForceFault or None, got {type(self.force_fault).__name__}")
-        for name in ("odometry_rate_hz", "imu_rate_hz", "arm_rate_hz"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise WorldError(f"sensors.{name}: must be > 0 Hz, got {v!r}")
-        if not ODOMETRY_RATE_RANGE_HZ[0] <= self.odometry_rate_hz <= ODOMETRY_RATE_RANGE_HZ[1]:
-            raise WorldError(f"sensors.odometry_rate_hz: must be in [{ODOMETRY_RATE_RANGE_HZ[0]:g}, "
-                             f"{ODOMETRY_RATE_RANGE_HZ[1]:g}] Hz, got {self.odometry_rate_hz!r}")
-        for name in _SENSOR_NONNEG:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise WorldError(f"sensors.{name}: must be a finite number >= 0, got {v!r}")
-        if not self.odometry_dropout_prob < 1.0:
-            raise WorldError(f"sensors.odometry_dropout_prob: must be < 1, got {self.odometry_dropout_prob!r}")
-        if self.odometry_dropout_prob > 0.0 and not self.odometry_dropout_mean_s > 0.0:
-            raise WorldError("sensors.odometry_dropout_mean_s: must be > 0 s when odometry_dropout_prob > 0, "
-                             f"got {self.odometry_dropout_mean_s!r}")
-        for name in ("force_tool_load", "force_torque"):
-            if not isinstance(getattr(self, name), bool):
-                raise WorldError(f"sensors.{name}: must be true or false, got {getattr(self, name)!r}")
-        if not isinstance(self.preset, str) or self.preset not in _preset_names():
-            raise WorldError(f"sensors.preset: must be one of {', '.join(_preset_names())}, got {self.preset!r}")
+        for k in _CHECKED:
+            k.check(getattr(self, k.field))
+        number(self.joint_rate_noise, "sensors", "joint_rate_noise", ge=0.0)  # not a file key
+        check_dropout(self.odometry_dropout_prob, self.odometry_dropout_mean_s)
 
     @property
     def has_delay(self) -> bool:
         """Any stream is delivered late or its force is older than its joints."""
-        return any(getattr(self, n) for n in _SENSOR_DELAYS)
+        return any(getattr(self, n) for n in DELAY_FIELDS)
 
 
-#: the odometry rate's range (Hz), both ends included
-ODOMETRY_RATE_RANGE_HZ = (20.0, 250.0)
-_SENSOR_DELAYS = (
-    "odometry_latency_ms", "odometry_jitter_ms", "imu_latency_ms", "imu_jitter_ms", "arm_latency_ms",
-    "arm_jitter_ms", "force_latency_ms",
-)
-_SENSOR_NONNEG = (
-    "position_noise", "velocity_noise", "attitude_noise", "gyro_noise", "accel_noise",
-    "joint_angle_noise", "joint_rate_noise", "force_noise", *_SENSOR_DELAYS, "odometry_dropout_prob",
-    "odometry_dropout_mean_s", "gyro_bias", "gyro_bias_walk", "accel_bias", "accel_bias_walk",
-    "gyro_scale_error", "accel_scale_error", "force_bias", "force_drift", "torque_noise", "torque_bias",
-)
-
-
-def _preset_names() -> tuple:
-    from ..sensor_presets import PRESET_NAMES
-
-    return PRESET_NAMES
+#: the declarations whose rule a field's value must keep (the fault is a ForceFault, checked above)
+_CHECKED = tuple(k for k in SENSOR_TABLE if k.kind != "fault")

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from uam_sitl.world import SensorConfig
+from uam_sitl.world.sensor_table import SENSOR_TABLE
 
 from .base import Generator, _list
 from .geometry import _unit_sphere
@@ -198,19 +199,9 @@ class WindGen(Generator):
 # sensors
 # ----------------------------------------------------------------------------------
 _D = SensorConfig()
-#: world.sensors keys (uam_sitl.world._read_sensors) and their defaults in file units
-SENSOR_KEYS = {
-    "odometry_rate": _D.odometry_rate_hz,
-    "position_noise": _D.position_noise,
-    "velocity_noise": _D.velocity_noise,
-    "attitude_noise_deg": math.degrees(_D.attitude_noise),
-    "gyro_rate": _D.imu_rate_hz,
-    "gyro_noise": _D.gyro_noise,
-    "accel_noise": _D.accel_noise,
-    "arm_rate": _D.arm_rate_hz,
-    "joint_noise": _D.joint_angle_noise,
-    "force_noise": _D.force_noise,
-}
+#: world.sensors keys the generator may set (the declarations of uam_sitl.world.sensor_table
+#: marked ``vary``, in their order: the order of the draws) and their defaults in file units
+SENSOR_KEYS = {k.vary_key: k.to_file(getattr(_D, k.field)) for k in SENSOR_TABLE if k.vary}
 NOISE_KEYS = tuple(k for k in SENSOR_KEYS if "noise" in k)
 
 
