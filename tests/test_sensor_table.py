@@ -1,6 +1,6 @@
 """world/sensor_table: one declaration per world.sensors key gives SensorConfig's rules, the
-loader's keys and the campaign generator's keys; each rule is checked where SensorConfig is
-built, and the loader names the file's key."""
+loader's keys, the campaign generator's keys and the tables of docs/sensors.md; each rule is
+checked where SensorConfig is built, and the loader names the file's key."""
 
 from __future__ import annotations
 
@@ -14,8 +14,15 @@ from uam_sitl.campaign.generators import NOISE_KEYS, SENSOR_KEYS
 from uam_sitl.sensor_presets import PRESETS
 from uam_sitl.world import SensorConfig, WorldError, world_from_document
 from uam_sitl.world.sensor_table import SENSOR_TABLE, sensor_key
+from uam_sitl.world.sensors_doc import PAGE, sensors_page
 
 NUMBERS = [k for k in SENSOR_TABLE if k.kind == "number"]
+
+
+def test_docs_sensors_md_is_generated_from_the_table():
+    """Regenerate with `python -m uam_sitl.world.sensors_doc`."""
+    text = PAGE.read_text()
+    assert sensors_page(text) == text
 
 
 def test_every_field_but_the_joint_rate_noise_has_a_key():
