@@ -12,10 +12,10 @@ controller's parameters). From :data:`SENSOR_TABLE` come
   (:data:`uam_sitl.campaign.generators.SENSOR_KEYS`);
 * the key table of ``docs/sensors.md`` (:mod:`.sensors_doc`).
 
-Order matters: the rows go stream by stream (the preset, odometry, IMU, arm and wrist), and the keys the
-generator varies keep the order in which it draws them. Bounds are in file units; a key
-given in degrees (``deg``) has bounds that do not depend on the unit (0 or none), so the
-field in radians is checked with the same ones. The defaults are the dataclass's
+Order matters: the rows go stream by stream (the preset, odometry, IMU, arm and wrist), and
+the keys the generator varies keep the order in which it draws them. Bounds are in file
+units; a key given in degrees (``deg``) has bounds that do not depend on the unit (0 or
+none), so the field in radians is checked with the same ones. The defaults are the dataclass's
 (:class:`~.sensor_config.SensorConfig`); the presets' values are
 :data:`uam_sitl.sensor_presets.PRESETS`.
 """
