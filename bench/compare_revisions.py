@@ -78,9 +78,16 @@ def differences(a: Path, b: Path) -> list[str]:
         for k in sorted(set(la.files) | set(lb.files)):
             if k not in la.files or k not in lb.files:
                 out.append(f"log.{k}: only in one")
-            elif la[k].shape != lb[k].shape or not np.array_equal(la[k], lb[k], equal_nan=True):
+            elif not _same(la[k], lb[k]):
                 out.append(f"log.{k}: differs")
     return out
+
+
+def _same(x: np.ndarray, y: np.ndarray) -> bool:
+    """Equal shapes and elements, NaN equal to NaN where both arrays hold floats (a log's
+    string and bool columns have no NaN, and ``isnan`` refuses them)."""
+    floats = x.dtype.kind in "fc" and y.dtype.kind in "fc"
+    return x.shape == y.shape and np.array_equal(x, y, equal_nan=floats)
 
 
 def tick_p50_us(checkout: Path) -> float:
