@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from uam_fc.vectors import rz, wrap_angle
 
 #: m: a tool point closer than this to a surface's slab (in front, behind, beside the patch)
 #: counts as touching it on an approach or departure leg.
@@ -19,12 +20,11 @@ _TOL = 1e-9  # equality of points and unit normals read from the same YAML numbe
 
 
 def _rz(yaw: float, x) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array((c * x[0] - s * x[1], s * x[0] + c * x[1], float(x[2])))
+    """:func:`uam_fc.vectors.rz` as an array (the generators' vectors are numpy)."""
+    return np.array(rz(yaw, x))
 
 
-def _wrap(a: float) -> float:
-    return math.remainder(a, 2.0 * math.pi)
+_wrap = wrap_angle
 
 
 def _unit_sphere(rng: np.random.Generator) -> np.ndarray:
