@@ -13,7 +13,8 @@ their own ``src/`` and ``sitl/`` first on ``PYTHONPATH``, so only the code diffe
    in every field except wall-time ones, and every array of ``log.npz`` bit-identical.
 2. Speed, interleaved run by run so both see the same machine: the in-process real-time
    factor of both missions and the lockstep real-time factor of mission 1 (``metrics.json``),
-   and the ``FlightController.update`` tick p50 (``bench_fc.py --no-missions``). Medians of
+   and the ``FlightController.update`` tick median and p99, and the p99 of the ticks that ran
+   the outer or arm loop too (``bench_fc.py --no-missions``). Medians of
    ``--runs`` and the head/base ratio of each, with the calibration line before and after.
 """
 
@@ -89,11 +90,22 @@ def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
     return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
-def tick_p50_us(checkout: Path) -> float:
+#: bench_fc.py's lines: which tick figures the comparison reads from which line
+_TICK_LINES = {"all ticks": ("tick p50", "tick p99"), "with outer/arm loops": (None, "outer p99")}
+
+
+def tick_costs_us(checkout: Path) -> dict[str, float]:
+    """The tick's median and p99, and the p99 of the ticks that also ran the outer or arm
+    loop (us), from one ``bench_fc.py --no-missions`` run of ``checkout``."""
     text = subprocess.run([sys.executable, str(checkout / "bench" / "bench_fc.py"), "--no-missions"],
                           cwd=checkout, env=_env(checkout), capture_output=True, text=True, timeout=600).stdout
-    m = re.search(r"tick p50\s+([0-9.]+) us", text)
-    return float(m.group(1)) if m else float("nan")
+    out = {}
+    for line, (p50_name, p99_name) in _TICK_LINES.items():
+        m = re.search(re.escape(line) + r"\s+median\s+([0-9.]+)\s+p90\s+[0-9.]+\s+p99\s+([0-9.]+)", text)
+        for name, group in ((p50_name, 1), (p99_name, 2)):
+            if name is not None:
+                out[name] = float(m.group(group)) if m else float("nan")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -134,13 +146,14 @@ def main(argv: list[str] | None = None) -> int:
                 ticks = {name: [] for name in checkouts}
                 for _ in range(args.runs):
                     for name, co in checkouts.items():
-                        ticks[name].append(tick_p50_us(co))
+                        ticks[name].append(tick_costs_us(co))
                 print(f"\nspeed, medians of {args.runs} interleaved runs (head/base ratio):")
                 for m, t in runs:
                     b, h = (statistics.median(speed[(n, f"{m} {t}")]) for n in ("base", "head"))
                     print(f"  real-time factor {m} {t:8s} base {b:6.2f}  head {h:6.2f}  ratio {h / b:.3f}")
-                b, h = statistics.median(ticks["base"]), statistics.median(ticks["head"])
-                print(f"  FlightController tick p50     base {b:6.1f}  head {h:6.1f} us  ratio {h / b:.3f}")
+                for fig in ("tick p50", "tick p99", "outer p99"):
+                    b, h = (statistics.median(r[fig] for r in ticks[n]) for n in ("base", "head"))
+                    print(f"  FlightController {fig:10s}  base {b:6.1f}  head {h:6.1f} us  ratio {h / b:.3f}")
                 print(f"calibration: 1000 float multiplications take {calibration_us():.1f} us")
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=REPO, check=False)
