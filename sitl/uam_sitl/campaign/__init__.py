@@ -5,5 +5,6 @@
 * :mod:`.scenario` builds each run's documents (pure, deterministic);
 * :mod:`.worker` flies one run; :mod:`.executors` spreads runs over a local process pool
   or a Dask cluster; :mod:`.store` keeps the rows on disk;
-* :mod:`.summary` and :mod:`.campaign_figures` report; :mod:`.driver` ties them together.
+* :mod:`.summary` (reading :mod:`.rows`, judging :mod:`.criteria`, writing
+  :mod:`.summary_markdown`) and :mod:`.campaign_figures` report; :mod:`.driver` ties them together.
 """
