@@ -20,7 +20,26 @@ def _plt():
     return plt
 
 
+def _label(ax, xlabel: str, ylabel: str, title: str) -> None:
+    """Axis labels, a light grid, the legend and the title of a one-axes figure."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title)
+
+
+def _save(plt, fig, path: Path) -> Path:
+    """Lay ``fig`` out, write it to ``path`` (PNG, 110 dpi) and close it; returns ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list[Path]:
+    """The four figures of a run's log (the arrays of its ``log.npz``) as PNGs in
+    ``out_dir``, titled ``title``; their paths."""
     plt = _plt()
     out_dir = Path(out_dir)
     t = log["t"]
@@ -37,10 +56,7 @@ def write_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list
     axes[0].legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"{title}: end-effector position (NED)")
-    fig.tight_layout()
-    paths.append(out_dir / "ee_position.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(plt, fig, out_dir / "ee_position.png"))
 
     # 2. End-effector path in the horizontal plane (thesis Fig. 2).
     fig, ax = plt.subplots(figsize=(6, 6))
@@ -50,16 +66,9 @@ def write_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list
         ax.plot(log["ee_ned"][m, 1], log["ee_ned"][m, 0], label="end effector")
     else:
         ax.plot(log["ee_ned"][:, 1], log["ee_ned"][:, 0], label="end effector")
-    ax.set_xlabel("east [m]")
-    ax.set_ylabel("north [m]")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"{title}: end-effector path (top view)")
-    fig.tight_layout()
-    paths.append(out_dir / "ee_path.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    _label(ax, "east [m]", "north [m]", f"{title}: end-effector path (top view)")
+    paths.append(_save(plt, fig, out_dir / "ee_path.png"))
 
     # 3. Estimated against true disturbance torque (FRD; the pair the metrics score) and force (NED).
     truth, est = TORQUE_TRUTH, TORQUE_ESTIMATE
@@ -79,10 +88,7 @@ def write_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list
     axes[-1, 0].set_xlabel("time [s]")
     axes[-1, 1].set_xlabel("time [s]")
     fig.suptitle(f"{title}: disturbance estimates")
-    fig.tight_layout()
-    paths.append(out_dir / "disturbance.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(plt, fig, out_dir / "disturbance.png"))
 
     # 4. Contact force.
     fig, ax = plt.subplots(figsize=(8, 3.5))
@@ -90,13 +96,6 @@ def write_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list
         ax.plot(t, log["force_peak_n"], color="0.7", lw=0.8, label="peak since the row before (1 kHz, true)")
     ax.plot(t, log["contact_force_n"], label="normal force (true)")
     ax.plot(t, np.where(log["pressing"].astype(bool), log["contact_force_cmd_n"], np.nan), "--", label="commanded")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("force [N]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"{title}: contact force")
-    fig.tight_layout()
-    paths.append(out_dir / "contact_force.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    _label(ax, "time [s]", "force [N]", f"{title}: contact force")
+    paths.append(_save(plt, fig, out_dir / "contact_force.png"))
     return paths
