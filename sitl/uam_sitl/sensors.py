@@ -38,8 +38,8 @@ Randomness: the white noise is drawn from one ``numpy.random.Generator`` seeded 
 ``seed``, in blocks consumed in order (one numpy call per few hundred steps instead of one
 per sample): ``Generator.standard_normal`` produces the same sequence however its draws are
 chunked, so the noise is the same as one draw per sample, stream by stream in the order
-odometry, IMU, arm - and the same as before biases, delays and dropouts existed. Those are
-drawn from other generators: the per-run constants (biases, scale errors) from
+odometry, IMU, arm, whichever biases, delays and dropouts are on. Those are drawn from
+other generators: the per-run constants (biases, scale errors) from
 ``default_rng([seed, 1])``, and per stream (walks, jitter, dropouts) from
 ``default_rng([seed, 1, i])``, i = 0 odometry, 1 IMU, 2 arm, so that switching one of them
 on changes neither the white noise nor another stream's draws.
@@ -79,30 +79,37 @@ def _divisor(rate_hz: float, dt: float, name: str) -> int:
 
 
 class _Draws:
-    """Standard normals and uniforms in [0, 1) from one generator, drawn ahead in blocks."""
+    """Standard normals and uniforms in [0, 1) from one generator, drawn ahead in blocks of
+    ``block`` (as Python floats: one numpy call per block, not per sample)."""
 
-    __slots__ = ("rng", "_z", "_iz", "_u", "_iu")
-    _BLOCK = 256
+    __slots__ = ("rng", "block", "z", "_iz", "_u", "_iu")
 
-    def __init__(self, rng: np.random.Generator):
+    def __init__(self, rng: np.random.Generator, block: int = 256):
         self.rng = rng
-        self._z: list[float] = []
+        self.block = block
+        self.z: list[float] = []  # standard normals drawn ahead, consumed from _iz
         self._iz = 0
         self._u: list[float] = []
         self._iu = 0
 
-    def normals(self, n: int) -> list:
+    def take(self, n: int) -> int:
+        """Index in :attr:`z` of the next ``n`` standard normals, drawing a block when fewer
+        are left; read :attr:`z` after the call (a new block replaces the list)."""
         i = self._iz
-        if i + n > len(self._z):
-            self._z = self._z[i:] + self.rng.standard_normal(self._BLOCK).tolist()
+        if i + n > len(self.z):
+            self.z = self.z[i:] + self.rng.standard_normal(self.block).tolist()
             i = 0
         self._iz = i + n
-        return self._z[i:i + n]
+        return i
+
+    def normals(self, n: int) -> list:
+        i = self.take(n)
+        return self.z[i:i + n]
 
     def uniform(self) -> float:
         i = self._iu
         if i >= len(self._u):
-            self._u = self.rng.random(self._BLOCK).tolist()
+            self._u = self.rng.random(self.block).tolist()
             i = 0
         self._iu = i + 1
         return self._u[i]
@@ -139,8 +146,7 @@ class SensorSuite:
         self._odo_sd = tuple(self._odo_scale.tolist())
         self._imu_sd = tuple(self._imu_scale.tolist())
         self._arm_sd = tuple(self._arm_scale.tolist())
-        self._normals: list[float] = []  # standard normals drawn ahead, consumed from _next
-        self._next = 0
+        self._white = _Draws(self.rng, 2048)  # the white noise of every sample, in draw order
         ff = config.force_fault
         # (fault time less 1 ns: sample times are products of float steps, mode) or None
         self._fault = None if ff is None else (ff.t_s - 1e-9, ff.mode)
@@ -179,8 +185,6 @@ class SensorSuite:
         self._arm_line = line(c.arm_latency_ms, c.arm_jitter_ms)
         self._delayed = self._odo_line is not None or self._imu_line is not None or self._arm_line is not None
 
-    _BLOCK = 2048
-
     @property
     def full_wrist_model(self) -> bool:
         """The plant must give the full wrist reading (``f_frd``, ``tau_frd``, ``R_frd_3``) on
@@ -204,19 +208,11 @@ class SensorSuite:
             return k % n == 0
         return (k + lag) % n == 0 or (k <= lag and k % n == 0)
 
-    def _take(self, n: int) -> int:
-        """Index in ``_normals`` of the next ``n`` standard normals (drawing a block if needed)."""
-        i = self._next
-        if i + n > len(self._normals):
-            self._normals = self._normals[i:] + self.rng.standard_normal(self._BLOCK).tolist()
-            i = 0
-        self._next = i + n
-        return i
-
     def _noise(self, sd: tuple) -> list:
         """The next ``len(sd)`` standard normals times the standard deviations ``sd``."""
-        i = self._take(len(sd))
-        return [z * s for z, s in zip(self._normals[i:i + len(sd)], sd)]
+        white = self._white
+        i = white.take(len(sd))
+        return [z * s for z, s in zip(white.z[i:i + len(sd)], sd)]
 
     def update(self, k: int, t_s: float, x, specific_force_frd, f_tip_frd, tau_ft_frd=None,
                R_frd_3=None) -> Measurements:
@@ -249,8 +245,9 @@ class SensorSuite:
                 odo = None
         if imu_due:
             g0, g1, g2, g3, g4, g5 = self._imu_sd
-            i = self._take(6)
-            z = self._normals
+            white = self._white
+            i = white.take(6)
+            z = white.z
             sx, sy, sz = specific_force_frd
             if self._imu_err:
                 imu = self._imu_with_errors(t_s, x, specific_force_frd, z, i)
@@ -409,8 +406,9 @@ class SensorSuite:
         return out, None if tau is None else out
 
     def _odometry(self, t_s: float, x) -> VehicleState:
-        i = self._take(12)
-        z = self._normals
+        white = self._white
+        i = white.take(12)
+        z = white.z
         g = self._odo_sd
         # Attitude: q * exp(delta / 2), delta a small rotation vector in the body frame.
         dx, dy, dz = z[i + 6] * g[6], z[i + 7] * g[7], z[i + 8] * g[8]
