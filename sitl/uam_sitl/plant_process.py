@@ -54,11 +54,8 @@ are written.
 
 This module keeps the two loops and :func:`main`; :mod:`.plant_options` is the command
 line, :mod:`.plant_links` the links' side (connecting, publishing, the lockstep exchange of
-stamped commands), :mod:`.plant_result` the result, the exit codes and the pacing
-statistics.
-
-Exit codes: :data:`EXIT_OK` 0, :data:`EXIT_PLANT_FAILURE` 1, :data:`EXIT_USAGE` 2 (bad
-arguments, configuration files or link URIs; CLI only), :data:`EXIT_NO_CONTROLLER` 3.
+stamped commands), :mod:`.plant_result` the result, the exit codes (re-exported here) and
+the pacing statistics.
 """
 
 from __future__ import annotations
@@ -387,7 +384,7 @@ def _say(quiet: bool, msg: str) -> None:
 
 
 def main(argv=None) -> int:
-    """``uam-plant``: exit codes as the module docstring; errors are one line on stderr.
+    """``uam-plant``: exit codes as :mod:`.plant_result`; errors are one line on stderr.
 
     SIGTERM and SIGINT stop the run cleanly (truth log and summary written, exit 0), also
     while the links open or the controller is awaited.
