@@ -66,6 +66,11 @@ def _flat(d, pre=""):
         yield pre, d
 
 
+def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
+    """Bit for bit: the same dtype, shape and bytes (NaN payloads and text columns alike)."""
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
 def differences(a: Path, b: Path) -> list[str]:
     """What differs between two output folders: metrics (wall time aside) and log arrays."""
     def load(folder: Path) -> dict:
