@@ -89,12 +89,6 @@ def differences(a: Path, b: Path) -> list[str]:
     return out
 
 
-def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
-    """Equal dtype, shape and bytes: bit for bit (a zero's sign and a NaN too); text columns,
-    such as the phase names, the same way."""
-    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
-
-
 #: bench_fc.py's lines: which tick figures the comparison reads from which line
 _TICK_LINES = {"all ticks": ("tick p50", "tick p99"), "with outer/arm loops": (None, "outer p99")}
 
