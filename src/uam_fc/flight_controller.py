@@ -58,6 +58,7 @@ GROUND_TARE = -1
 __all__ = ["FlightController", "Setpoints", "ControlOutput", "ControllerFeedback", "FlightStatus"]
 
 _ZERO3 = (0.0, 0.0, 0.0)
+_new_tuple = tuple.__new__
 
 
 class FlightController:
@@ -94,7 +95,7 @@ class FlightController:
         self.outer_div = max(1, round(params.rates.inner_hz / params.rates.outer_hz))
         self.arm_div = max(1, round(params.rates.inner_hz / params.rates.arm_hz))
         self.dt_nominal = 1.0 / params.rates.inner_hz
-        self._thrust_max = float(params.position.thrust_max)
+        self._thrust_max_pos = max(float(params.position.thrust_max), 1e-9)
         # Constants of the tick, unpacked once.
         self._dt_min, self._dt_max = params.rates.dt_min, params.rates.dt_max
         self._set_features(feats)
@@ -175,7 +176,7 @@ class FlightController:
             self._f_tip_filt = [0.0, 0.0, 0.0]
             self.f_tip_frd_filt = np.zeros(3)
         self._comfort_ned = comfort_ned
-        self._thrust_max = float(position.thrust_max)
+        self._thrust_max_pos = max(float(position.thrust_max), 1e-9)
 
     def _set_features(self, feats) -> None:
         self._ff = feats.arm_feedforward
@@ -546,16 +547,18 @@ class FlightController:
         return ControlOutput(ActuatorCommand(t_s, motors, armed), arm_cmd, fb)
 
     def _feedback(self) -> ControllerFeedback:
+        """The feedback of the tick just run. Built every tick, so made the cheap way: the
+        tuple directly (a NamedTuple's own constructor costs twice as much)."""
         adm = self.admittance
         guard = adm.guard
         reason = guard.reason
         pr = self.path_rate
-        return ControllerFeedback(
-            float(self._t_last or 0.0), self.airborne, adm.in_contact, adm.force_n, self._ee_est_ned, pr.rate,
+        return _new_tuple(ControllerFeedback, (
+            self._t_last or 0.0, self.airborne, adm.in_contact, adm.force_n, self._ee_est_ned, pr.rate,
             reason, guard.abort if reason else None, guard.limit_n, adm.chatter.scale, pr.headroom,
             self._yaw_limited, self.attitude.yaw_given_up, self._mixer_saturated, self.arm_setpoint.ik_limited,
-            self.thrust_n / max(self._thrust_max, 1e-9),
-        )
+            self.thrust_n / self._thrust_max_pos,
+        ))
 
     def status(self) -> FlightStatus:
         """Internals for logs and telemetry, built on demand (not on the control path)."""
