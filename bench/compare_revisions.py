@@ -65,6 +65,11 @@ def _flat(d, pre=""):
         yield pre, d
 
 
+def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
+    """Bit for bit: dtype, shape and bytes (a NaN equals the same NaN; text columns compare too)."""
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
 def differences(a: Path, b: Path) -> list[str]:
     """What differs between two output folders: metrics (wall time aside) and log arrays."""
     def load(folder: Path) -> dict:
@@ -78,7 +83,7 @@ def differences(a: Path, b: Path) -> list[str]:
         for k in sorted(set(la.files) | set(lb.files)):
             if k not in la.files or k not in lb.files:
                 out.append(f"log.{k}: only in one")
-            elif la[k].shape != lb[k].shape or not np.array_equal(la[k], lb[k], equal_nan=True):
+            elif not _same_array(la[k], lb[k]):
                 out.append(f"log.{k}: differs")
     return out
 
