@@ -418,7 +418,8 @@ def items_to_plan(
     start_p_ned: Sequence[float] | None = None,
 ) -> MissionConversion:
     """Convert a MAVLink flight plan into a :class:`~uam_fc.mission.MissionPlan` (NED about
-    ``home``) that ``mission._read_plan``'s rules accept and ``MissionSequencer`` flies.
+    ``home``) that the mission loader's rules (``mission_loader._read_plan``) accept and
+    ``MissionSequencer`` flies.
 
     ``items`` must be the whole mission, seq 0..N-1 in order (else ``MissionItemError`` with
     ``MAV_MISSION_INVALID_SEQUENCE``) and of mission_type MISSION. ``commander`` gives speeds,
