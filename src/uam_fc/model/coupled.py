@@ -38,6 +38,7 @@ import numpy as np
 from ..config import VehicleParams
 from ..geometry import quat_to_rotmat
 from .arm import Arm
+from .arm_kinematics import float_list
 from .mixer import Mixer
 
 __all__ = ["CoupledModel", "STATE_SIZE", "state_slices"]
@@ -56,14 +57,9 @@ class state_slices:  # noqa: N801 - a namespace of constants
     QD_ARM = slice(16, 19)
 
 
-def _floats(x) -> list:
-    """A short vector as a list of Python floats."""
-    return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
-
-
 def _state_floats(x) -> list:
     """The 19-value state as Python floats; a wrong size is a ValueError."""
-    xl = _floats(x)
+    xl = float_list(x)
     if len(xl) != STATE_SIZE:
         raise ValueError(f"state must have {STATE_SIZE} values, got {len(xl)}")
     return xl
@@ -284,7 +280,7 @@ class CoupledModel:
         torques. Columns: the acceleration-only RNEA (no velocity, no gravity) for each unit
         acceleration, plus the vehicle body's and the servo rotors' inertia on the diagonal.
         """
-        q0, q1, q2 = _floats(q_arm)
+        q0, q1, q2 = float_list(q_arm)
         return np.array(self._mass_flat((q0, q1, q2))).reshape(9, 9)
 
     # ------------------------------------------------------------------------------
@@ -323,17 +319,17 @@ class CoupledModel:
         if f_tip_ned is None:
             f_tip = None
         else:
-            a, b, c = _floats(f_tip_ned)
+            a, b, c = float_list(f_tip_ned)
             f_tip = (r0 * a + r3 * b + r6 * c, r1 * a + r4 * b + r7 * c, r2 * a + r5 * b + r8 * c)
         if torque_tip_ned is None:
             torque_tip = None
         else:
-            a, b, c = _floats(torque_tip_ned)
+            a, b, c = float_list(torque_tip_ned)
             torque_tip = (r0 * a + r3 * b + r6 * c, r1 * a + r4 * b + r7 * c, r2 * a + r5 * b + r8 * c)
-        thr = _floats(rotor_thrusts)
+        thr = float_list(rotor_thrusts)
         if len(thr) != len(self._W_rotor):
             raise ValueError(f"rotor_thrusts: expected {len(self._W_rotor)} values, got {len(thr)}")
-        t0, t1, t2 = _floats(joint_torques)
+        t0, t1, t2 = float_list(joint_torques)
         # Rotor wrench (force FRD, torque about the CoM, FRD): W f.
         w0 = w1 = w2 = w3 = w4 = w5 = 0.0
         for (a0, a1, a2, a3, a4, a5), f in zip(self._W_rotor, thr):
