@@ -137,6 +137,15 @@ def _require_bus(u: LinkUri, bus: InprocBus | None) -> InprocBus:
     return bus
 
 
+def _inproc_end(u: LinkUri, bus: InprocBus | None, what: str, plant: bool):
+    """The controller's (``plant`` False) or the plant's end of the in-process pair of
+    ``what`` ("vehicle" or "arm") links on ``u``'s channel; ``inproc://`` takes no parameters."""
+    _take(u, set())
+    bus = _require_bus(u, bus)
+    pair = bus.vehicle_links(u.name) if what == "vehicle" else bus.arm_links(u.name)
+    return pair[1 if plant else 0]
+
+
 def _scheme_for(u: LinkUri, allowed: tuple[str, ...], what: str) -> None:
     if u.scheme not in allowed:
         raise ValueError(
@@ -161,8 +170,7 @@ def open_vehicle_link(uri: str, *, bus: InprocBus | None = None) -> VehicleLink:
     u = parse_link_uri(uri)
     _scheme_for(u, VEHICLE_SCHEMES, "vehicle")
     if u.scheme == "inproc":
-        _take(u, set())
-        return _require_bus(u, bus).vehicle_links(u.name)[0]
+        return _inproc_end(u, bus, "vehicle", False)
     from . import mavlink_endpoint as _mav
     from .mavlink_vehicle import MavlinkVehicleLink
 
@@ -184,8 +192,7 @@ def open_plant_vehicle_link(uri: str, *, bus: InprocBus | None = None) -> PlantV
     u = parse_link_uri(uri)
     _scheme_for(u, VEHICLE_SCHEMES, "vehicle")
     if u.scheme == "inproc":
-        _take(u, set())
-        return _require_bus(u, bus).vehicle_links(u.name)[1]
+        return _inproc_end(u, bus, "vehicle", True)
     from . import mavlink_endpoint as _mav
     from .mavlink_plant import MavlinkPlantVehicleLink
 
@@ -235,25 +242,24 @@ def open_arm_link(
         from .faults import open_arm_link as open_faulty
 
         return open_faulty(uri, vehicle_name, bus=bus, session=session)
-    u = parse_link_uri(uri)
-    _scheme_for(u, ARM_SCHEMES, "arm")
-    if u.scheme == "inproc":
-        _take(u, set())
-        return _require_bus(u, bus).arm_links(u.name)[0]
-    from .zenoh_arm import ZenohArmLink  # zenoh is imported only when asked for
-
-    return ZenohArmLink(vehicle_name, session=session, **_zenoh_args(u, plant=False))
+    return _open_arm(uri, vehicle_name, bus, session, plant=False)
 
 
 def open_plant_arm_link(
     uri: str, vehicle_name: str, *, bus: InprocBus | None = None, session=None
 ) -> PlantArmLink:
     """Plant-side arm link for ``uri`` (``zenoh:`` or ``inproc://``)."""
+    return _open_arm(uri, vehicle_name, bus, session, plant=True)
+
+
+def _open_arm(uri: str, vehicle_name: str, bus: InprocBus | None, session, plant: bool):
+    """The controller's (``plant`` False) or the plant's end of the arm link ``uri``: the two
+    ends differ only in which end of the in-process pair and which Zenoh class they take."""
     u = parse_link_uri(uri)
     _scheme_for(u, ARM_SCHEMES, "arm")
     if u.scheme == "inproc":
-        _take(u, set())
-        return _require_bus(u, bus).arm_links(u.name)[1]
-    from .zenoh_arm import ZenohPlantArmLink
+        return _inproc_end(u, bus, "arm", plant)
+    from . import zenoh_arm  # zenoh is imported only when asked for
 
-    return ZenohPlantArmLink(vehicle_name, session=session, **_zenoh_args(u, plant=True))
+    link = zenoh_arm.ZenohPlantArmLink if plant else zenoh_arm.ZenohArmLink
+    return link(vehicle_name, session=session, **_zenoh_args(u, plant=plant))
