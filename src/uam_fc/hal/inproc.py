@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import contextlib
 import threading
-from collections import deque
 
 from ..messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, VehicleState
 from .base import (
-    LinkCounters,
     LinkError,
     LinkStats,
     VehicleMessage,
@@ -31,6 +29,7 @@ from .base import (
     sanitize_imu_sample,
     sanitize_vehicle_state,
 )
+from .rx_queue import RxQueue
 
 __all__ = [
     "InprocBus",
@@ -41,43 +40,8 @@ __all__ = [
 ]
 
 
-class _Pipe:
-    """One direction: bounded queue plus the receiving end's counters."""
-
-    def __init__(self, queue_len: int) -> None:
-        self.cond = threading.Condition()
-        self.queue: deque = deque()
-        self.queue_len = queue_len
-        self.rx = LinkCounters()
-        self.rx.lock = self.cond
-        self.closed = False
-
-    def put(self, msg) -> None:
-        with self.cond:
-            if len(self.queue) >= self.queue_len:
-                self.queue.popleft()
-                self.rx.dropped_overflow += 1
-            self.queue.append(msg)
-            self.rx.accept(msg.t_s)
-            self.cond.notify_all()
-
-    def drain(self, timeout_s: float) -> list:
-        with self.cond:
-            if not self.queue and timeout_s > 0.0 and not self.closed:
-                self.cond.wait_for(lambda: self.queue or self.closed, timeout_s)
-            out = list(self.queue)
-            self.queue.clear()
-            return out
-
-    def pop(self, timeout_s: float):
-        with self.cond:
-            if not self.queue and timeout_s > 0.0 and not self.closed:
-                self.cond.wait_for(lambda: self.queue or self.closed, timeout_s)
-            return self.queue.popleft() if self.queue else None
-
-
 class _End:
-    def __init__(self, rx: _Pipe, tx: _Pipe) -> None:
+    def __init__(self, rx: RxQueue, tx: RxQueue) -> None:
         self._rx = rx
         self._tx = tx
         self._sent = 0
@@ -101,10 +65,10 @@ class _End:
     @property
     def last_rx_monotonic_s(self) -> float | None:
         """``stats().last_rx_monotonic_s`` without building the snapshot (read every tick)."""
-        return self._rx.rx.last_rx_monotonic_s
+        return self._rx.counters.last_rx_monotonic_s
 
     def stats(self) -> LinkStats:
-        s = self._rx.rx.snapshot()
+        s = self._rx.counters.snapshot()
         return LinkStats(
             **{
                 **{f: getattr(s, f) for f in LinkStats.__dataclass_fields__},
@@ -116,9 +80,7 @@ class _End:
 
     def close(self) -> None:
         self._closed = True
-        with self._rx.cond:
-            self._rx.closed = True
-            self._rx.cond.notify_all()
+        self._rx.close()
 
     def __enter__(self):
         return self
@@ -194,7 +156,7 @@ class InprocBus:
         """(controller end, plant end) of the vehicle channel ``name``."""
         with self._lock:
             if name not in self._vehicle:
-                to_fc, to_plant = _Pipe(self._queue_len), _Pipe(self._queue_len)
+                to_fc, to_plant = RxQueue(self._queue_len), RxQueue(self._queue_len)
                 self._vehicle[name] = (
                     InprocVehicleLink(rx=to_fc, tx=to_plant),
                     InprocPlantVehicleLink(rx=to_plant, tx=to_fc),
@@ -205,7 +167,7 @@ class InprocBus:
         """(controller end, plant end) of the arm channel ``name``."""
         with self._lock:
             if name not in self._arm:
-                to_fc, to_plant = _Pipe(self._queue_len), _Pipe(self._queue_len)
+                to_fc, to_plant = RxQueue(self._queue_len), RxQueue(self._queue_len)
                 self._arm[name] = (
                     InprocArmLink(rx=to_fc, tx=to_plant),
                     InprocPlantArmLink(rx=to_plant, tx=to_fc),

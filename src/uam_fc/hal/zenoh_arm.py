@@ -14,9 +14,9 @@ the background, so either side may start first; opening a session whose connect 
 is not up yet takes ~0.5 s). Pass ``listen``/``connect`` lists to put the two sides on
 different hosts, or an open ``session`` to share one (the link then does not close it).
 
-Received samples are decoded on Zenoh's callback thread and pushed into a bounded deque
-(oldest dropped and counted in ``dropped_overflow``), so a flood never grows memory;
-``poll()`` drains it. Undecodable payloads are dropped and counted by reason. Publishers
+Received samples are decoded on Zenoh's callback thread and pushed into a bounded queue
+(:class:`~uam_fc.hal.rx_queue.RxQueue`: oldest dropped and counted in ``dropped_overflow``),
+so a flood never grows memory; ``poll()`` drains it. Undecodable payloads are dropped and counted by reason. Publishers
 use ``express`` (no batching), priority REAL_TIME and congestion control DROP by default
 (a stale setpoint is worthless; ``congestion_control="block"`` trades that for delivery).
 """
@@ -25,9 +25,7 @@ from __future__ import annotations
 
 import json
 import re
-import threading
 import time
-from collections import deque
 from typing import Callable, Sequence
 
 import zenoh
@@ -42,13 +40,13 @@ from .arm_codec import (
     encode_arm_state,
 )
 from .base import (
-    LinkCounters,
     LinkError,
     LinkStats,
     sanitize_arm_command,
     sanitize_arm_state,
     seq_gap,
 )
+from .rx_queue import RxQueue
 
 __all__ = [
     "DEFAULT_PLANT_ENDPOINT",
@@ -140,14 +138,11 @@ class _ZenohEndpoint:
                 f"congestion_control must be 'drop' or 'block', got {congestion_control!r}"
             )
         self._decode = decode
-        self._queue: deque = deque()
-        self._queue_len = int(queue_len)
-        self._cond = threading.Condition()
-        self._counters = LinkCounters()
-        self._counters.lock = self._cond  # one lock guards queue and counters
+        self._rx = RxQueue(int(queue_len))
+        self._cond = self._rx.cond  # one lock guards the queue and the counters
+        self._counters = self._rx.counters
         self._seq_out = 0
         self._last_seq_in: int | None = None
-        self._closed = False
         if session is None:
             cfg = zenoh_config(listen, connect)
             try:
@@ -194,36 +189,16 @@ class _ZenohEndpoint:
             with self._cond:
                 c.dropped_malformed += 1
             return
-        with self._cond:
-            if self._closed:
+        rx = self._rx
+        with rx.cond:
+            if rx.closed:
                 return
             c.lost += seq_gap(self._last_seq_in, seq, 1 << 32)
             self._last_seq_in = seq
-            c.accept(msg.t_s)
-            if len(self._queue) >= self._queue_len:
-                self._queue.popleft()
-                c.dropped_overflow += 1
-            self._queue.append(msg)
-            self._cond.notify_all()
-
-    def _drain(self, timeout_s: float) -> list:
-        if timeout_s <= 0.0 and not self._queue:
-            return []  # most lockstep ticks: nothing new, and no need to take the lock
-        with self._cond:
-            if not self._queue and timeout_s > 0.0 and not self._closed:
-                self._cond.wait_for(lambda: self._queue or self._closed, timeout_s)
-            out = list(self._queue)
-            self._queue.clear()
-            return out
-
-    def _wait_one(self, timeout_s: float):
-        with self._cond:
-            if not self._queue and timeout_s > 0.0 and not self._closed:
-                self._cond.wait_for(lambda: self._queue or self._closed, timeout_s)
-            return self._queue.popleft() if self._queue else None
+            rx.put_locked(msg)
 
     def _publish(self, payload: bytes) -> bool:
-        if self._closed:
+        if self._rx.closed:
             raise LinkError("link is closed")
         try:
             self._pub.put(payload)
@@ -243,7 +218,7 @@ class _ZenohEndpoint:
     @property
     def connected(self) -> bool:
         """True while a subscriber on the other side matches our publisher."""
-        if self._closed:
+        if self._rx.closed:
             return False
         try:
             return bool(self._pub.matching_status.matching)
@@ -254,7 +229,7 @@ class _ZenohEndpoint:
         """Wait until the other side subscribes to what we publish; False on timeout."""
         deadline = time.monotonic() + max(0.0, timeout_s)
         while not self.connected:
-            if time.monotonic() >= deadline or self._closed:
+            if time.monotonic() >= deadline or self._rx.closed:
                 return False
             time.sleep(0.005)
         return True
@@ -267,11 +242,9 @@ class _ZenohEndpoint:
         return self._counters.snapshot()
 
     def close(self) -> None:
-        if self._closed:
+        if self._rx.closed:
             return
-        with self._cond:
-            self._closed = True
-            self._cond.notify_all()
+        self._rx.close()
         for entity in (self._sub, self._pub):
             try:
                 entity.undeclare()
@@ -326,7 +299,7 @@ class ZenohArmLink(_ZenohEndpoint):
     def poll(self, timeout_s: float = 0.0) -> list[ArmState]:
         """Arm states received since the last call (oldest first), waiting up to
         ``timeout_s`` for the first if none is queued. Never raises on bad input."""
-        return self._drain(timeout_s)
+        return self._rx.drain(timeout_s)
 
     def send_command(self, cmd: ArmCommand) -> bool:
         """Publish ``cmd``; raises :class:`LinkEncodeError`/ArmCodecError on invalid input."""
@@ -367,7 +340,7 @@ class ZenohPlantArmLink(_ZenohEndpoint):
         return self._publish(encode_arm_state(state, self._next_seq()))
 
     def poll_commands(self) -> list[ArmCommand]:
-        return self._drain(0.0)
+        return self._rx.drain(0.0)
 
     def wait_command(self, timeout_s: float) -> ArmCommand | None:
-        return self._wait_one(timeout_s)
+        return self._rx.pop(timeout_s)
