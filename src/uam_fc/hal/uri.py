@@ -167,45 +167,39 @@ def open_vehicle_link(uri: str, *, bus: InprocBus | None = None) -> VehicleLink:
         from .faults import open_vehicle_link as open_faulty
 
         return open_faulty(uri, bus=bus)
-    u = parse_link_uri(uri)
-    _scheme_for(u, VEHICLE_SCHEMES, "vehicle")
-    if u.scheme == "inproc":
-        return _inproc_end(u, bus, "vehicle", False)
-    from . import mavlink_endpoint as _mav
-    from .mavlink_vehicle import MavlinkVehicleLink
-
-    p = _take(u, {"sysid", "compid", "plant_sysid", "lockstep", "tlog"})
-    host, port = _tcp_addr(u)
-    return MavlinkVehicleLink(
-        host,
-        port,
-        sysid=_int(u, p, "sysid", _mav.FC_SYSID),
-        compid=_int(u, p, "compid", _mav.FC_COMPID),
-        plant_sysid=_int(u, p, "plant_sysid", _mav.PLANT_SYSID),
-        lockstep=_bool(u, p, "lockstep", True),
-        tlog_path=_one(u, p, "tlog"),
-    )
+    return _open_vehicle(uri, bus, plant=False)
 
 
 def open_plant_vehicle_link(uri: str, *, bus: InprocBus | None = None) -> PlantVehicleLink:
     """Plant-side vehicle link for ``uri``; ``mavlink+tcp`` listens on host:port."""
+    return _open_vehicle(uri, bus, plant=True)
+
+
+def _open_vehicle(uri: str, bus: InprocBus | None, plant: bool):
+    """The controller's (``plant`` False) or the plant's end of the vehicle link ``uri``: the
+    two ends differ in which end of the in-process pair, which MAVLink class, and which
+    system ids and flags (with their defaults) the query may set."""
     u = parse_link_uri(uri)
     _scheme_for(u, VEHICLE_SCHEMES, "vehicle")
     if u.scheme == "inproc":
-        return _inproc_end(u, bus, "vehicle", True)
+        return _inproc_end(u, bus, "vehicle", plant)
     from . import mavlink_endpoint as _mav
-    from .mavlink_plant import MavlinkPlantVehicleLink
 
-    p = _take(u, {"sysid", "compid", "fc_sysid", "tlog"})
+    if plant:
+        from .mavlink_plant import MavlinkPlantVehicleLink as link
+
+        ids = {"sysid": _mav.PLANT_SYSID, "compid": _mav.PLANT_COMPID, "fc_sysid": _mav.FC_SYSID}
+        flags = {}
+    else:
+        from .mavlink_vehicle import MavlinkVehicleLink as link
+
+        ids = {"sysid": _mav.FC_SYSID, "compid": _mav.FC_COMPID, "plant_sysid": _mav.PLANT_SYSID}
+        flags = {"lockstep": True}
+    p = _take(u, {*ids, *flags, "tlog"})
     host, port = _tcp_addr(u)
-    return MavlinkPlantVehicleLink(
-        host,
-        port,
-        sysid=_int(u, p, "sysid", _mav.PLANT_SYSID),
-        compid=_int(u, p, "compid", _mav.PLANT_COMPID),
-        fc_sysid=_int(u, p, "fc_sysid", _mav.FC_SYSID),
-        tlog_path=_one(u, p, "tlog"),
-    )
+    args = {key: _int(u, p, key, default) for key, default in ids.items()}
+    args.update((key, _bool(u, p, key, default)) for key, default in flags.items())
+    return link(host, port, **args, tlog_path=_one(u, p, "tlog"))
 
 
 def _zenoh_args(u: LinkUri, plant: bool) -> dict:
