@@ -51,47 +51,9 @@ from __future__ import annotations
 
 from .config import ConfigError
 from .mission_geometry import ArcSegment, LineSegment, Plane, Segment, plane_axes
-from .mission_loader import load_mission, mission_from_dict, read_optional, read_plane
-from .mission_steps import (
-    DEFAULTS,
-    ON_ABORT,
-    ON_TIMEOUT,
-    STEP_TYPES,
-    ArmMoveStep,
-    EePathStep,
-    GotoStep,
-    HoldStep,
-    LandStep,
-    MissionFile,
-    MissionPlan,
-    Step,
-    TakeoffStep,
-    TrackingErrorLimit,
-)
+from .mission_loader import *  # noqa: F403  (load_mission, mission_from_dict, read_optional, read_plane)
+from .mission_loader import __all__ as _loader_names
+from .mission_steps import *  # noqa: F403  (the steps, the plan, DEFAULTS and the choices)
+from .mission_steps import __all__ as _steps_names
 
-__all__ = [
-    "ConfigError",
-    "Plane",
-    "LineSegment",
-    "ArcSegment",
-    "TakeoffStep",
-    "GotoStep",
-    "HoldStep",
-    "ArmMoveStep",
-    "EePathStep",
-    "LandStep",
-    "Step",
-    "STEP_TYPES",
-    "MissionPlan",
-    "MissionFile",
-    "load_mission",
-    "mission_from_dict",
-    "plane_axes",
-    "read_optional",
-    "read_plane",
-    "DEFAULTS",
-    "ON_ABORT",
-    "ON_TIMEOUT",
-    "Segment",
-    "TrackingErrorLimit",
-]
+__all__ = ["ConfigError", "Plane", "LineSegment", "ArcSegment", "Segment", "plane_axes", *_steps_names, *_loader_names]

@@ -7,25 +7,8 @@ conversion of a flight plan into the steps the sequencer flies, with what each c
 
 from __future__ import annotations
 
-from .mission_convert import (
-    MAX_DISTANCE_M,
-    MAX_SPEED_M_S,
-    MIN_ALT_BELOW_HOME_M,
-    SETTLE_TIMEOUT_S,
-    MissionConversion,
-    items_to_plan,
-)
+from .mission_convert import *  # noqa: F403  (the conversion and its limits)
+from .mission_convert import __all__ as _convert_names
 from .mission_wire import MissionItem, MissionItemError, command_name, result_name
 
-__all__ = [
-    "MissionItem",
-    "MissionItemError",
-    "MissionConversion",
-    "items_to_plan",
-    "command_name",
-    "result_name",
-    "MAX_DISTANCE_M",
-    "MIN_ALT_BELOW_HOME_M",
-    "MAX_SPEED_M_S",
-    "SETTLE_TIMEOUT_S",
-]
+__all__ = ["MissionItem", "MissionItemError", "command_name", "result_name", *_convert_names]
