@@ -42,18 +42,49 @@ Decisions (documented in the README as well):
 
 All quantities are SI (m, s, rad, N), world NED, body FRD. Vectors are read-only numpy arrays.
 
-The parts: the plane and path geometry (:mod:`uam_fc.mission_geometry`), the steps and the
-plan (:mod:`uam_fc.mission_steps`), the loader (:mod:`uam_fc.mission_loader`). This module
-gathers their public names.
+This module reads the file: the ``mission:`` section through :mod:`uam_fc.mission_reader`
+(with the steps and the plan of :mod:`uam_fc.mission_steps` and the plane and path geometry of
+:mod:`uam_fc.mission_geometry`), and gathers the public names of those parts.
 """
 
 from __future__ import annotations
 
-from .config import ConfigError
+from pathlib import Path
+from typing import Any
+
+from .config import ConfigError, Reader, load_yaml
 from .mission_geometry import ArcSegment, LineSegment, Plane, Segment, plane_axes
-from .mission_loader import *  # noqa: F403  (load_mission, mission_from_dict, read_optional, read_plane)
-from .mission_loader import __all__ as _loader_names
+from .mission_reader import read_optional, read_plan, read_plane
 from .mission_steps import *  # noqa: F403  (the steps, the plan, DEFAULTS and the choices)
+from .mission_steps import MissionFile
 from .mission_steps import __all__ as _steps_names
 
-__all__ = ["ConfigError", "Plane", "LineSegment", "ArcSegment", "Segment", "plane_axes", *_steps_names, *_loader_names]
+__all__ = [
+    "ConfigError",
+    "Plane",
+    "LineSegment",
+    "ArcSegment",
+    "Segment",
+    "plane_axes",
+    *_steps_names,
+    "load_mission",
+    "mission_from_dict",
+    "read_optional",
+    "read_plane",
+]
+
+
+def load_mission(path: str | Path) -> MissionFile:
+    """Load and validate a mission file; ``mission.vehicle`` is resolved relative to it."""
+    path = Path(path)
+    return mission_from_dict(load_yaml(path), str(path), base_dir=path.parent)
+
+
+def mission_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | None = None) -> MissionFile:
+    """Validate a parsed mission document. ``source`` names it in error messages; ``base_dir``
+    resolves a relative ``mission.vehicle`` (default: the working directory)."""
+    top = Reader(data, source)
+    plan = read_plan(top.section("mission"), Path(source).stem if source != "<dict>" else "mission", base_dir)
+    top.raw("world", None)  # the plant's (uam_sitl.world), never the controller's
+    top.done()
+    return MissionFile(plan, source)

@@ -1,10 +1,10 @@
 """The steps of a mission plan and the plan itself: what the flight controller is told.
 
 Frozen dataclasses, one per step type (``takeoff``, ``goto``, ``hold``, ``arm_move``,
-``ee_path``, ``land``), built by the loader (:mod:`uam_fc.mission_loader`) or by the
+``ee_path``, ``land``), built by the reader (:mod:`uam_fc.mission_reader`) or by the
 ground-station link (:mod:`uam_fc.gcs.mission_convert`) and flown by
 :class:`uam_fc.trajectory.MissionSequencer`. :data:`DEFAULTS` holds the defaults of the
-optional keys, shared by the dataclasses and the loader. SI units, world NED, body FRD.
+optional keys, shared by the dataclasses and the reader. SI units, world NED, body FRD.
 """
 
 from __future__ import annotations

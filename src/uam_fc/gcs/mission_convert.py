@@ -418,7 +418,7 @@ def items_to_plan(
     start_p_ned: Sequence[float] | None = None,
 ) -> MissionConversion:
     """Convert a MAVLink flight plan into a :class:`~uam_fc.mission.MissionPlan` (NED about
-    ``home``) that the mission loader's rules (``mission_loader._read_plan``) accept and
+    ``home``) that the mission reader's rules (``mission_reader.read_plan``) accept and
     ``MissionSequencer`` flies.
 
     ``items`` must be the whole mission, seq 0..N-1 in order (else ``MissionItemError`` with

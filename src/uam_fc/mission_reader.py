@@ -1,18 +1,18 @@
 """The ``mission:`` section of a mission file, read and validated into a :class:`MissionPlan`.
 
 Every error is a :class:`uam_fc.config.ConfigError` naming the file, the step (index and
-type) and the key. The rules the loader applies (what may follow what, path coordinates,
-defaults) are described in :mod:`uam_fc.mission`; ``world:`` is skipped, it is the plant's.
+type) and the key. The rules applied (what may follow what, path coordinates, defaults) are
+described in :mod:`uam_fc.mission`, which reads the file and hands this module its
+``mission:`` section.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from .config import Reader, load_yaml
+from .config import Reader
 from .mission_geometry import MIN_NORM, ArcSegment, LineSegment, Plane, Segment, plane_axes, read_only
 from .mission_steps import (
     DEFAULTS,
@@ -24,31 +24,14 @@ from .mission_steps import (
     GotoStep,
     HoldStep,
     LandStep,
-    MissionFile,
     MissionPlan,
     TakeoffStep,
     TrackingErrorLimit,
 )
 
-__all__ = ["load_mission", "mission_from_dict", "read_optional", "read_plane"]
+__all__ = ["read_plan", "read_optional", "read_plane"]
 
 _MIN_LENGTH = 1e-6  # m, lines shorter / arcs with a smaller radius are rejected
-
-
-def load_mission(path: str | Path) -> MissionFile:
-    """Load and validate a mission file; ``mission.vehicle`` is resolved relative to it."""
-    path = Path(path)
-    return mission_from_dict(load_yaml(path), str(path), base_dir=path.parent)
-
-
-def mission_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | None = None) -> MissionFile:
-    """Validate a parsed mission document. ``source`` names it in error messages; ``base_dir``
-    resolves a relative ``mission.vehicle`` (default: the working directory)."""
-    top = Reader(data, source)
-    plan = _read_plan(top.section("mission"), Path(source).stem if source != "<dict>" else "mission", base_dir)
-    top.raw("world", None)  # the plant's (uam_sitl.world), never the controller's
-    top.done()
-    return MissionFile(plan, source)
 
 
 def _timing(r: Reader, speed_default: float, accel_default: float):
@@ -82,7 +65,9 @@ def _optional_float(r: Reader, key: str, **limits):
     return read_optional(r, key, "float", **limits)
 
 
-def _read_plan(m: Reader, default_name: str, base_dir) -> MissionPlan:
+def read_plan(m: Reader, default_name: str, base_dir) -> MissionPlan:
+    """The plan in the ``mission:`` section ``m``: ``default_name`` names it unless it has a
+    ``name``; ``base_dir`` resolves a relative ``vehicle`` (None: the working directory)."""
     name = m.str("name", default_name)
     description = m.str("description", "")
     start = m.str("start", "ground", choices=("ground", "air"))
