@@ -3,7 +3,7 @@
 A phase has a ``name`` (the ``Reference.phase`` it reports), a ``duration`` (s; None: for
 ever), the ``frame`` of its tool reference (``"frd"`` body-fixed or ``"ned"`` world-fixed),
 the contact ``normal`` it reports with a force (or None) and ``sample(tau)`` ->
-``(vehicle p, v, a (NED), yaw, yaw rate, tool p, v, a (in ``frame``), force or None)``:
+:class:`PhaseSample`:
 
 * :class:`Blend`: min-jerk of the vehicle, its yaw, the tool and the force between two rest
   states (moves, holds, the ``ee_path`` transfer without a turn);
@@ -19,10 +19,30 @@ nothing beyond its result (the hot-path rule of docs/conventions.md).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from ..mission import DEFAULTS
 from ._vec import ZERO, rz, sub, wrap
 from .profiles import YAW_ACCEL, minjerk_duration, smooth
+
+
+class PhaseSample(NamedTuple):
+    """A phase's references at one instant (m, m/s, m/s^2, rad, rad/s, N).
+
+    The vehicle CoM position, velocity, acceleration (NED) and its yaw and yaw rate; the tool
+    position, velocity, acceleration in the phase's ``frame`` (FRD relative to the CoM, or
+    NED); the normal force to apply, or None outside contact. Each vector a 3-tuple of floats.
+    """
+
+    vehicle_p_ned: tuple
+    vehicle_v_ned: tuple
+    vehicle_a_ned: tuple
+    yaw: float
+    yaw_rate: float
+    tool_p: tuple
+    tool_v: tuple
+    tool_a: tuple
+    force_n: float | None
 
 
 class Blend:
@@ -38,7 +58,7 @@ class Blend:
         self.dyaw = wrap(yaw1 - yaw0)
         self.f0, self.f1, self.normal = f0, f1, normal
 
-    def sample(self, tau: float):
+    def sample(self, tau: float) -> PhaseSample:
         T = self.duration
         if T is None or T <= 0.0:
             s, ds, dds = 1.0, 0.0, 0.0
@@ -53,7 +73,7 @@ class Blend:
         dt = sub(b1, b0)
         yaw = self.yaw1 if s == 1.0 else wrap(self.yaw0 + self.dyaw * s)
         force = None if self.f0 is None else self.f0 * r + self.f1 * s
-        return (
+        return PhaseSample(
             vp,
             (dv[0] * ds, dv[1] * ds, dv[2] * ds),
             (dv[0] * dds, dv[1] * dds, dv[2] * dds),
@@ -86,7 +106,7 @@ class OnPlane:
             tuple(float(c) for c in a) for a in (plane.point_ned, plane.u_ned, plane.v_ned, plane.normal_ned)
         )
 
-    def sample(self, tau: float):
+    def sample(self, tau: float) -> PhaseSample:
         (u, v, w), (du, dv, dw), (ddu, ddv, ddw) = self.profile(tau)
         (o0, o1, o2), (U0, U1, U2), (V0, V1, V2), (N0, N1, N2) = self._axes
         tp = (o0 + U0 * u + V0 * v + N0 * w, o1 + U1 * u + V1 * v + N1 * w, o2 + U2 * u + V2 * v + N2 * w)
@@ -97,7 +117,7 @@ class OnPlane:
             f0, f1, T = f
             s = 1.0 if T <= 0.0 else smooth(tau / T)[0]
             f = f0 * (1.0 - s) + f1 * s
-        return sub(tp, self.offset), tv, ta, self.yaw, 0.0, tp, tv, ta, f
+        return PhaseSample(sub(tp, self.offset), tv, ta, self.yaw, 0.0, tp, tv, ta, f)
 
 
 def const_uvw(u, v, w):
@@ -119,13 +139,14 @@ def w_profile(u, v, fn):
     return f
 
 
-def slowed_sample(smp, rate: float):
+def slowed_sample(smp: PhaseSample, rate: float) -> PhaseSample:
     """A sample of the ``path`` phase traced at ``rate`` of its planned speed: velocities
     times ``rate``, accelerations times ``rate**2`` (the rate's own change left out)."""
-    vp, vv, va, yaw, yaw_rate, tp, tv, ta, force = smp
     r2 = rate * rate
-    return (vp, tuple(x * rate for x in vv), tuple(x * r2 for x in va), yaw, yaw_rate * rate,
-            tp, tuple(x * rate for x in tv), tuple(x * r2 for x in ta), force)
+    return PhaseSample(smp.vehicle_p_ned, tuple(x * rate for x in smp.vehicle_v_ned),
+                       tuple(x * r2 for x in smp.vehicle_a_ned), smp.yaw, smp.yaw_rate * rate,
+                       smp.tool_p, tuple(x * rate for x in smp.tool_v), tuple(x * r2 for x in smp.tool_a),
+                       smp.force_n)
 
 
 # ----------------------------------------------------------------------------------
@@ -169,12 +190,12 @@ class TurnBlend:
         self.pp0 = tuple(float(x) for x in posture0)
         self.dp = sub(tuple(float(x) for x in posture1), self.pp0)
 
-    def sample(self, tau: float):
+    def sample(self, tau: float) -> PhaseSample:
         T = self.duration
         if T <= 0.0 or tau >= T:
-            return self.vp1, ZERO, ZERO, self.yaw1, 0.0, self.tp1, ZERO, ZERO, None
+            return PhaseSample(self.vp1, ZERO, ZERO, self.yaw1, 0.0, self.tp1, ZERO, ZERO, None)
         if tau <= 0.0:
-            return self.vp0, ZERO, ZERO, self.yaw0, 0.0, self.tp0, ZERO, ZERO, None
+            return PhaseSample(self.vp0, ZERO, ZERO, self.yaw0, 0.0, self.tp0, ZERO, ZERO, None)
         s, ds, dds = smooth(tau / T)
         ds, dds = ds / T, dds / (T * T)
         b0, b1, dp = self.tp0, self.tp1, self.dp
@@ -193,4 +214,4 @@ class TurnBlend:
               dw * p[0] + 2.0 * w * pv[0] - w * w * p[1] + pa[1],
               pa[2])
         off, off_v, off_a = rz(yaw, p), rz(yaw, ov), rz(yaw, oa)
-        return sub(tp, off), sub(tv, off_v), sub(ta, off_a), yaw, w, tp, tv, ta, None
+        return PhaseSample(sub(tp, off), sub(tv, off_v), sub(ta, off_a), yaw, w, tp, tv, ta, None)

@@ -28,7 +28,7 @@ from ..mission import (
     TakeoffStep,
 )
 from ._vec import add, dist, rz, sub, wrap
-from .phases import Blend, OnPlane, TurnBlend, const_uvw, slowed_sample, turn_duration, w_profile
+from .phases import Blend, OnPlane, PhaseSample, TurnBlend, const_uvw, slowed_sample, turn_duration, w_profile
 from .plane_path import PlanePath
 from .profiles import YAW_ACCEL, RampProfile, minjerk_1d, minjerk_duration, quintic_stop
 from .reference import ArmTarget, EeReference, Reference, SequencerFailure, SequencerStatus, StartState
@@ -191,14 +191,15 @@ class MissionSequencer:
             return "land"
         return self.plan.steps[self._ref_index()].type
 
-    def _make_reference(self, t: float, smp) -> Reference:
-        vp, vv, va, yaw, yaw_rate, tp, tv, ta, force = smp
+    def _make_reference(self, t: float, smp: PhaseSample) -> Reference:
         ph = self._phase
-        vehicle = PositionSetpoint(np.array(vp), np.array(vv), np.array(va), float(yaw))
+        vehicle = PositionSetpoint(np.array(smp.vehicle_p_ned), np.array(smp.vehicle_v_ned),
+                                   np.array(smp.vehicle_a_ned), float(smp.yaw))
         if ph.frame == "frd":
-            arm, ee = ArmTarget(np.array(tp), np.array(tv), np.array(ta)), None
+            arm, ee = ArmTarget(np.array(smp.tool_p), np.array(smp.tool_v), np.array(smp.tool_a)), None
         else:
-            arm, ee = None, EeReference(np.array(tp), np.array(tv), np.array(ta))
+            arm, ee = None, EeReference(np.array(smp.tool_p), np.array(smp.tool_v), np.array(smp.tool_a))
+        force = smp.force_n
         contact = None if force is None else ContactSetpoint(ph.normal, float(force))
         done = self._index >= len(self.plan.steps)
         task = None
@@ -212,7 +213,7 @@ class MissionSequencer:
             step_type=self._ref_type(),
             phase=ph.name,
             vehicle=vehicle,
-            yaw_rate=float(yaw_rate),
+            yaw_rate=float(smp.yaw_rate),
             arm_frd=arm,
             ee=ee,
             contact=contact,
@@ -226,8 +227,8 @@ class MissionSequencer:
 
     def _rest_from_phase(self, tau) -> None:
         """Take the rest state (end of the current phase) as the new step-boundary state."""
-        vp, _, _, yaw, _, tp, _, _, _ = self._phase.sample(tau)
-        self._veh, self._yaw, self._tool, self._frame = vp, yaw, tp, self._phase.frame
+        smp = self._phase.sample(tau)
+        self._veh, self._yaw, self._tool, self._frame = smp.vehicle_p_ned, smp.yaw, smp.tool_p, self._phase.frame
 
     def _tool_frd(self) -> tuple:
         if self._frame == "frd":
@@ -289,8 +290,8 @@ class MissionSequencer:
         if not isinstance(step, EePathStep) or ph.name in ("retract", "settle", "aborted"):
             return
         smp = ph.sample(max(0.0, t - self._phase_t0))
-        tool, force = smp[5], smp[8]
-        self._veh, self._yaw, self._tool, self._frame = smp[0], smp[3], tool, "ned"
+        tool, force = smp.tool_p, smp.force_n
+        self._veh, self._yaw, self._tool, self._frame = smp.vehicle_p_ned, smp.yaw, tool, "ned"
         u, v, w = (float(c) for c in step.plane.coords(tool))
         self._aborts.append((t, self._index, reason))
         self._warnings.append(f"{self._label()}: contact guard tripped ({reason}) at t = {t:.2f} s; "
