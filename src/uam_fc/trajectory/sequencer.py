@@ -12,6 +12,7 @@ a contact guard abort) take the time of the call that reports them.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,6 +36,20 @@ from .reference import ArmTarget, EeReference, Reference, SequencerFailure, Sequ
 
 _STOP_MIN = 0.1  # s, shortest contact stop
 ABORT_RAMP_S = 0.2  # s, force ramp to 0 after the contact guard trips (the controller's default)
+
+
+@dataclass(frozen=True, slots=True)
+class _EePathState:
+    """What the phases of the current ``ee_path`` step share, fixed when it starts: the step,
+    the path start ``(start_u, start_v)`` in plane coordinates (m), the vehicle's offset from
+    the tool ``offset_ned`` (the step's posture turned to its heading, level; m) and that
+    heading ``yaw`` (rad)."""
+
+    step: EePathStep
+    start_u: float
+    start_v: float
+    offset_ned: tuple[float, float, float]
+    yaw: float
 
 
 class MissionSequencer:
@@ -83,6 +98,7 @@ class MissionSequencer:
         self._aborts: list[tuple[float, int, str]] = []
         self._after_abort = None  # what follows the aborted step: "continue" | "hold" | "land"
         self._landing = False  # the land an abort with on_abort: land started
+        self._ee: _EePathState | None = None  # set at each ee_path start
         self._start_step(0, 0.0)
 
     def status(self) -> SequencerStatus:
@@ -150,7 +166,7 @@ class MissionSequencer:
                 # reference; without a measured position there is nothing to wait for) or at
                 # the end of a step with a tolerance (wait)
                 if ph.name == "settle":
-                    tol, fail = self._ee["step"].release_tolerance, self._ee["step"].on_timeout != "continue"
+                    tol, fail = self._ee.step.release_tolerance, self._ee.step.on_timeout != "continue"
                     arrived = vehicle_p_ned is None or dist(vehicle_p_ned, self._veh) <= tol
                 else:
                     arrived = vehicle_p_ned is not None and dist(vehicle_p_ned, self._wait_target) <= self._wait_tol
@@ -255,7 +271,7 @@ class MissionSequencer:
                 self._set_phase(self._hold_phase("wait", self._wait_timeout), t_end)
                 return
             if ph.name == "retract":
-                self._set_phase(self._hold_phase("settle", self._ee["step"].release_timeout), t_end)
+                self._set_phase(self._hold_phase("settle", self._ee.step.release_timeout), t_end)
                 return
             self._end_step(t_end)
             return
@@ -298,7 +314,7 @@ class MissionSequencer:
                               "letting go, retracting and skipping the rest of the path")
         self._after_abort = step.on_abort
         e = self._ee
-        let_go = OnPlane("abort", ABORT_RAMP_S if force is not None else 0.0, step.plane, e["offset"], e["yaw"],
+        let_go = OnPlane("abort", ABORT_RAMP_S if force is not None else 0.0, step.plane, e.offset_ned, e.yaw,
                          const_uvw(u, v, w), force=None if force is None else (float(force), 0.0, ABORT_RAMP_S))
         self._set_phase(let_go, t)
         self._pending = [lambda: self._retract_phase((u, v), w)]
@@ -384,7 +400,7 @@ class MissionSequencer:
             minjerk_duration(dist(self._veh, veh1), vs, va),
             minjerk_duration(dist(posture0, posture1), vs, va),
         )
-        self._ee = {"step": step, "u": su, "v": sv, "offset": offset, "yaw": yaw}
+        self._ee = _EePathState(step, su, sv, offset, yaw)
         if dyaw == 0.0:
             transfer = Blend("transfer", T, self._veh, veh1, yaw, yaw, "ned", tool0, tool1)
         else:
@@ -395,7 +411,7 @@ class MissionSequencer:
 
     def _approach_phase(self):
         e = self._ee
-        step = e["step"]
+        step = e.step
         prof = RampProfile(step.standoff + step.search_depth, step.approach_speed, step.accel)
         w0 = step.standoff
 
@@ -403,22 +419,20 @@ class MissionSequencer:
             s, sd, sdd = prof.sample(tau)
             return w0 - s, -sd, -sdd
 
-        return OnPlane("approach", prof.duration, step.plane, e["offset"], e["yaw"], w_profile(e["u"], e["v"], w_of))
+        return OnPlane("approach", prof.duration, step.plane, e.offset_ned, e.yaw, w_profile(e.start_u, e.start_v, w_of))
 
     def _on_contact(self, t: float, tau: float) -> None:
         e = self._ee
-        step = e["step"]
+        step = e.step
         self._contact_s = t
         (_, _, w), (_, _, dw), (_, _, ddw) = self._phase.profile(tau)
         T = max(_STOP_MIN, 1.5 * abs(dw) / step.accel)
         fn, w_stop = quintic_stop(w, dw, ddw, T)
-        e["w"] = w_stop
-        u, v, P, off, yaw = e["u"], e["v"], step.plane, e["offset"], e["yaw"]
+        u, v, P, off, yaw = e.start_u, e.start_v, step.plane, e.offset_ned, e.yaw
         F = step.force
         self._set_phase(OnPlane("contact", T, P, off, yaw, w_profile(u, v, fn), force=0.0), t)
         path = PlanePath(step.segments, (u, v), step.speed, step.accel)
         end_uv = path.sample(path.duration)[0]
-        e["end_uv"] = end_uv
 
         def path_profile(tau):
             (pu, pv), (du, dv), (ddu, ddv) = path.sample(tau)
@@ -435,21 +449,21 @@ class MissionSequencer:
 
     def _approach_failed(self, t_end: float) -> None:
         e = self._ee
-        step = e["step"]
+        step = e.step
         what = f"{self._label()}: no contact within {step.search_depth} m past the commanded plane"
         self._warnings.append(f"{what}; skipping the path and retracting")
         self._failures.append(SequencerFailure("contact_not_found", t_end, self._index, what))
         w_end = -step.search_depth
         self._rest_from_phase(self._phase.duration)
         self._pending = []
-        self._set_phase(self._retract_phase((e["u"], e["v"]), w_end), t_end)
+        self._set_phase(self._retract_phase((e.start_u, e.start_v), w_end), t_end)
 
     def _retract_phase(self, uv, w_end):
         e = self._ee
-        step = e["step"]
+        step = e.step
         w1 = max(w_end + step.retract, step.standoff)
         T = minjerk_duration(w1 - w_end, step.transfer_speed, step.accel)
-        return OnPlane("retract", T, step.plane, e["offset"], e["yaw"], w_profile(uv[0], uv[1], minjerk_1d(w_end, w1, T)))
+        return OnPlane("retract", T, step.plane, e.offset_ned, e.yaw, w_profile(uv[0], uv[1], minjerk_1d(w_end, w1, T)))
 
 
 def nominal_duration(plan: MissionPlan, start: StartState) -> float:
