@@ -65,13 +65,17 @@ The package's modules (everything other modules use is re-exported here):
 * :mod:`~uam_fc.trajectory.phases`: the phases a step is made of and their
   :class:`~uam_fc.trajectory.phases.PhaseSample`;
 * :mod:`~uam_fc.trajectory.sequencer`: :class:`MissionSequencer`, :func:`nominal_duration`,
-  :func:`mission_time_limit`, :data:`ABORT_RAMP_S`.
+  :func:`mission_time_limit`, :data:`ABORT_RAMP_S`;
+* :mod:`~uam_fc.trajectory.step_state`: the state each step starts from as far as the plan
+  alone tells (:func:`step_states`, :class:`StepState`), by the rules the sequencer applies at
+  a step start.
 """
 
 from .plane_path import CORNER_ANGLE, PlanePath
 from .profiles import YAW_ACCEL, RampProfile, minjerk_duration
 from .reference import ArmTarget, EeReference, Reference, SequencerFailure, SequencerStatus, StartState
 from .sequencer import ABORT_RAMP_S, MissionSequencer, mission_time_limit, nominal_duration
+from .step_state import StepState, step_states
 
 __all__ = [
     "StartState",
@@ -83,6 +87,8 @@ __all__ = [
     "MissionSequencer",
     "nominal_duration",
     "mission_time_limit",
+    "StepState",
+    "step_states",
     "PlanePath",
     "RampProfile",
     "minjerk_duration",
