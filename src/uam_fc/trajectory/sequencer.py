@@ -6,7 +6,10 @@ It holds the state at the last step or phase boundary (the vehicle reference, it
 tool reference in its frame), builds each step's phases (:mod:`uam_fc.trajectory.phases`) from
 it, and on every call samples the current phase and turns the sample into a
 :class:`~uam_fc.trajectory.reference.Reference`. Events (contact, arrival within a tolerance,
-a contact guard abort) take the time of the call that reports them.
+a contact guard abort) take the time of the call that reports them. Where a takeoff, goto,
+land or ``ee_path`` takes the references, and the tool's body-fixed form, follow the rules of
+:mod:`uam_fc.trajectory.step_state`, which :func:`~uam_fc.trajectory.step_state.step_states`
+applies to a plan without flying it.
 """
 
 from __future__ import annotations
@@ -16,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..contact_plan import task_heading
 from ..messages import ContactSetpoint, ContactTask, PositionSetpoint
 from ..mission import (
     DEFAULTS,
@@ -33,6 +35,7 @@ from .phases import Blend, OnPlane, PhaseSample, TurnBlend, const_uvw, slowed_sa
 from .plane_path import PlanePath
 from .profiles import YAW_ACCEL, RampProfile, minjerk_1d, minjerk_duration, quintic_stop
 from .reference import ArmTarget, EeReference, Reference, SequencerFailure, SequencerStatus, StartState
+from .step_state import body_fixed_tool, ee_path_pose, vehicle_move_end
 
 _STOP_MIN = 0.1  # s, shortest contact stop
 ABORT_RAMP_S = 0.2  # s, force ramp to 0 after the contact guard trips (the controller's default)
@@ -247,9 +250,7 @@ class MissionSequencer:
         self._veh, self._yaw, self._tool, self._frame = smp.vehicle_p_ned, smp.yaw, smp.tool_p, self._phase.frame
 
     def _tool_frd(self) -> tuple:
-        if self._frame == "frd":
-            return self._tool
-        return rz(-self._yaw, sub(self._tool, self._veh))
+        return body_fixed_tool(self._frame, self._tool, self._veh, self._yaw)
 
     def _tool_ned(self) -> tuple:
         if self._frame == "ned":
@@ -344,16 +345,7 @@ class MissionSequencer:
         tool = self._tool_frd()  # the arm rides with the vehicle while it flies
         self._frame, self._tool = "frd", tool
         p0, yaw0 = self._veh, self._yaw
-        yaw1 = yaw0
-        if isinstance(step, TakeoffStep):
-            self._ground_z = p0[2]
-            p1 = (p0[0], p0[1], p0[2] - step.altitude)
-        elif isinstance(step, LandStep):
-            p1 = (p0[0], p0[1], step.ground_z if step.ground_z is not None else self._ground_z)
-        else:
-            p1 = tuple(float(x) for x in step.position_ned)
-            if step.yaw is not None:
-                yaw1 = wrap(step.yaw)
+        p1, yaw1, self._ground_z = vehicle_move_end(step, p0, yaw0, self._ground_z)
         if step.duration is not None:
             T = step.duration
         else:
@@ -378,13 +370,11 @@ class MissionSequencer:
         P = step.plane
         yaw0 = self._yaw
         posture0 = self._tool_frd()
-        posture1 = posture0 if step.posture_frd is None else tuple(float(x) for x in step.posture_frd)
         # The step's heading: given, or the one that puts the normal force in the arm's plane
-        # (a level surface keeps yaw0 itself, so its references are those of a fixed heading).
-        yaw = wrap(float(step.yaw)) if step.yaw is not None else task_heading(P.normal_ned, posture1, yaw0)
+        # (a level surface keeps yaw0 itself, so its references are those of a fixed heading,
+        # dyaw 0.0).
+        yaw, posture1 = ee_path_pose(step, yaw0, posture0)
         dyaw = wrap(yaw - yaw0)
-        if dyaw == 0.0:
-            yaw = yaw0
         tool0 = self._tool_ned()
         if step.start_uv is not None:
             su, sv = float(step.start_uv[0]), float(step.start_uv[1])
