@@ -6,10 +6,10 @@ It holds the state at the last step or phase boundary (the vehicle reference, it
 tool reference in its frame), builds each step's phases (:mod:`uam_fc.trajectory.phases`) from
 it, and on every call samples the current phase and turns the sample into a
 :class:`~uam_fc.trajectory.reference.Reference`. Events (contact, arrival within a tolerance,
-a contact guard abort) take the time of the call that reports them. Where a takeoff, goto,
-land or ``ee_path`` takes the references, and the tool's body-fixed form, follow the rules of
-:mod:`uam_fc.trajectory.step_state`, which :func:`~uam_fc.trajectory.step_state.step_states`
-applies to a plan without flying it.
+a contact guard abort) take the time of the call that reports them. The rules for where a
+takeoff, goto, land or ``ee_path`` takes the references, and for the tool's body-fixed form,
+are those of :mod:`uam_fc.trajectory.step_state`, whose
+:func:`~uam_fc.trajectory.step_state.step_states` applies them to a plan without flying it.
 """
 
 from __future__ import annotations
@@ -44,8 +44,8 @@ ABORT_RAMP_S = 0.2  # s, force ramp to 0 after the contact guard trips (the cont
 @dataclass(frozen=True, slots=True)
 class _EePathState:
     """What the phases of the current ``ee_path`` step share, fixed when it starts: the step,
-    the path start ``(start_u, start_v)`` in plane coordinates (m), the vehicle's offset from
-    the tool ``offset_ned`` (the step's posture turned to its heading, level; m) and that
+    the path start ``(start_u, start_v)`` in plane coordinates (m), the tool's offset from the
+    vehicle ``offset_ned`` (the step's posture turned to its heading, level; m) and that
     heading ``yaw`` (rad)."""
 
     step: EePathStep
