@@ -17,10 +17,11 @@ import numpy as np
 
 __all__ = [
     "TWO_PI", "wrap_angle", "floats", "as_floats", "finite_floats", "all_finite", "same_floats",
-    "rotate", "mv", "mtv", "dot3", "norm3", "solve3", "rz", "yaw_of",
+    "rotate", "mv", "mtv", "dot3", "norm3", "solve3", "rz", "yaw_of", "ZERO3", "add3", "sub3", "dist3",
 ]
 
 TWO_PI = 2.0 * math.pi
+ZERO3 = (0.0, 0.0, 0.0)
 
 
 def wrap_angle(angle: float) -> float:
@@ -118,6 +119,19 @@ def mv(R, x: float, y: float, z: float) -> tuple:
 def mtv(R, x: float, y: float, z: float) -> tuple:
     """``R.T @ v`` for a row-major 9-tuple ``R``."""
     return (R[0] * x + R[3] * y + R[6] * z, R[1] * x + R[4] * y + R[7] * z, R[2] * x + R[5] * y + R[8] * z)
+
+
+def add3(a, b) -> tuple:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+def sub3(a, b) -> tuple:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def dist3(a, b) -> float:
+    """Euclidean distance of two 3-vectors."""
+    return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
 
 
 def dot3(a, b) -> float:

@@ -22,7 +22,7 @@ import math
 from typing import NamedTuple
 
 from ..mission import DEFAULTS
-from ._vec import ZERO, rz, sub, wrap
+from ..vectors import ZERO3, rz, sub3, wrap_angle
 from .profiles import YAW_ACCEL, minjerk_duration, smooth
 
 
@@ -55,7 +55,7 @@ class Blend:
         self.name, self.duration, self.frame = name, duration, frame
         self.vp0, self.vp1, self.tp0, self.tp1 = tuple(vp0), tuple(vp1), tuple(tp0), tuple(tp1)
         self.yaw0, self.yaw1 = yaw0, yaw1
-        self.dyaw = wrap(yaw1 - yaw0)
+        self.dyaw = wrap_angle(yaw1 - yaw0)
         self.f0, self.f1, self.normal = f0, f1, normal
 
     def sample(self, tau: float) -> PhaseSample:
@@ -68,10 +68,10 @@ class Blend:
         r = 1.0 - s
         a0, a1, b0, b1 = self.vp0, self.vp1, self.tp0, self.tp1
         vp = (a0[0] * r + a1[0] * s, a0[1] * r + a1[1] * s, a0[2] * r + a1[2] * s)
-        dv = sub(a1, a0)
+        dv = sub3(a1, a0)
         tp = (b0[0] * r + b1[0] * s, b0[1] * r + b1[1] * s, b0[2] * r + b1[2] * s)
-        dt = sub(b1, b0)
-        yaw = self.yaw1 if s == 1.0 else wrap(self.yaw0 + self.dyaw * s)
+        dt = sub3(b1, b0)
+        yaw = self.yaw1 if s == 1.0 else wrap_angle(self.yaw0 + self.dyaw * s)
         force = None if self.f0 is None else self.f0 * r + self.f1 * s
         return PhaseSample(
             vp,
@@ -117,14 +117,14 @@ class OnPlane:
             f0, f1, T = f
             s = 1.0 if T <= 0.0 else smooth(tau / T)[0]
             f = f0 * (1.0 - s) + f1 * s
-        return PhaseSample(sub(tp, self.offset), tv, ta, self.yaw, 0.0, tp, tv, ta, f)
+        return PhaseSample(sub3(tp, self.offset), tv, ta, self.yaw, 0.0, tp, tv, ta, f)
 
 
 def const_uvw(u, v, w):
     """An :class:`OnPlane` profile that holds the tool at ``(u, v, w)``."""
 
     def f(tau):
-        return (u, v, w), ZERO, ZERO
+        return (u, v, w), ZERO3, ZERO3
 
     return f
 
@@ -186,24 +186,24 @@ class TurnBlend:
         self.name, self.duration, self.frame, self.normal = name, duration, "ned", None
         self.vp0, self.vp1, self.tp0, self.tp1 = tuple(vp0), tuple(vp1), tuple(tp0), tuple(tp1)
         self.yaw0, self.yaw1 = yaw0, yaw1
-        self.dyaw = wrap(yaw1 - yaw0)
+        self.dyaw = wrap_angle(yaw1 - yaw0)
         self.pp0 = tuple(float(x) for x in posture0)
-        self.dp = sub(tuple(float(x) for x in posture1), self.pp0)
+        self.dp = sub3(tuple(float(x) for x in posture1), self.pp0)
 
     def sample(self, tau: float) -> PhaseSample:
         T = self.duration
         if T <= 0.0 or tau >= T:
-            return PhaseSample(self.vp1, ZERO, ZERO, self.yaw1, 0.0, self.tp1, ZERO, ZERO, None)
+            return PhaseSample(self.vp1, ZERO3, ZERO3, self.yaw1, 0.0, self.tp1, ZERO3, ZERO3, None)
         if tau <= 0.0:
-            return PhaseSample(self.vp0, ZERO, ZERO, self.yaw0, 0.0, self.tp0, ZERO, ZERO, None)
+            return PhaseSample(self.vp0, ZERO3, ZERO3, self.yaw0, 0.0, self.tp0, ZERO3, ZERO3, None)
         s, ds, dds = smooth(tau / T)
         ds, dds = ds / T, dds / (T * T)
         b0, b1, dp = self.tp0, self.tp1, self.dp
-        dt = sub(b1, b0)
+        dt = sub3(b1, b0)
         tp = (b0[0] + dt[0] * s, b0[1] + dt[1] * s, b0[2] + dt[2] * s)
         tv = (dt[0] * ds, dt[1] * ds, dt[2] * ds)
         ta = (dt[0] * dds, dt[1] * dds, dt[2] * dds)
-        yaw = wrap(self.yaw0 + self.dyaw * s)
+        yaw = wrap_angle(self.yaw0 + self.dyaw * s)
         w, dw = self.dyaw * ds, self.dyaw * dds  # yaw rate, yaw acceleration
         p = (self.pp0[0] + dp[0] * s, self.pp0[1] + dp[1] * s, self.pp0[2] + dp[2] * s)
         pv = (dp[0] * ds, dp[1] * ds, dp[2] * ds)
@@ -214,4 +214,4 @@ class TurnBlend:
               dw * p[0] + 2.0 * w * pv[0] - w * w * p[1] + pa[1],
               pa[2])
         off, off_v, off_a = rz(yaw, p), rz(yaw, ov), rz(yaw, oa)
-        return PhaseSample(sub(tp, off), sub(tv, off_v), sub(ta, off_a), yaw, w, tp, tv, ta, None)
+        return PhaseSample(sub3(tp, off), sub3(tv, off_v), sub3(ta, off_a), yaw, w, tp, tv, ta, None)

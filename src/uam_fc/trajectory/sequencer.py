@@ -30,7 +30,7 @@ from ..mission import (
     MissionPlan,
     TakeoffStep,
 )
-from ._vec import add, dist, rz, sub, wrap
+from ..vectors import add3, dist3, rz, sub3, wrap_angle
 from .phases import Blend, OnPlane, PhaseSample, TurnBlend, const_uvw, slowed_sample, turn_duration, w_profile
 from .plane_path import PlanePath
 from .profiles import YAW_ACCEL, RampProfile, minjerk_1d, minjerk_duration, quintic_stop
@@ -87,7 +87,7 @@ class MissionSequencer:
             self._start = start
         s = self._start
         self._veh = tuple(float(x) for x in s.p_ned)
-        self._yaw = wrap(float(s.yaw))
+        self._yaw = wrap_angle(float(s.yaw))
         self._frame = "frd"
         self._tool = tuple(float(x) for x in s.tool_frd)
         self._ground_z = self._veh[2]
@@ -170,9 +170,9 @@ class MissionSequencer:
                 # the end of a step with a tolerance (wait)
                 if ph.name == "settle":
                     tol, fail = self._ee.step.release_tolerance, self._ee.step.on_timeout != "continue"
-                    arrived = vehicle_p_ned is None or dist(vehicle_p_ned, self._veh) <= tol
+                    arrived = vehicle_p_ned is None or dist3(vehicle_p_ned, self._veh) <= tol
                 else:
-                    arrived = vehicle_p_ned is not None and dist(vehicle_p_ned, self._wait_target) <= self._wait_tol
+                    arrived = vehicle_p_ned is not None and dist3(vehicle_p_ned, self._wait_target) <= self._wait_tol
                     fail = self._wait_fail
                 if arrived:
                     self._end_step(t)
@@ -255,7 +255,7 @@ class MissionSequencer:
     def _tool_ned(self) -> tuple:
         if self._frame == "ned":
             return self._tool
-        return add(self._veh, rz(self._yaw, self._tool))
+        return add3(self._veh, rz(self._yaw, self._tool))
 
     def _hold_phase(self, name, duration, force=None, normal=None):
         return Blend(name, duration, self._veh, self._veh, self._yaw, self._yaw, self._frame, self._tool, self._tool,
@@ -349,9 +349,9 @@ class MissionSequencer:
         if step.duration is not None:
             T = step.duration
         else:
-            T = minjerk_duration(dist(p0, p1), step.speed, step.accel)
+            T = minjerk_duration(dist3(p0, p1), step.speed, step.accel)
             if yaw1 != yaw0:
-                dyaw = wrap(yaw1 - yaw0)
+                dyaw = wrap_angle(yaw1 - yaw0)
                 T = max(T, minjerk_duration(dyaw, step.yaw_rate, YAW_ACCEL))
         self._set_phase(Blend("move", T, p0, p1, yaw0, yaw1, "frd", tool, tool), t0)
         if step.tolerance is not None:
@@ -363,7 +363,7 @@ class MissionSequencer:
             frame, p0, p1 = "frd", self._tool_frd(), tuple(float(x) for x in step.target_frd)
         else:
             frame, p0, p1 = "ned", self._tool_ned(), tuple(float(x) for x in step.target_ned)
-        T = step.duration if step.duration is not None else minjerk_duration(dist(p0, p1), step.speed, step.accel)
+        T = step.duration if step.duration is not None else minjerk_duration(dist3(p0, p1), step.speed, step.accel)
         self._set_phase(Blend("move", T, self._veh, self._veh, self._yaw, self._yaw, frame, p0, p1), t0)
 
     def _start_ee_path(self, step: EePathStep, t0: float) -> None:
@@ -374,7 +374,7 @@ class MissionSequencer:
         # (a level surface keeps yaw0 itself, so its references are those of a fixed heading,
         # dyaw 0.0).
         yaw, posture1 = ee_path_pose(step, yaw0, posture0)
-        dyaw = wrap(yaw - yaw0)
+        dyaw = wrap_angle(yaw - yaw0)
         tool0 = self._tool_ned()
         if step.start_uv is not None:
             su, sv = float(step.start_uv[0]), float(step.start_uv[1])
@@ -383,12 +383,12 @@ class MissionSequencer:
             su, sv = float(c[0]), float(c[1])
         tool1 = tuple(float(x) for x in P.to_ned(su, sv, step.standoff))
         offset = rz(yaw, posture1)
-        veh1 = sub(tool1, offset)
+        veh1 = sub3(tool1, offset)
         vs, va = step.transfer_speed, step.accel
         T = max(
-            minjerk_duration(dist(tool0, tool1), vs, va),
-            minjerk_duration(dist(self._veh, veh1), vs, va),
-            minjerk_duration(dist(posture0, posture1), vs, va),
+            minjerk_duration(dist3(tool0, tool1), vs, va),
+            minjerk_duration(dist3(self._veh, veh1), vs, va),
+            minjerk_duration(dist3(posture0, posture1), vs, va),
         )
         self._ee = _EePathState(step, su, sv, offset, yaw)
         if dyaw == 0.0:

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 from ..contact_plan import task_heading
 from ..mission import ArmMoveStep, EePathStep, GotoStep, HoldStep, LandStep, MissionPlan, TakeoffStep
-from ._vec import rz, sub, wrap
+from ..vectors import rz, sub3, wrap_angle
 from .reference import StartState
 
 Vec3 = tuple[float, float, float]
@@ -64,7 +64,7 @@ def vehicle_move_end(step, p0, yaw0, ground_z):
         return (p0[0], p0[1], z), yaw1, ground_z
     p1 = tuple(float(x) for x in step.position_ned)
     if step.yaw is not None:
-        yaw1 = wrap(step.yaw)
+        yaw1 = wrap_angle(step.yaw)
     return p1, yaw1, ground_z
 
 
@@ -80,13 +80,13 @@ def ee_path_pose(step: EePathStep, yaw0, posture0):
     """
     posture1 = posture0 if step.posture_frd is None else tuple(float(x) for x in step.posture_frd)
     if step.yaw is not None:
-        yaw = wrap(float(step.yaw))
+        yaw = wrap_angle(float(step.yaw))
     elif posture1 is None:
         return None, None
     else:
         # keeps yaw0 (even None) where the heading does not matter: a level plane, a short lever
         yaw = task_heading(step.plane.normal_ned, posture1, yaw0)
-    if yaw is not None and yaw0 is not None and wrap(yaw - yaw0) == 0.0:
+    if yaw is not None and yaw0 is not None and wrap_angle(yaw - yaw0) == 0.0:
         yaw = yaw0
     return yaw, posture1
 
@@ -99,7 +99,7 @@ def body_fixed_tool(frame: str, tool, p_ned, yaw):
         return tool
     if tool is None or p_ned is None or yaw is None:
         return None
-    return rz(-yaw, sub(tool, p_ned))
+    return rz(-yaw, sub3(tool, p_ned))
 
 
 def step_states(plan_or_steps: MissionPlan | Sequence, start: StartState) -> list[StepState]:
@@ -115,7 +115,7 @@ def step_states(plan_or_steps: MissionPlan | Sequence, start: StartState) -> lis
     """
     steps = plan_or_steps.steps if isinstance(plan_or_steps, MissionPlan) else tuple(plan_or_steps)
     veh = tuple(float(x) for x in start.p_ned)
-    yaw = wrap(float(start.yaw))
+    yaw = wrap_angle(float(start.yaw))
     frame, tool = "frd", tuple(float(x) for x in start.tool_frd)
     ground_z = veh[2]
     states = []

@@ -2,8 +2,11 @@
 vehicle is, its heading, and the body-fixed tool target, from the mission's steps alone.
 
 The surface generator moves the gotos of a mission by these states; it asks for them only
-through :func:`reference_states`, so a step-state function of the sequencer
-(``uam_fc.trajectory``) with the same result can take its place.
+through :func:`reference_states`. The sequencer's own :func:`uam_fc.trajectory.step_states`
+agrees on every step but one: after an ``ee_path`` it gives the heading the path flew, while
+the generator's rule for the departure gotos turns them from the heading before the path.
+Rebuilt on the sequencer's function, the departures would turn twice (327 of the 990 shipped
+campaign tasks would change), so the generator keeps this reading of the raw steps.
 """
 
 from __future__ import annotations
