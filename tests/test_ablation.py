@@ -5,7 +5,6 @@ point-mass loops of a few simulated seconds, synthetic estimates, no plant."""
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import copy
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,17 +18,18 @@ from uam_fc.trajectory import PlanePath
 from uam_sitl.campaign.generators import GENERATORS, ORDER, GenContext, ScenarioError
 from uam_sitl.world import world_from_document
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import REPO
+
 SRC = "camp.yaml"
-CTX = GenContext(load_vehicle(ROOT / "config" / "vehicle.yaml"), SRC)
-MISSION2 = yaml.safe_load((ROOT / "config" / "missions" / "mission2.yaml").read_text())
-MISSION1 = yaml.safe_load((ROOT / "config" / "missions" / "mission1.yaml").read_text())
+CTX = GenContext(load_vehicle(REPO / "config" / "vehicle.yaml"), SRC)
+MISSION2 = yaml.safe_load((REPO / "config" / "missions" / "mission2.yaml").read_text())
+MISSION1 = yaml.safe_load((REPO / "config" / "missions" / "mission1.yaml").read_text())
 TOOL_FRD = np.array((0.15, 0.0, 0.25))  # mission 2's arm target, carried by its approach goto
 
 
 def base_doc(src=MISSION2) -> dict:
     doc = {"mission": copy.deepcopy(src["mission"]), "world": copy.deepcopy(src["world"]), "controller": {}}
-    doc["mission"]["vehicle"] = str(ROOT / "config" / "vehicle.yaml")
+    doc["mission"]["vehicle"] = str(REPO / "config" / "vehicle.yaml")
     return doc
 
 
@@ -52,8 +52,8 @@ def ee_step(plan) -> EePathStep:
     return next(s for s in plan.steps if isinstance(s, EePathStep))
 
 
-CONTACT = yaml.safe_load((ROOT / "campaigns" / "contact_any_surface.yaml").read_text())
-HOLD = yaml.safe_load((ROOT / "campaigns" / "disturbance_hold.yaml").read_text())
+CONTACT = yaml.safe_load((REPO / "campaigns" / "contact_any_surface.yaml").read_text())
+HOLD = yaml.safe_load((REPO / "campaigns" / "disturbance_hold.yaml").read_text())
 
 
 # -- validation ----------------------------------------------------------------------

@@ -36,13 +36,14 @@ import pytest
 from uam_sitl.campaign.cli import main as campaign_main
 from uam_sitl.campaign.worker import NONDETERMINISTIC
 
-ROOT = Path(__file__).resolve().parents[1]
-CAMPAIGN = ROOT / "tests" / "data" / "campaign" / "executors.yaml"
+from helpers import REPO
+
+CAMPAIGN = REPO / "tests" / "data" / "campaign" / "executors.yaml"
 N_RUNS = 6
 DEADLINE_S = 90.0  # a guard against a hung process, far above what any step takes (~5 s)
 POLL_S = 0.02
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(
-    [str(ROOT / "src"), str(ROOT / "sitl")] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    [str(REPO / "src"), str(REPO / "sitl")] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
 CLI = [sys.executable, "-m", "uam_sitl.campaign.cli", str(CAMPAIGN), "--quiet", "--no-figures"]
 # The CLI with the tables rewritten after every row (CHECKPOINT_S = 0), so that the
 # consistency test reads runs.parquet while it is being replaced, not only at the end.
@@ -127,7 +128,7 @@ def _sigint_default() -> None:
 def _started(argv: list[str], log: Path):
     """``argv`` in a session of its own (its group killed on the way out), output to ``log``."""
     with open(log, "wb") as f:
-        proc = subprocess.Popen(argv, cwd=ROOT, env=ENV, stdout=f, stderr=subprocess.STDOUT,
+        proc = subprocess.Popen(argv, cwd=REPO, env=ENV, stdout=f, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=_sigint_default)
     try:
         yield proc

@@ -17,8 +17,9 @@ from uam_sitl.campaign.distributions import Dist, parse_key_path, parse_value, s
 from uam_sitl.campaign.scenario import build_tasks, rng_for
 from uam_sitl.campaign.spec import load_campaign
 
+from helpers import REPO
+
 DATA = Path(__file__).resolve().parent / "data" / "campaign"
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _write(tmp_path: Path, body: dict, name: str = "c.yaml") -> Path:
@@ -145,11 +146,11 @@ def test_scenarios_are_deterministic_and_each_key_has_its_own_stream(tmp_path):
 
 
 def test_plant_overlay_replaces_world_keys_and_variant_sets_win(tmp_path):
-    body = {"plant": str(ROOT / "config/plants/model_errors.yaml"),
+    body = {"plant": str(REPO / "config/plants/model_errors.yaml"),
             "vary": {"controller.position.lam[0]": {"uniform": [2.0, 3.0]}},
             "matrix": {"gain": {"low": {"set": {"controller.position.lam[0]": 1.0}}, "drawn": {}}}}
     tasks = build_tasks(load_campaign(_write(tmp_path, body)))
-    errors = yaml.safe_load((ROOT / "config/plants/model_errors.yaml").read_text())["world"]["vehicle_errors"]
+    errors = yaml.safe_load((REPO / "config/plants/model_errors.yaml").read_text())["world"]["vehicle_errors"]
     for t in tasks:
         assert t.mission_doc["world"]["vehicle_errors"] == errors
         assert t.mission_doc["world"]["disturbances"]  # the mission's other world keys stay
@@ -160,16 +161,16 @@ def test_plant_overlay_replaces_world_keys_and_variant_sets_win(tmp_path):
 
 
 def test_shipped_campaigns_load_and_build(tmp_path):
-    files = sorted((ROOT / "campaigns").glob("*.yaml"))
+    files = sorted((REPO / "campaigns").glob("*.yaml"))
     assert {f.stem for f in files} >= {"mission1_seeds", "mission2_seeds", "ablation"}
     for f in files:
         spec = load_campaign(f)
         tasks = build_tasks(spec, range(min(spec.n_total, 3)))
         assert len(tasks) == min(spec.n_total, 3), f
-    abl = load_campaign(ROOT / "campaigns/ablation.yaml")
+    abl = load_campaign(REPO / "campaigns/ablation.yaml")
     assert abl.n_total == 2 * 7 * 2 * 10
-    assert load_campaign(ROOT / "campaigns/mission1_seeds.yaml").runs >= 20
-    assert load_campaign(ROOT / "campaigns/mission2_seeds.yaml").runs >= 20
+    assert load_campaign(REPO / "campaigns/mission1_seeds.yaml").runs >= 20
+    assert load_campaign(REPO / "campaigns/mission2_seeds.yaml").runs >= 20
 
 
 def test_build_tasks_does_not_touch_the_spec(tmp_path):

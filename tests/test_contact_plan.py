@@ -32,11 +32,11 @@ from uam_fc.mission import DEFAULTS, EePathStep, load_mission, mission_from_dict
 from uam_fc.mission_check import MissionCheckError, check_contact_yaw
 from uam_fc.trajectory import YAW_ACCEL, MissionSequencer, StartState, minjerk_duration
 
-from conftest import REPO_ROOT
+from helpers import REPO
 from test_trajectory import Run, assert_continuous, assert_derivatives_consistent, rz
 from tolerances import ulps
 
-MISSIONS = REPO_ROOT / "config" / "missions"
+MISSIONS = REPO / "config" / "missions"
 POSTURE = (0.15, 0.0, 0.25)  # mission 2's: tool 0.15 m ahead of the CoM, 0.25 m below
 # Headings come from one atan2 difference and one remainder: a few ulps of pi
 YAW_ATOL = ulps(8, math.pi)

@@ -14,10 +14,10 @@ from uam_fc.config import ConfigError
 from uam_fc.control.params import controller_document, load_controller, merge_overlay
 from uam_fc.onboard.cli import build_parser as fc_parser
 
-from conftest import REPO_ROOT, write_hover_mission
+from helpers import REPO, write_hover_mission
 
-VIO = REPO_ROOT / "config" / "controller" / "vio.yaml"
-DEGRADED = REPO_ROOT / "config" / "controller" / "degraded.yaml"
+VIO = REPO / "config" / "controller" / "vio.yaml"
+DEGRADED = REPO / "config" / "controller" / "degraded.yaml"
 
 
 def test_merge_puts_mappings_key_by_key_and_replaces_the_rest():
@@ -78,8 +78,8 @@ def test_the_command_lines_take_overlays_in_order():
 
 
 def _vio_mission(tmp_path, preset: str):
-    doc = yaml.safe_load((REPO_ROOT / "config" / "missions" / "mission1.yaml").read_text())
-    doc["mission"]["vehicle"] = str(REPO_ROOT / "config" / "vehicle.yaml")
+    doc = yaml.safe_load((REPO / "config" / "missions" / "mission1.yaml").read_text())
+    doc["mission"]["vehicle"] = str(REPO / "config" / "vehicle.yaml")
     doc["world"]["sensors"] = {"preset": preset}
     path = tmp_path / f"{preset}.yaml"
     path.write_text(yaml.safe_dump(doc))
@@ -122,7 +122,7 @@ def test_a_campaign_overlay_gives_the_documents_its_inline_keys_gave(tmp_path):
     from uam_sitl.campaign.scenario import build_tasks
     from uam_sitl.campaign.spec import load_campaign
 
-    base = REPO_ROOT / "config" / "missions" / "mission2.yaml"
+    base = REPO / "config" / "missions" / "mission2.yaml"
     nav = yaml.safe_load(VIO.read_text())["nav"]
     inline = {"world.sensors": {"preset": "vio"}, **{f"controller.nav.{k}": v for k, v in nav.items()}}
     a = tmp_path / "inline.yaml"
@@ -149,7 +149,7 @@ def test_uam_sitl_hands_the_overlay_to_uam_fc_over_the_links(tmp_path):
     out = tmp_path / "out"
     res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--out", str(out),
                           "--no-figures", "--quiet", "--no-gcs", "--controller-overlay", str(VIO)],
-                         capture_output=True, text=True, timeout=120, cwd=REPO_ROOT)
+                         capture_output=True, text=True, timeout=120, cwd=REPO)
     summary = json.loads((out / "fc_summary.json").read_text())
     assert summary["controller"].endswith(f"controller.yaml + {VIO}"), res.stderr
     assert json.loads((out / "metrics.json").read_text())["controller_warnings"] == []

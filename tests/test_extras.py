@@ -10,13 +10,13 @@ import json
 import subprocess
 import sys
 
-from conftest import REPO_ROOT, write_hover_mission
+from helpers import REPO, write_hover_mission
 
 
 def _run(blocked: list[str], module: str, argv: list[str]) -> subprocess.CompletedProcess:
     code = (f"import sys\nfor m in {blocked!r}:\n    sys.modules[m] = None\nsys.argv = {['prog', *argv]!r}\n"
             f"from {module} import main\nsys.exit(main())\n")
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=REPO_ROOT)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=REPO)
 
 
 def test_uam_sitl_without_the_sim_extra_flies_rk4_without_figures_and_says_so(tmp_path):
@@ -42,7 +42,7 @@ def test_an_engine_asked_for_by_name_that_is_missing_is_one_line_and_exit_2(tmp_
 
 
 def test_uam_campaign_without_the_campaign_extra_is_one_line_and_exit_2(tmp_path):
-    res = _run(["pyarrow"], "uam_sitl.campaign.cli", [str(REPO_ROOT / "campaigns" / "mission1_seeds.yaml"),
+    res = _run(["pyarrow"], "uam_sitl.campaign.cli", [str(REPO / "campaigns" / "mission1_seeds.yaml"),
                                                       "--out", str(tmp_path / "c")])
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +14,8 @@ from uam_fc.control.params import ConfigError, controller_from_dict, load_contro
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.geometry import quat_from_euler, quat_to_euler
 from uam_fc.messages import ArmState, ImuSample, PositionSetpoint, VehicleState
+
+from helpers import VEHICLE_YAML
 
 
 @pytest.fixture()
@@ -32,7 +33,7 @@ def _imu(t, w=(0.0, 0.0, 0.0), g=9.81):
 
 # The wrist sensor reads the tool's weight (hovering level, the arm still: m_tool g down, FRD,
 # whatever the posture), which the controller takes out (wrist_ft.compensate_tool): no contact.
-_TOOL_WEIGHT_FRD = np.array((0.0, 0.0, load_vehicle(Path(__file__).resolve().parents[1] / "config" / "vehicle.yaml")
+_TOOL_WEIGHT_FRD = np.array((0.0, 0.0, load_vehicle(VEHICLE_YAML)
                              .arm.wrist.tool_mass * 9.81))
 
 

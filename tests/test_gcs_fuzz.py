@@ -10,7 +10,7 @@ out-of-range values for a bounded time: no exception, the control loop keeps its
   its receive budget) while a 500 Hz :class:`Scheduler` thread plays the control loop
   (``publish``/``take_requests``/``reply``); the link thread must survive, count, keep
   streaming and keep answering, and the loop must keep its tick rate.
-* Real SITL (``tests/gcs_sitl.py``, real time): ~8 s at ~1000 frames/s into the
+* Real SITL (``helpers.idle_sitl``, real time): ~8 s at ~1000 frames/s into the
   vehicle's GCS socket; the controller's ``fc_summary.json`` must show a clean exit, the
   flood in the link counters and the loop still ticking. Timing figures (periods, overruns,
   lateness) are printed (``-s``), not asserted: they measure the shared machine as much as
@@ -25,23 +25,20 @@ import socket
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from uam_fc.commander import ArmRequest, LandedState, Mode, Reply, Result
+from uam_fc.commander import ArmRequest, Reply, Result
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.fuzz import KINDS, FrameFuzzer
 from uam_fc.gcs.config import GcsConfig, parse_endpoint
 from uam_fc.gcs.link import GcsLink
 from uam_fc.gcs.params import ParamStore
-from uam_fc.gcs.telemetry import Snapshot
 from uam_fc.hal.base import MonotonicClock
 from uam_fc.scheduler import Scheduler
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from gcs_sitl import fc_summary, flood, idle_sitl, wait_for_vehicle  # noqa: E402
+from helpers import fc_summary, flood, idle_sitl, snapshot, wait_for_vehicle
 
 SEED = 20240611
 RATE_HZ = 500.0
@@ -151,11 +148,6 @@ def test_fuzzer_rejects_bad_arguments():
 
 
 # ------------------------------------------------------------------------------ in process
-def _snapshot(t_s: float) -> Snapshot:
-    return Snapshot(t_s=t_s, armed=False, mode=Mode.LOITER, landed_state=LandedState.ON_GROUND, p_ned=(0.0, 0.0, 0.0),
-                    v_ned=(0.0, 0.0, 0.0), q_wxyz=(1.0, 0.0, 0.0, 0.0), omega_frd=(0.0, 0.0, 0.0), home_ned=None)
-
-
 class _FakeLoop:
     """A 500 Hz control loop on the real scheduler that talks to the link as uam-fc does:
     one ``take_requests`` per tick, a ``reply`` per command, a snapshot every 20 ms."""
@@ -177,7 +169,7 @@ class _FakeLoop:
             if r.kind == "command":
                 self.link.reply(r.token, Reply(Result.DENIED, "fuzz test"))
         if tick.k % 10 == 0:
-            self.link.publish(_snapshot(tick.now_s))
+            self.link.publish(snapshot(t_s=tick.now_s, home_ned=None))
 
     def intervals(self, t0: float, t1: float) -> list[float]:
         w = [t for t in self.wake_s if t0 <= t <= t1]

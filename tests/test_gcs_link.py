@@ -34,8 +34,10 @@ from uam_fc.gcs.link import GcsLink
 from uam_fc.gcs.mission_items import MissionItem, items_to_plan
 from uam_fc.gcs.params import ParamStore, load_overlay
 from uam_fc.gcs.station import GroundStation
-from uam_fc.gcs.telemetry import STREAMED, Snapshot
+from uam_fc.gcs.telemetry import STREAMED
 from uam_fc.gcs.udp_peers import RxBudget
+
+from helpers import snapshot, wait_for
 
 CP = load_controller()
 HOME = GeoHome(47.397742, 8.545594, 488.0)  # gcs_config_from_dict's default home
@@ -50,22 +52,6 @@ PX4_MODE = {
 }
 PX4_MODE_NAME = {Mode.POSCTL: "POSCTL", Mode.LOITER: "LOITER", Mode.TAKEOFF: "TAKEOFF", Mode.MISSION: "MISSION",
                  Mode.RTL: "RTL", Mode.LAND: "LAND", Mode.OFFBOARD: "OFFBOARD"}
-
-
-def snapshot(**kw) -> Snapshot:
-    base = dict(t_s=12.5, armed=False, mode=Mode.LOITER, landed_state=LandedState.ON_GROUND, p_ned=(0.0, 0.0, 0.0),
-                v_ned=(0.0, 0.0, 0.0), q_wxyz=(1.0, 0.0, 0.0, 0.0), omega_frd=(0.0, 0.0, 0.0), home_ned=(0.0, 0.0, 0.0))
-    base.update(kw)
-    return Snapshot(**base)
-
-
-def wait_until(cond, timeout: float = 3.0, period: float = 0.005):
-    t_end = time.monotonic() + timeout
-    while True:
-        v = cond()
-        if v or time.monotonic() > t_end:
-            return v
-        time.sleep(period)
 
 
 class Gcs:
@@ -186,7 +172,7 @@ def make_link():
 
 
 def take_one(link, timeout: float = 3.0):
-    reqs = wait_until(lambda: link.take_requests(), timeout)
+    reqs = wait_for(lambda: link.take_requests(), timeout)
     assert reqs, "no request reached the control loop"
     assert len(reqs) == 1, reqs
     return reqs[0]
@@ -468,7 +454,7 @@ def test_command_long_reaches_the_control_loop_and_the_ack_carries_its_reply(mak
     if text:
         assert gcs.wait("STATUSTEXT").text == text
     # counted just after the send
-    assert wait_until(lambda: link.stats().get(f"ack_{MAV_RESULT[result]}") == 1, 1.0), link.stats()
+    assert wait_for(lambda: link.stats().get(f"ack_{MAV_RESULT[result]}") == 1, 1.0), link.stats()
 
 
 def test_command_int_works_too(make_link):
@@ -532,7 +518,7 @@ def test_commands_for_another_system_or_component_are_ignored_and_counted(make_l
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(1, 50))
     gcs.command(mavlink.MAV_CMD_DO_SET_SERVO, 1, 1500, target=(7, 0))  # not even an UNSUPPORTED answer
     gcs.send(mavlink.MAVLink_param_request_list_message(3, 0))
-    assert wait_until(lambda: link.stats().get("rx_other_target", 0) == 4, 2.0), link.stats()
+    assert wait_for(lambda: link.stats().get("rx_other_target", 0) == 4, 2.0), link.stats()
     assert [m for m in gcs.drain(0.2) if m.get_type() in ("COMMAND_ACK", "PARAM_VALUE")] == []
     assert link.take_requests() == []
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=(0, 0))  # broadcast: ours
@@ -562,11 +548,11 @@ def test_a_full_request_queue_answers_temporarily_rejected(make_link):
 def test_a_parameter_set_while_the_request_queue_is_full_is_not_lost(make_link):
     link, gcs = make_link({"stream_rates_hz": QUIET, "request_queue": 1})
     gcs.command(mavlink.MAV_CMD_NAV_LAND)
-    assert wait_until(lambda: len(link._requests) == 1, 2.0)
+    assert wait_for(lambda: len(link._requests) == 1, 2.0)
     gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"MPC_LAND_SPEED", 0.6, mavlink.MAV_PARAM_TYPE_REAL32))
     echoed = gcs.wait("PARAM_VALUE").param_value
     reqs = link.take_requests()
-    reqs += wait_until(lambda: link.take_requests(), 0.5) or []
+    reqs += wait_for(lambda: link.take_requests(), 0.5) or []
     params = [r.payload for r in reqs if r.kind == "params"]
     # either refused (the old value echoed) or delivered to the control loop
     assert (echoed == pytest.approx(CP.commander.land_speed)) or (params and params[-1].commander.land_speed == 0.6)
@@ -631,7 +617,7 @@ def test_param_request_read_by_name_and_by_index(make_link):
     # unknown name, index past the end: no answer, counted
     gcs.send(mavlink.MAVLink_param_request_read_message(1, 1, b"NO_SUCH_PARAM", -1))
     gcs.send(mavlink.MAVLink_param_request_read_message(1, 1, b"", store.count))
-    assert wait_until(lambda: link.stats().get("param_unknown", 0) == 2, 2.0), link.stats()
+    assert wait_for(lambda: link.stats().get("param_unknown", 0) == 2, 2.0), link.stats()
     assert [m for m in gcs.drain(0.1) if m.get_type() == "PARAM_VALUE"] == []
 
 
@@ -860,7 +846,7 @@ def test_offboard_setpoint_masks(make_link, mask, want):
     link, gcs = make_link({"stream_rates_hz": QUIET})
     t0 = time.monotonic()
     gcs.send(_setpoint(mask))
-    got = wait_until(lambda: link.offboard, 2.0)
+    got = wait_for(lambda: link.offboard, 2.0)
     assert got is not None, link.stats()
     sp, stamp = got
     assert sp == want
@@ -885,10 +871,10 @@ def test_offboard_setpoints_with_a_wrong_frame_nan_or_absurd_values_are_rejected
     ]
     for m in bad:
         gcs.send(m)
-    assert wait_until(lambda: link.stats().get("offboard_rejected", 0) == len(bad), 2.0), link.stats()
+    assert wait_for(lambda: link.stats().get("offboard_rejected", 0) == len(bad), 2.0), link.stats()
     assert link.offboard is None
     gcs.send(_setpoint(pos_only))  # a good one after them still goes through
-    assert wait_until(lambda: link.offboard, 2.0)[0] == OffboardSetpoint(p_ned=(1.0, -2.0, -3.0), yaw=0.75)
+    assert wait_for(lambda: link.offboard, 2.0)[0] == OffboardSetpoint(p_ned=(1.0, -2.0, -3.0), yaw=0.75)
     assert link.stats()["offboard_rejected"] == len(bad)
 
 
@@ -923,7 +909,7 @@ def test_signing_accepts_signed_frames_and_rejects_unsigned_and_badly_signed(mak
     sign(replay, key, link_id=7)
     replay.signing.timestamp = 1  # far in the past: an old frame
     gcs.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, enc=replay)
-    assert wait_until(lambda: link.stats().get("rx_bad_signature", 0) == 2 and link.stats().get("rx_unsigned", 0) == 1,
+    assert wait_for(lambda: link.stats().get("rx_bad_signature", 0) == 2 and link.stats().get("rx_unsigned", 0) == 1,
                       2.0), link.stats()
     gcs.no_ack(arm, 0.1)
     assert link.take_requests() == []
@@ -940,7 +926,7 @@ def test_a_forged_frame_does_not_lock_the_real_ground_station_out(make_link, key
     sign(forged, bytes(32), link_id=7)  # the ground station's stream, a wrong key ...
     forged.signing.timestamp += 100_000_000  # ... and a timestamp 1000 s ahead
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, enc=forged)
-    assert wait_until(lambda: link.stats().get("rx_bad_signature", 0) == 1, 2.0), link.stats()
+    assert wait_for(lambda: link.stats().get("rx_bad_signature", 0) == 1, 2.0), link.stats()
     gcs.command(mavlink.MAV_CMD_NAV_LAND)  # genuine, correctly signed
     assert take_one(link, 1.0).payload == Land()
 
@@ -1120,7 +1106,7 @@ def test_a_flood_is_bounded_by_the_frame_budget(make_link):
     t0 = time.monotonic()
     for _ in range(400):
         gcs.send_raw(hb)
-    assert wait_until(lambda: link.stats().get("rx_dropped_rate", 0) >= 200, 3.0), link.stats()
+    assert wait_for(lambda: link.stats().get("rx_dropped_rate", 0) >= 200, 3.0), link.stats()
     st, elapsed = link.stats(), time.monotonic() - t0
     assert st["rx_datagrams"] <= 100 + 100 * elapsed + 5, (st, elapsed)  # the initial budget + the refill
     assert st["rx_heartbeats"] == st["rx_datagrams"]  # what was let in was parsed

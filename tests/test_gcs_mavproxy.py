@@ -25,7 +25,7 @@ import time
 
 import pytest
 
-from gcs_sitl import fc_summary, free_udp_port, idle_sitl
+from helpers import fc_summary, free_udp_port, idle_sitl
 
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("MAVProxy") is None,
                                 reason="MAVProxy is not installed (python3 dev.py installs it)")

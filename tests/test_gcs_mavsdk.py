@@ -21,20 +21,15 @@ from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw  # 
 from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
 
-from gcs_sitl import fc_summary, free_udp_port, idle_sitl  # noqa: E402
+import helpers  # noqa: E402
+from helpers import fc_summary, free_udp_port, idle_sitl  # noqa: E402
 
 M_PER_DEG = 6371000.0 * math.pi / 180.0
 
 
-def wait_for(cond, timeout: float, period: float = 0.1):
-    """Poll ``cond`` until it returns a truthy value; that value, or None at the timeout."""
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(period)
-    return None
+def wait_for(cond, timeout: float):
+    """:func:`helpers.wait_for` at 10 Hz: each poll of MAVSDK's telemetry is a gRPC call."""
+    return helpers.wait_for(cond, timeout, period=0.1)
 
 
 class Vehicle:

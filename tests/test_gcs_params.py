@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from uam_fc.config import ConfigError
 from uam_fc.control.attitude import AttitudeParams
-from uam_fc.control.params import ControllerParams, controller_from_dict, default_controller_path, load_controller
+from uam_fc.control.params import ControllerParams, controller_from_dict, default_controller_path
 from uam_fc.control.torque_kf import TorqueKalmanFilter, TorqueKFParams
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.gcs.params import (
@@ -38,11 +38,6 @@ CROSS = {  # parameters tied to others by a loader rule
     "RATE_INNER_HZ", "RATE_OUTER_HZ", "RATE_ARM_HZ", "RATE_DT_MIN", "RATE_DT_MAX",
     "ATT_M1_R", "ATT_M1_P", "ATT_M1_Y", "ATT_M2_R", "ATT_M2_P", "ATT_M2_Y", "POS_THR_MIN", "POS_THR_MAX",
 }
-
-
-@pytest.fixture()
-def cp() -> ControllerParams:
-    return load_controller()
 
 
 @pytest.fixture()

@@ -10,19 +10,15 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from uam_fc.commander import ArmRequest, LandedState, Mode, Reply, Result
+from uam_fc.commander import ArmRequest, Reply, Result
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.config import gcs_config_from_dict
 from uam_fc.gcs.process import GcsProcess
 from uam_fc.gcs.station import GroundStation
-from uam_fc.gcs.telemetry import Snapshot
+
+from helpers import snapshot, wait_for
 
 CP = load_controller()
-
-
-def _snap(t=1.0, armed=False):
-    return Snapshot(t_s=t, armed=armed, mode=Mode.LOITER, landed_state=LandedState.ON_GROUND, p_ned=(0.0, 0.0, 0.0),
-                    v_ned=(0.0, 0.0, 0.0), q_wxyz=(1.0, 0.0, 0.0, 0.0), omega_frd=(0.0, 0.0, 0.0), home_ned=(0.0, 0.0, 0.0))
 
 
 def _recv(sock, parser, kind, timeout=5.0):
@@ -37,16 +33,6 @@ def _recv(sock, parser, kind, timeout=5.0):
             if m.get_type() == kind:
                 return m, addr
     return None, None
-
-
-def _until(fn, timeout=5.0):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        v = fn()
-        if v:
-            return v
-        time.sleep(0.01)
-    return None
 
 
 @pytest.fixture
@@ -66,13 +52,13 @@ def test_commands_round_trip_through_the_child_and_its_death_does_not_hurt_the_l
     try:
         parser = mavlink.MAVLink(None)
         enc = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-        gp.publish(_snap())
+        gp.publish(snapshot(t_s=1.0))
         hb, vehicle = _recv(gcs_socket, parser, "HEARTBEAT")
         assert hb is not None and hb.autopilot == mavlink.MAV_AUTOPILOT_PX4
         # a command reaches the control side with an integer token; the reply becomes the ACK
         gcs_socket.sendto(enc.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
                                                   1, 0, 0, 0, 0, 0, 0).pack(enc), vehicle)
-        reqs = _until(lambda: gp.take_requests())
+        reqs = wait_for(lambda: gp.take_requests(), 5.0)
         assert reqs is not None and reqs[0].kind == "command" and reqs[0].payload == ArmRequest()
         assert isinstance(reqs[0].token, int)
         gp.reply(reqs[0].token, Reply(Result.DENIED, "pre-arm check failed: test"))
@@ -84,14 +70,14 @@ def test_commands_round_trip_through_the_child_and_its_death_does_not_hurt_the_l
                    for a in ("VX", "VY", "VZ", "AX", "AY", "AZ", "YAW", "YAW_RATE"))
         gcs_socket.sendto(enc.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, 1.0, 2.0,
                                                                    -3.0, 0, 0, 0, 0, 0, 0, 0, 0).pack(enc), vehicle)
-        _until(lambda: gp.take_requests() is not None and gp.offboard is not None)
+        wait_for(lambda: gp.take_requests() is not None and gp.offboard is not None, 5.0)
         assert gp.offboard is not None and gp.offboard[0].p_ned == pytest.approx((1.0, 2.0, -3.0))
-        assert _until(lambda: gp.stats().get("rx_frames", 0) >= 2), gp.stats()
+        assert wait_for(lambda: gp.stats().get("rx_frames", 0) >= 2, 5.0), gp.stats()
         # the child dies: the control side keeps working, says so, raises nothing
         os.kill(gp._proc.pid, signal.SIGKILL)
         gp._proc.join(timeout=5)
         for i in range(200):
-            gp.publish(_snap(t=2.0 + i * 0.01))
+            gp.publish(snapshot(t_s=2.0 + i * 0.01))
             assert gp.take_requests() == []
         st = gp.stats()
         assert st["process_alive"] is False

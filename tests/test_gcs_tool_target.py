@@ -8,7 +8,7 @@ import time
 
 from pymavlink import mavutil
 
-from gcs_sitl import command, fc_summary, free_udp_port, idle_sitl, recv
+from helpers import command, fc_summary, free_udp_port, idle_sitl, recv
 
 MAV = mavutil.mavlink
 TOOL = MAV.MAV_CMD_USER_1

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pymavlink import mavutil
 
-from gcs_sitl import REPO, command, fc_summary, free_udp_port, idle_sitl, recv
+from helpers import REPO, command, fc_summary, free_udp_port, idle_sitl, recv
 
 MAV = mavutil.mavlink
 

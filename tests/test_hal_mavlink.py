@@ -27,6 +27,8 @@ from uam_fc.hal.mavlink_vehicle import MavlinkVehicleLink
 from uam_fc.hal.uri import open_plant_vehicle_link, open_vehicle_link, parse_link_uri
 from uam_fc.messages import ActuatorCommand, ImuSample, VehicleState
 
+import helpers
+
 TIMEOUT = 3.0
 F32 = 1e-6  # relative float32 tolerance for values of order 1..10
 
@@ -65,11 +67,8 @@ def sample_imu(t=1.234567):
 
 
 def until(cond, step, timeout=TIMEOUT, what="condition"):
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        step()
+    """:func:`helpers.until`, calling ``step`` (a poll of the link) between the tries."""
+    helpers.until(cond, step, timeout, what)
 
 
 def poll_count(fc, n, timeout=TIMEOUT):

@@ -11,7 +11,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import socket
 import struct
 import time
 
@@ -32,22 +31,10 @@ from uam_fc.hal.zenoh_arm import (
 )
 from uam_fc.messages import ArmCommand, ArmState
 
+from helpers import free_port, until
+
 TIMEOUT = 5.0
 F32 = 2.0**-24
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def until(cond, timeout=TIMEOUT, what="condition"):
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.002)
 
 
 def close32(a, b):

@@ -17,9 +17,9 @@ import tomllib
 import pytest
 from packaging.requirements import Requirement
 
-from conftest import REPO_ROOT
+from helpers import REPO
 
-LOCK = REPO_ROOT / "requirements.lock"
+LOCK = REPO / "requirements.lock"
 OWN = "uam-fc"
 
 
@@ -73,7 +73,7 @@ def test_installed_versions_are_the_locked_ones():
 
 
 def test_pyproject_ranges_admit_the_locked_versions():
-    pyproject = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
+    pyproject = tomllib.loads((REPO / "pyproject.toml").read_text())
     project = pyproject["project"]
     locked = parse_lock(LOCK.read_text())
     specs = project["dependencies"] + project["optional-dependencies"]["test"] + pyproject["build-system"]["requires"]

@@ -25,7 +25,7 @@ from uam_sitl.metrics import compute_metrics
 from uam_sitl.outputs import write_outputs
 from uam_sitl.world import Disturbance, Ground, World
 
-from conftest import REPO_ROOT
+from helpers import REPO
 from tolerances import ulps
 
 DT = 0.01  # s, the controller's log period
@@ -448,11 +448,11 @@ def test_string_phase_column_saves_without_pickle(tmp_path):
 # Reach check at load
 # ----------------------------------------------------------------------------------
 def test_body_fixed_arm_target_out_of_reach_is_refused_at_load(tmp_path):
-    vp = load_vehicle(REPO_ROOT / "config" / "vehicle.yaml")
+    vp = load_vehicle(REPO / "config" / "vehicle.yaml")
     for name in ("mission1", "mission2"):
-        check_mission_arm(load_mission(REPO_ROOT / "config" / "missions" / f"{name}.yaml"), vp.arm)
-    doc = yaml.safe_load((REPO_ROOT / "config" / "missions" / "mission1.yaml").read_text())
-    doc["mission"]["vehicle"] = str(REPO_ROOT / "config" / "vehicle.yaml")
+        check_mission_arm(load_mission(REPO / "config" / "missions" / f"{name}.yaml"), vp.arm)
+    doc = yaml.safe_load((REPO / "config" / "missions" / "mission1.yaml").read_text())
+    doc["mission"]["vehicle"] = str(REPO / "config" / "vehicle.yaml")
     doc["mission"]["steps"][3]["target_frd"] = [2.0, 0.0, 0.0]
     path = tmp_path / "far.yaml"
     path.write_text(yaml.safe_dump(doc))
@@ -475,7 +475,7 @@ def test_body_fixed_arm_target_out_of_reach_is_refused_at_load(tmp_path):
 def test_in_process_run_logs_plant_time_phase_and_total_torque_estimate(tmp_path):
     from uam_sitl.runner import RunOptions, run_mission
 
-    res = run_mission(REPO_ROOT / "config" / "missions" / "mission1.yaml",
+    res = run_mission(REPO / "config" / "missions" / "mission1.yaml",
                       RunOptions(out_dir=tmp_path, progress=False, write_figures=False, max_time_s=2.0))
     log, m = res.log, res.metrics
     assert np.array_equal(log["t_plant"], log["t"])  # one clock in process

@@ -32,10 +32,10 @@ from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState
 from uam_sitl.world import load_world
 
-from conftest import REPO_ROOT
+from helpers import REPO
 from tolerances import ulps
 
-MISSIONS = REPO_ROOT / "config" / "missions"
+MISSIONS = REPO / "config" / "missions"
 
 BASE = {
     "mission": {
@@ -103,7 +103,7 @@ def test_mission1_loads_and_matches_the_thesis_scenario():
     assert mf.source == str(MISSIONS / "mission1.yaml")
     plan = mf.mission
     assert plan.name == "mission1" and plan.start == "ground"
-    assert plan.vehicle_path == (REPO_ROOT / "config" / "vehicle.yaml").resolve()
+    assert plan.vehicle_path == (REPO / "config" / "vehicle.yaml").resolve()
     assert [s.type for s in plan.steps] == ["takeoff", "goto", "hold", "arm_move", "hold"]
     goto = plan.steps[1]
     np.testing.assert_array_equal(goto.position_ned, [1.0, 0.0, -1.5])

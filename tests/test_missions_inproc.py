@@ -14,9 +14,10 @@ import pytest
 
 from uam_sitl.runner import RunOptions, run_mission
 
-ROOT = Path(__file__).resolve().parents[1]
-M1 = ROOT / "config" / "missions" / "mission1.yaml"
-M2 = ROOT / "config" / "missions" / "mission2.yaml"
+from helpers import REPO
+
+M1 = REPO / "config" / "missions" / "mission1.yaml"
+M2 = REPO / "config" / "missions" / "mission2.yaml"
 
 
 def _fly(path: Path, out: Path, **kw):
@@ -149,7 +150,7 @@ def test_tolerance_steps_end_when_the_vehicle_is_there(tmp_path):
     mission = tmp_path / "tol.yaml"
     mission.write_text(
         "mission:\n"
-        f"  vehicle: {ROOT / 'config' / 'vehicle.yaml'}\n"
+        f"  vehicle: {REPO / 'config' / 'vehicle.yaml'}\n"
         "  steps:\n"
         "    - {type: takeoff, altitude: 1.0, duration: 3.0, tolerance: 0.02, timeout: 5.0}\n"
         "    - {type: hold, duration: 1.0}\n"

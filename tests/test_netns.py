@@ -15,23 +15,13 @@ import shutil
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from uam_fc.control.params import load_controller
 
-HOP = """
-mission:
-  name: hop
-  start: ground
-  steps:
-    - {type: takeoff, altitude: 1.0, duration: 3.0}
-    - {type: hold, duration: 2.0}
-world:
-  seed: 3
-"""
+from helpers import HOP
 
 RUN_TIMEOUT_S = 180.0
 

@@ -16,7 +16,6 @@ import json
 import math
 import os
 import signal
-import socket
 import struct
 import subprocess
 import sys
@@ -28,7 +27,6 @@ import numpy as np
 import pytest
 
 from uam_fc.config import load_vehicle
-from uam_fc.control.params import load_controller
 from uam_fc.flight_log import merge_logs
 from uam_fc.hal.inproc import InprocBus
 from uam_fc.messages import ArmState
@@ -40,19 +38,10 @@ from uam_sitl.plant import Plant
 from uam_sitl.plant_log import plant_log_row
 from uam_sitl.world import World, load_world
 
-REPO = Path(__file__).resolve().parents[1]
-VEHICLE_YAML = REPO / "config" / "vehicle.yaml"
+from helpers import VEHICLE_YAML, free_port, hop, us
 
-HOP = """
-mission:
-  name: hop
-  start: ground
-  steps:
-    - {type: takeoff, altitude: 1.0, duration: 3.0}
-    - {type: hold, duration: 1.0}
-world:
-  seed: 3
-"""
+# The take-off with a 1 s hold: a 4 s mission.
+HOP = hop(1.0)
 
 # The arm is told to reach forward after the arm link has died: it must not move.
 REACH = """
@@ -72,16 +61,6 @@ FC_LOG_COLUMNS = {
     "ee_est_ned", "motors", "thrust_n", "tau_hat_frd", "d_hat_ned", "nav_p_ned", "armed",
     "mission_active", "failsafe", "odometry_lost", "arm_link_lost",
 }
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def us(t: float) -> int:
-    return int(round(t * 1e6))
 
 
 # ----------------------------------------------------------------------------------
@@ -213,16 +192,6 @@ class FakePlant(threading.Thread):
 # ----------------------------------------------------------------------------------
 # Fixtures and a runner
 # ----------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def vp():
-    return load_vehicle(VEHICLE_YAML)
-
-
-@pytest.fixture(scope="module")
-def cp():
-    return load_controller()
-
-
 def mission_file(tmp_path: Path, text: str, name: str = "m.yaml") -> Path:
     p = tmp_path / name
     p.write_text(text)

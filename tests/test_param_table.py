@@ -8,7 +8,6 @@ import dataclasses
 import json
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,8 +19,9 @@ from uam_fc.control.params import ControllerParams, controller_from_dict, load_c
 from uam_fc.gcs.params import PARAM_TABLE, SKIPPED_FIELDS, ParamStore
 from uam_fc.params_doc import parameters_markdown
 
-ROOT = Path(__file__).resolve().parents[1]
-PINNED = json.loads((ROOT / "tests" / "data" / "params_4467adc.json").read_text())
+from helpers import REPO
+
+PINNED = json.loads((REPO / "tests" / "data" / "params_4467adc.json").read_text())
 # Declared after the pin (the ablation switches and the PID baseline's gain): everything
 # else must still be the pinned table, in the pinned order.
 ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
@@ -237,7 +237,7 @@ def test_declared_refuses_a_class_that_differs_from_the_table():
 # -- the generated reference ------------------------------------------------------------
 def test_docs_parameters_md_is_generated_from_the_table():
     """Regenerate with `python -m uam_fc.params_doc > docs/parameters.md`."""
-    assert (ROOT / "docs" / "parameters.md").read_text() == parameters_markdown()
+    assert (REPO / "docs" / "parameters.md").read_text() == parameters_markdown()
     text = parameters_markdown()
     for p in PARAMS:
         assert f"| `{p.yaml_key}` |" in text

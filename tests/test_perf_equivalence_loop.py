@@ -338,9 +338,9 @@ def test_block_drawn_sensor_noise_equals_one_draw_per_sample():
 # The in-process loop
 # ----------------------------------------------------------------------------------
 def test_in_process_loop_is_deterministic_and_keeps_its_log_columns(tmp_path):
-    from pathlib import Path
+    from helpers import REPO
 
-    mission = Path(__file__).resolve().parents[1] / "config" / "missions" / "mission1.yaml"
+    mission = REPO / "config" / "missions" / "mission1.yaml"
     runs = [
         run_mission(mission, RunOptions(out_dir=tmp_path / f"run{i}", progress=False, write_figures=False, max_time_s=1.5))
         for i in range(2)

@@ -27,7 +27,7 @@ from uam_sitl.plant import Plant  # noqa: E402
 from uam_sitl.runner import RunOptions, run_mission  # noqa: E402
 from uam_sitl.world import ContactPlane, Ground, World  # noqa: E402
 
-from conftest import REPO_ROOT, write_hover_mission  # noqa: E402
+from helpers import REPO, write_hover_mission  # noqa: E402
 from test_metrics_truth import DOC, PLAN, WORLD, _kinds, _log, _metrics  # noqa: E402
 
 # A vehicle hovering at 1 m; a compliant plane 0.3 m under the hanging tool rises 0.4 m into
@@ -52,7 +52,7 @@ def _fly(mission, out, transport: str, engine: str, *extra: str) -> tuple[dict, 
         return res.metrics, res.log
     res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--engine",
                           engine, "--out", str(out), "--no-figures", "--quiet", "--no-gcs", *extra],
-                         capture_output=True, text=True, timeout=120, cwd=REPO_ROOT)
+                         capture_output=True, text=True, timeout=120, cwd=REPO)
     assert res.returncode in (0, 1), res.stdout + res.stderr  # 1: the run failed (it does, by the spike)
     return json.loads((out / "metrics.json").read_text()), dict(np.load(out / "log.npz"))
 
@@ -303,7 +303,7 @@ world:
 
 def test_a_table_lower_than_commanded_fails_the_run(tmp_path):
     path = tmp_path / "low.yaml"
-    path.write_text(TABLE_LOW.format(vehicle=REPO_ROOT / "config" / "vehicle.yaml"))
+    path.write_text(TABLE_LOW.format(vehicle=REPO / "config" / "vehicle.yaml"))
     res = run_mission(path, RunOptions(out_dir=tmp_path / "out", progress=False, write_figures=False, write_log=False))
     m = res.metrics
     kinds = [f["kind"] for f in m["failures"]]

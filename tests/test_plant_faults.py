@@ -32,10 +32,10 @@ from uam_sitl.world import (
     world_from_document,
 )
 
-from conftest import REPO_ROOT
+from helpers import REPO
 from tolerances import ulps
 
-VP = load_vehicle(REPO_ROOT / "config" / "vehicle.yaml")
+VP = load_vehicle(REPO / "config" / "vehicle.yaml")
 UP = (0.0, 0.0, -1.0)  # a floor's normal (NED up)
 
 

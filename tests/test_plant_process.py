@@ -18,7 +18,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -39,19 +38,10 @@ from uam_sitl.plant_process import (
     resolve_config,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+from helpers import REPO, free_port, us
+
 MISSION1 = REPO / "config" / "missions" / "mission1.yaml"
 ARM_Q_SP = (0.0, -0.2, 0.1)
-
-
-def us(t_s: float) -> int:
-    return int(round(t_s * 1e6))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def hover_motors(vp) -> np.ndarray:

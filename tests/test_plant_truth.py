@@ -32,13 +32,13 @@ from uam_sitl.plant_log import plant_log_row  # noqa: E402
 from uam_sitl.vehicle_truth import apply_errors, combine_link_with_payloads, plant_vehicle, with_payloads  # noqa: E402
 from uam_sitl.world import Disturbance, Payload, SensorConfig, VehicleErrors, World, WorldError, load_world  # noqa: E402
 
-from conftest import REPO_ROOT  # noqa: E402
+from helpers import REPO  # noqa: E402
 from test_mission import _set, write  # noqa: E402
 from tolerances import ulps  # noqa: E402
 
 ENGINES = ("mujoco", "rk4")
-MISSIONS = REPO_ROOT / "config" / "missions"
-PLANTS = REPO_ROOT / "config" / "plants"
+MISSIONS = REPO / "config" / "missions"
+PLANTS = REPO / "config" / "plants"
 QUIET = SensorConfig(
     position_noise=0.0, velocity_noise=0.0, attitude_noise=0.0, gyro_noise=0.0, accel_noise=0.0,
     joint_angle_noise=0.0, joint_rate_noise=0.0, force_noise=0.0,
@@ -473,7 +473,7 @@ def test_the_overlay_reaches_both_transports(tmp_path):
 # The controller's side never sees any of it
 # ----------------------------------------------------------------------------------
 def test_the_controller_source_never_reads_the_world():
-    src = REPO_ROOT / "src" / "uam_fc"
+    src = REPO / "src" / "uam_fc"
     hits = {}
     for path in sorted(src.rglob("*.py")):
         text = path.read_text()

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,8 +22,9 @@ from uam_sitl.sensor_presets import PRESETS
 from uam_sitl.sensors import SensorSuite
 from uam_sitl.world import ForceFault, SensorConfig, World, WorldError, world_from_document
 
-ROOT = Path(__file__).resolve().parents[1]
-VP = load_vehicle(ROOT / "config" / "vehicle.yaml")
+from helpers import REPO
+
+VP = load_vehicle(REPO / "config" / "vehicle.yaml")
 G = 9.81
 QUIET = dict(position_noise=0.0, velocity_noise=0.0, attitude_noise=0.0, gyro_noise=0.0, accel_noise=0.0,
              joint_angle_noise=0.0, joint_rate_noise=0.0, force_noise=0.0)

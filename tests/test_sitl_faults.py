@@ -9,16 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import socket
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from uam_fc.config import load_vehicle
-from uam_fc.control.params import load_controller
 from uam_fc.hal import faults
 from uam_fc.hal.faults import FaultLinkStats, FaultSpec, FaultyArmLink, FaultyVehicleLink, wrap_faults
 from uam_fc.hal.base import ArmLink, VehicleLink
@@ -30,35 +26,9 @@ from uam_fc.onboard import EXIT_OK, Onboard, OnboardOptions
 from uam_sitl.plant_process import PlantProcess
 from uam_sitl.world import load_world
 
-REPO = Path(__file__).resolve().parents[1]
+from helpers import HOP, free_port
 
-HOP = """
-mission:
-  name: hop
-  start: ground
-  steps:
-    - {type: takeoff, altitude: 1.0, duration: 3.0}
-    - {type: hold, duration: 2.0}
-world:
-  seed: 3
-"""
 TARGET = np.array([0.0, 0.0, -1.0])
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(scope="module")
-def vp():
-    return load_vehicle(REPO / "config" / "vehicle.yaml")
-
-
-@pytest.fixture(scope="module")
-def cp():
-    return load_controller(None)
 
 
 # ----------------------------------------------------------------------------------

@@ -19,7 +19,8 @@ import pytest
 from uam_sitl.idle import wait_for_vehicle
 from uam_sitl.runner import RunOptions, run_mission
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import REPO, wait_for
+
 WALL_FIELDS = {"wall_time_s", "real_time_factor", "launch_wall_time_s", "tlog"}
 
 SHORT_MISSION = """
@@ -41,13 +42,13 @@ world:
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("mission") / "short.yaml"
-    path.write_text(SHORT_MISSION.format(vehicle=ROOT / "config" / "vehicle.yaml"))
+    path.write_text(SHORT_MISSION.format(vehicle=REPO / "config" / "vehicle.yaml"))
     return path
 
 
 def _sitl(args: list[str], timeout: float = 240.0) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "uam_sitl.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=ROOT)
+                          timeout=timeout, cwd=REPO)
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +125,7 @@ def _alive(pid: int) -> bool:
 
 def _start_sitl(mission: Path, out: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "uam_sitl.cli", str(mission), "--out", str(out), "--no-figures",
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
 
 
 def _wait_for_children(proc: subprocess.Popen, n: int, timeout: float = 30.0) -> list[int]:
@@ -138,6 +139,12 @@ def _wait_for_children(proc: subprocess.Popen, n: int, timeout: float = 30.0) ->
     raise AssertionError("uam-sitl did not start its children")
 
 
+def _assert_no_orphans(kids: list[int], timeout: float = 10.0) -> None:
+    """Every one of ``kids`` gone within ``timeout`` s."""
+    gone = wait_for(lambda: not any(_alive(k) for k in kids), timeout, period=0.1)
+    assert gone, f"orphan processes left: {[k for k in kids if _alive(k)]}"
+
+
 def test_sigterm_stops_everything(mission, tmp_path):
     proc = _start_sitl(mission, tmp_path)
     try:
@@ -147,10 +154,7 @@ def test_sigterm_stops_everything(mission, tmp_path):
         _, err = proc.communicate(timeout=30)
         assert proc.returncode != 0
         assert "SIGTERM" in err
-        deadline = time.monotonic() + 10
-        while any(_alive(k) for k in kids) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not any(_alive(k) for k in kids), "orphan processes left"
+        _assert_no_orphans(kids)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -166,10 +170,7 @@ def test_crashed_plant_fails_the_run_with_the_reason(mission, tmp_path):
         _, err = proc.communicate(timeout=30)
         assert proc.returncode != 0
         assert "uam-plant" in err or "uam-fc" in err
-        deadline = time.monotonic() + 10
-        while any(_alive(k) for k in kids) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not any(_alive(k) for k in kids), "orphan processes left"
+        _assert_no_orphans(kids)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -183,7 +184,7 @@ def test_idle_vehicle_waits_on_the_ground_until_sigterm(tmp_path):
     gcs.bind(("127.0.0.1", 0))
     proc = subprocess.Popen([sys.executable, "-m", "uam_sitl.cli", "--out", str(tmp_path), "--gcs",
                              f"udp://127.0.0.1:{gcs.getsockname()[1]}?bind=127.0.0.1:0"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                            stderr=subprocess.PIPE, text=True, cwd=REPO)
     try:
         kids = _wait_for_children(proc, 2)
         assert wait_for_vehicle(gcs, proc, 60.0) is not None, "no telemetry from the idle vehicle within 60 s"
@@ -193,10 +194,7 @@ def test_idle_vehicle_waits_on_the_ground_until_sigterm(tmp_path):
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, err
         assert "idle vehicle on the ground" in err
-        deadline = time.monotonic() + 10
-        while any(_alive(k) for k in kids) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not any(_alive(k) for k in kids), "orphan processes left"
+        _assert_no_orphans(kids)
         summary = json.loads((tmp_path / "fc_summary.json").read_text())
         assert summary["mode"] == "realtime" and summary["exit_code"] == 0
         plant = dict(np.load(tmp_path / "plant_log.npz"))

@@ -8,11 +8,11 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import REPO
+
 
 # Mission 1's first steps, shortened. Dropouts off: the controller's odometry timeout
 # (failsafe.odometry_timeout 0.1 s) is shorter than vio's 0.2 s bursts - the navigation
@@ -51,10 +51,10 @@ _AGES = (
 def vio_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("vio")
     mission = d / "vio_hover.yaml"
-    mission.write_text(VIO_HOVER.format(vehicle=ROOT / "config" / "vehicle.yaml"))
+    mission.write_text(VIO_HOVER.format(vehicle=REPO / "config" / "vehicle.yaml"))
     out = d / "out"
     res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--out",
-                          str(out), "--no-figures", "--quiet"], capture_output=True, text=True, timeout=120, cwd=ROOT)
+                          str(out), "--no-figures", "--quiet"], capture_output=True, text=True, timeout=120, cwd=REPO)
     assert res.returncode == 0, res.stdout + res.stderr
     return out
 

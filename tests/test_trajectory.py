@@ -24,10 +24,10 @@ from uam_fc.trajectory import (
     minjerk_duration,
 )
 
-from conftest import REPO_ROOT
+from helpers import REPO
 from tolerances import ulps
 
-MISSIONS = REPO_ROOT / "config" / "missions"
+MISSIONS = REPO / "config" / "missions"
 HANGING = np.array([0.0, 0.0, 0.41])  # tool FRD of the default arm at q = 0
 DT = 1e-3
 # Reference positions within 2 m of the origin, each a handful of roundings from its inputs

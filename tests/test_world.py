@@ -27,11 +27,11 @@ from uam_sitl.world import (
     world_from_document,
 )
 
-from conftest import REPO_ROOT
+from helpers import REPO
 from tolerances import ulps
 from test_mission import _delete, _set, write  # the same document mutations
 
-MISSIONS = REPO_ROOT / "config" / "missions"
+MISSIONS = REPO / "config" / "missions"
 
 BASE = {
     "mission": {"name": "unit", "steps": [{"type": "takeoff", "altitude": 1.0}]},

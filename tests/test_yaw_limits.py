@@ -13,9 +13,8 @@ import pytest
 from uam_fc.control.attitude import AttitudeController
 from uam_fc.control.chatter import CHATTER_ON, RECOVER_RATE, ChatterScale
 from uam_fc.control.params import load_controller
-from uam_fc.flight_controller import FlightController, Setpoints
+from uam_fc.flight_controller import FlightController
 from uam_fc.geometry import quat_from_euler
-from uam_fc.messages import ContactSetpoint, ContactTask, EndEffectorSetpoint, PositionSetpoint
 from uam_fc.model.mixer import Mixer
 
 
