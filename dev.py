@@ -2,7 +2,9 @@
 """Project entry points that need nothing but python3 >= 3.11 and pip.
 
     python3 dev.py sitl [ARGS...]         fly a mission (default: mission 1) and print where the results are
-    python3 dev.py test [ARGS...]         run the whole test suite in .venv, installed from requirements.lock
+    python3 dev.py test [ARGS...]         run the whole test suite in .venv, installed from requirements.lock:
+                                          first the tests off the wall clock on every core, then the
+                                          wall-clock ones alone (ARGS go to pytest in both phases)
     python3 dev.py bench [ARGS...]        run the benchmarks in bench/
     python3 dev.py test --latest [ARGS]   maintainers: the suite against the newest releases (.venv-latest)
     python3 dev.py lock                   maintainers: resolve the newest releases anew and rewrite requirements.lock
@@ -14,6 +16,15 @@ changes, so what runs is what the lock names, whatever day it is. ``pyproject.to
 keeps compatible ranges for those who ``pip install`` the package into their own
 environment. Refresh the lock with ``test --latest`` (does the suite pass on the newest
 releases?), then ``lock``, then ``test``.
+
+``test`` runs pytest twice. Phase 1: every test not marked ``wallclock`` (pyproject.toml),
+in parallel with pytest-xdist, one worker a core. Phase 2: the ``wallclock`` tests (flights
+over real sockets, real-time loops, ground stations, child processes with deadlines), one
+at a time, so that what they measure is not the other tests' load. It fails if either
+phase fails. ARGS go to both phases: a ``-m EXPR`` of yours is joined to each phase's own
+(``-m slow`` runs ``(slow) and not wallclock``, then ``(slow) and wallclock``), a ``-n N``
+replaces phase 1's worker count, and a phase that selects no test is not a failure as long
+as the other ran some. The closing line adds the two phases up.
 """
 
 from __future__ import annotations
@@ -22,10 +33,12 @@ import datetime
 import hashlib
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
 import tempfile
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -38,6 +51,11 @@ STAMP_NAME = ".uam-fc-installed"
 NO_DEPS = ("MAVProxy",)
 #: What the build of our own editable install needs; pinned in the lock like the rest.
 BUILD = ("pip", "setuptools", "wheel")
+#: The marker of the tests that measure or depend on the wall clock (pyproject.toml).
+WALLCLOCK = "wallclock"
+#: pytest's exit codes that stop the run: interrupted, internal error, usage error.
+PYTEST_STOP = (2, 3, 4)
+PYTEST_NO_TESTS = 5
 
 
 def _stamp() -> str:
@@ -116,6 +134,84 @@ def write_lock() -> int:
     return 0
 
 
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def _split_test_args(args: list[str]) -> tuple[str | None, list[str], list[str], bool]:
+    """``(-m expression or None, the other args, those without -n/--numprocesses, whether
+    a -n was given)`` of the ``test`` command's arguments."""
+    marks, rest, serial, workers = None, [], [], False
+    it = iter(args)
+    for a in it:
+        if a == "-m":
+            marks = next(it, "")
+        elif a.startswith("-m") and not a.startswith("-m="):
+            marks = a[2:]
+        elif a in ("-n", "--numprocesses"):
+            rest += [a, next(it, "")]
+            workers = True
+        elif a.startswith("--numprocesses=") or (a.startswith("-n") and a[2:].isdigit()) or a in ("-nauto", "-nlogical"):
+            rest.append(a)
+            workers = True
+        else:
+            rest.append(a)
+            serial.append(a)
+    return marks, rest, serial, workers
+
+
+def _counts(junit: Path) -> dict | None:
+    """``{passed, failed, skipped}`` of a pytest JUnit XML report, or None without one."""
+    try:
+        root = ET.parse(junit).getroot()
+    except (OSError, ET.ParseError):
+        return None
+    suites = [root] if root.tag == "testsuite" else list(root.iter("testsuite"))
+    n = {k: sum(int(s.get(k, 0)) for s in suites) for k in ("tests", "failures", "errors", "skipped")}
+    failed = n["failures"] + n["errors"]
+    return {"passed": n["tests"] - failed - n["skipped"], "failed": failed, "skipped": n["skipped"]}
+
+
+def run_tests(py: Path, args: list[str], env: dict) -> int:
+    """The suite in its two phases (see the module docstring); pytest's exit code for both."""
+    marks, rest, serial, own_workers = _split_test_args(args)
+    join = (lambda m: f"({marks}) and {m}") if marks else (lambda m: m)
+    cores = _cores()
+    parallel = [] if own_workers else (["-n", str(cores), "--dist", "worksteal"] if cores > 1 else [])
+    report = not any(a.startswith("--junitxml") or a.startswith("--junit-xml") for a in args)
+    workers = "your -n" if own_workers else f"{cores} workers" if parallel else "one process"
+    phases = [
+        (f"phase 1 of 2: the tests off the wall clock, {workers}", [*parallel, "-m", join(f"not {WALLCLOCK}"), *rest]),
+        ("phase 2 of 2: the wall-clock tests, one at a time", ["-m", join(WALLCLOCK), *serial]),
+    ]
+    codes, totals = [], []
+    with tempfile.TemporaryDirectory(prefix="uam-fc-test-") as tmp:
+        for k, (what, pytest_args) in enumerate(phases, 1):
+            junit = Path(tmp) / f"phase{k}.xml"
+            extra = [f"--junitxml={junit}"] if report else []
+            print(f"dev.py test: {what}: pytest {shlex.join(pytest_args)}", flush=True)
+            rc = subprocess.call([str(py), "-m", "pytest", *extra, *pytest_args], cwd=ROOT, env=env)
+            codes.append(rc)
+            totals.append(_counts(junit) if report else None)
+            if rc in PYTEST_STOP:
+                break
+    words = {0: "passed", 1: "failed", 2: "interrupted", 3: "internal error", 4: "usage error", 5: "no test selected"}
+    print("dev.py test: " + ", ".join(f"phase {k} {words.get(rc, f'exit {rc}')}" for k, rc in enumerate(codes, 1)),
+          flush=True)
+    if report and len(codes) == len(phases) and all(totals):
+        total = {k: sum(t[k] for t in totals) for k in ("passed", "failed", "skipped")}
+        print(f"total: {total['passed']} passed, {total['failed']} failed, {total['skipped']} skipped", flush=True)
+    bad = [rc for rc in codes if rc not in (0, PYTEST_NO_TESTS)]
+    if bad:
+        return bad[0]
+    if len(codes) < len(phases):
+        return 1
+    return 0 if 0 in codes else PYTEST_NO_TESTS
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in ("sitl", "test", "bench", "lock"):
         print(__doc__)
@@ -129,10 +225,10 @@ def main(argv: list[str]) -> int:
         print("dev.py: installing the newest releases into .venv-latest (not the lock)", flush=True)
         py = _install(LATEST_VENV, None)
         env["UAM_FC_UNLOCKED"] = "1"  # tests/test_lock.py: this run is off the lock on purpose
-        return subprocess.call([str(py), "-m", "pytest", *rest], cwd=ROOT, env=env)
+        return run_tests(py, rest, env)
     py = ensure_venv()
     if cmd == "test":
-        return subprocess.call([str(py), "-m", "pytest", *rest], cwd=ROOT, env=env)
+        return run_tests(py, rest, env)
     if cmd == "bench":
         rc = 0
         for script in sorted((ROOT / "bench").glob("bench_*.py")):

@@ -38,6 +38,8 @@ from uam_sitl.campaign.worker import NONDETERMINISTIC
 
 from helpers import REPO
 
+pytestmark = pytest.mark.wallclock  # child processes, a Dask cluster, workers and campaigns killed mid-run
+
 CAMPAIGN = REPO / "tests" / "data" / "campaign" / "executors.yaml"
 N_RUNS = 6
 DEADLINE_S = 90.0  # a guard against a hung process, far above what any step takes (~5 s)

@@ -141,6 +141,7 @@ def test_a_campaign_overlay_gives_the_documents_its_inline_keys_gave(tmp_path):
         load_campaign(c)
 
 
+@pytest.mark.wallclock
 def test_uam_sitl_hands_the_overlay_to_uam_fc_over_the_links(tmp_path):
     import subprocess
     import sys

@@ -201,6 +201,7 @@ def _collect(sock: socket.socket, seconds: float) -> dict:
     return counts
 
 
+@pytest.mark.wallclock
 def test_link_survives_a_fuzz_flood_and_the_loop_keeps_its_rate():
     n_frames = 20000
     frames = FrameFuzzer(SEED).batch(n_frames)
@@ -319,6 +320,7 @@ def test_link_survives_a_fuzz_flood_and_the_loop_keeps_its_rate():
 
 
 # ------------------------------------------------------------------------------ real SITL
+@pytest.mark.wallclock
 def test_idle_sitl_under_a_gcs_flood(tmp_path):
     rate_hz, flood_s = 1000.0, 8.0
     frames = FrameFuzzer(SEED + 2).batch(int(rate_hz * flood_s) + 10)

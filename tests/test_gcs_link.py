@@ -186,6 +186,7 @@ def no_requests(link, duration: float = 0.2) -> None:
 # ======================================================================================
 # Telemetry
 # ======================================================================================
+@pytest.mark.wallclock
 def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
     snap = snapshot(armed=True, mode=Mode.LOITER, landed_state=LandedState.IN_AIR, p_ned=(12.5, -7.25, -3.0),
                     v_ned=(0.5, -0.25, 0.125), q_wxyz=(math.cos(0.25), 0.0, 0.0, math.sin(0.25)),  # yaw 0.5 rad
@@ -318,6 +319,7 @@ def _rate(gcs_list, name: str, duration: float) -> list[float]:
     return [c / duration for c in counts]
 
 
+@pytest.mark.wallclock
 def test_set_message_interval_changes_the_rate_on_that_endpoint_only(make_link):
     link, (a, b) = make_link({"stream_rates_hz": {**QUIET, "ATTITUDE": 5.0}}, n_gcs=2, snap=snapshot())
     att = mavlink.MAVLINK_MSG_ID_ATTITUDE
@@ -1062,6 +1064,7 @@ def test_udpin_endpoint_answers_whoever_talks():
 # ======================================================================================
 # Robustness
 # ======================================================================================
+@pytest.mark.wallclock
 def test_garbage_never_kills_the_link_thread(make_link):
     link, gcs = make_link({"stream_rates_hz": {**QUIET, "HEARTBEAT": 20.0}})
     rng = random.Random(1234)
@@ -1099,6 +1102,7 @@ def test_garbage_never_kills_the_link_thread(make_link):
     assert link.error is None and "thread_errors" not in link.stats()
 
 
+@pytest.mark.wallclock
 def test_a_flood_is_bounded_by_the_frame_budget(make_link):
     link, gcs = make_link({"stream_rates_hz": {**QUIET, "HEARTBEAT": 20.0}, "max_rx_frames_per_s": 100})
     hb = bytes(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(

@@ -27,8 +27,9 @@ import pytest
 
 from helpers import fc_summary, free_udp_port, idle_sitl
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("MAVProxy") is None,
-                                reason="MAVProxy is not installed (python3 dev.py installs it)")
+pytestmark = [pytest.mark.skipif(importlib.util.find_spec("MAVProxy") is None,
+                                 reason="MAVProxy is not installed (python3 dev.py installs it)"),
+              pytest.mark.wallclock]  # MAVProxy flies the real-time SITL vehicle over loopback UDP
 
 MODULES = "param,arm,mode,cmdlong,misc"
 DEADLINE_S = 60.0

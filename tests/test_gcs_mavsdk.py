@@ -24,6 +24,8 @@ from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
 import helpers  # noqa: E402
 from helpers import fc_summary, free_udp_port, idle_sitl  # noqa: E402
 
+pytestmark = pytest.mark.wallclock  # MAVSDK flies the real-time SITL vehicle over loopback UDP
+
 M_PER_DEG = 6371000.0 * math.pi / 180.0
 
 

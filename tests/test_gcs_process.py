@@ -18,6 +18,8 @@ from uam_fc.gcs.station import GroundStation
 
 from helpers import snapshot, wait_for
 
+pytestmark = pytest.mark.wallclock  # a child process that must be up within its start timeout
+
 CP = load_controller()
 
 

@@ -6,9 +6,12 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
 from pymavlink import mavutil
 
 from helpers import command, fc_summary, free_udp_port, idle_sitl, recv
+
+pytestmark = pytest.mark.wallclock  # a real-time SITL vehicle flown from a ground station over loopback UDP
 
 MAV = mavutil.mavlink
 TOOL = MAV.MAV_CMD_USER_1

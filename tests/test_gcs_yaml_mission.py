@@ -4,9 +4,12 @@ ground station (raw pymavlink): it waits disarmed, then arm + MISSION_START fly 
 from __future__ import annotations
 
 
+import pytest
 from pymavlink import mavutil
 
 from helpers import REPO, command, fc_summary, free_udp_port, idle_sitl, recv
+
+pytestmark = pytest.mark.wallclock  # a real-time SITL vehicle flown from a ground station over loopback UDP
 
 MAV = mavutil.mavlink
 

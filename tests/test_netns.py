@@ -23,6 +23,8 @@ from uam_fc.control.params import load_controller
 
 from helpers import HOP
 
+pytestmark = pytest.mark.wallclock  # two processes fly over a veth pair, each with a deadline
+
 RUN_TIMEOUT_S = 180.0
 
 

@@ -379,6 +379,7 @@ def test_arm_timeout_holds_the_arm_setpoint(vp, cp, tmp_path):
     assert log["arm_link_lost"][log["t"] > t_lost + 0.01].all()
 
 
+@pytest.mark.wallclock
 def test_plant_death_ends_the_run_with_exit_3(vp, cp, tmp_path):
     cp = dataclasses.replace(cp, failsafe=dataclasses.replace(cp.failsafe, plant_timeout=0.3))
     result, plant, onboard = fly_inproc(
@@ -422,6 +423,7 @@ def test_stop_by_signal_during_a_mission_exits_128_plus_signal(vp, cp, tmp_path)
 # ----------------------------------------------------------------------------------
 # Real time
 # ----------------------------------------------------------------------------------
+@pytest.mark.wallclock
 def test_realtime_run_reports_lateness_and_latency(vp, cp, tmp_path):
     bus = InprocBus()
     fc_v, pl_v = bus.vehicle_links("uam")
@@ -489,6 +491,7 @@ def _inject_garbage(vehicle, arm, vehicle_name: str) -> None:
     arm.session.put(key, struct.pack("<2sBBIQ9f", b"UA", 1, 2, 0, 0, math.nan, *([0.0] * 8)))
 
 
+@pytest.mark.wallclock
 def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
     from pymavlink import mavutil
 
@@ -544,6 +547,7 @@ def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
     assert n_act == s["ticks"]
 
 
+@pytest.mark.wallclock
 def test_sigterm_stops_an_idle_cli_process_cleanly(tmp_path):
     from uam_fc.hal.mavlink_plant import MavlinkPlantVehicleLink
     from uam_fc.hal.zenoh_arm import ZenohPlantArmLink
@@ -624,6 +628,7 @@ def test_arm_states_from_the_past_are_counted_as_duplicates(vp, cp):
     assert ob._drain_arm(0.0) is None and ob._duplicates == 1
 
 
+@pytest.mark.wallclock
 def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):
     """The same mission in real time: scheduler on the monotonic clock, plant paced at 1 kHz."""
     mpath = mission_file(tmp_path, HOP)

@@ -39,6 +39,10 @@ SPIKE_PLANE = {"point": [0.0, 0.0, -0.3], "normal": [0.0, 0.0, -1.0], "stiffness
 SPIKE_STEPS = (0.106, 0.107, 0.108)
 
 
+#: Over real MAVLink/TCP and Zenoh between uam-sitl's processes: a wall-clock test.
+MAVLINK = pytest.param("mavlink", marks=pytest.mark.wallclock)
+
+
 @pytest.fixture(scope="module")
 def spike_mission(tmp_path_factory):
     return write_hover_mission(tmp_path_factory.mktemp("spike") / "spike.yaml", 0.25, contact_planes=[SPIKE_PLANE])
@@ -57,7 +61,7 @@ def _fly(mission, out, transport: str, engine: str, *extra: str) -> tuple[dict, 
     return json.loads((out / "metrics.json").read_text()), dict(np.load(out / "log.npz"))
 
 
-@pytest.mark.parametrize("transport", ["inproc", "mavlink"])
+@pytest.mark.parametrize("transport", ["inproc", MAVLINK])
 @pytest.mark.parametrize("engine", ["mujoco", "rk4"])
 def test_a_three_step_spike_between_two_rows_is_seen(spike_mission, tmp_path, transport, engine):
     m, log = _fly(spike_mission, tmp_path, transport, engine)
@@ -79,7 +83,7 @@ def test_a_three_step_spike_between_two_rows_is_seen(spike_mission, tmp_path, tr
     assert len(fl) == 1 and fl[0]["t_s"] == pytest.approx(SPIKE_STEPS[-1], abs=1e-9)
 
 
-@pytest.mark.parametrize("transport", ["inproc", "mavlink"])
+@pytest.mark.parametrize("transport", ["inproc", MAVLINK])
 def test_log_rate_every_physics_step(spike_mission, tmp_path, transport):
     m, log = _fly(spike_mission, tmp_path, transport, "mujoco", "--log-rate", "1000")
     t, f = log["t"], log["contact_force_n"]

@@ -216,6 +216,7 @@ def test_lockstep_is_deterministic(vehicle):
     assert not np.array_equal(a[0].truth_log()["p_ned"], c[0].truth_log()["p_ned"])
 
 
+@pytest.mark.wallclock
 def test_lockstep_timeout_keeps_the_last_command(vehicle):
     ref_proc, ref, _ = run_inproc(vehicle, max_time=0.14)
 
@@ -260,6 +261,7 @@ def test_stale_and_future_commands_are_dropped_and_counted(vehicle):
     assert_same_logs(ref_proc.truth_log(), proc.truth_log())
 
 
+@pytest.mark.wallclock
 def test_controller_disconnect_writes_the_log_and_exits_0(vehicle, tmp_path):
     log_path, summary_path = tmp_path / "truth.npz", tmp_path / "out" / "summary.json"
     t0 = time.perf_counter()
@@ -282,6 +284,7 @@ def test_controller_disconnect_writes_the_log_and_exits_0(vehicle, tmp_path):
     assert summary["rejected_actuator_commands"] == 0 and summary["rejected_arm_commands"] == 0
 
 
+@pytest.mark.wallclock
 def test_nothing_advances_before_the_controller_connects(vehicle):
     veh = open_plant_vehicle_link("mavlink+tcp://127.0.0.1:0")
     bus = InprocBus()
@@ -371,6 +374,7 @@ def _lockstep_over_mavlink_and_zenoh(vehicle, tmp_path, spin_s) -> dict:
                 link.close()
 
 
+@pytest.mark.wallclock
 def test_lockstep_over_mavlink_and_zenoh(vehicle, tmp_path):
     slept = _lockstep_over_mavlink_and_zenoh(vehicle, tmp_path / "sleep", 0.0)
     spun = _lockstep_over_mavlink_and_zenoh(vehicle, tmp_path / "spin", DEFAULT_LOCKSTEP_SPIN_S)
@@ -450,6 +454,7 @@ def test_garbage_on_the_vehicle_link_is_dropped_and_counted(vehicle):
 
 
 # ----------------------------------------------------------------------------- real time
+@pytest.mark.wallclock
 def test_realtime_paces_to_the_wall_clock(vehicle):
     bus = InprocBus(queue_len=256)
     fc_v, pl_v = bus.vehicle_links("rt")
@@ -521,6 +526,7 @@ def test_cli_errors_exit_2(tmp_path, capsys):
     assert "--lockstep-spin-us" in capsys.readouterr().err
 
 
+@pytest.mark.wallclock
 def test_sigterm_stops_a_plant_subprocess_cleanly(vehicle, tmp_path):
     from pymavlink import mavutil
 

@@ -270,6 +270,7 @@ class _Source:
         return ["msg"] if self.ready_at is not None and self.calls >= self.ready_at else []
 
 
+@pytest.mark.wallclock
 def test_spin_poll_returns_what_comes_and_gives_up_after_its_budget():
     # data at once: one call, whatever the budget
     src = _Source(ready_at=1)
@@ -289,6 +290,7 @@ def test_spin_poll_returns_what_comes_and_gives_up_after_its_budget():
     assert elapsed < 1.0  # bounded, even on a loaded machine
 
 
+@pytest.mark.wallclock
 def test_spin_poll_lets_another_thread_deliver():
     # The producer is a Python thread: it needs the GIL, which the polling thread gives up
     # between polls, so the item arrives long before the budget runs out.
@@ -335,6 +337,7 @@ def test_ring_stats_is_bounded_and_uses_nearest_rank():
     assert math.isnan(RingStats(4).percentile(50))
 
 
+@pytest.mark.wallclock
 def test_real_time_run_loose_sanity():
     clock = MonotonicClock()
     sched = Scheduler(clock, BASE_HZ)

@@ -179,6 +179,7 @@ def assert_mission_ok(result, pres, proc):
 FAULTS = "fault_drop=0.05&fault_delay_ms=3&fault_delay_share=0.1"
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("transport", ["inproc", "mavlink"])
 def test_mission_completes_with_drops_and_delays_on_both_links(vp, cp, tmp_path, transport):
     result, pres, proc = fly(vp, cp, tmp_path, transport=transport,
@@ -196,6 +197,7 @@ def test_mission_completes_with_drops_and_delays_on_both_links(vp, cp, tmp_path,
     assert s["links"]["arm"]["fault_dropped_tx"] == result.arm_link.fault_dropped_tx
 
 
+@pytest.mark.wallclock
 def test_mission_completes_with_garbage_at_1khz_on_both_links(vp, cp, tmp_path):
     g = "fault_garbage_hz=1000&fault_drop=0.02"
     result, pres, proc = fly(vp, cp, tmp_path, transport="mavlink",

@@ -21,6 +21,8 @@ from uam_sitl.runner import RunOptions, run_mission
 
 from helpers import REPO, wait_for
 
+pytestmark = pytest.mark.wallclock  # uam-sitl's processes flying over MAVLink/TCP and Zenoh, signals, deadlines
+
 WALL_FIELDS = {"wall_time_s", "real_time_factor", "launch_wall_time_s", "tlog"}
 
 SHORT_MISSION = """

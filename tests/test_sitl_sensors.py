@@ -13,6 +13,8 @@ import pytest
 
 from helpers import REPO
 
+pytestmark = pytest.mark.wallclock  # uam-sitl's processes flying over MAVLink/TCP and Zenoh
+
 
 # Mission 1's first steps, shortened. Dropouts off: the controller's odometry timeout
 # (failsafe.odometry_timeout 0.1 s) is shorter than vio's 0.2 s bursts - the navigation
