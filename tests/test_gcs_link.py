@@ -164,7 +164,7 @@ def make_link():
         for obj in made:
             obj.close()
             if isinstance(obj, GcsLink):
-                if obj._thread is not None and obj._thread.is_alive():
+                if obj.alive:
                     errors.append("link thread still running after close()")
                 if obj.error is not None:
                     errors.append(f"link thread died: {obj.error!r}")
@@ -223,7 +223,7 @@ def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
     assert hb.system_status == mavlink.MAV_STATE_ACTIVE
     assert ((hb.custom_mode >> 16) & 0xFF, (hb.custom_mode >> 24) & 0xFF) == (4, 3)
     assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
-    assert hb.get_header().mlen > 0 and hb._header.incompat_flags == 0  # MAVLink 2 framing, unsigned
+    assert hb.get_header().mlen > 0 and hb.get_header().incompat_flags == 0  # MAVLink 2 framing, unsigned
 
     lp = last["LOCAL_POSITION_NED"]
     # the state's values are dyadic: exact through the float32 fields
@@ -550,7 +550,7 @@ def test_a_full_request_queue_answers_temporarily_rejected(make_link):
 def test_a_parameter_set_while_the_request_queue_is_full_is_not_lost(make_link):
     link, gcs = make_link({"stream_rates_hz": QUIET, "request_queue": 1})
     gcs.command(mavlink.MAV_CMD_NAV_LAND)
-    assert wait_for(lambda: len(link._requests) == 1, 2.0)
+    assert wait_for(lambda: link.queued_requests == 1, 2.0), link.queued_requests
     gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"MPC_LAND_SPEED", 0.6, mavlink.MAV_PARAM_TYPE_REAL32))
     echoed = gcs.wait("PARAM_VALUE").param_value
     reqs = link.take_requests()
@@ -1090,7 +1090,7 @@ def test_garbage_never_kills_the_link_thread(make_link):
     assert req.payload == Land()
     st = link.stats()
     assert st["rx_bad"] >= 60 + 3, st  # every random datagram, the bad CRC / flags / length at least
-    assert link.error is None and link._thread.is_alive()
+    assert link.error is None and link.alive
     # heartbeats keep coming at their rate
     gcs.drain(0.05)
     n = sum(m.get_type() == "HEARTBEAT" for _, m in gcs.collect(0.5))

@@ -76,8 +76,8 @@ def test_commands_round_trip_through_the_child_and_its_death_does_not_hurt_the_l
         assert gp.offboard is not None and gp.offboard[0].p_ned == pytest.approx((1.0, 2.0, -3.0))
         assert wait_for(lambda: gp.stats().get("rx_frames", 0) >= 2, 5.0), gp.stats()
         # the child dies: the control side keeps working, says so, raises nothing
-        os.kill(gp._proc.pid, signal.SIGKILL)
-        gp._proc.join(timeout=5)
+        os.kill(gp.pid, signal.SIGKILL)
+        assert wait_for(lambda: not gp.alive, 5.0), "the child outlived SIGKILL by 5 s"
         for i in range(200):
             gp.publish(snapshot(t_s=2.0 + i * 0.01))
             assert gp.take_requests() == []

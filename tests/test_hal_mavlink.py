@@ -184,7 +184,7 @@ def test_plant_frames_follow_the_mavlink_definitions(closer):
 
     assert odom.get_type() == "ODOMETRY" and sens.get_type() == "HIL_SENSOR"
     for m in (odom, sens):
-        assert m._msgbuf[0] == 0xFD  # MAVLink 2
+        assert m.get_msgbuf()[0] == 0xFD  # MAVLink 2
         assert (m.get_srcSystem(), m.get_srcComponent()) == (1, 200)
     assert odom.time_usec == sens.time_usec == 1_234_567
     assert odom.frame_id == mavlink2.MAV_FRAME_LOCAL_NED
@@ -217,7 +217,7 @@ def test_controller_frames_follow_the_mavlink_definitions(closer, lockstep):
     armed, disarmed = read_frames(conn, 2)
     for m in (armed, disarmed):
         assert m.get_type() == "HIL_ACTUATOR_CONTROLS"
-        assert m._msgbuf[0] == 0xFD
+        assert m.get_msgbuf()[0] == 0xFD
         assert (m.get_srcSystem(), m.get_srcComponent()) == (1, 1)
         assert m.controls[4:] == [0.0] * 12
         assert m.mode & mavlink2.MAV_MODE_FLAG_HIL_ENABLED

@@ -34,8 +34,8 @@ def test_a_log_without_the_columns_has_no_guard_and_no_yaw_data():
 
 
 def test_the_fallback_reasons_are_the_guards_codes():
-    assert M._FALLBACK_REASONS == ("", "force", "ee_error", "saturation", "tilt", "force_lost", "contact_lost")
-    names = M._guard_reasons()
+    assert M.FALLBACK_REASONS == ("", "force", "ee_error", "saturation", "tilt", "force_lost", "contact_lost")
+    names = M.guard_reasons()
     assert names[0] == "" and len(names) >= 2  # the controller's own tuple when it has one
 
 

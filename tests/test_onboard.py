@@ -625,7 +625,7 @@ def test_arm_states_from_the_past_are_counted_as_duplicates(vp, cp):
     assert ob._drain_arm(0.0).t_s == 0.02
     ob._arm = ArmState(0.02, np.zeros(3), np.zeros(3))
     pl_a.send_state(ArmState(0.01, np.zeros(3), np.zeros(3)))
-    assert ob._drain_arm(0.0) is None and ob._duplicates == 1
+    assert ob._drain_arm(0.0) is None and ob.stats().duplicate_samples == 1
 
 
 @pytest.mark.wallclock

@@ -151,7 +151,7 @@ def test_divergence_check_matches_the_numpy_form():
 
 def test_per_axis_torque_filter_runs_on_python_floats(vehicle):
     kf = TorqueKalmanFilter(TorqueKFParams(backend="numpy"), np.asarray(vehicle.inertia))
-    assert kf._per_axis
+    assert kf.per_axis
     rng = np.random.default_rng(3)
     for _ in range(20):
         tau = kf.update_floats(rng.normal(0.0, 0.1, 3).tolist(), rng.normal(0.0, 0.1, 3).tolist(), 0.002)

@@ -286,11 +286,11 @@ def test_contact_quick_rejection_changes_nothing(vehicle):
         contact_planes=(ContactPlane(point_ned=(0.1, 0.0, -1.3), normal_ned=(0.0, 0.0, -1.0), size=(0.4, 0.4), thickness=0.05),),
     )
     quick, full = Plant(vehicle, world, seed=5), Plant(vehicle, world, seed=5)
-    full._environment._tool_may_touch = lambda x: True  # always run the tool kinematics and the contact loop
+    full.environment.tool_may_touch = lambda x: True  # always run the tool kinematics and the contact loop
     cmd = ActuatorCommand(0.0, np.full(4, 0.45), True)
     skipped = touched = 0
     for k in range(900):
-        skipped += not quick._environment._tool_may_touch(quick._xl)
+        skipped += not quick.environment.tool_may_touch(list(quick.state_tuple()))
         quick.step(cmd)
         full.step(cmd)
         assert np.array_equal(quick.state, full.state), k

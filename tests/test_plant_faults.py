@@ -139,7 +139,7 @@ def test_a_surface_rising_from_out_of_reach_is_not_skipped():
                                changes=(PlaneChange(t_s=1.0, offset_m=0.3 + DEPTH),)))
     x[2] = -0.3 - TOOL_FRD[2]
     fixed, _ = _env(ContactPlane(point_ned=(0, 0, 0), normal_ned=UP))
-    assert not fixed._tool_may_touch(x) and env._tool_may_touch(x)  # it may rise to the tool
+    assert not fixed.tool_may_touch(x) and env.tool_may_touch(x)  # it may rise to the tool
     assert _fn(env, x, 0.5) == (0.0, False)
     assert _fn(env, x, 1.0)[0] == pytest.approx(2000.0 * DEPTH, rel=ulps(1e3))  # 2 mm out of 0.3 m
 

@@ -77,7 +77,7 @@ def _feed_free(ft, arm, q, b_sensor, f_env_frd, rng, t0, n, *, step=0, pressing=
     """``n`` readings at 100 Hz of a still vehicle hovering level, joints at ``q``."""
     out = None
     R3 = _sensor_R(arm, q)
-    m = ft._m
+    m = ft.tool_mass
     for k in range(n):
         f = np.array((0.0, 0.0, m * G)) + R3 @ b_sensor + f_env_frd + rng.normal(0.0, noise, 3)
         out = ft.update(t0 + 0.01 * k, f, q, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0, 0.0, -G), force_ok=True,
@@ -119,7 +119,7 @@ def test_no_tare_without_a_contact_step_nor_while_pressing_nor_from_a_bump(vehic
     # a bump of 1 N every 50 ms: every block spans more than tare_max_spread
     q = (0.0, 0.3, 0.6)
     for k in range(100):
-        f = np.array((0.0, 0.0, ft._m * G)) + (1.0 if k % 5 == 0 else 0.0)
+        f = np.array((0.0, 0.0, ft.tool_mass * G)) + (1.0 if k % 5 == 0 else 0.0)
         ft.update(2.0 + 0.01 * k, f, q, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0, 0.0, -G), force_ok=True,
                   step=0, pressing=False, in_contact=False, dt=0.01)
     assert not ft.status().tared
@@ -143,7 +143,7 @@ def test_tracking_follows_a_slow_drift_while_pressing(vehicle):
         d = np.array((0.0, 0.0, 0.4))  # free-air I&I force (some model error), NED
         t = 0.0
         for k in range(100):  # tare
-            f = np.array((0.0, 0.0, ft._m * G)) + R3 @ b0 + rng.normal(0.0, 0.02, 3)
+            f = np.array((0.0, 0.0, ft.tool_mass * G)) + R3 @ b0 + rng.normal(0.0, 0.02, 3)
             ft.update(t, f, q, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0, 0.0, -G), force_ok=True, step=0,
                       pressing=False, in_contact=False, d_hat_ned=d.tolist(), dt=0.01)
             t += 0.01
@@ -152,7 +152,7 @@ def test_tracking_follows_a_slow_drift_while_pressing(vehicle):
         drift_dir = R3.T @ n_ned  # along the normal, in the sensor frame (level: FRD = NED)
         for k in range(3000):
             b = b0 + 0.02 * (0.01 * k) * drift_dir
-            f = np.array((0.0, 0.0, ft._m * G)) + R3 @ b + f_true_frd + rng.normal(0.0, 0.02, 3)
+            f = np.array((0.0, 0.0, ft.tool_mass * G)) + R3 @ b + f_true_frd + rng.normal(0.0, 0.02, 3)
             out = ft.update(t, f, q, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0, 0.0, -G), force_ok=True, step=0,
                             pressing=True, in_contact=True, d_hat_ned=d.tolist(), R_ned_frd=R,
                             normal_ned=n_ned.tolist(), f_ff_frd=f_ff.tolist(), dt=0.01)

@@ -167,7 +167,7 @@ class Environment:
         fn_total = 0.0
         in_contact = False
         r = ZERO3
-        if fx or fy or fz or ((nx or ny or nz) and self._planes) or (self._planes and self._tool_may_touch(x)):
+        if fx or fy or fz or ((nx or ny or nz) and self._planes) or (self._planes and self.tool_may_touch(x)):
             r, v = self._tool_kinematics(x, R)
             px, py, pz = x[0] + r[0], x[1] + r[1], x[2] + r[2]
             for (p0, n, k, c, mu, c_t, v_slip, thick, patch, sched) in self._planes:
@@ -197,7 +197,7 @@ class Environment:
                 cz += fn * n[2] - g * tz
         return (fx + cx, fy + cy, fz + cz), (nx, ny, nz), (cx, cy, cz), fn_total, in_contact, r
 
-    def _tool_may_touch(self, x: list) -> bool:
+    def tool_may_touch(self, x: list) -> bool:
         """Whether the tool can be in contact with a plane, from the CoM position alone (the
         tool is within ``_tool_reach`` of it; a moving plane anywhere in its offset range): if
         not, the contact loop would find no contact, so the tool kinematics can be skipped."""

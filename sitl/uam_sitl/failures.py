@@ -103,7 +103,7 @@ def run_failures(m, world) -> list[dict]:
     aborted = set()
     trips = m.trips()
     if trips is not None and trips.size:
-        reasons = M._guard_reasons()
+        reasons = M.guard_reasons()
         codes = np.asarray(log[M.GUARD_REASON], dtype=float)
         for k in trips.tolist():
             c = int(codes[k])

@@ -193,6 +193,8 @@ __all__ = [
     "TRACKING_POSITION_M",
     "TRACKING_EE_M",
     "TORQUE_STEP_DELAY_S",
+    "FALLBACK_REASONS",
+    "guard_reasons",
 ]
 
 CONTACT_FORCE_MIN_N = 0.1  # N: true normal force above which the tool is in contact
@@ -232,15 +234,15 @@ GUARD_REASON, GUARD_MAX_FORCE = "guard_reason", "guard_max_force_n"
 YAW_HEADROOM, YAW_LIMITED, YAW_GIVEN_UP = "yaw_headroom", "yaw_limited", "yaw_given_up"
 # uam_fc.control.contact_guard.REASONS as of its introduction (index = guard_reason code),
 # for a controller package that does not have it.
-_FALLBACK_REASONS = ("", "force", "ee_error", "saturation", "tilt", "force_lost", "contact_lost")
+FALLBACK_REASONS = ("", "force", "ee_error", "saturation", "tilt", "force_lost", "contact_lost")
 
 
-def _guard_reasons() -> tuple:
+def guard_reasons() -> tuple:
     """The guard's reason names, index = ``guard_reason`` code (imported when first needed)."""
     try:
         from uam_fc.control.contact_guard import REASONS
     except ImportError:
-        REASONS = _FALLBACK_REASONS
+        REASONS = FALLBACK_REASONS
     return tuple(REASONS)
 
 

@@ -298,6 +298,12 @@ class Plant:
         Read-only use: the plant owns the data."""
         return self._engine.model_data
 
+    @property
+    def environment(self) -> Environment:
+        """The world outside the vehicle: ground, contact planes, disturbances (read-only use:
+        the plant steps it)."""
+        return self._environment
+
     def sensors_due(self) -> Measurements:
         """Measurements produced by the last :meth:`step` (``None`` for streams not due)."""
         return self._last

@@ -209,6 +209,12 @@ class TorqueKalmanFilter:
         self._per_axis = not self._use_filterpy and bool(np.all(J == np.diag(np.diag(J))))
         self.reset()
 
+    @property
+    def per_axis(self) -> bool:
+        """The numpy backend with a diagonal inertia runs three 2-state filters in plain
+        floats instead of one 6-state filter in matrices."""
+        return self._per_axis
+
     def set_params(self, params: TorqueKFParams) -> None:
         """New noise model, actuator lag and ``dt_tolerance`` from the next :meth:`update` on.
 

@@ -140,6 +140,11 @@ class WristFt:
         self.set_params(params)
         self.reset()
 
+    @property
+    def tool_mass(self) -> float:
+        """The tool's mass the reading is compensated for (kg; 0 for a massless tool)."""
+        return self._m
+
     def set_params(self, params: WristFtParams) -> None:
         self.params = params
         self._block_s = float(params.tare_guard)

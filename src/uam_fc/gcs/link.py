@@ -104,6 +104,17 @@ class GcsLink:
     def local_addresses(self) -> list[tuple[str, int]]:
         return self._peers.local_addresses()
 
+    @property
+    def alive(self) -> bool:
+        """The link thread is running (started, not yet stopped or dead)."""
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def queued_requests(self) -> int:
+        """Requests waiting in the bounded queue for :meth:`take_requests` (the newest
+        parameter and mission requests wait in slots of their own, not counted here)."""
+        return len(self._requests)
+
     # -- life cycle ------------------------------------------------------------------
     def start(self) -> None:
         self._thread = threading.Thread(target=self._run, name="gcs-link", daemon=True)

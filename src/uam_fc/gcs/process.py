@@ -79,6 +79,16 @@ class GcsProcess:
             self._child_sock.close()
             self._launched = time.monotonic()
 
+    @property
+    def pid(self) -> int | None:
+        """The child's process id (None before :meth:`launch`)."""
+        return self._proc.pid
+
+    @property
+    def alive(self) -> bool:
+        """The child is running (reaps it once it has exited)."""
+        return self._proc.is_alive()
+
     def wait_ready(self) -> None:
         """Wait until the launched child's sockets are bound (raises OSError if it cannot);
         the start timeout counts from :meth:`launch`."""
