@@ -51,9 +51,17 @@ class Vehicle:
     def armed(self) -> bool:
         return self.telemetry.armed()
 
+    def wait_text(self, words: str, timeout: float = 5.0) -> str | None:
+        """The first STATUSTEXT received so far or within ``timeout`` s that contains
+        ``words``, or None: MAVSDK hands them over on its own thread, some time after the
+        vehicle sent them."""
+        return wait_for(lambda: next((t for t in list(self.texts) if words in t), None), timeout)
+
     def land_and_disarm(self, timeout: float = 40.0) -> None:
         self.action.land()
-        assert wait_for(lambda: not self.armed(), timeout), "did not land and disarm"
+        assert wait_for(lambda: not self.armed(), timeout), (
+            f"did not land and disarm within {timeout:g} s: at {self.telemetry.position().relative_altitude_m:.2f} m, "
+            f"mode {self.telemetry.flight_mode()}, texts {self.texts}")
 
 
 @pytest.fixture(scope="module")
@@ -82,18 +90,19 @@ def sitl(tmp_path_factory):
 def test_connects_and_streams_position_and_attitude(sitl):
     v, proc, _ = sitl
     assert v.system.autopilot_type().name == "PX4"
-    assert v.telemetry.health_all_ok()
+    assert v.telemetry.health_all_ok(), v.telemetry.health()
     pos = v.telemetry.position()
     assert pos.latitude_deg == pytest.approx(47.397742, abs=1e-6)
     assert pos.longitude_deg == pytest.approx(8.545594, abs=1e-6)
     assert pos.relative_altitude_m == pytest.approx(0.0, abs=0.05)
     att = v.telemetry.attitude_euler()
-    assert abs(att.roll_deg) < 2.0 and abs(att.pitch_deg) < 2.0
+    assert abs(att.roll_deg) < 2.0 and abs(att.pitch_deg) < 2.0, att
     # the streams are live: timestamps advance
     t0 = att.timestamp_us
-    assert wait_for(lambda: v.telemetry.attitude_euler().timestamp_us > t0 + 200_000, 3.0)
+    assert wait_for(lambda: v.telemetry.attitude_euler().timestamp_us > t0 + 200_000, 3.0), (
+        f"attitude stamps stuck: {t0} then {v.telemetry.attitude_euler().timestamp_us}")
     assert v.telemetry.flight_mode() == FlightMode.HOLD
-    assert not v.armed() and not v.telemetry.in_air()
+    assert not v.armed() and not v.telemetry.in_air(), (v.armed(), v.telemetry.in_air())
 
 
 def test_reads_and_sets_parameters(sitl):
@@ -107,7 +116,7 @@ def test_reads_and_sets_parameters(sitl):
     with pytest.raises(Exception):
         v.param.set_param_float("MPC_LAND_SPEED", 50.0)
     assert v.param.get_param_float("MPC_LAND_SPEED") == pytest.approx(0.6)
-    assert any("refused" in t for t in v.texts)
+    assert v.wait_text("refused"), f"no STATUSTEXT saying why the parameter was refused; texts {v.texts}"
     allp = v.param.get_all_params()
     names = {p.name for p in allp.float_params} | {p.name for p in allp.int_params}
     assert {"ATT_LAM_R", "COM_OF_LOSS_T", "RATE_INNER_HZ", "FEAT_TORQUE_EST"} <= names
@@ -117,12 +126,13 @@ def test_reads_and_sets_parameters(sitl):
 def test_arms_takes_off_to_2m_holds_lands_and_disarms(sitl):
     v, _, _ = sitl
     v.action.arm()
-    assert wait_for(v.armed, 3.0)
+    assert wait_for(v.armed, 3.0), f"not armed within 3 s; texts {v.texts}"
     v.action.takeoff()
     alt = wait_for(lambda: (lambda a: a if a > 1.95 else None)(v.telemetry.position().relative_altitude_m), 15.0)
     assert alt is not None, f"take-off stalled at {v.telemetry.position().relative_altitude_m:.2f} m"
-    assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.HOLD, 5.0)
-    assert v.telemetry.in_air()
+    assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.HOLD, 5.0), (
+        f"mode {v.telemetry.flight_mode()} 5 s after the take-off altitude, not HOLD")
+    assert v.telemetry.in_air(), v.telemetry.landed_state()
     # hold: 2 s at 2 m within a few centimetres
     samples = []
     t_end = time.monotonic() + 2.0
@@ -131,9 +141,10 @@ def test_arms_takes_off_to_2m_holds_lands_and_disarms(sitl):
         time.sleep(0.1)
     assert min(samples) > 1.95 and max(samples) < 2.05, (min(samples), max(samples))
     v.land_and_disarm()
-    assert not v.telemetry.in_air()
+    # EXTENDED_SYS_STATE (1 Hz) may say "on the ground" a moment after the HEARTBEAT said "disarmed"
+    assert wait_for(lambda: not v.telemetry.in_air(), 3.0), f"still in the air after disarming: {v.telemetry.landed_state()}"
     assert v.telemetry.position().relative_altitude_m == pytest.approx(0.0, abs=0.05)
-    assert any("Landing detected" in t for t in v.texts)
+    assert v.wait_text("Landing detected"), f"no STATUSTEXT 'Landing detected'; texts {v.texts}"
 
 
 def _offset(lat0, lon0, north_m, east_m):
@@ -151,12 +162,13 @@ def test_uploads_and_flies_a_3_waypoint_mission(sitl):
                                  is_fly_through=False, acceptance_radius_m=0.2, yaw_deg=float("nan")))
     v.mission.upload_mission(MissionPlan(items))
     down = v.mission.download_mission()
-    assert len(down.mission_items) == 3
+    assert len(down.mission_items) == 3, down.mission_items
     for it, (n, e, alt) in zip(down.mission_items, pts):
         lat, lon = _offset(home.latitude_deg, home.longitude_deg, n, e)
-        assert it.latitude_deg == pytest.approx(lat, abs=2e-7) and it.relative_altitude_m == pytest.approx(alt, abs=1e-3)
+        assert it.latitude_deg == pytest.approx(lat, abs=2e-7) and it.relative_altitude_m == pytest.approx(alt, abs=1e-3), (
+            it, (lat, lon, alt))
     v.action.arm()
-    assert wait_for(v.armed, 3.0)
+    assert wait_for(v.armed, 3.0), f"not armed within 3 s; texts {v.texts}"
     v.mission.start_mission()
     seen = set()
 
@@ -170,23 +182,26 @@ def test_uploads_and_flies_a_3_waypoint_mission(sitl):
     assert wait_for(progress, 60.0), f"mission not finished: {v.mission.mission_progress()}"
     assert seen == {0, 1, 2}, f"waypoints passed within 0.25 m: {sorted(seen)}"
     prog = v.mission.mission_progress()
-    assert prog.current == prog.total == 3
+    assert prog.current == prog.total == 3, prog
     p = v.ned()
-    assert math.dist((p.north_m, p.east_m, -p.down_m), pts[-1]) < 0.25
+    assert math.dist((p.north_m, p.east_m, -p.down_m), pts[-1]) < 0.25, (p, pts[-1])
     v.land_and_disarm()
 
 
 def test_flies_offboard_setpoints_and_falls_back_to_hold(sitl):
     v, _, _ = sitl
     v.action.arm()
-    assert wait_for(v.armed, 3.0)
+    assert wait_for(v.armed, 3.0), f"not armed within 3 s; texts {v.texts}"
     v.action.takeoff()
-    assert wait_for(lambda: v.telemetry.position().relative_altitude_m > 1.9, 15.0)
-    assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.HOLD, 5.0)
+    assert wait_for(lambda: v.telemetry.position().relative_altitude_m > 1.9, 15.0), (
+        f"take-off stalled at {v.telemetry.position().relative_altitude_m:.2f} m")
+    assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.HOLD, 5.0), (
+        f"mode {v.telemetry.flight_mode()} 5 s after the take-off altitude, not HOLD")
     target = PositionNedYaw(1.0, -0.5, -2.0, 30.0)
     v.offboard.set_position_ned(target)
     v.offboard.start()
-    assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.OFFBOARD, 3.0)
+    assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.OFFBOARD, 3.0), (
+        f"mode {v.telemetry.flight_mode()} 3 s after offboard start, not OFFBOARD; texts {v.texts}")
 
     def at_target():
         v.offboard.set_position_ned(target)  # keep streaming, as an offboard client must
@@ -201,15 +216,16 @@ def test_flies_offboard_setpoints_and_falls_back_to_hold(sitl):
         v.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.5, 0.0, 30.0))
         time.sleep(0.05)
     p1 = v.ned()
-    assert p1.east_m - p0.east_m == pytest.approx(1.0, abs=0.3)
+    assert p1.east_m - p0.east_m == pytest.approx(1.0, abs=0.3), (p0, p1)
     v.offboard.stop()  # MAVSDK re-sends the last setpoint until stop(), which switches to hold
-    assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.HOLD, 3.0)
+    assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.HOLD, 3.0), (
+        f"mode {v.telemetry.flight_mode()} 3 s after offboard stop, not HOLD")
     # Raw MAVLink client whose setpoints stop: after COM_OF_LOSS_T (1 s) the vehicle holds and says so.
     from pymavlink import mavutil
 
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{v.raw_port}", source_system=254, source_component=191)
     try:
-        assert m.wait_heartbeat(timeout=5)
+        assert m.wait_heartbeat(timeout=5), f"no HEARTBEAT on udpin:127.0.0.1:{v.raw_port} within 5 s"
         mask = sum(getattr(mavutil.mavlink, f"POSITION_TARGET_TYPEMASK_{a}_IGNORE")  # position only
                    for a in ("VX", "VY", "VZ", "AX", "AY", "AZ", "YAW", "YAW_RATE"))
         def sp():
@@ -221,7 +237,7 @@ def test_flies_offboard_setpoints_and_falls_back_to_hold(sitl):
         m.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0,
                                 mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0, 0, 0, 0, 0)
         ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
-        assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED
+        assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED, f"DO_SET_MODE offboard: {ack}"
         t_end = time.monotonic() + 1.0
         while time.monotonic() < t_end:
             sp()
@@ -234,9 +250,10 @@ def test_flies_offboard_setpoints_and_falls_back_to_hold(sitl):
                 text = time.monotonic() - t_stop
         assert text is not None, "no STATUSTEXT about the lost setpoints"
         assert 0.9 <= text <= 1.6, f"fallback after {text:.2f} s (COM_OF_LOSS_T 1 s)"
-        assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.HOLD, 3.0)
+        assert wait_for(lambda: v.telemetry.flight_mode() == FlightMode.HOLD, 3.0), (
+            f"mode {v.telemetry.flight_mode()} 3 s after the setpoints stopped, not HOLD")
         p = v.ned()
-        assert math.dist((p.north_m, p.east_m, p.down_m), (0.0, 0.0, -2.0)) < 0.1
+        assert math.dist((p.north_m, p.east_m, p.down_m), (0.0, 0.0, -2.0)) < 0.1, p
     finally:
         m.close()
     v.land_and_disarm()
