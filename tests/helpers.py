@@ -18,7 +18,7 @@ from uam_sitl.launch import free_port
 
 __all__ = [
     "REPO", "VEHICLE_YAML", "HOP", "hop", "write_hover_mission", "free_port", "free_udp_port", "us", "wait_for",
-    "until", "snapshot", "recv", "command", "fc_summary", "flood", "idle_sitl", "wait_for_vehicle",
+    "until", "snapshot", "landing_overlay", "recv", "command", "fc_summary", "flood", "idle_sitl", "wait_for_vehicle",
 ]
 
 REPO = Path(__file__).resolve().parents[1]
@@ -100,6 +100,17 @@ def snapshot(**kw):
 # ----------------------------------------------------------------------------------
 # A ground station on a pymavlink connection (mavutil), against the idle SITL vehicle
 # ----------------------------------------------------------------------------------
+def landing_overlay(out_dir: Path, **commander) -> list[str]:
+    """``uam-sitl`` arguments for a controller overlay (written into ``out_dir``) that lands
+    at 1 m/s and disarms 0.5 s after touching down, where the defaults take 0.5 m/s and 2 s,
+    with ``commander``'s other keys: the real-time ground-station flights check that the
+    vehicle lands and disarms, and at the defaults each landing costs them seconds of waiting."""
+    path = Path(out_dir) / "landing_overlay.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({"commander": {"land_speed": 1.0, "disarm_land": 0.5, **commander}}))
+    return ["--controller-overlay", str(path)]
+
+
 def recv(m, kind, timeout, cond=lambda msg: True):
     """The next ``kind`` message on pymavlink connection ``m`` satisfying ``cond``, or None."""
     t_end = time.monotonic() + timeout

@@ -22,7 +22,7 @@ from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
 
 import helpers  # noqa: E402
-from helpers import fc_summary, free_udp_port, idle_sitl  # noqa: E402
+from helpers import fc_summary, free_udp_port, idle_sitl, landing_overlay  # noqa: E402
 
 pytestmark = pytest.mark.wallclock  # MAVSDK flies the real-time SITL vehicle over loopback UDP
 
@@ -69,7 +69,7 @@ def sitl(tmp_path_factory):
     out = tmp_path_factory.mktemp("mavsdk_sitl")
     port, raw_port = free_udp_port(), free_udp_port()
     urls = [f"udp://127.0.0.1:{port}?bind=127.0.0.1:0", f"udp://127.0.0.1:{raw_port}?bind=127.0.0.1:0"]
-    with idle_sitl(out, urls) as proc:
+    with idle_sitl(out, urls, landing_overlay(out)) as proc:
         sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:
             assert sdk.add_any_connection(f"udpin://127.0.0.1:{port}") == ConnectionResult.SUCCESS
@@ -110,12 +110,12 @@ def test_reads_and_sets_parameters(sitl):
     assert v.param.get_param_float("MIS_TAKEOFF_ALT") == pytest.approx(2.5)
     v.action.set_takeoff_altitude(2.0)  # MAVSDK sets MIS_TAKEOFF_ALT
     assert v.action.get_takeoff_altitude() == pytest.approx(2.0)
-    v.param.set_param_float("MPC_LAND_SPEED", 0.6)
-    assert v.param.get_param_float("MPC_LAND_SPEED") == pytest.approx(0.6)
+    v.param.set_param_float("MPC_LAND_SPEED", 1.2)  # the landing overlay's 1.0 (0.5 by default) changed
+    assert v.param.get_param_float("MPC_LAND_SPEED") == pytest.approx(1.2)
     # Out of range: refused, the old value echoed (MAVSDK then reports an error).
     with pytest.raises(Exception):
         v.param.set_param_float("MPC_LAND_SPEED", 50.0)
-    assert v.param.get_param_float("MPC_LAND_SPEED") == pytest.approx(0.6)
+    assert v.param.get_param_float("MPC_LAND_SPEED") == pytest.approx(1.2)
     assert v.wait_text("refused"), f"no STATUSTEXT saying why the parameter was refused; texts {v.texts}"
     allp = v.param.get_all_params()
     names = {p.name for p in allp.float_params} | {p.name for p in allp.int_params}
@@ -154,7 +154,7 @@ def _offset(lat0, lon0, north_m, east_m):
 def test_uploads_and_flies_a_3_waypoint_mission(sitl):
     v, _, _ = sitl
     home = v.telemetry.home()
-    pts = [(2.0, 0.0, 2.0), (2.0, 2.0, 3.0), (0.0, 0.0, 2.0)]
+    pts = [(1.0, 0.0, 2.0), (1.0, 1.0, 2.5), (0.0, 0.0, 2.0)]  # (north, east, altitude) m, 1 m or more apart
     items = []
     for n, e, alt in pts:
         lat, lon = _offset(home.latitude_deg, home.longitude_deg, n, e)

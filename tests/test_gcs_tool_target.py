@@ -9,7 +9,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from helpers import command, fc_summary, free_udp_port, idle_sitl, recv
+from helpers import command, fc_summary, free_udp_port, idle_sitl, landing_overlay, recv
 
 pytestmark = pytest.mark.wallclock  # a real-time SITL vehicle flown from a ground station over loopback UDP
 
@@ -36,7 +36,7 @@ def _arm_values(m, timeout=3.0) -> dict:
 
 def test_tool_target_command_moves_the_end_effector_and_telemetry_shows_it(tmp_path):
     port = free_udp_port()
-    with idle_sitl(tmp_path, [f"udp://127.0.0.1:{port}?bind=127.0.0.1:0"]):
+    with idle_sitl(tmp_path, [f"udp://127.0.0.1:{port}?bind=127.0.0.1:0"], landing_overlay(tmp_path)):
         m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
         try:
             assert m.wait_heartbeat(timeout=30)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 from pymavlink import mavutil
 
-from helpers import REPO, command, fc_summary, free_udp_port, idle_sitl, recv
+from helpers import REPO, command, fc_summary, free_udp_port, idle_sitl, landing_overlay, recv
 
 pytestmark = pytest.mark.wallclock  # a real-time SITL vehicle flown from a ground station over loopback UDP
 
@@ -17,7 +17,8 @@ MAV = mavutil.mavlink
 def test_yaml_mission_waits_then_flies_when_started_from_the_ground_station(tmp_path):
     port = free_udp_port()
     mission = REPO / "config" / "missions" / "mission1.yaml"
-    with idle_sitl(tmp_path, [f"udp://127.0.0.1:{port}?bind=127.0.0.1:0"], mission=mission):
+    with idle_sitl(tmp_path, [f"udp://127.0.0.1:{port}?bind=127.0.0.1:0"], landing_overlay(tmp_path, rtl_alt=1.5),
+                   mission=mission):  # RTL climbs to 1.5 m (3 m by default), then lands
         m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
         try:
             assert m.wait_heartbeat(timeout=30)

@@ -26,7 +26,10 @@ from uam_fc.onboard import EXIT_OK, Onboard, OnboardOptions
 from uam_sitl.plant_process import PlantProcess
 from uam_sitl.world import load_world
 
-from helpers import HOP, free_port
+from helpers import free_port, hop
+
+# Take-off and a 1 s hold: a 4 s mission ending at 1 m.
+HOP = hop(1.0)
 
 TARGET = np.array([0.0, 0.0, -1.0])
 
