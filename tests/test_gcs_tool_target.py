@@ -39,32 +39,39 @@ def test_tool_target_command_moves_the_end_effector_and_telemetry_shows_it(tmp_p
     with idle_sitl(tmp_path, [f"udp://127.0.0.1:{port}?bind=127.0.0.1:0"], landing_overlay(tmp_path)):
         m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
         try:
-            assert m.wait_heartbeat(timeout=30)
-            assert recv(m, "SYS_STATUS", 15.0,
-                         lambda s: s.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK) is not None
+            assert m.wait_heartbeat(timeout=30), f"no HEARTBEAT from the vehicle on udpin:127.0.0.1:{port} in 30 s"
+            st = recv(m, "SYS_STATUS", 15.0, lambda s: s.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
+            assert st is not None, f"not armable within 15 s: last SYS_STATUS {m.messages.get('SYS_STATUS')}"
             hang = _arm_values(m)
             assert set(hang) == {"ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT", "YAW_HR", "GUARD"}, hang
             # bad arguments: refused at once, never silence
-            assert command(m, TOOL, 2, 0, 0, 0, 0.2, 0.0, 0.25).result == MAV.MAV_RESULT_DENIED
-            assert command(m, TOOL, 0, 0, 0, 0, 0.2, 0.0, math.nan).result == MAV.MAV_RESULT_DENIED
-            assert command(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
-            assert command(m, MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
-                            488.0 + 1.5).result == MAV.MAV_RESULT_ACCEPTED
-            assert recv(m, "LOCAL_POSITION_NED", 15.0, lambda p: p.z < -1.45) is not None
+            for bad in ((2, 0, 0, 0, 0.2, 0.0, 0.25), (0, 0, 0, 0, 0.2, 0.0, math.nan)):
+                ack = command(m, TOOL, *bad)
+                assert ack is not None and ack.result == MAV.MAV_RESULT_DENIED, (bad, ack)
+            ack = command(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
+            ack = command(m, MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 488.0 + 1.5)
+            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
+            up = recv(m, "LOCAL_POSITION_NED", 15.0, lambda p: p.z < -1.45)
+            assert up is not None, f"take-off to 1.5 m stalled: {m.messages.get('LOCAL_POSITION_NED')}"
             # reach 0.2 m forward of the CoM (as mission 1's arm move), body frame, 0.15 m/s
             ack = command(m, TOOL, 0, 0.15, 0, 0, 0.2, 0.0, 0.25)
             assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED
             time.sleep(3.5)  # 1.875 d / v = 2.0 s of min-jerk move, then settling
             reach = _arm_values(m)
             pos = recv(m, "LOCAL_POSITION_NED", 2.0)  # read right after: the same moment within 0.1 s
+            assert pos is not None and {"EE_N", "EE_D"} <= set(reach), (reach, pos)
             # the end effector is 0.2 m ahead of the vehicle (yaw 0: north) and 0.25 m below its CoM
             assert abs(reach["EE_N"] - pos.x - 0.2) < 0.02, (reach, pos)
             assert abs(reach["EE_D"] - pos.z - 0.25) < 0.02, (reach, pos)
-            assert abs(reach["ARM_Q2"] - hang["ARM_Q2"]) > 0.3 or abs(reach["ARM_Q3"] - hang["ARM_Q3"]) > 0.3
-            assert abs(reach["F_CONTACT"]) < 0.5  # nothing touched
-            assert command(m, MAV.MAV_CMD_NAV_LAND).result == MAV.MAV_RESULT_ACCEPTED
-            assert recv(m, "HEARTBEAT", 30.0, lambda h: h.get_srcSystem() == 1
-                         and not h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED) is not None
+            assert abs(reach["ARM_Q2"] - hang["ARM_Q2"]) > 0.3 or abs(reach["ARM_Q3"] - hang["ARM_Q3"]) > 0.3, (hang, reach)
+            assert abs(reach["F_CONTACT"]) < 0.5, reach  # nothing touched
+            ack = command(m, MAV.MAV_CMD_NAV_LAND)
+            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
+            down = recv(m, "HEARTBEAT", 30.0, lambda h: h.get_srcSystem() == 1
+                        and not h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+            assert down is not None, f"not landed and disarmed in 30 s: {m.messages.get('LOCAL_POSITION_NED')}"
         finally:
             m.close()
-    assert fc_summary(tmp_path)["exit_code"] == 0
+    s = fc_summary(tmp_path)
+    assert s["exit_code"] == 0, s["reason"]
