@@ -273,11 +273,11 @@ def test_contact_quick_rejection_changes_nothing(vehicle):
         contact_planes=(ContactPlane(point_ned=(0.1, 0.0, -1.3), normal_ned=(0.0, 0.0, -1.0), size=(0.4, 0.4), thickness=0.05),),
     )
     quick, full = Plant(vehicle, world, seed=5), Plant(vehicle, world, seed=5)
-    full._environment._tool_may_touch = lambda x: True  # always run the tool kinematics and the contact loop
+    full.environment.tool_may_touch = lambda x: True  # always run the tool kinematics and the contact loop
     cmd = ActuatorCommand(0.0, np.full(4, 0.45), True)
     skipped = touched = 0
     for k in range(900):
-        skipped += not quick._environment._tool_may_touch(quick._xl)
+        skipped += not quick.environment.tool_may_touch(list(quick.state_tuple()))
         quick.step(cmd)
         full.step(cmd)
         assert np.array_equal(quick.state, full.state), k
@@ -325,9 +325,9 @@ def test_block_drawn_sensor_noise_equals_one_draw_per_sample():
 # The in-process loop
 # ----------------------------------------------------------------------------------
 def test_in_process_loop_is_deterministic_and_keeps_its_log_columns(tmp_path):
-    from pathlib import Path
+    from helpers import REPO
 
-    mission = Path(__file__).resolve().parents[1] / "config" / "missions" / "mission1.yaml"
+    mission = REPO / "config" / "missions" / "mission1.yaml"
     runs = [
         run_mission(mission, RunOptions(out_dir=tmp_path / f"run{i}", progress=False, write_figures=False, max_time_s=1.5))
         for i in range(2)

@@ -27,7 +27,7 @@ from uam_sitl.plant import Plant  # noqa: E402
 from uam_sitl.runner import RunOptions, run_mission  # noqa: E402
 from uam_sitl.world import ContactPlane, Ground, World  # noqa: E402
 
-from conftest import REPO_ROOT, write_hover_mission  # noqa: E402
+from helpers import REPO, write_hover_mission  # noqa: E402
 from test_metrics_truth import DOC, PLAN, WORLD, _kinds, _log, _metrics  # noqa: E402
 
 # A vehicle hovering at 1 m; a compliant plane 0.3 m under the hanging tool rises 0.4 m into
@@ -37,6 +37,10 @@ from test_metrics_truth import DOC, PLAN, WORLD, _kinds, _log, _metrics  # noqa:
 SPIKE_PLANE = {"point": [0.0, 0.0, -0.3], "normal": [0.0, 0.0, -1.0], "stiffness": 100.0, "damping": 0.0,
                "friction": 0.0, "changes": [{"t_s": 0.1055, "offset": 0.4}, {"t_s": 0.1085, "offset": 0.0}]}
 SPIKE_STEPS = (0.106, 0.107, 0.108)
+
+
+#: Over real MAVLink/TCP and Zenoh between uam-sitl's processes: a wall-clock test.
+MAVLINK = pytest.param("mavlink", marks=pytest.mark.wallclock)
 
 
 @pytest.fixture(scope="module")
@@ -52,12 +56,12 @@ def _fly(mission, out, transport: str, engine: str, *extra: str) -> tuple[dict, 
         return res.metrics, res.log
     res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--engine",
                           engine, "--out", str(out), "--no-figures", "--quiet", "--no-gcs", *extra],
-                         capture_output=True, text=True, timeout=120, cwd=REPO_ROOT)
+                         capture_output=True, text=True, timeout=120, cwd=REPO)
     assert res.returncode in (0, 1), res.stdout + res.stderr  # 1: the run failed (it does, by the spike)
     return json.loads((out / "metrics.json").read_text()), dict(np.load(out / "log.npz"))
 
 
-@pytest.mark.parametrize("transport", ["inproc", "mavlink"])
+@pytest.mark.parametrize("transport", ["inproc", MAVLINK])
 @pytest.mark.parametrize("engine", ["mujoco", "rk4"])
 def test_a_three_step_spike_between_two_rows_is_seen(spike_mission, tmp_path, transport, engine):
     m, log = _fly(spike_mission, tmp_path, transport, engine)
@@ -79,7 +83,7 @@ def test_a_three_step_spike_between_two_rows_is_seen(spike_mission, tmp_path, tr
     assert len(fl) == 1 and fl[0]["t_s"] == pytest.approx(SPIKE_STEPS[-1], abs=1e-9)
 
 
-@pytest.mark.parametrize("transport", ["inproc", "mavlink"])
+@pytest.mark.parametrize("transport", ["inproc", MAVLINK])
 def test_log_rate_every_physics_step(spike_mission, tmp_path, transport):
     m, log = _fly(spike_mission, tmp_path, transport, "mujoco", "--log-rate", "1000")
     t, f = log["t"], log["contact_force_n"]
@@ -303,7 +307,7 @@ world:
 
 def test_a_table_lower_than_commanded_fails_the_run(tmp_path):
     path = tmp_path / "low.yaml"
-    path.write_text(TABLE_LOW.format(vehicle=REPO_ROOT / "config" / "vehicle.yaml"))
+    path.write_text(TABLE_LOW.format(vehicle=REPO / "config" / "vehicle.yaml"))
     res = run_mission(path, RunOptions(out_dir=tmp_path / "out", progress=False, write_figures=False, write_log=False))
     m = res.metrics
     kinds = [f["kind"] for f in m["failures"]]

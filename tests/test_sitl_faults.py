@@ -9,16 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import socket
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from uam_fc.config import load_vehicle
-from uam_fc.control.params import load_controller
 from uam_fc.hal import faults
 from uam_fc.hal.faults import FaultLinkStats, FaultSpec, FaultyArmLink, FaultyVehicleLink, wrap_faults
 from uam_fc.hal.base import ArmLink, VehicleLink
@@ -30,35 +26,12 @@ from uam_fc.onboard import EXIT_OK, Onboard, OnboardOptions
 from uam_sitl.plant_process import PlantProcess
 from uam_sitl.world import load_world
 
-REPO = Path(__file__).resolve().parents[1]
+from helpers import free_port, hop
 
-HOP = """
-mission:
-  name: hop
-  start: ground
-  steps:
-    - {type: takeoff, altitude: 1.0, duration: 3.0}
-    - {type: hold, duration: 2.0}
-world:
-  seed: 3
-"""
+# Take-off and a 1 s hold: a 4 s mission ending at 1 m.
+HOP = hop(1.0)
+
 TARGET = np.array([0.0, 0.0, -1.0])
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(scope="module")
-def vp():
-    return load_vehicle(REPO / "config" / "vehicle.yaml")
-
-
-@pytest.fixture(scope="module")
-def cp():
-    return load_controller(None)
 
 
 # ----------------------------------------------------------------------------------
@@ -209,6 +182,7 @@ def assert_mission_ok(result, pres, proc):
 FAULTS = "fault_drop=0.05&fault_delay_ms=3&fault_delay_share=0.1"
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("transport", ["inproc", "mavlink"])
 def test_mission_completes_with_drops_and_delays_on_both_links(vp, cp, tmp_path, transport):
     result, pres, proc = fly(vp, cp, tmp_path, transport=transport,
@@ -226,6 +200,7 @@ def test_mission_completes_with_drops_and_delays_on_both_links(vp, cp, tmp_path,
     assert s["links"]["arm"]["fault_dropped_tx"] == result.arm_link.fault_dropped_tx
 
 
+@pytest.mark.wallclock
 def test_mission_completes_with_garbage_at_1khz_on_both_links(vp, cp, tmp_path):
     g = "fault_garbage_hz=1000&fault_drop=0.02"
     result, pres, proc = fly(vp, cp, tmp_path, transport="mavlink",
