@@ -89,8 +89,6 @@ def _install(venv: Path, constraints: Path | None) -> Path:
 
 def ensure_venv() -> Path:
     """``.venv`` as the lock names it, (re)built from scratch when it is missing or stale."""
-    if sys.version_info < (3, 11):
-        sys.exit("uam-fc needs Python >= 3.11")
     if not LOCK.exists():
         sys.exit(f"dev.py: {LOCK.name} is missing; `python3 dev.py lock` writes it")
     py, stamp, want = VENV / "bin" / "python", VENV / STAMP_NAME, _stamp()
@@ -104,10 +102,8 @@ def ensure_venv() -> Path:
 
 
 def _freeze(py: Path) -> list[str]:
-    out = subprocess.check_output([str(py), "-m", "pip", "freeze", "--all", "--exclude-editable"],
-                                  cwd=ROOT, text=True)
-    return sorted((ln.strip() for ln in out.splitlines() if ln.strip() and not ln.startswith("#")),
-                  key=str.lower)
+    out = subprocess.check_output([str(py), "-m", "pip", "freeze", "--all", "--exclude-editable"], cwd=ROOT, text=True)
+    return sorted((ln.strip() for ln in out.splitlines() if ln.strip() and not ln.startswith("#")), key=str.lower)
 
 
 def write_lock() -> int:
@@ -129,8 +125,11 @@ def write_lock() -> int:
     ]
     LOCK.write_text("\n".join(header + pins) + "\n")
     added = sorted(set(pins) - old, key=str.lower)
-    print(f"dev.py: wrote {LOCK.name}: {len(pins)} packages, {len(added)} new or changed"
-          + (": " + ", ".join(added) if added else ""), flush=True)
+    print(
+        f"dev.py: wrote {LOCK.name}: {len(pins)} packages, {len(added)} new or changed"
+        + (": " + ", ".join(added) if added else ""),
+        flush=True,
+    )
     return 0
 
 
@@ -154,7 +153,9 @@ def _split_test_args(args: list[str]) -> tuple[str | None, list[str], list[str],
         elif a in ("-n", "--numprocesses"):
             rest += [a, next(it, "")]
             workers = True
-        elif a.startswith("--numprocesses=") or (a.startswith("-n") and a[2:].isdigit()) or a in ("-nauto", "-nlogical"):
+        elif (
+            a.startswith("--numprocesses=") or (a.startswith("-n") and a[2:].isdigit()) or a in ("-nauto", "-nlogical")
+        ):
             rest.append(a)
             workers = True
         else:
@@ -199,8 +200,10 @@ def run_tests(py: Path, args: list[str], env: dict) -> int:
             if rc in PYTEST_STOP:
                 break
     words = {0: "passed", 1: "failed", 2: "interrupted", 3: "internal error", 4: "usage error", 5: "no test selected"}
-    print("dev.py test: " + ", ".join(f"phase {k} {words.get(rc, f'exit {rc}')}" for k, rc in enumerate(codes, 1)),
-          flush=True)
+    print(
+        "dev.py test: " + ", ".join(f"phase {k} {words.get(rc, f'exit {rc}')}" for k, rc in enumerate(codes, 1)),
+        flush=True,
+    )
     if report and len(codes) == len(phases) and all(totals):
         total = {k: sum(t[k] for t in totals) for k in ("passed", "failed", "skipped")}
         print(f"total: {total['passed']} passed, {total['failed']} failed, {total['skipped']} skipped", flush=True)
@@ -235,8 +238,9 @@ def main(argv: list[str]) -> int:
             print(f"== {script.name}", flush=True)
             rc |= subprocess.call([str(py), str(script), *rest], cwd=ROOT, env=env)
         return rc
-    return subprocess.call([str(VENV / "bin" / "uam-sitl"), *(rest or ["config/missions/mission1.yaml"])],
-                           cwd=ROOT, env=env)
+    return subprocess.call(
+        [str(VENV / "bin" / "uam-sitl"), *(rest or ["config/missions/mission1.yaml"])], cwd=ROOT, env=env
+    )
 
 
 if __name__ == "__main__":

@@ -29,10 +29,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "sitl"))
 
-from calibration import calibration_us  # noqa: E402
 from uam_sitl import extremes as X  # noqa: E402
 from uam_sitl import plant as plant_mod  # noqa: E402
 from uam_sitl import runner  # noqa: E402
+
+from calibration import calibration_us  # noqa: E402
 
 TARGET_US = 3.0
 MISSIONS = ("mission1", "mission2")
@@ -44,8 +45,10 @@ def _fly(mission: str, extremes: bool, out: Path) -> tuple[float, int]:
     runner.Plant = functools.partial(plant_cls, extremes=extremes)
     try:
         t0 = time.perf_counter()
-        res = runner.run_mission(ROOT / "config" / "missions" / f"{mission}.yaml",
-                                 runner.RunOptions(out_dir=out, progress=False, write_figures=False, write_log=False))
+        res = runner.run_mission(
+            ROOT / "config" / "missions" / f"{mission}.yaml",
+            runner.RunOptions(out_dir=out, progress=False, write_figures=False, write_log=False),
+        )
         wall = time.perf_counter() - t0
     finally:
         runner.Plant = plant_cls
@@ -57,7 +60,7 @@ def _direct(mission: str, out: Path, repeats: int = 5) -> tuple[float, float]:
     step's inputs are recorded, then replayed through a fresh ``StepExtremes`` (best of
     ``repeats``); the plant step's cost is the flight's wall time per step without extremes."""
     calls = []
-    obs, fin, init = X.StepExtremes.observe, X.StepExtremes.check_finite, X.StepExtremes.__init__
+    obs, _fin, init = X.StepExtremes.observe, X.StepExtremes.check_finite, X.StepExtremes.__init__
     made = []
 
     def record_init(self, *a, **k):
@@ -109,10 +112,12 @@ def main() -> int:
                 base.append(per[False])
             d = statistics.median(diffs)
             verdict = "PASS" if direct <= TARGET_US else "MISS"
-            print(f"{mission}: extremes {direct:5.2f} us/step (target <= {TARGET_US:g}: {verdict}; "
-                  f"{100 * direct / step_us:.1f} % of the {step_us:.1f} us a step costs in that flight); whole run "
-                  f"{statistics.median(base):6.1f} us/step without, {d:+5.2f} us/step with "
-                  f"(ratio {statistics.median(ratios):.3f}, {args.pairs} pairs)")
+            print(
+                f"{mission}: extremes {direct:5.2f} us/step (target <= {TARGET_US:g}: {verdict}; "
+                f"{100 * direct / step_us:.1f} % of the {step_us:.1f} us a step costs in that flight); whole run "
+                f"{statistics.median(base):6.1f} us/step without, {d:+5.2f} us/step with "
+                f"(ratio {statistics.median(ratios):.3f}, {args.pairs} pairs)"
+            )
     return 0
 
 

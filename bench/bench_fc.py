@@ -123,8 +123,10 @@ def tick_cost(sim_time_s: float, out_dir: Path) -> float:
     ns = np.array([s[0] for s in samples], dtype=float) - overhead
     slow = np.array([s[1] for s in samples], dtype=bool)
     us = ns / 1000.0
-    print(f"FlightController.update in the closed loop (mission 1, first {sim_time_s:g} s; "
-          f"timer overhead {overhead / 1000.0:.2f} us subtracted), us:")
+    print(
+        f"FlightController.update in the closed loop (mission 1, first {sim_time_s:g} s; "
+        f"timer overhead {overhead / 1000.0:.2f} us subtracted), us:"
+    )
     print(f"  all ticks              {_stats(us)}")
     print(f"  inner loop only        {_stats(us[~slow])}")
     print(f"  with outer/arm loops   {_stats(us[slow])}")
@@ -137,7 +139,9 @@ def tick_cost(sim_time_s: float, out_dir: Path) -> float:
 def mission_rtf(name: str, runs: int, out_dir: Path) -> float:
     rtfs = []
     for _ in range(runs):
-        res = runner.run_mission(MISSIONS[name], runner.RunOptions(out_dir=out_dir, progress=False, write_figures=False))
+        res = runner.run_mission(
+            MISSIONS[name], runner.RunOptions(out_dir=out_dir, progress=False, write_figures=False)
+        )
         rtfs.append(float(res.metrics["real_time_factor"]))
     rtf = statistics.median(rtfs)
     verdict = "PASS" if rtf >= RTF_TARGET else "MISS"
@@ -148,7 +152,9 @@ def mission_rtf(name: str, runs: int, out_dir: Path) -> float:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sim-time", type=float, default=10.0, help="simulated seconds of mission 1 for the tick timing")
+    parser.add_argument(
+        "--sim-time", type=float, default=10.0, help="simulated seconds of mission 1 for the tick timing"
+    )
     parser.add_argument("--runs", type=int, default=3, help="runs per mission for the real-time factor")
     parser.add_argument("--no-missions", action="store_true", help="only the tick timing")
     args = parser.parse_args(argv)

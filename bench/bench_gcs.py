@@ -67,8 +67,10 @@ def run_once(seconds: float, flood_hz: float, seed: int, tmp: Path, gcs_config: 
         with idle_sitl(tmp, [f"udp://127.0.0.1:{sock.getsockname()[1]}?bind=127.0.0.1:0"], extra) as proc:
             vehicle = wait_for_vehicle(sock, proc, 60.0)
             if vehicle is None:
-                print(f"  no telemetry from the idle vehicle (uam-sitl exit {proc.poll()}): "
-                      f"{(tmp / 'sitl_console.txt').read_text(errors='replace')[-600:]}")
+                print(
+                    f"  no telemetry from the idle vehicle (uam-sitl exit {proc.poll()}): "
+                    f"{(tmp / 'sitl_console.txt').read_text(errors='replace')[-600:]}"
+                )
                 return None
             sent = flood(sock, vehicle, frames, flood_hz, seconds, count)
             alive = proc.poll() is None
@@ -100,9 +102,22 @@ def metrics(fs: dict) -> dict:
         "telemetry_per_s": fs["_telemetry"]["all"],
         "heartbeat_per_s": fs["_telemetry"]["HEARTBEAT"],
         "attitude_per_s": fs["_telemetry"]["ATTITUDE"],
-        **{f"gcs.{k}": float(g.get(k, 0)) for k in ("rx_datagrams", "rx_frames", "rx_bad", "rx_ignored", "rx_invalid",
-                                                      "rx_dropped_rate", "param_refused", "offboard_rejected",
-                                                      "tx_frames", "tx_encode_errors", "thread_errors")},
+        **{
+            f"gcs.{k}": float(g.get(k, 0))
+            for k in (
+                "rx_datagrams",
+                "rx_frames",
+                "rx_bad",
+                "rx_ignored",
+                "rx_invalid",
+                "rx_dropped_rate",
+                "param_refused",
+                "offboard_rejected",
+                "tx_frames",
+                "tx_encode_errors",
+                "thread_errors",
+            )
+        },
         "exit_code": fs.get("exit_code"),
     }
 
@@ -159,15 +174,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=1, help="runs of each scenario (medians)")
     ap.add_argument("--seed", type=int, default=1, help="fuzzer seed (run k uses seed + k)")
     ap.add_argument("--quick", action="store_true", help="8 s runs")
-    ap.add_argument("--gcs-config", type=Path, default=None,
-                    help="GCS link YAML for the vehicle (e.g. another max_rx_frames_per_s); default config/gcs.yaml")
+    ap.add_argument(
+        "--gcs-config",
+        type=Path,
+        default=None,
+        help="GCS link YAML for the vehicle (e.g. another max_rx_frames_per_s); default config/gcs.yaml",
+    )
     args, unknown = ap.parse_known_args(argv)  # dev.py bench passes its arguments to every script
     if unknown:
         print(f"bench_gcs: ignoring unknown arguments {unknown}")
     seconds = 8.0 if args.quick else args.time
     print(f"calibration: 1000 float multiplications {calibration_us():.1f} us; {os.cpu_count()} cores")
-    print(f"idle real-time SITL, 500 Hz controller with its GCS link; {seconds:g} s measured per run, "
-          f"{max(1, args.runs)} run(s) per scenario, medians")
+    print(
+        f"idle real-time SITL, 500 Hz controller with its GCS link; {seconds:g} s measured per run, "
+        f"{max(1, args.runs)} run(s) per scenario, medians"
+    )
     quiet, flood = [], []
     try:
         for k in range(max(1, args.runs)):
@@ -178,9 +199,11 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 m = metrics(fs)
                 into.append(m)
-                print(f"  run {k + 1} {name}: uam-fc exit {fs.get('exit_code')} ({fs.get('reason')}), "
-                      f"{fs['ticks']} ticks, missed {(fs['timing']['scheduler'] or {}).get('missed_ticks')}, "
-                      f"sent {fs['_sent']} frames, vehicle alive at the end {fs['_alive']}")
+                print(
+                    f"  run {k + 1} {name}: uam-fc exit {fs.get('exit_code')} ({fs.get('reason')}), "
+                    f"{fs['ticks']} ticks, missed {(fs['timing']['scheduler'] or {}).get('missed_ticks')}, "
+                    f"sent {fs['_sent']} frames, vehicle alive at the end {fs['_alive']}"
+                )
         report(quiet, flood, args.rate)
     except Exception as exc:  # a report: say what failed, exit 0
         print(f"benchmark error: {type(exc).__name__}: {exc}")

@@ -49,8 +49,14 @@ def main() -> None:
     cases.append(("vio 30 Hz, 25 ms", vio, 30.0, 0.025))
     cases.append(("vio, no bias estimation", dataclasses.replace(vio, bias_estimation=False), 30.0, 0.025))
     cases.append(("vio, no delay compensation", dataclasses.replace(vio, delay_compensation=False), 30.0, 0.025))
-    cases.append(("vio, neither (the filter before issue 15)",
-                  dataclasses.replace(vio, delay_compensation=False, bias_estimation=False), 30.0, 0.025))
+    cases.append(
+        (
+            "vio, neither (the filter before issue 15)",
+            dataclasses.replace(vio, delay_compensation=False, bias_estimation=False),
+            30.0,
+            0.025,
+        )
+    )
     for name, p, hz, d in cases:
         pr, co = run(p, hz, d)
         print(f"{name:45s} predict {pr:6.2f} us   correct {co:6.2f} us  (median)")

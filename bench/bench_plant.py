@@ -32,7 +32,7 @@ def step_cost_us(engine: str, steps: int) -> tuple[float, float]:
         t0 = time.perf_counter_ns()
         plant.step(cmd if k % 2 == 0 else None, arm_cmd if k % 10 == 0 else None)
         times.append(time.perf_counter_ns() - t0)
-    t = np.array(times[steps // 10:]) * 1e-3
+    t = np.array(times[steps // 10 :]) * 1e-3
     return float(np.median(t)), float(np.percentile(t, 99))
 
 

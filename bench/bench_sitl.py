@@ -92,8 +92,13 @@ def _lockstep_run(spin_us: float | None) -> dict | str:
     spin = [] if spin_us is None else ["--lockstep-spin-us", f"{spin_us:g}"]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
-        p = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(MISSION1), "--no-figures", "--quiet",
-                            "--out", str(out), *spin], capture_output=True, text=True, timeout=1200, env=env())
+        p = subprocess.run(
+            [sys.executable, "-m", "uam_sitl.cli", str(MISSION1), "--no-figures", "--quiet", "--out", str(out), *spin],
+            capture_output=True,
+            text=True,
+            timeout=1200,
+            env=env(),
+        )
         if p.returncode != 0 or not (out / "metrics.json").exists():
             return f"uam-sitl failed (exit {p.returncode}): {p.stderr.strip()[-400:]}"
         m = json.loads((out / "metrics.json").read_text())
@@ -112,7 +117,7 @@ def bench_lockstep(runs: int, compare_spin_us: float | None) -> None:
     change in the machine's speed hits both alike."""
     configs = [None] + ([compare_spin_us] if compare_spin_us is not None else [])
     results: dict = {c: [] for c in configs}
-    for k in range(runs):
+    for _ in range(runs):
         for c in configs:
             r = _lockstep_run(c)
             results[c].append(r)
@@ -125,10 +130,12 @@ def bench_lockstep(runs: int, compare_spin_us: float | None) -> None:
                 print(f"  run {k + 1}: {r}")
                 continue
             m = r["m"]
-            print(f"  run {k + 1}: completed {m.get('completed')}, sim {m.get('sim_time_s'):.2f} s, loop wall "
-                  f"{m['wall_time_s']:.1f} s, command wall {m['launch_wall_time_s']:.1f} s, RTF {r['rtf']:.2f} "
-                  f"(end to end {r['e2e']:.2f}), FC {r['tps']:.0f} ticks/s wall, lockstep timeouts "
-                  f"{m.get('lockstep_timeouts')}, hold {m.get('hold_max_deviation_m')}")
+            print(
+                f"  run {k + 1}: completed {m.get('completed')}, sim {m.get('sim_time_s'):.2f} s, loop wall "
+                f"{m['wall_time_s']:.1f} s, command wall {m['launch_wall_time_s']:.1f} s, RTF {r['rtf']:.2f} "
+                f"(end to end {r['e2e']:.2f}), FC {r['tps']:.0f} ticks/s wall, lockstep timeouts "
+                f"{m.get('lockstep_timeouts')}, hold {m.get('hold_max_deviation_m')}"
+            )
         if not ok:
             line("real_time_factor (median)", "-", ">= 3", None)
             continue
@@ -144,10 +151,16 @@ def bench_lockstep(runs: int, compare_spin_us: float | None) -> None:
         b = [r for r in results[compare_spin_us] if isinstance(r, dict)]
         if a and b:
             ratio = statistics.median(r["rtf"] for r in a) / statistics.median(r["rtf"] for r in b)
-            same = all(x["m"].get(k) == y["m"].get(k) for x in a for y in b
-                       for k in ("hold_max_deviation_m", "pos_rms_error_m", "ee_rms_error_m", "torque_estimate_rmse_nm"))
-            print(f"  default / --lockstep-spin-us {compare_spin_us:g}: real-time factor x{ratio:.2f}; "
-                  f"flight metrics identical: {same}")
+            same = all(
+                x["m"].get(k) == y["m"].get(k)
+                for x in a
+                for y in b
+                for k in ("hold_max_deviation_m", "pos_rms_error_m", "ee_rms_error_m", "torque_estimate_rmse_nm")
+            )
+            print(
+                f"  default / --lockstep-spin-us {compare_spin_us:g}: real-time factor x{ratio:.2f}; "
+                f"flight metrics identical: {same}"
+            )
 
 
 # ------------------------------------------------------------------------ (b), (c)
@@ -156,9 +169,21 @@ def run_realtime(total_s: float, garbage_hz: float, tmp: Path, rt_priority: int 
     mission.write_text(RT_MISSION.format(hold=max(1.0, total_s - 3.0)))
     mav, zport = free_port(), free_port()
     vlink, alink = f"mavlink+tcp://127.0.0.1:{mav}", f"zenoh://127.0.0.1:{zport}"
-    plant_argv = [sys.executable, "-m", "uam_sitl.plant_process", "--mission", str(mission), "--realtime",
-                  "--vehicle-link", vlink, "--arm-link", alink, "--summary", str(tmp / "plant_summary.json"),
-                  "--quiet"]
+    plant_argv = [
+        sys.executable,
+        "-m",
+        "uam_sitl.plant_process",
+        "--mission",
+        str(mission),
+        "--realtime",
+        "--vehicle-link",
+        vlink,
+        "--arm-link",
+        alink,
+        "--summary",
+        str(tmp / "plant_summary.json"),
+        "--quiet",
+    ]
     if garbage_hz > 0.0:
         q = f"fault_garbage_hz={garbage_hz:g}"
         fc_v, fc_a = f"faults+{vlink}?{q}&fault_seed=1", f"faults+{alink}?{q}&fault_seed=2"
@@ -166,17 +191,29 @@ def run_realtime(total_s: float, garbage_hz: float, tmp: Path, rt_priority: int 
     else:
         fc_v, fc_a = vlink, alink
         fc_head = [sys.executable, "-m", "uam_fc.onboard"]
-    fc_argv = [*fc_head, "--mission", str(mission), "--realtime", "--vehicle-link", fc_v, "--arm-link", fc_a,
-               "--summary", str(tmp / "fc_summary.json")]
+    fc_argv = [
+        *fc_head,
+        "--mission",
+        str(mission),
+        "--realtime",
+        "--vehicle-link",
+        fc_v,
+        "--arm-link",
+        fc_a,
+        "--summary",
+        str(tmp / "fc_summary.json"),
+    ]
     if rt_priority is not None:
         fc_argv += ["--rt-priority", str(rt_priority)]
     procs = []
     try:
         with open(tmp / "plant.txt", "wb") as po, open(tmp / "fc.txt", "wb") as fo:
-            procs.append(subprocess.Popen(plant_argv, stdout=po, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                          env=env()))
-            procs.append(subprocess.Popen(fc_argv, stdout=fo, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                          env=env()))
+            procs.append(
+                subprocess.Popen(plant_argv, stdout=po, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env())
+            )
+            procs.append(
+                subprocess.Popen(fc_argv, stdout=fo, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env())
+            )
             rc_fc = procs[1].wait(timeout=total_s * 4 + 60)
             procs[0].wait(timeout=30)
     except subprocess.TimeoutExpired:
@@ -216,15 +253,20 @@ def report_realtime(title: str, fs: dict | None) -> None:
     lv, la = fs["links"]["vehicle"], fs["links"]["arm"]
     ps = fs.get("_plant", {})
     rt = ps.get("realtime") or {}
-    print(f"  uam-fc exit {fs['_exit']} ({fs['reason']}), {ticks} ticks, missed {sch.get('missed_ticks')}, "
-          f"busy p50/p99 {sch.get('busy_p50_s', 0) * 1e6:.0f}/{sch.get('busy_p99_s', 0) * 1e6:.0f} us, "
-          f"update p50 {t['fc_update_s']['p50_s'] * 1e6:.0f} us; plant skipped {rt.get('skipped_steps')} "
-          f"late {rt.get('late_steps')} steps, lateness p99 {(rt.get('lateness_p99_s') or 0) * 1e6:.0f} us")
+    print(
+        f"  uam-fc exit {fs['_exit']} ({fs['reason']}), {ticks} ticks, missed {sch.get('missed_ticks')}, "
+        f"busy p50/p99 {sch.get('busy_p50_s', 0) * 1e6:.0f}/{sch.get('busy_p99_s', 0) * 1e6:.0f} us, "
+        f"update p50 {t['fc_update_s']['p50_s'] * 1e6:.0f} us; plant skipped {rt.get('skipped_steps')} "
+        f"late {rt.get('late_steps')} steps, lateness p99 {(rt.get('lateness_p99_s') or 0) * 1e6:.0f} us"
+    )
     if lv.get("fault_garbage") or la.get("fault_garbage"):
-        print(f"  garbage injected: vehicle {lv.get('fault_garbage')} (malformed {lv['dropped_malformed']}, "
-              f"nonfinite {lv['dropped_nonfinite']}, invalid {lv['dropped_invalid']}, sysid {lv['dropped_wrong_sysid']}), "
-              f"arm {la.get('fault_garbage')} (malformed {la['dropped_malformed']}, nonfinite {la['dropped_nonfinite']}, "
-              f"version {la['dropped_wrong_version']}, size {la['dropped_wrong_size']})")
+        print(
+            f"  garbage injected: vehicle {lv.get('fault_garbage')} (malformed {lv['dropped_malformed']}, "
+            f"nonfinite {lv['dropped_nonfinite']}, invalid {lv['dropped_invalid']}, sysid "
+            f"{lv['dropped_wrong_sysid']}), "
+            f"arm {la.get('fault_garbage')} (malformed {la['dropped_malformed']}, nonfinite {la['dropped_nonfinite']}, "
+            f"version {la['dropped_wrong_version']}, size {la['dropped_wrong_size']})"
+        )
     line("overruns (> 1.5 periods), % of ticks", f"{over_pct:.3f} %", "<= 0.5 %", over_pct <= 0.5)
     line("wake lateness p99", f"{late99:.0f} us", "<= 300 us", late99 <= 300.0)
     line("state-to-actuator latency p50", f"{p50:.3f} ms", "<= 0.5 ms", p50 <= 0.5)
@@ -238,10 +280,18 @@ def main() -> int:
     ap.add_argument("--rt-time", type=float, default=10.0, help="length of each real-time run, s")
     ap.add_argument("--garbage-hz", type=float, default=1000.0)
     ap.add_argument("--skip-lockstep", action="store_true")
-    ap.add_argument("--compare-spin-us", type=float, default=0.0,
-                    help="also run (a) with --lockstep-spin-us US, interleaved (default 0: sleep at once; -1: skip)")
-    ap.add_argument("--rt-priority", type=int, default=50,
-                    help="also run (b) and (c) with uam-fc --rt-priority N (SCHED_FIFO; 0: skip)")
+    ap.add_argument(
+        "--compare-spin-us",
+        type=float,
+        default=0.0,
+        help="also run (a) with --lockstep-spin-us US, interleaved (default 0: sleep at once; -1: skip)",
+    )
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=50,
+        help="also run (b) and (c) with uam-fc --rt-priority N (SCHED_FIFO; 0: skip)",
+    )
     args = ap.parse_args()
     print(f"calibration: 1000 float multiplications {calibration_us():.1f} us; {os.cpu_count()} cores")
     try:
@@ -252,10 +302,14 @@ def main() -> int:
             how = "normal policy" if prio is None else f"uam-fc --rt-priority {prio} (SCHED_FIFO)"
             with tempfile.TemporaryDirectory() as tmp:
                 fs = run_realtime(args.rt_time, 0.0, Path(tmp), prio)
-            report_realtime(f"(b) real time, 500 Hz controller, {args.rt_time:g} s mission over MAVLink + Zenoh, {how}", fs)
+            report_realtime(
+                f"(b) real time, 500 Hz controller, {args.rt_time:g} s mission over MAVLink + Zenoh, {how}", fs
+            )
             with tempfile.TemporaryDirectory() as tmp:
                 fs = run_realtime(args.rt_time, args.garbage_hz, Path(tmp), prio)
-            report_realtime(f"(c) as (b) with garbage at {args.garbage_hz:g} frames/s into each controller link, {how}", fs)
+            report_realtime(
+                f"(c) as (b) with garbage at {args.garbage_hz:g} frames/s into each controller link, {how}", fs
+            )
     except Exception as exc:  # a report: say what failed, exit 0
         print(f"benchmark error: {type(exc).__name__}: {exc}")
     return 0

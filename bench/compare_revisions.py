@@ -51,10 +51,28 @@ def _env(checkout: Path) -> dict:
 
 def fly(checkout: Path, mission: str, transport: str, out: Path) -> dict:
     """Fly one shipped mission from ``checkout``; its metrics.json."""
-    cmd = [sys.executable, "-m", "uam_sitl.cli", str(checkout / "config" / "missions" / f"{mission}.yaml"),
-           "--transport", transport, "--out", str(out), "--no-figures", "--quiet", "--no-gcs"]
-    subprocess.run(cmd, cwd=checkout, env=_env(checkout), check=False, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL, timeout=600)
+    cmd = [
+        sys.executable,
+        "-m",
+        "uam_sitl.cli",
+        str(checkout / "config" / "missions" / f"{mission}.yaml"),
+        "--transport",
+        transport,
+        "--out",
+        str(out),
+        "--no-figures",
+        "--quiet",
+        "--no-gcs",
+    ]
+    subprocess.run(
+        cmd,
+        cwd=checkout,
+        env=_env(checkout),
+        check=False,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        timeout=600,
+    )
     return json.loads((out / "metrics.json").read_text())
 
 
@@ -73,13 +91,17 @@ def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
 
 def differences(a: Path, b: Path) -> list[str]:
     """What differs between two output folders: metrics (wall time aside) and log arrays."""
+
     def load(folder: Path) -> dict:
         flat = dict(_flat(json.loads((folder / "metrics.json").read_text())))
-        return {k: Path(v).name if k.split(".")[-1] in PATH_KEYS and isinstance(v, str) else v
-                for k, v in flat.items()}
+        return {k: Path(v).name if k.split(".")[-1] in PATH_KEYS and isinstance(v, str) else v for k, v in flat.items()}
+
     ma, mb = load(a), load(b)
-    out = [f"metrics.{k}: {ma.get(k)!r} vs {mb.get(k)!r}" for k in sorted(set(ma) | set(mb))
-           if k.split(".")[-1] not in WALL_KEYS and ma.get(k, "<missing>") != mb.get(k, "<missing>")]
+    out = [
+        f"metrics.{k}: {ma.get(k)!r} vs {mb.get(k)!r}"
+        for k in sorted(set(ma) | set(mb))
+        if k.split(".")[-1] not in WALL_KEYS and ma.get(k, "<missing>") != mb.get(k, "<missing>")
+    ]
     with np.load(a / "log.npz") as la, np.load(b / "log.npz") as lb:
         for k in sorted(set(la.files) | set(lb.files)):
             if k not in la.files or k not in lb.files:
@@ -96,8 +118,14 @@ _TICK_LINES = {"all ticks": ("tick p50", "tick p99"), "with outer/arm loops": (N
 def tick_costs_us(checkout: Path) -> dict[str, float]:
     """The tick's median and p99, and the p99 of the ticks that also ran the outer or arm
     loop (us), from one ``bench_fc.py --no-missions`` run of ``checkout``."""
-    text = subprocess.run([sys.executable, str(checkout / "bench" / "bench_fc.py"), "--no-missions"],
-                          cwd=checkout, env=_env(checkout), capture_output=True, text=True, timeout=600).stdout
+    text = subprocess.run(
+        [sys.executable, str(checkout / "bench" / "bench_fc.py"), "--no-missions"],
+        cwd=checkout,
+        env=_env(checkout),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    ).stdout
     out = {}
     for line, (p50_name, p99_name) in _TICK_LINES.items():
         m = re.search(re.escape(line) + r"\s+median\s+([0-9.]+)\s+p90\s+[0-9.]+\s+p99\s+([0-9.]+)", text)
@@ -132,8 +160,15 @@ def main(argv: list[str] | None = None) -> int:
                         speed.setdefault((name, f"{m} {t}"), []).append(res[name]["real_time_factor"])
                     d = differences(tmp / "base" / f"{m}_{t}", tmp / "head" / f"{m}_{t}")
                     n_diff += len(d)
-                    print(f"{m} {t}: " + ("identical (metrics but wall time, every log array)" if not d
-                                          else f"{len(d)} differences: " + "; ".join(d[:6])), flush=True)
+                    print(
+                        f"{m} {t}: "
+                        + (
+                            "identical (metrics but wall time, every log array)"
+                            if not d
+                            else f"{len(d)} differences: " + "; ".join(d[:6])
+                        ),
+                        flush=True,
+                    )
             # 2. speed, interleaved
             if not args.skip_speed:
                 runs = [(m, "inproc") for m in MISSIONS] + [("mission1", "mavlink")]

@@ -39,8 +39,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "sitl"))
 
-from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
 from uam_sitl.campaign.summary import failures_of, metric_unit, percentile  # noqa: E402
+
+from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
 
 CAMPAIGNS = ("ablation", "mission1_seeds", "mission2_seeds", "disturbance_hold", "contact_any_surface")
 PLANTS = ("nominal", "model_errors")
@@ -121,10 +122,19 @@ def tables(runs: list[dict], ablations, plants, n_seeds: int) -> str:
         lines.append("| " + " | ".join(head) + " |")
         lines.append("|" + "---|" * len(head))
         for plant in plants:
-            pid_med = _stats([r["metrics"].get(HEADLINE[mission]) for r in runs
-                              if r["mission"] == mission and r["plant"] == plant and r["ablation"] == "pid"])[0]
+            pid_med = _stats(
+                [
+                    r["metrics"].get(HEADLINE[mission])
+                    for r in runs
+                    if r["mission"] == mission and r["plant"] == plant and r["ablation"] == "pid"
+                ]
+            )[0]
             for ab in ablations:
-                rs = [r["metrics"] for r in runs if r["mission"] == mission and r["plant"] == plant and r["ablation"] == ab]
+                rs = [
+                    r["metrics"]
+                    for r in runs
+                    if r["mission"] == mission and r["plant"] == plant and r["ablation"] == ab
+                ]
                 ok = sum(bool(m.get("completed")) for m in rs)
                 cells = [plant, f"`{ab}`", f"{ok}/{len(rs)}"]
                 cells += [_cell([m.get(k) for m in rs], s, p) for k, _, s, p in cols]
@@ -148,15 +158,20 @@ def failures_text(runs: list[dict]) -> str:
 
 
 def targets_text(runs: list[dict]) -> str:
-    lines = ["| preset | mission | plant | target | median | p95 | worst | met (median) |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| preset | mission | plant | target | median | p95 | worst | met (median) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for ab, mission, plant, key, bound, what in TARGETS:
-        for pl in ((plant,) if plant else ("nominal", "model_errors")):
+        for pl in (plant,) if plant else ("nominal", "model_errors"):
             rs = [r["metrics"] for r in runs if r["ablation"] == ab and r["mission"] == mission and r["plant"] == pl]
             if not rs:
                 continue
             if key == "impact_ratio":
-                vals = [None if m.get("contact_impact_peak_n") is None else m["contact_impact_peak_n"] / M2_FORCE_N
-                        for m in rs]
+                vals = [
+                    None if m.get("contact_impact_peak_n") is None else m["contact_impact_peak_n"] / M2_FORCE_N
+                    for m in rs
+                ]
                 scale, pat = 1.0, "{:.2f}"
             else:
                 vals = [m.get(key) for m in rs]
@@ -165,23 +180,37 @@ def targets_text(runs: list[dict]) -> str:
             if med is None:
                 lines.append(f"| `{ab}` | {mission} | {pl} | {what} | - | - | - | no data |")
                 continue
-            lines.append(f"| `{ab}` | {mission} | {pl} | {what} | {pat.format(med * scale)} | "
-                         f"{pat.format(_p95(vals) * scale)} | {pat.format(worst * scale)} | "
-                         f"{'yes' if med <= bound else '**no**'} |")
+            lines.append(
+                f"| `{ab}` | {mission} | {pl} | {what} | {pat.format(med * scale)} | "
+                f"{pat.format(_p95(vals) * scale)} | {pat.format(worst * scale)} | "
+                f"{'yes' if med <= bound else '**no**'} |"
+            )
     return "\n".join(lines)
 
 
 def full_vs_thesis_text(runs: list[dict]) -> str:
     """The evaluation's rule: `full` must beat `thesis` on every hold and EE figure (medians)."""
     worse = []
-    for mission, keys in (("mission1", ("hold_max_deviation_m", "disturbance_max_deviation_m")),
-                          ("mission2", ("ee_rms_error_m", "ee_max_error_m"))):
+    for mission, keys in (
+        ("mission1", ("hold_max_deviation_m", "disturbance_max_deviation_m")),
+        ("mission2", ("ee_rms_error_m", "ee_max_error_m")),
+    ):
         for plant in ("nominal", "model_errors"):
             for key in keys:
-                f = _stats([r["metrics"].get(key) for r in runs if r["ablation"] == "full" and r["mission"] == mission
-                            and r["plant"] == plant])[0]
-                t = _stats([r["metrics"].get(key) for r in runs if r["ablation"] == "thesis" and r["mission"] == mission
-                            and r["plant"] == plant])[0]
+                f = _stats(
+                    [
+                        r["metrics"].get(key)
+                        for r in runs
+                        if r["ablation"] == "full" and r["mission"] == mission and r["plant"] == plant
+                    ]
+                )[0]
+                t = _stats(
+                    [
+                        r["metrics"].get(key)
+                        for r in runs
+                        if r["ablation"] == "thesis" and r["mission"] == mission and r["plant"] == plant
+                    ]
+                )[0]
                 if f is None or t is None:
                     continue
                 if not f < t:
@@ -189,8 +218,6 @@ def full_vs_thesis_text(runs: list[dict]) -> str:
     if not worse:
         return "`full` beats `thesis` on every hold and EE median."
     return "`full` does **not** beat `thesis` on: " + "; ".join(worse) + "."
-
-
 
 
 def ladder_runs(rows: list[dict]) -> list[dict]:
@@ -208,26 +235,30 @@ def ladder_runs(rows: list[dict]) -> list[dict]:
 def ladder_text(rows: list[dict]) -> str:
     runs = ladder_runs(rows)
     seeds = sorted({r["seed"] for r in runs})
-    return "\n".join([
-        tables(runs, LADDER, PLANTS, len(seeds)),
-        "The evaluation's targets, on the medians:",
-        "",
-        targets_text(runs),
-        "",
-        full_vs_thesis_text(runs),
-        "",
-        failures_text(runs),
-        "",
-        f"Plant seeds {seeds[0]}-{seeds[-1]}" + (" (report seeds: no tuning looked at them)."
-                                                 if seeds[0] >= REPORT_SEED else " (tuning seeds)."),
-    ])
+    return "\n".join(
+        [
+            tables(runs, LADDER, PLANTS, len(seeds)),
+            "The evaluation's targets, on the medians:",
+            "",
+            targets_text(runs),
+            "",
+            full_vs_thesis_text(runs),
+            "",
+            failures_text(runs),
+            "",
+            f"Plant seeds {seeds[0]}-{seeds[-1]}"
+            + (" (report seeds: no tuning looked at them)." if seeds[0] >= REPORT_SEED else " (tuning seeds)."),
+        ]
+    )
 
 
 def campaigns_text(results: list[tuple]) -> str:
     """One line per campaign: success, its main metrics, its pass criteria."""
-    lines = ["| campaign | runs | success [95 % interval] | main metrics: median / p95 / max (over every run unless 'of N') "
-             "| own pass criteria |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| campaign | runs | success [95 % interval] | main metrics: median / p95 / max (over every run unless 'of N') "
+        "| own pass criteria |",
+        "|---|---|---|---|---|",
+    ]
     for spec, summary in results:
         lo, hi = summary.get("wilson95") or (float("nan"), float("nan"))
         rate = summary.get("success_rate")
@@ -240,13 +271,28 @@ def campaigns_text(results: list[tuple]) -> str:
             unit, scale = metric_unit(k)
             n = st.get("n")
             runs = "" if n is None or n == summary.get("n") else f" (of {n} runs)"
-            cells.append(f"`{k}` {st['median'] * scale:.3g} / {st['p95'] * scale:.3g} / {st['max'] * scale:.3g} {unit}{runs}")
+            cells.append(
+                f"`{k}` {st['median'] * scale:.3g} / {st['p95'] * scale:.3g} / {st['max'] * scale:.3g} {unit}{runs}"
+            )
         crit = summary.get("pass") or []
         held = sum(bool(c.get("holds")) for c in crit)
-        crit_text = "none" if not crit else (f"{held} of {len(crit)} hold" + ("" if held == len(crit) else ": fails " + "; ".join(
-            f"`{c['text']}` ({_value(c.get('value'))})" for c in crit if not c.get("holds"))))
-        lines.append(f"| `{spec.name}` ({spec.runs} draws x {len(spec.variants)} variants, seed {spec.seed}) | "
-                     f"{summary.get('n')} | {succ} | {'<br>'.join(cells) or 'per variant: the tables above'} | {crit_text} |")
+        crit_text = (
+            "none"
+            if not crit
+            else (
+                f"{held} of {len(crit)} hold"
+                + (
+                    ""
+                    if held == len(crit)
+                    else ": fails "
+                    + "; ".join(f"`{c['text']}` ({_value(c.get('value'))})" for c in crit if not c.get("holds"))
+                )
+            )
+        )
+        lines.append(
+            f"| `{spec.name}` ({spec.runs} draws x {len(spec.variants)} variants, seed {spec.seed}) | "
+            f"{summary.get('n')} | {succ} | {'<br>'.join(cells) or 'per variant: the tables above'} | {crit_text} |"
+        )
     return "\n".join(lines)
 
 
@@ -272,9 +318,12 @@ def _yaw_demand_ratios(spec) -> dict[int, float]:
             authority, arm = yaw_authority_nm(vehicle), Arm(vehicle.arm)
         initial = doc["world"].get("initial") or {}
         mu = float(doc["world"]["contact_planes"][0].get("friction", 0.0))
-        demands = contact_yaw_demands(plan, start_yaw=float(initial.get("yaw", 0.0)),
-                                      start_tool_frd=arm.forward_kinematics(initial.get("q_arm", (0.0, 0.0, 0.0))),
-                                      friction=mu)
+        demands = contact_yaw_demands(
+            plan,
+            start_yaw=float(initial.get("yaw", 0.0)),
+            start_tool_frd=arm.forward_kinematics(initial.get("q_arm", (0.0, 0.0, 0.0))),
+            friction=mu,
+        )
         out[task.run] = max((d.peak_nm / authority for _, _, d, _ in demands if d is not None), default=0.0)
     return out
 
@@ -305,21 +354,30 @@ def contact_targets_text(spec, rows: list[dict]) -> str:
     near = [r for r in rows if 0.8 < ratio.get(r["run"], 0.0) <= 1.0]
     beyond = [r for r in rows if ratio.get(r["run"], 0.0) > 1.0]
     lines = [
-        "| contact_any_surface | target | median / p95 / max | met |", "|---|---|---|---|",
+        "| contact_any_surface | target | median / p95 / max | met |",
+        "|---|---|---|---|",
         f"| success (completed, no guard trip) | >= 98 % | {_share(rows)} | "
         f"{'yes' if rows and sum(bool(r.get('completed')) for r in rows) >= 0.98 * len(rows) else '**no**'} |",
     ]
-    for key, bound, scale, unit in (("ee_rms_error_m", 0.006, 1e3, "mm"), ("contact_force_rms_error_n", 0.4, 1.0, "N"),
-                                    ("contact_impact_ratio", 1.5, 1.0, "x F")):
+    for key, bound, scale, unit in (
+        ("ee_rms_error_m", 0.006, 1e3, "mm"),
+        ("contact_force_rms_error_n", 0.4, 1.0, "N"),
+        ("contact_impact_ratio", 1.5, 1.0, "x F"),
+    ):
         p95 = _p95(col(key))
         met = "yes" if p95 is not None and p95 <= bound else "**no**"
         lines.append(f"| `{key}` p95 | <= {bound * scale:g} {unit} | {_mpm(col(key), scale)} {unit} | {met} |")
     over = _finite(col("contact_force_over_guard_n"))
-    lines.append(f"| true force above the guard's limit, every run | <= 1 N | {_mpm(over, 1.0)} N | "
-                 f"{'yes' if over and max(over) <= 1.0 else '**no**'}: {sum(v > 1.0 for v in over)} runs above |")
-    lines += ["", "Guard trips by reason: " + (", ".join(f"{k} {v}" for k, v in sorted(reasons.items())) or "none") + ".",
-              "Success against the yaw the path needs (its peak yaw moment with the surface's true friction over the "
-              f"rotors' authority at hover): within 80 % {_share(within)}; 80-100 % {_share(near)}; beyond {_share(beyond)}."]
+    lines.append(
+        f"| true force above the guard's limit, every run | <= 1 N | {_mpm(over, 1.0)} N | "
+        f"{'yes' if over and max(over) <= 1.0 else '**no**'}: {sum(v > 1.0 for v in over)} runs above |"
+    )
+    lines += [
+        "",
+        "Guard trips by reason: " + (", ".join(f"{k} {v}" for k, v in sorted(reasons.items())) or "none") + ".",
+        "Success against the yaw the path needs (its peak yaw moment with the surface's true friction over the "
+        f"rotors' authority at hover): within 80 % {_share(within)}; 80-100 % {_share(near)}; beyond {_share(beyond)}.",
+    ]
     return "\n".join(lines)
 
 
@@ -332,14 +390,17 @@ def hold_targets_text(rows: list[dict], authority_nm: float = 0.29) -> str:
     given = sum(bool(r.get("yaw_given_up")) for r in beyond)
     p95 = _p95(dev_w)
     mx = max(_finite(dev_b)) if _finite(dev_b) else None
-    return "\n".join([
-        "| disturbance_hold | target | runs | median / p95 / max [mm] | met |", "|---|---|---|---|---|",
-        f"| tip yaw torque within the authority (<= {authority_nm} N m) | p95 <= 15 mm | {len(within)} | "
-        f"{_mpm(dev_w, 1e3)} | {'yes' if p95 is not None and p95 <= 0.015 else '**no**'} |",
-        f"| beyond it | every run <= 5 cm, the yaw given up (and reported) where it must be | {len(beyond)} | "
-        f"{_mpm(dev_b, 1e3)} | {'yes' if mx is not None and mx <= 0.05 else '**no**'}: the heading was given up "
-        f"(`yaw_given_up`) in {given} of them; in the others its error stayed within `attitude.yaw_error_max` |",
-    ])
+    return "\n".join(
+        [
+            "| disturbance_hold | target | runs | median / p95 / max [mm] | met |",
+            "|---|---|---|---|---|",
+            f"| tip yaw torque within the authority (<= {authority_nm} N m) | p95 <= 15 mm | {len(within)} | "
+            f"{_mpm(dev_w, 1e3)} | {'yes' if p95 is not None and p95 <= 0.015 else '**no**'} |",
+            f"| beyond it | every run <= 5 cm, the yaw given up (and reported) where it must be | {len(beyond)} | "
+            f"{_mpm(dev_b, 1e3)} | {'yes' if mx is not None and mx <= 0.05 else '**no**'}: the heading was given up "
+            f"(`yaw_given_up`) in {given} of them; in the others its error stayed within `attitude.yaw_error_max` |",
+        ]
+    )
 
 
 def _value(v) -> str:
@@ -391,8 +452,9 @@ def main() -> int:
             spec = dataclasses.replace(spec, seed=0)
         print(f"== {name}: {spec.n_total} runs", flush=True)
         commits[name] = flown_commit(out_root / name)
-        summary = run_campaign(spec, CampaignOptions(out_dir=out_root / name, workers=args.workers, dask=args.dask,
-                                                     resume=True))
+        summary = run_campaign(
+            spec, CampaignOptions(out_dir=out_root / name, workers=args.workers, dask=args.dask, resume=True)
+        )
         results.append((spec, summary))
         if name == "ablation":
             ladder = [ResultStore(out_root / name).load()[k] for k in range(spec.n_total)]
@@ -406,13 +468,23 @@ def main() -> int:
     parts = []
     if ladder is not None:
         parts += [ladder_text(ladder), ""]
-    parts += ["Campaigns (`uam-campaign campaigns/NAME.yaml`; each one's full report is its `summary.md`):", "",
-              campaigns_text(results), ""] + [x + "\n" for x in extra] + [
-              commits_text(commits) + " " +
-              f"Regenerated by `.venv/bin/python bench/results.py`: {n_runs} runs, {worker_h:.1f} h of worker time "
-              f"(the sum of the runs' wall times, flown on {args.workers} workers); this call took {wall / 60:.1f} min "
-              f"(runs on disk are not flown again), calibration {min(calib):.1f}-{max(calib):.1f} us "
-              "(~10.6 us when quiet)."]
+    parts += (
+        [
+            "Campaigns (`uam-campaign campaigns/NAME.yaml`; each one's full report is its `summary.md`):",
+            "",
+            campaigns_text(results),
+            "",
+        ]
+        + [x + "\n" for x in extra]
+        + [
+            commits_text(commits)
+            + " "
+            + f"Regenerated by `.venv/bin/python bench/results.py`: {n_runs} runs, {worker_h:.1f} h of worker time "
+            f"(the sum of the runs' wall times, flown on {args.workers} workers); this call took {wall / 60:.1f} min "
+            f"(runs on disk are not flown again), calibration {min(calib):.1f}-{max(calib):.1f} us "
+            "(~10.6 us when quiet)."
+        ]
+    )
     text = "\n".join(parts)
     print(text)
     if args.no_readme or args.tuning:

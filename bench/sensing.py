@@ -41,14 +41,18 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "sitl"))
 
-from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
 from results import _finite, _mpm, _share, commits_text, flown_commit, write_readme_block  # noqa: E402 - bench/results.py, the README's other results
+
+from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
 
 CAMPAIGNS = ("sensing", "odometry_latency", "contact_sensing")
 SUITES = ("mocap", "vio", "vio_no_delay_comp", "vio_no_bias_est", "vio_no_ft_handling", "degraded")
 # The part each "off" variant takes away from `vio`.
-PARTS = {"vio_no_delay_comp": "delay compensation", "vio_no_bias_est": "IMU bias estimation",
-         "vio_no_ft_handling": "wrist F/T tare, tool compensation and bias tracking"}
+PARTS = {
+    "vio_no_delay_comp": "delay compensation",
+    "vio_no_bias_est": "IMU bias estimation",
+    "vio_no_ft_handling": "wrist F/T tare, tool compensation and bias tracking",
+}
 
 # (metric, header, scale, format) per mission; "smaller is better" for each.
 COLUMNS = {
@@ -74,8 +78,10 @@ TARGETS = [
     ("mission2", "contact_force_rms_error_n", 0.3, "force RMS error <= 0.3 N", 1.0, "N"),
 ]
 # The evaluation campaigns the `mocap` rows are compared with (same missions, same plant seeds).
-EVALUATION = {"mission1": ("mission1_seeds", ("hold_max_deviation_m", "disturbance_max_deviation_m")),
-              "mission2": ("mission2_seeds", ("ee_rms_error_m", "ee_max_error_m", "contact_force_rms_error_n"))}
+EVALUATION = {
+    "mission1": ("mission1_seeds", ("hold_max_deviation_m", "disturbance_max_deviation_m")),
+    "mission2": ("mission2_seeds", ("ee_rms_error_m", "ee_max_error_m", "contact_force_rms_error_n")),
+}
 
 
 def _ok(row: dict) -> bool:
@@ -138,40 +144,51 @@ def targets_text(rows: list[dict]) -> str:
         if med is None:
             lines.append(f"| {mission}: {what} | - | - | no data |")
             continue
-        lines.append(f"| {mission}: {what} | {med * scale:.3g} {unit} | {max(_finite(vals)) * scale:.3g} {unit} | "
-                     f"{'yes' if med <= bound else '**no**'} |")
+        lines.append(
+            f"| {mission}: {what} | {med * scale:.3g} {unit} | {max(_finite(vals)) * scale:.3g} {unit} | "
+            f"{'yes' if med <= bound else '**no**'} |"
+        )
     rs = by.get(("mission2", "vio"), [])
     if rs:
         loss = _finite([r.get("contact_loss_fraction") for r in rs])
         lost = sum(v > 0.0 for v in loss)
-        lines.append(f"| mission2: no contact loss | {100 * statistics.median(loss):.2f} % | {100 * max(loss):.2f} % | "
-                     f"{'yes' if lost == 0 else f'**no**: {lost} of {len(rs)} runs lost contact'} |")
+        lines.append(
+            f"| mission2: no contact loss | {100 * statistics.median(loss):.2f} % | {100 * max(loss):.2f} % | "
+            f"{'yes' if lost == 0 else f'**no**: {lost} of {len(rs)} runs lost contact'} |"
+        )
         ok = sum(_ok(r) for r in rs)
-        lines.append(f"| mission2: no failures | {ok}/{len(rs)} completed | - | "
-                     f"{'yes' if ok == len(rs) else '**no**'} |")
+        lines.append(
+            f"| mission2: no failures | {ok}/{len(rs)} completed | - | {'yes' if ok == len(rs) else '**no**'} |"
+        )
     return "\n".join(lines)
 
 
 def parts_text(rows: list[dict]) -> str:
     """What each part is worth: every `vio` seed flown again with it off, seed by seed."""
     by = _split(rows)
-    lines = ["| switched off (under `vio`) | mission | metric | with it (median) | without (median) | "
-             "without / with (median of the seeds' ratios) | seeds worse without |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| switched off (under `vio`) | mission | metric | with it (median) | without (median) | "
+        "without / with (median of the seeds' ratios) | seeds worse without |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for suite, part in PARTS.items():
         for mission, cols in COLUMNS.items():
             on, off = by.get((mission, "vio"), []), by.get((mission, suite), [])
             if not on or not off:
                 continue
             for key, header, scale, pattern in cols[:1] + ([cols[2]] if mission == "mission2" else []):
-                pairs = [(a.get(key), b.get(key)) for a, b in zip(on, off)
-                         if _finite([a.get(key)]) and _finite([b.get(key)])]
+                pairs = [
+                    (a.get(key), b.get(key)) for a, b in zip(on, off) if _finite([a.get(key)]) and _finite([b.get(key)])
+                ]
                 if not pairs:
                     continue
                 ratios = [b / a for a, b in pairs if a > 0.0]
                 worse = sum(b > a for a, b in pairs)
-                lines.append(f"| {part} | {mission} | {header} | {pattern.format(_med([a for a, _ in pairs]) * scale)} | "
-                             f"{pattern.format(_med([b for _, b in pairs]) * scale)} | "
-                             f"{statistics.median(ratios):.2f} | {worse} of {len(pairs)} |")
+                lines.append(
+                    f"| {part} | {mission} | {header} | {pattern.format(_med([a for a, _ in pairs]) * scale)} | "
+                    f"{pattern.format(_med([b for _, b in pairs]) * scale)} | "
+                    f"{statistics.median(ratios):.2f} | {worse} of {len(pairs)} |"
+                )
     return "\n".join(lines)
 
 
@@ -180,8 +197,11 @@ def mocap_text(rows: list[dict], out_root: Path) -> str:
     from uam_sitl.campaign.store import ResultStore
 
     by = _split(rows)
-    lines = ["| mission | metric | evaluation campaign, same seeds (median / worst) | `mocap` now (median / worst) | "
-             "now / then (median) |", "|---|---|---|---|---|"]
+    lines = [
+        "| mission | metric | evaluation campaign, same seeds (median / worst) | `mocap` now (median / worst) | "
+        "now / then (median) |",
+        "|---|---|---|---|---|",
+    ]
     for mission, (campaign, keys) in EVALUATION.items():
         now = by.get((mission, "mocap"), [])
         path = out_root / campaign
@@ -195,8 +215,10 @@ def mocap_text(rows: list[dict], out_root: Path) -> str:
             if a is None or b is None:
                 continue
             scale, unit, fmt = (1e3, "mm", "{:.3f}") if key.endswith("_m") else (1.0, "N", "{:.4f}")
-            lines.append(f"| {mission} | `{key}` | {_mw(then, scale, fmt)} {unit} | {_mw(cur, scale, fmt)} {unit} | "
-                         f"{b / a:.3f} |")
+            lines.append(
+                f"| {mission} | `{key}` | {_mw(then, scale, fmt)} {unit} | {_mw(cur, scale, fmt)} {unit} | "
+                f"{b / a:.3f} |"
+            )
     return "\n".join(lines)
 
 
@@ -207,8 +229,19 @@ def latency_series(rows: list[dict]) -> dict[str, list[tuple]]:
     for r in rows:
         comp, latency = r["variant"].split("_")  # "on_20ms": compensation on, 20 ms
         out.setdefault(comp, {}).setdefault(float(latency.removesuffix("ms")), []).append(r)
-    return {v: [(lat, [r.get("ee_rms_error_m") for r in rs], [r.get("contact_force_rms_error_n") for r in rs],
-                 sum(_ok(r) for r in rs), len(rs)) for lat, rs in sorted(d.items())] for v, d in out.items()}
+    return {
+        v: [
+            (
+                lat,
+                [r.get("ee_rms_error_m") for r in rs],
+                [r.get("contact_force_rms_error_n") for r in rs],
+                sum(_ok(r) for r in rs),
+                len(rs),
+            )
+            for lat, rs in sorted(d.items())
+        ]
+        for v, d in out.items()
+    }
 
 
 def latency_text(rows: list[dict]) -> str:
@@ -217,12 +250,21 @@ def latency_text(rows: list[dict]) -> str:
     lines = ["| odometry latency [ms] | " + " | ".join(f"{v:g}" for v in lats) + " |", "|---|" + "---|" * len(lats)]
     for variant in ("on", "off"):
         s = {lat: rest for lat, *rest in series.get(variant, [])}
-        lines.append(f"| EE RMS [mm], compensation {variant} | " + " | ".join(
-            _mw(s[lat][0], 1e3, "{:.2f}") if lat in s else "-" for lat in lats) + " |")
-        lines.append(f"| force RMS err [N], compensation {variant} | " + " | ".join(
-            _mw(s[lat][1], 1.0, "{:.3f}") if lat in s else "-" for lat in lats) + " |")
-        lines.append(f"| completed, compensation {variant} | " + " | ".join(
-            f"{s[lat][2]}/{s[lat][3]}" if lat in s else "-" for lat in lats) + " |")
+        lines.append(
+            f"| EE RMS [mm], compensation {variant} | "
+            + " | ".join(_mw(s[lat][0], 1e3, "{:.2f}") if lat in s else "-" for lat in lats)
+            + " |"
+        )
+        lines.append(
+            f"| force RMS err [N], compensation {variant} | "
+            + " | ".join(_mw(s[lat][1], 1.0, "{:.3f}") if lat in s else "-" for lat in lats)
+            + " |"
+        )
+        lines.append(
+            f"| completed, compensation {variant} | "
+            + " | ".join(f"{s[lat][2]}/{s[lat][3]}" if lat in s else "-" for lat in lats)
+            + " |"
+        )
     return "\n".join(lines)
 
 
@@ -262,18 +304,23 @@ def contact_text(rows: list[dict]) -> str:
     by: dict[str, list[dict]] = {}
     for r in sorted(rows, key=lambda r: r["run"]):
         by.setdefault(r["variant"], []).append(r)
-    lines = ["| sensors | success | EE RMS [mm] | force RMS err [N] | impact / commanded | above guard limit [N] |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| sensors | success | EE RMS [mm] | force RMS err [N] | impact / commanded | above guard limit [N] |",
+        "|---|---|---|---|---|---|",
+    ]
     for suite in SUITES:
         rs = by.get(suite)
         if not rs:
             continue
-        col = lambda k: [r.get(k) for r in rs]  # noqa: E731
-        lines.append(f"| `{suite}` | {_share([{'completed': _ok(r)} for r in rs])} | {_mpm(col('ee_rms_error_m'), 1e3)} | "
-                     f"{_mpm(col('contact_force_rms_error_n'), 1.0)} | {_mpm(col('contact_impact_ratio'), 1.0)} | "
-                     f"{_mpm(col('contact_force_over_guard_n'), 1.0)} |")
-    return "\n".join(lines + ["", "Each cell: median / p95 / max over the draws (the same surfaces, paths and forces "
-                                  "in every row)."])
+        col = lambda k, rs=rs: [r.get(k) for r in rs]  # noqa: E731
+        lines.append(
+            f"| `{suite}` | {_share([{'completed': _ok(r)} for r in rs])} | {_mpm(col('ee_rms_error_m'), 1e3)} | "
+            f"{_mpm(col('contact_force_rms_error_n'), 1.0)} | {_mpm(col('contact_impact_ratio'), 1.0)} | "
+            f"{_mpm(col('contact_force_over_guard_n'), 1.0)} |"
+        )
+    return "\n".join(
+        lines + ["", "Each cell: median / p95 / max over the draws (the same surfaces, paths and forces in every row)."]
+    )
 
 
 def main() -> int:
@@ -302,8 +349,9 @@ def main() -> int:
         print(f"== {name}: {spec.n_total} runs", flush=True)
         commits[name] = flown_commit(out_root / name)
         if not args.no_fly:
-            summary = run_campaign(spec, CampaignOptions(out_dir=out_root / name, workers=args.workers, dask=args.dask,
-                                                         resume=True))
+            summary = run_campaign(
+                spec, CampaignOptions(out_dir=out_root / name, workers=args.workers, dask=args.dask, resume=True)
+            )
             worker_s += float((summary.get("cost") or {}).get("wall_time_total_s") or 0.0)
         rows[name] = list(ResultStore(out_root / name).load().values()) if (out_root / name).exists() else []
         if len(rows[name]) < spec.n_total:
@@ -311,31 +359,59 @@ def main() -> int:
     calib.append(calibration_us())
     parts = []
     if "sensing" in rows:
-        parts += ["Missions 1 and 2 (`campaigns/sensing.yaml`):", "", suites_text(rows["sensing"]),
-                  "The sensing targets under `vio`:", "", targets_text(rows["sensing"]), "",
-                  "What each part is worth: the same `vio` seeds flown with it switched off:", "",
-                  parts_text(rows["sensing"]), "",
-                  "`mocap` against the evaluation campaigns on the same plant seeds:", "",
-                  mocap_text(rows["sensing"], out_root), ""]
+        parts += [
+            "Missions 1 and 2 (`campaigns/sensing.yaml`):",
+            "",
+            suites_text(rows["sensing"]),
+            "The sensing targets under `vio`:",
+            "",
+            targets_text(rows["sensing"]),
+            "",
+            "What each part is worth: the same `vio` seeds flown with it switched off:",
+            "",
+            parts_text(rows["sensing"]),
+            "",
+            "`mocap` against the evaluation campaigns on the same plant seeds:",
+            "",
+            mocap_text(rows["sensing"], out_root),
+            "",
+        ]
     if "odometry_latency" in rows:
         figure = ROOT / "docs" / "figures" / "sensing_latency.png"
         if not (args.no_readme or args.tuning):
             latency_figure(rows["odometry_latency"], figure)
-        parts += ["Mission 2 against the odometry latency (`campaigns/odometry_latency.yaml`, `vio` without jitter; "
-                  "median / worst of the seeds):", "", latency_text(rows["odometry_latency"]), "",
-                  "![EE and force RMS against odometry latency](docs/figures/sensing_latency.png)", ""]
+        parts += [
+            "Mission 2 against the odometry latency (`campaigns/odometry_latency.yaml`, `vio` without jitter; "
+            "median / worst of the seeds):",
+            "",
+            latency_text(rows["odometry_latency"]),
+            "",
+            "![EE and force RMS against odometry latency](docs/figures/sensing_latency.png)",
+            "",
+        ]
     if "contact_sensing" in rows:
-        parts += ["Contact on any surface under each suite (`campaigns/contact_sensing.yaml`):", "",
-                  contact_text(rows["contact_sensing"]), ""]
+        parts += [
+            "Contact on any surface under each suite (`campaigns/contact_sensing.yaml`):",
+            "",
+            contact_text(rows["contact_sensing"]),
+            "",
+        ]
     n = sum(len(v) for v in rows.values())
-    short = [f"`{k}` {len(v)} of {load_campaign(ROOT / 'campaigns' / f'{k}.yaml').n_total}" for k, v in rows.items()
-             if len(v) < load_campaign(ROOT / "campaigns" / f"{k}.yaml").n_total]
+    short = [
+        f"`{k}` {len(v)} of {load_campaign(ROOT / 'campaigns' / f'{k}.yaml').n_total}"
+        for k, v in rows.items()
+        if len(v) < load_campaign(ROOT / "campaigns" / f"{k}.yaml").n_total
+    ]
     if short:
         parts.append("**Cut short**: only these runs were flown: " + ", ".join(short) + ".")
-    parts.append(commits_text(commits) + " " + f"Regenerated by `.venv/bin/python bench/sensing.py`: {n} runs on report seeds from 10000, "
-                 f"{worker_s / 3600:.1f} h of worker time in this call on {args.workers} workers "
-                 f"({(time.perf_counter() - t0) / 60:.1f} min; runs on disk are not flown again), "
-                 f"calibration {min(calib):.1f}-{max(calib):.1f} us (~10.6 us when quiet).")
+    parts.append(
+        commits_text(commits)
+        + " "
+        + f"Regenerated by `.venv/bin/python bench/sensing.py`: {n} runs on report seeds from 10000, "
+        f"{worker_s / 3600:.1f} h of worker time in this call on {args.workers} workers "
+        f"({(time.perf_counter() - t0) / 60:.1f} min; runs on disk are not flown again), "
+        f"calibration {min(calib):.1f}-{max(calib):.1f} us (~10.6 us when quiet)."
+    )
     text = "\n".join(parts)
     print(text)
     if args.no_readme or args.tuning:

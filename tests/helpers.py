@@ -17,8 +17,24 @@ from uam_sitl.idle import fc_summary, flood, free_udp_port, idle_sitl, wait_for_
 from uam_sitl.launch import free_port
 
 __all__ = [
-    "REPO", "VEHICLE_YAML", "HOP", "hop", "write_hover_mission", "free_port", "free_udp_port", "us", "wait_for",
-    "until", "snapshot", "landing_overlay", "recv", "command", "fc_summary", "flood", "idle_sitl", "wait_for_vehicle",
+    "REPO",
+    "VEHICLE_YAML",
+    "HOP",
+    "hop",
+    "write_hover_mission",
+    "free_port",
+    "free_udp_port",
+    "us",
+    "wait_for",
+    "until",
+    "snapshot",
+    "landing_overlay",
+    "recv",
+    "command",
+    "fc_summary",
+    "flood",
+    "idle_sitl",
+    "wait_for_vehicle",
 ]
 
 REPO = Path(__file__).resolve().parents[1]
@@ -47,9 +63,15 @@ def write_hover_mission(path: Path, duration: float, **world) -> Path:
     """A mission that starts in the air at 1 m and holds for ``duration`` s (a flight of a
     fraction of a second, for what a run writes rather than how it flies), with ``world``'s
     keys beside seed 3 and the start; written to ``path``."""
-    doc = {"mission": {"name": path.stem, "vehicle": str(VEHICLE_YAML), "start": "air",
-                       "steps": [{"type": "hold", "duration": duration}]},
-           "world": {"seed": 3, "initial": {"p_ned": [0.0, 0.0, -1.0]}, **world}}
+    doc = {
+        "mission": {
+            "name": path.stem,
+            "vehicle": str(VEHICLE_YAML),
+            "start": "air",
+            "steps": [{"type": "hold", "duration": duration}],
+        },
+        "world": {"seed": 3, "initial": {"p_ned": [0.0, 0.0, -1.0]}, **world},
+    }
     path.write_text(yaml.safe_dump(doc))
     return path
 
@@ -91,8 +113,17 @@ def snapshot(**kw):
     from uam_fc.commander import LandedState, Mode
     from uam_fc.gcs.telemetry import Snapshot
 
-    base = dict(t_s=12.5, armed=False, mode=Mode.LOITER, landed_state=LandedState.ON_GROUND, p_ned=(0.0, 0.0, 0.0),
-                v_ned=(0.0, 0.0, 0.0), q_wxyz=(1.0, 0.0, 0.0, 0.0), omega_frd=(0.0, 0.0, 0.0), home_ned=(0.0, 0.0, 0.0))
+    base = dict(
+        t_s=12.5,
+        armed=False,
+        mode=Mode.LOITER,
+        landed_state=LandedState.ON_GROUND,
+        p_ned=(0.0, 0.0, 0.0),
+        v_ned=(0.0, 0.0, 0.0),
+        q_wxyz=(1.0, 0.0, 0.0, 0.0),
+        omega_frd=(0.0, 0.0, 0.0),
+        home_ned=(0.0, 0.0, 0.0),
+    )
     base.update(kw)
     return Snapshot(**base)
 

@@ -40,7 +40,9 @@ def pinocchio_model(vp: VehicleParams, floating: bool, vehicle_inertia: bool = F
     if floating:
         parent = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
         if vehicle_inertia:
-            model.appendBodyToJoint(parent, pin.Inertia(vp.mass, np.zeros(3), np.asarray(vp.inertia)), pin.SE3.Identity())
+            model.appendBodyToJoint(
+                parent, pin.Inertia(vp.mass, np.zeros(3), np.asarray(vp.inertia)), pin.SE3.Identity()
+            )
     arm = vp.arm
     from uam_fc.geometry import rpy_to_rotmat
 
@@ -49,8 +51,12 @@ def pinocchio_model(vp: VehicleParams, floating: bool, vehicle_inertia: bool = F
     for i, (j, lk) in enumerate(zip(arm.joints, arm.links)):
         jp = placement * dh_placement(j.alpha, j.a, j.d, j.theta_offset)
         jid = model.addJoint(parent, pin.JointModelRZ(), jp, f"joint{i + 1}")
-        model.appendBodyToJoint(jid, pin.Inertia(lk.mass, np.asarray(lk.com), np.asarray(lk.inertia)), pin.SE3.Identity())
+        model.appendBodyToJoint(
+            jid, pin.Inertia(lk.mass, np.asarray(lk.com), np.asarray(lk.inertia)), pin.SE3.Identity()
+        )
         parent = jid
         placement = pin.SE3.Identity()
-    tool = model.addFrame(pin.Frame("tool", parent, 0, pin.SE3(np.eye(3), np.asarray(arm.tool, dtype=float)), pin.FrameType.OP_FRAME))
+    tool = model.addFrame(
+        pin.Frame("tool", parent, 0, pin.SE3(np.eye(3), np.asarray(arm.tool, dtype=float)), pin.FrameType.OP_FRAME)
+    )
     return model, tool

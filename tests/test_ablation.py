@@ -32,8 +32,14 @@ DOCUMENTED = {  # kf, ii, integrator, arm ff, contact ff, wrist sensor
     "thesis+ff": (True, True, False, True, False, False),
     "full": (True, True, False, True, True, True),
 }
-SWITCHES = ("torque_estimator", "force_estimator", "position_integrator", "arm_feedforward", "contact_feedforward",
-            "wrist_sensor")
+SWITCHES = (
+    "torque_estimator",
+    "force_estimator",
+    "position_integrator",
+    "arm_feedforward",
+    "contact_feedforward",
+    "wrist_sensor",
+)
 
 
 # -- presets ------------------------------------------------------------------------------
@@ -82,15 +88,19 @@ def test_command_lines_refuse_an_unknown_ablation_in_one_line(capsys, tmp_path):
 
 
 def test_new_parameters_are_declared_loaded_and_documented():
-    cp = controller_from_dict({"features": {"position_integrator": True, "wrist_sensor": False},
-                               "position": {"k_i": [1.0, 2.0, 0.0]}})
+    cp = controller_from_dict(
+        {"features": {"position_integrator": True, "wrist_sensor": False}, "position": {"k_i": [1.0, 2.0, 0.0]}}
+    )
     assert cp.features.position_integrator and not cp.features.wrist_sensor
     assert cp.position.k_i == (1.0, 2.0, 0.0)
     with pytest.raises(ValueError, match="k_i must be 3 finite numbers >= 0"):
         PositionParams(k_i=(1.0, -1.0, 1.0))
     text = parameters_markdown()
-    for key, mav in (("position_integrator", "FEAT_POS_INT"), ("wrist_sensor", "FEAT_WRIST_FT"),
-                     ("k_i", "POS_KI_X/Y/Z")):
+    for key, mav in (
+        ("position_integrator", "FEAT_POS_INT"),
+        ("wrist_sensor", "FEAT_WRIST_FT"),
+        ("k_i", "POS_KI_X/Y/Z"),
+    ):
         assert f"| `{key}` |" in text and f"`{mav}`" in text
 
 
@@ -142,8 +152,9 @@ def test_pid_gain_gives_the_integrated_error_of_the_i_and_i_law():
     np.testing.assert_allclose(e_ii.sum(axis=0) * dt, want, rtol=0.02)
 
 
-@pytest.mark.parametrize("axis, d_ned, limit", [(0, (20.0, 0.0, 0.0), "tilt"), (2, (0.0, 0.0, 25.0), "thrust")],
-                         ids=["tilt", "thrust"])
+@pytest.mark.parametrize(
+    "axis, d_ned, limit", [(0, (20.0, 0.0, 0.0), "tilt"), (2, (0.0, 0.0, 25.0), "thrust")], ids=["tilt", "thrust"]
+)
 def test_pid_does_not_wind_up_while_a_limit_binds(axis, d_ned, limit):
     """A force beyond the vehicle's authority (20 N sideways: the 35 deg tilt gives 12.7 N;
     25 N down on top of the 18 N weight: 37 N is the thrust limit) for 2 s."""
@@ -175,8 +186,19 @@ N_UP = np.array((0.0, 0.0, -1.0))  # table top facing up
 RATE = 1.5
 
 
-def _contact_run(est, f_tool, t_contact, T, *, d_off=(0.3, -0.2, 0.5), tau_off=(0.05, -0.4, 0.02), dt=0.01,
-                 normal=N_UP, ii_rate=RATE, free_until=None):
+def _contact_run(
+    est,
+    f_tool,
+    t_contact,
+    T,
+    *,
+    d_off=(0.3, -0.2, 0.5),
+    tau_off=(0.05, -0.4, 0.02),
+    dt=0.01,
+    normal=N_UP,
+    ii_rate=RATE,
+    free_until=None,
+):
     """Synthetic estimates: constant offsets in free air; from ``t_contact`` the force
     ``f_tool(t)`` at the tool, seen at once by the torque and through I&I's first-order lag
     by the force estimate. Returns (t, estimate) per tick."""
@@ -189,8 +211,14 @@ def _contact_run(est, f_tool, t_contact, T, *, d_off=(0.3, -0.2, 0.5), tau_off=(
         d_lag += min(1.0, ii_rate * dt) * (f - d_lag)
         tau = tau_off + np.cross(R_TOOL, f)
         pressing = t >= (t_contact if free_until is None else free_until)
-        F = est.update((d_off + d_lag).tolist(), tau.tolist(), R_TOOL.tolist(), normal.tolist() if pressing else None,
-                       free=not pressing, dt=dt)
+        F = est.update(
+            (d_off + d_lag).tolist(),
+            tau.tolist(),
+            R_TOOL.tolist(),
+            normal.tolist() if pressing else None,
+            free=not pressing,
+            dt=dt,
+        )
         out.append((t, F))
     return np.array(out)
 
@@ -221,8 +249,9 @@ def test_sensorless_friction_leak_decays_to_the_force_estimate():
     friction = np.array((0.5, 0.0, 0.0))  # N north: its moment r x f_t is about the same axis as F's
     run = _contact_run(est, lambda t: 2.0 * N_UP + (friction if t >= 4.0 else Z3), t_contact=2.0, T=9.0)
     t, F = run[:, 0], run[:, 1]
-    leak = np.dot(np.cross(R_TOOL, friction), np.cross(R_TOOL, N_UP)) / np.dot(np.cross(R_TOOL, N_UP),
-                                                                              np.cross(R_TOOL, N_UP))
+    leak = np.dot(np.cross(R_TOOL, friction), np.cross(R_TOOL, N_UP)) / np.dot(
+        np.cross(R_TOOL, N_UP), np.cross(R_TOOL, N_UP)
+    )
     assert F[np.searchsorted(t, 4.0)] == pytest.approx(2.0 + leak, abs=0.05)  # the step leaks at once...
     assert F[-1] == pytest.approx(2.0, abs=0.01)  # ...and decays at the I&I rate (5 s = 7.5 time constants)
 
@@ -248,17 +277,23 @@ def _fc_run(fc, sp, n, *, f_tip=(0.0, 0.0, 0.0), p=(0.0, 0.0, -1.0), climb=0.0):
     for k in range(n):
         t = k * 0.002
         pk = np.array(p) - np.array((0.0, 0.0, climb * t))
-        fc.update(t, sp, odometry=VehicleState(t, pk, Z3, np.array((1.0, 0, 0, 0)), Z3),
-                  imu=ImuSample(t, Z3, np.array((0.0, 0.0, -9.81))),
-                  arm=ArmState(t, np.array((0.0, 0.6, -0.6)), Z3, np.array(f_tip, float)))
+        fc.update(
+            t,
+            sp,
+            odometry=VehicleState(t, pk, Z3, np.array((1.0, 0, 0, 0)), Z3),
+            imu=ImuSample(t, Z3, np.array((0.0, 0.0, -9.81))),
+            arm=ArmState(t, np.array((0.0, 0.6, -0.6)), Z3, np.array(f_tip, float)),
+        )
 
 
 def test_flight_controller_picks_the_position_law_of_the_switches(vehicle):
     sp = Setpoints(vehicle=PositionSetpoint(np.array((0.0, 0.0, -1.0))))
     cp = load_controller()
-    for features, law in ((dict(force_estimator=True, position_integrator=True), "ii"),
-                          (dict(force_estimator=False, position_integrator=True), "pid"),
-                          (dict(force_estimator=False, position_integrator=False), "pd")):
+    for features, law in (
+        (dict(force_estimator=True, position_integrator=True), "ii"),
+        (dict(force_estimator=False, position_integrator=True), "pid"),
+        (dict(force_estimator=False, position_integrator=False), "pd"),
+    ):
         feats = dataclasses.replace(cp.features, airborne_height=0.001, **features)
         fc = FlightController(vehicle, dataclasses.replace(cp, features=feats))
         _fc_run(fc, sp, 60, p=(0.0, 0.0, -0.9), climb=0.5)  # 10 cm low, climbing: airborne after 2 ms
@@ -269,9 +304,11 @@ def test_flight_controller_picks_the_position_law_of_the_switches(vehicle):
 
 
 def test_without_the_wrist_sensor_the_contact_force_is_not_read(vehicle):
-    sp = Setpoints(vehicle=PositionSetpoint(np.array((0.0, 0.0, -1.0))),
-                   ee=EndEffectorSetpoint(np.array((0.15, 0.0, -0.75)), Z3),
-                   contact=ContactSetpoint(N_UP, 2.0))
+    sp = Setpoints(
+        vehicle=PositionSetpoint(np.array((0.0, 0.0, -1.0))),
+        ee=EndEffectorSetpoint(np.array((0.15, 0.0, -0.75)), Z3),
+        contact=ContactSetpoint(N_UP, 2.0),
+    )
     wrist = FlightController(vehicle, load_controller())
     _fc_run(wrist, sp, 100, f_tip=(0.0, 0.0, -5.0))  # 5 N up in FRD at level: along the normal
     assert wrist.contact_force_meas_n > 4.0 and wrist.in_contact

@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 import pytest
-
 from tolerances import ulps
+
 from uam_fc.model.arm import Arm, Unreachable
 
 TWO_PI = 2.0 * math.pi
@@ -78,11 +78,15 @@ def test_fk_directions(arm, vehicle, fk_atol):
     s, L = shoulder(vehicle), reach(vehicle)
     # q2 < 0 swings the arm forward (+x FRD), q2 > 0 backward
     np.testing.assert_allclose(arm.forward_kinematics([0.0, -math.pi / 2, 0.0]), s + [L, 0.0, 0.0], atol=fk_atol)
-    np.testing.assert_allclose(arm.forward_kinematics([0.0, math.pi / 2 - 0.6, 0.0]),
-                               s + L * np.array([-math.sin(math.pi / 2 - 0.6), 0.0, math.cos(math.pi / 2 - 0.6)]),
-                               atol=fk_atol)
+    np.testing.assert_allclose(
+        arm.forward_kinematics([0.0, math.pi / 2 - 0.6, 0.0]),
+        s + L * np.array([-math.sin(math.pi / 2 - 0.6), 0.0, math.cos(math.pi / 2 - 0.6)]),
+        atol=fk_atol,
+    )
     # q1 = +pi/2 (positive yaw about +z down) turns the forward-reaching arm to the right (+y)
-    np.testing.assert_allclose(arm.forward_kinematics([math.pi / 2, -math.pi / 2, 0.0]), s + [0.0, L, 0.0], atol=fk_atol)
+    np.testing.assert_allclose(
+        arm.forward_kinematics([math.pi / 2, -math.pi / 2, 0.0]), s + [0.0, L, 0.0], atol=fk_atol
+    )
     # elbow: q2 = 0, q3 = -pi/2 puts the forearm forward from the elbow 0.15 below the shoulder
     a2, l3 = vehicle.arm.joints[2].a, vehicle.arm.tool[0]
     np.testing.assert_allclose(arm.forward_kinematics([0.0, 0.0, -math.pi / 2]), s + [l3, 0.0, a2], atol=fk_atol)
@@ -102,7 +106,9 @@ def test_frames_and_link_coms_at_zero(arm, vehicle, fk_atol):
         np.testing.assert_allclose(R[:, 2], [0.0, -1.0, 0.0], atol=ROT_ATOL)  # pitch axes along -y
     coms = arm.link_com_frd([0.0, 0.0, 0.0])
     np.testing.assert_allclose(coms[1], s + [0.0, 0.0, vehicle.arm.links[1].com[0]], atol=fk_atol)
-    np.testing.assert_allclose(coms[2], s + [0.0, 0.0, vehicle.arm.joints[2].a + vehicle.arm.links[2].com[0]], atol=fk_atol)
+    np.testing.assert_allclose(
+        coms[2], s + [0.0, 0.0, vehicle.arm.joints[2].a + vehicle.arm.links[2].com[0]], atol=fk_atol
+    )
 
 
 def test_jacobian_matches_central_differences(arm):
@@ -218,10 +224,12 @@ def test_ik_rejects_points_reachable_only_outside_limits(arm, vehicle):
     """Above the shoulder at nearly full reach: the arm would have to point up, |q2| ~ pi,
     but q2 is limited to [-2.6, 1.2] (and joint 1 flipping by pi only mirrors q2)."""
     s = shoulder(vehicle)
-    wide = Arm(dataclasses.replace(
-        vehicle.arm,
-        joints=tuple(dataclasses.replace(j, limits=(-math.pi, math.pi)) for j in vehicle.arm.joints),
-    ))
+    wide = Arm(
+        dataclasses.replace(
+            vehicle.arm,
+            joints=tuple(dataclasses.replace(j, limits=(-math.pi, math.pi)) for j in vehicle.arm.joints),
+        )
+    )
     targets = [
         s + [0.0, 0.0, -0.2999],  # straight up, on joint 1's axis
         s + [0.02, 0.0, -0.29],  # up and slightly forward
@@ -266,7 +274,9 @@ def test_arm_reaching_forward_pitches_nose_down(arm, vehicle, weight_atol):
     g = vehicle.gravity
     f_atol, t_atol = weight_atol
     links, a2 = vehicle.arm.links, vehicle.arm.joints[2].a
-    res = arm.inverse_dynamics([0.0, -math.pi / 2, 0.0], np.zeros(3), np.zeros(3), specific_force_frd=[0.0, 0.0, -g], **HOVER)
+    res = arm.inverse_dynamics(
+        [0.0, -math.pi / 2, 0.0], np.zeros(3), np.zeros(3), specific_force_frd=[0.0, 0.0, -g], **HOVER
+    )
     # Link weights (+z FRD) forward of the CoM at x_i: torque r x F = (0, -x_i m_i g, 0), i.e.
     # negative about +y = nose down. x: link 1 on the axis, link 2 CoM at its com_x, link 3 at a2 + com_x.
     moment_arm = links[1].mass * links[1].com[0] + links[2].mass * (a2 + links[2].com[0])
@@ -290,7 +300,9 @@ def test_arm_reaching_right_rolls_right(arm, vehicle, weight_atol):
     # q1 = +pi/2 turns the forward-reaching arm to +y (right): weight at y > 0 -> torque
     # (y m g, 0, 0) > 0 about +x = right wing down.
     g = vehicle.gravity
-    res = arm.inverse_dynamics([math.pi / 2, -math.pi / 2, 0.0], np.zeros(3), np.zeros(3), specific_force_frd=[0.0, 0.0, -g], **HOVER)
+    res = arm.inverse_dynamics(
+        [math.pi / 2, -math.pi / 2, 0.0], np.zeros(3), np.zeros(3), specific_force_frd=[0.0, 0.0, -g], **HOVER
+    )
     assert res.torque_frd[0] > 0.0
     assert abs(res.torque_frd[1]) < weight_atol[1]
 

@@ -32,9 +32,7 @@ times = st.integers(min_value=0, max_value=2**53 // 4).map(lambda us: us * 1e-6)
 
 
 def within_f32(decoded, original) -> bool:
-    return all(
-        abs(d - o) <= abs(o) * F32_REL + F32_ABS for d, o in zip(decoded, original, strict=True)
-    )
+    return all(abs(d - o) <= abs(o) * F32_REL + F32_ABS for d, o in zip(decoded, original, strict=True))
 
 
 def cmd(t=1.25, q=(0.1, -0.2, 0.3), qdot=(0.0, 0.5, -0.5)):
@@ -61,14 +59,17 @@ def test_state_layout_is_the_documented_little_endian_struct():
     assert buf[0:4] == b"UA\x01\x02"
     assert struct.unpack_from("<I", buf, 4)[0] == 3
     assert struct.unpack_from("<Q", buf, 8)[0] == 2_500_000
-    assert struct.unpack_from("<9f", buf, 16) == pytest.approx(
-        (0.1, -0.2, 0.3, 1.0, 2.0, 3.0, 0.0, 0.0, -2.0)
-    )
+    assert struct.unpack_from("<9f", buf, 16) == pytest.approx((0.1, -0.2, 0.3, 1.0, 2.0, 3.0, 0.0, 0.0, -2.0))
 
 
 def test_state_with_torque_channels_is_64_bytes_and_52_decodes_without():
-    with_tau = ArmState(t_s=1.0, q=np.zeros(3), qdot=np.zeros(3), f_tip_frd=np.array((0.0, 0.0, 0.39)),
-                        tau_ft_frd=np.array((0.01, -0.02, 0.5)))
+    with_tau = ArmState(
+        t_s=1.0,
+        q=np.zeros(3),
+        qdot=np.zeros(3),
+        f_tip_frd=np.array((0.0, 0.0, 0.39)),
+        tau_ft_frd=np.array((0.01, -0.02, 0.5)),
+    )
     buf = encode_arm_state(with_tau, 4)
     assert len(buf) == STATE_FT_SIZE == 64
     assert struct.unpack_from("<3f", buf, 52) == pytest.approx((0.01, -0.02, 0.5), rel=2**-24)
@@ -133,12 +134,8 @@ def test_command_rejections(mutate, reason):
 
 
 def test_state_payload_is_not_a_command_and_vice_versa():
-    assert (
-        reason_of(decode_arm_command, encode_arm_state(state(), 0)) is ArmCodecErrorReason.BAD_TYPE
-    )
-    assert (
-        reason_of(decode_arm_state, encode_arm_command(cmd(), 0)) is ArmCodecErrorReason.BAD_TYPE
-    )
+    assert reason_of(decode_arm_command, encode_arm_state(state(), 0)) is ArmCodecErrorReason.BAD_TYPE
+    assert reason_of(decode_arm_state, encode_arm_command(cmd(), 0)) is ArmCodecErrorReason.BAD_TYPE
 
 
 @pytest.mark.parametrize("index", range(9))

@@ -96,7 +96,9 @@ def test_a_moving_target_gets_the_joint_rates_that_move_the_tool(arm, pin_tool):
     target, v = (0.18, 0.0, 0.27), (0.02, 0.01, -0.015)
     q_cmd, qdot = _fly(law, target, v)
     h = 1e-6
-    tool_rate = (pin_tool(np.asarray(q_cmd) + h * np.asarray(qdot)) - pin_tool(np.asarray(q_cmd) - h * np.asarray(qdot))) / (2 * h)
+    tool_rate = (
+        pin_tool(np.asarray(q_cmd) + h * np.asarray(qdot)) - pin_tool(np.asarray(q_cmd) - h * np.asarray(qdot))
+    ) / (2 * h)
     np.testing.assert_allclose(tool_rate, v, atol=1e-7)
 
 
@@ -114,7 +116,7 @@ def test_the_trim_integrates_the_servo_miss_once_per_sample(arm):
         law.update(target, (0.0, 0.0, 0.0), sag, 10.0 + k * 0.01, EYE9, None, 0.01)
     once = list(law.trim.trim)
     assert once[1] == pytest.approx(100 * 2.0 * 0.01 * 0.01, rel=1e-9) and once[0] == once[2] == 0.0
-    for k in range(20):  # the same (stale) sample again: nothing new to integrate
+    for _ in range(20):  # the same (stale) sample again: nothing new to integrate
         law.update(target, (0.0, 0.0, 0.0), sag, 10.99, EYE9, None, 0.01)
     assert law.trim.trim == once
 
@@ -138,8 +140,16 @@ def test_ik_memo_reuses_only_identical_inputs(arm):
     assert same_floats((0.1, 0.0), (0.1, 0.0)) and not same_floats((0.1, 0.0), (0.1, -0.0))
     assert not same_floats((math.nan,), (math.nan,)) and not same_floats((0.1,), (math.nextafter(0.1, 1.0),))
     seed = (0.0, -0.8, 1.2)
-    targets = [(0.2, 0.0, 0.25), (0.2, 0.0, 0.25), (0.2, -0.0, 0.25), (-0.2, -0.0, 0.25), (-0.2, 0.0, 0.25),
-               (0.9, 0.0, 0.3), (0.9, 0.0, 0.3), (0.2, 0.0, 0.25)]
+    targets = [
+        (0.2, 0.0, 0.25),
+        (0.2, 0.0, 0.25),
+        (0.2, -0.0, 0.25),
+        (-0.2, -0.0, 0.25),
+        (-0.2, 0.0, 0.25),
+        (0.9, 0.0, 0.3),
+        (0.9, 0.0, 0.3),
+        (0.2, 0.0, 0.25),
+    ]
     for target in targets:
         got = law.solve_ik(target, list(seed))
         assert got == _law(arm).solve_ik(tuple(target), seed)  # a fresh law: no memo

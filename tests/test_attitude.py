@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import ulps
 
 from uam_fc.config import ConfigError, Reader
 from uam_fc.control.attitude import AttitudeController, AttitudeParams, AttitudeResult
-from tolerances import ulps
-from uam_fc.geometry import quat_from_axis_angle, quat_from_euler, quat_integrate, quat_mul, quat_error
+from uam_fc.geometry import quat_error, quat_from_axis_angle, quat_from_euler, quat_integrate, quat_mul
 
 J_DEFAULT = np.diag([0.029, 0.029, 0.055])
 AXES = np.eye(3)
@@ -201,8 +201,13 @@ def test_nan_rate_reference_raises_with_its_name():
 
 @pytest.mark.parametrize(
     "kw",
-    [dict(lam=(0.0, 1.0, 1.0)), dict(rho=(1.0, -1.0, 1.0)), dict(m1=(4.0, 2.0, 0.2)), dict(m2=(3.0, 3.0)),
-     dict(lam=(np.nan, 1.0, 1.0))],
+    [
+        dict(lam=(0.0, 1.0, 1.0)),
+        dict(rho=(1.0, -1.0, 1.0)),
+        dict(m1=(4.0, 2.0, 0.2)),
+        dict(m2=(3.0, 3.0)),
+        dict(lam=(np.nan, 1.0, 1.0)),
+    ],
 )
 def test_invalid_params_raise(kw):
     with pytest.raises(ValueError):

@@ -57,25 +57,28 @@ HOLD = yaml.safe_load((REPO / "campaigns" / "disturbance_hold.yaml").read_text()
 
 
 # -- validation ----------------------------------------------------------------------
-@pytest.mark.parametrize("name, params, key, what", [
-    ("surface", {"tilt": 10}, "vary.surface", "unknown parameter(s): tilt"),
-    ("surface", {"tilt_deg": {"grid": [0, 45]}}, "vary.surface.tilt_deg", "grid"),
-    ("surface", {"tilt_deg": {"uniform": [0, 120]}}, "vary.surface.tilt_deg", "outside the range"),
-    ("surface", {"tilt_deg": "steep"}, "vary.surface.tilt_deg", "must be a number"),
-    ("surface", {"stiffness": 0.0}, "vary.surface.stiffness", "must be > 0"),
-    ("path", {"segments": {"uniform": [1, 3]}}, "vary.path.segments", "integer"),
-    ("path", {"length": 0.01}, "vary.path.length", ">= 0.02"),
-    ("path", {"size": [0.5]}, "vary.path.size", "two positive lengths"),
-    ("payload", {}, "vary.payload.mass", "missing parameter"),
-    ("payload", {"mass": 0.1, "com": [0, 0]}, "vary.payload.com", "list of 3"),
-    ("vehicle_errors", {"motor_time_constant": 2.0}, "vary.vehicle_errors.motor_time_constant", "<= 1"),
-    ("disturbance", {"axis": [0, 0, 0]}, "vary.disturbance.axis", "non-zero"),
-    ("disturbance", {"at": "tool"}, "vary.disturbance.at", "end_effector, vehicle"),
-    ("disturbance", {"count": {"choice": [1, 2.5]}}, "vary.disturbance.count", "integer"),
-    ("sensors", {"gyro_rate": 0}, "vary.sensors.gyro_rate", "> 0"),
-    ("sensors", {"noise_scale": 2, "preset": "px4"}, "vary.sensors.noise_scale", "preset"),
-    ("wind", [1, 2], "vary.wind", "must be a mapping"),
-])
+@pytest.mark.parametrize(
+    "name, params, key, what",
+    [
+        ("surface", {"tilt": 10}, "vary.surface", "unknown parameter(s): tilt"),
+        ("surface", {"tilt_deg": {"grid": [0, 45]}}, "vary.surface.tilt_deg", "grid"),
+        ("surface", {"tilt_deg": {"uniform": [0, 120]}}, "vary.surface.tilt_deg", "outside the range"),
+        ("surface", {"tilt_deg": "steep"}, "vary.surface.tilt_deg", "must be a number"),
+        ("surface", {"stiffness": 0.0}, "vary.surface.stiffness", "must be > 0"),
+        ("path", {"segments": {"uniform": [1, 3]}}, "vary.path.segments", "integer"),
+        ("path", {"length": 0.01}, "vary.path.length", ">= 0.02"),
+        ("path", {"size": [0.5]}, "vary.path.size", "two positive lengths"),
+        ("payload", {}, "vary.payload.mass", "missing parameter"),
+        ("payload", {"mass": 0.1, "com": [0, 0]}, "vary.payload.com", "list of 3"),
+        ("vehicle_errors", {"motor_time_constant": 2.0}, "vary.vehicle_errors.motor_time_constant", "<= 1"),
+        ("disturbance", {"axis": [0, 0, 0]}, "vary.disturbance.axis", "non-zero"),
+        ("disturbance", {"at": "tool"}, "vary.disturbance.at", "end_effector, vehicle"),
+        ("disturbance", {"count": {"choice": [1, 2.5]}}, "vary.disturbance.count", "integer"),
+        ("sensors", {"gyro_rate": 0}, "vary.sensors.gyro_rate", "> 0"),
+        ("sensors", {"noise_scale": 2, "preset": "px4"}, "vary.sensors.noise_scale", "preset"),
+        ("wind", [1, 2], "vary.wind", "must be a mapping"),
+    ],
+)
 def test_bad_parameters_name_file_and_key(name, params, key, what):
     with pytest.raises(ConfigError) as exc:
         make(name, params)
@@ -120,8 +123,9 @@ def _tilt_azimuth(n):
     return math.degrees(math.acos(-n[2])), math.degrees(math.atan2(n[1], n[0])) % 360.0
 
 
-@pytest.mark.parametrize("tilt, azimuth", [(0.0, 0.0), (20.0, 90.0), (45.0, 0.0), (45.0, 200.0), (90.0, 0.0),
-                                           (90.0, 135.0), (90.0, 270.0)])
+@pytest.mark.parametrize(
+    "tilt, azimuth", [(0.0, 0.0), (20.0, 90.0), (45.0, 0.0), (45.0, 200.0), (90.0, 0.0), (90.0, 135.0), (90.0, 270.0)]
+)
 def test_surface_moves_path_plane_contact_plane_and_approach_together(tilt, azimuth):
     doc, drawn = apply("surface", {"tilt_deg": tilt, "azimuth_deg": azimuth, "friction": 0.4})
     plan, world = load_both(doc)
@@ -246,8 +250,9 @@ def test_disturbances_have_unit_axes_and_the_drawn_magnitudes():
         assert np.linalg.norm(d.force_ned) == pytest.approx(drawn[f"force[{k}]"], rel=1e-12)
         assert d.torque_ned[2] == drawn[f"torque_z[{k}]"]
         assert 11.5 <= d.t_start <= 14.0 and d.t_end - d.t_start == pytest.approx(drawn[f"duration[{k}]"])
-    doc, drawn = apply("disturbance", {"torque": 0.3, "axis": [0, 0, 2], "force_axis": [1, 0, 0], "force": 1.0},
-                       doc=base_doc(MISSION1))
+    doc, drawn = apply(
+        "disturbance", {"torque": 0.3, "axis": [0, 0, 2], "force_axis": [1, 0, 0], "force": 1.0}, doc=base_doc(MISSION1)
+    )
     _, world = load_both(doc)
     (d,) = world.disturbances
     np.testing.assert_array_equal(d.torque_ned, [0.0, 0.0, 0.3])
@@ -270,12 +275,19 @@ def test_random_axes_cover_the_sphere():
 def test_vehicle_errors_payload_wind_sensors_load_in_the_world():
     doc = base_doc()
     rng = np.random.default_rng(11)
-    ve = make("vehicle_errors", {"mass_scale": {"uniform": [0.9, 1.1]},
-                                 "inertia_scale": [1.2, 1.0, {"uniform": [1.0, 1.1]}],
-                                 "com_offset": 0.01, "thrust_scale": {"uniform": [0.9, 1.0]},
-                                 "motor_time_constant": 0.03}).apply(rng, doc, CTX)
-    pl = make("payload", {"mass": {"uniform": [0.05, 0.1]}, "t_grasp": 5.0,
-                          "t_release": {"uniform": [10.0, 20.0]}}).apply(rng, doc, CTX)
+    ve = make(
+        "vehicle_errors",
+        {
+            "mass_scale": {"uniform": [0.9, 1.1]},
+            "inertia_scale": [1.2, 1.0, {"uniform": [1.0, 1.1]}],
+            "com_offset": 0.01,
+            "thrust_scale": {"uniform": [0.9, 1.0]},
+            "motor_time_constant": 0.03,
+        },
+    ).apply(rng, doc, CTX)
+    pl = make(
+        "payload", {"mass": {"uniform": [0.05, 0.1]}, "t_grasp": 5.0, "t_release": {"uniform": [10.0, 20.0]}}
+    ).apply(rng, doc, CTX)
     wi = make("wind", {"speed": 2.0, "azimuth_deg": 90.0, "gust_std": 0.3}).apply(rng, doc, CTX)
     se = make("sensors", {"position_noise": 0.002, "noise_scale": 2.0, "odometry_rate": 100}).apply(rng, doc, CTX)
     _, world = load_both(doc)
@@ -315,8 +327,11 @@ def test_inertia_breaking_the_triangle_inequality_is_redrawn():
 def test_all_generators_together_make_loadable_documents():
     vary = dict(CONTACT["vary"])
     vary.update(HOLD["vary"])
-    vary.update(vehicle_errors={"mass_scale": {"normal": [1.0, 0.05]}}, payload={"mass": 0.05},
-                sensors={"noise_scale": {"uniform": [0.5, 2.0]}})
+    vary.update(
+        vehicle_errors={"mass_scale": {"normal": [1.0, 0.05]}},
+        payload={"mass": 0.05},
+        sensors={"noise_scale": {"uniform": [0.5, 2.0]}},
+    )
     for seed in range(3):
         doc = base_doc()
         for name in ORDER:

@@ -44,15 +44,24 @@ CAMPAIGN = REPO / "tests" / "data" / "campaign" / "executors.yaml"
 N_RUNS = 6
 DEADLINE_S = 90.0  # a guard against a hung process, far above what any step takes (~5 s)
 POLL_S = 0.02
-ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(
-    [str(REPO / "src"), str(REPO / "sitl")] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+ENV = {
+    **os.environ,
+    "PYTHONPATH": os.pathsep.join(
+        [str(REPO / "src"), str(REPO / "sitl")] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])
+    ),
+}
 CLI = [sys.executable, "-m", "uam_sitl.campaign.cli", str(CAMPAIGN), "--quiet", "--no-figures"]
 # The CLI with the tables rewritten after every row (CHECKPOINT_S = 0), so that the
 # consistency test reads runs.parquet while it is being replaced, not only at the end.
-CLI_EVERY_ROW = [sys.executable, "-c",
-                 "import sys; import uam_sitl.campaign.driver as d; d.CHECKPOINT_S = 0.0; "
-                 "from uam_sitl.campaign.cli import main; sys.exit(main(sys.argv[1:]))",
-                 str(CAMPAIGN), "--quiet", "--no-figures"]
+CLI_EVERY_ROW = [
+    sys.executable,
+    "-c",
+    "import sys; import uam_sitl.campaign.driver as d; d.CHECKPOINT_S = 0.0; "
+    "from uam_sitl.campaign.cli import main; sys.exit(main(sys.argv[1:]))",
+    str(CAMPAIGN),
+    "--quiet",
+    "--no-figures",
+]
 
 
 # -- helpers ------------------------------------------------------------------------------
@@ -130,8 +139,16 @@ def _sigint_default() -> None:
 def _started(argv: list[str], log: Path):
     """``argv`` in a session of its own (its group killed on the way out), output to ``log``."""
     with open(log, "wb") as f:
-        proc = subprocess.Popen(argv, cwd=REPO, env=ENV, stdout=f, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=_sigint_default)
+        proc = subprocess.Popen(
+            argv,
+            cwd=REPO,
+            env=ENV,
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            preexec_fn=_sigint_default,
+        )
     try:
         yield proc
     finally:
@@ -186,9 +203,23 @@ def dask_cluster(tmp_path_factory):
     d = tmp_path_factory.mktemp("dask")
     file = d / "scheduler.json"
     with contextlib.ExitStack() as stack:
-        stack.enter_context(_started(
-            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-             "--no-dashboard", "--scheduler-file", str(file)], d / "scheduler.log"))
+        stack.enter_context(
+            _started(
+                [
+                    sys.executable,
+                    "-m",
+                    "distributed.cli.dask_scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--scheduler-file",
+                    str(file),
+                ],
+                d / "scheduler.log",
+            )
+        )
 
         def address():
             with contextlib.suppress(OSError, ValueError, KeyError):
@@ -200,9 +231,29 @@ def dask_cluster(tmp_path_factory):
         workers, logs = [], []
         for i in range(2):
             logs.append(d / f"worker{i}.log")
-            workers.append(stack.enter_context(_started(
-                [sys.executable, "-m", "distributed.cli.dask_worker", addr, "--host", "127.0.0.1", "--nthreads", "1",
-                 "--nworkers", "1", "--no-nanny", "--no-dashboard", "--death-timeout", "60"], logs[-1])))
+            workers.append(
+                stack.enter_context(
+                    _started(
+                        [
+                            sys.executable,
+                            "-m",
+                            "distributed.cli.dask_worker",
+                            addr,
+                            "--host",
+                            "127.0.0.1",
+                            "--nthreads",
+                            "1",
+                            "--nworkers",
+                            "1",
+                            "--no-nanny",
+                            "--no-dashboard",
+                            "--death-timeout",
+                            "60",
+                        ],
+                        logs[-1],
+                    )
+                )
+            )
         with Client(addr, timeout="60s") as client:
             client.wait_for_workers(2, timeout=60)
         yield DaskCluster(addr, workers, logs)
@@ -249,8 +300,9 @@ def test_pool_worker_killed_loses_and_duplicates_nothing(reference, tmp_path):
     older = {c.pid for c in psutil.Process().children()}  # a previous pool's workers may still be leaving
     with _flying(out, "--workers", "2") as fut:
         n_before = _first_result(out, fut)
-        workers = [c for c in psutil.Process().children()
-                   if c.pid not in older and "spawn_main" in " ".join(c.cmdline())]
+        workers = [
+            c for c in psutil.Process().children() if c.pid not in older and "spawn_main" in " ".join(c.cmdline())
+        ]
         assert len(workers) == 2, workers
         workers[0].kill()
     assert n_before < N_RUNS  # the kill came mid-campaign
@@ -303,6 +355,7 @@ def test_partial_results_consistent_while_running_and_after_sigkill(reference, t
     out = tmp_path / "out"
     polls = 0
     with _started(CLI_EVERY_ROW + ["--out", str(out), "--workers", "2"], log) as proc:
+
         def tables_rewritten():
             nonlocal polls
             polls += 1

@@ -30,28 +30,37 @@ def _write(tmp_path: Path, body: dict, name: str = "c.yaml") -> Path:
     return p
 
 
-@pytest.mark.parametrize("body, where, what", [
-    ({"runs": 0}, "runs", "must be >= 1"),
-    ({"base": "nowhere.yaml"}, "base", "file not found"),
-    ({"vary": {"world.wind.gust_std": {"uniform": [1.0, 0.0]}}}, "vary.world.wind.gust_std", "a <= b"),
-    ({"vary": {"world.wind.gust_std": {"Uniform": [0.0, 1.0]}}}, "vary.world.wind.gust_std", "lower case"),
-    ({"vary": {"world.wind.gust_std": {"loguniform": [0.0, 1.0]}}}, "vary.world.wind.gust_std", "0 < a"),
-    ({"vary": {"world.wind.gust_std": {"integers": [0.5, 2]}}}, "vary.world.wind.gust_std", "two integers"),
-    ({"vary": {"wrold.wind.gust_std": 1.0}}, "vary.wrold.wind.gust_std", "starts with mission, world, controller"),
-    ({"vary": {"world.wind..gust": 1.0}}, "vary.world.wind..gust", "bad key path"),
-    ({"vary": {"nosuchgen": {}}}, "vary.nosuchgen", "not a key path"),
-    ({"ablation": "best"}, "ablation", "must be one of"),
-    ({"keep": "worst"}, "keep", "worst:K"),
-    ({"transport": "udp"}, "transport", "must be one of"),
-    ({"pass": ["success_rate >> 1"]}, "pass[0]", ""),
-    ({"matrix": {"a": {"x/y": {}}}}, "matrix.a", "without '/'"),
-    ({"matrix": {"a": {"x": {"ablation": "pd", "speed": 1}}}}, "matrix.a.x", "unknown key(s): speed"),
-    ({"matrix": {"a": {"x": {"ablation": "pd"}}, "b": {"y": {"ablation": "full"}}}}, "matrix.b.y.ablation",
-     "set by two axes"),
-    ({"matrix": {"a": {"x": {"set": {"world.seed": {"uniform": [0, 1]}}}}}}, "matrix.a.x.set.world.seed",
-     "sets constants"),
-    ({"colour": "red"}, "<top>", "unknown key(s): colour"),
-])
+@pytest.mark.parametrize(
+    "body, where, what",
+    [
+        ({"runs": 0}, "runs", "must be >= 1"),
+        ({"base": "nowhere.yaml"}, "base", "file not found"),
+        ({"vary": {"world.wind.gust_std": {"uniform": [1.0, 0.0]}}}, "vary.world.wind.gust_std", "a <= b"),
+        ({"vary": {"world.wind.gust_std": {"Uniform": [0.0, 1.0]}}}, "vary.world.wind.gust_std", "lower case"),
+        ({"vary": {"world.wind.gust_std": {"loguniform": [0.0, 1.0]}}}, "vary.world.wind.gust_std", "0 < a"),
+        ({"vary": {"world.wind.gust_std": {"integers": [0.5, 2]}}}, "vary.world.wind.gust_std", "two integers"),
+        ({"vary": {"wrold.wind.gust_std": 1.0}}, "vary.wrold.wind.gust_std", "starts with mission, world, controller"),
+        ({"vary": {"world.wind..gust": 1.0}}, "vary.world.wind..gust", "bad key path"),
+        ({"vary": {"nosuchgen": {}}}, "vary.nosuchgen", "not a key path"),
+        ({"ablation": "best"}, "ablation", "must be one of"),
+        ({"keep": "worst"}, "keep", "worst:K"),
+        ({"transport": "udp"}, "transport", "must be one of"),
+        ({"pass": ["success_rate >> 1"]}, "pass[0]", ""),
+        ({"matrix": {"a": {"x/y": {}}}}, "matrix.a", "without '/'"),
+        ({"matrix": {"a": {"x": {"ablation": "pd", "speed": 1}}}}, "matrix.a.x", "unknown key(s): speed"),
+        (
+            {"matrix": {"a": {"x": {"ablation": "pd"}}, "b": {"y": {"ablation": "full"}}}},
+            "matrix.b.y.ablation",
+            "set by two axes",
+        ),
+        (
+            {"matrix": {"a": {"x": {"set": {"world.seed": {"uniform": [0, 1]}}}}}},
+            "matrix.a.x.set.world.seed",
+            "sets constants",
+        ),
+        ({"colour": "red"}, "<top>", "unknown key(s): colour"),
+    ],
+)
 def test_bad_campaign_names_file_and_key(tmp_path, body, where, what):
     p = _write(tmp_path, body)
     with pytest.raises(ConfigError) as ei:
@@ -109,8 +118,12 @@ def test_runs_are_numbered_variant_grid_draw_and_draws_are_paired():
     assert (spec.runs, spec.n_grid, len(spec.variants), spec.n_total) == (3, 2, 2, 12)
     tasks = build_tasks(spec)
     assert [t.run for t in tasks] == list(range(12))
-    assert [(t.variant, t.grid, t.index) for t in tasks[:4]] == [("thesis", 0, 0), ("thesis", 0, 1),
-                                                                ("thesis", 0, 2), ("thesis", 1, 0)]
+    assert [(t.variant, t.grid, t.index) for t in tasks[:4]] == [
+        ("thesis", 0, 0),
+        ("thesis", 0, 1),
+        ("thesis", 0, 2),
+        ("thesis", 1, 0),
+    ]
     key = "vary.world.disturbances[0].torque_ned[0]"
     # draw i is the same scenario in every variant and at every grid point (paired comparisons)
     for i in range(3):
@@ -146,9 +159,11 @@ def test_scenarios_are_deterministic_and_each_key_has_its_own_stream(tmp_path):
 
 
 def test_plant_overlay_replaces_world_keys_and_variant_sets_win(tmp_path):
-    body = {"plant": str(REPO / "config/plants/model_errors.yaml"),
-            "vary": {"controller.position.lam[0]": {"uniform": [2.0, 3.0]}},
-            "matrix": {"gain": {"low": {"set": {"controller.position.lam[0]": 1.0}}, "drawn": {}}}}
+    body = {
+        "plant": str(REPO / "config/plants/model_errors.yaml"),
+        "vary": {"controller.position.lam[0]": {"uniform": [2.0, 3.0]}},
+        "matrix": {"gain": {"low": {"set": {"controller.position.lam[0]": 1.0}}, "drawn": {}}},
+    }
     tasks = build_tasks(load_campaign(_write(tmp_path, body)))
     errors = yaml.safe_load((REPO / "config/plants/model_errors.yaml").read_text())["world"]["vehicle_errors"]
     for t in tasks:

@@ -25,9 +25,20 @@ SRC = "campaigns/x.yaml"
 def row(run, *, status="ok", completed=True, kinds="", variant="", **extra) -> dict:
     """One row of the campaign row schema, metrics and vary.* from ``extra``."""
     failures = [{"kind": k, "t_s": 1.5, "detail": f"{k} detail"} for k in kinds.split(",") if k]
-    r = {"run": run, "index": run, "grid": 0, "variant": variant, "seed": 10000 + run, "status": status,
-         "completed": completed if status == "ok" else False, "failure_kinds": kinds, "failures": json.dumps(failures),
-         "wall_time_s": 2.0 + run, "worker_host": "h", "worker_pid": 123}
+    r = {
+        "run": run,
+        "index": run,
+        "grid": 0,
+        "variant": variant,
+        "seed": 10000 + run,
+        "status": status,
+        "completed": completed if status == "ok" else False,
+        "failure_kinds": kinds,
+        "failures": json.dumps(failures),
+        "wall_time_s": 2.0 + run,
+        "worker_host": "h",
+        "worker_pid": 123,
+    }
     if status == "error":
         r["error"] = "Traceback (most recent call last):\n  File x\nRuntimeError: boom"
     r.update(extra)
@@ -35,17 +46,20 @@ def row(run, *, status="ok", completed=True, kinds="", variant="", **extra) -> d
 
 
 # -- Wilson ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("k, n, lo, hi", [
-    # From the formula by hand: k=0 -> [0, z^2/(n+z^2)], k=n its mirror; k=5/10 symmetric about 0.5.
-    (0, 10, 0.0, 0.2775),
-    (10, 10, 0.7225, 1.0),
-    (5, 10, 0.2366, 0.7634),
-    # Newcombe (1998), Stat. Med. 17:857, Table II, method 3 (Wilson score, no continuity correction).
-    (81, 263, 0.2553, 0.3662),
-    (15, 148, 0.0624, 0.1605),
-    (0, 20, 0.0, 0.1611),
-    (1, 29, 0.0061, 0.1718),
-])
+@pytest.mark.parametrize(
+    "k, n, lo, hi",
+    [
+        # From the formula by hand: k=0 -> [0, z^2/(n+z^2)], k=n its mirror; k=5/10 symmetric about 0.5.
+        (0, 10, 0.0, 0.2775),
+        (10, 10, 0.7225, 1.0),
+        (5, 10, 0.2366, 0.7634),
+        # Newcombe (1998), Stat. Med. 17:857, Table II, method 3 (Wilson score, no continuity correction).
+        (81, 263, 0.2553, 0.3662),
+        (15, 148, 0.0624, 0.1605),
+        (0, 20, 0.0, 0.1611),
+        (1, 29, 0.0061, 0.1718),
+    ],
+)
 def test_wilson_known_values(k, n, lo, hi):
     got = wilson_interval(k, n)
     # The references are printed to 4 decimals.
@@ -70,38 +84,44 @@ def test_wilson_closed_forms_and_edges():
 
 
 # -- criteria ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("text, stat, metric, op, bound", [
-    ("success_rate >= 0.98", "success_rate", None, ">=", 0.98),
-    ("p95(ee_rms_error_m) <= 0.006", "p95", "ee_rms_error_m", "<=", 0.006),
-    ("  median( hold_max_deviation_m )<2e-3 ", "median", "hold_max_deviation_m", "<", 0.002),
-    ("count(contact_aborted) == 0", "count", "contact_aborted", "==", 0.0),
-    ("max(contact_impact_peak_n) > -1.5", "max", "contact_impact_peak_n", ">", -1.5),
-    ("min(real_time_factor) >= 10", "min", "real_time_factor", ">=", 10.0),
-    ("mean(x) <= .5", "mean", "x", "<=", 0.5),
-])
+@pytest.mark.parametrize(
+    "text, stat, metric, op, bound",
+    [
+        ("success_rate >= 0.98", "success_rate", None, ">=", 0.98),
+        ("p95(ee_rms_error_m) <= 0.006", "p95", "ee_rms_error_m", "<=", 0.006),
+        ("  median( hold_max_deviation_m )<2e-3 ", "median", "hold_max_deviation_m", "<", 0.002),
+        ("count(contact_aborted) == 0", "count", "contact_aborted", "==", 0.0),
+        ("max(contact_impact_peak_n) > -1.5", "max", "contact_impact_peak_n", ">", -1.5),
+        ("min(real_time_factor) >= 10", "min", "real_time_factor", ">=", 10.0),
+        ("mean(x) <= .5", "mean", "x", "<=", 0.5),
+    ],
+)
 def test_parse_criterion_good(text, stat, metric, op, bound):
     c = parse_criterion(text, SRC, "pass[0]")
     assert (c.stat, c.metric, c.op, c.bound, c.text) == (stat, metric, op, bound, text.strip())
 
 
-@pytest.mark.parametrize("text, words", [
-    ("success_rate >= 98", "fraction in 0..1"),
-    ("p97(ee_rms_error_m) <= 1", "unknown statistic 'p97'"),
-    ("p95(ee_rms_error_m) != 1", "unknown operator '!='"),
-    ("p95(ee_rms_error_m) =< 1", "unknown operator '=<'"),
-    ("p95(ee_rms_error_m) <= abc", "must be a number"),
-    ("p95(ee_rms_error_m) <= nan", "must be a number"),
-    ("p95(ee_rms_error_m) <= 1e999", "must be finite"),
-    ("p95(ee rms) <= 1", "one metric name"),
-    ("p95() <= 1", "one metric name"),
-    ("p95(vary.world.wind.gust_std) <= 1", "sampled value"),
-    ("count(diverged) <= -1", "a count is >= 0"),
-    ("success_rate(x) >= 0.9", "takes no parentheses"),
-    ("ee_rms_error_m <= 0.006", "cannot read criterion"),
-    ("", "cannot read criterion"),
-    (0.98, "a criterion is a string"),
-    ({"success_rate": 0.98}, "a criterion is a string"),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("success_rate >= 98", "fraction in 0..1"),
+        ("p97(ee_rms_error_m) <= 1", "unknown statistic 'p97'"),
+        ("p95(ee_rms_error_m) != 1", "unknown operator '!='"),
+        ("p95(ee_rms_error_m) =< 1", "unknown operator '=<'"),
+        ("p95(ee_rms_error_m) <= abc", "must be a number"),
+        ("p95(ee_rms_error_m) <= nan", "must be a number"),
+        ("p95(ee_rms_error_m) <= 1e999", "must be finite"),
+        ("p95(ee rms) <= 1", "one metric name"),
+        ("p95() <= 1", "one metric name"),
+        ("p95(vary.world.wind.gust_std) <= 1", "sampled value"),
+        ("count(diverged) <= -1", "a count is >= 0"),
+        ("success_rate(x) >= 0.9", "takes no parentheses"),
+        ("ee_rms_error_m <= 0.006", "cannot read criterion"),
+        ("", "cannot read criterion"),
+        (0.98, "a criterion is a string"),
+        ({"success_rate": 0.98}, "a criterion is a string"),
+    ],
+)
 def test_parse_criterion_bad(text, words):
     with pytest.raises(ConfigError) as e:
         parse_criterion(text, SRC, "pass[2]")
@@ -110,9 +130,14 @@ def test_parse_criterion_bad(text, words):
 
 
 def test_criterion_evaluation():
-    rows = [row(0, e_m=0.001), row(1, e_m=0.002), row(2, e_m=0.003, status="ok", completed=False, kinds="diverged"),
-            row(3, status="error", e_m=None), row(4, e_m=float("nan"), kinds="force_limit,diverged", completed=False),
-            row(5, status="timeout")]
+    rows = [
+        row(0, e_m=0.001),
+        row(1, e_m=0.002),
+        row(2, e_m=0.003, status="ok", completed=False, kinds="diverged"),
+        row(3, status="error", e_m=None),
+        row(4, e_m=float("nan"), kinds="force_limit,diverged", completed=False),
+        row(5, status="timeout"),
+    ]
     c = parse_criterion
     assert c("success_rate >= 0.3", SRC, "k").evaluate(rows) == (True, 2 / 6)
     assert c("success_rate > 0.34", SRC, "k").evaluate(rows) == (False, 2 / 6)
@@ -140,24 +165,53 @@ def test_criterion_evaluation():
 # -- summarize --------------------------------------------------------------------------------
 def _campaign_rows():
     return [
-        row(3, variant="thesis", ee_rms_error_m=0.004, contact_force_rms_error_n=0.2, ablation="thesis",
-            **{"vary.surface.tilt_deg": 30.0, "vary.world.wind.gust_std": 0.5}),
-        row(0, variant="thesis", ee_rms_error_m=0.001, contact_force_rms_error_n=None, ablation="thesis",
-            **{"vary.surface.tilt_deg": 10.0, "vary.world.wind.gust_std": 0.1}),
-        row(1, variant="full", ee_rms_error_m=0.002, contact_force_rms_error_n=0.1, ablation="full",
-            **{"vary.surface.tilt_deg": 20.0, "vary.world.wind.gust_std": 0.2}),
+        row(
+            3,
+            variant="thesis",
+            ee_rms_error_m=0.004,
+            contact_force_rms_error_n=0.2,
+            ablation="thesis",
+            **{"vary.surface.tilt_deg": 30.0, "vary.world.wind.gust_std": 0.5},
+        ),
+        row(
+            0,
+            variant="thesis",
+            ee_rms_error_m=0.001,
+            contact_force_rms_error_n=None,
+            ablation="thesis",
+            **{"vary.surface.tilt_deg": 10.0, "vary.world.wind.gust_std": 0.1},
+        ),
+        row(
+            1,
+            variant="full",
+            ee_rms_error_m=0.002,
+            contact_force_rms_error_n=0.1,
+            ablation="full",
+            **{"vary.surface.tilt_deg": 20.0, "vary.world.wind.gust_std": 0.2},
+        ),
         row(2, variant="full", status="error", **{"vary.surface.tilt_deg": 40.0, "vary.world.wind.gust_std": 0.9}),
-        row(4, variant="full", completed=False, kinds="force_limit", ee_rms_error_m=0.003,
-            contact_force_rms_error_n=float("nan"), ablation="full",
-            **{"vary.surface.tilt_deg": 45.0, "vary.world.wind.gust_std": 0.7}),
+        row(
+            4,
+            variant="full",
+            completed=False,
+            kinds="force_limit",
+            ee_rms_error_m=0.003,
+            contact_force_rms_error_n=float("nan"),
+            ablation="full",
+            **{"vary.surface.tilt_deg": 45.0, "vary.world.wind.gust_std": 0.7},
+        ),
         row(5, variant="thesis", status="timeout", **{"vary.surface.tilt_deg": 5.0, "vary.world.wind.gust_std": 0.0}),
     ]
 
 
 def test_summarize_counts_variants_and_worst_order():
     rows = _campaign_rows()
-    crit = [parse_criterion(t, SRC, f"pass[{i}]") for i, t in enumerate(
-        ["success_rate >= 0.5", "p95(ee_rms_error_m) <= 0.006", "count(force_limit) == 0", "max(typo_m) < 1"])]
+    crit = [
+        parse_criterion(t, SRC, f"pass[{i}]")
+        for i, t in enumerate(
+            ["success_rate >= 0.5", "p95(ee_rms_error_m) <= 0.006", "count(force_limit) == 0", "max(typo_m) < 1"]
+        )
+    ]
     camp = {"name": "t", "file": "campaigns/t.yaml", "runs_total": 6, "seed": 10000, "out": "out/t"}
     s = summarize(rows, criteria=crit, rank_by="ee_rms_error_m", keep_worst=4, campaign=camp)
     assert s["campaign"] is camp
@@ -198,8 +252,9 @@ def test_summarize_without_criteria_or_rows():
     assert [w["run"] for w in s["worst"]] == [2, 4]  # failed ones, by run id
     assert s["key_metrics"] == ["ee_rms_error_m", "contact_force_rms_error_n"]  # the default list
     assert "CAMPAIGN.yaml" in s["worst"][0]["replay"][0]
-    empty = summarize([], criteria=[parse_criterion("success_rate >= 0.9", SRC, "pass[0]")], rank_by="x_m",
-                      keep_worst=5, campaign={})
+    empty = summarize(
+        [], criteria=[parse_criterion("success_rate >= 0.9", SRC, "pass[0]")], rank_by="x_m", keep_worst=5, campaign={}
+    )
     assert empty["n"] == 0 and empty["success_rate"] is None and empty["wilson95"] == [0.0, 1.0]
     assert empty["passed"] is False and empty["worst"] == [] and empty["metrics"] == {}
 
@@ -207,16 +262,20 @@ def test_summarize_without_criteria_or_rows():
 def test_summarize_rows_read_back_from_a_table():
     # A CSV read back gives NaN for empty cells: no variant, no failure kinds, no error.
     nan = float("nan")
-    rows = [dict(row(0, a_m=1.0), variant=nan, failure_kinds=nan, failures=nan, error=nan),
-            dict(row(1, status="error", a_m=nan), variant=nan, failure_kinds=nan, failures=nan)]
+    rows = [
+        dict(row(0, a_m=1.0), variant=nan, failure_kinds=nan, failures=nan, error=nan),
+        dict(row(1, status="error", a_m=nan), variant=nan, failure_kinds=nan, failures=nan),
+    ]
     s = summarize(rows, criteria=[], rank_by="a_m", keep_worst=2, campaign={})
     assert list(s["variants"]) == [""] and s["failure_kinds"] == {}
     assert [(w["run"], w["failures"], w["error"]) for w in s["worst"]] == [(1, [], "RuntimeError: boom"), (0, [], None)]
 
 
 def test_metric_columns_skip_schema_vary_and_non_numbers():
-    rows = [row(0, a_m=1.0, flag=True, name="m", mixed=1.0, all_nan=float("nan"), **{"vary.k": 1.0}),
-            row(1, a_m=None, flag=False, name="n", mixed="x", all_nan=None)]
+    rows = [
+        row(0, a_m=1.0, flag=True, name="m", mixed=1.0, all_nan=float("nan"), **{"vary.k": 1.0}),
+        row(1, a_m=None, flag=False, name="n", mixed="x", all_nan=None),
+    ]
     assert metric_columns(rows) == ["a_m"]
 
 
@@ -228,8 +287,9 @@ def test_replay_commands():
         "--controller out/c/runs/17/controller.yaml",
     ]
     # No ablation recorded (an error row, or a run whose switches match no preset): the campaign command only.
-    assert replay_commands("a b.yaml", row(3, status="error"), "o") == ["uam-campaign 'a b.yaml' --only 3 --keep all "
-                                                                        "--out o/replay-3"]
+    assert replay_commands("a b.yaml", row(3, status="error"), "o") == [
+        "uam-campaign 'a b.yaml' --only 3 --keep all --out o/replay-3"
+    ]
 
 
 def test_metric_units():
@@ -245,10 +305,17 @@ def test_write_summary_json_has_no_nan(tmp_path):
     rows = _campaign_rows()
     rows[0]["contact_loss_fraction"] = float("nan")
     rows[1]["contact_loss_fraction"] = 0.25
-    crit = [parse_criterion("max(contact_loss_fraction) <= 0.5", SRC, "pass[0]"),
-            parse_criterion("p95(missing_m) <= 1", SRC, "pass[1]")]
-    s = summarize(rows, criteria=crit, rank_by="ee_rms_error_m", keep_worst=3,
-                  campaign={"name": "c", "file": "campaigns/c.yaml", "out": tmp_path, "seed": 1})
+    crit = [
+        parse_criterion("max(contact_loss_fraction) <= 0.5", SRC, "pass[0]"),
+        parse_criterion("p95(missing_m) <= 1", SRC, "pass[1]"),
+    ]
+    s = summarize(
+        rows,
+        criteria=crit,
+        rank_by="ee_rms_error_m",
+        keep_worst=3,
+        campaign={"name": "c", "file": "campaigns/c.yaml", "out": tmp_path, "seed": 1},
+    )
     s["extra_nan"] = float("nan")
     write_summary(tmp_path, s)
     text = (tmp_path / "summary.json").read_text()
@@ -273,9 +340,16 @@ def test_campaign_figures_write_pngs(tmp_path):
         r["vary.constant"] = 1.0  # not varied: no figure
     paths = write_campaign_figures(rows, tmp_path, metrics=["ee_rms_error_m", "not_a_metric"])
     names = sorted(p.name for p in paths)
-    assert names == sorted(["cdf_ee_rms_error_m.png", "vs_surface.tilt_deg.png", "vs_world.wind.gust_std.png",
-                            "vs_payload.kind.png", "success_vs_surface.tilt_deg.png",
-                            "success_vs_world.wind.gust_std.png"])
+    assert names == sorted(
+        [
+            "cdf_ee_rms_error_m.png",
+            "vs_surface.tilt_deg.png",
+            "vs_world.wind.gust_std.png",
+            "vs_payload.kind.png",
+            "success_vs_surface.tilt_deg.png",
+            "success_vs_world.wind.gust_std.png",
+        ]
+    )
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 1000
 

@@ -54,16 +54,39 @@ def test_a_kept_run_writes_its_documents_and_they_fly_to_the_same_row(tmp_path):
     assert metrics["disturbance_max_deviation_m"] == row["disturbance_max_deviation_m"]
     # a run not kept leaves nothing behind but its row
     again = run_task(dataclasses.replace(task, out_dir=None))
-    assert {k: v for k, v in again.items() if k not in NONDETERMINISTIC} == \
-        {k: v for k, v in row.items() if k not in NONDETERMINISTIC}
+    assert {k: v for k, v in again.items() if k not in NONDETERMINISTIC} == {
+        k: v for k, v in row.items() if k not in NONDETERMINISTIC
+    }
 
 
 def test_rows_read_back_as_written(tmp_path):
     store = ResultStore(tmp_path)
-    rows = [{"run": 1, "index": 1, "grid": 0, "variant": "a", "seed": 8, "status": "ok", "completed": True,
-             "x_m": 0.1 + 0.2, "vary.k": 3, "note": None},
-            {"run": 0, "index": 0, "grid": 0, "variant": "a", "seed": 7, "status": "error", "completed": False,
-             "x_m": None, "vary.k": 2.5, "note": "n"}]
+    rows = [
+        {
+            "run": 1,
+            "index": 1,
+            "grid": 0,
+            "variant": "a",
+            "seed": 8,
+            "status": "ok",
+            "completed": True,
+            "x_m": 0.1 + 0.2,
+            "vary.k": 3,
+            "note": None,
+        },
+        {
+            "run": 0,
+            "index": 0,
+            "grid": 0,
+            "variant": "a",
+            "seed": 7,
+            "status": "error",
+            "completed": False,
+            "x_m": None,
+            "vary.k": 2.5,
+            "note": "n",
+        },
+    ]
     for r in rows:
         store.add(r)
     assert store.load() == {r["run"]: r for r in rows}  # JSON keeps floats exactly
@@ -79,8 +102,12 @@ def test_the_row_holds_the_sequencer_warnings_and_failures(tmp_path):
     """metrics.json's ``sequencer_warnings`` and ``sequencer_failures`` lists are JSON text in
     the row (one string column each in runs.parquet), read back as they were."""
     task = _task()
-    failure = {"kind": "contact_not_found", "t_s": 12.5, "step": 3,
-               "detail": "steps[3] (ee_path): no contact within 0.05 m past the commanded plane"}
+    failure = {
+        "kind": "contact_not_found",
+        "t_s": 12.5,
+        "step": 3,
+        "detail": "steps[3] (ee_path): no contact within 0.05 m past the commanded plane",
+    }
     warnings = [failure["detail"] + "; skipping the path and retracting", "steps[5] (goto): not within ..."]
     metrics = {"completed": True, "sim_time_s": 20.0, "sequencer_warnings": warnings, "sequencer_failures": [failure]}
     row = metrics_row(task, metrics, "ok", None, 1.0)

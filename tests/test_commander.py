@@ -7,8 +7,22 @@ import math
 import numpy as np
 import pytest
 
-from uam_fc.commander import (ArmRequest, Commander, Disarm, Land, LandedState, Mode, NavInput, OffboardSetpoint,
-                              Result, ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
+from uam_fc.commander import (
+    ArmRequest,
+    Commander,
+    Disarm,
+    Land,
+    LandedState,
+    Mode,
+    NavInput,
+    OffboardSetpoint,
+    Result,
+    ReturnToLaunch,
+    SetMode,
+    StartMission,
+    Takeoff,
+    ToolTarget,
+)
 from uam_fc.control.params import CommanderParams
 from uam_fc.mission import GotoStep, HoldStep, LandStep, MissionPlan, TakeoffStep
 
@@ -58,8 +72,12 @@ def texts(cm):
 def test_arming_checks_and_force():
     cm = Commander(CommanderParams())
     s = Sim(cm)
-    for kw, why in (({"valid": False}, "navigation"), ({"odometry_ok": False}, "odometry"),
-                    ({"arm_ok": False}, "arm link"), ({"failsafe": True}, "failsafe")):
+    for kw, why in (
+        ({"valid": False}, "navigation"),
+        ({"odometry_ok": False}, "odometry"),
+        ({"arm_ok": False}, "arm link"),
+        ({"failsafe": True}, "failsafe"),
+    ):
         r = s.req(ArmRequest(), **kw)
         assert r.result is Result.DENIED and why in r.text
         assert not cm.armed
@@ -175,10 +193,12 @@ def test_return_to_launch():
 
 
 def test_mission_mode_reports_items_and_lands():
-    steps = (TakeoffStep(1.0, 1.0, None, 1.0, None, 10.0),
-             GotoStep(np.array((1.0, 0.0, -1.0)), None, 1.0, None, 1.0, 1.0, 0.05, 10.0),
-             HoldStep(0.5),
-             LandStep(0.5, None, 1.0, 0.0, None, 10.0))
+    steps = (
+        TakeoffStep(1.0, 1.0, None, 1.0, None, 10.0),
+        GotoStep(np.array((1.0, 0.0, -1.0)), None, 1.0, None, 1.0, 1.0, 0.05, 10.0),
+        HoldStep(0.5),
+        LandStep(0.5, None, 1.0, 0.0, None, 10.0),
+    )
     plan = MissionPlan("m", "", "ground", None, steps)
     cm = Commander(CommanderParams(disarm_land=0.5))
     s = Sim(cm)
@@ -190,8 +210,15 @@ def test_mission_mode_reports_items_and_lands():
     assert s.p[2] == 0.0  # disarmed: waits
     s.req(ArmRequest())
     reached = []
-    assert s.run(60.0, until=lambda: reached.extend(e.seq for e in cm.events if e.kind == "item_reached")
-                 or cm.take_events() and False or (cm.mission_done and not cm.armed))
+    assert s.run(
+        60.0,
+        until=lambda: (
+            reached.extend(e.seq for e in cm.events if e.kind == "item_reached")
+            or cm.take_events()
+            and False
+            or (cm.mission_done and not cm.armed)
+        ),
+    )
     assert reached == [0, 1, 2]
     assert np.allclose(s.p, (1.0, 0.0, 0.0), atol=1e-3)
 

@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 import yaml
+from tolerances import ulps
 
 from uam_fc.config import ConfigError, default_vehicle_path, load_vehicle
-from tolerances import ulps
 
 
 # ---------------------------------------------------------------------------------------
@@ -125,16 +125,36 @@ ERROR_CASES = [
     # wrong vector length
     ("short-mount", _set(("arm", "mount_position"), [0.0, 0.0]), "arm.mount_position", "must be a list of 3 numbers"),
     ("long-tool", _set(("arm", "tool"), [0.15, 0.0, 0.0, 1.0]), "arm.tool", "must be a list of 3 numbers"),
-    ("short-link-inertia", _set(("arm", "links", 2, "inertia"), [1e-5, 2e-4, 2e-4, 0.0, 0.0]),
-     "arm.links[2].inertia", "must be a list of 6 numbers"),
-    ("long-limits", _set(("arm", "joints", 0, "limits"), [-1.0, 0.0, 1.0]), "arm.joints[0].limits",
-     "must be a list of 2 numbers"),
-    ("short-rotor-pos", _set(("vehicle", "rotors", 0, "position"), [0.1, 0.1]), "vehicle.rotors[0].position",
-     "must be a list of 3 numbers"),
-    ("vehicle-inertia-4", _set(("vehicle", "inertia"), [0.029, 0.029, 0.055, 0.0]), "vehicle.inertia",
-     "must be 3 numbers (diagonal) or a 3x3 nested list"),
-    ("vehicle-inertia-bad-row", _set(("vehicle", "inertia"), [[0.029, 0.0], [0.0, 0.029, 0.0], [0.0, 0.0, 0.055]]),
-     "vehicle.inertia", "must be 3 numbers (diagonal) or a 3x3 nested list"),
+    (
+        "short-link-inertia",
+        _set(("arm", "links", 2, "inertia"), [1e-5, 2e-4, 2e-4, 0.0, 0.0]),
+        "arm.links[2].inertia",
+        "must be a list of 6 numbers",
+    ),
+    (
+        "long-limits",
+        _set(("arm", "joints", 0, "limits"), [-1.0, 0.0, 1.0]),
+        "arm.joints[0].limits",
+        "must be a list of 2 numbers",
+    ),
+    (
+        "short-rotor-pos",
+        _set(("vehicle", "rotors", 0, "position"), [0.1, 0.1]),
+        "vehicle.rotors[0].position",
+        "must be a list of 3 numbers",
+    ),
+    (
+        "vehicle-inertia-4",
+        _set(("vehicle", "inertia"), [0.029, 0.029, 0.055, 0.0]),
+        "vehicle.inertia",
+        "must be 3 numbers (diagonal) or a 3x3 nested list",
+    ),
+    (
+        "vehicle-inertia-bad-row",
+        _set(("vehicle", "inertia"), [[0.029, 0.0], [0.0, 0.029, 0.0], [0.0, 0.0, 0.055]]),
+        "vehicle.inertia",
+        "must be 3 numbers (diagonal) or a 3x3 nested list",
+    ),
     # non-numbers (a YAML boolean is not a number either)
     ("string-link-mass", _set(("arm", "links", 1, "mass"), "heavy"), "arm.links[1].mass", "must be a number"),
     ("bool-gravity", _set(("gravity",), True), "gravity", "must be a number"),
@@ -155,26 +175,62 @@ ERROR_CASES = [
     # other ranges
     ("speed-order", _set(("vehicle", "motor", "max_speed"), 0.0), "vehicle.motor.max_speed", "must be > 0.0"),
     ("neg-gravity", _set(("gravity",), -9.81), "gravity", "must be >= 0.0"),
-    ("bad-spin", _set(("vehicle", "rotors", 1, "spin"), "sideways"), "vehicle.rotors[1].spin",
-     "must be one of ccw, cw"),
+    (
+        "bad-spin",
+        _set(("vehicle", "rotors", 1, "spin"), "sideways"),
+        "vehicle.rotors[1].spin",
+        "must be one of ccw, cw",
+    ),
     # inertia tensors no rigid body can have
-    ("vehicle-inertia-asym", _set(("vehicle", "inertia"), [[0.029, 0.001, 0.0], [0.0, 0.029, 0.0], [0.0, 0.0, 0.055]]),
-     "vehicle.inertia", "inertia must be symmetric"),
-    ("vehicle-inertia-not-pd", _set(("vehicle", "inertia"), [0.029, 0.029, -0.055]), "vehicle.inertia",
-     "inertia must be positive definite"),
-    ("vehicle-inertia-zero", _set(("vehicle", "inertia"), [0.0, 0.0, 0.0]), "vehicle.inertia",
-     "inertia must be positive definite"),
-    ("link-inertia-not-pd", _set(("arm", "links", 0, "inertia"), [4e-5, 4e-5, 3e-5, 5e-5, 0.0, 0.0]),
-     "arm.links[0].inertia", "inertia must be positive definite"),
-    ("link-inertia-triangle", _set(("arm", "links", 1, "inertia"), [1e-5, 1e-5, 1e-3, 0.0, 0.0, 0.0]),
-     "arm.links[1].inertia", "inertia violates the triangle inequality"),
-    ("vehicle-inertia-triangle", _set(("vehicle", "inertia"), [0.01, 0.01, 0.05]), "vehicle.inertia",
-     "inertia violates the triangle inequality"),
+    (
+        "vehicle-inertia-asym",
+        _set(("vehicle", "inertia"), [[0.029, 0.001, 0.0], [0.0, 0.029, 0.0], [0.0, 0.0, 0.055]]),
+        "vehicle.inertia",
+        "inertia must be symmetric",
+    ),
+    (
+        "vehicle-inertia-not-pd",
+        _set(("vehicle", "inertia"), [0.029, 0.029, -0.055]),
+        "vehicle.inertia",
+        "inertia must be positive definite",
+    ),
+    (
+        "vehicle-inertia-zero",
+        _set(("vehicle", "inertia"), [0.0, 0.0, 0.0]),
+        "vehicle.inertia",
+        "inertia must be positive definite",
+    ),
+    (
+        "link-inertia-not-pd",
+        _set(("arm", "links", 0, "inertia"), [4e-5, 4e-5, 3e-5, 5e-5, 0.0, 0.0]),
+        "arm.links[0].inertia",
+        "inertia must be positive definite",
+    ),
+    (
+        "link-inertia-triangle",
+        _set(("arm", "links", 1, "inertia"), [1e-5, 1e-5, 1e-3, 0.0, 0.0, 0.0]),
+        "arm.links[1].inertia",
+        "inertia violates the triangle inequality",
+    ),
+    (
+        "vehicle-inertia-triangle",
+        _set(("vehicle", "inertia"), [0.01, 0.01, 0.05]),
+        "vehicle.inertia",
+        "inertia violates the triangle inequality",
+    ),
     # joint limits out of order
-    ("limits-reversed", _set(("arm", "joints", 1, "limits"), [1.2, -2.6]), "arm.joints[1].limits",
-     "must be [lower, upper] with lower < upper"),
-    ("limits-equal", _set(("arm", "joints", 2, "limits"), [0.5, 0.5]), "arm.joints[2].limits",
-     "must be [lower, upper] with lower < upper"),
+    (
+        "limits-reversed",
+        _set(("arm", "joints", 1, "limits"), [1.2, -2.6]),
+        "arm.joints[1].limits",
+        "must be [lower, upper] with lower < upper",
+    ),
+    (
+        "limits-equal",
+        _set(("arm", "joints", 2, "limits"), [0.5, 0.5]),
+        "arm.joints[2].limits",
+        "must be [lower, upper] with lower < upper",
+    ),
     # wrong number of joints, links, rotors
     ("two-joints", _pop_list(("arm", "joints")), "arm.joints", "must have exactly 3 entries, got 2"),
     ("four-links", _dup_last(("arm", "links")), "arm.links", "must have exactly 3 entries, got 4"),

@@ -11,8 +11,18 @@ P = controller_from_dict({}).contact
 
 
 def _input(t, **kw):
-    base = dict(t_s=t, force_n=2.0, force_ok=True, pressing=True, force_cmd_n=2.0, in_contact=True,
-                ee_error_m=0.0, yaw_limited=False, rp_limited=False, tilt_rad=0.05)
+    base = dict(
+        t_s=t,
+        force_n=2.0,
+        force_ok=True,
+        pressing=True,
+        force_cmd_n=2.0,
+        in_contact=True,
+        ee_error_m=0.0,
+        yaw_limited=False,
+        rp_limited=False,
+        tilt_rad=0.05,
+    )
     base.update(kw)
     return GuardInput(**base)
 
@@ -40,15 +50,18 @@ def test_quiet_pressing_never_trips():
     assert not g.tripped and g.abort is None
 
 
-@pytest.mark.parametrize("kw, reason, t_trip", [
-    (dict(force_n=4.01), "force", 0.0),  # limit max(4, 4) = 4 N
-    (dict(ee_error_m=0.031), "ee_error", 0.0),
-    (dict(tilt_rad=0.61), "tilt", 0.0),
-    (dict(yaw_limited=True), "saturation", 0.51),  # first tick past 0.5 s
-    (dict(rp_limited=True), "saturation", 0.51),
-    (dict(force_ok=False), "force_lost", 0.11),
-    (dict(in_contact=False, force_n=0.0), "contact_lost", 0.51),
-])
+@pytest.mark.parametrize(
+    "kw, reason, t_trip",
+    [
+        (dict(force_n=4.01), "force", 0.0),  # limit max(4, 4) = 4 N
+        (dict(ee_error_m=0.031), "ee_error", 0.0),
+        (dict(tilt_rad=0.61), "tilt", 0.0),
+        (dict(yaw_limited=True), "saturation", 0.51),  # first tick past 0.5 s
+        (dict(rp_limited=True), "saturation", 0.51),
+        (dict(force_ok=False), "force_lost", 0.11),
+        (dict(in_contact=False, force_n=0.0), "contact_lost", 0.51),
+    ],
+)
 def test_each_reason_trips(kw, reason, t_trip):
     g = ContactGuard(P)
     g.arm(5, 2.0)

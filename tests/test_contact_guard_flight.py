@@ -1,6 +1,7 @@
 """The contact guard in flight (issue 13): scenarios that must trip it, flown in process.
 
-A short pressed line on a table (the vehicle starts in the air, 9 cm of tool clearance). Faults start one second into the path (the time is taken
+A short pressed line on a table (the vehicle starts in the air, 9 cm of tool clearance).
+Faults start one second into the path (the time is taken
 from a fault-free flight of the same mission): the surface stiffens tenfold, the surface
 falls away, the wrist force sensor dies (NaN, frozen, zero), a force the vehicle cannot
 give. In each the guard trips, the true normal force never exceeds the guard's limit by more
@@ -26,18 +27,36 @@ MISSION = {
             {"type": "arm_move", "target_frd": [0.15, 0.0, 0.25], "duration": 1.0},
             {"type": "goto", "position": [0.75, -0.1, -1.32], "duration": 1.5},
             {"type": "hold", "duration": 0.5},
-            {"type": "ee_path", "plane": {"point": [1.0, 0.0, -1.0], "normal": [0.0, 0.0, -1.0]},
-             "start": [-0.1, -0.1], "speed": 0.05, "force": 2.0, "approach_speed": 0.02, "standoff": 0.03,
-             "search_depth": 0.05, "posture_frd": [0.15, 0.0, 0.25], "settle": 0.3,
-             "segments": [{"line": {"to": [-0.1, 0.15]}}]},
+            {
+                "type": "ee_path",
+                "plane": {"point": [1.0, 0.0, -1.0], "normal": [0.0, 0.0, -1.0]},
+                "start": [-0.1, -0.1],
+                "speed": 0.05,
+                "force": 2.0,
+                "approach_speed": 0.02,
+                "standoff": 0.03,
+                "search_depth": 0.05,
+                "posture_frd": [0.15, 0.0, 0.25],
+                "settle": 0.3,
+                "segments": [{"line": {"to": [-0.1, 0.15]}}],
+            },
             {"type": "hold", "duration": 0.5},
         ],
     },
     "world": {
         "seed": 3,
         "initial": {"p_ned": [0.75, -0.1, -1.5], "yaw": 0.0, "q_arm": [0.0, 0.0, 0.0]},
-        "contact_planes": [{"point": [1.0, 0.0, -1.0], "normal": [0.0, 0.0, -1.0], "stiffness": 3000.0,
-                            "damping": 20.0, "friction": 0.25, "size": [0.6, 0.6], "thickness": 0.1}],
+        "contact_planes": [
+            {
+                "point": [1.0, 0.0, -1.0],
+                "normal": [0.0, 0.0, -1.0],
+                "stiffness": 3000.0,
+                "damping": 20.0,
+                "friction": 0.25,
+                "size": [0.6, 0.6],
+                "thickness": 0.1,
+            }
+        ],
     },
 }
 
@@ -159,6 +178,8 @@ def test_force_beyond_the_vehicles_authority_trips(tmp_path, t_fault):
     doc["mission"]["steps"][3]["friction"] = 0.0
     run = _fly(tmp_path, doc)
     trips = [f for f in run.metrics["failures"] if f["kind"] == "contact_aborted"]
-    assert len(trips) == 1 and trips[0]["reason"] in {"saturation", "tilt", "ee_error", "force"}, run.metrics["failures"]
+    assert len(trips) == 1 and trips[0]["reason"] in {"saturation", "tilt", "ee_error", "force"}, run.metrics[
+        "failures"
+    ]
     assert run.metrics["contact_force_over_guard_n"] <= 1.0
     assert run.metrics["sequencer_done"] is True

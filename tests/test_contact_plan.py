@@ -19,6 +19,8 @@ import math
 import numpy as np
 import pytest
 import yaml
+from test_trajectory import Run, assert_continuous, assert_derivatives_consistent, rz
+from tolerances import ulps
 
 from uam_fc.config import ConfigError
 from uam_fc.contact_plan import (
@@ -33,8 +35,6 @@ from uam_fc.mission_check import MissionCheckError, check_contact_yaw
 from uam_fc.trajectory import YAW_ACCEL, MissionSequencer, StartState, minjerk_duration
 
 from helpers import REPO
-from test_trajectory import Run, assert_continuous, assert_derivatives_consistent, rz
-from tolerances import ulps
 
 MISSIONS = REPO / "config" / "missions"
 POSTURE = (0.15, 0.0, 0.25)  # mission 2's: tool 0.15 m ahead of the CoM, 0.25 m below
@@ -53,8 +53,13 @@ def tilted(azimuth, tilt):
 
 
 def ee_step(normal, segments, force=2.0, posture=POSTURE, **extra):
-    d = {"type": "ee_path", "plane": {"point": [0.0, 0.0, -1.0], "normal": [float(c) for c in normal]},
-         "speed": 0.1, "force": force, "segments": segments}
+    d = {
+        "type": "ee_path",
+        "plane": {"point": [0.0, 0.0, -1.0], "normal": [float(c) for c in normal]},
+        "speed": 0.1,
+        "force": force,
+        "segments": segments,
+    }
     if posture is not None:
         d["posture_frd"] = list(posture)
     d.update(extra)
@@ -199,13 +204,16 @@ def test_yaw_authority_from_the_mixer_matches_the_closed_form(vehicle):
 # The load-time check
 # ---------------------------------------------------------------------------------------
 def wall_mission(force, friction=0.5, **extra):
-    return plan_file([
-        {"type": "goto", "position": [0.0, 0.0, -1.2], "yaw": 0.0},
-        {"type": "arm_move", "target_frd": list(POSTURE), "duration": 1.0},
-        {"type": "hold", "duration": 1.0},
-        ee_step((0.0, -1.0, 0.0), [{"line": {"by": [0.2, 0.0]}}], force=force, posture=None, friction=friction,
-                **extra),
-    ])
+    return plan_file(
+        [
+            {"type": "goto", "position": [0.0, 0.0, -1.2], "yaw": 0.0},
+            {"type": "arm_move", "target_frd": list(POSTURE), "duration": 1.0},
+            {"type": "hold", "duration": 1.0},
+            ee_step(
+                (0.0, -1.0, 0.0), [{"line": {"by": [0.2, 0.0]}}], force=force, posture=None, friction=friction, **extra
+            ),
+        ]
+    )
 
 
 def test_check_passes_mission2_and_warns_then_refuses_with_the_step_named(vehicle):
@@ -215,8 +223,14 @@ def test_check_passes_mission2_and_warns_then_refuses_with_the_step_named(vehicl
     assert check_contact_yaw(wall_mission(3.0), vehicle) == []
     (w,) = check_contact_yaw(wall_mission(3.6), vehicle)
     assert w.startswith("contact.yaml: mission.steps[3] (ee_path): the contact needs 0.270 N m"), w
-    for part in (f"{authority:.3f} N m", "friction 0.5", "force 3.6 N", "lever 0.150 m", "heading 90 deg",
-                 "slower path does not help"):
+    for part in (
+        f"{authority:.3f} N m",
+        "friction 0.5",
+        "force 3.6 N",
+        "lever 0.150 m",
+        "heading 90 deg",
+        "slower path does not help",
+    ):
         assert part in w, (part, w)
     with pytest.raises(MissionCheckError) as exc:
         check_contact_yaw(wall_mission(5.0), vehicle)
@@ -235,8 +249,13 @@ def test_check_follows_the_heading_and_posture_through_the_steps(vehicle):
     # A table, a line straight ahead (along the lever): with the goto's yaw 0 no friction moment
     # at all; with the yaw unknown (no goto yaw, no start_yaw) the worst heading is checked.
     table_line = ee_step((0.0, 0.0, -1.0), [{"line": {"by": [0.2, 0.0]}}], force=5.0, posture=None, friction=0.6)
-    known = plan_file([{"type": "goto", "position": [0.0, 0.0, -1.2], "yaw": 0.0},
-                       {"type": "arm_move", "target_frd": list(POSTURE)}, table_line])
+    known = plan_file(
+        [
+            {"type": "goto", "position": [0.0, 0.0, -1.2], "yaw": 0.0},
+            {"type": "arm_move", "target_frd": list(POSTURE)},
+            table_line,
+        ]
+    )
     assert check_contact_yaw(known, vehicle) == []
     unknown = plan_file([{"type": "arm_move", "target_frd": list(POSTURE)}, table_line])
     with pytest.raises(MissionCheckError, match=r"mission.steps\[1\] \(ee_path\).*0.450 N m.*worst heading"):
@@ -261,13 +280,17 @@ def test_new_ee_path_keys_defaults_values_and_old_constructors():
     step = load_mission(MISSIONS / "mission2.yaml").mission.steps[5]
     assert (step.yaw, step.on_abort, step.friction) == (None, "continue", 0.3)
     assert DEFAULTS["ee_path.on_abort"] == "continue" and DEFAULTS["ee_path.friction"] == 0.3
-    s = plan_file([ee_step((0.0, 0.0, -1.0), [{"line": {"by": [0.1, 0.0]}}], yaw=1.5, on_abort="land",
-                           friction=0.0)]).mission.steps[0]
+    s = plan_file(
+        [ee_step((0.0, 0.0, -1.0), [{"line": {"by": [0.1, 0.0]}}], yaw=1.5, on_abort="land", friction=0.0)]
+    ).mission.steps[0]
     assert (s.yaw, s.on_abort, s.friction) == (1.5, "land", 0.0)
     assert plan_file([ee_step((0.0, 0.0, -1.0), [{"line": {"by": [0.1, 0.0]}}], yaw=None)]).mission.steps[0].yaw is None
     # the fields of before the issue, by keyword: the new ones take their defaults
-    old = {f.name: getattr(step, f.name) for f in dataclasses.fields(EePathStep)
-           if f.name not in ("yaw", "on_abort", "friction", "release_tolerance", "release_timeout")}
+    old = {
+        f.name: getattr(step, f.name)
+        for f in dataclasses.fields(EePathStep)
+        if f.name not in ("yaw", "on_abort", "friction", "release_tolerance", "release_timeout")
+    }
     assert EePathStep(**old).friction == 0.3
 
 
@@ -282,10 +305,16 @@ def test_new_ee_path_keys_defaults_values_and_old_constructors():
     ],
 )
 def test_new_ee_path_keys_are_validated_with_the_key_path(tmp_path, key, value, fragment):
-    doc = {"mission": {"name": "t", "start": "air", "steps": [
-        {"type": "hold", "duration": 1.0},
-        ee_step((0.0, 0.0, -1.0), [{"line": {"by": [0.1, 0.0]}}], **{key: value}),
-    ]}}
+    doc = {
+        "mission": {
+            "name": "t",
+            "start": "air",
+            "steps": [
+                {"type": "hold", "duration": 1.0},
+                ee_step((0.0, 0.0, -1.0), [{"line": {"by": [0.1, 0.0]}}], **{key: value}),
+            ],
+        }
+    }
     path = tmp_path / "m.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     with pytest.raises(ConfigError) as exc:
@@ -329,10 +358,12 @@ def test_mission2_references_are_bit_identical_to_before_the_heading_rule():
 
 def test_a_wall_facing_west_turns_the_vehicle_round_the_tool_in_the_transfer():
     wall = (0.0, -1.0, 0.0)  # at NED east 0.3 (plane point below), tool reaches east
-    plan = plan_file([
-        ee_step(wall, [{"line": {"by": [0.1, 0.0]}}], posture=POSTURE, start=[0.0, 0.0]) | {
-            "plane": {"point": [0.0, 0.3, -1.0], "normal": list(wall)}},
-    ]).mission
+    plan = plan_file(
+        [
+            ee_step(wall, [{"line": {"by": [0.1, 0.0]}}], posture=POSTURE, start=[0.0, 0.0])
+            | {"plane": {"point": [0.0, 0.3, -1.0], "normal": list(wall)}},
+        ]
+    ).mission
     step = plan.steps[0]
     start = StartState(np.array([0.0, 0.0, -1.0]), 0.0, np.array(POSTURE))
     run = Run(plan, start=start, contact_plane=step.plane, dt=2e-3)

@@ -24,8 +24,11 @@ def test_merge_puts_mappings_key_by_key_and_replaces_the_rest():
     base = {"nav": {"odometry_rate": 250.0, "position_noise": 0.001}, "arm": {"comfort_frd": [0.1, 0.0, 0.2]}}
     over = {"nav": {"odometry_rate": 30.0}, "arm": {"comfort_frd": [0.2, 0.0, 0.3]}, "rates": {"arm_hz": 50.0}}
     out = merge_overlay(base, over)
-    assert out == {"nav": {"odometry_rate": 30.0, "position_noise": 0.001}, "arm": {"comfort_frd": [0.2, 0.0, 0.3]},
-                   "rates": {"arm_hz": 50.0}}
+    assert out == {
+        "nav": {"odometry_rate": 30.0, "position_noise": 0.001},
+        "arm": {"comfort_frd": [0.2, 0.0, 0.3]},
+        "rates": {"arm_hz": 50.0},
+    }
     assert base["nav"]["odometry_rate"] == 250.0  # neither input is changed
 
 
@@ -109,11 +112,22 @@ def test_an_in_process_run_flies_with_the_overlay_and_records_the_check(tmp_path
     from uam_sitl.runner import RunOptions, run_mission
 
     mission = _vio_mission(tmp_path, "vio")
-    m = run_mission(mission, RunOptions(out_dir=tmp_path / "a", progress=False, write_figures=False, write_log=False,
-                                        controller_overlays=(VIO,), max_time_s=1.0)).metrics
+    m = run_mission(
+        mission,
+        RunOptions(
+            out_dir=tmp_path / "a",
+            progress=False,
+            write_figures=False,
+            write_log=False,
+            controller_overlays=(VIO,),
+            max_time_s=1.0,
+        ),
+    ).metrics
     assert m["controller_warnings"] == []
-    m = run_mission(mission, RunOptions(out_dir=tmp_path / "b", progress=False, write_figures=False, write_log=False,
-                                        max_time_s=1.0)).metrics
+    m = run_mission(
+        mission,
+        RunOptions(out_dir=tmp_path / "b", progress=False, write_figures=False, write_log=False, max_time_s=1.0),
+    ).metrics
     assert len(m["controller_warnings"]) == 3
     assert json.loads((tmp_path / "b" / "metrics.json").read_text())["controller_warnings"] == m["controller_warnings"]
 
@@ -126,12 +140,25 @@ def test_a_campaign_overlay_gives_the_documents_its_inline_keys_gave(tmp_path):
     nav = yaml.safe_load(VIO.read_text())["nav"]
     inline = {"world.sensors": {"preset": "vio"}, **{f"controller.nav.{k}": v for k, v in nav.items()}}
     a = tmp_path / "inline.yaml"
-    a.write_text(yaml.safe_dump({"name": "x", "base": str(base), "runs": 2, "seed": 3,
-                                 "matrix": {"s": {"vio": {"set": inline}}}}))
+    a.write_text(
+        yaml.safe_dump(
+            {"name": "x", "base": str(base), "runs": 2, "seed": 3, "matrix": {"s": {"vio": {"set": inline}}}}
+        )
+    )
     b = tmp_path / "overlay.yaml"
-    b.write_text(yaml.safe_dump({"name": "x", "base": str(base), "runs": 2, "seed": 3,
-                                 "matrix": {"s": {"vio": {"controller_overlays": [str(VIO)],
-                                                          "set": {"world.sensors": {"preset": "vio"}}}}}}))
+    b.write_text(
+        yaml.safe_dump(
+            {
+                "name": "x",
+                "base": str(base),
+                "runs": 2,
+                "seed": 3,
+                "matrix": {
+                    "s": {"vio": {"controller_overlays": [str(VIO)], "set": {"world.sensors": {"preset": "vio"}}}}
+                },
+            }
+        )
+    )
     ta, tb = build_tasks(load_campaign(a)), build_tasks(load_campaign(b))
     assert [t.controller_doc for t in ta] == [t.controller_doc for t in tb]
     assert [t.scenario_sha for t in ta] == [t.scenario_sha for t in tb]
@@ -148,9 +175,27 @@ def test_uam_sitl_hands_the_overlay_to_uam_fc_over_the_links(tmp_path):
 
     mission = write_hover_mission(tmp_path / "hover.yaml", 0.3, sensors={"preset": "vio"})
     out = tmp_path / "out"
-    res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--out", str(out),
-                          "--no-figures", "--quiet", "--no-gcs", "--controller-overlay", str(VIO)],
-                         capture_output=True, text=True, timeout=120, cwd=REPO)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uam_sitl.cli",
+            str(mission),
+            "--transport",
+            "mavlink",
+            "--out",
+            str(out),
+            "--no-figures",
+            "--quiet",
+            "--no-gcs",
+            "--controller-overlay",
+            str(VIO),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+    )
     summary = json.loads((out / "fc_summary.json").read_text())
     assert summary["controller"].endswith(f"controller.yaml + {VIO}"), res.stderr
     assert json.loads((out / "metrics.json").read_text())["controller_warnings"] == []

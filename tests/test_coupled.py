@@ -116,8 +116,13 @@ def _mujoco_accelerations(m, d, vp, x, thrusts, tau, f_tip_ned, torque_tip_ned) 
         torque = R @ np.array((0.0, 0.0, rotor.spin * k_m * f))
         mujoco.mj_applyFT(m, d, force, torque, d.site(f"rotor{i + 1}").xpos.copy(), vehicle, d.qfrc_applied)
     mujoco.mj_applyFT(
-        m, d, np.asarray(f_tip_ned, float), np.asarray(torque_tip_ned, float),
-        d.site("tool").xpos.copy(), m.body("link3").id, d.qfrc_applied,
+        m,
+        d,
+        np.asarray(f_tip_ned, float),
+        np.asarray(torque_tip_ned, float),
+        d.site("tool").xpos.copy(),
+        m.body("link3").id,
+        d.qfrc_applied,
     )
     mujoco.mj_forward(m, d)
     return d.qacc.copy()
@@ -127,7 +132,9 @@ def _mujoco_accelerations(m, d, vp, x, thrusts, tau, f_tip_ned, torque_tip_ned) 
 def test_accelerations_match_mujoco_on_random_states(vehicle, mount):
     # Armature and damping on, same values on both sides; no contact, no joint limits.
     if mount == "tilted":  # arm off-centre and rotated at the mount: exercises frame 0
-        arm = dataclasses.replace(vehicle.arm, mount_position=np.array((0.02, -0.01, 0.08)), mount_rpy=np.array((0.1, -0.2, 0.3)))
+        arm = dataclasses.replace(
+            vehicle.arm, mount_position=np.array((0.02, -0.01, 0.08)), mount_rpy=np.array((0.1, -0.2, 0.3))
+        )
         vehicle = dataclasses.replace(vehicle, arm=arm)
     xml = build_mjcf(vehicle, joint_limits=False)
     m = mujoco.MjModel.from_xml_string(xml)
@@ -167,6 +174,6 @@ def test_rotor_actuators_equal_applied_rotor_forces(vehicle):
         tau = rng.normal(scale=0.2, size=3)
         ref = _mujoco_accelerations(m, d, vehicle, x, thrusts, tau, np.zeros(3), np.zeros(3))
         d.qfrc_applied[:] = 0.0
-        d.ctrl[ACTUATOR_THRUST0:ACTUATOR_THRUST0 + 4] = thrusts
+        d.ctrl[ACTUATOR_THRUST0 : ACTUATOR_THRUST0 + 4] = thrusts
         mujoco.mj_forward(m, d)
         np.testing.assert_allclose(d.qacc, ref, rtol=0, atol=1e-9 * max(1.0, float(np.max(np.abs(ref)))))

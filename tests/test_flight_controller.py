@@ -33,8 +33,7 @@ def _imu(t, w=(0.0, 0.0, 0.0), g=9.81):
 
 # The wrist sensor reads the tool's weight (hovering level, the arm still: m_tool g down, FRD,
 # whatever the posture), which the controller takes out (wrist_ft.compensate_tool): no contact.
-_TOOL_WEIGHT_FRD = np.array((0.0, 0.0, load_vehicle(VEHICLE_YAML)
-                             .arm.wrist.tool_mass * 9.81))
+_TOOL_WEIGHT_FRD = np.array((0.0, 0.0, load_vehicle(VEHICLE_YAML).arm.wrist.tool_mass * 9.81))
 
 
 def _arm(t, q=(0.0, 0.0, 0.0)):
@@ -114,8 +113,13 @@ def test_non_finite_samples_are_dropped_and_counted(vehicle, params):
     _run(fc, sp, 20)
     before = fc.status()
     bad = VehicleState(1.0, np.array((np.nan, 0.0, -1.0)), np.zeros(3), np.array((1.0, 0, 0, 0)), np.zeros(3))
-    out = fc.update(1.0, sp, odometry=bad, imu=ImuSample(1.0, np.array((np.inf, 0, 0)), np.zeros(3)),
-                    arm=ArmState(1.0, np.array((np.nan, 0, 0)), np.zeros(3), np.zeros(3)))
+    out = fc.update(
+        1.0,
+        sp,
+        odometry=bad,
+        imu=ImuSample(1.0, np.array((np.inf, 0, 0)), np.zeros(3)),
+        arm=ArmState(1.0, np.array((np.nan, 0, 0)), np.zeros(3), np.zeros(3)),
+    )
     st = fc.status()
     assert st.rejected_samples == before.rejected_samples + 3
     assert np.all(np.isfinite(out.actuators.motors))

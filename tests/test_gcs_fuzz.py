@@ -31,8 +31,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from uam_fc.commander import ArmRequest, Reply, Result
 from uam_fc.control.params import load_controller
-from uam_fc.gcs.fuzz import KINDS, FrameFuzzer
 from uam_fc.gcs.config import GcsConfig, parse_endpoint
+from uam_fc.gcs.fuzz import KINDS, FrameFuzzer
 from uam_fc.gcs.link import GcsLink
 from uam_fc.gcs.params import ParamStore
 from uam_fc.hal.base import MonotonicClock
@@ -87,8 +87,18 @@ def test_valid_and_out_of_range_frames_decode_corrupted_do_not():
         msgs = _parse_all(fz.out_of_range())
         assert len(msgs) == 1 and msgs[0] is not None and msgs[0].get_type() != "BAD_DATA"
         handled.add(msgs[0].get_type())
-    assert {"COMMAND_LONG", "COMMAND_INT", "PARAM_SET", "PARAM_REQUEST_READ", "MISSION_COUNT", "MISSION_ITEM_INT",
-            "SET_POSITION_TARGET_LOCAL_NED", "TIMESYNC", "HEARTBEAT", "MISSION_CLEAR_ALL"} <= handled, handled
+    assert {
+        "COMMAND_LONG",
+        "COMMAND_INT",
+        "PARAM_SET",
+        "PARAM_REQUEST_READ",
+        "MISSION_COUNT",
+        "MISSION_ITEM_INT",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "TIMESYNC",
+        "HEARTBEAT",
+        "MISSION_CLEAR_ALL",
+    } <= handled, handled
     # Corrupted frames: rejected, except where two frames were glued (the intact one decodes).
     bad = 0
     for _ in range(1000):
@@ -128,8 +138,9 @@ def test_fuzzer_never_arms_takes_off_writes_or_stops_protected_streams():
     assert fz.safe(arm).param1 == 0.5
     hb = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 0.3, -1.0, 0, 0, 0, 0, 0)
     assert int(fz.safe(hb).param1) not in fz.protected_ids
-    tko = mavlink.MAVLink_command_int_message(1, 1, 0, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, math.nan, 0, 0,
-                                              math.nan)
+    tko = mavlink.MAVLink_command_int_message(
+        1, 1, 0, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, math.nan, 0, 0, math.nan
+    )
     assert fz.safe(tko).z == 1e7
 
 
@@ -159,8 +170,9 @@ class _FakeLoop:
         self.requests: list = []
         self.sched = Scheduler(MonotonicClock(), RATE_HZ, stats_window=1 << 15)
         self.sched.add_task("control", RATE_HZ, self._tick)
-        self.thread = threading.Thread(target=lambda: self.sched.run(should_stop=self.stop.is_set), name="fake-loop",
-                                       daemon=True)
+        self.thread = threading.Thread(
+            target=lambda: self.sched.run(should_stop=self.stop.is_set), name="fake-loop", daemon=True
+        )
 
     def _tick(self, tick) -> None:
         self.wake_s.append(time.monotonic())  # tick.now_s counts from the clock's creation
@@ -243,11 +255,15 @@ def test_link_survives_a_fuzz_flood_and_the_loop_keeps_its_rate():
 
         # Still answering: capabilities, REQUEST_MESSAGE and TIMESYNC from the ground station.
         enc = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-        for m in (mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0, 1, 0,
-                                                       0, 0, 0, 0, 0),
-                  mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
-                                                       mavlink.MAVLINK_MSG_ID_SYS_STATUS, 0, 0, 0, 0, 0, 0),
-                  mavlink.MAVLink_timesync_message(0, 123456789)):
+        for m in (
+            mavlink.MAVLink_command_long_message(
+                1, 1, mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0, 1, 0, 0, 0, 0, 0, 0
+            ),
+            mavlink.MAVLink_command_long_message(
+                1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_SYS_STATUS, 0, 0, 0, 0, 0, 0
+            ),
+            mavlink.MAVLink_timesync_message(0, 123456789),
+        ):
             gcs.sendto(m.pack(enc), vehicle)
         answer = _collect(gcs, 0.5)
         loop.stop.set()
@@ -268,17 +284,22 @@ def test_link_survives_a_fuzz_flood_and_the_loop_keeps_its_rate():
     p99_base, p99_flood = _p(base, 0.99), _p(during, 0.99)
     over = sum(i > 1.5 * PERIOD_S for i in during)
     s = stats_flood
-    print(f"\n[in-process] sent {sent} datagrams in {flood_s:.2f} s ({sent / flood_s:.0f}/s); link: "
-          f"datagrams {s.get('rx_datagrams', 0)}, frames {s.get('rx_frames', 0)}, bad {s.get('rx_bad', 0)}, "
-          f"invalid {s.get('rx_invalid', 0)}, ignored {s.get('rx_ignored', 0)}, dropped_rate "
-          f"{s.get('rx_dropped_rate', 0)}, other_target {s.get('rx_other_target', 0)}, param_refused "
-          f"{s.get('param_refused', 0)}, param_unknown {s.get('param_unknown', 0)}, offboard_rejected "
-          f"{s.get('offboard_rejected', 0)}, tx {s.get('tx_frames', 0)}, tx_encode_errors {s.get('tx_encode_errors', 0)}, "
-          f"mission {s['mission']}")
-    print(f"[in-process] loop period p50/p99/max: quiet {_p(base, .5) * 1e3:.2f}/{p99_base * 1e3:.2f}/"
-          f"{max(base) * 1e3:.2f} ms, flood {_p(during, .5) * 1e3:.2f}/{p99_flood * 1e3:.2f}/{max(during) * 1e3:.2f} ms,"
-          f" overruns during flood {over}/{len(during)}; scheduler: {sched.ticks} ticks, missed {sched.missed_ticks}, "
-          f"lateness p99 {sched.lateness_p99_s * 1e6:.0f} us; telemetry after: {after}")
+    print(
+        f"\n[in-process] sent {sent} datagrams in {flood_s:.2f} s ({sent / flood_s:.0f}/s); link: "
+        f"datagrams {s.get('rx_datagrams', 0)}, frames {s.get('rx_frames', 0)}, bad {s.get('rx_bad', 0)}, "
+        f"invalid {s.get('rx_invalid', 0)}, ignored {s.get('rx_ignored', 0)}, dropped_rate "
+        f"{s.get('rx_dropped_rate', 0)}, other_target {s.get('rx_other_target', 0)}, param_refused "
+        f"{s.get('param_refused', 0)}, param_unknown {s.get('param_unknown', 0)}, offboard_rejected "
+        f"{s.get('offboard_rejected', 0)}, tx {s.get('tx_frames', 0)}, tx_encode_errors "
+        f"{s.get('tx_encode_errors', 0)}, "
+        f"mission {s['mission']}"
+    )
+    print(
+        f"[in-process] loop period p50/p99/max: quiet {_p(base, 0.5) * 1e3:.2f}/{p99_base * 1e3:.2f}/"
+        f"{max(base) * 1e3:.2f} ms, flood {_p(during, 0.5) * 1e3:.2f}/{p99_flood * 1e3:.2f}/{max(during) * 1e3:.2f} ms,"
+        f" overruns during flood {over}/{len(during)}; scheduler: {sched.ticks} ticks, missed {sched.missed_ticks}, "
+        f"lateness p99 {sched.lateness_p99_s * 1e6:.0f} us; telemetry after: {after}"
+    )
 
     assert link.error is None, f"the link thread died: {link.error!r}"
     assert "thread_errors" not in s
@@ -316,7 +337,8 @@ def test_link_survives_a_fuzz_flood_and_the_loop_keeps_its_rate():
     print(f"[in-process] ticks during the flood / quiet: {len(during) / (quiet_rate_hz * (flood_s + 0.3)):.2f}")
     assert max(during) < 0.1, f"the loop stalled {max(during) * 1e3:.0f} ms during the flood"
     assert len(during) > 0.5 * quiet_rate_hz * (flood_s + 0.3), (
-        f"{len(during)} ticks in {flood_s + 0.3:.2f} s of flood, {quiet_rate_hz:.0f}/s quiet")
+        f"{len(during)} ticks in {flood_s + 0.3:.2f} s of flood, {quiet_rate_hz:.0f}/s quiet"
+    )
 
 
 # ------------------------------------------------------------------------------ real SITL
@@ -342,10 +364,12 @@ def test_idle_sitl_under_a_gcs_flood(tmp_path):
     try:
         with idle_sitl(out, [f"udp://127.0.0.1:{sock.getsockname()[1]}?bind=127.0.0.1:0"]) as proc:
             vehicle = wait_for_vehicle(sock, proc, 30.0)
-            assert vehicle is not None, f"no telemetry within 30 s (uam-sitl exit {proc.poll()}): " + \
-                (out / "sitl_console.txt").read_text(errors="replace")[-1500:]
+            assert vehicle is not None, (
+                f"no telemetry within 30 s (uam-sitl exit {proc.poll()}): "
+                + (out / "sitl_console.txt").read_text(errors="replace")[-1500:]
+            )
             sent = flood(sock, vehicle, frames, rate_hz, flood_s, count)
-            per_second = per_second[:int(flood_s)]
+            per_second = per_second[: int(flood_s)]
             assert proc.poll() is None, f"uam-sitl died during the flood (exit {proc.poll()})"
     finally:
         sock.close()
@@ -355,13 +379,17 @@ def test_idle_sitl_under_a_gcs_flood(tmp_path):
     g = fs["gcs_link"] or {}
     ticks = sch["ticks"]
     over_pct = 100.0 * sch["overruns"] / max(1, ticks)
-    print(f"\n[sitl] sent {sent} frames in {flood_s:.0f} s; received during the flood: {counts} "
-          f"(per second: {[s['ATTITUDE'] for s in per_second]} ATTITUDE); fc exit {fs['exit_code']} "
-          f"({fs['reason']}), {ticks} ticks in {fs['wall_time_s']:.2f} s = {fs['ticks_per_s_wall']:.1f}/s, "
-          f"missed {sch['missed_ticks']}")
-    print(f"[sitl] overruns {over_pct:.2f} % of ticks (target <= 0.5 %), wake lateness p99 "
-          f"{sch['lateness_p99_s'] * 1e6:.0f} us (target <= 300 us), state-to-actuator latency p50/p99 "
-          f"{lat['p50_s'] * 1e3:.3f}/{lat['p99_s'] * 1e3:.3f} ms (targets 0.5/2 ms)")
+    print(
+        f"\n[sitl] sent {sent} frames in {flood_s:.0f} s; received during the flood: {counts} "
+        f"(per second: {[s['ATTITUDE'] for s in per_second]} ATTITUDE); fc exit {fs['exit_code']} "
+        f"({fs['reason']}), {ticks} ticks in {fs['wall_time_s']:.2f} s = {fs['ticks_per_s_wall']:.1f}/s, "
+        f"missed {sch['missed_ticks']}"
+    )
+    print(
+        f"[sitl] overruns {over_pct:.2f} % of ticks (target <= 0.5 %), wake lateness p99 "
+        f"{sch['lateness_p99_s'] * 1e6:.0f} us (target <= 300 us), state-to-actuator latency p50/p99 "
+        f"{lat['p50_s'] * 1e3:.3f}/{lat['p99_s'] * 1e3:.3f} ms (targets 0.5/2 ms)"
+    )
     print(f"[sitl] gcs_link: { {k: v for k, v in g.items() if k != 'mission'} } mission {g.get('mission')}")
 
     assert fs["exit_code"] == 0, fs["reason"]
@@ -381,7 +409,7 @@ def test_idle_sitl_under_a_gcs_flood(tmp_path):
     # measure the machine, so they are printed here and bench/bench_gcs.py holds their targets.
     assert g.get("rx_datagrams", 0) > 0.1 * sent, f"{g.get('rx_datagrams')} of {sent} datagrams parsed: {g}"
     assert counts["HEARTBEAT"] >= flood_s / 2, counts
-    assert sum(s["ATTITUDE"] > 0 for s in per_second[:int(flood_s)]) >= flood_s / 2, per_second
+    assert sum(s["ATTITUDE"] > 0 for s in per_second[: int(flood_s)]) >= flood_s / 2, per_second
     # the loop kept running (a quarter of its rate at least). How close to 500/s it stays, how many
     # ticks overran (target <= 0.5 %) and the 20 Hz attitude are speed figures of the machine
     # as much as of the code: bench/bench_gcs.py measures them against their targets, and

@@ -30,7 +30,9 @@ def haversine(lat0, lon0, lat1, lon1):
     dp, dl = p1 - p0, math.radians(lon1 - lon0)
     a = math.sin(dp / 2) ** 2 + math.cos(p0) * math.cos(p1) * math.sin(dl / 2) ** 2
     dist = 2.0 * EARTH_RADIUS_M * math.atan2(math.sqrt(a), math.sqrt(1.0 - a))
-    bearing = math.atan2(math.sin(dl) * math.cos(p1), math.cos(p0) * math.sin(p1) - math.sin(p0) * math.cos(p1) * math.cos(dl))
+    bearing = math.atan2(
+        math.sin(dl) * math.cos(p1), math.cos(p0) * math.sin(p1) - math.sin(p0) * math.cos(p1) * math.cos(dl)
+    )
     return dist, bearing
 
 
@@ -99,12 +101,15 @@ def test_antimeridian_wraps_longitude():
     assert e == pytest.approx(2000.0, abs=1e-6) and n == pytest.approx(0.0, abs=1e-6)
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    (dict(lat_deg=91.0, lon_deg=0.0, alt_m=0.0), "lat_deg"),
-    (dict(lat_deg=0.0, lon_deg=-180.5, alt_m=0.0), "lon_deg"),
-    (dict(lat_deg=float("nan"), lon_deg=0.0, alt_m=0.0), "lat_deg"),
-    (dict(lat_deg=0.0, lon_deg=0.0, alt_m=float("inf")), "alt_m"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(lat_deg=91.0, lon_deg=0.0, alt_m=0.0), "lat_deg"),
+        (dict(lat_deg=0.0, lon_deg=-180.5, alt_m=0.0), "lon_deg"),
+        (dict(lat_deg=float("nan"), lon_deg=0.0, alt_m=0.0), "lat_deg"),
+        (dict(lat_deg=0.0, lon_deg=0.0, alt_m=float("inf")), "alt_m"),
+    ],
+)
 def test_home_rejects_bad_values(kwargs, field):
     with pytest.raises(ValueError, match=field):
         GeoHome(**kwargs)

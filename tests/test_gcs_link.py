@@ -24,8 +24,22 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from uam_fc.commander import (ArmRequest, CommanderEvent, Disarm, Land, LandedState, Mode, OffboardSetpoint, Reply,
-                              Result, ReturnToLaunch, SetMode, StartMission, Takeoff, ToolTarget)
+from uam_fc.commander import (
+    ArmRequest,
+    CommanderEvent,
+    Disarm,
+    Land,
+    LandedState,
+    Mode,
+    OffboardSetpoint,
+    Reply,
+    Result,
+    ReturnToLaunch,
+    SetMode,
+    StartMission,
+    Takeoff,
+    ToolTarget,
+)
 from uam_fc.config import ConfigError
 from uam_fc.control.params import load_controller
 from uam_fc.gcs.config import gcs_config_from_dict, load_signing_key
@@ -47,11 +61,23 @@ SIGNING_EPOCH = 1420070400
 TOOL_TARGET = mavlink.MAV_CMD_USER_1
 # PX4 px4_custom_mode.h: (main, sub) of each of our modes, written out independently of gcs.px4
 PX4_MODE = {
-    Mode.POSCTL: (3, 0), Mode.LOITER: (4, 3), Mode.TAKEOFF: (4, 2), Mode.MISSION: (4, 4),
-    Mode.RTL: (4, 5), Mode.LAND: (4, 6), Mode.OFFBOARD: (6, 0),
+    Mode.POSCTL: (3, 0),
+    Mode.LOITER: (4, 3),
+    Mode.TAKEOFF: (4, 2),
+    Mode.MISSION: (4, 4),
+    Mode.RTL: (4, 5),
+    Mode.LAND: (4, 6),
+    Mode.OFFBOARD: (6, 0),
 }
-PX4_MODE_NAME = {Mode.POSCTL: "POSCTL", Mode.LOITER: "LOITER", Mode.TAKEOFF: "TAKEOFF", Mode.MISSION: "MISSION",
-                 Mode.RTL: "RTL", Mode.LAND: "LAND", Mode.OFFBOARD: "OFFBOARD"}
+PX4_MODE_NAME = {
+    Mode.POSCTL: "POSCTL",
+    Mode.LOITER: "LOITER",
+    Mode.TAKEOFF: "TAKEOFF",
+    Mode.MISSION: "MISSION",
+    Mode.RTL: "RTL",
+    Mode.LAND: "LAND",
+    Mode.OFFBOARD: "OFFBOARD",
+}
 
 
 class Gcs:
@@ -147,8 +173,9 @@ def make_link():
         made.extend(gcss)
         data = {"endpoints": [f"udp://127.0.0.1:{g.port}?bind=127.0.0.1:0" for g in gcss]}
         data.update(cfg or {})
-        link = GcsLink(gcs_config_from_dict(data), store if store is not None else ParamStore(CP),
-                       mission_validate=validate)
+        link = GcsLink(
+            gcs_config_from_dict(data), store if store is not None else ParamStore(CP), mission_validate=validate
+        )
         made.append(link)
         for g, addr in zip(gcss, link.local_addresses()):
             g.link_addr = addr
@@ -188,10 +215,18 @@ def no_requests(link, duration: float = 0.2) -> None:
 # ======================================================================================
 @pytest.mark.wallclock
 def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
-    snap = snapshot(armed=True, mode=Mode.LOITER, landed_state=LandedState.IN_AIR, p_ned=(12.5, -7.25, -3.0),
-                    v_ned=(0.5, -0.25, 0.125), q_wxyz=(math.cos(0.25), 0.0, 0.0, math.sin(0.25)),  # yaw 0.5 rad
-                    home_ned=(0.5, 0.0, -0.25), q_arm=(0.1, -0.2, 0.3), ee_est_ned=(12.75, -7.0, -2.5),
-                    contact_force_meas_n=1.5)
+    snap = snapshot(
+        armed=True,
+        mode=Mode.LOITER,
+        landed_state=LandedState.IN_AIR,
+        p_ned=(12.5, -7.25, -3.0),
+        v_ned=(0.5, -0.25, 0.125),
+        q_wxyz=(math.cos(0.25), 0.0, 0.0, math.sin(0.25)),  # yaw 0.5 rad
+        home_ned=(0.5, 0.0, -0.25),
+        q_arm=(0.1, -0.2, 0.3),
+        ee_est_ned=(12.75, -7.0, -2.5),
+        contact_force_meas_n=1.5,
+    )
     link, gcs = make_link(snap=snap)  # config/gcs.yaml's default rates
     got = gcs.collect(2.3)
     counts = Counter(m.get_type() for _, m in got)
@@ -200,9 +235,16 @@ def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
     gaps = [b - a for a, b in zip(t_hb, t_hb[1:])]
     assert all(0.6 < g < 1.5 for g in gaps), gaps
     # count ranges over 2.3 s: [40 %, 130 %] of rate * T (+1 for the one sent at start)
-    for name, hz in (("ATTITUDE", 20), ("ATTITUDE_QUATERNION", 10), ("LOCAL_POSITION_NED", 10),
-                     ("GLOBAL_POSITION_INT", 5), ("VFR_HUD", 4), ("SYS_STATUS", 1), ("EXTENDED_SYS_STATE", 1),
-                     ("MISSION_CURRENT", 1)):
+    for name, hz in (
+        ("ATTITUDE", 20),
+        ("ATTITUDE_QUATERNION", 10),
+        ("LOCAL_POSITION_NED", 10),
+        ("GLOBAL_POSITION_INT", 5),
+        ("VFR_HUD", 4),
+        ("SYS_STATUS", 1),
+        ("EXTENDED_SYS_STATE", 1),
+        ("MISSION_CURRENT", 1),
+    ):
         assert 0.4 * hz * 2.3 <= counts[name] <= 1.3 * hz * 2.3 + 1, (name, counts)
     for name in ("HOME_POSITION", "BATTERY_STATUS"):  # 0.5 Hz: the one at start, maybe one more
         assert 1 <= counts[name] <= 2, (name, counts)
@@ -237,15 +279,28 @@ def test_heartbeat_at_1hz_and_streams_at_their_configured_rates(make_link):
     # an independent flat-earth check of the projection (12.5 m north, 7.25 m west)
     m_per_deg = EARTH_RADIUS_M * math.pi / 180.0
     assert gp.lat * 1e-7 - HOME.lat_deg == pytest.approx(12.5 / m_per_deg, abs=1.5e-7)  # degE7 rounding
-    assert gp.lon * 1e-7 - HOME.lon_deg == pytest.approx(-7.25 / (m_per_deg * math.cos(math.radians(HOME.lat_deg))),
-                                                         abs=1.5e-7)
+    assert gp.lon * 1e-7 - HOME.lon_deg == pytest.approx(
+        -7.25 / (m_per_deg * math.cos(math.radians(HOME.lat_deg))), abs=1.5e-7
+    )
     assert gp.relative_alt == 2750  # mm above home (home_ned z = -0.25)
     assert (gp.vx, gp.vy, gp.vz) == (50, -25, 12)  # cm/s (12.5 rounds half to even)
     assert gp.hdg == round(math.degrees(0.5) * 100)
 
     vals = {m.name: m.value for m in nvf[-9:]}
-    assert vals == pytest.approx({"ARM_Q1": 0.1, "ARM_Q2": -0.2, "ARM_Q3": 0.3, "EE_N": 12.75, "EE_E": -7.0,
-                                  "EE_D": -2.5, "F_CONTACT": 1.5, "YAW_HR": 1.0, "GUARD": 0.0}, abs=1e-6)
+    assert vals == pytest.approx(
+        {
+            "ARM_Q1": 0.1,
+            "ARM_Q2": -0.2,
+            "ARM_Q3": 0.3,
+            "EE_N": 12.75,
+            "EE_E": -7.0,
+            "EE_D": -2.5,
+            "F_CONTACT": 1.5,
+            "YAW_HR": 1.0,
+            "GUARD": 0.0,
+        },
+        abs=1e-6,
+    )
     assert last["EXTENDED_SYS_STATE"].landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
     hp = last["HOME_POSITION"]
     assert (hp.x, hp.y, hp.z) == (0.5, 0.0, -0.25)
@@ -282,8 +337,9 @@ def test_heartbeat_before_the_first_snapshot_says_boot(make_link):
 
 def test_sys_status_prearm_bit_follows_armable_and_landed_state_follows_snapshot(make_link):
     prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-    link, gcs = make_link({"stream_rates_hz": {**QUIET, "SYS_STATUS": 50.0, "EXTENDED_SYS_STATE": 50.0}},
-                          snap=snapshot(armable=True))
+    link, gcs = make_link(
+        {"stream_rates_hz": {**QUIET, "SYS_STATUS": 50.0, "EXTENDED_SYS_STATE": 50.0}}, snap=snapshot(armable=True)
+    )
     st = gcs.wait("SYS_STATUS")
     assert st.onboard_control_sensors_present & prearm
     assert st.onboard_control_sensors_enabled & prearm and st.onboard_control_sensors_health & prearm
@@ -295,12 +351,14 @@ def test_sys_status_prearm_bit_follows_armable_and_landed_state_follows_snapshot
         assert not gcs.wait("SYS_STATUS").onboard_control_sensors_health & prearm
     link.publish(snapshot(armable=True))
     gcs.wait("SYS_STATUS", lambda m: m.onboard_control_sensors_health & prearm, timeout=1.0)
-    for state, want in ((LandedState.TAKEOFF, mavlink.MAV_LANDED_STATE_TAKEOFF),
-                        (LandedState.IN_AIR, mavlink.MAV_LANDED_STATE_IN_AIR),
-                        (LandedState.LANDING, mavlink.MAV_LANDED_STATE_LANDING),
-                        (LandedState.ON_GROUND, mavlink.MAV_LANDED_STATE_ON_GROUND)):
+    for state, want in (
+        (LandedState.TAKEOFF, mavlink.MAV_LANDED_STATE_TAKEOFF),
+        (LandedState.IN_AIR, mavlink.MAV_LANDED_STATE_IN_AIR),
+        (LandedState.LANDING, mavlink.MAV_LANDED_STATE_LANDING),
+        (LandedState.ON_GROUND, mavlink.MAV_LANDED_STATE_ON_GROUND),
+    ):
         link.publish(snapshot(landed_state=state))
-        gcs.wait("EXTENDED_SYS_STATE", lambda m: m.landed_state == want, timeout=1.0)
+        gcs.wait("EXTENDED_SYS_STATE", lambda m, want=want: m.landed_state == want, timeout=1.0)
 
 
 # ======================================================================================
@@ -389,8 +447,17 @@ def test_request_message_autopilot_version_streamed_message_and_unknown(make_lin
     assert (m.lat, m.lon, m.alt, m.relative_alt) == (473977420, 85455940, 492000, 4000)
     gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
     assert gcs.ack(mavlink.MAV_CMD_REQUEST_MESSAGE).result == mavlink.MAV_RESULT_ACCEPTED
-    assert [gcs.wait("NAMED_VALUE_FLOAT").name for _ in range(9)] == ["ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E",
-                                                                       "EE_D", "F_CONTACT", "YAW_HR", "GUARD"]
+    assert [gcs.wait("NAMED_VALUE_FLOAT").name for _ in range(9)] == [
+        "ARM_Q1",
+        "ARM_Q2",
+        "ARM_Q3",
+        "EE_N",
+        "EE_E",
+        "EE_D",
+        "F_CONTACT",
+        "YAW_HR",
+        "GUARD",
+    ]
     # unknown or unavailable ids
     for msg_id in (9999, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET):
         gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, msg_id)
@@ -412,10 +479,20 @@ COMMAND_CASES = [
     ("arm-force", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 21196), ArmRequest(True), Result.DENIED),
     ("disarm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,), Disarm(False), Result.ACCEPTED),
     ("disarm-force", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, 21196), Disarm(True), Result.FAILED),
-    ("takeoff", mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 490.0), Takeoff(altitude=2.0),
-     Result.TEMPORARILY_REJECTED),
-    ("takeoff-yaw", mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 90.0, NAN, NAN, 493.5),
-     Takeoff(altitude=5.5, yaw=math.pi / 2), Result.ACCEPTED),
+    (
+        "takeoff",
+        mavlink.MAV_CMD_NAV_TAKEOFF,
+        (0, 0, 0, NAN, NAN, NAN, 490.0),
+        Takeoff(altitude=2.0),
+        Result.TEMPORARILY_REJECTED,
+    ),
+    (
+        "takeoff-yaw",
+        mavlink.MAV_CMD_NAV_TAKEOFF,
+        (0, 0, 0, 90.0, NAN, NAN, 493.5),
+        Takeoff(altitude=5.5, yaw=math.pi / 2),
+        Result.ACCEPTED,
+    ),
     ("takeoff-default-alt", mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, NAN), Takeoff(), Result.ACCEPTED),
     ("land", mavlink.MAV_CMD_NAV_LAND, (), Land(), Result.ACCEPTED),
     ("rtl", mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, (), ReturnToLaunch(), Result.DENIED),
@@ -429,19 +506,33 @@ COMMAND_CASES = [
     ("loiter-unlim", mavlink.MAV_CMD_NAV_LOITER_UNLIM, (), SetMode(Mode.LOITER), Result.ACCEPTED),
     ("mission-start", mavlink.MAV_CMD_MISSION_START, (0, 0), StartMission(0), Result.ACCEPTED),
     ("mission-start-2", mavlink.MAV_CMD_MISSION_START, (2, 0), StartMission(2), Result.FAILED),
-    ("tool-ned", TOOL_TARGET, (1, 0.25, 0, 0, 0.5, -0.125, 0.75), ToolTarget("ned", (0.5, -0.125, 0.75), 0.25),
-     Result.ACCEPTED),
-    ("tool-frd", TOOL_TARGET, (0, 0, 0, 0, 0.25, 0.0, 0.375), ToolTarget("frd", (0.25, 0.0, 0.375), None),
-     Result.TEMPORARILY_REJECTED),
+    (
+        "tool-ned",
+        TOOL_TARGET,
+        (1, 0.25, 0, 0, 0.5, -0.125, 0.75),
+        ToolTarget("ned", (0.5, -0.125, 0.75), 0.25),
+        Result.ACCEPTED,
+    ),
+    (
+        "tool-frd",
+        TOOL_TARGET,
+        (0, 0, 0, 0, 0.25, 0.0, 0.375),
+        ToolTarget("frd", (0.25, 0.0, 0.375), None),
+        Result.TEMPORARILY_REJECTED,
+    ),
 ]
-MAV_RESULT = {Result.ACCEPTED: mavlink.MAV_RESULT_ACCEPTED, Result.DENIED: mavlink.MAV_RESULT_DENIED,
-              Result.FAILED: mavlink.MAV_RESULT_FAILED,
-              Result.TEMPORARILY_REJECTED: mavlink.MAV_RESULT_TEMPORARILY_REJECTED}
+MAV_RESULT = {
+    Result.ACCEPTED: mavlink.MAV_RESULT_ACCEPTED,
+    Result.DENIED: mavlink.MAV_RESULT_DENIED,
+    Result.FAILED: mavlink.MAV_RESULT_FAILED,
+    Result.TEMPORARILY_REJECTED: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+}
 
 
 @pytest.mark.parametrize("name, cmd, params, want, result", COMMAND_CASES, ids=[c[0] for c in COMMAND_CASES])
-def test_command_long_reaches_the_control_loop_and_the_ack_carries_its_reply(make_link, name, cmd, params, want,
-                                                                              result):
+def test_command_long_reaches_the_control_loop_and_the_ack_carries_its_reply(
+    make_link, name, cmd, params, want, result
+):
     link, gcs = make_link({"stream_rates_hz": QUIET})
     gcs.command(cmd, *params)
     req = take_one(link)
@@ -462,21 +553,30 @@ def test_command_long_reaches_the_control_loop_and_the_ack_carries_its_reply(mak
 def test_command_int_works_too(make_link):
     link, gcs = make_link({"stream_rates_hz": QUIET})
     # NAV_TAKEOFF in a global frame: z AMSL, x/y degE7
-    gcs.send(mavlink.MAVLink_command_int_message(1, 1, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0,
-                                                 0, 0, 0, 45.0, 473977420, 85455940, 491.5))
+    gcs.send(
+        mavlink.MAVLink_command_int_message(
+            1, 1, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 45.0, 473977420, 85455940, 491.5
+        )
+    )
     req = take_one(link)
     assert req.payload == Takeoff(altitude=3.5, yaw=math.radians(45.0))
     link.reply(req.token, Reply(Result.ACCEPTED))
     assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == mavlink.MAV_RESULT_ACCEPTED
-    gcs.send(mavlink.MAVLink_command_int_message(1, 1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_SET_MODE, 0, 0,
-                                                 CUSTOM, 4, 6, 0, 0, 0, 0.0))
+    gcs.send(
+        mavlink.MAVLink_command_int_message(
+            1, 1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_SET_MODE, 0, 0, CUSTOM, 4, 6, 0, 0, 0, 0.0
+        )
+    )
     req = take_one(link)
     assert req.payload == SetMode(Mode.LAND)
     link.reply(req.token, Reply(Result.DENIED, "not now"))
     ack = gcs.ack(mavlink.MAV_CMD_DO_SET_MODE)
     assert ack.result == mavlink.MAV_RESULT_DENIED and ack.target_system == GCS_SYSID
-    gcs.send(mavlink.MAVLink_command_int_message(1, 1, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0,
-                                                 0, 0, 0, NAN, 0, 0, 480.0))  # below home
+    gcs.send(
+        mavlink.MAVLink_command_int_message(
+            1, 1, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, NAN, 0, 0, 480.0
+        )
+    )  # below home
     assert gcs.ack(mavlink.MAV_CMD_NAV_TAKEOFF).result == mavlink.MAV_RESULT_DENIED
     assert link.take_requests() == []
 
@@ -491,19 +591,33 @@ def test_unknown_command_is_unsupported_at_once(make_link):
     no_requests(link, 0.1)
 
 
-@pytest.mark.parametrize("cmd, params, words", [
-    (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (3,), "param1 must be 0 or 1"),
-    (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (NAN,), "param1 must be 0 or 1"),
-    (mavlink.MAV_CMD_DO_SET_MODE, (0, 4, 4), "custom"),
-    (mavlink.MAV_CMD_DO_SET_MODE, (CUSTOM, 4, 8), "main 4 sub 8"),  # AUTO_FOLLOW_TARGET: not ours
-    (mavlink.MAV_CMD_DO_SET_MODE, (CUSTOM, 1, 0), "main 1 sub 0"),  # MANUAL
-    (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 487.0), "above home"),  # 1 m below home
-    (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 600.0), "above home"),  # 112 m: too high
-    (mavlink.MAV_CMD_MISSION_START, (-1,), "first item"),
-    (TOOL_TARGET, (2, 0, 0, 0, 0.1, 0.1, 0.1), "frame"),
-    (TOOL_TARGET, (1, 0, 0, 0, NAN, 0.1, 0.1), "finite"),
-], ids=["arm-3", "arm-nan", "mode-no-custom", "mode-follow", "mode-manual", "takeoff-below-home",
-        "takeoff-too-high", "mission-start-negative", "tool-frame", "tool-nan"])
+@pytest.mark.parametrize(
+    "cmd, params, words",
+    [
+        (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (3,), "param1 must be 0 or 1"),
+        (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (NAN,), "param1 must be 0 or 1"),
+        (mavlink.MAV_CMD_DO_SET_MODE, (0, 4, 4), "custom"),
+        (mavlink.MAV_CMD_DO_SET_MODE, (CUSTOM, 4, 8), "main 4 sub 8"),  # AUTO_FOLLOW_TARGET: not ours
+        (mavlink.MAV_CMD_DO_SET_MODE, (CUSTOM, 1, 0), "main 1 sub 0"),  # MANUAL
+        (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 487.0), "above home"),  # 1 m below home
+        (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, 600.0), "above home"),  # 112 m: too high
+        (mavlink.MAV_CMD_MISSION_START, (-1,), "first item"),
+        (TOOL_TARGET, (2, 0, 0, 0, 0.1, 0.1, 0.1), "frame"),
+        (TOOL_TARGET, (1, 0, 0, 0, NAN, 0.1, 0.1), "finite"),
+    ],
+    ids=[
+        "arm-3",
+        "arm-nan",
+        "mode-no-custom",
+        "mode-follow",
+        "mode-manual",
+        "takeoff-below-home",
+        "takeoff-too-high",
+        "mission-start-negative",
+        "tool-frame",
+        "tool-nan",
+    ],
+)
 def test_invalid_arguments_are_denied_with_a_statustext(make_link, cmd, params, words):
     link, gcs = make_link({"stream_rates_hz": QUIET})
     gcs.command(cmd, *params)
@@ -563,8 +677,13 @@ def test_a_parameter_set_while_the_request_queue_is_full_is_not_lost(make_link):
 def test_commander_events_become_statustext_and_item_reached(make_link):
     link, gcs = make_link({"stream_rates_hz": QUIET})
     gcs.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
-    link.post_events([CommanderEvent(1.0, "statustext", "Takeoff detected", "info"),
-                      CommanderEvent(1.0, "item_reached", seq=3), CommanderEvent(1.0, "mode", "hold")])
+    link.post_events(
+        [
+            CommanderEvent(1.0, "statustext", "Takeoff detected", "info"),
+            CommanderEvent(1.0, "item_reached", seq=3),
+            CommanderEvent(1.0, "mode", "hold"),
+        ]
+    )
     st = gcs.wait("STATUSTEXT")
     assert (st.text, st.severity) == ("Takeoff detected", mavlink.MAV_SEVERITY_INFO)
     assert gcs.wait("MISSION_ITEM_REACHED").seq == 3
@@ -647,14 +766,18 @@ def test_param_set_valid_value_is_echoed_and_handed_to_the_control_loop(make_lin
     assert cp.commander.land_speed == 0.6  # the earlier change is kept
 
 
-@pytest.mark.parametrize("name, value, ptype, words", [
-    ("MPC_LAND_SPEED", 50.0, mavlink.MAV_PARAM_TYPE_REAL32, "<= 3"),
-    ("MPC_LAND_SPEED", 0.0, mavlink.MAV_PARAM_TYPE_REAL32, "> 0"),
-    ("MPC_LAND_SPEED", float("nan"), mavlink.MAV_PARAM_TYPE_REAL32, "finite"),
-    ("MPC_LAND_SPEED", 0.6, mavlink.MAV_PARAM_TYPE_INT32, None),
-    ("FEAT_TORQUE_EST", 1.0, mavlink.MAV_PARAM_TYPE_REAL32, None),
-    ("RATE_OUTER_HZ", 333.0, mavlink.MAV_PARAM_TYPE_REAL32, "divide"),
-], ids=["above-max", "zero", "nan", "int-for-float", "float-for-int", "cross-rule"])
+@pytest.mark.parametrize(
+    "name, value, ptype, words",
+    [
+        ("MPC_LAND_SPEED", 50.0, mavlink.MAV_PARAM_TYPE_REAL32, "<= 3"),
+        ("MPC_LAND_SPEED", 0.0, mavlink.MAV_PARAM_TYPE_REAL32, "> 0"),
+        ("MPC_LAND_SPEED", float("nan"), mavlink.MAV_PARAM_TYPE_REAL32, "finite"),
+        ("MPC_LAND_SPEED", 0.6, mavlink.MAV_PARAM_TYPE_INT32, None),
+        ("FEAT_TORQUE_EST", 1.0, mavlink.MAV_PARAM_TYPE_REAL32, None),
+        ("RATE_OUTER_HZ", 333.0, mavlink.MAV_PARAM_TYPE_REAL32, "divide"),
+    ],
+    ids=["above-max", "zero", "nan", "int-for-float", "float-for-int", "cross-rule"],
+)
 def test_param_set_invalid_value_echoes_the_old_one_and_is_refused(make_link, name, value, ptype, words):
     store = ParamStore(CP)
     old = store.get(name)
@@ -757,6 +880,7 @@ def test_preflight_storage_without_an_overlay_file_is_denied(make_link):
 def _validator(store):
     def validate(items):  # as uam_fc.onboard.build_gcs does
         items_to_plan(items, HOME, commander=store.controller_params().commander, start_on_ground=True)
+
     return validate
 
 
@@ -768,10 +892,22 @@ def _upload(gcs, items: list[dict], timeout: float = 3.0):
         for m in gcs.recv(t_end - time.monotonic()):
             if m.get_type() == "MISSION_REQUEST_INT":
                 it = items[m.seq]
-                gcs.send(mavlink.MAVLink_mission_item_int_message(1, 1, m.seq, it["frame"], it["command"], 0, 1,
-                                                                  *it.get("params", (0.0, 0.0, 0.0, NAN)),
-                                                                  it.get("x", 0), it.get("y", 0), it.get("z", 0.0),
-                                                                  mavlink.MAV_MISSION_TYPE_MISSION))
+                gcs.send(
+                    mavlink.MAVLink_mission_item_int_message(
+                        1,
+                        1,
+                        m.seq,
+                        it["frame"],
+                        it["command"],
+                        0,
+                        1,
+                        *it.get("params", (0.0, 0.0, 0.0, NAN)),
+                        it.get("x", 0),
+                        it.get("y", 0),
+                        it.get("z", 0.0),
+                        mavlink.MAV_MISSION_TYPE_MISSION,
+                    )
+                )
             elif m.get_type() == "MISSION_ACK":
                 return m
     raise AssertionError("no MISSION_ACK")
@@ -794,7 +930,8 @@ def test_mission_upload_produces_a_mission_request(make_link):
     assert req.kind == "mission"
     got = req.payload
     assert [(it.seq, it.command, it.frame, it.x, it.y, it.z) for it in got] == [
-        (i, d["command"], rel, d["x"], d["y"], d["z"]) for i, d in enumerate(items)]
+        (i, d["command"], rel, d["x"], d["y"], d["z"]) for i, d in enumerate(items)
+    ]
     assert all(isinstance(it, MissionItem) for it in got)
     assert got[1].param1 == 1.0 and got[1].param2 == pytest.approx(0.2, rel=1e-7)
     assert link.stats()["mission"]["uploads"] == 1
@@ -808,8 +945,10 @@ def test_mission_with_a_bad_item_gets_the_error_ack_and_no_request(make_link):
     store = ParamStore(CP)
     link, gcs = make_link({"stream_rates_hz": QUIET}, store=store, validate=_validator(store))
     rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-    items = [dict(frame=rel, command=mavlink.MAV_CMD_NAV_TAKEOFF, x=473977420, y=85455940, z=2.0),
-             dict(frame=mavlink.MAV_FRAME_MISSION, command=mavlink.MAV_CMD_DO_SET_SERVO, params=(1.0, 1500.0, 0, 0))]
+    items = [
+        dict(frame=rel, command=mavlink.MAV_CMD_NAV_TAKEOFF, x=473977420, y=85455940, z=2.0),
+        dict(frame=mavlink.MAV_FRAME_MISSION, command=mavlink.MAV_CMD_DO_SET_SERVO, params=(1.0, 1500.0, 0, 0)),
+    ]
     ack = _upload(gcs, items)
     assert ack.type == mavlink.MAV_MISSION_UNSUPPORTED
     # a land on the ground first is refused as invalid
@@ -822,28 +961,51 @@ def test_mission_with_a_bad_item_gets_the_error_ack_and_no_request(make_link):
 # ======================================================================================
 # Offboard
 # ======================================================================================
-IGNORE_POS = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
-              | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
-IGNORE_VEL = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
-              | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
-IGNORE_ACC = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
-              | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
-IGNORE_YAW, IGNORE_YAW_RATE = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+IGNORE_POS = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+)
+IGNORE_VEL = (
+    mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+)
+IGNORE_ACC = (
+    mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+)
+IGNORE_YAW, IGNORE_YAW_RATE = (
+    mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE,
+    mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
+)
 
 
-def _setpoint(mask: int, frame: int = mavlink.MAV_FRAME_LOCAL_NED, p=(1.0, -2.0, -3.0), v=(0.5, 0.25, -0.125),
-              a=(0.0, 0.0, 0.0), yaw=0.75, yaw_rate=0.125):
+def _setpoint(
+    mask: int,
+    frame: int = mavlink.MAV_FRAME_LOCAL_NED,
+    p=(1.0, -2.0, -3.0),
+    v=(0.5, 0.25, -0.125),
+    a=(0.0, 0.0, 0.0),
+    yaw=0.75,
+    yaw_rate=0.125,
+):
     return mavlink.MAVLink_set_position_target_local_ned_message(1000, 1, 1, frame, mask, *p, *v, *a, yaw, yaw_rate)
 
 
-@pytest.mark.parametrize("mask, want", [
-    (IGNORE_VEL | IGNORE_ACC | IGNORE_YAW_RATE, OffboardSetpoint(p_ned=(1.0, -2.0, -3.0), yaw=0.75)),
-    (IGNORE_VEL | IGNORE_ACC | IGNORE_YAW | IGNORE_YAW_RATE, OffboardSetpoint(p_ned=(1.0, -2.0, -3.0))),
-    (IGNORE_POS | IGNORE_ACC | IGNORE_YAW, OffboardSetpoint(v_ned=(0.5, 0.25, -0.125), yaw_rate=0.125)),
-    (IGNORE_POS | IGNORE_ACC | IGNORE_YAW_RATE, OffboardSetpoint(v_ned=(0.5, 0.25, -0.125), yaw=0.75)),
-    (IGNORE_ACC, OffboardSetpoint((1.0, -2.0, -3.0), (0.5, 0.25, -0.125), None, 0.75, 0.125)),
-    (0, OffboardSetpoint((1.0, -2.0, -3.0), (0.5, 0.25, -0.125), (0.0, 0.0, 0.0), 0.75, 0.125)),
-], ids=["position-yaw", "position", "velocity-yawrate", "velocity-yaw", "position-velocity", "all"])
+@pytest.mark.parametrize(
+    "mask, want",
+    [
+        (IGNORE_VEL | IGNORE_ACC | IGNORE_YAW_RATE, OffboardSetpoint(p_ned=(1.0, -2.0, -3.0), yaw=0.75)),
+        (IGNORE_VEL | IGNORE_ACC | IGNORE_YAW | IGNORE_YAW_RATE, OffboardSetpoint(p_ned=(1.0, -2.0, -3.0))),
+        (IGNORE_POS | IGNORE_ACC | IGNORE_YAW, OffboardSetpoint(v_ned=(0.5, 0.25, -0.125), yaw_rate=0.125)),
+        (IGNORE_POS | IGNORE_ACC | IGNORE_YAW_RATE, OffboardSetpoint(v_ned=(0.5, 0.25, -0.125), yaw=0.75)),
+        (IGNORE_ACC, OffboardSetpoint((1.0, -2.0, -3.0), (0.5, 0.25, -0.125), None, 0.75, 0.125)),
+        (0, OffboardSetpoint((1.0, -2.0, -3.0), (0.5, 0.25, -0.125), (0.0, 0.0, 0.0), 0.75, 0.125)),
+    ],
+    ids=["position-yaw", "position", "velocity-yawrate", "velocity-yaw", "position-velocity", "all"],
+)
 def test_offboard_setpoint_masks(make_link, mask, want):
     link, gcs = make_link({"stream_rates_hz": QUIET})
     t0 = time.monotonic()
@@ -911,8 +1073,9 @@ def test_signing_accepts_signed_frames_and_rejects_unsigned_and_badly_signed(mak
     sign(replay, key, link_id=7)
     replay.signing.timestamp = 1  # far in the past: an old frame
     gcs.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, enc=replay)
-    assert wait_for(lambda: link.stats().get("rx_bad_signature", 0) == 2 and link.stats().get("rx_unsigned", 0) == 1,
-                      2.0), link.stats()
+    assert wait_for(
+        lambda: link.stats().get("rx_bad_signature", 0) == 2 and link.stats().get("rx_unsigned", 0) == 1, 2.0
+    ), link.stats()
     gcs.no_ack(arm, 0.1)
     assert link.take_requests() == []
     gcs.command(mavlink.MAV_CMD_NAV_LAND)  # signed again: accepted
@@ -975,9 +1138,24 @@ def test_load_signing_key_reads_raw_or_hex_and_names_a_bad_file(tmp_path):
 
 
 def test_onboard_cli_with_a_missing_signing_key_exits_2_with_one_line(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "uam_fc.onboard", "--signing-key", "/nonexistent/uam-fc-signing.key",
-                        "--gcs", "udp://127.0.0.1:9?bind=127.0.0.1:0", "--realtime", "--connect-timeout", "1"],
-                       cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uam_fc.onboard",
+            "--signing-key",
+            "/nonexistent/uam-fc-signing.key",
+            "--gcs",
+            "udp://127.0.0.1:9?bind=127.0.0.1:0",
+            "--realtime",
+            "--connect-timeout",
+            "1",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 2, (p.returncode, p.stderr)
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1, p.stderr
@@ -988,15 +1166,19 @@ def test_onboard_cli_with_a_missing_signing_key_exits_2_with_one_line(tmp_path):
 # ======================================================================================
 # Configuration
 # ======================================================================================
-@pytest.mark.parametrize("url, words", [
-    ("tcp://127.0.0.1:14550", "scheme"),
-    ("udp://127.0.0.1", "HOST:PORT"),
-    ("udp://127.0.0.1:port", "not a number"),
-    ("udp://127.0.0.1:70000", "outside 0..65535"),
-    ("udp://127.0.0.1:14550?baud=57600", "unknown option"),
-    ("udp://127.0.0.1:14550?bind=127.0.0.1", "bind"),
-    ("udpin://127.0.0.1:14550?bind=127.0.0.1:0", "bind= is for udp://"),
-], ids=["scheme", "no-port", "port-text", "port-range", "option", "bind-no-port", "udpin-bind"])
+@pytest.mark.parametrize(
+    "url, words",
+    [
+        ("tcp://127.0.0.1:14550", "scheme"),
+        ("udp://127.0.0.1", "HOST:PORT"),
+        ("udp://127.0.0.1:port", "not a number"),
+        ("udp://127.0.0.1:70000", "outside 0..65535"),
+        ("udp://127.0.0.1:14550?baud=57600", "unknown option"),
+        ("udp://127.0.0.1:14550?bind=127.0.0.1", "bind"),
+        ("udpin://127.0.0.1:14550?bind=127.0.0.1:0", "bind= is for udp://"),
+    ],
+    ids=["scheme", "no-port", "port-text", "port-range", "option", "bind-no-port", "udpin-bind"],
+)
 def test_bad_endpoint_urls_fail_naming_the_key(url, words):
     with pytest.raises(ConfigError) as exc:
         gcs_config_from_dict({"endpoints": ["udp://127.0.0.1:14550", url]}, "gcs.yaml")
@@ -1006,10 +1188,14 @@ def test_bad_endpoint_urls_fail_naming_the_key(url, words):
 
 
 def test_other_config_errors_name_the_key():
-    for data, key in (({"endpoints": "udp://127.0.0.1:1"}, "endpoints"), ({"system_id": 0}, "system_id"),
-                      ({"stream_rates_hz": {"ATTITUDE": -1}}, "stream_rates_hz.ATTITUDE"),
-                      ({"stream_rates_hz": {"RAW_IMU": 10}}, "RAW_IMU"), ({"bogus": 1}, "bogus"),
-                      ({"request_queue": 0}, "request_queue")):
+    for data, key in (
+        ({"endpoints": "udp://127.0.0.1:1"}, "endpoints"),
+        ({"system_id": 0}, "system_id"),
+        ({"stream_rates_hz": {"ATTITUDE": -1}}, "stream_rates_hz.ATTITUDE"),
+        ({"stream_rates_hz": {"RAW_IMU": 10}}, "RAW_IMU"),
+        ({"bogus": 1}, "bogus"),
+        ({"request_queue": 0}, "request_queue"),
+    ):
         with pytest.raises(ConfigError, match=key.replace(".", r".")):
             gcs_config_from_dict(data, "gcs.yaml")
 
@@ -1021,11 +1207,15 @@ def test_a_taken_fixed_bind_port_falls_back_to_an_ephemeral_one():
         port = busy.getsockname()[1]
         gcs = Gcs()
         try:
-            cfg = gcs_config_from_dict({"endpoints": [f"udp://127.0.0.1:{gcs.port}?bind=127.0.0.1:{port}"],
-                                        "stream_rates_hz": {**QUIET, "HEARTBEAT": 20.0}})
+            cfg = gcs_config_from_dict(
+                {
+                    "endpoints": [f"udp://127.0.0.1:{gcs.port}?bind=127.0.0.1:{port}"],
+                    "stream_rates_hz": {**QUIET, "HEARTBEAT": 20.0},
+                }
+            )
             link = GcsLink(cfg, ParamStore(CP))
             try:
-                (host, got), = link.local_addresses()
+                ((host, got),) = link.local_addresses()
                 assert host == "127.0.0.1" and got not in (0, port)
                 assert link.stats()["bind_fallback"] == 1
                 link.start()
@@ -1045,8 +1235,9 @@ def test_udpin_endpoint_answers_whoever_talks():
     port = Gcs()  # only to reserve a free port number
     free = port.port
     port.close()
-    cfg = gcs_config_from_dict({"endpoints": [f"udpin://127.0.0.1:{free}"],
-                                "stream_rates_hz": {**QUIET, "HEARTBEAT": 20.0}})
+    cfg = gcs_config_from_dict(
+        {"endpoints": [f"udpin://127.0.0.1:{free}"], "stream_rates_hz": {**QUIET, "HEARTBEAT": 20.0}}
+    )
     link = GcsLink(cfg, ParamStore(CP))
     gcs = Gcs()
     try:
@@ -1068,8 +1259,11 @@ def test_udpin_endpoint_answers_whoever_talks():
 def test_garbage_never_kills_the_link_thread(make_link):
     link, gcs = make_link({"stream_rates_hz": {**QUIET, "HEARTBEAT": 20.0}})
     rng = random.Random(1234)
-    valid = bytes(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0, 0, 0)
-                  .pack(mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)))
+    valid = bytes(
+        mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0, 0, 0).pack(
+            mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        )
+    )
     bad_crc = bytearray(valid)
     bad_crc[-1] ^= 0x55
     bad_flags = bytearray(valid)
@@ -1078,11 +1272,25 @@ def test_garbage_never_kills_the_link_thread(make_link):
     bad_len[1] = 3  # claims a 3-byte payload: the CRC no longer matches
     unknown_id = bytearray(valid)
     unknown_id[7:10] = (0xFF, 0xFF, 0x00)  # message 65535: not in the dialect, CRC extra unknown
-    v1 = bytes(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(
-        mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)))
+    v1 = bytes(
+        mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(
+            mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        )
+    )
     garbage = [bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))) for _ in range(60)]
-    garbage += [bytes(bad_crc), bytes(bad_flags), bytes(bad_len), bytes(unknown_id), b"\xfd", b"\xfe\x09",
-                b"\x00" * 4000, b"\xfd" * 280, bytes(valid[:12]), bytes(valid[:-1]), v1[:5]]
+    garbage += [
+        bytes(bad_crc),
+        bytes(bad_flags),
+        bytes(bad_len),
+        bytes(unknown_id),
+        b"\xfd",
+        b"\xfe\x09",
+        b"\x00" * 4000,
+        b"\xfd" * 280,
+        bytes(valid[:12]),
+        bytes(valid[:-1]),
+        v1[:5],
+    ]
     for g in garbage:
         gcs.send_raw(g)
     gcs.send_raw(valid)  # a good frame at the end is still understood
@@ -1105,8 +1313,11 @@ def test_garbage_never_kills_the_link_thread(make_link):
 @pytest.mark.wallclock
 def test_a_flood_is_bounded_by_the_frame_budget(make_link):
     link, gcs = make_link({"stream_rates_hz": {**QUIET, "HEARTBEAT": 20.0}, "max_rx_frames_per_s": 100})
-    hb = bytes(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(
-        mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)))
+    hb = bytes(
+        mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(
+            mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        )
+    )
     t0 = time.monotonic()
     for _ in range(400):
         gcs.send_raw(hb)
@@ -1135,7 +1346,9 @@ def test_unsigned_commands_from_beyond_loopback_are_warned_of(tmp_path):
 
     w = exposure_warning(load_gcs_config(None))  # the shipped file: PX4's 0.0.0.0 binds, no signing
     assert w is not None and "0.0.0.0:18570" in w and "0.0.0.0:14580" in w and "docs/deploy.md" in w
-    local = gcs_config_from_dict({"endpoints": ["udp://127.0.0.1:14550?bind=127.0.0.1:18570", "udpin://127.0.0.1:14551"]})
+    local = gcs_config_from_dict(
+        {"endpoints": ["udp://127.0.0.1:14550?bind=127.0.0.1:18570", "udpin://127.0.0.1:14551"]}
+    )
     assert exposure_warning(local) is None
     key = tmp_path / "key"
     key.write_bytes(bytes(range(32)))

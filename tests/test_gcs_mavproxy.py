@@ -27,9 +27,12 @@ import pytest
 
 from helpers import fc_summary, free_udp_port, idle_sitl
 
-pytestmark = [pytest.mark.skipif(importlib.util.find_spec("MAVProxy") is None,
-                                 reason="MAVProxy is not installed (python3 dev.py installs it)"),
-              pytest.mark.wallclock]  # MAVProxy flies the real-time SITL vehicle over loopback UDP
+pytestmark = [
+    pytest.mark.skipif(
+        importlib.util.find_spec("MAVProxy") is None, reason="MAVProxy is not installed (python3 dev.py installs it)"
+    ),
+    pytest.mark.wallclock,
+]  # MAVProxy flies the real-time SITL vehicle over loopback UDP
 
 MODULES = "param,arm,mode,cmdlong,misc"
 DEADLINE_S = 60.0
@@ -39,12 +42,27 @@ class MavProxy:
     """A MAVProxy process in its own process group; its output lines gathered by a thread."""
 
     def __init__(self, port: int, cwd) -> None:
-        args = [sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{port}", "--no-state",
-                f"--default-modules={MODULES}"]
+        args = [
+            sys.executable,
+            "-m",
+            "MAVProxy.mavproxy",
+            f"--master=udpin:127.0.0.1:{port}",
+            "--no-state",
+            f"--default-modules={MODULES}",
+        ]
         env = {**os.environ, "TERM": "dumb"}
         env.pop("DISPLAY", None)
-        self.proc = subprocess.Popen(args, cwd=cwd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True)
+        self.proc = subprocess.Popen(
+            args,
+            cwd=cwd,
+            env=env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,
+        )
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()

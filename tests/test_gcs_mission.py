@@ -29,8 +29,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from uam_fc.control.params import CommanderParams
 from uam_fc.gcs.geo import EARTH_RADIUS_M, GeoHome
 from uam_fc.gcs.mission_items import (
-    MissionItem,
     SETTLE_TIMEOUT_S,
+    MissionItem,
     MissionItemError,
     items_to_plan,
     result_name,
@@ -115,7 +115,9 @@ def upload(server, wire, items, t=0.0):
 
 def download(server, wire, t=0.0, legacy=False):
     """The GCS side of a download; returns the decoded items."""
-    cnt, _ = only(send(server, wire, mavlink.MAVLink_mission_request_list_message(VEH[0], VEH[1], 0), t), "MISSION_COUNT")
+    cnt, _ = only(
+        send(server, wire, mavlink.MAVLink_mission_request_list_message(VEH[0], VEH[1], 0), t), "MISSION_COUNT"
+    )
     got = []
     for seq in range(cnt.count):
         if legacy:
@@ -151,11 +153,15 @@ def takeoff(seq, alt, x=0, y=0):
 
 
 def rtl(seq):
-    return MissionItem(seq, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 1, NAN, NAN, NAN, NAN, 0, 0, 0.0)
+    return MissionItem(
+        seq, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 1, NAN, NAN, NAN, NAN, 0, 0, 0.0
+    )
 
 
 def speed(seq, v):  # exactly MAVSDK's DO_CHANGE_SPEED
-    return MissionItem(seq, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 1.0, v, -1.0, 0.0, 0, 0, NAN)
+    return MissionItem(
+        seq, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 1.0, v, -1.0, 0.0, 0, 0, NAN
+    )
 
 
 def standard_mission():
@@ -165,6 +171,7 @@ def standard_mission():
 def validator(start_on_ground=True):
     def validate(items):
         items_to_plan(items, HOME, commander=CP, start_on_ground=start_on_ground)
+
     return validate
 
 
@@ -175,7 +182,9 @@ def haversine_ne(x_e7, y_e7):
     dl = lon1 - lon0
     a = math.sin((lat1 - lat0) / 2) ** 2 + math.cos(lat0) * math.cos(lat1) * math.sin(dl / 2) ** 2
     dist = 2 * EARTH_RADIUS_M * math.atan2(math.sqrt(a), math.sqrt(1 - a))
-    b = math.atan2(math.sin(dl) * math.cos(lat1), math.cos(lat0) * math.sin(lat1) - math.sin(lat0) * math.cos(lat1) * math.cos(dl))
+    b = math.atan2(
+        math.sin(dl) * math.cos(lat1), math.cos(lat0) * math.sin(lat1) - math.sin(lat0) * math.cos(lat1) * math.cos(dl)
+    )
     return dist * math.cos(b), dist * math.sin(b)
 
 
@@ -184,16 +193,42 @@ def plan_as_dict(plan):
     steps = []
     for s in plan.steps:
         if isinstance(s, TakeoffStep):
-            steps.append(dict(type="takeoff", altitude=s.altitude, speed=s.speed, accel=s.accel,
-                              tolerance=s.tolerance, timeout=s.timeout))
+            steps.append(
+                dict(
+                    type="takeoff",
+                    altitude=s.altitude,
+                    speed=s.speed,
+                    accel=s.accel,
+                    tolerance=s.tolerance,
+                    timeout=s.timeout,
+                )
+            )
         elif isinstance(s, GotoStep):
-            steps.append(dict(type="goto", position=[float(v) for v in s.position_ned], yaw=s.yaw, speed=s.speed,
-                              accel=s.accel, yaw_rate=s.yaw_rate, tolerance=s.tolerance, timeout=s.timeout))
+            steps.append(
+                dict(
+                    type="goto",
+                    position=[float(v) for v in s.position_ned],
+                    yaw=s.yaw,
+                    speed=s.speed,
+                    accel=s.accel,
+                    yaw_rate=s.yaw_rate,
+                    tolerance=s.tolerance,
+                    timeout=s.timeout,
+                )
+            )
         elif isinstance(s, HoldStep):
             steps.append(dict(type="hold", duration=s.duration))
         elif isinstance(s, LandStep):
-            steps.append(dict(type="land", speed=s.speed, accel=s.accel, ground_z=s.ground_z,
-                              tolerance=s.tolerance, timeout=s.timeout))
+            steps.append(
+                dict(
+                    type="land",
+                    speed=s.speed,
+                    accel=s.accel,
+                    ground_z=s.ground_z,
+                    tolerance=s.tolerance,
+                    timeout=s.timeout,
+                )
+            )
         else:
             raise AssertionError(f"unexpected step {s!r}")
     return {"mission": {"name": plan.name, "start": plan.start, "steps": steps}}
@@ -321,11 +356,14 @@ def test_timeout_cancels_the_upload_and_keeps_the_old_mission():
     t = 0.0
     while t < 5.0:
         t = round(t + 0.1, 6)
-        for msg, dst in poll(server, wire, t):
+        for msg, _dst in poll(server, wire, t):
             resent.append((t, msg.get_type(), getattr(msg, "type", None)))
-    assert resent == [(0.5, "MISSION_REQUEST_INT", None), (1.0, "MISSION_REQUEST_INT", None),
-                      (1.5, "MISSION_REQUEST_INT", None),
-                      (2.0, "MISSION_ACK", mavlink.MAV_MISSION_OPERATION_CANCELLED)]
+    assert resent == [
+        (0.5, "MISSION_REQUEST_INT", None),
+        (1.0, "MISSION_REQUEST_INT", None),
+        (1.5, "MISSION_REQUEST_INT", None),
+        (2.0, "MISSION_ACK", mavlink.MAV_MISSION_OPERATION_CANCELLED),
+    ]
     assert not server.busy and server.mission == old
     st = server.stats()
     assert st["timeouts"] == 1 and st["retries"] == 3 and st["rejected"] == 0
@@ -402,7 +440,9 @@ def test_fence_and_rally(mtype):
     wire = Wire()
     upload(server, wire, standard_mission())
     server.take_new_mission()
-    cnt, _ = only(send(server, wire, mavlink.MAVLink_mission_request_list_message(VEH[0], VEH[1], mtype)), "MISSION_COUNT")
+    cnt, _ = only(
+        send(server, wire, mavlink.MAVLink_mission_request_list_message(VEH[0], VEH[1], mtype)), "MISSION_COUNT"
+    )
     assert cnt.count == 0 and cnt.mission_type == mtype
     ack, _ = only(send(server, wire, mavlink.MAVLink_mission_clear_all_message(VEH[0], VEH[1], mtype)), "MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED and ack.mission_type == mtype
@@ -465,10 +505,14 @@ def test_download_errors_and_idle_timeout():
     # a request without MISSION_REQUEST_LIST is ignored (PX4)
     assert send(server, wire, mavlink.MAVLink_mission_request_int_message(VEH[0], VEH[1], 0, 0)) == []
     only(send(server, wire, mavlink.MAVLink_mission_request_list_message(VEH[0], VEH[1], 0), t=1.0), "MISSION_COUNT")
-    ack, _ = only(send(server, wire, mavlink.MAVLink_mission_request_int_message(VEH[0], VEH[1], 9, 0), t=1.1), "MISSION_ACK")
+    ack, _ = only(
+        send(server, wire, mavlink.MAVLink_mission_request_int_message(VEH[0], VEH[1], 9, 0), t=1.1), "MISSION_ACK"
+    )
     assert ack.type == mavlink.MAV_MISSION_INVALID_SEQUENCE
     only(send(server, wire, mavlink.MAVLink_mission_request_list_message(VEH[0], VEH[1], 0), t=2.0), "MISSION_COUNT")
-    only(send(server, wire, mavlink.MAVLink_mission_request_int_message(VEH[0], VEH[1], 0, 0), t=2.1), "MISSION_ITEM_INT")
+    only(
+        send(server, wire, mavlink.MAVLink_mission_request_int_message(VEH[0], VEH[1], 0, 0), t=2.1), "MISSION_ITEM_INT"
+    )
     assert poll(server, wire, 3.05) == [] and server.stats()["timeouts"] == 0
     assert poll(server, wire, 3.1) == []
     assert server.stats()["timeouts"] == 1  # dropped 2 x 0.5 s after its last request
@@ -480,7 +524,9 @@ def test_set_current_and_progress_messages():
     server = MissionServer(*VEH)
     wire = Wire()
     upload(server, wire, standard_mission())
-    cur, dst = only(send(server, wire, mavlink.MAVLink_mission_set_current_message(VEH[0], VEH[1], 3)), "MISSION_CURRENT")
+    cur, dst = only(
+        send(server, wire, mavlink.MAVLink_mission_set_current_message(VEH[0], VEH[1], 3)), "MISSION_CURRENT"
+    )
     assert cur.seq == 3 and cur.total == 5 and dst == BROADCAST
     assert server.take_set_current() == 3 and server.take_set_current() is None
     txt, dst = only(send(server, wire, mavlink.MAVLink_mission_set_current_message(VEH[0], VEH[1], 5)), "STATUSTEXT")
@@ -514,23 +560,61 @@ BAD = [
     ([item(1, WP, z=NAN)], R.MAV_MISSION_INVALID_PARAM7, "z (altitude)"),
     ([item(1, WP, z=-1.5)], R.MAV_MISSION_INVALID_PARAM7, "below home"),
     ([item(1, WP, frame=mavlink.MAV_FRAME_GLOBAL_INT, z=HOME.alt_m - 3.0)], R.MAV_MISSION_INVALID_PARAM7, "below home"),
-    ([item(1, WP, frame=mavlink.MAV_FRAME_LOCAL_NED, x=10_000, y=0, z=2.0)], R.MAV_MISSION_INVALID_PARAM7, "below home"),
+    (
+        [item(1, WP, frame=mavlink.MAV_FRAME_LOCAL_NED, x=10_000, y=0, z=2.0)],
+        R.MAV_MISSION_INVALID_PARAM7,
+        "below home",
+    ),
     ([item(1, WP, p=(-1.0, 0.0, 0.0, NAN))], R.MAV_MISSION_INVALID_PARAM1, "param1"),
     ([item(1, mavlink.MAV_CMD_NAV_LOITER_TIME, p=(NAN, 0.0, 0.0, 0.0))], R.MAV_MISSION_INVALID_PARAM1, "param1"),
-    ([item(1, mavlink.MAV_CMD_NAV_DELAY, frame=mavlink.MAV_FRAME_MISSION, p=(-1.0, 10.0, 0.0, 0.0))],
-     R.MAV_MISSION_INVALID_PARAM1, "time-of-day"),
+    (
+        [item(1, mavlink.MAV_CMD_NAV_DELAY, frame=mavlink.MAV_FRAME_MISSION, p=(-1.0, 10.0, 0.0, 0.0))],
+        R.MAV_MISSION_INVALID_PARAM1,
+        "time-of-day",
+    ),
     ([speed(1, 0.0)], R.MAV_MISSION_INVALID_PARAM2, "param2 (speed)"),
     ([speed(1, 25.0)], R.MAV_MISSION_INVALID_PARAM2, "param2 (speed)"),
-    ([MissionItem(1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 7.0, 2.0, -1.0, 0.0, 0, 0, NAN)],
-     R.MAV_MISSION_INVALID_PARAM1, "speed type"),
-    ([MissionItem(1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_SET_SERVO, 0, 1, 9.0, 1500.0, NAN, NAN, 0, 0, NAN)],
-     R.MAV_MISSION_UNSUPPORTED, "MAV_CMD_DO_SET_SERVO"),
-    ([MissionItem(1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_MOUNT_CONTROL, 0, 1, -45.0, 0.0, NAN, NAN, 0, 0, 2.0)],
-     R.MAV_MISSION_UNSUPPORTED, "MAV_CMD_DO_MOUNT_CONTROL"),
-    ([MissionItem(1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_IMAGE_START_CAPTURE, 0, 1, 0.0, 0.0, 1.0, NAN, 0, 0, NAN)],
-     R.MAV_MISSION_UNSUPPORTED, "MAV_CMD_IMAGE_START_CAPTURE"),
-    ([MissionItem(1, G_REL, WP, 0, 1, 0, 0, 0, NAN, 0, 0, 5.0, mavlink.MAV_MISSION_TYPE_FENCE)],
-     R.MAV_MISSION_INVALID, "mission_type"),
+    (
+        [
+            MissionItem(
+                1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 7.0, 2.0, -1.0, 0.0, 0, 0, NAN
+            )
+        ],
+        R.MAV_MISSION_INVALID_PARAM1,
+        "speed type",
+    ),
+    (
+        [
+            MissionItem(
+                1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_SET_SERVO, 0, 1, 9.0, 1500.0, NAN, NAN, 0, 0, NAN
+            )
+        ],
+        R.MAV_MISSION_UNSUPPORTED,
+        "MAV_CMD_DO_SET_SERVO",
+    ),
+    (
+        [
+            MissionItem(
+                1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_MOUNT_CONTROL, 0, 1, -45.0, 0.0, NAN, NAN, 0, 0, 2.0
+            )
+        ],
+        R.MAV_MISSION_UNSUPPORTED,
+        "MAV_CMD_DO_MOUNT_CONTROL",
+    ),
+    (
+        [
+            MissionItem(
+                1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_IMAGE_START_CAPTURE, 0, 1, 0.0, 0.0, 1.0, NAN, 0, 0, NAN
+            )
+        ],
+        R.MAV_MISSION_UNSUPPORTED,
+        "MAV_CMD_IMAGE_START_CAPTURE",
+    ),
+    (
+        [MissionItem(1, G_REL, WP, 0, 1, 0, 0, 0, NAN, 0, 0, 5.0, mavlink.MAV_MISSION_TYPE_FENCE)],
+        R.MAV_MISSION_INVALID,
+        "mission_type",
+    ),
     ([item(2, WP)], R.MAV_MISSION_INVALID_SEQUENCE, "seq 2"),
 ]
 
@@ -546,13 +630,19 @@ def test_bad_items_give_the_right_result(tail, result, words):
     assert words in err.message and f"mission item {tail[0].seq}" in err.message
 
 
-@pytest.mark.parametrize("items, words", [
-    ([MissionItem(0, G_REL, mavlink.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, NAN, 0, 0, 0.0)], "on the ground"),
-    ([rtl(0)], "on the ground"),
-    ([MissionItem(0, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_NAV_DELAY, 0, 1, 3.0, -1, -1, -1, 0, 0, 0.0)], "on the ground"),
-    ([speed(0, 3.0)], "no navigation item"),
-    ([], "no navigation item"),
-])
+@pytest.mark.parametrize(
+    "items, words",
+    [
+        ([MissionItem(0, G_REL, mavlink.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, NAN, 0, 0, 0.0)], "on the ground"),
+        ([rtl(0)], "on the ground"),
+        (
+            [MissionItem(0, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_NAV_DELAY, 0, 1, 3.0, -1, -1, -1, 0, 0, 0.0)],
+            "on the ground",
+        ),
+        ([speed(0, 3.0)], "no navigation item"),
+        ([], "no navigation item"),
+    ],
+)
 def test_missions_that_cannot_fly_are_invalid(items, words):
     with pytest.raises(MissionItemError) as info:
         items_to_plan(items, HOME, commander=CP, start_on_ground=True)
@@ -589,6 +679,7 @@ def test_bad_upload_is_acked_with_the_error_and_keeps_the_mission():
 def test_a_validator_bug_is_an_error_ack_not_a_crash():
     def broken(items):
         raise RuntimeError("boom")
+
     server = MissionServer(*VEH, validate=broken)
     ack = upload(server, Wire(), standard_mission())
     assert ack.type == mavlink.MAV_MISSION_ERROR and isinstance(server.last_error, RuntimeError)
@@ -596,9 +687,23 @@ def test_a_validator_bug_is_an_error_ack_not_a_crash():
 
 
 def test_mission_item_fields():
-    f = dict(target_system=1, target_component=1, seq=3, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-             command=WP, current=0, autocontinue=1, param1=0.0, param2=2.0, param3=0.0, param4=90.0,
-             x=47.3977419, y=8.5455938, z=12.0, mission_type=0)
+    f = dict(
+        target_system=1,
+        target_component=1,
+        seq=3,
+        frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        command=WP,
+        current=0,
+        autocontinue=1,
+        param1=0.0,
+        param2=2.0,
+        param3=0.0,
+        param4=90.0,
+        x=47.3977419,
+        y=8.5455938,
+        z=12.0,
+        mission_type=0,
+    )
     it = MissionItem.from_msg(mavlink.MAVLink_mission_item_message(**f))
     assert (it.x, it.y) == (473977419, 85455938)
     f.update(frame=mavlink.MAV_FRAME_LOCAL_NED, x=12.3456, y=-0.5)
@@ -651,7 +756,9 @@ def test_mavsdk_mission_converts_to_the_expected_plan():
         n_ref, e_ref = haversine_ne(it.x, it.y)
         np.testing.assert_allclose(step.position_ned, [n_ref, e_ref, -it.z], rtol=0, atol=1e-6)
         assert step.tolerance == 1.0 and step.yaw is None and step.accel == CP.accel and step.duration is None
-    assert steps[3].position_ned[0] == pytest.approx(30.0, abs=0.02) and steps[5].position_ned[1] == pytest.approx(20.0, abs=0.02)
+    assert steps[3].position_ned[0] == pytest.approx(30.0, abs=0.02) and steps[5].position_ned[1] == pytest.approx(
+        20.0, abs=0.02
+    )
     assert steps[1].speed == CP.cruise_speed  # before the DO_CHANGE_SPEED
     assert steps[3].speed == 2.0
     # the last leg climbs 3 m over 20 m: 2 m/s keeps its vertical part below climb_speed
@@ -740,8 +847,9 @@ def test_takeoff_item_details():
     s = items_to_plan([takeoff(0, 6.0, x, y)], HOME, commander=CP, start_on_ground=True).plan.steps
     assert s[0].altitude == 6.0 and s[1].position_ned[0] == pytest.approx(15.0, abs=0.02)
     # flown in the air it is a waypoint (PX4), here to 6 m above the start position
-    conv = items_to_plan([takeoff(0, 6.0), wp(1, 5, 5, 6)], HOME, commander=CP, start_on_ground=False,
-                         start_p_ned=(2.0, 3.0, -4.0))
+    conv = items_to_plan(
+        [takeoff(0, 6.0), wp(1, 5, 5, 6)], HOME, commander=CP, start_on_ground=False, start_p_ned=(2.0, 3.0, -4.0)
+    )
     assert conv.plan.start == "air"
     assert [type(x) for x in conv.plan.steps] == [GotoStep, GotoStep]
     np.testing.assert_allclose(conv.plan.steps[0].position_ned, [2.0, 3.0, -6.0])
@@ -756,8 +864,12 @@ def test_land_at_a_position_loiter_delay_and_noop_items():
     x, y = lat_lon_e7(-6.0, 4.0)
     items = [
         takeoff(0, 3.0),
-        MissionItem(1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_MOUNT_CONTROL, 0, 1, NAN, 0.0, NAN, NAN, 0, 0, 2.0),
-        MissionItem(2, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 1, NAN, NAN, NAN, NAN, 12, 0, 0),
+        MissionItem(
+            1, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_MOUNT_CONTROL, 0, 1, NAN, 0.0, NAN, NAN, 0, 0, 2.0
+        ),
+        MissionItem(
+            2, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 1, NAN, NAN, NAN, NAN, 12, 0, 0
+        ),
         MissionItem(3, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_NAV_DELAY, 0, 1, 2.0, -1, -1, -1, 0, 0, 0),
         MissionItem(4, G_REL, mavlink.MAV_CMD_NAV_LOITER_TIME, 0, 1, 4.0, 0, 0, 0, x, y, 3.5),
         speed(5, -1.0),  # no change
@@ -769,8 +881,21 @@ def test_land_at_a_position_loiter_delay_and_noop_items():
     ]
     conv = items_to_plan(items, HOME, commander=CP, start_on_ground=True)
     s = conv.plan.steps
-    assert [type(v) for v in s] == [TakeoffStep, HoldStep, GotoStep, HoldStep, GotoStep, LandStep, TakeoffStep,
-                                    LandStep, TakeoffStep, GotoStep, GotoStep, GotoStep, LandStep]
+    assert [type(v) for v in s] == [
+        TakeoffStep,
+        HoldStep,
+        GotoStep,
+        HoldStep,
+        GotoStep,
+        LandStep,
+        TakeoffStep,
+        LandStep,
+        TakeoffStep,
+        GotoStep,
+        GotoStep,
+        GotoStep,
+        LandStep,
+    ]
     assert conv.step_seq == (0, 3, 4, 4, 6, 6, 7, 8, 9, 9, 10, 10, 10)
     assert s[1].duration == 2.0 and s[3].duration == 4.0
     np.testing.assert_allclose(s[4].position_ned, s[2].position_ned, atol=1e-12)  # land there at the loiter height

@@ -35,8 +35,19 @@ from uam_fc.messages import ArmState, ImuSample, PositionSetpoint, VehicleState
 
 SKIPPED = {("source",), ("position", "mass"), ("position", "gravity")}
 CROSS = {  # parameters tied to others by a loader rule
-    "RATE_INNER_HZ", "RATE_OUTER_HZ", "RATE_ARM_HZ", "RATE_DT_MIN", "RATE_DT_MAX",
-    "ATT_M1_R", "ATT_M1_P", "ATT_M1_Y", "ATT_M2_R", "ATT_M2_P", "ATT_M2_Y", "POS_THR_MIN", "POS_THR_MAX",
+    "RATE_INNER_HZ",
+    "RATE_OUTER_HZ",
+    "RATE_ARM_HZ",
+    "RATE_DT_MIN",
+    "RATE_DT_MAX",
+    "ATT_M1_R",
+    "ATT_M1_P",
+    "ATT_M1_Y",
+    "ATT_M2_R",
+    "ATT_M2_P",
+    "ATT_M2_Y",
+    "POS_THR_MIN",
+    "POS_THR_MAX",
 }
 
 
@@ -85,8 +96,17 @@ def test_names_are_unique_upper_case_and_fit_the_wire():
     assert len(names) == len(set(names))
     for n in names:
         assert len(n) <= 16 and n == n.upper() and n.isascii(), n
-    for px4 in ("MIS_TAKEOFF_ALT", "MPC_LAND_SPEED", "MPC_Z_VEL_MAX_UP", "MPC_XY_CRUISE", "RTL_RETURN_ALT",
-                "NAV_ACC_RAD", "COM_OF_LOSS_T", "COM_DISARM_LAND", "COM_DISARM_PRFLT"):
+    for px4 in (
+        "MIS_TAKEOFF_ALT",
+        "MPC_LAND_SPEED",
+        "MPC_Z_VEL_MAX_UP",
+        "MPC_XY_CRUISE",
+        "RTL_RETURN_ALT",
+        "NAV_ACC_RAD",
+        "COM_OF_LOSS_T",
+        "COM_DISARM_LAND",
+        "COM_DISARM_PRFLT",
+    ):
         assert px4 in names
     assert {d.ptype for d in PARAM_TABLE} == {"FLOAT", "INT32"}
     assert MAV_PARAM_TYPE == {"FLOAT": 9, "INT32": 6}
@@ -190,20 +210,23 @@ def test_specific_bounds_and_messages(store):
     assert store.controller_params().position.tilt_max == math.radians(30.0)
 
 
-@pytest.mark.parametrize("name,value,words", [
-    ("ATT_RHO_P", float("nan"), "finite"),
-    ("ATT_RHO_P", float("inf"), "finite"),
-    ("MANIP_YAW", -float("inf"), "finite"),
-    ("MANIP_YAW", 1e39, "float32"),
-    ("FEAT_ARM_FF", 0.5, "integer"),
-    ("FEAT_ARM_FF", 2, "allowed [0, 1]"),
-    ("FEAT_ARM_FF", -1, ">= 0"),
-    ("FEAT_ARM_FF", float("nan"), "finite"),
-    ("TKF_BACKEND", 2, "0 (numpy), 1 (filterpy)"),
-    ("TKF_BACKEND", 1.5, "integer"),
-    ("ATT_LAM_Y", "1.0", "number"),
-    ("ATT_LAM_Y", None, "number"),
-])
+@pytest.mark.parametrize(
+    "name,value,words",
+    [
+        ("ATT_RHO_P", float("nan"), "finite"),
+        ("ATT_RHO_P", float("inf"), "finite"),
+        ("MANIP_YAW", -float("inf"), "finite"),
+        ("MANIP_YAW", 1e39, "float32"),
+        ("FEAT_ARM_FF", 0.5, "integer"),
+        ("FEAT_ARM_FF", 2, "allowed [0, 1]"),
+        ("FEAT_ARM_FF", -1, ">= 0"),
+        ("FEAT_ARM_FF", float("nan"), "finite"),
+        ("TKF_BACKEND", 2, "0 (numpy), 1 (filterpy)"),
+        ("TKF_BACKEND", 1.5, "integer"),
+        ("ATT_LAM_Y", "1.0", "number"),
+        ("ATT_LAM_Y", None, "number"),
+    ],
+)
 def test_invalid_values_are_refused_and_leave_the_value(store, name, value, words):
     before = store.get(name)
     ok, msg = store.set(name, value)
@@ -363,13 +386,21 @@ def test_controller_to_dict_round_trip(cp, store):
     for name, value in (("POS_TILT_MAX", 33.3), ("MANIP_COMFORT_X", 0.123456789), ("RATE_DT_MIN", 1.7e-4)):
         assert store.set(name, value) == (True, None)
     got = store.controller_params()
-    _assert_same(controller_from_dict(yaml.safe_load(yaml.safe_dump(controller_to_dict(got))), got.source), got,
-                 source=True)
+    _assert_same(
+        controller_from_dict(yaml.safe_load(yaml.safe_dump(controller_to_dict(got))), got.source), got, source=True
+    )
 
 
 def test_overlay_save_load_round_trip(cp, store, tmp_path):
-    for name, value in (("ATT_LAM_P", 0.8), ("POS_TILT_MAX", 30.0), ("RATE_INNER_HZ", 1000.0),
-                        ("FEAT_CONTACT_FF", 0), ("TKF_BACKEND", 1), ("MANIP_COMFORT_Z", 0.2), ("COM_OF_LOSS_T", 2.5)):
+    for name, value in (
+        ("ATT_LAM_P", 0.8),
+        ("POS_TILT_MAX", 30.0),
+        ("RATE_INNER_HZ", 1000.0),
+        ("FEAT_CONTACT_FF", 0),
+        ("TKF_BACKEND", 1),
+        ("MANIP_COMFORT_Z", 0.2),
+        ("COM_OF_LOSS_T", 2.5),
+    ):
         assert store.set(name, value) == (True, None)
     path = tmp_path / "params.yaml"
     save_overlay(store, path)
@@ -399,15 +430,18 @@ def test_empty_overlay_gives_the_base(cp, store, tmp_path):
     _assert_same(load_overlay(cp, path), cp)
 
 
-@pytest.mark.parametrize("text,where", [
-    ("attitude:\n  lamda: [1.0, 1.0, 1.0]\n", "attitude: unknown key(s): lamda"),
-    ("gains:\n  kp: 1\n", "unknown key(s): gains"),
-    ("rates:\n  outer_hz: 300\n", "rates.outer_hz"),
-    ("attitude:\n  m1: [5.0, 2.0, 0.2]\n", "attitude.m1"),
-    ("position:\n  tilt_max_deg: 95\n", "position.tilt_max_deg"),
-    ("attitude: 3\n", "attitude"),
-    ("- 1\n- 2\n", "<top>"),
-])
+@pytest.mark.parametrize(
+    "text,where",
+    [
+        ("attitude:\n  lamda: [1.0, 1.0, 1.0]\n", "attitude: unknown key(s): lamda"),
+        ("gains:\n  kp: 1\n", "unknown key(s): gains"),
+        ("rates:\n  outer_hz: 300\n", "rates.outer_hz"),
+        ("attitude:\n  m1: [5.0, 2.0, 0.2]\n", "attitude.m1"),
+        ("position:\n  tilt_max_deg: 95\n", "position.tilt_max_deg"),
+        ("attitude: 3\n", "attitude"),
+        ("- 1\n- 2\n", "<top>"),
+    ],
+)
 def test_bad_overlay_names_file_and_key(cp, tmp_path, text, where):
     path = tmp_path / "bad_overlay.yaml"
     path.write_text(text)
@@ -450,10 +484,19 @@ def _flown(vehicle, cp, n=120):
 def _snapshot(fc):
     st, kf, pos = fc.status(), fc.torque_kf.status(), fc.position.status()
     return dict(
-        tau_hat=kf.tau_hat_frd.tolist(), omega_hat=kf.omega_hat_frd.tolist(), tau_std=kf.tau_std_frd.tolist(),
-        kf_updates=kf.updates, d_hat=st.d_hat_ned.tolist(), d_hat_raw=pos.d_hat_raw_ned.tolist(),
-        nav_p=list(fc.nav.p_ned), nav_v=list(fc.nav.v_ned), nav_q=list(fc.nav.q_wxyz), tick=fc.tick,
-        airborne=fc.airborne, q_sp=st.q_sp.tolist(), t_outer=fc.t_outer,
+        tau_hat=kf.tau_hat_frd.tolist(),
+        omega_hat=kf.omega_hat_frd.tolist(),
+        tau_std=kf.tau_std_frd.tolist(),
+        kf_updates=kf.updates,
+        d_hat=st.d_hat_ned.tolist(),
+        d_hat_raw=pos.d_hat_raw_ned.tolist(),
+        nav_p=list(fc.nav.p_ned),
+        nav_v=list(fc.nav.v_ned),
+        nav_q=list(fc.nav.q_wxyz),
+        tick=fc.tick,
+        airborne=fc.airborne,
+        q_sp=st.q_sp.tolist(),
+        t_outer=fc.t_outer,
     )
 
 
@@ -500,8 +543,9 @@ def test_position_gain_change_keeps_the_force_estimate_continuous(vehicle, cp):
     e, r_old, lam_old = pos.e_ned, pos.r_ned, np.array(cp.position.lam)
     gamma_old = cp.position.estimator_rate * vehicle.total_mass
     r_new = r_old + (np.array(p.lam) - lam_old) * e
-    np.testing.assert_allclose(fc.position.status().omega_hat_ned + p.gamma * r_new,
-                               pos.omega_hat_ned + gamma_old * r_old, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        fc.position.status().omega_hat_ned + p.gamma * r_new, pos.omega_hat_ned + gamma_old * r_old, rtol=0, atol=1e-12
+    )
     assert fc.status().d_hat_ned.tolist() == pos.d_hat_ned.tolist()
     ref = _flown(vehicle, cp, n=125)
     for k in range(125, 131):
@@ -536,8 +580,13 @@ def test_reboot_required_fields_do_not_change_the_running_rates(vehicle, cp):
     divs = (fc.outer_div, fc.arm_div, fc.dt_nominal)
     K = fc.nav.K.copy()
     store = ParamStore(cp)
-    for name, value in (("RATE_INNER_HZ", 1000.0), ("RATE_OUTER_HZ", 50.0), ("RATE_ARM_HZ", 200.0),
-                        ("TKF_BACKEND", 1), ("NAVF_ODOM_RATE", 100.0)):
+    for name, value in (
+        ("RATE_INNER_HZ", 1000.0),
+        ("RATE_OUTER_HZ", 50.0),
+        ("RATE_ARM_HZ", 200.0),
+        ("TKF_BACKEND", 1),
+        ("NAVF_ODOM_RATE", 100.0),
+    ):
         assert store.set(name, value) == (True, None)
     assert store.pending_reboot() == ["RATE_INNER_HZ", "RATE_OUTER_HZ", "RATE_ARM_HZ", "TKF_BACKEND", "NAVF_ODOM_RATE"]
     before = _snapshot(fc)
@@ -589,8 +638,11 @@ def test_torque_kf_set_params_keeps_x_and_p(backend):
         kf.update(w, t, 0.002)
         ref.update(w, t, 0.002)
     s0 = kf.status()
-    kf.set_params(dataclasses.replace(p, gyro_noise_std=0.02, torque_noise_density=0.1,
-                                      backend="numpy" if backend == "filterpy" else "filterpy"))
+    kf.set_params(
+        dataclasses.replace(
+            p, gyro_noise_std=0.02, torque_noise_density=0.1, backend="numpy" if backend == "filterpy" else "filterpy"
+        )
+    )
     s1 = kf.status()
     assert kf.params.backend == backend and kf.params.gyro_noise_std == 0.02
     for f in ("tau_hat_frd", "omega_hat_frd", "tau_std_frd", "omega_std_frd", "tau_rotor_frd"):

@@ -29,7 +29,7 @@ def _recv(sock, parser, kind, timeout=5.0):
         sock.settimeout(max(0.01, t_end - time.monotonic()))
         try:
             data, addr = sock.recvfrom(65536)
-        except socket.timeout:
+        except TimeoutError:
             break
         for m in parser.parse_buffer(data) or []:
             if m.get_type() == kind:
@@ -58,8 +58,10 @@ def test_commands_round_trip_through_the_child_and_its_death_does_not_hurt_the_l
         hb, vehicle = _recv(gcs_socket, parser, "HEARTBEAT")
         assert hb is not None and hb.autopilot == mavlink.MAV_AUTOPILOT_PX4
         # a command reaches the control side with an integer token; the reply becomes the ACK
-        gcs_socket.sendto(enc.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
-                                                  1, 0, 0, 0, 0, 0, 0).pack(enc), vehicle)
+        gcs_socket.sendto(
+            enc.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0).pack(enc),
+            vehicle,
+        )
         reqs = wait_for(lambda: gp.take_requests(), 5.0)
         assert reqs is not None and reqs[0].kind == "command" and reqs[0].payload == ArmRequest()
         assert isinstance(reqs[0].token, int)
@@ -68,10 +70,16 @@ def test_commands_round_trip_through_the_child_and_its_death_does_not_hurt_the_l
         assert ack is not None and ack.result == mavlink.MAV_RESULT_DENIED
         assert ack.target_system == 255 and ack.target_component == 190
         # offboard setpoints arrive as the newest one
-        mask = sum(getattr(mavlink, f"POSITION_TARGET_TYPEMASK_{a}_IGNORE")  # position only
-                   for a in ("VX", "VY", "VZ", "AX", "AY", "AZ", "YAW", "YAW_RATE"))
-        gcs_socket.sendto(enc.set_position_target_local_ned_encode(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, 1.0, 2.0,
-                                                                   -3.0, 0, 0, 0, 0, 0, 0, 0, 0).pack(enc), vehicle)
+        mask = sum(
+            getattr(mavlink, f"POSITION_TARGET_TYPEMASK_{a}_IGNORE")  # position only
+            for a in ("VX", "VY", "VZ", "AX", "AY", "AZ", "YAW", "YAW_RATE")
+        )
+        gcs_socket.sendto(
+            enc.set_position_target_local_ned_encode(
+                0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, 1.0, 2.0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0
+            ).pack(enc),
+            vehicle,
+        )
         wait_for(lambda: gp.take_requests() is not None and gp.offboard is not None, 5.0)
         assert gp.offboard is not None and gp.offboard[0].p_ned == pytest.approx((1.0, 2.0, -3.0))
         assert wait_for(lambda: gp.stats().get("rx_frames", 0) >= 2, 5.0), gp.stats()

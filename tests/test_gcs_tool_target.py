@@ -40,10 +40,22 @@ def test_tool_target_command_moves_the_end_effector_and_telemetry_shows_it(tmp_p
         m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
         try:
             assert m.wait_heartbeat(timeout=30), f"no HEARTBEAT from the vehicle on udpin:127.0.0.1:{port} in 30 s"
-            st = recv(m, "SYS_STATUS", 15.0, lambda s: s.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
+            st = recv(
+                m, "SYS_STATUS", 15.0, lambda s: s.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK
+            )
             assert st is not None, f"not armable within 15 s: last SYS_STATUS {m.messages.get('SYS_STATUS')}"
             hang = _arm_values(m)
-            assert set(hang) == {"ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT", "YAW_HR", "GUARD"}, hang
+            assert set(hang) == {
+                "ARM_Q1",
+                "ARM_Q2",
+                "ARM_Q3",
+                "EE_N",
+                "EE_E",
+                "EE_D",
+                "F_CONTACT",
+                "YAW_HR",
+                "GUARD",
+            }, hang
             # bad arguments: refused at once, never silence
             for bad in ((2, 0, 0, 0, 0.2, 0.0, 0.25), (0, 0, 0, 0, 0.2, 0.0, math.nan)):
                 ack = command(m, TOOL, *bad)
@@ -64,12 +76,19 @@ def test_tool_target_command_moves_the_end_effector_and_telemetry_shows_it(tmp_p
             # the end effector is 0.2 m ahead of the vehicle (yaw 0: north) and 0.25 m below its CoM
             assert abs(reach["EE_N"] - pos.x - 0.2) < 0.02, (reach, pos)
             assert abs(reach["EE_D"] - pos.z - 0.25) < 0.02, (reach, pos)
-            assert abs(reach["ARM_Q2"] - hang["ARM_Q2"]) > 0.3 or abs(reach["ARM_Q3"] - hang["ARM_Q3"]) > 0.3, (hang, reach)
+            assert abs(reach["ARM_Q2"] - hang["ARM_Q2"]) > 0.3 or abs(reach["ARM_Q3"] - hang["ARM_Q3"]) > 0.3, (
+                hang,
+                reach,
+            )
             assert abs(reach["F_CONTACT"]) < 0.5, reach  # nothing touched
             ack = command(m, MAV.MAV_CMD_NAV_LAND)
             assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
-            down = recv(m, "HEARTBEAT", 30.0, lambda h: h.get_srcSystem() == 1
-                        and not h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+            down = recv(
+                m,
+                "HEARTBEAT",
+                30.0,
+                lambda h: h.get_srcSystem() == 1 and not h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED,
+            )
             assert down is not None, f"not landed and disarmed in 30 s: {m.messages.get('LOCAL_POSITION_NED')}"
         finally:
             m.close()

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from tolerances import ulps
 
 from uam_fc.geometry import (
     quat_conj,
@@ -33,7 +34,6 @@ from uam_fc.geometry import (
     sat,
     skew,
 )
-from tolerances import ulps
 
 PROP = settings(max_examples=200, deadline=None)
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
@@ -48,6 +48,7 @@ TWO_ROUTES = ulps(32)
 
 def vec_atol(v, n=32):
     return ulps(n, max(float(np.linalg.norm(v)), 1.0))
+
 
 _normal = NormalDist()
 # A standard normal variate as the inverse CDF of a uniform draw (hypothesis can shrink it).
@@ -172,9 +173,7 @@ def test_associativity(a, b, c):
 @PROP
 @given(q1=unit_quats(), q2=unit_quats(), v=vectors)
 def test_rotation_composition(q1, q2, v):
-    np.testing.assert_allclose(
-        quat_rotate(quat_mul(q1, q2), v), quat_rotate(q1, quat_rotate(q2, v)), atol=vec_atol(v)
-    )
+    np.testing.assert_allclose(quat_rotate(quat_mul(q1, q2), v), quat_rotate(q1, quat_rotate(q2, v)), atol=vec_atol(v))
 
 
 @PROP

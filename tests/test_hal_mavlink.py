@@ -91,23 +91,37 @@ class Encoder:
         return buf
 
     def imu(self, t_us, acc=(0.1, 0.2, -9.8), gyro=(0.01, 0.02, 0.03), fields=0x3F):
-        return self.frame(
-            self.mav.hil_sensor_encode(t_us, *acc, *gyro, 0, 0, 0, 0, 0, 0, 0, fields, 0)
-        )
+        return self.frame(self.mav.hil_sensor_encode(t_us, *acc, *gyro, 0, 0, 0, 0, 0, 0, 0, fields, 0))
 
     def odom(self, t_us, pos=(1.0, 2.0, 3.0), q=(1.0, 0, 0, 0), frame=1, child=12):
         return self.frame(
             self.mav.odometry_encode(
-                t_us, frame, child, *pos, list(q), 0.1, 0.2, 0.3, 0.0, 0.0, 0.0,
-                [math.nan] * 21, [math.nan] * 21, 0, 0,
+                t_us,
+                frame,
+                child,
+                *pos,
+                list(q),
+                0.1,
+                0.2,
+                0.3,
+                0.0,
+                0.0,
+                0.0,
+                [math.nan] * 21,
+                [math.nan] * 21,
+                0,
+                0,
             )  # fmt: skip
         )
 
-    def actuators(self, t_us, motors=(0.1, 0.2, 0.3, 0.4), mode=mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED,
-                  flags=mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP):
-        return self.frame(
-            self.mav.hil_actuator_controls_encode(t_us, list(motors) + [0.0] * 12, mode, flags)
-        )
+    def actuators(
+        self,
+        t_us,
+        motors=(0.1, 0.2, 0.3, 0.4),
+        mode=mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED,
+        flags=mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+    ):
+        return self.frame(self.mav.hil_actuator_controls_encode(t_us, list(motors) + [0.0] * 12, mode, flags))
 
     def heartbeat(self, v1=False):
         return self.frame(self.mav.heartbeat_encode(2, 12, 0, 0, 4), v1=v1)
@@ -122,7 +136,7 @@ def read_frames(sock, n, timeout=TIMEOUT):
     while len(out) < n and time.monotonic() < deadline:
         try:
             data = sock.recv(4096)
-        except socket.timeout:
+        except TimeoutError:
             continue
         if not data:
             break
@@ -285,27 +299,26 @@ def test_garbage_crc_sysid_nan_and_version_errors_are_dropped_and_counted(closer
     conn = accept_fc(closer, srv, fc)
     plant_enc, stranger = Encoder(1, 200), Encoder(42, 200)
 
-
     def corrupt(frame: bytes) -> bytes:
         return frame[:-1] + bytes([frame[-1] ^ 0xFF])  # last CRC byte
 
     frames = [
-            b"\x00garbage\x01\x02",  # run 1: no start byte at all
-            plant_enc.imu(1_000_000),  # valid
-            corrupt(plant_enc.odom(1_500_000)),  # run 2: bad CRC (its seq number is lost too)
-            plant_enc.odom(2_000_000),  # valid
-            stranger.imu(2_100_000),  # wrong system id
-            plant_enc.imu(2_200_000, acc=(math.nan, 0.0, -9.8)),  # non-finite
-            plant_enc.odom(2_300_000, pos=(1.0, math.inf, 0.0)),  # non-finite
-            plant_enc.heartbeat(v1=True),  # MAVLink 1 (its seq is skipped as well)
-            plant_enc.heartbeat(),  # well-formed but not for us: ignored
-            plant_enc.odom(2_400_000, q=(2.0, 0.0, 0.0, 0.0)),  # not a unit quaternion
-            plant_enc.odom(2_500_000, frame=mavlink2.MAV_FRAME_BODY_FRD),  # pose frame
-            plant_enc.imu(2_600_000, fields=0),  # accel/gyro not marked updated
-            # run 3: a start byte declaring a 255-byte payload, then a valid frame and
-            # nothing else: pymavlink's parser would wait for 267 bytes and lose it
-            b"\xfd\xff\x00" + bytes(7),
-            plant_enc.imu(3_000_000),
+        b"\x00garbage\x01\x02",  # run 1: no start byte at all
+        plant_enc.imu(1_000_000),  # valid
+        corrupt(plant_enc.odom(1_500_000)),  # run 2: bad CRC (its seq number is lost too)
+        plant_enc.odom(2_000_000),  # valid
+        stranger.imu(2_100_000),  # wrong system id
+        plant_enc.imu(2_200_000, acc=(math.nan, 0.0, -9.8)),  # non-finite
+        plant_enc.odom(2_300_000, pos=(1.0, math.inf, 0.0)),  # non-finite
+        plant_enc.heartbeat(v1=True),  # MAVLink 1 (its seq is skipped as well)
+        plant_enc.heartbeat(),  # well-formed but not for us: ignored
+        plant_enc.odom(2_400_000, q=(2.0, 0.0, 0.0, 0.0)),  # not a unit quaternion
+        plant_enc.odom(2_500_000, frame=mavlink2.MAV_FRAME_BODY_FRD),  # pose frame
+        plant_enc.imu(2_600_000, fields=0),  # accel/gyro not marked updated
+        # run 3: a start byte declaring a 255-byte payload, then a valid frame and
+        # nothing else: pymavlink's parser would wait for 267 bytes and lose it
+        b"\xfd\xff\x00" + bytes(7),
+        plant_enc.imu(3_000_000),
     ]
     conn.sendall(b"".join(frames))
     got = poll_count(fc, 3)
@@ -522,9 +535,7 @@ def test_uri_selects_mavlink_backend_and_rejects_bad_uris(closer, tmp_path):
     plant = open_plant_vehicle_link("mavlink+tcp://127.0.0.1:0?fc_sysid=3")
     closer(plant)
     assert isinstance(plant, MavlinkPlantVehicleLink)
-    fc = open_vehicle_link(
-        f"mavlink+tcp://127.0.0.1:{plant.port}?sysid=3&lockstep=false&tlog={tmp_path / 'a.tlog'}"
-    )
+    fc = open_vehicle_link(f"mavlink+tcp://127.0.0.1:{plant.port}?sysid=3&lockstep=false&tlog={tmp_path / 'a.tlog'}")
     closer(fc)
     until(lambda: fc.connected, lambda: fc.poll(0.01))
     assert plant.wait_connected(TIMEOUT)
@@ -587,7 +598,9 @@ def test_last_rx_monotonic_s_is_the_stats_value_without_a_snapshot(vehicle_pair)
     """Part of the VehicleLink protocol: None before any message, then the local
     monotonic time of the last accepted one, equal to what stats() reports."""
     fc, plant = vehicle_pair
-    members = dict(connected=True, poll=lambda t=0.0: [], send_actuators=lambda c: True, stats=LinkStats, close=lambda: None)
+    members = dict(
+        connected=True, poll=lambda t=0.0: [], send_actuators=lambda c: True, stats=LinkStats, close=lambda: None
+    )
     assert not isinstance(type("NoRxTime", (), members)(), VehicleLink)
     assert isinstance(type("WithRxTime", (), {**members, "last_rx_monotonic_s": None})(), VehicleLink)
     assert fc.last_rx_monotonic_s is None and fc.stats().last_rx_monotonic_s is None

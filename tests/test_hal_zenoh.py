@@ -108,9 +108,7 @@ def raw_pub(sessions):
     pubs = []
 
     def make(key):
-        pub = sessions["raw"].declare_publisher(
-            key, congestion_control=zenoh.CongestionControl.BLOCK
-        )
+        pub = sessions["raw"].declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
         pubs.append(pub)
         until(lambda: pub.matching_status.matching, what=f"subscriber on {key}")
         return pub

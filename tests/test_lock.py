@@ -58,8 +58,10 @@ def test_parse_lock_rejects_ranges_and_duplicates():
         parse_lock("numpy==2.0.0\nNumPy==2.0.1\n")
 
 
-@pytest.mark.skipif(os.environ.get("UAM_FC_UNLOCKED") == "1",
-                    reason="dev.py test --latest runs the newest releases, off the lock on purpose")
+@pytest.mark.skipif(
+    os.environ.get("UAM_FC_UNLOCKED") == "1",
+    reason="dev.py test --latest runs the newest releases, off the lock on purpose",
+)
 def test_installed_versions_are_the_locked_ones():
     locked = parse_lock(LOCK.read_text())
     have = installed()
@@ -69,7 +71,8 @@ def test_installed_versions_are_the_locked_ones():
     unlocked = sorted(f"{n}=={have[n]}" for n in set(have) - set(locked))
     assert not wrong and not missing and not unlocked, (
         f"the environment is not the lock's (rebuild it with `python3 dev.py test`): "
-        f"other versions {wrong}, missing {missing}, not in the lock {unlocked}")
+        f"other versions {wrong}, missing {missing}, not in the lock {unlocked}"
+    )
 
 
 def test_pyproject_ranges_admit_the_locked_versions():
@@ -81,4 +84,5 @@ def test_pyproject_ranges_admit_the_locked_versions():
         name = canonical(req.name)
         assert name in locked, f"{req} is required by pyproject.toml but not in {LOCK.name}"
         assert req.specifier.contains(locked[name], prereleases=True), (
-            f"{LOCK.name} pins {name}=={locked[name]}, outside pyproject.toml's {req}")
+            f"{LOCK.name} pins {name}=={locked[name]}, outside pyproject.toml's {req}"
+        )

@@ -62,7 +62,9 @@ def _flat(msg) -> tuple:
 
 
 def _same(a: tuple, b: tuple) -> bool:
-    return len(a) == len(b) and all((x == y) or (isinstance(x, float) and math.isnan(x) and math.isnan(y)) for x, y in zip(a, b))
+    return len(a) == len(b) and all(
+        (x == y) or (isinstance(x, float) and math.isnan(x) and math.isnan(y)) for x, y in zip(a, b)
+    )
 
 
 @pytest.mark.parametrize("c", CODECS, ids=lambda c: c.name)
@@ -102,7 +104,9 @@ def test_decode_matches_pymavlink(c):
 
 def _reframe(payload: bytes, c: codec.WireCodec, *, signed: bool = False) -> bytes:
     """A frame of ``payload`` as is (no truncation), optionally with a signature block."""
-    head = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0x01 if signed else 0, 0, 5, 1, 1, c.msgid & 0xFFFF, c.msgid >> 16)
+    head = struct.pack(
+        "<BBBBBBBHB", 0xFD, len(payload), 0x01 if signed else 0, 0, 5, 1, 1, c.msgid & 0xFFFF, c.msgid >> 16
+    )
     crc = mavlink2.x25crc(head[1:] + payload + bytes((c.cls.crc_extra,))).crc
     return head + payload + struct.pack("<H", crc) + (bytes(range(13)) if signed else b"")
 

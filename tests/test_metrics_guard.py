@@ -11,14 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from uam_sitl import metrics as M
-
 from test_metrics_truth import DT, PLAN, WORLD, _contact_step, _log, _metrics, _pressing_log
 from tolerances import ulps
 
-NEW = ("contact_guard_trips", "contact_force_over_guard_n", "yaw_headroom_min", "yaw_limited_fraction",
-       "yaw_given_up")
+from uam_sitl import metrics as M
+
+NEW = ("contact_guard_trips", "contact_force_over_guard_n", "yaw_headroom_min", "yaw_limited_fraction", "yaw_given_up")
 
 
 def _aborts(m) -> list:
@@ -66,7 +64,9 @@ def test_each_trip_is_one_contact_aborted_with_its_reason_time_and_step():
     assert m["contact_guard_trips"] == 2
     aborts = _aborts(m)
     assert [(a["t_s"], a["reason"]) for a in aborts] == [
-        (pytest.approx(1.2, abs=ulps(16, 4.0)), "force"), (pytest.approx(2.3, abs=ulps(16, 4.0)), "force_lost")]
+        (pytest.approx(1.2, abs=ulps(16, 4.0)), "force"),
+        (pytest.approx(2.3, abs=ulps(16, 4.0)), "force_lost"),
+    ]
     assert aborts[0]["detail"] == "guard tripped (force) at t = 1.20 s in steps[2] (ee_path, phase path)"
     assert aborts[1]["detail"] == "guard tripped (force_lost) at t = 2.30 s in steps[3] (ee_path, phase path)"
     assert [f["t_s"] for f in m["failures"]] == sorted(f["t_s"] for f in m["failures"])
@@ -145,8 +145,9 @@ def test_impact_ratio_is_null_without_a_contact_window():
 # ----------------------------------------------------------------------------------
 def _yaw_log(n=200):
     """Airborne mission rows but the first 20 (on the ground) and the last 20 (step -1)."""
-    log = _log(n, yaw_headroom=np.full(n, 0.6), yaw_limited=np.zeros(n, dtype=bool),
-               yaw_given_up=np.zeros(n, dtype=bool))
+    log = _log(
+        n, yaw_headroom=np.full(n, 0.6), yaw_limited=np.zeros(n, dtype=bool), yaw_given_up=np.zeros(n, dtype=bool)
+    )
     log["airborne"][:20] = False
     log["step_index"][180:] = -1
     return log

@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 import pytest
-
 from test_metrics_truth import _log, _metrics, _pressing_log
 from tolerances import ulps
 

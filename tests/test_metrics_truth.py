@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 import yaml
+from tolerances import ulps
 
 from uam_fc.config import ConfigError, load_vehicle
 from uam_fc.flight_log import PRESSING_PHASES, ColumnLog, merge_logs
@@ -26,7 +27,6 @@ from uam_sitl.outputs import write_outputs
 from uam_sitl.world import Disturbance, Ground, World
 
 from helpers import REPO
-from tolerances import ulps
 
 DT = 0.01  # s, the controller's log period
 HOVER = (0.0, 0.0, -1.0)
@@ -38,10 +38,20 @@ DOC = {
         "steps": [
             {"type": "takeoff", "altitude": 1.0, "duration": 2.0},
             {"type": "hold", "duration": 1.0},
-            {"type": "ee_path", "plane": {"point": [0.0, 0.0, -0.5], "normal": list(PLANE_N)}, "speed": 0.1,
-             "force": 2.0, "segments": [{"line": {"by": [0.1, 0.0]}}]},
-            {"type": "ee_path", "plane": {"point": [0.0, 0.0, -0.5], "normal": list(PLANE_N)}, "speed": 0.1,
-             "force": 5.0, "segments": [{"line": {"by": [0.1, 0.0]}}]},
+            {
+                "type": "ee_path",
+                "plane": {"point": [0.0, 0.0, -0.5], "normal": list(PLANE_N)},
+                "speed": 0.1,
+                "force": 2.0,
+                "segments": [{"line": {"by": [0.1, 0.0]}}],
+            },
+            {
+                "type": "ee_path",
+                "plane": {"point": [0.0, 0.0, -0.5], "normal": list(PLANE_N)},
+                "speed": 0.1,
+                "force": 5.0,
+                "segments": [{"line": {"by": [0.1, 0.0]}}],
+            },
             {"type": "land"},
         ],
     }
@@ -128,8 +138,15 @@ def _pressing_log():
     """ee_path step 2: approach 0-9 (touchdown at 7), contact 10-14, press 15-24, dwell
     25-29, path 30-59, release 60-69, retract 70-79; commanded 2 N from press on."""
     n = 80
-    phases = (["approach"] * 10 + ["contact"] * 5 + ["press"] * 10 + ["dwell"] * 5 + ["path"] * 30
-              + ["release"] * 10 + ["retract"] * 10)
+    phases = (
+        ["approach"] * 10
+        + ["contact"] * 5
+        + ["press"] * 10
+        + ["dwell"] * 5
+        + ["path"] * 30
+        + ["release"] * 10
+        + ["retract"] * 10
+    )
     log = _log(n)
     _contact_step(log, slice(0, n), 2, phases)
     f = np.zeros(n)
@@ -158,7 +175,8 @@ def test_contact_metrics_from_touchdown_with_the_impact_and_loss_by_force():
     # loss: window samples outside release (10-59: 50) with F <= 0.1 N (45, 46, 47, 50)
     assert m["contact_loss_fraction"] == pytest.approx(4 / 50, rel=ulps(4))
     assert m["phases"]["contact"]["contact_force_rms_error_n"] == pytest.approx(
-        math.sqrt(np.mean(f[10:15] ** 2)), rel=ulps(64))
+        math.sqrt(np.mean(f[10:15] ** 2)), rel=ulps(64)
+    )
     assert m["phases"]["retract"]["contact_force_rms_error_n"] is None
     assert m["failures"] == []  # 3.8 N is under the 4 N limit of a 2 N step
 
@@ -255,8 +273,10 @@ def test_diverged_at_half_a_metre():
     log["p_ned"][250:, 0] = 0.9
     m = _metrics(log)
     # 0.45 m is no divergence, but past the mission's tracking limit (0.15 m by default)
-    assert _kinds(m) == {"tracking_error": pytest.approx(1.5, abs=ulps(16, 2.0)),
-                         "diverged": pytest.approx(2.0, abs=ulps(16, 2.0))}
+    assert _kinds(m) == {
+        "tracking_error": pytest.approx(1.5, abs=ulps(16, 2.0)),
+        "diverged": pytest.approx(2.0, abs=ulps(16, 2.0)),
+    }
     d = next(f for f in m["failures"] if f["kind"] == "diverged")
     assert "0.510 m > 0.5 m" in d["detail"]
 
@@ -286,8 +306,10 @@ def test_ee_error_limit_while_pressing_normal_removed():
     log["ee_ned"][40, 1] = 0.051  # 5.1 cm in-plane on the path
     assert _kinds(_metrics(log)) == {"ee_error_limit": pytest.approx(0.4, abs=ulps(16))}
     log["ee_ned"][5, 0] = 0.2  # 20 cm off during the approach: no pressing limit, but a tracking error
-    assert _kinds(_metrics(log)) == {"tracking_error": pytest.approx(0.05, abs=ulps(16)),
-                                     "ee_error_limit": pytest.approx(0.4, abs=ulps(16))}
+    assert _kinds(_metrics(log)) == {
+        "tracking_error": pytest.approx(0.05, abs=ulps(16)),
+        "ee_error_limit": pytest.approx(0.4, abs=ulps(16)),
+    }
 
 
 def test_arm_unreachable_from_the_true_tool_after_half_a_second_without_a_break():
@@ -352,8 +374,9 @@ def test_log_missing_samples_is_incomplete():
     short = {k: v[keep] for k, v in log.items()}
     m = compute_metrics(short, PLAN, WORLD, sim_time_s=3.0, log_hz=100.0)
     assert _kinds(m) == {"log_incomplete": pytest.approx(0.99, abs=ulps(16))}  # the gap after 0.99 s
-    assert m["failures"][0]["detail"].startswith("a gap of 0.050 s between rows (> 2 periods of 0.0100 s); "
-                                                 "98.67 % of the log periods covered (< 99.5 %)")
+    assert m["failures"][0]["detail"].startswith(
+        "a gap of 0.050 s between rows (> 2 periods of 0.0100 s); 98.67 % of the log periods covered (< 99.5 %)"
+    )
     keep[102:104] = True  # 2 missing in a row: 0.7 %, but a gap of three periods
     m = compute_metrics({k: v[keep] for k, v in log.items()}, PLAN, WORLD, sim_time_s=3.0, log_hz=100.0)
     assert _kinds(m) == {"log_incomplete": pytest.approx(0.99, abs=ulps(16))}
@@ -382,8 +405,9 @@ def test_completed_needs_the_sequencer_and_no_failure(tmp_path):
     log = _log(100)
     head = {"sim_time_s": 1.0}
     assert write_outputs(log, mf, WORLD, tmp_path, head, sequencer_done=True, log_hz=100.0, figures=False)["completed"]
-    assert not write_outputs(log, mf, WORLD, tmp_path, head, sequencer_done=False, log_hz=100.0,
-                             figures=False)["completed"]
+    assert not write_outputs(log, mf, WORLD, tmp_path, head, sequencer_done=False, log_hz=100.0, figures=False)[
+        "completed"
+    ]
     log["contact_force_n"][50] = 250.0  # the surface hit at 250 N
     m = write_outputs(log, mf, WORLD, tmp_path, head, sequencer_done=True, log_hz=100.0, figures=False)
     assert m["completed"] is False and [f["kind"] for f in m["failures"]] == ["force_limit"]
@@ -412,8 +436,12 @@ def test_merge_by_t_plant_joins_every_jittered_row_to_its_plant_row():
     # up to 4.9 ms off the 10 ms grid either way, in whole microseconds as the links carry it.
     t_plant = np.round((k * DT + rng.uniform(-0.0049, 0.0049, n)) * 1e6) * 1e-6
     t_plant[0] = 0.0
-    fc = {"t": k * DT + 123.4 + rng.uniform(0.0, 1e-3, n), "t_plant": t_plant, "phase": np.full(n, "hold"),
-          "p_ref_ned": np.zeros((n, 3))}
+    fc = {
+        "t": k * DT + 123.4 + rng.uniform(0.0, 1e-3, n),
+        "t_plant": t_plant,
+        "phase": np.full(n, "hold"),
+        "p_ref_ned": np.zeros((n, 3)),
+    }
     plant = {"t": np.arange(n + 1) * DT, "p_ned": np.arange(3 * (n + 1), dtype=float).reshape(n + 1, 3)}
     merged = merge_logs(fc, plant)
     assert merged["t"].size == n  # every row joins
@@ -475,8 +503,10 @@ def test_body_fixed_arm_target_out_of_reach_is_refused_at_load(tmp_path):
 def test_in_process_run_logs_plant_time_phase_and_total_torque_estimate(tmp_path):
     from uam_sitl.runner import RunOptions, run_mission
 
-    res = run_mission(REPO / "config" / "missions" / "mission1.yaml",
-                      RunOptions(out_dir=tmp_path, progress=False, write_figures=False, max_time_s=2.0))
+    res = run_mission(
+        REPO / "config" / "missions" / "mission1.yaml",
+        RunOptions(out_dir=tmp_path, progress=False, write_figures=False, max_time_s=2.0),
+    )
     log, m = res.log, res.metrics
     assert np.array_equal(log["t_plant"], log["t"])  # one clock in process
     assert log["phase"].dtype.kind == "U" and set(log["phase"]) == {"move"}

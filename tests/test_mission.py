@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 import yaml
+from tolerances import ulps
 
 from uam_fc.config import ConfigError, load_vehicle
 from uam_fc.mission import (
@@ -33,7 +34,6 @@ from uam_fc.trajectory import MissionSequencer, StartState
 from uam_sitl.world import load_world
 
 from helpers import REPO
-from tolerances import ulps
 
 MISSIONS = REPO / "config" / "missions"
 
@@ -313,9 +313,18 @@ CASES = [
     ("missing altitude", _delete(S + (0, "altitude")), "mission.steps[0] (takeoff).altitude", "missing key"),
     ("missing position", _delete(S + (1, "position")), "mission.steps[1] (goto).position", "missing key"),
     ("unknown step key", _set(S + (2, "colour"), "red"), "mission.steps[2] (hold)", "unknown key(s): colour"),
-    ("unknown plane key", _set(S + (4, "plane", "pont"), [0, 0, 0]), "mission.steps[4] (ee_path).plane", "unknown key(s): pont"),
-    ("unknown segment key", _set(S + (4, "segments", 1, "arc", "radius"), 0.1),
-     "mission.steps[4] (ee_path).segments[1].arc", "unknown key(s): radius"),
+    (
+        "unknown plane key",
+        _set(S + (4, "plane", "pont"), [0, 0, 0]),
+        "mission.steps[4] (ee_path).plane",
+        "unknown key(s): pont",
+    ),
+    (
+        "unknown segment key",
+        _set(S + (4, "segments", 1, "arc", "radius"), 0.1),
+        "mission.steps[4] (ee_path).segments[1].arc",
+        "unknown key(s): radius",
+    ),
     ("unknown mission key", _set(("mission", "speed"), 1.0), "mission", "unknown key(s): speed"),
     ("unknown top key", _set(("extra",), 1), "<top>", "unknown key(s): extra"),
     ("missing steps", _delete(("mission", "steps")), "mission.steps", "missing key"),
@@ -326,15 +335,42 @@ CASES = [
     ("empty steps", _set(("mission", "steps"), []), "mission.steps", "at least one step"),
     ("steps not a list", _set(("mission", "steps"), {"a": 1}), "mission.steps", "must be a list"),
     # vectors and numbers
-    ("position length", _set(S + (1, "position"), [1.0, 0.0]), "mission.steps[1] (goto).position", "must be a list of 3 numbers"),
-    ("target length", _set(S + (3, "target_frd"), [0.1, 0.0, 0.2, 0.0]), "mission.steps[3] (arm_move).target_frd",
-     "must be a list of 3 numbers"),
-    ("uv length", _set(S + (4, "segments", 0, "line", "by"), [0.1, 0.0, 0.0]), "mission.steps[4] (ee_path).segments[0].line.by",
-     "must be a list of 2 numbers"),
-    ("nan position", _set(S + (1, "position"), [1.0, float("nan"), 0.0]), "mission.steps[1] (goto).position[1]", "must be finite"),
-    ("inf duration", _set(S + (2, "duration"), float("inf")), "mission.steps[2] (hold).duration", "must be finite, got inf"),
-    ("nan angle", _set(S + (4, "segments", 1, "arc", "angle"), float("nan")), "mission.steps[4] (ee_path).segments[1].arc.angle",
-     "must be finite"),
+    (
+        "position length",
+        _set(S + (1, "position"), [1.0, 0.0]),
+        "mission.steps[1] (goto).position",
+        "must be a list of 3 numbers",
+    ),
+    (
+        "target length",
+        _set(S + (3, "target_frd"), [0.1, 0.0, 0.2, 0.0]),
+        "mission.steps[3] (arm_move).target_frd",
+        "must be a list of 3 numbers",
+    ),
+    (
+        "uv length",
+        _set(S + (4, "segments", 0, "line", "by"), [0.1, 0.0, 0.0]),
+        "mission.steps[4] (ee_path).segments[0].line.by",
+        "must be a list of 2 numbers",
+    ),
+    (
+        "nan position",
+        _set(S + (1, "position"), [1.0, float("nan"), 0.0]),
+        "mission.steps[1] (goto).position[1]",
+        "must be finite",
+    ),
+    (
+        "inf duration",
+        _set(S + (2, "duration"), float("inf")),
+        "mission.steps[2] (hold).duration",
+        "must be finite, got inf",
+    ),
+    (
+        "nan angle",
+        _set(S + (4, "segments", 1, "arc", "angle"), float("nan")),
+        "mission.steps[4] (ee_path).segments[1].arc.angle",
+        "must be finite",
+    ),
     ("bool speed", _set(S + (1, "speed"), True), "mission.steps[1] (goto).speed", "must be a number"),
     ("string altitude", _set(S + (0, "altitude"), "high"), "mission.steps[0] (takeoff).altitude", "must be a number"),
     # signs
@@ -344,50 +380,120 @@ CASES = [
     ("negative altitude", _set(S + (0, "altitude"), -1.0), "mission.steps[0] (takeoff).altitude", "must be > 0.0"),
     ("zero arm duration", _set(S + (3, "duration"), 0.0), "mission.steps[3] (arm_move).duration", "must be > 0.0"),
     ("negative path speed", _set(S + (4, "speed"), -0.1), "mission.steps[4] (ee_path).speed", "must be > 0.0"),
-    ("negative approach", _set(S + (4, "approach_speed"), -0.02), "mission.steps[4] (ee_path).approach_speed", "must be > 0.0"),
+    (
+        "negative approach",
+        _set(S + (4, "approach_speed"), -0.02),
+        "mission.steps[4] (ee_path).approach_speed",
+        "must be > 0.0",
+    ),
     ("negative force", _set(S + (4, "force"), -1.0), "mission.steps[4] (ee_path).force", "must be >= 0.0, got -1.0"),
     ("negative standoff", _set(S + (4, "standoff"), -0.01), "mission.steps[4] (ee_path).standoff", "must be >= 0.0"),
     ("negative tolerance", _set(S + (1, "tolerance"), -0.1), "mission.steps[1] (goto).tolerance", "must be > 0.0"),
     ("negative land speed", _set(S + (5, "speed"), -0.3), "mission.steps[5] (land).speed", "must be > 0.0"),
     # ee_path geometry
-    ("zero normal", _set(S + (4, "plane", "normal"), [0.0, 0.0, 0.0]), "mission.steps[4] (ee_path).plane.normal",
-     "must be a non-zero vector"),
-    ("u_axis parallel", _set(S + (4, "plane", "u_axis"), [0.0, 0.0, 1.0]), "mission.steps[4] (ee_path).plane.u_axis",
-     "parallel to the normal"),
+    (
+        "zero normal",
+        _set(S + (4, "plane", "normal"), [0.0, 0.0, 0.0]),
+        "mission.steps[4] (ee_path).plane.normal",
+        "must be a non-zero vector",
+    ),
+    (
+        "u_axis parallel",
+        _set(S + (4, "plane", "u_axis"), [0.0, 0.0, 1.0]),
+        "mission.steps[4] (ee_path).plane.u_axis",
+        "parallel to the normal",
+    ),
     ("missing plane", _delete(S + (4, "plane")), "mission.steps[4] (ee_path).plane", "missing key"),
     ("missing force", _delete(S + (4, "force")), "mission.steps[4] (ee_path).force", "missing key"),
     ("missing segments", _delete(S + (4, "segments")), "mission.steps[4] (ee_path).segments", "missing key"),
-    ("no segments", _set(S + (4, "segments"), []), "mission.steps[4] (ee_path).segments", "must have at least one segment"),
-    ("arc zero radius", _set(S + (4, "segments", 1, "arc", "center_by"), [0.0, 0.0]),
-     "mission.steps[4] (ee_path).segments[1].arc", "arc has zero radius"),
-    ("arc zero angle", _set(S + (4, "segments", 1, "arc", "angle"), 0.0), "mission.steps[4] (ee_path).segments[1].arc.angle",
-     "must be non-zero"),
-    ("zero length line", _set(S + (4, "segments", 0, "line", "by"), [0.0, 0.0]), "mission.steps[4] (ee_path).segments[0].line",
-     "line has zero length"),
-    ("line and arc", _set(S + (4, "segments", 0, "arc"), {"center_by": [0, 1], "angle": 1}), "mission.steps[4] (ee_path).segments[0]",
-     "exactly one key: line or arc"),
-    ("neither line nor arc", _set(S + (4, "segments", 0), {"curve": {}}), "mission.steps[4] (ee_path).segments[0]",
-     "exactly one key: line or arc"),
-    ("absolute without start", _set(S + (4, "segments", 0, "line"), {"to": [0.1, 0.0]}),
-     "mission.steps[4] (ee_path).segments[0].line.to", "absolute coordinates need an explicit start"),
-    ("to and by", _set(S + (4, "segments", 0, "line", "to"), [0.1, 0.0]), "mission.steps[4] (ee_path).segments[0].line",
-     "give exactly one of to (plane coordinates) or by"),
+    (
+        "no segments",
+        _set(S + (4, "segments"), []),
+        "mission.steps[4] (ee_path).segments",
+        "must have at least one segment",
+    ),
+    (
+        "arc zero radius",
+        _set(S + (4, "segments", 1, "arc", "center_by"), [0.0, 0.0]),
+        "mission.steps[4] (ee_path).segments[1].arc",
+        "arc has zero radius",
+    ),
+    (
+        "arc zero angle",
+        _set(S + (4, "segments", 1, "arc", "angle"), 0.0),
+        "mission.steps[4] (ee_path).segments[1].arc.angle",
+        "must be non-zero",
+    ),
+    (
+        "zero length line",
+        _set(S + (4, "segments", 0, "line", "by"), [0.0, 0.0]),
+        "mission.steps[4] (ee_path).segments[0].line",
+        "line has zero length",
+    ),
+    (
+        "line and arc",
+        _set(S + (4, "segments", 0, "arc"), {"center_by": [0, 1], "angle": 1}),
+        "mission.steps[4] (ee_path).segments[0]",
+        "exactly one key: line or arc",
+    ),
+    (
+        "neither line nor arc",
+        _set(S + (4, "segments", 0), {"curve": {}}),
+        "mission.steps[4] (ee_path).segments[0]",
+        "exactly one key: line or arc",
+    ),
+    (
+        "absolute without start",
+        _set(S + (4, "segments", 0, "line"), {"to": [0.1, 0.0]}),
+        "mission.steps[4] (ee_path).segments[0].line.to",
+        "absolute coordinates need an explicit start",
+    ),
+    (
+        "to and by",
+        _set(S + (4, "segments", 0, "line", "to"), [0.1, 0.0]),
+        "mission.steps[4] (ee_path).segments[0].line",
+        "give exactly one of to (plane coordinates) or by",
+    ),
     # arm_move targets and timing
-    ("two targets", _set(S + (3, "target_ned"), [1.0, 0.0, -0.8]), "mission.steps[3] (arm_move)",
-     "give exactly one of target_frd"),
+    (
+        "two targets",
+        _set(S + (3, "target_ned"), [1.0, 0.0, -0.8]),
+        "mission.steps[3] (arm_move)",
+        "give exactly one of target_frd",
+    ),
     ("no target", _delete(S + (3, "target_frd")), "mission.steps[3] (arm_move)", "give exactly one of target_frd"),
-    ("speed and duration", lambda d: d["mission"]["steps"][1].update(duration=3.0, speed=0.5), "mission.steps[1] (goto).duration",
-     "give either duration or speed"),
+    (
+        "speed and duration",
+        lambda d: d["mission"]["steps"][1].update(duration=3.0, speed=0.5),
+        "mission.steps[1] (goto).duration",
+        "give either duration or speed",
+    ),
     # flight-state rules
-    ("first not takeoff", lambda d: d["mission"]["steps"].pop(0), "mission.steps[0] (goto)",
-     "on the ground at the start (mission.start: ground): this step must be takeoff"),
-    ("takeoff while airborne", _set(S + (2,), {"type": "takeoff", "altitude": 1.0}), "mission.steps[2] (takeoff)",
-     "already airborne"),
-    ("step after land", lambda d: d["mission"]["steps"].append({"type": "hold", "duration": 1.0}), "mission.steps[6] (hold)",
-     "on the ground after a land step"),
+    (
+        "first not takeoff",
+        lambda d: d["mission"]["steps"].pop(0),
+        "mission.steps[0] (goto)",
+        "on the ground at the start (mission.start: ground): this step must be takeoff",
+    ),
+    (
+        "takeoff while airborne",
+        _set(S + (2,), {"type": "takeoff", "altitude": 1.0}),
+        "mission.steps[2] (takeoff)",
+        "already airborne",
+    ),
+    (
+        "step after land",
+        lambda d: d["mission"]["steps"].append({"type": "hold", "duration": 1.0}),
+        "mission.steps[6] (hold)",
+        "on the ground after a land step",
+    ),
     ("start value", _set(("mission", "start"), "water"), "mission.start", "must be one of ground, air"),
-    ("land without ground", lambda d: (d["mission"].__setitem__("start", "air"), d["mission"]["steps"].pop(0)),
-     "mission.steps[4] (land)", "give ground_z"),
+    (
+        "land without ground",
+        lambda d: (d["mission"].__setitem__("start", "air"), d["mission"]["steps"].pop(0)),
+        "mission.steps[4] (land)",
+        "give ground_z",
+    ),
     ("vehicle missing", _set(("mission", "vehicle"), "nope/vehicle.yaml"), "mission.vehicle", "vehicle file not found"),
 ]
 

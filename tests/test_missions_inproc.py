@@ -44,12 +44,34 @@ def test_mission1_completes_and_writes_outputs(m1):
     assert m["completed"] is True and m["sequencer_done"] is True and m["failures"] == []
     assert m["mission"] == "mission1" and m["transport"] == "inproc" and m["estimator"] is True
     on_disk = json.loads((m1.out_dir / "metrics.json").read_text())
-    for key in ("mission", "transport", "estimator", "seed", "completed", "sequencer_done", "failures", "sim_time_s",
-                "wall_time_s", "real_time_factor", "samples", "samples_expected", "pos_rms_error_m",
-                "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m", "ee_normal_offset_max_m",
-                "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
-                "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction",
-                "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm", "phases"):
+    for key in (
+        "mission",
+        "transport",
+        "estimator",
+        "seed",
+        "completed",
+        "sequencer_done",
+        "failures",
+        "sim_time_s",
+        "wall_time_s",
+        "real_time_factor",
+        "samples",
+        "samples_expected",
+        "pos_rms_error_m",
+        "pos_max_error_m",
+        "ee_rms_error_m",
+        "ee_max_error_m",
+        "ee_normal_offset_max_m",
+        "hold_max_deviation_m",
+        "disturbance_max_deviation_m",
+        "contact_force_rms_error_n",
+        "contact_impact_peak_n",
+        "contact_force_max_n",
+        "contact_loss_fraction",
+        "torque_estimate_rmse_nm",
+        "torque_step_error_0p5s_nm",
+        "phases",
+    ):
         assert key in on_disk, key
     assert on_disk["samples"] >= 0.99 * on_disk["samples_expected"]
     assert set(on_disk["phases"]) == {"move", "hold", "done"}
@@ -131,8 +153,10 @@ def test_both_plant_engines_agree_on_a_closed_loop_manoeuvre(tmp_path):
     # Take-off and the start of the goto of mission 1 (no contact), flown by the real
     # controller on MuJoCo and on the RNEA-based CoupledModel + RK4.
     runs = {
-        engine: run_mission(M1, RunOptions(out_dir=tmp_path / engine, engine=engine, progress=False,
-                                           write_figures=False, max_time_s=7.0))
+        engine: run_mission(
+            M1,
+            RunOptions(out_dir=tmp_path / engine, engine=engine, progress=False, write_figures=False, max_time_s=7.0),
+        )
         for engine in ("mujoco", "rk4")
     }
     a, b = runs["mujoco"].log, runs["rk4"].log

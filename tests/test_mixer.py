@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from tolerances import ulps
+
 from uam_fc.model.mixer import Mixer
 
 

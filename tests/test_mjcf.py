@@ -10,10 +10,11 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
+from tolerances import ulps  # noqa: E402
+
 from uam_fc.geometry import quat_from_euler, quat_to_rotmat  # noqa: E402
 from uam_fc.model.arm import Arm  # noqa: E402
 from uam_sitl.mjcf import ACTUATOR_SERVO0, ACTUATOR_THRUST0, MjcfError, build_mjcf  # noqa: E402
-from tolerances import ulps  # noqa: E402
 
 
 def _load(vp, **kw):
@@ -70,7 +71,9 @@ def test_joints_actuators_and_limits_follow_the_servo_parameters(vehicle):
 
 def _tilted_mount(vp):
     """The default vehicle with the arm mounted off-centre and rotated (exercises frame 0)."""
-    arm = dataclasses.replace(vp.arm, mount_position=np.array((0.02, -0.01, 0.08)), mount_rpy=np.array((0.1, -0.2, 0.3)))
+    arm = dataclasses.replace(
+        vp.arm, mount_position=np.array((0.02, -0.01, 0.08)), mount_rpy=np.array((0.1, -0.2, 0.3))
+    )
     return dataclasses.replace(vp, arm=arm)
 
 
@@ -105,8 +108,9 @@ def test_rotor_sites_at_the_rotor_positions(vehicle):
     mujoco.mj_kinematics(m, d)
     for i, rotor in enumerate(vehicle.rotors):
         # MuJoCo's kinematics at the identity pose: a few roundings of the rotor's distance at most
-        np.testing.assert_allclose(d.site(f"rotor{i + 1}").xpos, rotor.position_frd,
-                                   atol=ulps(4, np.linalg.norm(rotor.position_frd)))
+        np.testing.assert_allclose(
+            d.site(f"rotor{i + 1}").xpos, rotor.position_frd, atol=ulps(4, np.linalg.norm(rotor.position_frd))
+        )
 
 
 def test_only_the_tool_touches_a_contact_plane(vehicle):

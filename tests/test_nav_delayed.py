@@ -58,8 +58,19 @@ class Truth:
         return quat_rotate(qc, self.a - np.array((0.0, 0.0, G)))
 
 
-def fly(params, seconds, *, delay_s=0.04, odo_hz=30.0, gyro_bias=(0, 0, 0), accel_bias=(0, 0, 0),
-        truth=None, gap=None, noise=0.0, seed=0):
+def fly(
+    params,
+    seconds,
+    *,
+    delay_s=0.04,
+    odo_hz=30.0,
+    gyro_bias=(0, 0, 0),
+    accel_bias=(0, 0, 0),
+    truth=None,
+    gap=None,
+    noise=0.0,
+    seed=0,
+):
     """Run the filter; returns (nav, times, position errors, per-tick bias estimates)."""
     truth = truth or Truth()
     nav = NavFilter(params, G, DT)
@@ -106,8 +117,9 @@ def test_biases_converge():
     # gains that make the gyro bias converge within seconds (the defaults are slower for mocap)
     # (an accelerometer trusted more than the default accel_noise, which covers mocap's
     # model error, so that the accelerometer bias is observable within seconds)
-    params = dataclasses.replace(VIO, attitude_noise=0.001, gyro_bias_noise=0.002, accel_noise=0.1,
-                                 accel_bias_noise=0.05)
+    params = dataclasses.replace(
+        VIO, attitude_noise=0.001, gyro_bias_noise=0.002, accel_noise=0.1, accel_bias_noise=0.05
+    )
     bg, ba = np.array((0.005, -0.004, 0.003)), np.array((0.05, -0.04, 0.03))
     nav, t, e, gb, ab = fly(params, 9.0, delay_s=0.025, gyro_bias=bg, accel_bias=ba)
 
@@ -123,8 +135,9 @@ def test_biases_converge():
     assert t_a < 4.0, t_a  # measured: 1.5 s to 10 %
     assert np.max(np.abs(e[t > 7.0])) < 1e-4
     # off: held at zero
-    nav0, _, e0, gb0, ab0 = fly(dataclasses.replace(params, bias_estimation=False), 2.0, delay_s=0.025,
-                               gyro_bias=bg, accel_bias=ba)
+    nav0, _, e0, gb0, ab0 = fly(
+        dataclasses.replace(params, bias_estimation=False), 2.0, delay_s=0.025, gyro_bias=bg, accel_bias=ba
+    )
     assert not gb0.any() and not ab0.any()
 
 
@@ -198,7 +211,9 @@ def test_flight_controller_takes_the_biases_out_of_rate_and_specific_force(vehic
     fc.nav.gyro_bias_frd = [0.01, 0.0, 0.0]
     fc.nav.accel_bias_frd = [0.0, 0.0, 0.5]
     for i in range(1, 40):
-        fc.update(i * DT, Setpoints(), imu=ImuSample(i * DT, np.array((0.01, 0.0, 0.0)), np.array((0.0, 0.0, -G + 0.5))))
+        fc.update(
+            i * DT, Setpoints(), imu=ImuSample(i * DT, np.array((0.01, 0.0, 0.0)), np.array((0.0, 0.0, -G + 0.5)))
+        )
     assert fc.omega_meas == [0.0, 0.0, 0.0]
     assert fc.specific_force_frd[2] == pytest.approx(-G, abs=1e-3)
     st = fc.status()

@@ -59,8 +59,12 @@ def two_hosts():
             _ip("-n", ns, "addr", "add", f"{addr}/24", "dev", dev)
             _ip("-n", ns, "link", "set", dev, "up")
             _ip("-n", ns, "link", "set", "lo", "up")
-        ping = subprocess.run(["ip", "netns", "exec", ns_b, "ping", "-c", "1", "-W", "2", addr_a],
-                              capture_output=True, text=True, timeout=10)
+        ping = subprocess.run(
+            ["ip", "netns", "exec", ns_b, "ping", "-c", "1", "-W", "2", addr_a],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
         if shutil.which("ping") is not None:
             assert ping.returncode == 0, ping.stdout + ping.stderr
         yield ns_a, ns_b, addr_a, addr_b
@@ -89,16 +93,54 @@ def test_plant_and_controller_on_two_network_namespaces(two_hosts, tmp_path):
     vlink, alink = f"mavlink+tcp://{addr_a}:4560", f"zenoh://{addr_a}:7447"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     plant_argv = [
-        "ip", "netns", "exec", ns_a, sys.executable, "-m", "uam_sitl.plant_process", "--mission", str(mission),
-        "--vehicle-link", vlink, "--arm-link", alink, "--lockstep", "--arm-cmd-rate", str(arm_hz),
-        "--connect-timeout", "60", "--summary", str(tmp_path / "plant_summary.json"),
-        "--log", str(tmp_path / "plant_log.npz"),
+        "ip",
+        "netns",
+        "exec",
+        ns_a,
+        sys.executable,
+        "-m",
+        "uam_sitl.plant_process",
+        "--mission",
+        str(mission),
+        "--vehicle-link",
+        vlink,
+        "--arm-link",
+        alink,
+        "--lockstep",
+        "--arm-cmd-rate",
+        str(arm_hz),
+        "--connect-timeout",
+        "60",
+        "--summary",
+        str(tmp_path / "plant_summary.json"),
+        "--log",
+        str(tmp_path / "plant_log.npz"),
     ]
     fc_argv = [
-        "ip", "netns", "exec", ns_b, sys.executable, "-m", "uam_fc.onboard", "--mission", str(mission),
-        "--vehicle-link", vlink, "--arm-link", alink, "--lockstep", "--arm-state-rate", "100",
-        "--connect-timeout", "60", "--summary", str(tmp_path / "fc_summary.json"),
-        "--log", str(tmp_path / "fc_log.npz"), "--tlog", str(tmp_path / "fc.tlog"),
+        "ip",
+        "netns",
+        "exec",
+        ns_b,
+        sys.executable,
+        "-m",
+        "uam_fc.onboard",
+        "--mission",
+        str(mission),
+        "--vehicle-link",
+        vlink,
+        "--arm-link",
+        alink,
+        "--lockstep",
+        "--arm-state-rate",
+        "100",
+        "--connect-timeout",
+        "60",
+        "--summary",
+        str(tmp_path / "fc_summary.json"),
+        "--log",
+        str(tmp_path / "fc_log.npz"),
+        "--tlog",
+        str(tmp_path / "fc.tlog"),
     ]
     with open(tmp_path / "plant.txt", "wb") as pout, open(tmp_path / "fc.txt", "wb") as fout:
         plant = subprocess.Popen(plant_argv, stdout=pout, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
@@ -117,8 +159,10 @@ def test_plant_and_controller_on_two_network_namespaces(two_hosts, tmp_path):
     assert rc_plant == 0, out_plant
     fs = json.loads((tmp_path / "fc_summary.json").read_text())
     ps = json.loads((tmp_path / "plant_summary.json").read_text())
-    print(f"\nnetns {addr_b} -> {addr_a}: {fs['ticks']} ticks, {fs['ticks_per_s_wall']:.0f} ticks/s wall, "
-          f"latency p50 {fs['timing']['state_to_actuator_latency_s']['p50_s'] * 1e6:.0f} us")
+    print(
+        f"\nnetns {addr_b} -> {addr_a}: {fs['ticks']} ticks, {fs['ticks_per_s_wall']:.0f} ticks/s wall, "
+        f"latency p50 {fs['timing']['state_to_actuator_latency_s']['p50_s'] * 1e6:.0f} us"
+    )
     assert fs["completed"] is True and fs["reason"] == "mission complete"
     assert fs["mission_time_s"] == pytest.approx(5.0, abs=0.011)
     assert ps["reason"] == "controller disconnected" and ps["exit_code"] == 0

@@ -57,9 +57,25 @@ world:
 """
 
 FC_LOG_COLUMNS = {
-    "t", "t_mission", "step_index", "step_kind", "airborne", "q_sp", "p_ref_ned", "ee_ref_ned",
-    "ee_est_ned", "motors", "thrust_n", "tau_hat_frd", "d_hat_ned", "nav_p_ned", "armed",
-    "mission_active", "failsafe", "odometry_lost", "arm_link_lost",
+    "t",
+    "t_mission",
+    "step_index",
+    "step_kind",
+    "airborne",
+    "q_sp",
+    "p_ref_ned",
+    "ee_ref_ned",
+    "ee_est_ned",
+    "motors",
+    "thrust_n",
+    "tau_hat_frd",
+    "d_hat_ned",
+    "nav_p_ned",
+    "armed",
+    "mission_active",
+    "failsafe",
+    "odometry_lost",
+    "arm_link_lost",
 }
 
 
@@ -239,9 +255,11 @@ def hop_run(vp, cp, tmp_path_factory):
 # ----------------------------------------------------------------------------------
 def test_lockstep_mission_completes_at_the_target(hop_run):
     result, plant, onboard, tmp, wall = hop_run
-    print(f"\nhop (4 s mission) inproc lockstep: {result.ticks} ticks in {result.stats.wall_time_s:.2f} s wall = "
-          f"{result.stats.ticks_per_s_wall:.0f} ticks/s; latency p50 {result.stats.latency.p50_s * 1e6:.0f} us, "
-          f"p99 {result.stats.latency.p99_s * 1e6:.0f} us; update p50 {result.stats.update.p50_s * 1e6:.0f} us")
+    print(
+        f"\nhop (4 s mission) inproc lockstep: {result.ticks} ticks in {result.stats.wall_time_s:.2f} s wall = "
+        f"{result.stats.ticks_per_s_wall:.0f} ticks/s; latency p50 {result.stats.latency.p50_s * 1e6:.0f} us, "
+        f"p99 {result.stats.latency.p99_s * 1e6:.0f} us; update p50 {result.stats.update.p50_s * 1e6:.0f} us"
+    )
     assert result.exit_code == EXIT_OK and result.completed, result.reason
     assert result.reason == "mission complete"
     assert not result.odometry_failsafe and not result.arm_link_lost
@@ -446,11 +464,13 @@ def test_realtime_run_reports_lateness_and_latency(vp, cp, tmp_path):
     assert plant.error is None, plant.error
     st = result.stats
     sch = st.scheduler
-    print(f"\nrealtime 500 Hz, 1.2 s: {sch.ticks} ticks, missed {sch.missed_ticks}, overruns {sch.overruns}; "
-          f"lateness p50 {sch.lateness_p50_s * 1e6:.0f} us p99 {sch.lateness_p99_s * 1e6:.0f} us "
-          f"max {sch.lateness_max_s * 1e6:.0f} us; state-to-actuator latency p50 {st.latency.p50_s * 1e6:.0f} us "
-          f"p99 {st.latency.p99_s * 1e6:.0f} us max {st.latency.max_s * 1e6:.0f} us (n = {st.latency.count}); "
-          f"update p50 {st.update.p50_s * 1e6:.0f} us")
+    print(
+        f"\nrealtime 500 Hz, 1.2 s: {sch.ticks} ticks, missed {sch.missed_ticks}, overruns {sch.overruns}; "
+        f"lateness p50 {sch.lateness_p50_s * 1e6:.0f} us p99 {sch.lateness_p99_s * 1e6:.0f} us "
+        f"max {sch.lateness_max_s * 1e6:.0f} us; state-to-actuator latency p50 {st.latency.p50_s * 1e6:.0f} us "
+        f"p99 {st.latency.p99_s * 1e6:.0f} us max {st.latency.max_s * 1e6:.0f} us (n = {st.latency.count}); "
+        f"update p50 {st.update.p50_s * 1e6:.0f} us"
+    )
     assert result.exit_code == EXIT_OK and st.mode == "realtime"
     # Statistics can be read while the loop runs (e.g. by a ground-station thread).
     assert len(live) == 1 and 100 < live[0].ticks < result.ticks and live[0].scheduler.ticks > 100
@@ -499,7 +519,7 @@ def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
     from uam_fc.hal.zenoh_arm import ZenohPlantArmLink
 
     mission = mission_file(tmp_path, HOP)
-    mf = load_mission(mission)
+    load_mission(mission)
     world = load_world(mission)
     seed = world.seed
     zport = free_port()
@@ -523,9 +543,12 @@ def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
     out = capsys.readouterr()
     assert code == EXIT_OK, out.err
     s = json.loads((tmp_path / "fc_summary.json").read_text())
-    print(f"\nhop over MAVLink/TCP + Zenoh: {s['ticks']} ticks in {wall:.2f} s wall (process {s['wall_time_s']:.2f} s) = "
-          f"{s['ticks_per_s_wall']:.0f} ticks/s; latency p50 {s['timing']['state_to_actuator_latency_s']['p50_s'] * 1e6:.0f} us "
-          f"p99 {s['timing']['state_to_actuator_latency_s']['p99_s'] * 1e6:.0f} us")
+    print(
+        f"\nhop over MAVLink/TCP + Zenoh: {s['ticks']} ticks in {wall:.2f} s wall (process {s['wall_time_s']:.2f} s) = "
+        f"{s['ticks_per_s_wall']:.0f} ticks/s; latency p50 "
+        f"{s['timing']['state_to_actuator_latency_s']['p50_s'] * 1e6:.0f} us "
+        f"p99 {s['timing']['state_to_actuator_latency_s']['p99_s'] * 1e6:.0f} us"
+    )
     assert s["completed"] is True and json.loads(out.out)["completed"] is True
     assert plant.lockstep_timeouts == 0
     assert abs(plant.plant.state[2] + 1.0) < 0.05
@@ -534,7 +557,12 @@ def test_real_mavlink_and_zenoh_mission_through_the_cli(vp, tmp_path, capsys):
     assert np.allclose(np.diff(log["t"]), 0.01, atol=1e-9)
     # The garbage was dropped and counted by the HAL, under the first check it failed.
     lv, la = s["links"]["vehicle"], s["links"]["arm"]
-    assert lv["dropped_malformed"] >= 1 and lv["bytes_discarded"] >= 10 and lv["dropped_nonfinite"] == 1 and lv["dropped_invalid"] == 2
+    assert (
+        lv["dropped_malformed"] >= 1
+        and lv["bytes_discarded"] >= 10
+        and lv["dropped_nonfinite"] == 1
+        and lv["dropped_invalid"] == 2
+    )
     assert la["dropped_malformed"] == 1 and la["dropped_nonfinite"] == 1
     assert s["fc"]["rejected_samples"] == 0
     # The vehicle link was recorded as a .tlog that pymavlink reads.
@@ -563,7 +591,9 @@ def test_sigterm_stops_an_idle_cli_process_cleanly(tmp_path):
         "--arm-link", f"zenoh://127.0.0.1:{zport}", "--vehicle-name", "idle", "--no-estimator",
         "--log", str(tmp_path / "log.npz"), "--summary", str(tmp_path / "s.json"),
     ]  # fmt: skip
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, "PYTHONUNBUFFERED": "1"}
+    )
     try:
         deadline = time.monotonic() + 30.0
         while len(plant.actuators) < 100:  # flying (idle) in lockstep
@@ -604,8 +634,12 @@ def test_constructor_rejects_bad_rates_and_timeouts(vp, cp):
     bus = InprocBus()
     fc_v, _ = bus.vehicle_links("x")
     fc_a, _ = bus.arm_links("x")
-    for kw in (dict(arm_state_rate_hz=0.0), dict(log_hz=math.nan),
-               dict(lockstep_spin_s=-1e-3), dict(lockstep_spin_s=math.nan)):
+    for kw in (
+        dict(arm_state_rate_hz=0.0),
+        dict(log_hz=math.nan),
+        dict(lockstep_spin_s=-1e-3),
+        dict(lockstep_spin_s=math.nan),
+    ):
         with pytest.raises(ValueError):
             Onboard(vp, cp, None, fc_v, fc_a, OnboardOptions(lockstep=True, **kw))
     bad_timeout = dataclasses.replace(cp, failsafe=dataclasses.replace(cp.failsafe, odometry_timeout=-1.0))

@@ -24,42 +24,44 @@ from helpers import REPO
 PINNED = json.loads((REPO / "tests" / "data" / "params_4467adc.json").read_text())
 # Declared after the pin (the ablation switches and the PID baseline's gain): everything
 # else must still be the pinned table, in the pinned order.
-ADDED_SINCE_PIN = {("features", "position_integrator"): ["FEAT_POS_INT"],
-                   ("features", "wrist_sensor"): ["FEAT_WRIST_FT"],
-                   ("position", "k_i"): ["POS_KI_X", "POS_KI_Y", "POS_KI_Z"],
-                   ("arm", "joint_trim_rate"): ["MANIP_TRIM_RATE"],
-                   ("arm", "joint_trim_max"): ["MANIP_TRIM_MAX"],
-                   # issue 13: heading give-up, stiffness-scaled admittance, the contact guard
-                   ("attitude", "yaw_error_max"): ["ATT_YAW_ERR_MAX"],
-                   ("contact", "chatter_force"): ["CONT_CHATTER_F"],
-                   ("contact", "gain_scale_min"): ["CONT_GAIN_MIN"],
-                   ("contact", "max_force"): ["CONT_MAX_FORCE"],
-                   ("contact", "guard_ee_error"): ["CONT_GRD_EE_ERR"],
-                   ("contact", "guard_saturation_s"): ["CONT_GRD_SAT_T"],
-                   ("contact", "guard_tilt"): ["CONT_GRD_TILT"],
-                   ("contact", "guard_force_timeout"): ["CONT_GRD_F_TOUT"],
-                   ("contact", "guard_contact_lost_s"): ["CONT_GRD_LOST_T"],
-                   ("contact", "abort_ramp_s"): ["CONT_ABORT_RAMP"],
-                   ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"],
-                   # issue 15: wrist force sensor handling (a new section)
-                   ("wrist_ft", "compensate_tool"): ["WFT_COMP_TOOL"],
-                   ("wrist_ft", "tare"): ["WFT_TARE"],
-                   ("wrist_ft", "track_bias"): ["WFT_TRACK"],
-                   ("wrist_ft", "tare_window"): ["WFT_TARE_WIN"],
-                   ("wrist_ft", "tare_guard"): ["WFT_TARE_GUARD"],
-                   ("wrist_ft", "tare_max_joint_speed"): ["WFT_TARE_QDOT"],
-                   ("wrist_ft", "tare_max_spread"): ["WFT_TARE_SPREAD"],
-                   ("wrist_ft", "track_rate"): ["WFT_TRK_RATE"],
-                   ("wrist_ft", "track_max_rate"): ["WFT_TRK_MAXRATE"],
-                   ("wrist_ft", "track_max"): ["WFT_TRK_MAX"],
-                   # issue 15: the navigation filter's late odometry, biases, dead reckoning
-                   ("nav", "delay_compensation"): ["NAVF_DELAY_COMP"],
-                   ("nav", "bias_estimation"): ["NAVF_BIAS_EST"],
-                   ("nav", "attitude_noise"): ["NAVF_ATT_NOISE"],
-                   ("nav", "gyro_bias_noise"): ["NAVF_GB_NOISE"],
-                   ("nav", "accel_bias_noise"): ["NAVF_AB_NOISE"],
-                   ("nav", "history_s"): ["NAVF_HIST_T"],
-                   ("nav", "dead_reckoning_s"): ["NAVF_DR_HORIZON"]}
+ADDED_SINCE_PIN = {
+    ("features", "position_integrator"): ["FEAT_POS_INT"],
+    ("features", "wrist_sensor"): ["FEAT_WRIST_FT"],
+    ("position", "k_i"): ["POS_KI_X", "POS_KI_Y", "POS_KI_Z"],
+    ("arm", "joint_trim_rate"): ["MANIP_TRIM_RATE"],
+    ("arm", "joint_trim_max"): ["MANIP_TRIM_MAX"],
+    # issue 13: heading give-up, stiffness-scaled admittance, the contact guard
+    ("attitude", "yaw_error_max"): ["ATT_YAW_ERR_MAX"],
+    ("contact", "chatter_force"): ["CONT_CHATTER_F"],
+    ("contact", "gain_scale_min"): ["CONT_GAIN_MIN"],
+    ("contact", "max_force"): ["CONT_MAX_FORCE"],
+    ("contact", "guard_ee_error"): ["CONT_GRD_EE_ERR"],
+    ("contact", "guard_saturation_s"): ["CONT_GRD_SAT_T"],
+    ("contact", "guard_tilt"): ["CONT_GRD_TILT"],
+    ("contact", "guard_force_timeout"): ["CONT_GRD_F_TOUT"],
+    ("contact", "guard_contact_lost_s"): ["CONT_GRD_LOST_T"],
+    ("contact", "abort_ramp_s"): ["CONT_ABORT_RAMP"],
+    ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"],
+    # issue 15: wrist force sensor handling (a new section)
+    ("wrist_ft", "compensate_tool"): ["WFT_COMP_TOOL"],
+    ("wrist_ft", "tare"): ["WFT_TARE"],
+    ("wrist_ft", "track_bias"): ["WFT_TRACK"],
+    ("wrist_ft", "tare_window"): ["WFT_TARE_WIN"],
+    ("wrist_ft", "tare_guard"): ["WFT_TARE_GUARD"],
+    ("wrist_ft", "tare_max_joint_speed"): ["WFT_TARE_QDOT"],
+    ("wrist_ft", "tare_max_spread"): ["WFT_TARE_SPREAD"],
+    ("wrist_ft", "track_rate"): ["WFT_TRK_RATE"],
+    ("wrist_ft", "track_max_rate"): ["WFT_TRK_MAXRATE"],
+    ("wrist_ft", "track_max"): ["WFT_TRK_MAX"],
+    # issue 15: the navigation filter's late odometry, biases, dead reckoning
+    ("nav", "delay_compensation"): ["NAVF_DELAY_COMP"],
+    ("nav", "bias_estimation"): ["NAVF_BIAS_EST"],
+    ("nav", "attitude_noise"): ["NAVF_ATT_NOISE"],
+    ("nav", "gyro_bias_noise"): ["NAVF_GB_NOISE"],
+    ("nav", "accel_bias_noise"): ["NAVF_AB_NOISE"],
+    ("nav", "history_s"): ["NAVF_HIST_T"],
+    ("nav", "dead_reckoning_s"): ["NAVF_DR_HORIZON"],
+}
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
 
@@ -80,11 +82,24 @@ def _leaf(x):
 
 # -- the same as before the declarations ------------------------------------------------
 def test_mavlink_table_is_the_pinned_one():
-    got = [dict(name=d.name, ptype=d.ptype, path=list(d.path), min=d.min, max=d.max, min_exclusive=d.min_exclusive,
-                max_exclusive=d.max_exclusive, unit=d.unit, description=d.description,
-                reboot_required=d.reboot_required, enum=None if d.enum is None else {str(k): v for k, v in d.enum.items()},
-                convert=d.convert)
-           for d in PARAM_TABLE if d.name not in _ADDED_NAMES]
+    got = [
+        dict(
+            name=d.name,
+            ptype=d.ptype,
+            path=list(d.path),
+            min=d.min,
+            max=d.max,
+            min_exclusive=d.min_exclusive,
+            max_exclusive=d.max_exclusive,
+            unit=d.unit,
+            description=d.description,
+            reboot_required=d.reboot_required,
+            enum=None if d.enum is None else {str(k): v for k, v in d.enum.items()},
+            convert=d.convert,
+        )
+        for d in PARAM_TABLE
+        if d.name not in _ADDED_NAMES
+    ]
     assert sorted(d.name for d in PARAM_TABLE if d.name in _ADDED_NAMES) == sorted(_ADDED_NAMES)
     assert [d["name"] for d in got] == [d["name"] for d in PINNED["mavlink_table"]]
     for g, want in zip(got, PINNED["mavlink_table"]):
@@ -94,9 +109,15 @@ def test_mavlink_table_is_the_pinned_one():
 
 def test_loader_defaults_are_the_pinned_ones_bit_for_bit():
     cp = controller_from_dict({})
-    got = {s: {f.name: _leaf(getattr(getattr(cp, s), f.name)) for f in dataclasses.fields(getattr(cp, s))
-               if (s, f.name) not in ADDED_SINCE_PIN}
-           for s in SECTIONS if any((s, p.field) not in ADDED_SINCE_PIN for p in PARAMS if p.section == s)}
+    got = {
+        s: {
+            f.name: _leaf(getattr(getattr(cp, s), f.name))
+            for f in dataclasses.fields(getattr(cp, s))
+            if (s, f.name) not in ADDED_SINCE_PIN
+        }
+        for s in SECTIONS
+        if any((s, p.field) not in ADDED_SINCE_PIN for p in PARAMS if p.section == s)
+    }
     assert got == PINNED["loader_defaults"]
 
 
@@ -133,8 +154,9 @@ def _doc(p: Param, value) -> dict:
     return {p.section: {p.yaml_key: value}}
 
 
-@pytest.mark.parametrize("p", [p for p in PARAMS if not isinstance(p.default, (bool, str))],
-                         ids=lambda p: f"{p.section}.{p.field}")
+@pytest.mark.parametrize(
+    "p", [p for p in PARAMS if not isinstance(p.default, (bool, str))], ids=lambda p: f"{p.section}.{p.field}"
+)
 def test_loader_enforces_each_declared_bound(p):
     for bound, exclusive, outward in ((*p.lower, -1.0), (*p.upper, +1.0)):
         if bound is None:
@@ -159,7 +181,8 @@ def test_enum_and_switch_keys():
     with pytest.raises(ConfigError, match="torque_kf.backend: must be one of filterpy, numpy"):
         controller_from_dict({"torque_kf": {"backend": "scipy"}})
     assert {v: k for k, v in next(d for d in PARAM_TABLE if d.name == backend.mavlink).enum.items()} == {
-        c: i for i, c in enumerate(backend.choices)}
+        c: i for i, c in enumerate(backend.choices)
+    }
     with pytest.raises(ConfigError, match="features.arm_feedforward: must be true or false"):
         controller_from_dict({"features": {"arm_feedforward": 1}})
 
@@ -191,7 +214,9 @@ def test_each_cross_rule_is_checked_by_loader_and_mavlink(rule):
     assert store.get(name) != value
 
 
-@pytest.mark.parametrize("rule", [r for r in CROSS_RULES if r.section in ("attitude", "position")], ids=lambda r: r.name)
+@pytest.mark.parametrize(
+    "rule", [r for r in CROSS_RULES if r.section in ("attitude", "position")], ids=lambda r: r.name
+)
 def test_self_validating_dataclasses_check_their_rules(rule):
     cp = load_controller()
     lo, _ = _breaking_values(rule, cp)
@@ -201,7 +226,10 @@ def test_self_validating_dataclasses_check_their_rules(rule):
 
 def test_rule_messages():
     m = Order("x", "attitude", "m1", "m2", strict=False)
-    assert m.violation((4.0, 2.0, 0.2), (3.0, 3.0, 0.3)) == "must be <= m2 per axis, got m1=[4.0, 2.0, 0.2], m2=[3.0, 3.0, 0.3]"
+    assert (
+        m.violation((4.0, 2.0, 0.2), (3.0, 3.0, 0.3))
+        == "must be <= m2 per axis, got m1=[4.0, 2.0, 0.2], m2=[3.0, 3.0, 0.3]"
+    )
     assert m.violation((3.0, 3.0, 0.3), (3.0, 3.0, 0.3)) is None
     t = Order("y", "position", "thrust_min", "thrust_max", strict=True)
     assert t.violation(40.0, 37.0) == "must be < 37.0 (thrust_max), got 40.0"
@@ -211,7 +239,8 @@ def test_rule_messages():
     assert d.violation(1000.0, 500.0) == "must be <= 500.0 (inner_hz), got 1000.0"
     assert d.violation(250.0, 500.0) is None
     assert d.wire_violation("RATE_OUTER_HZ", 100.0, "RATE_INNER_HZ", 250.0) == (
-        "RATE_OUTER_HZ (100) must divide RATE_INNER_HZ (250) by a whole number")
+        "RATE_OUTER_HZ (100) must divide RATE_INNER_HZ (250) by a whole number"
+    )
 
 
 # -- declarations refuse what they cannot mean -----------------------------------------
@@ -228,6 +257,7 @@ def test_bad_declarations_are_refused():
 
 def test_declared_refuses_a_class_that_differs_from_the_table():
     with pytest.raises(TypeError, match="differ"):
+
         @dataclasses.dataclass(frozen=True)
         @declared(PARAMS, "nav")
         class Nav:  # noqa: F841 - a field is missing
@@ -243,4 +273,3 @@ def test_docs_parameters_md_is_generated_from_the_table():
         assert f"| `{p.yaml_key}` |" in text
     for r in CROSS_RULES:
         assert r.name in text
-

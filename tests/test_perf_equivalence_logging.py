@@ -22,9 +22,9 @@ from uam_fc.messages import ActuatorCommand, ArmCommand, PositionSetpoint
 pytest.importorskip("mujoco")
 
 from uam_sitl.plant import Plant  # noqa: E402
-from uam_sitl.world import ContactPlane, World  # noqa: E402
 from uam_sitl.plant_log import plant_log_row  # noqa: E402
 from uam_sitl.runner import _diverged  # noqa: E402
+from uam_sitl.world import ContactPlane, World  # noqa: E402
 
 
 def _status_row(fc, ref, t_s, motors) -> dict:
@@ -39,10 +39,20 @@ def _status_row(fc, ref, t_s, motors) -> dict:
         tau_est += (r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0])
         f_est += quat_to_rotmat(st.nav_q_wxyz) @ f
     return {
-        "q_sp": st.q_sp, "p_ref_ned": st.p_ref_ned, "ee_est_ned": st.ee_est_ned, "airborne": st.airborne,
-        "contact_force_meas_n": st.contact_force_meas_n, "tau_est_frd": tau_est, "tau_hat_frd": st.tau_hat_frd,
-        "tau_ff_frd": st.tau_ff_frd, "f_est_ned": f_est, "d_hat_ned": st.d_hat_ned, "f_ff_ned": st.f_ff_ned,
-        "thrust_n": st.thrust_n, "mixer_saturated": st.mixer_saturated, "ik_limited": st.ik_limited,
+        "q_sp": st.q_sp,
+        "p_ref_ned": st.p_ref_ned,
+        "ee_est_ned": st.ee_est_ned,
+        "airborne": st.airborne,
+        "contact_force_meas_n": st.contact_force_meas_n,
+        "tau_est_frd": tau_est,
+        "tau_hat_frd": st.tau_hat_frd,
+        "tau_ff_frd": st.tau_ff_frd,
+        "f_est_ned": f_est,
+        "d_hat_ned": st.d_hat_ned,
+        "f_ff_ned": st.f_ff_ned,
+        "thrust_n": st.thrust_n,
+        "mixer_saturated": st.mixer_saturated,
+        "ik_limited": st.ik_limited,
         "nav_p_ned": st.nav_p_ned,
     }
 
@@ -53,11 +63,21 @@ def _plant_row_numpy(plant) -> dict:
     td = plant.true_disturbance()
     nr = plant.true_nonrotor_wrench()
     return {
-        "t": plant.t_s, "p_ned": x[0:3], "p_com_ned": x[0:3], "v_ned": x[3:6], "q_wxyz": x[6:10], "omega_frd": x[10:13],
-        "q_arm": x[13:16], "ee_ned": plant.tool_position_ned(), "in_contact": bool(td.in_contact),
+        "t": plant.t_s,
+        "p_ned": x[0:3],
+        "p_com_ned": x[0:3],
+        "v_ned": x[3:6],
+        "q_wxyz": x[6:10],
+        "omega_frd": x[10:13],
+        "q_arm": x[13:16],
+        "ee_ned": plant.tool_position_ned(),
+        "in_contact": bool(td.in_contact),
         "contact_force_n": float(td.contact_normal_force),
-        "tau_true_frd": np.asarray(td.torque_com_frd, dtype=float), "f_true_ned": np.asarray(td.f_tip_ned, dtype=float),
-        "tau_nonrotor_true_frd": nr.torque_frd, "f_nonrotor_true_ned": nr.force_ned, "payload_held": plant.payload_held,
+        "tau_true_frd": np.asarray(td.torque_com_frd, dtype=float),
+        "f_true_ned": np.asarray(td.f_tip_ned, dtype=float),
+        "tau_nonrotor_true_frd": nr.torque_frd,
+        "f_nonrotor_true_ned": nr.force_ned,
+        "payload_held": plant.payload_held,
     }
 
 
@@ -104,7 +124,9 @@ def test_log_rows_equal_the_status_based_rows(vehicle):
     assert rows == 150 and a.keys() == b.keys()
     for key in b:
         assert a[key].dtype == b[key].dtype and a[key].shape == b[key].shape, key
-        assert np.array_equal(a[key], b[key], equal_nan=b[key].dtype.kind == "f"), key  # the non-rotor wrench is NaN at t = 0
+        assert np.array_equal(a[key], b[key], equal_nan=b[key].dtype.kind == "f"), (
+            key
+        )  # the non-rotor wrench is NaN at t = 0
     assert a["in_contact"].any() and a["tau_est_frd"].any()  # contact and the estimators were exercised
 
 

@@ -11,36 +11,64 @@ change behaviour unnoticed.
 from __future__ import annotations
 
 import dataclasses
-
 import math
 
 import numpy as np
 import pytest
+from tolerances import ulps
 
-from uam_fc.control.params import load_controller
-from uam_fc.flight_controller import FlightController
-from uam_fc.vectors import solve3 as _solve3
 from uam_fc.geometry import quat_from_euler, quat_mul, quat_normalize, quat_rotate
 from uam_fc.messages import ActuatorCommand, ArmCommand, ImuSample, VehicleState
 from uam_fc.model.arm import Arm, Unreachable
 from uam_fc.model.mixer import Mixer
 from uam_fc.nav import NavFilter, NavParams
-from tolerances import ulps
+from uam_fc.vectors import solve3 as _solve3
 
 pytest.importorskip("mujoco")
 
 from uam_sitl.plant import Plant  # noqa: E402
-from uam_sitl.world import ContactPlane, SensorConfig, World  # noqa: E402
 from uam_sitl.runner import RunOptions, run_mission  # noqa: E402
+from uam_sitl.world import ContactPlane, SensorConfig, World  # noqa: E402
 
 # Columns the metrics and figures read (the log may carry more).
 _LOG_COLUMNS = (
-    "t", "step_index", "step_kind", "airborne", "p_ned", "v_ned", "q_wxyz", "omega_frd", "q_arm",
-    "q_sp", "p_ref_ned", "ee_ned", "ee_ref_ned", "ee_est_ned", "ee_tracking", "contact_step",
-    "contact_normal_ned", "pressing", "in_contact", "contact_force_n", "contact_force_cmd_n",
-    "contact_force_meas_n", "tau_est_frd", "tau_true_frd", "tau_hat_frd", "tau_ff_frd", "f_est_ned",
-    "f_true_ned", "d_hat_ned", "f_ff_ned", "thrust_n", "motors", "mixer_saturated", "ik_limited",
-    "t_plant", "phase", "tau_est_total_frd",
+    "t",
+    "step_index",
+    "step_kind",
+    "airborne",
+    "p_ned",
+    "v_ned",
+    "q_wxyz",
+    "omega_frd",
+    "q_arm",
+    "q_sp",
+    "p_ref_ned",
+    "ee_ned",
+    "ee_ref_ned",
+    "ee_est_ned",
+    "ee_tracking",
+    "contact_step",
+    "contact_normal_ned",
+    "pressing",
+    "in_contact",
+    "contact_force_n",
+    "contact_force_cmd_n",
+    "contact_force_meas_n",
+    "tau_est_frd",
+    "tau_true_frd",
+    "tau_hat_frd",
+    "tau_ff_frd",
+    "f_est_ned",
+    "f_true_ned",
+    "d_hat_ned",
+    "f_ff_ned",
+    "thrust_n",
+    "motors",
+    "mixer_saturated",
+    "ik_limited",
+    "t_plant",
+    "phase",
+    "tau_est_total_frd",
 )
 from uam_sitl.sensors import SensorSuite  # noqa: E402
 
@@ -270,7 +298,9 @@ def test_contact_quick_rejection_changes_nothing(vehicle):
         ground=None,
         initial_p_ned=(0.0, 0.0, -2.0),
         initial_q_arm=(0.0, -1.0, 1.2),
-        contact_planes=(ContactPlane(point_ned=(0.1, 0.0, -1.3), normal_ned=(0.0, 0.0, -1.0), size=(0.4, 0.4), thickness=0.05),),
+        contact_planes=(
+            ContactPlane(point_ned=(0.1, 0.0, -1.3), normal_ned=(0.0, 0.0, -1.0), size=(0.4, 0.4), thickness=0.05),
+        ),
     )
     quick, full = Plant(vehicle, world, seed=5), Plant(vehicle, world, seed=5)
     full.environment.tool_may_touch = lambda x: True  # always run the tool kinematics and the contact loop
@@ -292,7 +322,9 @@ def test_block_drawn_sensor_noise_equals_one_draw_per_sample():
     cfg = SensorConfig()
     suite = SensorSuite(cfg, seed=4, dt=1e-3)
     rng = np.random.default_rng(4)
-    scale_odo = np.array((cfg.position_noise,) * 3 + (cfg.velocity_noise,) * 3 + (cfg.attitude_noise,) * 3 + (cfg.gyro_noise,) * 3)
+    scale_odo = np.array(
+        (cfg.position_noise,) * 3 + (cfg.velocity_noise,) * 3 + (cfg.attitude_noise,) * 3 + (cfg.gyro_noise,) * 3
+    )
     scale_imu = np.array((cfg.gyro_noise,) * 3 + (cfg.accel_noise,) * 3)
     scale_arm = np.array((cfg.joint_angle_noise,) * 3 + (cfg.joint_rate_noise,) * 3 + (cfg.force_noise,) * 3)
     x = [0.1 * i for i in range(19)]
@@ -329,7 +361,9 @@ def test_in_process_loop_is_deterministic_and_keeps_its_log_columns(tmp_path):
 
     mission = REPO / "config" / "missions" / "mission1.yaml"
     runs = [
-        run_mission(mission, RunOptions(out_dir=tmp_path / f"run{i}", progress=False, write_figures=False, max_time_s=1.5))
+        run_mission(
+            mission, RunOptions(out_dir=tmp_path / f"run{i}", progress=False, write_figures=False, max_time_s=1.5)
+        )
         for i in range(2)
     ]
     a, b = (r.log for r in runs)

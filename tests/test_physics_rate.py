@@ -21,6 +21,8 @@ from uam_fc.mission import mission_from_dict
 
 pytest.importorskip("mujoco")
 
+from test_metrics_truth import DOC, PLAN, WORLD, _kinds, _log, _metrics  # noqa: E402
+
 from uam_sitl.extremes import EXTREME_COLUMNS, GEOMS  # noqa: E402
 from uam_sitl.metrics import compute_metrics  # noqa: E402
 from uam_sitl.plant import Plant  # noqa: E402
@@ -28,14 +30,19 @@ from uam_sitl.runner import RunOptions, run_mission  # noqa: E402
 from uam_sitl.world import ContactPlane, Ground, World  # noqa: E402
 
 from helpers import REPO, write_hover_mission  # noqa: E402
-from test_metrics_truth import DOC, PLAN, WORLD, _kinds, _log, _metrics  # noqa: E402
 
 # A vehicle hovering at 1 m; a compliant plane 0.3 m under the hanging tool rises 0.4 m into
 # it for three physics steps (0.1055 .. 0.1085 s: the steps from 0.106, 0.107 and 0.108 s) and
 # drops back: no 100 Hz row (in process at 0.004 + k 0.01 s, over the links at k 0.01 s)
 # falls inside the spike.
-SPIKE_PLANE = {"point": [0.0, 0.0, -0.3], "normal": [0.0, 0.0, -1.0], "stiffness": 100.0, "damping": 0.0,
-               "friction": 0.0, "changes": [{"t_s": 0.1055, "offset": 0.4}, {"t_s": 0.1085, "offset": 0.0}]}
+SPIKE_PLANE = {
+    "point": [0.0, 0.0, -0.3],
+    "normal": [0.0, 0.0, -1.0],
+    "stiffness": 100.0,
+    "damping": 0.0,
+    "friction": 0.0,
+    "changes": [{"t_s": 0.1055, "offset": 0.4}, {"t_s": 0.1085, "offset": 0.0}],
+}
 SPIKE_STEPS = (0.106, 0.107, 0.108)
 
 
@@ -51,12 +58,32 @@ def spike_mission(tmp_path_factory):
 def _fly(mission, out, transport: str, engine: str, *extra: str) -> tuple[dict, dict]:
     if transport == "inproc":
         log_hz = float(extra[1]) if extra else None
-        res = run_mission(mission, RunOptions(out_dir=out, engine=engine, progress=False, write_figures=False,
-                                              log_hz=log_hz))
+        res = run_mission(
+            mission, RunOptions(out_dir=out, engine=engine, progress=False, write_figures=False, log_hz=log_hz)
+        )
         return res.metrics, res.log
-    res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--engine",
-                          engine, "--out", str(out), "--no-figures", "--quiet", "--no-gcs", *extra],
-                         capture_output=True, text=True, timeout=120, cwd=REPO)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uam_sitl.cli",
+            str(mission),
+            "--transport",
+            "mavlink",
+            "--engine",
+            engine,
+            "--out",
+            str(out),
+            "--no-figures",
+            "--quiet",
+            "--no-gcs",
+            *extra,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+    )
     assert res.returncode in (0, 1), res.stdout + res.stderr  # 1: the run failed (it does, by the spike)
     return json.loads((out / "metrics.json").read_text()), dict(np.load(out / "log.npz"))
 
@@ -74,8 +101,7 @@ def test_a_three_step_spike_between_two_rows_is_seen(spike_mission, tmp_path, tr
     assert log["force_peak_n"][k] > 5.0 and np.count_nonzero(log["force_peak_n"] > 0.0) == 1
     assert log["force_peak_t"][k] == pytest.approx(SPIKE_STEPS[-1], abs=1e-9)
     # the mean over the row's interval counts three of its steps
-    assert log["force_sum_n"][k] / log["physics_steps"][k] == pytest.approx(
-        log["force_sum_n"][k] / 10.0, rel=1e-9)
+    assert log["force_sum_n"][k] / log["physics_steps"][k] == pytest.approx(log["force_sum_n"][k] / 10.0, rel=1e-9)
     assert log["physics_steps"][k] == 10
     # and the metrics judge it: a force over the free-flight limit, at the spike's step
     assert m["contact_force_max_n"] == pytest.approx(log["force_peak_n"][k])
@@ -137,10 +163,20 @@ def test_ground_clearance_of_every_geom_against_mujocos_own(vehicle, engine):
     for trial in range(16):
         roll, pitch, yaw = rng.uniform(-0.8, 0.8, 3)
         x0 = np.zeros(19)
-        cr, sr, cp, sp, cy, sy = (math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2),
-                                  math.cos(yaw / 2), math.sin(yaw / 2))
-        x0[6:10] = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                    cr * cp * sy - sr * sp * cy)
+        cr, sr, cp, sp, cy, sy = (
+            math.cos(roll / 2),
+            math.sin(roll / 2),
+            math.cos(pitch / 2),
+            math.sin(pitch / 2),
+            math.cos(yaw / 2),
+            math.sin(yaw / 2),
+        )
+        x0[6:10] = (
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        )
         x0[13:16] = rng.uniform(-1.5, 1.5, 3)
         # the height that puts the lowest geom at a drawn clearance: within the exact band
         # (-3 .. 4.5 cm) for 12 poses, far above it (0.1 .. 0.5 m) for 4
@@ -206,9 +242,16 @@ def test_a_non_finite_physics_step_between_rows_fails_the_run():
 # ----------------------------------------------------------------------------------
 def test_merge_folds_the_extremes_of_plant_rows_no_controller_row_joined():
     n = 20
-    plant = {"t": np.arange(n) * 0.01, "force_peak_n": np.zeros(n), "force_peak_t": np.full(n, np.nan),
-             "force_sum_n": np.zeros(n), "physics_steps": np.full(n, 10), "ground_clearance_m": np.full(n, 1.0),
-             "ground_clearance_geom": np.full(n, -1), "non_finite_step": np.zeros(n, dtype=bool)}
+    plant = {
+        "t": np.arange(n) * 0.01,
+        "force_peak_n": np.zeros(n),
+        "force_peak_t": np.full(n, np.nan),
+        "force_sum_n": np.zeros(n),
+        "physics_steps": np.full(n, 10),
+        "ground_clearance_m": np.full(n, 1.0),
+        "ground_clearance_geom": np.full(n, -1),
+        "non_finite_step": np.zeros(n, dtype=bool),
+    }
     plant["force_peak_n"][7], plant["force_peak_t"][7], plant["force_sum_n"][7] = 9.0, 0.065, 20.0
     plant["ground_clearance_m"][8], plant["ground_clearance_geom"][8] = -0.01, 3
     plant["non_finite_step"][9] = True
@@ -224,8 +267,13 @@ def test_merge_folds_the_extremes_of_plant_rows_no_controller_row_joined():
     assert out["non_finite_step"][k] and out["physics_steps"][k] == 50 and out["force_sum_n"][k] == 20.0
     # the repeated row carries its interval once
     assert out["physics_steps"][5] == 10 and out["physics_steps"][6] == 0
-    assert report == {"fc_rows": 17, "plant_rows": 20, "dropped_fc_rows": 1, "unjoined_plant_rows": 5,
-                      "repeated_plant_rows": 1}
+    assert report == {
+        "fc_rows": 17,
+        "plant_rows": 20,
+        "dropped_fc_rows": 1,
+        "unjoined_plant_rows": 5,
+        "repeated_plant_rows": 1,
+    }
 
 
 def test_a_spike_in_a_removed_stretch_is_an_incomplete_log():
@@ -234,8 +282,14 @@ def test_a_spike_in_a_removed_stretch_is_an_incomplete_log():
     log["contact_force_n"][1500] = 50.0
     keep = np.ones(3000, dtype=bool)
     keep[1480:1523] = False
-    m = compute_metrics({k: v[keep] for k, v in log.items()}, PLAN, WORLD, sim_time_s=30.0, log_hz=100.0,
-                        merge_report={"dropped_fc_rows": 43})
+    m = compute_metrics(
+        {k: v[keep] for k, v in log.items()},
+        PLAN,
+        WORLD,
+        sim_time_s=30.0,
+        log_hz=100.0,
+        merge_report={"dropped_fc_rows": 43},
+    )
     assert _kinds(m) == {"log_incomplete": pytest.approx(14.79)}
     assert "a gap of 0.440 s" in m["failures"][0]["detail"] and "the merge dropped 43" in m["failures"][0]["detail"]
 
@@ -270,7 +324,9 @@ def test_a_contact_step_that_never_touches_is_a_failure():
     m = _metrics(log)
     assert _kinds(m) == {"contact_not_found": pytest.approx(0.5)}
     assert m["contact_force_rms_error_n"] is None
-    seq = [{"kind": "contact_not_found", "t_s": 0.9, "step": 2, "detail": "steps[2] (ee_path): no contact within 0.05 m"}]
+    seq = [
+        {"kind": "contact_not_found", "t_s": 0.9, "step": 2, "detail": "steps[2] (ee_path): no contact within 0.05 m"}
+    ]
     m = compute_metrics(log, PLAN, WORLD, sim_time_s=2.0, log_hz=100.0, sequencer_failures=seq)
     assert m["failures"] == seq  # the sequencer's word for the same step, once
 

@@ -15,16 +15,24 @@ from uam_fc.model.mixer import Mixer
 
 pytest.importorskip("mujoco")
 
+from tolerances import ulps  # noqa: E402
+
 from uam_sitl.plant import Plant, PlantError  # noqa: E402
 from uam_sitl.world import ContactPlane, Disturbance, SensorConfig, Wind, World, WorldError  # noqa: E402
-from tolerances import ulps  # noqa: E402
 
 ENGINES = ("mujoco", "rk4")
 # Exact readings; the wrist reads the environment's force alone (its tool's load is
 # tests/test_sensor_models.py's subject).
 QUIET = SensorConfig(
-    position_noise=0.0, velocity_noise=0.0, attitude_noise=0.0, gyro_noise=0.0, accel_noise=0.0,
-    joint_angle_noise=0.0, joint_rate_noise=0.0, force_noise=0.0, force_tool_load=False,
+    position_noise=0.0,
+    velocity_noise=0.0,
+    attitude_noise=0.0,
+    gyro_noise=0.0,
+    accel_noise=0.0,
+    joint_angle_noise=0.0,
+    joint_rate_noise=0.0,
+    force_noise=0.0,
+    force_tool_load=False,
 )
 
 
@@ -147,7 +155,9 @@ def test_motors_follow_a_first_order_lag_and_spin_down_when_disarmed(vehicle, en
         plant.step()  # held command
     t = 20e-3
     np.testing.assert_allclose(plant.status().motor_speeds, w_cmd * (1 - math.exp(-t / tau_m)), rtol=1e-12)
-    np.testing.assert_allclose(plant.status().rotor_thrusts, vehicle.motor.thrust_coefficient * plant.status().motor_speeds ** 2)
+    np.testing.assert_allclose(
+        plant.status().rotor_thrusts, vehicle.motor.thrust_coefficient * plant.status().motor_speeds ** 2
+    )
     w_before = plant.status().motor_speeds
     plant.step(ActuatorCommand(t, u, False))
     for _ in range(99):
@@ -195,8 +205,9 @@ def test_servo_torque_saturates_under_a_heavy_tip_load(vehicle, engine):
     # Base held by a rig; arm reaching forward, 20 N pushing the tool down: the servo needs
     # ~5 N m at joint 2, gives at most max_torque and yields.
     q0 = np.array((0.0, -1.2, 0.0))
-    world = _air_world(sensors=QUIET, initial_q_arm=q0,
-                       disturbances=(Disturbance(t_start=0.0, force_ned=(0.0, 0.0, 20.0)),))
+    world = _air_world(
+        sensors=QUIET, initial_q_arm=q0, disturbances=(Disturbance(t_start=0.0, force_ned=(0.0, 0.0, 20.0)),)
+    )
     plant = Plant(vehicle, world, engine=engine)
     s = vehicle.servos
     peak = 0.0
@@ -272,7 +283,7 @@ def test_scheduled_tip_wrench_and_true_disturbance(vehicle, engine):
     plant = Plant(vehicle, world, engine=engine)
     plant.step(None, ArmCommand(0.0, np.array((0.3, -0.8, 0.9))))
     arm = Arm(vehicle.arm)
-    for k in range(1, 150):
+    for _k in range(1, 150):
         x = plant.state
         t = plant.t_s
         meas = plant.step()
@@ -428,8 +439,14 @@ def test_sensor_rates_noise_and_seed(vehicle):
     assert counts["arm"] == list(range(10, 2001, 10))  # 100 Hz
     c = SensorConfig()
     expected = {
-        "p": c.position_noise, "v": c.velocity_noise, "att": c.attitude_noise, "w": c.gyro_noise,
-        "g": c.gyro_noise, "a": c.accel_noise, "q": c.joint_angle_noise, "qdot": c.joint_rate_noise,
+        "p": c.position_noise,
+        "v": c.velocity_noise,
+        "att": c.attitude_noise,
+        "w": c.gyro_noise,
+        "g": c.gyro_noise,
+        "a": c.accel_noise,
+        "q": c.joint_angle_noise,
+        "qdot": c.joint_rate_noise,
         "f": c.force_noise,
     }
     for key, sigma in expected.items():

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import ulps
 
 from uam_fc.config import ConfigError, load_vehicle
 from uam_sitl.campaign.generators import GENERATORS, GenContext
@@ -33,7 +34,6 @@ from uam_sitl.world import (
 )
 
 from helpers import REPO
-from tolerances import ulps
 
 VP = load_vehicle(REPO / "config" / "vehicle.yaml")
 UP = (0.0, 0.0, -1.0)  # a floor's normal (NED up)
@@ -61,10 +61,15 @@ def test_ramp_schedule_steps_ramps_and_hands_over_mid_ramp():
 
 
 def test_a_change_leaves_what_it_does_not_give():
-    plane = ContactPlane(point_ned=(0, 0, 0), normal_ned=UP, stiffness=1000.0, changes=(
-        PlaneChange(t_s=1.0, ramp_s=2.0, stiffness=3000.0),
-        PlaneChange(t_s=2.0, offset_m=-0.01),  # the stiffness ramp goes on through it
-    ))
+    plane = ContactPlane(
+        point_ned=(0, 0, 0),
+        normal_ned=UP,
+        stiffness=1000.0,
+        changes=(
+            PlaneChange(t_s=1.0, ramp_s=2.0, stiffness=3000.0),
+            PlaneChange(t_s=2.0, offset_m=-0.01),  # the stiffness ramp goes on through it
+        ),
+    )
     assert plane.state_at(0.5) == (1000.0, 0.0, 0.0)
     k, o, o_dot = plane.state_at(2.0)
     assert k == pytest.approx(2000.0, rel=ulps(8)) and o == -0.01 and o_dot == 0.0
@@ -95,8 +100,15 @@ def _fn(env, x, t):
 
 def test_stiffness_step_and_ramp_change_the_true_force():
     k0 = 2000.0
-    env, x = _env(ContactPlane(point_ned=(0, 0, 0), normal_ned=UP, stiffness=k0, damping=20.0, changes=(
-        PlaneChange(t_s=1.0, stiffness=5000.0), PlaneChange(t_s=2.0, ramp_s=0.5, stiffness=1000.0))))
+    env, x = _env(
+        ContactPlane(
+            point_ned=(0, 0, 0),
+            normal_ned=UP,
+            stiffness=k0,
+            damping=20.0,
+            changes=(PlaneChange(t_s=1.0, stiffness=5000.0), PlaneChange(t_s=2.0, ramp_s=0.5, stiffness=1000.0)),
+        )
+    )
     assert _fn(env, x, 0.999)[0] == pytest.approx(k0 * DEPTH, rel=ulps(16))  # 4 N before
     assert _fn(env, x, 1.0)[0] == pytest.approx(5000.0 * DEPTH, rel=ulps(16))  # 10 N from t_s
     assert _fn(env, x, 2.25)[0] == pytest.approx(3000.0 * DEPTH, rel=ulps(64))  # half way 5000 -> 1000
@@ -105,15 +117,24 @@ def test_stiffness_step_and_ramp_change_the_true_force():
     v_in = 0.01
     env2 = Environment(VP, env.world, 0.5, lambda x, R: (TOOL_FRD, (0.0, 0.0, v_in)))
     assert env2.wrench(1.5, x, R_LEVEL).contact_normal_force_n == pytest.approx(
-        5000.0 * DEPTH + 20.0 * v_in, rel=ulps(16))
+        5000.0 * DEPTH + 20.0 * v_in, rel=ulps(16)
+    )
 
 
 def test_a_receding_surface_unloads_the_tool_and_a_rising_one_loads_it():
     c = 20.0
-    env, x = _env(ContactPlane(point_ned=(0, 0, 0), normal_ned=UP, stiffness=2000.0, damping=c, changes=(
-        PlaneChange(t_s=1.0, ramp_s=0.2, offset_m=-0.003),  # recedes 3 mm at 15 mm/s
-        PlaneChange(t_s=3.0, offset_m=0.001),  # back, and 1 mm out towards the tool
-    )))
+    env, x = _env(
+        ContactPlane(
+            point_ned=(0, 0, 0),
+            normal_ned=UP,
+            stiffness=2000.0,
+            damping=c,
+            changes=(
+                PlaneChange(t_s=1.0, ramp_s=0.2, offset_m=-0.003),  # recedes 3 mm at 15 mm/s
+                PlaneChange(t_s=3.0, offset_m=0.001),  # back, and 1 mm out towards the tool
+            ),
+        )
+    )
     assert _fn(env, x, 0.5) == (pytest.approx(4.0, rel=ulps(16)), True)
     # half way: 0.5 mm deep, the surface moving away at 15 mm/s pulls the damper
     fn, touching = _fn(env, x, 1.1)
@@ -124,8 +145,14 @@ def test_a_receding_surface_unloads_the_tool_and_a_rising_one_loads_it():
 
 
 def test_a_patch_moved_along_its_normal_keeps_its_outline_and_thickness():
-    plane = ContactPlane(point_ned=(0, 0, 0), normal_ned=UP, stiffness=1000.0, size=(0.2, 0.2), thickness=0.004,
-                         changes=(PlaneChange(t_s=1.0, offset_m=0.003),))
+    plane = ContactPlane(
+        point_ned=(0, 0, 0),
+        normal_ned=UP,
+        stiffness=1000.0,
+        size=(0.2, 0.2),
+        thickness=0.004,
+        changes=(PlaneChange(t_s=1.0, offset_m=0.003),),
+    )
     env, x = _env(plane)
     assert _fn(env, x, 0.0)[0] == pytest.approx(1000.0 * DEPTH, rel=ulps(16))
     assert _fn(env, x, 1.0) == (0.0, False)  # 5 mm deep in a 4 mm thick patch: beside it
@@ -135,8 +162,15 @@ def test_a_patch_moved_along_its_normal_keeps_its_outline_and_thickness():
 
 def test_a_surface_rising_from_out_of_reach_is_not_skipped():
     # 0.3 m below the tool, the CoM 0.7 m above it: beyond the 0.5 m reach, skipped as built
-    env, x = _env(ContactPlane(point_ned=(0, 0, 0), normal_ned=UP, stiffness=2000.0, damping=0.0,
-                               changes=(PlaneChange(t_s=1.0, offset_m=0.3 + DEPTH),)))
+    env, x = _env(
+        ContactPlane(
+            point_ned=(0, 0, 0),
+            normal_ned=UP,
+            stiffness=2000.0,
+            damping=0.0,
+            changes=(PlaneChange(t_s=1.0, offset_m=0.3 + DEPTH),),
+        )
+    )
     x[2] = -0.3 - TOOL_FRD[2]
     fixed, _ = _env(ContactPlane(point_ned=(0, 0, 0), normal_ned=UP))
     assert not fixed.tool_may_touch(x) and env.tool_may_touch(x)  # it may rise to the tool
@@ -159,8 +193,14 @@ def test_a_plane_change_reaches_the_true_force_on_each_engine(engine):
 
     def plant(*changes):
         # undamped, so the force is k times the (shared) depth: the vehicle falls freely
-        plane = ContactPlane(point_ned=tool - np.array((0.0, 0.0, DEPTH)), normal_ned=UP, stiffness=k0,
-                             damping=0.0, friction=0.0, changes=changes)
+        plane = ContactPlane(
+            point_ned=tool - np.array((0.0, 0.0, DEPTH)),
+            normal_ned=UP,
+            stiffness=k0,
+            damping=0.0,
+            friction=0.0,
+            changes=changes,
+        )
         return Plant(VP, World(contact_planes=(plane,), ground=None, initial_p_ned=(0.0, 0.0, -1.0)), engine=engine)
 
     base = plant()
@@ -245,8 +285,10 @@ def test_the_plant_reads_its_world_force_fault():
 
 
 def test_the_sensors_generator_keeps_a_force_fault():
-    doc = {"mission": {"name": "x", "steps": [{"type": "takeoff", "altitude": 1.0}]},
-           "world": {"sensors": {"force_fault": {"t_s": 3.0, "mode": "zero"}}}}
+    doc = {
+        "mission": {"name": "x", "steps": [{"type": "takeoff", "altitude": 1.0}]},
+        "world": {"sensors": {"force_fault": {"t_s": 3.0, "mode": "zero"}}},
+    }
     gen = GENERATORS["sensors"]({"noise_scale": 2.0}, "camp.yaml", "vary.sensors")
     gen.apply(np.random.default_rng(0), doc, GenContext(VP, "camp.yaml"))
     world = world_from_document(doc, "run.yaml")
@@ -257,21 +299,39 @@ def test_the_sensors_generator_keeps_a_force_fault():
 # ----------------------------------------------------------------------------------
 # Loading: the keys, and every error naming its key path
 # ----------------------------------------------------------------------------------
-BASE = {"world": {
-    "contact_planes": [{"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, -1.0], "stiffness": 2000, "damping": 20,
-                        "friction": 0.3,
-                        "changes": [{"t_s": 1.0, "stiffness": 8000}, {"t_s": 2.5, "ramp_s": 0.5, "offset": -0.02}]}],
-    "sensors": {"force_noise": 0.02, "force_fault": {"t_s": 4.0, "mode": "freeze"}},
-}}
+BASE = {
+    "world": {
+        "contact_planes": [
+            {
+                "point": [0.0, 0.0, 0.0],
+                "normal": [0.0, 0.0, -1.0],
+                "stiffness": 2000,
+                "damping": 20,
+                "friction": 0.3,
+                "changes": [{"t_s": 1.0, "stiffness": 8000}, {"t_s": 2.5, "ramp_s": 0.5, "offset": -0.02}],
+            }
+        ],
+        "sensors": {"force_noise": 0.02, "force_fault": {"t_s": 4.0, "mode": "freeze"}},
+    }
+}
 
 
 def test_changes_and_force_fault_load():
     w = world_from_document(copy.deepcopy(BASE), "m.yaml")
-    assert w.contact_planes[0].changes == (PlaneChange(t_s=1.0, stiffness=8000.0),
-                                           PlaneChange(t_s=2.5, ramp_s=0.5, offset_m=-0.02))
+    assert w.contact_planes[0].changes == (
+        PlaneChange(t_s=1.0, stiffness=8000.0),
+        PlaneChange(t_s=2.5, ramp_s=0.5, offset_m=-0.02),
+    )
     assert w.sensors.force_fault == ForceFault(t_s=4.0, mode="freeze") and w.sensors.force_noise == 0.02
-    plain = world_from_document({"world": {"contact_planes": [dict(BASE["world"]["contact_planes"][0], changes=[])],
-                                           "sensors": {"force_fault": None}}}, "m.yaml")
+    plain = world_from_document(
+        {
+            "world": {
+                "contact_planes": [dict(BASE["world"]["contact_planes"][0], changes=[])],
+                "sensors": {"force_fault": None},
+            }
+        },
+        "m.yaml",
+    )
     assert plain.contact_planes[0].changes == () and plain.sensors.force_fault is None
     assert world_from_document({}, "m.yaml").sensors.force_fault is None
 
@@ -291,26 +351,38 @@ def _with(path, value):
 _DELETE = object()
 CP = ("contact_planes", 0, "changes")
 LOAD_CASES = [
-    ("out of order", CP + (1, "t_s"), 0.5, "world.contact_planes[0].changes[1].t_s",
-     "must be > changes[0].t_s (1.0)"),
+    ("out of order", CP + (1, "t_s"), 0.5, "world.contact_planes[0].changes[1].t_s", "must be > changes[0].t_s (1.0)"),
     ("same time", CP + (1, "t_s"), 1.0, "world.contact_planes[0].changes[1].t_s", "must be > changes[0].t_s"),
     ("negative time", CP + (0, "t_s"), -1.0, "world.contact_planes[0].changes[0].t_s", "must be >= 0.0"),
     ("no time", CP + (0, "t_s"), _DELETE, "world.contact_planes[0].changes[0].t_s", "missing key"),
     ("negative ramp", CP + (1, "ramp_s"), -0.1, "world.contact_planes[0].changes[1].ramp_s", "must be >= 0.0"),
     ("zero stiffness", CP + (0, "stiffness"), 0.0, "world.contact_planes[0].changes[0].stiffness", "must be > 0.0"),
-    ("offset not a number", CP + (1, "offset"), "up", "world.contact_planes[0].changes[1].offset",
-     "must be a number"),
-    ("nothing changed", CP + (0, "stiffness"), _DELETE, "world.contact_planes[0].changes[0]",
-     "give stiffness and/or offset"),
+    ("offset not a number", CP + (1, "offset"), "up", "world.contact_planes[0].changes[1].offset", "must be a number"),
+    (
+        "nothing changed",
+        CP + (0, "stiffness"),
+        _DELETE,
+        "world.contact_planes[0].changes[0]",
+        "give stiffness and/or offset",
+    ),
     ("unknown change key", CP + (0, "damping"), 5.0, "world.contact_planes[0].changes[0]", "unknown key(s): damping"),
     ("changes not a list", CP, {"t_s": 1.0}, "world.contact_planes[0].changes", "must be a list"),
-    ("fault mode", ("sensors", "force_fault", "mode"), "stuck", "world.sensors.force_fault.mode",
-     "must be one of nan, freeze, zero"),
+    (
+        "fault mode",
+        ("sensors", "force_fault", "mode"),
+        "stuck",
+        "world.sensors.force_fault.mode",
+        "must be one of nan, freeze, zero",
+    ),
     ("fault time", ("sensors", "force_fault", "t_s"), -2.0, "world.sensors.force_fault.t_s", "must be >= 0.0"),
-    ("fault without mode", ("sensors", "force_fault", "mode"), _DELETE, "world.sensors.force_fault.mode",
-     "missing key"),
-    ("unknown fault key", ("sensors", "force_fault", "axis"), 1, "world.sensors.force_fault",
-     "unknown key(s): axis"),
+    (
+        "fault without mode",
+        ("sensors", "force_fault", "mode"),
+        _DELETE,
+        "world.sensors.force_fault.mode",
+        "missing key",
+    ),
+    ("unknown fault key", ("sensors", "force_fault", "axis"), 1, "world.sensors.force_fault", "unknown key(s): axis"),
     ("fault not a mapping", ("sensors", "force_fault"), "nan", "world.sensors.force_fault", "must be a mapping"),
 ]
 
@@ -332,8 +404,11 @@ def test_the_dataclasses_validate_changes_and_faults():
     with pytest.raises(WorldError, match="offset_m"):
         PlaneChange(t_s=1.0, offset_m=math.inf)
     with pytest.raises(WorldError, match=r"changes\[1\].t_s: must be > changes\[0\].t_s"):
-        ContactPlane(point_ned=(0, 0, 0), normal_ned=UP,
-                     changes=(PlaneChange(t_s=2.0, offset_m=0.1), PlaneChange(t_s=1.0, offset_m=0.0)))
+        ContactPlane(
+            point_ned=(0, 0, 0),
+            normal_ned=UP,
+            changes=(PlaneChange(t_s=2.0, offset_m=0.1), PlaneChange(t_s=1.0, offset_m=0.0)),
+        )
     with pytest.raises(WorldError, match="changes\\[0\\]: must be a PlaneChange"):
         ContactPlane(point_ned=(0, 0, 0), normal_ned=UP, changes=({"t_s": 1.0},))
     with pytest.raises(WorldError, match="force_fault.mode"):

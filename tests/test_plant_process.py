@@ -22,11 +22,10 @@ import time
 import numpy as np
 import pytest
 
-from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S
 from uam_fc.hal import InprocBus, open_arm_link, open_plant_arm_link, open_plant_vehicle_link, open_vehicle_link
+from uam_fc.hal.base import DEFAULT_LOCKSTEP_SPIN_S
 from uam_fc.messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, VehicleState
 from uam_fc.model.mixer import Mixer
-from uam_sitl.world import World
 from uam_sitl.plant_process import (
     EXIT_NO_CONTROLLER,
     EXIT_OK,
@@ -37,6 +36,7 @@ from uam_sitl.plant_process import (
     main,
     resolve_config,
 )
+from uam_sitl.world import World
 
 from helpers import REPO, free_port, us
 
@@ -133,14 +133,26 @@ def start_plant(proc: PlantProcess):
     return th, box
 
 
-def run_inproc(vp, *, seed=0, world=None, max_time=0.2, timeout_s=2.0, script=None, policy=None,
-               close_after=None, **kw):
+def run_inproc(
+    vp, *, seed=0, world=None, max_time=0.2, timeout_s=2.0, script=None, policy=None, close_after=None, **kw
+):
     """Plant (thread) + FakeController (this thread) over an InprocBus."""
     bus = InprocBus(queue_len=256)
     fc_v, pl_v = bus.vehicle_links("uam")
     fc_a, pl_a = bus.arm_links("uam")
-    proc = PlantProcess(vp, world, seed, "mujoco", pl_v, pl_a, lockstep=True, arm_cmd_rate_hz=100.0,
-                        lockstep_timeout_s=timeout_s, max_time_s=max_time, **kw)
+    proc = PlantProcess(
+        vp,
+        world,
+        seed,
+        "mujoco",
+        pl_v,
+        pl_a,
+        lockstep=True,
+        arm_cmd_rate_hz=100.0,
+        lockstep_timeout_s=timeout_s,
+        max_time_s=max_time,
+        **kw,
+    )
     th, box = start_plant(proc)
     fake = FakeController(fc_v, fc_a, vp, script=script, policy=policy)
     fake.run(lambda: not th.is_alive(), max_ticks=close_after)
@@ -208,7 +220,7 @@ def test_lockstep_is_deterministic(vehicle):
     a = run_inproc(vehicle, seed=3, max_time=0.3, policy=altitude_policy)
     b = run_inproc(vehicle, seed=3, max_time=0.3, policy=altitude_policy)
     c = run_inproc(vehicle, seed=4, max_time=0.3, policy=altitude_policy)
-    for proc, res, _ in (a, b, c):
+    for _proc, res, _ in (a, b, c):
         assert res.exit_code == EXIT_OK and res.lockstep_timeouts == 0 and res.exchanges == 150
     assert_same_logs(a[0].truth_log(), b[0].truth_log())
     # the noise really travels through the messages: another seed, another flight
@@ -265,8 +277,7 @@ def test_stale_and_future_commands_are_dropped_and_counted(vehicle):
 def test_controller_disconnect_writes_the_log_and_exits_0(vehicle, tmp_path):
     log_path, summary_path = tmp_path / "truth.npz", tmp_path / "out" / "summary.json"
     t0 = time.perf_counter()
-    proc, res, fake = run_inproc(vehicle, max_time=None, close_after=30,
-                                 log_path=log_path, summary_path=summary_path)
+    proc, res, fake = run_inproc(vehicle, max_time=None, close_after=30, log_path=log_path, summary_path=summary_path)
     assert time.perf_counter() - t0 < 1.5  # noticed at once, not after a lockstep timeout
     assert res.exit_code == EXIT_OK and res.reason == "controller disconnected"
     assert res.exchanges == 30 and res.lockstep_timeouts == 0
@@ -289,8 +300,17 @@ def test_nothing_advances_before_the_controller_connects(vehicle):
     veh = open_plant_vehicle_link("mavlink+tcp://127.0.0.1:0")
     bus = InprocBus()
     try:
-        proc = PlantProcess(vehicle, None, 0, "mujoco", veh, bus.arm_links("a")[1], lockstep=True,
-                            arm_cmd_rate_hz=100.0, connect_timeout_s=0.3)
+        proc = PlantProcess(
+            vehicle,
+            None,
+            0,
+            "mujoco",
+            veh,
+            bus.arm_links("a")[1],
+            lockstep=True,
+            arm_cmd_rate_hz=100.0,
+            connect_timeout_s=0.3,
+        )
         t0 = time.perf_counter()
         res = proc.run()
         assert time.perf_counter() - t0 < 2.0
@@ -298,8 +318,17 @@ def test_nothing_advances_before_the_controller_connects(vehicle):
         assert res.steps == 0 and res.sim_time_s == 0.0 and res.log_rows == 0
 
         # stop() from another thread while waiting: a clean exit 0
-        proc = PlantProcess(vehicle, None, 0, "mujoco", veh, bus.arm_links("b")[1], lockstep=True,
-                            arm_cmd_rate_hz=100.0, connect_timeout_s=30.0)
+        proc = PlantProcess(
+            vehicle,
+            None,
+            0,
+            "mujoco",
+            veh,
+            bus.arm_links("b")[1],
+            lockstep=True,
+            arm_cmd_rate_hz=100.0,
+            connect_timeout_s=30.0,
+        )
         th, box = start_plant(proc)
         time.sleep(0.2)
         t0 = time.perf_counter()
@@ -322,14 +351,12 @@ def test_invalid_configuration_is_rejected(vehicle):
     with pytest.raises(PlantProcessError, match="log_hz"):
         PlantProcess(vehicle, None, 0, "mujoco", v, a, lockstep=True, arm_cmd_rate_hz=100.0, log_hz=0.0)
     with pytest.raises(PlantProcessError, match="lockstep_timeout_s"):
-        PlantProcess(vehicle, None, 0, "mujoco", v, a, lockstep=True, arm_cmd_rate_hz=100.0,
-                     lockstep_timeout_s=0.0)
+        PlantProcess(vehicle, None, 0, "mujoco", v, a, lockstep=True, arm_cmd_rate_hz=100.0, lockstep_timeout_s=0.0)
     with pytest.raises(PlantProcessError, match="lockstep must be"):
         PlantProcess(vehicle, None, 0, "mujoco", v, a, lockstep=1, arm_cmd_rate_hz=100.0)
     for bad in (-1e-6, math.nan, 2.0):
         with pytest.raises(PlantProcessError, match="lockstep_spin_s"):
-            PlantProcess(vehicle, None, 0, "mujoco", v, a, lockstep=True, arm_cmd_rate_hz=100.0,
-                         lockstep_spin_s=bad)
+            PlantProcess(vehicle, None, 0, "mujoco", v, a, lockstep=True, arm_cmd_rate_hz=100.0, lockstep_spin_s=bad)
 
 
 # ----------------------------------------------------------------------------- real links
@@ -342,9 +369,20 @@ def _lockstep_over_mavlink_and_zenoh(vehicle, tmp_path, spin_s) -> dict:
     pl_a = open_plant_arm_link(f"zenoh://127.0.0.1:{zport}", name)
     fc_a = fc_v = None
     try:
-        proc = PlantProcess(vehicle, None, 5, "mujoco", pl_v, pl_a, lockstep=True, arm_cmd_rate_hz=100.0,
-                            max_time_s=0.3, connect_timeout_s=15.0, log_path=tmp_path / "t.npz",
-                            lockstep_spin_s=spin_s)
+        proc = PlantProcess(
+            vehicle,
+            None,
+            5,
+            "mujoco",
+            pl_v,
+            pl_a,
+            lockstep=True,
+            arm_cmd_rate_hz=100.0,
+            max_time_s=0.3,
+            connect_timeout_s=15.0,
+            log_path=tmp_path / "t.npz",
+            lockstep_spin_s=spin_s,
+        )
         th, box = start_plant(proc)
         fc_a = open_arm_link(f"zenoh://127.0.0.1:{zport}", name)
         assert fc_a.wait_connected(10.0)
@@ -391,8 +429,18 @@ def test_garbage_on_the_vehicle_link_is_dropped_and_counted(vehicle):
     fc_a, pl_a = bus.arm_links("g")
     sock = None
     try:
-        proc = PlantProcess(vehicle, None, 0, "mujoco", pl_v, pl_a, lockstep=True, arm_cmd_rate_hz=100.0,
-                            max_time_s=0.1, lockstep_timeout_s=1.0)
+        proc = PlantProcess(
+            vehicle,
+            None,
+            0,
+            "mujoco",
+            pl_v,
+            pl_a,
+            lockstep=True,
+            arm_cmd_rate_hz=100.0,
+            max_time_s=0.1,
+            lockstep_timeout_s=1.0,
+        )
         th, box = start_plant(proc)
         sock = socket.create_connection(("127.0.0.1", pl_v.port), timeout=5.0)
         sock.settimeout(0.05)
@@ -403,9 +451,12 @@ def test_garbage_on_the_vehicle_link_is_dropped_and_counted(vehicle):
         bursts = garbage_bytes = ticks = 0
 
         def frame(t_us):
-            msg = enc.hil_actuator_controls_encode(t_us, hover + [0.0] * 12,
-                                              mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED,
-                                              mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+            msg = enc.hil_actuator_controls_encode(
+                t_us,
+                hover + [0.0] * 12,
+                mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED,
+                mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+            )
             raw = msg.pack(enc)
             enc.seq = (enc.seq + 1) % 256
             return raw
@@ -414,7 +465,7 @@ def test_garbage_on_the_vehicle_link_is_dropped_and_counted(vehicle):
         while th.is_alive() and time.monotonic() < deadline:
             try:
                 data = sock.recv(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             if not data:
                 break
@@ -459,8 +510,7 @@ def test_realtime_paces_to_the_wall_clock(vehicle):
     bus = InprocBus(queue_len=256)
     fc_v, pl_v = bus.vehicle_links("rt")
     fc_a, pl_a = bus.arm_links("rt")
-    proc = PlantProcess(vehicle, None, 0, "mujoco", pl_v, pl_a, lockstep=False, arm_cmd_rate_hz=100.0,
-                        max_time_s=0.5)
+    proc = PlantProcess(vehicle, None, 0, "mujoco", pl_v, pl_a, lockstep=False, arm_cmd_rate_hz=100.0, max_time_s=0.5)
     hover = hover_motors(vehicle)
     t0 = time.perf_counter()
     th, box = start_plant(proc)
@@ -484,9 +534,11 @@ def test_realtime_paces_to_the_wall_clock(vehicle):
     assert res.exchanges == 0 and res.lockstep_timeouts == 0  # it never waited
     assert res.commands_applied > 100 and res.arm_commands_applied > 10 and proc.plant.status().armed
     assert n_imu == 250
-    print(f"\nrealtime: wall {res.wall_time_s:.3f} s for 0.5 s, skipped {rt.skipped_steps}, "
-          f"late>1ms {rt.late_steps}, lateness p50 {rt.lateness_p50_s * 1e6:.0f} us "
-          f"p99 {rt.lateness_p99_s * 1e6:.0f} us max {rt.lateness_max_s * 1e6:.0f} us")
+    print(
+        f"\nrealtime: wall {res.wall_time_s:.3f} s for 0.5 s, skipped {rt.skipped_steps}, "
+        f"late>1ms {rt.late_steps}, lateness p50 {rt.lateness_p50_s * 1e6:.0f} us "
+        f"p99 {rt.lateness_p99_s * 1e6:.0f} us max {rt.lateness_max_s * 1e6:.0f} us"
+    )
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -503,8 +555,9 @@ def test_cli_resolves_mission_vehicle_seed_and_rates(tmp_path):
 
     assert parse_link_uri(cfg.vehicle_link_uri).params["tlog"] == [str(tmp_path / "a b.tlog")]
 
-    cfg = resolve_config(build_parser().parse_args(
-        ["--seed", "7", "--realtime", "--arm-cmd-rate", "50", "--vehicle-name", "v2"]))
+    cfg = resolve_config(
+        build_parser().parse_args(["--seed", "7", "--realtime", "--arm-cmd-rate", "50", "--vehicle-name", "v2"])
+    )
     assert cfg.seed == 7 and not cfg.lockstep and cfg.arm_cmd_rate_hz == 50.0 and cfg.vehicle_name == "v2"
     default = World()
     assert cfg.world.contact_planes == () and cfg.world.disturbances == ()
@@ -533,12 +586,32 @@ def test_sigterm_stops_a_plant_subprocess_cleanly(vehicle, tmp_path):
     tport, zport = free_port(), free_port()
     name = "sigterm-test"
     log, summary, tlog = tmp_path / "truth.npz", tmp_path / "summary.json", tmp_path / "plant.tlog"
-    cmd = [sys.executable, "-m", "uam_sitl.plant_process",
-           "--vehicle-link", f"mavlink+tcp://127.0.0.1:{tport}", "--arm-link", f"zenoh://127.0.0.1:{zport}",
-           "--vehicle-name", name, "--log", str(log), "--summary", str(summary), "--tlog", str(tlog),
-           "--connect-timeout", "30"]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, cwd=tmp_path,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    cmd = [
+        sys.executable,
+        "-m",
+        "uam_sitl.plant_process",
+        "--vehicle-link",
+        f"mavlink+tcp://127.0.0.1:{tport}",
+        "--arm-link",
+        f"zenoh://127.0.0.1:{zport}",
+        "--vehicle-name",
+        name,
+        "--log",
+        str(log),
+        "--summary",
+        str(summary),
+        "--tlog",
+        str(tlog),
+        "--connect-timeout",
+        "30",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     fc_v = fc_a = None
     try:
         fc_a = open_arm_link(f"zenoh://127.0.0.1:{zport}", name)

@@ -27,21 +27,28 @@ from uam_fc.model.mixer import Mixer
 
 pytest.importorskip("mujoco")
 
+from test_mission import _set, write  # noqa: E402
+from tolerances import ulps  # noqa: E402
+
 from uam_sitl.plant import Plant  # noqa: E402
 from uam_sitl.plant_log import plant_log_row  # noqa: E402
 from uam_sitl.vehicle_truth import apply_errors, combine_link_with_payloads, plant_vehicle, with_payloads  # noqa: E402
 from uam_sitl.world import Disturbance, Payload, SensorConfig, VehicleErrors, World, WorldError, load_world  # noqa: E402
 
 from helpers import REPO  # noqa: E402
-from test_mission import _set, write  # noqa: E402
-from tolerances import ulps  # noqa: E402
 
 ENGINES = ("mujoco", "rk4")
 MISSIONS = REPO / "config" / "missions"
 PLANTS = REPO / "config" / "plants"
 QUIET = SensorConfig(
-    position_noise=0.0, velocity_noise=0.0, attitude_noise=0.0, gyro_noise=0.0, accel_noise=0.0,
-    joint_angle_noise=0.0, joint_rate_noise=0.0, force_noise=0.0,
+    position_noise=0.0,
+    velocity_noise=0.0,
+    attitude_noise=0.0,
+    gyro_noise=0.0,
+    accel_noise=0.0,
+    joint_angle_noise=0.0,
+    joint_rate_noise=0.0,
+    force_noise=0.0,
 )
 # Motors that reach their command within one step (alpha = 1 - exp(-100) is 1.0 in double):
 # the thrust of every step is then known exactly.
@@ -82,8 +89,9 @@ def _vertical_mass(plant, vp, n: int, thrust_total: float = 14.0) -> float:
 def test_mass_scales_and_a_payload_change_the_mass_the_thrust_carries(vehicle, engine):
     m_body, m_arm = vehicle.mass, vehicle.arm.mass
     nominal = Plant(vehicle, _world(), engine=engine)
-    heavier = Plant(vehicle, _world(VehicleErrors(mass_scale=1.12, arm_mass_scale=1.25, motor_time_constant=FAST)),
-                    engine=engine)
+    heavier = Plant(
+        vehicle, _world(VehicleErrors(mass_scale=1.12, arm_mass_scale=1.25, motor_time_constant=FAST)), engine=engine
+    )
     # The round-off of 10 steps of an exact integration, through g - a_z (~2 m/s^2): far below 1e-9.
     assert _vertical_mass(nominal, vehicle, 10) == pytest.approx(m_body + m_arm, rel=1e-9)
     assert _vertical_mass(heavier, vehicle, 10) == pytest.approx(1.12 * m_body + 1.25 * m_arm, rel=1e-9)
@@ -207,8 +215,9 @@ def test_a_payload_combines_with_link_3_by_the_parallel_axis_theorem(vehicle):
         return Ic + m * (float(c @ c) * np.eye(3) - np.outer(c, c))
 
     expected = sum(about_origin(*p) for p in parts)
-    np.testing.assert_allclose(about_origin(out.mass, out.com, out.inertia), expected, rtol=0,
-                               atol=ulps(64, np.max(np.abs(expected))))
+    np.testing.assert_allclose(
+        about_origin(out.mass, out.com, out.inertia), expected, rtol=0, atol=ulps(64, np.max(np.abs(expected)))
+    )
 
 
 def test_mujoco_payload_set_at_run_time_equals_the_combined_link_compiled(vehicle):
@@ -262,8 +271,11 @@ def test_nonrotor_wrench_is_the_arm_weight_about_the_true_com_plus_a_tip_torque_
     payload = Payload(mass=0.08, com=(0.02, 0.0, 0.0))  # 2 cm past the tool along the hanging arm
     tip = np.array((0.3, 0.0, 0.0))
     t_tip = 0.020
-    world = _world(VehicleErrors(com_offset_frd=c, motor_time_constant=FAST), payloads=(payload,),
-                   disturbances=(Disturbance(t_start=t_tip, torque_ned=tip),))
+    world = _world(
+        VehicleErrors(com_offset_frd=c, motor_time_constant=FAST),
+        payloads=(payload,),
+        disturbances=(Disturbance(t_start=t_tip, torque_ned=tip),),
+    )
     plant = Plant(vehicle, world, engine=engine)
     g = vehicle.gravity
     # Independent of the plant: the vehicle file's arm at q = 0, every point moved by -c.
@@ -275,8 +287,12 @@ def test_nonrotor_wrench_is_the_arm_weight_about_the_true_com_plus_a_tip_torque_
     weight_torque = sum(np.cross(r, (0.0, 0.0, m * g)) for m, r in points)
     assert np.linalg.norm(weight_torque) > 0.01  # the offset makes it non-trivial
     # Rotor thrusts for [total thrust, roll, pitch, yaw] at the true rotor positions.
-    A = np.array([[1.0, -(r.position_frd[1] - c[1]), r.position_frd[0] - c[0], r.spin * vehicle.motor.torque_coefficient]
-                  for r in vehicle.rotors]).T
+    A = np.array(
+        [
+            [1.0, -(r.position_frd[1] - c[1]), r.position_frd[0] - c[0], r.spin * vehicle.motor.torque_coefficient]
+            for r in vehicle.rotors
+        ]
+    ).T
     weight = (vehicle.mass + m_hanging) * g
 
     def hover(extra_torque):
@@ -297,8 +313,9 @@ def test_nonrotor_wrench_is_the_arm_weight_about_the_true_com_plus_a_tip_torque_
     for k, extra in ((10, np.zeros(3)), (40, tip)):
         row = rows[k]
         np.testing.assert_allclose(row["tau_nonrotor_true_frd"], weight_torque + extra, rtol=0, atol=ulps(1000, scale))
-        np.testing.assert_allclose(row["f_nonrotor_true_ned"], (0.0, 0.0, m_hanging * g), rtol=0,
-                                   atol=ulps(1000, weight))
+        np.testing.assert_allclose(
+            row["f_nonrotor_true_ned"], (0.0, 0.0, m_hanging * g), rtol=0, atol=ulps(1000, weight)
+        )
         assert row["payload_held"]
     # the environment's own column sees only the tip torque
     np.testing.assert_allclose(rows[40]["tau_true_frd"], tip, rtol=0, atol=ulps(16, 0.3))
@@ -319,8 +336,12 @@ def test_nonrotor_wrench_is_undefined_before_the_first_step_then_holds_the_body_
     nr = plant.true_nonrotor_wrench()
     # exact for a rigid vertical motion: the round-off of m (a - g) with a ~ 6 m/s^2 (1000 ulp of
     # the weight it nearly cancels, as above)
-    np.testing.assert_allclose(nr.force_ned, f_up * vehicle.mass / vehicle.total_mass, rtol=0,
-                               atol=ulps(1000, vehicle.total_mass * vehicle.gravity))
+    np.testing.assert_allclose(
+        nr.force_ned,
+        f_up * vehicle.mass / vehicle.total_mass,
+        rtol=0,
+        atol=ulps(1000, vehicle.total_mass * vehicle.gravity),
+    )
     assert nr.torque_frd[2] == pytest.approx(0.02, rel=1e-3)  # joint 1's viscous friction: 2e-4 of it
     np.testing.assert_allclose(nr.torque_frd[0:2], 0.0, rtol=0, atol=ulps(1000, 0.02))
     assert nr.t_s == plant.t_s
@@ -397,27 +418,59 @@ PL = ("world", "payloads")
 ERRORS = [
     ("mass scale", _set(VE, {"mass_scale": 0.0}), "world.vehicle_errors.mass_scale", "must be > 0.0"),
     ("mass scale nan", _set(VE, {"mass_scale": float("nan")}), "world.vehicle_errors.mass_scale", "must be finite"),
-    ("inertia scale length", _set(VE, {"inertia_scale": [1.0, 1.0]}), "world.vehicle_errors.inertia_scale",
-     "must be a list of 3 numbers"),
-    ("inertia scale", _set(VE, {"inertia_scale": [1.0, -1.0, 1.0]}), "world.vehicle_errors.inertia_scale[1]",
-     "must be > 0.0"),
-    ("com offset", _set(VE, {"com_offset_frd": [0.0, "x", 0.0]}), "world.vehicle_errors.com_offset_frd[1]",
-     "must be a number"),
-    ("arm com offset count", _set(VE, {"arm_com_offset": [[0, 0, 0], [0, 0, 0]]}),
-     "world.vehicle_errors.arm_com_offset", "must be a list of 3 vectors"),
-    ("arm com offset vector", _set(VE, {"arm_com_offset": [[0, 0, 0], [0, 0], [0, 0, 0]]}),
-     "world.vehicle_errors.arm_com_offset[1]", "must be a list of 3 numbers"),
-    ("thrust scale length", _set(VE, {"thrust_scale": [1.0, 1.0, 1.0]}), "world.vehicle_errors.thrust_scale",
-     "must be a list of 4 numbers"),
+    (
+        "inertia scale length",
+        _set(VE, {"inertia_scale": [1.0, 1.0]}),
+        "world.vehicle_errors.inertia_scale",
+        "must be a list of 3 numbers",
+    ),
+    (
+        "inertia scale",
+        _set(VE, {"inertia_scale": [1.0, -1.0, 1.0]}),
+        "world.vehicle_errors.inertia_scale[1]",
+        "must be > 0.0",
+    ),
+    (
+        "com offset",
+        _set(VE, {"com_offset_frd": [0.0, "x", 0.0]}),
+        "world.vehicle_errors.com_offset_frd[1]",
+        "must be a number",
+    ),
+    (
+        "arm com offset count",
+        _set(VE, {"arm_com_offset": [[0, 0, 0], [0, 0, 0]]}),
+        "world.vehicle_errors.arm_com_offset",
+        "must be a list of 3 vectors",
+    ),
+    (
+        "arm com offset vector",
+        _set(VE, {"arm_com_offset": [[0, 0, 0], [0, 0], [0, 0, 0]]}),
+        "world.vehicle_errors.arm_com_offset[1]",
+        "must be a list of 3 numbers",
+    ),
+    (
+        "thrust scale length",
+        _set(VE, {"thrust_scale": [1.0, 1.0, 1.0]}),
+        "world.vehicle_errors.thrust_scale",
+        "must be a list of 4 numbers",
+    ),
     ("thrust scale", _set(VE, {"thrust_scale": -0.9}), "world.vehicle_errors.thrust_scale", "must be > 0.0"),
     ("motor lag", _set(VE, {"motor_time_constant": 0.0}), "world.vehicle_errors.motor_time_constant", "must be > 0.0"),
     ("kp scale", _set(VE, {"servo_kp_scale": 0.0}), "world.vehicle_errors.servo_kp_scale", "must be > 0.0"),
     ("unknown error", _set(VE, {"drag_scale": 1.0}), "world.vehicle_errors", "unknown key(s): drag_scale"),
     ("payload mass", _set(PL, [{"t_grasp": 1.0}]), "world.payloads[0].mass", "missing key"),
-    ("payload release", _set(PL, [{"t_grasp": 1.0, "t_release": 1.0, "mass": 0.1}]), "world.payloads[0].t_release",
-     "must be > t_grasp (1.0) or null"),
-    ("payload inertia", _set(PL, [{"mass": 0.1, "inertia": [1e-5, 1e-5, 3e-5]}]), "world.payloads[0].inertia",
-     "no rigid body"),
+    (
+        "payload release",
+        _set(PL, [{"t_grasp": 1.0, "t_release": 1.0, "mass": 0.1}]),
+        "world.payloads[0].t_release",
+        "must be > t_grasp (1.0) or null",
+    ),
+    (
+        "payload inertia",
+        _set(PL, [{"mass": 0.1, "inertia": [1e-5, 1e-5, 3e-5]}]),
+        "world.payloads[0].inertia",
+        "no rigid body",
+    ),
     ("payload com", _set(PL, [{"mass": 0.1, "com": [0.0, 0.0]}]), "world.payloads[0].com", "must be a list of 3"),
     ("payloads not a list", _set(PL, {"mass": 0.1}), "world.payloads", "must be a list"),
     ("vehicle file", _set(("world", "vehicle"), "nowhere.yaml"), "world.vehicle", "vehicle file not found"),
@@ -441,12 +494,15 @@ def test_bad_truth_keys_name_the_file_and_key(tmp_path, doc, name, mutate, key_p
     assert str(exc.value).startswith(f"{overlay}: {key_path}: "), str(exc.value)
 
 
-@pytest.mark.parametrize("overlay, key_path, fragment", [
-    ({"mission": {}, "world": {}}, "<top>", "unknown key(s): mission"),
-    ({"vehicle_errors": {}}, "<top>", "unknown key(s): vehicle_errors"),
-    ({"world": [1]}, "world", "must be a mapping"),
-    ({"world": {"gravity": 9.81}}, "world", "unknown key(s): gravity"),
-])
+@pytest.mark.parametrize(
+    "overlay, key_path, fragment",
+    [
+        ({"mission": {}, "world": {}}, "<top>", "unknown key(s): mission"),
+        ({"vehicle_errors": {}}, "<top>", "unknown key(s): vehicle_errors"),
+        ({"world": [1]}, "world", "must be a mapping"),
+        ({"world": {"gravity": 9.81}}, "world", "unknown key(s): gravity"),
+    ],
+)
 def test_bad_overlay_is_named(tmp_path, doc, overlay, key_path, fragment):
     path = write(tmp_path, overlay, "plant.yaml")
     with pytest.raises(ConfigError) as exc:
@@ -459,10 +515,21 @@ def test_the_overlay_reaches_both_transports(tmp_path):
     from uam_sitl.runner import RunOptions, run_mission
 
     m1, overlay = MISSIONS / "mission1.yaml", PLANTS / "model_errors.yaml"
-    cfg = resolve_config(build_parser().parse_args(["--mission", str(m1), "--plant", str(overlay), "--arm-cmd-rate", "100"]))
+    cfg = resolve_config(
+        build_parser().parse_args(["--mission", str(m1), "--plant", str(overlay), "--arm-cmd-rate", "100"])
+    )
     assert cfg.world.vehicle_errors.mass_scale == 1.12 and len(cfg.world.payloads) == 1
-    res = run_mission(m1, RunOptions(out_dir=tmp_path / "out", plant_path=overlay, engine="mujoco", progress=False,
-                                     write_figures=False, max_time_s=0.2))
+    res = run_mission(
+        m1,
+        RunOptions(
+            out_dir=tmp_path / "out",
+            plant_path=overlay,
+            engine="mujoco",
+            progress=False,
+            write_figures=False,
+            max_time_s=0.2,
+        ),
+    )
     assert res.log["payload_held"].all()
     # The in-process log starts at the controller's first outer-loop tick, after the plant's
     # first steps: the non-rotor wrench (NaN before the first step) is known on every row.
@@ -478,8 +545,16 @@ def test_the_controller_source_never_reads_the_world():
     for path in sorted(src.rglob("*.py")):
         text = path.read_text()
         # the plant's keys by name, the plant's package, and the world: key as a string
-        for pattern in (r"vehicle_errors", r"t_grasp", r"t_release", r"mass_scale", r"thrust_scale",
-                        r"[\"']payloads[\"']", r"^\s*(from|import)\s+uam_sitl", r"[\"']world[\"']"):
+        for pattern in (
+            r"vehicle_errors",
+            r"t_grasp",
+            r"t_release",
+            r"mass_scale",
+            r"thrust_scale",
+            r"[\"']payloads[\"']",
+            r"^\s*(from|import)\s+uam_sitl",
+            r"[\"']world[\"']",
+        ):
             for m in re.finditer(pattern, text, re.MULTILINE):
                 line = text[: m.start()].count("\n") + 1
                 hits.setdefault(f"{path.relative_to(src)}:{line}", text.splitlines()[line - 1].strip())
@@ -500,9 +575,15 @@ def test_load_mission_skips_the_plant_truth_keys(tmp_path, doc):
 def test_truth_dataclasses_validate_their_fields():
     assert VehicleErrors().nominal and not VehicleErrors(servo_kp_scale=0.9).nominal
     assert VehicleErrors(thrust_scale=0.95).thrust_scale == (0.95,) * 4
-    for bad in (dict(mass_scale=0.0), dict(inertia_scale=(1.0, 1.0)), dict(thrust_scale=(1.0, -1.0, 1.0, 1.0)),
-                dict(com_offset_frd=(0.0, math.nan, 0.0)), dict(arm_com_offset=((0, 0, 0),)),
-                dict(motor_time_constant=0.0), dict(servo_kp_scale=math.inf)):
+    for bad in (
+        dict(mass_scale=0.0),
+        dict(inertia_scale=(1.0, 1.0)),
+        dict(thrust_scale=(1.0, -1.0, 1.0, 1.0)),
+        dict(com_offset_frd=(0.0, math.nan, 0.0)),
+        dict(arm_com_offset=((0, 0, 0),)),
+        dict(motor_time_constant=0.0),
+        dict(servo_kp_scale=math.inf),
+    ):
         with pytest.raises(WorldError, match=f"vehicle_errors.{next(iter(bad))}"):
             VehicleErrors(**bad)
     with pytest.raises(WorldError, match="payload.t_release"):

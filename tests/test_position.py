@@ -6,19 +6,20 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import ulps
 
 from uam_fc.config import ConfigError, Reader
 from uam_fc.control.position import PositionController, PositionParams, PositionResult, _attitude_from_body_z
 from uam_fc.geometry import quat_rotate, quat_to_euler, quat_to_rotmat
-from tolerances import ulps
 
 Z3 = np.zeros(3)
 G = 9.81
 
 
 def _hover(pc, p_ned, yaw=0.0, estimate=True, p_d=(0.0, 0.0, -2.0), v_ned=Z3, dt=0.01):
-    return pc.update(np.asarray(p_ned, float), np.asarray(v_ned, float), np.asarray(p_d, float), Z3, Z3, yaw, dt,
-                     estimate=estimate)
+    return pc.update(
+        np.asarray(p_ned, float), np.asarray(v_ned, float), np.asarray(p_d, float), Z3, Z3, yaw, dt, estimate=estimate
+    )
 
 
 def _tilt(q_wxyz) -> float:
@@ -31,8 +32,9 @@ def _wrap(a):
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def simulate(pc, d_ned, T, dt=0.01, p0=(0.0, 0.0, -2.0), p_d=(0.0, 0.0, -2.0), estimate=True, f_ff=None,
-             d_known=None, step=None):
+def simulate(
+    pc, d_ned, T, dt=0.01, p0=(0.0, 0.0, -2.0), p_d=(0.0, 0.0, -2.0), estimate=True, f_ff=None, d_known=None, step=None
+):
     """Point mass m p_ddot = m g + T b + d (+ d_known), the controller's thrust vector applied
     exactly (constant over each tick, integrated exactly). Returns per-tick records."""
     m = pc.params.mass
@@ -344,8 +346,16 @@ def test_bad_dt_yaw_shape_raise():
 
 @pytest.mark.parametrize(
     "kw",
-    [dict(mass=0.0), dict(lam=(1.0, 0.0, 1.0)), dict(k_p=(1.0, 1.0)), dict(estimator_rate=-1.0),
-     dict(tilt_max=math.radians(90.0)), dict(thrust_min=40.0), dict(thrust_min=-1.0), dict(d_hat_max=0.0)],
+    [
+        dict(mass=0.0),
+        dict(lam=(1.0, 0.0, 1.0)),
+        dict(k_p=(1.0, 1.0)),
+        dict(estimator_rate=-1.0),
+        dict(tilt_max=math.radians(90.0)),
+        dict(thrust_min=40.0),
+        dict(thrust_min=-1.0),
+        dict(d_hat_max=0.0),
+    ],
 )
 def test_invalid_params_raise(kw):
     with pytest.raises(ValueError):

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 import pytest
-
 from tolerances import ulps
+
 from uam_fc.geometry import quat_from_euler, quat_to_rotmat
 from uam_fc.model.quadrotor import QuadrotorModel
 
@@ -61,8 +61,12 @@ def test_yaw_torque_spins_up_yaw_rate(model, vehicle):
 def test_arm_torque_adds_to_rotor_torque(model, vehicle):
     xdot = model.derivatives(state(), 0.0, [0.02, 0.0, 0.0], np.zeros(3), [0.0, -0.03, 0.0])
     # LAPACK's J_inv, as above: a few ulp per axis, and at most a few ulp of 0.03 / J_min leaking into z
-    np.testing.assert_allclose(xdot[10:13], [0.02 / vehicle.inertia[0, 0], -0.03 / vehicle.inertia[1, 1], 0.0],
-                               rtol=ulps(16), atol=ulps(16, 0.03 / np.min(np.diag(vehicle.inertia))))
+    np.testing.assert_allclose(
+        xdot[10:13],
+        [0.02 / vehicle.inertia[0, 0], -0.03 / vehicle.inertia[1, 1], 0.0],
+        rtol=ulps(16),
+        atol=ulps(16, 0.03 / np.min(np.diag(vehicle.inertia))),
+    )
 
 
 @pytest.mark.parametrize("angle", [0.1, 0.3, -0.25])
@@ -90,9 +94,11 @@ def test_gyroscopic_term(model, vehicle):
     mdl = QuadrotorModel(dataclasses.replace(vehicle, inertia=J))
     w = np.array([1.0, 2.0, 3.0])
     wd = mdl.derivatives(state(omega=w), 0.0, np.zeros(3))[10:13]
-    expected = [(J[1, 1] - J[2, 2]) * w[1] * w[2] / J[0, 0],
-                (J[2, 2] - J[0, 0]) * w[2] * w[0] / J[1, 1],
-                (J[0, 0] - J[1, 1]) * w[0] * w[1] / J[2, 2]]
+    expected = [
+        (J[1, 1] - J[2, 2]) * w[1] * w[2] / J[0, 0],
+        (J[2, 2] - J[0, 0]) * w[2] * w[0] / J[1, 1],
+        (J[0, 0] - J[1, 1]) * w[0] * w[1] / J[2, 2],
+    ]
     # omega x J omega cancels terms up to 5x its size (so does J_ii - J_jj), a few roundings
     # each side, and LAPACK's J_inv: 64 ulp
     np.testing.assert_allclose(wd, expected, rtol=ulps(64))
@@ -131,6 +137,9 @@ def test_rk4_torque_free_rotation_conserves_energy_and_momentum(vehicle, inertia
     assert np.linalg.norm(x[6:10]) == pytest.approx(1.0, abs=ulps(16))  # renormalised each step: a few roundings of 1
     # the body rates really evolved (not a trivially constant state)
     assert np.linalg.norm(x[10:13] - (2.0, -1.5, 3.0)) > 0.1
-    print(f"RK4 free rotation ({'default' if inertia is None else 'asymmetric'}): "
-          f"|dE|/E = {abs(E - E0) / E0:.1e}, |d|H||/|H| = {abs(np.linalg.norm(H) - np.linalg.norm(H0)) / np.linalg.norm(H0):.1e}, "
-          f"|dH|/|H| = {np.linalg.norm(H - H0) / np.linalg.norm(H0):.1e}")
+    print(
+        f"RK4 free rotation ({'default' if inertia is None else 'asymmetric'}): "
+        f"|dE|/E = {abs(E - E0) / E0:.1e}, |d|H||/|H| = "
+        f"{abs(np.linalg.norm(H) - np.linalg.norm(H0)) / np.linalg.norm(H0):.1e}, "
+        f"|dH|/|H| = {np.linalg.norm(H - H0) / np.linalg.norm(H0):.1e}"
+    )

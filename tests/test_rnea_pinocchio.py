@@ -12,9 +12,11 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-from refmodels import pinocchio_model  # noqa: E402
 from tolerances import ulps  # noqa: E402
+
 from uam_fc.model.arm import Arm  # noqa: E402
+
+from refmodels import pinocchio_model  # noqa: E402
 
 N_STATES = 250
 REL = 1e-9
@@ -65,7 +67,9 @@ def test_fixed_base_matches_pinocchio(arm, vehicle):
         # data.f[1]: wrench the base applies to the arm (joint-1 frame); the arm's wrench on the
         # vehicle is its negative, here expressed in the world = FRD about the origin = CoM.
         f_base = data.oMi[1].act(data.f[1])
-        res = arm.inverse_dynamics(q, qdot, qddot, np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -vehicle.gravity]), f_tip, torque_tip)
+        res = arm.inverse_dynamics(
+            q, qdot, qddot, np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -vehicle.gravity]), f_tip, torque_tip
+        )
         worst = max(worst, assert_close(res.tau, tau, "tau"))
         worst = max(worst, assert_close(res.force_frd, -f_base.linear, "force_frd"))
         worst = max(worst, assert_close(res.torque_frd, -f_base.angular, "torque_frd"))

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 
 import pytest
-
-import time
 
 from uam_fc.hal.base import ClockError, MonotonicClock, SimClock, spin_poll
 from uam_fc.scheduler import (

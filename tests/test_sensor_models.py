@@ -26,8 +26,16 @@ from helpers import REPO
 
 VP = load_vehicle(REPO / "config" / "vehicle.yaml")
 G = 9.81
-QUIET = dict(position_noise=0.0, velocity_noise=0.0, attitude_noise=0.0, gyro_noise=0.0, accel_noise=0.0,
-             joint_angle_noise=0.0, joint_rate_noise=0.0, force_noise=0.0)
+QUIET = dict(
+    position_noise=0.0,
+    velocity_noise=0.0,
+    attitude_noise=0.0,
+    gyro_noise=0.0,
+    accel_noise=0.0,
+    joint_angle_noise=0.0,
+    joint_rate_noise=0.0,
+    force_noise=0.0,
+)
 
 
 def _truth(k: int) -> list:
@@ -36,8 +44,24 @@ def _truth(k: int) -> list:
     s, c = math.sin(3.0 * t), math.cos(2.0 * t)
     q = (c, 0.1 * s, 0.05 * c, 0.2 * s)
     n = math.sqrt(sum(v * v for v in q))
-    return [s, c, -1.0 + 0.1 * s, 0.3 * c, 0.2 * s, 0.0, *(v / n for v in q), 0.1 * s, -0.2 * c, 0.05,
-            0.3 * s, -0.4, 0.5 * c, 0.1, 0.0, -0.1 * s]
+    return [
+        s,
+        c,
+        -1.0 + 0.1 * s,
+        0.3 * c,
+        0.2 * s,
+        0.0,
+        *(v / n for v in q),
+        0.1 * s,
+        -0.2 * c,
+        0.05,
+        0.3 * s,
+        -0.4,
+        0.5 * c,
+        0.1,
+        0.0,
+        -0.1 * s,
+    ]
 
 
 def _run(cfg: SensorConfig, steps: int, seed: int = 3, dt: float = 1e-3, truth=_truth, wrist=None):
@@ -58,9 +82,11 @@ def _run(cfg: SensorConfig, steps: int, seed: int = 3, dt: float = 1e-3, truth=_
 # ----------------------------------------------------------------------------------
 # mocap: today's samples, bit for bit
 # ----------------------------------------------------------------------------------
-_FIELDS = {"odometry": ("t_s", "p_ned", "v_ned", "q_wxyz", "omega_frd"),
-           "imu": ("t_s", "omega_frd", "specific_force_frd"),
-           "arm": ("t_s", "q", "qdot", "f_tip_frd")}
+_FIELDS = {
+    "odometry": ("t_s", "p_ned", "v_ned", "q_wxyz", "omega_frd"),
+    "imu": ("t_s", "omega_frd", "specific_force_frd"),
+    "arm": ("t_s", "q", "qdot", "f_tip_frd"),
+}
 
 
 def test_mocap_samples_are_todays_bit_for_bit():
@@ -71,9 +97,13 @@ def test_mocap_samples_are_todays_bit_for_bit():
     # The tool's weight in the wrist reading is physics every preset has (force_tool_load is
     # true by default); with it off, every stream is today's bit for bit.
     h = hashlib.sha256()
-    for cfg, seed in ((SensorConfig(force_tool_load=False), 11),
-                      (SensorConfig(odometry_rate_hz=100.0, force_fault=ForceFault(t_s=0.3, mode="freeze"),
-                                    force_tool_load=False), 12)):
+    for cfg, seed in (
+        (SensorConfig(force_tool_load=False), 11),
+        (
+            SensorConfig(odometry_rate_hz=100.0, force_fault=ForceFault(t_s=0.3, mode="freeze"), force_tool_load=False),
+            12,
+        ),
+    ):
         assert cfg == dataclasses.replace(cfg, preset="mocap")
         for k, name, s in _run(cfg, 600, seed=seed):
             h.update(name[0].encode() + str(k).encode())
@@ -173,12 +203,19 @@ def test_odometry_at_a_rate_that_divides_nothing():
 def test_dropout_fraction_and_burst_length_match_the_configuration():
     # 50 Hz odometry on a 50 Hz plant (every step a sample, h = 20 ms), 20000 samples.
     p, mean_s, h, n = 0.05, 0.1, 0.02, 20000
-    cfg = SensorConfig(odometry_rate_hz=50.0, imu_rate_hz=50.0, arm_rate_hz=50.0, odometry_dropout_prob=p,
-                       odometry_dropout_mean_s=mean_s, **QUIET)
+    cfg = SensorConfig(
+        odometry_rate_hz=50.0,
+        imu_rate_hz=50.0,
+        arm_rate_hz=50.0,
+        odometry_dropout_prob=p,
+        odometry_dropout_mean_s=mean_s,
+        **QUIET,
+    )
     suite = SensorSuite(cfg, seed=8, dt=h)
     x = _truth(0)
-    kept = np.array([suite.update(k, k * h, x, (0.0, 0.0, -G), (0.0, 0.0, 0.0)).odometry is not None
-                     for k in range(1, n + 1)])
+    kept = np.array(
+        [suite.update(k, k * h, x, (0.0, 0.0, -G), (0.0, 0.0, 0.0)).odometry is not None for k in range(1, n + 1)]
+    )
     lost = ~kept
     starts = np.flatnonzero(lost[1:] & kept[:-1]) + 1
     bursts = [int(np.argmax(kept[s:])) for s in starts[:-1]]  # lengths in samples
@@ -187,11 +224,11 @@ def test_dropout_fraction_and_burst_length_match_the_configuration():
     r = math.exp(-h / mean_s)
     mu_n, var_n = 1.0 / (1.0 - r), r / (1.0 - r) ** 2
     # between bursts: G kept samples, geometric with mean (1 - p) / p, variance (1 - p) / p^2
-    mu_g, var_g = (1.0 - p) / p, (1.0 - p) / p ** 2
+    mu_g, var_g = (1.0 - p) / p, (1.0 - p) / p**2
     frac = mu_n / (mu_n + mu_g)
     cycles = n / (mu_n + mu_g)
     se_len = math.sqrt(var_n / len(bursts))
-    se_frac = math.sqrt(((1 - frac) ** 2 * var_n + frac ** 2 * var_g) / cycles) / (mu_n + mu_g)  # delta method
+    se_frac = math.sqrt(((1 - frac) ** 2 * var_n + frac**2 * var_g) / cycles) / (mu_n + mu_g)  # delta method
     assert abs(np.mean(bursts) - mu_n) < 4 * se_len
     assert abs(lost.mean() - frac) < 4 * se_frac
     # in seconds the mean burst is the configured mean plus half a sample interval (discretised)
@@ -204,8 +241,9 @@ def test_dropout_fraction_and_burst_length_match_the_configuration():
 def test_bias_random_walk_grows_like_sqrt_t():
     # a 100 Hz plant and IMU (the walk steps per sample: sigma sqrt(h) each), 100 runs
     sg, sa, seeds, dt = 0.002, 0.02, 100, 0.01
-    cfg = SensorConfig(gyro_bias_walk=sg, accel_bias_walk=sa, imu_rate_hz=100.0, odometry_rate_hz=20.0,
-                       arm_rate_hz=20.0, **QUIET)
+    cfg = SensorConfig(
+        gyro_bias_walk=sg, accel_bias_walk=sa, imu_rate_hz=100.0, odometry_rate_hz=20.0, arm_rate_hz=20.0, **QUIET
+    )
     times = {10: 0.1, 40: 0.4, 160: 1.6}  # step: time
     still = [0.0] * 19
     still[6] = 1.0
@@ -359,13 +397,30 @@ def test_presets_load_and_keys_beside_them_override():
     assert vio.position_noise == 0.003 and vio.attitude_noise == math.radians(0.3)
     assert (vio.gyro_bias, vio.accel_bias, vio.force_bias, vio.force_drift) == (0.005, 0.05, 0.3, 0.02)
     assert vio.odometry_dropout_mean_s == 0.2 and vio.force_tool_load and not vio.force_torque
-    over = world_from_document({"world": {"sensors": {"preset": "vio", "odometry_latency_ms": 0.0,
-                                                      "attitude_noise_deg": 0.1, "force_torque": True}}}).sensors
+    over = world_from_document(
+        {
+            "world": {
+                "sensors": {
+                    "preset": "vio",
+                    "odometry_latency_ms": 0.0,
+                    "attitude_noise_deg": 0.1,
+                    "force_torque": True,
+                }
+            }
+        }
+    ).sensors
     assert over.odometry_latency_ms == 0.0 and over.attitude_noise == math.radians(0.1) and over.force_torque
     assert over.odometry_jitter_ms == 5.0 and over.position_noise == 0.003  # the rest stays the preset's
     deg = world_from_document({"world": {"sensors": {"preset": "degraded"}}}).sensors
-    for key in ("odometry_latency_ms", "position_noise", "gyro_bias", "force_bias", "force_drift",
-                "odometry_dropout_prob", "odometry_dropout_mean_s"):
+    for key in (
+        "odometry_latency_ms",
+        "position_noise",
+        "gyro_bias",
+        "force_bias",
+        "force_drift",
+        "odometry_dropout_prob",
+        "odometry_dropout_mean_s",
+    ):
         assert getattr(deg, key) > getattr(vio, key), key
     assert deg.odometry_rate_hz < vio.odometry_rate_hz
     for name, p in PRESETS.items():  # every preset key is a file key the loader reads
@@ -385,16 +440,20 @@ BAD = [
     ({"odometry_latency_ms": -1}, "world.sensors.odometry_latency_ms", "must be >= 0.0"),
     ({"imu_jitter_ms": "a lot"}, "world.sensors.imu_jitter_ms", "must be a number"),
     ({"odometry_dropout_prob": 1.0}, "world.sensors.odometry_dropout_prob", "must be < 1.0"),
-    ({"odometry_dropout_prob": 0.1, "odometry_dropout_mean_s": 0.0}, "world.sensors.odometry_dropout_mean_s",
-     "must be > 0 s"),
+    (
+        {"odometry_dropout_prob": 0.1, "odometry_dropout_mean_s": 0.0},
+        "world.sensors.odometry_dropout_mean_s",
+        "must be > 0 s",
+    ),
     ({"gyro_bias_walk": -0.1}, "world.sensors.gyro_bias_walk", "must be >= 0.0"),
     ({"force_tool_load": 1}, "world.sensors.force_tool_load", "must be true or false"),
     ({"force_drift_rate": 0.1}, "world.sensors", "unknown key(s): force_drift_rate"),
 ]
 
 
-@pytest.mark.parametrize("sensors, key_path, fragment", BAD,
-                         ids=[b[1].split(".")[-1] + "-" + str(i) for i, b in enumerate(BAD)])
+@pytest.mark.parametrize(
+    "sensors, key_path, fragment", BAD, ids=[b[1].split(".")[-1] + "-" + str(i) for i, b in enumerate(BAD)]
+)
 def test_bad_sensor_keys_name_the_key(sensors, key_path, fragment):
     with pytest.raises(ConfigError) as exc:
         world_from_document({"world": {"sensors": sensors}}, "m.yaml")
@@ -402,9 +461,17 @@ def test_bad_sensor_keys_name_the_key(sensors, key_path, fragment):
     assert msg.startswith(f"m.yaml: {key_path}: ") and fragment in msg, msg
 
 
-@pytest.mark.parametrize("field, value", [("imu_latency_ms", -1.0), ("accel_scale_error", math.nan),
-                                          ("odometry_dropout_prob", 1.0), ("force_torque", 1), ("preset", "lidar"),
-                                          ("torque_bias", True)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("imu_latency_ms", -1.0),
+        ("accel_scale_error", math.nan),
+        ("odometry_dropout_prob", 1.0),
+        ("force_torque", 1),
+        ("preset", "lidar"),
+        ("torque_bias", True),
+    ],
+)
 def test_the_dataclass_names_the_bad_key(field, value):
     with pytest.raises(WorldError, match=f"sensors.{field}"):
         SensorConfig(**{field: value})

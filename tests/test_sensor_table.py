@@ -37,8 +37,18 @@ def test_every_preset_key_is_declared():
 
 
 def test_the_generator_sets_the_rate_and_noise_keys_in_their_draw_order():
-    assert list(SENSOR_KEYS) == ["odometry_rate", "position_noise", "velocity_noise", "attitude_noise_deg",
-                                 "gyro_rate", "gyro_noise", "accel_noise", "arm_rate", "joint_noise", "force_noise"]
+    assert list(SENSOR_KEYS) == [
+        "odometry_rate",
+        "position_noise",
+        "velocity_noise",
+        "attitude_noise_deg",
+        "gyro_rate",
+        "gyro_noise",
+        "accel_noise",
+        "arm_rate",
+        "joint_noise",
+        "force_noise",
+    ]
     assert SENSOR_KEYS["attitude_noise_deg"] == math.degrees(SensorConfig().attitude_noise)
     assert SENSOR_KEYS["odometry_rate"] == SensorConfig().odometry_rate_hz
     assert NOISE_KEYS == tuple(k for k in SENSOR_KEYS if "noise" in k)
@@ -47,8 +57,12 @@ def test_the_generator_sets_the_rate_and_noise_keys_in_their_draw_order():
 def _bounds(k):
     """(value just outside, the message's rule, a value at the bound that holds) per bound."""
     out = []
-    for bound, op, outside in ((k.gt, ">", lambda b: b), (k.ge, ">=", lambda b: b - 0.5),
-                               (k.lt, "<", lambda b: b), (k.le, "<=", lambda b: b + 0.5)):
+    for bound, op, outside in (
+        (k.gt, ">", lambda b: b),
+        (k.ge, ">=", lambda b: b - 0.5),
+        (k.lt, "<", lambda b: b),
+        (k.le, "<=", lambda b: b + 0.5),
+    ):
         if bound is not None:
             out.append((outside(bound), f"must be {op} {bound}"))
     return out
@@ -62,8 +76,11 @@ def test_the_loader_reads_each_number_key_into_its_field(k):
     assert getattr(s, k.field) == k.to_field(value)
 
 
-@pytest.mark.parametrize("k, outside, rule", [(k, v, r) for k in NUMBERS for v, r in _bounds(k)],
-                         ids=[f"{k.key}{r.split()[2]}" for k in NUMBERS for _, r in _bounds(k)])
+@pytest.mark.parametrize(
+    "k, outside, rule",
+    [(k, v, r) for k in NUMBERS for v, r in _bounds(k)],
+    ids=[f"{k.key}{r.split()[2]}" for k in NUMBERS for _, r in _bounds(k)],
+)
 def test_each_bound_is_the_schemas_and_the_loader_names_the_key(k, outside, rule):
     with pytest.raises(WorldError) as exc:
         SensorConfig(**{k.field: k.to_field(outside)})

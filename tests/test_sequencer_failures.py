@@ -17,8 +17,16 @@ import pytest
 from uam_fc.commander import ArmRequest, Commander, Mode, NavInput, Result, SetMode
 from uam_fc.config import ConfigError
 from uam_fc.control.params import CommanderParams
-from uam_fc.mission import (DEFAULTS, GotoStep, HoldStep, LandStep, MissionPlan, TakeoffStep, load_mission,
-                            mission_from_dict)
+from uam_fc.mission import (
+    DEFAULTS,
+    GotoStep,
+    HoldStep,
+    LandStep,
+    MissionPlan,
+    TakeoffStep,
+    load_mission,
+    mission_from_dict,
+)
 from uam_fc.trajectory import MissionSequencer, SequencerFailure, StartState
 
 HANGING = np.array([0.0, 0.0, 0.41])  # tool FRD of the default arm at q = 0
@@ -32,9 +40,17 @@ def plan_of(steps):
 
 def ee_path(**extra):
     """A short line on a floor 0.1 m below the hanging tool (NED z = -0.49)."""
-    step = {"type": "ee_path", "plane": {"point": [0.0, 0.0, -0.49], "normal": [0.0, 0.0, -1.0]},
-            "start": [0.0, 0.0], "segments": [{"line": {"by": [0.05, 0.0]}}], "speed": 0.05, "force": 1.0,
-            "force_ramp": 0.2, "settle": 0.1, "release_timeout": 0.5}
+    step = {
+        "type": "ee_path",
+        "plane": {"point": [0.0, 0.0, -0.49], "normal": [0.0, 0.0, -1.0]},
+        "start": [0.0, 0.0],
+        "segments": [{"line": {"by": [0.05, 0.0]}}],
+        "speed": 0.05,
+        "force": 1.0,
+        "force_ramp": 0.2,
+        "settle": 0.1,
+        "release_timeout": 0.5,
+    }
     step.update(extra)
     return step
 
@@ -134,24 +150,43 @@ def test_an_ee_path_settle_that_runs_out(on_timeout, failures):
 
 # -- the mission key ------------------------------------------------------------------------------
 def test_on_timeout_defaults_to_fail_on_every_step_with_a_timeout():
-    plan = mission_from_dict({"mission": {"start": "ground", "steps": [
-        {"type": "takeoff", "altitude": 1.0}, goto(), ee_path(), {"type": "land"}]}}).mission
+    plan = mission_from_dict(
+        {
+            "mission": {
+                "start": "ground",
+                "steps": [{"type": "takeoff", "altitude": 1.0}, goto(), ee_path(), {"type": "land"}],
+            }
+        }
+    ).mission
     assert DEFAULTS["settle.on_timeout"] == "fail"
     assert [s.on_timeout for s in plan.steps] == ["fail"] * 4
-    plan = mission_from_dict({"mission": {"start": "ground", "steps": [
-        {"type": "takeoff", "altitude": 1.0, "on_timeout": "continue"}, goto(on_timeout="continue"),
-        ee_path(on_timeout="continue"), {"type": "land", "on_timeout": "continue"}]}}).mission
+    plan = mission_from_dict(
+        {
+            "mission": {
+                "start": "ground",
+                "steps": [
+                    {"type": "takeoff", "altitude": 1.0, "on_timeout": "continue"},
+                    goto(on_timeout="continue"),
+                    ee_path(on_timeout="continue"),
+                    {"type": "land", "on_timeout": "continue"},
+                ],
+            }
+        }
+    ).mission
     assert [s.on_timeout for s in plan.steps] == ["continue"] * 4
     # constructors without it (the commander's, the GCS mission's) keep the default
     assert TakeoffStep(1.0, 0.5, None, 1.0, None, 10.0).on_timeout == "fail"
     assert LandStep(0.3, None, 1.0, None, None, 10.0).on_timeout == "fail"
 
 
-@pytest.mark.parametrize("step, where", [
-    (goto(on_timeout="maybe"), "mission.steps[0] (goto).on_timeout"),
-    (ee_path(on_timeout="maybe"), "mission.steps[0] (ee_path).on_timeout"),
-    ({"type": "land", "ground_z": 0.0, "on_timeout": True}, "mission.steps[0] (land).on_timeout"),
-])
+@pytest.mark.parametrize(
+    "step, where",
+    [
+        (goto(on_timeout="maybe"), "mission.steps[0] (goto).on_timeout"),
+        (ee_path(on_timeout="maybe"), "mission.steps[0] (ee_path).on_timeout"),
+        ({"type": "land", "ground_z": 0.0, "on_timeout": True}, "mission.steps[0] (land).on_timeout"),
+    ],
+)
 def test_a_bad_on_timeout_is_refused_naming_the_file_and_key(tmp_path, step, where):
     path = tmp_path / "m.yaml"
     path.write_text(json.dumps({"mission": {"start": "air", "steps": [step]}}))  # JSON is YAML
@@ -167,9 +202,11 @@ def test_a_bad_on_timeout_is_refused_naming_the_file_and_key(tmp_path, step, whe
 def test_the_commander_keeps_the_failures_of_the_plan_it_flew():
     """A vehicle whose position estimate reads 0.2 m east of where it flies never gets within
     the goto's tolerance: the finished mission leaves its failure with the commander."""
-    steps = (TakeoffStep(1.0, 1.0, None, 1.0, None, 10.0),
-             GotoStep(np.array((1.0, 0.0, -1.0)), None, 1.0, None, 1.0, 1.0, 0.05, 1.0),
-             HoldStep(0.2))
+    steps = (
+        TakeoffStep(1.0, 1.0, None, 1.0, None, 10.0),
+        GotoStep(np.array((1.0, 0.0, -1.0)), None, 1.0, None, 1.0, 1.0, 0.05, 1.0),
+        HoldStep(0.2),
+    )
     cm = Commander(CommanderParams())
     cm.set_mission(MissionPlan("m", "", "ground", None, steps))
     p, t, wall = np.zeros(3), 0.0, 100.0

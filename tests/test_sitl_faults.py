@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from uam_fc.hal import faults
-from uam_fc.hal.faults import FaultLinkStats, FaultSpec, FaultyArmLink, FaultyVehicleLink, wrap_faults
 from uam_fc.hal.base import ArmLink, VehicleLink
+from uam_fc.hal.faults import FaultLinkStats, FaultSpec, FaultyArmLink, FaultyVehicleLink, wrap_faults
 from uam_fc.hal.inproc import InprocBus
 from uam_fc.hal.uri import open_plant_arm_link, open_plant_vehicle_link
 from uam_fc.messages import ActuatorCommand, ImuSample
@@ -38,7 +38,9 @@ TARGET = np.array([0.0, 0.0, -1.0])
 # URI parsing and wrapper semantics
 # ----------------------------------------------------------------------------------
 def test_wrap_faults_splits_the_uri():
-    inner, spec = wrap_faults("faults+mavlink+tcp://127.0.0.1:4560?lockstep=0&fault_drop=0.05&fault_delay_ms=3&fault_seed=1")
+    inner, spec = wrap_faults(
+        "faults+mavlink+tcp://127.0.0.1:4560?lockstep=0&fault_drop=0.05&fault_delay_ms=3&fault_seed=1"
+    )
     assert inner == "mavlink+tcp://127.0.0.1:4560?lockstep=0"
     assert spec == FaultSpec(drop=0.05, delay_s=0.003, seed=1)
     inner, spec = wrap_faults("faults+zenoh:?listen=tcp/127.0.0.1:7448&fault_garbage_hz=1000&fault_delay_share=0.2")
@@ -46,9 +48,14 @@ def test_wrap_faults_splits_the_uri():
     assert wrap_faults("faults+inproc://uam") == ("inproc://uam", FaultSpec())
     assert wrap_faults("inproc://uam") == ("inproc://uam", None)
     assert faults.parse_link_uri("faults+inproc://uam?fault_drop=0.1").name == "uam"
-    for bad in ("faults+inproc://uam?fault_drop=2", "faults+inproc://uam?fault_bogus=1",
-                "faults+inproc://uam?fault_delay_ms=-1", "faults+inproc://uam?fault_seed=x",
-                "inproc://uam?fault_drop=0.1", "faults+inproc://uam?fault_drop=0.1&fault_drop=0.2"):
+    for bad in (
+        "faults+inproc://uam?fault_drop=2",
+        "faults+inproc://uam?fault_bogus=1",
+        "faults+inproc://uam?fault_delay_ms=-1",
+        "faults+inproc://uam?fault_seed=x",
+        "inproc://uam?fault_drop=0.1",
+        "faults+inproc://uam?fault_drop=0.1&fault_drop=0.2",
+    ):
         with pytest.raises(ValueError):
             wrap_faults(bad)
 
@@ -115,8 +122,9 @@ def test_garbage_needs_a_wire_link():
 # ----------------------------------------------------------------------------------
 # Lockstep missions under faults
 # ----------------------------------------------------------------------------------
-def fly(vp, cp, tmp_path, *, transport, fc_vehicle_uri_q, fc_arm_uri_q, plant_timeout=0.02, fc_timeout=0.02,
-        max_time=20.0):
+def fly(
+    vp, cp, tmp_path, *, transport, fc_vehicle_uri_q, fc_arm_uri_q, plant_timeout=0.02, fc_timeout=0.02, max_time=20.0
+):
     """One lockstep mission, PlantProcess in a thread and Onboard here; returns (result, plant result, proc)."""
     mpath = tmp_path / "hop.yaml"
     mpath.write_text(HOP)
@@ -137,17 +145,39 @@ def fly(vp, cp, tmp_path, *, transport, fc_vehicle_uri_q, fc_arm_uri_q, plant_ti
     sep = lambda u: "&" if "?" in u else "?"  # noqa: E731
     fc_v = fc_a = None
     try:
-        proc = PlantProcess(vp, world, seed, "mujoco", pl_v, pl_a, lockstep=True, arm_cmd_rate_hz=cp.rates.arm_hz,
-                            lockstep_timeout_s=plant_timeout, connect_timeout_s=15.0, max_time_s=max_time)
+        proc = PlantProcess(
+            vp,
+            world,
+            seed,
+            "mujoco",
+            pl_v,
+            pl_a,
+            lockstep=True,
+            arm_cmd_rate_hz=cp.rates.arm_hz,
+            lockstep_timeout_s=plant_timeout,
+            connect_timeout_s=15.0,
+            max_time_s=max_time,
+        )
         box = {}
         th = threading.Thread(target=lambda: box.setdefault("r", proc.run()), daemon=True)
         th.start()
         fc_v = faults.open_vehicle_link("faults+" + v_uri + sep(v_uri) + fc_vehicle_uri_q, bus=bus)
         fc_a = faults.open_arm_link("faults+" + a_uri + sep(a_uri) + fc_arm_uri_q, name, bus=bus)
-        onboard = Onboard(vp, cp, mf.mission, fc_v, fc_a,
-                          OnboardOptions(lockstep=True, arm_state_rate_hz=world.sensors.arm_rate_hz,
-                                         lockstep_timeout_s=fc_timeout, max_mission_time_s=8.0,
-                                         connect_timeout_s=15.0, summary_path=tmp_path / "fc_summary.json"))
+        onboard = Onboard(
+            vp,
+            cp,
+            mf.mission,
+            fc_v,
+            fc_a,
+            OnboardOptions(
+                lockstep=True,
+                arm_state_rate_hz=world.sensors.arm_rate_hz,
+                lockstep_timeout_s=fc_timeout,
+                max_mission_time_s=8.0,
+                connect_timeout_s=15.0,
+                summary_path=tmp_path / "fc_summary.json",
+            ),
+        )
         t0 = time.perf_counter()
         result = onboard.run()
         wall = time.perf_counter() - t0
@@ -158,14 +188,26 @@ def fly(vp, cp, tmp_path, *, transport, fc_vehicle_uri_q, fc_arm_uri_q, plant_ti
         for link in (fc_v, fc_a, pl_a, pl_v):
             if link is not None:
                 link.close()
-    print(f"\n{transport}: {result.ticks} ticks in {wall:.2f} s wall; plant lockstep timeouts "
-          f"{pres.lockstep_timeouts}; fc vehicle {fault_summary(result.vehicle_link)}, arm {fault_summary(result.arm_link)}")
+    print(
+        f"\n{transport}: {result.ticks} ticks in {wall:.2f} s wall; plant lockstep timeouts "
+        f"{pres.lockstep_timeouts}; fc vehicle {fault_summary(result.vehicle_link)}, arm "
+        f"{fault_summary(result.arm_link)}"
+    )
     return result, pres, proc
 
 
 def fault_summary(st) -> str:
-    keys = ("fault_dropped_rx", "fault_dropped_tx", "fault_delayed", "fault_held_back", "fault_idle_releases",
-            "fault_garbage", "dropped_malformed", "dropped_nonfinite", "dropped_invalid")
+    keys = (
+        "fault_dropped_rx",
+        "fault_dropped_tx",
+        "fault_delayed",
+        "fault_held_back",
+        "fault_idle_releases",
+        "fault_garbage",
+        "dropped_malformed",
+        "dropped_nonfinite",
+        "dropped_invalid",
+    )
     return ", ".join(f"{k}={getattr(st, k)}" for k in keys if getattr(st, k))
 
 
@@ -185,8 +227,14 @@ FAULTS = "fault_drop=0.05&fault_delay_ms=3&fault_delay_share=0.1"
 @pytest.mark.wallclock
 @pytest.mark.parametrize("transport", ["inproc", "mavlink"])
 def test_mission_completes_with_drops_and_delays_on_both_links(vp, cp, tmp_path, transport):
-    result, pres, proc = fly(vp, cp, tmp_path, transport=transport,
-                             fc_vehicle_uri_q=FAULTS + "&fault_seed=1", fc_arm_uri_q=FAULTS + "&fault_seed=2")
+    result, pres, proc = fly(
+        vp,
+        cp,
+        tmp_path,
+        transport=transport,
+        fc_vehicle_uri_q=FAULTS + "&fault_seed=1",
+        fc_arm_uri_q=FAULTS + "&fault_seed=2",
+    )
     assert_mission_ok(result, pres, proc)
     for st in (result.vehicle_link, result.arm_link):
         assert st.fault_dropped_rx > 0 and st.fault_dropped_tx > 0 and st.fault_delayed > 0
@@ -203,8 +251,9 @@ def test_mission_completes_with_drops_and_delays_on_both_links(vp, cp, tmp_path,
 @pytest.mark.wallclock
 def test_mission_completes_with_garbage_at_1khz_on_both_links(vp, cp, tmp_path):
     g = "fault_garbage_hz=1000&fault_drop=0.02"
-    result, pres, proc = fly(vp, cp, tmp_path, transport="mavlink",
-                             fc_vehicle_uri_q=g + "&fault_seed=3", fc_arm_uri_q=g + "&fault_seed=4")
+    result, pres, proc = fly(
+        vp, cp, tmp_path, transport="mavlink", fc_vehicle_uri_q=g + "&fault_seed=3", fc_arm_uri_q=g + "&fault_seed=4"
+    )
     assert_mission_ok(result, pres, proc)
     lv, la = result.vehicle_link, result.arm_link
     sim_s = pres.sim_time_s

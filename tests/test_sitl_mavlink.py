@@ -49,8 +49,9 @@ def mission(tmp_path_factory) -> Path:
 
 
 def _sitl(args: list[str], timeout: float = 240.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "uam_sitl.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=REPO)
+    return subprocess.run(
+        [sys.executable, "-m", "uam_sitl.cli", *args], capture_output=True, text=True, timeout=timeout, cwd=REPO
+    )
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +75,9 @@ def test_lockstep_runs_are_identical(two_runs):
     assert not diff, {k: (a[k], b[k]) for k in diff}
     for side in ("vehicle_fc", "arm_fc", "vehicle_plant", "arm_plant"):
         sa, sb = a["links"][side], b["links"][side]
-        assert {k: v for k, v in sa.items() if "monotonic" not in k} == {k: v for k, v in sb.items() if "monotonic" not in k}
+        assert {k: v for k, v in sa.items() if "monotonic" not in k} == {
+            k: v for k, v in sb.items() if "monotonic" not in k
+        }
 
 
 def test_agrees_with_inproc_within_15_percent(two_runs, mission, tmp_path):
@@ -82,8 +85,13 @@ def test_agrees_with_inproc_within_15_percent(two_runs, mission, tmp_path):
     inproc = run_mission(mission, RunOptions(out_dir=tmp_path, progress=False, write_figures=False)).metrics
     assert inproc["completed"]
     assert sitl["samples"] >= 0.99 * sitl["samples_expected"] and sitl["failures"] == []
-    for key in ("hold_max_deviation_m", "disturbance_max_deviation_m", "pos_rms_error_m", "pos_max_error_m",
-                "torque_estimate_rmse_nm"):
+    for key in (
+        "hold_max_deviation_m",
+        "disturbance_max_deviation_m",
+        "pos_rms_error_m",
+        "pos_max_error_m",
+        "torque_estimate_rmse_nm",
+    ):
         assert sitl[key] == pytest.approx(inproc[key], rel=0.15), key
 
 
@@ -126,8 +134,13 @@ def _alive(pid: int) -> bool:
 
 
 def _start_sitl(mission: Path, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "uam_sitl.cli", str(mission), "--out", str(out), "--no-figures",
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    return subprocess.Popen(
+        [sys.executable, "-m", "uam_sitl.cli", str(mission), "--out", str(out), "--no-figures", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+    )
 
 
 def _wait_for_children(proc: subprocess.Popen, n: int, timeout: float = 30.0) -> list[int]:
@@ -184,9 +197,21 @@ def test_idle_vehicle_waits_on_the_ground_until_sigterm(tmp_path):
     # still importing, before it had a handler, and it left no summary).
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", 0))
-    proc = subprocess.Popen([sys.executable, "-m", "uam_sitl.cli", "--out", str(tmp_path), "--gcs",
-                             f"udp://127.0.0.1:{gcs.getsockname()[1]}?bind=127.0.0.1:0"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=REPO)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uam_sitl.cli",
+            "--out",
+            str(tmp_path),
+            "--gcs",
+            f"udp://127.0.0.1:{gcs.getsockname()[1]}?bind=127.0.0.1:0",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+    )
     try:
         kids = _wait_for_children(proc, 2)
         assert wait_for_vehicle(gcs, proc, 60.0) is not None, "no telemetry from the idle vehicle within 60 s"

@@ -55,8 +55,24 @@ def vio_run(tmp_path_factory):
     mission = d / "vio_hover.yaml"
     mission.write_text(VIO_HOVER.format(vehicle=REPO / "config" / "vehicle.yaml"))
     out = d / "out"
-    res = subprocess.run([sys.executable, "-m", "uam_sitl.cli", str(mission), "--transport", "mavlink", "--out",
-                          str(out), "--no-figures", "--quiet"], capture_output=True, text=True, timeout=120, cwd=REPO)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uam_sitl.cli",
+            str(mission),
+            "--transport",
+            "mavlink",
+            "--out",
+            str(out),
+            "--no-figures",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     return out
 
@@ -75,8 +91,9 @@ def test_vio_lockstep_hovers_without_stalling(vio_run):
 
 
 def test_vio_odometry_arrives_stamped_when_it_was_measured(vio_run):
-    res = subprocess.run([sys.executable, "-c", _AGES, str(vio_run / "vehicle_link.tlog")], capture_output=True,
-                         text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-c", _AGES, str(vio_run / "vehicle_link.tlog")], capture_output=True, text=True, timeout=60
+    )
     assert res.returncode == 0, res.stderr
     lo, hi, n_odo, n_imu = (int(v) for v in res.stdout.split())
     # Odometry measured at t_o goes out at step D in [t_o + 20, t_o + 30] ms (25 +- 5, whole

@@ -120,8 +120,13 @@ def test_estimate_follows_dt_jitter():
 
 # -- known inputs are not disturbance ----------------------------------------------------------
 def _manoeuvre(t):
-    return np.array((0.5 * math.sin(2 * math.pi * 2.0 * t), 0.4 * math.sin(2 * math.pi * 3.0 * t + 1.0),
-                     0.1 * math.sin(2 * math.pi * 1.5 * t)))
+    return np.array(
+        (
+            0.5 * math.sin(2 * math.pi * 2.0 * t),
+            0.4 * math.sin(2 * math.pi * 3.0 * t + 1.0),
+            0.1 * math.sin(2 * math.pi * 1.5 * t),
+        )
+    )
 
 
 def test_commanded_torque_is_not_mistaken_for_disturbance():
@@ -241,8 +246,14 @@ def test_nonfinite_torque_or_bad_dt_raise_without_changing_state(backend):
 
 @pytest.mark.parametrize(
     "inertia",
-    [None, np.zeros(3), np.array([0.03, -0.01, 0.05]), np.array([[0.03, 0.01, 0], [0, 0.03, 0], [0, 0, 0.05]]),
-     np.array([0.03, np.nan, 0.05]), np.zeros((2, 2))],
+    [
+        None,
+        np.zeros(3),
+        np.array([0.03, -0.01, 0.05]),
+        np.array([[0.03, 0.01, 0], [0, 0.03, 0], [0, 0, 0.05]]),
+        np.array([0.03, np.nan, 0.05]),
+        np.zeros((2, 2)),
+    ],
 )
 def test_invalid_inertia_raises(inertia):
     with pytest.raises(ValueError):
@@ -251,8 +262,13 @@ def test_invalid_inertia_raises(inertia):
 
 @pytest.mark.parametrize(
     "kw",
-    [dict(gyro_noise_std=0.0), dict(torque_noise_density=-1.0), dict(actuator_time_constant=-0.01),
-     dict(backend="scipy"), dict(initial_torque_std=float("nan"))],
+    [
+        dict(gyro_noise_std=0.0),
+        dict(torque_noise_density=-1.0),
+        dict(actuator_time_constant=-0.01),
+        dict(backend="scipy"),
+        dict(initial_torque_std=float("nan")),
+    ],
 )
 def test_invalid_params_raise(kw):
     with pytest.raises(ValueError):
@@ -262,8 +278,10 @@ def test_invalid_params_raise(kw):
 # -- backends, caching, lifecycle ---------------------------------------------------------------
 @pytest.mark.parametrize(
     "J",
-    [np.array([[0.029, 0.001, 0.0], [0.001, 0.031, 0.0005], [0.0, 0.0005, 0.055]]),  # 6x6 numpy path
-     J_NOM],  # diagonal: three 2-state filters in floats
+    [
+        np.array([[0.029, 0.001, 0.0], [0.001, 0.031, 0.0005], [0.0, 0.0005, 0.055]]),  # 6x6 numpy path
+        J_NOM,
+    ],  # diagonal: three 2-state filters in floats
 )
 def test_filterpy_and_numpy_backends_agree(J):
     a = TorqueKalmanFilter(TorqueKFParams(backend="filterpy"), J)
@@ -279,8 +297,11 @@ def test_filterpy_and_numpy_backends_agree(J):
         ra = a.update(w, tq, dt, tau_known_frd=0.1 * tq)
         rb = b.update(w, tq, dt, tau_known_frd=0.1 * tq)
         assert ra.measurement_rejected == rb.measurement_rejected
-        for x, y in ((ra.tau_hat_frd, rb.tau_hat_frd), (ra.omega_hat_frd, rb.omega_hat_frd),
-                     (ra.innovation, rb.innovation)):
+        for x, y in (
+            (ra.tau_hat_frd, rb.tau_hat_frd),
+            (ra.omega_hat_frd, rb.omega_hat_frd),
+            (ra.innovation, rb.innovation),
+        ):
             worst = max(worst, float(np.max(np.abs(x - y))))
     assert worst < 1e-10
     sa, sb = a.status(), b.status()
@@ -306,8 +327,9 @@ def test_result_fields_and_reset():
     assert isinstance(res, TorqueEstimate)
     assert res.tau_hat_frd.shape == res.omega_hat_frd.shape == res.innovation.shape == (3,)
     assert not res.measurement_rejected
-    np.testing.assert_allclose(res.innovation[0], 0.01 - DT * 0.1 / 0.029 * (1 - 0.02 / DT * (1 - math.exp(-DT / 0.02))),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        res.innovation[0], 0.01 - DT * 0.1 / 0.029 * (1 - 0.02 / DT * (1 - math.exp(-DT / 0.02))), rtol=1e-12
+    )
     kf.update(np.array([0.5, 0.0, 0.0]), np.zeros(3), DT)
     st = kf.status()
     assert st.updates == 2 and np.any(st.tau_hat_frd != 0.0)

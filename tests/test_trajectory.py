@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import ulps
 
 from uam_fc.mission import load_mission, mission_from_dict
 from uam_fc.trajectory import (
@@ -25,7 +26,6 @@ from uam_fc.trajectory import (
 )
 
 from helpers import REPO
-from tolerances import ulps
 
 MISSIONS = REPO / "config" / "missions"
 HANGING = np.array([0.0, 0.0, 0.41])  # tool FRD of the default arm at q = 0
@@ -153,7 +153,7 @@ def assert_derivatives_consistent(run: Run, accel_jumps: int):
         err = np.linalg.norm(dv - a[1:-1], axis=1)
         near = np.zeros(len(err), bool)
         for k in jumps:
-            near[max(0, k - 2): k + 2] = True
+            near[max(0, k - 2) : k + 2] = True
         assert np.max(err[ok & ~near]) < 1e-2
     dyaw = np.remainder(run.yaw[2:] - run.yaw[:-2] + math.pi, 2 * math.pi) - math.pi
     assert np.max(np.abs(dyaw / (2 * dt) - run.yaw_rate[1:-1])) < 1e-4
@@ -171,7 +171,9 @@ def test_minjerk_duration_from_speed_and_acceleration():
     assert minjerk_duration(-1.0, 0.5, 1.0) == minjerk_duration(1.0, 0.5, 1.0)
 
 
-@pytest.mark.parametrize("length, speed, accel", [(0.2, 0.1, 0.25), (0.01, 0.1, 0.25), (1.0, 0.02, 0.25), (0.0375, 0.1, 0.25)])
+@pytest.mark.parametrize(
+    "length, speed, accel", [(0.2, 0.1, 0.25), (0.01, 0.1, 0.25), (1.0, 0.02, 0.25), (0.0375, 0.1, 0.25)]
+)
 def test_ramp_profile_speed_accel_and_timing(length, speed, accel):
     prof = RampProfile(length, speed, accel)
     n = int(math.ceil(prof.duration / min(prof.duration / 20000, prof.ramp_time / 500)))
@@ -356,8 +358,13 @@ ALL_STEPS = [
             {"arc": {"center_by": [0.0, 0.03], "angle": -6.283185307179586}},  # corner (radial start)
         ],
     },
-    {"type": "ee_path", "plane": {"point": [1.1, 0.4, -1.0], "normal": [0.0, 0.0, -1.0]}, "speed": 0.05, "force": 0.0,
-     "segments": [{"line": {"by": [0.05, 0.05]}}]},
+    {
+        "type": "ee_path",
+        "plane": {"point": [1.1, 0.4, -1.0], "normal": [0.0, 0.0, -1.0]},
+        "speed": 0.05,
+        "force": 0.0,
+        "segments": [{"line": {"by": [0.05, 0.05]}}],
+    },
     {"type": "hold", "duration": 1.0},
     {"type": "land", "speed": 0.3},
 ]
@@ -490,8 +497,10 @@ def test_in_contact_outside_the_approach_is_ignored():
 
 
 def test_tolerance_waits_for_the_vehicle_or_times_out():
-    steps = [{"type": "goto", "position": [1.0, 0.0, -1.0], "speed": 0.5, "tolerance": 0.05, "timeout": 2.0},
-             {"type": "hold", "duration": 1.0}]
+    steps = [
+        {"type": "goto", "position": [1.0, 0.0, -1.0], "speed": 0.5, "tolerance": 0.05, "timeout": 2.0},
+        {"type": "hold", "duration": 1.0},
+    ]
     plan = plan_of(steps, start="air")
     start = StartState(np.array([0.0, 0.0, -1.0]), 0.0, HANGING)
     T = 1.875 / 0.5
@@ -590,8 +599,13 @@ def test_schedule_does_not_depend_on_the_call_rate():
 
 
 def test_zero_hold_is_a_no_op_and_big_time_steps_skip_through_steps():
-    plan = plan_of([{"type": "takeoff", "altitude": 1.0, "duration": 2.0}, {"type": "hold", "duration": 0.0},
-                    {"type": "hold", "duration": 1.0}])
+    plan = plan_of(
+        [
+            {"type": "takeoff", "altitude": 1.0, "duration": 2.0},
+            {"type": "hold", "duration": 0.0},
+            {"type": "hold", "duration": 1.0},
+        ]
+    )
     seq = MissionSequencer(plan, StartState(np.zeros(3), 0.0, HANGING))
     r = seq.reference(2.5)
     assert r.step_index == 2 and seq.status().step_start_s == 2.0  # 2 + 0 s: exact
@@ -621,8 +635,13 @@ def test_bad_inputs_are_rejected():
 def test_ee_path_without_start_begins_under_the_tool():
     steps = [
         {"type": "arm_move", "target_frd": [0.15, 0.0, 0.25], "duration": 2.0},
-        {"type": "ee_path", "plane": {"point": [0.0, 0.0, -1.0], "normal": [0.0, 0.0, -1.0]}, "speed": 0.1, "force": 1.0,
-         "segments": [{"line": {"by": [0.0, 0.1]}}]},
+        {
+            "type": "ee_path",
+            "plane": {"point": [0.0, 0.0, -1.0], "normal": [0.0, 0.0, -1.0]},
+            "speed": 0.1,
+            "force": 1.0,
+            "segments": [{"line": {"by": [0.0, 0.1]}}],
+        },
     ]
     plan = plan_of(steps, start="air")
     start = StartState(np.array([0.3, 0.2, -1.3]), 0.5, HANGING)

@@ -6,15 +6,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uam_fc.commander import Commander, NavInput, StartMission, ArmRequest
+from uam_fc.commander import ArmRequest, Commander, NavInput, StartMission
 from uam_fc.control.params import controller_from_dict
 from uam_fc.mission import mission_from_dict
 from uam_fc.trajectory import ABORT_RAMP_S, MissionSequencer, StartState
 
 TOOL = np.array([0.15, 0.0, 0.25])
-EE_PATH = {"type": "ee_path", "plane": {"point": [1.0, 0.0, -1.0], "normal": [0.0, 0.0, -1.0]},
-           "start": [-0.1, 0.0], "speed": 0.1, "force": 2.0, "posture_frd": TOOL.tolist(),
-           "segments": [{"line": {"to": [0.1, 0.0]}}]}
+EE_PATH = {
+    "type": "ee_path",
+    "plane": {"point": [1.0, 0.0, -1.0], "normal": [0.0, 0.0, -1.0]},
+    "start": [-0.1, 0.0],
+    "speed": 0.1,
+    "force": 2.0,
+    "posture_frd": TOOL.tolist(),
+    "segments": [{"line": {"to": [0.1, 0.0]}}],
+}
 
 
 def _plan(on_abort=None, after=({"type": "hold", "duration": 1.0},)):
@@ -95,8 +101,10 @@ def test_on_abort_hold_holds_for_ever_and_land_lands():
     tail = _fly(hold, t_path + 0.02, t_path + 120.0, dt=0.1)
     assert tail[-1].phase == "aborted" and not tail[-1].done and tail[-1].step_index == 0
 
-    land = MissionSequencer(_plan("land", after=({"type": "goto", "position": [0.0, 0.0, -2.0]},)),
-                            StartState(np.array([0.75, 0.0, -1.32]), 0.0, TOOL))
+    land = MissionSequencer(
+        _plan("land", after=({"type": "goto", "position": [0.0, 0.0, -2.0]},)),
+        StartState(np.array([0.75, 0.0, -1.32]), 0.0, TOOL),
+    )
     _fly(land, 0.0, t_path)
     land.reference(t_path + 0.01, abort=(0, "force_lost"))
     tail = _fly(land, t_path + 0.02, t_path + 120.0, dt=0.05)

@@ -15,13 +15,12 @@ import math
 
 import numpy as np
 import pytest
+from conftest import REPO_ROOT
+from tolerances import ulps
 
 from uam_fc.contact_plan import task_heading
 from uam_fc.mission import EePathStep, load_mission, mission_from_dict
 from uam_fc.trajectory import MissionSequencer, StartState, StepState, step_states
-
-from conftest import REPO_ROOT
-from tolerances import ulps
 
 MISSIONS = REPO_ROOT / "config" / "missions"
 HANGING = np.array([0.0, 0.0, 0.41])  # tool FRD of the default arm at q = 0
@@ -45,8 +44,15 @@ def tilted(tilt, azimuth):
 
 
 def ee_path(normal, point=(1.0, 0.0, -1.0), **extra):
-    d = {"type": "ee_path", "plane": {"point": list(point), "normal": list(normal)}, "start": [-0.05, 0.0],
-         "speed": 0.1, "force": 2.0, "posture_frd": POSTURE, "segments": [{"line": {"to": [0.05, 0.0]}}]}
+    d = {
+        "type": "ee_path",
+        "plane": {"point": list(point), "normal": list(normal)},
+        "start": [-0.05, 0.0],
+        "speed": 0.1,
+        "force": 2.0,
+        "posture_frd": POSTURE,
+        "segments": [{"line": {"to": [0.05, 0.0]}}],
+    }
     d.update(extra)
     return {k: v for k, v in d.items() if v is not None}
 
@@ -131,9 +137,11 @@ def assert_matches_sequencer(plan, start):
 # Against the sequencer
 # ----------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["mission1", "mission2"])
-@pytest.mark.parametrize("start", [StartState(np.zeros(3), 0.0, HANGING),
-                                   StartState(np.array([0.1, -0.2, 0.05]), 2.5, np.array([0.05, 0.01, 0.4]))],
-                         ids=["file-start", "moved-start"])
+@pytest.mark.parametrize(
+    "start",
+    [StartState(np.zeros(3), 0.0, HANGING), StartState(np.array([0.1, -0.2, 0.05]), 2.5, np.array([0.05, 0.01, 0.4]))],
+    ids=["file-start", "moved-start"],
+)
 def test_shipped_missions_start_each_step_where_the_sequencer_does(name, start):
     plan = load_mission(MISSIONS / f"{name}.yaml").mission
     states, exact = assert_matches_sequencer(plan, start)
@@ -145,44 +153,59 @@ def test_shipped_missions_start_each_step_where_the_sequencer_does(name, start):
 
 
 def _world_fixed_and_tilted():
-    return plan_of([
-        {"type": "takeoff", "altitude": 1.5, "speed": 0.5, "tolerance": 0.05},
-        {"type": "goto", "position": [0.6, 0.2, -1.5], "yaw": 0.5},
-        {"type": "arm_move", "target_ned": [0.8, 0.3, -1.2], "speed": 0.2},
-        {"type": "hold", "duration": 0.5},
-        {"type": "goto", "position": [0.55, 0.1, -1.35]},  # carries the world-fixed tool body-fixed
-        ee_path(tilted(0.4, 0.3)),  # heading from task_heading
-        {"type": "goto", "position": [0.0, 0.0, -1.5], "yaw": -2.0},
-        {"type": "land", "speed": 0.3},
-        {"type": "takeoff", "altitude": 0.5},  # only a takeoff follows a land
-    ])
+    return plan_of(
+        [
+            {"type": "takeoff", "altitude": 1.5, "speed": 0.5, "tolerance": 0.05},
+            {"type": "goto", "position": [0.6, 0.2, -1.5], "yaw": 0.5},
+            {"type": "arm_move", "target_ned": [0.8, 0.3, -1.2], "speed": 0.2},
+            {"type": "hold", "duration": 0.5},
+            {"type": "goto", "position": [0.55, 0.1, -1.35]},  # carries the world-fixed tool body-fixed
+            ee_path(tilted(0.4, 0.3)),  # heading from task_heading
+            {"type": "goto", "position": [0.0, 0.0, -1.5], "yaw": -2.0},
+            {"type": "land", "speed": 0.3},
+            {"type": "takeoff", "altitude": 0.5},  # only a takeoff follows a land
+        ]
+    )
 
 
 def _headings_and_postures():
-    return plan_of([
-        {"type": "takeoff", "altitude": 1.4},
-        {"type": "goto", "position": [0.7, 0.0, -1.4], "yaw": 3.0},
-        {"type": "arm_move", "target_frd": POSTURE, "duration": 1.0},
-        ee_path([0.0, 0.0, -1.0], yaw=4.0, posture_frd=None),  # its own yaw (wrapped), the posture it has
-        {"type": "arm_move", "target_frd": [0.12, 0.03, 0.28], "duration": 1.0},
-        ee_path(tilted(0.5, -2.0), posture_frd=None),  # a turn to task_heading of the posture it has
-        ee_path([0.0, 0.0, -1.0], start=None, segments=[{"line": {"by": [0.03, 0.0]}}]),  # from where the tool is
-        {"type": "goto", "position": [0.2, 0.1, -1.0]},
-        {"type": "land", "ground_z": 0.1},
-    ])
+    return plan_of(
+        [
+            {"type": "takeoff", "altitude": 1.4},
+            {"type": "goto", "position": [0.7, 0.0, -1.4], "yaw": 3.0},
+            {"type": "arm_move", "target_frd": POSTURE, "duration": 1.0},
+            ee_path([0.0, 0.0, -1.0], yaw=4.0, posture_frd=None),  # its own yaw (wrapped), the posture it has
+            {"type": "arm_move", "target_frd": [0.12, 0.03, 0.28], "duration": 1.0},
+            ee_path(tilted(0.5, -2.0), posture_frd=None),  # a turn to task_heading of the posture it has
+            ee_path([0.0, 0.0, -1.0], start=None, segments=[{"line": {"by": [0.03, 0.0]}}]),  # from where the tool is
+            {"type": "goto", "position": [0.2, 0.1, -1.0]},
+            {"type": "land", "ground_z": 0.1},
+        ]
+    )
 
 
 def _in_the_air():
-    return plan_of([{"type": "hold", "duration": 0.5}, {"type": "arm_move", "target_ned": [1.1, 2.0, -2.6]},
-                    {"type": "goto", "position": [1.0, 2.5, -3.0], "yaw": -3.1},
-                    {"type": "land", "ground_z": 0.5}, {"type": "takeoff", "altitude": 0.5}], start="air")
+    return plan_of(
+        [
+            {"type": "hold", "duration": 0.5},
+            {"type": "arm_move", "target_ned": [1.1, 2.0, -2.6]},
+            {"type": "goto", "position": [1.0, 2.5, -3.0], "yaw": -3.1},
+            {"type": "land", "ground_z": 0.5},
+            {"type": "takeoff", "altitude": 0.5},
+        ],
+        start="air",
+    )
 
 
-@pytest.mark.parametrize("make, start", [
-    (_world_fixed_and_tilted, StartState(np.zeros(3), 0.0, HANGING)),
-    (_headings_and_postures, StartState(np.array([0.0, 0.0, 0.2]), -0.4, HANGING)),
-    (_in_the_air, StartState(np.array([1.0, 2.0, -3.0]), 6.0, np.array([0.1, 0.0, 0.3]))),
-], ids=["world-fixed-and-tilted", "headings-and-postures", "in-the-air"])
+@pytest.mark.parametrize(
+    "make, start",
+    [
+        (_world_fixed_and_tilted, StartState(np.zeros(3), 0.0, HANGING)),
+        (_headings_and_postures, StartState(np.array([0.0, 0.0, 0.2]), -0.4, HANGING)),
+        (_in_the_air, StartState(np.array([1.0, 2.0, -3.0]), 6.0, np.array([0.1, 0.0, 0.3]))),
+    ],
+    ids=["world-fixed-and-tilted", "headings-and-postures", "in-the-air"],
+)
 def test_plans_start_each_step_where_the_sequencer_does(make, start):
     plan = make()
     _, exact = assert_matches_sequencer(plan, start)
@@ -208,27 +231,40 @@ def test_plan_or_its_steps():
 
 def test_takeoff_makes_its_height_the_ground_a_land_returns_to():
     start = StartState(np.array([0.0, 0.0, 0.3]), 0.0, HANGING)
-    steps = [{"type": "takeoff", "altitude": 1.0}, {"type": "goto", "position": [1.0, -1.0, -1.5], "yaw": 1.0},
-             {"type": "land"}, {"type": "takeoff", "altitude": 0.5}, {"type": "land", "ground_z": -0.2},
-             {"type": "takeoff", "altitude": 0.5}]
+    steps = [
+        {"type": "takeoff", "altitude": 1.0},
+        {"type": "goto", "position": [1.0, -1.0, -1.5], "yaw": 1.0},
+        {"type": "land"},
+        {"type": "takeoff", "altitude": 0.5},
+        {"type": "land", "ground_z": -0.2},
+        {"type": "takeoff", "altitude": 0.5},
+    ]
     s = step_states(plan_of(steps), start)
     assert s[1].p_ned == (0.0, 0.0, 0.3 - 1.0)
     assert s[3].p_ned == (1.0, -1.0, 0.3) and s[3].yaw == 1.0  # the land went back to the start's height
     assert s[4].p_ned == (1.0, -1.0, 0.3 - 0.5)
     assert s[5].p_ned == (1.0, -1.0, -0.2)  # a land's own ground_z wins
     # start in the air: a land without a takeoff needs its ground_z (the loader's rule); it is kept
-    s = step_states(plan_of([{"type": "land", "ground_z": 0.0}, {"type": "takeoff", "altitude": 1.0}], start="air"),
-                    StartState(np.array([0.5, 0.5, -2.0]), 0.0, HANGING))
+    s = step_states(
+        plan_of([{"type": "land", "ground_z": 0.0}, {"type": "takeoff", "altitude": 1.0}], start="air"),
+        StartState(np.array([0.5, 0.5, -2.0]), 0.0, HANGING),
+    )
     assert s[1].p_ned == (0.5, 0.5, 0.0)
 
 
 def test_after_an_ee_path_the_vehicle_is_not_known_until_a_goto():
     start = StartState(np.zeros(3), 0.0, HANGING)
-    steps = [{"type": "takeoff", "altitude": 1.4}, {"type": "goto", "position": [0.75, 0.0, -1.32]},
-             ee_path([0.0, 0.0, -1.0]), {"type": "hold", "duration": 1.0},
-             {"type": "land"},  # north and east are where the path left the vehicle
-             {"type": "takeoff", "altitude": 1.0},  # from a ground taken where that is
-             {"type": "goto", "position": [0.0, 0.0, -1.0]}, {"type": "land"}, {"type": "takeoff", "altitude": 1.0}]
+    steps = [
+        {"type": "takeoff", "altitude": 1.4},
+        {"type": "goto", "position": [0.75, 0.0, -1.32]},
+        ee_path([0.0, 0.0, -1.0]),
+        {"type": "hold", "duration": 1.0},
+        {"type": "land"},  # north and east are where the path left the vehicle
+        {"type": "takeoff", "altitude": 1.0},  # from a ground taken where that is
+        {"type": "goto", "position": [0.0, 0.0, -1.0]},
+        {"type": "land"},
+        {"type": "takeoff", "altitude": 1.0},
+    ]
     s = step_states(plan_of(steps), start)
     assert [x.p_ned is None for x in s] == [False, False, False, True, True, True, True, False, True]
     assert all(x.yaw == 0.0 and x.tool_frd is not None for x in s)
@@ -239,9 +275,14 @@ def test_after_an_ee_path_the_vehicle_is_not_known_until_a_goto():
 def test_a_world_fixed_arm_target_is_body_fixed_once_the_vehicle_moves():
     start = StartState(np.zeros(3), 0.0, HANGING)
     target = [0.8, 0.3, -1.2]
-    steps = [{"type": "takeoff", "altitude": 1.5}, {"type": "goto", "position": [0.6, 0.2, -1.5], "yaw": 0.5},
-             {"type": "arm_move", "target_ned": target}, {"type": "hold", "duration": 1.0},
-             {"type": "goto", "position": [0.0, 0.0, -1.5], "yaw": -1.0}, {"type": "hold", "duration": 1.0}]
+    steps = [
+        {"type": "takeoff", "altitude": 1.5},
+        {"type": "goto", "position": [0.6, 0.2, -1.5], "yaw": 0.5},
+        {"type": "arm_move", "target_ned": target},
+        {"type": "hold", "duration": 1.0},
+        {"type": "goto", "position": [0.0, 0.0, -1.5], "yaw": -1.0},
+        {"type": "hold", "duration": 1.0},
+    ]
     s = step_states(plan_of(steps), start)
     body = rz(-0.5, np.array(target) - np.array([0.6, 0.2, -1.5]))
     for k in (3, 4, 5):  # held in the world until the goto, then carried at that posture
@@ -252,14 +293,17 @@ def test_a_world_fixed_arm_target_is_body_fixed_once_the_vehicle_moves():
 
 def test_what_depends_on_an_unknown_vehicle_is_unknown():
     start = StartState(np.zeros(3), 0.2, HANGING)
-    steps = [{"type": "takeoff", "altitude": 1.4}, {"type": "goto", "position": [0.75, 0.0, -1.32]},
-             ee_path([0.0, 0.0, -1.0]),
-             {"type": "arm_move", "target_ned": [1.0, 0.0, -1.1]},  # where the vehicle is not known
-             {"type": "goto", "position": [0.75, 0.0, -1.5]},
-             ee_path(tilted(0.5, 1.0), posture_frd=None),  # a heading from an unknown posture
-             ee_path(tilted(0.5, 1.0), posture_frd=None, yaw=1.0),  # its own yaw
-             ee_path(tilted(0.5, 1.0)),  # and a posture again
-             {"type": "hold", "duration": 1.0}]
+    steps = [
+        {"type": "takeoff", "altitude": 1.4},
+        {"type": "goto", "position": [0.75, 0.0, -1.32]},
+        ee_path([0.0, 0.0, -1.0]),
+        {"type": "arm_move", "target_ned": [1.0, 0.0, -1.1]},  # where the vehicle is not known
+        {"type": "goto", "position": [0.75, 0.0, -1.5]},
+        ee_path(tilted(0.5, 1.0), posture_frd=None),  # a heading from an unknown posture
+        ee_path(tilted(0.5, 1.0), posture_frd=None, yaw=1.0),  # its own yaw
+        ee_path(tilted(0.5, 1.0)),  # and a posture again
+        {"type": "hold", "duration": 1.0},
+    ]
     s = step_states(plan_of(steps), start)
     assert s[3].tool_frd == tuple(POSTURE) and s[3].yaw == 0.2
     assert s[4].tool_frd is None and s[5].tool_frd is None

@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 import pytest
+from test_mission import _delete, _set, write  # the same document mutations
+from tolerances import ulps
 
 from uam_fc.config import ConfigError
 from uam_sitl.world import (
@@ -28,8 +30,6 @@ from uam_sitl.world import (
 )
 
 from helpers import REPO
-from tolerances import ulps
-from test_mission import _delete, _set, write  # the same document mutations
 
 MISSIONS = REPO / "config" / "missions"
 
@@ -114,8 +114,14 @@ def test_patch_size_thickness_and_initial_state(tmp_path, doc):
 
 
 def test_sensor_keys_and_attitude_in_degrees(tmp_path, doc):
-    doc["world"]["sensors"] = {"odometry_rate": 100, "gyro_rate": 250, "arm_rate": 50, "attitude_noise_deg": 0.5,
-                               "joint_noise": 0.002, "force_noise": 0.0}
+    doc["world"]["sensors"] = {
+        "odometry_rate": 100,
+        "gyro_rate": 250,
+        "arm_rate": 50,
+        "attitude_noise_deg": 0.5,
+        "joint_noise": 0.002,
+        "force_noise": 0.0,
+    }
     s = load_doc(tmp_path, doc).sensors
     assert (s.odometry_rate_hz, s.imu_rate_hz, s.arm_rate_hz) == (100.0, 250.0, 50.0)
     assert s.attitude_noise == math.radians(0.5) and s.joint_angle_noise == 0.002 and s.force_noise == 0.0
@@ -159,29 +165,97 @@ def test_world_is_immutable(tmp_path, doc):
 # ---------------------------------------------------------------------------------------
 W = ("world",)
 CASES = [
-    ("stiffness", _set(W + ("contact_planes", 0, "stiffness"), 0.0), "world.contact_planes[0].stiffness", "must be > 0.0"),
-    ("no stiffness", _delete(W + ("contact_planes", 0, "stiffness")), "world.contact_planes[0].stiffness", "missing key"),
-    ("friction", _set(W + ("contact_planes", 0, "friction"), -0.1), "world.contact_planes[0].friction", "must be >= 0.0"),
-    ("world zero normal", _set(W + ("contact_planes", 0, "normal"), [0, 0, 0]), "world.contact_planes[0].normal",
-     "must be a non-zero vector"),
-    ("u_axis along the normal", _set(W + ("contact_planes", 0, "u_axis"), [0, 0, 1]), "world.contact_planes[0].u_axis",
-     "parallel to the normal"),
-    ("plane size", _set(W + ("contact_planes", 0, "size"), [0.5, -0.5]), "world.contact_planes[0].size[1]", "must be > 0.0"),
-    ("plane thickness", _set(W + ("contact_planes", 0, "thickness"), 0.0), "world.contact_planes[0].thickness",
-     "must be > 0.0"),
-    ("unknown plane key", _set(W + ("contact_planes", 0, "colour"), "red"), "world.contact_planes[0]",
-     "unknown key(s): colour"),
-    ("planes not a list", _set(W + ("contact_planes",), {"point": [0, 0, 0]}), "world.contact_planes", "must be a list"),
-    ("t_end before t_start", _set(W + ("disturbances", 0, "t_end"), 4.0), "world.disturbances[0].t_end",
-     "must be > t_start (5.0) or null"),
-    ("negative t_start", _set(W + ("disturbances", 0, "t_start"), -1.0), "world.disturbances[0].t_start", "must be >= 0.0"),
-    ("torque length", _set(W + ("disturbances", 0, "torque_ned"), [0.3, 0.0]), "world.disturbances[0].torque_ned",
-     "must be a list of 3 numbers"),
-    ("no wrench", _delete(W + ("disturbances", 0, "torque_ned")), "world.disturbances[0]", "give force_ned and/or torque_ned"),
-    ("disturbance at", _set(W + ("disturbances", 0, "at"), "rotor"), "world.disturbances[0].at", "must be one of end_effector"),
+    (
+        "stiffness",
+        _set(W + ("contact_planes", 0, "stiffness"), 0.0),
+        "world.contact_planes[0].stiffness",
+        "must be > 0.0",
+    ),
+    (
+        "no stiffness",
+        _delete(W + ("contact_planes", 0, "stiffness")),
+        "world.contact_planes[0].stiffness",
+        "missing key",
+    ),
+    (
+        "friction",
+        _set(W + ("contact_planes", 0, "friction"), -0.1),
+        "world.contact_planes[0].friction",
+        "must be >= 0.0",
+    ),
+    (
+        "world zero normal",
+        _set(W + ("contact_planes", 0, "normal"), [0, 0, 0]),
+        "world.contact_planes[0].normal",
+        "must be a non-zero vector",
+    ),
+    (
+        "u_axis along the normal",
+        _set(W + ("contact_planes", 0, "u_axis"), [0, 0, 1]),
+        "world.contact_planes[0].u_axis",
+        "parallel to the normal",
+    ),
+    (
+        "plane size",
+        _set(W + ("contact_planes", 0, "size"), [0.5, -0.5]),
+        "world.contact_planes[0].size[1]",
+        "must be > 0.0",
+    ),
+    (
+        "plane thickness",
+        _set(W + ("contact_planes", 0, "thickness"), 0.0),
+        "world.contact_planes[0].thickness",
+        "must be > 0.0",
+    ),
+    (
+        "unknown plane key",
+        _set(W + ("contact_planes", 0, "colour"), "red"),
+        "world.contact_planes[0]",
+        "unknown key(s): colour",
+    ),
+    (
+        "planes not a list",
+        _set(W + ("contact_planes",), {"point": [0, 0, 0]}),
+        "world.contact_planes",
+        "must be a list",
+    ),
+    (
+        "t_end before t_start",
+        _set(W + ("disturbances", 0, "t_end"), 4.0),
+        "world.disturbances[0].t_end",
+        "must be > t_start (5.0) or null",
+    ),
+    (
+        "negative t_start",
+        _set(W + ("disturbances", 0, "t_start"), -1.0),
+        "world.disturbances[0].t_start",
+        "must be >= 0.0",
+    ),
+    (
+        "torque length",
+        _set(W + ("disturbances", 0, "torque_ned"), [0.3, 0.0]),
+        "world.disturbances[0].torque_ned",
+        "must be a list of 3 numbers",
+    ),
+    (
+        "no wrench",
+        _delete(W + ("disturbances", 0, "torque_ned")),
+        "world.disturbances[0]",
+        "give force_ned and/or torque_ned",
+    ),
+    (
+        "disturbance at",
+        _set(W + ("disturbances", 0, "at"), "rotor"),
+        "world.disturbances[0].at",
+        "must be one of end_effector",
+    ),
     ("sensor noise", _set(W + ("sensors",), {"gyro_noise": -1.0}), "world.sensors.gyro_noise", "must be >= 0.0"),
-    ("attitude noise", _set(W + ("sensors",), {"attitude_noise_deg": -1.0}), "world.sensors.attitude_noise_deg",
-     "must be >= 0.0"),
+    (
+        "attitude noise",
+        _set(W + ("sensors",), {"attitude_noise_deg": -1.0}),
+        "world.sensors.attitude_noise_deg",
+        "must be >= 0.0",
+    ),
     ("sensor rate", _set(W + ("sensors",), {"arm_rate": 0}), "world.sensors.arm_rate", "must be > 0"),
     ("unknown sensor", _set(W + ("sensors",), {"lidar_rate": 10}), "world.sensors", "unknown key(s): lidar_rate"),
     ("initial yaw", _set(W + ("initial",), {"yaw": "north"}), "world.initial.yaw", "must be a number"),
@@ -190,8 +264,12 @@ CASES = [
     ("seed", _set(W + ("seed",), 1.5), "world.seed", "must be an integer"),
     ("negative seed", _set(W + ("seed",), -1), "world.seed", "must be >= 0"),
     ("wind", _set(W + ("wind",), {"mean_ned": [1.0]}), "world.wind.mean_ned", "must be a list of 3 numbers"),
-    ("gust time constant", _set(W + ("wind",), {"gust_time_constant": 0.0}), "world.wind.gust_time_constant",
-     "must be > 0.0"),
+    (
+        "gust time constant",
+        _set(W + ("wind",), {"gust_time_constant": 0.0}),
+        "world.wind.gust_time_constant",
+        "must be > 0.0",
+    ),
     ("world not a mapping", _set(W, [1, 2]), "world", "must be a mapping"),
 ]
 

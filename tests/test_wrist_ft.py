@@ -9,14 +9,13 @@ import math
 
 import numpy as np
 import pytest
-
 from tolerances import ulps
+
 from uam_fc.control.params import load_controller
 from uam_fc.control.wrist_ft import WristFt, WristFtParams
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.geometry import rotmat9
-from uam_fc.messages import (ArmState, ContactSetpoint, ContactTask, EndEffectorSetpoint, ImuSample,
-                             VehicleState)
+from uam_fc.messages import ArmState, ContactSetpoint, ContactTask, EndEffectorSetpoint, ImuSample, VehicleState
 from uam_fc.model.arm import Arm
 
 G = 9.81
@@ -38,9 +37,11 @@ def _load_body_frame(arm: Arm, c3, m, q, qdot, qddot, omega, omegadot, sf) -> np
         W.append(W[-1] + qdot[j] * zs[j])
     od = [sum((qdot[k] * np.cross(zs[k], os[j] - os[k]) for k in range(j)), np.zeros(3)) for j in range(3)]
     rd = sum(qdot[j] * np.cross(zs[j], r - os[j]) for j in range(3))
-    rdd = sum(qddot[j] * np.cross(zs[j], r - os[j])
-              + qdot[j] * (np.cross(np.cross(W[j], zs[j]), r - os[j]) + np.cross(zs[j], rd - od[j]))
-              for j in range(3))
+    rdd = sum(
+        qddot[j] * np.cross(zs[j], r - os[j])
+        + qdot[j] * (np.cross(np.cross(W[j], zs[j]), r - os[j]) + np.cross(zs[j], rd - od[j]))
+        for j in range(3)
+    )
     a = sf + np.cross(omegadot, r) + np.cross(omega, np.cross(omega, r)) + 2.0 * np.cross(omega, rd) + rdd
     return -m * a
 
@@ -72,16 +73,27 @@ def test_tool_load_hovering_still_is_the_tool_weight_down(vehicle):
     assert load == (pytest.approx(0.0, abs=ulps(4, m * G)), pytest.approx(0.0, abs=ulps(4, m * G)), m * G)
 
 
-def _feed_free(ft, arm, q, b_sensor, f_env_frd, rng, t0, n, *, step=0, pressing=False, in_contact=False,
-               noise=0.02):
+def _feed_free(ft, arm, q, b_sensor, f_env_frd, rng, t0, n, *, step=0, pressing=False, in_contact=False, noise=0.02):
     """``n`` readings at 100 Hz of a still vehicle hovering level, joints at ``q``."""
     out = None
     R3 = _sensor_R(arm, q)
     m = ft.tool_mass
     for k in range(n):
         f = np.array((0.0, 0.0, m * G)) + R3 @ b_sensor + f_env_frd + rng.normal(0.0, noise, 3)
-        out = ft.update(t0 + 0.01 * k, f, q, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0, 0.0, -G), force_ok=True,
-                        step=step, pressing=pressing, in_contact=in_contact, dt=0.01)
+        out = ft.update(
+            t0 + 0.01 * k,
+            f,
+            q,
+            (0.0,) * 3,
+            (0.0,) * 3,
+            (0.0,) * 3,
+            (0.0, 0.0, -G),
+            force_ok=True,
+            step=step,
+            pressing=pressing,
+            in_contact=in_contact,
+            dt=0.01,
+        )
     return out
 
 
@@ -120,8 +132,20 @@ def test_no_tare_without_a_contact_step_nor_while_pressing_nor_from_a_bump(vehic
     q = (0.0, 0.3, 0.6)
     for k in range(100):
         f = np.array((0.0, 0.0, ft.tool_mass * G)) + (1.0 if k % 5 == 0 else 0.0)
-        ft.update(2.0 + 0.01 * k, f, q, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0, 0.0, -G), force_ok=True,
-                  step=0, pressing=False, in_contact=False, dt=0.01)
+        ft.update(
+            2.0 + 0.01 * k,
+            f,
+            q,
+            (0.0,) * 3,
+            (0.0,) * 3,
+            (0.0,) * 3,
+            (0.0, 0.0, -G),
+            force_ok=True,
+            step=0,
+            pressing=False,
+            in_contact=False,
+            dt=0.01,
+        )
     assert not ft.status().tared
 
 
@@ -142,10 +166,23 @@ def test_tracking_follows_a_slow_drift_while_pressing(vehicle):
         b0 = np.array((0.2, -0.1, 0.3))
         d = np.array((0.0, 0.0, 0.4))  # free-air I&I force (some model error), NED
         t = 0.0
-        for k in range(100):  # tare
+        for _ in range(100):  # tare
             f = np.array((0.0, 0.0, ft.tool_mass * G)) + R3 @ b0 + rng.normal(0.0, 0.02, 3)
-            ft.update(t, f, q, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0, 0.0, -G), force_ok=True, step=0,
-                      pressing=False, in_contact=False, d_hat_ned=d.tolist(), dt=0.01)
+            ft.update(
+                t,
+                f,
+                q,
+                (0.0,) * 3,
+                (0.0,) * 3,
+                (0.0,) * 3,
+                (0.0, 0.0, -G),
+                force_ok=True,
+                step=0,
+                pressing=False,
+                in_contact=False,
+                d_hat_ned=d.tolist(),
+                dt=0.01,
+            )
             t += 0.01
         d0 = d.copy()
         f_ff = np.zeros(3)
@@ -153,9 +190,24 @@ def test_tracking_follows_a_slow_drift_while_pressing(vehicle):
         for k in range(3000):
             b = b0 + 0.02 * (0.01 * k) * drift_dir
             f = np.array((0.0, 0.0, ft.tool_mass * G)) + R3 @ b + f_true_frd + rng.normal(0.0, 0.02, 3)
-            out = ft.update(t, f, q, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0, 0.0, -G), force_ok=True, step=0,
-                            pressing=True, in_contact=True, d_hat_ned=d.tolist(), R_ned_frd=R,
-                            normal_ned=n_ned.tolist(), f_ff_frd=f_ff.tolist(), dt=0.01)
+            out = ft.update(
+                t,
+                f,
+                q,
+                (0.0,) * 3,
+                (0.0,) * 3,
+                (0.0,) * 3,
+                (0.0, 0.0, -G),
+                force_ok=True,
+                step=0,
+                pressing=True,
+                in_contact=True,
+                d_hat_ned=d.tolist(),
+                R_ned_frd=R,
+                normal_ned=n_ned.tolist(),
+                f_ff_frd=f_ff.tolist(),
+                dt=0.01,
+            )
             f_ff += 0.5 * (np.asarray(out) - f_ff)  # the controller's 20 ms force filter
             # I&I: d_hat converges at 1.5 1/s to d0 + (true - fed forward)
             d += 1.5 * 0.01 * ((d0 + (f_true_frd - f_ff)) - d)
@@ -190,7 +242,7 @@ def test_switches_off_pass_the_reading_through_as_today(vehicle, monkeypatch):
     for k in range(500):  # 100 arm ticks: the 20 ms low-pass's remainder of the step is 0.5^100
         _tick(fc, 0.002 * k, f, sp)
     np.testing.assert_allclose(fc.f_tip_frd_filt, f, rtol=0.0, atol=ulps(16, 1.0))  # the raw reading, low-passed
-    assert fc.contact_force_meas_n == pytest.approx(math.sqrt(0.1 ** 2 + 0.2 ** 2 + 0.7 ** 2), abs=ulps(16, 1.0))
+    assert fc.contact_force_meas_n == pytest.approx(math.sqrt(0.1**2 + 0.2**2 + 0.7**2), abs=ulps(16, 1.0))
 
 
 def test_default_controller_subtracts_the_tool_weight(vehicle):
@@ -229,7 +281,7 @@ def test_bad_readings_are_still_caught_on_the_raw_value_and_teach_the_tare_nothi
     # free air with a contact step armed, the sensor dead (NaN): no tare from it
     free = Setpoints(ee=ee, task=ContactTask(1, 1.0))
     rejected = fc.rejected_samples
-    for k in range(300):
+    for _ in range(300):
         _tick(fc, t, (math.nan,) * 3, free)
         t += 0.002
     assert fc.rejected_samples == rejected + 300

@@ -158,8 +158,9 @@ class Servos:
         k_limit, c_limit = self.K_LIMIT, self.C_LIMIT
         tau, q_ref = [], []
         # per joint, zipped rather than indexed (the same arithmetic, fewer lookups at 1 kHz)
-        for q, qdot, qs, qdots, qr, lo, hi in zip(x[13:16], x[16:19], self._q_sp, self._qdot_sp, self._q_ref,
-                                             self._q_min, self._q_max):
+        for q, qdot, qs, qdots, qr, lo, hi in zip(
+            x[13:16], x[16:19], self._q_sp, self._qdot_sp, self._q_ref, self._q_min, self._q_max
+        ):
             e = qs - qr
             qr = qr + (dq_max if e > dq_max else (-dq_max if e < -dq_max else e))
             q_ref.append(qr)

@@ -20,53 +20,117 @@ from uam_fc.control.ablation import resolve_ablation
 
 from .extras import MissingExtra, available, resolve_engine
 
-SUMMARY_KEYS = ("completed", "failures", "sim_time_s", "real_time_factor", "pos_rms_error_m", "ee_rms_error_m",
-                "ee_max_error_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
-                "contact_impact_peak_n", "contact_loss_fraction", "torque_estimate_rmse_nm")
+SUMMARY_KEYS = (
+    "completed",
+    "failures",
+    "sim_time_s",
+    "real_time_factor",
+    "pos_rms_error_m",
+    "ee_rms_error_m",
+    "ee_max_error_m",
+    "hold_max_deviation_m",
+    "disturbance_max_deviation_m",
+    "contact_force_rms_error_n",
+    "contact_impact_peak_n",
+    "contact_loss_fraction",
+    "torque_estimate_rmse_nm",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="uam-sitl", description=__doc__.splitlines()[0])
-    ap.add_argument("mission", type=Path, nargs="?", default=None, help="mission YAML (config/missions/*.yaml); none: idle vehicle")
-    ap.add_argument("--transport", default="mavlink", choices=("mavlink", "inproc"),
-                    help="mavlink: plant and controller processes over MAVLink + Zenoh; inproc: one process")
+    ap.add_argument(
+        "mission", type=Path, nargs="?", default=None, help="mission YAML (config/missions/*.yaml); none: idle vehicle"
+    )
+    ap.add_argument(
+        "--transport",
+        default="mavlink",
+        choices=("mavlink", "inproc"),
+        help="mavlink: plant and controller processes over MAVLink + Zenoh; inproc: one process",
+    )
     ap.add_argument("--realtime", action="store_true", help="pace to the wall clock (mavlink transport)")
-    ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
-                    help="uam-fc's control loop SCHED_FIFO at priority N (mavlink transport; needs CAP_SYS_NICE)")
-    ap.add_argument("--lockstep-spin-us", type=float, default=None, metavar="US",
-                    help="lockstep over mavlink: both processes poll their links this long before sleeping "
-                         "on them, us (default: theirs, 1000; 0: sleep at once)")
-    ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        metavar="N",
+        help="uam-fc's control loop SCHED_FIFO at priority N (mavlink transport; needs CAP_SYS_NICE)",
+    )
+    ap.add_argument(
+        "--lockstep-spin-us",
+        type=float,
+        default=None,
+        metavar="US",
+        help="lockstep over mavlink: both processes poll their links this long before sleeping "
+        "on them, us (default: theirs, 1000; 0: sleep at once)",
+    )
+    ap.add_argument(
+        "--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)"
+    )
     ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
-    ap.add_argument("--controller-overlay", type=Path, action="append", default=[], metavar="FILE",
-                    help="a partial controller YAML merged over the controller file (repeatable, in order), "
-                    "e.g. config/controller/vio.yaml for world.sensors.preset: vio")
-    ap.add_argument("--plant", type=Path, default=None, metavar="FILE",
-                    help="plant overlay YAML whose world: keys replace the mission's, e.g. config/plants/model_errors.yaml "
-                         "(the plant flies a vehicle the controller is not told about); default: the mission's world")
+    ap.add_argument(
+        "--controller-overlay",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="a partial controller YAML merged over the controller file (repeatable, in order), "
+        "e.g. config/controller/vio.yaml for world.sensors.preset: vio",
+    )
+    ap.add_argument(
+        "--plant",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="plant overlay YAML whose world: keys replace the mission's, e.g. config/plants/model_errors.yaml "
+        "(the plant flies a vehicle the controller is not told about); default: the mission's world",
+    )
     ap.add_argument("--seed", type=int, default=None, help="plant seed (default: the mission's world.seed)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default: out/<mission>)")
-    ap.add_argument("--engine", default=None, choices=("mujoco", "rk4"),
-                    help="plant physics engine (default: mujoco when installed, else rk4)")
-    ap.add_argument("--ablation", default=None, metavar="NAME",
-                    help="feature preset of the ablation ladder (uam_fc.control.ablation): "
-                         "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)")
+    ap.add_argument(
+        "--engine",
+        default=None,
+        choices=("mujoco", "rk4"),
+        help="plant physics engine (default: mujoco when installed, else rk4)",
+    )
+    ap.add_argument(
+        "--ablation",
+        default=None,
+        metavar="NAME",
+        help="feature preset of the ablation ladder (uam_fc.control.ablation): "
+        "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)",
+    )
     ap.add_argument("--no-estimator", action="store_true", help="alias of --ablation pd")
     ap.add_argument("--no-figures", action="store_true")
-    ap.add_argument("--log-rate", type=float, default=None, metavar="HZ",
-                    help="rows per second of the merged log (default: one per controller log tick, 100 Hz); "
-                    "1000 logs every physics step, the controller's columns held from its last row")
+    ap.add_argument(
+        "--log-rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="rows per second of the merged log (default: one per controller log tick, 100 Hz); "
+        "1000 logs every physics step, the controller's columns held from its last row",
+    )
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument("--timeout", type=float, default=900.0, help="wall-time limit of a mavlink run, s")
     g = ap.add_argument_group("ground station (mavlink transport; docs/gcs.md)")
-    g.add_argument("--gcs", action="append", default=None, metavar="URL",
-                   help="GCS endpoint of the controller, repeatable (default: config/gcs.yaml: UDP 14550 and 14540)")
+    g.add_argument(
+        "--gcs",
+        action="append",
+        default=None,
+        metavar="URL",
+        help="GCS endpoint of the controller, repeatable (default: config/gcs.yaml: UDP 14550 and 14540)",
+    )
     g.add_argument("--gcs-config", type=Path, default=None, help="GCS link YAML (default: config/gcs.yaml)")
     g.add_argument("--no-gcs", action="store_true", help="no ground-station link")
     g.add_argument("--signing-key", type=Path, default=None, help="MAVLink 2 signing key file: signing on")
-    g.add_argument("--params-overlay", type=Path, default=None, help="parameter overlay YAML (loaded, saved on request)")
-    g.add_argument("--wait-for-gcs", action="store_true",
-                   help="with a mission: idle on the ground with it loaded until a ground station starts it (real time)")
+    g.add_argument(
+        "--params-overlay", type=Path, default=None, help="parameter overlay YAML (loaded, saved on request)"
+    )
+    g.add_argument(
+        "--wait-for-gcs",
+        action="store_true",
+        help="with a mission: idle on the ground with it loaded until a ground station starts it (real time)",
+    )
     return ap
 
 
@@ -119,11 +183,23 @@ def main(argv=None) -> int:
         if args.transport == "inproc":
             from .runner import RunOptions, run_mission
 
-            res = run_mission(args.mission, RunOptions(
-                transport="inproc", ablation=args.ablation, seed=args.seed, out_dir=out, engine=args.engine,
-                vehicle_path=args.vehicle, controller_path=args.controller, plant_path=args.plant, progress=not args.quiet,
-                controller_overlays=tuple(args.controller_overlay),
-                write_figures=not args.no_figures, log_hz=args.log_rate))
+            res = run_mission(
+                args.mission,
+                RunOptions(
+                    transport="inproc",
+                    ablation=args.ablation,
+                    seed=args.seed,
+                    out_dir=out,
+                    engine=args.engine,
+                    vehicle_path=args.vehicle,
+                    controller_path=args.controller,
+                    plant_path=args.plant,
+                    progress=not args.quiet,
+                    controller_overlays=tuple(args.controller_overlay),
+                    write_figures=not args.no_figures,
+                    log_hz=args.log_rate,
+                ),
+            )
             metrics, out_dir = res.metrics, res.out_dir
         else:
             from .sitl_run import run_sitl

@@ -86,7 +86,8 @@ class MujocoEngine:
         # which overwrites the state of the data it is given.
         self._payloads = tuple(
             (m.body(f"payload{k + 1}").id, float(p.mass), np.asarray(p.inertia, dtype=float).copy())
-            for k, p in enumerate(payloads))
+            for k, p in enumerate(payloads)
+        )
         self._const_data = mujoco.MjData(m) if self._payloads else None
         self._held: tuple | None = None
         if self._payloads:
@@ -118,7 +119,7 @@ class MujocoEngine:
         self._tool_xpos = d.site_xpos[self._tool]  # the tool site's row (a view, like the above)
         links = [m.body(f"link{i + 1}").id for i in range(3)]
         assert links == list(range(links[0], links[0] + 3)), "link bodies are consecutive in the MJCF"
-        self._link_xpos = d.xpos[links[0]:links[0] + 3]  # frames 1..3 (a view)
+        self._link_xpos = d.xpos[links[0] : links[0] + 3]  # frames 1..3 (a view)
         self._kin_x = None  # the state MuJoCo's kinematics were last computed at, until the next step
         self._qfrc_dirty = False
 
@@ -167,8 +168,12 @@ class MujocoEngine:
         a = self._link_xpos.ravel().tolist()
         p = self._tool_xpos.tolist()
         px, py, pz = x[0], x[1], x[2]
-        return ((a[0] - px, a[1] - py, a[2] - pz), (a[3] - px, a[4] - py, a[5] - pz), (a[6] - px, a[7] - py, a[8] - pz),
-                (p[0] - px, p[1] - py, p[2] - pz))
+        return (
+            (a[0] - px, a[1] - py, a[2] - pz),
+            (a[3] - px, a[4] - py, a[5] - pz),
+            (a[6] - px, a[7] - py, a[8] - pz),
+            (p[0] - px, p[1] - py, p[2] - pz),
+        )
 
     def set_payloads(self, held: tuple) -> None:
         held = tuple(held)
@@ -191,7 +196,7 @@ class MujocoEngine:
             self._ctrl[:] = tau_nm + thrust_n
         else:
             d.ctrl[0:3] = tau_nm
-            d.ctrl[self._thrust0:self._thrust0 + 4] = thrust_n
+            d.ctrl[self._thrust0 : self._thrust0 + 4] = thrust_n
         body = wrench.force_body_ned_n + wrench.torque_body_ned_nm
         if body != self._xfrc_body:  # MuJoCo only reads it; most steps in the air it stays zero
             self._xfrc[self._vehicle] = body
@@ -275,8 +280,10 @@ class Rk4Engine:
     def arm_points(self, x: list, R: tuple) -> tuple:
         """From the coupled model's own arm (its kinematic chain)."""
         pts = self.model.arm.skeleton_tuple(x[13:16])
-        return tuple((R[0] * a + R[1] * b + R[2] * c, R[3] * a + R[4] * b + R[5] * c, R[6] * a + R[7] * b + R[8] * c)
-                     for a, b, c in pts)
+        return tuple(
+            (R[0] * a + R[1] * b + R[2] * c, R[3] * a + R[4] * b + R[5] * c, R[6] * a + R[7] * b + R[8] * c)
+            for a, b, c in pts
+        )
 
     def step(self, x: list, thrust_n: list, tau_nm: list, wrench: EnvironmentWrench) -> None:
         x = self._x
@@ -343,8 +350,9 @@ _FACTORIES = {"mujoco": _mujoco, "rk4": _rk4}
 ENGINES = tuple(_FACTORIES)
 
 
-def make_engine(name: str, vp: VehicleParams, model: CoupledModel, dt: float, mujoco_integrator: str = "RK4",
-                payloads=()) -> Engine:
+def make_engine(
+    name: str, vp: VehicleParams, model: CoupledModel, dt: float, mujoco_integrator: str = "RK4", payloads=()
+) -> Engine:
     """The engine called ``name`` (one of :data:`ENGINES`) for the vehicle ``vp`` (``model``
     its coupled model) with ``payloads`` to attach when held; ``KeyError`` for another name."""
     return _FACTORIES[name](vp, model, dt, mujoco_integrator, payloads)

@@ -94,9 +94,17 @@ class Environment:
         # (stiffness, offset) schedules of ramp_schedule).
         self._planes = [
             (
-                tuple(p.point_ned.tolist()), tuple(p.normal_ned.tolist()), p.stiffness, p.damping,
-                p.friction, p.viscous_friction, p.slip_velocity, float(p.thickness),
-                None if p.size is None else (tuple(p.u_ned.tolist()), tuple(p.v_ned.tolist()), 0.5 * p.size[0], 0.5 * p.size[1]),
+                tuple(p.point_ned.tolist()),
+                tuple(p.normal_ned.tolist()),
+                p.stiffness,
+                p.damping,
+                p.friction,
+                p.viscous_friction,
+                p.slip_velocity,
+                float(p.thickness),
+                None
+                if p.size is None
+                else (tuple(p.u_ned.tolist()), tuple(p.v_ned.tolist()), 0.5 * p.size[0], 0.5 * p.size[1]),
                 p.schedules() if p.changes else None,
             )
             for p in world.contact_planes
@@ -115,19 +123,21 @@ class Environment:
         else:
             self._feet = []
             self._feet_reach = 0.0
+
         # The world's schedule as floats, split by where it acts (read every step):
         # (t_start, t_end or None, fx, fy, fz, nx, ny, nz), in the world's order.
         def _sched(at: str) -> tuple:
             return tuple(
                 (d.t_start, d.t_end, *d.force_ned.tolist(), *d.torque_ned.tolist())
-                for d in world.disturbances if d.at == at
+                for d in world.disturbances
+                if d.at == at
             )
 
         self._tip_schedule = _sched("end_effector")
         self._body_schedule = _sched("vehicle")
         w = world.wind
-        self._wind = None if w is None else (
-            *w.force_ned.tolist(), *w.gust_ned.tolist(), 2.0 * math.pi * w.gust_frequency_hz
+        self._wind = (
+            None if w is None else (*w.force_ned.tolist(), *w.gust_ned.tolist(), 2.0 * math.pi * w.gust_frequency_hz)
         )
         # With a margin far above round-off, for the contact planes' quick rejection.
         self._tool_reach = tool_reach_m * (1.0 + 1e-9) + 1e-6
@@ -155,7 +165,7 @@ class Environment:
         """Wrench at the tool (NED) from the contact planes and the schedule."""
         fx = fy = fz = 0.0
         nx = ny = nz = 0.0
-        for (t0, t1, dfx, dfy, dfz, dnx, dny, dnz) in self._tip_schedule:
+        for t0, t1, dfx, dfy, dfz, dnx, dny, dnz in self._tip_schedule:
             if t0 <= t and (t1 is None or t < t1):  # Disturbance.active
                 fx += dfx
                 fy += dfy
@@ -170,7 +180,7 @@ class Environment:
         if fx or fy or fz or ((nx or ny or nz) and self._planes) or (self._planes and self.tool_may_touch(x)):
             r, v = self._tool_kinematics(x, R)
             px, py, pz = x[0] + r[0], x[1] + r[1], x[2] + r[2]
-            for (p0, n, k, c, mu, c_t, v_slip, thick, patch, sched) in self._planes:
+            for p0, n, k, c, mu, c_t, v_slip, thick, patch, sched in self._planes:
                 depth = (p0[0] - px) * n[0] + (p0[1] - py) * n[1] + (p0[2] - pz) * n[2]
                 o_dot = 0.0
                 if sched is not None:
@@ -212,7 +222,10 @@ class Environment:
             if patch is not None:
                 u, w, hu, hw = patch
                 dx, dy, dz = px - p0[0], py - p0[1], pz - p0[2]
-                if abs(dx * u[0] + dy * u[1] + dz * u[2]) > hu + reach or abs(dx * w[0] + dy * w[1] + dz * w[2]) > hw + reach:
+                if (
+                    abs(dx * u[0] + dy * u[1] + dz * u[2]) > hu + reach
+                    or abs(dx * w[0] + dy * w[1] + dz * w[2]) > hw + reach
+                ):
                     continue
             return True
         return False
@@ -226,7 +239,7 @@ class Environment:
             wfx, wfy, wfz, gx, gy, gz, omega_gust = self._wind
             sg = math.sin(omega_gust * t)
             Fx, Fy, Fz = Fx + (wfx + gx * sg), Fy + (wfy + gy * sg), Fz + (wfz + gz * sg)
-        for (t0, t1, dfx, dfy, dfz, dnx, dny, dnz) in self._body_schedule:
+        for t0, t1, dfx, dfy, dfz, dnx, dny, dnz in self._body_schedule:
             if t0 <= t and (t1 is None or t < t1):  # Disturbance.active
                 Fx, Fy, Fz = Fx + dfx, Fy + dfy, Fz + dfz
                 Nx, Ny, Nz = Nx + dnx, Ny + dny, Nz + dnz
@@ -235,7 +248,7 @@ class Environment:
             k, c, mu, vs, z0 = g.stiffness, g.damping, g.friction, g.slip_velocity, g.z_ned
             vx, vy, vz = x[3], x[4], x[5]
             ox, oy, oz = x[10], x[11], x[12]
-            for (a, b, e) in self._feet:
+            for a, b, e in self._feet:
                 # foot offset in NED
                 rx = R[0] * a + R[1] * b + R[2] * e
                 ry = R[3] * a + R[4] * b + R[5] * e

@@ -15,8 +15,7 @@ import importlib
 __all__ = ["MissingExtra", "available", "require", "resolve_engine", "EXTRA_OF"]
 
 #: The extra that brings each optional module.
-EXTRA_OF = {"mujoco": "sim", "matplotlib": "sim", "pyarrow": "campaign", "dask": "campaign",
-            "distributed": "campaign"}
+EXTRA_OF = {"mujoco": "sim", "matplotlib": "sim", "pyarrow": "campaign", "dask": "campaign", "distributed": "campaign"}
 
 
 class MissingExtra(RuntimeError):
@@ -47,8 +46,10 @@ def resolve_engine(engine: str | None, who: str) -> tuple[str, str | None]:
     if engine is None:
         if available("mujoco"):
             return "mujoco", None
-        return "rk4", (f"{who}: MuJoCo is not installed (pip install 'uam-fc[sim]'): flying the RK4 engine "
-                       "on the same coupled model")
+        return "rk4", (
+            f"{who}: MuJoCo is not installed (pip install 'uam-fc[sim]'): flying the RK4 engine "
+            "on the same coupled model"
+        )
     if engine == "mujoco":
         require("mujoco", f"{who} --engine mujoco")
     return engine, None

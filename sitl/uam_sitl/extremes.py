@@ -50,9 +50,14 @@ _INF = math.inf
 #: How each column combines over several rows (a log joined at a lower rate, a merge that
 #: skips rows): the merge keeps the extreme of the rows it folds into one.
 EXTREME_COLUMNS = {
-    "force_peak_n": "max", "force_peak_t": "argmax:force_peak_n", "force_sum_n": "sum", "physics_steps": "sum",
-    "ground_clearance_m": "min", "ground_clearance_geom": "argmin:ground_clearance_m",
-    "surface_clearance_m": "min", "surface_clearance_geom": "argmin:surface_clearance_m",
+    "force_peak_n": "max",
+    "force_peak_t": "argmax:force_peak_n",
+    "force_sum_n": "sum",
+    "physics_steps": "sum",
+    "ground_clearance_m": "min",
+    "ground_clearance_geom": "argmin:ground_clearance_m",
+    "surface_clearance_m": "min",
+    "surface_clearance_geom": "argmin:surface_clearance_m",
     "forearm_clearance_m": "min",
     "non_finite_step": "any",
 }
@@ -90,8 +95,11 @@ class StepExtremes:
         for p in world.contact_planes:
             n = tuple(float(v) for v in p.normal_ned)
             p0 = tuple(float(v) for v in p.point_ned)
-            patch = None if p.size is None else (p0, tuple(p.u_ned.tolist()), tuple(p.v_ned.tolist()),
-                                                 0.5 * p.size[0], 0.5 * p.size[1])
+            patch = (
+                None
+                if p.size is None
+                else (p0, tuple(p.u_ned.tolist()), tuple(p.v_ned.tolist()), 0.5 * p.size[0], 0.5 * p.size[1])
+            )
             sched = p.schedules()[1] if p.changes else ()
             surfaces.append((n, -(p0[0] * n[0] + p0[1] * n[1] + p0[2] * n[2]), patch, float(p.thickness), sched))
         self._surfaces = tuple(surfaces)
@@ -176,8 +184,14 @@ class StepExtremes:
     def _fixed_points(self, x: list, R: tuple) -> list:
         """The rotor hubs (NED) and the frame's centre (the CoM), in :data:`GEOMS` order."""
         px, py, pz = x[0], x[1], x[2]
-        return [(px + R[0] * a + R[1] * b + R[2] * c, py + R[3] * a + R[4] * b + R[5] * c,
-                 pz + R[6] * a + R[7] * b + R[8] * c) for a, b, c in self._rotors] + [(px, py, pz)]
+        return [
+            (
+                px + R[0] * a + R[1] * b + R[2] * c,
+                py + R[3] * a + R[4] * b + R[5] * c,
+                pz + R[6] * a + R[7] * b + R[8] * c,
+            )
+            for a, b, c in self._rotors
+        ] + [(px, py, pz)]
 
     # -- per row -------------------------------------------------------------------------
     def take(self) -> dict:
@@ -216,8 +230,11 @@ def _group_clearance(pts: list, g: int, R: tuple, n: tuple, c0: float, patch, th
         k = k0 + i
         if k == _FRAME:
             hx, hy, hz = FRAME_HALF_M
-            rad = hx * abs(R[0] * nx + R[3] * ny + R[6] * nz) + hy * abs(R[1] * nx + R[4] * ny + R[7] * nz) \
-                + hz * abs(R[2] * nx + R[5] * ny + R[8] * nz)  # the box's support along -n
+            rad = (
+                hx * abs(R[0] * nx + R[3] * ny + R[6] * nz)
+                + hy * abs(R[1] * nx + R[4] * ny + R[7] * nz)
+                + hz * abs(R[2] * nx + R[5] * ny + R[8] * nz)
+            )  # the box's support along -n
         elif k < _FRAME:
             rad = ROTOR_HUB_RADIUS_M
         else:
@@ -235,4 +252,3 @@ def _group_clearance(pts: list, g: int, R: tuple, n: tuple, c0: float, patch, th
                 continue
         best, best_k = d, k
     return free, best, best_k
-

@@ -43,44 +43,74 @@ def run_failures(m, world) -> list[dict]:
             out.append({"kind": kind, "t_s": float(t[k0] if at is None else at[k0]), "detail": detail(k0)})
 
     mr = m.mission_rows
-    first("diverged", mr & (m.pos_err > M.DIVERGED_M),
-          lambda k: f"|p - p_ref| = {m.pos_err[k]:.3f} m > {M.DIVERGED_M} m")
+    first(
+        "diverged", mr & (m.pos_err > M.DIVERGED_M), lambda k: f"|p - p_ref| = {m.pos_err[k]:.3f} m > {M.DIVERGED_M} m"
+    )
     pos_lim, ee_lim = tracking_limits(m.mission)
     outside = m.ee_ok & ~m.pressing
-    first("tracking_error", (m.flying & (m.pos_err > pos_lim)) | (outside & (m.ee_err > ee_lim)),
-          lambda k: (f"|p - p_ref| = {m.pos_err[k]:.3f} m (limit {pos_lim} m)" if m.pos_err[k] > pos_lim and m.flying[k]
-                     else f"EE error {m.ee_err[k]:.3f} m outside pressing (limit {ee_lim} m)")
-          + f" in {m.step_label(k)}")
+    first(
+        "tracking_error",
+        (m.flying & (m.pos_err > pos_lim)) | (outside & (m.ee_err > ee_lim)),
+        lambda k: (
+            (
+                f"|p - p_ref| = {m.pos_err[k]:.3f} m (limit {pos_lim} m)"
+                if m.pos_err[k] > pos_lim and m.flying[k]
+                else f"EE error {m.ee_err[k]:.3f} m outside pressing (limit {ee_lim} m)"
+            )
+            + f" in {m.step_label(k)}"
+        ),
+    )
     limit = _force_limits(m)
-    first("force_limit", mr & (m.force_peak > limit),
-          lambda k: f"normal force {m.force_peak[k]:.2f} N > limit {limit[k]:.2f} N in {m.step_label(k)}",
-          at=m.force_peak_t)
-    first("ee_error_limit", m.pressing & m.ee_ok & (m.ee_err > M.EE_ERROR_LIMIT_M),
-          lambda k: f"EE error {m.ee_err[k]:.3f} m > {M.EE_ERROR_LIMIT_M} m while pressing in {m.step_label(k)}")
+    first(
+        "force_limit",
+        mr & (m.force_peak > limit),
+        lambda k: f"normal force {m.force_peak[k]:.2f} N > limit {limit[k]:.2f} N in {m.step_label(k)}",
+        at=m.force_peak_t,
+    )
+    first(
+        "ee_error_limit",
+        m.pressing & m.ee_ok & (m.ee_err > M.EE_ERROR_LIMIT_M),
+        lambda k: f"EE error {m.ee_err[k]:.3f} m > {M.EE_ERROR_LIMIT_M} m while pressing in {m.step_label(k)}",
+    )
     far = m.tool_cmd & (m.tool_err > M.ARM_UNREACHABLE_M) & mr
     k = _first_long_run(t, far, M.ARM_UNREACHABLE_S)
     if k is not None:
-        out.append({"kind": "arm_unreachable", "t_s": float(t[k]),
-                    "detail": f"the true tool more than {M.ARM_UNREACHABLE_M} m from its commanded target for more "
-                              f"than {M.ARM_UNREACHABLE_S} s ({m.tool_err[k]:.3f} m) in {m.step_label(k)}"})
+        out.append(
+            {
+                "kind": "arm_unreachable",
+                "t_s": float(t[k]),
+                "detail": f"the true tool more than {M.ARM_UNREACHABLE_M} m from its commanded target for more "
+                f"than {M.ARM_UNREACHABLE_S} s ({m.tool_err[k]:.3f} m) in {m.step_label(k)}",
+            }
+        )
     if world.ground is not None:
         z0 = world.ground.z_ned
         rows = m.strike_rows()
         if "ground_clearance_m" in log:
             c = np.asarray(log["ground_clearance_m"], dtype=float)
             geom = np.asarray(log["ground_clearance_geom"], dtype=float)
-            first("ground_strike", rows & (c <= 0.0),
-                  lambda k: f"{_geom(geom[k])} {-c[k] * 1e3:.1f} mm into the ground (z {z0} m NED) in {m.step_label(k)}")
+            first(
+                "ground_strike",
+                rows & (c <= 0.0),
+                lambda k: f"{_geom(geom[k])} {-c[k] * 1e3:.1f} mm into the ground (z {z0} m NED) in {m.step_label(k)}",
+            )
         else:
             z_com, z_tool = log["p_ned"][:, 2], log["ee_ned"][:, 2]
-            first("ground_strike", rows & ((z_com >= z0) | (z_tool >= z0)),
-                  lambda k: f"CoM z {z_com[k]:.3f} m, tool z {z_tool[k]:.3f} m, ground z {z0} m (NED) in "
-                            f"{m.step_label(k)}")
+            first(
+                "ground_strike",
+                rows & ((z_com >= z0) | (z_tool >= z0)),
+                lambda k: (
+                    f"CoM z {z_com[k]:.3f} m, tool z {z_tool[k]:.3f} m, ground z {z0} m (NED) in {m.step_label(k)}"
+                ),
+            )
     if "surface_clearance_m" in log and world.contact_planes:
         c = np.asarray(log["surface_clearance_m"], dtype=float)
         geom = np.asarray(log["surface_clearance_geom"], dtype=float)
-        first("surface_strike", mr & (c <= 0.0),
-              lambda k: f"{_geom(geom[k])} {-c[k] * 1e3:.1f} mm into a contact surface in {m.step_label(k)}")
+        first(
+            "surface_strike",
+            mr & (c <= 0.0),
+            lambda k: f"{_geom(geom[k])} {-c[k] * 1e3:.1f} mm into a contact surface in {m.step_label(k)}",
+        )
     bad = np.zeros(t.size, dtype=bool)
     names = []
     for c in M._TRUTH_COLUMNS:
@@ -98,8 +128,11 @@ def run_failures(m, world) -> list[dict]:
     first("non_finite", bad, lambda k: "non-finite " + ", ".join(names))
     if "nav_lost" in log:
         age = np.asarray(log["odometry_age_s"], dtype=float)
-        first("nav_lost", mr & np.asarray(log["nav_lost"], dtype=bool),
-              lambda k: f"no odometry for {age[k]:.3f} s in flight (dead reckoning over) in {m.step_label(k)}")
+        first(
+            "nav_lost",
+            mr & np.asarray(log["nav_lost"], dtype=bool),
+            lambda k: f"no odometry for {age[k]:.3f} s in flight (dead reckoning over) in {m.step_label(k)}",
+        )
     aborted = set()
     trips = m.trips()
     if trips is not None and trips.size:
@@ -109,23 +142,40 @@ def run_failures(m, world) -> list[dict]:
             c = int(codes[k])
             reason = reasons[c] if 0 < c < len(reasons) else f"code {c}"
             aborted.add(int(m.step[k]))
-            out.append({"kind": "contact_aborted", "t_s": float(t[k]), "reason": reason,
-                        "detail": f"guard tripped ({reason}) at t = {t[k]:.2f} s in {m.step_label(k)}"})
+            out.append(
+                {
+                    "kind": "contact_aborted",
+                    "t_s": float(t[k]),
+                    "reason": reason,
+                    "detail": f"guard tripped ({reason}) at t = {t[k]:.2f} s in {m.step_label(k)}",
+                }
+            )
     for i, k in m.untouched_steps:
         if i not in aborted:
-            out.append({"kind": "contact_not_found", "t_s": float(t[k]), "step": i, "source": "truth",
-                        "detail": f"the tool never touched a surface in steps[{i}] (ee_path): no true normal force "
-                                  f"above {M.CONTACT_FORCE_MIN_N} N"})
+            out.append(
+                {
+                    "kind": "contact_not_found",
+                    "t_s": float(t[k]),
+                    "step": i,
+                    "source": "truth",
+                    "detail": f"the tool never touched a surface in steps[{i}] (ee_path): no true normal force "
+                    f"above {M.CONTACT_FORCE_MIN_N} N",
+                }
+            )
     return out
 
 
 def _force_limits(m) -> np.ndarray:
     steps = m.mission.steps
-    per_step = np.array([
-        max(M.FORCE_LIMIT_FACTOR * s.force, s.force + M.FORCE_LIMIT_MARGIN_N) if isinstance(s, EePathStep)
-        else M.FORCE_LIMIT_FREE_N
-        for s in steps
-    ] + [M.FORCE_LIMIT_FREE_N])  # the last entry: rows outside the mission (index -1)
+    per_step = np.array(
+        [
+            max(M.FORCE_LIMIT_FACTOR * s.force, s.force + M.FORCE_LIMIT_MARGIN_N)
+            if isinstance(s, EePathStep)
+            else M.FORCE_LIMIT_FREE_N
+            for s in steps
+        ]
+        + [M.FORCE_LIMIT_FREE_N]
+    )  # the last entry: rows outside the mission (index -1)
     return per_step[np.where(m.step >= 0, np.minimum(m.step, len(steps) - 1), len(steps))]
 
 

@@ -44,8 +44,15 @@ def idle_sitl(out_dir: Path, gcs_urls: list[str], extra_args: list[str] = (), mi
     args += list(extra_args)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     with open(out_dir / "sitl_console.txt", "wb") as log:
-        proc = subprocess.Popen(args, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True, env=env)
+        proc = subprocess.Popen(
+            args,
+            cwd=REPO,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            env=env,
+        )
         try:
             yield proc
         finally:

@@ -66,8 +66,12 @@ class ChildSet:
         err = log_dir / f"{name}.stderr.txt"
         fh = open(err, "wb")
         proc = subprocess.Popen(
-            argv, stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT,
-            preexec_fn=_die_with_parent, env=environment() if env is None else env,
+            argv,
+            stdin=subprocess.DEVNULL,
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+            preexec_fn=_die_with_parent,
+            env=environment() if env is None else env,
         )
         fh.close()
         child = Child(name, proc, err)
@@ -123,10 +127,25 @@ def launch(
     if vehicle_path is not None:
         common += ["--vehicle", str(vehicle_path)]
     plant_argv = [
-        sys.executable, "-m", "uam_sitl.plant_process", "--mission", str(mission_path), *common,
-        "--engine", engine, "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
-        "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}", mode, "--arm-cmd-rate", str(arm_cmd_rate_hz),
-        "--log", str(out_dir / "plant_log.npz"), "--summary", str(out_dir / "plant_summary.json"),
+        sys.executable,
+        "-m",
+        "uam_sitl.plant_process",
+        "--mission",
+        str(mission_path),
+        *common,
+        "--engine",
+        engine,
+        "--vehicle-link",
+        f"mavlink+tcp://127.0.0.1:{mav_port}",
+        "--arm-link",
+        f"zenoh://127.0.0.1:{zenoh_port}",
+        mode,
+        "--arm-cmd-rate",
+        str(arm_cmd_rate_hz),
+        "--log",
+        str(out_dir / "plant_log.npz"),
+        "--summary",
+        str(out_dir / "plant_summary.json"),
         *extra_plant_args,
     ]
     if seed is not None:
@@ -134,11 +153,28 @@ def launch(
     if plant_path is not None:
         plant_argv += ["--plant", str(plant_path)]
     fc_argv = [
-        sys.executable, "-m", "uam_fc.onboard", "--mission", str(mission_path), *common,
-        "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}", "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
-        mode, "--arm-state-rate", str(arm_state_rate_hz), "--arm-state-delay", repr(float(arm_state_delay_s)),
-        "--log", str(out_dir / "fc_log.npz"),
-        "--summary", str(out_dir / "fc_summary.json"), "--tlog", str(tlog), *extra_fc_args,
+        sys.executable,
+        "-m",
+        "uam_fc.onboard",
+        "--mission",
+        str(mission_path),
+        *common,
+        "--vehicle-link",
+        f"mavlink+tcp://127.0.0.1:{mav_port}",
+        "--arm-link",
+        f"zenoh://127.0.0.1:{zenoh_port}",
+        mode,
+        "--arm-state-rate",
+        str(arm_state_rate_hz),
+        "--arm-state-delay",
+        repr(float(arm_state_delay_s)),
+        "--log",
+        str(out_dir / "fc_log.npz"),
+        "--summary",
+        str(out_dir / "fc_summary.json"),
+        "--tlog",
+        str(tlog),
+        *extra_fc_args,
     ]
     if controller_path is not None:
         fc_argv += ["--controller", str(controller_path)]

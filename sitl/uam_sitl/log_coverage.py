@@ -32,11 +32,16 @@ def log_coverage(t: np.ndarray, sim_time_s: float, log_hz: float) -> tuple[dict,
     # a row at t covers the log period it is nearest to
     idx = np.unique(np.floor(u * hz + 0.5 + 1e-6).astype(np.int64))
     periods = max(1, int(np.floor((max(float(sim_time_s), float(u[-1])) - float(u[0])) * hz + 1e-6)), idx.size)
-    return {"log_max_gap_s": gap, "log_repeat_fraction": rep,
-            "log_period_coverage": min(1.0, idx.size / periods)}, gap_at
+    return {
+        "log_max_gap_s": gap,
+        "log_repeat_fraction": rep,
+        "log_period_coverage": min(1.0, idx.size / periods),
+    }, gap_at
 
 
-def log_incomplete(cov: dict, gap_at: float, n: int, expected: float, log_hz: float, merge_report: dict | None) -> dict | None:
+def log_incomplete(
+    cov: dict, gap_at: float, n: int, expected: float, log_hz: float, merge_report: dict | None
+) -> dict | None:
     """The ``log_incomplete`` failure, or None: an empty log, a gap between distinct plant
     times over :data:`LOG_GAP_PERIODS` log periods, rows repeating one plant time beyond
     :data:`LOG_REPEAT_FRACTION`, or fewer than ``1 - LOG_MISSING_FRACTION`` of the periods
@@ -44,18 +49,29 @@ def log_incomplete(cov: dict, gap_at: float, n: int, expected: float, log_hz: fl
     dropped = int((merge_report or {}).get("dropped_fc_rows", 0) or 0)
     tail = f"; the merge dropped {dropped} controller rows" if dropped else ""
     if n == 0:
-        return {"kind": "log_incomplete", "t_s": 0.0, "detail": f"empty log: 0 samples of {expected:.0f} expected{tail}"}
+        return {
+            "kind": "log_incomplete",
+            "t_s": 0.0,
+            "detail": f"empty log: 0 samples of {expected:.0f} expected{tail}",
+        }
     why = []
     period = 1.0 / float(log_hz)
     if cov["log_max_gap_s"] > LOG_GAP_PERIODS * period + 1e-9:
-        why.append(f"a gap of {cov['log_max_gap_s']:.3f} s between rows (> {LOG_GAP_PERIODS:g} periods of {period:.4f} s)")
+        why.append(
+            f"a gap of {cov['log_max_gap_s']:.3f} s between rows (> {LOG_GAP_PERIODS:g} periods of {period:.4f} s)"
+        )
     rep = cov["log_repeat_fraction"] or 0.0
     if rep > LOG_REPEAT_FRACTION:
         why.append(f"{100 * rep:.1f} % of the rows repeat one plant time (> {100 * LOG_REPEAT_FRACTION:g} %)")
     if cov["log_period_coverage"] < 1.0 - LOG_MISSING_FRACTION:
-        why.append(f"{100 * cov['log_period_coverage']:.2f} % of the log periods covered "
-                   f"(< {100 * (1 - LOG_MISSING_FRACTION):g} %)")
+        why.append(
+            f"{100 * cov['log_period_coverage']:.2f} % of the log periods covered "
+            f"(< {100 * (1 - LOG_MISSING_FRACTION):g} %)"
+        )
     if not why:
         return None
-    return {"kind": "log_incomplete", "t_s": gap_at,
-            "detail": "; ".join(why) + f" ({n} samples of {expected:.0f} expected{tail})"}
+    return {
+        "kind": "log_incomplete",
+        "t_s": gap_at,
+        "detail": "; ".join(why) + f" ({n} samples of {expected:.0f} expected{tail})",
+    }

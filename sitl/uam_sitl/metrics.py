@@ -213,21 +213,61 @@ TORQUE_STEP_DELAY_S = 0.5  # s: torque_step_error_0p5s_nm is read this long afte
 
 # Truth columns checked for non-finite values (those present; the plant may log more). Not the
 # non-rotor wrench: it is a read-out of the last step, NaN by definition before the first one.
-_TRUTH_COLUMNS = ("p_ned", "v_ned", "q_wxyz", "omega_frd", "q_arm", "ee_ned", "contact_force_n", "tau_true_frd",
-                  "f_true_ned")
+_TRUTH_COLUMNS = (
+    "p_ned",
+    "v_ned",
+    "q_wxyz",
+    "omega_frd",
+    "q_arm",
+    "ee_ned",
+    "contact_force_n",
+    "tau_true_frd",
+    "f_true_ned",
+)
 _IMPACT_PHASES = ("approach", "contact", "press")
-_PHASE_KEYS = ("samples", "ee_rms_error_m", "ee_max_error_m", "pos_max_error_m", "contact_force_rms_error_n",
-               "contact_force_max_n", "settle_max_deviation_m", "hold_max_deviation_m")
+_PHASE_KEYS = (
+    "samples",
+    "ee_rms_error_m",
+    "ee_max_error_m",
+    "pos_max_error_m",
+    "contact_force_rms_error_n",
+    "contact_force_max_n",
+    "settle_max_deviation_m",
+    "hold_max_deviation_m",
+)
 _METRIC_KEYS = (
-    "samples", "samples_expected", "pos_rms_error_m", "pos_max_error_m", "ee_rms_error_m", "ee_max_error_m",
-    "ee_normal_offset_max_m", "hold_max_deviation_m", "disturbance_max_deviation_m", "contact_force_rms_error_n",
-    "contact_impact_peak_n", "contact_force_max_n", "contact_loss_fraction",
-    "torque_estimate_rmse_nm", "torque_step_error_0p5s_nm", "contact_impact_ratio", "contact_guard_trips",
-    "contact_force_over_guard_n", "yaw_headroom_min", "yaw_limited_fraction", "yaw_given_up",
-    "nav_pos_rms_error_m", "nav_pos_max_error_m", "contact_force_meas_rms_error_n",
-    "settle_max_deviation_m", "tool_target_error_max_m", "ground_clearance_min_m", "surface_clearance_min_m",
+    "samples",
+    "samples_expected",
+    "pos_rms_error_m",
+    "pos_max_error_m",
+    "ee_rms_error_m",
+    "ee_max_error_m",
+    "ee_normal_offset_max_m",
+    "hold_max_deviation_m",
+    "disturbance_max_deviation_m",
+    "contact_force_rms_error_n",
+    "contact_impact_peak_n",
+    "contact_force_max_n",
+    "contact_loss_fraction",
+    "torque_estimate_rmse_nm",
+    "torque_step_error_0p5s_nm",
+    "contact_impact_ratio",
+    "contact_guard_trips",
+    "contact_force_over_guard_n",
+    "yaw_headroom_min",
+    "yaw_limited_fraction",
+    "yaw_given_up",
+    "nav_pos_rms_error_m",
+    "nav_pos_max_error_m",
+    "contact_force_meas_rms_error_n",
+    "settle_max_deviation_m",
+    "tool_target_error_max_m",
+    "ground_clearance_min_m",
+    "surface_clearance_min_m",
     "forearm_clearance_min_m",
-    "log_max_gap_s", "log_repeat_fraction", "log_period_coverage",
+    "log_max_gap_s",
+    "log_repeat_fraction",
+    "log_period_coverage",
 )
 # The controller's guard and yaw columns (module docstring); any may be missing from a log.
 GUARD_REASON, GUARD_MAX_FORCE = "guard_reason", "guard_max_force_n"
@@ -274,8 +314,16 @@ def _clean(v):
 TORQUE_TRUTH, TORQUE_ESTIMATE = "tau_nonrotor_true_frd", "tau_est_total_frd"
 
 
-def compute_metrics(log: dict[str, np.ndarray], mission: MissionPlan, world: World, *, sim_time_s: float,
-                    log_hz: float, sequencer_failures=(), merge_report: dict | None = None) -> dict:
+def compute_metrics(
+    log: dict[str, np.ndarray],
+    mission: MissionPlan,
+    world: World,
+    *,
+    sim_time_s: float,
+    log_hz: float,
+    sequencer_failures=(),
+    merge_report: dict | None = None,
+) -> dict:
     """Metrics and failures (module docstring) of the merged log ``log`` of ``mission``
     flown in ``world`` for ``sim_time_s`` of simulated time, logged at ``log_hz`` rows per
     second. ``sequencer_failures``: what the mission sequencer recorded as failed (dicts with
@@ -434,20 +482,29 @@ class _Samples:
         dist = None
         if starts:
             dist = _max(self.pos_err[self.mission_rows & (self.t >= min(starts))])
-        return {"hold_max_deviation_m": _max(self.pos_err[self.hold_rows]),
-                "settle_max_deviation_m": _max(self.pos_err[self.settle_rows]),
-                "disturbance_max_deviation_m": dist}
+        return {
+            "hold_max_deviation_m": _max(self.pos_err[self.hold_rows]),
+            "settle_max_deviation_m": _max(self.pos_err[self.settle_rows]),
+            "disturbance_max_deviation_m": dist,
+        }
 
     def contact(self) -> dict:
         w = self.window
         peak = self.force_peak
         if not self.has_window:
-            return {"contact_force_rms_error_n": None, "contact_impact_peak_n": None,
-                    "contact_force_max_n": _max(peak[self.mission_rows]), "contact_loss_fraction": None,
-                    "contact_impact_ratio": None}
+            return {
+                "contact_force_rms_error_n": None,
+                "contact_impact_peak_n": None,
+                "contact_force_max_n": _max(peak[self.mission_rows]),
+                "contact_loss_fraction": None,
+                "contact_impact_ratio": None,
+            }
         lossy = w & (self.phase != "release")
-        ratios = [float(np.max(peak[rows])) / self.mission.steps[i].force
-                  for i, rows in self.impact_by_step if rows.any() and self.mission.steps[i].force > 0.0]
+        ratios = [
+            float(np.max(peak[rows])) / self.mission.steps[i].force
+            for i, rows in self.impact_by_step
+            if rows.any() and self.mission.steps[i].force > 0.0
+        ]
         return {
             "contact_force_rms_error_n": _rms(self.force_mean[w] - self.force_cmd[w]),
             "contact_impact_peak_n": _max(peak[self.impact]),
@@ -459,16 +516,19 @@ class _Samples:
     def truth_checks(self, world: World) -> dict:
         """Clearances (over the rows the strikes are judged on) and the tool's worst error
         against its commanded target."""
+
         def least(column: str, present: bool, rows: np.ndarray) -> float | None:
             if not present or column not in self.log:
                 return None
             return _min(np.asarray(self.log[column], dtype=float)[rows])
 
         planes = bool(world.contact_planes)
-        return {"ground_clearance_min_m": least("ground_clearance_m", world.ground is not None, self.strike_rows()),
-                "surface_clearance_min_m": least("surface_clearance_m", planes, self.mission_rows),
-                "forearm_clearance_min_m": least("forearm_clearance_m", planes, self.mission_rows),
-                "tool_target_error_max_m": _max(self.tool_err[self.tool_cmd])}
+        return {
+            "ground_clearance_min_m": least("ground_clearance_m", world.ground is not None, self.strike_rows()),
+            "surface_clearance_min_m": least("surface_clearance_m", planes, self.mission_rows),
+            "forearm_clearance_min_m": least("forearm_clearance_m", planes, self.mission_rows),
+            "tool_target_error_max_m": _max(self.tool_err[self.tool_cmd]),
+        }
 
     def strike_rows(self) -> np.ndarray:
         """Mission rows after take-off (from the start for ``mission.start: air``), outside
@@ -484,12 +544,16 @@ class _Samples:
         meas = None
         if "contact_force_meas_n" in log and self.has_window:
             meas = _rms(np.asarray(log["contact_force_meas_n"], dtype=float)[self.window] - self.force[self.window])
-        return {"nav_pos_rms_error_m": None if nav is None else _rms(nav),
-                "nav_pos_max_error_m": None if nav is None else _max(nav), "contact_force_meas_rms_error_n": meas}
+        return {
+            "nav_pos_rms_error_m": None if nav is None else _rms(nav),
+            "nav_pos_max_error_m": None if nav is None else _max(nav),
+            "contact_force_meas_rms_error_n": meas,
+        }
 
     def torque(self, world: World) -> dict:
-        err = np.linalg.norm(np.asarray(self.log[TORQUE_ESTIMATE], dtype=float)
-                             - np.asarray(self.log[TORQUE_TRUTH], dtype=float), axis=1)
+        err = np.linalg.norm(
+            np.asarray(self.log[TORQUE_ESTIMATE], dtype=float) - np.asarray(self.log[TORQUE_TRUTH], dtype=float), axis=1
+        )
         starts = [d.t_start for d in world.disturbances]
         step = None
         if starts:

@@ -220,7 +220,10 @@ def build_mjcf(
         else:
             end = np.asarray(arm.tool, dtype=float)
         if float(np.linalg.norm(end)) > 1e-6:
-            out(f'{indent}  <geom name="link{i + 1}_geom" type="capsule" size="{LINK_RADIUS_M}" fromto="0 0 0 {_vec(end)}"/>')
+            out(
+                f'{indent}  <geom name="link{i + 1}_geom" type="capsule" size="{LINK_RADIUS_M}" '
+                f'fromto="0 0 0 {_vec(end)}"/>'
+            )
         else:
             out(f'{indent}  <geom name="link{i + 1}_geom" type="sphere" size="0.015"/>')
         if i == len(arm.joints) - 1:
@@ -234,8 +237,13 @@ def build_mjcf(
                 pos = np.asarray(arm.tool, dtype=float) + np.asarray(payload.com, dtype=float)
                 mass = float(payload.mass)
                 inertia = np.asarray(payload.inertia, dtype=float).reshape(3)
-                if not (mass > 0.0 and math.isfinite(mass) and np.all(np.isfinite(pos))
-                        and np.all(np.isfinite(inertia)) and np.all(inertia >= 0.0)):
+                if not (
+                    mass > 0.0
+                    and math.isfinite(mass)
+                    and np.all(np.isfinite(pos))
+                    and np.all(np.isfinite(inertia))
+                    and np.all(inertia >= 0.0)
+                ):
                     raise MjcfError(f"payloads[{k}]: need mass > 0, a finite com and inertia >= 0")
                 out(f'{indent}  <body name="payload{k + 1}" pos="{_vec(pos)}">')
                 out(f'{indent}    <inertial pos="0 0 0" mass="{_f(mass)}" diaginertia="{_vec(inertia)}"/>')
@@ -243,7 +251,7 @@ def build_mjcf(
                 out(f"{indent}  </body>")
         R_parent, p_parent = R, p
         indent += "  "
-    for i in range(len(arm.joints)):
+    for _ in range(len(arm.joints)):
         indent = indent[:-2]
         out(f"{indent}</body>")
     out("    </body>")

@@ -44,25 +44,33 @@ def nav_fit_warnings(sensors, nav) -> list[str]:
         fix = "a controller overlay (config/controller/*.yaml) that fits the plant's sensors"
     f, f_nav = float(sensors.odometry_rate_hz), float(nav.odometry_rate)
     if not _RATE_BAND[0] <= f / f_nav <= _RATE_BAND[1]:
-        out.append(f"the plant's odometry runs at {f:g} Hz (world.sensors.odometry_rate_hz), the controller's "
-                   f"navigation expects {f_nav:g} Hz (nav.odometry_rate): use {fix}")
+        out.append(
+            f"the plant's odometry runs at {f:g} Hz (world.sensors.odometry_rate_hz), the controller's "
+            f"navigation expects {f_nav:g} Hz (nav.odometry_rate): use {fix}"
+        )
     s, s_nav = float(sensors.position_noise), float(nav.position_noise)
     if not _NOISE_BAND[0] <= s / s_nav <= _NOISE_BAND[1]:
-        out.append(f"the plant's odometry position noise is {s * 1e3:g} mm (world.sensors.position_noise), the "
-                   f"controller's navigation assumes {s_nav * 1e3:g} mm (nav.position_noise): use {fix}")
+        out.append(
+            f"the plant's odometry position noise is {s * 1e3:g} mm (world.sensors.position_noise), the "
+            f"controller's navigation assumes {s_nav * 1e3:g} mm (nav.position_noise): use {fix}"
+        )
     p, mean = float(sensors.odometry_dropout_prob), float(sensors.odometry_dropout_mean_s)
     if p > 0.0 and mean > 0.0:
         h = float(nav.dead_reckoning_s)
         per_s = p * f * math.exp(-h / mean)
         share = 1.0 - math.exp(-per_s * FLIGHT_S)
         if share > NAV_LOST_SHARE:
-            out.append(f"odometry dropouts of {mean:g} s mean (world.sensors.odometry_dropout_mean_s) outlive the "
-                       f"controller's {h:g} s of dead reckoning (nav.dead_reckoning_s): about {100 * share:.0f} % of "
-                       f"{FLIGHT_S:g} s flights would end in nav_lost; use {fix}")
+            out.append(
+                f"odometry dropouts of {mean:g} s mean (world.sensors.odometry_dropout_mean_s) outlive the "
+                f"controller's {h:g} s of dead reckoning (nav.dead_reckoning_s): about {100 * share:.0f} % of "
+                f"{FLIGHT_S:g} s flights would end in nav_lost; use {fix}"
+            )
     late_ms = float(sensors.odometry_latency_ms) + float(sensors.odometry_jitter_ms)
     if nav.delay_compensation and late_ms > 1e3 * float(nav.history_s):
-        out.append(f"odometry arrives up to {late_ms:g} ms late (world.sensors.odometry_latency_ms + jitter), "
-                   f"beyond the {1e3 * nav.history_s:g} ms of state history (nav.history_s): such samples are dropped")
+        out.append(
+            f"odometry arrives up to {late_ms:g} ms late (world.sensors.odometry_latency_ms + jitter), "
+            f"beyond the {1e3 * nav.history_s:g} ms of state history (nav.history_s): such samples are dropped"
+        )
     return out
 
 

@@ -12,9 +12,21 @@ from .metrics import compute_metrics
 __all__ = ["write_outputs"]
 
 
-def write_outputs(arrays: dict[str, np.ndarray], mission_file, world, out_dir: Path, head: dict, *,
-                  sequencer_done: bool, log_hz: float, figures: bool, extra: dict | None = None,
-                  log: bool = True, sequencer_failures=(), merge_report: dict | None = None) -> dict:
+def write_outputs(
+    arrays: dict[str, np.ndarray],
+    mission_file,
+    world,
+    out_dir: Path,
+    head: dict,
+    *,
+    sequencer_done: bool,
+    log_hz: float,
+    figures: bool,
+    extra: dict | None = None,
+    log: bool = True,
+    sequencer_failures=(),
+    merge_report: dict | None = None,
+) -> dict:
     """Compute the metrics of a merged log of ``mission_file`` flown in ``world`` (its
     :class:`~uam_sitl.world.World`), write ``metrics.json``, ``log.npz`` and (if asked) the
     figures into ``out_dir``; return the metrics.
@@ -25,8 +37,15 @@ def write_outputs(arrays: dict[str, np.ndarray], mission_file, world, out_dir: P
     sequencer's own failures (``contact_not_found``, ``timeout``: dicts); ``merge_report``:
     what the merge of the two processes' logs dropped (kept in ``metrics.json`` as
     ``log_merge``). ``completed`` is ``sequencer_done`` with no failure (:mod:`uam_sitl.metrics`)."""
-    computed = compute_metrics(arrays, mission_file.mission, world, sim_time_s=float(head["sim_time_s"]), log_hz=log_hz,
-                               sequencer_failures=sequencer_failures, merge_report=merge_report)
+    computed = compute_metrics(
+        arrays,
+        mission_file.mission,
+        world,
+        sim_time_s=float(head["sim_time_s"]),
+        log_hz=log_hz,
+        sequencer_failures=sequencer_failures,
+        merge_report=merge_report,
+    )
     failures = computed.pop("failures")
     metrics = dict(head)
     metrics["completed"] = bool(sequencer_done) and not failures

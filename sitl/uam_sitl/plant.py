@@ -187,16 +187,19 @@ class Plant:
         self._servos = Servos(tvp, self.dt)
         self._sensors = SensorSuite(world.sensors, seed, self.dt)
         tool_load = world.sensors.force_tool_load and tvp.arm.wrist is not None
-        self._tool_arm, self._sensor_position_3 = _wrist_model(tvp, world.sensors) \
-            if self._sensors.full_wrist_model or tool_load else (None, None)
+        self._tool_arm, self._sensor_position_3 = (
+            _wrist_model(tvp, world.sensors) if self._sensors.full_wrist_model or tool_load else (None, None)
+        )
         self._engine = make_engine(engine, tvp, self.model, self.dt, mujoco_integrator, world.payloads)
         # The tool's largest distance from the vehicle CoM bounds where it can touch a plane.
         self._environment = Environment(tvp, world, self.model.arm.reach_bound, self._engine.tool_kinematics)
-        self._extremes = StepExtremes(tvp, world, self.model.arm.reach_bound, self._engine.arm_points, self.dt) \
-            if extremes else None
+        self._extremes = (
+            StepExtremes(tvp, world, self.model.arm.reach_bound, self._engine.arm_points, self.dt) if extremes else None
+        )
         # Payload schedule as floats: (t_grasp, t_release or inf) per payload.
-        self._payload_times = tuple((p.t_grasp, math.inf if p.t_release is None else p.t_release)
-                                    for p in world.payloads)
+        self._payload_times = tuple(
+            (p.t_grasp, math.inf if p.t_release is None else p.t_release) for p in world.payloads
+        )
         # What the non-rotor wrench read-out needs, unpacked once: the true body's mass,
         # inertia (row-major) and rotor wrench per unit thrust (torque rows of Mixer.W).
         self._m_body = float(tvp.mass)
@@ -310,11 +313,20 @@ class Plant:
 
     def true_disturbance(self) -> TrueDisturbance:
         """What the environment applied during the last step (see :class:`TrueDisturbance`)."""
-        (t_s, f_tip, torque_tip, t_frd, f_frd, contact, fn, in_contact, f_body,
-         torque_body) = self.true_disturbance_tuple()
+        (t_s, f_tip, torque_tip, t_frd, f_frd, contact, fn, in_contact, f_body, torque_body) = (
+            self.true_disturbance_tuple()
+        )
         return TrueDisturbance(
-            t_s, np.array(f_tip), np.array(torque_tip), np.array(t_frd), np.array(f_frd),
-            np.array(contact), float(fn), bool(in_contact), np.array(f_body), np.array(torque_body),
+            t_s,
+            np.array(f_tip),
+            np.array(torque_tip),
+            np.array(t_frd),
+            np.array(f_frd),
+            np.array(contact),
+            float(fn),
+            bool(in_contact),
+            np.array(f_body),
+            np.array(torque_body),
         )
 
     def true_disturbance_tuple(self) -> tuple:
@@ -338,8 +350,18 @@ class Plant:
             R[1] * fx + R[4] * fy + R[7] * fz,
             R[2] * fx + R[5] * fy + R[8] * fz,
         )
-        return (self._wrench_t, f_tip, torque_tip, t_frd, f_frd, w.contact_force_ned_n, float(w.contact_normal_force_n),
-                bool(w.in_contact), w.force_body_ned_n, w.torque_body_ned_nm)
+        return (
+            self._wrench_t,
+            f_tip,
+            torque_tip,
+            t_frd,
+            f_frd,
+            w.contact_force_ned_n,
+            float(w.contact_normal_force_n),
+            bool(w.in_contact),
+            w.force_body_ned_n,
+            w.torque_body_ned_nm,
+        )
 
     @property
     def payload_held(self) -> bool:
@@ -404,8 +426,14 @@ class Plant:
 
     def status(self) -> PlantStatus:
         return PlantStatus(
-            self._t, self._k, self._motors.rejected, self._servos.rejected, self._motors.armed,
-            np.array(self._motors.speed_rad_s), np.array(self._motors.thrust_n), np.array(self._servos.tau_nm),
+            self._t,
+            self._k,
+            self._motors.rejected,
+            self._servos.rejected,
+            self._motors.armed,
+            np.array(self._motors.speed_rad_s),
+            np.array(self._motors.thrust_n),
+            np.array(self._servos.tau_nm),
         )
 
     # ------------------------------------------------------------------------------
@@ -519,11 +547,17 @@ class Plant:
         qddot = ((x1[16] - x0[16]) * inv_dt, (x1[17] - x0[17]) * inv_dt, (x1[18] - x0[18]) * inv_dt)
         R = R0
         fx, fy, fz = wrench.force_tip_ned_n
-        f_env = (R[0] * fx + R[3] * fy + R[6] * fz, R[1] * fx + R[4] * fy + R[7] * fz,
-                 R[2] * fx + R[5] * fy + R[8] * fz)
+        f_env = (
+            R[0] * fx + R[3] * fy + R[6] * fz,
+            R[1] * fx + R[4] * fy + R[7] * fz,
+            R[2] * fx + R[5] * fy + R[8] * fz,
+        )
         tx, ty, tz = wrench.torque_tip_ned_nm
-        t_env = (R[0] * tx + R[3] * ty + R[6] * tz, R[1] * tx + R[4] * ty + R[7] * tz,
-                 R[2] * tx + R[5] * ty + R[8] * tz)
+        t_env = (
+            R[0] * tx + R[3] * ty + R[6] * tz,
+            R[1] * tx + R[4] * ty + R[7] * tz,
+            R[2] * tx + R[5] * ty + R[8] * tz,
+        )
         arm = self._tool_arm
         r = arm.inverse_dynamics_tuple(q, qdot, qddot, w, wd, sf, f_env, t_env)
         f = (r[3], r[4], r[5])

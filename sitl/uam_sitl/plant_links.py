@@ -178,14 +178,16 @@ class PlantLinks:
     def wait_actuator(self, t_us: int) -> ActuatorCommand | None:
         """Lockstep: the actuator command stamped ``t_us`` (None after the timeout)."""
         veh = self.vehicle_link
-        return self._wait_stamped(t_us, self._backlog, veh.poll_actuators, veh.wait_actuators,
-                                  self.check_running, self.actuator_counts)
+        return self._wait_stamped(
+            t_us, self._backlog, veh.poll_actuators, veh.wait_actuators, self.check_running, self.actuator_counts
+        )
 
     def wait_arm(self, t_us: int) -> ArmCommand | None:
         """Lockstep: the arm command stamped ``t_us`` (None after the timeout)."""
         arm = self.arm_link
-        return self._wait_stamped(t_us, self._arm_backlog, arm.poll_commands, arm.wait_command,
-                                  self._service_vehicle, self.arm_counts)
+        return self._wait_stamped(
+            t_us, self._arm_backlog, arm.poll_commands, arm.wait_command, self._service_vehicle, self.arm_counts
+        )
 
     def _wait_stamped(self, t_us: int, backlog: deque, poll_all, wait_one, on_empty, counts: StampCounts):
         """The command stamped ``t_us``: from ``backlog`` first, then from the link, polled

@@ -62,49 +62,110 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulated aerial manipulator (SITL plant): listens for uam-fc on the "
         "vehicle (MAVLink/TCP) and arm (Zenoh) links and is the time master in lockstep.",
     )
-    ap.add_argument("--mission", type=Path, default=None,
-                    help="mission YAML: its world: section (and its vehicle unless --vehicle); "
-                    "omitted: ground only, default sensors (idle vehicle)")
-    ap.add_argument("--vehicle", type=Path, default=None,
-                    help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
-    ap.add_argument("--plant", type=Path, default=None, metavar="FILE",
-                    help="plant overlay YAML: its world: keys replace the mission's (config/plants/*.yaml)")
-    ap.add_argument("--controller", type=Path, default=None,
-                    help="controller YAML, read for rates.arm_hz (default: config/controller.yaml)")
-    ap.add_argument("--engine", default=None, choices=ENGINES,
-                    help="physics engine (default: mujoco when installed, else rk4)")
-    ap.add_argument("--seed", type=int, default=None,
-                    help="sensor noise seed (default: the mission's world.seed, else 0)")
-    ap.add_argument("--vehicle-link", default=DEFAULT_VEHICLE_LINK, metavar="URI",
-                    help=f"plant side of the vehicle link, listens (default {DEFAULT_VEHICLE_LINK})")
-    ap.add_argument("--arm-link", default=DEFAULT_ARM_LINK, metavar="URI",
-                    help=f"plant side of the arm link, listens (default {DEFAULT_ARM_LINK})")
-    ap.add_argument("--vehicle-name", default=None, metavar="NAME",
-                    help="<vehicle> in the Zenoh keys uam/<vehicle>/arm/... "
-                    "(default: the vehicle file's name)")
+    ap.add_argument(
+        "--mission",
+        type=Path,
+        default=None,
+        help="mission YAML: its world: section (and its vehicle unless --vehicle); "
+        "omitted: ground only, default sensors (idle vehicle)",
+    )
+    ap.add_argument(
+        "--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)"
+    )
+    ap.add_argument(
+        "--plant",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="plant overlay YAML: its world: keys replace the mission's (config/plants/*.yaml)",
+    )
+    ap.add_argument(
+        "--controller",
+        type=Path,
+        default=None,
+        help="controller YAML, read for rates.arm_hz (default: config/controller.yaml)",
+    )
+    ap.add_argument(
+        "--engine", default=None, choices=ENGINES, help="physics engine (default: mujoco when installed, else rk4)"
+    )
+    ap.add_argument(
+        "--seed", type=int, default=None, help="sensor noise seed (default: the mission's world.seed, else 0)"
+    )
+    ap.add_argument(
+        "--vehicle-link",
+        default=DEFAULT_VEHICLE_LINK,
+        metavar="URI",
+        help=f"plant side of the vehicle link, listens (default {DEFAULT_VEHICLE_LINK})",
+    )
+    ap.add_argument(
+        "--arm-link",
+        default=DEFAULT_ARM_LINK,
+        metavar="URI",
+        help=f"plant side of the arm link, listens (default {DEFAULT_ARM_LINK})",
+    )
+    ap.add_argument(
+        "--vehicle-name",
+        default=None,
+        metavar="NAME",
+        help="<vehicle> in the Zenoh keys uam/<vehicle>/arm/... (default: the vehicle file's name)",
+    )
     mode = ap.add_mutually_exclusive_group()
-    mode.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
-                      help="the plant is the time master and waits for the controller (default)")
-    mode.add_argument("--realtime", dest="lockstep", action="store_false",
-                      help="pace to the monotonic clock at 1 kHz, never wait for commands")
-    ap.add_argument("--arm-cmd-rate", type=float, default=None, metavar="HZ",
-                    help="controller arm loop rate (default: the controller file's rates.arm_hz, else 100)")
-    ap.add_argument("--lockstep-timeout", type=float, default=2.0, metavar="S",
-                    help="bound of each lockstep wait, wall time (default 2)")
-    ap.add_argument("--lockstep-spin-us", type=float, default=DEFAULT_LOCKSTEP_SPIN_S * 1e6, metavar="US",
-                    help="lockstep: poll the links this long before sleeping on them, us "
-                    "(default %(default)g; 0: sleep at once)")
-    ap.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                    help="wait this long for the controller on each link (default 10)")
+    mode.add_argument(
+        "--lockstep",
+        dest="lockstep",
+        action="store_true",
+        default=True,
+        help="the plant is the time master and waits for the controller (default)",
+    )
+    mode.add_argument(
+        "--realtime",
+        dest="lockstep",
+        action="store_false",
+        help="pace to the monotonic clock at 1 kHz, never wait for commands",
+    )
+    ap.add_argument(
+        "--arm-cmd-rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="controller arm loop rate (default: the controller file's rates.arm_hz, else 100)",
+    )
+    ap.add_argument(
+        "--lockstep-timeout",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="bound of each lockstep wait, wall time (default 2)",
+    )
+    ap.add_argument(
+        "--lockstep-spin-us",
+        type=float,
+        default=DEFAULT_LOCKSTEP_SPIN_S * 1e6,
+        metavar="US",
+        help="lockstep: poll the links this long before sleeping on them, us (default %(default)g; 0: sleep at once)",
+    )
+    ap.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="wait this long for the controller on each link (default 10)",
+    )
     ap.add_argument("--max-time", type=float, default=None, metavar="S", help="stop at this simulated time")
     ap.add_argument("--log", type=Path, default=None, metavar="PATH", help="truth log (npz, --log-hz rows per second)")
-    ap.add_argument("--log-hz", type=float, default=100.0, metavar="HZ",
-                    help="truth log rows per second of simulated time, dividing the 1 kHz step (default "
-                    "%(default)g; 1000: every physics step). Each row carries the extremes of the steps since "
-                    "the row before, whatever the rate")
+    ap.add_argument(
+        "--log-hz",
+        type=float,
+        default=100.0,
+        metavar="HZ",
+        help="truth log rows per second of simulated time, dividing the 1 kHz step (default "
+        "%(default)g; 1000: every physics step). Each row carries the extremes of the steps since "
+        "the row before, whatever the rate",
+    )
     ap.add_argument("--summary", type=Path, default=None, metavar="PATH", help="summary JSON")
-    ap.add_argument("--tlog", type=Path, default=None, metavar="PATH",
-                    help="MAVLink .tlog of the vehicle link (tlog= of the URI)")
+    ap.add_argument(
+        "--tlog", type=Path, default=None, metavar="PATH", help="MAVLink .tlog of the vehicle link (tlog= of the URI)"
+    )
     ap.add_argument("--quiet", action="store_true", help="no status lines on stderr")
     return ap
 

@@ -122,9 +122,7 @@ def _steps_per(rate_hz: float, dt: float, what: str) -> int:
         raise PlantProcessError(f"{what} must be a positive rate in Hz, got {rate_hz!r}")
     n = 1.0 / (rate_hz * dt)
     if n < 1.0 - 1e-9 or abs(n - round(n)) > 1e-6:
-        raise PlantProcessError(
-            f"{what} = {rate_hz:g} Hz must divide the plant rate {1.0 / dt:g} Hz by a whole number"
-        )
+        raise PlantProcessError(f"{what} = {rate_hz:g} Hz must divide the plant rate {1.0 / dt:g} Hz by a whole number")
     return int(round(n))
 
 

@@ -33,6 +33,7 @@ from .world import World, load_world
 
 __all__ = ["RunOptions", "RunResult", "run_mission"]
 
+
 @dataclass(frozen=True)
 class RunOptions:
     transport: str = "inproc"
@@ -89,8 +90,6 @@ class _Progress:
             sys.stderr.flush()
 
 
-
-
 def _diverged(p_ned, p_ref_ned) -> bool:
     """The safety stop of the in-process loop: the true position is not finite or more than
     2 m from the reference (on floats: the numpy form costs ~8 us per logged tick). The
@@ -131,9 +130,12 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     fc = FlightController(vp, cp)
     arm = Arm(vp.arm)
     # A contact path that needs more yaw torque than the rotors have is refused here.
-    yaw_warnings = check_contact_yaw(mf, vp, start_yaw=float(world.initial_yaw),
-                                     start_tool_frd=arm.forward_kinematics(world.initial_q_arm))
-    start = StartState(np.asarray(world.initial_p_ned), float(world.initial_yaw), arm.forward_kinematics(world.initial_q_arm))
+    yaw_warnings = check_contact_yaw(
+        mf, vp, start_yaw=float(world.initial_yaw), start_tool_frd=arm.forward_kinematics(world.initial_q_arm)
+    )
+    start = StartState(
+        np.asarray(world.initial_p_ned), float(world.initial_yaw), arm.forward_kinematics(world.initial_q_arm)
+    )
     seq = MissionSequencer(mf.mission, start)
     # Nominal duration for the progress bar; event-driven phases may take longer, so the
     # run itself ends when the sequencer is done (or at the safety limit).
@@ -164,9 +166,13 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             due = fc.setpoints_due()
             if ref is None or due:
                 fb = fc.feedback if out is None else out.feedback
-                ref = seq.reference(t, in_contact=fb.in_contact,
-                                    vehicle_p_ned=fc.nav.p_ned if fc.nav.initialized else None,
-                                    path_rate=fb.path_rate, abort=fb.guard_abort)
+                ref = seq.reference(
+                    t,
+                    in_contact=fb.in_contact,
+                    vehicle_p_ned=fc.nav.p_ned if fc.nav.initialized else None,
+                    path_rate=fb.path_rate,
+                    abort=fb.guard_abort,
+                )
                 sp = Setpoints.from_reference(ref)
             out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
             odo = imu = arm_meas = None
@@ -230,11 +236,18 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     if row_div is not None:
         log_hz = 1.0 / (row_div * plant.dt)
     status = seq.status()
-    metrics = write_outputs(arrays, mf, world, Path(opts.out_dir), metrics,
-                            sequencer_done=bool(ref is not None and ref.done and not (safety_stop or wall_stop or nav_stop)),
-                            log_hz=log_hz, figures=opts.write_figures, log=opts.write_log,
-                            extra={"sequencer_warnings": yaw_warnings + list(status.warnings),
-                                   "controller_warnings": nav_warnings},
-                            sequencer_failures=[f.to_dict() for f in status.failures])
+    metrics = write_outputs(
+        arrays,
+        mf,
+        world,
+        Path(opts.out_dir),
+        metrics,
+        sequencer_done=bool(ref is not None and ref.done and not (safety_stop or wall_stop or nav_stop)),
+        log_hz=log_hz,
+        figures=opts.write_figures,
+        log=opts.write_log,
+        extra={"sequencer_warnings": yaw_warnings + list(status.warnings), "controller_warnings": nav_warnings},
+        sequencer_failures=[f.to_dict() for f in status.failures],
+    )
     out_dir = Path(opts.out_dir)
     return RunResult(metrics, out_dir, arrays)

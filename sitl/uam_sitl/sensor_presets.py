@@ -98,9 +98,11 @@ _DEGRADED = {
 }
 
 #: preset name -> read-only mapping of ``world.sensors`` file keys to values (file units)
-PRESETS = MappingProxyType({
-    "mocap": MappingProxyType(_MOCAP),
-    "vio": MappingProxyType(_VIO),
-    "degraded": MappingProxyType(_DEGRADED),
-})
+PRESETS = MappingProxyType(
+    {
+        "mocap": MappingProxyType(_MOCAP),
+        "vio": MappingProxyType(_VIO),
+        "degraded": MappingProxyType(_DEGRADED),
+    }
+)
 PRESET_NAMES = tuple(PRESETS)

@@ -104,7 +104,7 @@ class _Draws:
 
     def normals(self, n: int) -> list:
         i = self.take(n)
-        return self.z[i:i + n]
+        return self.z[i : i + n]
 
     def uniform(self) -> float:
         i = self._iu
@@ -161,8 +161,14 @@ class SensorSuite:
         self.force_bias_sensor = tuple(c.force_bias * v for v in z[12:15])
         self.torque_bias_sensor = tuple(c.torque_bias * v for v in z[15:18])
         self._draws = tuple(_Draws(np.random.default_rng([seed, 1, i])) for i in range(3))
-        self._imu_err = bool(c.gyro_bias or c.gyro_bias_walk or c.accel_bias or c.accel_bias_walk
-                             or c.gyro_scale_error or c.accel_scale_error)
+        self._imu_err = bool(
+            c.gyro_bias
+            or c.gyro_bias_walk
+            or c.accel_bias
+            or c.accel_bias_walk
+            or c.gyro_scale_error
+            or c.accel_scale_error
+        )
         self._gyro_walk = [0.0, 0.0, 0.0]  # random-walk parts of the biases (rad/s, m/s^2)
         self._accel_walk = [0.0, 0.0, 0.0]
         self._imu_t_last = 0.0
@@ -177,9 +183,11 @@ class SensorSuite:
         self._ft_t_last = 0.0
         self._force_lag = int(round(c.force_latency_ms * 1e-3 / self.dt))  # plant steps
         self._ft_queue: list = []  # (arm step served, f_frd, tau_frd) measured ahead of it
+
         # Delivery lines (None: the stream goes out when measured).
         def line(latency_ms, jitter_ms):
             return None if not (latency_ms or jitter_ms) else (DelayLine(), latency_ms * 1e-3, jitter_ms * 1e-3)
+
         self._odo_line = line(c.odometry_latency_ms, c.odometry_jitter_ms)
         self._imu_line = line(c.imu_latency_ms, c.imu_jitter_ms)
         self._arm_line = line(c.arm_latency_ms, c.arm_jitter_ms)
@@ -212,10 +220,11 @@ class SensorSuite:
         """The next ``len(sd)`` standard normals times the standard deviations ``sd``."""
         white = self._white
         i = white.take(len(sd))
-        return [z * s for z, s in zip(white.z[i:i + len(sd)], sd)]
+        return [z * s for z, s in zip(white.z[i : i + len(sd)], sd)]
 
-    def update(self, k: int, t_s: float, x, specific_force_frd, f_tip_frd, tau_ft_frd=None,
-               R_frd_3=None) -> Measurements:
+    def update(
+        self, k: int, t_s: float, x, specific_force_frd, f_tip_frd, tau_ft_frd=None, R_frd_3=None
+    ) -> Measurements:
         """Measurements delivered at step ``k`` (time ``t_s``, s).
 
         ``x``: the 19-value truth ``[p_ned, v_ned, q_wxyz, omega_frd, q_arm, qdot_arm]`` as a

@@ -17,8 +17,8 @@ from uam_fc.mission_check import check_contact_yaw, check_mission_arm
 from uam_fc.onboard.cli import build_parser as fc_parser
 
 from .cli import fc_args, plant_args
-from .extremes import EXTREME_COLUMNS
 from .extras import resolve_engine
+from .extremes import EXTREME_COLUMNS
 from .launch import ChildSet, LaunchError, free_port, launch
 from .nav_fit import warn_nav_fit
 from .outputs import write_outputs
@@ -45,12 +45,23 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     feats = cp.features
     t0 = time.perf_counter()
     res = launch(
-        args.mission, out,
-        vehicle_path=args.vehicle, controller_path=args.controller, seed=args.seed, engine=args.engine,
-        ablation=args.ablation, realtime=args.realtime, extra_fc_args=fc_args(args),
-        arm_state_rate_hz=world.sensors.arm_rate_hz, arm_cmd_rate_hz=cp.rates.arm_hz, timeout_s=args.timeout,
-        arm_state_delay_s=0.0 if args.realtime else lockstep_arm_lag_s(
-            world.sensors.arm_latency_ms, world.sensors.arm_jitter_ms, world.sensors.arm_rate_hz, 1e-3),
+        args.mission,
+        out,
+        vehicle_path=args.vehicle,
+        controller_path=args.controller,
+        seed=args.seed,
+        engine=args.engine,
+        ablation=args.ablation,
+        realtime=args.realtime,
+        extra_fc_args=fc_args(args),
+        arm_state_rate_hz=world.sensors.arm_rate_hz,
+        arm_cmd_rate_hz=cp.rates.arm_hz,
+        timeout_s=args.timeout,
+        arm_state_delay_s=0.0
+        if args.realtime
+        else lockstep_arm_lag_s(
+            world.sensors.arm_latency_ms, world.sensors.arm_jitter_ms, world.sensors.arm_rate_hz, 1e-3
+        ),
         extra_plant_args=plant_args(args) + ([] if log_rate is None else ["--log-hz", repr(float(log_rate))]),
         plant_path=plant_path,
     )
@@ -85,8 +96,12 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "launch_wall_time_s": wall,
     }
     extra = {
-        "links": {"vehicle_fc": fs.get("links", {}).get("vehicle"), "arm_fc": fs.get("links", {}).get("arm"),
-                  "vehicle_plant": ps.get("vehicle_link"), "arm_plant": ps.get("arm_link")},
+        "links": {
+            "vehicle_fc": fs.get("links", {}).get("vehicle"),
+            "arm_fc": fs.get("links", {}).get("arm"),
+            "vehicle_plant": ps.get("vehicle_link"),
+            "arm_plant": ps.get("arm_link"),
+        },
         "lockstep_timeouts": ps.get("lockstep_timeouts"),
         "stale_commands": ps.get("stale_commands"),
         "fc_rejected_samples": fs.get("fc", {}).get("rejected_samples"),
@@ -97,9 +112,19 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         "tlog": str(res["tlog"]),
     }
     # uam-fc logs at its default --log-hz (launch does not set it).
-    metrics = write_outputs(arrays, mf, world, out, head, sequencer_done=bool(fs.get("completed")) and res["fc_exit"] == 0,
-                            log_hz=float(log_rate) if per_plant else fc_hz, figures=not args.no_figures, extra=extra,
-                            sequencer_failures=fs.get("sequencer_failures", []), merge_report=merge_report)
+    metrics = write_outputs(
+        arrays,
+        mf,
+        world,
+        out,
+        head,
+        sequencer_done=bool(fs.get("completed")) and res["fc_exit"] == 0,
+        log_hz=float(log_rate) if per_plant else fc_hz,
+        figures=not args.no_figures,
+        extra=extra,
+        sequencer_failures=fs.get("sequencer_failures", []),
+        merge_report=merge_report,
+    )
     return metrics, out
 
 
@@ -119,19 +144,53 @@ def run_idle(args) -> int:
     stop: list[int] = []
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda signum, frame: stop.append(signum))
-    plant = children.start("uam-plant", [sys.executable, "-m", "uam_sitl.plant_process", *common, *mission, *plant_overlay,
-                                         "--realtime",
-                                         "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
-                                         "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
-                                         "--log", str(out / "plant_log.npz"), "--summary", str(out / "plant_summary.json")], out)
+    plant = children.start(
+        "uam-plant",
+        [
+            sys.executable,
+            "-m",
+            "uam_sitl.plant_process",
+            *common,
+            *mission,
+            *plant_overlay,
+            "--realtime",
+            "--vehicle-link",
+            f"mavlink+tcp://127.0.0.1:{mav_port}",
+            "--arm-link",
+            f"zenoh://127.0.0.1:{zenoh_port}",
+            "--log",
+            str(out / "plant_log.npz"),
+            "--summary",
+            str(out / "plant_summary.json"),
+        ],
+        out,
+    )
     fc_mission = [*mission, "--no-autostart"] if mission else []
     fc_mission += ["--ablation", args.ablation] if args.ablation else []
     fc_mission += ["--no-estimator"] if args.no_estimator else []
-    fc = children.start("uam-fc", [sys.executable, "-m", "uam_fc.onboard", *common, *fc_mission, *fc_args(args), "--realtime",
-                                   "--vehicle-link", f"mavlink+tcp://127.0.0.1:{mav_port}",
-                                   "--arm-link", f"zenoh://127.0.0.1:{zenoh_port}",
-                                   "--log", str(out / "fc_log.npz"), "--summary", str(out / "fc_summary.json"),
-                                   "--tlog", str(out / "vehicle_link.tlog")], out)
+    fc = children.start(
+        "uam-fc",
+        [
+            sys.executable,
+            "-m",
+            "uam_fc.onboard",
+            *common,
+            *fc_mission,
+            *fc_args(args),
+            "--realtime",
+            "--vehicle-link",
+            f"mavlink+tcp://127.0.0.1:{mav_port}",
+            "--arm-link",
+            f"zenoh://127.0.0.1:{zenoh_port}",
+            "--log",
+            str(out / "fc_log.npz"),
+            "--summary",
+            str(out / "fc_summary.json"),
+            "--tlog",
+            str(out / "vehicle_link.tlog"),
+        ],
+        out,
+    )
     if args.no_gcs:
         where = "no ground-station link (--no-gcs)"
     else:
@@ -139,8 +198,11 @@ def run_idle(args) -> int:
 
         urls = args.gcs or [e.url for e in load_gcs_config(args.gcs_config).endpoints]
         where = "ground station: MAVLink 2 to " + ", ".join(urls)
-    print(f"uam-sitl: idle vehicle on the ground (plant pid {plant.proc.pid}, controller pid {fc.proc.pid}); "
-          f"{where}; Ctrl-C to stop", file=sys.stderr)
+    print(
+        f"uam-sitl: idle vehicle on the ground (plant pid {plant.proc.pid}, controller pid {fc.proc.pid}); "
+        f"{where}; Ctrl-C to stop",
+        file=sys.stderr,
+    )
     try:
         while not stop:
             for c in (plant, fc):

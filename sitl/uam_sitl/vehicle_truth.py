@@ -69,22 +69,36 @@ def apply_errors(vp: VehicleParams, errors: VehicleErrors) -> VehicleParams:
             inertia[a, b] = s[a] * I[a, a] if a == b else math.sqrt(s[a] * s[b]) * I[a, b]
     eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
     if not (eig[0] > 0.0 and eig[0] + eig[1] >= eig[2] * (1.0 - 1e-9)):
-        raise WorldError(f"world.vehicle_errors.inertia_scale {list(s)}: the scaled body inertia has principal "
-                         f"moments {eig.tolist()}, which no rigid body has (triangle inequality)")
+        raise WorldError(
+            f"world.vehicle_errors.inertia_scale {list(s)}: the scaled body inertia has principal "
+            f"moments {eig.tolist()}, which no rigid body has (triangle inequality)"
+        )
     c = np.asarray(e.com_offset_frd, dtype=float)
     rotors = tuple(RotorParams(_frozen(np.asarray(r.position_frd, dtype=float) - c), r.spin) for r in vp.rotors)
     links = tuple(
-        LinkParams(float(lk.mass) * e.arm_mass_scale, _frozen(np.asarray(lk.com, dtype=float) + np.asarray(off)),
-                   lk.inertia)
+        LinkParams(
+            float(lk.mass) * e.arm_mass_scale, _frozen(np.asarray(lk.com, dtype=float) + np.asarray(off)), lk.inertia
+        )
         for lk, off in zip(vp.arm.links, e.arm_com_offset)
     )
-    arm = dataclasses.replace(vp.arm, mount_position=_frozen(np.asarray(vp.arm.mount_position, dtype=float) - c),
-                              links=links)
-    motor = vp.motor if e.motor_time_constant is None else dataclasses.replace(
-        vp.motor, time_constant=e.motor_time_constant)
+    arm = dataclasses.replace(
+        vp.arm, mount_position=_frozen(np.asarray(vp.arm.mount_position, dtype=float) - c), links=links
+    )
+    motor = (
+        vp.motor
+        if e.motor_time_constant is None
+        else dataclasses.replace(vp.motor, time_constant=e.motor_time_constant)
+    )
     servos = dataclasses.replace(vp.servos, kp=float(vp.servos.kp) * e.servo_kp_scale)
-    return dataclasses.replace(vp, mass=float(vp.mass) * e.mass_scale, inertia=_frozen(inertia), rotors=rotors,
-                               motor=motor, arm=arm, servos=servos)
+    return dataclasses.replace(
+        vp,
+        mass=float(vp.mass) * e.mass_scale,
+        inertia=_frozen(inertia),
+        rotors=rotors,
+        motor=motor,
+        arm=arm,
+        servos=servos,
+    )
 
 
 def _point_inertia(m: float, d) -> np.ndarray:
@@ -108,8 +122,10 @@ def combine_link_with_payloads(link: LinkParams, tool, payloads: Sequence[Payloa
     c_link = np.asarray(link.com, dtype=float)
     tool = np.asarray(tool, dtype=float)
     parts = [(m, c_link, np.asarray(link.inertia, dtype=float))]
-    parts += [(float(p.mass), tool + np.asarray(p.com, dtype=float), np.diag(np.asarray(p.inertia, dtype=float)))
-              for p in payloads]
+    parts += [
+        (float(p.mass), tool + np.asarray(p.com, dtype=float), np.diag(np.asarray(p.inertia, dtype=float)))
+        for p in payloads
+    ]
     M = sum(pm for pm, _, _ in parts)
     c = sum(pm * pc for pm, pc, _ in parts) / M
     inertia = sum(pI + _point_inertia(pm, pc - c) for pm, pc, pI in parts)

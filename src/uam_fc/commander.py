@@ -47,32 +47,32 @@ import math
 
 import numpy as np
 
+from .commander_types import (
+    ArmRequest,
+    CommanderEvent,
+    Descend,
+    Disarm,
+    Land,
+    LandedState,
+    Mode,
+    NavInput,
+    OffboardSetpoint,
+    Reply,
+    Result,
+    ReturnToLaunch,
+    SetMode,
+    StartMission,
+    Takeoff,
+    ToolTarget,
+)
 from .control.contact_guard import REASON_TEXT
 from .control.params import CommanderParams
 from .flight_controller import Setpoints
+from .land_detector import LANDED_REF_GAP, LANDED_SPEED, LANDED_TIME, Descent, LandDetector
 from .messages import EndEffectorSetpoint, PositionSetpoint
 from .mission import GotoStep, HoldStep, MissionPlan, TakeoffStep
 from .trajectory import MissionSequencer, Reference, StartState
 from .vectors import wrap_angle
-from .commander_types import (
-    Mode,
-    LandedState,
-    Result,
-    NavInput,
-    ArmRequest,
-    Disarm,
-    Takeoff,
-    Land,
-    Descend,
-    ReturnToLaunch,
-    SetMode,
-    StartMission,
-    ToolTarget,
-    OffboardSetpoint,
-    Reply,
-    CommanderEvent,
-)
-from .land_detector import LANDED_REF_GAP, LANDED_SPEED, LANDED_TIME, Descent, LandDetector
 
 __all__ = [
     "Mode",
@@ -103,8 +103,19 @@ _ZERO3.setflags(write=False)
 
 
 def _ref(t: float, sp: PositionSetpoint, kind: str, phase: str = "", step: int = -1) -> Reference:
-    return Reference(t_s=t, step_index=step, step_type=kind, phase=phase or kind, vehicle=sp, yaw_rate=0.0,
-                     arm_frd=None, ee=None, contact=None, ee_tracking=False, done=False)
+    return Reference(
+        t_s=t,
+        step_index=step,
+        step_type=kind,
+        phase=phase or kind,
+        vehicle=sp,
+        yaw_rate=0.0,
+        arm_frd=None,
+        ee=None,
+        contact=None,
+        ee_tracking=False,
+        done=False,
+    )
 
 
 # -- the commander ------------------------------------------------------------------
@@ -119,8 +130,14 @@ class Commander:
         landed: the vehicle starts on the ground (idle) or in the air.
     """
 
-    def __init__(self, params: CommanderParams, *, mission: MissionPlan | None = None,
-                 step_seq: tuple[int, ...] | None = None, landed: bool = True) -> None:
+    def __init__(
+        self,
+        params: CommanderParams,
+        *,
+        mission: MissionPlan | None = None,
+        step_seq: tuple[int, ...] | None = None,
+        landed: bool = True,
+    ) -> None:
         self.params = params
         self.mode = Mode.LOITER
         self.armed = False
@@ -154,8 +171,7 @@ class Commander:
     def set_params(self, params: CommanderParams) -> None:
         self.params = params
 
-    def set_mission(self, plan: MissionPlan | None, step_seq: tuple[int, ...] | None = None,
-                    converter=None) -> Reply:
+    def set_mission(self, plan: MissionPlan | None, step_seq: tuple[int, ...] | None = None, converter=None) -> Reply:
         """Replace the mission. One being flown goes on; the new one is flown at the next
         mission start. ``converter(on_ground, p_ned) -> (plan, step_seq)``, pure, remakes the
         plan for the state the mission starts from (raises ValueError if it cannot be flown
@@ -321,7 +337,11 @@ class Commander:
         elif req.frame == "frd":
             p0 = tuple(tool)
         else:  # level-yaw approximation of the tool in NED, as the sequencer does
-            p0 = (nav.p_ned[0] + c * tool[0] - s * tool[1], nav.p_ned[1] + s * tool[0] + c * tool[1], nav.p_ned[2] + tool[2])
+            p0 = (
+                nav.p_ned[0] + c * tool[0] - s * tool[1],
+                nav.p_ned[1] + s * tool[0] + c * tool[1],
+                nav.p_ned[2] + tool[2],
+            )
         d = math.dist(p0, p)
         duration = max(1.875 * d / speed, 0.2)
         self._tool_move = (t_s, p0, p, duration, req.frame)
@@ -335,8 +355,17 @@ class Commander:
         return tuple(a + s * (b - a) for a, b in zip(p0, p1))
 
     # -- mode transitions ----------------------------------------------------------
-    def _enter(self, mode: Mode, t_s: float, nav: NavInput, *, altitude: float | None = None,
-               yaw: float | None = None, first_step: int = 0, descend: bool = False) -> None:
+    def _enter(
+        self,
+        mode: Mode,
+        t_s: float,
+        nav: NavInput,
+        *,
+        altitude: float | None = None,
+        yaw: float | None = None,
+        first_step: int = 0,
+        descend: bool = False,
+    ) -> None:
         prev = self.mode
         self.mode = mode
         self._descent = None
@@ -352,8 +381,18 @@ class Commander:
             yaw_to = yaw_now if yaw is None else float(yaw)
             steps = [TakeoffStep(max(climb, 0.1), self.params.climb_speed, None, self.params.accel, 0.1, 10.0)]
             if yaw is not None:
-                steps.append(GotoStep(np.array((p[0], p[1], p[2] - climb)), yaw_to, None, None, self.params.accel,
-                                      self.params.yaw_rate, None, 10.0))
+                steps.append(
+                    GotoStep(
+                        np.array((p[0], p[1], p[2] - climb)),
+                        yaw_to,
+                        None,
+                        None,
+                        self.params.accel,
+                        self.params.yaw_rate,
+                        None,
+                        10.0,
+                    )
+                )
             self._run_plan(MissionPlan("takeoff", "", "ground", None, tuple(steps)), t_s, p, yaw_now, nav)
             self.landed = False
             self.landed_state = LandedState.TAKEOFF
@@ -361,8 +400,16 @@ class Commander:
             self._seq = None
             if descend:  # from the estimate, the arm held
                 self._tool = self._tool_move = None
-                self._descent = Descent(t_s, float(nav.p_ned[2]), float(nav.p_ned[0]), float(nav.p_ned[1]),
-                                         float(nav.yaw), self.params.land_speed, follow_xy=True, kind="failsafe")
+                self._descent = Descent(
+                    t_s,
+                    float(nav.p_ned[2]),
+                    float(nav.p_ned[0]),
+                    float(nav.p_ned[1]),
+                    float(nav.yaw),
+                    self.params.land_speed,
+                    follow_xy=True,
+                    kind="failsafe",
+                )
             else:
                 self._descent = Descent(t_s, float(p[2]), float(p[0]), float(p[1]), yaw_now, self.params.land_speed)
             self.landed_state = LandedState.LANDING
@@ -371,10 +418,26 @@ class Commander:
             z_rtl = min(float(p[2]), hz - self.params.rtl_alt)
             cp = self.params
             steps = (
-                GotoStep(np.array((p[0], p[1], z_rtl)), None, cp.climb_speed, None, cp.accel, cp.yaw_rate,
-                         cp.acceptance_radius, 30.0),
-                GotoStep(np.array((hx, hy, z_rtl)), None, cp.cruise_speed, None, cp.accel, cp.yaw_rate,
-                         cp.acceptance_radius, 120.0),
+                GotoStep(
+                    np.array((p[0], p[1], z_rtl)),
+                    None,
+                    cp.climb_speed,
+                    None,
+                    cp.accel,
+                    cp.yaw_rate,
+                    cp.acceptance_radius,
+                    30.0,
+                ),
+                GotoStep(
+                    np.array((hx, hy, z_rtl)),
+                    None,
+                    cp.cruise_speed,
+                    None,
+                    cp.accel,
+                    cp.yaw_rate,
+                    cp.acceptance_radius,
+                    120.0,
+                ),
                 HoldStep(1.0),
             )
             self._run_plan(MissionPlan("return", "", "air", None, steps), t_s, p, yaw_now, nav)
@@ -394,7 +457,9 @@ class Commander:
             self._text(t_s, f"Mode: {mode.value}")
 
     def _run_plan(self, plan: MissionPlan, t_s: float, p: np.ndarray, yaw: float, nav: NavInput) -> None:
-        self._seq = MissionSequencer(plan, StartState(np.array(p, dtype=float), float(yaw), np.array(nav.tool_frd, dtype=float)))
+        self._seq = MissionSequencer(
+            plan, StartState(np.array(p, dtype=float), float(yaw), np.array(nav.tool_frd, dtype=float))
+        )
         self._seq_t0 = t_s
         self._last_step = -1
 
@@ -436,10 +501,19 @@ class Commander:
         if self.home_ned is None and nav.valid:  # as PX4: home at the first position, again at arming
             self.home_ned = tuple(float(v) for v in nav.p_ned)
         if not self.armed:
-            sp = self._hold if self._hold is not None else PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, nav.yaw)
+            sp = (
+                self._hold
+                if self._hold is not None
+                else PositionSetpoint(np.array(nav.p_ned, dtype=float), _ZERO3, _ZERO3, nav.yaw)
+            )
             return Setpoints(vehicle=sp, armed=False), _ref(t_s, sp, "idle", "disarmed")
-        if self.landed and self.mode not in (Mode.TAKEOFF, Mode.MISSION) and cp.disarm_preflight > 0.0 \
-                and self._descent is None and t_s - self._armed_at > cp.disarm_preflight:
+        if (
+            self.landed
+            and self.mode not in (Mode.TAKEOFF, Mode.MISSION)
+            and cp.disarm_preflight > 0.0
+            and self._descent is None
+            and t_s - self._armed_at > cp.disarm_preflight
+        ):
             self._disarm(t_s, f"no takeoff within {cp.disarm_preflight:g} s")
             return self.update(t_s, wall_s, nav)
         mode = self.mode
@@ -472,19 +546,28 @@ class Commander:
             p = np.array(self._tool_now(t_s))
             if self._tool[0] == "frd":
                 return Setpoints(vehicle=ref.vehicle, arm_frd=p, contact=ref.contact, armed=True, task=ref.task)
-            return Setpoints(vehicle=ref.vehicle, ee=EndEffectorSetpoint(p, _ZERO3), contact=ref.contact, armed=True,
-                             task=ref.task)
+            return Setpoints(
+                vehicle=ref.vehicle, ee=EndEffectorSetpoint(p, _ZERO3), contact=ref.contact, armed=True, task=ref.task
+            )
         return Setpoints.from_reference(ref)
 
     def _update_plan(self, t_s: float, nav: NavInput) -> Reference:
         seq = self._seq
         n_aborts = len(seq.status().aborts) if nav.guard_abort is not None else 0
-        ref = seq.reference(t_s - self._seq_t0, in_contact=nav.in_contact, vehicle_p_ned=nav.p_ned if nav.valid else None,
-                            path_rate=nav.path_rate, abort=nav.guard_abort)
+        ref = seq.reference(
+            t_s - self._seq_t0,
+            in_contact=nav.in_contact,
+            vehicle_p_ned=nav.p_ned if nav.valid else None,
+            path_rate=nav.path_rate,
+            abort=nav.guard_abort,
+        )
         if nav.guard_abort is not None and len(seq.status().aborts) > n_aborts:
             _, step, reason = seq.status().aborts[-1]
-            self._text(t_s, f"Contact aborted ({REASON_TEXT.get(reason, reason)}) in mission item "
-                            f"{self._seq_of(step)}: retracting", "warning")
+            self._text(
+                t_s,
+                f"Contact aborted ({REASON_TEXT.get(reason, reason)}) in mission item {self._seq_of(step)}: retracting",
+                "warning",
+            )
         mode = self.mode
         if ref.step_index != self._last_step:
             if mode is Mode.MISSION and self._last_step >= 0:
@@ -498,8 +581,9 @@ class Commander:
         if ref.step_type == "land" and mode is Mode.MISSION:
             # Missions land like LAND does: descend until the detector fires.
             v = ref.vehicle
-            self._descent = Descent(t_s, float(v.p_ned[2]), float(v.p_ned[0]), float(v.p_ned[1]), float(v.yaw),
-                                     self.params.land_speed)
+            self._descent = Descent(
+                t_s, float(v.p_ned[2]), float(v.p_ned[0]), float(v.p_ned[1]), float(v.yaw), self.params.land_speed
+            )
             self.landed_state = LandedState.LANDING
             return self._update_descent(t_s, nav)
         if ref.done:
@@ -523,8 +607,14 @@ class Commander:
                 self._enter(Mode.LOITER, t_s, nav)
                 self._hold = hold
             elif mode is Mode.RTL:
-                self._descent = Descent(t_s, float(hold.p_ned[2]), float(hold.p_ned[0]), float(hold.p_ned[1]),
-                                         float(hold.yaw), self.params.land_speed)
+                self._descent = Descent(
+                    t_s,
+                    float(hold.p_ned[2]),
+                    float(hold.p_ned[0]),
+                    float(hold.p_ned[1]),
+                    float(hold.yaw),
+                    self.params.land_speed,
+                )
                 self.landed_state = LandedState.LANDING
                 return self._update_descent(t_s, nav)
             return _ref(t_s, hold, "hold")

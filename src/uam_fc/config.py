@@ -82,7 +82,7 @@ class Reader:
             return default
         return self._data.pop(key)
 
-    def section(self, key: str, default: Any = ...) -> "Reader":
+    def section(self, key: str, default: Any = ...) -> Reader:
         value = self.raw(key, default)
         return Reader(value, self.source, self.key_path(key))
 
@@ -423,8 +423,10 @@ def vehicle_from_dict(data: Any, source: str = "<dict>") -> VehicleParams:
         sensor_position = w.vector("sensor_position", 3)
         tool_mass = w.float("tool_mass", ge=0.0)
         if not tool_mass < links[2].mass:
-            w.fail(f"must be less than links[2].mass ({links[2].mass:g} kg), which includes it, got {tool_mass:g}",
-                   "tool_mass")
+            w.fail(
+                f"must be less than links[2].mass ({links[2].mass:g} kg), which includes it, got {tool_mass:g}",
+                "tool_mass",
+            )
         tool_com = w.vector("tool_com", 3)
         tool_inertia = _inertia6(w, "tool_inertia")
         w.done()

@@ -180,8 +180,17 @@ def contact_yaw_demand(step: EePathStep, heading: float, posture_frd, friction: 
             best = (total, m_normal, m_fric, i, s_m, uv, True)
     peak, mn, mf, i, s_m, uv, moving = best
     return YawDemand(
-        peak_nm=peak, normal_nm=mn, friction_nm=mf, segment=i, s_m=s_m, uv=uv, moving=moving,
-        heading=float(heading), lever_m=math.hypot(px, py), force_n=F, friction=mu,
+        peak_nm=peak,
+        normal_nm=mn,
+        friction_nm=mf,
+        segment=i,
+        s_m=s_m,
+        uv=uv,
+        moving=moving,
+        heading=float(heading),
+        lever_m=math.hypot(px, py),
+        force_n=F,
+        friction=mu,
     )
 
 

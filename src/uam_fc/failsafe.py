@@ -75,10 +75,26 @@ class Failsafe:
     microseconds ``odometry_timeout_us``, ``arm_timeout_us``, ``plant_timeout_us``.
     """
 
-    __slots__ = ("params", "mission", "odometry_timeout_us", "arm_timeout_us", "plant_timeout_us",
-                 "odometry_rx_us", "first_odometry_rx_us", "arm_rx_us", "odometry_lost", "arm_lost",
-                 "active", "t_onset_s", "events", "_trip_at", "connect_timeout_s", "_connect_timeout_us",
-                 "_ever_connected", "_down_since_us")
+    __slots__ = (
+        "params",
+        "mission",
+        "odometry_timeout_us",
+        "arm_timeout_us",
+        "plant_timeout_us",
+        "odometry_rx_us",
+        "first_odometry_rx_us",
+        "arm_rx_us",
+        "odometry_lost",
+        "arm_lost",
+        "active",
+        "t_onset_s",
+        "events",
+        "_trip_at",
+        "connect_timeout_s",
+        "_connect_timeout_us",
+        "_ever_connected",
+        "_down_since_us",
+    )
 
     def __init__(self, params: FailsafeParams, *, mission: bool, connect_timeout_s: float = 30.0) -> None:
         self.set_params(params)
@@ -117,7 +133,9 @@ class Failsafe:
                 self.first_odometry_rx_us = now_us
             if self.odometry_lost:
                 self.odometry_lost = False
-                self.events.append(FailsafeEvent(t_s, "odometry_restored", "failsafe stays latched" if self.active else ""))
+                self.events.append(
+                    FailsafeEvent(t_s, "odometry_restored", "failsafe stays latched" if self.active else "")
+                )
         if arm:
             self.arm_rx_us = now_us
             if self.arm_lost:
@@ -134,7 +152,9 @@ class Failsafe:
             if base is not None and now_us - base > self.arm_timeout_us:
                 self.arm_lost = True
                 what = "no arm state yet" if self.arm_rx_us is None else f"no arm state for {self.params.arm_timeout} s"
-                self.events.append(FailsafeEvent(t_s, "arm_link_timeout", f"{what}: arm setpoint held, arm feedforward frozen"))
+                self.events.append(
+                    FailsafeEvent(t_s, "arm_link_timeout", f"{what}: arm setpoint held, arm feedforward frozen")
+                )
         return tripped
 
     def vehicle_link(self, t_s: float, wall_us: int, start_us: int, connected: bool) -> str | None:
@@ -143,7 +163,9 @@ class Failsafe:
         lost (or never connected), else None."""
         if connected:
             if self._down_since_us is not None:
-                self.events.append(FailsafeEvent(t_s, "vehicle_link_restored", f"after {(wall_us - self._down_since_us) * 1e-6:.3f} s"))
+                self.events.append(
+                    FailsafeEvent(t_s, "vehicle_link_restored", f"after {(wall_us - self._down_since_us) * 1e-6:.3f} s")
+                )
             self._ever_connected = True
             self._down_since_us = None
             return None
@@ -155,8 +177,9 @@ class Failsafe:
             self._down_since_us = wall_us
             self.events.append(FailsafeEvent(t_s, "vehicle_link_lost"))
         elif wall_us - self._down_since_us > self.plant_timeout_us:
-            return (f"plant lost: vehicle link closed at t = {t_s:.3f} s and not back within "
-                    f"{self.params.plant_timeout} s")
+            return (
+                f"plant lost: vehicle link closed at t = {t_s:.3f} s and not back within {self.params.plant_timeout} s"
+            )
         return None
 
     # -- policy --------------------------------------------------------------------
@@ -169,8 +192,10 @@ class Failsafe:
             cm.request(Descend(), t_s, wall_s, nav)
             self.active = True
             self.t_onset_s = t_s
-            detail = (f"no odometry for {timeout} s: failsafe descent at {cm.params.land_speed} m/s "
-                      f"from z = {float(nav.p_ned[2]):.3f} m (estimate)")
+            detail = (
+                f"no odometry for {timeout} s: failsafe descent at {cm.params.land_speed} m/s "
+                f"from z = {float(nav.p_ned[2]):.3f} m (estimate)"
+            )
         else:
             detail = f"no odometry for {timeout} s (disarmed: no action)"
         self.events.insert(self._trip_at, FailsafeEvent(t_s, "odometry_timeout", detail))
@@ -183,7 +208,9 @@ class Failsafe:
     def land(self, cm: Commander, t_s: float, wall_s: float, nav: NavInput, *, clear: bool) -> None:
         """The descent is over (:meth:`descent_over`): disarm. ``clear`` (a ground station
         flies): the failsafe ends and the commander holds on the ground."""
-        self.events.append(FailsafeEvent(t_s, "failsafe_landed", f"landed at z = {float(nav.p_ned[2]):.3f} m (estimate): disarming"))
+        self.events.append(
+            FailsafeEvent(t_s, "failsafe_landed", f"landed at z = {float(nav.p_ned[2]):.3f} m (estimate): disarming")
+        )
         cm.request(Disarm(), t_s, wall_s, nav)
         if clear:
             cm.request(SetMode(Mode.LOITER), t_s, wall_s, nav)

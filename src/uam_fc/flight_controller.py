@@ -44,7 +44,7 @@ from .control.position import PositionController
 from .control.position_pid import PositionPidController
 from .control.torque_kf import TorqueKalmanFilter
 from .control.wrist_ft import WristFt
-from .controller_io import ControlOutput, ControllerFeedback, FlightStatus, Setpoints
+from .controller_io import ControllerFeedback, ControlOutput, FlightStatus, Setpoints
 from .geometry import quat_from_euler, quat_rotate, rotmat9
 from .messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, PositionSetpoint, VehicleState
 from .model.arm import Arm
@@ -82,9 +82,9 @@ class FlightController:
         position = dataclasses.replace(params.position, mass=vehicle.total_mass)
         self.position = PositionController(position)
         self.position_pid = PositionPidController(position)
-        self.contact_estimator = ContactForceEstimator(params.position.estimator_rate,
-                                                       use_force=feats.force_estimator,
-                                                       use_torque=feats.torque_estimator)
+        self.contact_estimator = ContactForceEstimator(
+            params.position.estimator_rate, use_force=feats.force_estimator, use_torque=feats.torque_estimator
+        )
         self.attitude = AttitudeController(params.attitude)
         self.admittance = ContactAdmittance(params.contact)
         self.arm_setpoint = ArmSetpoint(self.arm_model, params.arm)
@@ -154,8 +154,9 @@ class FlightController:
         self.nav.set_params(nav)  # the only one that computes something that could fail
         self.position.set_params(position)
         self.position_pid.set_params(position)
-        self.contact_estimator.set_params(position.estimator_rate, use_force=feats.force_estimator,
-                                          use_torque=feats.torque_estimator)
+        self.contact_estimator.set_params(
+            position.estimator_rate, use_force=feats.force_estimator, use_torque=feats.torque_estimator
+        )
         self.attitude.set_params(cp.attitude)
         self.admittance.set_params(cp.contact)
         self.path_rate.slow_headroom = cp.contact.yaw_slow_headroom
@@ -258,8 +259,11 @@ class FlightController:
                 nav.predict_floats(imu.t_s, w, f)
                 # the rate and specific force with the estimated biases taken out
                 sf, ba = self.specific_force_frd, nav.accel_bias_frd
-                self.specific_force_frd = [sf[0] + 0.2 * (f[0] - ba[0] - sf[0]), sf[1] + 0.2 * (f[1] - ba[1] - sf[1]),
-                                           sf[2] + 0.2 * (f[2] - ba[2] - sf[2])]
+                self.specific_force_frd = [
+                    sf[0] + 0.2 * (f[0] - ba[0] - sf[0]),
+                    sf[1] + 0.2 * (f[1] - ba[1] - sf[1]),
+                    sf[2] + 0.2 * (f[2] - ba[2] - sf[2]),
+                ]
                 self.omega_meas = nav.omega_frd if nav.initialized else w
         if odometry is not None:
             o = odometry
@@ -405,14 +409,26 @@ class FlightController:
         self.p_ref_ned = np.asarray(ref.p_ned, dtype=float)
         if self._use_pid:
             res = self.position_pid.update(
-                est[0], est[1], ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt,
+                est[0],
+                est[1],
+                ref.p_ned,
+                ref.v_ned,
+                ref.a_ned,
+                ref.yaw,
+                dt,
                 f_ff_ned=self.f_ff_ned if self._ff else None,
                 integrate=self.airborne and sp.armed,
             )
         else:
             estimate = self.params.features.force_estimator and self.airborne and sp.armed
             res = self.position.update(
-                est[0], est[1], ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt,
+                est[0],
+                est[1],
+                ref.p_ned,
+                ref.v_ned,
+                ref.a_ned,
+                ref.yaw,
+                dt,
                 f_ff_ned=self.f_ff_ned if self._ff else None,
                 estimate=estimate,
             )
@@ -425,8 +441,9 @@ class FlightController:
     def _inner(self, est, omega_meas, dt: float) -> None:
         ff = self._ff
         if self._use_kf and self.airborne:
-            self.tau_hat_frd = self.torque_kf.update_floats(omega_meas, self._torque_cmd_frd, dt,
-                                                            self.tau_ff_frd if ff else None)
+            self.tau_hat_frd = self.torque_kf.update_floats(
+                omega_meas, self._torque_cmd_frd, dt, self.tau_ff_frd if ff else None
+            )
         else:
             self.tau_hat_frd = [0.0, 0.0, 0.0]
         tau_total = self.tau_hat_frd
@@ -513,9 +530,12 @@ class FlightController:
         commanded)."""
         plane = sp.contact if sp.ee is not None else None
         f_est = self.contact_estimator.update(
-            self.d_hat_ned.tolist(), mv(R, *self.tau_hat_frd), tool_frd,
+            self.d_hat_ned.tolist(),
+            mv(R, *self.tau_hat_frd),
+            tool_frd,
             None if plane is None else floats(plane.normal_ned),
-            free=sp.contact is None and not self.admittance.in_contact, dt=dt,
+            free=sp.contact is None and not self.admittance.in_contact,
+            dt=dt,
         )
         alpha = min(1.0, dt / max(self.params.contact.force_filter_tau, 1e-6))
         self._f_est_filt += alpha * (f_est - self._f_est_filt)
@@ -531,12 +551,23 @@ class FlightController:
         # d_hat is a force estimate with I&I on, or the PID baseline's integrator force
         estimate = self.airborne and (self.params.features.force_estimator or self._use_pid)
         return self.wrist_ft.update(
-            t_s, fm, a.q, a.qdot, self.arm_setpoint.qddot_ref, est[3], self.specific_force_frd,
-            force_ok=not self._force_bad, step=step, pressing=pressing,
-            in_contact=self.admittance.in_contact, d_hat_ned=self.d_hat_ned.tolist() if estimate else None, R_ned_frd=R,
+            t_s,
+            fm,
+            a.q,
+            a.qdot,
+            self.arm_setpoint.qddot_ref,
+            est[3],
+            self.specific_force_frd,
+            force_ok=not self._force_bad,
+            step=step,
+            pressing=pressing,
+            in_contact=self.admittance.in_contact,
+            d_hat_ned=self.d_hat_ned.tolist() if estimate else None,
+            R_ned_frd=R,
             normal_ned=floats(sp.contact.normal_ned) if pressing else None,
             f_ff_frd=self._f_tip_filt if (self._ff and self._contact_ff) else None,
-            tau_s=self.params.contact.force_filter_tau, dt=dt,
+            tau_s=self.params.contact.force_filter_tau,
+            dt=dt,
         )
 
     # ------------------------------------------------------------------------------
@@ -553,12 +584,27 @@ class FlightController:
         guard = adm.guard
         reason = guard.reason
         pr = self.path_rate
-        return _new_tuple(ControllerFeedback, (
-            self._t_last or 0.0, self.airborne, adm.in_contact, adm.force_n, self._ee_est_ned, pr.rate,
-            reason, guard.abort if reason else None, guard.limit_n, adm.chatter.scale, pr.headroom,
-            self._yaw_limited, self.attitude.yaw_given_up, self._mixer_saturated, self.arm_setpoint.ik_limited,
-            self.thrust_n / self._thrust_max_pos,
-        ))
+        return _new_tuple(
+            ControllerFeedback,
+            (
+                self._t_last or 0.0,
+                self.airborne,
+                adm.in_contact,
+                adm.force_n,
+                self._ee_est_ned,
+                pr.rate,
+                reason,
+                guard.abort if reason else None,
+                guard.limit_n,
+                adm.chatter.scale,
+                pr.headroom,
+                self._yaw_limited,
+                self.attitude.yaw_given_up,
+                self._mixer_saturated,
+                self.arm_setpoint.ik_limited,
+                self.thrust_n / self._thrust_max_pos,
+            ),
+        )
 
     def status(self) -> FlightStatus:
         """Internals for logs and telemetry, built on demand (not on the control path)."""

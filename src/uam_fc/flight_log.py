@@ -116,8 +116,11 @@ def fc_log_row(fc, fb, ref, t_s: float, motors, t_plant_s: float | None = None) 
         "tau_est_frd": tau_est,
         "tau_hat_frd": tau_hat,
         "tau_ff_frd": _floats3(tau_ff),
-        "tau_est_total_frd": (float(tau_hat[0] + tau_ff[0]), float(tau_hat[1] + tau_ff[1]),
-                              float(tau_hat[2] + tau_ff[2])),
+        "tau_est_total_frd": (
+            float(tau_hat[0] + tau_ff[0]),
+            float(tau_hat[1] + tau_ff[1]),
+            float(tau_hat[2] + tau_ff[2]),
+        ),
         "f_est_ned": _floats3(f_est),
         "d_hat_ned": _floats3(d_hat),
         "f_ff_ned": _floats3(fc.f_ff_ned),
@@ -149,9 +152,15 @@ def _floats3(v) -> tuple:
     return (float(a), float(b), float(c))
 
 
-def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
-               plant_period_s: float | None = None, *, extremes: dict[str, str] | None = None,
-               per_plant_row: bool = False, report: dict | None = None) -> dict[str, np.ndarray]:
+def merge_logs(
+    fc_log: dict[str, np.ndarray],
+    plant_log: dict[str, np.ndarray],
+    plant_period_s: float | None = None,
+    *,
+    extremes: dict[str, str] | None = None,
+    per_plant_row: bool = False,
+    report: dict | None = None,
+) -> dict[str, np.ndarray]:
     """Join each controller row to the plant's truth at the same plant time.
 
     Each row of ``fc_log`` is joined to the plant row nearest its ``t_plant`` (its ``t``
@@ -188,8 +197,13 @@ def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
         ia = ia_all[k[keep]]
         out = _joined(fc_log, plant_log, ia, ib)
         if report is not None:
-            report.update(fc_rows=int(ta.size), plant_rows=int(tb.size), dropped_fc_rows=0,
-                          unjoined_plant_rows=int(tb.size - ib.size), repeated_plant_rows=0)
+            report.update(
+                fc_rows=int(ta.size),
+                plant_rows=int(tb.size),
+                dropped_fc_rows=0,
+                unjoined_plant_rows=int(tb.size - ib.size),
+                repeated_plant_rows=0,
+            )
         return out
     if tb.size == 0 or ta.size == 0:
         ia = ib = np.zeros(0, dtype=int)
@@ -208,9 +222,13 @@ def merge_logs(fc_log: dict[str, np.ndarray], plant_log: dict[str, np.ndarray],
     if extremes and ib.size:
         _fold_extremes(out, plant_log, ib, extremes)
     if report is not None:
-        report.update(fc_rows=int(ta.size), plant_rows=int(tb.size), dropped_fc_rows=int(ta.size - ia.size),
-                      unjoined_plant_rows=int(tb.size - np.unique(ib).size),
-                      repeated_plant_rows=int(np.count_nonzero(np.diff(ib) == 0)) if ib.size > 1 else 0)
+        report.update(
+            fc_rows=int(ta.size),
+            plant_rows=int(tb.size),
+            dropped_fc_rows=int(ta.size - ia.size),
+            unjoined_plant_rows=int(tb.size - np.unique(ib).size),
+            repeated_plant_rows=int(np.count_nonzero(np.diff(ib) == 0)) if ib.size > 1 else 0,
+        )
     return out
 
 

@@ -24,7 +24,6 @@ _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 
 
-
 class LandDetector:
     """Landed once the vertical speed stays below ``LANDED_SPEED`` for ``LANDED_TIME`` s
     while the reference is more than ``LANDED_REF_GAP`` below the estimate."""

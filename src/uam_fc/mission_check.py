@@ -105,8 +105,9 @@ def check_contact_yaw(
         return []
     authority = yaw_authority_nm(vehicle)
     warnings: list[str] = []
-    for i, step, demand, worst in contact_yaw_demands(mission_file.mission, start_yaw=start_yaw,
-                                                      start_tool_frd=start_tool_frd):
+    for i, _step, demand, worst in contact_yaw_demands(
+        mission_file.mission, start_yaw=start_yaw, start_tool_frd=start_tool_frd
+    ):
         where = f"{mission_file.source}: mission.steps[{i}] (ee_path)"
         if demand is None:
             warnings.append(
@@ -163,10 +164,16 @@ def contact_yaw_demands(plan, *, start_yaw: float | None = None, start_tool_frd=
 
 def _describe(where: str, d: YawDemand, authority: float, worst: bool, relation: str) -> str:
     """One line: the demand, the authority, what it was computed with, where it peaks, advice."""
-    at = (f"segment {d.segment} at s = {d.s_m:.3f} m, uv = [{d.uv[0]:.3f}, {d.uv[1]:.3f}]" if d.moving
-          else "at rest, pressing")
-    heading = (f"worst heading {math.degrees(d.heading):.0f} deg (the yaw is not known at load)" if worst
-               else f"heading {math.degrees(d.heading):.0f} deg")
+    at = (
+        f"segment {d.segment} at s = {d.s_m:.3f} m, uv = [{d.uv[0]:.3f}, {d.uv[1]:.3f}]"
+        if d.moving
+        else "at rest, pressing"
+    )
+    heading = (
+        f"worst heading {math.degrees(d.heading):.0f} deg (the yaw is not known at load)"
+        if worst
+        else f"heading {math.degrees(d.heading):.0f} deg"
+    )
     return (
         f"{where}: the contact needs {d.peak_nm:.3f} N m of yaw torque (normal force "
         f"{d.normal_nm:+.3f}, friction {d.friction_nm:+.3f} N m; {at}), which {relation} the vehicle's yaw "

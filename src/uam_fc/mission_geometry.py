@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Union
 
 import numpy as np
 
@@ -127,5 +126,4 @@ class ArcSegment:
         return read_only((self.center_uv[0] + r * math.cos(phi), self.center_uv[1] + r * math.sin(phi)))
 
 
-Segment = Union[LineSegment, ArcSegment]
-
+Segment = LineSegment | ArcSegment

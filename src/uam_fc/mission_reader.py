@@ -108,8 +108,10 @@ def read_plan(m: Reader, default_name: str, base_dir) -> MissionPlan:
         elif kind == "land":
             airborne = False
     lim = m.section("tracking_error_limit", {})
-    limit = TrackingErrorLimit(lim.float("position", DEFAULTS["tracking_error_limit.position"], gt=0.0),
-                               lim.float("ee", DEFAULTS["tracking_error_limit.ee"], gt=0.0))
+    limit = TrackingErrorLimit(
+        lim.float("position", DEFAULTS["tracking_error_limit.position"], gt=0.0),
+        lim.float("ee", DEFAULTS["tracking_error_limit.ee"], gt=0.0),
+    )
     lim.done()
     m.done()
     return MissionPlan(name, description, start, vehicle_path, tuple(steps), limit)

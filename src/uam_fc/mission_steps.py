@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar, Union
+from typing import ClassVar
 
 import numpy as np
 
@@ -203,7 +203,7 @@ class LandStep:
     on_timeout: str = DEFAULTS["settle.on_timeout"]
 
 
-Step = Union[TakeoffStep, GotoStep, HoldStep, ArmMoveStep, EePathStep, LandStep]
+Step = TakeoffStep | GotoStep | HoldStep | ArmMoveStep | EePathStep | LandStep
 STEP_TYPES = ("takeoff", "goto", "hold", "arm_move", "ee_path", "land")
 
 
@@ -238,4 +238,3 @@ class MissionFile:
 
     mission: MissionPlan
     source: str = "<dict>"
-

@@ -112,8 +112,9 @@ def steady_state_gain(dt: float, accel_noise: float, pos_noise: float, vel_noise
     return K
 
 
-def steady_state_gain_bias(dt: float, accel_noise: float, pos_noise: float, vel_noise: float,
-                           bias_noise: float) -> np.ndarray:
+def steady_state_gain_bias(
+    dt: float, accel_noise: float, pos_noise: float, vel_noise: float, bias_noise: float
+) -> np.ndarray:
     """Steady-state Kalman gain (3x2) of ``(p, v, b)`` with ``v' = a_meas - b``, ``b`` a random
     walk of density ``bias_noise``, measured in p and v every ``dt`` (rows p, v, b)."""
     from scipy.linalg import solve_discrete_are  # scipy comes with filterpy
@@ -152,8 +153,9 @@ class NavFilter:
     def _set_gains(self, params: NavParams) -> None:
         dt = 1.0 / params.odometry_rate
         if params.bias_estimation:
-            K = steady_state_gain_bias(dt, params.accel_noise, params.position_noise, params.velocity_noise,
-                                       params.accel_bias_noise)
+            K = steady_state_gain_bias(
+                dt, params.accel_noise, params.position_noise, params.velocity_noise, params.accel_bias_noise
+            )
             ki = params.gyro_bias_noise / (params.attitude_noise * math.sqrt(dt))
         else:
             K = steady_state_gain(dt, params.accel_noise, params.position_noise, params.velocity_noise)
@@ -287,8 +289,9 @@ class NavFilter:
             odo.t_s, _floats(odo.p_ned), _floats(odo.v_ned), _floats(odo.q_wxyz), _floats(odo.omega_frd), now_s
         )
 
-    def correct_floats(self, t_s: float, p_ned: list, v_ned: list, q_wxyz, omega_frd: list,
-                       now_s: float | None = None) -> None:
+    def correct_floats(
+        self, t_s: float, p_ned: list, v_ned: list, q_wxyz, omega_frd: list, now_s: float | None = None
+    ) -> None:
         """:meth:`correct` with the sample given as its time and lists of floats (the filter
         may keep ``p_ned``, ``v_ned``, ``omega_frd``: pass lists the caller will not modify)."""
         if not self.initialized:
@@ -317,8 +320,11 @@ class NavFilter:
                 # the stored state at t_s, with the corrections applied since it was stored
                 h = t_s - te
                 b0, b1, b2 = cB[0] - eB[0], cB[1] - eB[1], cB[2] - eB[2]
-                p = [pe[0] + ve[0] * h + (cA[0] - eA[0]) + b0 * t_s, pe[1] + ve[1] * h + (cA[1] - eA[1]) + b1 * t_s,
-                     pe[2] + ve[2] * h + (cA[2] - eA[2]) + b2 * t_s]
+                p = [
+                    pe[0] + ve[0] * h + (cA[0] - eA[0]) + b0 * t_s,
+                    pe[1] + ve[1] * h + (cA[1] - eA[1]) + b1 * t_s,
+                    pe[2] + ve[2] * h + (cA[2] - eA[2]) + b2 * t_s,
+                ]
                 v = [ve[0] + b0, ve[1] + b1, ve[2] + b2]
                 dx, dy, dz = cT[0] - eT[0], cT[1] - eT[1], cT[2] - eT[2]
                 if dx != 0.0 or dy != 0.0 or dz != 0.0:
@@ -358,8 +364,11 @@ class NavFilter:
         self.q_wxyz = q
         if self._delay:
             t_m = t_s
-            self._corr = ((cA[0] + dp0 - dv0 * t_m, cA[1] + dp1 - dv1 * t_m, cA[2] + dp2 - dv2 * t_m),
-                          (cB[0] + dv0, cB[1] + dv1, cB[2] + dv2), (cT[0] + dx, cT[1] + dy, cT[2] + dz))
+            self._corr = (
+                (cA[0] + dp0 - dv0 * t_m, cA[1] + dp1 - dv1 * t_m, cA[2] + dp2 - dv2 * t_m),
+                (cB[0] + dv0, cB[1] + dv1, cB[2] + dv2),
+                (cT[0] + dx, cT[1] + dy, cT[2] + dz),
+            )
         if self._bias:
             # Accelerometer bias: its NED correction into FRD (R(q)^T), at the compared attitude.
             n0, n1, n2 = k20 * e0 + k21 * f0, k20 * e1 + k21 * f1, k20 * e2 + k21 * f2
@@ -376,8 +385,9 @@ class NavFilter:
         self.t_s = max(self.t_s, t_s)
 
     def state(self) -> VehicleState:
-        return VehicleState(self.t_s, np.array(self.p_ned), np.array(self.v_ned), np.array(self.q_wxyz),
-                            np.array(self.omega_frd))
+        return VehicleState(
+            self.t_s, np.array(self.p_ned), np.array(self.v_ned), np.array(self.q_wxyz), np.array(self.omega_frd)
+        )
 
 
 def _left_small(q, dx: float, dy: float, dz: float) -> tuple:

@@ -60,9 +60,13 @@ def parameters_markdown() -> str:
         out += [f"## `{section}`", "", "| key | default | range | unit | MAVLink | what |", "|---|---|---|---|---|---|"]
         out += [_row(p) for p in PARAMS if p.section == section]
         out.append("")
-    out += ["## Rules between parameters", "",
-            "Checked by the loader, by `AttitudeParams` and `PositionParams` when constructed, and on "
-            "every MAVLink `PARAM_SET` (per element for vectors).", ""]
+    out += [
+        "## Rules between parameters",
+        "",
+        "Checked by the loader, by `AttitudeParams` and `PositionParams` when constructed, and on "
+        "every MAVLink `PARAM_SET` (per element for vectors).",
+        "",
+    ]
     out += [f"- `{r.section}`: {r.text()} (`{r.name}`)" for r in CROSS_RULES]
     return "\n".join(out) + "\n"
 

@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import math
 from array import array
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the scheduler needs only the Clock protocol's two methods
     from .hal.base import Clock
@@ -65,9 +66,7 @@ class SampleDt:
 
     __slots__ = ("_nominal", "_lo", "_hi", "_last")
 
-    def __init__(
-        self, nominal_dt_s: float, lo_s: float = DT_MIN_S, hi_s: float = DT_MAX_S
-    ) -> None:
+    def __init__(self, nominal_dt_s: float, lo_s: float = DT_MIN_S, hi_s: float = DT_MAX_S) -> None:
         if not (0.0 < lo_s <= hi_s):
             raise ValueError(f"need 0 < lo_s <= hi_s, got {lo_s}, {hi_s}")
         self._lo = float(lo_s)
@@ -219,9 +218,7 @@ class Scheduler:
         self._overruns = 0
 
     # -- configuration
-    def add_task(
-        self, name: str, rate_hz: float, fn: Callable[[Tick], None], *, offset: int = 0
-    ) -> int:
+    def add_task(self, name: str, rate_hz: float, fn: Callable[[Tick], None], *, offset: int = 0) -> int:
         """Register ``fn`` at ``rate_hz``, which must divide the base rate; returns the divisor.
 
         ``offset`` (0 <= offset < divisor) shifts the task to ticks ``k % divisor == offset``,
@@ -233,14 +230,11 @@ class Scheduler:
         divisor = round(ratio)
         if divisor < 1 or abs(ratio - divisor) > 1e-9 * max(1.0, ratio):
             raise ValueError(
-                f"task {name!r}: {rate_hz} Hz does not divide the base rate "
-                f"{self.base_rate_hz} Hz (ratio {ratio:.6g})"
+                f"task {name!r}: {rate_hz} Hz does not divide the base rate {self.base_rate_hz} Hz (ratio {ratio:.6g})"
             )
         return self.add_task_divisor(name, divisor, fn, offset=offset)
 
-    def add_task_divisor(
-        self, name: str, divisor: int, fn: Callable[[Tick], None], *, offset: int = 0
-    ) -> int:
+    def add_task_divisor(self, name: str, divisor: int, fn: Callable[[Tick], None], *, offset: int = 0) -> int:
         """Register ``fn`` to run every ``divisor`` base ticks."""
         if not (isinstance(divisor, int) and divisor >= 1):
             raise ValueError(f"task {name!r}: divisor must be an integer >= 1, got {divisor!r}")
@@ -373,7 +367,6 @@ class Scheduler:
             busy_p99_s=self._busy.percentile(99),
             busy_max_s=self._busy.max_all,
             tasks=tuple(
-                TaskStats(t.name, t.divisor, self.base_rate_hz / t.divisor, t.runs, t.missed)
-                for t in self._tasks
+                TaskStats(t.name, t.divisor, self.base_rate_hz / t.divisor, t.runs, t.missed) for t in self._tasks
             ),
         )

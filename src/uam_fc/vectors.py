@@ -16,8 +16,25 @@ import math
 import numpy as np
 
 __all__ = [
-    "TWO_PI", "wrap_angle", "floats", "as_floats", "finite_floats", "all_finite", "same_floats",
-    "rotate", "mv", "mtv", "dot3", "norm3", "solve3", "rz", "yaw_of", "ZERO3", "add3", "sub3", "dist3",
+    "TWO_PI",
+    "wrap_angle",
+    "floats",
+    "as_floats",
+    "finite_floats",
+    "all_finite",
+    "same_floats",
+    "rotate",
+    "mv",
+    "mtv",
+    "dot3",
+    "norm3",
+    "solve3",
+    "rz",
+    "yaw_of",
+    "ZERO3",
+    "add3",
+    "sub3",
+    "dist3",
 ]
 
 TWO_PI = 2.0 * math.pi

@@ -122,8 +122,12 @@ def write_campaign_figures(rows: list[dict], out_dir: Path, *, metrics: list[str
             if vals.size == 0:
                 continue
             y = np.arange(1, vals.size + 1) / vals.size
-            ax.step(np.concatenate([[vals[0]], vals]), np.concatenate([[0.0], y]), where="post",
-                    label=f"{name or 'all runs'} (n={vals.size})")
+            ax.step(
+                np.concatenate([[vals[0]], vals]),
+                np.concatenate([[0.0], y]),
+                where="post",
+                label=f"{name or 'all runs'} (n={vals.size})",
+            )
         ax.set_xlabel(_label(m))
         ax.set_ylabel("fraction of runs")
         ax.set_ylim(0.0, 1.02)
@@ -134,7 +138,7 @@ def write_campaign_figures(rows: list[dict], out_dir: Path, *, metrics: list[str
 
     used: set[str] = set()
     for col, numeric in _varied(rows):
-        name = col[len("vary."):]
+        name = col[len("vary.") :]
         stem = _safe(name)
         while stem in used:
             stem += "_"
@@ -171,8 +175,15 @@ def write_campaign_figures(rows: list[dict], out_dir: Path, *, metrics: list[str
                 if pts[False][0]:
                     ax.plot(*pts[False], "x", color="red", ms=5, label="failed")
                 if miss:
-                    ax.plot(miss, [0.0] * len(miss), "|", color="red", ms=12, transform=ax.get_xaxis_transform(),
-                            label="failed, no value")
+                    ax.plot(
+                        miss,
+                        [0.0] * len(miss),
+                        "|",
+                        color="red",
+                        ms=12,
+                        transform=ax.get_xaxis_transform(),
+                        label="failed, no value",
+                    )
                 ax.set_ylabel(_label(m), fontsize=8)
                 ax.grid(True, alpha=0.3)
             axes[0, 0].legend(loc="best", fontsize=7)
@@ -204,8 +215,11 @@ def write_campaign_figures(rows: list[dict], out_dir: Path, *, metrics: list[str
                     bins = [(edges[i], edges[i + 1], 0.5 * (edges[i] + edges[i + 1])) for i in range(MAX_BINS)]
                 for i, (a, b, c) in enumerate(bins):
                     last = i == len(bins) - 1
-                    sel = [s for x, s in zip(vx, vs) if x is not None and (x == a if a == b else
-                                                                           (a <= x < b or (last and x == b)))]
+                    sel = [
+                        s
+                        for x, s in zip(vx, vs)
+                        if x is not None and (x == a if a == b else (a <= x < b or (last and x == b)))
+                    ]
                     if not sel:
                         continue
                     k, n = sum(sel), len(sel)
@@ -215,8 +229,14 @@ def write_campaign_figures(rows: list[dict], out_dir: Path, *, metrics: list[str
                     err_lo.append(k / n - lo)
                     err_hi.append(hi - k / n)
                 if centres:
-                    ax.errorbar(centres, rates, yerr=[err_lo, err_hi], marker="o", capsize=3,
-                                label=f"{vname or 'all runs'} (n={sum(x is not None for x in vx)})")
+                    ax.errorbar(
+                        centres,
+                        rates,
+                        yerr=[err_lo, err_hi],
+                        marker="o",
+                        capsize=3,
+                        label=f"{vname or 'all runs'} (n={sum(x is not None for x in vx)})",
+                    )
             ax.set_xlabel(name)
             ax.set_ylabel("success rate (95 % Wilson)")
             ax.set_ylim(-0.02, 1.05)
@@ -225,4 +245,3 @@ def write_campaign_figures(rows: list[dict], out_dir: Path, *, metrics: list[str
             ax.set_title(f"success rate against {name}")
             _save(fig, plt, out_dir / f"success_vs_{stem}.png", paths)
     return paths
-

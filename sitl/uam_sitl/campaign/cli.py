@@ -34,18 +34,31 @@ def _ids(text: str) -> tuple:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="uam-campaign", description=__doc__.splitlines()[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="uam-campaign", description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("campaign", type=Path, help="campaign YAML (campaigns/*.yaml)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                    help="worker processes (local pool, --dask local); default: the cores (%(default)s)")
-    ap.add_argument("--dask", default=None, metavar="ADDRESS|local",
-                    help="run on a Dask scheduler at ADDRESS, or on a LocalCluster ('local')")
+    ap.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes (local pool, --dask local); default: the cores (%(default)s)",
+    )
+    ap.add_argument(
+        "--dask",
+        default=None,
+        metavar="ADDRESS|local",
+        help="run on a Dask scheduler at ADDRESS, or on a LocalCluster ('local')",
+    )
     ap.add_argument("--out", type=Path, default=None, help="output folder (default: out/campaigns/<name>)")
     ap.add_argument("--resume", action="store_true", help="keep the runs on disk, fly only the missing ones")
     ap.add_argument("--only", type=_ids, default=None, metavar="I,J,K-L", help="fly only these run ids")
-    ap.add_argument("--keep", default=None, metavar="worst:K|all|none",
-                    help="keep logs and figures of the worst K runs (re-flown at the end), of all, or of none")
+    ap.add_argument(
+        "--keep",
+        default=None,
+        metavar="worst:K|all|none",
+        help="keep logs and figures of the worst K runs (re-flown at the end), of all, or of none",
+    )
     ap.add_argument("--limit", type=int, default=None, metavar="N", help="only the first N runs")
     ap.add_argument("--transport", default=None, choices=("inproc", "mavlink"), help="override the campaign's")
     ap.add_argument("--no-figures", action="store_true", help="no campaign figures")
@@ -69,9 +82,18 @@ def main(argv=None) -> int:
             require("mujoco", f"uam-campaign ({spec.name} flies the mujoco engine)")
         keep = parse_keep(args.keep) if args.keep else None
         out = args.out or Path("out") / "campaigns" / spec.name
-        opts = CampaignOptions(out_dir=out, workers=args.workers, dask=args.dask, resume=args.resume, only=args.only,
-                               limit=args.limit, keep=keep, transport=args.transport, progress=not args.quiet,
-                               figures=not args.no_figures)
+        opts = CampaignOptions(
+            out_dir=out,
+            workers=args.workers,
+            dask=args.dask,
+            resume=args.resume,
+            only=args.only,
+            limit=args.limit,
+            keep=keep,
+            transport=args.transport,
+            progress=not args.quiet,
+            figures=not args.no_figures,
+        )
         summary = run_campaign(spec, opts)
     except MissingExtra as exc:
         print(exc, file=sys.stderr)
@@ -84,8 +106,10 @@ def main(argv=None) -> int:
         return 130
     rate = summary.get("success_rate")
     lo, hi = summary.get("wilson95") or (None, None)
-    print(f"{summary.get('n_success')}/{summary.get('n')} runs succeeded"
-          + (f" ({100 * rate:.1f} %, 95 % interval {100 * lo:.1f}-{100 * hi:.1f} %)" if rate is not None else ""))
+    print(
+        f"{summary.get('n_success')}/{summary.get('n')} runs succeeded"
+        + (f" ({100 * rate:.1f} %, 95 % interval {100 * lo:.1f}-{100 * hi:.1f} %)" if rate is not None else "")
+    )
     for c in summary.get("pass") or []:
         print(f"  {'PASS' if c.get('holds') else 'FAIL'}  {c.get('text')}  (value {c.get('value')})")
     print(f"summary: {out / 'summary.md'}")

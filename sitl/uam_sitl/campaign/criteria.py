@@ -20,16 +20,22 @@ __all__ = ["STATS", "OPS", "Criterion", "parse_criterion", "main_metrics"]
 
 #: ``STAT(metric)`` statistics of a criterion.
 STATS = ("median", "mean", "p50", "p90", "p95", "p99", "max", "min", "count")
-OPS = {"<=": lambda a, b: a <= b, "<": lambda a, b: a < b, ">=": lambda a, b: a >= b,
-       ">": lambda a, b: a > b, "==": lambda a, b: a == b}
+OPS = {
+    "<=": lambda a, b: a <= b,
+    "<": lambda a, b: a < b,
+    ">=": lambda a, b: a >= b,
+    ">": lambda a, b: a > b,
+    "==": lambda a, b: a == b,
+}
 #: Statuses that count under ``count(...)`` besides the failure kinds.
 _COUNTED_STATUSES = ("error", "timeout")
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _NAME = r"[A-Za-z_][A-Za-z0-9_.]*"
 _CRITERION = re.compile(
-    rf"\s*(?:(?P<rate>success_rate)|(?P<stat>[A-Za-z_][A-Za-z0-9_]*)\s*\(\s*(?P<metric>[^()]*?)\s*\))"
-    rf"\s*(?P<op><=|>=|==|<|>|=<|=>|!=|=)\s*(?P<bound>\S.*?)\s*")
+    r"\s*(?:(?P<rate>success_rate)|(?P<stat>[A-Za-z_][A-Za-z0-9_]*)\s*\(\s*(?P<metric>[^()]*?)\s*\))"
+    r"\s*(?P<op><=|>=|==|<|>|=<|=>|!=|=)\s*(?P<bound>\S.*?)\s*"
+)
 
 
 @dataclass(frozen=True)
@@ -101,8 +107,10 @@ def parse_criterion(text: Any, source: str, key: str) -> Criterion:
     def fail(msg: str):
         raise ConfigError(f"{source}: {key}: {msg}")
 
-    form = ("write 'success_rate >= 0.98', 'p95(ee_rms_error_m) <= 0.006' or 'count(contact_aborted) == 0' "
-            f"(statistics: {', '.join(STATS)}; operators: {', '.join(OPS)})")
+    form = (
+        "write 'success_rate >= 0.98', 'p95(ee_rms_error_m) <= 0.006' or 'count(contact_aborted) == 0' "
+        f"(statistics: {', '.join(STATS)}; operators: {', '.join(OPS)})"
+    )
     if not isinstance(text, str):
         fail(f"a criterion is a string; got {type(text).__name__} {text!r}: {form}")
     m = _CRITERION.fullmatch(text)

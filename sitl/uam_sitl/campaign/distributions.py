@@ -128,8 +128,9 @@ def parse_key_path(text: Any, source: str, key: str) -> tuple:
     for piece in text.split("."):
         m = _TOKEN.fullmatch(piece)
         if m is None:
-            raise ConfigError(f"{source}: {key}: bad key path {text!r} at {piece!r} "
-                              "(names separated by '.', list indices as [i])")
+            raise ConfigError(
+                f"{source}: {key}: bad key path {text!r} at {piece!r} (names separated by '.', list indices as [i])"
+            )
         parts.append(m.group(1))
         parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
     if parts[0] not in ROOTS:
@@ -161,14 +162,14 @@ def set_path(doc: dict, parts: tuple, value: Any) -> None:
         nxt = parts[i + 1]
         if isinstance(p, int):
             if not isinstance(node, list) or p >= len(node):
-                raise KeyError(f"{format_key_path(parts[:i + 1])}: no such list entry")
+                raise KeyError(f"{format_key_path(parts[: i + 1])}: no such list entry")
             node = node[p]
             continue
         if not isinstance(node, dict):
-            raise KeyError(f"{format_key_path(parts[:i + 1])}: not a mapping")
+            raise KeyError(f"{format_key_path(parts[: i + 1])}: not a mapping")
         if p not in node or node[p] is None:
             if isinstance(nxt, int):
-                raise KeyError(f"{format_key_path(parts[:i + 1])}: no such list")
+                raise KeyError(f"{format_key_path(parts[: i + 1])}: no such list")
             node[p] = {}
         node = node[p]
     last = parts[-1]

@@ -70,8 +70,10 @@ class Progress:
         frac = self.done / max(1, self.total)
         bar = "#" * int(25 * frac) + "." * (25 - int(25 * frac))
         eta_s = "--:--" if eta != eta else f"{int(eta // 60):d}:{int(eta % 60):02d}"
-        text = (f"[{bar}] {self.done}/{self.total}  success {self.ok}/{self.done} "
-                f"({100.0 * self.ok / self.done:.1f} %)  {rate * 3600:.0f} runs/h  ETA {eta_s}")
+        text = (
+            f"[{bar}] {self.done}/{self.total}  success {self.ok}/{self.done} "
+            f"({100.0 * self.ok / self.done:.1f} %)  {rate * 3600:.0f} runs/h  ETA {eta_s}"
+        )
         self.stream.write(("\r" + text) if self.tty else (text + "\n"))
         self.stream.flush()
 
@@ -136,8 +138,11 @@ def run_campaign(spec: CampaignSpec, opts: CampaignOptions) -> dict:
     rows = {r: existing[r] for r in ids if r in existing and r not in stale}
     progress = Progress(len(todo), opts.progress)
     if opts.progress and (rows or stale):
-        print(f"uam-campaign: {len(rows)} of {len(ids)} runs on disk, {len(todo)} to fly"
-              + (f" ({len(stale)} changed since)" if stale else ""), file=sys.stderr)
+        print(
+            f"uam-campaign: {len(rows)} of {len(ids)} runs on disk, {len(todo)} to fly"
+            + (f" ({len(stale)} changed since)" if stale else ""),
+            file=sys.stderr,
+        )
     t0 = time.perf_counter()
     last = t0
     interrupted = False
@@ -157,13 +162,28 @@ def run_campaign(spec: CampaignSpec, opts: CampaignOptions) -> dict:
         progress.close()
         store.write_tables(list(rows.values()))
     wall = time.perf_counter() - t0
-    campaign = {**_identity(spec), "file": str(spec.file), "seed": spec.seed, "out": str(out),
-                "runs_selected": len(ids), "runs_on_disk": len(rows), "complete": len(rows) == spec.n_total,
-                "interrupted": interrupted, "executor": f"dask {opts.dask}" if opts.dask else f"local pool x {opts.workers}",
-                "workers": opts.workers, "wall_time_s": wall, "runs_flown_now": progress.done}
+    campaign = {
+        **_identity(spec),
+        "file": str(spec.file),
+        "seed": spec.seed,
+        "out": str(out),
+        "runs_selected": len(ids),
+        "runs_on_disk": len(rows),
+        "complete": len(rows) == spec.n_total,
+        "interrupted": interrupted,
+        "executor": f"dask {opts.dask}" if opts.dask else f"local pool x {opts.workers}",
+        "workers": opts.workers,
+        "wall_time_s": wall,
+        "runs_flown_now": progress.done,
+    }
     all_rows = [rows[k] for k in sorted(rows)]
-    summary = summarize(all_rows, criteria=list(spec.criteria), rank_by=spec.rank_by,
-                        keep_worst=keep[1] if keep[0] == "worst" else 0, campaign=campaign)
+    summary = summarize(
+        all_rows,
+        criteria=list(spec.criteria),
+        rank_by=spec.rank_by,
+        keep_worst=keep[1] if keep[0] == "worst" else 0,
+        campaign=campaign,
+    )
     if interrupted:
         write_summary(out, summary)
         raise KeyboardInterrupt
@@ -184,8 +204,9 @@ def _figure_metrics(spec: CampaignSpec) -> list[str] | None:
     return list(dict.fromkeys(names)) or None
 
 
-def _worst_replay(spec: CampaignSpec, worst: list[dict], rows: dict, out: Path, opts: CampaignOptions,
-                  flown: int) -> dict:
+def _worst_replay(
+    spec: CampaignSpec, worst: list[dict], rows: dict, out: Path, opts: CampaignOptions, flown: int
+) -> dict:
     """:func:`_replay_worst`, or its record from an earlier call when nothing was flown since
     and the worst runs are the same ones (re-tabulating a finished campaign flies nothing)."""
     record = out / "worst_replay.json"
@@ -213,5 +234,9 @@ def _replay_worst(spec: CampaignSpec, worst: list[dict], rows: dict, out: Path, 
         diff = sorted(k for k in set(old) | set(row) if k not in NONDETERMINISTIC and old.get(k) != row.get(k))
         if diff:
             mismatched.append({"run": row["run"], "columns": diff[:10]})
-    return {"runs": ids, "folders": [str(run_folder(out, r)) for r in ids], "identical": not mismatched,
-            "mismatched": mismatched}
+    return {
+        "runs": ids,
+        "folders": [str(run_folder(out, r)) for r in ids],
+        "identical": not mismatched,
+        "mismatched": mismatched,
+    }

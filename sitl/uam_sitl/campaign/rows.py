@@ -31,10 +31,25 @@ __all__ = [
 PERCENTILE_METHOD = "linear"
 #: Row-schema columns that are never metrics (``wall_time_s`` is reported under ``cost``);
 #: ``vary.*`` columns are excluded too.
-NON_METRIC_COLUMNS = frozenset({
-    "run", "index", "grid", "variant", "seed", "status", "completed", "failure_kinds", "failures", "error",
-    "wall_time_s", "worker_host", "worker_pid", "sequencer_warnings", "sequencer_failures",
-})
+NON_METRIC_COLUMNS = frozenset(
+    {
+        "run",
+        "index",
+        "grid",
+        "variant",
+        "seed",
+        "status",
+        "completed",
+        "failure_kinds",
+        "failures",
+        "error",
+        "wall_time_s",
+        "worker_host",
+        "worker_pid",
+        "sequencer_warnings",
+        "sequencer_failures",
+    }
+)
 
 
 def _num(v: Any) -> float | None:

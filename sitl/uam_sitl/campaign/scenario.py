@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from uam_fc.config import ConfigError, load_vehicle, load_yaml, default_vehicle_path
+from uam_fc.config import ConfigError, default_vehicle_path, load_vehicle, load_yaml
 from uam_fc.control.params import controller_document, controller_from_dict, default_controller_path
 from uam_fc.mission import mission_from_dict
 
@@ -147,7 +147,7 @@ def build_tasks(spec: CampaignSpec, runs=None, *, validate: bool = True) -> list
             for key, val in spec.grid_values(g):
                 set_path(doc, key.parts, _plain(val))
                 sampled[f"vary.{key.text}"] = _plain(val)
-            for text, parts, val in variant.sets:
+            for _text, parts, val in variant.sets:
                 set_path(doc, parts, copy.deepcopy(val))
         except (KeyError, ScenarioError) as exc:
             raise ConfigError(f"{spec.file}: run {run} (draw {i}): {exc}") from None
@@ -165,11 +165,30 @@ def build_tasks(spec: CampaignSpec, runs=None, *, validate: bool = True) -> list
                 controller_from_dict(copy.deepcopy(cdoc), where + " (controller)")
             except ConfigError as exc:
                 raise ConfigError(f"{exc}; draws: {json.dumps(sampled, default=str)}") from None
-        key = {"mission": mission_doc, "controller": cdoc, "ablation": ablation, "transport": transport,
-               "engine": spec.engine, "seed": seed}
-        tasks.append(RunTask(
-            run=run, index=i, grid=g, variant=variant.name, seed=seed, mission_doc=mission_doc, controller_doc=cdoc,
-            ablation=ablation, transport=transport, engine=spec.engine, time_limit_s=spec.time_limit_s,
-            sampled=sampled, scenario_sha=_sha(key), campaign=spec.name,
-        ))
+        key = {
+            "mission": mission_doc,
+            "controller": cdoc,
+            "ablation": ablation,
+            "transport": transport,
+            "engine": spec.engine,
+            "seed": seed,
+        }
+        tasks.append(
+            RunTask(
+                run=run,
+                index=i,
+                grid=g,
+                variant=variant.name,
+                seed=seed,
+                mission_doc=mission_doc,
+                controller_doc=cdoc,
+                ablation=ablation,
+                transport=transport,
+                engine=spec.engine,
+                time_limit_s=spec.time_limit_s,
+                sampled=sampled,
+                scenario_sha=_sha(key),
+                campaign=spec.name,
+            )
+        )
     return tasks

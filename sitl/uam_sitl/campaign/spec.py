@@ -161,8 +161,10 @@ def _vary(r: Reader, source: str) -> tuple[list, list, list]:
         where = f"vary.{key}"
         if isinstance(key, str) and "." not in key and "[" not in key:
             if key not in GENERATORS:
-                raise ConfigError(f"{source}: {where}: not a key path (mission.*, world.*, controller.*) and not a "
-                                  f"generator ({', '.join(ORDER)})")
+                raise ConfigError(
+                    f"{source}: {where}: not a key path (mission.*, world.*, controller.*) and not a "
+                    f"generator ({', '.join(ORDER)})"
+                )
             gens[key] = GENERATORS[key](value, source, where)
             continue
         parts = parse_key_path(key, source, where)
@@ -216,8 +218,15 @@ def _matrix(r: Reader, base_dir: Path, source: str) -> tuple:
         axes.append((axis, parsed))
     variants = []
     for combo in itertools.product(*(cells for _, cells in axes)):
-        merged: dict = {"base": None, "plant": None, "controller": None, "ablation": None, "transport": None, "sets": (),
-                        "controller_overlays": ()}
+        merged: dict = {
+            "base": None,
+            "plant": None,
+            "controller": None,
+            "ablation": None,
+            "transport": None,
+            "sets": (),
+            "controller_overlays": (),
+        }
         for (axis, _), (cname, cell) in zip(axes, combo):
             for k, v in cell.items():
                 if k in ("sets", "controller_overlays"):
@@ -261,9 +270,25 @@ def load_campaign(path: str | Path) -> CampaignSpec:
     criteria = tuple(parse_criterion(c, source, f"pass[{i}]") for i, c in enumerate(raw_pass))
     r.done()
     return CampaignSpec(
-        file=path, text_sha=hashlib.sha256(path.read_bytes()).hexdigest(), name=name, description=description,
-        base=base, runs=runs, seed=seed, transport=transport, engine=engine, controller=controller, plant=plant,
-        ablation=ablation, time_limit_s=time_limit_s, rank_by=rank_by, keep=keep, vary=tuple(vary), grid=tuple(grid),
-        generators=tuple(generators), variants=variants, criteria=criteria, controller_overlays=controller_overlays,
+        file=path,
+        text_sha=hashlib.sha256(path.read_bytes()).hexdigest(),
+        name=name,
+        description=description,
+        base=base,
+        runs=runs,
+        seed=seed,
+        transport=transport,
+        engine=engine,
+        controller=controller,
+        plant=plant,
+        ablation=ablation,
+        time_limit_s=time_limit_s,
+        rank_by=rank_by,
+        keep=keep,
+        vary=tuple(vary),
+        grid=tuple(grid),
+        generators=tuple(generators),
+        variants=variants,
+        criteria=criteria,
+        controller_overlays=controller_overlays,
     )
-

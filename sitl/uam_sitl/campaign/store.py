@@ -62,8 +62,9 @@ def rows_table(rows: list[dict]):
         elif present and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
             cols[k] = pa.array([None if v is None else float(v) for v in vals], type=pa.float64())
         else:
-            cols[k] = pa.array([None if v is None else (v if isinstance(v, str) else json.dumps(v)) for v in vals],
-                               type=pa.string())
+            cols[k] = pa.array(
+                [None if v is None else (v if isinstance(v, str) else json.dumps(v)) for v in vals], type=pa.string()
+            )
     return pa.table(cols)
 
 

@@ -84,8 +84,14 @@ __all__ = [
 #: z of the two-sided 95 % normal quantile, Phi^-1(0.975).
 Z95 = 1.959963984540054
 #: Metrics shown (figures, per-variant table) when neither the criteria nor rank_by name any.
-DEFAULT_METRICS = ("ee_rms_error_m", "hold_max_deviation_m", "contact_force_rms_error_n", "contact_impact_peak_n",
-                   "pos_rms_error_m", "torque_estimate_rmse_nm")
+DEFAULT_METRICS = (
+    "ee_rms_error_m",
+    "hold_max_deviation_m",
+    "contact_force_rms_error_n",
+    "contact_impact_peak_n",
+    "pos_rms_error_m",
+    "torque_estimate_rmse_nm",
+)
 
 
 # -- Wilson interval ------------------------------------------------------------------------
@@ -137,8 +143,13 @@ def _success_block(rows: list[dict]) -> dict:
     n = len(rows)
     ns = sum(is_success(r) for r in rows)
     lo, hi = wilson_interval(ns, n)
-    return {"n": n, "n_ok": sum(r.get("status") == "ok" for r in rows), "n_success": ns,
-            "success_rate": ns / n if n else None, "wilson95": [lo, hi]}
+    return {
+        "n": n,
+        "n_ok": sum(r.get("status") == "ok" for r in rows),
+        "n_success": ns,
+        "success_rate": ns / n if n else None,
+        "wilson95": [lo, hi],
+    }
 
 
 # -- the summary -------------------------------------------------------------------------------
@@ -147,11 +158,12 @@ def _worst(rows: list[dict], rank_by: str | None, keep_worst: int) -> list[dict]
         v = _num(r.get(rank_by)) if rank_by else None
         return (is_success(r), v is None, -(v if v is not None else 0.0), _run_id(r))
 
-    return sorted(rows, key=key)[:max(0, int(keep_worst))]
+    return sorted(rows, key=key)[: max(0, int(keep_worst))]
 
 
-def summarize(rows: list[dict], *, criteria: list[Criterion], rank_by: str | None, keep_worst: int,
-              campaign: dict) -> dict:
+def summarize(
+    rows: list[dict], *, criteria: list[Criterion], rank_by: str | None, keep_worst: int, campaign: dict
+) -> dict:
     """The content of ``summary.json`` (module doc for the definitions).
 
     ``campaign``: what the runner knows of the campaign (``name``, ``file``, ``runs_total``,
@@ -207,21 +219,33 @@ def summarize(rows: list[dict], *, criteria: list[Criterion], rank_by: str | Non
     vcols = vary_columns(rows)
     worst = []
     for r in _worst(rows, rank_by, keep_worst):
-        worst.append({
-            "run": _plain(r.get("run")), "index": _plain(r.get("index")), "grid": _plain(r.get("grid")),
-            "variant": variant_of(r), "seed": _plain(r.get("seed")), "status": r.get("status"),
-            "completed": _truthy(r.get("completed")), "success": is_success(r),
-            "failure_kinds": _kinds(r), "failures": failures_of(r), "error": _error_line(r),
-            "rank_value": _plain(r.get(rank_by)) if rank_by else None,
-            "vary": {c[len("vary."):]: _plain(r.get(c)) for c in vcols if c in r},
-            "replay": replay_commands(camp_file, r, camp_out),
-        })
+        worst.append(
+            {
+                "run": _plain(r.get("run")),
+                "index": _plain(r.get("index")),
+                "grid": _plain(r.get("grid")),
+                "variant": variant_of(r),
+                "seed": _plain(r.get("seed")),
+                "status": r.get("status"),
+                "completed": _truthy(r.get("completed")),
+                "success": is_success(r),
+                "failure_kinds": _kinds(r),
+                "failures": failures_of(r),
+                "error": _error_line(r),
+                "rank_value": _plain(r.get(rank_by)) if rank_by else None,
+                "vary": {c[len("vary.") :]: _plain(r.get(c)) for c in vcols if c in r},
+                "replay": replay_commands(camp_file, r, camp_out),
+            }
+        )
     out["worst"] = worst
 
     walls = _finite(rows, "wall_time_s")
-    out["cost"] = {"wall_time_total_s": float(sum(walls)) if walls else 0.0,
-                   "wall_time_median_s": percentile(walls, 50.0) if walls else None,
-                   "wall_time_max_s": max(walls) if walls else None, "n": len(walls)}
+    out["cost"] = {
+        "wall_time_total_s": float(sum(walls)) if walls else 0.0,
+        "wall_time_median_s": percentile(walls, 50.0) if walls else None,
+        "wall_time_max_s": max(walls) if walls else None,
+        "n": len(walls),
+    }
     out["percentiles"] = f'numpy.percentile(values, q, method="{PERCENTILE_METHOD}") over the finite values'
     out["notes"] = notes
     return out
@@ -248,8 +272,10 @@ def replay_commands(campaign_file: str, row: dict, out_dir: str) -> list[str]:
         seed = row.get("seed")
         seed = int(seed) if _num(seed) is not None else seed
         run_dir = f"{out}/runs/{run}"
-        cmds.append(f"uam-sitl {q(run_dir + '/mission.yaml')} --transport inproc --seed {seed} "
-                    f"--ablation {q(ablation)} --controller {q(run_dir + '/controller.yaml')}")
+        cmds.append(
+            f"uam-sitl {q(run_dir + '/mission.yaml')} --transport inproc --seed {seed} "
+            f"--ablation {q(ablation)} --controller {q(run_dir + '/controller.yaml')}"
+        )
     return cmds
 
 

@@ -29,9 +29,24 @@ __all__ = ["run_task", "warm_up", "write_run_documents", "metrics_row", "ID_COLU
 #: The columns every row starts with. ``failures``, ``sequencer_warnings`` and
 #: ``sequencer_failures`` (the mission sequencer's, :class:`uam_fc.trajectory.SequencerFailure`
 #: dicts: tasks not done as planned) are JSON lists as text, storable in any table.
-ID_COLUMNS = ("run", "index", "grid", "variant", "seed", "status", "completed", "failure_kinds", "failures",
-              "sequencer_warnings", "sequencer_failures", "error", "scenario_sha", "wall_time_s", "worker_host",
-              "worker_pid")
+ID_COLUMNS = (
+    "run",
+    "index",
+    "grid",
+    "variant",
+    "seed",
+    "status",
+    "completed",
+    "failure_kinds",
+    "failures",
+    "sequencer_warnings",
+    "sequencer_failures",
+    "error",
+    "scenario_sha",
+    "wall_time_s",
+    "worker_host",
+    "worker_pid",
+)
 #: Columns that depend on the machine and the moment, not on the scenario: left out when
 #: two executors' rows are compared (everything else is bit-identical).
 NONDETERMINISTIC = ("wall_time_s", "worker_host", "worker_pid", "real_time_factor", "loop_wall_time_s")
@@ -41,8 +56,10 @@ _SKIP = {"failures", "completed", "seed", "phases", "sequencer_warnings", "seque
 
 def write_run_documents(task: RunTask, out_dir: Path) -> tuple[Path, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
-    header = (f"# Run {task.run} of campaign {task.campaign!r} (draw {task.index}, variant {task.variant!r}, "
-              f"plant seed {task.seed}), written by uam-campaign.\n")
+    header = (
+        f"# Run {task.run} of campaign {task.campaign!r} (draw {task.index}, variant {task.variant!r}, "
+        f"plant seed {task.seed}), written by uam-campaign.\n"
+    )
     mission = out_dir / "mission.yaml"
     mission.write_text(header + yaml.safe_dump(task.mission_doc, sort_keys=False, default_flow_style=None))
     controller = out_dir / "controller.yaml"
@@ -64,17 +81,30 @@ def metrics_row(task: RunTask, metrics: dict | None, status: str, error: str | N
     if status == "error":
         failures.append({"kind": "exception", "t_s": None, "detail": (error or "").strip().splitlines()[-1:]})
     elif status == "timeout":
-        failures.append({"kind": "wall_time_limit", "t_s": m.get("sim_time_s"),
-                         "detail": f"stopped after {task.time_limit_s} s of wall time"})
+        failures.append(
+            {
+                "kind": "wall_time_limit",
+                "t_s": m.get("sim_time_s"),
+                "detail": f"stopped after {task.time_limit_s} s of wall time",
+            }
+        )
     row: dict[str, Any] = {
-        "run": task.run, "index": task.index, "grid": task.grid, "variant": task.variant, "seed": task.seed,
-        "status": status, "completed": bool(m.get("completed")) and status == "ok",
+        "run": task.run,
+        "index": task.index,
+        "grid": task.grid,
+        "variant": task.variant,
+        "seed": task.seed,
+        "status": status,
+        "completed": bool(m.get("completed")) and status == "ok",
         "failure_kinds": ",".join(sorted({str(f.get("kind")) for f in failures})),
         "failures": json.dumps(failures, default=str),
         "sequencer_warnings": json.dumps(list(m.get("sequencer_warnings") or []), default=str),
         "sequencer_failures": json.dumps(list(m.get("sequencer_failures") or []), default=str),
-        "error": error or "", "scenario_sha": task.scenario_sha,
-        "wall_time_s": wall, "worker_host": socket.gethostname(), "worker_pid": os.getpid(),
+        "error": error or "",
+        "scenario_sha": task.scenario_sha,
+        "wall_time_s": wall,
+        "worker_host": socket.gethostname(),
+        "worker_pid": os.getpid(),
         "ablation": task.ablation or m.get("ablation") or "",
     }
     for k, v in task.sampled.items():
@@ -97,15 +127,38 @@ def _fly(task: RunTask, mission: Path, controller: Path, out_dir: Path) -> dict:
     if task.transport == "inproc":
         from ..runner import RunOptions, run_mission
 
-        return run_mission(mission, RunOptions(
-            seed=task.seed, ablation=task.ablation, out_dir=out_dir, engine=task.engine, controller_path=controller,
-            progress=False, write_figures=task.figures, write_log=task.out_dir is not None,
-            max_wall_s=task.time_limit_s)).metrics
+        return run_mission(
+            mission,
+            RunOptions(
+                seed=task.seed,
+                ablation=task.ablation,
+                out_dir=out_dir,
+                engine=task.engine,
+                controller_path=controller,
+                progress=False,
+                write_figures=task.figures,
+                write_log=task.out_dir is not None,
+                max_wall_s=task.time_limit_s,
+            ),
+        ).metrics
     from ..cli import build_parser
     from ..sitl_run import run_sitl
 
-    argv = [str(mission), "--transport", "mavlink", "--seed", str(task.seed), "--controller", str(controller),
-            "--engine", task.engine, "--quiet", "--no-gcs", "--timeout", str(task.time_limit_s)]
+    argv = [
+        str(mission),
+        "--transport",
+        "mavlink",
+        "--seed",
+        str(task.seed),
+        "--controller",
+        str(controller),
+        "--engine",
+        task.engine,
+        "--quiet",
+        "--no-gcs",
+        "--timeout",
+        str(task.time_limit_s),
+    ]
     if task.ablation:
         argv += ["--ablation", task.ablation]
     if not task.figures:
@@ -117,9 +170,9 @@ def _fly(task: RunTask, mission: Path, controller: Path, out_dir: Path) -> dict:
 def warm_up() -> None:
     """Import what a run needs (numpy, MuJoCo, the controller, the plant): a pool runs it
     when a worker starts, so no run's wall time carries the imports."""
-    from .. import runner  # noqa: F401
-
     import mujoco  # noqa: F401
+
+    from .. import runner  # noqa: F401
 
 
 def run_task(task: RunTask) -> dict:

@@ -56,10 +56,12 @@ def number(value: Any, where: str, field: str, *, gt=None, ge=None, lt=None, le=
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise invalid(where, field, f"must be a finite number, got {value!r}")
     v = float(value)
-    for bound, op, holds in ((gt, ">", v > gt if gt is not None else True),
-                             (ge, ">=", v >= ge if ge is not None else True),
-                             (lt, "<", v < lt if lt is not None else True),
-                             (le, "<=", v <= le if le is not None else True)):
+    for bound, op, holds in (
+        (gt, ">", v > gt if gt is not None else True),
+        (ge, ">=", v >= ge if ge is not None else True),
+        (lt, "<", v < lt if lt is not None else True),
+        (le, "<=", v <= le if le is not None else True),
+    ):
         if not holds:
             raise invalid(where, field, f"must be {op} {bound}", v)
     return v

@@ -19,8 +19,10 @@ at any depth (its ``thickness`` is checked and ignored).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -139,19 +141,22 @@ def world_from_document(data: Any, source: str = "<dict>", overlay: tuple[Any, s
     payloads = [_read_payload(pr) for pr in w.sections("payloads")]
     w.done()
     # World's own fields from the file have their type already: the seed's bound is the rule left
-    return _built(seed_reader, lambda: World(
-        contact_planes=tuple(planes),
-        disturbances=tuple(disturbances),
-        sensors=sensors,
-        wind=wind,
-        initial_p_ned=initial_p_ned,
-        initial_yaw=initial_yaw,
-        initial_q_arm=initial_q_arm,
-        seed=seed,
-        vehicle=vehicle,
-        vehicle_errors=vehicle_errors,
-        payloads=tuple(payloads),
-    ))
+    return _built(
+        seed_reader,
+        lambda: World(
+            contact_planes=tuple(planes),
+            disturbances=tuple(disturbances),
+            sensors=sensors,
+            wind=wind,
+            initial_p_ned=initial_p_ned,
+            initial_yaw=initial_yaw,
+            initial_q_arm=initial_q_arm,
+            seed=seed,
+            vehicle=vehicle,
+            vehicle_errors=vehicle_errors,
+            payloads=tuple(payloads),
+        ),
+    )
 
 
 def _read_vehicle(w: Reader) -> VehicleParams:
@@ -178,7 +183,8 @@ def _read_vehicle_errors(er: Reader) -> VehicleErrors:
             er.fail(f"must be a list of 3 vectors (one per link, m), got {value!r}", "arm_com_offset")
         arm_com_offset = tuple(
             tuple(Reader({f"arm_com_offset[{i}]": v}, er.source, er.path).vector(f"arm_com_offset[{i}]", 3).tolist())
-            for i, v in enumerate(value))
+            for i, v in enumerate(value)
+        )
     thrust_scale = (1.0,) * 4
     keys = None
     if er.has("thrust_scale"):
@@ -192,11 +198,20 @@ def _read_vehicle_errors(er: Reader) -> VehicleErrors:
     # > 0 is the schema's rule; at most 1 s a file's (a lag the servo loop still follows)
     motor_time_constant = read_optional(er, "motor_time_constant", "float", le=1.0)
     servo_kp_scale = er.float("servo_kp_scale", 1.0)
-    errors = _built(er, lambda: VehicleErrors(
-        mass_scale=mass_scale, inertia_scale=tuple(inertia_scale.tolist()), com_offset_frd=com_offset,
-        arm_mass_scale=arm_mass_scale, arm_com_offset=arm_com_offset, thrust_scale=thrust_scale,
-        motor_time_constant=motor_time_constant, servo_kp_scale=servo_kp_scale,
-    ), keys)
+    errors = _built(
+        er,
+        lambda: VehicleErrors(
+            mass_scale=mass_scale,
+            inertia_scale=tuple(inertia_scale.tolist()),
+            com_offset_frd=com_offset,
+            arm_mass_scale=arm_mass_scale,
+            arm_com_offset=arm_com_offset,
+            thrust_scale=thrust_scale,
+            motor_time_constant=motor_time_constant,
+            servo_kp_scale=servo_kp_scale,
+        ),
+        keys,
+    )
     er.done()
     return errors
 
@@ -228,12 +243,25 @@ def _read_contact_plane(cr: Reader) -> ContactPlane:
         ramp_s = chr_.float("ramp_s", 0.0)
         k = read_optional(chr_, "stiffness", "float")
         offset = read_optional(chr_, "offset", "float")
-        changes.append(_built(chr_, lambda: PlaneChange(t_s=t_s, ramp_s=ramp_s, stiffness=k, offset_m=offset),
-                              _CHANGE_KEYS))
+        changes.append(
+            _built(chr_, partial(PlaneChange, t_s=t_s, ramp_s=ramp_s, stiffness=k, offset_m=offset), _CHANGE_KEYS)
+        )
         chr_.done()
-    plane = _built(cr, lambda: ContactPlane(
-        point_ned=point, normal_ned=n, u_ned=u, size=size, stiffness=stiffness, damping=damping, friction=friction,
-        thickness=thickness if size is not None else math.inf, changes=tuple(changes)), _PLANE_KEYS)
+    plane = _built(
+        cr,
+        lambda: ContactPlane(
+            point_ned=point,
+            normal_ned=n,
+            u_ned=u,
+            size=size,
+            stiffness=stiffness,
+            damping=damping,
+            friction=friction,
+            thickness=thickness if size is not None else math.inf,
+            changes=tuple(changes),
+        ),
+        _PLANE_KEYS,
+    )
     cr.done()
     return plane
 
@@ -246,8 +274,7 @@ def _read_disturbance(dr: Reader) -> Disturbance:
     force_ned = dr.vector("force_ned", 3, (0.0, 0.0, 0.0))
     torque_ned = dr.vector("torque_ned", 3, (0.0, 0.0, 0.0))
     at = dr.str("at", "end_effector")
-    d = _built(dr, lambda: Disturbance(t_start=t_start, t_end=t_end, force_ned=force_ned, torque_ned=torque_ned,
-                                       at=at))
+    d = _built(dr, lambda: Disturbance(t_start=t_start, t_end=t_end, force_ned=force_ned, torque_ned=torque_ned, at=at))
     dr.done()
     return d
 

@@ -132,16 +132,24 @@ class ContactPlane:
             if not isinstance(c, PlaneChange):
                 raise WorldError(f"contact_plane.changes[{j}]: must be a PlaneChange, got {type(c).__name__}")
             if j and not c.t_s > changes[j - 1].t_s:
-                raise invalid("contact_plane", f"changes[{j}].t_s", f"must be > changes[{j - 1}].t_s "
-                              f"({changes[j - 1].t_s}): changes in increasing time")
+                raise invalid(
+                    "contact_plane",
+                    f"changes[{j}].t_s",
+                    f"must be > changes[{j - 1}].t_s ({changes[j - 1].t_s}): changes in increasing time",
+                )
         object.__setattr__(self, "changes", changes)
         n = np.array(self.normal_ned, dtype=float).reshape(-1)
         norm = float(np.linalg.norm(n)) if n.shape == (3,) else 0.0
         if not (norm > 0.0 and math.isfinite(norm)):
             raise WorldError(f"contact_plane.normal_ned: must be a non-zero 3-vector, got {self.normal_ned!r}")
         object.__setattr__(self, "normal_ned", finite_vec3(n / norm, "contact_plane.normal_ned"))
-        for name, bound in (("stiffness", "gt"), ("damping", "ge"), ("friction", "ge"), ("viscous_friction", "ge"),
-                            ("slip_velocity", "gt")):
+        for name, bound in (
+            ("stiffness", "gt"),
+            ("damping", "ge"),
+            ("friction", "ge"),
+            ("viscous_friction", "ge"),
+            ("slip_velocity", "gt"),
+        ):
             object.__setattr__(self, name, number(getattr(self, name), "contact_plane", name, **{bound: 0.0}))
         check_thickness(self.thickness)
         if self.size is not None:
@@ -213,8 +221,9 @@ class Wind:
     def __post_init__(self):
         object.__setattr__(self, "force_ned", finite_vec3(self.force_ned, "wind.force_ned"))
         object.__setattr__(self, "gust_ned", finite_vec3(self.gust_ned, "wind.gust_ned"))
-        object.__setattr__(self, "gust_frequency_hz",
-                           number(self.gust_frequency_hz, "wind", "gust_frequency_hz", ge=0.0))
+        object.__setattr__(
+            self, "gust_frequency_hz", number(self.gust_frequency_hz, "wind", "gust_frequency_hz", ge=0.0)
+        )
 
     def force(self, t_s: float) -> tuple[float, float, float]:
         s = math.sin(2.0 * math.pi * self.gust_frequency_hz * t_s)
@@ -286,8 +295,11 @@ class VehicleErrors:
         offsets = tuple(self.arm_com_offset)
         if len(offsets) != 3:
             raise WorldError(f"vehicle_errors.arm_com_offset: must be 3 vectors (one per link), got {offsets!r}")
-        object.__setattr__(self, "arm_com_offset", tuple(
-            tuple(finite_vec3(v, f"vehicle_errors.arm_com_offset[{i}]").tolist()) for i, v in enumerate(offsets)))
+        object.__setattr__(
+            self,
+            "arm_com_offset",
+            tuple(tuple(finite_vec3(v, f"vehicle_errors.arm_com_offset[{i}]").tolist()) for i, v in enumerate(offsets)),
+        )
         object.__setattr__(self, "thrust_scale", positive_scales(self.thrust_scale, 4, where, "thrust_scale"))
         if self.motor_time_constant is not None:
             tau = number(self.motor_time_constant, where, "motor_time_constant", gt=0.0)
@@ -297,10 +309,16 @@ class VehicleErrors:
     @property
     def nominal(self) -> bool:
         """Nothing is changed (every field at its default)."""
-        return (self.mass_scale == 1.0 and self.inertia_scale == (1.0, 1.0, 1.0)
-                and not np.any(self.com_offset_frd) and self.arm_mass_scale == 1.0
-                and not any(any(v) for v in self.arm_com_offset) and self.thrust_scale == (1.0, 1.0, 1.0, 1.0)
-                and self.motor_time_constant is None and self.servo_kp_scale == 1.0)
+        return (
+            self.mass_scale == 1.0
+            and self.inertia_scale == (1.0, 1.0, 1.0)
+            and not np.any(self.com_offset_frd)
+            and self.arm_mass_scale == 1.0
+            and not any(any(v) for v in self.arm_com_offset)
+            and self.thrust_scale == (1.0, 1.0, 1.0, 1.0)
+            and self.motor_time_constant is None
+            and self.servo_kp_scale == 1.0
+        )
 
 
 _TRIANGLE = "no rigid body has these principal moments (each must be <= the sum of the other two)"

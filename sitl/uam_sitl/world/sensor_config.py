@@ -72,7 +72,8 @@ class SensorConfig:
     (N/sqrt(s)) per axis in the sensor frame; ``force_tool_load`` (default true, in
     every preset: any wrist sensor carries its tool): the reading carries the tool's weight
     and inertia, ``F_env + m_tool (g - a_tool_com)``, from the plant vehicle's ``arm.wrist``
-    (a vehicle without it has a massless tool); false: the environment's force only; ``force_torque``: also the three torque channels (about the
+    (a vehicle without it has a massless tool); false: the environment's force only;
+    ``force_torque``: also the three torque channels (about the
     sensor origin, ``ArmState.tau_ft_frd``) with bias std ``torque_bias`` (N m).
 
     ``force_fault``: :class:`ForceFault` or ``None`` (the wrist force sensor works
@@ -118,7 +119,9 @@ class SensorConfig:
     def __post_init__(self):
         # the values stay as given (no conversion): the rules only check them
         if self.force_fault is not None and not isinstance(self.force_fault, ForceFault):
-            raise WorldError(f"sensors.force_fault: must be a ForceFault or None, got {type(self.force_fault).__name__}")
+            raise WorldError(
+                f"sensors.force_fault: must be a ForceFault or None, got {type(self.force_fault).__name__}"
+            )
         for k in _CHECKED:
             k.check(getattr(self, k.field))
         number(self.joint_rate_noise, "sensors", "joint_rate_noise", ge=0.0)  # not a file key

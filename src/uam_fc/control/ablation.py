@@ -34,15 +34,21 @@ Pure data and one function; no I/O.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from types import MappingProxyType
-from typing import Mapping
 
 from .params import ControllerParams
 
 __all__ = ["ABLATIONS", "apply_ablation", "ablation_of", "resolve_ablation"]
 
-_SWITCHES = ("torque_estimator", "force_estimator", "position_integrator", "arm_feedforward",
-             "contact_feedforward", "wrist_sensor")
+_SWITCHES = (
+    "torque_estimator",
+    "force_estimator",
+    "position_integrator",
+    "arm_feedforward",
+    "contact_feedforward",
+    "wrist_sensor",
+)
 
 
 def _preset(kf: bool, ii: bool, integ: bool, arm_ff: bool, contact_ff: bool, wrist: bool) -> Mapping[str, bool]:
@@ -50,15 +56,18 @@ def _preset(kf: bool, ii: bool, integ: bool, arm_ff: bool, contact_ff: bool, wri
 
 
 #: Preset name -> the feature switches it sets (read-only).
-ABLATIONS: Mapping[str, Mapping[str, bool]] = MappingProxyType({
-    "pd": _preset(False, False, False, False, False, True),
-    "pid": _preset(False, False, True, False, False, True),
-    "kf": _preset(True, False, False, False, False, True),
-    "ii": _preset(False, True, False, False, False, True),
-    "thesis": _preset(True, True, False, False, False, False),
-    "thesis+ff": _preset(True, True, False, True, False, False),
-    "full": _preset(True, True, False, True, True, True),
-})
+ABLATIONS: Mapping[str, Mapping[str, bool]] = MappingProxyType(
+    {
+        "pd": _preset(False, False, False, False, False, True),
+        "pid": _preset(False, False, True, False, False, True),
+        "kf": _preset(True, False, False, False, False, True),
+        "ii": _preset(False, True, False, False, False, True),
+        "thesis": _preset(True, True, False, False, False, False),
+        "thesis+ff": _preset(True, True, False, True, False, False),
+        "full": _preset(True, True, False, True, True, True),
+    }
+)
+
 
 def _check(name) -> str:
     if name not in ABLATIONS:

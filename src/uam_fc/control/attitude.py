@@ -98,7 +98,7 @@ class AttitudeParams:
             raise ValueError(broken)
 
     @classmethod
-    def from_reader(cls, reader) -> "AttitudeParams":
+    def from_reader(cls, reader) -> AttitudeParams:
         """Read the keys ``lam``, ``rho``, ``m1``, ``m2`` (declared in
         :mod:`uam_fc.control.param_table`) from a :class:`uam_fc.config.Reader`; unknown
         keys and out-of-range values raise ``ConfigError`` naming the key path."""
@@ -137,7 +137,19 @@ class AttitudeController:
     internal state, so it needs no ``dt``.
     """
 
-    __slots__ = ("params", "_lam", "_lr", "_m1", "_m2", "_last", "_raw", "_updates", "_psi_max", "_tan_half_psi", "yaw_given_up")
+    __slots__ = (
+        "params",
+        "_lam",
+        "_lr",
+        "_m1",
+        "_m2",
+        "_last",
+        "_raw",
+        "_updates",
+        "_psi_max",
+        "_tan_half_psi",
+        "yaw_given_up",
+    )
 
     def __init__(self, params: AttitudeParams | None = None):
         self.params = params if params is not None else AttitudeParams()
@@ -261,7 +273,13 @@ class AttitudeController:
 
 
 def _raise_bad_input(q, omega, q_d, tau_hat, omega_d):
-    for name, v in (("q_wxyz", q), ("omega_frd", omega), ("q_d_wxyz", q_d), ("tau_hat_frd", tau_hat), ("omega_d_frd", omega_d)):
+    for name, v in (
+        ("q_wxyz", q),
+        ("omega_frd", omega),
+        ("q_d_wxyz", q_d),
+        ("tau_hat_frd", tau_hat),
+        ("omega_d_frd", omega_d),
+    ):
         if v is None:
             continue
         vals = np.asarray(v, dtype=float)

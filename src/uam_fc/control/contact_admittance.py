@@ -85,8 +85,17 @@ class ContactAdmittance:
         return f_frd
 
     # -- the law -------------------------------------------------------------------------
-    def press(self, t_s: float, p_ee: list, n: list, force_n: float, force_cmd_n: float, force_bad: bool,
-              dt: float, watch: tuple) -> list:
+    def press(
+        self,
+        t_s: float,
+        p_ee: list,
+        n: list,
+        force_n: float,
+        force_cmd_n: float,
+        force_bad: bool,
+        dt: float,
+        watch: tuple,
+    ) -> list:
         """The tool reference (NED) pushed along ``-n`` until the normal force ``force_n``
         matches ``force_cmd_n``; ``watch``: what the guard checks besides the force (see
         :meth:`_watch`)."""
@@ -140,6 +149,18 @@ class ContactAdmittance:
         w, x, y, z = q
         cos_tilt = 1.0 - 2.0 * (x * x + y * y)
         tilt_rad = math.acos(min(1.0, max(-1.0, cos_tilt)))
-        self.guard.update(GuardInput(t_s, self.force_n, not force_bad, p_ee is not None, force_cmd_n,
-                                     self.in_contact, e_in, yaw_limited, rp_limited, tilt_rad),
-                          self.depth_m)
+        self.guard.update(
+            GuardInput(
+                t_s,
+                self.force_n,
+                not force_bad,
+                p_ee is not None,
+                force_cmd_n,
+                self.in_contact,
+                e_in,
+                yaw_limited,
+                rp_limited,
+                tilt_rad,
+            ),
+            self.depth_m,
+        )

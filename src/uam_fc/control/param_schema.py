@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -203,13 +204,25 @@ class Divides(_PairRule):
         return template.format(rate=rate, base=base, **names)
 
     def violation(self, rate: float, base: float) -> str | None:
-        return self._say(rate, base, "must be <= {base} ({hi}), got {rate}",
-                         "must divide {hi} ({base:g}) by a whole number, got {rate:g}", hi=self.hi)
+        return self._say(
+            rate,
+            base,
+            "must be <= {base} ({hi}), got {rate}",
+            "must divide {hi} ({base:g}) by a whole number, got {rate:g}",
+            hi=self.hi,
+        )
 
     def wire_violation(self, lo_name: str, rate: float, hi_name: str, base: float) -> str | None:
-        return self._say(rate, base, "{lo} ({r}) must be <= {hi} ({b})",
-                         "{lo} ({r}) must divide {hi} ({b}) by a whole number",
-                         lo=lo_name, hi=hi_name, r=fmt_value(rate), b=fmt_value(base))
+        return self._say(
+            rate,
+            base,
+            "{lo} ({r}) must be <= {hi} ({b})",
+            "{lo} ({r}) must divide {hi} ({b}) by a whole number",
+            lo=lo_name,
+            hi=hi_name,
+            r=fmt_value(rate),
+            b=fmt_value(base),
+        )
 
     def text(self) -> str:
         return f"`{self.lo}` <= `{self.hi}` and divides it by a whole number"
@@ -241,8 +254,9 @@ def declared(params: Iterable[Param], section: str):
     def apply(cls):
         names = list(cls.__dict__.get("__annotations__", {}))
         if names != [p.field for p in mine]:
-            raise TypeError(f"{cls.__name__} fields {names} differ from the declared {section} fields "
-                            f"{[p.field for p in mine]}")
+            raise TypeError(
+                f"{cls.__name__} fields {names} differ from the declared {section} fields {[p.field for p in mine]}"
+            )
         for p in mine:
             if p.array:
                 setattr(cls, p.field, dataclasses.field(default_factory=p.field_default))

@@ -154,7 +154,7 @@ class PositionParams:
         return self.estimator_rate * self.mass
 
     @classmethod
-    def from_reader(cls, reader, *, mass: float | None = None, gravity: float | None = None) -> "PositionParams":
+    def from_reader(cls, reader, *, mass: float | None = None, gravity: float | None = None) -> PositionParams:
         """Read the parameters (declared in :mod:`uam_fc.control.param_table`; the YAML key
         of ``tilt_max`` is ``tilt_max_deg``, in degrees) from a :class:`uam_fc.config.Reader`.
         ``mass``/``gravity`` default to the keyword arguments when given (e.g.
@@ -272,8 +272,20 @@ class PositionController:
             return PositionStatus(z, z, z, np.array(self._wh), z, z, z, z, 0.0, False, False, False, False, 0)
         e, r, beta, dh_raw, dh, a_raw, a, thrust, tilt_l, thrust_l, dh_l, est = self._last
         return PositionStatus(
-            np.array(e), np.array(r), np.array(beta), np.array(self._wh), np.array(dh_raw), np.array(dh),
-            np.array(a_raw), np.array(a), thrust, tilt_l, thrust_l, dh_l, est, self._updates,
+            np.array(e),
+            np.array(r),
+            np.array(beta),
+            np.array(self._wh),
+            np.array(dh_raw),
+            np.array(dh),
+            np.array(a_raw),
+            np.array(a),
+            thrust,
+            tilt_l,
+            thrust_l,
+            dh_l,
+            est,
+            self._updates,
         )
 
     def update(
@@ -293,8 +305,9 @@ class PositionController:
         Raises ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0``.
         """
         p = self.params
-        ((px, py, pz), (vx, vy, vz), (pdx, pdy, pdz), (vdx, vdy, vdz), (adx, ady, adz), (fx, fy, fz), yaw_d,
-         dt) = position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned)
+        ((px, py, pz), (vx, vy, vz), (pdx, pdy, pdz), (vdx, vdy, vdz), (adx, ady, adz), (fx, fy, fz), yaw_d, dt) = (
+            position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned)
+        )
 
         lx, ly, lz = p.lam
         kx, ky, kz = p.k_p
@@ -358,8 +371,18 @@ class PositionController:
         thrust, q_d = thrust_and_attitude(p.mass, ax, ay, az, yaw_d)
 
         self._last = (
-            (ex, ey, ez), (rx, ry, rz), (bx, by, bz), (hx, hy, hz), (cx, cy, cz),
-            (qx_raw, qy_raw, qz_raw), (ax, ay, az), thrust, tilt_limited, thrust_limited, dh_limited, bool(estimate),
+            (ex, ey, ez),
+            (rx, ry, rz),
+            (bx, by, bz),
+            (hx, hy, hz),
+            (cx, cy, cz),
+            (qx_raw, qy_raw, qz_raw),
+            (ax, ay, az),
+            thrust,
+            tilt_limited,
+            thrust_limited,
+            dh_limited,
+            bool(estimate),
         )
         self._updates += 1
         return PositionResult(
@@ -470,7 +493,6 @@ def _attitude_from_body_z(zx: float, zy: float, zz: float, yaw: float) -> tuple[
     return q
 
 
-
 def position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned):
     """The outer-loop inputs as floats: five 3-tuples (``p``, ``v``, ``p_d``, ``v_d``,
     ``a_d``), the feedforward 3-tuple (zeros for ``None``), ``yaw_d`` and ``dt``.
@@ -488,11 +510,13 @@ def position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned
     dt = float(dt)
     total = px + py + pz + vx + vy + vz + pdx + pdy + pdz + vdx + vdy + vdz + adx + ady + adz + fx + fy + fz + yaw_d
     if not math.isfinite(total):
-        _raise_nonfinite(p_ned=p_ned, v_ned=v_ned, p_d_ned=p_d_ned, v_d_ned=v_d_ned, a_d_ned=a_d_ned,
-                         f_ff_ned=f_ff_ned, yaw_d=yaw_d)
+        _raise_nonfinite(
+            p_ned=p_ned, v_ned=v_ned, p_d_ned=p_d_ned, v_d_ned=v_d_ned, a_d_ned=a_d_ned, f_ff_ned=f_ff_ned, yaw_d=yaw_d
+        )
     if not (dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f"dt must be finite and > 0 s, got {dt}")
     return (px, py, pz), (vx, vy, vz), (pdx, pdy, pdz), (vdx, vdy, vdz), (adx, ady, adz), (fx, fy, fz), yaw_d, dt
+
 
 def _raise_nonfinite(**inputs):
     for name, v in inputs.items():

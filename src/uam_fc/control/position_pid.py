@@ -125,11 +125,25 @@ class PositionPidController:
         a = np.array(self._a_int)
         if self._last is None:
             z = np.zeros(3)
-            return PositionPidStatus(z, z, a, self.params.mass * a, z, z, 0.0, False, False, (False,) * 3, False,
-                                     False, 0)
+            return PositionPidStatus(
+                z, z, a, self.params.mass * a, z, z, 0.0, False, False, (False,) * 3, False, False, 0
+            )
         e, r, f, a_raw, a_cmd, thrust, tilt_l, thrust_l, frozen, int_l, integrating = self._last
-        return PositionPidStatus(np.array(e), np.array(r), a, np.array(f), np.array(a_raw), np.array(a_cmd), thrust,
-                                 tilt_l, thrust_l, frozen, int_l, integrating, self._updates)
+        return PositionPidStatus(
+            np.array(e),
+            np.array(r),
+            a,
+            np.array(f),
+            np.array(a_raw),
+            np.array(a_cmd),
+            thrust,
+            tilt_l,
+            thrust_l,
+            frozen,
+            int_l,
+            integrating,
+            self._updates,
+        )
 
     def update(
         self, p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d: float, dt: float, f_ff_ned=None, integrate: bool = True
@@ -141,8 +155,9 @@ class PositionPidController:
         Raises ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0``.
         """
         p = self.params
-        ((px, py, pz), (vx, vy, vz), (pdx, pdy, pdz), (vdx, vdy, vdz), (adx, ady, adz), (fx, fy, fz), yaw_d,
-         dt) = position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned)
+        ((px, py, pz), (vx, vy, vz), (pdx, pdy, pdz), (vdx, vdy, vdz), (adx, ady, adz), (fx, fy, fz), yaw_d, dt) = (
+            position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned)
+        )
 
         lam, k_p, k_i = p.lam, p.k_p, p.k_i
         nu = self._nu
@@ -183,8 +198,20 @@ class PositionPidController:
                 int_limited = True
 
         thrust, q_d = thrust_and_attitude(p.mass, ax, ay, az, yaw_d)
-        self._last = (e, r, f_used, q_raw, (ax, ay, az), thrust, tilt_limited, thrust_limited, frozen, int_limited,
-                      bool(integrate))
+        self._last = (
+            e,
+            r,
+            f_used,
+            q_raw,
+            (ax, ay, az),
+            thrust,
+            tilt_limited,
+            thrust_limited,
+            frozen,
+            int_limited,
+            bool(integrate),
+        )
         self._updates += 1
-        return PositionResult(thrust, np.array(q_d), np.array((ax, ay, az)), np.array(f_used), tilt_limited,
-                              thrust_limited)
+        return PositionResult(
+            thrust, np.array(q_d), np.array((ax, ay, az)), np.array(f_used), tilt_limited, thrust_limited
+        )

@@ -113,7 +113,7 @@ class TorqueKFParams:
             raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {self.backend!r}")
 
     @classmethod
-    def from_reader(cls, reader) -> "TorqueKFParams":
+    def from_reader(cls, reader) -> TorqueKFParams:
         """Read the fields above (same names, all optional; declared in
         :mod:`uam_fc.control.param_table`) from a :class:`uam_fc.config.Reader`; unknown
         keys and bad values raise ``ConfigError``."""
@@ -269,8 +269,15 @@ class TorqueKalmanFilter:
         x, P = self._state()
         sd = np.sqrt(np.diag(P))
         return TorqueKFStatus(
-            x[3:6].copy(), x[0:3].copy(), sd[3:6], sd[0:3], np.array(self._innovation), np.array(self._tau_rotor),
-            self._dt_model, self._updates, self._rejected,
+            x[3:6].copy(),
+            x[0:3].copy(),
+            sd[3:6],
+            sd[0:3],
+            np.array(self._innovation),
+            np.array(self._tau_rotor),
+            self._dt_model,
+            self._updates,
+            self._rejected,
         )
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -299,9 +306,7 @@ class TorqueKalmanFilter:
         # per-axis (diagonal inertia): F block dt/J_i, Q entries - as Python floats: numpy
         # scalars would turn the whole per-axis filter (state and covariance) into numpy
         # scalar arithmetic, the same IEEE operations at several times the cost
-        self._Fax = [
-            (float(F[i, i + 3]), float(Q[i, i]), float(Q[i, i + 3]), float(Q[i + 3, i + 3])) for i in range(3)
-        ]
+        self._Fax = [(float(F[i, i + 3]), float(Q[i, i]), float(Q[i, i + 3]), float(Q[i + 3, i + 3])) for i in range(3)]
         self._dt_model = dt
         if self._use_filterpy:
             self._kf.F = F
@@ -458,5 +463,3 @@ class TorqueKalmanFilter:
         self._x = [w0, w1, w2, t0, t1, t2]
         self._P = P
         return [t0, t1, t2], [w0, w1, w2], innov
-
-

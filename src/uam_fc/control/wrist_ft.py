@@ -130,8 +130,9 @@ class WristFt:
         self._tool_arm = None  # the arm's kinematics carrying only the tool (None: no tool mass)
         if self._m > 0.0:
             ap = arm.params
-            tool = LinkParams(self._m, np.asarray(wrist.tool_com, dtype=float),
-                              np.asarray(wrist.tool_inertia, dtype=float))
+            tool = LinkParams(
+                self._m, np.asarray(wrist.tool_com, dtype=float), np.asarray(wrist.tool_inertia, dtype=float)
+            )
             links = (dataclasses.replace(ap.links[0], mass=0.0), dataclasses.replace(ap.links[1], mass=0.0), tool)
             self._tool_arm = Arm(dataclasses.replace(ap, links=links))
         self.set_params(params)
@@ -185,10 +186,27 @@ class WristFt:
         return (w[3], w[4], w[5]), M
 
     # ------------------------------------------------------------------------------
-    def update(self, t_s: float, f_read_frd, q, qdot, qddot, omega_frd, specific_force_frd, *,
-               force_ok: bool, step: int | None, pressing: bool, in_contact: bool,
-               d_hat_ned=None, R_ned_frd=None, normal_ned=None, f_ff_frd=None,
-               tau_s: float = 0.02, dt: float = 0.01) -> tuple:
+    def update(
+        self,
+        t_s: float,
+        f_read_frd,
+        q,
+        qdot,
+        qddot,
+        omega_frd,
+        specific_force_frd,
+        *,
+        force_ok: bool,
+        step: int | None,
+        pressing: bool,
+        in_contact: bool,
+        d_hat_ned=None,
+        R_ned_frd=None,
+        normal_ned=None,
+        f_ff_frd=None,
+        tau_s: float = 0.02,
+        dt: float = 0.01,
+    ) -> tuple:
         """The contact force (FRD, N, 3 floats): ``f_read_frd - load - R_frd_3 b``.
 
         ``t_s`` s; ``f_read_frd`` the wrist reading (FRD, N; the last good one if
@@ -222,28 +240,50 @@ class WristFt:
             self._acc = None
             self._run_blocks = 0
         qd = [abs(float(v)) for v in qdot]
-        free = (step is not None and not pressing and force_ok and max(qd) <= p.tare_max_joint_speed
-                and not (self._tared and in_contact))
+        free = (
+            step is not None
+            and not pressing
+            and force_ok
+            and max(qd) <= p.tare_max_joint_speed
+            and not (self._tared and in_contact)
+        )
         if free:
             # residual in the sensor frame: R_frd_3^T res
-            rs = (M[0] * res_frd[0] + M[3] * res_frd[1] + M[6] * res_frd[2],
-                  M[1] * res_frd[0] + M[4] * res_frd[1] + M[7] * res_frd[2],
-                  M[2] * res_frd[0] + M[5] * res_frd[1] + M[8] * res_frd[2])
+            rs = (
+                M[0] * res_frd[0] + M[3] * res_frd[1] + M[6] * res_frd[2],
+                M[1] * res_frd[0] + M[4] * res_frd[1] + M[7] * res_frd[2],
+                M[2] * res_frd[0] + M[5] * res_frd[1] + M[8] * res_frd[2],
+            )
             self._accumulate(t_s, rs, d_hat_ned)
         else:
             self._acc = None
             self._run_blocks = 0
         # tracking while pressing
-        if (p.track_bias and pressing and in_contact and force_ok and self._tared and self._d0 is not None
-                and d_hat_ned is not None and R_ned_frd is not None and normal_ned is not None):
+        if (
+            p.track_bias
+            and pressing
+            and in_contact
+            and force_ok
+            and self._tared
+            and self._d0 is not None
+            and d_hat_ned is not None
+            and R_ned_frd is not None
+            and normal_ned is not None
+        ):
             R = R_ned_frd
             n = [float(v) for v in normal_ned]
             b = self._bias
-            bf = (M[0] * b[0] + M[1] * b[1] + M[2] * b[2], M[3] * b[0] + M[4] * b[1] + M[5] * b[2],
-                  M[6] * b[0] + M[7] * b[1] + M[8] * b[2])
+            bf = (
+                M[0] * b[0] + M[1] * b[1] + M[2] * b[2],
+                M[3] * b[0] + M[4] * b[1] + M[5] * b[2],
+                M[6] * b[0] + M[7] * b[1] + M[8] * b[2],
+            )
             fc = (res_frd[0] - bf[0], res_frd[1] - bf[1], res_frd[2] - bf[2])  # this update's force
-            fn = [R[0] * fc[0] + R[1] * fc[1] + R[2] * fc[2], R[3] * fc[0] + R[4] * fc[1] + R[5] * fc[2],
-                  R[6] * fc[0] + R[7] * fc[1] + R[8] * fc[2]]
+            fn = [
+                R[0] * fc[0] + R[1] * fc[1] + R[2] * fc[2],
+                R[3] * fc[0] + R[4] * fc[1] + R[5] * fc[2],
+                R[6] * fc[0] + R[7] * fc[1] + R[8] * fc[2],
+            ]
             d0 = self._d0
             est = [float(d_hat_ned[i]) - d0[i] for i in range(3)]
             if f_ff_frd is not None:
@@ -257,14 +297,23 @@ class WristFt:
             step_n = new - self._track_n
             self._track_n = new
             # the normal in the sensor frame: R_frd_3^T R^T n
-            nf = (R[0] * n[0] + R[3] * n[1] + R[6] * n[2], R[1] * n[0] + R[4] * n[1] + R[7] * n[2],
-                  R[2] * n[0] + R[5] * n[1] + R[8] * n[2])
-            ns = (M[0] * nf[0] + M[3] * nf[1] + M[6] * nf[2], M[1] * nf[0] + M[4] * nf[1] + M[7] * nf[2],
-                  M[2] * nf[0] + M[5] * nf[1] + M[8] * nf[2])
+            nf = (
+                R[0] * n[0] + R[3] * n[1] + R[6] * n[2],
+                R[1] * n[0] + R[4] * n[1] + R[7] * n[2],
+                R[2] * n[0] + R[5] * n[1] + R[8] * n[2],
+            )
+            ns = (
+                M[0] * nf[0] + M[3] * nf[1] + M[6] * nf[2],
+                M[1] * nf[0] + M[4] * nf[1] + M[7] * nf[2],
+                M[2] * nf[0] + M[5] * nf[1] + M[8] * nf[2],
+            )
             self._bias = [b[0] + step_n * ns[0], b[1] + step_n * ns[1], b[2] + step_n * ns[2]]
         b = self._bias
-        bf = (M[0] * b[0] + M[1] * b[1] + M[2] * b[2], M[3] * b[0] + M[4] * b[1] + M[5] * b[2],
-              M[6] * b[0] + M[7] * b[1] + M[8] * b[2])
+        bf = (
+            M[0] * b[0] + M[1] * b[1] + M[2] * b[2],
+            M[3] * b[0] + M[4] * b[1] + M[5] * b[2],
+            M[6] * b[0] + M[7] * b[1] + M[8] * b[2],
+        )
         out = (res_frd[0] - bf[0], res_frd[1] - bf[1], res_frd[2] - bf[2])
         self._status = WristFtStatus(load, tuple(b), bf, self._tare_blocks, self._tared, self._track_n, free)
         return out

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import collections
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -31,11 +31,15 @@ __all__ = ["VERSION", "MAX_STREAM_HZ", "CommandToken", "CommandService"]
 VERSION = (0, 2, 0)
 MAX_STREAM_HZ = 100.0  # SET_MESSAGE_INTERVAL faster than this is served at this rate
 _MSG_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in STREAMED}
-_CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+_CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,9 +55,17 @@ class CommandService:
     it); ``push``: queues a request for the loop, False when the queue is full;
     ``snapshot``: the newest Snapshot or None; ``clock``: wall clock (s) of the stream schedule."""
 
-    def __init__(self, cfg: GcsConfig, peers: UdpPeers, counters: collections.Counter, *, params,
-                 push: Callable[[GcsRequest], bool], snapshot: Callable[[], Snapshot | None],
-                 clock: Callable[[], float]) -> None:
+    def __init__(
+        self,
+        cfg: GcsConfig,
+        peers: UdpPeers,
+        counters: collections.Counter,
+        *,
+        params,
+        push: Callable[[GcsRequest], bool],
+        snapshot: Callable[[], Snapshot | None],
+        clock: Callable[[], float],
+    ) -> None:
         self.cfg = cfg
         self._peers = peers
         self._c = counters
@@ -76,9 +88,17 @@ class CommandService:
         """A COMMAND_LONG or COMMAND_INT addressed to us."""
         cmd = int(m.command)
         if m.get_type() == "COMMAND_INT":
-            x, y = (m.x * 1e-7, m.y * 1e-7) if m.frame in (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT,
-                                                           mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                                           mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else (m.x, m.y)
+            x, y = (
+                (m.x * 1e-7, m.y * 1e-7)
+                if m.frame
+                in (
+                    mavlink.MAV_FRAME_GLOBAL,
+                    mavlink.MAV_FRAME_GLOBAL_INT,
+                    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                )
+                else (m.x, m.y)
+            )
             p = (m.param1, m.param2, m.param3, m.param4, float(x), float(y), m.z)
         else:
             p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
@@ -100,7 +120,11 @@ class CommandService:
             self.ack(sender, cmd, ok)
             self._peers.reply(sender, self._autopilot_version())
             return
-        if cmd in (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE):
+        if cmd in (
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+            mavlink.MAV_CMD_GET_MESSAGE_INTERVAL,
+            mavlink.MAV_CMD_REQUEST_MESSAGE,
+        ):
             if not math.isfinite(p[0]):
                 self.ack(sender, cmd, bad, "message id must be finite")
                 return
@@ -111,15 +135,23 @@ class CommandService:
                     self.ack(sender, cmd, ok)
                     self._peers.reply(sender, self._autopilot_version())
                     return
-                if msg_id == getattr(mavlink, "MAVLINK_MSG_ID_PROTOCOL_VERSION", None):  # not in pymavlink 2.4.50 common
+                if msg_id == getattr(
+                    mavlink, "MAVLINK_MSG_ID_PROTOCOL_VERSION", None
+                ):  # not in pymavlink 2.4.50 common
                     self.ack(sender, cmd, ok)
-                    self._peers.reply(sender, mavlink.MAVLink_protocol_version_message(200, 100, 200, b"\0" * 8, b"\0" * 8))
+                    self._peers.reply(
+                        sender, mavlink.MAVLink_protocol_version_message(200, 100, 200, b"\0" * 8, b"\0" * 8)
+                    )
                     return
                 if name is None:
                     self.ack(sender, cmd, unsup, f"REQUEST_MESSAGE: message {msg_id} not available")
                     return
                 snap = self._snapshot()
-                msgs = build(name, snap, self.cfg.home) if snap is not None else ([heartbeat(None)] if name == "HEARTBEAT" else [])
+                msgs = (
+                    build(name, snap, self.cfg.home)
+                    if snap is not None
+                    else ([heartbeat(None)] if name == "HEARTBEAT" else [])
+                )
                 self.ack(sender, cmd, ok if msgs else mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
                 for m in msgs:
                     self._peers.reply(sender, m)
@@ -180,5 +212,5 @@ class CommandService:
     def _autopilot_version(self):
         v = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
         return mavlink.MAVLink_autopilot_version_message(
-            _CAPABILITIES, v, v, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x7541_4D00 | self.cfg.system_id, [0] * 18)
-
+            _CAPABILITIES, v, v, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x7541_4D00 | self.cfg.system_id, [0] * 18
+        )

@@ -16,22 +16,34 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..commander_types import (ArmRequest, Disarm, Land, Mode, Result, ReturnToLaunch, SetMode, StartMission, Takeoff,
-                         ToolTarget)
+from ..commander_types import (
+    ArmRequest,
+    Disarm,
+    Land,
+    Mode,
+    Result,
+    ReturnToLaunch,
+    SetMode,
+    StartMission,
+    Takeoff,
+    ToolTarget,
+)
 from .px4 import FORCE_MAGIC, mode_from_custom
 
 __all__ = ["translate", "mav_result", "LINK_COMMANDS", "MAV_CMD_TOOL_TARGET"]
 
 MAV_CMD_TOOL_TARGET = mavlink.MAV_CMD_USER_1
 
-LINK_COMMANDS = frozenset({
-    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-    mavlink.MAV_CMD_GET_MESSAGE_INTERVAL,
-    mavlink.MAV_CMD_REQUEST_MESSAGE,
-    mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-    mavlink.MAV_CMD_PREFLIGHT_STORAGE,
-    mavlink.MAV_CMD_GET_HOME_POSITION,
-})
+LINK_COMMANDS = frozenset(
+    {
+        mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+        mavlink.MAV_CMD_GET_MESSAGE_INTERVAL,
+        mavlink.MAV_CMD_REQUEST_MESSAGE,
+        mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+        mavlink.MAV_CMD_PREFLIGHT_STORAGE,
+        mavlink.MAV_CMD_GET_HOME_POSITION,
+    }
+)
 
 _RESULT = {
     Result.ACCEPTED: mavlink.MAV_RESULT_ACCEPTED,
@@ -64,8 +76,10 @@ def translate(command: int, p: tuple, home_alt_m: float):
         if not _unset(p7):
             alt = p7 - home_alt_m
             if not 0.1 <= alt <= 100.0:
-                return mavlink.MAV_RESULT_DENIED, (f"takeoff: param7 {p7:g} m AMSL is {alt:.2f} m above home "
-                                                   f"({home_alt_m:g} m AMSL), outside [0.1, 100]")
+                return mavlink.MAV_RESULT_DENIED, (
+                    f"takeoff: param7 {p7:g} m AMSL is {alt:.2f} m above home "
+                    f"({home_alt_m:g} m AMSL), outside [0.1, 100]"
+                )
         yaw = None if _unset(p4) else math.radians(p4)
         return Takeoff(alt, yaw)
     if command == mavlink.MAV_CMD_NAV_LAND:

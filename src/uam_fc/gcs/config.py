@@ -18,8 +18,17 @@ from ..config import ConfigError, Reader, load_yaml
 from .geo import GeoHome
 from .telemetry import DEFAULT_RATES_HZ, STREAMED
 
-__all__ = ["Endpoint", "GcsConfig", "DEFAULT_ENDPOINTS", "parse_endpoint", "exposure_warning", "default_gcs_path", "gcs_config_from_dict",
-           "load_gcs_config", "load_signing_key"]
+__all__ = [
+    "Endpoint",
+    "GcsConfig",
+    "DEFAULT_ENDPOINTS",
+    "parse_endpoint",
+    "exposure_warning",
+    "default_gcs_path",
+    "gcs_config_from_dict",
+    "load_gcs_config",
+    "load_signing_key",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,7 +55,7 @@ def _hostport(text: str, what: str) -> tuple[str, int]:
 _LOOPBACK = ("127.", "localhost", "::1")
 
 
-def exposure_warning(cfg: "GcsConfig") -> str | None:
+def exposure_warning(cfg: GcsConfig) -> str | None:
     """One line when the link accepts unsigned commands (arming and missions included) on a
     socket bound beyond loopback - the PX4-like default binds 0.0.0.0, so anyone who reaches
     the machine's network can command the vehicle; None when signing is on or every socket
@@ -56,9 +65,12 @@ def exposure_warning(cfg: "GcsConfig") -> str | None:
     exposed = [f"{h}:{p}" for h, p in (e.bind for e in cfg.endpoints) if not h.startswith(_LOOPBACK)]
     if not exposed:
         return None
-    return ("uam-fc: warning: the ground-station link accepts unsigned commands from beyond loopback on "
-            + ", ".join(exposed) + ": bind 127.0.0.1 (udp://HOST:PORT?bind=127.0.0.1:PORT) or turn MAVLink 2 signing "
-            "on (signing_key, --signing-key); docs/deploy.md")
+    return (
+        "uam-fc: warning: the ground-station link accepts unsigned commands from beyond loopback on "
+        + ", ".join(exposed)
+        + ": bind 127.0.0.1 (udp://HOST:PORT?bind=127.0.0.1:PORT) or turn MAVLink 2 signing "
+        "on (signing_key, --signing-key); docs/deploy.md"
+    )
 
 
 def parse_endpoint(url: str) -> Endpoint:
@@ -111,8 +123,10 @@ def gcs_config_from_dict(data: Any, source: str = "<dict>", base_dir: Path | Non
     compid = r.int("component_id", 1, ge=1, le=255)
     raw = r.raw("endpoints", list(DEFAULT_ENDPOINTS))
     if not isinstance(raw, list) or not all(isinstance(x, str) for x in raw):
-        r.fail(f"must be a list of endpoint URLs (udp://HOST:PORT?bind=HOST:PORT or udpin://HOST:PORT), got {raw!r}",
-               "endpoints")
+        r.fail(
+            f"must be a list of endpoint URLs (udp://HOST:PORT?bind=HOST:PORT or udpin://HOST:PORT), got {raw!r}",
+            "endpoints",
+        )
     eps = []
     for i, url in enumerate(raw):
         try:
@@ -120,8 +134,11 @@ def gcs_config_from_dict(data: Any, source: str = "<dict>", base_dir: Path | Non
         except ValueError as exc:
             r.fail(str(exc), f"endpoints[{i}]")
     h = r.section("home", {})
-    home = GeoHome(h.float("lat_deg", 47.397742, ge=-90.0, le=90.0), h.float("lon_deg", 8.545594, ge=-180.0, le=180.0),
-                   h.float("alt_m", 488.0, ge=-500.0, le=9000.0))
+    home = GeoHome(
+        h.float("lat_deg", 47.397742, ge=-90.0, le=90.0),
+        h.float("lon_deg", 8.545594, ge=-180.0, le=180.0),
+        h.float("alt_m", 488.0, ge=-500.0, le=9000.0),
+    )
     h.done()
 
     def path_of(key: str) -> Path | None:
@@ -142,9 +159,18 @@ def gcs_config_from_dict(data: Any, source: str = "<dict>", base_dir: Path | Non
         rates[name] = s.float(name, rates[name], ge=0.0, le=500.0)
     s.done()
     r.done()
-    return GcsConfig(system_id=sysid, component_id=compid, endpoints=tuple(eps), home=home, signing_key=key,
-                     params_overlay=overlay, max_rx_frames_per_s=rate, request_queue=qlen, stream_rates_hz=rates,
-                     source=source)
+    return GcsConfig(
+        system_id=sysid,
+        component_id=compid,
+        endpoints=tuple(eps),
+        home=home,
+        signing_key=key,
+        params_overlay=overlay,
+        max_rx_frames_per_s=rate,
+        request_queue=qlen,
+        stream_rates_hz=rates,
+        source=source,
+    )
 
 
 def load_gcs_config(path: str | Path | None = None) -> GcsConfig:

@@ -67,39 +67,106 @@ DEFAULT_WEIGHTS = {"random_bytes": 0.2, "valid_random_message": 0.3, "out_of_ran
 _FLT_MAX = 3.4028234663852886e38
 # SET_POSITION_TARGET_LOCAL_NED type masks a ground station sends: position only, velocity only.
 _TM = mavlink
-_TYPEMASK_POSITION_ONLY = (_TM.POSITION_TARGET_TYPEMASK_VX_IGNORE | _TM.POSITION_TARGET_TYPEMASK_VY_IGNORE
-                           | _TM.POSITION_TARGET_TYPEMASK_VZ_IGNORE | _TM.POSITION_TARGET_TYPEMASK_AX_IGNORE
-                           | _TM.POSITION_TARGET_TYPEMASK_AY_IGNORE | _TM.POSITION_TARGET_TYPEMASK_AZ_IGNORE
-                           | _TM.POSITION_TARGET_TYPEMASK_YAW_IGNORE | _TM.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
-_TYPEMASK_VELOCITY_ONLY = (_TM.POSITION_TARGET_TYPEMASK_X_IGNORE | _TM.POSITION_TARGET_TYPEMASK_Y_IGNORE
-                           | _TM.POSITION_TARGET_TYPEMASK_Z_IGNORE | _TM.POSITION_TARGET_TYPEMASK_AX_IGNORE
-                           | _TM.POSITION_TARGET_TYPEMASK_AY_IGNORE | _TM.POSITION_TARGET_TYPEMASK_AZ_IGNORE
-                           | _TM.POSITION_TARGET_TYPEMASK_YAW_IGNORE | _TM.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
-HOSTILE_FLOATS = (math.nan, -math.nan, math.inf, -math.inf, _FLT_MAX, -_FLT_MAX, 1e9, -1e9, 1e30, -1e30,
-                  1.4e-45, -1.4e-45, 0.0, -0.0, 1.0, -1.0, 0.5, 65535.0, 2.0 ** 31, -(2.0 ** 31))
+_TYPEMASK_POSITION_ONLY = (
+    _TM.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+_TYPEMASK_VELOCITY_ONLY = (
+    _TM.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | _TM.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+HOSTILE_FLOATS = (
+    math.nan,
+    -math.nan,
+    math.inf,
+    -math.inf,
+    _FLT_MAX,
+    -_FLT_MAX,
+    1e9,
+    -1e9,
+    1e30,
+    -1e30,
+    1.4e-45,
+    -1.4e-45,
+    0.0,
+    -0.0,
+    1.0,
+    -1.0,
+    0.5,
+    65535.0,
+    2.0**31,
+    -(2.0**31),
+)
 _INT_RANGE = {
-    "int8_t": (-(1 << 7), (1 << 7) - 1), "uint8_t": (0, (1 << 8) - 1), "char": (0, 255),
-    "int16_t": (-(1 << 15), (1 << 15) - 1), "uint16_t": (0, (1 << 16) - 1),
-    "int32_t": (-(1 << 31), (1 << 31) - 1), "uint32_t": (0, (1 << 32) - 1),
-    "int64_t": (-(1 << 63), (1 << 63) - 1), "uint64_t": (0, (1 << 64) - 1),
+    "int8_t": (-(1 << 7), (1 << 7) - 1),
+    "uint8_t": (0, (1 << 8) - 1),
+    "char": (0, 255),
+    "int16_t": (-(1 << 15), (1 << 15) - 1),
+    "uint16_t": (0, (1 << 16) - 1),
+    "int32_t": (-(1 << 31), (1 << 31) - 1),
+    "uint32_t": (0, (1 << 32) - 1),
+    "int64_t": (-(1 << 63), (1 << 63) - 1),
+    "uint64_t": (0, (1 << 64) - 1),
 }
 _CMD = mavlink
 _LINK_HANDLED_COMMANDS = (
-    _CMD.MAV_CMD_COMPONENT_ARM_DISARM, _CMD.MAV_CMD_NAV_TAKEOFF, _CMD.MAV_CMD_NAV_LAND,
-    _CMD.MAV_CMD_NAV_RETURN_TO_LAUNCH, _CMD.MAV_CMD_NAV_LOITER_UNLIM, _CMD.MAV_CMD_DO_SET_MODE,
-    _CMD.MAV_CMD_MISSION_START, _CMD.MAV_CMD_USER_1, _CMD.MAV_CMD_SET_MESSAGE_INTERVAL,
-    _CMD.MAV_CMD_GET_MESSAGE_INTERVAL, _CMD.MAV_CMD_REQUEST_MESSAGE, _CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+    _CMD.MAV_CMD_COMPONENT_ARM_DISARM,
+    _CMD.MAV_CMD_NAV_TAKEOFF,
+    _CMD.MAV_CMD_NAV_LAND,
+    _CMD.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    _CMD.MAV_CMD_NAV_LOITER_UNLIM,
+    _CMD.MAV_CMD_DO_SET_MODE,
+    _CMD.MAV_CMD_MISSION_START,
+    _CMD.MAV_CMD_USER_1,
+    _CMD.MAV_CMD_SET_MESSAGE_INTERVAL,
+    _CMD.MAV_CMD_GET_MESSAGE_INTERVAL,
+    _CMD.MAV_CMD_REQUEST_MESSAGE,
+    _CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
     _CMD.MAV_CMD_PREFLIGHT_STORAGE,
 )
 _INTERVAL_CMDS = (_CMD.MAV_CMD_SET_MESSAGE_INTERVAL, _CMD.MAV_CMD_GET_MESSAGE_INTERVAL)
-_STREAMED_IDS = (mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_SYS_STATUS,
-                 mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_ATTITUDE,
-                 mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                 mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_HOME_POSITION,
-                 mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, mavlink.MAVLINK_MSG_ID_VFR_HUD,
-                 mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT)
-_ABSURD_INTERVALS_US = (math.nan, math.inf, -math.inf, -2.0, -1.0, -1e9, 0.0, 1e-30, 1.0, 0.5, 1e12, _FLT_MAX,
-                        -_FLT_MAX, 2.0 ** 31)
+_STREAMED_IDS = (
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT,
+    mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
+)
+_ABSURD_INTERVALS_US = (
+    math.nan,
+    math.inf,
+    -math.inf,
+    -2.0,
+    -1.0,
+    -1e9,
+    0.0,
+    1e-30,
+    1.0,
+    0.5,
+    1e12,
+    _FLT_MAX,
+    -_FLT_MAX,
+    2.0**31,
+)
 _PROTOCOL_VERSION_ID = 300  # PROTOCOL_VERSION: not in pymavlink 2.4.50's common dialect
 _TAKEOFF_FAR_AMSL_M = 1e7  # above any home altitude (<= 9000 m) + 100 m: always refused
 
@@ -131,20 +198,33 @@ class FrameFuzzer:
     Each method returns one datagram (``bytes``) and counts it in :attr:`counts`.
     """
 
-    def __init__(self, seed: int, *, target_system: int = 1, target_component: int = 1, source_system: int = 255,
-                 source_component: int = 190,
-                 protected_ids: tuple[int, ...] = (mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_ATTITUDE),
-                 weights: dict | None = None) -> None:
-        for what, v in (("target_system", target_system), ("target_component", target_component),
-                        ("source_system", source_system), ("source_component", source_component)):
+    def __init__(
+        self,
+        seed: int,
+        *,
+        target_system: int = 1,
+        target_component: int = 1,
+        source_system: int = 255,
+        source_component: int = 190,
+        protected_ids: tuple[int, ...] = (mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_ATTITUDE),
+        weights: dict | None = None,
+    ) -> None:
+        for what, v in (
+            ("target_system", target_system),
+            ("target_component", target_component),
+            ("source_system", source_system),
+            ("source_component", source_component),
+        ):
             if not isinstance(v, int) or not 0 <= v <= 255:
                 raise ValueError(f"FrameFuzzer: {what} must be an int in 0..255, got {v!r}")
         w = dict(DEFAULT_WEIGHTS if weights is None else weights)
         unknown = set(w) - set(KINDS)
         if unknown:
             raise ValueError(f"FrameFuzzer: unknown kind(s) {sorted(unknown)} in weights; known: {', '.join(KINDS)}")
-        if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0.0 for x in w.values()) \
-                or sum(w.values()) <= 0.0:
+        if (
+            not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0.0 for x in w.values())
+            or sum(w.values()) <= 0.0
+        ):
             raise ValueError(f"FrameFuzzer: weights must be finite, >= 0 and not all 0, got {w!r}")
         self.seed = seed
         self.target_system = target_system
@@ -158,10 +238,17 @@ class FrameFuzzer:
         self._src = (source_system, source_component)
         self._params = PARAM_TABLE
         self._out_of_range = (
-            (self._command, 5.0), (self._message_interval, 2.0), (self._request_message, 1.5),
-            (self._param_set, 3.0), (self._param_request, 1.0), (self._mission_count, 1.0),
-            (self._mission_item, 2.0), (self._mission_other, 1.5), (self._position_target, 2.0),
-            (self._timesync, 0.5), (self._heartbeat, 0.5),
+            (self._command, 5.0),
+            (self._message_interval, 2.0),
+            (self._request_message, 1.5),
+            (self._param_set, 3.0),
+            (self._param_request, 1.0),
+            (self._mission_count, 1.0),
+            (self._mission_item, 2.0),
+            (self._mission_other, 1.5),
+            (self._position_target, 2.0),
+            (self._timesync, 0.5),
+            (self._heartbeat, 0.5),
         )
 
     # -- public generators -------------------------------------------------------------
@@ -190,8 +277,16 @@ class FrameFuzzer:
         if style < 0.80:  # MAVLink 2 header: start, len, incompat, compat, seq, sys, comp, msgid (3 bytes)
             msgid = r.choice(_CLASSES).id if r.random() < 0.7 else r.getrandbits(24)
             n = r.randint(0, 255)
-            head = struct.pack("<BBBBBBB", 0xFD, n, r.choice((0, 0, 1, r.getrandbits(8))), r.getrandbits(8),
-                               r.getrandbits(8), r.getrandbits(8), r.getrandbits(8)) + msgid.to_bytes(3, "little")
+            head = struct.pack(
+                "<BBBBBBB",
+                0xFD,
+                n,
+                r.choice((0, 0, 1, r.getrandbits(8))),
+                r.getrandbits(8),
+                r.getrandbits(8),
+                r.getrandbits(8),
+                r.getrandbits(8),
+            ) + msgid.to_bytes(3, "little")
             return head + r.randbytes(r.choice((n + 2, n + 2 + 13, r.randint(0, 300))))
         msgid = r.choice(_CLASSES).id & 0xFF if r.random() < 0.7 else r.getrandbits(8)
         n = r.randint(0, 255)
@@ -237,7 +332,7 @@ class FrameFuzzer:
                 i = r.randrange(len(buf))
                 buf[i] ^= 1 << r.randrange(8)
         elif how == 1:  # truncated
-            return bytes(buf[:r.randrange(len(buf))])
+            return bytes(buf[: r.randrange(len(buf))])
         elif how == 2:  # bad CRC (the last two bytes of an unsigned frame)
             buf[-1] ^= r.randint(1, 255)
             buf[-2] ^= r.getrandbits(8)
@@ -298,50 +393,95 @@ class FrameFuzzer:
             cmd = r.getrandbits(16)
         p = [self._hostile_float() for _ in range(7)]
         if r.random() < 0.5:  # COMMAND_INT: x/y int32 (1e7 deg in global frames), z float
-            frame = r.choice((mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_LOCAL_NED,
-                              mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, r.getrandbits(8)))
+            frame = r.choice(
+                (
+                    mavlink.MAV_FRAME_GLOBAL,
+                    mavlink.MAV_FRAME_GLOBAL_INT,
+                    mavlink.MAV_FRAME_LOCAL_NED,
+                    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    r.getrandbits(8),
+                )
+            )
             x, y = (r.choice((-(1 << 31), (1 << 31) - 1, 0, r.getrandbits(32) - (1 << 31))) for _ in range(2))
-            return mavlink.MAVLink_command_int_message(self._target(self.target_system),
-                                                       self._target(self.target_component), frame, cmd & 0xFFFF,
-                                                       r.getrandbits(8), r.getrandbits(8), p[0], p[1], p[2], p[3],
-                                                       x, y, p[6])
-        return mavlink.MAVLink_command_long_message(self._target(self.target_system),
-                                                    self._target(self.target_component), cmd & 0xFFFF,
-                                                    r.getrandbits(8), *p)
+            return mavlink.MAVLink_command_int_message(
+                self._target(self.target_system),
+                self._target(self.target_component),
+                frame,
+                cmd & 0xFFFF,
+                r.getrandbits(8),
+                r.getrandbits(8),
+                p[0],
+                p[1],
+                p[2],
+                p[3],
+                x,
+                y,
+                p[6],
+            )
+        return mavlink.MAVLink_command_long_message(
+            self._target(self.target_system), self._target(self.target_component), cmd & 0xFFFF, r.getrandbits(8), *p
+        )
 
     def _message_interval(self):
         r = self._rng
         cmd = r.choice(_INTERVAL_CMDS) if r.random() < 0.3 else mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
         msg_id = r.choice((*_STREAMED_IDS, float(r.getrandbits(24)), -1.0, math.nan, math.inf, 1e30, 0.999))
         interval = r.choice(_ABSURD_INTERVALS_US)
-        return mavlink.MAVLink_command_long_message(self.target_system, self.target_component, cmd, 0,
-                                                    float(msg_id), interval, *self._floats(5))
+        return mavlink.MAVLink_command_long_message(
+            self.target_system, self.target_component, cmd, 0, float(msg_id), interval, *self._floats(5)
+        )
 
     def _request_message(self):
         r = self._rng
-        msg_id = r.choice((mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, _PROTOCOL_VERSION_ID,
-                           *_STREAMED_IDS, float(r.getrandbits(24)), float(r.getrandbits(8)), -1.0, math.nan,
-                           -math.inf, 1e30, -0.5))
-        return mavlink.MAVLink_command_long_message(self._target(self.target_system),
-                                                    self._target(self.target_component),
-                                                    mavlink.MAV_CMD_REQUEST_MESSAGE, r.getrandbits(8), float(msg_id),
-                                                    *self._floats(6))
+        msg_id = r.choice(
+            (
+                mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                _PROTOCOL_VERSION_ID,
+                *_STREAMED_IDS,
+                float(r.getrandbits(24)),
+                float(r.getrandbits(8)),
+                -1.0,
+                math.nan,
+                -math.inf,
+                1e30,
+                -0.5,
+            )
+        )
+        return mavlink.MAVLink_command_long_message(
+            self._target(self.target_system),
+            self._target(self.target_component),
+            mavlink.MAV_CMD_REQUEST_MESSAGE,
+            r.getrandbits(8),
+            float(msg_id),
+            *self._floats(6),
+        )
 
     def _param_set(self):
         r = self._rng
         d = r.choice(self._params)
-        real = (mavlink.MAV_PARAM_TYPE_INT32 if d.ptype == "INT32" else mavlink.MAV_PARAM_TYPE_REAL32)
+        real = mavlink.MAV_PARAM_TYPE_INT32 if d.ptype == "INT32" else mavlink.MAV_PARAM_TYPE_REAL32
         u = r.random()
         if u < 0.4:  # unknown or malformed names with any value
-            name = r.choice((
-                b"", b"\0" * 16, r.randbytes(16), r.randbytes(r.randint(1, 16)),
-                bytes(r.choice(b"ABCDEFGHIJKLMNOPQRSTUVWXYZ_0123456789") for _ in range(r.randint(1, 16))),
-                (d.name + "X" * 16)[:16].encode("ascii"), d.name.lower().encode("ascii"), b"\x01\x02\x7f",
-                "PARAMÄ".encode("utf-8"),
-            ))
-            return mavlink.MAVLink_param_set_message(self._target(self.target_system),
-                                                     self._target(self.target_component), name,
-                                                     self._hostile_float(), r.choice((real, r.getrandbits(8))))
+            name = r.choice(
+                (
+                    b"",
+                    b"\0" * 16,
+                    r.randbytes(16),
+                    r.randbytes(r.randint(1, 16)),
+                    bytes(r.choice(b"ABCDEFGHIJKLMNOPQRSTUVWXYZ_0123456789") for _ in range(r.randint(1, 16))),
+                    (d.name + "X" * 16)[:16].encode("ascii"),
+                    d.name.lower().encode("ascii"),
+                    b"\x01\x02\x7f",
+                    "PARAMÄ".encode(),
+                )
+            )
+            return mavlink.MAVLink_param_set_message(
+                self._target(self.target_system),
+                self._target(self.target_component),
+                name,
+                self._hostile_float(),
+                r.choice((real, r.getrandbits(8))),
+            )
         # a known name with a value the store refuses
         options = ["nonfinite", "wrong_type"]
         if d.min is not None:
@@ -368,11 +508,15 @@ class FrameFuzzer:
                 if math.isnan(value):  # a NaN pattern a float cannot carry: use the plain one
                     value = math.nan
             else:
-                value = r.choice((-_FLT_MAX, -1e30, lo - 1e6 * (1 + abs(lo)))) if how == "below" \
+                value = (
+                    r.choice((-_FLT_MAX, -1e30, lo - 1e6 * (1 + abs(lo))))
+                    if how == "below"
                     else r.choice((_FLT_MAX, 1e30, hi + 1e6 * (1 + abs(hi))))
+                )
                 value = max(-_FLT_MAX, min(_FLT_MAX, value))
-        return mavlink.MAVLink_param_set_message(self.target_system, self.target_component, wire_name_bytes(d.name),
-                                                 value, ptype)
+        return mavlink.MAVLink_param_set_message(
+            self.target_system, self.target_component, wire_name_bytes(d.name), value, ptype
+        )
 
     def _param_request(self):
         r = self._rng
@@ -380,37 +524,89 @@ class FrameFuzzer:
             return mavlink.MAVLink_param_request_list_message(self.target_system, self.target_component)
         index = r.choice((-1, -2, -(1 << 15), (1 << 15) - 1, len(self._params), r.randint(0, len(self._params) - 1)))
         name = r.choice((b"", r.randbytes(16), wire_name_bytes(r.choice(self._params).name), b"NOT_A_PARAM"))
-        return mavlink.MAVLink_param_request_read_message(self._target(self.target_system),
-                                                          self._target(self.target_component), name, index)
+        return mavlink.MAVLink_param_request_read_message(
+            self._target(self.target_system), self._target(self.target_component), name, index
+        )
 
     def _mission_type(self) -> int:
         r = self._rng
-        return r.choice((mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE,
-                         mavlink.MAV_MISSION_TYPE_RALLY, mavlink.MAV_MISSION_TYPE_ALL, r.getrandbits(8)))
+        return r.choice(
+            (
+                mavlink.MAV_MISSION_TYPE_MISSION,
+                mavlink.MAV_MISSION_TYPE_MISSION,
+                mavlink.MAV_MISSION_TYPE_FENCE,
+                mavlink.MAV_MISSION_TYPE_RALLY,
+                mavlink.MAV_MISSION_TYPE_ALL,
+                r.getrandbits(8),
+            )
+        )
 
     def _mission_count(self):
         r = self._rng
         count = r.choice((65535, 65534, 10000, 1000, 0, 1, r.getrandbits(16)))
-        return mavlink.MAVLink_mission_count_message(self.target_system, self._target(self.target_component), count,
-                                                     self._mission_type())
+        return mavlink.MAVLink_mission_count_message(
+            self.target_system, self._target(self.target_component), count, self._mission_type()
+        )
 
     def _mission_item(self):
         r = self._rng
         seq = r.choice((0, 1, 65535, r.getrandbits(16)))
-        cmd = r.choice((mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND,
-                        mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_DO_CHANGE_SPEED, r.getrandbits(16)))
-        frame = r.choice((mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_INT,
-                          mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_MISSION, r.getrandbits(8)))
+        cmd = r.choice(
+            (
+                mavlink.MAV_CMD_NAV_WAYPOINT,
+                mavlink.MAV_CMD_NAV_TAKEOFF,
+                mavlink.MAV_CMD_NAV_LAND,
+                mavlink.MAV_CMD_NAV_LOITER_TIME,
+                mavlink.MAV_CMD_DO_CHANGE_SPEED,
+                r.getrandbits(16),
+            )
+        )
+        frame = r.choice(
+            (
+                mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                mavlink.MAV_FRAME_GLOBAL_INT,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                mavlink.MAV_FRAME_MISSION,
+                r.getrandbits(8),
+            )
+        )
         p = [self._hostile_float() for _ in range(5)]
         x, y = (r.choice((-(1 << 31), (1 << 31) - 1, 0, 473977420, r.getrandbits(32) - (1 << 31))) for _ in range(2))
         if r.random() < 0.2:  # the legacy float item
-            return mavlink.MAVLink_mission_item_message(self.target_system, self.target_component, seq, frame, cmd,
-                                                        r.getrandbits(8), r.getrandbits(8), p[0], p[1], p[2], p[3],
-                                                        self._hostile_float(), self._hostile_float(), p[4],
-                                                        self._mission_type())
-        return mavlink.MAVLink_mission_item_int_message(self.target_system, self.target_component, seq, frame, cmd,
-                                                        r.getrandbits(8), r.getrandbits(8), p[0], p[1], p[2], p[3],
-                                                        x, y, p[4], self._mission_type())
+            return mavlink.MAVLink_mission_item_message(
+                self.target_system,
+                self.target_component,
+                seq,
+                frame,
+                cmd,
+                r.getrandbits(8),
+                r.getrandbits(8),
+                p[0],
+                p[1],
+                p[2],
+                p[3],
+                self._hostile_float(),
+                self._hostile_float(),
+                p[4],
+                self._mission_type(),
+            )
+        return mavlink.MAVLink_mission_item_int_message(
+            self.target_system,
+            self.target_component,
+            seq,
+            frame,
+            cmd,
+            r.getrandbits(8),
+            r.getrandbits(8),
+            p[0],
+            p[1],
+            p[2],
+            p[3],
+            x,
+            y,
+            p[4],
+            self._mission_type(),
+        )
 
     def _mission_other(self):
         r = self._rng
@@ -431,34 +627,47 @@ class FrameFuzzer:
 
     def _position_target(self):
         r = self._rng
-        frame = r.choice((mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_NED,
-                          mavlink.MAV_FRAME_LOCAL_OFFSET_NED, mavlink.MAV_FRAME_GLOBAL, r.getrandbits(8)))
+        frame = r.choice(
+            (
+                mavlink.MAV_FRAME_LOCAL_NED,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                mavlink.MAV_FRAME_BODY_NED,
+                mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
+                mavlink.MAV_FRAME_GLOBAL,
+                r.getrandbits(8),
+            )
+        )
         mask = r.choice((0, _TYPEMASK_POSITION_ONLY, _TYPEMASK_VELOCITY_ONLY, 0xFFFF, r.getrandbits(16)))
-        v = [r.choice((math.nan, math.inf, -math.inf, 1e9, -1e9, _FLT_MAX, 1e4 + 1.0, 21.0, r.uniform(-5, 5)))
-             for _ in range(11)]
-        return mavlink.MAVLink_set_position_target_local_ned_message(r.getrandbits(32), self._target(self.target_system),
-                                                                     self._target(self.target_component), frame, mask,
-                                                                     *v)
+        v = [
+            r.choice((math.nan, math.inf, -math.inf, 1e9, -1e9, _FLT_MAX, 1e4 + 1.0, 21.0, r.uniform(-5, 5)))
+            for _ in range(11)
+        ]
+        return mavlink.MAVLink_set_position_target_local_ned_message(
+            r.getrandbits(32), self._target(self.target_system), self._target(self.target_component), frame, mask, *v
+        )
 
     def _timesync(self):
         r = self._rng
         ts1 = r.choice((0, -(1 << 63), (1 << 63) - 1, r.getrandbits(63)))
         tc1 = 0 if r.random() < 0.7 else r.choice((-(1 << 63), (1 << 63) - 1))
         if "target_system" in mavlink.MAVLink_timesync_message.fieldnames:
-            return mavlink.MAVLink_timesync_message(tc1, ts1, self._target(self.target_system),
-                                                    self._target(self.target_component))
+            return mavlink.MAVLink_timesync_message(
+                tc1, ts1, self._target(self.target_system), self._target(self.target_component)
+            )
         return mavlink.MAVLink_timesync_message(tc1, ts1)
 
     def _heartbeat(self):
         r = self._rng
-        return mavlink.MAVLink_heartbeat_message(r.getrandbits(8), r.getrandbits(8), r.getrandbits(8),
-                                                 r.getrandbits(32), r.getrandbits(8), r.getrandbits(8))
+        return mavlink.MAVLink_heartbeat_message(
+            r.getrandbits(8), r.getrandbits(8), r.getrandbits(8), r.getrandbits(32), r.getrandbits(8), r.getrandbits(8)
+        )
 
     # -- helpers -----------------------------------------------------------------------
     def _valid_frame(self) -> bytes:
         if self._rng.random() < 0.5:
-            return self._pack(self._rng.choices([f for f, _ in self._out_of_range],
-                                                [w for _, w in self._out_of_range])[0]())
+            return self._pack(
+                self._rng.choices([f for f, _ in self._out_of_range], [w for _, w in self._out_of_range])[0]()
+            )
         c = self.counts["valid_random_message"]
         frame = self.valid_random_message()
         self.counts["valid_random_message"] = c  # counted as corrupted, not as valid

@@ -34,8 +34,11 @@ class GeoHome:
     alt_m: float
 
     def __post_init__(self) -> None:
-        for name, value, limit in (("lat_deg", self.lat_deg, 90.0), ("lon_deg", self.lon_deg, 180.0),
-                                   ("alt_m", self.alt_m, math.inf)):
+        for name, value, limit in (
+            ("lat_deg", self.lat_deg, 90.0),
+            ("lon_deg", self.lon_deg, 180.0),
+            ("alt_m", self.alt_m, math.inf),
+        ):
             v = float(value)
             if not math.isfinite(v) or abs(v) > limit:
                 allowed = "finite" if limit == math.inf else f"finite, within [-{limit:g}, {limit:g}]"

@@ -73,8 +73,11 @@ class GcsLink:
         self.cfg = cfg
         self.params = params
         self._clock = clock
-        self.mission = MissionServer(cfg.system_id, cfg.component_id,
-                                     validate=mission_validate if mission_validate is not None else (lambda items: None))
+        self.mission = MissionServer(
+            cfg.system_id,
+            cfg.component_id,
+            validate=mission_validate if mission_validate is not None else (lambda items: None),
+        )
         self._snap: Snapshot | None = None
         self._requests: collections.deque = collections.deque()
         self._slot_params: GcsRequest | None = None
@@ -92,8 +95,9 @@ class GcsLink:
         now = clock()
         for e in self._peers.endpoints:
             self._schedule_streams(e, now)
-        self._command_service = CommandService(cfg, self._peers, self._c, params=params, push=self._push,
-                                               snapshot=lambda: self._snap, clock=clock)
+        self._command_service = CommandService(
+            cfg, self._peers, self._c, params=params, push=self._push, snapshot=lambda: self._snap, clock=clock
+        )
         self._param_service = ParamService(params, self._peers, self._c, self._push)
 
     def _schedule_streams(self, e: UdpEndpoint, now: float) -> None:

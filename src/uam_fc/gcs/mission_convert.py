@@ -54,8 +54,8 @@ vehicle is within the radius.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -150,26 +150,43 @@ class _Converter:
             n, e = it.x * 1e-4, it.y * 1e-4
         else:
             if abs(it.x) > 900_000_000:
-                raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM5_X,
-                                 f"x (latitude) must be within +-90 deg, got {it.x * 1e-7:.7f} deg")
+                raise item_error(
+                    it.seq,
+                    it.command,
+                    mavlink.MAV_MISSION_INVALID_PARAM5_X,
+                    f"x (latitude) must be within +-90 deg, got {it.x * 1e-7:.7f} deg",
+                )
             if abs(it.y) > 1_800_000_000:
-                raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM6_Y,
-                                 f"y (longitude) must be within +-180 deg, got {it.y * 1e-7:.7f} deg")
+                raise item_error(
+                    it.seq,
+                    it.command,
+                    mavlink.MAV_MISSION_INVALID_PARAM6_Y,
+                    f"y (longitude) must be within +-180 deg, got {it.y * 1e-7:.7f} deg",
+                )
             n, e, _ = ned_from_global(self.home, it.x * 1e-7, it.y * 1e-7, self.home.alt_m)
         dist = math.hypot(n, e)
         if dist > MAX_DISTANCE_M:
-            which, result = ("x", mavlink.MAV_MISSION_INVALID_PARAM5_X) if abs(n) >= abs(e) else \
-                ("y", mavlink.MAV_MISSION_INVALID_PARAM6_Y)
-            raise item_error(it.seq, it.command, result,
-                             f"{which}: the position is {dist:.0f} m from home (n {n:.0f} m, e {e:.0f} m), "
-                             f"more than the allowed {MAX_DISTANCE_M:.0f} m")
+            which, result = (
+                ("x", mavlink.MAV_MISSION_INVALID_PARAM5_X)
+                if abs(n) >= abs(e)
+                else ("y", mavlink.MAV_MISSION_INVALID_PARAM6_Y)
+            )
+            raise item_error(
+                it.seq,
+                it.command,
+                result,
+                f"{which}: the position is {dist:.0f} m from home (n {n:.0f} m, e {e:.0f} m), "
+                f"more than the allowed {MAX_DISTANCE_M:.0f} m",
+            )
         return n, e
 
     def down(self, it: MissionItem) -> float:
         """NED down (m) of the item's z, validated: finite, not below home - 1 m."""
         self.check_frame(it)
         if not math.isfinite(it.z):
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM7, f"z (altitude) must be finite, got {it.z!r}")
+            raise item_error(
+                it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM7, f"z (altitude) must be finite, got {it.z!r}"
+            )
         if it.frame in _GLOBAL_AMSL:
             d = self.home.alt_m - it.z
         elif it.frame in _GLOBAL_REL:
@@ -178,21 +195,33 @@ class _Converter:
             d = it.z
         if d > MIN_ALT_BELOW_HOME_M:
             what = "down" if it.frame in _LOCAL_NED else "altitude"
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM7,
-                             f"z ({what} {it.z:g} m, {frame_name(it.frame)}) is {d:.2f} m below home; "
-                             f"at most {MIN_ALT_BELOW_HOME_M:g} m below home is allowed")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID_PARAM7,
+                f"z ({what} {it.z:g} m, {frame_name(it.frame)}) is {d:.2f} m below home; "
+                f"at most {MIN_ALT_BELOW_HOME_M:g} m below home is allowed",
+            )
         return d
 
     def check_frame(self, it: MissionItem) -> None:
         if it.frame not in _POSITION_FRAMES:
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
-                             f"frame {frame_name(it.frame)} is not supported for a position; use MAV_FRAME_GLOBAL_INT, "
-                             "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (or their float variants) or MAV_FRAME_LOCAL_NED")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                f"frame {frame_name(it.frame)} is not supported for a position; use MAV_FRAME_GLOBAL_INT, "
+                "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (or their float variants) or MAV_FRAME_LOCAL_NED",
+            )
 
     def check_nonposition_frame(self, it: MissionItem) -> None:
         if it.frame != mavlink.MAV_FRAME_MISSION and it.frame not in _POSITION_FRAMES:
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
-                             f"frame {frame_name(it.frame)} is not supported; use MAV_FRAME_MISSION")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                f"frame {frame_name(it.frame)} is not supported; use MAV_FRAME_MISSION",
+            )
 
     @staticmethod
     def yaw(it: MissionItem) -> float | None:
@@ -202,21 +231,32 @@ class _Converter:
         if math.isnan(value) and nan_ok:
             return 0.0
         if not (math.isfinite(value) and value >= 0.0):
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM1,
-                             f"param1 (time, s) must be finite and >= 0, got {value!r}")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID_PARAM1,
+                f"param1 (time, s) must be finite and >= 0, got {value!r}",
+            )
         return float(value)
 
     def need_air(self, it: MissionItem, what: str) -> None:
         if not self.airborne:
             where = "after a land item" if self.landed else "at the mission start (start_on_ground)"
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID,
-                             f"the vehicle is on the ground {where}: {what} needs it airborne")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID,
+                f"the vehicle is on the ground {where}: {what} needs it airborne",
+            )
 
     def need_position(self, it: MissionItem, what: str, need_ne: bool = True) -> None:
         if (need_ne and self.ne is None) or self.d is None:
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID,
-                             f"{what} needs the vehicle position, unknown for a mission started in the air "
-                             "without start_p_ned")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID,
+                f"{what} needs the vehicle position, unknown for a mission started in the air without start_p_ned",
+            )
 
     # -- steps --------------------------------------------------------------------------
     def add(self, step, seq: int) -> None:
@@ -224,8 +264,17 @@ class _Converter:
         self.step_seq.append(seq)
 
     def takeoff(self, seq: int, climb: float) -> None:
-        self.add(TakeoffStep(altitude=float(climb), speed=self.climb, duration=None, accel=self.cp.accel,
-                             tolerance=self.cp.acceptance_radius, timeout=SETTLE_TIMEOUT_S), seq)
+        self.add(
+            TakeoffStep(
+                altitude=float(climb),
+                speed=self.climb,
+                duration=None,
+                accel=self.cp.accel,
+                tolerance=self.cp.acceptance_radius,
+                timeout=SETTLE_TIMEOUT_S,
+            ),
+            seq,
+        )
         self.takeoff_ground_d, self.takeoff_ne = self.d, self.ne
         self.d = self.d - climb
         self.airborne, self.took_off = True, True
@@ -243,17 +292,36 @@ class _Converter:
             if dz != 0.0 and length > 0.0:
                 vz = self.climb if dz < 0.0 else self.descent
                 speed = min(speed, vz * length / abs(dz))
-        self.add(GotoStep(position_ned=_frozen_vec((n, e, d)), yaw=yaw, speed=speed, duration=None,
-                          accel=self.cp.accel, yaw_rate=self.cp.yaw_rate, tolerance=float(tolerance),
-                          timeout=SETTLE_TIMEOUT_S), seq)
+        self.add(
+            GotoStep(
+                position_ned=_frozen_vec((n, e, d)),
+                yaw=yaw,
+                speed=speed,
+                duration=None,
+                accel=self.cp.accel,
+                yaw_rate=self.cp.yaw_rate,
+                tolerance=float(tolerance),
+                timeout=SETTLE_TIMEOUT_S,
+            ),
+            seq,
+        )
         self.ne, self.d = (n, e), d
 
     def hold(self, seq: int, duration: float) -> None:
         self.add(HoldStep(duration=float(duration)), seq)
 
     def land(self, seq: int, ground_z: float | None) -> None:
-        self.add(LandStep(speed=self.descent, duration=None, accel=self.cp.accel, ground_z=ground_z,
-                          tolerance=None, timeout=SETTLE_TIMEOUT_S), seq)
+        self.add(
+            LandStep(
+                speed=self.descent,
+                duration=None,
+                accel=self.cp.accel,
+                ground_z=ground_z,
+                tolerance=None,
+                timeout=SETTLE_TIMEOUT_S,
+            ),
+            seq,
+        )
         self.d = ground_z if ground_z is not None else self.takeoff_ground_d
         self.airborne, self.landed = False, True
 
@@ -267,9 +335,13 @@ class _Converter:
         if _is_noop(it):
             self.check_nonposition_frame(it)
             return
-        raise item_error(it.seq, cmd, mavlink.MAV_MISSION_UNSUPPORTED,
-                         "command not supported (supported: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, "
-                         "NAV_RETURN_TO_LAUNCH, NAV_DELAY, DO_CHANGE_SPEED and DO items whose params 1-4 are unset)")
+        raise item_error(
+            it.seq,
+            cmd,
+            mavlink.MAV_MISSION_UNSUPPORTED,
+            "command not supported (supported: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, "
+            "NAV_RETURN_TO_LAUNCH, NAV_DELAY, DO_CHANGE_SPEED and DO items whose params 1-4 are unset)",
+        )
 
     def nav_takeoff(self, it: MissionItem) -> None:
         yaw = self.yaw(it)
@@ -288,12 +360,17 @@ class _Converter:
             return
         climb = self.d - d_target
         if not climb > 0.0:
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM7,
-                             f"z (takeoff altitude {it.z:g} m, {frame_name(it.frame)}) is not above the ground "
-                             f"(NED down {self.d:g} m)")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID_PARAM7,
+                f"z (takeoff altitude {it.z:g} m, {frame_name(it.frame)}) is not above the ground "
+                f"(NED down {self.d:g} m)",
+            )
         self.takeoff(it.seq, climb)
         far = ne_target is not None and (
-            self.ne is None or math.hypot(ne_target[0] - self.ne[0], ne_target[1] - self.ne[1]) > tol)
+            self.ne is None or math.hypot(ne_target[0] - self.ne[0], ne_target[1] - self.ne[1]) > tol
+        )
         if far:
             self.goto(it.seq, ne_target[0], ne_target[1], d_target, yaw, tol)
         elif yaw is not None and self.ne is not None:
@@ -330,8 +407,12 @@ class _Converter:
     def nav_delay(self, it: MissionItem) -> None:
         self.check_nonposition_frame(it)
         if math.isfinite(it.param1) and it.param1 == -1.0:
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM1,
-                             "param1 (delay) -1 selects a time-of-day delay, which is not supported; give seconds >= 0")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID_PARAM1,
+                "param1 (delay) -1 selects a time-of-day delay, which is not supported; give seconds >= 0",
+            )
         duration = self.seconds(it, it.param1, nan_ok=False)
         self.need_air(it, "a delay")
         self.hold(it.seq, duration)
@@ -363,8 +444,12 @@ class _Converter:
         self.check_nonposition_frame(it)
         kind = it.param1
         if not (math.isfinite(kind) and kind in (0.0, 1.0, 2.0, 3.0)):
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM1,
-                             f"param1 (speed type) must be 0 (air), 1 (ground), 2 (climb) or 3 (descent), got {kind!r}")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID_PARAM1,
+                f"param1 (speed type) must be 0 (air), 1 (ground), 2 (climb) or 3 (descent), got {kind!r}",
+            )
         speed = it.param2
         if math.isnan(speed) or speed == -1.0:
             return
@@ -374,9 +459,12 @@ class _Converter:
             setattr(self, attr, default[attr])
             return
         if not (math.isfinite(speed) and 0.0 < speed <= MAX_SPEED_M_S):
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_PARAM2,
-                             f"param2 (speed) must be in (0, {MAX_SPEED_M_S:g}] m/s, -1 (no change) or -2 (default), "
-                             f"got {speed!r}")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID_PARAM2,
+                f"param2 (speed) must be in (0, {MAX_SPEED_M_S:g}] m/s, -1 (no change) or -2 (default), got {speed!r}",
+            )
         setattr(self, attr, float(speed))
 
 
@@ -436,18 +524,27 @@ def items_to_plan(
         if not isinstance(it, MissionItem):
             raise TypeError(f"items[{i}] must be a MissionItem, got {type(it).__name__}")
         if it.seq != i:
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID_SEQUENCE,
-                             f"seq {it.seq} found at index {i}; items must be numbered 0..{len(items) - 1} in order")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID_SEQUENCE,
+                f"seq {it.seq} found at index {i}; items must be numbered 0..{len(items) - 1} in order",
+            )
         if it.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
-            raise item_error(it.seq, it.command, mavlink.MAV_MISSION_INVALID,
-                             f"mission_type must be MAV_MISSION_TYPE_MISSION (0), got {it.mission_type}")
+            raise item_error(
+                it.seq,
+                it.command,
+                mavlink.MAV_MISSION_INVALID,
+                f"mission_type must be MAV_MISSION_TYPE_MISSION (0), got {it.mission_type}",
+            )
     conv = _Converter(home, commander, bool(start_on_ground), start_p_ned)
     for it in items:
         conv.item(it)
     if not conv.steps:
         seq = items[-1].seq if items else 0
-        raise MissionItemError(seq, mavlink.MAV_MISSION_INVALID,
-                               f"the mission ({len(items)} items) has no navigation item to fly")
+        raise MissionItemError(
+            seq, mavlink.MAV_MISSION_INVALID, f"the mission ({len(items)} items) has no navigation item to fly"
+        )
     plan = MissionPlan(
         name=name,
         description=f"converted from {len(items)} MAVLink mission items",

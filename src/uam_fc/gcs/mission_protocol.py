@@ -51,8 +51,8 @@ from __future__ import annotations
 import math
 import struct
 import zlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -195,8 +195,17 @@ class MissionServer:
         """A broadcast MISSION_CURRENT for ``seq`` (default: :attr:`current_seq`)."""
         seq = self._current_seq if seq is None else int(seq)
         total = len(self._mission) if self._mission else 0xFFFF  # PX4: UINT16_MAX without a mission
-        return OutMsg(_build(mavlink.MAVLink_mission_current_message, seq=seq, total=total, mission_state=0,
-                             mission_mode=0, mission_id=self._opaque_id), BROADCAST)
+        return OutMsg(
+            _build(
+                mavlink.MAVLink_mission_current_message,
+                seq=seq,
+                total=total,
+                mission_state=0,
+                mission_mode=0,
+                mission_id=self._opaque_id,
+            ),
+            BROADCAST,
+        )
 
     def item_reached_msg(self, seq: int) -> OutMsg:
         """A broadcast MISSION_ITEM_REACHED."""
@@ -211,7 +220,10 @@ class MissionServer:
             return []
         src = (int(src[0]), int(src[1]))
         if msg.target_system != self.sysid or msg.target_component not in (
-                self.compid, mavlink.MAV_COMP_ID_MISSIONPLANNER, mavlink.MAV_COMP_ID_ALL):
+            self.compid,
+            mavlink.MAV_COMP_ID_MISSIONPLANNER,
+            mavlink.MAV_COMP_ID_ALL,
+        ):
             self._stats["ignored"] += 1
             return []
         return handler(self, msg, float(now_s), src)
@@ -239,8 +251,17 @@ class MissionServer:
     def _ack(self, dst, result: int, mission_type: int, opaque_id: int = 0) -> OutMsg:
         if result not in (mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_OPERATION_CANCELLED):
             self._stats["rejected"] += 1
-        return OutMsg(_build(mavlink.MAVLink_mission_ack_message, target_system=dst[0], target_component=dst[1],
-                             type=result, mission_type=mission_type, opaque_id=opaque_id), dst)
+        return OutMsg(
+            _build(
+                mavlink.MAVLink_mission_ack_message,
+                target_system=dst[0],
+                target_component=dst[1],
+                type=result,
+                mission_type=mission_type,
+                opaque_id=opaque_id,
+            ),
+            dst,
+        )
 
     def _request(self, up: _Upload, now_s: float) -> OutMsg:
         up.last_sent_s = now_s
@@ -248,8 +269,17 @@ class MissionServer:
         return OutMsg(cls(up.partner[0], up.partner[1], up.expected, _MISSION), up.partner)
 
     def _count(self, dst, count: int, mission_type: int, opaque_id: int) -> OutMsg:
-        return OutMsg(_build(mavlink.MAVLink_mission_count_message, target_system=dst[0], target_component=dst[1],
-                             count=count, mission_type=mission_type, opaque_id=opaque_id), dst)
+        return OutMsg(
+            _build(
+                mavlink.MAVLink_mission_count_message,
+                target_system=dst[0],
+                target_component=dst[1],
+                count=count,
+                mission_type=mission_type,
+                opaque_id=opaque_id,
+            ),
+            dst,
+        )
 
     def _statustext(self, text: str) -> OutMsg:
         return OutMsg(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING, text.encode()[:50]), BROADCAST)

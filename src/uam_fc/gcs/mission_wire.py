@@ -26,15 +26,30 @@ __all__ = [
 
 _INT32 = 2**31 - 1
 # frames whose x/y carry degE7 (global) or metres*1e4 (local) in MISSION_ITEM_INT
-_ALL_GLOBAL = frozenset((
-    mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT))
+_ALL_GLOBAL = frozenset(
+    (
+        mavlink.MAV_FRAME_GLOBAL,
+        mavlink.MAV_FRAME_GLOBAL_INT,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+    )
+)
 _ALL_LOCAL = frozenset(
-    getattr(mavlink, n) for n in ("MAV_FRAME_LOCAL_NED", "MAV_FRAME_LOCAL_ENU", "MAV_FRAME_LOCAL_OFFSET_NED",
-                                  "MAV_FRAME_BODY_NED", "MAV_FRAME_BODY_OFFSET_NED", "MAV_FRAME_BODY_FRD",
-                                  "MAV_FRAME_LOCAL_FRD", "MAV_FRAME_LOCAL_FLU")
-    if hasattr(mavlink, n))
+    getattr(mavlink, n)
+    for n in (
+        "MAV_FRAME_LOCAL_NED",
+        "MAV_FRAME_LOCAL_ENU",
+        "MAV_FRAME_LOCAL_OFFSET_NED",
+        "MAV_FRAME_BODY_NED",
+        "MAV_FRAME_BODY_OFFSET_NED",
+        "MAV_FRAME_BODY_FRD",
+        "MAV_FRAME_LOCAL_FRD",
+        "MAV_FRAME_LOCAL_FLU",
+    )
+    if hasattr(mavlink, n)
+)
 
 
 def _enum_name(enum: str, value: int) -> str:
@@ -117,13 +132,22 @@ class MissionItem:
     def __post_init__(self) -> None:
         seq = _as_int(self.seq)
         seq = 0 if seq is None else seq
-        for name, lo, hi in (("seq", 0, 0xFFFF), ("frame", 0, 0xFF), ("command", 0, 0xFFFF), ("current", 0, 0xFF),
-                             ("autocontinue", 0, 0xFF), ("mission_type", 0, 0xFF)):
+        for name, lo, hi in (
+            ("seq", 0, 0xFFFF),
+            ("frame", 0, 0xFF),
+            ("command", 0, 0xFFFF),
+            ("current", 0, 0xFF),
+            ("autocontinue", 0, 0xFF),
+            ("mission_type", 0, 0xFF),
+        ):
             v = _as_int(getattr(self, name))
             if v is None or not lo <= v <= hi:
-                raise MissionItemError(seq, mavlink.MAV_MISSION_ERROR,
-                                       f"mission item {self.seq!r}: {name} must be an integer in [{lo}, {hi}], "
-                                       f"got {getattr(self, name)!r}")
+                raise MissionItemError(
+                    seq,
+                    mavlink.MAV_MISSION_ERROR,
+                    f"mission item {self.seq!r}: {name} must be an integer in [{lo}, {hi}], "
+                    f"got {getattr(self, name)!r}",
+                )
             object.__setattr__(self, name, v)
         for name, result in (("x", mavlink.MAV_MISSION_INVALID_PARAM5_X), ("y", mavlink.MAV_MISSION_INVALID_PARAM6_Y)):
             v = _as_int(getattr(self, name))
@@ -134,9 +158,24 @@ class MissionItem:
             object.__setattr__(self, name, float(getattr(self, name)))
 
     def _key(self) -> tuple:
-        return tuple("nan" if isinstance(v, float) and math.isnan(v) else v
-                     for v in (self.seq, self.frame, self.command, self.current, self.autocontinue, self.param1,
-                               self.param2, self.param3, self.param4, self.x, self.y, self.z, self.mission_type))
+        return tuple(
+            "nan" if isinstance(v, float) and math.isnan(v) else v
+            for v in (
+                self.seq,
+                self.frame,
+                self.command,
+                self.current,
+                self.autocontinue,
+                self.param1,
+                self.param2,
+                self.param3,
+                self.param4,
+                self.x,
+                self.y,
+                self.z,
+                self.mission_type,
+            )
+        )
 
     def __eq__(self, other) -> bool:
         if not isinstance(other, MissionItem):
@@ -148,7 +187,7 @@ class MissionItem:
 
     # -- MAVLink conversion -------------------------------------------------------------
     @classmethod
-    def from_msg(cls, msg) -> "MissionItem":
+    def from_msg(cls, msg) -> MissionItem:
         """From a pymavlink ``MISSION_ITEM_INT`` or legacy ``MISSION_ITEM`` message.
 
         Legacy float ``x, y`` are encoded: degE7 for global frames, metres*1e4 for local
@@ -165,17 +204,36 @@ class MissionItem:
             x = _encode_xy(seq, frame, command, "x", msg.x, mavlink.MAV_MISSION_INVALID_PARAM5_X)
             y = _encode_xy(seq, frame, command, "y", msg.y, mavlink.MAV_MISSION_INVALID_PARAM6_Y)
         return cls(
-            seq=seq, frame=frame, command=command, current=int(msg.current), autocontinue=int(msg.autocontinue),
-            param1=msg.param1, param2=msg.param2, param3=msg.param3, param4=msg.param4,
-            x=x, y=y, z=msg.z, mission_type=int(getattr(msg, "mission_type", 0) or 0),
+            seq=seq,
+            frame=frame,
+            command=command,
+            current=int(msg.current),
+            autocontinue=int(msg.autocontinue),
+            param1=msg.param1,
+            param2=msg.param2,
+            param3=msg.param3,
+            param4=msg.param4,
+            x=x,
+            y=y,
+            z=msg.z,
+            mission_type=int(getattr(msg, "mission_type", 0) or 0),
         )
 
     def to_msg_fields(self) -> dict:
         """Fields of a ``MISSION_ITEM_INT`` (all but ``target_system``/``target_component``)."""
         return {
-            "seq": self.seq, "frame": self.frame, "command": self.command, "current": self.current,
-            "autocontinue": self.autocontinue, "param1": self.param1, "param2": self.param2,
-            "param3": self.param3, "param4": self.param4, "x": self.x, "y": self.y, "z": self.z,
+            "seq": self.seq,
+            "frame": self.frame,
+            "command": self.command,
+            "current": self.current,
+            "autocontinue": self.autocontinue,
+            "param1": self.param1,
+            "param2": self.param2,
+            "param3": self.param3,
+            "param4": self.param4,
+            "x": self.x,
+            "y": self.y,
+            "z": self.z,
             "mission_type": self.mission_type,
         }
 
@@ -186,11 +244,23 @@ class MissionItem:
         fields["x"], fields["y"] = self.x * scale, self.y * scale
         return fields
 
-    def wire_rounded(self) -> "MissionItem":
+    def wire_rounded(self) -> MissionItem:
         """This item with its float fields rounded to float32, as a download returns it."""
-        return MissionItem(self.seq, self.frame, self.command, self.current, self.autocontinue,
-                           _f32(self.param1), _f32(self.param2), _f32(self.param3), _f32(self.param4),
-                           self.x, self.y, _f32(self.z), self.mission_type)
+        return MissionItem(
+            self.seq,
+            self.frame,
+            self.command,
+            self.current,
+            self.autocontinue,
+            _f32(self.param1),
+            _f32(self.param2),
+            _f32(self.param3),
+            _f32(self.param4),
+            self.x,
+            self.y,
+            _f32(self.z),
+            self.mission_type,
+        )
 
 
 def _as_int(v) -> int | None:
@@ -213,8 +283,10 @@ def _encode_xy(seq, frame, command, name, value, result) -> int:
             return 0  # an unset param5/6 of an item without a position
         scale = 1.0
     if not math.isfinite(v) or abs(v * scale) > _INT32:
-        raise item_error(seq, command, result, f"{name} must be finite and fit int32 after scaling by {scale:g} "
-                                               f"({frame_name(frame)}), got {value!r}")
+        raise item_error(
+            seq,
+            command,
+            result,
+            f"{name} must be finite and fit int32 after scaling by {scale:g} ({frame_name(frame)}), got {value!r}",
+        )
     return int(round(v * scale))
-
-

@@ -21,13 +21,23 @@ __all__ = ["decode_offboard", "MAX_POSITION_M", "MAX_SPEED_M_S"]
 MAX_POSITION_M = 1e4  # |x|, |y|, |z| of a position setpoint, NED from the origin
 MAX_SPEED_M_S = 20.0  # |vx|, |vy|, |vz| of a velocity setpoint
 
-_POSITION_IGNORE = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
-                    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
-_VELOCITY_IGNORE = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
-                    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+_POSITION_IGNORE = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+)
+_VELOCITY_IGNORE = (
+    mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+)
 # with FORCE_SET, afx..afz are a force, which the commander does not take: ignored like no acceleration
-_ACCELERATION_IGNORE = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
-                        | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_FORCE_SET)
+_ACCELERATION_IGNORE = (
+    mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_FORCE_SET
+)
 _YAW_IGNORE = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 _YAW_RATE_IGNORE = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
@@ -44,8 +54,11 @@ def decode_offboard(m) -> OffboardSetpoint | None:
     yaw = None if tm & _YAW_IGNORE else m.yaw
     yaw_rate = None if tm & _YAW_RATE_IGNORE else m.yaw_rate
     vals = [v for v in (*(pos or ()), *(vel or ()), *(acc or ()), yaw, yaw_rate) if v is not None]
-    if (pos is None and vel is None) or not all(math.isfinite(v) for v in vals) \
-            or (pos is not None and max(abs(v) for v in pos) > MAX_POSITION_M) \
-            or (vel is not None and max(abs(v) for v in vel) > MAX_SPEED_M_S):
+    if (
+        (pos is None and vel is None)
+        or not all(math.isfinite(v) for v in vals)
+        or (pos is not None and max(abs(v) for v in pos) > MAX_POSITION_M)
+        or (vel is not None and max(abs(v) for v in vel) > MAX_SPEED_M_S)
+    ):
         return None
     return OffboardSetpoint(pos, vel, acc, yaw, yaw_rate)

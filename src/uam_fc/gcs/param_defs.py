@@ -10,9 +10,9 @@ parameter names.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Callable, Mapping
 
 from ..control.param_schema import AXES, Param, Rule, interval_text
 from ..control.param_table import CROSS_RULES, PARAMS
@@ -91,19 +91,46 @@ def _defs(p: Param) -> tuple[ParamDef, ...]:
     (lo, lo_x), (hi, hi_x) = p.lower, p.upper
     common = dict(min=lo, max=hi, min_exclusive=lo_x, max_exclusive=hi_x, unit=p.unit, reboot_required=p.reboot)
     if isinstance(p.default, bool):
-        return (ParamDef(p.mavlink, "INT32", (p.section, p.field), min=0, max=1,
-                         description=p.description + " (0 off, 1 on)", reboot_required=p.reboot),)
+        return (
+            ParamDef(
+                p.mavlink,
+                "INT32",
+                (p.section, p.field),
+                min=0,
+                max=1,
+                description=p.description + " (0 off, 1 on)",
+                reboot_required=p.reboot,
+            ),
+        )
     if p.choices is not None:
-        return (ParamDef(p.mavlink, "INT32", (p.section, p.field), min=0, max=len(p.choices) - 1,
-                         description=p.description, reboot_required=p.reboot, enum=dict(enumerate(p.choices))),)
+        return (
+            ParamDef(
+                p.mavlink,
+                "INT32",
+                (p.section, p.field),
+                min=0,
+                max=len(p.choices) - 1,
+                description=p.description,
+                reboot_required=p.reboot,
+                enum=dict(enumerate(p.choices)),
+            ),
+        )
     if p.is_vector:
         letters, words = AXES[p.axes]
         return tuple(
             ParamDef(p.mavlink + c, "FLOAT", (p.section, p.field, i), description=f"{p.description}, {w}", **common)
             for i, (c, w) in enumerate(zip(letters, words))
         )
-    return (ParamDef(p.mavlink, "FLOAT", (p.section, p.field), description=p.description,
-                     convert="deg" if p.deg else None, **common),)
+    return (
+        ParamDef(
+            p.mavlink,
+            "FLOAT",
+            (p.section, p.field),
+            description=p.description,
+            convert="deg" if p.deg else None,
+            **common,
+        ),
+    )
 
 
 PARAM_TABLE: tuple[ParamDef, ...] = tuple(d for p in PARAMS if p.mavlink is not None for d in _defs(p))
@@ -118,8 +145,10 @@ SKIPPED_FIELDS: Mapping[tuple, str] = {
 def _wire_rule(rule: Rule, lo: ParamDef, hi: ParamDef) -> tuple[tuple[str, str], Callable]:
     """``(names, check(get) -> message | None)`` of one declared cross-rule between two
     MAVLink parameters (one element pair of a vector rule)."""
+
     def check(get) -> str | None:
         return rule.wire_violation(lo.name, get(lo.name), hi.name, get(hi.name))
+
     return (lo.name, hi.name), check
 
 

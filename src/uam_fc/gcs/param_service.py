@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import collections
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -29,8 +29,9 @@ class ParamService:
     """See the module docstring. ``store``: the ParamStore (owned by the link thread);
     ``push``: queues a request for the control loop."""
 
-    def __init__(self, store, peers: UdpPeers, counters: collections.Counter,
-                 push: Callable[[GcsRequest], bool]) -> None:
+    def __init__(
+        self, store, peers: UdpPeers, counters: collections.Counter, push: Callable[[GcsRequest], bool]
+    ) -> None:
         self.store = store
         self._peers = peers
         self._c = counters
@@ -45,8 +46,9 @@ class ParamService:
         name = st.names()[index]
         ptype = st.ptype(name)
         mtype = mavlink.MAV_PARAM_TYPE_INT32 if ptype == "INT32" else mavlink.MAV_PARAM_TYPE_REAL32
-        return mavlink.MAVLink_param_value_message(wire_name(name).encode("ascii"), encode_value(ptype, st.get(name)),
-                                                   mtype, st.count, index)
+        return mavlink.MAVLink_param_value_message(
+            wire_name(name).encode("ascii"), encode_value(ptype, st.get(name)), mtype, st.count, index
+        )
 
     def handle(self, sender: Sender, m) -> None:
         """A PARAM_* message addressed to us."""

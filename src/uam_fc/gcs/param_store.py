@@ -10,7 +10,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import threading
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -304,5 +305,3 @@ def _check_bounds(d: ParamDef, v) -> str | None:
         return None
     unit = f" {d.unit}" if d.unit else ""
     return f"{d.name} = {fmt_value(v)}{unit} refused: {bad} (allowed {d.range_text()})"
-
-

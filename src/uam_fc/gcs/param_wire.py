@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import struct
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink

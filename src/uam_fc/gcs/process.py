@@ -17,7 +17,8 @@ The child exits when the socket pair closes (the onboard process ended, however 
 or on the ``stop`` message; :meth:`close` then collects its final counters.
 
 Wire (both directions, one pickled tuple per packet):
-parent -> child: ``("snap", Snapshot)``, ``("reply", token_id, Reply)``, ``("events", [CommanderEvent])``, ``("stop",)``;
+parent -> child: ``("snap", Snapshot)``, ``("reply", token_id, Reply)``,
+``("events", [CommanderEvent])``, ``("stop",)``;
 child -> parent: ``("req", GcsRequest)`` (command tokens replaced by integer ids),
 ``("offboard", OffboardSetpoint, wall_s)``, ``("stats", dict)`` (twice a second and at the end),
 ``("error", text)`` (the child could not start).

@@ -27,8 +27,12 @@ _ENCODE = {
 }
 _DECODE = {v: k for k, v in _ENCODE.items()}
 
-MODE_NAMES = {m: n for m, n in zip(Mode, ("POSCTL", "AUTO_LOITER", "AUTO_TAKEOFF", "AUTO_LAND", "AUTO_RTL",
-                                          "AUTO_MISSION", "OFFBOARD"))}
+MODE_NAMES = {
+    m: n
+    for m, n in zip(
+        Mode, ("POSCTL", "AUTO_LOITER", "AUTO_TAKEOFF", "AUTO_LAND", "AUTO_RTL", "AUTO_MISSION", "OFFBOARD")
+    )
+}
 
 # param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces arming/disarming (PX4, MAVLink spec)
 FORCE_MAGIC = 21196

@@ -44,15 +44,27 @@ ARM_VALUES = ("ARM_Q1", "ARM_Q2", "ARM_Q3", "EE_N", "EE_E", "EE_D", "F_CONTACT",
 
 # The position source (motion capture odometry) stands for GPS and, for the heading, the
 # magnetometer: ground stations check those bits.
-_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-            | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-            | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-            | mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
-            | mavlink.MAV_SYS_STATUS_GEOFENCE)  # no fence: never breached
-_CONTROL = (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-            | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-            | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+_SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_AHRS
+    | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    | mavlink.MAV_SYS_STATUS_GEOFENCE
+)  # no fence: never breached
+_CONTROL = (
+    mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+)
 _LANDED = {
     LandedState.ON_GROUND: mavlink.MAV_LANDED_STATE_ON_GROUND,
     LandedState.TAKEOFF: mavlink.MAV_LANDED_STATE_TAKEOFF,
@@ -102,8 +114,14 @@ class Snapshot:
 def heartbeat(snap: Snapshot | None) -> mavlink.MAVLink_heartbeat_message:
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if snap is None:
-        return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base,
-                                                 custom_mode(Mode.LOITER), mavlink.MAV_STATE_BOOT, 3)
+        return mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_QUADROTOR,
+            mavlink.MAV_AUTOPILOT_PX4,
+            base,
+            custom_mode(Mode.LOITER),
+            mavlink.MAV_STATE_BOOT,
+            3,
+        )
     base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
     if snap.mode in (Mode.MISSION, Mode.TAKEOFF, Mode.LAND, Mode.RTL, Mode.LOITER):
         base |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED
@@ -115,8 +133,9 @@ def heartbeat(snap: Snapshot | None) -> mavlink.MAVLink_heartbeat_message:
         state = mavlink.MAV_STATE_ACTIVE
     else:
         state = mavlink.MAV_STATE_STANDBY
-    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base,
-                                             custom_mode(snap.mode), state, 3)
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, custom_mode(snap.mode), state, 3
+    )
 
 
 def _rpy(q) -> list[float]:
@@ -152,45 +171,104 @@ def build(name: str, snap: Snapshot, home: GeoHome) -> list:
         lat, lon, alt = global_from_ned(home, p[0], p[1], p[2])
         home_z = snap.home_ned[2] if snap.home_ned is not None else 0.0
         hdg = int(round(_heading_deg(snap.q_wxyz) * 100.0)) % 36000
-        return [mavlink.MAVLink_global_position_int_message(
-            ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-            int(round((home_z - p[2]) * 1000.0)), _cms(v[0]), _cms(v[1]), _cms(v[2]), hdg)]
+        return [
+            mavlink.MAVLink_global_position_int_message(
+                ms,
+                int(round(lat * 1e7)),
+                int(round(lon * 1e7)),
+                int(round(alt * 1000.0)),
+                int(round((home_z - p[2]) * 1000.0)),
+                _cms(v[0]),
+                _cms(v[1]),
+                _cms(v[2]),
+                hdg,
+            )
+        ]
     if name == "HOME_POSITION":
         if snap.home_ned is None:
             return []
         h = snap.home_ned
         lat, lon, alt = global_from_ned(home, h[0], h[1], h[2])
-        return [mavlink.MAVLink_home_position_message(
-            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)), h[0], h[1], h[2],
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(snap.t_s * 1e6))]
+        return [
+            mavlink.MAVLink_home_position_message(
+                int(round(lat * 1e7)),
+                int(round(lon * 1e7)),
+                int(round(alt * 1000.0)),
+                h[0],
+                h[1],
+                h[2],
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                0.0,
+                int(snap.t_s * 1e6),
+            )
+        ]
     if name == "SYS_STATUS":
         health = _SENSORS
         if not snap.imu_ok:
             health &= ~(mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL)
         if not (snap.odometry_ok and snap.nav_ok):
-            health &= ~(mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
-                        | mavlink.MAV_SYS_STATUS_AHRS)
+            health &= ~(
+                mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_AHRS
+            )
         enabled = _SENSORS & ~_CONTROL | (_CONTROL if snap.armed else 0)
         if not snap.armable:
             enabled &= ~mavlink.MAV_SYS_STATUS_PREARM_CHECK
             health &= ~mavlink.MAV_SYS_STATUS_PREARM_CHECK
-        return [mavlink.MAVLink_sys_status_message(
-            _SENSORS, enabled, health, int(min(max(snap.load, 0.0), 1.0) * 1000), 16800, -1, -1,
-            0, 0, 0, 0, 0, 0, 0, 0, 0)]
+        return [
+            mavlink.MAVLink_sys_status_message(
+                _SENSORS,
+                enabled,
+                health,
+                int(min(max(snap.load, 0.0), 1.0) * 1000),
+                16800,
+                -1,
+                -1,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
+        ]
     if name == "EXTENDED_SYS_STATE":
-        return [mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, _LANDED[snap.landed_state])]
+        return [
+            mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, _LANDED[snap.landed_state])
+        ]
     if name == "BATTERY_STATUS":
         # Not simulated: a full 4S pack, so battery checks in ground stations pass.
-        return [mavlink.MAVLink_battery_status_message(
-            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 2500,
-            [4200, 4200, 4200, 4200] + [65535] * 6, -1, -1, -1, 100, 0, mavlink.MAV_BATTERY_CHARGE_STATE_OK,
-            [0, 0, 0, 0], 0, 0)]
+        return [
+            mavlink.MAVLink_battery_status_message(
+                0,
+                mavlink.MAV_BATTERY_FUNCTION_ALL,
+                mavlink.MAV_BATTERY_TYPE_LIPO,
+                2500,
+                [4200, 4200, 4200, 4200] + [65535] * 6,
+                -1,
+                -1,
+                -1,
+                100,
+                0,
+                mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+                [0, 0, 0, 0],
+                0,
+                0,
+            )
+        ]
     if name == "VFR_HUD":
         p, v = snap.p_ned, snap.v_ned
         _, lon, alt = global_from_ned(home, p[0], p[1], p[2])
         heading = int(round(_heading_deg(snap.q_wxyz))) % 360
-        return [mavlink.MAVLink_vfr_hud_message(0.0, math.hypot(v[0], v[1]), heading,
-                                                int(round(100.0 * min(max(snap.thrust, 0.0), 1.0))), alt, -v[2])]
+        return [
+            mavlink.MAVLink_vfr_hud_message(
+                0.0, math.hypot(v[0], v[1]), heading, int(round(100.0 * min(max(snap.thrust, 0.0), 1.0))), alt, -v[2]
+            )
+        ]
     if name == "MISSION_CURRENT":
         if snap.mission_total == 0:
             state = mavlink.MISSION_STATE_NO_MISSION
@@ -200,8 +278,11 @@ def build(name: str, snap: Snapshot, home: GeoHome) -> list:
             state = mavlink.MISSION_STATE_ACTIVE
         else:
             state = mavlink.MISSION_STATE_NOT_STARTED
-        return [mavlink.MAVLink_mission_current_message(snap.mission_seq, snap.mission_total, state,
-                                                        1 if snap.mode is Mode.MISSION else 0)]
+        return [
+            mavlink.MAVLink_mission_current_message(
+                snap.mission_seq, snap.mission_total, state, 1 if snap.mode is Mode.MISSION else 0
+            )
+        ]
     if name == "NAMED_VALUE_FLOAT":
         vals = (*snap.q_arm, *snap.ee_est_ned, snap.contact_force_meas_n, snap.yaw_headroom, snap.guard_reason)
         return [mavlink.MAVLink_named_value_float_message(ms, n.encode(), float(v)) for n, v in zip(ARM_VALUES, vals)]

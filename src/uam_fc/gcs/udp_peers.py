@@ -19,8 +19,9 @@ from __future__ import annotations
 import collections
 import socket
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -120,7 +121,9 @@ class UdpPeers:
                     sock.bind((ep.bind[0], 0))  # PX4's fixed local port is taken: any port will do
                     self._c["bind_fallback"] += 1
                 else:
-                    raise OSError(exc.errno, f"GCS endpoint {ep.url}: cannot bind {ep.bind[0]}:{ep.bind[1]}: {exc.strerror}") from None
+                    raise OSError(
+                        exc.errno, f"GCS endpoint {ep.url}: cannot bind {ep.bind[0]}:{ep.bind[1]}: {exc.strerror}"
+                    ) from None
             sock.setblocking(False)
         except BaseException:
             sock.close()
@@ -205,7 +208,9 @@ class UdpPeers:
                 self._c["rx_bad"] += 1
                 peer.parser.buf, peer.parser.buf_index = bytearray(), 0
                 continue
-            if peer.parser.buf_len():  # a frame cut short: UDP never brings its rest, so it must not eat the next datagram
+            if (
+                peer.parser.buf_len()
+            ):  # a frame cut short: UDP never brings its rest, so it must not eat the next datagram
                 self._c["rx_bad"] += 1
                 peer.parser.buf, peer.parser.buf_index = bytearray(), 0
             if self._key is not None:
@@ -271,7 +276,7 @@ class UdpPeers:
         if len(raw) <= n:
             chunks, text_id = [raw], 0
         else:  # MAVLink 2: a long text in chunks of 50 bytes with one id (QGC and MAVSDK join them)
-            chunks = [raw[i:i + n] for i in range(0, min(len(raw), n * _STATUSTEXT_MAX_CHUNKS), n)]
+            chunks = [raw[i : i + n] for i in range(0, min(len(raw), n * _STATUSTEXT_MAX_CHUNKS), n)]
             self._text_id = text_id = self._text_id % 65535 + 1
         for seq, chunk in enumerate(chunks):
             msg = mavlink.MAVLink_statustext_message(sev, chunk, text_id, seq)

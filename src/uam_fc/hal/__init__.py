@@ -2,7 +2,8 @@
 
 Interfaces and clocks live in :mod:`uam_fc.hal.base`; backends are MAVLink 2 over TCP
 (controller side :mod:`~uam_fc.hal.mavlink_vehicle`, plant side
-:mod:`~uam_fc.hal.mavlink_plant`, fields in :mod:`~uam_fc.hal.mavlink_codec`), Zenoh (:mod:`~uam_fc.hal.zenoh_arm`, payloads in
+:mod:`~uam_fc.hal.mavlink_plant`, fields in :mod:`~uam_fc.hal.mavlink_codec`), Zenoh
+(:mod:`~uam_fc.hal.zenoh_arm`, payloads in
 :mod:`~uam_fc.hal.arm_codec`) and in-process queues (:mod:`~uam_fc.hal.inproc`), chosen
 by URI with :mod:`~uam_fc.hal.uri`. The MAVLink and Zenoh backends are imported on first
 use, so importing the HAL does not load pymavlink or zenoh.

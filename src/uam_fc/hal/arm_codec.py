@@ -95,9 +95,7 @@ def _vec3(a, what: str) -> tuple[float, float, float]:
     except (TypeError, ValueError):
         raise ArmCodecError(ArmCodecErrorReason.BAD_VALUE, f"{what} is not numeric") from None
     if arr.shape != (3,):
-        raise ArmCodecError(
-            ArmCodecErrorReason.BAD_VALUE, f"{what} must have shape (3,), got {arr.shape}"
-        )
+        raise ArmCodecError(ArmCodecErrorReason.BAD_VALUE, f"{what} must have shape (3,), got {arr.shape}")
     vals = tuple(arr.tolist())
     for v in vals:
         # float32 overflows to inf above ~3.4e38: reject before packing.
@@ -112,9 +110,7 @@ def _t_us(t_s) -> int:
     except (TypeError, ValueError):
         t = math.nan
     if not math.isfinite(t) or t < 0.0 or round(t * 1e6) > _T_US_MAX:
-        raise ArmCodecError(
-            ArmCodecErrorReason.BAD_VALUE, f"t_s={t_s!r} must be finite, >= 0 and fit uint64 us"
-        )
+        raise ArmCodecError(ArmCodecErrorReason.BAD_VALUE, f"t_s={t_s!r} must be finite, >= 0 and fit uint64 us")
     return int(round(t * 1e6))
 
 
@@ -144,25 +140,17 @@ def encode_arm_state(state: ArmState, seq: int) -> bytes:
 def _check_header(buf: bytes, want: MsgType, size: int | tuple) -> None:
     n = len(buf)
     if n < 2 or buf[:2] != MAGIC:
-        raise ArmCodecError(
-            ArmCodecErrorReason.BAD_MAGIC, f"first bytes {bytes(buf[:2])!r}, want {MAGIC!r}"
-        )
+        raise ArmCodecError(ArmCodecErrorReason.BAD_MAGIC, f"first bytes {bytes(buf[:2])!r}, want {MAGIC!r}")
     if n < 4:
         raise ArmCodecError(ArmCodecErrorReason.BAD_SIZE, f"{n} bytes, header needs {HEADER.size}")
     if buf[2] != VERSION:
-        raise ArmCodecError(
-            ArmCodecErrorReason.BAD_VERSION, f"version {buf[2]}, this decoder reads {VERSION}"
-        )
+        raise ArmCodecError(ArmCodecErrorReason.BAD_VERSION, f"version {buf[2]}, this decoder reads {VERSION}")
     if buf[3] != want:
-        raise ArmCodecError(
-            ArmCodecErrorReason.BAD_TYPE, f"type {buf[3]}, want {int(want)} ({want.name})"
-        )
+        raise ArmCodecError(ArmCodecErrorReason.BAD_TYPE, f"type {buf[3]}, want {int(want)} ({want.name})")
     sizes = (size,) if isinstance(size, int) else size
     if n not in sizes:
         want_n = " or ".join(str(s) for s in sizes)
-        raise ArmCodecError(
-            ArmCodecErrorReason.BAD_SIZE, f"{n} bytes, {want.name} v{VERSION} is {want_n}"
-        )
+        raise ArmCodecError(ArmCodecErrorReason.BAD_SIZE, f"{n} bytes, {want.name} v{VERSION} is {want_n}")
 
 
 def _finite(vals, what: str) -> None:
@@ -187,6 +175,9 @@ def decode_arm_state(buf: bytes) -> tuple[int, ArmState]:
     _, _, _, seq, t_us, *v = (_STATE if len(buf) == STATE_SIZE else _STATE_FT).unpack(buf)
     _finite(v, "ARM_STATE values")
     return seq, ArmState(
-        t_s=t_us * 1e-6, q=np.array(v[0:3]), qdot=np.array(v[3:6]), f_tip_frd=np.array(v[6:9]),
+        t_s=t_us * 1e-6,
+        q=np.array(v[0:3]),
+        qdot=np.array(v[3:6]),
+        f_tip_frd=np.array(v[6:9]),
         tau_ft_frd=np.array(v[9:12]) if len(v) == 12 else None,
     )

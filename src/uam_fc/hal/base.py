@@ -23,8 +23,10 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, fields
-from typing import Callable, ContextManager, Protocol, TypeVar, Union, runtime_checkable
+from typing import Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
@@ -126,7 +128,7 @@ class LinkCounters:
             return LinkStats(**{f.name: getattr(self, f.name) for f in fields(LinkStats)})
 
 
-VehicleMessage = Union[VehicleState, ImuSample]
+VehicleMessage = VehicleState | ImuSample
 
 
 @runtime_checkable
@@ -184,7 +186,7 @@ class PlantVehicleLink(Protocol):
 
     def send_imu(self, imu: ImuSample) -> bool: ...
 
-    def batch(self) -> ContextManager:
+    def batch(self) -> AbstractContextManager:
         """A context in which sends may be held back and go out together at its end (one
         wake-up of the controller per tick); a backend without transport batching is a no-op."""
         ...
@@ -324,9 +326,7 @@ class SimClock:
 
     __slots__ = ("_t_s", "_advance_on_sleep", "_wait_timeout_s", "_cond")
 
-    def __init__(
-        self, t0_s: float = 0.0, *, advance_on_sleep: bool = True, wait_timeout_s: float = 0.0
-    ) -> None:
+    def __init__(self, t0_s: float = 0.0, *, advance_on_sleep: bool = True, wait_timeout_s: float = 0.0) -> None:
         if not math.isfinite(t0_s):
             raise ClockError(f"t0_s must be finite, got {t0_s!r}")
         if not (wait_timeout_s >= 0.0):
@@ -448,18 +448,14 @@ def sanitize_imu_sample(imu: ImuSample) -> ImuSample:
     return ImuSample(
         t_s=check_time(imu.t_s, "ImuSample"),
         omega_frd=np.array(check_floats(imu.omega_frd, 3, "ImuSample.omega_frd")),
-        specific_force_frd=np.array(
-            check_floats(imu.specific_force_frd, 3, "ImuSample.specific_force_frd")
-        ),
+        specific_force_frd=np.array(check_floats(imu.specific_force_frd, 3, "ImuSample.specific_force_frd")),
     )
 
 
 def sanitize_actuator_command(cmd: ActuatorCommand) -> ActuatorCommand:
     """Validated copy; motors must be 4 values in [0, 1]."""
     motors = check_motors(cmd.motors)
-    return ActuatorCommand(
-        t_s=check_time(cmd.t_s, "ActuatorCommand"), motors=np.array(motors), armed=bool(cmd.armed)
-    )
+    return ActuatorCommand(t_s=check_time(cmd.t_s, "ActuatorCommand"), motors=np.array(motors), armed=bool(cmd.armed))
 
 
 def sanitize_arm_state(state: ArmState) -> ArmState:
@@ -468,7 +464,8 @@ def sanitize_arm_state(state: ArmState) -> ArmState:
         q=np.array(check_floats(state.q, 3, "ArmState.q")),
         qdot=np.array(check_floats(state.qdot, 3, "ArmState.qdot")),
         f_tip_frd=np.array(check_floats(state.f_tip_frd, 3, "ArmState.f_tip_frd")),
-        tau_ft_frd=None if state.tau_ft_frd is None
+        tau_ft_frd=None
+        if state.tau_ft_frd is None
         else np.array(check_floats(state.tau_ft_frd, 3, "ArmState.tau_ft_frd")),
     )
 

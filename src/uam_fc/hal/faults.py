@@ -120,8 +120,11 @@ class FaultSpec:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"FaultSpec.{name} must be finite and >= 0, got {v!r}")
-        if not (isinstance(self.idle_release_s, (int, float)) and math.isfinite(self.idle_release_s)
-                and self.idle_release_s > 0.0):
+        if not (
+            isinstance(self.idle_release_s, (int, float))
+            and math.isfinite(self.idle_release_s)
+            and self.idle_release_s > 0.0
+        ):
             raise ValueError(f"FaultSpec.idle_release_s must be finite and > 0, got {self.idle_release_s!r}")
         if not isinstance(self.seed, int):
             raise ValueError(f"FaultSpec.seed must be an integer, got {self.seed!r}")
@@ -159,7 +162,7 @@ def wrap_faults(uri: str) -> tuple[str, FaultSpec | None]:
         if "fault_" in (urlsplit(uri).query if ":" in uri else ""):
             raise ValueError(f"{uri!r}: fault_* parameters need a {FAULT_PREFIX!r} URI")
         return uri, None
-    inner = uri[len(FAULT_PREFIX):]
+    inner = uri[len(FAULT_PREFIX) :]
     parts = urlsplit(inner)
     try:
         params = parse_qs(parts.query, keep_blank_values=True, strict_parsing=bool(parts.query))
@@ -341,12 +344,21 @@ class _FaultyLink:
         self._held: deque = deque()  # (release_t_s or None, sample, inner-poll generation)
         self._gen = 0  # inner polls so far
         self._t_rx = -math.inf  # receive clock: newest stamp seen
-        self._n = dict(fault_dropped_rx=0, fault_dropped_tx=0, fault_delayed=0, fault_held_back=0,
-                       fault_idle_releases=0, fault_garbage=0)
+        self._n = dict(
+            fault_dropped_rx=0,
+            fault_dropped_tx=0,
+            fault_delayed=0,
+            fault_held_back=0,
+            fault_idle_releases=0,
+            fault_garbage=0,
+        )
         self._last_t: float | None = None
         self._last_mono: float | None = None
-        self._garbage = _garbage_for(inner, random.Random(2 * spec.seed + self._stream_id + 7919)) \
-            if spec.garbage_hz > 0.0 else None
+        self._garbage = (
+            _garbage_for(inner, random.Random(2 * spec.seed + self._stream_id + 7919))
+            if spec.garbage_hz > 0.0
+            else None
+        )
         self._garbage_t0: float | None = None
 
     # -- protocol
@@ -479,5 +491,3 @@ class FaultyArmLink(_FaultyLink):
     @property
     def session(self):
         return self.inner.session
-
-

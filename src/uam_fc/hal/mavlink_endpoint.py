@@ -201,5 +201,3 @@ class MavlinkEndpoint:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-

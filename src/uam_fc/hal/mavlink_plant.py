@@ -15,8 +15,8 @@ import socket
 import time
 from collections import deque
 
-from . import mavlink_codec as _codec
 from ..messages import ActuatorCommand, ImuSample, VehicleState
+from . import mavlink_codec as _codec
 from .base import LinkError
 from .mavlink_endpoint import DEFAULT_HOST, DEFAULT_PORT, FC_SYSID, PLANT_COMPID, PLANT_SYSID, MavlinkEndpoint
 from .tcp_stream import configure_socket, wait_io

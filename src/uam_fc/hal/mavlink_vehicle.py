@@ -15,8 +15,8 @@ import errno
 import socket
 import time
 
-from . import mavlink_codec as _codec
 from ..messages import ActuatorCommand
+from . import mavlink_codec as _codec
 from .base import LinkError, VehicleMessage
 from .mavlink_endpoint import DEFAULT_HOST, DEFAULT_PORT, FC_COMPID, FC_SYSID, PLANT_SYSID, MavlinkEndpoint
 from .tcp_stream import configure_socket, wait_io
@@ -234,4 +234,3 @@ class MavlinkVehicleLink(MavlinkEndpoint):
         if self._stream is None:
             self._service(0.0)  # a send is also a chance to (re)connect
         return self._send_frame(frame)
-

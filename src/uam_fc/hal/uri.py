@@ -75,9 +75,7 @@ def parse_link_uri(uri: str) -> LinkUri:
     parts = urlsplit(uri)
     scheme = parts.scheme.lower()
     if scheme not in _KNOWN:
-        raise ValueError(
-            f"{uri!r}: unknown link scheme {parts.scheme!r}; supported: {', '.join(_KNOWN)}"
-        )
+        raise ValueError(f"{uri!r}: unknown link scheme {parts.scheme!r}; supported: {', '.join(_KNOWN)}")
     try:
         params = parse_qs(parts.query, keep_blank_values=True, strict_parsing=bool(parts.query))
         port = parts.port
@@ -94,9 +92,7 @@ def parse_link_uri(uri: str) -> LinkUri:
 def _take(u: LinkUri, allowed: set[str]) -> dict[str, str | list[str]]:
     unknown = set(u.params) - allowed
     if unknown:
-        raise ValueError(
-            f"{u.uri!r}: unknown parameter(s) {sorted(unknown)}; allowed: {sorted(allowed)}"
-        )
+        raise ValueError(f"{u.uri!r}: unknown parameter(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
     return u.params
 
 
@@ -148,10 +144,7 @@ def _inproc_end(u: LinkUri, bus: InprocBus | None, what: str, plant: bool):
 
 def _scheme_for(u: LinkUri, allowed: tuple[str, ...], what: str) -> None:
     if u.scheme not in allowed:
-        raise ValueError(
-            f"{u.uri!r}: scheme {u.scheme!r} does not carry {what} links; "
-            f"use {' or '.join(allowed)}"
-        )
+        raise ValueError(f"{u.uri!r}: scheme {u.scheme!r} does not carry {what} links; use {' or '.join(allowed)}")
 
 
 def _tcp_addr(u: LinkUri) -> tuple[str, int]:
@@ -217,9 +210,7 @@ def _zenoh_args(u: LinkUri, plant: bool) -> dict:
         ep = f"tcp/{host}:{u.port if u.port is not None else 7447}"
         (listen if plant else connect).insert(0, ep)
     elif not listen and not connect:
-        raise ValueError(
-            f"{u.uri!r}: zenoh URI needs host:port or listen=/connect= endpoints"
-        )
+        raise ValueError(f"{u.uri!r}: zenoh URI needs host:port or listen=/connect= endpoints")
     args = {"listen": listen, "connect": connect, "queue_len": _int(u, p, "queue", 64)}
     cc = _one(u, p, "congestion")
     if cc is not None:
@@ -227,9 +218,7 @@ def _zenoh_args(u: LinkUri, plant: bool) -> dict:
     return args
 
 
-def open_arm_link(
-    uri: str, vehicle_name: str, *, bus: InprocBus | None = None, session=None
-) -> ArmLink:
+def open_arm_link(uri: str, vehicle_name: str, *, bus: InprocBus | None = None, session=None) -> ArmLink:
     """Controller-side arm link for ``uri`` (``zenoh:`` or ``inproc://``, optionally
     wrapped in ``faults+``)."""
     if uri.startswith(FAULTS_PREFIX):
@@ -239,9 +228,7 @@ def open_arm_link(
     return _open_arm(uri, vehicle_name, bus, session, plant=False)
 
 
-def open_plant_arm_link(
-    uri: str, vehicle_name: str, *, bus: InprocBus | None = None, session=None
-) -> PlantArmLink:
+def open_plant_arm_link(uri: str, vehicle_name: str, *, bus: InprocBus | None = None, session=None) -> PlantArmLink:
     """Plant-side arm link for ``uri`` (``zenoh:`` or ``inproc://``)."""
     return _open_arm(uri, vehicle_name, bus, session, plant=True)
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import re
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import zenoh
 
@@ -134,9 +134,7 @@ class _ZenohEndpoint:
         if queue_len < 1:
             raise ValueError(f"queue_len must be >= 1, got {queue_len}")
         if congestion_control not in _CONGESTION:
-            raise ValueError(
-                f"congestion_control must be 'drop' or 'block', got {congestion_control!r}"
-            )
+            raise ValueError(f"congestion_control must be 'drop' or 'block', got {congestion_control!r}")
         self._decode = decode
         self._rx = RxQueue(int(queue_len))
         self._cond = self._rx.cond  # one lock guards the queue and the counters
@@ -149,8 +147,7 @@ class _ZenohEndpoint:
                 session = zenoh.open(cfg)
             except zenoh.ZError as exc:
                 raise LinkError(
-                    f"cannot open zenoh session (listen={list(listen)}, "
-                    f"connect={list(connect)}): {exc}"
+                    f"cannot open zenoh session (listen={list(listen)}, connect={list(connect)}): {exc}"
                 ) from None
             self._owns_session = True
         else:

@@ -70,7 +70,19 @@ class ArmInverseKinematics:
         scale = max(1e-3, abs(self._a[2]) + math.hypot(tx, ty))
         a2 = self._a[2]
         l3 = math.hypot(tx, ty)
-        return (ca1, sa1, c_lat, scale, a2, l3, a2 * a2, l3 * l3, 2.0 * a2 * l3, math.atan2(ty, tx), 1e-6 * scale + 1e-9)
+        return (
+            ca1,
+            sa1,
+            c_lat,
+            scale,
+            a2,
+            l3,
+            a2 * a2,
+            l3 * l3,
+            2.0 * a2 * l3,
+            math.atan2(ty, tx),
+            1e-6 * scale + 1e-9,
+        )
 
     def _check_ik_structure(self) -> None:
         """The analytic IK needs joint 2 perpendicular to joint 1 and joint 3 parallel to joint 2."""
@@ -82,7 +94,9 @@ class ArmInverseKinematics:
         a2 = self._a[2]
         l3 = math.hypot(self._tool[0], self._tool[1])
         if a2 <= 0.0 or l3 <= 0.0:
-            raise ConfigError("arm: analytic IK needs a non-zero link 2 (joints[2].a) and tool offset in x-y of frame 3")
+            raise ConfigError(
+                "arm: analytic IK needs a non-zero link 2 (joints[2].a) and tool offset in x-y of frame 3"
+            )
 
     def inverse_kinematics(self, p_frd, q_seed=None) -> np.ndarray:
         """Joint angles (3,) that put the tool at ``p_frd`` (FRD, relative to the vehicle CoM).
@@ -178,4 +192,3 @@ class ArmInverseKinematics:
             if math.sqrt((px - p[0]) ** 2 + (py - p[1]) ** 2 + (pz - p[2]) ** 2) <= tol:
                 return sol
         raise Unreachable(f"target {list(p)} (FRD) is outside the joint limits")
-

@@ -42,9 +42,7 @@ class ArmKinematics:
         self._q_lo = tuple(float(j.limits[0]) for j in params.joints)
         self._q_hi = tuple(float(j.limits[1]) for j in params.joints)
         # P_i^{i-1}: origin of frame i in frame i-1 (independent of theta_i).
-        self._P = tuple(
-            (self._a[i], -self._salpha[i] * self._d[i], self._calpha[i] * self._d[i]) for i in range(3)
-        )
+        self._P = tuple((self._a[i], -self._salpha[i] * self._d[i], self._calpha[i] * self._d[i]) for i in range(3))
         self._m = tuple(float(lk.mass) for lk in params.links)
         self._c = tuple(tuple(float(v) for v in lk.com) for lk in params.links)
         self._I = tuple(_mat9(lk.inertia) for lk in params.links)
@@ -155,4 +153,3 @@ class ArmKinematics:
         """CoM of each link (FRD, relative to the vehicle CoM), m."""
         Rs, os = self.frames(q)
         return [os[i] + Rs[i] @ np.array(self._c[i]) for i in range(3)]
-

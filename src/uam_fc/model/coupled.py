@@ -37,9 +37,9 @@ import numpy as np
 
 from ..config import VehicleParams
 from ..geometry import quat_to_rotmat
+from ..vectors import floats
 from .arm import Arm
 from .mixer import Mixer
-from ..vectors import floats
 
 __all__ = ["CoupledModel", "STATE_SIZE", "state_slices"]
 
@@ -259,12 +259,60 @@ class CoupledModel:
         # Rows, with the lower triangle mirrored; then the body's and the servo rotors' own
         # inertia on top.
         flat = [
-            ms, 0.0, 0.0, 0.0, hz, -hy, b0[0], b1[0], b2[0],
-            0.0, ms, 0.0, -hz, 0.0, hx, b0[1], b1[1], b2[1],
-            0.0, 0.0, ms, hy, -hx, 0.0, b0[2], b1[2], b2[2],
-            0.0, -hz, hy, a00, a10, a20, b0[3], b1[3], b2[3],
-            hz, 0.0, -hx, a10, a11, a21, b0[4], b1[4], b2[4],
-            -hy, hx, 0.0, a20, a21, a22, b0[5], b1[5], b2[5],
+            ms,
+            0.0,
+            0.0,
+            0.0,
+            hz,
+            -hy,
+            b0[0],
+            b1[0],
+            b2[0],
+            0.0,
+            ms,
+            0.0,
+            -hz,
+            0.0,
+            hx,
+            b0[1],
+            b1[1],
+            b2[1],
+            0.0,
+            0.0,
+            ms,
+            hy,
+            -hx,
+            0.0,
+            b0[2],
+            b1[2],
+            b2[2],
+            0.0,
+            -hz,
+            hy,
+            a00,
+            a10,
+            a20,
+            b0[3],
+            b1[3],
+            b2[3],
+            hz,
+            0.0,
+            -hx,
+            a10,
+            a11,
+            a21,
+            b0[4],
+            b1[4],
+            b2[4],
+            -hy,
+            hx,
+            0.0,
+            a20,
+            a21,
+            a22,
+            b0[5],
+            b1[5],
+            b2[5],
         ]
         for i in range(3):
             flat += body[i]

@@ -3,7 +3,7 @@
 Rotor i at ``r_i`` (FRD, from the vehicle CoM) produces thrust ``f_i >= 0`` along -z FRD
 and a drag torque ``spin_i * k_m * f_i`` about +z FRD. Hence
 
-    [T, tau_x, tau_y, tau_z]^T = A f,   A[:, i] = [1, -y_i, x_i, spin_i k_m]   
+    [T, tau_x, tau_y, tau_z]^T = A f,   A[:, i] = [1, -y_i, x_i, spin_i k_m]
 
 with ``T`` the collective thrust magnitude (N, the body force is ``(0, 0, -T)``).
 Rotor speed and command follow ``f = k_f w^2`` and ``w = w_min + u (w_max - w_min)``.

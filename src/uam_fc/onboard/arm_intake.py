@@ -21,8 +21,17 @@ __all__ = ["ArmIntake"]
 class ArmIntake:
     """See the module docstring. ``wait_timeouts`` and ``duplicates`` count for the summary."""
 
-    def __init__(self, arm_link: ArmLink, *, lockstep: bool, spin_s: float, poll_interval_us: int, timeout_us: int,
-                 state_us: int, delay_us: int) -> None:
+    def __init__(
+        self,
+        arm_link: ArmLink,
+        *,
+        lockstep: bool,
+        spin_s: float,
+        poll_interval_us: int,
+        timeout_us: int,
+        state_us: int,
+        delay_us: int,
+    ) -> None:
         self.link = arm_link
         self.lockstep = lockstep
         self.spin_s = spin_s

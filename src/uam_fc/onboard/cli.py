@@ -36,55 +36,110 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 done (mission completed, or idle run stopped), 1 mission not completed, "
         "128+N interrupted by signal N, 2 configuration error, 3 plant lost, 4 link error, 5 internal error.",
     )
-    ap.add_argument("--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)")
+    ap.add_argument(
+        "--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)"
+    )
     ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
-    ap.add_argument("--controller-overlay", type=Path, action="append", default=[], metavar="FILE",
-                    help="a partial controller YAML merged over the controller file (repeatable, in order), "
-                    "e.g. config/controller/vio.yaml")
-    ap.add_argument("--mission", type=Path, default=None, help="mission YAML; without one: idle disarmed until SIGINT/SIGTERM")
-    ap.add_argument("--vehicle-link", default="mavlink+tcp://127.0.0.1:4560", help="vehicle link URI (default %(default)s)")
+    ap.add_argument(
+        "--controller-overlay",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="a partial controller YAML merged over the controller file (repeatable, in order), "
+        "e.g. config/controller/vio.yaml",
+    )
+    ap.add_argument(
+        "--mission", type=Path, default=None, help="mission YAML; without one: idle disarmed until SIGINT/SIGTERM"
+    )
+    ap.add_argument(
+        "--vehicle-link", default="mavlink+tcp://127.0.0.1:4560", help="vehicle link URI (default %(default)s)"
+    )
     ap.add_argument("--arm-link", default="zenoh://127.0.0.1:7447", help="arm link URI (default %(default)s)")
-    ap.add_argument("--vehicle-name", default=None, help="<vehicle> of the Zenoh keys (default: the vehicle file's name)")
+    ap.add_argument(
+        "--vehicle-name", default=None, help="<vehicle> of the Zenoh keys (default: the vehicle file's name)"
+    )
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="realtime", action="store_false", help="follow the plant's clock (default)")
     mode.add_argument("--realtime", dest="realtime", action="store_true", help="run on the monotonic clock")
     ap.set_defaults(realtime=False)
     ap.add_argument("--arm-state-rate", type=float, default=None, help="arm state rate of the plant, Hz (default 100)")
-    ap.add_argument("--arm-state-delay", type=float, default=0.0, metavar="S",
-                    help="lockstep: the plant sends arm states this long after their stamp, s (default 0)")
-    ap.add_argument("--ablation", default=None, metavar="NAME",
-                    help="feature preset of the ablation ladder (uam_fc.control.ablation): "
-                         "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)")
+    ap.add_argument(
+        "--arm-state-delay",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="lockstep: the plant sends arm states this long after their stamp, s (default 0)",
+    )
+    ap.add_argument(
+        "--ablation",
+        default=None,
+        metavar="NAME",
+        help="feature preset of the ablation ladder (uam_fc.control.ablation): "
+        "pd, pid, kf, ii, thesis, thesis+ff, full (default: the controller file's switches)",
+    )
     ap.add_argument("--no-estimator", action="store_true", help="alias of --ablation pd")
     ap.add_argument("--log", type=Path, default=None, help="write the time-series log here (.npz)")
     ap.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
-    ap.add_argument("--tlog", type=Path, default=None, help="record the vehicle link as a MAVLink .tlog (added to the URI as tlog=)")
-    ap.add_argument("--odometry-timeout", type=float, default=None, help="s (default: failsafe.odometry_timeout, 0.5 = nav.dead_reckoning_s)")
+    ap.add_argument(
+        "--tlog", type=Path, default=None, help="record the vehicle link as a MAVLink .tlog (added to the URI as tlog=)"
+    )
+    ap.add_argument(
+        "--odometry-timeout",
+        type=float,
+        default=None,
+        help="s (default: failsafe.odometry_timeout, 0.5 = nav.dead_reckoning_s)",
+    )
     ap.add_argument("--arm-timeout", type=float, default=None, help="s (default: failsafe.arm_timeout, 0.2)")
     ap.add_argument("--plant-timeout", type=float, default=None, help="s, wall (default: failsafe.plant_timeout, 1.0)")
     ap.add_argument("--lockstep-timeout", type=float, default=2.0, help="s, wall (default %(default)s)")
-    ap.add_argument("--lockstep-spin-us", type=float, default=DEFAULT_LOCKSTEP_SPIN_S * 1e6, metavar="US",
-                    help="lockstep: poll the links this long before sleeping on them, us (default %(default)g; "
-                         "0: sleep at once; see docs/links.md)")
+    ap.add_argument(
+        "--lockstep-spin-us",
+        type=float,
+        default=DEFAULT_LOCKSTEP_SPIN_S * 1e6,
+        metavar="US",
+        help="lockstep: poll the links this long before sleeping on them, us (default %(default)g; "
+        "0: sleep at once; see docs/links.md)",
+    )
     ap.add_argument("--connect-timeout", type=float, default=30.0, help="s, wall (default %(default)s)")
     ap.add_argument("--max-time", type=float, default=None, help="mission time limit, s (default 1.5 x nominal + 30)")
     ap.add_argument("--log-hz", type=float, default=100.0, help="log rows per second (default %(default)s)")
-    ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
-                    help="run the control loop's thread SCHED_FIFO at priority N (1-99; needs CAP_SYS_NICE), "
-                         "as flight stacks do on Linux; the link threads keep the normal policy")
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run the control loop's thread SCHED_FIFO at priority N (1-99; needs CAP_SYS_NICE), "
+        "as flight stacks do on Linux; the link threads keep the normal policy",
+    )
     g = ap.add_argument_group("ground station (docs/gcs.md)")
     g.add_argument("--gcs-config", type=Path, default=None, help="GCS link YAML (default: config/gcs.yaml)")
-    g.add_argument("--gcs", action="append", default=None, metavar="URL",
-                   help="GCS endpoint, repeatable, replaces the file's list: udp://HOST:PORT[?bind=HOST:PORT] or udpin://HOST:PORT")
+    g.add_argument(
+        "--gcs",
+        action="append",
+        default=None,
+        metavar="URL",
+        help="GCS endpoint, repeatable, replaces the file's list: udp://HOST:PORT[?bind=HOST:PORT] or udpin://HOST:PORT",
+    )
     g.add_argument("--no-gcs", action="store_true", help="no ground-station link")
     g.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default: the GCS file's, 1)")
     g.add_argument("--signing-key", type=Path, default=None, help="MAVLink 2 signing key file: signing on")
-    g.add_argument("--params-overlay", type=Path, default=None,
-                   help="parameter overlay YAML: loaded at start if it exists, written on PREFLIGHT_STORAGE")
-    g.add_argument("--gcs-thread", action="store_true",
-                   help="run the GCS link in a thread of this process instead of its own process (debugging)")
-    g.add_argument("--no-autostart", action="store_true",
-                   help="with --mission: load it but wait on the ground for a ground station to arm and start it")
+    g.add_argument(
+        "--params-overlay",
+        type=Path,
+        default=None,
+        help="parameter overlay YAML: loaded at start if it exists, written on PREFLIGHT_STORAGE",
+    )
+    g.add_argument(
+        "--gcs-thread",
+        action="store_true",
+        help="run the GCS link in a thread of this process instead of its own process (debugging)",
+    )
+    g.add_argument(
+        "--no-autostart",
+        action="store_true",
+        help="with --mission: load it but wait on the ground for a ground station to arm and start it",
+    )
     return ap
 
 
@@ -216,12 +271,15 @@ def main(argv=None) -> int:
         print(exposed, file=sys.stderr)
     try:
         fs = cp.failsafe
-        cp = dataclasses.replace(cp, failsafe=dataclasses.replace(
-            fs,
-            odometry_timeout=fs.odometry_timeout if args.odometry_timeout is None else args.odometry_timeout,
-            arm_timeout=fs.arm_timeout if args.arm_timeout is None else args.arm_timeout,
-            plant_timeout=fs.plant_timeout if args.plant_timeout is None else args.plant_timeout,
-        ))
+        cp = dataclasses.replace(
+            cp,
+            failsafe=dataclasses.replace(
+                fs,
+                odometry_timeout=fs.odometry_timeout if args.odometry_timeout is None else args.odometry_timeout,
+                arm_timeout=fs.arm_timeout if args.arm_timeout is None else args.arm_timeout,
+                plant_timeout=fs.plant_timeout if args.plant_timeout is None else args.plant_timeout,
+            ),
+        )
         options = OnboardOptions(
             lockstep=not args.realtime,
             arm_state_rate_hz=arm_rate,
@@ -295,4 +353,3 @@ def main(argv=None) -> int:
     if result.exit_code != EXIT_OK:
         print(f"uam-fc: {result.reason}", file=sys.stderr)
     return result.exit_code
-

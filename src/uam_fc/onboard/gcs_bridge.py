@@ -31,7 +31,7 @@ class GcsBridge:
     mission items into a plan: ``(items, on_ground, p_ned, commander_params) -> conversion``
     with ``.plan`` and ``.step_seq``, or None (uploads are then ignored)."""
 
-    def __init__(self, gcs: GroundStation, onboard: "Onboard", converter=None) -> None:
+    def __init__(self, gcs: GroundStation, onboard: Onboard, converter=None) -> None:
         self.gcs = gcs
         self.ob = onboard
         self._convert = converter
@@ -109,17 +109,30 @@ class GcsBridge:
         nav = fc.nav
         arm = ob.arm_state
         return Snapshot(
-            t_s=t, armed=cm.armed, mode=cm.mode, landed_state=cm.landed_state,
-            p_ned=tuple(nav.p_ned), v_ned=tuple(nav.v_ned), q_wxyz=tuple(nav.q_wxyz), omega_frd=tuple(nav.omega_frd),
+            t_s=t,
+            armed=cm.armed,
+            mode=cm.mode,
+            landed_state=cm.landed_state,
+            p_ned=tuple(nav.p_ned),
+            v_ned=tuple(nav.v_ned),
+            q_wxyz=tuple(nav.q_wxyz),
+            omega_frd=tuple(nav.omega_frd),
             home_ned=cm.home_ned,
             q_arm=tuple(float(v) for v in arm.q) if arm is not None else (0.0, 0.0, 0.0),
-            ee_est_ned=tuple(float(v) for v in fb.ee_est_ned), contact_force_meas_n=float(fb.contact_force_n),
-            yaw_headroom=float(fb.yaw_headroom), guard_reason=int(fb.guard_reason),
-            imu_ok=nav.initialized, odometry_ok=ob.odometry_ok,
-            arm_ok=ob.arm_ok, nav_ok=nav.initialized,
+            ee_est_ned=tuple(float(v) for v in fb.ee_est_ned),
+            contact_force_meas_n=float(fb.contact_force_n),
+            yaw_headroom=float(fb.yaw_headroom),
+            guard_reason=int(fb.guard_reason),
+            imu_ok=nav.initialized,
+            odometry_ok=ob.odometry_ok,
+            arm_ok=ob.arm_ok,
+            nav_ok=nav.initialized,
             armable=cm.landed and nav.initialized and not fs.odometry_lost and ob.arm_ok and not fs.active,
-            failsafe=fs.active, thrust=fb.thrust_fraction,
+            failsafe=fs.active,
+            thrust=fb.thrust_fraction,
             load=ob.last_update_s * ob.cp.rates.inner_hz,
-            mission_seq=cm.mission_current, mission_total=cm.mission_total,
-            mission_active=cm.mode is Mode.MISSION and cm.armed and not cm.mission_done, mission_done=cm.mission_done,
+            mission_seq=cm.mission_current,
+            mission_total=cm.mission_total,
+            mission_active=cm.mode is Mode.MISSION and cm.armed and not cm.mission_done,
+            mission_done=cm.mission_done,
         )

@@ -64,7 +64,7 @@ class TickGrid:
     log_us: int
 
     @classmethod
-    def of(cls, arm_state_rate_hz: float, arm_hz: float, outer_hz: float, log_hz: float) -> "TickGrid":
+    def of(cls, arm_state_rate_hz: float, arm_hz: float, outer_hz: float, log_hz: float) -> TickGrid:
         """From the rates (Hz); ValueError for a rate :func:`period_us` refuses."""
         arm_state = period_us(arm_state_rate_hz, "arm_state_rate_hz")
         arm_cmd = period_us(arm_hz, "rates.arm_hz")

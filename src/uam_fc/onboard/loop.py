@@ -48,7 +48,8 @@ lockstep, on the start grid): :class:`~uam_fc.trajectory.StartState` takes the p
 and yaw of that odometry and the tool point of the newest arm state. Mission time is
 controller time minus the start (``t_mission`` in the log). ``t_plant`` in the log is the
 plant time of the newest sample the tick computed from: ``t`` itself in lockstep, the newest
-vehicle sample's stamp in real time; the logs merge on it (``flight_log.merge_logs``). The commander's setpoints are refreshed on ticks where the
+vehicle sample's stamp in real time; the logs merge on it (``flight_log.merge_logs``). The
+commander's setpoints are refreshed on ticks where the
 controller reads setpoints, and on log ticks. When the mission is done, the tick's
 commands are sent, the links closed, the log and summary written: exit 0. Not finished
 ``max_mission_time_s`` after its start (default ``1.5 x`` nominal ``+ 30 s``): exit 1.
@@ -95,8 +96,17 @@ from .arm_intake import ArmIntake
 from .gcs_bridge import GcsBridge
 from .lockstep import ArmCommandAligner, TickGrid, mono_us, us
 from .options import OnboardOptions
-from .result import EXIT_INCOMPLETE, EXIT_INTERNAL, EXIT_OK, EXIT_PLANT_LOST, OnboardEvent, OnboardResult, OnboardStats
-from .result import TimingStats, write_outputs
+from .result import (
+    EXIT_INCOMPLETE,
+    EXIT_INTERNAL,
+    EXIT_OK,
+    EXIT_PLANT_LOST,
+    OnboardEvent,
+    OnboardResult,
+    OnboardStats,
+    TimingStats,
+    write_outputs,
+)
 
 __all__ = ["Onboard"]
 
@@ -109,8 +119,17 @@ _DISARMED = Setpoints(armed=False)
 def _synthetic_reference(t: float, vehicle: PositionSetpoint, kind: str) -> Reference:
     """A Reference for log rows outside the mission (``kind``: waiting)."""
     return Reference(
-        t_s=t, step_index=-1, step_type=kind, phase=kind, vehicle=vehicle, yaw_rate=0.0,
-        arm_frd=None, ee=None, contact=None, ee_tracking=False, done=False,
+        t_s=t,
+        step_index=-1,
+        step_type=kind,
+        phase=kind,
+        vehicle=vehicle,
+        yaw_rate=0.0,
+        arm_frd=None,
+        ee=None,
+        contact=None,
+        ee_tracking=False,
+        done=False,
     )
 
 
@@ -164,18 +183,28 @@ class Onboard:
         self._vehicle_poll0 = lambda: vehicle_link.poll(timeout_s=0.0)
         rates = controller_params.rates
         self.grid = TickGrid.of(options.arm_state_rate_hz, rates.arm_hz, rates.outer_hz, options.log_hz)
-        self.arm_intake = ArmIntake(arm_link, lockstep=self.lockstep, spin_s=self.lockstep_spin_s,
-                                    poll_interval_us=self._poll_interval_us, timeout_us=self._lockstep_timeout_us,
-                                    state_us=self.grid.arm_state_us, delay_us=us(options.arm_state_delay_s))
+        self.arm_intake = ArmIntake(
+            arm_link,
+            lockstep=self.lockstep,
+            spin_s=self.lockstep_spin_s,
+            poll_interval_us=self._poll_interval_us,
+            timeout_us=self._lockstep_timeout_us,
+            state_us=self.grid.arm_state_us,
+            delay_us=us(options.arm_state_delay_s),
+        )
         self._aligner = ArmCommandAligner(self.grid.arm_cmd_us)
         self._align = self._aligner.align
-        self.failsafe = Failsafe(controller_params.failsafe, mission=mission_plan is not None,
-                                 connect_timeout_s=options.connect_timeout_s)
+        self.failsafe = Failsafe(
+            controller_params.failsafe, mission=mission_plan is not None, connect_timeout_s=options.connect_timeout_s
+        )
         self.fc = FlightController(vehicle_params, controller_params)
         self.feedback = self.fc.feedback  # the controller's, as of its last tick
         self.autostart = bool(options.autostart) and mission_plan is not None
-        self.commander = Commander(controller_params.commander, mission=mission_plan,
-                                   landed=mission_plan is None or mission_plan.start == "ground")
+        self.commander = Commander(
+            controller_params.commander,
+            mission=mission_plan,
+            landed=mission_plan is None or mission_plan.start == "ground",
+        )
         self.gcs = gcs
         self._gcs = GcsBridge(gcs, self, mission_converter) if gcs is not None else None
         self.tool_frd = (0.0, 0.0, 0.0)
@@ -295,7 +324,8 @@ class Onboard:
                         if isinstance(m, ImuSample) and t_us < self._last_tick_us:
                             self._finish(
                                 EXIT_PLANT_LOST,
-                                f"plant restarted: IMU time went back from {self._last_tick_us * 1e-6:.6f} s to {m.t_s:.6f} s",
+                                f"plant restarted: IMU time went back from "
+                                f"{self._last_tick_us * 1e-6:.6f} s to {m.t_s:.6f} s",
                             )
                             break
                         self._duplicates += 1
@@ -433,8 +463,12 @@ class Onboard:
         yaw = yaw_of(odo.q_wxyz)
         self.refresh_tool()
         if not self.autostart:
-            self.event(t, "idle", "disarmed on the ground, waiting for a ground station"
-                        + (f" (mission {self.plan.name} loaded)" if self.plan is not None else ""))
+            self.event(
+                t,
+                "idle",
+                "disarmed on the ground, waiting for a ground station"
+                + (f" (mission {self.plan.name} loaded)" if self.plan is not None else ""),
+            )
             return
         tool = np.array(self.tool_frd)
         start = StartState(np.array(odo.p_ned, dtype=float), yaw, tool)
@@ -447,7 +481,9 @@ class Onboard:
             self._mission_limit_s = self.options.max_mission_time_s
         else:
             self._mission_limit_s = mission_time_limit(nominal_duration(self.plan, start))
-        self.event(t, "mission_started", f"{self.plan.name}: start {np.round(odo.p_ned, 4).tolist()}, yaw {yaw:.4f} rad")
+        self.event(
+            t, "mission_started", f"{self.plan.name}: start {np.round(odo.p_ned, 4).tolist()}, yaw {yaw:.4f} rad"
+        )
 
     def _setpoints(self, t: float, log_due: bool) -> tuple[Setpoints, Reference | None]:
         if not self.started:
@@ -465,11 +501,19 @@ class Onboard:
     def nav_input(self) -> NavInput:
         """What the commander is told of the vehicle now."""
         nav, fs, fb = self.fc.nav, self.failsafe, self.feedback
-        return NavInput(tuple(nav.p_ned), tuple(nav.v_ned), yaw_of(nav.q_wxyz), valid=nav.initialized,
-                        odometry_ok=self._odo is not None and not fs.odometry_lost,
-                        arm_ok=self._arm is not None and not fs.arm_lost, in_contact=fb.in_contact,
-                        path_rate=fb.path_rate, guard_abort=fb.guard_abort,
-                        tool_frd=self.tool_frd, failsafe=fs.active)
+        return NavInput(
+            tuple(nav.p_ned),
+            tuple(nav.v_ned),
+            yaw_of(nav.q_wxyz),
+            valid=nav.initialized,
+            odometry_ok=self._odo is not None and not fs.odometry_lost,
+            arm_ok=self._arm is not None and not fs.arm_lost,
+            in_contact=fb.in_contact,
+            path_rate=fb.path_rate,
+            guard_abort=fb.guard_abort,
+            tool_frd=self.tool_frd,
+            failsafe=fs.active,
+        )
 
     def set_params(self, cp: ControllerParams) -> None:
         """New controller parameters at a tick boundary (from the ground station)."""
@@ -486,7 +530,9 @@ class Onboard:
                 fs.land(cm, t, time.monotonic(), self.nav_input(), clear=not self.autostart)
                 self._take_failsafe_events()
                 if self.autostart:
-                    self._finish(EXIT_INCOMPLETE, f"failsafe: odometry lost at t = {fs.t_onset_s:.3f} s; landed and disarmed")
+                    self._finish(
+                        EXIT_INCOMPLETE, f"failsafe: odometry lost at t = {fs.t_onset_s:.3f} s; landed and disarmed"
+                    )
             return
         if self.autostart and self.started:
             if self.commander.mission_done:
@@ -581,8 +627,13 @@ class Onboard:
             arm_link_lost=self.failsafe.arm_lost,
             log=self.log,
             gcs_link=self.gcs.stats() if self.gcs is not None else None,
-            commander={"mode": cm.mode.value, "armed": cm.armed, "landed": cm.landed,
-                       "mission_current": cm.mission_current, "mission_done": cm.mission_done},
+            commander={
+                "mode": cm.mode.value,
+                "armed": cm.armed,
+                "landed": cm.landed,
+                "mission_current": cm.mission_current,
+                "mission_done": cm.mission_done,
+            },
             controller=self.cp.source,
         )
 

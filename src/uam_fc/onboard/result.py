@@ -64,7 +64,7 @@ class TimingStats:
     max_s: float
 
     @classmethod
-    def of(cls, r: RingStats, count: int) -> "TimingStats":
+    def of(cls, r: RingStats, count: int) -> TimingStats:
         return cls(count, r.percentile(50), r.percentile(99), r.max_all)
 
 
@@ -171,7 +171,6 @@ def json_ready(x):
     if isinstance(x, np.ndarray):
         return json_ready(x.tolist())
     return x
-
 
 
 def write_outputs(result: OnboardResult, log_path: Path | None, summary_path: Path | None) -> None:

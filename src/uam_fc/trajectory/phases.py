@@ -143,10 +143,17 @@ def slowed_sample(smp: PhaseSample, rate: float) -> PhaseSample:
     """A sample of the ``path`` phase traced at ``rate`` of its planned speed: velocities
     times ``rate``, accelerations times ``rate**2`` (the rate's own change left out)."""
     r2 = rate * rate
-    return PhaseSample(smp.vehicle_p_ned, tuple(x * rate for x in smp.vehicle_v_ned),
-                       tuple(x * r2 for x in smp.vehicle_a_ned), smp.yaw, smp.yaw_rate * rate,
-                       smp.tool_p, tuple(x * rate for x in smp.tool_v), tuple(x * r2 for x in smp.tool_a),
-                       smp.force_n)
+    return PhaseSample(
+        smp.vehicle_p_ned,
+        tuple(x * rate for x in smp.vehicle_v_ned),
+        tuple(x * r2 for x in smp.vehicle_a_ned),
+        smp.yaw,
+        smp.yaw_rate * rate,
+        smp.tool_p,
+        tuple(x * rate for x in smp.tool_v),
+        tuple(x * r2 for x in smp.tool_a),
+        smp.force_n,
+    )
 
 
 # ----------------------------------------------------------------------------------
@@ -179,8 +186,7 @@ class TurnBlend:
     ``d2/dt2 R_z p = R_z (psi'' J p + 2 psi' J p' - psi'^2 (p_x, p_y, 0) + p'')``.
     """
 
-    __slots__ = ("name", "duration", "frame", "vp0", "vp1", "yaw0", "yaw1", "dyaw", "tp0", "tp1", "pp0", "dp",
-                 "normal")
+    __slots__ = ("name", "duration", "frame", "vp0", "vp1", "yaw0", "yaw1", "dyaw", "tp0", "tp1", "pp0", "dp", "normal")
 
     def __init__(self, name, duration, vp0, vp1, yaw0, yaw1, tp0, tp1, posture0, posture1):
         self.name, self.duration, self.frame, self.normal = name, duration, "ned", None
@@ -210,8 +216,10 @@ class TurnBlend:
         pa = (dp[0] * dds, dp[1] * dds, dp[2] * dds)
         # body-frame (level) rates of the offset R_z(yaw) p, then rotated into NED
         ov = (-w * p[1] + pv[0], w * p[0] + pv[1], pv[2])
-        oa = (-dw * p[1] - 2.0 * w * pv[1] - w * w * p[0] + pa[0],
-              dw * p[0] + 2.0 * w * pv[0] - w * w * p[1] + pa[1],
-              pa[2])
+        oa = (
+            -dw * p[1] - 2.0 * w * pv[1] - w * w * p[0] + pa[0],
+            dw * p[0] + 2.0 * w * pv[0] - w * w * p[1] + pa[1],
+            pa[2],
+        )
         off, off_v, off_a = rz(yaw, p), rz(yaw, ov), rz(yaw, oa)
         return PhaseSample(sub3(tp, off), sub3(tv, off_v), sub3(ta, off_a), yaw, w, tp, tv, ta, None)

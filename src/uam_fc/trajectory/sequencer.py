@@ -81,7 +81,9 @@ class MissionSequencer:
             p = np.asarray(start.p_ned, dtype=float)
             tool = np.asarray(start.tool_frd, dtype=float)
             if p.shape != (3,) or tool.shape != (3,) or not (np.all(np.isfinite(p)) and np.all(np.isfinite(tool))):
-                raise ValueError(f"start state must hold finite 3-vectors, got p_ned={start.p_ned!r}, tool_frd={start.tool_frd!r}")
+                raise ValueError(
+                    f"start state must hold finite 3-vectors, got p_ned={start.p_ned!r}, tool_frd={start.tool_frd!r}"
+                )
             if not math.isfinite(float(start.yaw)):
                 raise ValueError(f"start yaw must be finite, got {start.yaw!r}")
             self._start = start
@@ -123,8 +125,15 @@ class MissionSequencer:
         return self._index >= len(self.plan.steps)
 
     # -- main entry -----------------------------------------------------------------
-    def reference(self, t_s: float, *, in_contact: bool = False, vehicle_p_ned=None, path_rate: float = 1.0,
-                  abort: tuple[int, str] | None = None) -> Reference:
+    def reference(
+        self,
+        t_s: float,
+        *,
+        in_contact: bool = False,
+        vehicle_p_ned=None,
+        path_rate: float = 1.0,
+        abort: tuple[int, str] | None = None,
+    ) -> Reference:
         """References at mission time ``t_s`` (s, >= 0, non-decreasing between calls).
 
         ``in_contact``: the tool touches a surface (acted upon during ``ee_path`` approach);
@@ -178,14 +187,17 @@ class MissionSequencer:
                     self._end_step(t)
                     continue
                 if tau >= ph.duration:
-                    what = (f"vehicle not within {tol} m of its reference {ph.duration} s after the retract"
-                            if ph.name == "settle" else
-                            f"not within {self._wait_tol} m of {list(self._wait_target)} "
-                            f"{ph.duration} s after its profile ended")
+                    what = (
+                        f"vehicle not within {tol} m of its reference {ph.duration} s after the retract"
+                        if ph.name == "settle"
+                        else f"not within {self._wait_tol} m of {list(self._wait_target)} "
+                        f"{ph.duration} s after its profile ended"
+                    )
                     self._warnings.append(f"{self._label()}: {what}; continuing")
                     if fail:
-                        self._failures.append(SequencerFailure("timeout", t0 + ph.duration, self._index,
-                                                               f"{self._label()}: {what}"))
+                        self._failures.append(
+                            SequencerFailure("timeout", t0 + ph.duration, self._index, f"{self._label()}: {what}")
+                        )
                     self._end_step(t0 + ph.duration)
                     continue
                 break
@@ -212,8 +224,9 @@ class MissionSequencer:
 
     def _make_reference(self, t: float, smp: PhaseSample) -> Reference:
         ph = self._phase
-        vehicle = PositionSetpoint(np.array(smp.vehicle_p_ned), np.array(smp.vehicle_v_ned),
-                                   np.array(smp.vehicle_a_ned), float(smp.yaw))
+        vehicle = PositionSetpoint(
+            np.array(smp.vehicle_p_ned), np.array(smp.vehicle_v_ned), np.array(smp.vehicle_a_ned), float(smp.yaw)
+        )
         if ph.frame == "frd":
             arm, ee = ArmTarget(np.array(smp.tool_p), np.array(smp.tool_v), np.array(smp.tool_a)), None
         else:
@@ -258,8 +271,20 @@ class MissionSequencer:
         return add3(self._veh, rz(self._yaw, self._tool))
 
     def _hold_phase(self, name, duration, force=None, normal=None):
-        return Blend(name, duration, self._veh, self._veh, self._yaw, self._yaw, self._frame, self._tool, self._tool,
-                     force, force, normal)
+        return Blend(
+            name,
+            duration,
+            self._veh,
+            self._veh,
+            self._yaw,
+            self._yaw,
+            self._frame,
+            self._tool,
+            self._tool,
+            force,
+            force,
+            normal,
+        )
 
     # -- step transitions -------------------------------------------------------------
     def _end_phase(self, t_end: float) -> None:
@@ -290,8 +315,9 @@ class MissionSequencer:
             self._set_phase(self._hold_phase("aborted", None), t_end)
         elif after == "land":
             self._landing = True
-            step = LandStep(DEFAULTS["land.speed"], None, DEFAULTS["vehicle.accel"], None, None,
-                            DEFAULTS["settle.timeout"])
+            step = LandStep(
+                DEFAULTS["land.speed"], None, DEFAULTS["vehicle.accel"], None, None, DEFAULTS["settle.timeout"]
+            )
             self._pending = []
             self._wait_tol = None
             self._start_vehicle_move(step, t_end)
@@ -311,12 +337,21 @@ class MissionSequencer:
         self._veh, self._yaw, self._tool, self._frame = smp.vehicle_p_ned, smp.yaw, tool, "ned"
         u, v, w = (float(c) for c in step.plane.coords(tool))
         self._aborts.append((t, self._index, reason))
-        self._warnings.append(f"{self._label()}: contact guard tripped ({reason}) at t = {t:.2f} s; "
-                              "letting go, retracting and skipping the rest of the path")
+        self._warnings.append(
+            f"{self._label()}: contact guard tripped ({reason}) at t = {t:.2f} s; "
+            "letting go, retracting and skipping the rest of the path"
+        )
         self._after_abort = step.on_abort
         e = self._ee
-        let_go = OnPlane("abort", ABORT_RAMP_S if force is not None else 0.0, step.plane, e.offset_ned, e.yaw,
-                         const_uvw(u, v, w), force=None if force is None else (float(force), 0.0, ABORT_RAMP_S))
+        let_go = OnPlane(
+            "abort",
+            ABORT_RAMP_S if force is not None else 0.0,
+            step.plane,
+            e.offset_ned,
+            e.yaw,
+            const_uvw(u, v, w),
+            force=None if force is None else (float(force), 0.0, ABORT_RAMP_S),
+        )
         self._set_phase(let_go, t)
         self._pending = [lambda: self._retract_phase((u, v), w)]
 
@@ -409,7 +444,9 @@ class MissionSequencer:
             s, sd, sdd = prof.sample(tau)
             return w0 - s, -sd, -sdd
 
-        return OnPlane("approach", prof.duration, step.plane, e.offset_ned, e.yaw, w_profile(e.start_u, e.start_v, w_of))
+        return OnPlane(
+            "approach", prof.duration, step.plane, e.offset_ned, e.yaw, w_profile(e.start_u, e.start_v, w_of)
+        )
 
     def _on_contact(self, t: float, tau: float) -> None:
         e = self._ee
@@ -432,8 +469,15 @@ class MissionSequencer:
             OnPlane("press", step.force_ramp, P, off, yaw, const_uvw(u, v, w_stop), force=(0.0, F, step.force_ramp)),
             OnPlane("dwell", step.settle, P, off, yaw, const_uvw(u, v, w_stop), force=F),
             OnPlane("path", path.duration, P, off, yaw, path_profile, force=F),
-            OnPlane("release", step.force_ramp, P, off, yaw, const_uvw(end_uv[0], end_uv[1], w_stop),
-                    force=(F, 0.0, step.force_ramp)),
+            OnPlane(
+                "release",
+                step.force_ramp,
+                P,
+                off,
+                yaw,
+                const_uvw(end_uv[0], end_uv[1], w_stop),
+                force=(F, 0.0, step.force_ramp),
+            ),
             lambda: self._retract_phase(end_uv, w_stop),
         ]
 

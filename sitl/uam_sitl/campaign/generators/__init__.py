@@ -31,10 +31,10 @@ parameter names ending ``_deg``; NED world, FRD body, as everywhere.
 from __future__ import annotations
 
 from .base import MAX_ATTEMPTS, GenContext, Generator
+from .geometry import TOUCH_MARGIN_M
 from .params import ScenarioError
 from .path import MIN_SEGMENT_M, PathGen
 from .surface import APPROACH_CLEARANCE_M, FACE_MIN_TILT_DEG, GROUND_CLEARANCE_M, SurfaceGen
-from .geometry import TOUCH_MARGIN_M
 from .world_gens import NOISE_KEYS, SENSOR_KEYS, DisturbanceGen, PayloadGen, SensorsGen, VehicleErrorsGen, WindGen
 
 __all__ = [

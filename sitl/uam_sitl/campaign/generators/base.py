@@ -77,8 +77,9 @@ class Generator:
                     del doc[k]
             doc.update(trial)
             return drawn
-        raise ScenarioError(f"{self.source}: {self.key}: no feasible scenario in {MAX_ATTEMPTS} draws; "
-                            f"the last: {last}")
+        raise ScenarioError(
+            f"{self.source}: {self.key}: no feasible scenario in {MAX_ATTEMPTS} draws; the last: {last}"
+        )
 
     def _draw(self, rng: np.random.Generator, doc: dict, ctx: GenContext) -> dict[str, Any]:
         raise NotImplementedError
@@ -117,4 +118,3 @@ def _vec(x: Any) -> np.ndarray:
 
 def _list(v: np.ndarray) -> list:
     return [float(x) + 0.0 for x in v]
-

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from uam_fc.vectors import rz, wrap_angle
 
 #: m: a tool point closer than this to a surface's slab (in front, behind, beside the patch)
@@ -34,7 +35,6 @@ def _unit_sphere(rng: np.random.Generator) -> np.ndarray:
         n = float(np.linalg.norm(v))
         if n > 1e-9:
             return v / n
-
 
 
 def _rotation_between(a: np.ndarray, b: np.ndarray, fallback_axis: np.ndarray) -> np.ndarray:
@@ -105,4 +105,3 @@ def _leg_touches(p0, yaw0, p1, yaw1, tool_frd, patches) -> bool:
         if any(pt.touches(tool) for pt in patches):
             return True
     return False
-

@@ -79,8 +79,9 @@ class _Params:
             raise ConfigError(f"{source}: {key}: must be a mapping of parameters, got {type(params).__name__}")
         unknown = sorted(str(k) for k in params if k not in specs)
         if unknown:
-            raise ConfigError(f"{source}: {key}: unknown parameter(s): {', '.join(unknown)} "
-                              f"(known: {', '.join((*specs, *extra))})")
+            raise ConfigError(
+                f"{source}: {key}: unknown parameter(s): {', '.join(unknown)} (known: {', '.join((*specs, *extra))})"
+            )
         self.given = tuple(k for k in specs if k in params)
         self.values: dict[str, Any] = {}
         for name, spec in specs.items():
@@ -117,8 +118,11 @@ class _Params:
     def _parse_one(self, name: str, spec: _Spec, value: Any):
         d = parse_value(value, self.source, f"{self.key}.{name}")
         if isinstance(d, Dist) and d.kind == "grid":
-            self.fail(name, "{grid: ...} is not allowed inside a generator; put the grid directly under vary: "
-                            "(a key path) or draw the parameter")
+            self.fail(
+                name,
+                "{grid: ...} is not allowed inside a generator; put the grid directly under vary: "
+                "(a key path) or draw the parameter",
+            )
         if spec.kind == "any":
             return d
         if isinstance(d, Const):
@@ -175,4 +179,3 @@ class _Params:
         if not spec.in_range(float(x)):
             raise _Infeasible(f"{name} = {x!r} drawn outside its range ({spec.range_text()})")
         return int(x) if spec.kind == "int" else float(x)
-

@@ -79,14 +79,18 @@ class PathGen(Generator):
         "speed": _Spec(default=None, lo=0.0, lo_open=True),
         "force": _Spec(default=None, lo=0.0),
     }
+
     def __init__(self, params: Any, source: str, key: str):
         # size is two lengths, not a value or distribution: read here, the rest by _Params
         params = dict(params or {}) if isinstance(params, dict) or params is None else params
         self._size = None
         if isinstance(params, dict) and "size" in params:  # not in SPECS: two lengths, no distribution
             size = params.pop("size")
-            if not (isinstance(size, list) and len(size) == 2 and all(_is_num(x) and math.isfinite(x) and x > 0
-                                                                      for x in size)):
+            if not (
+                isinstance(size, list)
+                and len(size) == 2
+                and all(_is_num(x) and math.isfinite(x) and x > 0 for x in size)
+            ):
                 raise ConfigError(f"{source}: {key}.size: must be two positive lengths [lu, lv] (m), got {size!r}")
             self._size = (float(size[0]), float(size[1]))
         super().__init__(params, source, key)
@@ -105,13 +109,21 @@ class PathGen(Generator):
             margin = p.draw("margin", rng)
             hu, hv = half[0] - margin, half[1] - margin
             if not (hu > 0.0 and hv > 0.0):
-                self.fail(f"the margin {margin} m leaves no room on the surface of mission.steps[{i}] "
-                          f"(half sizes {list(half)} m)", "margin")
+                self.fail(
+                    f"the margin {margin} m leaves no room on the surface of mission.steps[{i}] "
+                    f"(half sizes {list(half)} m)",
+                    "margin",
+                )
             start, segs, n_arcs, total = self._chain(rng, hu, hv)
             step["start"] = [float(start[0]), float(start[1])]
             step["segments"] = segs
-            vals = {"n_segments": len(segs), "n_arcs": n_arcs, "length_m": total,
-                    "start_u": float(start[0]), "start_v": float(start[1])}
+            vals = {
+                "n_segments": len(segs),
+                "n_arcs": n_arcs,
+                "length_m": total,
+                "start_u": float(start[0]),
+                "start_v": float(start[1]),
+            }
             for name in ("speed", "force"):
                 if p.has(name):
                     step[name] = vals[name] = p.draw(name, rng)
@@ -130,15 +142,24 @@ class PathGen(Generator):
             if not isinstance(cp, dict) or "point" not in cp or "normal" not in cp:
                 continue
             cn, cu, _ = plane_axes(cp["normal"], cp.get("u_axis"))
-            if (np.allclose(_vec(cp["point"]), pt, rtol=0.0, atol=_TOL) and np.allclose(cn, n, rtol=0.0, atol=_TOL)
-                    and np.allclose(cu, u, rtol=0.0, atol=_TOL)):
+            if (
+                np.allclose(_vec(cp["point"]), pt, rtol=0.0, atol=_TOL)
+                and np.allclose(cn, n, rtol=0.0, atol=_TOL)
+                and np.allclose(cu, u, rtol=0.0, atol=_TOL)
+            ):
                 size = cp.get("size")
                 if size is None:
-                    self.fail(f"the contact plane of mission.steps[{i}] (ee_path) is infinite (no size): give "
-                              "size: [lu, lv] for the path's region", "size")
+                    self.fail(
+                        f"the contact plane of mission.steps[{i}] (ee_path) is infinite (no size): give "
+                        "size: [lu, lv] for the path's region",
+                        "size",
+                    )
                 return 0.5 * float(size[0]), 0.5 * float(size[1])
-        self.fail(f"no world.contact_planes entry coincides with the plane of mission.steps[{i}] (ee_path) "
-                  "(same point, normal and u axis): give size: [lu, lv] for the path's region", "size")
+        self.fail(
+            f"no world.contact_planes entry coincides with the plane of mission.steps[{i}] (ee_path) "
+            "(same point, normal and u axis): give size: [lu, lv] for the path's region",
+            "size",
+        )
 
     def _chain(self, rng, hu, hv):
         p = self.p
@@ -181,9 +202,9 @@ class PathGen(Generator):
                 placed = True
                 break
             if not placed:
-                raise _Infeasible(f"no path fits the region |u| <= {hu:.3f}, |v| <= {hv:.3f} m: segment {j} did "
-                                  "not fit in 30 tries")
+                raise _Infeasible(
+                    f"no path fits the region |u| <= {hu:.3f}, |v| <= {hv:.3f} m: segment {j} did not fit in 30 tries"
+                )
         if p.has("max_length") and total > p.draw("max_length", rng):
             raise _Infeasible(f"the path is {total:.3f} m long, over max_length")
         return start, segs, n_arcs, total
-

@@ -68,7 +68,8 @@ def reference_states(steps: list, world: dict, vehicle: VehicleParams) -> list:
                 tool = _vec(s["posture_frd"])
             veh = None
         if tool is None:
-            raise NotFollowable("a world-fixed arm_move (target_ned) after an ee_path: the surface generator "
-                                "cannot follow the tool there")
+            raise NotFollowable(
+                "a world-fixed arm_move (target_ned) after an ee_path: the surface generator "
+                "cannot follow the tool there"
+            )
     return states
-

@@ -128,12 +128,16 @@ class SurfaceGen(Generator):
                 continue
             cn, cu, _ = plane_axes(cp["normal"], cp.get("u_axis"))
             cpt = _vec(cp["point"])
-            if any(np.allclose(cpt, bp, rtol=0.0, atol=_TOL) and np.allclose(cn, bn, rtol=0.0, atol=_TOL)
-                   for bp, bn, _ in base_planes):
+            if any(
+                np.allclose(cpt, bp, rtol=0.0, atol=_TOL) and np.allclose(cn, bn, rtol=0.0, atol=_TOL)
+                for bp, bn, _ in base_planes
+            ):
                 moved.append((k, cu))
         if not moved:
-            self.fail("no world.contact_planes entry coincides with the ee_path plane (same point and normal): "
-                      "the surface to move is missing")
+            self.fail(
+                "no world.contact_planes entry coincides with the ee_path plane (same point and normal): "
+                "the surface to move is missing"
+            )
         for i, (bp, bn, bu) in zip(ee, base_planes):
             pl = steps[i]["plane"]
             pl["point"] = _list(move_point(bp))
@@ -149,17 +153,28 @@ class SurfaceGen(Generator):
             cp.update(contact)
             n_, u_, v_ = plane_axes(cp["normal"], cp["u_axis"])
             size = cp.get("size")
-            patches.append(_Patch(_vec(cp["point"]), n_, u_, v_, None if size is None else tuple(size),
-                                  float(cp.get("thickness", 0.1))))
+            patches.append(
+                _Patch(
+                    _vec(cp["point"]),
+                    n_,
+                    u_,
+                    v_,
+                    None if size is None else tuple(size),
+                    float(cp.get("thickness", 0.1)),
+                )
+            )
         for pt in patches:
             if pt.bottom_z() > -GROUND_CLEARANCE_M:
-                raise _Infeasible(f"the moved surface reaches down to NED z {pt.bottom_z():.3f} m, "
-                                  f"within {GROUND_CLEARANCE_M} m of the ground")
+                raise _Infeasible(
+                    f"the moved surface reaches down to NED z {pt.bottom_z():.3f} m, "
+                    f"within {GROUND_CLEARANCE_M} m of the ground"
+                )
 
         horizontal = math.hypot(n1[0], n1[1])
         face = math.atan2(-n1[1], -n1[0]) if tilt >= FACE_MIN_TILT_DEG and horizontal > 1e-9 else None
-        via_any, yaw_first = self._move_vehicle(steps, world, ctx, move_point, face,
-                                                math.radians(heading_offset), patches)
+        via_any, yaw_first = self._move_vehicle(
+            steps, world, ctx, move_point, face, math.radians(heading_offset), patches
+        )
         out = {"tilt_deg": tilt, "azimuth_deg": azimuth, "offset": offset}
         if p.has("wall_fraction") and "wall_fraction" in p.given:
             out["wall"] = wall
@@ -195,9 +210,11 @@ class SurfaceGen(Generator):
             first_ee = next(i for i in sec if steps[i].get("type") == "ee_path")
             approach = [i for i in sec if i < first_ee and steps[i].get("type") == "goto"]
             if not approach:
-                self.fail(f"mission.steps[{first_ee}] (ee_path): the base mission needs a goto between the last "
-                          "takeoff/arm_move and the ee_path (the approach), so the vehicle can turn to the moved "
-                          "surface")
+                self.fail(
+                    f"mission.steps[{first_ee}] (ee_path): the base mission needs a goto between the last "
+                    "takeoff/arm_move and the ee_path (the approach), so the vehicle can turn to the moved "
+                    "surface"
+                )
             base_yaw_ee = states[first_ee][1]
             new_goto = {}
             for i in sec:
@@ -214,8 +231,10 @@ class SurfaceGen(Generator):
                 g["position"] = _list(p_new)
                 g["yaw"] = new_yaw
                 if p_new[2] > -GROUND_CLEARANCE_M or (p_new + _rz(new_yaw, tool_frd))[2] > -GROUND_CLEARANCE_M:
-                    raise _Infeasible(f"mission.steps[{i}] (goto) would go to {_list(p_new)} (NED), within "
-                                      f"{GROUND_CLEARANCE_M} m of the ground")
+                    raise _Infeasible(
+                        f"mission.steps[{i}] (goto) would go to {_list(p_new)} (NED), within "
+                        f"{GROUND_CLEARANCE_M} m of the ground"
+                    )
             a0 = approach[0]
             p1, yaw1, tool_frd = new_goto[a0]
             if yaw_first is None:
@@ -230,8 +249,9 @@ class SurfaceGen(Generator):
                 raise _Infeasible("the approach crosses an infinite tilted contact plane")
             z_via = min(float(prev_veh[2]), top - APPROACH_CLEARANCE_M - float(tool_frd[2]))
             via = np.array((p1[0], p1[1], z_via))
-            if (_leg_touches(prev_veh, prev_yaw, via, yaw1, tool_frd, patches)
-                    or _leg_touches(via, yaw1, p1, yaw1, tool_frd, patches)):
+            if _leg_touches(prev_veh, prev_yaw, via, yaw1, tool_frd, patches) or _leg_touches(
+                via, yaw1, p1, yaw1, tool_frd, patches
+            ):
                 raise _Infeasible("the approach touches the moved surface even over it")
             g = {k: v for k, v in steps[a0].items() if k not in ("position", "yaw", "tolerance", "timeout")}
             g["position"] = _list(via)

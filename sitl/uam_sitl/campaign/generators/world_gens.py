@@ -67,8 +67,10 @@ class VehicleErrorsGen(Generator):
             a, b, c = (float(x) for x in eig)
             tol = 1e-9 * max(abs(a), abs(b), abs(c))
             if not (a > 0.0 and a + b >= c - tol):
-                raise _Infeasible(f"inertia_scale {s3}: the scaled body inertia has principal moments "
-                                  f"{eig.tolist()}, which no rigid body has")
+                raise _Infeasible(
+                    f"inertia_scale {s3}: the scaled body inertia has principal moments "
+                    f"{eig.tolist()}, which no rigid body has"
+                )
             ve["inertia_scale"] = s3
             if isinstance(s, list):
                 out.update({f"inertia_scale[{i}]": v for i, v in enumerate(s3)})
@@ -182,8 +184,11 @@ class WindGen(Generator):
         p = self.p
         world, wind = self._world_section(doc, "wind")
         out = {}
-        vals = {k: p.draw(k, rng) for k in ("speed", "azimuth_deg", "vertical", "gust_std", "gust_time_constant")
-                if p.has(k)}
+        vals = {
+            k: p.draw(k, rng)
+            for k in ("speed", "azimuth_deg", "vertical", "gust_std", "gust_time_constant")
+            if p.has(k)
+        }
         out.update(vals)
         if any(k in vals for k in ("speed", "azimuth_deg", "vertical")):
             s, a = vals.get("speed", 0.0), math.radians(vals.get("azimuth_deg", 0.0))
@@ -228,8 +233,10 @@ class SensorsGen(Generator):
 
     def _check(self):
         if "noise_scale" in self.p.given and "preset" in self.p.given:
-            self.fail("noise_scale cannot be combined with preset (the preset's noise values are not known here)",
-                      "noise_scale")
+            self.fail(
+                "noise_scale cannot be combined with preset (the preset's noise values are not known here)",
+                "noise_scale",
+            )
 
     def _draw(self, rng, doc, ctx):
         p = self.p
@@ -242,8 +249,10 @@ class SensorsGen(Generator):
             sensors["preset"] = out["preset"] = p.draw("preset", rng)
         if p.has("noise_scale"):
             if "preset" in sensors:
-                self.fail("the run's world.sensors has a preset: noise_scale cannot scale its unknown noise values",
-                          "noise_scale")
+                self.fail(
+                    "the run's world.sensors has a preset: noise_scale cannot scale its unknown noise values",
+                    "noise_scale",
+                )
             scale = out["noise_scale"] = p.draw("noise_scale", rng)
             for k in NOISE_KEYS:
                 sensors[k] = float(sensors.get(k, SENSOR_KEYS[k])) * scale
@@ -299,15 +308,23 @@ class DisturbanceGen(Generator):
             duration = p.draw("duration", rng)
             at = p.draw("at", rng)
             torque_ned = torque * t_dir
-            entries.append({
+            entries.append(
+                {
+                    "t_start": t_start,
+                    "t_end": None if duration is None else t_start + duration,
+                    "torque_ned": _list(torque_ned),
+                    "force_ned": _list(force * f_dir),
+                    "at": at,
+                }
+            )
+            vals = {
+                "torque": torque,
+                "torque_z": float(torque_ned[2]),
+                "force": force,
                 "t_start": t_start,
-                "t_end": None if duration is None else t_start + duration,
-                "torque_ned": _list(torque_ned),
-                "force_ned": _list(force * f_dir),
+                "duration": duration,
                 "at": at,
-            })
-            vals = {"torque": torque, "torque_z": float(torque_ned[2]), "force": force, "t_start": t_start,
-                    "duration": duration, "at": at}
+            }
             suffix = "" if count == 1 else f"[{k}]"
             out.update({f"{n}{suffix}": v for n, v in vals.items()})
         world["disturbances"] = entries
@@ -321,4 +338,3 @@ class DisturbanceGen(Generator):
             return _unit_sphere(rng)
         a = np.asarray(axis, dtype=float)
         return a / float(np.linalg.norm(a))
-
