@@ -9,27 +9,15 @@ offboard timeout counts it: a lockstep simulation that runs fast must not trip i
 (:class:`ArmRequest`, :class:`Takeoff`, :class:`SetMode` ...) are protocol-neutral; the MAVLink
 mapping (``MAV_CMD`` numbers, PX4 ``custom_mode``) is in :mod:`uam_fc.gcs`.
 
-Modes (PX4's names and behaviour where we have the mode)
---------------------------------------------------------
-* ``POSCTL`` / ``LOITER`` (Position / Hold): hold the position and yaw where the mode was
-  entered (the current reference when one is flying, else the estimate). Without sticks
-  Position is Hold.
-* ``TAKEOFF``: min-jerk climb to ``takeoff_alt`` above home (or the altitude asked), peak
-  ``climb_speed``; then ``LOITER``.
-* ``LAND``: descend at ``land_speed`` (horizontal position held) until the land detector
-  fires, then motors idle; disarm ``disarm_land`` s later. :class:`Descend` (PX4's failsafe
-  action of that name, asked by :mod:`uam_fc.failsafe` when the position is lost) is the same
-  descent from the estimate with no horizontal position control: the horizontal setpoint is
-  the estimate itself, so the attitude stays level up to the disturbance estimate; its
-  reference is of kind ``"failsafe"`` and the arm holds its last setpoint.
-* ``RTL``: climb to ``max(current, rtl_alt)`` above home, fly home at ``cruise_speed``, land.
-* ``MISSION``: fly the current mission (uploaded items converted to a
-  :class:`~uam_fc.mission.MissionPlan`, or the YAML plan given at start-up) with
-  :class:`~uam_fc.trajectory.MissionSequencer`. From the ground it needs to be armed; a
-  ``land`` step is flown as in ``LAND``. At the end: ``LOITER`` (or landed and disarmed).
-* ``OFFBOARD``: follow the newest external setpoint (position and/or velocity, yaw). It
-  can be entered only with a setpoint younger than ``offboard_timeout``; when they stop for
-  that long (wall time) the vehicle falls back to ``LOITER`` and says so.
+Modes: PX4's names and behaviour where we have the mode; the table is in ``docs/gcs.md``
+("Heartbeat, modes, telemetry"). ``POSCTL``/``LOITER`` hold where entered (the current
+reference when one is flying); ``TAKEOFF`` and ``RTL`` fly the plans of
+:mod:`uam_fc.mode_plans`; ``LAND`` descends to the land detector (:class:`Descend`, the
+failsafe's, is the same descent from the estimate with no horizontal position control and
+the arm held: reference kind ``"failsafe"``); ``MISSION`` flies the current plan with
+:class:`~uam_fc.trajectory.MissionSequencer` (armed; ``land`` steps as ``LAND``; then
+``LOITER``); ``OFFBOARD`` follows the newest external setpoint, entered only with one younger
+than ``offboard_timeout`` and left for ``LOITER`` when they stop that long (wall time).
 
 Arming: refused unless the navigation filter runs, odometry is fresh, the arm link is up,
 the vehicle is landed and no failsafe is active (``force`` skips the checks). Disarming
@@ -47,6 +35,7 @@ import math
 
 import numpy as np
 
+from . import commander_types
 from .commander_types import (
     ArmRequest,
     CommanderEvent,
@@ -70,52 +59,19 @@ from .control.params import CommanderParams
 from .flight_controller import Setpoints
 from .land_detector import LANDED_REF_GAP, LANDED_SPEED, LANDED_TIME, Descent, LandDetector
 from .messages import EndEffectorSetpoint, PositionSetpoint
-from .mission import GotoStep, HoldStep, MissionPlan, TakeoffStep
+from .mission import MissionPlan
+from .mode_plans import rtl_plan, takeoff_plan
+from .offboard_follow import OffboardFollower
 from .trajectory import MissionSequencer, Reference, StartState
-from .vectors import wrap_angle
 
-__all__ = [
-    "Mode",
-    "LandedState",
-    "Result",
-    "NavInput",
-    "ArmRequest",
-    "Disarm",
-    "Takeoff",
-    "Land",
-    "Descend",
-    "ReturnToLaunch",
-    "SetMode",
-    "StartMission",
-    "ToolTarget",
-    "OffboardSetpoint",
-    "Reply",
-    "CommanderEvent",
-    "LandDetector",
-    "Commander",
-    "LANDED_SPEED",
-    "LANDED_REF_GAP",
-    "LANDED_TIME",
-]
+# the commander, and (re-exported) what it is told and answers and its land detector
+__all__ = ["Commander", *commander_types.__all__, "LandDetector", "LANDED_SPEED", "LANDED_REF_GAP", "LANDED_TIME"]
 
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 
 
-def _ref(t: float, sp: PositionSetpoint, kind: str, phase: str = "", step: int = -1) -> Reference:
-    return Reference(
-        t_s=t,
-        step_index=step,
-        step_type=kind,
-        phase=phase or kind,
-        vehicle=sp,
-        yaw_rate=0.0,
-        arm_frd=None,
-        ee=None,
-        contact=None,
-        ee_tracking=False,
-        done=False,
-    )
+_ref = Reference.vehicle_only
 
 
 # -- the commander ------------------------------------------------------------------
@@ -159,10 +115,7 @@ class Commander:
         self._descent: Descent | None = None
         self._hold: PositionSetpoint | None = None
         self._last_sp: PositionSetpoint | None = None
-        self._offboard: OffboardSetpoint | None = None
-        self._offboard_wall = -math.inf
-        self._offboard_p: np.ndarray | None = None
-        self._offboard_t: float | None = None
+        self._offboard = OffboardFollower()
         self._tool: tuple | None = None  # (frame, p) target the GCS asked for, min-jerk state below
         self._tool_move: tuple | None = None  # (t0, p0, p1, duration, frame)
         self._armed_at = 0.0
@@ -241,11 +194,10 @@ class Commander:
 
     def offboard(self, sp: OffboardSetpoint, wall_s: float) -> None:
         """The newest offboard setpoint, received at ``wall_s``."""
-        self._offboard = sp
-        self._offboard_wall = wall_s
+        self._offboard.receive(sp, wall_s)
 
     def _offboard_fresh(self, wall_s: float) -> bool:
-        return self._offboard is not None and wall_s - self._offboard_wall <= self.params.offboard_timeout
+        return self._offboard.fresh(wall_s, self.params.offboard_timeout)
 
     def _arm(self, req: ArmRequest, t_s: float, nav: NavInput) -> Reply:
         if self.armed:
@@ -262,7 +214,7 @@ class Commander:
                 why = "failsafe active"
             elif not self.landed:
                 why = "not landed"
-            elif self.mode is Mode.OFFBOARD and self._offboard is None:
+            elif self.mode is Mode.OFFBOARD and self._offboard.setpoint is None:
                 why = "offboard mode without setpoints"
             elif self.mode in (Mode.LAND, Mode.RTL):
                 why = f"mode {self.mode.value} is not armable"
@@ -377,23 +329,7 @@ class Commander:
             self._seq = None
         elif mode is Mode.TAKEOFF:
             home_z = self.home_ned[2] if self.home_ned is not None else p[2]
-            climb = altitude + (p[2] - home_z)  # altitude is above home; p may be off home
-            yaw_to = yaw_now if yaw is None else float(yaw)
-            steps = [TakeoffStep(max(climb, 0.1), self.params.climb_speed, None, self.params.accel, 0.1, 10.0)]
-            if yaw is not None:
-                steps.append(
-                    GotoStep(
-                        np.array((p[0], p[1], p[2] - climb)),
-                        yaw_to,
-                        None,
-                        None,
-                        self.params.accel,
-                        self.params.yaw_rate,
-                        None,
-                        10.0,
-                    )
-                )
-            self._run_plan(MissionPlan("takeoff", "", "ground", None, tuple(steps)), t_s, p, yaw_now, nav)
+            self._run_plan(takeoff_plan(self.params, p, home_z, altitude, yaw), t_s, p, yaw_now, nav)
             self.landed = False
             self.landed_state = LandedState.TAKEOFF
         elif mode is Mode.LAND:
@@ -414,33 +350,7 @@ class Commander:
                 self._descent = Descent(t_s, float(p[2]), float(p[0]), float(p[1]), yaw_now, self.params.land_speed)
             self.landed_state = LandedState.LANDING
         elif mode is Mode.RTL:
-            hx, hy, hz = self.home_ned
-            z_rtl = min(float(p[2]), hz - self.params.rtl_alt)
-            cp = self.params
-            steps = (
-                GotoStep(
-                    np.array((p[0], p[1], z_rtl)),
-                    None,
-                    cp.climb_speed,
-                    None,
-                    cp.accel,
-                    cp.yaw_rate,
-                    cp.acceptance_radius,
-                    30.0,
-                ),
-                GotoStep(
-                    np.array((hx, hy, z_rtl)),
-                    None,
-                    cp.cruise_speed,
-                    None,
-                    cp.accel,
-                    cp.yaw_rate,
-                    cp.acceptance_radius,
-                    120.0,
-                ),
-                HoldStep(1.0),
-            )
-            self._run_plan(MissionPlan("return", "", "air", None, steps), t_s, p, yaw_now, nav)
+            self._run_plan(rtl_plan(self.params, p, self.home_ned), t_s, p, yaw_now, nav)
         elif mode is Mode.MISSION:
             self.mission_done = False
             self._seq = None
@@ -449,8 +359,7 @@ class Commander:
                 return
         elif mode is Mode.OFFBOARD:
             self._seq = None
-            self._offboard_p = p.copy()
-            self._offboard_t = None
+            self._offboard.enter(p)
             self._hold = PositionSetpoint(p, _ZERO3, _ZERO3, yaw_now)
         if prev is not mode:
             self._event(t_s, "mode", mode.value)
@@ -650,26 +559,9 @@ class Commander:
         return _ref(t_s, sp, d.kind or self.mode.value, "landed" if d.t_landed is not None else "descend")
 
     def _update_offboard(self, t_s: float) -> Reference:
-        o = self._offboard
-        dt = 0.0 if self._offboard_t is None else max(t_s - self._offboard_t, 0.0)
-        self._offboard_t = t_s
-        hold = self._hold
-        if o.p_ned is not None:
-            p = np.array(o.p_ned, dtype=float)
-        else:  # velocity only: integrate a moving position reference
-            if o.v_ned is not None:
-                self._offboard_p = self._offboard_p + np.asarray(o.v_ned, dtype=float) * dt
-            p = self._offboard_p
-        self._offboard_p = np.array(p, dtype=float)
-        v = np.array(o.v_ned, dtype=float) if o.v_ned is not None else _ZERO3
-        a = np.array(o.a_ned, dtype=float) if o.a_ned is not None else _ZERO3
-        yaw = hold.yaw
-        if o.yaw is not None:
-            yaw = float(o.yaw)
-        elif o.yaw_rate is not None:
-            yaw = wrap_angle(yaw + float(o.yaw_rate) * dt)
-        self._hold = PositionSetpoint(self._offboard_p, _ZERO3, _ZERO3, yaw)
-        return _ref(t_s, PositionSetpoint(self._offboard_p, v, a, yaw), "offboard")
+        p, v, a, yaw = self._offboard.step(t_s, self._hold.yaw)
+        self._hold = PositionSetpoint(p, _ZERO3, _ZERO3, yaw)
+        return _ref(t_s, PositionSetpoint(p, v, a, yaw), "offboard")
 
     # -- events ----------------------------------------------------------------------
     def _event(self, t_s: float, kind: str, text: str = "") -> None:

@@ -33,6 +33,8 @@ import dataclasses
 import numpy as np
 
 from .config import VehicleParams
+from .control.arm_feedforward import arm_wrench
+from .control.arm_sample import screen_arm_sample
 from .control.arm_setpoint import ArmSetpoint
 from .control.attitude import AttitudeController
 from .control.contact_admittance import ContactAdmittance
@@ -50,7 +52,7 @@ from .messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, Position
 from .model.arm import Arm
 from .model.mixer import Mixer
 from .nav import NavFilter
-from .vectors import dot3, finite_floats, floats, mtv, mv, norm3, rotate, same_floats
+from .vectors import dot3, finite_floats, floats, mtv, mv, norm3
 
 #: The wrist sensor's tare "step" on the ground before take-off (contact steps count from 0).
 GROUND_TARE = -1
@@ -121,21 +123,13 @@ class FlightController:
     def set_params(self, cp: ControllerParams) -> None:
         """Hot-apply new gains, limits and feature switches from the next :meth:`update` on.
 
-        Nothing is reset: the torque-KF estimate and covariance, the I&I force estimate
-        (see :meth:`PositionController.set_params`), the navigation filter, the arm and
-        contact state and the tick counters carry on. What cannot change while running is
-        kept as constructed: the loop rates ``inner_hz``/``outer_hz``/``arm_hz`` (the tick
-        divisors), the torque-KF ``backend`` and the navigation ``odometry_rate``; the new
-        values of those only take effect in a new controller (``reboot_required`` in
-        :data:`uam_fc.gcs.params.PARAM_TABLE`). The ``dt_min``/``dt_max`` clamps are applied.
-        :attr:`params` afterwards holds what is in effect.
-
-        A change of the position law (``force_estimator``/``position_integrator``) starts
-        the new law's estimate or integrator from zero, a change of ``wrist_sensor`` the new
-        contact-force source (sensorless: new free-air tares).
-
-        Call it between two :meth:`update` calls, from the thread that calls ``update``.
-        Invalid parameters raise ``ValueError`` before anything changes.
+        Nothing is reset: the estimates, the navigation filter, the arm and contact state and
+        the tick counters carry on. The loop rates, the torque-KF ``backend`` and the
+        navigation ``odometry_rate`` stay as constructed (``reboot_required`` in
+        :data:`uam_fc.gcs.params.PARAM_TABLE`); :attr:`params` afterwards holds what is in
+        effect. A new position law (``force_estimator``/``position_integrator``) starts from
+        zero, a new ``wrist_sensor`` setting from new tares. Call it between two
+        :meth:`update` calls; invalid parameters raise ``ValueError`` before anything changes.
         """
         if not isinstance(cp, ControllerParams):
             raise TypeError(f"cp must be ControllerParams, got {type(cp).__name__}")
@@ -273,8 +267,11 @@ class FlightController:
                 self.rejected_samples += 1
             else:
                 nav.correct_floats(o.t_s, p, v, q, w, t_s)
-        if arm is not None:
-            self._take_arm(arm)
+        if arm is not None:  # joints checked, the wrist force judged (control.arm_sample)
+            self.arm_state, self._force_bad, bad = screen_arm_sample(
+                arm, self.arm_state, self._pressing, self._force_bad
+            )
+            self.rejected_samples += bad
         if not nav.initialized:
             return self._output(t_s, None, setpoints)
         # The filtered state as floats: p_ned, v_ned (3-lists), q_wxyz (4-tuple), omega_frd.
@@ -306,32 +303,6 @@ class FlightController:
         self.tick = tick + 1
         return self._output(t_s, arm_cmd, setpoints)
 
-    def _take_arm(self, arm: ArmState) -> None:
-        """A new arm sample. Joints not finite: dropped (counted). A wrist force that is not
-        finite, or while pressing repeats the previous sample bit for bit (a frozen sensor:
-        a live one is never that quiet under load), is a bad force reading: the joints are
-        kept, the force is the last good one, and the force loop holds still until a good
-        reading comes back (the guard trips if none comes within its timeout)."""
-        if finite_floats(arm.q, 3) is None or finite_floats(arm.qdot, 3) is None:
-            self.rejected_samples += 1
-            return
-        force_ok = finite_floats(arm.f_tip_frd, 3) is not None
-        last = self.arm_state
-        if last is not None and arm.t_s == last.t_s:
-            return  # the same sample again (a link repeat): nothing new
-        if force_ok and (self._pressing or self._force_bad) and last is not None:
-            # under load a live sensor never repeats itself bit for bit, nor reads exactly 0;
-            # a reading found dead stays dead until it changes
-            fs = tuple(floats(arm.f_tip_frd))
-            force_ok = not same_floats(fs, tuple(floats(last.f_tip_frd))) and fs != (0.0, 0.0, 0.0)
-        elif not force_ok:
-            self.rejected_samples += 1
-        if not force_ok:  # the stored force is always finite: the last good one
-            good = last.f_tip_frd if last is not None else np.zeros(3)
-            arm = dataclasses.replace(arm, f_tip_frd=np.array(good, dtype=float))
-        self._force_bad = not force_ok
-        self.arm_state = arm
-
     def setpoints_due(self) -> bool:
         """Whether the next :meth:`update` runs a loop that reads the setpoints (outer or
         arm); on other ticks the caller may pass the previous ``Setpoints`` unchanged."""
@@ -360,38 +331,24 @@ class FlightController:
 
     # ------------------------------------------------------------------------------
     def _arm_feedforward(self, est) -> None:
-        """RNEA-predicted wrench of the arm on the vehicle (Eqs. 3-4 with the vehicle's motion).
-
-        The torque is the whole RNEA torque about the vehicle CoM. The force leaves out the
-        arm's reaction to the vehicle's own linear acceleration, ``-m_arm s`` (``s`` the specific
-        force): the position law already carries it through the total mass, at once, while the
-        RNEA could only give it from the low-passed accelerometer, a lagged and noisy
-        acceleration feedback on a fifth of the mass. What is left is what the arm does beyond
-        a rigid point mass at the CoM: its joint motion, the rotation terms of its offset CoM,
-        and the measured tip force.
-
-        While pressing, the tip force's yaw moment is left out (the torque KF takes it): the
-        in-plane force of a tool held by friction swings at the stick-slip of the contact, and
-        fed forward it drives the yaw loop into saturation with the KF fighting it. Its
-        roll/pitch moment and its force stay: they carry the contact's weight on the vehicle."""
-        if not self._ff or self.arm_state is None:
+        """The arm's wrench on the vehicle (:mod:`uam_fc.control.arm_feedforward`), or none."""
+        a = self.arm_state
+        if not self._ff or a is None:
             self.tau_ff_frd = [0.0, 0.0, 0.0]
             self.f_ff_ned = _ZERO3
             return
-        a = self.arm_state
-        f_tip = self._f_tip_filt if self._contact_ff else None
-        w = self.arm_model.inverse_dynamics_tuple(
-            a.q, a.qdot, self.arm_setpoint.qddot_ref, est[3], _ZERO3, self.specific_force_frd, f_tip, None
+        self.tau_ff_frd, self.f_ff_ned = arm_wrench(
+            self.arm_model,
+            self._arm_mass,
+            a.q,
+            a.qdot,
+            self.arm_setpoint.qddot_ref,
+            est[3],
+            est[2],
+            self.specific_force_frd,
+            self._f_tip_filt if self._contact_ff else None,
+            self._pressing,
         )
-        tz = w[8]
-        if f_tip is not None and self._pressing:
-            # the wrist force's yaw moment about the CoM, r_x f_y - r_y f_x, is left to the
-            # torque KF while pressing (see the docstring)
-            rx, ry, _ = self.arm_model.forward_kinematics_tuple(a.q)
-            tz -= rx * f_tip[1] - ry * f_tip[0]
-        self.tau_ff_frd = [w[6], w[7], tz]
-        ma, sf = self._arm_mass, self.specific_force_frd
-        self.f_ff_ned = rotate(est[2], w[3] + ma * sf[0], w[4] + ma * sf[1], w[5] + ma * sf[2])
 
     def _vehicle_reference(self, est, sp: Setpoints) -> PositionSetpoint:
         if sp.vehicle is not None:

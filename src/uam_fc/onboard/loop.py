@@ -6,66 +6,42 @@ HAL links (``docs/links.md``) and, when given a mission, runs the
 autopilot); :func:`uam_fc.onboard.cli.main` is the command line around it. This module is
 the controller half of ``docs/sitl_protocol.md``.
 
-Lockstep (default; the plant owns time)
----------------------------------------
-The controller's clock is a :class:`~uam_fc.hal.base.SimClock` set from the sample stamps.
-Every ``HIL_SENSOR`` (``ImuSample``) at ``t`` is one tick:
-
-1. the vehicle link is drained (the ``ODOMETRY`` of ``t`` precedes the ``HIL_SENSOR`` on
-   the same stream; an odometry sample is kept until the next tick uses it; a delayed
-   sensor's odometry is older than ``t``: a duplicate only if not newer than the last one);
-2. if an arm state is due at ``t`` (``t`` a multiple of ``1 / arm_state_rate_hz``, in
-   integer microseconds; the one stamped ``t - arm_state_delay_s``, the plant's lag for a
-   delayed arm sensor, 0 by default) the arm link is waited on for it, at most
-   ``lockstep_timeout_s`` of wall time. After one such wait times out the controller stops
-   waiting (it only polls) until an arm state arrives again, so a dead arm link costs one
-   timeout, not one per arm tick;
-3. ``FlightController.update(t, ...)`` runs once;
-4. the arm command is sent first, then ``HIL_ACTUATOR_CONTROLS`` stamped ``t``.
-
-Arm commands: one per tick on the arm-command grid, stamped ``t``; the first odometry is
-held back until a tick on the start grid (:mod:`uam_fc.onboard.lockstep`). Each wait first
-polls the link for up to ``lockstep_spin_s`` (1 ms from the command line), then blocks:
-waking from a sleep costs tens of microseconds per exchange on a virtual machine. A sample
-stamped at or before the last tick is dropped and counted (``duplicate_samples``); an IMU
-stamp that goes *backwards* means the plant restarted: exit 3, as a plant death.
+Lockstep (default; the plant owns time; the exchange is ``docs/sitl_protocol.md``)
+----------------------------------------------------------------------------------
+The clock is a :class:`~uam_fc.hal.base.SimClock` set from the sample stamps; every
+``HIL_SENSOR`` (``ImuSample``) at ``t`` is one tick: the vehicle link drained (an odometry
+sample is kept until a tick uses it), the arm state due at ``t`` waited for
+(:mod:`uam_fc.onboard.arm_intake`), ``FlightController.update(t, ...)`` once, the arm
+command sent, then ``HIL_ACTUATOR_CONTROLS`` stamped ``t``. Commands and the first odometry
+keep to the grids of :mod:`uam_fc.onboard.lockstep`. Each wait polls for
+``lockstep_spin_s`` before it blocks (waking from a sleep costs tens of microseconds per
+exchange on a virtual machine). A sample stamped at or before the last tick is dropped and
+counted (``duplicate_samples``); an IMU stamp that goes back means the plant restarted: exit
+3, as a plant death.
 
 Real time (``lockstep=False``)
 ------------------------------
 A :class:`~uam_fc.scheduler.Scheduler` at ``rates.inner_hz`` on a
-:class:`~uam_fc.hal.base.MonotonicClock`; each tick polls both links without blocking,
-takes the newest odometry, IMU and arm state, runs the controller and sends (arm command
-first). Commands carry the stamp of the newest vehicle sample received, so the plant can
-tell the age of the state each command answers. The run records wake lateness, overruns
-(scheduler stats) and the state-to-actuator latency: from the reception of the newest
-vehicle sample (``LinkStats.last_rx_monotonic_s``) to the return of ``send_actuators``.
-The latency is measured in lockstep too (there it includes the arm-state wait).
+:class:`~uam_fc.hal.base.MonotonicClock`; each tick takes the newest samples without
+blocking, runs the controller and sends, the commands stamped with the newest vehicle
+sample's time (the plant can tell the age of the state each answers). The run records wake
+lateness, overruns and the state-to-actuator latency (from the newest vehicle sample's
+reception to the return of ``send_actuators``; in lockstep it includes the arm-state wait).
 
 Mission
 -------
-The mission starts at the first tick with an odometry sample and an arm state at hand (in
-lockstep, on the start grid): :class:`~uam_fc.trajectory.StartState` takes the position
-and yaw of that odometry and the tool point of the newest arm state. Mission time is
-controller time minus the start (``t_mission`` in the log). ``t_plant`` in the log is the
-plant time of the newest sample the tick computed from: ``t`` itself in lockstep, the newest
-vehicle sample's stamp in real time; the logs merge on it (``flight_log.merge_logs``). The
-commander's setpoints are refreshed on ticks where the
-controller reads setpoints, and on log ticks. When the mission is done, the tick's
-commands are sent, the links closed, the log and summary written: exit 0. Not finished
-``max_mission_time_s`` after its start (default ``1.5 x`` nominal ``+ 30 s``): exit 1.
-Without a mission the controller idles disarmed on the ground until :meth:`Onboard.stop`
-(exit 0).
+It starts at the first tick with an odometry sample and an arm state at hand (in lockstep,
+on the start grid), from that pose and tool point. ``t_mission`` in the log is controller
+time since the start; ``t_plant`` the plant time of the newest sample the tick computed
+from, on which the logs merge. Setpoints are refreshed on the ticks that read them and on
+log ticks. Done: the last commands sent, the links closed, log and summary written, exit 0;
+not done ``max_mission_time_s`` after its start: exit 1. Without a mission the controller
+idles on the ground until :meth:`Onboard.stop` (exit 0).
 
-Faults
-------
-``docs/sitl_protocol.md`` ("End of a run, faults") and :mod:`uam_fc.failsafe`. Every time
-the loop compares (the timeout base ``now_us``, the lockstep wait, the link supervision)
-is integer microseconds: controller time in lockstep (a fast or slow simulation cannot
-trip a timeout), monotonic wall time in real time; the plant-death, connect and lockstep
-waits are always wall time. While the arm link is lost the controller gets no arm target
-and ``arm=None``: the arm holds its last setpoint and the arm feedforward freezes. A real
-bug (an exception from the controller or a ``LinkEncodeError`` from a send) propagates
-after the links are closed and the log and summary written (reason ``internal error``).
+Faults: ``docs/sitl_protocol.md`` ("End of a run, faults") and :mod:`uam_fc.failsafe`. The
+timeout base is controller time in lockstep, monotonic wall time in real time, in integer
+microseconds. A real bug propagates after the links are closed and the log and summary
+written (reason ``internal error``).
 
 Exit codes: :mod:`uam_fc.onboard.result`.
 """
@@ -114,23 +90,6 @@ _STATS_WINDOW = 1 << 16
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 _DISARMED = Setpoints(armed=False)
-
-
-def _synthetic_reference(t: float, vehicle: PositionSetpoint, kind: str) -> Reference:
-    """A Reference for log rows outside the mission (``kind``: waiting)."""
-    return Reference(
-        t_s=t,
-        step_index=-1,
-        step_type=kind,
-        phase=kind,
-        vehicle=vehicle,
-        yaw_rate=0.0,
-        arm_frd=None,
-        ee=None,
-        contact=None,
-        ee_tracking=False,
-        done=False,
-    )
 
 
 class Onboard:
@@ -487,7 +446,7 @@ class Onboard:
 
     def _setpoints(self, t: float, log_due: bool) -> tuple[Setpoints, Reference | None]:
         if not self.started:
-            return _DISARMED, _synthetic_reference(t, PositionSetpoint(_ZERO3), "waiting") if log_due else None
+            return _DISARMED, Reference.vehicle_only(t, PositionSetpoint(_ZERO3), "waiting") if log_due else None
         arm_lost = self.failsafe.arm_lost
         if self._ref is None or self.fc.setpoints_due() or log_due or self._sp_arm_lost != arm_lost:
             sp, self._ref = self.commander.update(t, time.monotonic(), self.nav_input())

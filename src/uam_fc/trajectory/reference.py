@@ -77,6 +77,12 @@ class Reference:
     done: bool
     task: ContactTask | None = None
 
+    @classmethod
+    def vehicle_only(cls, t_s: float, vehicle: PositionSetpoint, kind: str, phase: str = "", step: int = -1):
+        """A reference outside a mission plan (a mode's, or waiting): the vehicle's only, the
+        arm held; ``step_type`` ``kind``, ``phase`` ``phase`` or ``kind``."""
+        return cls(t_s, step, kind, phase or kind, vehicle, 0.0, None, None, None, False, False)
+
 
 @dataclass(frozen=True, slots=True)
 class SequencerFailure:
