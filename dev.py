@@ -6,10 +6,11 @@
                                           first the tests off the wall clock on every core, then the
                                           wall-clock ones alone (ARGS go to pytest in both phases)
     python3 dev.py bench [ARGS...]        run the benchmarks in bench/
+    python3 dev.py lint                   ruff: the lint rules and the format of pyproject.toml, whole tree
     python3 dev.py test --latest [ARGS]   maintainers: the suite against the newest releases (.venv-latest)
     python3 dev.py lock                   maintainers: resolve the newest releases anew and rewrite requirements.lock
 
-``sitl``, ``test`` and ``bench`` build ``.venv`` beside this file from the committed lock
+``sitl``, ``test``, ``bench`` and ``lint`` build ``.venv`` beside this file from the committed lock
 (exact versions of every package, transitive ones, pip and the build backend included)
 on first use, and build it anew from scratch whenever ``pyproject.toml`` or the lock
 changes, so what runs is what the lock names, whatever day it is. ``pyproject.toml``
@@ -216,7 +217,7 @@ def run_tests(py: Path, args: list[str], env: dict) -> int:
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ("sitl", "test", "bench", "lock"):
+    if not argv or argv[0] not in ("sitl", "test", "bench", "lint", "lock"):
         print(__doc__)
         return 2
     cmd, rest = argv[0], argv[1:]
@@ -232,6 +233,10 @@ def main(argv: list[str]) -> int:
     py = ensure_venv()
     if cmd == "test":
         return run_tests(py, rest, env)
+    if cmd == "lint":  # both checks, both reported, whatever the first finds
+        ruff = str(VENV / "bin" / "ruff")
+        rc = subprocess.call([ruff, "check", *rest, "."], cwd=ROOT, env=env)
+        return rc | subprocess.call([ruff, "format", "--check", *rest, "."], cwd=ROOT, env=env)
     if cmd == "bench":
         rc = 0
         for script in sorted((ROOT / "bench").glob("bench_*.py")):
