@@ -154,7 +154,7 @@ def _split_test_args(args: list[str]) -> tuple[str | None, list[str], list[str],
         elif a in ("-n", "--numprocesses"):
             rest += [a, next(it, "")]
             workers = True
-        elif a.startswith("--numprocesses=") or (a.startswith("-n") and a[2:].isdigit()) or a in ("-nauto", "-nlogical"):
+        elif a.startswith("--numprocesses=") or (a[:2] == "-n" and (a[2:].isdigit() or a[2:] in ("auto", "logical"))):
             rest.append(a)
             workers = True
         else:
