@@ -18,7 +18,8 @@ from uam_sitl.launch import free_port
 
 __all__ = [
     "REPO", "VEHICLE_YAML", "HOP", "hop", "write_hover_mission", "free_port", "free_udp_port", "us", "wait_for",
-    "until", "snapshot", "landing_overlay", "recv", "command", "fc_summary", "flood", "idle_sitl", "wait_for_vehicle",
+    "until", "snapshot", "landing_overlay", "recv", "command", "accepted", "disarmed", "fc_summary", "flood",
+    "idle_sitl", "wait_for_vehicle",
 ]
 
 REPO = Path(__file__).resolve().parents[1]
@@ -126,3 +127,21 @@ def command(m, cmd, *params):
     p = list(params) + [0.0] * (7 - len(params))
     m.mav.command_long_send(1, 1, cmd, 0, *p)
     return recv(m, "COMMAND_ACK", 5.0, lambda a: a.command == cmd)
+
+
+def accepted(m, cmd, *params) -> None:
+    """:func:`command`, asserting that its ACK came and says MAV_RESULT_ACCEPTED."""
+    from pymavlink.dialects.v20.common import MAV_RESULT_ACCEPTED
+
+    ack = command(m, cmd, *params)
+    assert ack is not None and ack.result == MAV_RESULT_ACCEPTED, f"command {cmd}{params}: {ack}"
+
+
+def disarmed(m, timeout: float):
+    """The vehicle's (system 1) next HEARTBEAT without the armed flag within ``timeout`` s, or None."""
+    from pymavlink.dialects.v20.common import MAV_MODE_FLAG_SAFETY_ARMED
+
+    def down(h) -> bool:
+        return h.get_srcSystem() == 1 and not h.base_mode & MAV_MODE_FLAG_SAFETY_ARMED
+
+    return recv(m, "HEARTBEAT", timeout, down)

@@ -9,7 +9,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from helpers import command, fc_summary, free_udp_port, idle_sitl, landing_overlay, recv
+from helpers import accepted, command, disarmed, fc_summary, free_udp_port, idle_sitl, landing_overlay, recv
 
 pytestmark = pytest.mark.wallclock  # a real-time SITL vehicle flown from a ground station over loopback UDP
 
@@ -48,15 +48,12 @@ def test_tool_target_command_moves_the_end_effector_and_telemetry_shows_it(tmp_p
             for bad in ((2, 0, 0, 0, 0.2, 0.0, 0.25), (0, 0, 0, 0, 0.2, 0.0, math.nan)):
                 ack = command(m, TOOL, *bad)
                 assert ack is not None and ack.result == MAV.MAV_RESULT_DENIED, (bad, ack)
-            ack = command(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
-            ack = command(m, MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 488.0 + 1.5)
-            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
+            accepted(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            accepted(m, MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 488.0 + 1.5)
             up = recv(m, "LOCAL_POSITION_NED", 15.0, lambda p: p.z < -1.45)
             assert up is not None, f"take-off to 1.5 m stalled: {m.messages.get('LOCAL_POSITION_NED')}"
             # reach 0.2 m forward of the CoM (as mission 1's arm move), body frame, 0.15 m/s
-            ack = command(m, TOOL, 0, 0.15, 0, 0, 0.2, 0.0, 0.25)
-            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED
+            accepted(m, TOOL, 0, 0.15, 0, 0, 0.2, 0.0, 0.25)
             time.sleep(3.5)  # 1.875 d / v = 2.0 s of min-jerk move, then settling
             reach = _arm_values(m)
             pos = recv(m, "LOCAL_POSITION_NED", 2.0)  # read right after: the same moment within 0.1 s
@@ -66,11 +63,8 @@ def test_tool_target_command_moves_the_end_effector_and_telemetry_shows_it(tmp_p
             assert abs(reach["EE_D"] - pos.z - 0.25) < 0.02, (reach, pos)
             assert abs(reach["ARM_Q2"] - hang["ARM_Q2"]) > 0.3 or abs(reach["ARM_Q3"] - hang["ARM_Q3"]) > 0.3, (hang, reach)
             assert abs(reach["F_CONTACT"]) < 0.5, reach  # nothing touched
-            ack = command(m, MAV.MAV_CMD_NAV_LAND)
-            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
-            down = recv(m, "HEARTBEAT", 30.0, lambda h: h.get_srcSystem() == 1
-                        and not h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
-            assert down is not None, f"not landed and disarmed in 30 s: {m.messages.get('LOCAL_POSITION_NED')}"
+            accepted(m, MAV.MAV_CMD_NAV_LAND)
+            assert disarmed(m, 30.0), f"not landed and disarmed in 30 s: {m.messages.get('LOCAL_POSITION_NED')}"
         finally:
             m.close()
     s = fc_summary(tmp_path)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 from pymavlink import mavutil
 
-from helpers import REPO, command, fc_summary, free_udp_port, idle_sitl, landing_overlay, recv
+from helpers import REPO, accepted, disarmed, fc_summary, free_udp_port, idle_sitl, landing_overlay, recv
 
 pytestmark = pytest.mark.wallclock  # a real-time SITL vehicle flown from a ground station over loopback UDP
 
@@ -30,10 +30,8 @@ def test_yaml_mission_waits_then_flies_when_started_from_the_ground_station(tmp_
             assert st is not None, f"not armable within 10 s: last SYS_STATUS {m.messages.get('SYS_STATUS')}"
             hb = recv(m, "HEARTBEAT", 3.0, lambda h: h.get_srcSystem() == 1)
             assert hb is not None and not hb.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED, hb
-            ack = command(m, MAV.MAV_CMD_MISSION_START, 0, 0)
-            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
-            ack = command(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
+            accepted(m, MAV.MAV_CMD_MISSION_START, 0, 0)
+            accepted(m, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             hb = recv(m, "HEARTBEAT", 5.0, lambda h: h.get_srcSystem() == 1 and h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
             assert hb is not None and (hb.custom_mode >> 16) & 0xFF == 4 and hb.custom_mode >> 24 == 4, hb  # AUTO.MISSION
             # the take-off step (1.5 m in 6 s) is flown
@@ -42,11 +40,8 @@ def test_yaml_mission_waits_then_flies_when_started_from_the_ground_station(tmp_
             cur = recv(m, "MISSION_CURRENT", 5.0, lambda c: c.mission_state == MAV.MISSION_STATE_ACTIVE)
             assert cur is not None and cur.total == 5, (cur, m.messages.get("MISSION_CURRENT"))
             # take it back: return to launch lands and disarms
-            ack = command(m, MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-            assert ack is not None and ack.result == MAV.MAV_RESULT_ACCEPTED, ack
-            landed = recv(m, "HEARTBEAT", 40.0, lambda h: h.get_srcSystem() == 1
-                           and not h.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
-            assert landed is not None, f"did not return, land and disarm: {m.messages.get('LOCAL_POSITION_NED')}"
+            accepted(m, MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+            assert disarmed(m, 40.0), f"did not return, land and disarm: {m.messages.get('LOCAL_POSITION_NED')}"
         finally:
             m.close()
     s = fc_summary(tmp_path)
