@@ -90,6 +90,8 @@ def _install(venv: Path, constraints: Path | None) -> Path:
 
 def ensure_venv() -> Path:
     """``.venv`` as the lock names it, (re)built from scratch when it is missing or stale."""
+    if sys.version_info < (3, 11):  # noqa: UP036 - dev.py runs on whatever python3 the user has
+        sys.exit("uam-fc needs Python >= 3.11")
     if not LOCK.exists():
         sys.exit(f"dev.py: {LOCK.name} is missing; `python3 dev.py lock` writes it")
     py, stamp, want = VENV / "bin" / "python", VENV / STAMP_NAME, _stamp()
@@ -154,9 +156,7 @@ def _split_test_args(args: list[str]) -> tuple[str | None, list[str], list[str],
         elif a in ("-n", "--numprocesses"):
             rest += [a, next(it, "")]
             workers = True
-        elif (
-            a.startswith("--numprocesses=") or (a.startswith("-n") and a[2:].isdigit()) or a in ("-nauto", "-nlogical")
-        ):
+        elif a.startswith("--numprocesses=") or (a[:2] == "-n" and (a[2:].isdigit() or a[2:] in ("auto", "logical"))):
             rest.append(a)
             workers = True
         else:
