@@ -144,6 +144,13 @@ def run_idle(args) -> int:
     stop: list[int] = []
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda signum, frame: stop.append(signum))
+
+    def links(who: str) -> list:
+        """Real time, the two links on loopback, and where ``who`` writes its log and summary."""
+        mav, zen = f"mavlink+tcp://127.0.0.1:{mav_port}", f"zenoh://127.0.0.1:{zenoh_port}"
+        log, summary = str(out / f"{who}_log.npz"), str(out / f"{who}_summary.json")
+        return ["--realtime", "--vehicle-link", mav, "--arm-link", zen, "--log", log, "--summary", summary]
+
     plant = children.start(
         "uam-plant",
         [
@@ -153,15 +160,7 @@ def run_idle(args) -> int:
             *common,
             *mission,
             *plant_overlay,
-            "--realtime",
-            "--vehicle-link",
-            f"mavlink+tcp://127.0.0.1:{mav_port}",
-            "--arm-link",
-            f"zenoh://127.0.0.1:{zenoh_port}",
-            "--log",
-            str(out / "plant_log.npz"),
-            "--summary",
-            str(out / "plant_summary.json"),
+            *links("plant"),
         ],
         out,
     )
@@ -177,15 +176,7 @@ def run_idle(args) -> int:
             *common,
             *fc_mission,
             *fc_args(args),
-            "--realtime",
-            "--vehicle-link",
-            f"mavlink+tcp://127.0.0.1:{mav_port}",
-            "--arm-link",
-            f"zenoh://127.0.0.1:{zenoh_port}",
-            "--log",
-            str(out / "fc_log.npz"),
-            "--summary",
-            str(out / "fc_summary.json"),
+            *links("fc"),
             "--tlog",
             str(out / "vehicle_link.tlog"),
         ],

@@ -364,31 +364,13 @@ class FlightController:
         self._arm_feedforward(est)
         ref = self._vehicle_reference(est, sp)
         self.p_ref_ned = np.asarray(ref.p_ned, dtype=float)
+        args = (est[0], est[1], ref.p_ned, ref.v_ned, ref.a_ned, ref.yaw, dt)
+        f_ff = self.f_ff_ned if self._ff else None
+        flying = self.airborne and sp.armed
         if self._use_pid:
-            res = self.position_pid.update(
-                est[0],
-                est[1],
-                ref.p_ned,
-                ref.v_ned,
-                ref.a_ned,
-                ref.yaw,
-                dt,
-                f_ff_ned=self.f_ff_ned if self._ff else None,
-                integrate=self.airborne and sp.armed,
-            )
+            res = self.position_pid.update(*args, f_ff_ned=f_ff, integrate=flying)
         else:
-            estimate = self.params.features.force_estimator and self.airborne and sp.armed
-            res = self.position.update(
-                est[0],
-                est[1],
-                ref.p_ned,
-                ref.v_ned,
-                ref.a_ned,
-                ref.yaw,
-                dt,
-                f_ff_ned=self.f_ff_ned if self._ff else None,
-                estimate=estimate,
-            )
+            res = self.position.update(*args, f_ff_ned=f_ff, estimate=self.params.features.force_estimator and flying)
         self.thrust_n = float(res.thrust_n)
         self._q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)
         self.d_hat_ned = np.asarray(res.d_hat_ned, dtype=float)

@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from ..config import VehicleParams
-from ..geometry import quat_to_rotmat
+from ..geometry import quat_to_rotmat, rotmat9
 from ..vectors import floats
 from .arm import Arm
 from .mixer import Mixer
@@ -63,26 +63,6 @@ def _state_floats(x) -> list:
     if len(xl) != STATE_SIZE:
         raise ValueError(f"state must have {STATE_SIZE} values, got {len(xl)}")
     return xl
-
-
-def _rotmat(q) -> tuple:
-    """``R_ned_frd`` of a unit quaternion ``[w, x, y, z]`` as a row-major 9-tuple of floats
-    (the formula of :func:`uam_fc.geometry.quat_to_rotmat`)."""
-    w, x, y, z = q
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-    return (
-        1.0 - 2.0 * (yy + zz),
-        2.0 * (xy - wz),
-        2.0 * (xz + wy),
-        2.0 * (xy + wz),
-        1.0 - 2.0 * (xx + zz),
-        2.0 * (yz - wx),
-        2.0 * (xz - wy),
-        2.0 * (yz + wx),
-        1.0 - 2.0 * (xx + yy),
-    )
 
 
 class CoupledModel:
@@ -406,14 +386,14 @@ class CoupledModel:
     def accelerations(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, torque_tip_ned=None) -> np.ndarray:
         """Generalized accelerations ``u = [s_frd, omegadot_frd, qddot]`` (9,)."""
         xl = _state_floats(x)
-        return self._accelerations(xl, _rotmat(xl[6:10]), rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned)
+        return self._accelerations(xl, rotmat9(*xl[6:10]), rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned)
 
     def derivatives(self, x, rotor_thrusts, joint_torques, f_tip_ned=None, torque_tip_ned=None) -> np.ndarray:
         """State derivative ``xdot`` (19,) for per-rotor thrusts (N, along -z FRD each),
         joint torques (N m) and a wrench the environment applies at the tool point (NED:
         ``f_tip_ned`` N, ``torque_tip_ned`` N m)."""
         xl = _state_floats(x)
-        R = _rotmat(xl[6:10])
+        R = rotmat9(*xl[6:10])
         u = self._accelerations(xl, R, rotor_thrusts, joint_torques, f_tip_ned, torque_tip_ned).tolist()
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
         s0, s1, s2 = u[0], u[1], u[2]
