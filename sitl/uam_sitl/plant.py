@@ -36,16 +36,13 @@ the plant's true CoM when ``vehicle_errors.com_offset_frd`` moves it), quaternio
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from uam_fc.config import LinkParams, VehicleParams
+from uam_fc.config import VehicleParams
 from uam_fc.geometry import quat_from_euler, rotmat9
 from uam_fc.messages import ActuatorCommand, ArmCommand
-from uam_fc.model.arm import Arm
 from uam_fc.model.coupled import STATE_SIZE, CoupledModel
 from uam_fc.model.mixer import Mixer
 
@@ -53,76 +50,18 @@ from .actuators import Motors, Servos
 from .engines import ENGINES, make_engine
 from .environment import NO_WRENCH, ZERO3, Environment
 from .extremes import StepExtremes
+from .plant_readouts import NonRotorWrench, PlantStatus, TrueDisturbance
 from .sensors import Measurements, SensorSuite
 from .vehicle_truth import plant_vehicle
 from .world import World
+from .wrist_truth import wrist_model as _wrist_model
+from .wrist_truth import wrist_truth
 
 __all__ = ["PlantError", "TrueDisturbance", "NonRotorWrench", "PlantStatus", "Plant"]
 
 
 class PlantError(ValueError):
     """Invalid plant configuration (engine, step, vehicle) or an invalid state."""
-
-
-# ----------------------------------------------------------------------------------
-# Results
-# ----------------------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class TrueDisturbance:
-    """What the environment applied over the last step (held from ``t_s`` for one step).
-
-    ``f_tip_ned`` (N), ``torque_tip_ned`` (N m): total wrench at the tool point (contact planes
-    plus scheduled disturbances), NED. ``torque_com_frd`` (N m): its moment about the
-    vehicle CoM, FRD - the environment's share of the disturbance torque the controller's
-    estimator sees (the arm's own reaction is not included). ``force_frd`` (N): ``f_tip``
-    in FRD. ``contact_force_ned`` (N): the contact planes' part of ``f_tip_ned``;
-    ``contact_normal_force`` (N, >= 0): its normal magnitude summed over planes;
-    ``in_contact``: the tool penetrates a plane. ``body_force_ned`` (N) and
-    ``body_torque_ned`` (N m, about the CoM): ground, wind and external wrench on the
-    vehicle body.
-    """
-
-    t_s: float
-    f_tip_ned: np.ndarray
-    torque_tip_ned: np.ndarray
-    torque_com_frd: np.ndarray
-    force_frd: np.ndarray
-    contact_force_ned: np.ndarray
-    contact_normal_force: float
-    in_contact: bool
-    body_force_ned: np.ndarray
-    body_torque_ned: np.ndarray
-
-
-@dataclass(frozen=True, slots=True)
-class NonRotorWrench:
-    """Everything but the rotors that acted on the vehicle body over the last step, from the
-    body's own motion (see :meth:`Plant.true_nonrotor_wrench_tuple`).
-
-    ``torque_frd`` (N m, FRD, about the plant's true body CoM) and ``force_ned`` (N, NED):
-    the arm's reaction (its weight and inertia, the servo torques), what the environment
-    applies through the arm, a held payload, and the wrenches on the body itself (ground,
-    wind, vehicle disturbances, an external wrench). NaN before the first step.
-    """
-
-    t_s: float
-    torque_frd: np.ndarray
-    force_ned: np.ndarray
-
-
-@dataclass(frozen=True, slots=True)
-class PlantStatus:
-    """Counters and internals for logs: steps taken, commands dropped as invalid, armed flag,
-    motor speeds (rad/s), rotor thrusts (N), servo torques (N m) of the last step."""
-
-    t_s: float
-    steps: int
-    rejected_actuator_commands: int
-    rejected_arm_commands: int
-    armed: bool
-    motor_speeds: np.ndarray
-    rotor_thrusts: np.ndarray
-    joint_torques: np.ndarray
 
 
 _IDENTITY9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
@@ -517,81 +456,12 @@ class Plant:
 
     def _wrist_truth(self, x0, x1, R0, R1, wrench, h: float) -> tuple:
         """The true wrist F/T reading over the step from ``x0`` to ``x1`` (19 floats each, their
-        R_ned_frd ``R0``, ``R1``) with the environment's ``wrench`` held over it:
-        ``(f_frd, tau_frd or None, R_frd_3)``.
-
-        ``f_frd`` (N, FRD) = ``F_env + m_tool (g - a_tool_com)``, the force the tool exerts on
-        the wrist; ``tau_frd`` (N m, FRD, about the sensor origin) its moment, with the tool's
-        ``I_c omega_dot + omega x I_c omega``; ``R_frd_3`` (row-major 9 floats) the sensor's axes.
-        Computed by the RNEA of the plant's arm with links 1 and 2 massless and link 3 the tool
-        alone (:attr:`_tool_arm`): the wrench it exerts on the vehicle is what crosses the wrist.
-        The base and joint motion: state at the step's end, rates' finite differences over the
-        ``h`` s since the previous wrist sample (``omega_dot``, ``qddot``, ``a``: the reading's
-        mean over its sample period, to first order); the environment's wrench is rotated into
-        FRD at the step's start (``R0``), as the force-only reading always was.
-        """
-        inv_dt, g = 1.0 / h, self._g
-        ax = (x1[3] - x0[3]) * inv_dt
-        ay = (x1[4] - x0[4]) * inv_dt
-        az = (x1[5] - x0[5]) * inv_dt - g
-        Rn = R1
-        sf = (
-            Rn[0] * ax + Rn[3] * ay + Rn[6] * az,
-            Rn[1] * ax + Rn[4] * ay + Rn[7] * az,
-            Rn[2] * ax + Rn[5] * ay + Rn[8] * az,
+        R_ned_frd ``R0``, ``R1``) with the environment's ``wrench`` held over it, ``h`` s since
+        the previous wrist sample: ``(f_frd, tau_frd or None, R_frd_3)``
+        (:func:`~uam_sitl.wrist_truth.wrist_truth` of :attr:`_tool_arm`)."""
+        return wrist_truth(
+            self._tool_arm, self._sensor_position_3, self._sensors.force_torque, self._g, x0, x1, R0, R1, wrench, h
         )
-        w = (x1[10], x1[11], x1[12])
-        wd = ((x1[10] - x0[10]) * inv_dt, (x1[11] - x0[11]) * inv_dt, (x1[12] - x0[12]) * inv_dt)
-        q = (x1[13], x1[14], x1[15])
-        qdot = (x1[16], x1[17], x1[18])
-        qddot = ((x1[16] - x0[16]) * inv_dt, (x1[17] - x0[17]) * inv_dt, (x1[18] - x0[18]) * inv_dt)
-        R = R0
-        fx, fy, fz = wrench.force_tip_ned_n
-        f_env = (
-            R[0] * fx + R[3] * fy + R[6] * fz,
-            R[1] * fx + R[4] * fy + R[7] * fz,
-            R[2] * fx + R[5] * fy + R[8] * fz,
-        )
-        tx, ty, tz = wrench.torque_tip_ned_nm
-        t_env = (
-            R[0] * tx + R[3] * ty + R[6] * tz,
-            R[1] * tx + R[4] * ty + R[7] * tz,
-            R[2] * tx + R[5] * ty + R[8] * tz,
-        )
-        arm = self._tool_arm
-        r = arm.inverse_dynamics_tuple(q, qdot, qddot, w, wd, sf, f_env, t_env)
-        f = (r[3], r[4], r[5])
-        Rs, os = arm.frames(q)
-        R3 = tuple(Rs[2].reshape(9).tolist())
-        if not self._sensors.force_torque:
-            return f, None, R3
-        sx, sy, sz = self._sensor_position_3
-        o = os[2].tolist()
-        # sensor origin (FRD, from the CoM); moment about it = moment about the CoM - r_s x f
-        rx = o[0] + R3[0] * sx + R3[1] * sy + R3[2] * sz
-        ry = o[1] + R3[3] * sx + R3[4] * sy + R3[5] * sz
-        rz = o[2] + R3[6] * sx + R3[7] * sy + R3[8] * sz
-        tau = (r[6] - (ry * f[2] - rz * f[1]), r[7] - (rz * f[0] - rx * f[2]), r[8] - (rx * f[1] - ry * f[0]))
-        return f, tau, R3
-
-
-def _wrist_model(tvp: VehicleParams, sensors) -> tuple:
-    """``(Arm, sensor position in frame 3)`` of the plant's wrist F/T model: the arm of ``tvp``
-    with links 1 and 2 massless and link 3 the tool beyond the sensor (``arm.wrist``: its mass
-    with ``sensors.force_tool_load``, else massless). Without ``arm.wrist`` the sensor sits at
-    the tool point and the tool is massless: there is no tool load to read."""
-    arm = tvp.arm
-    wrist = arm.wrist
-    if wrist is None:
-        tool = LinkParams(mass=0.0, com=np.asarray(arm.tool, dtype=float), inertia=np.zeros((3, 3)))
-        s = tuple(float(v) for v in arm.tool)
-    else:
-        m = float(wrist.tool_mass) if sensors.force_tool_load else 0.0
-        I = np.asarray(wrist.tool_inertia, dtype=float) if sensors.force_tool_load else np.zeros((3, 3))
-        tool = LinkParams(mass=m, com=np.asarray(wrist.tool_com, dtype=float), inertia=I)
-        s = tuple(float(v) for v in wrist.sensor_position)
-    massless = tuple(dataclasses.replace(lk, mass=0.0, inertia=np.zeros((3, 3))) for lk in arm.links[:2])
-    return Arm(dataclasses.replace(arm, links=massless + (tool,))), s
 
 
 def _airframe_state(x, R, a_frd) -> tuple:
