@@ -33,7 +33,7 @@ def _geom(code) -> str:
 
 
 def run_failures(m, world) -> list[dict]:
-    """Failures of the sample sets ``m`` (:class:`uam_sitl.metrics._Samples`) in ``world``."""
+    """Failures of the sample sets ``m`` (:class:`uam_sitl.metric_samples._Samples`) in ``world``."""
     t, out, log = m.t, [], m.log
 
     def first(kind: str, mask: np.ndarray, detail, at=None) -> None:
