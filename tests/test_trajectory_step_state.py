@@ -15,12 +15,13 @@ import math
 
 import numpy as np
 import pytest
-from conftest import REPO_ROOT
 from tolerances import ulps
 
 from uam_fc.contact_plan import task_heading
 from uam_fc.mission import EePathStep, load_mission, mission_from_dict
 from uam_fc.trajectory import MissionSequencer, StartState, StepState, step_states
+
+from helpers import REPO as REPO_ROOT
 
 MISSIONS = REPO_ROOT / "config" / "missions"
 HANGING = np.array([0.0, 0.0, 0.41])  # tool FRD of the default arm at q = 0
