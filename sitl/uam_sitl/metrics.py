@@ -169,6 +169,7 @@ import numpy as np
 
 from uam_fc.mission import MissionPlan
 
+from . import metric_definitions as _definitions
 from .log_coverage import LOG_GAP_PERIODS, LOG_MISSING_FRACTION, LOG_REPEAT_FRACTION, log_coverage, log_incomplete
 
 # The definitions, re-exported: callers (uam_sitl.failures, tests, figures) read them as ``metrics.<name>``.
@@ -200,29 +201,8 @@ from .metric_definitions import (  # noqa: F401
 from .metric_samples import _Samples
 from .world import World
 
-__all__ = [
-    "compute_metrics",
-    "TORQUE_TRUTH",
-    "TORQUE_ESTIMATE",
-    "CONTACT_FORCE_MIN_N",
-    "HOLD_STILL_M",
-    "HOLD_MIN_S",
-    "DIVERGED_M",
-    "FORCE_LIMIT_FACTOR",
-    "FORCE_LIMIT_MARGIN_N",
-    "FORCE_LIMIT_FREE_N",
-    "EE_ERROR_LIMIT_M",
-    "ARM_UNREACHABLE_S",
-    "LOG_MISSING_FRACTION",
-    "LOG_GAP_PERIODS",
-    "LOG_REPEAT_FRACTION",
-    "ARM_UNREACHABLE_M",
-    "TRACKING_POSITION_M",
-    "TRACKING_EE_M",
-    "TORQUE_STEP_DELAY_S",
-    "FALLBACK_REASONS",
-    "guard_reasons",
-]
+# compute_metrics, and (re-exported) the definitions it judges by and the log's coverage bounds
+__all__ = ["compute_metrics", "LOG_MISSING_FRACTION", "LOG_GAP_PERIODS", "LOG_REPEAT_FRACTION", *_definitions.__all__]
 
 _PHASE_KEYS = (
     "samples",
