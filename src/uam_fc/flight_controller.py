@@ -204,6 +204,7 @@ class FlightController:
         self.t_outer = None
         self.thrust_n = 0.0
         self._q_d_wxyz = np.array((1.0, 0.0, 0.0, 0.0))
+        self._q_d_floats = [1.0, 0.0, 0.0, 0.0]
         self._torque_cmd_frd = [0.0, 0.0, 0.0]
         self.tau_hat_frd = [0.0, 0.0, 0.0]
         self.tau_ff_frd = [0.0, 0.0, 0.0]
@@ -373,6 +374,7 @@ class FlightController:
             res = self.position.update(*args, f_ff_ned=f_ff, estimate=self.params.features.force_estimator and flying)
         self.thrust_n = float(res.thrust_n)
         self._q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)
+        self._q_d_floats = self._q_d_wxyz.tolist()
         self.d_hat_ned = np.asarray(res.d_hat_ned, dtype=float)
         self._tilt_limited = bool(res.tilt_limited)
         self._thrust_limited = bool(res.thrust_limited)
@@ -389,7 +391,7 @@ class FlightController:
         if ff:
             t = self.tau_ff_frd
             tau_total = [tau_total[0] + t[0], tau_total[1] + t[1], tau_total[2] + t[2]]
-        tx, ty, tz = self.attitude.update_floats(est[2], omega_meas, self._q_d_wxyz, tau_total)
+        tx, ty, tz = self.attitude.update_floats(est[2], omega_meas, self._q_d_floats, tau_total)
         mixer = self.mixer
         f, achieved, yaw_lim, thrust_lim, rp_lim, headroom = mixer.mix_floats(self.thrust_n, tx, ty, tz)
         self._mixer_saturated = rp_lim or yaw_lim or thrust_lim

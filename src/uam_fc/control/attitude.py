@@ -192,8 +192,10 @@ class AttitudeController:
 
     def update_floats(self, q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd) -> tuple[float, float, float]:
         """:meth:`update` for the control tick: the torque command (FRD, N m) as floats, no
-        result object (:meth:`status` still reports it)."""
-        raw = self._law(q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd, None)
+        result object (:meth:`status` still reports it). The inputs are sequences of Python
+        floats of the right lengths, checked once where they entered the controller; the
+        finiteness check stays (a non-finite intermediate raises ``ValueError``)."""
+        raw = self._law(q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd, None, True)
         self._raw = raw
         self._updates += 1
         return raw[0]
@@ -216,11 +218,17 @@ class AttitudeController:
         self._updates += 1
         return result
 
-    def _law(self, q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd, omega_d_frd):
-        qw, qx, qy, qz = as_floats(q_wxyz, 4, "q_wxyz")
-        dw, dx, dy, dz = as_floats(q_d_wxyz, 4, "q_d_wxyz")
-        wx, wy, wz = as_floats(omega_frd, 3, "omega_frd")
-        tx, ty, tz = as_floats(tau_hat_frd, 3, "tau_hat_frd")
+    def _law(self, q_wxyz, omega_frd, q_d_wxyz, tau_hat_frd, omega_d_frd, floats_given: bool = False):
+        if floats_given:  # the tick's form: already Python floats of the right lengths
+            qw, qx, qy, qz = q_wxyz
+            dw, dx, dy, dz = q_d_wxyz
+            wx, wy, wz = omega_frd
+            tx, ty, tz = tau_hat_frd
+        else:
+            qw, qx, qy, qz = as_floats(q_wxyz, 4, "q_wxyz")
+            dw, dx, dy, dz = as_floats(q_d_wxyz, 4, "q_d_wxyz")
+            wx, wy, wz = as_floats(omega_frd, 3, "omega_frd")
+            tx, ty, tz = as_floats(tau_hat_frd, 3, "tau_hat_frd")
         if omega_d_frd is not None:
             ox, oy, oz = as_floats(omega_d_frd, 3, "omega_d_frd")
             wx -= ox

@@ -319,10 +319,12 @@ class TorqueKalmanFilter:
 
     def update_floats(self, omega_meas_frd, torque_cmd_frd, dt: float, tau_known_frd=None) -> list:
         """:meth:`update` for the control tick: the estimate ``tau_hat_frd`` as a list of
-        floats, no result object (the same filter step; :meth:`status` is unchanged)."""
-        return self._update(omega_meas_frd, torque_cmd_frd, dt, tau_known_frd)[0]
+        floats, no result object (the same filter step; :meth:`status` is unchanged). The
+        vectors are sequences of Python floats of length 3, checked once where they entered
+        the controller; the finiteness checks stay."""
+        return self._update(omega_meas_frd, torque_cmd_frd, dt, tau_known_frd, True)[0]
 
-    def _update(self, omega_meas_frd, torque_cmd_frd, dt: float, tau_known_frd):
+    def _update(self, omega_meas_frd, torque_cmd_frd, dt: float, tau_known_frd, floats_given: bool = False):
         """Predict over the last interval with the known torques, then correct with the gyro.
 
         ``omega_meas_frd`` (3,) rad/s: gyro sample now (non-finite -> skipped, see module).
@@ -335,16 +337,16 @@ class TorqueKalmanFilter:
         dt = float(dt)
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f"dt must be finite and > 0 s, got {dt}")
-        tx, ty, tz = as_floats(torque_cmd_frd, 3, "torque_cmd_frd")
+        tx, ty, tz = torque_cmd_frd if floats_given else as_floats(torque_cmd_frd, 3, "torque_cmd_frd")
         if tau_known_frd is None:
             kx = ky = kz = 0.0
         else:
-            kx, ky, kz = as_floats(tau_known_frd, 3, "tau_known_frd")
+            kx, ky, kz = tau_known_frd if floats_given else as_floats(tau_known_frd, 3, "tau_known_frd")
         if not math.isfinite(tx + ty + tz + kx + ky + kz):
             raise ValueError(
                 f"torques must be finite, got torque_cmd_frd={list(torque_cmd_frd)}, tau_known_frd={tau_known_frd}"
             )
-        z = as_floats(omega_meas_frd, 3, "omega_meas_frd")
+        z = omega_meas_frd if floats_given else as_floats(omega_meas_frd, 3, "omega_meas_frd")
         rejected = not math.isfinite(z[0] + z[1] + z[2])
 
         params = self.params
