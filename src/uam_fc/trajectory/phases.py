@@ -45,6 +45,11 @@ class PhaseSample(NamedTuple):
     force_n: float | None
 
 
+#: ``_new(PhaseSample, (fields...))`` makes a sample as the tuple it is: phases sample on
+#: every sequencer call, and the NamedTuple's own constructor costs twice as much.
+_new = tuple.__new__
+
+
 class Blend:
     """Min-jerk of the vehicle (position, yaw), the tool (in ``frame``) and the force over
     ``duration`` s (None: hold the end values for ever)."""
@@ -73,16 +78,19 @@ class Blend:
         dt = sub3(b1, b0)
         yaw = self.yaw1 if s == 1.0 else wrap_angle(self.yaw0 + self.dyaw * s)
         force = None if self.f0 is None else self.f0 * r + self.f1 * s
-        return PhaseSample(
-            vp,
-            (dv[0] * ds, dv[1] * ds, dv[2] * ds),
-            (dv[0] * dds, dv[1] * dds, dv[2] * dds),
-            yaw,
-            self.dyaw * ds,
-            tp,
-            (dt[0] * ds, dt[1] * ds, dt[2] * ds),
-            (dt[0] * dds, dt[1] * dds, dt[2] * dds),
-            force,
+        return _new(
+            PhaseSample,
+            (
+                vp,
+                (dv[0] * ds, dv[1] * ds, dv[2] * ds),
+                (dv[0] * dds, dv[1] * dds, dv[2] * dds),
+                yaw,
+                self.dyaw * ds,
+                tp,
+                (dt[0] * ds, dt[1] * ds, dt[2] * ds),
+                (dt[0] * dds, dt[1] * dds, dt[2] * dds),
+                force,
+            ),
         )
 
 
@@ -117,7 +125,7 @@ class OnPlane:
             f0, f1, T = f
             s = 1.0 if T <= 0.0 else smooth(tau / T)[0]
             f = f0 * (1.0 - s) + f1 * s
-        return PhaseSample(sub3(tp, self.offset), tv, ta, self.yaw, 0.0, tp, tv, ta, f)
+        return _new(PhaseSample, (sub3(tp, self.offset), tv, ta, self.yaw, 0.0, tp, tv, ta, f))
 
 
 def const_uvw(u, v, w):
@@ -143,16 +151,19 @@ def slowed_sample(smp: PhaseSample, rate: float) -> PhaseSample:
     """A sample of the ``path`` phase traced at ``rate`` of its planned speed: velocities
     times ``rate``, accelerations times ``rate**2`` (the rate's own change left out)."""
     r2 = rate * rate
-    return PhaseSample(
-        smp.vehicle_p_ned,
-        tuple(x * rate for x in smp.vehicle_v_ned),
-        tuple(x * r2 for x in smp.vehicle_a_ned),
-        smp.yaw,
-        smp.yaw_rate * rate,
-        smp.tool_p,
-        tuple(x * rate for x in smp.tool_v),
-        tuple(x * r2 for x in smp.tool_a),
-        smp.force_n,
+    return _new(
+        PhaseSample,
+        (
+            smp.vehicle_p_ned,
+            tuple(x * rate for x in smp.vehicle_v_ned),
+            tuple(x * r2 for x in smp.vehicle_a_ned),
+            smp.yaw,
+            smp.yaw_rate * rate,
+            smp.tool_p,
+            tuple(x * rate for x in smp.tool_v),
+            tuple(x * r2 for x in smp.tool_a),
+            smp.force_n,
+        ),
     )
 
 
@@ -199,9 +210,9 @@ class TurnBlend:
     def sample(self, tau: float) -> PhaseSample:
         T = self.duration
         if T <= 0.0 or tau >= T:
-            return PhaseSample(self.vp1, ZERO3, ZERO3, self.yaw1, 0.0, self.tp1, ZERO3, ZERO3, None)
+            return _new(PhaseSample, (self.vp1, ZERO3, ZERO3, self.yaw1, 0.0, self.tp1, ZERO3, ZERO3, None))
         if tau <= 0.0:
-            return PhaseSample(self.vp0, ZERO3, ZERO3, self.yaw0, 0.0, self.tp0, ZERO3, ZERO3, None)
+            return _new(PhaseSample, (self.vp0, ZERO3, ZERO3, self.yaw0, 0.0, self.tp0, ZERO3, ZERO3, None))
         s, ds, dds = smooth(tau / T)
         ds, dds = ds / T, dds / (T * T)
         b0, b1, dp = self.tp0, self.tp1, self.dp
@@ -222,4 +233,4 @@ class TurnBlend:
             pa[2],
         )
         off, off_v, off_a = rz(yaw, p), rz(yaw, ov), rz(yaw, oa)
-        return PhaseSample(sub3(tp, off), sub3(tv, off_v), sub3(ta, off_a), yaw, w, tp, tv, ta, None)
+        return _new(PhaseSample, (sub3(tp, off), sub3(tv, off_v), sub3(ta, off_a), yaw, w, tp, tv, ta, None))
