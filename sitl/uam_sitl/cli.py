@@ -15,6 +15,7 @@ import json
 import sys
 from pathlib import Path
 
+from uam_fc.cli_args import add_config_args
 from uam_fc.config import ConfigError
 from uam_fc.control.ablation import resolve_ablation
 
@@ -64,19 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="lockstep over mavlink: both processes poll their links this long before sleeping "
         "on them, us (default: theirs, 1000; 0: sleep at once)",
     )
-    ap.add_argument(
-        "--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)"
-    )
-    ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
-    ap.add_argument(
-        "--controller-overlay",
-        type=Path,
-        action="append",
-        default=[],
-        metavar="FILE",
-        help="a partial controller YAML merged over the controller file (repeatable, in order), "
-        "e.g. config/controller/vio.yaml for world.sensors.preset: vio",
-    )
+    add_config_args(ap, "config/controller/vio.yaml for world.sensors.preset: vio")
     ap.add_argument(
         "--plant",
         type=Path,

@@ -19,6 +19,7 @@ import traceback
 from pathlib import Path
 from urllib.parse import quote
 
+from ..cli_args import add_config_args
 from ..config import ConfigError, default_vehicle_path, load_vehicle
 from ..control.ablation import apply_ablation, resolve_ablation
 from ..control.params import ControllerParams, load_controller
@@ -36,19 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 done (mission completed, or idle run stopped), 1 mission not completed, "
         "128+N interrupted by signal N, 2 configuration error, 3 plant lost, 4 link error, 5 internal error.",
     )
-    ap.add_argument(
-        "--vehicle", type=Path, default=None, help="vehicle YAML (default: the mission's, else config/vehicle.yaml)"
-    )
-    ap.add_argument("--controller", type=Path, default=None, help="controller YAML (default: config/controller.yaml)")
-    ap.add_argument(
-        "--controller-overlay",
-        type=Path,
-        action="append",
-        default=[],
-        metavar="FILE",
-        help="a partial controller YAML merged over the controller file (repeatable, in order), "
-        "e.g. config/controller/vio.yaml",
-    )
+    add_config_args(ap)
     ap.add_argument(
         "--mission", type=Path, default=None, help="mission YAML; without one: idle disarmed until SIGINT/SIGTERM"
     )
