@@ -165,7 +165,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
             # The sequencer and the log run on the controller's outer-loop ticks (100 Hz).
             due = fc.setpoints_due()
             if ref is None or due:
-                fb = fc.feedback if out is None else out.feedback
+                fb = fc.feedback
                 ref = seq.reference(
                     t,
                     in_contact=fb.in_contact,

@@ -71,6 +71,9 @@ class FlightController:
     navigation state is read straight from :class:`NavFilter`'s float fields, and numpy
     arrays and message objects are built only where they leave the controller (the
     returned commands, :meth:`status`, and the estimator states the log reads).
+
+    :attr:`feedback` is the :class:`ControllerFeedback` of the last tick (the one its
+    :class:`ControlOutput` carried), for readers between ticks.
     """
 
     def __init__(self, vehicle: VehicleParams, params: ControllerParams):

@@ -105,7 +105,8 @@ class GcsBridge:
         from ..gcs.telemetry import Snapshot
 
         ob = self.ob
-        fc, cm, fs, fb = ob.fc, ob.commander, ob.failsafe, ob.feedback
+        fc, cm, fs = ob.fc, ob.commander, ob.failsafe
+        fb = fc.feedback
         nav = fc.nav
         arm = ob.arm_state
         return Snapshot(

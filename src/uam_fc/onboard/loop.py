@@ -136,8 +136,6 @@ class Onboard:
             raise TypeError("lockstep needs a SimClock-like clock (with advance_to)")
         self.clock = clock
         self.poll_interval_s = options.poll_interval_s
-        self._poll_interval_us = us(options.poll_interval_s)
-        self._lockstep_timeout_us = us(options.lockstep_timeout_s)
         self.lockstep_spin_s = float(options.lockstep_spin_s) if self.lockstep else 0.0
         self._vehicle_poll0 = lambda: vehicle_link.poll(timeout_s=0.0)
         rates = controller_params.rates
@@ -146,8 +144,8 @@ class Onboard:
             arm_link,
             lockstep=self.lockstep,
             spin_s=self.lockstep_spin_s,
-            poll_interval_us=self._poll_interval_us,
-            timeout_us=self._lockstep_timeout_us,
+            poll_interval_us=us(options.poll_interval_s),
+            timeout_us=us(options.lockstep_timeout_s),
             state_us=self.grid.arm_state_us,
             delay_us=us(options.arm_state_delay_s),
         )
@@ -157,7 +155,6 @@ class Onboard:
             controller_params.failsafe, mission=mission_plan is not None, connect_timeout_s=options.connect_timeout_s
         )
         self.fc = FlightController(vehicle_params, controller_params)
-        self.feedback = self.fc.feedback  # the controller's, as of its last tick
         self.autostart = bool(options.autostart) and mission_plan is not None
         self.commander = Commander(
             controller_params.commander,
@@ -366,7 +363,6 @@ class Onboard:
         c0 = time.perf_counter()
         out = fc.update(t, sp, odometry=odo_fc, imu=imu, arm=arm_new)
         self.last_update_s = time.perf_counter() - c0
-        self.feedback = out.feedback
         self._update_t.add(self.last_update_s)
         # Arm command first, then the actuators.
         if self.lockstep:
@@ -459,7 +455,7 @@ class Onboard:
 
     def nav_input(self) -> NavInput:
         """What the commander is told of the vehicle now."""
-        nav, fs, fb = self.fc.nav, self.failsafe, self.feedback
+        nav, fs, fb = self.fc.nav, self.failsafe, self.fc.feedback
         return NavInput(
             tuple(nav.p_ned),
             tuple(nav.v_ned),
