@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
-"""Regenerate the README's results from the shipped campaigns (``campaigns/*.yaml``).
+"""Regenerate docs/results.md from the shipped campaigns (``campaigns/*.yaml``).
 
 Flies each campaign with the campaign runner (``uam-campaign``'s driver: a process pool,
 every run stored as it finishes, so a second call only tabulates) and rewrites the text
-between the ``<!-- results:begin -->`` and ``<!-- results:end -->`` markers of README.md:
+between the ``<!-- results:begin -->`` and ``<!-- results:end -->`` markers of docs/results.md:
 
 * the ablation ladder (``campaigns/ablation.yaml``: 7 presets x 2 plants x 2 missions x 10
   seeds), every cell the median and, in brackets, the p95 over the seeds, and the
@@ -16,7 +16,7 @@ and a few campaign figures to ``docs/figures/`` (not with ``--no-readme``).
 
 Seeds: the shipped campaigns use report seeds from 10000 on, which no tuning looked at.
 ``--tuning`` flies the same campaigns on seeds from 0 (into ``out/campaigns-tuning/``,
-never into the README).
+never into docs/results.md).
 
     .venv/bin/python bench/results.py                               # every campaign (~2 h on 2 cores)
     .venv/bin/python bench/results.py --campaigns ablation          # one of them
@@ -422,7 +422,7 @@ def _copy_figures(out_root: Path, results: list[tuple]) -> None:
                 shutil.copy(src, dest / f"{spec.name}_{name}")
 
 
-#: Campaign figures shown in the README (copied to docs/figures/<campaign>_<name>).
+#: Campaign figures shown in docs/results.md (copied to docs/figures/<campaign>_<name>).
 FIGURES = {
     "contact_any_surface": ("success_vs_surface.tilt_deg.png", "cdf_ee_rms_error_m.png"),
     "disturbance_hold": ("cdf_hold_max_deviation_m.png",),
@@ -438,8 +438,8 @@ def main() -> int:
     ap.add_argument("--campaigns", default=",".join(CAMPAIGNS), help="comma-separated names of campaigns/*.yaml")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--dask", default=None, metavar="ADDRESS|local", help="fly them on Dask (uam-campaign --dask)")
-    ap.add_argument("--tuning", action="store_true", help="seeds from 0 instead of the report seeds; no README")
-    ap.add_argument("--no-readme", action="store_true", help="print the tables, do not edit README.md")
+    ap.add_argument("--tuning", action="store_true", help="seeds from 0, not the report seeds; results.md untouched")
+    ap.add_argument("--no-readme", action="store_true", help="print the tables, do not edit docs/results.md")
     args = ap.parse_args()
     names = args.campaigns.split(",")
     out_root = ROOT / "out" / ("campaigns-tuning" if args.tuning else "campaigns")
@@ -528,19 +528,23 @@ def commits_text(commits: dict[str, str]) -> str:
     return "Flown on: " + "; ".join(f"`{k}` at `{v}`" for k, v in commits.items()) + "."
 
 
+#: The page the results are written into.
+RESULTS_PAGE = ROOT / "docs" / "results.md"
+
+
 def write_readme_block(name: str, text: str) -> int:
-    """Replace the text between README.md's ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``;
+    """Replace the text between docs/results.md's ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``;
     0, or 1 (and a message) when the markers are missing."""
-    readme = ROOT / "README.md"
+    readme = RESULTS_PAGE
     body = readme.read_text()
     a, b = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
     if a not in body or b not in body:
-        print(f"README.md has no {name} markers; text not written", file=sys.stderr)
+        print(f"{readme} has no {name} markers; text not written", file=sys.stderr)
         return 1
     pre, rest = body.split(a, 1)
     _, post = rest.split(b, 1)
     readme.write_text(pre + a + "\n" + text + "\n" + b + post)
-    print("README.md updated")
+    print(f"{readme} updated")
     return 0
 
 

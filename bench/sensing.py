@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Sensing as flown: fly the sensing campaigns and write the README's sensing results.
+"""Sensing as flown: fly the sensing campaigns and write the sensing results of docs/results.md.
 
 Flies, with the campaign runner (a process pool; every run stored as it finishes, so a second
 call only tabulates):
@@ -13,13 +13,13 @@ call only tabulates):
   ``mocap``, ``vio`` (delay compensation on and off) and ``degraded``;
 
 and rewrites the text between ``<!-- sensing:begin -->`` and ``<!-- sensing:end -->`` of
-README.md: the figures per suite (median and worst over the seeds), the sensing targets under
+docs/results.md: the figures per suite (median and worst over the seeds), the sensing targets under
 ``vio``, what each part is worth (paired, seed by seed), the ``mocap`` figures beside the
 evaluation campaigns' on the same seeds, and the latency figure
 (``docs/figures/sensing_latency.png``).
 
 Seeds: report seeds from 10000 on, which no tuning looked at; ``--tuning`` flies the same
-campaigns from seed 0 into ``out/campaigns-tuning/`` and never touches the README.
+campaigns from seed 0 into ``out/campaigns-tuning/`` and never touches docs/results.md.
 
     .venv/bin/python bench/sensing.py                         # all three (~45 min on 2 cores)
     .venv/bin/python bench/sensing.py --campaigns sensing     # one of them
@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "sitl"))
 
-from results import _finite, _mpm, _share, commits_text, flown_commit, write_readme_block  # noqa: E402 - bench/results.py, the README's other results
+from results import _finite, _mpm, _share, commits_text, flown_commit, write_readme_block  # noqa: E402 - bench/results.py, the other results
 
 from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
 
@@ -332,8 +332,8 @@ def main() -> int:
     ap.add_argument("--campaigns", default=",".join(CAMPAIGNS), help="comma-separated names of campaigns/*.yaml")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--dask", default=None, metavar="ADDRESS|local", help="fly them on Dask (uam-campaign --dask)")
-    ap.add_argument("--tuning", action="store_true", help="seeds from 0 instead of the report seeds; no README")
-    ap.add_argument("--no-readme", action="store_true", help="print the text, do not edit README.md")
+    ap.add_argument("--tuning", action="store_true", help="seeds from 0, not the report seeds; results.md untouched")
+    ap.add_argument("--no-readme", action="store_true", help="print the text, do not edit docs/results.md")
     ap.add_argument("--no-fly", action="store_true", help="tabulate the runs on disk only (a campaign cut short)")
     args = ap.parse_args()
     out_root = ROOT / "out" / ("campaigns-tuning" if args.tuning else "campaigns")
@@ -386,7 +386,7 @@ def main() -> int:
             "",
             latency_text(rows["odometry_latency"]),
             "",
-            "![EE and force RMS against odometry latency](docs/figures/sensing_latency.png)",
+            "![EE and force RMS against odometry latency](figures/sensing_latency.png)",
             "",
         ]
     if "contact_sensing" in rows:
