@@ -1,4 +1,4 @@
-"""Campaign executors: throughput, executor overhead, linearity and single-run speed (issue #14).
+"""Campaign executors: throughput, executor overhead, linearity and single-run speed.
 
 A report, not a test: prints the numbers beside the targets with PASS/MISS and exits 0
 whatever it measures.

@@ -40,7 +40,7 @@ MISSIONS = {
     "mission2": REPO / "config" / "missions" / "mission2.yaml",
 }
 
-# The contract on the 2-core reference machine.
+# The targets on the 2-core reference machine.
 TICK_P50_TARGET_US = 150.0
 RTF_TARGET = 10.0
 

@@ -25,7 +25,7 @@ from uam_fc.config import default_vehicle_path, load_vehicle  # noqa: E402
 from uam_fc.model.arm import Arm  # noqa: E402
 from uam_fc.model.coupled import CoupledModel  # noqa: E402
 
-# The contract on the 2-core reference machine, us per call (median).
+# The targets on the 2-core reference machine, us per call (median).
 TARGETS_US = {
     "Arm.inverse_dynamics": 25.0,
     "CoupledModel.derivatives": 150.0,

@@ -51,7 +51,7 @@ def main() -> None:
     cases.append(("vio, no delay compensation", dataclasses.replace(vio, delay_compensation=False), 30.0, 0.025))
     cases.append(
         (
-            "vio, neither (the filter before issue 15)",
+            "vio, neither (no delay compensation, no bias estimation)",
             dataclasses.replace(vio, delay_compensation=False, bias_estimation=False),
             30.0,
             0.025,

@@ -74,7 +74,7 @@ COLUMNS = {
 # The metric the ratio to the `pid` row is given for.
 HEADLINE = {"mission1": "hold_max_deviation_m", "mission2": "ee_rms_error_m"}
 
-# The issue's targets: (ablation, mission, plant or None for both, metric, bound, what it is).
+# The targets: (ablation, mission, plant or None for both, metric, bound, what it is).
 TARGETS = [
     ("thesis", "mission1", "nominal", "hold_max_deviation_m", 0.003, "hold <= 3 mm"),
     ("thesis", "mission1", "model_errors", "hold_max_deviation_m", 0.005, "hold <= 5 mm"),
@@ -342,41 +342,67 @@ def _mpm(values: list, scale: float, fmt: str = "{:.3g}") -> str:
 
 
 def contact_targets_text(spec, rows: list[dict]) -> str:
-    """The contact targets over the contact campaign, and success against the yaw the path needs."""
+    """The contact targets over the contact campaign (motion capture; both plants together and
+    each on its own), the guard's trips by reason, and success against the yaw the path needs."""
     ratio = _yaw_demand_ratios(spec)
     reasons: dict[str, int] = {}
     for r in rows:
         for f in failures_of(r):
             if f.get("kind") == "contact_aborted":
                 reasons[f.get("reason", "?")] = reasons.get(f.get("reason", "?"), 0) + 1
-    col = lambda k: [r.get(k) for r in rows]  # noqa: E731
-    within = [r for r in rows if ratio.get(r["run"], 0.0) <= 0.8]
-    near = [r for r in rows if 0.8 < ratio.get(r["run"], 0.0) <= 1.0]
-    beyond = [r for r in rows if ratio.get(r["run"], 0.0) > 1.0]
+    plants = sorted({r["variant"] for r in rows})
+    groups = [("both plants", rows)] + (
+        [(p, [r for r in rows if r["variant"] == p]) for p in plants] if len(plants) > 1 else []
+    )
+    ok = lambda rs: sum(bool(r.get("completed")) for r in rs)  # noqa: E731
     lines = [
-        "| contact_any_surface | target | median / p95 / max | met |",
-        "|---|---|---|---|",
-        f"| success (completed, no guard trip) | >= 98 % | {_share(rows)} | "
-        f"{'yes' if rows and sum(bool(r.get('completed')) for r in rows) >= 0.98 * len(rows) else '**no**'} |",
+        "| contact_any_surface | target | " + " | ".join(name for name, _ in groups) + " | met (both) |",
+        "|---|---|" + "---|" * len(groups) + "---|",
     ]
+
+    def row(what: str, target: str, cell, met: bool) -> None:
+        lines.append(
+            f"| {what} | {target} | " + " | ".join(cell(rs) for _, rs in groups) + f" | {'yes' if met else '**no**'} |"
+        )
+
+    within = lambda rs: [r for r in rs if ratio.get(r["run"], 0.0) <= 0.8]  # noqa: E731
+    row("success (completed, no guard trip), all paths", ">= 95 %", _share, ok(rows) >= 0.95 * len(rows))
+    w = within(rows)
+    row(
+        "success, paths within 80 % of the yaw authority",
+        ">= 99 %",
+        lambda rs: _share(within(rs)),
+        bool(w) and ok(w) >= 0.99 * len(w),
+    )
     for key, bound, scale, unit in (
-        ("ee_rms_error_m", 0.006, 1e3, "mm"),
-        ("contact_force_rms_error_n", 0.4, 1.0, "N"),
+        ("ee_rms_error_m", 0.005, 1e3, "mm"),
+        ("contact_force_rms_error_n", 0.3, 1.0, "N"),
         ("contact_impact_ratio", 1.5, 1.0, "x F"),
     ):
-        p95 = _p95(col(key))
-        met = "yes" if p95 is not None and p95 <= bound else "**no**"
-        lines.append(f"| `{key}` p95 | <= {bound * scale:g} {unit} | {_mpm(col(key), scale)} {unit} | {met} |")
-    over = _finite(col("contact_force_over_guard_n"))
-    lines.append(
-        f"| true force above the guard's limit, every run | <= 1 N | {_mpm(over, 1.0)} N | "
-        f"{'yes' if over and max(over) <= 1.0 else '**no**'}: {sum(v > 1.0 for v in over)} runs above |"
+        p95 = _p95([r.get(key) for r in rows])
+        row(
+            f"`{key}` (median / p95 / max)",
+            f"p95 <= {bound * scale:g} {unit}",
+            lambda rs, key=key, scale=scale: _mpm([r.get(key) for r in rs], scale),
+            p95 is not None and p95 <= bound,
+        )
+    over = _finite([r.get("contact_force_over_guard_n") for r in rows])
+    row(
+        "true force above the guard's limit (median / p95 / max, N)",
+        "<= 1 N, every run",
+        lambda rs: (
+            _mpm([r.get("contact_force_over_guard_n") for r in rs], 1.0)
+            + f", {sum((r.get('contact_force_over_guard_n') or -1.0) > 1.0 for r in rs)} runs above"
+        ),
+        bool(over) and max(over) <= 1.0,
     )
+    near = [r for r in rows if 0.8 < ratio.get(r["run"], 0.0) <= 1.0]
+    beyond = [r for r in rows if ratio.get(r["run"], 0.0) > 1.0]
     lines += [
         "",
         "Guard trips by reason: " + (", ".join(f"{k} {v}" for k, v in sorted(reasons.items())) or "none") + ".",
         "Success against the yaw the path needs (its peak yaw moment with the surface's true friction over the "
-        f"rotors' authority at hover): within 80 % {_share(within)}; 80-100 % {_share(near)}; beyond {_share(beyond)}.",
+        f"rotors' authority at hover): within 80 % {_share(w)}; 80-100 % {_share(near)}; beyond {_share(beyond)}.",
     ]
     return "\n".join(lines)
 

@@ -41,7 +41,16 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "sitl"))
 
-from results import _finite, _mpm, _share, commits_text, flown_commit, write_readme_block  # noqa: E402 - bench/results.py, the other results
+from results import (  # noqa: E402 - bench/results.py, the other results
+    _finite,
+    _mpm,
+    _share,
+    _yaw_demand_ratios,
+    commits_text,
+    flown_commit,
+    percentile,
+    write_readme_block,
+)
 
 from calibration import calibration_us  # noqa: E402 - bench/calibration.py, the script folder is on sys.path
 
@@ -300,27 +309,107 @@ def latency_figure(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def contact_text(rows: list[dict]) -> str:
-    by: dict[str, list[dict]] = {}
+#: The contact targets per suite: (success within 80 % of the yaw authority, over all paths,
+#: EE RMS p95 [m], force RMS error p95 [N]); every suite: true force <= guard limit + 1 N and,
+#: for mocap and vio, the touchdown peak p95 <= 1.5 x the commanded force.
+CONTACT_TARGETS = {"mocap": (0.99, 0.95, 0.005, 0.3), "vio": (0.95, 0.90, 0.008, 0.5)}
+
+
+def _suite_plant(variant: str) -> tuple[str, str]:
+    """``"vio/model_errors"`` -> ``("vio", "model_errors")``; a one-axis variant is nominal."""
+    suite, _, plant = variant.partition("/")
+    return suite, plant or "nominal"
+
+
+def contact_text(rows: list[dict], yaw_ratio: dict | None = None) -> str:
+    """Contact on any surface per suite and plant, and the targets per suite (both plants
+    together). ``yaw_ratio``: run -> the path's peak yaw moment with the true friction over
+    the authority (bench/results.py), for the success within 80 % of it."""
+    by: dict[tuple, list[dict]] = {}
     for r in sorted(rows, key=lambda r: r["run"]):
-        by.setdefault(r["variant"], []).append(r)
+        suite, plant = _suite_plant(r["variant"])
+        by.setdefault((suite, plant), []).append(r)
+        by.setdefault((suite, "both"), []).append(r)
     lines = [
-        "| sensors | success | EE RMS [mm] | force RMS err [N] | impact / commanded | above guard limit [N] |",
-        "|---|---|---|---|---|---|",
+        "| sensors | plant | success | EE RMS [mm] | force RMS err [N] | impact / commanded | above guard limit [N] |",
+        "|---|---|---|---|---|---|---|",
     ]
     for suite in SUITES:
-        rs = by.get(suite)
+        for plant in ("nominal", "model_errors"):
+            rs = by.get((suite, plant))
+            if not rs:
+                continue
+            col = lambda k, rs=rs: [r.get(k) for r in rs]  # noqa: E731
+            lines.append(
+                f"| `{suite}` | {plant} | {_share([{'completed': _ok(r)} for r in rs])} | "
+                f"{_mpm(col('ee_rms_error_m'), 1e3)} | {_mpm(col('contact_force_rms_error_n'), 1.0)} | "
+                f"{_mpm(col('contact_impact_ratio'), 1.0)} | {_mpm(col('contact_force_over_guard_n'), 1.0)} |"
+            )
+    lines += [
+        "",
+        "Each cell: median / p95 / max over the draws (the same surfaces, paths and forces in every row).",
+        "",
+    ]
+    lines += [
+        "| sensors (both plants) | target | figure | met |",
+        "|---|---|---|---|",
+    ]
+    for suite in SUITES:
+        rs = by.get((suite, "both"))
         if not rs:
             continue
-        col = lambda k, rs=rs: [r.get(k) for r in rs]  # noqa: E731
+        over = _finite([r.get("contact_force_over_guard_n") for r in rs])
+        worst = max(over) if over else None
         lines.append(
-            f"| `{suite}` | {_share([{'completed': _ok(r)} for r in rs])} | {_mpm(col('ee_rms_error_m'), 1e3)} | "
-            f"{_mpm(col('contact_force_rms_error_n'), 1.0)} | {_mpm(col('contact_impact_ratio'), 1.0)} | "
-            f"{_mpm(col('contact_force_over_guard_n'), 1.0)} |"
+            f"| `{suite}` | true force <= guard limit + 1 N, every run | worst {_num(worst, 'N')}, "
+            f"{sum(v > 1.0 for v in over)} runs above | {_met(worst is not None and worst <= 1.0)} |"
         )
-    return "\n".join(
-        lines + ["", "Each cell: median / p95 / max over the draws (the same surfaces, paths and forces in every row)."]
-    )
+        if suite not in CONTACT_TARGETS:
+            continue
+        within_t, all_t, ee_t, f_t = CONTACT_TARGETS[suite]
+        impact = _p(rs, "contact_impact_ratio")
+        lines.append(
+            f"| `{suite}` | touchdown peak p95 <= 1.5 x F | {_num(impact, 'x F')} | "
+            f"{_met(impact is not None and impact <= 1.5)} |"
+        )
+        ok = sum(_ok(r) for r in rs)
+        lines.append(
+            f"| `{suite}` | success, all paths >= {all_t:.0%} | {_share_of(ok, len(rs))} | "
+            f"{_met(ok >= all_t * len(rs))} |"
+        )
+        if yaw_ratio is not None:
+            w = [r for r in rs if yaw_ratio.get(r["run"], 0.0) <= 0.8]
+            okw = sum(_ok(r) for r in w)
+            lines.append(
+                f"| `{suite}` | success, paths within 80 % of the yaw authority >= {within_t:.0%} | "
+                f"{_share_of(okw, len(w))} | {_met(bool(w) and okw >= within_t * len(w))} |"
+            )
+        ee, fr = _p(rs, "ee_rms_error_m"), _p(rs, "contact_force_rms_error_n")
+        lines.append(
+            f"| `{suite}` | EE RMS p95 <= {ee_t * 1e3:g} mm | {_num(None if ee is None else ee * 1e3, 'mm')} | "
+            f"{_met(ee is not None and ee <= ee_t)} |"
+        )
+        lines.append(
+            f"| `{suite}` | force RMS error p95 <= {f_t:g} N | {_num(fr, 'N')} | {_met(fr is not None and fr <= f_t)} |"
+        )
+    return "\n".join(lines)
+
+
+def _p(rows: list[dict], key: str) -> float | None:
+    v = _finite([r.get(key) for r in rows])
+    return percentile(v, 95) if v else None
+
+
+def _num(v, unit: str) -> str:
+    return "-" if v is None else f"{v:.3g} {unit}"
+
+
+def _met(ok: bool) -> str:
+    return "yes" if ok else "**no**"
+
+
+def _share_of(k: int, n: int) -> str:
+    return f"{k} of {n}" + (f" ({100 * k / n:.1f} %)" if n else "")
 
 
 def main() -> int:
@@ -393,7 +482,9 @@ def main() -> int:
         parts += [
             "Contact on any surface under each suite (`campaigns/contact_sensing.yaml`):",
             "",
-            contact_text(rows["contact_sensing"]),
+            contact_text(
+                rows["contact_sensing"], _yaw_demand_ratios(load_campaign(ROOT / "campaigns" / "contact_sensing.yaml"))
+            ),
             "",
         ]
     n = sum(len(v) for v in rows.values())

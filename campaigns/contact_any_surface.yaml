@@ -1,16 +1,16 @@
 # Contact on any surface (campaign format: docs/campaign-generators.md).
 # Mission 2's tool path, moved onto a random surface and replaced by a random chain of lines
 # and arcs, pressed with a random force at a random speed, on a surface of random stiffness,
-# damping and friction. Seeds 10000.. are report seeds; tune on 0-999 only.
+# damping and friction. Seeds 10000.. are report seeds; tune on seeds below 10000 only.
 #
 # Surfaces: three in four runs a slope tilted 0-45 deg, one in four a vertical wall, each
 # facing any azimuth. The vehicle turns to face the surface (the contact's normal force in
 # the arm's plane) and, where the straight way in would cross the surface, crosses above it
 # first (vary.surface rules). Paths stay 3 cm inside the 0.6 m x 0.6 m patch.
 name: contact_any_surface
-description: slopes 0-45 deg and walls facing any azimuth, 0.5-5 N, up to 0.15 m/s, random paths
+description: slopes 0-45 deg and walls facing any azimuth, 0.5-5 N, up to 0.15 m/s, random paths, nominal and model-error plants
 base: ../config/missions/mission2.yaml
-runs: 200
+runs: 150
 seed: 10000
 rank_by: ee_rms_error_m
 keep: worst:5
@@ -34,7 +34,11 @@ vary:
     max_length: 1.5                        # m, the whole path (mission 2's is 1.43 m)
     speed: {uniform: [0.03, 0.15]}         # m/s
     force: {uniform: [0.5, 5.0]}           # N
-# Issue 13's targets: success (completed, no guard trip), the tracking figures, the impact peak
+matrix:
+  plant:
+    nominal: {plant: ../config/plants/nominal.yaml}
+    model_errors: {plant: ../config/plants/model_errors.yaml}
+# The targets: success (completed, no guard trip), the tracking figures, the impact peak
 # relative to the commanded force, and the guard's promise: the true normal force never more than
 # 1 N above the guard's limit, in any run, the failed ones included.
 pass:

@@ -1,9 +1,11 @@
 # Contact on any surface under the sensor suites: the first 30 draws of
 # campaigns/contact_any_surface.yaml (the same vary block, the same seeds: draw i is the same
 # surface, path and force as there) under mocap, vio, vio without delay compensation, vio without bias
-# estimation, and degraded. Seeds 10000.. are report seeds; tune on 0-999 only. The table: bench/sensing.py.
+# estimation, and degraded, each on the nominal plant and on the model-error plant
+# (config/plants/model_errors.yaml): 30 draws x 5 suites x 2 plants = 300 runs.
+# Seeds 10000.. are report seeds; tune on seeds below 10000 only. The table: bench/sensing.py.
 name: contact_sensing
-description: contact_any_surface's first 30 draws under mocap, vio (delay compensation or bias estimation off) and degraded sensing
+description: contact_any_surface's first 30 draws under mocap, vio (delay compensation or bias estimation off) and degraded sensing, nominal and model-error plants
 base: ../config/missions/mission2.yaml
 runs: 30
 seed: 10000
@@ -36,3 +38,6 @@ matrix:
     vio_no_delay_comp: {controller_overlays: *vio_nav, set: {<<: *vio, controller.nav.delay_compensation: false}}
     vio_no_bias_est: {controller_overlays: *vio_nav, set: {<<: *vio, controller.nav.bias_estimation: false}}
     degraded: {controller_overlays: [../config/controller/degraded.yaml], set: {world.sensors: {preset: degraded}}}
+  plant:
+    nominal: {plant: ../config/plants/nominal.yaml}
+    model_errors: {plant: ../config/plants/model_errors.yaml}

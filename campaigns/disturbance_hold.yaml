@@ -24,7 +24,7 @@ vary:
     azimuth_deg: {uniform: [0.0, 360.0]}  # the direction the air moves towards
     gust_std: {uniform: [0.0, 0.6]}       # m/s
     gust_time_constant: {uniform: [0.5, 3.0]}  # s
-# Issue 13: max deviation p95 <= 15 mm over the runs whose yaw torque is within the vehicle's
+# The targets: max deviation p95 <= 15 mm over the runs whose yaw torque is within the vehicle's
 # authority, <= 5 cm in every run. The split by yaw authority needs the summary's help (the
 # drawn vary.disturbance.torque_z is in every row); here the p95 is taken over every run.
 pass:
