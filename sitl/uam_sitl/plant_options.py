@@ -203,7 +203,11 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
         from uam_fc.control.params import default_controller_path, load_controller
 
         path = args.controller
-        if path is None and not default_controller_path().is_file():
+        try:
+            has_default = default_controller_path().is_file()
+        except FileNotFoundError:
+            has_default = False
+        if path is None and not has_default:
             arm_hz = DEFAULT_ARM_CMD_RATE_HZ
         else:
             arm_hz = float(load_controller(path).rates.arm_hz)

@@ -467,5 +467,7 @@ def _inertia6(r: Reader, key: str) -> np.ndarray:
 
 
 def default_vehicle_path() -> Path:
-    """``config/vehicle.yaml`` of the source tree (the package is installed editable)."""
-    return Path(__file__).resolve().parents[2] / "config" / "vehicle.yaml"
+    """``vehicle.yaml`` of the default configuration (:mod:`uam_fc.defaults`)."""
+    from .defaults import default_path
+
+    return default_path("vehicle.yaml")

@@ -292,7 +292,10 @@ def _mapping(data: Any, path: Path) -> dict:
 
 
 def default_controller_path() -> Path:
-    return Path(__file__).resolve().parents[3] / "config" / "controller.yaml"
+    """``controller.yaml`` of the default configuration (:mod:`uam_fc.defaults`)."""
+    from ..defaults import default_path
+
+    return default_path("controller.yaml")
 
 
 __all__.append("ConfigError")

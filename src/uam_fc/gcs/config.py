@@ -113,7 +113,10 @@ DEFAULT_ENDPOINTS = ("udp://127.0.0.1:14550?bind=0.0.0.0:18570", "udp://127.0.0.
 
 
 def default_gcs_path() -> Path:
-    return Path(__file__).resolve().parents[3] / "config" / "gcs.yaml"
+    """``gcs.yaml`` of the default configuration (:mod:`uam_fc.defaults`)."""
+    from ..defaults import default_path
+
+    return default_path("gcs.yaml")
 
 
 def gcs_config_from_dict(data: Any, source: str = "<dict>", base_dir: Path | None = None) -> GcsConfig:

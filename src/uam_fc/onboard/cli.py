@@ -101,6 +101,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the control loop's thread SCHED_FIFO at priority N (1-99; needs CAP_SYS_NICE), "
         "as flight stacks do on Linux; the link threads keep the normal policy",
     )
+    c = ap.add_argument_group("default files (docs/deploy.md)")
+    c.add_argument(
+        "--print-config",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="NAME",
+        help="write the shipped file NAME (vehicle, controller, gcs, mission1, controller/vio, plants/nominal...) "
+        "to stdout and exit; without NAME: list the names",
+    )
+    c.add_argument(
+        "--write-config",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="copy every shipped file into DIR, keeping the layout (a mission's vehicle: ../vehicle.yaml holds)",
+    )
     g = ap.add_argument_group("ground station (docs/gcs.md)")
     g.add_argument("--gcs-config", type=Path, default=None, help="GCS link YAML (default: config/gcs.yaml)")
     g.add_argument(
@@ -212,8 +229,30 @@ def _close(*links) -> None:
             link.close()
 
 
+def _config_files(args) -> int:
+    """``--print-config`` / ``--write-config``: the shipped files for a user to edit."""
+    from .. import defaults
+
+    try:
+        if args.write_config is not None:
+            for p in defaults.write_tree(args.write_config):
+                print(p)
+            return EXIT_OK
+        if not args.print_config:
+            for name, rel in defaults.names().items():
+                print(f"{name:24s} {rel}")
+            return EXIT_OK
+        sys.stdout.write(defaults.read_text(args.print_config))
+    except (ValueError, OSError) as exc:
+        print(f"uam-fc: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+    return EXIT_OK
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if args.print_config is not None or args.write_config is not None:
+        return _config_files(args)
     from ..hal.uri import open_arm_link, open_vehicle_link, parse_link_uri
     from ..mission import load_mission
     from ..mission_check import check_contact_yaw, check_mission_arm
