@@ -711,22 +711,30 @@ def test_realtime_mission_flies_and_completes(vp, cp, tmp_path):
 
 
 def test_rt_priority_sets_fifo_on_the_calling_thread_or_says_why():
-    """--rt-priority: SCHED_FIFO for the control loop's thread when privileged; otherwise a
-    message and the normal policy. Out of range: refused with a message. In a child
-    process, so the test runner keeps its own policy."""
+    """The policy of uam-fc's loop (uam_fc.realtime.apply_policy): SCHED_FIFO for the calling
+    thread when privileged; otherwise one warning line and the normal policy; priority 0 asks
+    for nothing. In a child process, so the test runner keeps its own policy. Out of range:
+    uam-fc refuses it as a configuration error."""
     code = (
-        "import os, threading\n"
-        "from uam_fc.onboard.cli import _set_realtime_priority\n"
-        "_set_realtime_priority(0)\n"
-        "print('after0', os.sched_getscheduler(0))\n"
-        "_set_realtime_priority(7)\n"
-        "print('after7', os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)\n"
+        "import os, sys\n"
+        "from uam_fc.realtime import apply_policy\n"
+        "g, w = apply_policy(0)\n"
+        "print('after0', os.sched_getscheduler(0), w)\n"
+        "g, w = apply_policy(7, lock_memory=False)\n"
+        "print(w or '', file=sys.stderr)\n"
+        "print('after7', os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, g.scheduler)\n"
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
-    assert "--rt-priority 0: must be 1..99" in p.stderr
-    assert f"after0 {os.SCHED_OTHER}" in p.stdout
+    assert f"after0 {os.SCHED_OTHER} None" in p.stdout
     if os.geteuid() == 0:
-        assert f"after7 {os.SCHED_FIFO} 7" in p.stdout
+        assert f"after7 {os.SCHED_FIFO} 7 SCHED_FIFO" in p.stdout
     else:
-        assert "--rt-priority 7 refused" in p.stderr and f"after7 {os.SCHED_OTHER}" in p.stdout
+        assert "SCHED_FIFO 7 (not permitted)" in p.stderr and f"after7 {os.SCHED_OTHER} 0 SCHED_OTHER" in p.stdout
+    p = subprocess.run(
+        [sys.executable, "-m", "uam_fc.onboard", "--realtime", "--rt-priority", "100", "--no-gcs"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2 and "--rt-priority 100: 0 (normal policy) or 1..99" in p.stderr

@@ -55,7 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         metavar="N",
-        help="uam-fc's control loop SCHED_FIFO at priority N (mavlink transport; needs CAP_SYS_NICE)",
+        help="--realtime: uam-fc's control loop SCHED_FIFO at priority N, uam-plant's at N-1 (mavlink transport; "
+        "default 50; 0: the normal policy for both; docs/deploy.md)",
     )
     ap.add_argument(
         "--lockstep-spin-us",
@@ -143,6 +144,21 @@ def fc_args(args) -> list[str]:
     if args.params_overlay is not None:
         out += ["--params-overlay", str(args.params_overlay)]
     return out
+
+
+def plant_policy_args(args) -> list[str]:
+    """``--rt-priority`` for uam-plant in real time: one below uam-fc's (1 at least; 0 when
+    uam-fc runs the normal policy). The plant stands for the physical world, which never runs
+    late, so it too preempts the normal processes; one below the controller, so that on a
+    shared core the loop under test is the one that keeps its deadline and the plant's own
+    lateness is measured (its summary's ``realtime.kept_clock``) rather than hidden in the
+    controller's figures (docs/deploy.md)."""
+    if not args.realtime:
+        return []
+    from uam_fc.realtime import DEFAULT_PRIORITY
+
+    fc = DEFAULT_PRIORITY if args.rt_priority is None else int(args.rt_priority)
+    return ["--rt-priority", str(0 if fc <= 0 else max(1, fc - 1))]
 
 
 def plant_args(args) -> list[str]:

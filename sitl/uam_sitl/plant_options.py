@@ -53,6 +53,8 @@ class PlantConfig:
     summary_path: Path | None
     mission_source: str | None
     log_hz: float = 100.0
+    rt_priority: int = 0
+    cpu: int | None = None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -123,6 +125,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_false",
         help="pace to the monotonic clock at 1 kHz, never wait for commands",
     )
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        metavar="N",
+        help="--realtime: the physics loop's thread SCHED_FIFO at priority N, memory locked (0: normal policy, "
+        "the default; uam-sitl --realtime asks for one below uam-fc's)",
+    )
+    ap.add_argument("--cpu", type=int, default=None, metavar="N", help="--realtime: pin the physics loop to CPU N")
     ap.add_argument(
         "--arm-cmd-rate",
         type=float,
@@ -229,7 +240,15 @@ def resolve_config(args: argparse.Namespace) -> PlantConfig:
         summary_path=args.summary,
         mission_source=source,
         log_hz=float(args.log_hz),
+        rt_priority=_priority(args.rt_priority),
+        cpu=args.cpu,
     )
+
+
+def _priority(p: int) -> int:
+    if not 0 <= p <= 99:
+        raise ValueError(f"--rt-priority {p}: 0 (normal policy) or 1..99")
+    return int(p)
 
 
 def _engine(asked: str | None) -> str:

@@ -243,6 +243,9 @@ class PlantProcess:
         self._t_loop0: float | None = None
 
     # ------------------------------------------------------------------ control
+    #: the real-time policy the loop runs with (uam_fc.realtime.Granted.to_dict), set by the CLI
+    policy: dict | None = None
+
     def stop(self) -> None:
         """Ask :meth:`run` to finish (log written, exit 0); safe from any thread or a
         signal handler. Noticed within ~50 ms, also while waiting for the controller."""
@@ -309,7 +312,7 @@ class PlantProcess:
             rejected_actuator_commands=st.rejected_actuator_commands,
             rejected_arm_commands=st.rejected_arm_commands,
             log_rows=len(self._log),
-            realtime=None if self._lateness is None else self._lateness.stats(self._skipped),
+            realtime=None if self._lateness is None else self._lateness.stats(self._skipped, self.policy),
             error=error,
             **self.links.counts(),
         )
@@ -429,6 +432,13 @@ def main(argv=None) -> int:
             print(f"uam-plant: {exc}", file=sys.stderr, flush=True)
             return EXIT_USAGE
         holder.append(proc)
+        if not cfg.lockstep and (cfg.rt_priority or cfg.cpu is not None):
+            from uam_fc.realtime import apply_policy
+
+            granted, warning = apply_policy(cfg.rt_priority, cfg.cpu, who="uam-plant")  # the loop's thread
+            if warning is not None:
+                print(warning, file=sys.stderr, flush=True)
+            proc.policy = granted.to_dict()
         if stop_requested.is_set():
             proc.stop()
         _say(args.quiet, f"{'lockstep' if cfg.lockstep else 'real time'}, {cfg.engine}, seed {cfg.seed}, "

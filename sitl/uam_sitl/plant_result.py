@@ -53,8 +53,10 @@ class LoopExit(Exception):
 class RealtimeStats:
     """Pacing of a real-time run. Lateness = step start minus its deadline (s, >= 0);
     ``late_steps`` started more than one period (1 ms) late; ``skipped_steps`` deadlines
-    were dropped after stalls (simulated time lags wall time by that many periods).
-    Percentiles come from a 10 us histogram."""
+    were dropped after stalls (simulated time lags wall time by that many periods);
+    ``kept_clock``: neither happened, every step started within its period. Percentiles come
+    from a 10 us histogram. ``policy``: the real-time policy the loop ran with
+    (:meth:`uam_fc.realtime.Granted.to_dict`), None when none was asked."""
 
     skipped_steps: int
     late_steps: int
@@ -62,6 +64,8 @@ class RealtimeStats:
     lateness_p50_s: float
     lateness_p99_s: float
     lateness_max_s: float
+    kept_clock: bool = True
+    policy: dict | None = None
 
 
 class LatenessHistogram:
@@ -101,8 +105,9 @@ class LatenessHistogram:
                 return min((i + 1) * _LATE_BIN_S, self._max)
         return self._max
 
-    def stats(self, skipped_steps: int) -> RealtimeStats:
-        """The run's :class:`RealtimeStats`, with the ``skipped_steps`` the loop counted."""
+    def stats(self, skipped_steps: int, policy: dict | None = None) -> RealtimeStats:
+        """The run's :class:`RealtimeStats`, with the ``skipped_steps`` the loop counted and
+        the ``policy`` it ran with."""
         n = self._count
         return RealtimeStats(
             skipped_steps=skipped_steps,
@@ -111,6 +116,8 @@ class LatenessHistogram:
             lateness_p50_s=self.percentile(0.50),
             lateness_p99_s=self.percentile(0.99),
             lateness_max_s=self._max,
+            kept_clock=skipped_steps == 0 and self._late == 0,
+            policy=policy,
         )
 
 

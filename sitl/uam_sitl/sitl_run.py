@@ -16,7 +16,7 @@ from uam_fc.mission import load_mission
 from uam_fc.mission_check import check_contact_yaw, check_mission_arm
 from uam_fc.onboard.cli import build_parser as fc_parser
 
-from .cli import fc_args, plant_args
+from .cli import fc_args, plant_args, plant_policy_args
 from .extras import resolve_engine
 from .extremes import EXTREME_COLUMNS
 from .launch import ChildSet, LaunchError, free_port, launch
@@ -62,7 +62,9 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         else lockstep_arm_lag_s(
             world.sensors.arm_latency_ms, world.sensors.arm_jitter_ms, world.sensors.arm_rate_hz, 1e-3
         ),
-        extra_plant_args=plant_args(args) + ([] if log_rate is None else ["--log-hz", repr(float(log_rate))]),
+        extra_plant_args=plant_args(args)
+        + plant_policy_args(args)
+        + ([] if log_rate is None else ["--log-hz", repr(float(log_rate))]),
         plant_path=plant_path,
     )
     wall = time.perf_counter() - t0

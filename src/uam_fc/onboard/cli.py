@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import signal
 import sys
 import threading
@@ -24,6 +23,7 @@ from ..config import ConfigError, default_vehicle_path, load_vehicle
 from ..control.ablation import apply_ablation, resolve_ablation
 from ..control.params import ControllerParams, load_controller
 from ..hal.base import DEFAULT_LOCKSTEP_SPIN_S, LinkError
+from ..realtime import DEFAULT_PRIORITY, GcPacer, LoopPolicy, apply_policy
 from .loop import Onboard, OnboardOptions
 from .result import EXIT_CONFIG, EXIT_INTERNAL, EXIT_LINK, EXIT_OK, json_ready
 
@@ -93,14 +93,17 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--connect-timeout", type=float, default=30.0, help="s, wall (default %(default)s)")
     ap.add_argument("--max-time", type=float, default=None, help="mission time limit, s (default 1.5 x nominal + 30)")
     ap.add_argument("--log-hz", type=float, default=100.0, help="log rows per second (default %(default)s)")
-    ap.add_argument(
+    r = ap.add_argument_group("real-time policy (docs/deploy.md)")
+    r.add_argument(
         "--rt-priority",
         type=int,
         default=None,
         metavar="N",
-        help="run the control loop's thread SCHED_FIFO at priority N (1-99; needs CAP_SYS_NICE), "
-        "as flight stacks do on Linux; the link threads keep the normal policy",
+        help=f"the control loop's thread SCHED_FIFO at priority N (1-99), its memory locked and its garbage "
+        f"collections paced between ticks; 0: the normal policy (default: {DEFAULT_PRIORITY} with --realtime, "
+        "0 in lockstep); the link and ground-station threads keep the normal policy",
     )
+    r.add_argument("--cpu", type=int, default=None, metavar="N", help="pin the control loop's thread to CPU N")
     c = ap.add_argument_group("default files (docs/deploy.md)")
     c.add_argument(
         "--print-config",
@@ -209,18 +212,28 @@ def _vehicle_uri(uri: str, *, tlog: Path | None, realtime: bool) -> str:
     return uri + ("&" if "?" in uri else "?") + "&".join(extra)
 
 
-def _set_realtime_priority(prio: int) -> None:
-    """SCHED_FIFO for the calling thread only (Linux applies the policy per thread): set
-    after the links opened, so Zenoh's runtime threads stay on the normal policy and only
-    the control loop preempts everything else when its tick is due. Refused (no
-    privilege, not Linux): say so and go on with the normal policy."""
-    if not 1 <= prio <= 99:
-        print(f"uam-fc: --rt-priority {prio}: must be 1..99; normal policy kept", file=sys.stderr)
-        return
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-    except (AttributeError, OSError) as exc:
-        print(f"uam-fc: --rt-priority {prio} refused ({exc}); normal policy kept", file=sys.stderr)
+def _apply_policy(args) -> LoopPolicy | None:
+    """The real-time policy for the calling thread, the control loop's (:mod:`uam_fc.realtime`):
+    asked once the links and the ground-station thread exist, so their threads keep the normal
+    policy. A refusal is one warning line; the loop runs with what was granted."""
+    prio = args.rt_priority if args.rt_priority is not None else (DEFAULT_PRIORITY if args.realtime else 0)
+    if prio == 0 and args.cpu is None:
+        return None
+    granted, warning = apply_policy(prio, args.cpu)
+    if warning is not None:
+        print(warning, file=sys.stderr)
+    return LoopPolicy(granted, GcPacer() if args.realtime and prio > 0 else None)
+
+
+def _policy_line(rt: dict) -> str:
+    """``SCHED_FIFO 50, cpu 1, mlock, gc paced (12, max 0.4 ms)``: the summary's policy in brief."""
+    parts = [rt["scheduler"] + (f" {rt['priority']}" if rt["priority"] else "")]
+    if rt["affinity"] is not None:
+        parts.append("cpu " + ",".join(map(str, rt["affinity"])))
+    parts.append("mlock" if rt["mlock"] else "no mlock")
+    if rt["gc"] == "paced":
+        parts.append(f"gc paced ({rt['gc_collections']}, max {rt['gc_max_s'] * 1e3:.2f} ms)")
+    return ", ".join(parts)
 
 
 def _close(*links) -> None:
@@ -276,6 +289,8 @@ def main(argv=None) -> int:
         parse_link_uri(args.arm_link)
         if args.no_autostart and plan is None:
             raise ValueError("--no-autostart needs --mission")
+        if args.rt_priority is not None and not 0 <= args.rt_priority <= 99:
+            raise ValueError(f"--rt-priority {args.rt_priority}: 0 (normal policy) or 1..99")
         if not 0.0 <= args.lockstep_spin_us <= 1e6:
             raise ValueError(f"--lockstep-spin-us {args.lockstep_spin_us:g}: 0..1000000")
         gcs, cp, convert, exposed = build_gcs(args, cp)
@@ -327,9 +342,6 @@ def main(argv=None) -> int:
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG
 
-    if args.rt_priority is not None:
-        _set_realtime_priority(args.rt_priority)
-
     def on_signal(signum, frame):
         onboard.stop(signum)
 
@@ -348,6 +360,10 @@ def main(argv=None) -> int:
             _close(vehicle, arm)
             print(f"uam-fc: {exc}", file=sys.stderr)
             return EXIT_LINK
+    policy = onboard.realtime = _apply_policy(args)
+    pacer = policy.pacer if policy is not None else None
+    if pacer is not None:
+        pacer.start()  # after start-up: what it allocated is frozen
     try:
         result = onboard.run()
     except Exception as exc:
@@ -355,6 +371,8 @@ def main(argv=None) -> int:
         traceback.print_exc()
         return EXIT_INTERNAL
     finally:
+        if pacer is not None:
+            pacer.stop()
         for s, h in handlers.items():
             signal.signal(s, h)
         if gcs is not None:
@@ -373,6 +391,7 @@ def main(argv=None) -> int:
                     "latency_p50_s": st.latency.p50_s,
                     "latency_p99_s": st.latency.p99_s,
                     "lateness_p99_s": st.scheduler.lateness_p99_s if st.scheduler is not None else None,
+                    "policy": None if result.realtime is None else _policy_line(result.realtime),
                     "events": [f"{e.t_s:.3f} {e.event}" for e in result.events],
                 }
             )

@@ -81,6 +81,7 @@ from .result import (
     OnboardResult,
     OnboardStats,
     TimingStats,
+    result_of,
     write_outputs,
 )
 
@@ -106,6 +107,8 @@ class Onboard:
         gcs: the ground-station link (``GcsLink`` or ``GcsProcess``), or None.
         mission_converter: ``(items, on_ground, p_ned, commander_params) -> conversion``
             for missions the ground station uploads.
+        realtime: the :class:`~uam_fc.realtime.LoopPolicy` the loop runs with (its garbage
+            collections run after each real-time tick; its record goes in the summary), or None.
     """
 
     def __init__(
@@ -120,6 +123,7 @@ class Onboard:
         clock=None,
         gcs: GroundStation | None = None,
         mission_converter=None,
+        realtime=None,
     ) -> None:
         if not isinstance(options, OnboardOptions):
             raise TypeError(f"options must be OnboardOptions, got {type(options).__name__}")
@@ -162,6 +166,7 @@ class Onboard:
             landed=mission_plan is None or mission_plan.start == "ground",
         )
         self.gcs = gcs
+        self.realtime = realtime
         self._gcs = GcsBridge(gcs, self, mission_converter) if gcs is not None else None
         self.tool_frd = (0.0, 0.0, 0.0)
         self.last_update_s = 0.0
@@ -304,6 +309,8 @@ class Onboard:
         rates = self.cp.rates
         sched = Scheduler(self.clock, rates.inner_hz, stats_window=_STATS_WINDOW)
         sched.add_task("control", rates.inner_hz, self._realtime_task)
+        if self.realtime is not None and self.realtime.pacer is not None:  # after the commands went out
+            sched.add_task("gc", rates.inner_hz, self.realtime.pacer.after_tick)
         self._sched = sched
         sched.run(should_stop=lambda: self._finished)
 
@@ -561,36 +568,7 @@ class Onboard:
         )
 
     def _result(self) -> OnboardResult:
-        stats = self.stats()
-        cm = self.commander
-        return OnboardResult(
-            completed=self._completed,
-            exit_code=self._exit_code,
-            reason=self._reason,
-            ticks=self._ticks,
-            stats=stats,
-            events=tuple(self.events),
-            vehicle_link=self.vehicle_link.stats(),
-            arm_link=self.arm_link.stats(),
-            rejected_samples=self.fc.rejected_samples,
-            control_faults=self.fc.control_faults,
-            sequencer_warnings=tuple(cm.warnings) + tuple(w for w in cm.live_warnings() if w not in cm.warnings),
-            sequencer_failures=tuple(cm.failures) + tuple(f for f in cm.live_failures() if f not in cm.failures),
-            mission=self.plan.name if self.plan is not None else None,
-            mission_time_s=(self._t - self._t0) if self.started and self.autostart else None,
-            odometry_failsafe=self.failsafe.active,
-            arm_link_lost=self.failsafe.arm_lost,
-            log=self.log,
-            gcs_link=self.gcs.stats() if self.gcs is not None else None,
-            commander={
-                "mode": cm.mode.value,
-                "armed": cm.armed,
-                "landed": cm.landed,
-                "mission_current": cm.mission_current,
-                "mission_done": cm.mission_done,
-            },
-            controller=self.cp.source,
-        )
+        return result_of(self, self.stats())
 
     def _write_outputs(self, result: OnboardResult) -> None:
         write_outputs(result, self.options.log_path, self.options.summary_path)

@@ -112,6 +112,7 @@ class OnboardResult:
     gcs_link: dict | None = None  # GcsLink.stats() (counters), None without a ground-station link
     commander: dict | None = None
     controller: str | None = None  # the controller's files, overlays included (ControllerParams.source)
+    realtime: dict | None = None  # the policy the loop ran with (uam_fc.realtime.LoopPolicy.summary)
 
     def summary(self) -> dict:
         """JSON-ready dict (NaN and inf become null)."""
@@ -151,8 +152,44 @@ class OnboardResult:
                 "sequencer_failures": [f.to_dict() for f in self.sequencer_failures],
                 "gcs_link": self.gcs_link,
                 "commander": self.commander,
+                "realtime": self.realtime,
             }
         )
+
+
+def result_of(ob, stats: OnboardStats) -> OnboardResult:
+    """The :class:`OnboardResult` of the :class:`~uam_fc.onboard.loop.Onboard` ``ob`` so far
+    (its counters, links, commander and policy), with its timing ``stats``."""
+    cm = ob.commander
+    return OnboardResult(
+        completed=ob._completed,
+        exit_code=ob._exit_code,
+        reason=ob._reason,
+        ticks=ob._ticks,
+        stats=stats,
+        events=tuple(ob.events),
+        vehicle_link=ob.vehicle_link.stats(),
+        arm_link=ob.arm_link.stats(),
+        rejected_samples=ob.fc.rejected_samples,
+        control_faults=ob.fc.control_faults,
+        sequencer_warnings=tuple(cm.warnings) + tuple(w for w in cm.live_warnings() if w not in cm.warnings),
+        sequencer_failures=tuple(cm.failures) + tuple(f for f in cm.live_failures() if f not in cm.failures),
+        mission=ob.plan.name if ob.plan is not None else None,
+        mission_time_s=(ob._t - ob._t0) if ob.started and ob.autostart else None,
+        odometry_failsafe=ob.failsafe.active,
+        arm_link_lost=ob.failsafe.arm_lost,
+        log=ob.log,
+        gcs_link=ob.gcs.stats() if ob.gcs is not None else None,
+        commander={
+            "mode": cm.mode.value,
+            "armed": cm.armed,
+            "landed": cm.landed,
+            "mission_current": cm.mission_current,
+            "mission_done": cm.mission_done,
+        },
+        controller=ob.cp.source,
+        realtime=None if ob.realtime is None else ob.realtime.summary(),
+    )
 
 
 def json_ready(x):
