@@ -26,6 +26,13 @@ phase fails. ARGS go to both phases: a ``-m EXPR`` of yours is joined to each ph
 (``-m slow`` runs ``(slow) and not wallclock``, then ``(slow) and wallclock``), a ``-n N``
 replaces phase 1's worker count, and a phase that selects no test is not a failure as long
 as the other ran some. The closing line adds the two phases up.
+
+Before pytest, ``test`` also builds the wheel of this tree (with ``.venv``'s pinned build
+backend) and installs it into ``.venv-wheel``: a venv with the base dependencies only, at the
+lock's versions (no extras), as a user gets it from ``pip install uam-fc``.
+``tests/test_wheel.py`` flies it; ``.venv-wheel``'s dependencies are installed when it is
+missing or ``pyproject.toml`` or the lock changed (about a minute), the wheel on every run
+(a few seconds), so it is never the time of the suite.
 """
 
 from __future__ import annotations
@@ -45,6 +52,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 LATEST_VENV = ROOT / ".venv-latest"
+#: The built wheel without extras, for tests/test_wheel.py (its env var names it to the tests).
+WHEEL_VENV = ROOT / ".venv-wheel"
+WHEEL_VENV_ENV = "UAM_FC_WHEEL_VENV"
 LOCK = ROOT / "requirements.lock"
 STAMP_NAME = ".uam-fc-installed"
 #: MAVProxy (tests/test_gcs_mavproxy.py) is installed without its GUI dependencies
@@ -102,6 +112,28 @@ def ensure_venv() -> Path:
     py = _install(VENV, LOCK)
     stamp.write_text(want)
     return py
+
+
+def ensure_wheel_venv(py: Path) -> Path:
+    """``.venv-wheel``: this tree's wheel, built now with ``py``'s pip and setuptools, in a venv
+    holding only the base dependencies at the lock's versions (created anew when missing or
+    stale). Returns its python."""
+    wpy, stamp, want = WHEEL_VENV / "bin" / "python", WHEEL_VENV / STAMP_NAME, _stamp()
+    with tempfile.TemporaryDirectory(prefix="uam-fc-wheel-") as tmp:
+        subprocess.check_call(
+            [str(py), "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", tmp, str(ROOT)], cwd=ROOT
+        )
+        (wheel,) = Path(tmp).glob("uam_fc-*.whl")
+        if not (wpy.exists() and stamp.exists() and stamp.read_text().strip() == want):
+            print(f"dev.py: creating {WHEEL_VENV.name}: the wheel, its base dependencies from {LOCK.name}", flush=True)
+            if WHEEL_VENV.exists():
+                shutil.rmtree(WHEEL_VENV)
+            subprocess.check_call([sys.executable, "-m", "venv", str(WHEEL_VENV)])
+            _pip(wpy, "-c", str(LOCK), str(wheel))  # no extras: numpy, pymavlink, filterpy, zenoh, PyYAML
+            stamp.write_text(want)
+        else:
+            _pip(wpy, "--no-deps", "--force-reinstall", str(wheel))
+    return wpy
 
 
 def _freeze(py: Path) -> list[str]:
@@ -232,6 +264,7 @@ def main(argv: list[str]) -> int:
         return run_tests(py, rest, env)
     py = ensure_venv()
     if cmd == "test":
+        env[WHEEL_VENV_ENV] = str(ensure_wheel_venv(py).parent.parent)
         return run_tests(py, rest, env)
     if cmd == "lint":  # both checks, both reported, whatever the first finds
         ruff = str(VENV / "bin" / "ruff")
