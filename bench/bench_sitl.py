@@ -203,8 +203,7 @@ def run_realtime(total_s: float, garbage_hz: float, tmp: Path, rt_priority: int 
         "--summary",
         str(tmp / "fc_summary.json"),
     ]
-    if rt_priority is not None:
-        fc_argv += ["--rt-priority", str(rt_priority)]
+    fc_argv += ["--rt-priority", str(rt_priority or 0)]  # None: the normal policy (uam-fc's default is FIFO)
     procs = []
     try:
         with open(tmp / "plant.txt", "wb") as po, open(tmp / "fc.txt", "wb") as fo:

@@ -146,14 +146,14 @@ def fc_args(args) -> list[str]:
     return out
 
 
-def plant_policy_args(args) -> list[str]:
+def plant_policy_args(args, realtime: bool | None = None) -> list[str]:
     """``--rt-priority`` for uam-plant in real time: one below uam-fc's (1 at least; 0 when
     uam-fc runs the normal policy). The plant stands for the physical world, which never runs
     late, so it too preempts the normal processes; one below the controller, so that on a
     shared core the loop under test is the one that keeps its deadline and the plant's own
     lateness is measured (its summary's ``realtime.kept_clock``) rather than hidden in the
     controller's figures (docs/deploy.md)."""
-    if not args.realtime:
+    if not (args.realtime if realtime is None else realtime):
         return []
     from uam_fc.realtime import DEFAULT_PRIORITY
 

@@ -163,6 +163,7 @@ def run_idle(args) -> int:
             *mission,
             *plant_overlay,
             *links("plant"),
+            *plant_policy_args(args, realtime=True),
         ],
         out,
     )
