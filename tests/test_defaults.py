@@ -86,3 +86,13 @@ def test_uam_fc_print_config_as_a_command(tmp_path):
 @pytest.mark.parametrize("name", ["vehicle.yaml", "controller"])
 def test_names_accept_the_yaml_suffix(name):
     assert defaults.resolve_name(name).suffix == ".yaml"
+
+
+def test_a_shipped_mission_by_name(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert defaults.file_or_shipped(Path("mission1")) == ROOT / "config" / "missions" / "mission1.yaml"
+    (tmp_path / "mission1").write_text("mine")  # a file of that name where the user is wins
+    assert defaults.file_or_shipped(Path("mission1")) == Path("mission1")
+    assert defaults.file_or_shipped(Path("sub/mission1")) == Path("sub/mission1")
+    assert defaults.file_or_shipped(Path("nope")) == Path("nope")
+    assert defaults.file_or_shipped(None) is None

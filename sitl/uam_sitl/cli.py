@@ -18,6 +18,7 @@ from pathlib import Path
 from uam_fc.cli_args import add_config_args
 from uam_fc.config import ConfigError
 from uam_fc.control.ablation import resolve_ablation
+from uam_fc.defaults import file_or_shipped
 
 from .extras import MissingExtra, available, resolve_engine
 
@@ -41,7 +42,11 @@ SUMMARY_KEYS = (
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="uam-sitl", description=__doc__.splitlines()[0])
     ap.add_argument(
-        "mission", type=Path, nargs="?", default=None, help="mission YAML (config/missions/*.yaml); none: idle vehicle"
+        "mission",
+        type=Path,
+        nargs="?",
+        default=None,
+        help="mission YAML (config/missions/*.yaml), or a shipped one by name (mission1); none: idle vehicle",
     )
     ap.add_argument(
         "--transport",
@@ -180,6 +185,7 @@ def main(argv=None) -> int:
     if not args.no_figures and not available("matplotlib"):
         print("uam-sitl: matplotlib is not installed (pip install 'uam-fc[sim]'): no figures", file=sys.stderr)
         args.no_figures = True
+    args.mission = file_or_shipped(args.mission)
     if args.mission is None or args.wait_for_gcs:
         return _idle(args)
     try:

@@ -20,7 +20,7 @@ import shutil
 from importlib import resources
 from pathlib import Path
 
-__all__ = ["config_dir", "default_path", "names", "resolve_name", "read_text", "write_tree"]
+__all__ = ["config_dir", "default_path", "names", "resolve_name", "read_text", "write_tree", "file_or_shipped"]
 
 _MARKERS = ("vehicle.yaml", "controller.yaml", "gcs.yaml")
 
@@ -88,3 +88,15 @@ def write_tree(dest: Path) -> list[Path]:
         shutil.copyfile(p, target)
         written.append(target)
     return written
+
+
+def file_or_shipped(path: Path | None) -> Path | None:
+    """``path`` as given when it exists (or is None); else, when it is a bare name of a shipped
+    file (``mission1``, ``mission2``), that file: ``uam-sitl mission1`` works from an install
+    without a checkout. Anything else is returned unchanged, for its loader to report."""
+    if path is None or Path(path).exists() or len(Path(path).parts) != 1:
+        return path
+    try:
+        return resolve_name(str(path))
+    except (ValueError, FileNotFoundError):
+        return path

@@ -22,6 +22,7 @@ from ..cli_args import add_config_args
 from ..config import ConfigError, default_vehicle_path, load_vehicle
 from ..control.ablation import apply_ablation, resolve_ablation
 from ..control.params import ControllerParams, load_controller
+from ..defaults import file_or_shipped
 from ..hal.base import DEFAULT_LOCKSTEP_SPIN_S, LinkError
 from ..realtime import DEFAULT_PRIORITY, GcPacer, LoopPolicy, apply_policy
 from .loop import Onboard, OnboardOptions
@@ -39,7 +40,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_config_args(ap)
     ap.add_argument(
-        "--mission", type=Path, default=None, help="mission YAML; without one: idle disarmed until SIGINT/SIGTERM"
+        "--mission",
+        type=Path,
+        default=None,
+        help="mission YAML, or a shipped one by name (mission1); without one: idle disarmed until SIGINT/SIGTERM",
     )
     ap.add_argument(
         "--vehicle-link", default="mavlink+tcp://127.0.0.1:4560", help="vehicle link URI (default %(default)s)"
@@ -271,6 +275,7 @@ def main(argv=None) -> int:
     from ..mission_check import check_contact_yaw, check_mission_arm
 
     try:
+        args.mission = file_or_shipped(args.mission)
         mf = load_mission(args.mission) if args.mission is not None else None
         plan = mf.mission if mf is not None else None
         vehicle_path = args.vehicle or (plan.vehicle_path if plan is not None else None) or default_vehicle_path()
