@@ -8,7 +8,7 @@ of the base dependencies), run away from the checkout.
 * ``uam-fc`` from the wheel flies against a ``uam-plant`` of the development environment over
   loopback in lockstep exactly as the checkout's ``uam-fc`` does (two venvs, one flight, the
   truth logs equal bit for bit);
-* ``uam-sitl --engine rk4`` from the wheel gives the checkout's metrics.
+* ``uam-sitl --engine rk4`` from the wheel (in one process) gives the checkout's metrics.
 """
 
 from __future__ import annotations
@@ -160,7 +160,8 @@ def test_uam_fc_from_the_wheel_flies_like_the_checkout(venv, mission, tmp_path):
 
 
 def test_uam_sitl_rk4_from_the_wheel_gives_the_checkouts_metrics(venv, mission, tmp_path):
-    args = [str(mission), "--engine", "rk4", "--no-gcs", "--quiet", "--no-figures"]
+    # in one process (the pair above flies the wheel's uam-fc over the links)
+    args = [str(mission), "--engine", "rk4", "--transport", "inproc", "--quiet", "--no-figures"]
     r = _run([str(venv / "bin" / "uam-sitl"), *args, "--out", str(tmp_path / "wheel")], tmp_path, timeout=180)
     assert r.returncode == 0, r.stderr
     r2 = subprocess.run(
