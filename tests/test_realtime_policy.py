@@ -96,3 +96,49 @@ def test_gc_pacer_collects_between_ticks_and_counts():
     s = LoopPolicy(realtime.Granted(), pacer).summary()
     assert s["gc"] == "paced" and s["gc_collections"] == pacer.collections and s["gc_max_s"] == pacer.max_s
     assert set(s) >= {"scheduler", "priority", "affinity", "mlock", "refused", "threads_at_or_above_loop"}
+
+
+@linux
+def test_uam_fc_asks_by_default_in_real_time_only_and_warns_once(monkeypatch, capsys):
+    from uam_fc.onboard.cli import _apply_policy, build_parser
+
+    monkeypatch.setattr(os, "sched_setscheduler", _refuse)
+    monkeypatch.setattr(realtime, "_libc", lambda: _NoLibc())
+    assert _apply_policy(build_parser().parse_args([])) is None  # lockstep: nothing asked
+    assert _apply_policy(build_parser().parse_args(["--realtime", "--rt-priority", "0"])) is None
+    assert capsys.readouterr().err == ""
+    pol = _apply_policy(build_parser().parse_args(["--realtime"]))
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "SCHED_FIFO 50 (not permitted)" in err[0]
+    # refused scheduling, but the collections are still kept out of the ticks
+    assert pol.granted.scheduler == "SCHED_OTHER" and pol.granted.asked["priority"] == 50
+    assert pol.pacer is not None
+    s = pol.summary()
+    assert s["refused"] and s["gc"] == "paced" and s["threads_at_or_above_loop"] == 0
+
+
+def test_uam_sitl_gives_the_plant_one_priority_below_the_controller():
+    from uam_sitl.cli import build_parser, plant_policy_args
+
+    def plant(*argv):
+        return plant_policy_args(build_parser().parse_args(["m.yaml", *argv]))
+
+    assert plant() == []  # lockstep
+    assert plant("--realtime") == ["--rt-priority", str(realtime.DEFAULT_PRIORITY - 1)]
+    assert plant("--realtime", "--rt-priority", "70") == ["--rt-priority", "69"]
+    assert plant("--realtime", "--rt-priority", "1") == ["--rt-priority", "1"]
+    assert plant("--realtime", "--rt-priority", "0") == ["--rt-priority", "0"]
+
+
+def test_the_plant_says_whether_it_kept_the_clock():
+    from uam_sitl.plant_result import LatenessHistogram
+
+    h = LatenessHistogram(1e-3)
+    for late in (0.0, 2e-4, 5e-4):
+        h.note(late)
+    assert h.stats(0).kept_clock
+    assert not h.stats(3).kept_clock  # skipped deadlines
+    h.note(2.5e-3)  # a step more than a period late
+    st = h.stats(0, {"scheduler": "SCHED_FIFO"})
+    assert not st.kept_clock and st.late_steps == 1 and st.lateness_max_s == 2.5e-3
+    assert st.policy == {"scheduler": "SCHED_FIFO"}
