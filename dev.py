@@ -119,6 +119,9 @@ def ensure_wheel_venv(py: Path) -> Path:
     holding only the base dependencies at the lock's versions (created anew when missing or
     stale). Returns its python."""
     wpy, stamp, want = WHEEL_VENV / "bin" / "python", WHEEL_VENV / STAMP_NAME, _stamp()
+    # setuptools builds in build/ and reuses what an earlier build left there: a module since
+    # deleted from the tree would still go into the wheel
+    shutil.rmtree(ROOT / "build", ignore_errors=True)
     with tempfile.TemporaryDirectory(prefix="uam-fc-wheel-") as tmp:
         subprocess.check_call(
             [str(py), "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", tmp, str(ROOT)], cwd=ROOT
