@@ -18,6 +18,7 @@ from pathlib import Path
 from uam_fc.cli_args import add_config_args
 from uam_fc.config import ConfigError
 from uam_fc.control.ablation import resolve_ablation
+from uam_fc.defaults import file_or_shipped
 
 from .extras import MissingExtra, available, resolve_engine
 
@@ -41,7 +42,11 @@ SUMMARY_KEYS = (
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="uam-sitl", description=__doc__.splitlines()[0])
     ap.add_argument(
-        "mission", type=Path, nargs="?", default=None, help="mission YAML (config/missions/*.yaml); none: idle vehicle"
+        "mission",
+        type=Path,
+        nargs="?",
+        default=None,
+        help="mission YAML (config/missions/*.yaml), or a shipped one by name (mission1); none: idle vehicle",
     )
     ap.add_argument(
         "--transport",
@@ -55,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         metavar="N",
-        help="uam-fc's control loop SCHED_FIFO at priority N (mavlink transport; needs CAP_SYS_NICE)",
+        help="--realtime: uam-fc's control loop SCHED_FIFO at priority N, uam-plant's at N-1 (mavlink transport; "
+        "default 50; 0: the normal policy for both; docs/deploy.md)",
     )
     ap.add_argument(
         "--lockstep-spin-us",
@@ -145,6 +151,21 @@ def fc_args(args) -> list[str]:
     return out
 
 
+def plant_policy_args(args, realtime: bool | None = None) -> list[str]:
+    """``--rt-priority`` for uam-plant in real time: one below uam-fc's (1 at least; 0 when
+    uam-fc runs the normal policy). The plant stands for the physical world, which never runs
+    late, so it too preempts the normal processes; one below the controller, so that on a
+    shared core the loop under test is the one that keeps its deadline and the plant's own
+    lateness is measured (its summary's ``realtime.kept_clock``) rather than hidden in the
+    controller's figures (docs/deploy.md)."""
+    if not (args.realtime if realtime is None else realtime):
+        return []
+    from uam_fc.realtime import DEFAULT_PRIORITY
+
+    fc = DEFAULT_PRIORITY if args.rt_priority is None else int(args.rt_priority)
+    return ["--rt-priority", str(0 if fc <= 0 else max(1, fc - 1))]
+
+
 def plant_args(args) -> list[str]:
     """The options to hand to uam-plant (uam-fc takes them too)."""
     if getattr(args, "lockstep_spin_us", None) is not None:
@@ -164,6 +185,7 @@ def main(argv=None) -> int:
     if not args.no_figures and not available("matplotlib"):
         print("uam-sitl: matplotlib is not installed (pip install 'uam-fc[sim]'): no figures", file=sys.stderr)
         args.no_figures = True
+    args.mission = file_or_shipped(args.mission)
     if args.mission is None or args.wait_for_gcs:
         return _idle(args)
     try:
