@@ -187,6 +187,7 @@ def main(argv=None) -> int:
                     controller_overlays=tuple(args.controller_overlay),
                     write_figures=not args.no_figures,
                     log_hz=args.log_rate,
+                    write_ulog=True,
                 ),
             )
             metrics, out_dir = res.metrics, res.out_dir

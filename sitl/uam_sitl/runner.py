@@ -25,6 +25,7 @@ from uam_fc.mission_check import check_contact_yaw, check_mission_arm
 from uam_fc.model.arm import Arm
 from uam_fc.trajectory import MissionSequencer, StartState, mission_time_limit, nominal_duration
 
+from .flight_ulog import finish_ulog, open_flight_ulog, record_tick
 from .nav_fit import warn_nav_fit
 from .outputs import write_outputs
 from .plant import Plant
@@ -53,6 +54,7 @@ class RunOptions:
     # rows per second of the log; None: one per controller tick that reads setpoints (100 Hz). A rate
     # above that (1000: every physics step) logs plant rows on its grid, the controller's columns held.
     log_hz: float | None = None
+    write_ulog: bool = False  # flight.ulg (the ULog of uam_fc.ulog) beside log.npz
 
 
 @dataclass(frozen=True)
@@ -148,6 +150,9 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     fc_row = None  # the controller's columns of the last logged tick, held on the plant's rows between
     progress = _Progress(duration, opts.progress)
     log = ColumnLog()
+    ulog = open_flight_ulog(opts.out_dir, cp, vp, mission=mf.mission.name, seed=seed) if opts.write_ulog else None
+    rec = ulog.recorder if ulog is not None else None
+    phase = None  # the sequencer phase the ULog last reported
 
     odo = imu = arm_meas = None
     meas = plant.sensors_due()
@@ -175,6 +180,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 )
                 sp = Setpoints.from_reference(ref)
             out = fc.update(t, sp, odometry=odo, imu=imu, arm=arm_meas)
+            if rec is not None:
+                phase = record_tick(rec, t, fc, out, sp, imu, ref, phase)
             odo = imu = arm_meas = None
             # Rows start once the controller has computed a reference of its own (its first
             # outer-loop tick after the first odometry): before that its p_ref is not one.
@@ -183,6 +190,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
                 if row_div is None:
                     row.update(plant_log_row(plant))
                     log.add(row)
+                    if rec is not None:
+                        rec.record_truth(t, row)
                     p_now = row["p_ned"]
                 else:  # the plant's rows carry it, on their own grid
                     fc_row = row
@@ -216,6 +225,8 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
         k += 1
     wall = time.perf_counter() - t_wall0
     progress.close()
+    if ulog is not None:
+        finish_ulog(ulog, plant.t_s, seq.status())
     arrays = log.arrays()
     metrics = {
         "mission": mf.mission.name,
