@@ -9,30 +9,17 @@ file the onboard process wrote (``uam-fc --ulog``), from the plant's log after t
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
 from uam_fc.ulog import FlightUlog
+from uam_fc.ulog.version import git_commit
 
-__all__ = ["FLIGHT_ULOG", "open_flight_ulog", "git_commit", "append_truth"]
+__all__ = ["FLIGHT_ULOG", "OpenUlog", "open_flight_ulog", "append_truth", "record_tick", "finish_ulog"]
 
 FLIGHT_ULOG = "flight.ulg"
 _BUFFER = 64 * 1024  # the file's write buffer: at most this much waits between flushes
-
-
-def git_commit() -> str | None:
-    """The commit of the checkout this package runs from, or None (not a checkout, no git)."""
-    here = Path(__file__).resolve().parent
-    try:
-        r = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5, check=False
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    s = r.stdout.strip()
-    return s if r.returncode == 0 and len(s) == 40 else None
 
 
 class OpenUlog:
@@ -61,7 +48,7 @@ def open_flight_ulog(out_dir: Path, cp, vp, *, mission: str, seed: int, path: Pa
     info = {"mission": str(mission), "seed": int(seed), "sys_toolchain": "python"}
     return OpenUlog(
         Path(path) if path is not None else out_dir / FLIGHT_ULOG,
-        dict(params=cp, gravity=float(vp.gravity), ver_sw=git_commit(), ver_hw="SITL", info=info),
+        dict(params=cp, gravity=float(vp.gravity), ver_sw=git_commit(), ver_hw=vp.name, info=info),
     )
 
 

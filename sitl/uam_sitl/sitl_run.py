@@ -19,6 +19,7 @@ from uam_fc.onboard.cli import build_parser as fc_parser
 from .cli import fc_args, plant_args
 from .extras import resolve_engine
 from .extremes import EXTREME_COLUMNS
+from .flight_ulog import FLIGHT_ULOG, append_truth
 from .launch import ChildSet, LaunchError, free_port, launch
 from .nav_fit import warn_nav_fit
 from .outputs import write_outputs
@@ -53,7 +54,7 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         engine=args.engine,
         ablation=args.ablation,
         realtime=args.realtime,
-        extra_fc_args=fc_args(args),
+        extra_fc_args=fc_args(args) + ["--ulog", str(out / FLIGHT_ULOG)],
         arm_state_rate_hz=world.sensors.arm_rate_hz,
         arm_cmd_rate_hz=cp.rates.arm_hz,
         timeout_s=args.timeout,
@@ -68,6 +69,8 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
     wall = time.perf_counter() - t0
     fc_log = dict(np.load(res["fc_log"]))
     plant_log = dict(np.load(res["plant_log"]))
+    if (out / FLIGHT_ULOG).exists():  # the plant's truth beside the controller's topics
+        append_truth(out / FLIGHT_ULOG, plant_log)
     # Each controller row joins the plant's truth at the plant time it computed from
     # (t_plant), in lockstep and in real time alike.
     # The plant's per-step extremes are folded over the plant rows no controller row joined.

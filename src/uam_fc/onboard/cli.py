@@ -26,6 +26,7 @@ from ..control.params import ControllerParams, load_controller
 from ..hal.base import DEFAULT_LOCKSTEP_SPIN_S, LinkError
 from .loop import Onboard, OnboardOptions
 from .result import EXIT_CONFIG, EXIT_INTERNAL, EXIT_LINK, EXIT_OK, json_ready
+from .ulog_stream import OnboardUlog
 
 __all__ = ["build_parser", "build_gcs", "main"]
 
@@ -70,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-estimator", action="store_true", help="alias of --ablation pd")
     ap.add_argument("--log", type=Path, default=None, help="write the time-series log here (.npz)")
     ap.add_argument("--summary", type=Path, default=None, help="write the JSON summary here")
+    ap.add_argument(
+        "--ulog", type=Path, default=None, help="stream the flight into this ULog file (.ulg, docs/logs.md)"
+    )
     ap.add_argument(
         "--tlog", type=Path, default=None, help="record the vehicle link as a MAVLink .tlog (added to the URI as tlog=)"
     )
@@ -283,7 +287,8 @@ def main(argv=None) -> int:
             autostart=not args.no_autostart,
         )
         onboard = Onboard(vp, cp, plan, vehicle, arm, options, gcs=gcs, mission_converter=convert)
-    except ValueError as exc:
+        ulog = OnboardUlog(onboard, args.ulog) if args.ulog is not None else None
+    except (ValueError, OSError) as exc:
         _close(vehicle, arm, gcs)
         print(f"uam-fc: {exc}", file=sys.stderr)
         return EXIT_CONFIG
@@ -316,6 +321,8 @@ def main(argv=None) -> int:
         traceback.print_exc()
         return EXIT_INTERNAL
     finally:
+        if ulog is not None:
+            ulog.close()
         for s, h in handlers.items():
             signal.signal(s, h)
         if gcs is not None:

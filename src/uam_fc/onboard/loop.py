@@ -169,6 +169,7 @@ class Onboard:
         self._stop_signal: int | None = None
         self._ran = False
         self.log = ColumnLog()
+        self.ulog = None  # an onboard.ulog_stream.OnboardUlog, fed each tick (uam-fc --ulog)
         self.events: list[OnboardEvent] = []
         # -- run state
         self._finished = False
@@ -382,6 +383,8 @@ class Onboard:
             self._n_latency += 1
         if gcs_due:
             self._gcs.service(t)
+        if self.ulog is not None:
+            self.ulog.tick(self, t, sp, out, imu)
         self._ticks += 1
         if log_due:
             self._next_log_us = self.grid.next_log_us(t_us)

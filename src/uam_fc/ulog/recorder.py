@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from typing import BinaryIO
 
+from ..control.contact_guard import REASONS
 from .topics import ARMING_STATE, GUARD_STATE, N_MOTOR_CHANNELS, NAV_STATE, TOPICS
 from .writer import UlogWriter
 
@@ -118,6 +119,7 @@ class FlightUlog:
         self._status = None
         self._status_us = -(10**12)
         self._nav_state_us = 0
+        self._guard_reason = 0
 
     @classmethod
     def truth_appender(cls, f: BinaryIO, slow_hz: float = 100.0) -> FlightUlog:
@@ -150,6 +152,12 @@ class FlightUlog:
                 self._nav_state_us = t
             self._status, self._status_us = status, t
             w.write(self.ids["vehicle_status"], (t, self._nav_state_us, status[0], status[1], 1, status[2]))
+        reason = out.feedback.guard_reason
+        if reason != self._guard_reason:
+            self._guard_reason = reason
+            if reason:
+                name = REASONS[reason] if 0 < reason < len(REASONS) else str(reason)
+                w.log("warning", t, f"contact guard tripped: {name} (limit {out.feedback.guard_limit_n:.1f} N)")
         if out.arm is not None:
             a = out.arm
             w.write(self.ids["arm_joint_setpoint"], (t, *_f3(a.q_sp), *_f3(a.qdot_sp)))

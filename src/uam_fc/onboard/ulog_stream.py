@@ -1,0 +1,67 @@
+"""``uam-fc --ulog PATH``: the onboard loop's ticks streamed into a ULog file.
+
+:class:`OnboardUlog` opens the file and a :class:`~uam_fc.ulog.FlightUlog` on it for one
+:class:`~uam_fc.onboard.loop.Onboard`, which calls :meth:`OnboardUlog.tick` after each tick's
+commands went out (its cost stays off the state-to-actuator path). The commander's mode is
+the flight mode, the failsafe its flag, and the loop's events become logged strings. The
+file is flushed once a second of controller time, so a killed process leaves a log that
+opens up to about its last second.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..ulog import FlightUlog
+from ..ulog.version import git_commit
+
+__all__ = ["OnboardUlog"]
+
+_BUFFER = 64 * 1024
+_WARN = ("timeout", "lost", "failsafe")  # events worth a warning level
+
+
+class OnboardUlog:
+    """Streams ``onboard``'s ticks into the ULog at ``path``; sets ``onboard.ulog``."""
+
+    def __init__(self, onboard, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.file = open(self.path, "wb", buffering=_BUFFER)  # noqa: SIM115 (closed by close())
+        try:
+            info = {"mission": onboard.plan.name if onboard.plan is not None else "", "sys_toolchain": "python"}
+            self.recorder = FlightUlog(
+                self.file,
+                onboard.cp,
+                gravity=float(onboard.vp.gravity),
+                ver_sw=git_commit(),
+                ver_hw=onboard.vp.name,
+                info=info,
+            )
+        except BaseException:
+            self.file.close()
+            raise
+        self._events = 0
+        self._closed = False
+        onboard.ulog = self
+
+    def tick(self, onboard, t: float, sp, out, imu) -> None:
+        """One tick of ``onboard`` at controller time ``t``."""
+        cm = onboard.commander
+        self.recorder.record(t, onboard.fc, out, sp, imu, mode=cm.mode.value, failsafe=onboard.failsafe.active)
+        events = onboard.events
+        while self._events < len(events):
+            e = events[self._events]
+            self._events += 1
+            level = "warning" if any(w in e.event for w in _WARN) else "info"
+            self.recorder.message(e.t_s, f"{e.event}: {e.detail}" if e.detail else e.event, level)
+
+    def close(self) -> None:
+        """Flush and close the file (once)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.recorder.close()
+        finally:
+            self.file.close()
