@@ -6,8 +6,10 @@ The onboard loop (``uam-fc --ulog PATH``) and the in-process runner (``uam-sitl`
 :class:`~uam_fc.flight_controller.FlightController`, its
 :class:`~uam_fc.controller_io.ControlOutput`, the tick's
 :class:`~uam_fc.controller_io.Setpoints` and IMU sample; the recorder writes each topic on
-its own grid of the log's clock (the controller's time in microseconds): the ``fast``
-topics (attitude, rates, motors, IMU) at ``fast_hz``, the ``slow`` ones at ``slow_hz``,
+its own grid of the log's clock (the controller's time in microseconds), from the first
+tick that writes it: the ``fast`` topics (attitude, rates, motors, IMU) at ``fast_hz``,
+the ``slow`` ones at ``slow_hz`` on the outer loop's ticks (where the position setpoint
+changes; the instants of ``log.npz``'s rows),
 ``vehicle_status`` when it changes and once a second. :meth:`FlightUlog.record_truth`
 takes a row of the plant's truth (:func:`uam_sitl.plant_log.plant_log_row`'s columns).
 :meth:`FlightUlog.message` writes a logged string (the events, the guard's trips).
@@ -57,6 +59,14 @@ def _rotate(q, x: float, y: float, z: float) -> tuple:
     w, a, b, c = q
     tx, ty, tz = 2.0 * (b * z - c * y), 2.0 * (c * x - a * z), 2.0 * (a * y - b * x)
     return (x + w * tx + b * tz - c * ty, y + w * ty + c * tx - a * tz, z + w * tz + a * ty - b * tx)
+
+
+def _next(t: int, anchor: int | None, period: int) -> tuple[int, int]:
+    """The next time due on the grid ``anchor + k period`` after ``t`` (the grid starts at
+    the first ``t``), and the anchor: a grid of its own start, without drift."""
+    if anchor is None:
+        anchor = t
+    return t + period - (t - anchor) % period, anchor
 
 
 def _heading(q) -> float:
@@ -116,6 +126,7 @@ class FlightUlog:
         self._fast_us = max(1, _us(1.0 / fast_hz))
         self._slow_us = max(1, _us(1.0 / slow_hz))
         self._next_fast = self._next_slow = self._next_truth = -1
+        self._anchor_fast = self._anchor_slow = self._anchor_truth = None
         self._status = None
         self._status_us = -(10**12)
         self._nav_state_us = 0
@@ -140,10 +151,10 @@ class FlightUlog:
         t = _us(t_s)
         w = self.writer
         if t >= self._next_fast:
-            self._next_fast = t - t % self._fast_us + self._fast_us
+            self._next_fast, self._anchor_fast = _next(t, self._anchor_fast, self._fast_us)
             self._fast(t, fc, out, imu)
-        if t >= self._next_slow:
-            self._next_slow = t - t % self._slow_us + self._slow_us
+        if t >= self._next_slow and fc.t_outer == t_s:  # on the outer loop's ticks, as log.npz
+            self._next_slow, self._anchor_slow = _next(t, self._anchor_slow, self._slow_us)
             self._slow(t, fc, out, sp)
         armed = bool(out.actuators.armed)
         status = (NAV_STATE.get(mode, 3), ARMING_STATE["armed" if armed else "disarmed"], bool(failsafe))
@@ -268,7 +279,7 @@ class FlightUlog:
         t = _us(t_s)
         if t < self._next_truth:
             return False
-        self._next_truth = t - t % self._slow_us + self._slow_us
+        self._next_truth, self._anchor_truth = _next(t, self._anchor_truth, self._slow_us)
         w, ids = self.writer, self.ids
         q = tuple(float(x) for x in row["q_wxyz"])
         w.write(
