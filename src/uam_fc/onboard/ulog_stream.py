@@ -10,6 +10,7 @@ opens up to about its last second.
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 
 from ..ulog import FlightUlog
@@ -42,13 +43,17 @@ class OnboardUlog:
             self.file.close()
             raise
         self._events = 0
+        self.errors = 0  # ticks whose record failed
         self._closed = False
         onboard.ulog = self
 
     def tick(self, onboard, t: float, sp, out, imu) -> None:
         """One tick of ``onboard`` at controller time ``t``."""
         cm = onboard.commander
-        self.recorder.record(t, onboard.fc, out, sp, imu, mode=cm.mode.value, failsafe=onboard.failsafe.active)
+        try:
+            self.recorder.record(t, onboard.fc, out, sp, imu, mode=cm.mode.value, failsafe=onboard.failsafe.active)
+        except (struct.error, TypeError, ValueError, OverflowError):  # a value the log cannot hold
+            self.errors += 1  # the flight goes on; the tick's remaining topics are not logged
         events = onboard.events
         while self._events < len(events):
             e = events[self._events]

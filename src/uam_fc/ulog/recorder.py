@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 from typing import BinaryIO
 
+import numpy as np
+
 from ..control.contact_guard import REASONS
 from .topics import ARMING_STATE, GUARD_STATE, N_MOTOR_CHANNELS, NAV_STATE, TOPICS
 from .writer import UlogWriter
@@ -35,6 +37,7 @@ __all__ = ["FlightUlog", "controller_param_values"]
 
 _NAN = float("nan")
 _NAN3 = (_NAN, _NAN, _NAN)
+_NAN_MOTORS = [_NAN] * N_MOTOR_CHANNELS
 
 
 def controller_param_values(cp) -> list[tuple[str, float | int]]:
@@ -74,11 +77,14 @@ def _heading(q) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def _f3(v) -> tuple:
+def _f3(v):
+    """A 3-vector as the writer takes it: a list or tuple as it is (struct checks its length
+    and types), an array as a list of floats, None as NaN."""
     if v is None:
         return _NAN3
-    a, b, c = v
-    return (float(a), float(b), float(c))
+    if type(v) is np.ndarray:
+        return v.tolist()
+    return v
 
 
 class FlightUlog:
@@ -195,8 +201,9 @@ class FlightUlog:
         s = -1.0 if ew < 0.0 else 1.0
         r = self._rho
         w.write(ids["vehicle_rates_setpoint"], (t, -r[0] * s * ex, -r[1] * s * ey, -r[2] * s * ez, 0.0, 0.0, thrust))
-        m = [float(x) for x in out.actuators.motors[:N_MOTOR_CHANNELS]]
-        m.extend([_NAN] * (N_MOTOR_CHANNELS - len(m)))
+        m = out.actuators.motors
+        m = (m.tolist() if type(m) is np.ndarray else list(m))[:N_MOTOR_CHANNELS]
+        m += _NAN_MOTORS[len(m) :]
         w.write(ids["actuator_motors"], (t, t, 0, *m))
         if imu is not None:
             w.write(
