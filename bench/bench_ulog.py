@@ -6,7 +6,9 @@ A report, not a test: prints the numbers and exits 0 whatever it measures.
 
 (a) Wall time of mission 1 (``run_mission``, no figures, the npz log written in both) with
     and without the ULog, ``--repeats`` runs of each interleaved; the medians, their
-    difference and that difference per controller tick (500 Hz) and per message written.
+    difference and that difference per controller tick (500 Hz) and per message written;
+    and the time spent inside the recorder's calls during the runs with it (the cost
+    itself, less exposed to a loaded machine than the difference of two walls).
 (b) The file: bytes per minute of flight, messages per second.
 (c) The recorder alone: :meth:`FlightUlog.record` after each tick of a hovering
     controller (no plant), into an in-memory file, the calls timed: mean per tick.
@@ -39,12 +41,28 @@ REPO = Path(__file__).resolve().parents[1]
 MISSION = REPO / "config" / "missions" / "mission1.yaml"
 
 
+_SPENT = [0.0]
+
+
+def _timed(fn):
+    def wrapper(*a, **kw):
+        c0 = time.perf_counter()
+        try:
+            return fn(*a, **kw)
+        finally:
+            _SPENT[0] += time.perf_counter() - c0
+
+    return wrapper
+
+
 def fly(out: Path, ulog: bool):
+    """One run; its wall time, its result and the time spent inside the recorder's calls."""
     from uam_sitl.runner import RunOptions, run_mission
 
+    _SPENT[0] = 0.0
     t0 = time.perf_counter()
     res = run_mission(MISSION, RunOptions(out_dir=out, progress=False, write_figures=False, write_ulog=ulog))
-    return time.perf_counter() - t0, res
+    return time.perf_counter() - t0, res, _SPENT[0]
 
 
 def main(argv=None) -> int:
@@ -53,11 +71,16 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     print(f"calibration: 1000 float multiplications take {calibration_us():.1f} us")
     walls = {False: [], True: []}
+    inside = []
+    FlightUlog.record = _timed(FlightUlog.record)
+    FlightUlog.record_truth = _timed(FlightUlog.record_truth)
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.repeats):
             for ulog in (False, True):
-                w, res = fly(Path(tmp) / f"{r}-{int(ulog)}", ulog)
+                w, res, spent = fly(Path(tmp) / f"{r}-{int(ulog)}", ulog)
                 walls[ulog].append(w)
+                if ulog:
+                    inside.append(spent)
         sim_s = float(res.metrics["sim_time_s"])
         path = Path(tmp) / f"{args.repeats - 1}-1" / "flight.ulg"
         size = path.stat().st_size
@@ -70,6 +93,10 @@ def main(argv=None) -> int:
     print(f"(a) mission 1, {sim_s:.1f} s simulated, medians of {args.repeats}:")
     print(f"    without ULog {off:.2f} s, with {on:.2f} s: +{on - off:.2f} s ({100 * (on - off) / off:+.1f} %)")
     print(f"    {1e6 * (on - off) / ticks:.1f} us per 500 Hz tick, {1e6 * (on - off) / n_msgs:.2f} us per message")
+    rec_s = statistics.median(inside)
+    print(
+        f"    inside the recorder's calls (record, record_truth): {rec_s:.2f} s, {1e6 * rec_s / ticks:.1f} us per tick"
+    )
     runs = "; ".join(
         f"{k}: " + ", ".join(f"{w:.2f}" for w in walls[v]) for k, v in (("without", False), ("with", True))
     )

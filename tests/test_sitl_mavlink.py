@@ -160,6 +160,22 @@ def _assert_no_orphans(kids: list[int], timeout: float = 10.0) -> None:
     assert gone, f"orphan processes left: {[k for k in kids if _alive(k)]}"
 
 
+def test_flight_ulog_holds_the_controller_and_the_plants_truth(two_runs):
+    """uam-fc streams flight.ulg; uam-sitl appends the truth from the plant's log after it."""
+    ulog = pytest.importorskip("pyulog")
+    u = ulog.ULog(str(two_runs[0] / "flight.ulg"))
+    assert not u.file_corruption
+    est = u.get_dataset("vehicle_local_position").data
+    true = u.get_dataset("vehicle_local_position_groundtruth").data
+    assert est["timestamp"].size > 900 and true["timestamp"].size > 900  # 100 Hz over the 9 s flight
+    common, i, j = np.intersect1d(est["timestamp"], true["timestamp"], return_indices=True)
+    assert common.size > 0.9 * est["timestamp"].size  # lockstep: one clock for both
+    err = np.hypot(est["x"][i] - true["x"][j], est["z"][i] - true["z"][j])
+    assert np.median(err) < 0.02 and true["z"].min() < -0.8  # the estimate follows the truth; it climbed
+    for name in ("end_effector_groundtruth", "contact_force_groundtruth", "vehicle_attitude_groundtruth"):
+        assert u.get_dataset(name).data["timestamp"].size == true["timestamp"].size
+
+
 def test_sigterm_stops_everything(mission, tmp_path):
     proc = _start_sitl(mission, tmp_path)
     try:

@@ -378,3 +378,37 @@ def test_the_onboard_loop_streams_its_ticks(vp, cp, tmp_path):
     for t in TOPICS:
         if t.group != "truth":
             assert t.name in {d.name for d in u.data_list}, t.name
+
+
+def test_parameter_changes_and_events_are_logged_at_the_tick_they_happen(vp, cp, tmp_path):
+    import dataclasses
+    from types import SimpleNamespace
+
+    from uam_fc.commander_types import Mode
+    from uam_fc.controller_io import Setpoints
+    from uam_fc.flight_controller import FlightController
+    from uam_fc.onboard.result import OnboardEvent
+    from uam_fc.onboard.ulog_stream import OnboardUlog
+
+    fc = FlightController(vp, cp)
+    ob = SimpleNamespace(
+        cp=cp, vp=vp, plan=None, fc=fc, commander=SimpleNamespace(mode=Mode.POSCTL),
+        failsafe=SimpleNamespace(active=False), events=[], ulog=None,
+    )  # fmt: skip
+    ul = OnboardUlog(ob, tmp_path / "p.ulg")
+    assert ob.ulog is ul
+    sp = Setpoints(armed=False)
+    ul.tick(ob, 0.0, sp, fc.update(0.0, sp), None)
+    lam = tuple(cp.attitude.lam)
+    ob.cp = dataclasses.replace(cp, attitude=dataclasses.replace(cp.attitude, lam=(lam[0] + 0.25,) + lam[1:]))
+    ob.events.append(OnboardEvent(0.01, "odometry_timeout", "no odometry for 0.2 s"))
+    ul.tick(ob, 0.01, sp, fc.update(0.01, sp), None)
+    ul.close()
+    u = ULog(str(tmp_path / "p.ulg"))
+    assert [(k, v) for _, k, v in u.changed_parameters] == [("ATT_LAM_R", pytest.approx(lam[0] + 0.25))]
+    assert [(m.log_level_str(), m.timestamp, m.message) for m in u.logged_messages] == [
+        ("WARNING", 10_000, "odometry_timeout: no odometry for 0.2 s")
+    ]
+    st = topic(u, "vehicle_status")
+    assert list(st["nav_state"]) == [2] and list(st["arming_state"]) == [1]  # position mode, disarmed
+    assert "mission" not in u.msg_info_dict

@@ -201,6 +201,8 @@ def main(argv=None) -> int:
     print(json.dumps({k: metrics.get(k) for k in SUMMARY_KEYS}, indent=2))
     print(f"metrics: {out_dir / 'metrics.json'}")
     print(f"log:     {out_dir / 'log.npz'}")
+    if (out_dir / "flight.ulg").exists():
+        print(f"ulog:    {out_dir / 'flight.ulg'}")
     if (out_dir / "vehicle_link.tlog").exists():
         print(f"tlog:    {out_dir / 'vehicle_link.tlog'}")
     if not args.no_figures:

@@ -3,7 +3,8 @@
 :class:`OnboardUlog` opens the file and a :class:`~uam_fc.ulog.FlightUlog` on it for one
 :class:`~uam_fc.onboard.loop.Onboard`, which calls :meth:`OnboardUlog.tick` after each tick's
 commands went out (its cost stays off the state-to-actuator path). The commander's mode is
-the flight mode, the failsafe its flag, and the loop's events become logged strings. The
+the flight mode, the failsafe its flag, the loop's events become logged strings, and
+parameters a ground station sets are logged as changes at the tick they take effect. The
 file is flushed once a second of controller time, so a killed process leaves a log that
 opens up to about its last second.
 """
@@ -13,8 +14,8 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
-from ..ulog import FlightUlog
-from ..ulog.version import git_commit
+from ..ulog import FlightUlog, controller_param_values
+from .version import git_commit
 
 __all__ = ["OnboardUlog"]
 
@@ -30,7 +31,9 @@ class OnboardUlog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.file = open(self.path, "wb", buffering=_BUFFER)  # noqa: SIM115 (closed by close())
         try:
-            info = {"mission": onboard.plan.name if onboard.plan is not None else "", "sys_toolchain": "python"}
+            info = {"sys_toolchain": "python"}
+            if onboard.plan is not None:
+                info["mission"] = onboard.plan.name
             self.recorder = FlightUlog(
                 self.file,
                 onboard.cp,
@@ -43,6 +46,8 @@ class OnboardUlog:
             self.file.close()
             raise
         self._events = 0
+        self._cp = onboard.cp
+        self._params = dict(controller_param_values(onboard.cp))
         self.errors = 0  # ticks whose record failed
         self._closed = False
         onboard.ulog = self
@@ -54,6 +59,12 @@ class OnboardUlog:
             self.recorder.record(t, onboard.fc, out, sp, imu, mode=cm.mode.value, failsafe=onboard.failsafe.active)
         except (struct.error, TypeError, ValueError, OverflowError):  # a value the log cannot hold
             self.errors += 1  # the flight goes on; the tick's remaining topics are not logged
+        if onboard.cp is not self._cp:  # the ground station set parameters: their changes, at this time
+            self._cp = onboard.cp
+            for name, v in controller_param_values(onboard.cp):
+                if self._params.get(name) != v:
+                    self._params[name] = v
+                    self.recorder.writer.param(name, v)
         events = onboard.events
         while self._events < len(events):
             e = events[self._events]
