@@ -167,7 +167,7 @@ def test_flight_ulog_holds_the_controller_and_the_plants_truth(two_runs):
     assert not u.file_corruption
     est = u.get_dataset("vehicle_local_position").data
     true = u.get_dataset("vehicle_local_position_groundtruth").data
-    assert est["timestamp"].size > 900 and true["timestamp"].size > 900  # 100 Hz over the 9 s flight
+    assert est["timestamp"].size > 750 and true["timestamp"].size > 750  # 100 Hz over the 8 s flight
     common, i, j = np.intersect1d(est["timestamp"], true["timestamp"], return_indices=True)
     assert common.size > 0.9 * est["timestamp"].size  # lockstep: one clock for both
     err = np.hypot(est["x"][i] - true["x"][j], est["z"][i] - true["z"][j])

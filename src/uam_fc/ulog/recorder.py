@@ -9,14 +9,14 @@ The onboard loop (``uam-fc --ulog PATH``) and the in-process runner (``uam-sitl`
 its own grid of the log's clock (the controller's time in microseconds), from the first
 tick that writes it: the ``fast`` topics (attitude, rates, motors, IMU) at ``fast_hz``,
 the ``slow`` ones at ``slow_hz`` on the outer loop's ticks (where the position setpoint
-changes; the instants of ``log.npz``'s rows),
-``vehicle_status`` when it changes and once a second. :meth:`FlightUlog.record_truth`
+changes; the instants of ``log.npz``'s rows), ``vehicle_status`` when it changes and
+once a second. :meth:`FlightUlog.record_truth`
 takes a row of the plant's truth (:func:`uam_sitl.plant_log.plant_log_row`'s columns).
 :meth:`FlightUlog.message` writes a logged string (the events, the guard's trips).
 
-The recorder reads the controller's read-only state: the navigation filter, the feedback,
-and three attributes the log needs that the feedback does not carry (the attitude setpoint
-``_q_d_floats``, the tool reference ``_ee_ref_ned`` and the arm state). The rate setpoint
+The recorder only reads the controller: the navigation filter, the feedback, the estimator
+attributes ``fc_log_row`` reads too, and two private attributes the feedback does not
+carry (the attitude setpoint ``_q_d_floats`` and the tool reference ``_ee_ref_ned``). The rate setpoint
 is the rate the attitude law steers toward: its sliding variable is
 ``lambda (omega + rho e)`` with ``e`` the attitude error's vector part, so the reference
 rate is ``-rho e`` (the law has no separate rate loop).
