@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uam_fc.ulog import FlightUlog
 from uam_fc.onboard.version import git_commit
+from uam_fc.ulog import FlightUlog
 
 __all__ = ["FLIGHT_ULOG", "OpenUlog", "open_flight_ulog", "append_truth", "record_tick", "finish_ulog"]
 
