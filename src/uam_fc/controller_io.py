@@ -85,6 +85,9 @@ class ControllerFeedback(NamedTuple):
     mixer_saturated: bool
     ik_limited: bool  # the tool target was out of reach and pulled in
     thrust_fraction: float  # collective thrust over its maximum
+    friction_mu: float  # Coulomb friction measured while the tool slides (NaN before a sliding sample)
+    friction_yaw_nm: float  # |yaw moment| it predicts at the mission's force for the direction of travel, N m
+    friction_force_scale: float  # of the commanded normal force, lowered to keep that moment within bounds
 
 
 @dataclass(frozen=True, slots=True)

@@ -33,12 +33,14 @@ import dataclasses
 import numpy as np
 
 from .config import VehicleParams
+from .contact_plan import yaw_authority_nm
 from .control.arm_feedforward import arm_wrench
 from .control.arm_sample import screen_arm_sample
 from .control.arm_setpoint import ArmSetpoint
 from .control.attitude import AttitudeController
 from .control.contact_admittance import ContactAdmittance
 from .control.contact_estimate import ContactForceEstimator
+from .control.friction_watch import FrictionWatch
 from .control.param_table import rule_violation
 from .control.params import ControllerParams
 from .control.path_rate import PathRate
@@ -94,6 +96,7 @@ class FlightController:
         self.admittance = ContactAdmittance(params.contact)
         self.arm_setpoint = ArmSetpoint(self.arm_model, params.arm)
         self.path_rate = PathRate(params.contact.yaw_slow_headroom)
+        self.friction = FrictionWatch(params.contact, yaw_authority_nm(vehicle))  # measured, while sliding
         self.torque_kf = TorqueKalmanFilter(params.torque_kf, np.asarray(vehicle.inertia))
         self.nav = NavFilter(params.nav, vehicle.gravity, 1.0 / params.rates.inner_hz)
         self.wrist_ft = WristFt(params.wrist_ft, vehicle.arm.wrist, self.arm_model)
@@ -157,6 +160,7 @@ class FlightController:
         self.attitude.set_params(cp.attitude)
         self.admittance.set_params(cp.contact)
         self.path_rate.slow_headroom = cp.contact.yaw_slow_headroom
+        self.friction.set_params(cp.contact)
         self.arm_setpoint.set_params(cp.arm)
         self.torque_kf.set_params(torque_kf)
         self.wrist_ft.set_params(cp.wrist_ft)
@@ -200,6 +204,7 @@ class FlightController:
         self._force_bad = False  # the newest wrist force sample is non-finite or stuck
         self._pressing = False  # a contact setpoint was commanded at the last arm tick
         self.path_rate.reset()
+        self.friction.reset()
         self._yaw_limited = False
         self._rp_limited = False
         self.tick = 0
@@ -421,6 +426,7 @@ class FlightController:
         if not self._wrist:
             self._sensorless_force(sp, R, (tx, ty, tz), dt)
         adm.follow_task(sp.task)
+        self.friction.follow_task(sp.task)
         self._pressing = sp.ee is not None and sp.contact is not None
         force_bad = self._wrist and self._force_bad
         target_frd = None
@@ -432,8 +438,10 @@ class FlightController:
             watch = (self._ee_est_ned, q, self._yaw_limited, self._rp_limited)
             if sp.contact is not None:
                 n = floats(sp.contact.normal_ned)
-                f_n = dot3(mv(R, *ff), n) if self._wrist else self._f_est_filt
-                p_ee = adm.press(t_s, p_ee, n, f_n, float(sp.contact.force_n), force_bad, dt, watch)
+                f_ned = mv(R, *ff)
+                f_n = dot3(f_ned, n) if self._wrist else self._f_est_filt
+                f_cmd = self.friction.press(t_s, sp, n, f_ned, self._ee_est_ned, p, adm, dt, self._wrist)
+                p_ee = adm.press(t_s, p_ee, n, f_n, f_cmd, force_bad, dt, watch)
             else:  # no plane commanded (e.g. approaching one): contact is any wrist force
                 f_n = norm3(ff) if self._wrist else self._f_est_filt
                 p_ee = adm.approach(t_s, p_ee, f_n, force_bad, watch)
@@ -536,7 +544,7 @@ class FlightController:
                 adm.in_contact,
                 adm.force_n,
                 self._ee_est_ned,
-                pr.rate,
+                min(pr.rate, self.friction.rate),
                 reason,
                 guard.abort if reason else None,
                 guard.limit_n,
@@ -547,6 +555,9 @@ class FlightController:
                 self._mixer_saturated,
                 self.arm_setpoint.ik_limited,
                 self.thrust_n / self._thrust_max_pos,
+                self.friction.mu,
+                self.friction.moment_nm,
+                self.friction.scale,
             ),
         )
 

@@ -134,6 +134,10 @@ def fc_log_row(fc, fb, ref, t_s: float, motors, t_plant_s: float | None = None) 
         "guard_max_force_n": fb.guard_limit_n,
         "path_rate": fb.path_rate if phase == "path" else 1.0,
         "contact_gain_scale": fb.chatter_scale,
+        # the friction measured while sliding (NaN before), its predicted yaw moment, the force scale
+        "friction_mu": fb.friction_mu,
+        "friction_yaw_nm": fb.friction_yaw_nm,
+        "friction_force_scale": fb.friction_force_scale,
         "ik_limited": fb.ik_limited,
         "nav_p_ned": _floats3(fc.nav.p_ned),
         # on the samples' clock (the controller's is another one in real time); inf before odometry

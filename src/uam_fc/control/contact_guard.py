@@ -14,7 +14,11 @@ approach to the end of the step) and trips, once per step, on the first of:
 * ``force_lost``: no finite wrist-force sample for longer than ``contact.guard_force_timeout``
   (only with the wrist sensor: without it the force is estimated and never lost);
 * ``contact_lost``: while pressing with a commanded force of at least twice the contact
-  threshold, no contact for longer than ``contact.guard_contact_lost_s``.
+  threshold, no contact for longer than ``contact.guard_contact_lost_s``;
+* ``friction_exceeds_yaw_authority``: the friction measured while sliding makes the path's yaw
+  moment larger than the vehicle's yaw authority even at the lowest force the controller may
+  press with (:mod:`uam_fc.control.friction_yaw`); the controller trips the guard with
+  :meth:`ContactGuard.trip`, which keeps the figures in ``detail``.
 
 After a trip the commanded normal force is ramped from its value at the trip to 0 over
 ``contact.abort_ramp_s`` (:meth:`ContactGuard.force_cap`) and the admittance's push into the
@@ -36,7 +40,16 @@ BACK_OFF_SPEED = 0.05  # m/s, the tool's speed off the surface after a trip
 BACK_OFF_MAX = 0.005  # m: then the mission's retract takes over
 
 #: Trip reasons; the index is the code in logs and telemetry (0: not tripped).
-REASONS = ("", "force", "ee_error", "saturation", "tilt", "force_lost", "contact_lost")
+REASONS = (
+    "",
+    "force",
+    "ee_error",
+    "saturation",
+    "tilt",
+    "force_lost",
+    "contact_lost",
+    "friction_exceeds_yaw_authority",
+)
 REASON_TEXT = {
     "force": "contact force above the limit",
     "ee_error": "end-effector tracking error above the bound",
@@ -44,6 +57,7 @@ REASON_TEXT = {
     "tilt": "vehicle tilt above the bound",
     "force_lost": "wrist force reading lost",
     "contact_lost": "contact lost while pressing",
+    "friction_exceeds_yaw_authority": "measured friction needs more yaw torque than the vehicle has",
 }
 
 
@@ -105,6 +119,7 @@ class ContactGuard:
 
     def _clear(self) -> None:
         self.reason = 0
+        self.detail = ""  # the figures of a trip by :meth:`trip` (empty otherwise)
         self.t_trip = None
         self.force_at_trip = 0.0
         self.depth_at_trip = 0.0
@@ -155,10 +170,20 @@ class ContactGuard:
         elif self._lost_since is not None and t - self._lost_since > p.guard_contact_lost_s:
             reason = "contact_lost"
         if reason:
-            self.reason = REASONS.index(reason)
-            self.t_trip = t
-            self.force_at_trip = max(0.0, g.force_cmd_n)
-            self.depth_at_trip = max(0.0, depth_m)
+            self.trip(t, reason, g.force_cmd_n, depth_m)
+        return self.reason
+
+    def trip(self, t_s: float, reason: str, force_cmd_n: float, depth_m: float, detail: str = "") -> int:
+        """Trip now for ``reason`` (a name in :data:`REASONS`), from the commanded force and the
+        admittance's depth of this tick; a no-op when disarmed or tripped already. Returns the
+        code. ``detail``: the figures behind it (kept in :attr:`detail`)."""
+        if self.step is None or self.reason:
+            return self.reason
+        self.reason = REASONS.index(reason)
+        self.detail = detail
+        self.t_trip = t_s
+        self.force_at_trip = max(0.0, force_cmd_n)
+        self.depth_at_trip = max(0.0, depth_m)
         return self.reason
 
     # -- what a trip does to the force loop -------------------------------------------

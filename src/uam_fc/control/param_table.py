@@ -157,6 +157,14 @@ PARAMS: tuple[Param, ...] = (
     _P("contact", "abort_ramp_s", 0.2, "s", "Guard trip: force ramp to 0", ge=0.0, le=2.0, mavlink="CONT_ABORT_RAMP"),
     _P("contact", "yaw_slow_headroom", 0.15, "", "Path slows below this yaw headroom, stops at 0", ge=0.0, lt=1.0,
        mavlink="CONT_YAW_SLOW"),
+    _P("contact", "friction_yaw_share", 0.8, "", "Measured friction: its yaw moment kept within this share of the"
+       " yaw authority (0: off)", ge=0.0, le=1.0, mavlink="CONT_FR_YAW_SHR"),
+    _P("contact", "friction_force_min", 0.5, "", "Measured friction: lowest share of the mission's force to press with",
+       ge=0.0, le=1.0, mavlink="CONT_FR_F_MIN"),
+    _P("contact", "friction_trip_s", 0.3, "s", "Guard: longest measured-friction yaw demand beyond the authority",
+       gt=0.0, mavlink="CONT_FR_TRIP_T"),
+    _P("contact", "friction_min_speed", 0.02, "m/s", "Friction estimate: least sliding speed of a sample", gt=0.0,
+       mavlink="CONT_FR_MIN_V"),
 
     # commander (PX4 names where PX4 has the same quantity in the same unit)
     _P("commander", "takeoff_alt", 2.5, "m", "Takeoff altitude above home", gt=0.0, le=100.0,

@@ -124,6 +124,11 @@ class ContactParams:
     (rad), ``guard_force_timeout``, ``guard_contact_lost_s`` (s) are its trip bounds;
     ``abort_ramp_s`` (s) the force ramp to 0 after a trip. ``yaw_slow_headroom``: while
     pressing, the path slows in proportion once the yaw headroom falls below it and stops at 0.
+    The friction measured while sliding (:mod:`uam_fc.control.friction_yaw`): its predicted
+    yaw moment is kept within ``friction_yaw_share`` of the yaw authority by pressing with
+    less force, not below ``friction_force_min`` x the mission's; beyond the authority even
+    then for ``friction_trip_s`` (s) the guard ends the path. ``friction_min_speed`` (m/s):
+    the estimate takes samples of a tool sliding at least this fast.
     """
 
     force_kp: float
@@ -141,6 +146,10 @@ class ContactParams:
     guard_contact_lost_s: float
     abort_ramp_s: float
     yaw_slow_headroom: float
+    friction_yaw_share: float
+    friction_force_min: float
+    friction_trip_s: float
+    friction_min_speed: float
 
 
 @dataclass(frozen=True, slots=True)
