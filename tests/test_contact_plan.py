@@ -29,6 +29,7 @@ from uam_fc.contact_plan import (
     task_heading,
     worst_heading,
     yaw_authority_nm,
+    yaw_fit,
 )
 from uam_fc.mission import DEFAULTS, EePathStep, load_mission, mission_from_dict
 from uam_fc.mission_check import MissionCheckError, check_contact_yaw
@@ -243,6 +244,34 @@ def test_check_passes_mission2_and_warns_then_refuses_with_the_step_named(vehicl
     assert check_contact_yaw(wall_mission(5.0, friction=0.2), vehicle) == []
     with pytest.raises(ValueError, match="margin"):
         check_contact_yaw(wall_mission(1.0), vehicle, margin=1.5)
+
+
+def test_refusal_says_what_force_or_friction_would_fit(vehicle):
+    # the wall line at 5 N, friction 0.5: 0.375 N m against A; every moment is proportional to
+    # F and, at the task heading (no normal moment), to mu: F <= 5 A / 0.375, mu <= 0.5 A / 0.375
+    authority = yaw_authority_nm(vehicle)
+    with pytest.raises(MissionCheckError) as exc:
+        check_contact_yaw(wall_mission(5.0), vehicle)
+    msg = str(exc.value)
+    f_max, mu_max = 5.0 * authority / 0.375, 0.5 * authority / 0.375
+    expect = (
+        f"0.375 N m needed against {authority:.3f} N m available: at most {f_max:.2f} N at friction 0.5, "
+        f"or friction <= {mu_max:.2f} at 5 N"
+    )
+    assert expect in msg, msg
+    # what it names fits: the path at that force, or at that friction, passes the check
+    assert not any("exceeds" in w for w in check_contact_yaw(wall_mission(round(f_max - 0.005, 2)), vehicle))
+    assert not any("exceeds" in w for w in check_contact_yaw(wall_mission(5.0, friction=mu_max - 0.005), vehicle))
+
+
+def test_fit_says_no_friction_fits_where_the_normal_force_alone_is_too_much(vehicle):
+    # a wall pressed at a heading 90 deg off the task heading: the normal force's moment is F |r|
+    step = ee_step((0.0, -1.0, 0.0), [{"line": {"by": [0.2, 0.0]}}], force=3.0, posture=None, friction=0.3)
+    step = plan_file([step]).mission.steps[0]
+    d = contact_yaw_demand(step, 0.0, POSTURE, 0.3)
+    assert abs(d.normal_nm) == pytest.approx(3.0 * 0.15, rel=1e-9)
+    force_max, mu_max = yaw_fit(step, d, 0.29)
+    assert mu_max is None and force_max == pytest.approx(3.0 * 0.29 / d.peak_nm, rel=1e-12)
 
 
 def test_check_follows_the_heading_and_posture_through_the_steps(vehicle):

@@ -147,7 +147,8 @@ def run_failures(m, world) -> list[dict]:
                     "kind": "contact_aborted",
                     "t_s": float(t[k]),
                     "reason": reason,
-                    "detail": f"guard tripped ({reason}) at t = {t[k]:.2f} s in {m.step_label(k)}",
+                    "detail": f"guard tripped ({reason}{_friction_figures(log, k, reason)}) at t = {t[k]:.2f} s in "
+                    f"{m.step_label(k)}",
                 }
             )
     for i, k in m.untouched_steps:
@@ -163,6 +164,15 @@ def run_failures(m, world) -> list[dict]:
                 }
             )
     return out
+
+
+def _friction_figures(log, k: int, reason: str) -> str:
+    """For a trip on the measured friction: the friction and the yaw moment it predicted at the
+    mission's force at row ``k`` (the controller's ``friction_mu``, ``friction_yaw_nm``)."""
+    if reason != "friction_exceeds_yaw_authority" or "friction_mu" not in log or "friction_yaw_nm" not in log:
+        return ""
+    mu, nm = float(log["friction_mu"][k]), float(log["friction_yaw_nm"][k])
+    return f": measured friction {mu:.2f}, {nm:.3f} N m of yaw at the mission's force"
 
 
 def _force_limits(m) -> np.ndarray:

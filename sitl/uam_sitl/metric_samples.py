@@ -257,7 +257,22 @@ class _Samples:
             limited = float(np.mean(np.asarray(log[YAW_LIMITED], dtype=bool)[air]))
         if YAW_GIVEN_UP in log:
             given_up = bool(np.any(np.asarray(log[YAW_GIVEN_UP], dtype=bool)[self.mission_rows]))
-        return {"yaw_headroom_min": headroom, "yaw_limited_fraction": limited, "yaw_given_up": given_up}
+        out = {"yaw_headroom_min": headroom, "yaw_limited_fraction": limited, "yaw_given_up": given_up}
+        out.update(self.friction())
+        return out
+
+    def friction(self) -> dict:
+        """The controller's friction estimate: its last finite value on a mission row, and the
+        least force scale it commanded (null without the columns or a sliding sample)."""
+        log, mr = self.log, self.mission_rows
+        est = scale = None
+        if "friction_mu" in log:
+            mu = np.asarray(log["friction_mu"], dtype=float)[mr]
+            mu = mu[np.isfinite(mu)]
+            est = float(mu[-1]) if mu.size else None
+        if "friction_force_scale" in log and mr.any():
+            scale = _min(np.asarray(log["friction_force_scale"], dtype=float)[mr])
+        return {"friction_estimate": est, "friction_force_scale_min": scale}
 
     def phases(self) -> dict:
         out = {}

@@ -84,6 +84,10 @@ from it are null and no ``contact_aborted`` is recorded):
   up part of the yaw torque (``yaw_limited``).
 * ``yaw_given_up``: true if the attitude loop let the heading go (``yaw_given_up``) on any
   mission sample.
+* ``friction_estimate``: the Coulomb friction the controller measured while the tool slid
+  (``friction_mu``), its last finite value on a mission sample; ``friction_force_scale_min``:
+  the least share of the mission's force it pressed with to keep the friction's yaw moment
+  within bounds (``friction_force_scale``). Null without the columns (or a sliding sample).
 Sensing (the controller's columns ``nav_p_ned`` and ``contact_force_meas_n``; null when a
 log does not have them):
 
@@ -236,6 +240,8 @@ _METRIC_KEYS = (
     "yaw_headroom_min",
     "yaw_limited_fraction",
     "yaw_given_up",
+    "friction_estimate",
+    "friction_force_scale_min",
     "nav_pos_rms_error_m",
     "nav_pos_max_error_m",
     "contact_force_meas_rms_error_n",

@@ -52,6 +52,7 @@ __all__ = [
     "worst_heading",
     "yaw_authority_nm",
     "contact_yaw_demand",
+    "yaw_fit",
 ]
 
 LEVEL_TILT = math.radians(3.0)  # rad: a surface tilted less than this counts as level (a table)
@@ -112,6 +113,7 @@ class YawDemand:
     lever_m: float
     force_n: float
     friction: float
+    posture_frd: tuple | None = None
 
 
 def _samples(step: EePathStep):
@@ -191,7 +193,32 @@ def contact_yaw_demand(step: EePathStep, heading: float, posture_frd, friction: 
         lever_m=math.hypot(px, py),
         force_n=F,
         friction=mu,
+        posture_frd=(px, py, float(posture_frd[2])),
     )
+
+
+def yaw_fit(step: EePathStep, demand: YawDemand, authority_nm: float) -> tuple[float, float | None]:
+    """What would fit a ``demand`` (of ``step``, :func:`contact_yaw_demand`) into
+    ``authority_nm``: ``(force_max_n, friction_max)``, the largest normal force at the assumed
+    friction (every moment is proportional to the force) and the largest friction at the
+    step's force (None when the normal force's moment alone exceeds the authority: no friction
+    fits). The friction's limit is found by bisection (to 1e-4): the peak over the samples of
+    ``|M_normal + mu M_t|`` is convex in ``mu``, so the friction that fits is an interval from 0."""
+    F = demand.force_n
+    force_max = F * authority_nm / demand.peak_nm if demand.peak_nm > 0.0 else math.inf
+    posture = demand.posture_frd
+    if demand.peak_nm <= authority_nm:
+        return force_max, demand.friction
+    if posture is None or contact_yaw_demand(step, demand.heading, posture, 0.0).peak_nm > authority_nm:
+        return force_max, None
+    lo, hi = 0.0, demand.friction
+    while hi - lo > 1e-4:
+        mid = 0.5 * (lo + hi)
+        if contact_yaw_demand(step, demand.heading, posture, mid).peak_nm > authority_nm:
+            hi = mid
+        else:
+            lo = mid
+    return force_max, lo
 
 
 def worst_heading(step: EePathStep, posture_frd, friction: float) -> float:

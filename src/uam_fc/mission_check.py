@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 from .config import ArmParams, ConfigError, VehicleParams
-from .contact_plan import YawDemand, contact_yaw_demand, task_heading, worst_heading, yaw_authority_nm
+from .contact_plan import YawDemand, contact_yaw_demand, task_heading, worst_heading, yaw_authority_nm, yaw_fit
 from .mission import ArmMoveStep, EePathStep, GotoStep, MissionFile
 from .model.arm import Arm, Unreachable
 from .vectors import wrap_angle
@@ -105,7 +105,7 @@ def check_contact_yaw(
         return []
     authority = yaw_authority_nm(vehicle)
     warnings: list[str] = []
-    for i, _step, demand, worst in contact_yaw_demands(
+    for i, step, demand, worst in contact_yaw_demands(
         mission_file.mission, start_yaw=start_yaw, start_tool_frd=start_tool_frd
     ):
         where = f"{mission_file.source}: mission.steps[{i}] (ee_path)"
@@ -115,7 +115,7 @@ def check_contact_yaw(
                 "load (give the step a posture_frd)"
             )
         elif demand.peak_nm > authority:
-            text = _describe(where, demand, authority, worst, "exceeds")
+            text = _describe(where, demand, authority, worst, "exceeds") + _fit_text(step, demand, authority)
             if refuse:
                 raise MissionCheckError(text + "; refused (check_contact_yaw(refuse=False) flies it)")
             warnings.append(text)
@@ -160,6 +160,20 @@ def contact_yaw_demands(plan, *, start_yaw: float | None = None, start_tool_frd=
                 heading, worst = worst_heading(step, posture, mu), True
         yaw = None if worst else heading
         yield i, step, contact_yaw_demand(step, heading, posture, mu), worst
+
+
+def _fit_text(step, d: YawDemand, authority: float) -> str:
+    """What would fit: the force at the assumed friction, the friction at the step's force."""
+    force_max, mu_max = yaw_fit(step, d, authority)
+    at_force = (
+        f"friction <= {mu_max:.2f} at {d.force_n:g} N"
+        if mu_max is not None
+        else f"no friction at {d.force_n:g} N (the normal force alone needs {abs(d.normal_nm):.3f} N m)"
+    )
+    return (
+        f". It would fit with {d.peak_nm:.3f} N m needed against {authority:.3f} N m available: at most "
+        f"{force_max:.2f} N at friction {d.friction:g}, or {at_force}"
+    )
 
 
 def _describe(where: str, d: YawDemand, authority: float, worst: bool, relation: str) -> str:
