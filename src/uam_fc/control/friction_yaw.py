@@ -23,9 +23,15 @@ only a stopped tool (static friction, which the arm does not load) has none. So,
   ``trip_s``, the path cannot be flown on this surface (:attr:`infeasible`): the guard ends it
   (reason ``friction_exceeds_yaw_authority``) before the mixer saturates.
 
-Nothing acts before the estimate has :data:`MIN_CONFIDENCE` (sliding time over the estimator's
-``confidence_s``). ``share`` 0 switches the adaptation off (the moment is still predicted and
-logged). The direction of travel is the last commanded one while the path is stopped.
+The estimate needs the tool to slide; a path whose first motion already needs more yaw than
+the vehicle has stalls before it does (the mixer saturates, the path clock stops, the tool
+sticks). So the moment per newton is also taken from the **measured** contact force itself,
+``|(r x f)_z| / f_n`` (its peak, decaying over :data:`MEASURED_TAU_S`), which a held tool carries too,
+and the larger of the two counts for the force scale. Only the estimate, once it has
+:data:`MIN_CONFIDENCE` (sliding time over the estimator's ``confidence_s``), can declare the
+path infeasible, and only the estimate slows the path (a held tool's moment must not keep it
+held). ``share`` 0 switches the adaptation off (the moment is still predicted and logged). The
+direction of travel is the last commanded one while the path is stopped.
 
 Pure: floats in and out.
 """
@@ -36,9 +42,10 @@ import math
 
 __all__ = ["FrictionYaw", "DOWN_RATE", "UP_RATE", "MIN_CONFIDENCE"]
 
-DOWN_RATE = 2.0  # 1/s, the force scale's fastest fall (from 1 to 0.5 in 0.25 s)
+DOWN_RATE = 4.0  # 1/s, the force scale's fastest fall (from 1 to 0.5 in 0.125 s)
 UP_RATE = 0.5  # 1/s, its fastest recovery
 MIN_CONFIDENCE = 0.3  # of the estimate, before it acts
+MEASURED_TAU_S = 2.0  # s, decay of the measured moment per newton's peak
 _MIN_SPEED = 1e-3  # m/s, a commanded velocity below this has no direction
 
 
@@ -64,12 +71,18 @@ class FrictionYaw:
         self.infeasible = False
         self._t_over = 0.0
         self._t_dir = None
+        self._m_meas = 0.0
 
-    def update(self, mu: float, confidence: float, force_n: float, r_ned, n_ned, v_cmd_ned, dt: float) -> float:
+    def update(
+        self, mu: float, confidence: float, force_n: float, r_ned, n_ned, v_cmd_ned, dt: float, m_meas: float = 0.0
+    ) -> float:
         """One arm tick; returns the force scale. ``mu``, ``confidence``: the estimate;
         ``force_n`` the mission's commanded normal force; ``r_ned`` the tool minus the CoM (m);
         ``n_ned`` the plane's unit normal; ``v_cmd_ned`` the path's commanded tool velocity
-        (None or slower than 1 mm/s: the direction of the last tick that had one)."""
+        (None or slower than 1 mm/s: the direction of the last tick that had one); ``m_meas``
+        the measured contact force's yaw moment per newton of normal force (N m / N, >= 0)."""
+        mm = self._m_meas  # peak-held: rises at once, decays over MEASURED_TAU_S
+        self._m_meas = m_meas if m_meas > mm else mm + min(1.0, dt / MEASURED_TAU_S) * (m_meas - mm)
         if v_cmd_ned is not None:
             vx, vy, vz = v_cmd_ned
             k = vx * n_ned[0] + vy * n_ned[1] + vz * n_ned[2]
@@ -78,26 +91,27 @@ class FrictionYaw:
             if s > _MIN_SPEED:
                 self._t_dir = (tx / s, ty / s)
         A = self.authority_nm
-        if not (math.isfinite(mu) and confidence >= MIN_CONFIDENCE and self._t_dir is not None and force_n > 0.0):
-            self._relax(dt)
-            return self.scale
-        rx, ry = r_ned[0], r_ned[1]
-        tx, ty = self._t_dir
-        m = abs((rx * n_ned[1] - ry * n_ned[0]) - mu * (rx * ty - ry * tx))
+        known = math.isfinite(mu) and confidence >= MIN_CONFIDENCE and self._t_dir is not None
+        m = 0.0
+        if known:
+            rx, ry = r_ned[0], r_ned[1]
+            tx, ty = self._t_dir
+            m = abs((rx * n_ned[1] - ry * n_ned[0]) - mu * (rx * ty - ry * tx))
         self.moment_nm = force_n * m
         self.need_nm = self.force_min * self.moment_nm
-        if self.share <= 0.0:
+        m_pred, m = m, max(m, self._m_meas)
+        if self.share <= 0.0 or not force_n > 0.0 or not m > 0.0:
             self._relax(dt)
             return self.scale
-        target = 1.0 if m * force_n <= 0.0 else min(1.0, max(self.force_min, self.share * A / (m * force_n)))
+        target = min(1.0, max(self.force_min, self.share * A / (m * force_n)))
         if target < self.scale:
             self.scale = max(target, self.scale - DOWN_RATE * dt)
         else:
             self.scale = min(target, self.scale + UP_RATE * dt)
-        now = self.scale * self.moment_nm
+        now = self.scale * force_n * m_pred
         lo = self.share * A
         self.rate = 1.0 if now <= lo else (max(0.0, (A - now) / (A - lo)) if A > lo else 0.0)
-        self._t_over = self._t_over + dt if self.need_nm > A else 0.0
+        self._t_over = self._t_over + dt if known and self.need_nm > A else 0.0
         self.infeasible = self._t_over > self.trip_s
         return self.scale
 
