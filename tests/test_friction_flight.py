@@ -1,0 +1,57 @@
+"""The friction measured in flight: mission 2 flown in process on a high-friction table.
+
+The truth is the world file's Coulomb coefficient. The plant's friction is regularised below
+its slip velocity (0.02 m/s: at the path's 0.1 m/s it gives 0.98 of the coefficient), and the
+wrist force is low-passed and compensated, so the estimate is held to 0.05 of the truth. At
+2 N and a 0.15 m lever the friction's yaw moment stays within 0.8 of the authority
+(0.55 x 2 x 0.15 = 0.165 N m of 0.29), so the mission's force is kept.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from uam_sitl.runner import RunOptions, run_mission
+
+from helpers import REPO
+
+TOLERANCE = 0.05
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("friction")
+    doc = yaml.safe_load((REPO / "config" / "missions" / "mission2.yaml").read_text())
+    doc["mission"]["vehicle"] = str(REPO / "config" / "vehicle.yaml")
+    doc["world"]["contact_planes"][0]["friction"] = 0.55
+    path = tmp / "mission.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    truth = float(yaml.safe_load(path.read_text())["world"]["contact_planes"][0]["friction"])
+    return truth, run_mission(str(path), RunOptions(out_dir=tmp, progress=False, write_figures=False))
+
+
+def test_estimate_converges_to_the_world_friction(flight):
+    truth, run = flight
+    m, log = run.metrics, run.log
+    assert m["completed"] is True and m["failures"] == [], m["failures"]
+    assert abs(m["friction_estimate"] - truth) <= TOLERANCE, (m["friction_estimate"], truth)
+    # from the path's second second on, every estimate is within the tolerance
+    path = np.nonzero(log["phase"] == "path")[0]
+    later = path[log["t"][path] >= log["t"][path[0]] + 2.0]
+    mu = log["friction_mu"][later]
+    assert np.all(np.isfinite(mu)) and float(np.max(np.abs(mu - truth))) <= TOLERANCE
+    # no estimate before the tool slides
+    assert math.isnan(float(log["friction_mu"][path[0] - 1]))
+
+
+def test_moment_within_the_share_keeps_the_mission_force(flight):
+    _, run = flight
+    log = run.log
+    assert run.metrics["friction_force_scale_min"] == 1.0
+    path = log["phase"] == "path"
+    # the predicted moment peaks near mu F |r_h| = 0.55 x 2 x 0.15 where the tool slides across the lever
+    assert 0.13 < float(np.max(log["friction_yaw_nm"][path])) < 0.8 * 0.29
