@@ -68,6 +68,10 @@ contact:                 # admittance along the plane normal
   force_filter_tau: 0.02     # s
   contact_threshold: 0.3     # N
   chatter_force: 0.3         # N: the admittance gains are cut while the force chatters
+  friction_yaw_share: 0.8    # measured friction: its yaw moment kept within this share of the yaw authority; 0 off
+  friction_force_min: 0.5    # ... by pressing with less force, not below this share of the mission's
+  friction_trip_s: 0.3       # s beyond the authority even then: the guard ends the path
+  friction_min_speed: 0.02   # m/s, the friction estimate's least sliding speed
 commander:               # flight modes a ground station drives (PX4 parameter in brackets)
   takeoff_alt: 2.5           # m above home [MIS_TAKEOFF_ALT]
   climb_speed: 1.0           # m/s [MPC_Z_VEL_MAX_UP]

@@ -42,6 +42,11 @@ ADDED_SINCE_PIN = {
     ("contact", "guard_contact_lost_s"): ["CONT_GRD_LOST_T"],
     ("contact", "abort_ramp_s"): ["CONT_ABORT_RAMP"],
     ("contact", "yaw_slow_headroom"): ["CONT_YAW_SLOW"],
+    # the friction measured while sliding and its yaw moment
+    ("contact", "friction_yaw_share"): ["CONT_FR_YAW_SHR"],
+    ("contact", "friction_force_min"): ["CONT_FR_F_MIN"],
+    ("contact", "friction_trip_s"): ["CONT_FR_TRIP_T"],
+    ("contact", "friction_min_speed"): ["CONT_FR_MIN_V"],
     # issue 15: wrist force sensor handling (a new section)
     ("wrist_ft", "compensate_tool"): ["WFT_COMP_TOOL"],
     ("wrist_ft", "tare"): ["WFT_TARE"],
