@@ -169,11 +169,19 @@ def test_a_held_tools_measured_moment_lowers_the_force_but_never_stops_the_path(
     assert y.scale == pytest.approx(0.8 * A / 0.45, rel=1e-2)
 
 
+def test_a_young_estimate_lowers_the_force_but_cannot_end_the_path():
+    y = _yaw()
+    r, n, v = (0.15, 0.0), (0.0, 0.0, -1.0), (0.0, 0.1, 0.0)
+    for _ in range(100):
+        y.update(0.6, 0.2, 8.0, r, n, v, DT)  # 0.36 N m at the lowest force, but only 0.2 s slid
+    assert y.scale == 0.5 and y.need_nm == pytest.approx(0.36) and not y.infeasible
+
+
 def test_nothing_acts_before_the_estimate_is_confident_or_with_the_share_off():
     r, n, v = (0.15, 0.0), (0.0, 0.0, -1.0), (0.0, 0.1, 0.0)
     y = _yaw()
     for _ in range(50):
-        y.update(0.6, 0.2, 8.0, r, n, v, DT)
+        y.update(0.6, 0.05, 8.0, r, n, v, DT)
         y.update(math.nan, 1.0, 8.0, r, n, v, DT)
     assert y.scale == 1.0 and y.rate == 1.0 and not y.infeasible
     y = _yaw(share=0.0)

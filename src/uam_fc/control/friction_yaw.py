@@ -27,8 +27,9 @@ The estimate needs the tool to slide; a path whose first motion already needs mo
 the vehicle has stalls before it does (the mixer saturates, the path clock stops, the tool
 sticks). So the moment per newton is also taken from the **measured** contact force itself,
 ``|(r x f)_z| / f_n`` (its peak, decaying over :data:`MEASURED_TAU_S`), which a held tool carries too,
-and the larger of the two counts for the force scale. Only the estimate, once it has
-:data:`MIN_CONFIDENCE` (sliding time over the estimator's ``confidence_s``), can declare the
+and the larger of the two counts for the force scale. The estimate predicts once it has
+:data:`USE_CONFIDENCE` (sliding time over the estimator's ``confidence_s``: a tool that slides
+into a yaw limit stops again at once), and only with :data:`MIN_CONFIDENCE` can it declare the
 path infeasible, and only the estimate slows the path (a held tool's moment must not keep it
 held). ``share`` 0 switches the adaptation off (the moment is still predicted and logged). The
 direction of travel is the last commanded one while the path is stopped.
@@ -40,11 +41,12 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["FrictionYaw", "DOWN_RATE", "UP_RATE", "MIN_CONFIDENCE"]
+__all__ = ["FrictionYaw", "DOWN_RATE", "UP_RATE", "MIN_CONFIDENCE", "USE_CONFIDENCE"]
 
 DOWN_RATE = 4.0  # 1/s, the force scale's fastest fall (from 1 to 0.5 in 0.125 s)
 UP_RATE = 0.5  # 1/s, its fastest recovery
-MIN_CONFIDENCE = 0.3  # of the estimate, before it acts
+MIN_CONFIDENCE = 0.3  # of the estimate, before it may end the path
+USE_CONFIDENCE = 0.1  # of the estimate, before it predicts (0.1 s of sliding: 10 samples at 100 Hz)
 MEASURED_TAU_S = 2.0  # s, decay of the measured moment per newton's peak
 _MIN_SPEED = 1e-3  # m/s, a commanded velocity below this has no direction
 
@@ -91,7 +93,7 @@ class FrictionYaw:
             if s > _MIN_SPEED:
                 self._t_dir = (tx / s, ty / s)
         A = self.authority_nm
-        known = math.isfinite(mu) and confidence >= MIN_CONFIDENCE and self._t_dir is not None
+        known = math.isfinite(mu) and confidence >= USE_CONFIDENCE and self._t_dir is not None
         m = 0.0
         if known:
             rx, ry = r_ned[0], r_ned[1]
@@ -111,7 +113,8 @@ class FrictionYaw:
         now = self.scale * force_n * m_pred
         lo = self.share * A
         self.rate = 1.0 if now <= lo else (max(0.0, (A - now) / (A - lo)) if A > lo else 0.0)
-        self._t_over = self._t_over + dt if known and self.need_nm > A else 0.0
+        sure = known and confidence >= MIN_CONFIDENCE
+        self._t_over = self._t_over + dt if sure and self.need_nm > A else 0.0
         self.infeasible = self._t_over > self.trip_s
         return self.scale
 
