@@ -1,4 +1,5 @@
-"""The friction measured in flight: mission 2 flown in process on a high-friction table.
+"""The friction measured in flight: mission 2 flown in process on a high-friction table, and a
+pressed line across the arm's plane that the measured friction makes infeasible.
 
 The truth is the world file's Coulomb coefficient. The plant's friction is regularised below
 its slip velocity (0.02 m/s: at the path's 0.1 m/s it gives 0.98 of the coefficient), and the
@@ -9,11 +10,13 @@ wrist force is low-passed and compensated, so the estimate is held to 0.05 of th
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
 import pytest
 import yaml
+from test_contact_guard_flight import MISSION as LINE
 
 from uam_sitl.runner import RunOptions, run_mission
 
@@ -55,3 +58,31 @@ def test_moment_within_the_share_keeps_the_mission_force(flight):
     path = log["phase"] == "path"
     # the predicted moment peaks near mu F |r_h| = 0.55 x 2 x 0.15 where the tool slides across the lever
     assert 0.13 < float(np.max(log["friction_yaw_nm"][path])) < 0.8 * 0.29
+
+
+def test_line_across_the_lever_on_a_rough_table_ends_with_the_friction_reason(tmp_path):
+    # The guard's short line, 4 N, heading north, the tool 0.15 m ahead sliding east: across
+    # the lever, M = mu F 0.15 = 0.36 N m at the table's 0.6 (0.29 N m available). The mission
+    # assumes friction 0.1, so the load check lets it fly; the controller may not lower the
+    # force (friction_force_min 1), so once the estimate says so the path cannot be flown.
+    doc = copy.deepcopy(LINE)
+    doc["mission"]["vehicle"] = str(REPO / "config" / "vehicle.yaml")
+    doc["mission"]["steps"][3].update(force=4.0, friction=0.1)
+    doc["world"]["contact_planes"][0]["friction"] = 0.6
+    path = tmp_path / "line.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(yaml.safe_dump({"contact": {"friction_force_min": 1.0}}))
+    run = run_mission(
+        str(path), RunOptions(out_dir=tmp_path, progress=False, write_figures=False, controller_overlays=(overlay,))
+    )
+    m = run.metrics
+    trips = [f for f in m["failures"] if f["kind"] == "contact_aborted"]
+    assert [f["reason"] for f in trips] == ["friction_exceeds_yaw_authority"], m["failures"]
+    assert "measured friction 0.5" in trips[0]["detail"] and "N m of yaw" in trips[0]["detail"], trips[0]
+    assert any("friction_exceeds_yaw_authority" in w for w in m["sequencer_warnings"])
+    assert m["friction_force_scale_min"] == 1.0
+    # it lets go and retracts as for every trip
+    log = run.log
+    after = log["t"] > trips[0]["t_s"] + 0.5
+    assert float(np.max(log["contact_force_n"][after])) < 0.5 and "retract" in set(log["phase"][after].tolist())
