@@ -61,6 +61,11 @@ ADDED_SINCE_PIN = {
     ("nav", "accel_bias_noise"): ["NAVF_AB_NOISE"],
     ("nav", "history_s"): ["NAVF_HIST_T"],
     ("nav", "dead_reckoning_s"): ["NAVF_DR_HORIZON"],
+    # the thrust-driven I&I estimator and the lead on the fed-forward force
+    ("position", "estimator_thrust"): ["POS_EST_THRUST"],
+    ("position", "ff_lead"): ["POS_FF_LEAD"],
+    ("position", "ff_lead_tau"): ["POS_FF_LEAD_TAU"],
+    ("position", "ff_lead_max"): ["POS_FF_LEAD_MAX"],
 }
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 

@@ -42,7 +42,7 @@ from .control.contact_estimate import ContactForceEstimator
 from .control.param_table import rule_violation
 from .control.params import ControllerParams
 from .control.path_rate import PathRate
-from .control.position import PositionController
+from .control.position import PositionController, thrust_acceleration
 from .control.position_pid import PositionPidController
 from .control.torque_kf import TorqueKalmanFilter
 from .control.wrist_ft import WristFt
@@ -374,7 +374,10 @@ class FlightController:
         if self._use_pid:
             res = self.position_pid.update(*args, f_ff_ned=f_ff, integrate=flying)
         else:
-            res = self.position.update(*args, f_ff_ned=f_ff, estimate=self.params.features.force_estimator and flying)
+            est_on = self.params.features.force_estimator and flying
+            # the estimator is told the thrust acting now: the rotors' along the measured attitude
+            a_thr = thrust_acceleration(est[2], sum(self._thrusts), self.position.params.mass)
+            res = self.position.update(*args, f_ff_ned=f_ff, estimate=est_on, a_thrust_ned=a_thr)
         self.thrust_n = float(res.thrust_n)
         self._q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)
         self._q_d_floats = self._q_d_wxyz.tolist()

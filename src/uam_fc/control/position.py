@@ -73,6 +73,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..vectors import as_floats
+from .force_lead import ForceLead
 from .param_table import read, rule_violation, section_dataclass
 
 __all__ = ["PositionParams", "PositionResult", "PositionStatus", "PositionController"]
@@ -114,6 +115,11 @@ class PositionParams:
     PID baseline clamps its integrator's force ``mass |a_int|`` to it.
     ``gravity`` m/s^2 (g_ned = (0, 0, gravity)).
     ``jump_compensation``: keep ``d_hat`` continuous across reference jumps (see module doc).
+    ``estimator_thrust``: the caller drives the estimator with the thrust acceleration acting
+    now (``a_thrust_ned`` of :meth:`PositionController.update`) rather than the command.
+    ``ff_lead`` s, ``ff_lead_tau`` s, ``ff_lead_max`` N: the phase lead the caller adds to the
+    known force it feeds forward (:mod:`uam_fc.control.force_lead`; this law only takes the
+    result as ``f_lead_ned``).
     """
 
     mass: float
@@ -127,16 +133,28 @@ class PositionParams:
     d_hat_max: float
     gravity: float
     jump_compensation: bool
+    estimator_thrust: bool
+    ff_lead: float
+    ff_lead_tau: float
+    ff_lead_max: float
 
     def __post_init__(self):
         for name in ("lam", "k_p"):
             object.__setattr__(self, name, _positive3(name, getattr(self, name)))
         object.__setattr__(self, "k_i", _positive3("k_i", self.k_i, allow_zero=True))
-        for name in ("mass", "estimator_rate", "tilt_max", "thrust_max", "d_hat_max", "gravity"):
+        for name in ("mass", "estimator_rate", "tilt_max", "thrust_max", "d_hat_max", "gravity", "ff_lead_tau"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {v}")
             object.__setattr__(self, name, v)
+        lead = float(self.ff_lead)
+        if not (math.isfinite(lead) and lead >= 0.0):
+            raise ValueError(f"ff_lead must be finite and >= 0, got {lead}")
+        object.__setattr__(self, "ff_lead", lead)
+        lead_max = float(self.ff_lead_max)
+        if not (math.isfinite(lead_max) and lead_max > 0.0):
+            raise ValueError(f"ff_lead_max must be finite and > 0, got {lead_max}")
+        object.__setattr__(self, "ff_lead_max", lead_max)
         tmin = float(self.thrust_min)
         if not (math.isfinite(tmin) and 0.0 <= tmin):
             raise ValueError(f"thrust_min must be finite and >= 0, got {tmin}")
@@ -147,6 +165,7 @@ class PositionParams:
         if not self.tilt_max < 0.5 * math.pi:
             raise ValueError(f"tilt_max must be < pi/2 rad, got {self.tilt_max}")
         object.__setattr__(self, "jump_compensation", bool(self.jump_compensation))
+        object.__setattr__(self, "estimator_thrust", bool(self.estimator_thrust))
 
     @property
     def gamma(self) -> float:
@@ -225,6 +244,7 @@ class PositionController:
         self._nu = 1.0 / p.mass
         self._gamma = p.gamma
         self._limits = ThrustLimits(p)
+        self._lead = ForceLead(p.ff_lead, p.ff_lead_tau, p.ff_lead_max)
         self.reset()
 
     def set_params(self, params: PositionParams) -> None:
@@ -257,6 +277,7 @@ class PositionController:
             self._ref_prev = None
         self.params = p
         self._nu, self._gamma, self._limits = nu, gamma, limits
+        self._lead.set_params(p.ff_lead, p.ff_lead_tau, p.ff_lead_max)
 
     def reset(self) -> None:
         """Zero the estimate and forget the previous reference."""
@@ -265,6 +286,7 @@ class PositionController:
         self._ref_prev = None  # (v_d + Lambda p_d, a_d + Lambda v_d, dt) of the last tick
         self._last = None
         self._updates = 0
+        self._lead.reset()
 
     def status(self) -> PositionStatus:
         if self._last is None:
@@ -289,7 +311,17 @@ class PositionController:
         )
 
     def update(
-        self, p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d: float, dt: float, f_ff_ned=None, estimate: bool = True
+        self,
+        p_ned,
+        v_ned,
+        p_d_ned,
+        v_d_ned,
+        a_d_ned,
+        yaw_d: float,
+        dt: float,
+        f_ff_ned=None,
+        estimate: bool = True,
+        a_thrust_ned=None,
     ) -> PositionResult:
         """One outer-loop tick.
 
@@ -301,6 +333,13 @@ class PositionController:
         law and the estimator, so ``d_hat`` only finds the unknown remainder).
         ``estimate``: ``False`` runs the law with ``d_hat = 0`` and holds the estimator at
         zero (the ablation of the thesis' estimate).
+        ``a_thrust_ned`` (3,) m/s^2: optional thrust acceleration acting on the vehicle now
+        (the rotors' thrust along the measured body -z, over the mass). Given, the estimator
+        is driven by it instead of this tick's applied command (when ``estimator_thrust``):
+        the attitude loop turns the thrust to a new command only after its lag, and an
+        estimator told that the command acted at once learns the lag as a force (and gives
+        it back as an overshoot). The law acts on ``f_ff`` plus its phase lead
+        (:mod:`uam_fc.control.force_lead`, ``ff_lead``); the estimator on ``f_ff`` itself.
 
         Raises ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0``.
         """
@@ -309,6 +348,13 @@ class PositionController:
             position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned)
         )
 
+        gx, gy, gz = self._lead.update((fx, fy, fz), dt)
+        if not p.estimator_thrust:
+            a_thrust_ned = None
+        if a_thrust_ned is not None:
+            tx, ty, tz = as_floats(a_thrust_ned, 3, "a_thrust_ned")
+            if not math.isfinite(tx + ty + tz):
+                raise ValueError(f"a_thrust_ned must be finite, got {[tx, ty, tz]}")
         lx, ly, lz = p.lam
         kx, ky, kz = p.k_p
         nu, gamma = self._nu, self._gamma
@@ -355,18 +401,20 @@ class PositionController:
             dh_limited = False
 
         # Eq. 7 control law
-        qx_raw = -kx * rx - nu * (cx + fx) - rhox
-        qy_raw = -ky * ry - nu * (cy + fy) - rhoy
-        qz_raw = -kz * rz - nu * (cz + fz) - rhoz
+        qx_raw = -kx * rx - nu * (cx + fx + gx) - rhox
+        qy_raw = -ky * ry - nu * (cy + fy + gy) - rhoy
+        qz_raw = -kz * rz - nu * (cz + fz + gz) - rhoz
 
         ax, ay, az, tilt_limited, thrust_limited = self._limits.apply(qx_raw, qy_raw, qz_raw)
 
         if estimate:
             # I&I estimator on the applied command (anti-windup, see module doc); explicit Euler
             k = -gamma * dt
-            wh[0] += k * (ax + nu * (hx + fx) + rhox)
-            wh[1] += k * (ay + nu * (hy + fy) + rhoy)
-            wh[2] += k * (az + nu * (hz + fz) + rhoz)
+            if a_thrust_ned is None:
+                tx, ty, tz = ax, ay, az
+            wh[0] += k * (tx + nu * (hx + fx) + rhox)
+            wh[1] += k * (ty + nu * (hy + fy) + rhoy)
+            wh[2] += k * (tz + nu * (hz + fz) + rhoz)
 
         thrust, q_d = thrust_and_attitude(p.mass, ax, ay, az, yaw_d)
 
@@ -491,6 +539,15 @@ def _attitude_from_body_z(zx: float, zy: float, zz: float, yaw: float) -> tuple[
     if q[0] < 0.0:
         q = (-q[0], -q[1], -q[2], -q[3])
     return q
+
+
+def thrust_acceleration(q_wxyz, thrust_n: float, mass: float) -> tuple[float, float, float]:
+    """The thrust acceleration (NED, m/s^2) of a collective thrust ``thrust_n`` (N) along the
+    body -z axis of the attitude ``q_wxyz`` (FRD -> NED), over ``mass`` (kg)."""
+    w, x, y, z = q_wxyz
+    k = -thrust_n / mass
+    # third column of R(q): the body z axis in NED
+    return (k * 2.0 * (x * z + w * y), k * 2.0 * (y * z - w * x), k * (1.0 - 2.0 * (x * x + y * y)))
 
 
 def position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned):
