@@ -33,11 +33,10 @@ position:                # Eq. 7, immersion and invariance; mass is set from the
   thrust_min: 4.1            # N
   thrust_max: 37.0           # N
   d_hat_max: 10.0            # N, clamp of the estimate the law uses (and of the PID integrator's force)
-  estimator_thrust: true     # I&I driven by the thrust along the measured attitude (the command reaches
-                             # the thrust only after the attitude loop's lag; told otherwise the
-                             # estimator learns that lag as a force)
-  ff_lead: 0.1               # s, lead on the fed-forward known force (arm + wrist), about the attitude
-                             # loop's tilt lag; 0: none (control/force_lead.py)
+  estimator_thrust: false    # true: I&I driven by the thrust along the measured attitude, not the command
+                             # (it then does not learn the attitude loop's lag as a force; docs/feedforward.md)
+  ff_lead: 0.07              # s, lead on the fed-forward wrist force in free air (not while touching),
+                             # for the attitude loop's tilt lag; 0: none (control/force_lead.py)
   ff_lead_tau: 0.03          # s, its low-pass: a force step is over-commanded by ff_lead/ff_lead_tau at first
   ff_lead_max: 3.0           # N, norm cap of the lead
 torque_kf:               # disturbance-torque Kalman filter on the rotational dynamics

@@ -1,8 +1,8 @@
 """A tip force the wrist sensor measures is fed into both loops with the right frame and sign
 (control.arm_feedforward), the position law acts on it with a phase lead it does not let the
 estimator learn (control.force_lead), the I&I estimator driven by the thrust acting along the
-measured attitude does not mistake the attitude loop's lag for a force, and in flight a 2 N
-tip force step in the mission 1 hold is rejected within 14 mm."""
+measured attitude (position.estimator_thrust) does not mistake the attitude loop's lag for a
+force, and in flight a 2 N tip force step in the mission 1 hold is rejected within 13 mm."""
 
 from __future__ import annotations
 
@@ -108,16 +108,18 @@ def _params(**kw):
 
 
 def test_the_lead_shapes_the_command_and_the_estimator_only_sees_the_force():
-    # Same state, a 2 N known force stepped on: the law with the lead commands the extra
+    # Same state, a 2 N measured force stepped on: the law with the lead commands the extra
     # -lead/mass, while the estimate (driven by the thrust acting, here the hover) is equal.
     p0, z3 = (0.0, 0.0, -2.0), (0.0, 0.0, 0.0)
     a_hover = (0.0, 0.0, -G)
     res = {}
     for lead in (0.0, 0.1):
-        pc = PositionController(_params(ff_lead=lead, ff_lead_tau=0.03, ff_lead_max=10.0))
-        pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=z3, a_thrust_ned=a_hover)
-        r1 = pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=(2.0, 0.0, 0.0), a_thrust_ned=a_hover)
-        r2 = pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=(2.0, 0.0, 0.0), a_thrust_ned=a_hover)
+        pc = PositionController(_params(ff_lead=lead, ff_lead_tau=0.03, ff_lead_max=10.0, estimator_thrust=True))
+        kw = dict(a_thrust_ned=a_hover)
+        pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=z3, f_lead_src_ned=z3, **kw)
+        f = (2.0, 0.0, 0.0)
+        r1 = pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=f, f_lead_src_ned=f, **kw)
+        r2 = pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=f, f_lead_src_ned=f, **kw)
         res[lead] = (r1, r2, pc.status())
     (a1, a2, s0), (b1, b2, s1) = res[0.0], res[0.1]
     m = PositionParams().mass
@@ -126,6 +128,19 @@ def test_the_lead_shapes_the_command_and_the_estimator_only_sees_the_force():
     assert b2.acc_cmd_ned[0] - a2.acc_cmd_ned[0] == pytest.approx(-3.75 / m, rel=1e-9)
     assert s1.d_hat_raw_ned == pytest.approx(s0.d_hat_raw_ned, abs=1e-12)
     assert s1.omega_hat_ned == pytest.approx(s0.omega_hat_ned, abs=1e-12)
+
+
+def test_no_lead_while_told_not_to_and_none_without_a_source():
+    p0, z3, f = (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (2.0, 0.0, 0.0)
+    out = {}
+    for name, src, lead in (("off", f, False), ("none", None, True), ("on", f, True)):
+        pc = PositionController(_params(ff_lead=0.1))
+        pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=z3, f_lead_src_ned=None if src is None else z3)
+        out[name] = pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=f, f_lead_src_ned=src, lead=lead)
+    m = PositionParams().mass
+    assert out["off"].acc_cmd_ned[0] == pytest.approx(-2.0 / m, abs=1e-12)
+    assert out["none"].acc_cmd_ned[0] == pytest.approx(-2.0 / m, abs=1e-12)
+    assert out["on"].acc_cmd_ned[0] < -4.0 / m  # 2 N plus a capped lead of 3 N
 
 
 def test_thrust_acceleration_is_the_thrust_along_body_minus_z():
@@ -179,19 +194,20 @@ def _tip_force_mission(tmp_path, force_ned):
     return path
 
 
-def test_a_2n_tip_force_step_in_the_hold_is_rejected_within_14_mm(tmp_path):
-    # 2 N north on the tool, on at 16 s and off at 19 s, in the mission 1 hold (no wind).
-    # Without the lead and the thrust-driven estimator this run deviates 21.6 mm.
+def test_a_2n_tip_force_step_in_the_hold_is_rejected_within_13_mm(tmp_path):
+    # 2 N north on the tool, on at 16 s and off at 19 s, in the mission 1 hold (no wind):
+    # 11.4 mm with the lead (position.ff_lead 0.07 s), 21.6 mm without it.
     path = _tip_force_mission(tmp_path, (2.0, 0.0, 0.0))
     r = run_mission(path, RunOptions(out_dir=tmp_path / "out", progress=False, write_figures=False))
     m = r.metrics
     assert m["completed"] is True and m["failures"] == []
-    assert m["hold_max_deviation_m"] < 0.014
+    assert m["hold_max_deviation_m"] < 0.013
     log = np.load(r.out_dir / "log.npz")
     t = log["t"]
     on = (t > 16.1) & (t < 19.0)
     # the wrist force reaches the position law's feedforward as the force on the vehicle
     assert np.median(log["f_ff_ned"][on, 0]) == pytest.approx(2.0, abs=0.1)
     assert np.abs(np.median(log["f_ff_ned"][on, 1:], axis=0)).max() < 0.1
-    # and the estimator is left with (almost) nothing to find
-    assert np.abs(log["d_hat_ned"][on]).max() < 0.3
+    # and the estimator is left with little to find: what it holds 1 s after the step
+    late = (t > 17.0) & (t < 19.0)
+    assert np.abs(log["d_hat_ned"][late]).max() < 0.15

@@ -52,7 +52,7 @@ from .messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, Position
 from .model.arm import Arm
 from .model.mixer import Mixer
 from .nav import NavFilter
-from .vectors import dot3, finite_floats, floats, mtv, mv, norm3
+from .vectors import dot3, finite_floats, floats, mtv, mv, norm3, rotate
 
 #: The wrist sensor's tare "step" on the ground before take-off (contact steps count from 0).
 GROUND_TARE = -1
@@ -375,9 +375,18 @@ class FlightController:
             res = self.position_pid.update(*args, f_ff_ned=f_ff, integrate=flying)
         else:
             est_on = self.params.features.force_estimator and flying
-            # the estimator is told the thrust acting now: the rotors' along the measured attitude
-            a_thr = thrust_acceleration(est[2], sum(self._thrusts), self.position.params.mass)
-            res = self.position.update(*args, f_ff_ned=f_ff, estimate=est_on, a_thrust_ned=a_thr)
+            pp = self.position.params  # estimator_thrust: the rotors' thrust along the measured attitude
+            a_thr = thrust_acceleration(est[2], sum(self._thrusts), pp.mass) if pp.estimator_thrust else None
+            # the wrist force is led in the law; not while touching (contact dynamics, stick-slip)
+            f_tip = rotate(est[2], *self._f_tip_filt) if f_ff is not None and self._contact_ff else None
+            res = self.position.update(
+                *args,
+                f_ff_ned=f_ff,
+                estimate=est_on,
+                a_thrust_ned=a_thr,
+                f_lead_src_ned=f_tip,
+                lead=not (self._pressing or self.admittance.in_contact),
+            )
         self.thrust_n = float(res.thrust_n)
         self._q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)
         self._q_d_floats = self._q_d_wxyz.tolist()

@@ -7,7 +7,8 @@ attitude loop turns the thrust towards the new desired attitude with a lag of ab
 damping 0.66). A 2 N step at the tool is therefore felt almost unopposed for that long and
 moves the vehicle ~2 cm although the law knew the force from the first tick.
 
-This module adds a lead to the force the law acts on: for ``f`` the feedforward force,::
+This module adds a lead to the force the law acts on: for ``f`` the measured wrist force
+(in NED; the rest of the feedforward, the arm's RNEA reaction, is smooth and is not led),::
 
     f_lp  = low-pass(f, tau)                  first order, time constant tau
     lead  = T (f - f_lp) / tau                = T s f / (1 + tau s)
@@ -19,9 +20,11 @@ about the attitude loop's lag. The lead only changes the command: the I&I estima
 still told the true ``f`` (its error equation holds for whatever command is applied), so the
 estimate does not learn the lead as a force.
 
-The lead amplifies what changes fast in ``f`` by up to ``T / tau`` (sensor noise that gets
-through the wrist force's own low-pass); :meth:`ForceLead.update` also caps the lead's norm
-at ``lead_max`` N so one bad sample cannot tip the vehicle.
+The lead amplifies what changes fast in ``f`` by up to ``1 + T / tau`` (sensor noise that
+gets through the wrist force's own low-pass); :meth:`ForceLead.update` also caps the lead's
+norm at ``lead_max`` N so one bad sample cannot tip the vehicle. The controller adds no lead
+while the tool presses or touches: a contact force swings with the contact's own dynamics
+(stick-slip, the admittance), and led into the tilt it shakes the contact.
 
 Pure: no I/O, clocks or globals; ``dt`` comes from the caller. Floats in, floats out.
 """

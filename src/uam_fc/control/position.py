@@ -117,9 +117,9 @@ class PositionParams:
     ``jump_compensation``: keep ``d_hat`` continuous across reference jumps (see module doc).
     ``estimator_thrust``: the caller drives the estimator with the thrust acceleration acting
     now (``a_thrust_ned`` of :meth:`PositionController.update`) rather than the command.
-    ``ff_lead`` s, ``ff_lead_tau`` s, ``ff_lead_max`` N: the phase lead the caller adds to the
-    known force it feeds forward (:mod:`uam_fc.control.force_lead`; this law only takes the
-    result as ``f_lead_ned``).
+    ``ff_lead`` s, ``ff_lead_tau`` s, ``ff_lead_max`` N: the phase lead the law adds to the
+    stepping part of the known force (``f_lead_src_ned`` of :meth:`PositionController.update`;
+    :mod:`uam_fc.control.force_lead`).
     """
 
     mass: float
@@ -322,6 +322,8 @@ class PositionController:
         f_ff_ned=None,
         estimate: bool = True,
         a_thrust_ned=None,
+        f_lead_src_ned=None,
+        lead: bool = True,
     ) -> PositionResult:
         """One outer-loop tick.
 
@@ -338,8 +340,11 @@ class PositionController:
         is driven by it instead of this tick's applied command (when ``estimator_thrust``):
         the attitude loop turns the thrust to a new command only after its lag, and an
         estimator told that the command acted at once learns the lag as a force (and gives
-        it back as an overshoot). The law acts on ``f_ff`` plus its phase lead
-        (:mod:`uam_fc.control.force_lead`, ``ff_lead``); the estimator on ``f_ff`` itself.
+        it back as an overshoot).
+        ``f_lead_src_ned`` (3,) N: the part of ``f_ff_ned`` that can step (the measured wrist
+        force); the law acts on ``f_ff`` plus a phase lead of it
+        (:mod:`uam_fc.control.force_lead`, ``ff_lead``), the estimator on ``f_ff`` alone.
+        ``lead``: False keeps the lead's filter following ``f_lead_src_ned`` but adds no lead.
 
         Raises ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0``.
         """
@@ -348,7 +353,13 @@ class PositionController:
             position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned)
         )
 
-        gx, gy, gz = self._lead.update((fx, fy, fz), dt)
+        if f_lead_src_ned is None:
+            gx = gy = gz = 0.0
+            self._lead.reset()
+        else:
+            gx, gy, gz = self._lead.update(as_floats(f_lead_src_ned, 3, "f_lead_src_ned"), dt)
+            if not lead:
+                gx = gy = gz = 0.0
         if not p.estimator_thrust:
             a_thrust_ned = None
         if a_thrust_ned is not None:
