@@ -29,6 +29,8 @@ position:                # Eq. 7, immersion and invariance; mass is set from the
   k_i: [3.75, 3.75, 4.5]     # 1/s^2, PID baseline only (PX4 MPC_XY/Z_VEL_I_ACC): estimator_rate * k_p,
                              # the integral gain I&I has in PI form; its force is clamped to d_hat_max
   estimator_rate: 1.5        # 1/s, gamma * nu: convergence rate of the force estimate
+  estimator_rate_free: 3.0   # 1/s, the same while the tool neither presses nor touches (0: estimator_rate);
+                             # faster against gusts, twice the estimate's noise (docs/feedforward.md)
   tilt_max_deg: 35.0
   thrust_min: 4.1            # N
   thrust_max: 37.0           # N

@@ -510,6 +510,9 @@ def test_set_params_with_the_same_values_changes_nothing(vehicle, cp):
 
 
 def test_attitude_gain_changes_the_torque_but_keeps_estimator_state(vehicle, cp):
+    # At the free-air estimator rate the force estimate of this short flight grows until the
+    # mixer clips roll and pitch alike, and a roll gain could not show in the torque: one rate.
+    cp = dataclasses.replace(cp, position=dataclasses.replace(cp.position, estimator_rate_free=0.0))
     fc, ref = _flown(vehicle, cp), _flown(vehicle, cp)
     before = _snapshot(fc)
     assert fc.airborne and max(map(abs, before["tau_hat"])) > 1e-3 and max(map(abs, before["d_hat"])) > 1e-2
@@ -534,6 +537,7 @@ def test_position_gain_change_keeps_the_force_estimate_continuous(vehicle, cp):
     assert np.linalg.norm(pos.d_hat_raw_ned) > 1e-2
     store = ParamStore(cp)
     assert store.set("POS_EST_RATE", 0.75) == (True, None)
+    assert store.set("POS_EST_RATE_F", 0.75) == (True, None)  # the rate in use in free air
     assert store.set("POS_LAM_X", 3.5) == (True, None)
     fc.set_params(store.controller_params())
     p = fc.position.params
@@ -541,7 +545,7 @@ def test_position_gain_change_keeps_the_force_estimate_continuous(vehicle, cp):
     # the last tick's errors give the same estimate (omega_hat + gamma r, omega_hat after
     # that tick's integration step) under the new gains
     e, r_old, lam_old = pos.e_ned, pos.r_ned, np.array(cp.position.lam)
-    gamma_old = cp.position.estimator_rate * vehicle.total_mass
+    gamma_old = (cp.position.estimator_rate_free or cp.position.estimator_rate) * vehicle.total_mass
     r_new = r_old + (np.array(p.lam) - lam_old) * e
     np.testing.assert_allclose(
         fc.position.status().omega_hat_ned + p.gamma * r_new, pos.omega_hat_ned + gamma_old * r_old, rtol=0, atol=1e-12

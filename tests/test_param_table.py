@@ -62,6 +62,7 @@ ADDED_SINCE_PIN = {
     ("nav", "history_s"): ["NAVF_HIST_T"],
     ("nav", "dead_reckoning_s"): ["NAVF_DR_HORIZON"],
     # the thrust-driven I&I estimator and the lead on the fed-forward force
+    ("position", "estimator_rate_free"): ["POS_EST_RATE_F"],
     ("position", "estimator_thrust"): ["POS_EST_THRUST"],
     ("position", "ff_lead"): ["POS_FF_LEAD"],
     ("position", "ff_lead_tau"): ["POS_FF_LEAD_TAU"],

@@ -2,7 +2,7 @@
 (control.arm_feedforward), the position law acts on it with a phase lead it does not let the
 estimator learn (control.force_lead), the I&I estimator driven by the thrust acting along the
 measured attitude (position.estimator_thrust) does not mistake the attitude loop's lag for a
-force, and in flight a 2 N tip force step in the mission 1 hold is rejected within 13 mm."""
+force, and in flight a 2 N tip force step in the mission 1 hold is rejected within 15 mm."""
 
 from __future__ import annotations
 
@@ -133,10 +133,10 @@ def test_the_lead_shapes_the_command_and_the_estimator_only_sees_the_force():
 def test_no_lead_while_told_not_to_and_none_without_a_source():
     p0, z3, f = (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), (2.0, 0.0, 0.0)
     out = {}
-    for name, src, lead in (("off", f, False), ("none", None, True), ("on", f, True)):
+    for name, src, free in (("off", f, False), ("none", None, True), ("on", f, True)):
         pc = PositionController(_params(ff_lead=0.1))
         pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=z3, f_lead_src_ned=None if src is None else z3)
-        out[name] = pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=f, f_lead_src_ned=src, lead=lead)
+        out[name] = pc.update(p0, z3, p0, z3, z3, 0.0, 0.01, f_ff_ned=f, f_lead_src_ned=src, free=free)
     m = PositionParams().mass
     assert out["off"].acc_cmd_ned[0] == pytest.approx(-2.0 / m, abs=1e-12)
     assert out["none"].acc_cmd_ned[0] == pytest.approx(-2.0 / m, abs=1e-12)
@@ -194,14 +194,15 @@ def _tip_force_mission(tmp_path, force_ned):
     return path
 
 
-def test_a_2n_tip_force_step_in_the_hold_is_rejected_within_13_mm(tmp_path):
+def test_a_2n_tip_force_step_in_the_hold_is_rejected_within_15_mm(tmp_path):
     # 2 N north on the tool, on at 16 s and off at 19 s, in the mission 1 hold (no wind):
-    # 11.4 mm with the lead (position.ff_lead 0.07 s), 21.6 mm without it.
+    # 13.9 mm with the lead (position.ff_lead 0.07 s) and the free-air estimator rate 3 1/s,
+    # 11.4 mm with the lead at the 1.5 1/s rate, 21.6 mm with neither.
     path = _tip_force_mission(tmp_path, (2.0, 0.0, 0.0))
     r = run_mission(path, RunOptions(out_dir=tmp_path / "out", progress=False, write_figures=False))
     m = r.metrics
     assert m["completed"] is True and m["failures"] == []
-    assert m["hold_max_deviation_m"] < 0.013
+    assert m["hold_max_deviation_m"] < 0.015
     log = np.load(r.out_dir / "log.npz")
     t = log["t"]
     on = (t > 16.1) & (t < 19.0)
@@ -211,3 +212,23 @@ def test_a_2n_tip_force_step_in_the_hold_is_rejected_within_13_mm(tmp_path):
     # and the estimator is left with little to find: what it holds 1 s after the step
     late = (t > 17.0) & (t < 19.0)
     assert np.abs(log["d_hat_ned"][late]).max() < 0.15
+
+
+def test_the_free_air_estimator_rate_switches_without_a_jump_of_the_estimate():
+    # A held position error (r != 0): a tick at the contact rate, then one in free air. The
+    # second tick's estimate is the one it would be without the switch (omega_hat re-based),
+    # and from then on the estimate moves at the free-air rate (twice as fast here).
+    p, z3, p_d = (0.02, -0.01, -2.0), (0.0, 0.0, 0.0), (0.0, 0.0, -2.0)
+    runs = {}
+    for name, flags in (("switch", (False, True, True)), ("stay", (False, False, False))):
+        pc = PositionController(_params(estimator_rate=1.5, estimator_rate_free=3.0))
+        d = []
+        for free in flags:
+            pc.update(p, z3, p_d, z3, z3, 0.0, 0.01, free=free)
+            d.append(pc.status().d_hat_raw_ned)
+        runs[name] = d
+    assert runs["switch"][0] == pytest.approx(runs["stay"][0], abs=1e-12)
+    assert runs["switch"][1] == pytest.approx(runs["stay"][1], abs=1e-12)
+    step_switch = runs["switch"][2] - runs["switch"][1]
+    step_stay = runs["stay"][2] - runs["stay"][1]
+    assert step_switch == pytest.approx(2.0 * step_stay, rel=0.05)

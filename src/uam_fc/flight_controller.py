@@ -385,7 +385,7 @@ class FlightController:
                 estimate=est_on,
                 a_thrust_ned=a_thr,
                 f_lead_src_ned=f_tip,
-                lead=not (self._pressing or self.admittance.in_contact),
+                free=not (self._pressing or self.admittance.in_contact),
             )
         self.thrust_n = float(res.thrust_n)
         self._q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)

@@ -75,6 +75,7 @@ import numpy as np
 from ..vectors import as_floats
 from .force_lead import ForceLead
 from .param_table import read, rule_violation, section_dataclass
+from .position_inputs import position_inputs
 
 __all__ = ["PositionParams", "PositionResult", "PositionStatus", "PositionController"]
 
@@ -108,6 +109,8 @@ class PositionParams:
     ``estimator_rate`` 1/s: ``gamma nu``, the convergence rate of ``d_hat`` (default 1.5;
     ``gamma = estimator_rate * mass`` N s/m). A feasibility trial with ``gamma ~3`` and a
     contact-force feedforward oscillated at ~1.4 Hz; keep it moderate.
+    ``estimator_rate_free`` 1/s: the rate while the tool neither presses nor touches (the
+    ``free`` flag of :meth:`PositionController.update`); 0: ``estimator_rate`` always.
     ``tilt_max`` rad: largest angle between body -z and NED up (default 35 deg, < 90 deg).
     ``thrust_min``, ``thrust_max`` N: collective thrust limits (defaults 0.1 and 0.9 of the
     4 x 10.29 N = 41.1 N the default rotors can give).
@@ -127,6 +130,7 @@ class PositionParams:
     k_p: Vec3
     k_i: Vec3
     estimator_rate: float
+    estimator_rate_free: float
     tilt_max: float
     thrust_min: float
     thrust_max: float
@@ -147,6 +151,10 @@ class PositionParams:
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {v}")
             object.__setattr__(self, name, v)
+        rf = float(self.estimator_rate_free)
+        if not (math.isfinite(rf) and rf >= 0.0):
+            raise ValueError(f"estimator_rate_free must be finite and >= 0, got {rf}")
+        object.__setattr__(self, "estimator_rate_free", rf)
         lead = float(self.ff_lead)
         if not (math.isfinite(lead) and lead >= 0.0):
             raise ValueError(f"ff_lead must be finite and >= 0, got {lead}")
@@ -242,7 +250,8 @@ class PositionController:
         self.params = params if params is not None else PositionParams()
         p = self.params
         self._nu = 1.0 / p.mass
-        self._gamma = p.gamma
+        self._free = True  # the free flag of the last update: which estimator rate is in use
+        self._gamma = _gamma(p, True)
         self._limits = ThrustLimits(p)
         self._lead = ForceLead(p.ff_lead, p.ff_lead_tau, p.ff_lead_max)
         self.reset()
@@ -264,7 +273,7 @@ class PositionController:
             raise TypeError(f"params must be PositionParams, got {type(params).__name__}")
         p = params
         nu = 1.0 / p.mass
-        gamma = p.gamma
+        gamma = _gamma(p, self._free)
         limits = ThrustLimits(p)
         old = self.params
         if self._estimating and self._last is not None:
@@ -323,7 +332,7 @@ class PositionController:
         estimate: bool = True,
         a_thrust_ned=None,
         f_lead_src_ned=None,
-        lead: bool = True,
+        free: bool = True,
     ) -> PositionResult:
         """One outer-loop tick.
 
@@ -344,7 +353,11 @@ class PositionController:
         ``f_lead_src_ned`` (3,) N: the part of ``f_ff_ned`` that can step (the measured wrist
         force); the law acts on ``f_ff`` plus a phase lead of it
         (:mod:`uam_fc.control.force_lead`, ``ff_lead``), the estimator on ``f_ff`` alone.
-        ``lead``: False keeps the lead's filter following ``f_lead_src_ned`` but adds no lead.
+        ``free``: the tool neither presses nor touches. The lead is added and the estimator
+        runs at ``estimator_rate_free`` (if set) only then; otherwise the lead's filter keeps
+        following ``f_lead_src_ned`` without adding it, and the rate is ``estimator_rate``.
+        A change of rate keeps ``d_hat`` continuous (``omega_hat`` is re-based on this
+        tick's ``r``).
 
         Raises ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0``.
         """
@@ -358,7 +371,7 @@ class PositionController:
             self._lead.reset()
         else:
             gx, gy, gz = self._lead.update(as_floats(f_lead_src_ned, 3, "f_lead_src_ned"), dt)
-            if not lead:
+            if not free:
                 gx = gy = gz = 0.0
         if not p.estimator_thrust:
             a_thrust_ned = None
@@ -377,6 +390,14 @@ class PositionController:
         rhoz = p.gravity - adz + lz * edz
 
         wh = self._wh
+        self._free = free = bool(free)
+        g_new = _gamma(p, free)
+        if g_new != gamma:
+            # d_hat = omega_hat + gamma r kept at this tick's value under the new gamma
+            wh[0] += (gamma - g_new) * rx
+            wh[1] += (gamma - g_new) * ry
+            wh[2] += (gamma - g_new) * rz
+            gamma = self._gamma = g_new
         if estimate:
             bx, by, bz = gamma * rx, gamma * ry, gamma * rz
             if not self._estimating:
@@ -447,6 +468,13 @@ class PositionController:
         return PositionResult(
             thrust, np.array(q_d), np.array((ax, ay, az)), np.array((cx, cy, cz)), tilt_limited, thrust_limited
         )
+
+
+def _gamma(p: PositionParams, free: bool) -> float:
+    """The I&I gain in use, N s/m: ``estimator_rate_free`` (if set) in free air, else
+    ``estimator_rate``, times the mass."""
+    rate = p.estimator_rate_free if free and p.estimator_rate_free > 0.0 else p.estimator_rate
+    return rate * p.mass
 
 
 class ThrustLimits:
@@ -559,37 +587,3 @@ def thrust_acceleration(q_wxyz, thrust_n: float, mass: float) -> tuple[float, fl
     k = -thrust_n / mass
     # third column of R(q): the body z axis in NED
     return (k * 2.0 * (x * z + w * y), k * 2.0 * (y * z - w * x), k * (1.0 - 2.0 * (x * x + y * y)))
-
-
-def position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned):
-    """The outer-loop inputs as floats: five 3-tuples (``p``, ``v``, ``p_d``, ``v_d``,
-    ``a_d``), the feedforward 3-tuple (zeros for ``None``), ``yaw_d`` and ``dt``.
-    ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0`` (both position laws)."""
-    px, py, pz = as_floats(p_ned, 3, "p_ned")
-    vx, vy, vz = as_floats(v_ned, 3, "v_ned")
-    pdx, pdy, pdz = as_floats(p_d_ned, 3, "p_d_ned")
-    vdx, vdy, vdz = as_floats(v_d_ned, 3, "v_d_ned")
-    adx, ady, adz = as_floats(a_d_ned, 3, "a_d_ned")
-    if f_ff_ned is None:
-        fx = fy = fz = 0.0
-    else:
-        fx, fy, fz = as_floats(f_ff_ned, 3, "f_ff_ned")
-    yaw_d = float(yaw_d)
-    dt = float(dt)
-    total = px + py + pz + vx + vy + vz + pdx + pdy + pdz + vdx + vdy + vdz + adx + ady + adz + fx + fy + fz + yaw_d
-    if not math.isfinite(total):
-        _raise_nonfinite(
-            p_ned=p_ned, v_ned=v_ned, p_d_ned=p_d_ned, v_d_ned=v_d_ned, a_d_ned=a_d_ned, f_ff_ned=f_ff_ned, yaw_d=yaw_d
-        )
-    if not (dt > 0.0 and math.isfinite(dt)):
-        raise ValueError(f"dt must be finite and > 0 s, got {dt}")
-    return (px, py, pz), (vx, vy, vz), (pdx, pdy, pdz), (vdx, vdy, vdz), (adx, ady, adz), (fx, fy, fz), yaw_d, dt
-
-
-def _raise_nonfinite(**inputs):
-    for name, v in inputs.items():
-        if v is None:
-            continue
-        if not np.all(np.isfinite(np.asarray(v, dtype=float))):
-            raise ValueError(f"{name} must be finite, got {np.asarray(v, dtype=float).tolist()}")
-    raise ValueError("inputs must be finite")
