@@ -57,6 +57,11 @@ Deviations from the thesis (documented here, not in it):
   the thesis' one. Pass ``v_d`` and ``a_d`` consistent with ``p_d``: a reference given as
   positions only is tracked with the lag of the plain PD law (the estimate does not turn
   the reference error into a force).
+* The law acts on ``f_ff`` plus a phase lead of its measured, stepping part
+  (``f_lead_src_ned``, :mod:`uam_fc.control.force_lead`) and the estimator on ``f_ff``
+  alone; the estimate runs at ``estimator_rate_free`` while the tool is free (``free``),
+  ``d_hat`` kept continuous at the switch; ``estimator_thrust`` drives the estimator with
+  the thrust acting rather than the command (docs/feedforward.md).
 * The desired attitude uses PX4's construction (``y_c = (-sin yaw, cos yaw, 0)``,
   ``x_b = y_c x z_b``, ``y_b = z_b x x_b``) rather than ``x_c = (cos yaw, sin yaw, 0)``,
   ``y_b = z_b x x_c``: it makes the Z-Y-X Euler yaw of ``q_d`` exactly ``yaw_d`` at any tilt
