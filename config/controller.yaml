@@ -29,10 +29,18 @@ position:                # Eq. 7, immersion and invariance; mass is set from the
   k_i: [3.75, 3.75, 4.5]     # 1/s^2, PID baseline only (PX4 MPC_XY/Z_VEL_I_ACC): estimator_rate * k_p,
                              # the integral gain I&I has in PI form; its force is clamped to d_hat_max
   estimator_rate: 1.5        # 1/s, gamma * nu: convergence rate of the force estimate
+  estimator_rate_free: 3.0   # 1/s, the same while the tool neither presses nor touches (0: estimator_rate);
+                             # faster against gusts, twice the estimate's noise (docs/feedforward.md)
   tilt_max_deg: 35.0
   thrust_min: 4.1            # N
   thrust_max: 37.0           # N
   d_hat_max: 10.0            # N, clamp of the estimate the law uses (and of the PID integrator's force)
+  estimator_thrust: false    # true: I&I driven by the thrust along the measured attitude, not the command
+                             # (it then does not learn the attitude loop's lag as a force; docs/feedforward.md)
+  ff_lead: 0.07              # s, lead on the fed-forward wrist force in free air (not while touching),
+                             # for the attitude loop's tilt lag; 0: none (control/force_lead.py)
+  ff_lead_tau: 0.03          # s, its low-pass: a force step is over-commanded by ff_lead/ff_lead_tau at first
+  ff_lead_max: 3.0           # N, norm cap of the lead
 torque_kf:               # disturbance-torque Kalman filter on the rotational dynamics
   gyro_noise_std: 0.005      # rad/s
   torque_noise_density: 0.3  # N m / sqrt(s), random walk of the disturbance (tuned on mission 1, seeds 0-3)

@@ -44,7 +44,7 @@ from .control.friction_watch import FrictionWatch
 from .control.param_table import rule_violation
 from .control.params import ControllerParams
 from .control.path_rate import PathRate
-from .control.position import PositionController
+from .control.position import PositionController, thrust_acceleration
 from .control.position_pid import PositionPidController
 from .control.torque_kf import TorqueKalmanFilter
 from .control.wrist_ft import WristFt
@@ -54,7 +54,7 @@ from .messages import ActuatorCommand, ArmCommand, ArmState, ImuSample, Position
 from .model.arm import Arm
 from .model.mixer import Mixer
 from .nav import NavFilter
-from .vectors import dot3, finite_floats, floats, mtv, mv, norm3
+from .vectors import dot3, finite_floats, floats, mtv, mv, norm3, rotate
 
 #: The wrist sensor's tare "step" on the ground before take-off (contact steps count from 0).
 GROUND_TARE = -1
@@ -379,7 +379,19 @@ class FlightController:
         if self._use_pid:
             res = self.position_pid.update(*args, f_ff_ned=f_ff, integrate=flying)
         else:
-            res = self.position.update(*args, f_ff_ned=f_ff, estimate=self.params.features.force_estimator and flying)
+            est_on = self.params.features.force_estimator and flying
+            pp = self.position.params  # estimator_thrust: the rotors' thrust along the measured attitude
+            a_thr = thrust_acceleration(est[2], sum(self._thrusts), pp.mass) if pp.estimator_thrust else None
+            # the wrist force is led in the law; not while touching (contact dynamics, stick-slip)
+            f_tip = rotate(est[2], *self._f_tip_filt) if f_ff is not None and self._contact_ff else None
+            res = self.position.update(
+                *args,
+                f_ff_ned=f_ff,
+                estimate=est_on,
+                a_thrust_ned=a_thr,
+                f_lead_src_ned=f_tip,
+                free=not (self._pressing or self.admittance.in_contact),
+            )
         self.thrust_n = float(res.thrust_n)
         self._q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)
         self._q_d_floats = self._q_d_wxyz.tolist()

@@ -57,6 +57,11 @@ Deviations from the thesis (documented here, not in it):
   the thesis' one. Pass ``v_d`` and ``a_d`` consistent with ``p_d``: a reference given as
   positions only is tracked with the lag of the plain PD law (the estimate does not turn
   the reference error into a force).
+* The law acts on ``f_ff`` plus a phase lead of its measured, stepping part
+  (``f_lead_src_ned``, :mod:`uam_fc.control.force_lead`) and the estimator on ``f_ff``
+  alone; the estimate runs at ``estimator_rate_free`` while the tool is free (``free``),
+  ``d_hat`` kept continuous at the switch; ``estimator_thrust`` drives the estimator with
+  the thrust acting rather than the command (docs/feedforward.md).
 * The desired attitude uses PX4's construction (``y_c = (-sin yaw, cos yaw, 0)``,
   ``x_b = y_c x z_b``, ``y_b = z_b x x_b``) rather than ``x_c = (cos yaw, sin yaw, 0)``,
   ``y_b = z_b x x_c``: it makes the Z-Y-X Euler yaw of ``q_d`` exactly ``yaw_d`` at any tilt
@@ -73,7 +78,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..vectors import as_floats
+from .force_lead import ForceLead
 from .param_table import read, rule_violation, section_dataclass
+from .position_inputs import position_inputs
 
 __all__ = ["PositionParams", "PositionResult", "PositionStatus", "PositionController"]
 
@@ -107,6 +114,8 @@ class PositionParams:
     ``estimator_rate`` 1/s: ``gamma nu``, the convergence rate of ``d_hat`` (default 1.5;
     ``gamma = estimator_rate * mass`` N s/m). A feasibility trial with ``gamma ~3`` and a
     contact-force feedforward oscillated at ~1.4 Hz; keep it moderate.
+    ``estimator_rate_free`` 1/s: the rate while the tool neither presses nor touches (the
+    ``free`` flag of :meth:`PositionController.update`); 0: ``estimator_rate`` always.
     ``tilt_max`` rad: largest angle between body -z and NED up (default 35 deg, < 90 deg).
     ``thrust_min``, ``thrust_max`` N: collective thrust limits (defaults 0.1 and 0.9 of the
     4 x 10.29 N = 41.1 N the default rotors can give).
@@ -114,6 +123,11 @@ class PositionParams:
     PID baseline clamps its integrator's force ``mass |a_int|`` to it.
     ``gravity`` m/s^2 (g_ned = (0, 0, gravity)).
     ``jump_compensation``: keep ``d_hat`` continuous across reference jumps (see module doc).
+    ``estimator_thrust``: the caller drives the estimator with the thrust acceleration acting
+    now (``a_thrust_ned`` of :meth:`PositionController.update`) rather than the command.
+    ``ff_lead`` s, ``ff_lead_tau`` s, ``ff_lead_max`` N: the phase lead the law adds to the
+    stepping part of the known force (``f_lead_src_ned`` of :meth:`PositionController.update`;
+    :mod:`uam_fc.control.force_lead`).
     """
 
     mass: float
@@ -121,22 +135,39 @@ class PositionParams:
     k_p: Vec3
     k_i: Vec3
     estimator_rate: float
+    estimator_rate_free: float
     tilt_max: float
     thrust_min: float
     thrust_max: float
     d_hat_max: float
     gravity: float
     jump_compensation: bool
+    estimator_thrust: bool
+    ff_lead: float
+    ff_lead_tau: float
+    ff_lead_max: float
 
     def __post_init__(self):
         for name in ("lam", "k_p"):
             object.__setattr__(self, name, _positive3(name, getattr(self, name)))
         object.__setattr__(self, "k_i", _positive3("k_i", self.k_i, allow_zero=True))
-        for name in ("mass", "estimator_rate", "tilt_max", "thrust_max", "d_hat_max", "gravity"):
+        for name in ("mass", "estimator_rate", "tilt_max", "thrust_max", "d_hat_max", "gravity", "ff_lead_tau"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {v}")
             object.__setattr__(self, name, v)
+        rf = float(self.estimator_rate_free)
+        if not (math.isfinite(rf) and rf >= 0.0):
+            raise ValueError(f"estimator_rate_free must be finite and >= 0, got {rf}")
+        object.__setattr__(self, "estimator_rate_free", rf)
+        lead = float(self.ff_lead)
+        if not (math.isfinite(lead) and lead >= 0.0):
+            raise ValueError(f"ff_lead must be finite and >= 0, got {lead}")
+        object.__setattr__(self, "ff_lead", lead)
+        lead_max = float(self.ff_lead_max)
+        if not (math.isfinite(lead_max) and lead_max > 0.0):
+            raise ValueError(f"ff_lead_max must be finite and > 0, got {lead_max}")
+        object.__setattr__(self, "ff_lead_max", lead_max)
         tmin = float(self.thrust_min)
         if not (math.isfinite(tmin) and 0.0 <= tmin):
             raise ValueError(f"thrust_min must be finite and >= 0, got {tmin}")
@@ -147,6 +178,7 @@ class PositionParams:
         if not self.tilt_max < 0.5 * math.pi:
             raise ValueError(f"tilt_max must be < pi/2 rad, got {self.tilt_max}")
         object.__setattr__(self, "jump_compensation", bool(self.jump_compensation))
+        object.__setattr__(self, "estimator_thrust", bool(self.estimator_thrust))
 
     @property
     def gamma(self) -> float:
@@ -223,8 +255,10 @@ class PositionController:
         self.params = params if params is not None else PositionParams()
         p = self.params
         self._nu = 1.0 / p.mass
-        self._gamma = p.gamma
+        self._free = True  # the free flag of the last update: which estimator rate is in use
+        self._gamma = _gamma(p, True)
         self._limits = ThrustLimits(p)
+        self._lead = ForceLead(p.ff_lead, p.ff_lead_tau, p.ff_lead_max)
         self.reset()
 
     def set_params(self, params: PositionParams) -> None:
@@ -244,7 +278,7 @@ class PositionController:
             raise TypeError(f"params must be PositionParams, got {type(params).__name__}")
         p = params
         nu = 1.0 / p.mass
-        gamma = p.gamma
+        gamma = _gamma(p, self._free)
         limits = ThrustLimits(p)
         old = self.params
         if self._estimating and self._last is not None:
@@ -257,6 +291,7 @@ class PositionController:
             self._ref_prev = None
         self.params = p
         self._nu, self._gamma, self._limits = nu, gamma, limits
+        self._lead.set_params(p.ff_lead, p.ff_lead_tau, p.ff_lead_max)
 
     def reset(self) -> None:
         """Zero the estimate and forget the previous reference."""
@@ -265,6 +300,7 @@ class PositionController:
         self._ref_prev = None  # (v_d + Lambda p_d, a_d + Lambda v_d, dt) of the last tick
         self._last = None
         self._updates = 0
+        self._lead.reset()
 
     def status(self) -> PositionStatus:
         if self._last is None:
@@ -289,7 +325,19 @@ class PositionController:
         )
 
     def update(
-        self, p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d: float, dt: float, f_ff_ned=None, estimate: bool = True
+        self,
+        p_ned,
+        v_ned,
+        p_d_ned,
+        v_d_ned,
+        a_d_ned,
+        yaw_d: float,
+        dt: float,
+        f_ff_ned=None,
+        estimate: bool = True,
+        a_thrust_ned=None,
+        f_lead_src_ned=None,
+        free: bool = True,
     ) -> PositionResult:
         """One outer-loop tick.
 
@@ -301,6 +349,20 @@ class PositionController:
         law and the estimator, so ``d_hat`` only finds the unknown remainder).
         ``estimate``: ``False`` runs the law with ``d_hat = 0`` and holds the estimator at
         zero (the ablation of the thesis' estimate).
+        ``a_thrust_ned`` (3,) m/s^2: optional thrust acceleration acting on the vehicle now
+        (the rotors' thrust along the measured body -z, over the mass). Given, the estimator
+        is driven by it instead of this tick's applied command (when ``estimator_thrust``):
+        the attitude loop turns the thrust to a new command only after its lag, and an
+        estimator told that the command acted at once learns the lag as a force (and gives
+        it back as an overshoot).
+        ``f_lead_src_ned`` (3,) N: the part of ``f_ff_ned`` that can step (the measured wrist
+        force); the law acts on ``f_ff`` plus a phase lead of it
+        (:mod:`uam_fc.control.force_lead`, ``ff_lead``), the estimator on ``f_ff`` alone.
+        ``free``: the tool neither presses nor touches. The lead is added and the estimator
+        runs at ``estimator_rate_free`` (if set) only then; otherwise the lead's filter keeps
+        following ``f_lead_src_ned`` without adding it, and the rate is ``estimator_rate``.
+        A change of rate keeps ``d_hat`` continuous (``omega_hat`` is re-based on this
+        tick's ``r``).
 
         Raises ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0``.
         """
@@ -309,6 +371,19 @@ class PositionController:
             position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned)
         )
 
+        if f_lead_src_ned is None:
+            gx = gy = gz = 0.0
+            self._lead.reset()
+        else:
+            gx, gy, gz = self._lead.update(as_floats(f_lead_src_ned, 3, "f_lead_src_ned"), dt)
+            if not free:
+                gx = gy = gz = 0.0
+        if not p.estimator_thrust:
+            a_thrust_ned = None
+        if a_thrust_ned is not None:
+            tx, ty, tz = as_floats(a_thrust_ned, 3, "a_thrust_ned")
+            if not math.isfinite(tx + ty + tz):
+                raise ValueError(f"a_thrust_ned must be finite, got {[tx, ty, tz]}")
         lx, ly, lz = p.lam
         kx, ky, kz = p.k_p
         nu, gamma = self._nu, self._gamma
@@ -320,6 +395,14 @@ class PositionController:
         rhoz = p.gravity - adz + lz * edz
 
         wh = self._wh
+        self._free = free = bool(free)
+        g_new = _gamma(p, free)
+        if g_new != gamma:
+            # d_hat = omega_hat + gamma r kept at this tick's value under the new gamma
+            wh[0] += (gamma - g_new) * rx
+            wh[1] += (gamma - g_new) * ry
+            wh[2] += (gamma - g_new) * rz
+            gamma = self._gamma = g_new
         if estimate:
             bx, by, bz = gamma * rx, gamma * ry, gamma * rz
             if not self._estimating:
@@ -355,18 +438,20 @@ class PositionController:
             dh_limited = False
 
         # Eq. 7 control law
-        qx_raw = -kx * rx - nu * (cx + fx) - rhox
-        qy_raw = -ky * ry - nu * (cy + fy) - rhoy
-        qz_raw = -kz * rz - nu * (cz + fz) - rhoz
+        qx_raw = -kx * rx - nu * (cx + fx + gx) - rhox
+        qy_raw = -ky * ry - nu * (cy + fy + gy) - rhoy
+        qz_raw = -kz * rz - nu * (cz + fz + gz) - rhoz
 
         ax, ay, az, tilt_limited, thrust_limited = self._limits.apply(qx_raw, qy_raw, qz_raw)
 
         if estimate:
             # I&I estimator on the applied command (anti-windup, see module doc); explicit Euler
             k = -gamma * dt
-            wh[0] += k * (ax + nu * (hx + fx) + rhox)
-            wh[1] += k * (ay + nu * (hy + fy) + rhoy)
-            wh[2] += k * (az + nu * (hz + fz) + rhoz)
+            if a_thrust_ned is None:
+                tx, ty, tz = ax, ay, az
+            wh[0] += k * (tx + nu * (hx + fx) + rhox)
+            wh[1] += k * (ty + nu * (hy + fy) + rhoy)
+            wh[2] += k * (tz + nu * (hz + fz) + rhoz)
 
         thrust, q_d = thrust_and_attitude(p.mass, ax, ay, az, yaw_d)
 
@@ -388,6 +473,13 @@ class PositionController:
         return PositionResult(
             thrust, np.array(q_d), np.array((ax, ay, az)), np.array((cx, cy, cz)), tilt_limited, thrust_limited
         )
+
+
+def _gamma(p: PositionParams, free: bool) -> float:
+    """The I&I gain in use, N s/m: ``estimator_rate_free`` (if set) in free air, else
+    ``estimator_rate``, times the mass."""
+    rate = p.estimator_rate_free if free and p.estimator_rate_free > 0.0 else p.estimator_rate
+    return rate * p.mass
 
 
 class ThrustLimits:
@@ -493,35 +585,10 @@ def _attitude_from_body_z(zx: float, zy: float, zz: float, yaw: float) -> tuple[
     return q
 
 
-def position_inputs(p_ned, v_ned, p_d_ned, v_d_ned, a_d_ned, yaw_d, dt, f_ff_ned):
-    """The outer-loop inputs as floats: five 3-tuples (``p``, ``v``, ``p_d``, ``v_d``,
-    ``a_d``), the feedforward 3-tuple (zeros for ``None``), ``yaw_d`` and ``dt``.
-    ``ValueError`` for non-finite inputs, bad shapes or ``dt <= 0`` (both position laws)."""
-    px, py, pz = as_floats(p_ned, 3, "p_ned")
-    vx, vy, vz = as_floats(v_ned, 3, "v_ned")
-    pdx, pdy, pdz = as_floats(p_d_ned, 3, "p_d_ned")
-    vdx, vdy, vdz = as_floats(v_d_ned, 3, "v_d_ned")
-    adx, ady, adz = as_floats(a_d_ned, 3, "a_d_ned")
-    if f_ff_ned is None:
-        fx = fy = fz = 0.0
-    else:
-        fx, fy, fz = as_floats(f_ff_ned, 3, "f_ff_ned")
-    yaw_d = float(yaw_d)
-    dt = float(dt)
-    total = px + py + pz + vx + vy + vz + pdx + pdy + pdz + vdx + vdy + vdz + adx + ady + adz + fx + fy + fz + yaw_d
-    if not math.isfinite(total):
-        _raise_nonfinite(
-            p_ned=p_ned, v_ned=v_ned, p_d_ned=p_d_ned, v_d_ned=v_d_ned, a_d_ned=a_d_ned, f_ff_ned=f_ff_ned, yaw_d=yaw_d
-        )
-    if not (dt > 0.0 and math.isfinite(dt)):
-        raise ValueError(f"dt must be finite and > 0 s, got {dt}")
-    return (px, py, pz), (vx, vy, vz), (pdx, pdy, pdz), (vdx, vdy, vdz), (adx, ady, adz), (fx, fy, fz), yaw_d, dt
-
-
-def _raise_nonfinite(**inputs):
-    for name, v in inputs.items():
-        if v is None:
-            continue
-        if not np.all(np.isfinite(np.asarray(v, dtype=float))):
-            raise ValueError(f"{name} must be finite, got {np.asarray(v, dtype=float).tolist()}")
-    raise ValueError("inputs must be finite")
+def thrust_acceleration(q_wxyz, thrust_n: float, mass: float) -> tuple[float, float, float]:
+    """The thrust acceleration (NED, m/s^2) of a collective thrust ``thrust_n`` (N) along the
+    body -z axis of the attitude ``q_wxyz`` (FRD -> NED), over ``mass`` (kg)."""
+    w, x, y, z = q_wxyz
+    k = -thrust_n / mass
+    # third column of R(q): the body z axis in NED
+    return (k * 2.0 * (x * z + w * y), k * 2.0 * (y * z - w * x), k * (1.0 - 2.0 * (x * x + y * y)))
