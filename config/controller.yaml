@@ -68,6 +68,13 @@ contact:                 # admittance along the plane normal
   force_filter_tau: 0.02     # s
   contact_threshold: 0.3     # N
   chatter_force: 0.3         # N: the admittance gains are cut while the force chatters
+  # touchdown (docs/contact-touchdown.md): contact detected on every wrist sample, the
+  # approach slowed near the plane so the peak stays under touch_peak x the commanded force
+  touch_filter_tau: 0.004    # s, detection low-pass of the wrist force
+  touch_latency: 0.002       # s, wrist sample age on arrival + its period (mocap-class: 500 Hz, no delay)
+  servo_lag: 0.01            # s, the tool's travel after its reference stops (arm servos)
+  touch_sigmas: 3.0          # slow band: position-noise sigmas above the plane
+  touch_peak: 1.5            # touchdown peak target, times the commanded force
 commander:               # flight modes a ground station drives (PX4 parameter in brackets)
   takeoff_alt: 2.5           # m above home [MIS_TAKEOFF_ALT]
   climb_speed: 1.0           # m/s [MPC_Z_VEL_MAX_UP]

@@ -13,3 +13,5 @@ nav:
   gyro_bias_noise: 0.001     # rad/s/sqrt(s)
   accel_bias_noise: 0.04     # m/s^2/sqrt(s)
   dead_reckoning_s: 2.0      # s
+contact:
+  touch_latency: 0.026       # s, the wrist sample's age on arrival + its period: 10 ms arm state + 3 ms jitter, 14 ms in lockstep, + 10 ms F/T filter + 2 ms period

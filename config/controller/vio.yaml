@@ -14,3 +14,5 @@ nav:
   gyro_bias_noise: 0.0005    # rad/s/sqrt(s)
   accel_bias_noise: 0.02     # m/s^2/sqrt(s)
   dead_reckoning_s: 1.5      # s: a 0.2 s mean dropout (bursts to ~1 s) must not end a flight
+contact:
+  touch_latency: 0.015       # s, the wrist sample's age on arrival + its period: 5 ms arm state + 1 ms jitter, rounded to 8 ms in lockstep, + 5 ms F/T filter + 2 ms period

@@ -224,7 +224,7 @@ class PlantProcess:
         # Lockstep: arm states wait for the HIL_SENSOR stamped (their stamp + lag), on the
         # arm-state grid, so a delayed arm state never races the controller's ticks.
         s = self.plant.world.sensors
-        self.arm_state_lag_s = lockstep_arm_lag_s(s.arm_latency_ms, s.arm_jitter_ms, s.arm_rate_hz, dt)
+        self.arm_state_lag_s = lockstep_arm_lag_s(s.arm_latency_ms, s.arm_jitter_ms, s.arm_state_rate_hz, dt)
         self.links = PlantLinks(
             vehicle_link,
             arm_link,
@@ -234,7 +234,7 @@ class PlantProcess:
             lockstep_spin_s=self.lockstep_spin_s,
             connect_timeout_s=self.connect_timeout_s,
             arm_lag_us=us(self.arm_state_lag_s),
-            arm_state_us=us(max(1, int(round(1.0 / (s.arm_rate_hz * dt)))) * dt),  # the sensors' arm divisor
+            arm_state_us=us(max(1, int(round(1.0 / (s.arm_state_rate_hz * dt)))) * dt),  # the sensors' arm divisor
         )
         # real-time counters
         self._applied = self._arm_applied = 0

@@ -18,6 +18,7 @@ import numpy as np
 from uam_fc.config import VehicleParams, default_vehicle_path, load_vehicle
 from uam_fc.control.ablation import ablation_of, apply_ablation
 from uam_fc.control.params import ControllerParams, load_controller
+from uam_fc.control.touchdown import TouchdownModel
 from uam_fc.flight_controller import FlightController, Setpoints
 from uam_fc.flight_log import ColumnLog, fc_log_row
 from uam_fc.mission import MissionFile, load_mission
@@ -136,7 +137,7 @@ def run_mission(mission_path: str | Path, opts: RunOptions = RunOptions()) -> Ru
     start = StartState(
         np.asarray(world.initial_p_ned), float(world.initial_yaw), arm.forward_kinematics(world.initial_q_arm)
     )
-    seq = MissionSequencer(mf.mission, start)
+    seq = MissionSequencer(mf.mission, start, TouchdownModel.from_params(cp))
     # Nominal duration for the progress bar; event-driven phases may take longer, so the
     # run itself ends when the sequencer is done (or at the safety limit).
     duration = nominal_duration(mf.mission, start)

@@ -14,7 +14,8 @@ Three streams (:class:`Measurements`), configured by :class:`~uam_sitl.world.Sen
   (rad/s, FRD) and accelerometer = specific force at the vehicle CoM (m/s^2, FRD;
   ``(0, 0, -9.81)`` hovering level), from the mean acceleration over the last plant step;
   each axis reads ``(1 + scale error) truth + constant bias + random walk + white noise``.
-* arm (:class:`~uam_fc.messages.ArmState`), default 100 Hz: joint angles (rad) and rates
+* arm (:class:`~uam_fc.messages.ArmState`), at the faster of ``arm_rate_hz`` (default 100 Hz)
+  and ``wrist_rate_hz`` (default 500 Hz), each sample carrying both: joint angles (rad) and rates
   (rad/s), and the wrist F/T sensor: ``f_tip_frd`` (N) its force reading rotated into FRD
   with the true joint angles, ``tau_ft_frd`` (N m, about the sensor origin) its torques or
   ``None``. The plant gives the true reading (:meth:`SensorSuite.wrist_due` says on which
@@ -131,7 +132,7 @@ class SensorSuite:
         self.dt = float(dt)
         self.div_odometry = _divisor(config.odometry_rate_hz, dt, "odometry_rate_hz")
         self.div_imu = _divisor(config.imu_rate_hz, dt, "imu_rate_hz")
-        self.div_arm = _divisor(config.arm_rate_hz, dt, "arm_rate_hz")
+        self.div_arm = _divisor(config.arm_state_rate_hz, dt, "arm_rate_hz")
         c = config
         # Odometry at its own rate: sample m (1, 2, ...) at the first step k >= m * period.
         self._odo_period_steps = 1.0 / (c.odometry_rate_hz * self.dt)

@@ -54,13 +54,13 @@ def run_sitl(args, out: Path) -> tuple[dict, Path]:
         ablation=args.ablation,
         realtime=args.realtime,
         extra_fc_args=fc_args(args),
-        arm_state_rate_hz=world.sensors.arm_rate_hz,
+        arm_state_rate_hz=world.sensors.arm_state_rate_hz,
         arm_cmd_rate_hz=cp.rates.arm_hz,
         timeout_s=args.timeout,
         arm_state_delay_s=0.0
         if args.realtime
         else lockstep_arm_lag_s(
-            world.sensors.arm_latency_ms, world.sensors.arm_jitter_ms, world.sensors.arm_rate_hz, 1e-3
+            world.sensors.arm_latency_ms, world.sensors.arm_jitter_ms, world.sensors.arm_state_rate_hz, 1e-3
         ),
         extra_plant_args=plant_args(args) + ([] if log_rate is None else ["--log-hz", repr(float(log_rate))]),
         plant_path=plant_path,

@@ -84,6 +84,8 @@ class Commander:
         mission: a plan to fly in ``MISSION`` mode (e.g. the YAML mission), or None.
         step_seq: for each plan step, the mission item it reports (default: the step index).
         landed: the vehicle starts on the ground (idle) or in the air.
+        touchdown: the controller's touchdown model for the missions' contact approaches
+            (:class:`~uam_fc.control.touchdown.TouchdownModel`), or None (one approach speed).
     """
 
     def __init__(
@@ -93,8 +95,10 @@ class Commander:
         mission: MissionPlan | None = None,
         step_seq: tuple[int, ...] | None = None,
         landed: bool = True,
+        touchdown=None,
     ) -> None:
         self.params = params
+        self.touchdown = touchdown
         self.mode = Mode.LOITER
         self.armed = False
         self.landed = bool(landed)
@@ -367,7 +371,9 @@ class Commander:
 
     def _run_plan(self, plan: MissionPlan, t_s: float, p: np.ndarray, yaw: float, nav: NavInput) -> None:
         self._seq = MissionSequencer(
-            plan, StartState(np.array(p, dtype=float), float(yaw), np.array(nav.tool_frd, dtype=float))
+            plan,
+            StartState(np.array(p, dtype=float), float(yaw), np.array(nav.tool_frd, dtype=float)),
+            self.touchdown,
         )
         self._seq_t0 = t_s
         self._last_step = -1

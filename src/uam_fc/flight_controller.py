@@ -215,6 +215,8 @@ class FlightController:
         self.d_hat_ned = np.zeros(3)
         self.arm_state: ArmState | None = None
         self._f_tip_filt = [0.0, 0.0, 0.0]  # low-passed wrist force, FRD (floats)
+        self._f_touch = [0.0, 0.0, 0.0]  # the touch signal: wrist force lightly low-passed, FRD
+        self._t_force = None  # time of the last wrist sample the force tick took
         self.f_tip_frd_filt = np.zeros(3)  # the same as an array, for readers outside the tick
         self._f_est_filt = 0.0  # low-passed sensorless contact force estimate, N
         self.airborne = False
@@ -298,6 +300,8 @@ class FlightController:
                     dt_outer = min(max(t_s - self.t_outer, self._dt_min), 10 * dt_outer)
                 self.t_outer = t_s
                 self._outer(est, setpoints, dt_outer)
+            if arm is not None and self._wrist and self.arm_state is not None:
+                self._force_tick(t_s, est, setpoints)  # every wrist sample: filter, detect, guard
             if tick % self.arm_div == 0:
                 arm_cmd = self._arm_loop(t_s, est, setpoints, self.arm_div * dt)
             self._inner(est, self.omega_meas, dt)
@@ -415,7 +419,7 @@ class FlightController:
         p, v, q = est[0], est[1], est[2]
         R = rotmat9(*q)
         adm = self.admittance
-        ff = self._contact_force(t_s, a, est, R, sp, dt)
+        ff = self._f_tip_filt if self._wrist else self._contact_force(t_s, a, est, R, sp, dt)
         tx, ty, tz = mv(R, *self.arm_model.forward_kinematics_tuple(a.q))
         self._ee_est_ned = (p[0] + tx, p[1] + ty, p[2] + tz)
         if not self._wrist:
@@ -449,6 +453,26 @@ class FlightController:
         q_cmd, qdot = self.arm_setpoint.update(target_frd, v_target_frd, a.q, a.t_s, R, normal, dt)
         return ArmCommand(t_s, np.array(q_cmd), np.array(qdot))
 
+    def _force_tick(self, t_s: float, est, sp: Setpoints) -> None:
+        """A new wrist sample: the contact force filtered (:meth:`_contact_force`) and the
+        touch signal with it, then contact detection and the guard's force check
+        (:meth:`ContactAdmittance.sense`), at the sensor's rate rather than the arm loop's."""
+        a = self.arm_state
+        t_prev = self._t_force
+        self._t_force = a.t_s
+        dt = self.dt_nominal if t_prev is None else min(max(a.t_s - t_prev, self.dt_nominal), 0.05)
+        R = rotmat9(*est[2])
+        ff = self._contact_force(t_s, a, est, R, sp, dt)
+        ft = self._f_touch
+        pressing = sp.ee is not None and sp.contact is not None
+        if pressing:
+            n = floats(sp.contact.normal_ned)
+            f_n, f_touch = dot3(mv(R, *ff), n), dot3(mv(R, *ft), n)
+            f_cmd = float(sp.contact.force_n)
+        else:
+            f_n, f_touch, f_cmd = norm3(ff), norm3(ft), 0.0
+        self.admittance.sense(t_s, f_n, f_touch, self._force_bad, f_cmd, pressing)
+
     def _contact_force(self, t_s: float, a: ArmState, est, R, sp: Setpoints, dt: float) -> list:
         """The wrist force (FRD, floats), compensated (:meth:`_wrist_force`), faded after a
         guard trip while the reading is bad, and low-passed; without the wrist sensor the last
@@ -462,8 +486,16 @@ class FlightController:
             # the raw reading (its faults judged in _take_arm) less the tool load and bias
             fm = self._wrist_force(t_s, a, fm, est, R, sp, dt)
         fm = self.admittance.fade(t_s, fm, self._force_bad)
-        alpha = min(1.0, dt / max(self.params.contact.force_filter_tau, 1e-6))
+        pc = self.params.contact
+        alpha = min(1.0, dt / max(pc.force_filter_tau, 1e-6))
         ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
+        ft = self._f_touch  # the touch signal: the same force, lightly filtered
+        alpha = min(1.0, dt / max(pc.touch_filter_tau, 1e-6))
+        self._f_touch = [
+            ft[0] + alpha * (fm[0] - ft[0]),
+            ft[1] + alpha * (fm[1] - ft[1]),
+            ft[2] + alpha * (fm[2] - ft[2]),
+        ]
         self._f_tip_filt = ff
         self.f_tip_frd_filt = np.array(ff)
         return ff

@@ -191,6 +191,7 @@ def _read_ee_path(r: Reader) -> EePathStep:
     yaw = _optional_float(r, "yaw")
     on_abort = r.str("on_abort", DEFAULTS["ee_path.on_abort"], choices=ON_ABORT)
     friction = r.float("friction", DEFAULTS["ee_path.friction"], ge=0.0)
+    max_stiffness = r.float("max_stiffness", DEFAULTS["ee_path.max_stiffness"], gt=0.0)
     on_timeout = r.str("on_timeout", DEFAULTS["settle.on_timeout"], choices=ON_TIMEOUT)
 
     segs = r.sections("segments")
@@ -242,6 +243,7 @@ def _read_ee_path(r: Reader) -> EePathStep:
         yaw=yaw,
         on_abort=on_abort,
         friction=friction,
+        max_stiffness=max_stiffness,
         on_timeout=on_timeout,
     )
 

@@ -58,6 +58,7 @@ DEFAULTS = {
     "ee_path.release_timeout": 3.0,  # s, wait for release_tolerance at most this long
     "ee_path.on_abort": "continue",  # what the mission does after the contact guard aborts the path
     "ee_path.friction": 0.3,  # Coulomb friction the planner assumes for the yaw-authority check
+    "ee_path.max_stiffness": 20000.0,  # N/m, the stiffest surface the touchdown speed is chosen for
 }
 
 ON_ABORT = ("continue", "hold", "land")  # ee_path.on_abort choices
@@ -157,6 +158,8 @@ class EePathStep:
     the mission does after the contact guard aborts this path. ``friction`` (>= 0) the Coulomb
     coefficient the planner assumes for the yaw-authority check
     (:func:`uam_fc.mission_check.check_contact_yaw`); the controller never reads the world's.
+    ``max_stiffness`` (N/m, > 0): the stiffest surface the touchdown is planned for (the
+    approach's touch speed, :mod:`uam_fc.control.touchdown`).
     """
 
     type: ClassVar[str] = "ee_path"
@@ -179,6 +182,7 @@ class EePathStep:
     yaw: float | None = None
     on_abort: str = DEFAULTS["ee_path.on_abort"]
     friction: float = DEFAULTS["ee_path.friction"]
+    max_stiffness: float = DEFAULTS["ee_path.max_stiffness"]
     on_timeout: str = DEFAULTS["settle.on_timeout"]
 
     @property

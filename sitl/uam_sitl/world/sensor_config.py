@@ -41,8 +41,11 @@ class SensorConfig:
 
     Rates (Hz): ``odometry_rate_hz`` in [20, 250], at any rate (a sample at the first plant
     step at or after each multiple of its period: the mean rate is exact, single intervals
-    are whole plant steps); ``imu_rate_hz`` and ``arm_rate_hz`` as the nearest integer
-    divisor of the plant rate (250 Hz at 1 kHz: every 4th step).
+    are whole plant steps); ``imu_rate_hz``, ``arm_rate_hz`` (joints) and ``wrist_rate_hz``
+    (the wrist F/T sensor) as the nearest integer divisor of the plant rate (250 Hz at 1 kHz:
+    every 4th step). The arm state stream goes at the faster of the last two
+    (:attr:`arm_state_rate_hz`): every sample carries both the joints and the wrist reading
+    (the cheapest way to give the force loop its sensor's rate: one message, one delivery line).
 
     White noise (standard deviations, SI): ``position_noise`` (m), ``velocity_noise`` (m/s),
     ``attitude_noise`` (rad, per axis of a small body-frame rotation), ``gyro_noise`` (rad/s,
@@ -84,6 +87,7 @@ class SensorConfig:
     odometry_rate_hz: float = 250.0
     imu_rate_hz: float = 500.0
     arm_rate_hz: float = 100.0
+    wrist_rate_hz: float = 500.0
     position_noise: float = 1.0e-3  # m
     velocity_noise: float = 5.0e-3  # m/s
     attitude_noise: float = math.radians(0.1)  # rad, per axis of the small rotation
@@ -126,6 +130,11 @@ class SensorConfig:
             k.check(getattr(self, k.field))
         number(self.joint_rate_noise, "sensors", "joint_rate_noise", ge=0.0)  # not a file key
         check_dropout(self.odometry_dropout_prob, self.odometry_dropout_mean_s)
+
+    @property
+    def arm_state_rate_hz(self) -> float:
+        """The arm state stream's rate (Hz): the faster of the joints' and the wrist sensor's."""
+        return max(float(self.arm_rate_hz), float(self.wrist_rate_hz))
 
     @property
     def has_delay(self) -> bool:

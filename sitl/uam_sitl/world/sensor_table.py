@@ -192,10 +192,19 @@ SENSOR_TABLE: tuple[SensorKey, ...] = (
         "arm_rate",
         "arm_rate_hz",
         "Hz",
-        "arm state rate (nearest divisor of the plant rate)",
+        "joint angle rate (nearest divisor of the plant rate)",
         "arm and wrist sensor",
         **_RATE,
         vary=True,
+    ),
+    _K(
+        "wrist_rate_hz",
+        "wrist_rate_hz",
+        "Hz",
+        "wrist F/T sample rate (nearest divisor of the plant rate); the arm state goes at the faster of"
+        " the two, each carrying the joints and the force",
+        "arm and wrist sensor",
+        **_RATE,
     ),
     _K(
         "joint_noise",

@@ -16,6 +16,13 @@ start to its end; once it trips, the commanded force and the depth ramp to zero 
 ``abort_ramp_s`` and the tool backs off the surface, also while the mission retracts
 (the plane no longer commanded, the last one remembered).
 
+With the wrist sensor the force is judged on every wrist sample (:meth:`ContactAdmittance.sense`,
+at the sensor's rate): contact on the way in is detected on the touch signal (the force lightly
+low-passed) and latched, and from that sample on the approach's tool reference stays where it
+was last commanded until the mission presses (at most :data:`TOUCH_HOLD_S`: the touchdown,
+docs/contact-touchdown.md); the guard checks the touch
+signal against its force limit on every sample too.
+
 Pure: the state is the depth, the last pressed plane's normal, the guard and the chatter
 scale; the inputs are this arm tick's samples and setpoints (plain floats, NED).
 """
@@ -28,7 +35,11 @@ from ..vectors import norm3
 from .chatter import ChatterScale
 from .contact_guard import ContactGuard, GuardInput
 
-__all__ = ["ContactAdmittance"]
+__all__ = ["ContactAdmittance", "TOUCH_HOLD_S"]
+
+#: s, longest the tool reference stays stopped at a touch the mission does not take up (a touch
+#: outside its approach, e.g. in the transfer: the sequencer acts on contact in the approach only)
+TOUCH_HOLD_S = 0.05
 
 
 class ContactAdmittance:
@@ -59,6 +70,10 @@ class ContactAdmittance:
         self.normal_ned = None  # the plane normal of the contact step's last pressed tick
         self.force_n = 0.0
         self.in_contact = False
+        self.touched = False  # contact detected on the way in (latched until pressing)
+        self._t_touch = 0.0
+        self._p_last = None  # the approach's last commanded tool reference (NED)
+        self._p_touch = None  # where the tool reference stopped at the touch
 
     # -- the guard's lifecycle ---------------------------------------------------------
     def follow_task(self, task) -> None:
@@ -73,6 +88,7 @@ class ContactAdmittance:
         else:
             if task.step != guard.step:
                 self.chatter.reset()
+                self._untouch()
             guard.arm(task.step, task.force_n)
 
     def fade(self, t_s: float, f_frd: list, force_bad: bool) -> list:
@@ -83,6 +99,36 @@ class ContactAdmittance:
             k = guard.fraction(t_s)
             return [f_frd[0] * k, f_frd[1] * k, f_frd[2] * k]
         return f_frd
+
+    # -- every wrist sample ---------------------------------------------------------------
+    def sense(
+        self, t_s: float, force_n: float, touch_n: float, force_bad: bool, force_cmd_n: float, pressing: bool
+    ) -> None:
+        """One wrist sample: ``force_n`` the filtered normal force (any direction's magnitude
+        before a plane is commanded), ``touch_n`` the same lightly filtered. Before pressing,
+        contact is ``touch_n`` above the threshold, latched, and it stops the approach's tool
+        reference where it was (:meth:`approach`); the guard trips at once when ``touch_n`` is
+        above its force limit (:meth:`ContactGuard.check_force`)."""
+        th = self.params.contact_threshold
+        self.force_n = force_n
+        if pressing:
+            self.in_contact = force_n > th
+        else:
+            guard = self.guard
+            approaching = guard.armed and not guard.tripped and self.normal_ned is None
+            if approaching and not force_bad and touch_n > th and not self.touched:
+                self.touched = True
+                self._t_touch = t_s
+                self._p_touch = self._p_last
+            self.in_contact = self.touched or force_n > th
+        guard = self.guard
+        if guard.armed and not force_bad:
+            guard.check_force(t_s, touch_n, force_cmd_n, self.depth_m)
+
+    def _untouch(self) -> None:
+        self.touched = False
+        self._t_touch = 0.0
+        self._p_last = self._p_touch = None
 
     # -- the law -------------------------------------------------------------------------
     def press(
@@ -101,6 +147,8 @@ class ContactAdmittance:
         :meth:`_watch`)."""
         pc = self.params
         guard = self.guard
+        if self.touched:
+            self._untouch()
         self.normal_ned = n
         self.force_n = force_n
         self.in_contact = force_n > pc.contact_threshold
@@ -119,22 +167,31 @@ class ContactAdmittance:
 
     def approach(self, t_s: float, p_ee: list, force_n: float, force_bad: bool, watch: tuple) -> list:
         """No plane commanded (approaching one, or retracting): contact is any force above the
-        threshold; after a trip the tool stays backed off the last pressed plane."""
+        threshold (or a touch :meth:`sense` latched: the tool reference then stays where it
+        stopped until the mission presses); after a trip the tool stays backed off the last
+        pressed plane."""
         guard = self.guard
         self.depth_m = 0.0
         self.chatter.pause()
         self.force_n = force_n
-        self.in_contact = force_n > self.params.contact_threshold
+        self.in_contact = self.touched or force_n > self.params.contact_threshold
         if guard.armed:
             self._watch(t_s, None, None, 0.0, force_bad, watch)
             if guard.tripped and self.normal_ned is not None:
                 n, b = self.normal_ned, guard.back_off(t_s)
                 return [p_ee[0] + n[0] * b, p_ee[1] + n[1] * b, p_ee[2] + n[2] * b]
+        if self.touched and t_s - self._t_touch > TOUCH_HOLD_S:
+            self._untouch()  # the mission did not take the contact (not its approach): follow it again
+        if self.touched and self._p_touch is not None:
+            return self._p_touch
+        self._p_last = p_ee
         return p_ee
 
     def release(self) -> None:
         """A body-fixed arm target: no push."""
         self.depth_m = 0.0
+        if self.touched:
+            self._untouch()
 
     def _watch(self, t_s: float, p_ee, n, force_cmd_n: float, force_bad: bool, watch: tuple) -> None:
         """One guard check. ``p_ee``/``n``: the tool reference and plane normal while pressing

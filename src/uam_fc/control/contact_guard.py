@@ -4,7 +4,9 @@ It watches every arm-loop tick of a step in which the tool may touch the surface
 approach to the end of the step) and trips, once per step, on the first of:
 
 * ``force``: the measured (filtered) normal force above the limit: ``contact.max_force``
-  when set (> 0), else ``max(2 F, F + 2 N)`` with ``F`` the step's commanded force;
+  when set (> 0), else ``max(2 F, F + 2 N)`` with ``F`` the step's commanded force; with the
+  wrist sensor also checked on every wrist sample (:meth:`ContactGuard.check_force`, on the
+  lightly filtered touch signal), so a stiff surface's force is caught at the sensor's rate;
 * ``ee_error``: while pressing, the tool's in-plane tracking error (the error with its
   part along the normal removed: the force loop owns that part) above
   ``contact.guard_ee_error``;
@@ -158,6 +160,19 @@ class ContactGuard:
             self.reason = REASONS.index(reason)
             self.t_trip = t
             self.force_at_trip = max(0.0, g.force_cmd_n)
+            self.depth_at_trip = max(0.0, depth_m)
+        return self.reason
+
+    def check_force(self, t_s: float, force_n: float, force_cmd_n: float, depth_m: float) -> int:
+        """The force check alone, on a fresh wrist sample between arm ticks (``force_n``: its
+        normal force, N): the same ``force`` trip as :meth:`update`'s, at the sensor's rate.
+        Returns the reason code (latched; 0: none)."""
+        if self.step is None or self.reason:
+            return self.reason
+        if force_n > self.limit_n:
+            self.reason = REASONS.index("force")
+            self.t_trip = t_s
+            self.force_at_trip = max(0.0, force_cmd_n)
             self.depth_at_trip = max(0.0, depth_m)
         return self.reason
 

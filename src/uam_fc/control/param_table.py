@@ -142,6 +142,17 @@ PARAMS: tuple[Param, ...] = (
        ge=0.0, mavlink="CONT_CHATTER_F"),
     _P("contact", "gain_scale_min", 0.1, "", "Smallest admittance gain scale under chatter", gt=0.0, le=1.0,
        mavlink="CONT_GAIN_MIN"),
+    # touchdown (uam_fc.control.touchdown)
+    _P("contact", "touch_filter_tau", 0.004, "s", "Touch detection: low-pass of the wrist force", ge=0.0,
+       mavlink="CONT_TOUCH_TAU"),
+    _P("contact", "touch_latency", 0.002, "s", "Touchdown: wrist sample age on arrival plus its period", ge=0.0,
+       mavlink="CONT_TOUCH_LAT"),
+    _P("contact", "servo_lag", 0.01, "s", "Touchdown: tool's travel time after its reference stops", ge=0.0,
+       mavlink="CONT_SERVO_LAG"),
+    _P("contact", "touch_sigmas", 3.0, "", "Touchdown: slow band, position-noise sigmas above the plane", ge=0.0,
+       mavlink="CONT_TOUCH_NSIG"),
+    _P("contact", "touch_peak", 1.5, "", "Touchdown: peak force target, times the commanded force", gt=1.0,
+       mavlink="CONT_TOUCH_PEAK"),
     # contact guard (uam_fc.control.contact_guard) and yaw-limited path speed
     _P("contact", "max_force", 0.0, "N", "Guard: force limit; 0: max(2 F, F + 2 N) of the step's force F", ge=0.0,
        mavlink="CONT_MAX_FORCE"),

@@ -122,7 +122,13 @@ class ContactParams:
     The contact guard (:mod:`uam_fc.control.contact_guard`): ``max_force`` (N, 0: the rule
     ``max(2 F, F + 2 N)``), ``guard_ee_error`` (m), ``guard_saturation_s``, ``guard_tilt``
     (rad), ``guard_force_timeout``, ``guard_contact_lost_s`` (s) are its trip bounds;
-    ``abort_ramp_s`` (s) the force ramp to 0 after a trip. ``yaw_slow_headroom``: while
+    ``abort_ramp_s`` (s) the force ramp to 0 after a trip.
+
+    The touchdown (:mod:`uam_fc.control.touchdown`): contact is detected on every wrist
+    sample, on the force low-passed with ``touch_filter_tau`` (s); the approach slows to the
+    touch speed ``touch_sigmas`` position-noise sigmas above the plane, that speed chosen so
+    the peak stays under ``touch_peak`` x the commanded force, with ``touch_latency`` (s, the
+    wrist sample's age on arrival plus its period) and ``servo_lag`` (s) in the stop delay. ``yaw_slow_headroom``: while
     pressing, the path slows in proportion once the yaw headroom falls below it and stops at 0.
     """
 
@@ -133,6 +139,11 @@ class ContactParams:
     contact_threshold: float
     chatter_force: float
     gain_scale_min: float
+    touch_filter_tau: float
+    touch_latency: float
+    servo_lag: float
+    touch_sigmas: float
+    touch_peak: float
     max_force: float
     guard_ee_error: float
     guard_saturation_s: float

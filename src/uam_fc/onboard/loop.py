@@ -58,6 +58,7 @@ import numpy as np
 from ..commander import ArmRequest, Commander, Mode, NavInput, SetMode
 from ..config import VehicleParams
 from ..control.params import ControllerParams
+from ..control.touchdown import TouchdownModel
 from ..failsafe import Failsafe
 from ..flight_controller import FlightController, Setpoints
 from ..flight_log import ColumnLog, fc_log_row
@@ -160,6 +161,7 @@ class Onboard:
             controller_params.commander,
             mission=mission_plan,
             landed=mission_plan is None or mission_plan.start == "ground",
+            touchdown=TouchdownModel.from_params(controller_params),
         )
         self.gcs = gcs
         self._gcs = GcsBridge(gcs, self, mission_converter) if gcs is not None else None
@@ -474,6 +476,7 @@ class Onboard:
         """New controller parameters at a tick boundary (from the ground station)."""
         self.fc.set_params(cp)
         self.commander.set_params(cp.commander)
+        self.commander.touchdown = TouchdownModel.from_params(cp)
         self.cp = cp
         self.failsafe.set_params(cp.failsafe)
 

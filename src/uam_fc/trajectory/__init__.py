@@ -24,11 +24,13 @@ all references are continuous across steps; inside a step they are continuous to
 * ``hold``: every reference constant for ``duration`` s.
 * ``ee_path``: phases ``transfer`` (min-jerk of the tool to ``standoff`` above the path start
   along the plane normal, the vehicle moving with it to keep ``posture_frd``), ``approach``
-  (along -normal at ``approach_speed`` with smooth ramps, until ``in_contact``; if no contact
+  (along -normal at ``approach_speed`` with smooth ramps, slowed to the touch speed in the band
+  above the plane where the tool may touch (with the controller's touchdown model,
+  :mod:`uam_fc.control.touchdown`), until ``in_contact``; if no contact
   by ``search_depth`` below the commanded plane: warning and ``contact_not_found`` failure,
   then ``retract``), ``contact``
-  (quintic stop from the approach velocity: the normal height where it stops is the path's
-  height), ``press`` (force 0 -> ``force``, quintic over ``force_ramp`` s), ``dwell``
+  (the tool held, force 0, ``0.1`` s where the reference was when contact was reported: that
+  normal height is the path's height), ``press`` (force 0 -> ``force``, quintic over ``force_ramp`` s), ``dwell``
   (``settle`` s), ``path`` (the chain of lines and arcs at ``speed``; the speed ramps up and
   down with a quintic velocity profile of peak acceleration ``accel`` at the path ends and at
   every corner, where the reference stops; junctions whose directions differ by less than

@@ -111,3 +111,73 @@ def minjerk_1d(p0, p1, T):
         return p0 * (1.0 - s) + p1 * s, (p1 - p0) * ds / T, (p1 - p0) * dds / (T * T)
 
     return f
+
+
+def _ramp_s(x: float) -> float:
+    """Integral of :func:`smooth` from 0 to ``x`` in [0, 1] (``x^4 (2.5 - 3x + x^2)``; 0.5 at 1)."""
+    return x**4 * (2.5 - 3.0 * x + x * x)
+
+
+class TwoSpeedProfile:
+    """Arc length ``s(t)`` over ``length`` (m) at two cruise speeds: up to ``fast`` (m/s) with
+    the quintic ramp of :class:`RampProfile` (peak acceleration ``accel``), down to ``slow``
+    by the same ramp so that ``slow`` is reached at ``s = fast_length``, at ``slow`` to the end,
+    and a last ramp to rest at ``length``. The touchdown's approach: fast to the band where
+    the tool may touch, slow through it (:mod:`uam_fc.control.touchdown`).
+
+    Without room for both ramps before ``fast_length`` (or with ``slow >= fast``) it is the
+    one-speed :class:`RampProfile` at ``slow``."""
+
+    __slots__ = ("length", "_v", "_seg", "duration", "single")
+
+    def __init__(self, length: float, fast_length: float, fast: float, slow: float, accel: float):
+        self.length = L = float(length)
+        vf, vs, a = float(fast), float(slow), float(accel)
+        t_up = _MJ_V * vf / a
+        t_dn = _MJ_V * (vf - vs) / a
+        t_end = _MJ_V * vs / a
+        s_up, s_dn, s_end = 0.5 * vf * t_up, vs * t_dn + 0.5 * (vf - vs) * t_dn, 0.5 * vs * t_end
+        s_cruise = float(fast_length) - s_up - s_dn
+        self.single = None
+        if vs >= vf or vs <= 0.0 or s_cruise < 0.0 or L - float(fast_length) < s_end:
+            self.single = RampProfile(L, min(vs, vf) if vs > 0.0 else vf, a)
+            self.duration = self.single.duration
+            return
+        t_fast = s_cruise / vf
+        t_slow = (L - float(fast_length) - s_end) / vs
+        self._v = (vf, vs)
+        # segment end times and the arc length at each segment's start
+        t1 = t_up
+        t2 = t1 + t_fast
+        t3 = t2 + t_dn
+        t4 = t3 + t_slow
+        self._seg = (t_up, t_dn, t_end, t1, t2, t3, t4, s_up, s_up + s_cruise, float(fast_length))
+        self.duration = t4 + t_end
+
+    def sample(self, t: float) -> tuple[float, float, float]:
+        """``(s, ds/dt, d2s/dt2)`` at time ``t`` (s) from the start; clamped outside."""
+        if self.single is not None:
+            return self.single.sample(t)
+        vf, vs = self._v
+        t_up, t_dn, t_end, t1, t2, t3, t4, s1, s2, s3 = self._seg
+        if t <= 0.0:
+            return 0.0, 0.0, 0.0
+        if t >= self.duration:
+            return self.length, 0.0, 0.0
+        if t < t1:
+            x = t / t_up
+            h, dh, _ = smooth(x)
+            return vf * t_up * _ramp_s(x), vf * h, vf * dh / t_up
+        if t < t2:
+            return s1 + vf * (t - t1), vf, 0.0
+        if t < t3:
+            tau = t - t2
+            x = tau / t_dn
+            h, dh, _ = smooth(x)
+            dv = vf - vs
+            return s2 + vf * tau - dv * t_dn * _ramp_s(x), vf - dv * h, -dv * dh / t_dn
+        if t < t4:
+            return s3 + vs * (t - t3), vs, 0.0
+        x = (self.duration - t) / t_end
+        h, dh, _ = smooth(x)
+        return self.length - vs * t_end * _ramp_s(x), vs * h, -vs * dh / t_end

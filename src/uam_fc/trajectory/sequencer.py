@@ -33,11 +33,11 @@ from ..mission import (
 from ..vectors import add3, dist3, rz, sub3, wrap_angle
 from .phases import Blend, OnPlane, PhaseSample, TurnBlend, const_uvw, slowed_sample, turn_duration, w_profile
 from .plane_path import PlanePath
-from .profiles import YAW_ACCEL, RampProfile, minjerk_1d, minjerk_duration, quintic_stop
+from .profiles import YAW_ACCEL, TwoSpeedProfile, minjerk_1d, minjerk_duration
 from .reference import ArmTarget, EeReference, Reference, SequencerFailure, SequencerStatus, StartState
 from .step_state import body_fixed_tool, ee_path_pose, vehicle_move_end
 
-_STOP_MIN = 0.1  # s, shortest contact stop
+_STOP_MIN = 0.1  # s, the contact phase: the tool held where contact was reported, force 0
 ABORT_RAMP_S = 0.2  # s, force ramp to 0 after the contact guard trips (the controller's default)
 
 
@@ -64,8 +64,13 @@ class MissionSequencer:
     restarts the mission (optionally from a new start state).
     """
 
-    def __init__(self, plan: MissionPlan, start: StartState):
+    def __init__(self, plan: MissionPlan, start: StartState, touchdown=None):
+        """``touchdown``: the controller's touchdown model
+        (:class:`uam_fc.control.touchdown.TouchdownModel`, its ``approach(force_n, v_fast,
+        k_max) -> (band_m, v_touch)``): the approach slows to ``v_touch`` ``band_m`` above the
+        commanded plane; None: it keeps ``approach_speed`` to the end."""
         self.plan = plan
+        self._touchdown = touchdown
         ground = plan.start == "ground"
         for i, step in enumerate(plan.steps):
             if isinstance(step, TakeoffStep):
@@ -437,8 +442,14 @@ class MissionSequencer:
     def _approach_phase(self):
         e = self._ee
         step = e.step
-        prof = RampProfile(step.standoff + step.search_depth, step.approach_speed, step.accel)
+        v_fast = step.approach_speed
+        band, v_touch = (
+            (0.0, v_fast)
+            if self._touchdown is None
+            else self._touchdown.approach(step.force, v_fast, step.max_stiffness)
+        )
         w0 = step.standoff
+        prof = TwoSpeedProfile(w0 + step.search_depth, w0 - band, v_fast, v_touch, step.accel)
 
         def w_of(tau):
             s, sd, sdd = prof.sample(tau)
@@ -452,12 +463,13 @@ class MissionSequencer:
         e = self._ee
         step = e.step
         self._contact_s = t
-        (_, _, w), (_, _, dw), (_, _, ddw) = self._phase.profile(tau)
-        T = max(_STOP_MIN, 1.5 * abs(dw) / step.accel)
-        fn, w_stop = quintic_stop(w, dw, ddw, T)
+        # The tool reference stops at once where it is: a stop that eases out keeps pushing
+        # into a surface already touched (half the approach speed times the stop's duration).
+        (_, _, w_stop), _, _ = self._phase.profile(tau)
+        T = _STOP_MIN
         u, v, P, off, yaw = e.start_u, e.start_v, step.plane, e.offset_ned, e.yaw
         F = step.force
-        self._set_phase(OnPlane("contact", T, P, off, yaw, w_profile(u, v, fn), force=0.0), t)
+        self._set_phase(OnPlane("contact", T, P, off, yaw, const_uvw(u, v, w_stop), force=0.0), t)
         path = PlanePath(step.segments, (u, v), step.speed, step.accel)
         end_uv = path.sample(path.duration)[0]
 
