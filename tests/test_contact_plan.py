@@ -326,10 +326,11 @@ def test_new_ee_path_keys_are_validated_with_the_key_path(tmp_path, key, value, 
 # ---------------------------------------------------------------------------------------
 # The sequencer
 # ---------------------------------------------------------------------------------------
-# Digest of mission 2's references sampled every 5 ms by mission2_digest(), recorded with
-# the sequencer of main at 5603b6b (before the heading rule): a table keeps the yaw, so every
-# reference must be the same float (exact equality: the same arithmetic on the same inputs).
-MISSION2_DIGEST = ("63c50c7441f1c1058672cfce5f5595fca6fae4548fb2ac9aaa00510a17c963c7", 8711)
+# Digest of mission 2's references sampled every 5 ms by mission2_digest() (without a
+# touchdown model: one approach speed, the reference stopped at once where contact is seen): a
+# table keeps the yaw, so the heading rule must leave every reference the same float (exact
+# equality: the same arithmetic on the same inputs).
+MISSION2_DIGEST = ("d53114eff3d6d84b7cc15b98c1bf78d03d7d491738893d7c91946441fc6208e3", 8704)
 
 
 def mission2_digest(dt=0.005):

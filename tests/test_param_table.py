@@ -61,6 +61,12 @@ ADDED_SINCE_PIN = {
     ("nav", "accel_bias_noise"): ["NAVF_AB_NOISE"],
     ("nav", "history_s"): ["NAVF_HIST_T"],
     ("nav", "dead_reckoning_s"): ["NAVF_DR_HORIZON"],
+    # the touchdown law (uam_fc.control.touchdown)
+    ("contact", "touch_filter_tau"): ["CONT_TOUCH_TAU"],
+    ("contact", "touch_latency"): ["CONT_TOUCH_LAT"],
+    ("contact", "servo_lag"): ["CONT_SERVO_LAG"],
+    ("contact", "touch_sigmas"): ["CONT_TOUCH_NSIG"],
+    ("contact", "touch_peak"): ["CONT_TOUCH_PEAK"],
 }
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 

@@ -27,6 +27,7 @@ from helpers import REPO
 VP = load_vehicle(REPO / "config" / "vehicle.yaml")
 G = 9.81
 QUIET = dict(
+    wrist_rate_hz=100.0,  # the arm stream at the joints' 100 Hz, as these tests count its samples
     position_noise=0.0,
     velocity_noise=0.0,
     attitude_noise=0.0,
@@ -98,14 +99,19 @@ def test_mocap_samples_are_todays_bit_for_bit():
     # true by default); with it off, every stream is today's bit for bit.
     h = hashlib.sha256()
     for cfg, seed in (
-        (SensorConfig(force_tool_load=False), 11),
+        (SensorConfig(force_tool_load=False, wrist_rate_hz=100.0), 11),
         (
-            SensorConfig(odometry_rate_hz=100.0, force_fault=ForceFault(t_s=0.3, mode="freeze"), force_tool_load=False),
+            SensorConfig(
+                odometry_rate_hz=100.0,
+                force_fault=ForceFault(t_s=0.3, mode="freeze"),
+                force_tool_load=False,
+                wrist_rate_hz=100.0,
+            ),
             12,
         ),
     ):
         assert cfg == dataclasses.replace(cfg, preset="mocap")
-        for k, name, s in _run(cfg, 600, seed=seed):
+        for k, name, s in _run(cfg, 600, seed=seed):  # (the wrist at the joints' 100 Hz: today's stream)
             h.update(name[0].encode() + str(k).encode())
             for f in _FIELDS[name]:
                 h.update(np.asarray(getattr(s, f), dtype=float).tobytes())
@@ -209,7 +215,7 @@ def test_dropout_fraction_and_burst_length_match_the_configuration():
         arm_rate_hz=50.0,
         odometry_dropout_prob=p,
         odometry_dropout_mean_s=mean_s,
-        **QUIET,
+        **{**QUIET, "wrist_rate_hz": 50.0},
     )
     suite = SensorSuite(cfg, seed=8, dt=h)
     x = _truth(0)
@@ -499,3 +505,27 @@ def test_the_wrist_reading_is_the_mean_over_its_sample_period():
     G_FRD = np.array((0.0, 0.0, G))
     np.testing.assert_allclose(f_window, m * (G_FRD - a), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(f_step, m * (G_FRD - 10.0 * a), rtol=1e-9, atol=1e-12)
+
+
+def test_arm_state_goes_at_the_wrist_rate_carrying_the_joints():
+    # default: joints 100 Hz, wrist 500 Hz -> one arm state every 2 ms, each with both
+    cfg = SensorConfig(**{**QUIET, "wrist_rate_hz": 500.0})
+    assert cfg.arm_state_rate_hz == 500.0 and SensorConfig().arm_state_rate_hz == 500.0
+    out = _run(cfg, 40, wrist=lambda k: (float(k), 0.0, 0.0))
+    arm = [(k, s) for k, n, s in out if n == "arm"]
+    assert [k for k, _ in arm] == list(range(2, 41, 2))
+    for k, s in arm:
+        assert s.f_tip_frd[0] == k
+        np.testing.assert_array_equal(s.q, _truth(k)[13:16])
+    # a wrist slower than the joints leaves the stream at the joints' rate
+    assert SensorConfig(arm_rate_hz=200.0, wrist_rate_hz=50.0).arm_state_rate_hz == 200.0
+
+
+def test_force_latency_longer_than_the_wrist_period():
+    lag = 5  # steps, more than the 2-step period: readings for later samples wait in order
+    cfg = SensorConfig(**{**QUIET, "wrist_rate_hz": 500.0, "force_latency_ms": float(lag)})
+    out = _run(cfg, 30, wrist=lambda k: (float(k), 0.0, 0.0))
+    arm = [(k, s) for k, n, s in out if n == "arm"]
+    assert [k for k, _ in arm] == list(range(2, 31, 2))
+    for k, s in arm:
+        assert s.f_tip_frd[0] == (k if k <= lag else k - lag)

@@ -171,7 +171,7 @@ def fly(
             fc_a,
             OnboardOptions(
                 lockstep=True,
-                arm_state_rate_hz=world.sensors.arm_rate_hz,
+                arm_state_rate_hz=world.sensors.arm_state_rate_hz,
                 lockstep_timeout_s=fc_timeout,
                 max_mission_time_s=8.0,
                 connect_timeout_s=15.0,

@@ -102,8 +102,13 @@ def assert_continuous(run: Run, v_max, a_max, yaw_rate_max=0.5, force_rate_max=1
     per-sample jumps bounded by the largest speed/acceleration the profiles allow."""
     dt = run.dt
     tol = 1.0 + 1e-6
+    # The touchdown stop: at contact the references stop at once (velocity to 0 in one sample,
+    # position continuous); elsewhere the velocity is continuous.
+    stop = touchdown_stops(run)
+    for k in np.flatnonzero(stop):
+        assert np.linalg.norm(run.vv[k + 1]) == 0.0 and np.linalg.norm(run.tool_v[k + 1]) == 0.0
     assert np.max(np.linalg.norm(np.diff(run.vp, axis=0), axis=1)) <= v_max * dt * tol
-    assert np.max(np.linalg.norm(np.diff(run.vv, axis=0), axis=1)) <= a_max * dt * tol
+    assert np.max(np.linalg.norm(np.diff(run.vv, axis=0), axis=1)[~stop]) <= a_max * dt * tol
     dyaw = np.abs(np.remainder(np.diff(run.yaw) + math.pi, 2 * math.pi) - math.pi)
     assert np.max(dyaw) <= yaw_rate_max * dt * tol
     assert np.max(np.abs(np.diff(run.yaw_rate))) <= 1.0 * dt * tol
@@ -112,12 +117,14 @@ def assert_continuous(run: Run, v_max, a_max, yaw_rate_max=0.5, force_rate_max=1
     assert np.max(np.linalg.norm(np.diff(run.tool_ned, axis=0), axis=1)) <= tool_speed * dt * tol
     same = run.ned[1:] == run.ned[:-1]
     assert np.max(np.linalg.norm(np.diff(run.tool, axis=0), axis=1)[same]) <= v_max * dt * tol
-    assert np.max(np.linalg.norm(np.diff(run.tool_v, axis=0), axis=1)[same]) <= a_max * dt * tol
-    # Frame switches happen at rest.
+    assert np.max(np.linalg.norm(np.diff(run.tool_v, axis=0), axis=1)[same & ~stop]) <= a_max * dt * tol
+    # Frame switches happen at rest: the sample before the switch may be up to one step before
+    # its min-jerk move ends, where the speed is 30 d dt^2 / T^3 (d, T: the move; 4e-6 m/s for a
+    # 3 cm retract over 0.6 s), so "at rest" is 1e-5 m/s.
     switch = np.flatnonzero(~same)
     for k in switch:
         for j in (k, k + 1):
-            assert np.linalg.norm(run.tool_v[j]) < 1e-6 and np.linalg.norm(run.vv[j]) < 1e-6
+            assert np.linalg.norm(run.tool_v[j]) < 1e-5 and np.linalg.norm(run.vv[j]) < 1e-5
     # The contact force starts and ends at zero and ramps smoothly.
     f = run.force
     on = ~np.isnan(f)
@@ -131,6 +138,11 @@ def assert_continuous(run: Run, v_max, a_max, yaw_rate_max=0.5, force_rate_max=1
     return switch
 
 
+def touchdown_stops(run: Run) -> np.ndarray:
+    """Mask over sample pairs (k, k+1): the approach stopped by contact between them."""
+    return (run.phase[:-1] == "approach") & (run.phase[1:] == "contact")
+
+
 def assert_derivatives_consistent(run: Run, accel_jumps: int):
     """Velocity = d(position)/dt everywhere; acceleration = d(velocity)/dt and continuous
     except at exactly ``accel_jumps`` samples (where the path curvature changes at speed).
@@ -140,13 +152,18 @@ def assert_derivatives_consistent(run: Run, accel_jumps: int):
     1e-4 m/s and 1e-2 m/s^2 bounds; a true acceleration jump (>= 0.1 m/s^2 here) shows as a
     per-sample change far above any jerk times dt (0.05 m/s^2 threshold)."""
     dt = run.dt
+    # the samples around a touchdown stop (a velocity step by design) are left out
+    stopped = np.zeros(len(run.refs), bool)
+    for k in np.flatnonzero(touchdown_stops(run)):
+        stopped[max(0, k - 1) : k + 3] = True
     for p, v, a, frame in ((run.vp, run.vv, run.va, None), (run.tool, run.tool_v, run.tool_a, run.ned)):
-        ok = np.ones(len(p) - 2, bool)
+        ok = ~stopped[1:-1]
         if frame is not None:
-            ok = (frame[2:] == frame[1:-1]) & (frame[:-2] == frame[1:-1])
+            ok &= (frame[2:] == frame[1:-1]) & (frame[:-2] == frame[1:-1])
         dp = (p[2:] - p[:-2]) / (2 * dt)
         assert np.max(np.linalg.norm(dp - v[1:-1], axis=1)[ok]) < 1e-4
         pair_ok = np.ones(len(p) - 1, bool) if frame is None else frame[1:] == frame[:-1]
+        pair_ok = pair_ok & ~stopped[1:]
         jumps = np.flatnonzero((np.linalg.norm(np.diff(a, axis=0), axis=1) > 0.05) & pair_ok)  # between k, k+1
         assert len(jumps) == accel_jumps
         dv = (v[2:] - v[:-2]) / (2 * dt)
@@ -409,9 +426,9 @@ def test_mission2_reference_continuity_path_timing_and_geometry():
     # On the plane at the height where the contact stopped the approach, inside the surface.
     assert np.ptp(uvw[:, 2]) < 1e-12
     w = uvw[0, 2]
-    T_stop = max(0.1, 1.5 * ee.approach_speed / ee.accel)
-    # contact is seen one tick after the reference crosses, the tick after that it stops (<= 2 ticks)
-    assert -ee.approach_speed * (T_stop / 2 + 2 * DT) - 1e-9 <= w <= -ee.approach_speed * T_stop / 2
+    # contact is seen one tick after the reference crosses, and the reference stops there at
+    # once (the tick it is seen): at most 2 ticks of approach past the plane
+    assert -ee.approach_speed * 2 * DT - 1e-9 <= w <= 0.0
     # The reference stops at each square corner, passing exactly through it.
     for corner in ([-0.1, 0.1], [0.1, 0.1], [0.1, -0.1], [-0.1, -0.1]):
         d = np.hypot(uvw[:, 0] - corner[0], uvw[:, 1] - corner[1])
@@ -459,9 +476,7 @@ def test_contact_on_a_higher_surface_sets_the_path_height():
     run = Run(mf.mission, contact_plane=ee.plane, contact_w=0.012)  # the real table is 12 mm higher
     k = run.window(step=5, phase="path")
     w = ee.plane.coords(run.tool[k[0]])[2]
-    T_stop = max(0.1, 1.5 * ee.approach_speed / ee.accel)
-    stop = ee.approach_speed * T_stop / 2
-    assert 0.012 - stop - 2 * ee.approach_speed * DT - 1e-9 <= w <= 0.012 - stop + 1e-9
+    assert 0.012 - 2 * ee.approach_speed * DT - 1e-9 <= w <= 0.012 + 1e-9  # stopped where contact was seen
     status_contact = [r for r in run.refs if r.phase == "contact"]
     assert status_contact and status_contact[0].contact.force_n == 0.0
     assert not run.seq.status().warnings

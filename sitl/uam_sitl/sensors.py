@@ -344,8 +344,12 @@ class SensorSuite:
         """Keep the wrist reading measured at step ``k`` for the arm sample it belongs to."""
         n, lag = self.div_arm, self._force_lag
         entry = (t_s, f_frd, tau_frd, R3)
+        q = self._ft_queue
         if k <= lag and k % n == 0:  # this step's arm sample: nothing was measured lag steps before it
-            self._ft_queue.append((k, *entry))
+            i = len(q)  # ahead of the readings kept for later samples (a lag longer than the period)
+            while i and q[i - 1][0] > k:
+                i -= 1
+            q.insert(i, (k, *entry))
         if (k + lag) % n == 0:
             self._ft_queue.append((k + lag, *entry))
 
