@@ -8,6 +8,9 @@ Per base tick (inner loop, default 500 Hz):
   navigation filter (IMU predict, odometry correct) -> torque Kalman filter (gyro) ->
   attitude law Eqs. 5-6 with the estimated (and, optionally, model-predicted) arm torque ->
   mixer -> motor commands.
+On every base tick that brings a wrist sample (the sensor's rate, default 500 Hz):
+  the wrist force compensated and low-passed, contact detection on the way in and the
+  guard's force check (:meth:`ContactAdmittance.sense`; docs/contact-touchdown.md).
 Every ``inner/outer`` ticks (outer loop, default 100 Hz):
   RNEA arm-reaction feedforward -> position law Eq. 7 with the I&I force estimate (or, with
   ``features.force_estimator`` off, the PID baseline of ``features.position_integrator``
@@ -53,9 +56,7 @@ from .model.arm import Arm
 from .model.mixer import Mixer
 from .nav import NavFilter
 from .vectors import dot3, finite_floats, floats, mtv, mv, norm3
-
-#: The wrist sensor's tare "step" on the ground before take-off (contact steps count from 0).
-GROUND_TARE = -1
+from .wrist_force_tick import WristForceTick
 
 __all__ = ["FlightController", "Setpoints", "ControlOutput", "ControllerFeedback", "FlightStatus"]
 
@@ -63,7 +64,7 @@ _ZERO3 = (0.0, 0.0, 0.0)
 _new_tuple = tuple.__new__
 
 
-class FlightController:
+class FlightController(WristForceTick):
     """See the module docstring. Construct once; call :meth:`update` every base tick.
 
     Hot-path note (docs/conventions.md, the hot-path rule): inside a tick the 3-vectors,
@@ -453,53 +454,6 @@ class FlightController:
         q_cmd, qdot = self.arm_setpoint.update(target_frd, v_target_frd, a.q, a.t_s, R, normal, dt)
         return ArmCommand(t_s, np.array(q_cmd), np.array(qdot))
 
-    def _force_tick(self, t_s: float, est, sp: Setpoints) -> None:
-        """A new wrist sample: the contact force filtered (:meth:`_contact_force`) and the
-        touch signal with it, then contact detection and the guard's force check
-        (:meth:`ContactAdmittance.sense`), at the sensor's rate rather than the arm loop's."""
-        a = self.arm_state
-        t_prev = self._t_force
-        self._t_force = a.t_s
-        dt = self.dt_nominal if t_prev is None else min(max(a.t_s - t_prev, self.dt_nominal), 0.05)
-        R = rotmat9(*est[2])
-        ff = self._contact_force(t_s, a, est, R, sp, dt)
-        ft = self._f_touch
-        pressing = sp.ee is not None and sp.contact is not None
-        if pressing:
-            n = floats(sp.contact.normal_ned)
-            f_n, f_touch = dot3(mv(R, *ff), n), dot3(mv(R, *ft), n)
-            f_cmd = float(sp.contact.force_n)
-        else:
-            f_n, f_touch, f_cmd = norm3(ff), norm3(ft), 0.0
-        self.admittance.sense(t_s, f_n, f_touch, self._force_bad, f_cmd, pressing)
-
-    def _contact_force(self, t_s: float, a: ArmState, est, R, sp: Setpoints, dt: float) -> list:
-        """The wrist force (FRD, floats), compensated (:meth:`_wrist_force`), faded after a
-        guard trip while the reading is bad, and low-passed; without the wrist sensor the last
-        filtered value (zero)."""
-        ff = self._f_tip_filt
-        if not self._wrist:
-            return ff
-        fm = floats(a.f_tip_frd)
-        wf = self.params.wrist_ft
-        if wf.compensate_tool or wf.tare or wf.track_bias:
-            # the raw reading (its faults judged in _take_arm) less the tool load and bias
-            fm = self._wrist_force(t_s, a, fm, est, R, sp, dt)
-        fm = self.admittance.fade(t_s, fm, self._force_bad)
-        pc = self.params.contact
-        alpha = min(1.0, dt / max(pc.force_filter_tau, 1e-6))
-        ff = [ff[0] + alpha * (fm[0] - ff[0]), ff[1] + alpha * (fm[1] - ff[1]), ff[2] + alpha * (fm[2] - ff[2])]
-        ft = self._f_touch  # the touch signal: the same force, lightly filtered
-        alpha = min(1.0, dt / max(pc.touch_filter_tau, 1e-6))
-        self._f_touch = [
-            ft[0] + alpha * (fm[0] - ft[0]),
-            ft[1] + alpha * (fm[1] - ft[1]),
-            ft[2] + alpha * (fm[2] - ft[2]),
-        ]
-        self._f_tip_filt = ff
-        self.f_tip_frd_filt = np.array(ff)
-        return ff
-
     def _sensorless_force(self, sp: Setpoints, R, tool_frd: tuple, dt: float) -> None:
         """Without the wrist sensor: the contact force from the disturbance estimates,
         low-passed as the wrist force would be (along the plane normal once a plane is
@@ -515,36 +469,6 @@ class FlightController:
         )
         alpha = min(1.0, dt / max(self.params.contact.force_filter_tau, 1e-6))
         self._f_est_filt += alpha * (f_est - self._f_est_filt)
-
-    def _wrist_force(self, t_s: float, a: ArmState, fm: list, est, R, sp: Setpoints, dt: float) -> tuple:
-        """The contact force from the raw wrist reading ``fm`` (FRD): less the tool load and the
-        sensor bias (:mod:`uam_fc.control.wrist_ft`), tared on the ground before take-off (the
-        start-up zero: without it a flight with no contact step fed the whole bias forward) and
-        in free air while a contact step is armed, the bias tracked along the normal from the
-        I&I estimate while pressing."""
-        pressing = sp.ee is not None and sp.contact is not None
-        step = sp.task.step if sp.task is not None else (None if self.airborne else GROUND_TARE)
-        # d_hat is a force estimate with I&I on, or the PID baseline's integrator force
-        estimate = self.airborne and (self.params.features.force_estimator or self._use_pid)
-        return self.wrist_ft.update(
-            t_s,
-            fm,
-            a.q,
-            a.qdot,
-            self.arm_setpoint.qddot_ref,
-            est[3],
-            self.specific_force_frd,
-            force_ok=not self._force_bad,
-            step=step,
-            pressing=pressing,
-            in_contact=self.admittance.in_contact,
-            d_hat_ned=self.d_hat_ned.tolist() if estimate else None,
-            R_ned_frd=R,
-            normal_ned=floats(sp.contact.normal_ned) if pressing else None,
-            f_ff_frd=self._f_tip_filt if (self._ff and self._contact_ff) else None,
-            tau_s=self.params.contact.force_filter_tau,
-            dt=dt,
-        )
 
     # ------------------------------------------------------------------------------
     def _output(self, t_s: float, arm_cmd: ArmCommand | None, sp: Setpoints) -> ControlOutput:
