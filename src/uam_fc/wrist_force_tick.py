@@ -104,4 +104,5 @@ class WristForceTick:
             f_ff_frd=self._f_tip_filt if (self._ff and self._contact_ff) else None,
             tau_s=self.params.contact.force_filter_tau,
             dt=dt,
+            refresh_load=self.tick % self.arm_div == 0,  # the load's inverse dynamics at the arm rate
         )

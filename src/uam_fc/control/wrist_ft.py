@@ -152,6 +152,7 @@ class WristFt:
         """Forget the bias, the tare blocks and the rate history."""
         self._bias = [0.0, 0.0, 0.0]  # sensor frame
         self._bias_tare = [0.0, 0.0, 0.0]
+        self._load = None  # (tool load FRD, sensor frame) of the last update that computed them
         self._d0 = None  # free-air I&I force of the tare in effect, NED
         self._step = None
         self._tared = False
@@ -206,6 +207,7 @@ class WristFt:
         f_ff_frd=None,
         tau_s: float = 0.02,
         dt: float = 0.01,
+        refresh_load: bool = True,
     ) -> tuple:
         """The contact force (FRD, N, 3 floats): ``f_read_frd - load - R_frd_3 b``.
 
@@ -218,7 +220,9 @@ class WristFt:
         estimate, ``R_ned_frd`` (row-major 9-tuple), ``normal_ned`` (unit, out of the
         surface), ``f_ff_frd`` (N) the wrist force the feedforward uses (None: not fed
         forward). ``tau_s`` s: low-pass of the body-rate derivative; ``dt`` s since the last
-        update."""
+        update. ``refresh_load`` False: the tool load (and sensor frame) of the last update
+        that computed them is reused (the wrist's samples between arm ticks: the load's inverse
+        dynamics at the arm rate, the reading at the sensor's)."""
         p = self.params
         w = [float(v) for v in omega_frd]
         if self._omega_prev is not None and dt > 0.0:
@@ -226,10 +230,12 @@ class WristFt:
             op, od = self._omega_prev, self._omegadot
             self._omegadot = [od[i] + k * ((w[i] - op[i]) / dt - od[i]) for i in range(3)]
         self._omega_prev = w
-        if p.compensate_tool:
-            load, M = self.tool_load(q, qdot, qddot, w, self._omegadot, specific_force_frd)
+        if not refresh_load and self._load is not None:
+            load, M = self._load
+        elif p.compensate_tool:
+            load, M = self._load = self.tool_load(q, qdot, qddot, w, self._omegadot, specific_force_frd)
         else:
-            load, M = _Z3, self.arm._chain(tuple(float(v) for v in q))[0][2]
+            load, M = self._load = _Z3, self.arm._chain(tuple(float(v) for v in q))[0][2]
         f = [float(v) for v in f_read_frd]
         res_frd = (f[0] - load[0], f[1] - load[1], f[2] - load[2])
         if step != self._step:  # a new contact step (or none): a new tare before its contact
