@@ -132,7 +132,7 @@ def test_plant_and_controller_on_two_network_namespaces(two_hosts, tmp_path):
         alink,
         "--lockstep",
         "--arm-state-rate",
-        "100",
+        "500",
         "--connect-timeout",
         "60",
         "--summary",

@@ -223,7 +223,7 @@ def fly_inproc(vp, cp, mission_text, tmp_path, *, plant_kw=None, onboard_kw=None
     bus = InprocBus()
     fc_v, pl_v = bus.vehicle_links("uam")
     fc_a, pl_a = bus.arm_links("uam")
-    kw = dict(lockstep=True, arm_state_rate_hz=100.0)
+    kw = dict(lockstep=True, arm_state_rate_hz=world.sensors.arm_state_rate_hz)
     kw.update(onboard_kw or {})
     onboard = Onboard(vp, cp, mf.mission if mf else None, fc_v, fc_a, OnboardOptions(**kw))
     calls = {}
@@ -367,8 +367,8 @@ def test_arm_timeout_holds_the_arm_setpoint(vp, cp, tmp_path):
         vp, cp, REACH, tmp_path, plant_kw=dict(stop_arm_at=1.0), onboard_kw=dict(lockstep_timeout_s=0.3)
     )
     ev = {e.event: e for e in result.events}
-    # Last arm state at 0.99 s; 0.2 s of simulated time later the link is declared lost.
-    assert ev["arm_link_timeout"].t_s == pytest.approx(1.192, abs=1e-9)
+    # Last arm state at 0.998 s (500 Hz); 0.2 s of simulated time later the link is declared lost.
+    assert ev["arm_link_timeout"].t_s == pytest.approx(1.2, abs=1e-9)
     t_lost = ev["arm_link_timeout"].t_s
     # The mission went on (vehicle flew it) but ended with the arm held: not completed.
     assert result.exit_code == EXIT_INCOMPLETE and result.arm_link_lost
@@ -385,7 +385,7 @@ def test_arm_timeout_holds_the_arm_setpoint(vp, cp, tmp_path):
     assert np.array_equal(held, np.broadcast_to(held[0], held.shape))
     assert np.array_equal(np.round(t_cmd * 1e6), np.arange(1, len(t_cmd) + 1) * 10_000)
     # The feedforward froze on the last arm state the controller got.
-    assert onboard.fc.arm_state.t_s == pytest.approx(0.99)
+    assert onboard.fc.arm_state.t_s == pytest.approx(0.998)
     # The arm_move would have swung the arm forward; it stayed hanging.
     q_goal = Arm(vp.arm).inverse_kinematics(np.array([0.15, 0.0, 0.3]), np.zeros(3))
     assert np.max(np.abs(q_goal)) > 0.3

@@ -187,8 +187,8 @@ def test_lockstep_advances_exactly_with_the_exchanges(vehicle):
     for i, (kind, t) in enumerate(fake.stream):
         if kind == "odo":
             assert fake.stream[i + 1] == ("imu", t)
-    # arm state every 10 ms, always there when the controller needed it
-    assert [us(s.t_s) for s in fake.arm_states] == [10000 * n for n in range(1, 21)]
+    # arm state every 2 ms (the wrist sensor's 500 Hz), always there when the controller needed it
+    assert [us(s.t_s) for s in fake.arm_states] == [2000 * n for n in range(1, 101)]
     assert fake.arm_waits_failed == 0
     # the plant flew our commands: armed, motors spun up toward the hover speed
     st = proc.plant.status()

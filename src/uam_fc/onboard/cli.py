@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--lockstep", dest="realtime", action="store_false", help="follow the plant's clock (default)")
     mode.add_argument("--realtime", dest="realtime", action="store_true", help="run on the monotonic clock")
     ap.set_defaults(realtime=False)
-    ap.add_argument("--arm-state-rate", type=float, default=None, help="arm state rate of the plant, Hz (default 100)")
+    ap.add_argument("--arm-state-rate", type=float, default=None, help="arm state rate of the plant, Hz (default 500)")
     ap.add_argument(
         "--arm-state-delay",
         type=float,
@@ -231,7 +231,7 @@ def main(argv=None) -> int:
         ablation = resolve_ablation(args.ablation, args.no_estimator)
         if ablation is not None:
             cp = apply_ablation(cp, ablation)
-        arm_rate = 100.0 if args.arm_state_rate is None else args.arm_state_rate
+        arm_rate = 500.0 if args.arm_state_rate is None else args.arm_state_rate
         name = args.vehicle_name or vp.name
         vehicle_uri = _vehicle_uri(args.vehicle_link, tlog=args.tlog, realtime=args.realtime)
         parse_link_uri(args.arm_link)

@@ -48,7 +48,7 @@ class OnboardOptions:
     """
 
     lockstep: bool
-    arm_state_rate_hz: float = 100.0
+    arm_state_rate_hz: float = 500.0  # the plant's default: the wrist sensor's rate
     arm_state_delay_s: float = 0.0
     lockstep_timeout_s: float = 2.0
     connect_timeout_s: float = 30.0
