@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from uam_fc.control.contact_admittance import TOUCH_HOLD_S, ContactAdmittance
+from uam_fc.control.contact_admittance import TOUCH_HOLD_S, TOUCH_PERSIST_S, ContactAdmittance
 from uam_fc.control.contact_guard import REASONS, ContactGuard
 from uam_fc.control.params import load_controller
 from uam_fc.control.touchdown import TouchdownModel, stop_delay, touch_band, touch_speed
@@ -16,6 +16,7 @@ from uam_fc.trajectory.profiles import RampProfile, TwoSpeedProfile
 
 def test_stop_delay_sums_the_chain():
     assert stop_delay(0.015, 0.004, 100.0, 0.01) == pytest.approx(0.015 + 0.004 + 0.01 + 0.01)
+    assert stop_delay(0.015, 0.004, 100.0, 0.01, 0.004) == pytest.approx(0.015 + 0.004 + 0.004 + 0.01 + 0.01)
     assert stop_delay(-1.0, -1.0, 200.0, -1.0) == pytest.approx(0.005)  # negative parts count as 0
 
 
@@ -44,7 +45,9 @@ def test_model_from_the_controller_config():
     cp = load_controller()
     td = TouchdownModel.from_params(cp)
     c = cp.contact
-    assert td.tau_stop_s == pytest.approx(c.touch_latency + c.touch_filter_tau + 1.0 / cp.rates.arm_hz + c.servo_lag)
+    assert td.tau_stop_s == pytest.approx(
+        c.touch_latency + c.touch_filter_tau + TOUCH_PERSIST_S + 1.0 / cp.rates.arm_hz + c.servo_lag
+    )
     band, v = td.approach(2.0, 0.02, 20000.0)
     assert v == pytest.approx(touch_speed(2.0, c.contact_threshold, c.touch_peak, c.max_force, 20000.0, td.tau_stop_s))
     assert v < 0.02
@@ -118,8 +121,11 @@ def test_touch_stops_the_approach_reference_until_pressing():
     # a sample under the threshold between arm ticks: no contact
     adm.sense(0.002, 0.0, 0.29, False, 0.0, False)
     assert not adm.in_contact
-    # above it: contact at once, the reference stays at the last commanded one
+    # above it for TOUCH_PERSIST_S: contact, the reference stays at the last commanded one
     adm.sense(0.004, 0.05, 0.31, False, 0.0, False)
+    adm.sense(0.006, 0.05, 0.32, False, 0.0, False)
+    assert not adm.touched  # one sample's excursion is no touch (4 ms: three samples at 500 Hz)
+    adm.sense(0.004 + TOUCH_PERSIST_S, 0.05, 0.33, False, 0.0, False)
     assert adm.in_contact and adm.touched
     assert adm.approach(0.01, p2, 0.05, False, _WATCH) == p1
     # the mission presses: the latch is gone, the press law takes the reference
@@ -133,6 +139,7 @@ def test_touch_the_mission_does_not_take_is_let_go():
     p1, p2 = [0.0, 0.0, -1.0], [0.1, 0.0, -1.0]
     adm.approach(0.0, p1, 0.0, False, _WATCH)
     adm.sense(0.002, 0.0, 0.5, False, 0.0, False)
+    adm.sense(0.002 + TOUCH_PERSIST_S, 0.0, 0.5, False, 0.0, False)
     assert adm.approach(0.01, p2, 0.0, False, _WATCH) == p1
     assert adm.approach(0.002 + TOUCH_HOLD_S + 0.01, p2, 0.0, False, _WATCH) == p2
     assert not adm.touched

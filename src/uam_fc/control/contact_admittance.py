@@ -35,7 +35,13 @@ from ..vectors import norm3
 from .chatter import ChatterScale
 from .contact_guard import ContactGuard, GuardInput
 
-__all__ = ["ContactAdmittance", "TOUCH_HOLD_S"]
+__all__ = ["ContactAdmittance", "TOUCH_HOLD_S", "TOUCH_PERSIST_S"]
+
+#: s, how long the touch signal must stay above the contact threshold before a touch is declared
+#: (three samples at 500 Hz): a single sample's excursion in free air (the tool's vibration
+#: under VIO-class sensing reads up to ~0.3 N for one sample) is no touch; a real touch keeps
+#: rising. Part of the touchdown law's stop delay (:mod:`uam_fc.control.touchdown`).
+TOUCH_PERSIST_S = 0.004
 
 #: s, longest the tool reference stays stopped at a touch the mission does not take up (a touch
 #: outside its approach, e.g. in the transfer: the sequencer acts on contact in the approach only)
@@ -72,6 +78,7 @@ class ContactAdmittance:
         self.in_contact = False
         self.touched = False  # contact detected on the way in (latched until pressing)
         self._t_touch = 0.0
+        self._t_above = None  # since when the touch signal is above the threshold (None: it is not)
         self._p_last = None  # the approach's last commanded tool reference (NED)
         self._p_touch = None  # where the tool reference stopped at the touch
 
@@ -106,7 +113,7 @@ class ContactAdmittance:
     ) -> None:
         """One wrist sample: ``force_n`` the filtered normal force (any direction's magnitude
         before a plane is commanded), ``touch_n`` the same lightly filtered. Before pressing,
-        contact is ``touch_n`` above the threshold, latched, and it stops the approach's tool
+        contact is ``touch_n`` above the threshold for :data:`TOUCH_PERSIST_S`, latched, and it stops the approach's tool
         reference where it was (:meth:`approach`); the guard trips at once when ``touch_n`` is
         above its force limit (:meth:`ContactGuard.check_force`)."""
         th = self.params.contact_threshold
@@ -116,7 +123,12 @@ class ContactAdmittance:
         else:
             guard = self.guard
             approaching = guard.armed and not guard.tripped and self.normal_ned is None
-            if approaching and not force_bad and touch_n > th and not self.touched:
+            above = approaching and not force_bad and touch_n > th
+            if not above:
+                self._t_above = None
+            elif self._t_above is None:
+                self._t_above = t_s
+            if above and not self.touched and t_s - self._t_above >= TOUCH_PERSIST_S - 1e-9:
                 self.touched = True
                 self._t_touch = t_s
                 self._p_touch = self._p_last
@@ -128,6 +140,7 @@ class ContactAdmittance:
     def _untouch(self) -> None:
         self.touched = False
         self._t_touch = 0.0
+        self._t_above = None
         self._p_last = self._p_touch = None
 
     # -- the law -------------------------------------------------------------------------

@@ -6,11 +6,12 @@ its detection signal crosses the threshold ``F_th``, and the tool stops only som
 that, so the force at the stop (the touchdown peak) is
 
     F_peak = F_th + k v tau_stop,
-    tau_stop = touch_latency + touch_filter_tau + 1 / arm_hz + servo_lag
+    tau_stop = touch_latency + touch_filter_tau + persist + 1 / arm_hz + servo_lag
 
 with ``touch_latency`` the wrist sample's age when it reaches the controller plus its sample
 period (the sensing suite's delays, in the controller's configuration), ``touch_filter_tau``
-the detection low-pass (its lag on a ramp), ``1 / arm_hz`` the wait for the next arm command
+the detection low-pass (its lag on a ramp), ``persist`` how long the signal must stay above the
+threshold (:data:`uam_fc.control.contact_admittance.TOUCH_PERSIST_S`), ``1 / arm_hz`` the wait for the next arm command
 and ``servo_lag`` how long the tool keeps moving after its reference stops. Asking
 ``F_peak <= F_max`` on the stiffest surface allowed, ``k_max``, gives the touch speed
 
@@ -34,6 +35,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .contact_admittance import TOUCH_PERSIST_S
 from .contact_guard import force_limit
 
 __all__ = ["TouchdownModel", "stop_delay", "touch_speed", "touch_band"]
@@ -41,9 +43,12 @@ __all__ = ["TouchdownModel", "stop_delay", "touch_speed", "touch_band"]
 _MIN_MARGIN = 0.1  # fraction of the peak bound kept as the margin when the threshold eats it
 
 
-def stop_delay(touch_latency_s: float, filter_tau_s: float, arm_hz: float, servo_lag_s: float) -> float:
+def stop_delay(
+    touch_latency_s: float, filter_tau_s: float, arm_hz: float, servo_lag_s: float, persist_s: float = 0.0
+) -> float:
     """``tau_stop`` (s): from the touch to a stopped tool (see the module docstring)."""
-    return max(0.0, touch_latency_s) + max(0.0, filter_tau_s) + 1.0 / max(arm_hz, 1e-9) + max(0.0, servo_lag_s)
+    parts = (touch_latency_s, filter_tau_s, servo_lag_s, persist_s)
+    return sum(max(0.0, x) for x in parts) + 1.0 / max(arm_hz, 1e-9)
 
 
 def touch_speed(
@@ -83,7 +88,7 @@ class TouchdownModel:
         """From :class:`~uam_fc.control.params.ControllerParams`."""
         c = cp.contact
         return cls(
-            stop_delay(c.touch_latency, c.touch_filter_tau, cp.rates.arm_hz, c.servo_lag),
+            stop_delay(c.touch_latency, c.touch_filter_tau, cp.rates.arm_hz, c.servo_lag, TOUCH_PERSIST_S),
             float(c.contact_threshold),
             float(c.touch_peak),
             float(c.max_force),
