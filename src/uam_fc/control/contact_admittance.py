@@ -113,9 +113,9 @@ class ContactAdmittance:
     ) -> None:
         """One wrist sample: ``force_n`` the filtered normal force (any direction's magnitude
         before a plane is commanded), ``touch_n`` the same lightly filtered. Before pressing,
-        contact is ``touch_n`` above the threshold for :data:`TOUCH_PERSIST_S`, latched, and it stops the approach's tool
-        reference where it was (:meth:`approach`); the guard trips at once when ``touch_n`` is
-        above its force limit (:meth:`ContactGuard.check_force`)."""
+        contact is ``touch_n`` above the threshold for :data:`TOUCH_PERSIST_S`, latched, and it
+        stops the approach's tool reference where it was (:meth:`approach`); the guard trips at
+        once when ``touch_n`` is above its force limit (:meth:`ContactGuard.check_force`)."""
         th = self.params.contact_threshold
         self.force_n = force_n
         if pressing:
