@@ -80,6 +80,13 @@ contact:                 # admittance along the plane normal
   friction_force_min: 0.5    # ... by pressing with less force, not below this share of the mission's
   friction_trip_s: 0.3       # s beyond the authority even then: the guard ends the path
   friction_min_speed: 0.02   # m/s, the friction estimate's least sliding speed
+  # touchdown (docs/contact-touchdown.md): contact detected on every wrist sample, the
+  # approach slowed near the plane so the peak stays under touch_peak x the commanded force
+  touch_filter_tau: 0.004    # s, detection low-pass of the wrist force
+  touch_latency: 0.002       # s, wrist sample age on arrival + its period (mocap-class: 500 Hz, no delay)
+  servo_lag: 0.01            # s, the tool's travel after its reference stops (arm servos)
+  touch_sigmas: 3.0          # slow band: position-noise sigmas above the plane
+  touch_peak: 1.5            # touchdown peak target, times the commanded force
 commander:               # flight modes a ground station drives (PX4 parameter in brackets)
   takeoff_alt: 2.5           # m above home [MIS_TAKEOFF_ALT]
   climb_speed: 1.0           # m/s [MPC_Z_VEL_MAX_UP]

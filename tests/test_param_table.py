@@ -72,6 +72,12 @@ ADDED_SINCE_PIN = {
     ("position", "ff_lead"): ["POS_FF_LEAD"],
     ("position", "ff_lead_tau"): ["POS_FF_LEAD_TAU"],
     ("position", "ff_lead_max"): ["POS_FF_LEAD_MAX"],
+    # the touchdown law (uam_fc.control.touchdown)
+    ("contact", "touch_filter_tau"): ["CONT_TOUCH_TAU"],
+    ("contact", "touch_latency"): ["CONT_TOUCH_LAT"],
+    ("contact", "servo_lag"): ["CONT_SERVO_LAG"],
+    ("contact", "touch_sigmas"): ["CONT_TOUCH_NSIG"],
+    ("contact", "touch_peak"): ["CONT_TOUCH_PEAK"],
 }
 _ADDED_NAMES = [n for names in ADDED_SINCE_PIN.values() for n in names]
 
