@@ -5,6 +5,7 @@ navigation settings against the sensors the plant simulates."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 import pytest
@@ -32,14 +33,17 @@ def test_merge_puts_mappings_key_by_key_and_replaces_the_rest():
     assert base["nav"]["odometry_rate"] == 250.0  # neither input is changed
 
 
-def test_the_shipped_overlays_change_only_the_navigation_filter():
+def test_the_shipped_overlays_change_only_the_navigation_filter_and_the_touch_latency():
     base = load_controller()
-    for path, rate, horizon in ((VIO, 30.0, 1.5), (DEGRADED, 20.0, 2.0)):
+    for path, rate, horizon, latency in ((VIO, 30.0, 1.5, 0.015), (DEGRADED, 20.0, 2.0, 0.026)):
         cp = load_controller(None, [path])
         assert (cp.nav.odometry_rate, cp.nav.dead_reckoning_s) == (rate, horizon)
         assert cp.failsafe.odometry_timeout == horizon  # follows the horizon, as in the file
         assert cp.source.endswith(f"controller.yaml + {path}")
-        assert cp.attitude == base.attitude and cp.position == base.position and cp.contact == base.contact
+        assert cp.attitude == base.attitude and cp.position == base.position
+        # the suite's wrist latency is the only contact setting an overlay sets
+        assert cp.contact.touch_latency == latency
+        assert dataclasses.replace(cp.contact, touch_latency=base.contact.touch_latency) == base.contact
     # in order: the last one wins
     assert load_controller(None, [VIO, DEGRADED]).nav.odometry_rate == 20.0
     assert load_controller(None, [DEGRADED, VIO]).nav.odometry_rate == 30.0
@@ -137,8 +141,10 @@ def test_a_campaign_overlay_gives_the_documents_its_inline_keys_gave(tmp_path):
     from uam_sitl.campaign.spec import load_campaign
 
     base = REPO / "config" / "missions" / "mission2.yaml"
-    nav = yaml.safe_load(VIO.read_text())["nav"]
-    inline = {"world.sensors": {"preset": "vio"}, **{f"controller.nav.{k}": v for k, v in nav.items()}}
+    overlay = yaml.safe_load(VIO.read_text())
+    inline = {"world.sensors": {"preset": "vio"}}
+    for section, keys in overlay.items():
+        inline.update({f"controller.{section}.{k}": v for k, v in keys.items()})
     a = tmp_path / "inline.yaml"
     a.write_text(
         yaml.safe_dump(

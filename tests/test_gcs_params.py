@@ -545,7 +545,9 @@ def test_position_gain_change_keeps_the_force_estimate_continuous(vehicle, cp):
     # the last tick's errors give the same estimate (omega_hat + gamma r, omega_hat after
     # that tick's integration step) under the new gains
     e, r_old, lam_old = pos.e_ned, pos.r_ned, np.array(cp.position.lam)
-    gamma_old = (cp.position.estimator_rate_free or cp.position.estimator_rate) * vehicle.total_mass
+    # the gain in use on that tick: the free-air rate only while the tool neither presses nor touches
+    free_rate = cp.position.estimator_rate_free if fc.position._free else 0.0
+    gamma_old = (free_rate or cp.position.estimator_rate) * vehicle.total_mass
     r_new = r_old + (np.array(p.lam) - lam_old) * e
     np.testing.assert_allclose(
         fc.position.status().omega_hat_ned + p.gamma * r_new, pos.omega_hat_ned + gamma_old * r_old, rtol=0, atol=1e-12

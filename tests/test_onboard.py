@@ -353,8 +353,11 @@ def test_odometry_timeout_starts_a_failsafe_descent_and_lands(vp, cp, tmp_path):
     # land detector disarms, the vehicle rocks on the plant's ground contact with its arm below
     # it (up to 11 deg since the failsafe trips at the 0.5 s navigation horizon, not 0.1 s);
     # that is the ground model's business, not the descent's.
+    # The descent ends at the first touchdown (5 cm above the ground): the arm's tool reaches
+    # it first and the vehicle may bounce on the ground model before the detector disarms.
     tilt = np.degrees(2 * np.arcsin(np.clip(np.hypot(q[:, 1], q[:, 2]), 0, 1)))
-    assert np.max(tilt[(t > t_fs) & (z < -0.05)]) < 5.0
+    t_touch = t[(t > t_fs) & (z >= -0.05)][0]
+    assert np.max(tilt[(t > t_fs) & (t < t_touch)]) < 5.0
     # The last command disarmed the motors; the log shows the failsafe.
     assert plant.actuators[-1][2] is False and not np.any(plant.actuators[-1][1])
     log = result.log.arrays()

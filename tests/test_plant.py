@@ -436,7 +436,7 @@ def test_sensor_rates_noise_and_seed(vehicle):
             errs["f"].append(m.arm.f_tip_frd)
     assert counts["odometry"] == list(range(4, 2001, 4))  # 250 Hz
     assert counts["imu"] == list(range(2, 2001, 2))  # 500 Hz
-    assert counts["arm"] == list(range(10, 2001, 10))  # 100 Hz
+    assert counts["arm"] == list(range(2, 2001, 2))  # 500 Hz: the wrist sensor's rate, the joints with it
     c = SensorConfig()
     expected = {
         "p": c.position_noise,

@@ -228,8 +228,9 @@ F_TRUE = (1.0, -2.0, 3.0)
 
 
 def _arm_samples(fault: ForceFault | None, steps=100):
-    """(t, q, qdot, f) of every arm sample of a suite at 100 Hz over ``steps`` 1 ms steps."""
-    suite = SensorSuite(SensorConfig(force_fault=fault), seed=5, dt=1e-3)
+    """(t, q, qdot, f) of every arm sample of a suite at 100 Hz (joints and wrist) over ``steps``
+    1 ms steps."""
+    suite = SensorSuite(SensorConfig(force_fault=fault, wrist_rate_hz=100.0), seed=5, dt=1e-3)
     x = [0.1 * i for i in range(19)]
     out = []
     for k in range(1, steps + 1):
@@ -273,7 +274,7 @@ def test_a_force_sensor_frozen_from_the_start_reads_zero():
 def test_the_plant_reads_its_world_force_fault():
     from uam_sitl.plant import Plant
 
-    world = World(ground=None, sensors=SensorConfig(force_fault=ForceFault(t_s=0.02, mode="nan")))
+    world = World(ground=None, sensors=SensorConfig(force_fault=ForceFault(t_s=0.02, mode="nan"), wrist_rate_hz=100.0))
     plant = Plant(VP, world, engine="rk4")
     readings = []
     for _ in range(40):

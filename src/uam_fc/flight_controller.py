@@ -395,7 +395,9 @@ class FlightController(WristForceTick):
                 estimate=est_on,
                 a_thrust_ned=a_thr,
                 f_lead_src_ned=f_tip,
-                free=not (self._pressing or self.admittance.in_contact),
+                # free air: no plane pressed and no touch on a world-fixed tool target (a force on a
+                # body-fixed tool, as in a hold, is a disturbance to reject, not a contact)
+                free=not (self._pressing or (sp.ee is not None and self.admittance.in_contact)),
             )
         self.thrust_n = float(res.thrust_n)
         self._q_d_wxyz = np.asarray(res.q_d_wxyz, dtype=float)
