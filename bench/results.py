@@ -486,7 +486,15 @@ def main() -> int:
             ladder = [ResultStore(out_root / name).load()[k] for k in range(spec.n_total)]
         if name in ("contact_any_surface", "disturbance_hold"):
             rows = [ResultStore(out_root / name).load()[k] for k in range(spec.n_total)]
-            extra.append(contact_targets_text(spec, rows) if name == "contact_any_surface" else hold_targets_text(rows))
+            if name == "disturbance_hold":
+                extra.append(hold_targets_text(rows))
+            else:
+                slopes = [r for r in rows if not r.get("vary.surface.wall")]
+                extra.append(contact_targets_text(spec, rows))
+                extra.append(
+                    f"The same over the {len(slopes)} slopes, the walls left out:\n\n"
+                    + contact_targets_text(spec, slopes)
+                )
     wall = time.perf_counter() - t0
     calib.append(calibration_us())
     n_runs = sum(int(sm.get("n") or 0) for _, sm in results)
