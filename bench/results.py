@@ -481,6 +481,7 @@ def main() -> int:
         summary = run_campaign(
             spec, CampaignOptions(out_dir=out_root / name, workers=args.workers, dask=args.dask, resume=True)
         )
+        commits[name] = flown_commit(out_root / name, int(summary.get("runs_flown_now") or 0), spec.n_total)
         results.append((spec, summary))
         if name == "ablation":
             ladder = [ResultStore(out_root / name).load()[k] for k in range(spec.n_total)]
@@ -540,10 +541,18 @@ def code_commit() -> str:
     return head + ("+changes" if dirty else "")
 
 
-def flown_commit(out_dir: Path) -> str:
+def flown_commit(out_dir: Path, flown_now: int = 0, total: int = 0) -> str:
     """The commit a campaign's runs on disk were flown on: written to ``flown_commit.txt`` when
-    its first run is flown, read back afterwards (a second call only re-tabulates)."""
+    its first run is flown, read back afterwards (a second call only re-tabulates). After a call
+    that flew ``flown_now`` of its ``total`` runs (the store flies again the runs whose scenario
+    changed), the record is this commit when it flew them all, and says so when it flew some."""
     f = out_dir / "flown_commit.txt"
+    if flown_now and total and f.exists():
+        old = f.read_text().strip()
+        now = code_commit()
+        f.write_text(
+            (now if flown_now >= total or old == now else f"{old} and {now} ({flown_now} of {total} runs)") + "\n"
+        )
     if f.exists():
         return f.read_text().strip()
     out_dir.mkdir(parents=True, exist_ok=True)

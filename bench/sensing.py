@@ -442,6 +442,7 @@ def main() -> int:
                 spec, CampaignOptions(out_dir=out_root / name, workers=args.workers, dask=args.dask, resume=True)
             )
             worker_s += float((summary.get("cost") or {}).get("wall_time_total_s") or 0.0)
+            commits[name] = flown_commit(out_root / name, int(summary.get("runs_flown_now") or 0), spec.n_total)
         rows[name] = list(ResultStore(out_root / name).load().values()) if (out_root / name).exists() else []
         if len(rows[name]) < spec.n_total:
             print(f"   {name}: {len(rows[name])} of {spec.n_total} runs on disk", flush=True)
