@@ -13,6 +13,7 @@ import importlib.metadata as md
 import os
 import re
 import tomllib
+from pathlib import Path
 
 import pytest
 from packaging.requirements import Requirement
@@ -46,8 +47,15 @@ def parse_lock(text: str) -> dict[str, str]:
 
 
 def installed() -> dict[str, str]:
-    """``{canonical name: version}`` of every distribution the running interpreter sees."""
-    return {canonical(d.metadata["Name"]): d.version for d in md.distributions()}
+    """``{canonical name: version}`` of every distribution installed in the running interpreter's
+    environment. Copies a package vendors for itself are left out: importing setuptools puts its
+    ``_vendor`` folder (with the dist-info of its own jaraco, zipp, packaging ...) on
+    ``sys.path``, and those are setuptools' files, not installed distributions."""
+    return {
+        canonical(d.metadata["Name"]): d.version
+        for d in md.distributions()
+        if "_vendor" not in Path(str(getattr(d, "_path", ""))).parts  # where a PathDistribution lives
+    }
 
 
 def test_parse_lock_rejects_ranges_and_duplicates():

@@ -401,7 +401,7 @@ def _lockstep_over_mavlink_and_zenoh(vehicle, tmp_path, spin_s) -> dict:
         assert res.vehicle_link.dropped_malformed == 0 and res.vehicle_link.lost == 0
         assert res.arm_link.lost == 0 and res.peer_lockstep is True
         assert res.vehicle_link.sent == 150 + 75  # HIL_SENSOR + ODOMETRY
-        assert res.arm_link.sent == 30
+        assert res.arm_link.sent == 150  # arm states at the wrist sensor's 500 Hz (commands in: 100 Hz)
         with np.load(tmp_path / "t.npz") as z:
             np.testing.assert_allclose(z["t"], np.arange(31) * 0.01, rtol=0, atol=1e-12)
         print(f"\nMAVLink+Zenoh lockstep (spin {spin_s * 1e6:g} us): {res.steps / wall:.0f} plant steps/s wall")

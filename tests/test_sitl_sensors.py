@@ -82,10 +82,11 @@ def test_vio_lockstep_hovers_without_stalling(vio_run):
     assert m["completed"] and m["failures"] == []
     assert m["lockstep_timeouts"] == 0 and m["stale_commands"] == 0
     assert m["hold_max_deviation_m"] < 0.03  # 10 mm measured (seed 3)
-    # 500 Hz HIL_SENSOR + 30 Hz ODOMETRY (mocap: 250 Hz) went out; 100 Hz arm states
+    # 500 Hz HIL_SENSOR + 30 Hz ODOMETRY (mocap: 250 Hz) went out; arm states at the wrist
+    # sensor's 500 Hz (joints with them)
     sent, t = m["links"]["vehicle_plant"]["sent"], m["sim_time_s"]
     assert sent == pytest.approx(530.0 * t, rel=0.02)
-    assert m["links"]["arm_plant"]["sent"] == pytest.approx(100.0 * t, rel=0.02)
+    assert m["links"]["arm_plant"]["sent"] == pytest.approx(500.0 * t, rel=0.02)
     # everything but what was in flight when the controller closed the link at the end
     assert sent - 2 <= m["links"]["vehicle_fc"]["received"] <= sent
 

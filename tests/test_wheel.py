@@ -120,7 +120,7 @@ def _pair(fc_argv0: list[str], mission: Path, out: Path, fc_env: dict) -> tuple[
     from uam_sitl.world import load_world
 
     s = load_world(mission, None).sensors
-    lag = lockstep_arm_lag_s(s.arm_latency_ms, s.arm_jitter_ms, s.arm_rate_hz, 1e-3)
+    lag = lockstep_arm_lag_s(s.arm_latency_ms, s.arm_jitter_ms, s.arm_state_rate_hz, 1e-3)
     out.mkdir(parents=True, exist_ok=True)
     mav, zen = f"mavlink+tcp://127.0.0.1:{_free_port()}", f"zenoh://127.0.0.1:{_free_port()}"
     links = ["--vehicle-link", mav, "--arm-link", zen, "--lockstep"]
@@ -133,7 +133,7 @@ def _pair(fc_argv0: list[str], mission: Path, out: Path, fc_env: dict) -> tuple[
     )
     try:
         fc = _run(
-            [*fc_argv0, "--mission", str(mission), *links, "--arm-state-rate", repr(float(s.arm_rate_hz))]
+            [*fc_argv0, "--mission", str(mission), *links, "--arm-state-rate", repr(float(s.arm_state_rate_hz))]
             + ["--arm-state-delay", repr(float(lag)), "--no-gcs", "--summary", str(out / "fc.json")],
             out,
             timeout=120.0,
