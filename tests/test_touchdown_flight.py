@@ -1,63 +1,31 @@
-"""The touchdown flown in process: a 20 kN/m table (the stiffest surface the campaigns draw),
-a 1 N press, mocap-class sensing. The approach slows near the table to the touch speed of
-uam_fc.control.touchdown, the wrist force is checked at its 500 Hz rate, and the physics-rate
-true touchdown peak stays within the target of 1.5 x the commanded force (and so under the
-guard's limit of max(2 F, F + 2 N) = 3 N); the step completes with no trip."""
+"""The touchdown flown in process: the contact guard's line mission on a 20 kN/m table (the
+stiffest surface the campaigns draw), a 0.5 N press, mocap-class sensing. The approach slows
+near the table to the touch speed of uam_fc.control.touchdown, the wrist force is checked at
+its 500 Hz rate, and the physics-rate true touchdown peak stays within the target of 1.5 x
+the commanded force (and so under the guard's limit of max(2 F, F + 2 N) = 2.5 N); the step
+completes with no trip."""
 
 from __future__ import annotations
 
-import numpy as np
-import yaml
+import copy
 
-from uam_sitl.runner import RunOptions, run_mission
+import numpy as np
+from test_contact_guard_flight import MISSION, _fly
 
 FORCE_N = 0.5
-PLANE = {"point": [1.0, 0.0, -1.0], "normal": [0.0, 0.0, -1.0]}
 
 
 def _doc():
-    from uam_fc.config import default_vehicle_path
-
-    return {
-        "mission": {
-            "name": "touchdown_stiff",
-            "vehicle": str(default_vehicle_path()),
-            "start": "air",
-            "steps": [
-                {"type": "arm_move", "target_frd": [0.15, 0.0, 0.25], "duration": 1.0},
-                {"type": "goto", "position": [0.75, -0.1, -1.32], "duration": 1.5},
-                {"type": "hold", "duration": 0.5},
-                {
-                    "type": "ee_path",
-                    "plane": PLANE,
-                    "start": [-0.1, -0.1],
-                    "speed": 0.05,
-                    "force": FORCE_N,
-                    "posture_frd": [0.15, 0.0, 0.25],
-                    "settle": 0.3,
-                    "segments": [{"line": {"to": [-0.1, -0.05]}}],  # short: the touchdown is the test
-                },
-                {"type": "hold", "duration": 0.5},
-            ],
-        },
-        "world": {
-            "seed": 3,
-            "initial": {"p_ned": [0.75, -0.1, -1.5], "yaw": 0.0, "q_arm": [0.0, 0.0, 0.0]},
-            "contact_planes": [
-                dict(PLANE, stiffness=20000.0, damping=20.0, friction=0.25, size=[0.6, 0.6], thickness=0.1)
-            ],
-        },
-    }
-
-
-def _write(tmp_path) -> str:
-    p = tmp_path / "mission.yaml"
-    p.write_text(yaml.safe_dump(_doc()))
-    return str(p)
+    """The guard's line with a short path (the touchdown is the test) on a stiff table."""
+    doc = copy.deepcopy(MISSION)
+    step = doc["mission"]["steps"][3]
+    step.update(force=FORCE_N, segments=[{"line": {"to": [-0.1, -0.05]}}])
+    doc["world"]["contact_planes"][0]["stiffness"] = 20000.0
+    return doc
 
 
 def test_touchdown_on_a_stiff_table_stays_within_the_force_bound(tmp_path):
-    run = run_mission(_write(tmp_path), RunOptions(out_dir=tmp_path, progress=False, write_figures=False))
+    run = _fly(tmp_path, _doc())
     m = run.metrics
     assert m["completed"] is True and m["failures"] == [], m["failures"]
     assert m["contact_guard_trips"] == 0

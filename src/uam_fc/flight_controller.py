@@ -343,6 +343,16 @@ class FlightController(WristForceTick):
         """The last joint setpoint before the trim (floats; None before the first)."""
         return self.arm_setpoint.q_sp
 
+    @property
+    def q_d_wxyz(self) -> list:
+        """The desired attitude of the last outer-loop run, the attitude law's target (floats)."""
+        return self._q_d_floats
+
+    @property
+    def ee_ref_ned(self):
+        """The tool reference (NED) of the last arm-loop run; None without a world-fixed one."""
+        return self._ee_ref_ned
+
     # ------------------------------------------------------------------------------
     def _arm_feedforward(self, est) -> None:
         """The arm's wrench on the vehicle (:mod:`uam_fc.control.arm_feedforward`), or none."""

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+from ..vectors import dot3
 from .friction_estimate import FrictionEstimator
 from .friction_yaw import FrictionYaw
 
@@ -97,7 +98,7 @@ class FrictionWatch:
         mu = est.update(tool_ned, v_cmd_ned, f_ned, n_ned, True, dt)
         r = (tool_ned[0] - com_ned[0], tool_ned[1] - com_ned[1])
         y = self.yaw
-        f_n = f_ned[0] * n_ned[0] + f_ned[1] * n_ned[1] + f_ned[2] * n_ned[2]
+        f_n = dot3(f_ned, n_ned)
         m_meas = abs(r[0] * f_ned[1] - r[1] * f_ned[0]) / f_n if f_n > est.min_force_n else 0.0
         scale = y.update(
             mu, est.confidence, force_cmd_n, r, n_ned, v_cmd_ned, dt, m_meas if math.isfinite(m_meas) else 0.0

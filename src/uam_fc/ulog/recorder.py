@@ -15,8 +15,8 @@ takes a row of the plant's truth (:func:`uam_sitl.plant_log.plant_log_row`'s col
 :meth:`FlightUlog.message` writes a logged string (the events, the guard's trips).
 
 The recorder only reads the controller: the navigation filter, the feedback, the estimator
-attributes ``fc_log_row`` reads too, and two private attributes the feedback does not
-carry (the attitude setpoint ``_q_d_floats`` and the tool reference ``_ee_ref_ned``). The rate setpoint
+attributes ``fc_log_row`` reads too, and two read-only properties the feedback does not
+carry (the attitude setpoint ``q_d_wxyz`` and the tool reference ``ee_ref_ned``). The rate setpoint
 is the rate the attitude law steers toward: its sliding variable is
 ``lambda (omega + rho e)`` with ``e`` the attitude error's vector part, so the reference
 rate is ``-rho e`` (the law has no separate rate loop).
@@ -186,7 +186,7 @@ class FlightUlog:
         ts = _us(nav.t_s) if nav.initialized else t
         q = tuple(nav.q_wxyz)
         w.write(ids["vehicle_attitude"], (t, ts, *q))
-        qd = tuple(getattr(fc, "_q_d_floats", (_NAN,) * 4))
+        qd = tuple(fc.q_d_wxyz)
         thrust = -float(out.feedback.thrust_fraction)
         w.write(ids["vehicle_attitude_setpoint"], (t, _NAN, *qd, 0.0, 0.0, thrust))
         om = fc.omega_meas
@@ -240,7 +240,7 @@ class FlightUlog:
             ),
         )
         vsp = sp.vehicle if sp is not None else None
-        qd = tuple(getattr(fc, "_q_d_floats", (1.0, 0.0, 0.0, 0.0)))
+        qd = tuple(fc.q_d_wxyz)
         thr = _rotate(qd, 0.0, 0.0, -float(fb.thrust_fraction))
         w.write(
             ids["vehicle_local_position_setpoint"],
@@ -257,7 +257,7 @@ class FlightUlog:
         arm = fc.arm_state
         if arm is not None:
             w.write(ids["arm_joint_state"], (t, _us(arm.t_s), *_f3(arm.q), *_f3(arm.qdot), *_f3(arm.f_tip_frd)))
-        ee_ref = getattr(fc, "_ee_ref_ned", None)
+        ee_ref = fc.ee_ref_ned
         w.write(ids["end_effector"], (t, *_f3(fb.ee_est_ned), *_f3(ee_ref), ee_ref is not None))
         c = sp.contact if sp is not None else None
         w.write(
